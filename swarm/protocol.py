@@ -1,0 +1,267 @@
+"""Wire protocol: every Zenoh key and every message schema of a run, in one module.
+
+All keys of one run live under ``mazeswarm/<run_id>/``, so two runs never see each other's traffic even when
+they share a router. Messages are msgpack maps with a schema version ``v``. Decoders validate strictly and
+raise :class:`ProtocolError`; the processes drop (and count) anything that fails.
+
+Keys (K = robot id):
+
+=====================  ===============  =================  ==============================================
+key                    publisher        subscriber         payload
+=====================  ===============  =================  ==============================================
+``obs/K``              world            robot K            observation for tick t (position, cell walls)
+``pos``                world            netem              live robots and their cells at tick t
+``out/K``              robot K          netem              robot K's outgoing radio batch for tick t
+``intent/K``           robot K          world              robot K's move for tick t
+``inbox/K``            netem            robot K            radio messages delivered to K at tick t
+``flush``              netem            world              netem has decided every delivery of tick t
+``done``               world            everyone           the episode is over (reason, last tick)
+``netem/stats``        netem queryable  world              final per-link radio statistics
+``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
+=====================  ===============  =================  ==============================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import msgpack
+
+VERSION = 1
+ROOT = "mazeswarm"
+#: Upper bound on any message we accept; bigger payloads are dropped before decoding.
+MAX_MESSAGE_BYTES = 1 << 20
+#: Upper bound on one robot-to-robot payload (a radio message), and on messages per batch.
+MAX_RADIO_PAYLOAD = 64 * 1024
+MAX_BATCH = 256
+BROADCAST = -1
+
+
+class ProtocolError(ValueError):
+    """A message that does not match its schema."""
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Every key expression of one run."""
+
+    run_id: str
+
+    @property
+    def prefix(self) -> str:
+        return f"{ROOT}/{self.run_id}"
+
+    def obs(self, k: int) -> str:
+        return f"{self.prefix}/obs/{k}"
+
+    def out(self, k: int) -> str:
+        return f"{self.prefix}/out/{k}"
+
+    def intent(self, k: int) -> str:
+        return f"{self.prefix}/intent/{k}"
+
+    def inbox(self, k: int) -> str:
+        return f"{self.prefix}/inbox/{k}"
+
+    @property
+    def out_all(self) -> str:
+        return f"{self.prefix}/out/*"
+
+    @property
+    def intent_all(self) -> str:
+        return f"{self.prefix}/intent/*"
+
+    @property
+    def pos(self) -> str:
+        return f"{self.prefix}/pos"
+
+    @property
+    def flush(self) -> str:
+        return f"{self.prefix}/flush"
+
+    @property
+    def done(self) -> str:
+        return f"{self.prefix}/done"
+
+    @property
+    def netem_stats(self) -> str:
+        return f"{self.prefix}/netem/stats"
+
+    def alive(self, role: str, k: int | None = None) -> str:
+        return f"{self.prefix}/alive/{role}" + ("" if k is None else f"/{k}")
+
+    @property
+    def alive_all(self) -> str:
+        return f"{self.prefix}/alive/**"
+
+    def parse_alive(self, key: str) -> tuple[str, int | None] | None:
+        """``.../alive/robot/3`` -> ("robot", 3); ``.../alive/netem`` -> ("netem", None)."""
+        head = f"{self.prefix}/alive/"
+        if not key.startswith(head):
+            return None
+        parts = key[len(head):].split("/")
+        if len(parts) == 1:
+            return parts[0], None
+        if len(parts) == 2 and parts[1].isdigit():
+            return parts[0], int(parts[1])
+        return None
+
+
+def key_index(key: str) -> int | None:
+    """The trailing robot id of a key such as ``.../intent/3``, or None."""
+    tail = key.rsplit("/", 1)[-1]
+    return int(tail) if tail.isdigit() and len(tail) < 6 else None
+
+
+# --------------------------------------------------------------------------------------------- encoding
+
+def pack(obj: Any) -> bytes:
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+def unpack_map(data: bytes, kind: str) -> dict:
+    """Decode a versioned msgpack map, or raise ProtocolError."""
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise ProtocolError(f"{kind}: oversized message ({len(data)} bytes)")
+    try:
+        obj = msgpack.unpackb(data, raw=False, strict_map_key=True, max_buffer_size=MAX_MESSAGE_BYTES)
+    except Exception as e:  # msgpack raises several unrelated types for garbage
+        raise ProtocolError(f"{kind}: not msgpack ({type(e).__name__})") from None
+    if not isinstance(obj, dict):
+        raise ProtocolError(f"{kind}: not a map")
+    if obj.get("v") != VERSION:
+        raise ProtocolError(f"{kind}: wrong version {obj.get('v')!r}")
+    return obj
+
+
+def _int(obj: dict, key: str, kind: str, lo: int = 0, hi: int = 1 << 31) -> int:
+    val = obj.get(key)
+    if type(val) is not int or not lo <= val < hi:
+        raise ProtocolError(f"{kind}: bad {key!r}")
+    return val
+
+
+# --------------------------------------------------------------------------------------------- messages
+
+@dataclass(frozen=True)
+class Observation:
+    """What world tells robot ``robot`` at tick ``t``: its cell and that cell's walls (N=1 E=2 S=4 W=8)."""
+
+    t: int
+    robot: int
+    x: int
+    y: int
+    walls: int
+    width: int
+    height: int
+    n_robots: int
+
+
+def encode_obs(o: Observation) -> bytes:
+    return pack({"v": VERSION, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
+                 "W": o.width, "H": o.height, "n": o.n_robots})
+
+
+def decode_obs(data: bytes) -> Observation:
+    m = unpack_map(data, "obs")
+    W = _int(m, "W", "obs", 1, 4096)
+    H = _int(m, "H", "obs", 1, 4096)
+    return Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
+                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
+                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
+                       n_robots=_int(m, "n", "obs", 1, 1 << 16))
+
+
+def encode_intent(t: int, robot: int, move: int) -> bytes:
+    return pack({"v": VERSION, "t": t, "r": robot, "m": move})
+
+
+def decode_intent(data: bytes) -> tuple[int, int, int]:
+    """-> (t, robot, move)."""
+    m = unpack_map(data, "intent")
+    return _int(m, "t", "intent"), _int(m, "r", "intent", 0, 1 << 16), _int(m, "m", "intent", 0, 5)
+
+
+def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]]) -> bytes:
+    """A robot's outgoing radio batch: ``msgs`` is a list of (destination or BROADCAST, payload)."""
+    return pack({"v": VERSION, "t": t, "r": robot, "m": [[d, p] for d, p in msgs]})
+
+
+def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]]]:
+    """-> (t, robot, [(dst, payload)]); raises ProtocolError on any malformed entry."""
+    m = unpack_map(data, "batch")
+    t, r = _int(m, "t", "batch"), _int(m, "r", "batch", 0, 1 << 16)
+    raw = m.get("m")
+    if not isinstance(raw, list) or len(raw) > MAX_BATCH:
+        raise ProtocolError("batch: bad message list")
+    msgs = []
+    for item in raw:
+        if (not isinstance(item, list) or len(item) != 2 or type(item[0]) is not int
+                or not isinstance(item[1], bytes) or len(item[1]) > MAX_RADIO_PAYLOAD or item[0] < BROADCAST):
+            raise ProtocolError("batch: bad message entry")
+        msgs.append((item[0], item[1]))
+    return t, r, msgs
+
+
+def encode_inbox(t: int, msgs: list[tuple[int, bytes]]) -> bytes:
+    """Messages delivered at tick t: a list of (source robot, payload), in a deterministic order."""
+    return pack({"v": VERSION, "t": t, "m": [[s, p] for s, p in msgs]})
+
+
+def decode_inbox(data: bytes) -> tuple[int, list[tuple[int, bytes]]]:
+    m = unpack_map(data, "inbox")
+    t = _int(m, "t", "inbox")
+    raw = m.get("m")
+    if not isinstance(raw, list):
+        raise ProtocolError("inbox: bad message list")
+    out = []
+    for item in raw:
+        if not isinstance(item, list) or len(item) != 2 or type(item[0]) is not int or not isinstance(item[1], bytes):
+            raise ProtocolError("inbox: bad message entry")
+        out.append((item[0], item[1]))
+    return t, out
+
+
+def encode_pos(t: int, cells: dict[int, tuple[int, int]]) -> bytes:
+    """Live robots and their cells at tick t (netem needs them for range gating)."""
+    return pack({"v": VERSION, "t": t, "p": [[k, x, y] for k, (x, y) in sorted(cells.items())]})
+
+
+def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]]]:
+    m = unpack_map(data, "pos")
+    t = _int(m, "t", "pos")
+    raw = m.get("p")
+    if not isinstance(raw, list):
+        raise ProtocolError("pos: bad list")
+    cells = {}
+    for item in raw:
+        if not isinstance(item, list) or len(item) != 3 or any(type(v) is not int or v < 0 for v in item):
+            raise ProtocolError("pos: bad entry")
+        cells[item[0]] = (item[1], item[2])
+    return t, cells
+
+
+def encode_flush(t: int, stats: dict[str, int]) -> bytes:
+    return pack({"v": VERSION, "t": t, "s": stats})
+
+
+def decode_flush(data: bytes) -> tuple[int, dict[str, int]]:
+    m = unpack_map(data, "flush")
+    t = _int(m, "t", "flush")
+    s = m.get("s")
+    if not isinstance(s, dict) or not all(isinstance(k, str) and type(v) is int for k, v in s.items()):
+        raise ProtocolError("flush: bad stats")
+    return t, s
+
+
+def encode_done(t: int, reason: str) -> bytes:
+    return pack({"v": VERSION, "t": t, "why": reason})
+
+
+def decode_done(data: bytes) -> tuple[int, str]:
+    m = unpack_map(data, "done")
+    why = m.get("why")
+    if not isinstance(why, str):
+        raise ProtocolError("done: bad reason")
+    return _int(m, "t", "done"), why

@@ -1,0 +1,70 @@
+"""In-process lockstep simulator: the same pure cores as the distributed runtime, no Zenoh.
+
+It performs the steps of DESIGN section 3 in exactly the order the processes do, feeding the agents the same
+msgpack bytes, so its metrics equal a real multi-process run's bit for bit (a test checks this). Use it to
+develop strategies and for the strategy conformance check; experiments run the real runtime.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from netem.core import PROFILES, Radio, RadioProfile
+from swarm import seeding
+from swarm.agent import Agent
+from swarm.protocol import Observation
+from world.artifacts import COMM_KEYS
+from world.core import World
+from world.maze import Maze, start_cells
+
+
+@dataclass
+class SimResult:
+    summary: dict
+    rows: list[dict]
+    trajectories: list[tuple[int, int, int, int]]
+    radio: Radio = field(repr=False)
+    agents: list[Agent] = field(repr=False)
+
+
+def metrics_row(world: World, res, comm: dict[str, int]) -> dict:
+    """One metrics.csv row for the world's current tick (shared by the world process and the simulator)."""
+    row = {"tick": world.t, "coverage": world.coverage, "overlap": world.overlap, "covered": world.covered,
+           "overlapped": world.overlapped, "alive": int(world.alive.sum()),
+           "moved": res.moved if res else 0, "blocked_wall": res.blocked_wall if res else 0,
+           "blocked_robot": res.blocked_robot if res else 0}
+    row.update({k: comm.get(k, 0) for k in COMM_KEYS})
+    return row
+
+
+def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float = 0.0, range_px: float = 1500.0,
+             seed: int = 1, max_ticks: int = 1000, profile: RadioProfile | None = None,
+             starts: list[tuple[int, int]] | None = None) -> SimResult:
+    """Run one episode in this process and return its summary, metrics rows and trajectories."""
+    base = profile or PROFILES["paper"]
+    prof = RadioProfile(**{**base.to_dict(), "loss": loss, "range_px": range_px})
+    starts = starts or start_cells(maze, robots)
+    world = World(maze, starts)
+    radio = Radio(robots, prof, seeding.stream(seed, seeding.NETEM))
+    H, W = maze.walls.shape
+    agents = [Agent(k, robots, W, H, strategy, seed) for k in range(robots)]
+    rows = [metrics_row(world, None, {})]
+    traj = [(0, k, x, y) for k, (x, y) in world.live_cells().items()]
+    inbox: dict[int, list[tuple[int, bytes]]] = {}
+    while not world.complete and world.t < max_ticks:
+        t = world.t
+        cells = world.live_cells()
+        intents, batches = {}, {}
+        for k in cells:
+            x, y, w = world.observation(k)
+            obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots)
+            intents[k], batches[k] = agents[k].step(obs, inbox.get(k, []))
+        comm = radio.submit(t, cells, batches)
+        inbox = radio.deliveries(t + 1, set(cells))
+        res = world.step(intents)
+        rows.append(metrics_row(world, res, comm))
+        traj.extend((world.t, k, x, y) for k, (x, y) in world.live_cells().items())
+    summary = world.summary() | {"comm": dict(radio.totals)}
+    return SimResult(summary=summary, rows=rows, trajectories=traj, radio=radio, agents=agents)

@@ -1,0 +1,81 @@
+"""``dfs-v1``: the reference code's multi-robot depth-first search.
+
+Each robot runs DFS on its own stack, skipping cells marked explored by itself or by any teammate it heard
+(every tick it broadcasts its current cell: the "explored" mark). Neighbour order is left, up, right, down
+(west, north, east, south), as in herolab-uga/MazeCommRL. When no unexplored neighbour is left it backtracks
+along its stack; with an empty stack it stays.
+
+Arbitration can refuse a move (another robot holds or wins the cell). The DFS then undoes that step and tries
+again; a forward move refused twice in a row is skipped for now (the cell is revisited on the way back), and a
+backtrack refused three times in a row sidesteps to a random open neighbour (its own seeded stream) so two
+robots backtracking into each other cannot deadlock.
+"""
+
+from __future__ import annotations
+
+from swarm.knowledge import ORDER_WNES
+from swarm.strategy import BROADCAST, Outgoing, Strategy
+from world.maze import EAST, NORTH, SOUTH, STAY, WEST
+
+
+class DFS(Strategy):
+    id = "dfs-v1"
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.stack: list[tuple[int, int]] = []
+        self._pending: tuple[tuple[int, int], tuple[int, int], str] | None = None  # (from, to, kind)
+        self._refused = 0
+        self._avoid: set[tuple[int, int]] = set()
+
+    def _settle(self, here: tuple[int, int]) -> None:
+        """Reconcile the stack with whether last tick's move happened."""
+        if self._pending is None:
+            return
+        src, dst, kind = self._pending
+        self._pending = None
+        if here == dst:
+            self._refused = 0
+            self._avoid.clear()
+            return
+        if here != src:  # cannot happen under the world's rules; start afresh rather than corrupt the stack
+            self.stack.clear()
+            self._refused = 0
+            return
+        self._refused += 1
+        if kind == "forward":
+            self.stack.pop()
+            if self._refused >= 2:
+                self._avoid.add(dst)
+        elif kind == "back":
+            self.stack.append(dst)
+        elif kind == "side":
+            self.stack.pop()
+
+    def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        here = (x, y)
+        self._settle(here)
+        out: Outgoing = [(BROADCAST, [x, y])]
+        for move, nx, ny in self.map.open_moves(x, y, ORDER_WNES):
+            if not self.map.visited[ny, nx] and (nx, ny) not in self._avoid:
+                self.stack.append(here)
+                self._pending = (here, (nx, ny), "forward")
+                return move, out
+        if self.stack:
+            if self._refused >= 3:
+                options = self.map.open_moves(x, y, ORDER_WNES)
+                move, nx, ny = options[int(self.rng.integers(len(options)))]
+                self.stack.append(here)
+                self._pending = (here, (nx, ny), "side")
+                self._refused = 0
+                return move, out
+            px, py = self.stack.pop()
+            self._pending = (here, (px, py), "back")
+            return _move_towards(here, (px, py)), out
+        self._avoid.clear()
+        return STAY, out
+
+
+def _move_towards(a: tuple[int, int], b: tuple[int, int]) -> int:
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}[(dx, dy)]

@@ -1,0 +1,75 @@
+"""The run's files: ``config.json``, ``metrics.csv``, ``trajectories.csv``, ``summary.json``.
+
+Rows are flushed as they are written, so a run that dies keeps every completed tick on disk. JSON files are
+written to a temporary name and renamed, so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import IO, Any
+
+COMM_KEYS = ("msgs_tx", "bytes_tx", "msgs_sent", "msgs_delivered", "msgs_dropped_range", "msgs_dropped_loss",
+             "bytes_sent", "bytes_delivered", "bytes_dropped_range", "bytes_dropped_loss")
+METRIC_COLUMNS = ("tick", "coverage", "overlap", "covered", "overlapped", "alive", "moved", "blocked_wall",
+                  "blocked_robot", *COMM_KEYS)
+
+
+def write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+class RowWriter:
+    """A CSV file written row by row and flushed after each row."""
+
+    def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
+        self._f: IO[str] = open(path, "w", newline="")
+        self._w = csv.writer(self._f, lineterminator="\n")
+        self.columns = columns
+        self._w.writerow(columns)
+
+    def write(self, row: dict[str, Any]) -> None:
+        self._w.writerow([_fmt(row.get(c, 0)) for c in self.columns])
+        self._f.flush()
+
+    def write_many(self, rows: list[list[Any]]) -> None:
+        self._w.writerows(rows)
+        self._f.flush()
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+
+
+def _fmt(v: Any) -> str:
+    # repr keeps every bit of a float, so two identical runs give byte-identical files.
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+class RunFiles:
+    """Writes one run's artifacts into ``out``."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.metrics = RowWriter(self.out / "metrics.csv", METRIC_COLUMNS)
+        self.trajectories = RowWriter(self.out / "trajectories.csv", ("tick", "robot", "x", "y"))
+
+    def config(self, cfg: dict) -> None:
+        write_json(self.out / "config.json", cfg)
+
+    def tick(self, row: dict[str, Any], cells: dict[int, tuple[int, int]]) -> None:
+        self.metrics.write(row)
+        self.trajectories.write_many([[row["tick"], k, x, y] for k, (x, y) in sorted(cells.items())])
+
+    def summary(self, summary: dict) -> None:
+        write_json(self.out / "summary.json", summary)
+
+    def close(self) -> None:
+        self.metrics.close()
+        self.trajectories.close()

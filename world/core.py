@@ -1,0 +1,200 @@
+"""The world's pure logic: move arbitration, coverage bookkeeping and the metrics of DESIGN section 6.
+
+No I/O here: the Zenoh process (``world.process``) and the in-process simulator (``swarm.sim``) both drive
+:class:`World`, which is why a distributed run and a simulated run agree bit for bit.
+
+Arbitration (one tick, all intents at once; the tie rule is fixed and documented in README):
+
+1. A move through a wall (or off the grid) becomes "stay" (counted as ``blocked_wall``).
+2. Repeat until nothing changes: if several robots end up targeting one cell, a robot already standing
+   there (staying) keeps it, otherwise the **lowest robot id** wins; every loser stays. Two robots that
+   would swap cells both stay. Losers are counted as ``blocked_robot``.
+3. Robots whose targets survive move simultaneously (following a robot that moves away is allowed).
+
+Failed robots leave the grid: their cell no longer blocks anyone; the cells they visited stay covered.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from world.maze import DIRS, STAY, Maze, reachable
+
+MOVE_NAMES = {0: "stay", 1: "N", 2: "E", 3: "S", 4: "W"}
+
+# Summary checkpoints of the paper (coverage/overlap after 100 and 400 iterations).
+CHECKPOINTS = (100, 400)
+
+
+@dataclass
+class TickResult:
+    """What happened in one arbitration."""
+
+    moved: int
+    blocked_wall: int
+    blocked_robot: int
+
+
+def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, intents: dict[int, int]) -> tuple[
+        np.ndarray, TickResult]:
+    """Resolve one tick of simultaneous moves.
+
+    Args:
+        walls: uint8 (H, W) wall bitmask.
+        positions: int (N, 2) current cells as (x, y).
+        alive: bool (N); dead robots neither move nor block.
+        intents: robot id -> move (STAY, NORTH, EAST, SOUTH, WEST); missing ids stay.
+
+    Returns:
+        The new positions (a new array) and counts of what happened.
+    """
+    H, W = walls.shape
+    n = len(positions)
+    pos = [tuple(int(v) for v in p) for p in positions]
+    target = list(pos)
+    live = [k for k in range(n) if alive[k]]
+    blocked_wall = blocked_robot = 0
+    for k in live:
+        move = intents.get(k, STAY)
+        if move == STAY:
+            continue
+        dx, dy, bit = DIRS[move]
+        x, y = pos[k]
+        nx, ny = x + dx, y + dy
+        if walls[y, x] & bit or not (0 <= nx < W and 0 <= ny < H):
+            blocked_wall += 1
+            continue
+        target[k] = (nx, ny)
+    occupant = {pos[k]: k for k in live}
+    changed = True
+    while changed:  # each pass turns at least one mover into a stayer, so at most N passes
+        changed = False
+        claims: dict[tuple[int, int], list[int]] = {}
+        for k in live:
+            claims.setdefault(target[k], []).append(k)
+        losers: set[int] = set()
+        for cell, ks in claims.items():
+            if len(ks) > 1:
+                stayers = [k for k in ks if target[k] == pos[k]]
+                winner = stayers[0] if stayers else min(ks)
+                losers.update(k for k in ks if k != winner)
+        for k in live:
+            if target[k] != pos[k]:
+                j = occupant.get(target[k])
+                if j is not None and j != k and target[j] == pos[k]:
+                    losers.update((k, j))
+        for k in losers:
+            if target[k] != pos[k]:
+                target[k] = pos[k]
+                blocked_robot += 1
+                changed = True
+    new = np.array(target, dtype=np.int64).reshape(n, 2)
+    moved = sum(1 for k in live if target[k] != pos[k])
+    return new, TickResult(moved=moved, blocked_wall=blocked_wall, blocked_robot=blocked_robot)
+
+
+@dataclass
+class World:
+    """The true state of one episode and its metrics.
+
+    ``positions[k]`` is robot k's cell (x, y); ``visited[k, y, x]`` whether robot k has stood in (x, y).
+    Tick t is the state after t arbitrations; tick 0 holds the start cells (which count as visited).
+    """
+
+    maze: Maze
+    starts: list[tuple[int, int]]
+    positions: np.ndarray = field(init=False)
+    alive: np.ndarray = field(init=False)
+    visited: np.ndarray = field(init=False)
+    t: int = 0
+
+    def __post_init__(self) -> None:
+        n = len(self.starts)
+        H, W = self.maze.walls.shape
+        self.positions = np.array(self.starts, dtype=np.int64).reshape(n, 2)
+        self.alive = np.ones(n, dtype=bool)
+        self.visited = np.zeros((n, H, W), dtype=bool)
+        self.reach = reachable(self.maze, self.starts)
+        self.reach_count = int(self.reach.sum())
+        self._visitors = np.zeros((H, W), dtype=np.int64)  # distinct robots that stood in each cell
+        self.covered = 0
+        self.overlapped = 0
+        self.failed: dict[int, int] = {}  # robot -> tick at which it left the run
+        self.thresholds: dict[str, int | None] = {"ticks_to_33": None, "ticks_to_66": None, "ticks_to_99": None}
+        self._checkpoints: dict[int, tuple[float, float]] = {}
+        self._mark_visits()
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.starts)
+
+    def _mark_visits(self) -> None:
+        for k in np.flatnonzero(self.alive):
+            x, y = (int(v) for v in self.positions[k])
+            if not self.visited[k, y, x]:
+                self.visited[k, y, x] = True
+                self._visitors[y, x] += 1
+                if self._visitors[y, x] == 1:
+                    self.covered += 1
+                elif self._visitors[y, x] == 2:
+                    self.overlapped += 1
+        self._record_levels()
+
+    def _record_levels(self) -> None:
+        # Integer comparisons: "coverage >= 1/3" must not depend on float rounding.
+        r, c, t, th = self.reach_count, self.covered, self.t, self.thresholds
+        for name, num, den in (("ticks_to_33", 1, 3), ("ticks_to_66", 2, 3), ("ticks_to_99", 99, 100)):
+            if th[name] is None and c * den >= num * r:
+                th[name] = t
+        if t in CHECKPOINTS:
+            self._checkpoints[t] = (self.coverage, self.overlap)
+
+    @property
+    def coverage(self) -> float:
+        return self.covered / self.reach_count
+
+    @property
+    def overlap(self) -> float:
+        return self.overlapped / self.reach_count
+
+    @property
+    def complete(self) -> bool:
+        """Coverage >= 0.99 (the episode's stopping rule)."""
+        return self.covered * 100 >= 99 * self.reach_count
+
+    def observation(self, k: int) -> tuple[int, int, int]:
+        """(x, y, walls of the cell) for robot k: micromouse sensing, only the cell it stands in."""
+        x, y = (int(v) for v in self.positions[k])
+        return x, y, int(self.maze.walls[y, x])
+
+    def live_cells(self) -> dict[int, tuple[int, int]]:
+        return {int(k): (int(self.positions[k][0]), int(self.positions[k][1])) for k in np.flatnonzero(self.alive)}
+
+    def fail(self, k: int) -> None:
+        """Robot k leaves the run at the current tick (its visits stay counted)."""
+        if self.alive[k]:
+            self.alive[k] = False
+            self.failed[k] = self.t
+
+    def step(self, intents: dict[int, int]) -> TickResult:
+        """Arbitrate one tick of intents and advance to tick t + 1."""
+        self.positions, res = arbitrate(self.maze.walls, self.positions, self.alive, intents)
+        self.t += 1
+        self._mark_visits()
+        return res
+
+    def summary(self) -> dict:
+        """The section-6 metrics of the episode so far.
+
+        A checkpoint past the episode's end carries the final state (the episode stopped at 99% coverage).
+        """
+        out: dict = {"ticks": self.t, "reachable": self.reach_count, "covered": self.covered,
+                     "coverage": self.coverage, "overlap": self.overlap, **self.thresholds}
+        for c in CHECKPOINTS:
+            cov, ov = self._checkpoints.get(c, (self.coverage, self.overlap))
+            out[f"coverage_at_{c}"] = cov
+            out[f"overlap_at_{c}"] = ov
+        out["failed"] = {str(k): v for k, v in sorted(self.failed.items())}
+        return out
