@@ -125,7 +125,7 @@ def unpack_map(data: bytes, kind: str) -> dict:
     if len(data) > MAX_MESSAGE_BYTES:
         raise ProtocolError(f"{kind}: oversized message ({len(data)} bytes)")
     try:
-        obj = msgpack.unpackb(data, raw=False, strict_map_key=True, max_buffer_size=MAX_MESSAGE_BYTES)
+        obj = msgpack.unpackb(data, raw=False, strict_map_key=True)
     except Exception as e:  # msgpack raises several unrelated types for garbage
         raise ProtocolError(f"{kind}: not msgpack ({type(e).__name__})") from None
     if not isinstance(obj, dict):

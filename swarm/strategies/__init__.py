@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from swarm.strategies.commrl import CommRL
 from swarm.strategies.dfs import DFS
+from swarm.strategies.frontier import Frontier
 from swarm.strategy import Idle, Strategy
 
-REGISTRY: dict[str, type[Strategy]] = {cls.id: cls for cls in (DFS, Idle)}
+REGISTRY: dict[str, type[Strategy]] = {cls.id: cls for cls in (CommRL, DFS, Frontier, Idle)}
 
 
 def register(cls: type[Strategy]) -> type[Strategy]:

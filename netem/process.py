@@ -1,0 +1,122 @@
+"""The netem process: carries every robot-to-robot message and applies the emulated radio.
+
+A thin Zenoh shell around :class:`netem.core.Radio`. For tick t it needs world's ``pos`` (who is live and
+where) and the ``out/K`` batch of every live robot; then it decides every delivery, publishes ``inbox/K`` for
+tick t + 1 to every live robot (possibly empty) and tells world ``flush`` t. Publishing the next inboxes before
+the flush takes netem off the tick's critical path. netem never reads or alters a payload.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+
+import zenoh
+
+from netem.core import PROFILES, Radio, RadioProfile
+from swarm import protocol as P
+from swarm import seeding
+from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
+from swarm.zconf import client_config
+
+ROLE = "netem"
+
+
+class NetemLoop:
+    def __init__(self, session: zenoh.Session, keys: P.Keys, n: int, radio: Radio) -> None:
+        self.keys, self.n, self.radio = keys, n, radio
+        self.lock = threading.Lock()
+        self.t = 0  # the tick whose batches we are collecting
+        self.cells: dict[int, tuple[int, int]] | None = None
+        self.batches: dict[int, list[tuple[int, bytes]]] = {}
+        self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
+        self.finished = threading.Event()
+        self.pub_inbox = [publisher(session, keys.inbox(k)) for k in range(n)]
+        self.pub_flush = publisher(session, keys.flush)
+        self.subs = [session.declare_subscriber(keys.out_all, self._on_batch),
+                     session.declare_subscriber(keys.pos, self._on_pos),
+                     session.declare_subscriber(keys.done, lambda s: self.finished.set())]
+        self.queryable = session.declare_queryable(keys.netem_stats, self._on_stats)
+
+    def _on_pos(self, sample: zenoh.Sample) -> None:
+        try:
+            t, cells = P.decode_pos(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if t != self.t or self.cells is not None or any(k >= self.n for k in cells):
+                self.dropped["stale"] += 1
+                return
+            self.cells = cells
+            if t == 0:  # nothing can be due at tick 0, but every robot waits for its inbox
+                empty = P.encode_inbox(0, [])
+                for k in cells:
+                    self.pub_inbox[k].put(empty)
+            self._maybe_flush()
+
+    def _on_batch(self, sample: zenoh.Sample) -> None:
+        k = P.key_index(str(sample.key_expr))
+        try:
+            t, r, msgs = P.decode_batch(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if k is None or r != k or k >= self.n:
+                self.dropped["impostor"] += 1
+            elif t != self.t or k in self.batches:
+                self.dropped["stale"] += 1
+            else:
+                self.batches[k] = msgs
+                self._maybe_flush()
+
+    def _maybe_flush(self) -> None:
+        cells = self.cells
+        if cells is None or any(k not in self.batches for k in cells):
+            return
+        t = self.t
+        stats = self.radio.submit(t, cells, {k: v for k, v in self.batches.items() if k in cells})
+        due = self.radio.deliveries(t + 1, set(cells))
+        for k in cells:
+            self.pub_inbox[k].put(P.encode_inbox(t + 1, due.get(k, [])))
+        self.t, self.cells, self.batches = t + 1, None, {}
+        self.pub_flush.put(P.encode_flush(t, stats))
+
+    def _on_stats(self, query: zenoh.Query) -> None:
+        with self.lock:
+            body = {"v": P.VERSION, "t": self.t, "totals": dict(self.radio.totals),
+                    "links": self.radio.link_table(), "dropped": dict(self.dropped),
+                    "profile": self.radio.profile.to_dict()}
+        query.reply(self.keys.netem_stats, P.pack(body))
+
+
+def run(args: argparse.Namespace) -> int:
+    keys = P.Keys(args.run_id)
+    base = PROFILES[args.profile]
+    profile = RadioProfile(**{**base.to_dict(), "loss": args.loss, "range_px": args.range})
+    radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM))
+    stop = install_sigterm()
+    with zenoh.open(client_config(args.connect)) as session:
+        loop = NetemLoop(session, keys, args.robots, radio)
+        world_gone = threading.Event()
+        presence = Presence(session, keys, lambda role, k, alive: world_gone.set()
+                            if role == "world" and not alive else None)
+        deadline = time.monotonic() + args.join_timeout
+        wait_matching(loop.pub_inbox + [loop.pub_flush], deadline, "netem")
+        token = session.liveliness().declare_token(keys.alive(ROLE))
+        while not loop.finished.wait(0.05):
+            if stop.is_set():
+                raise Fatal("interrupted")
+            if world_gone.is_set():
+                raise Fatal("world left the run")
+        # world queries our statistics after 'done': keep serving until it has gone (bounded).
+        end = time.monotonic() + args.linger
+        while ("world", None) in presence.present and time.monotonic() < end and not stop.is_set():
+            time.sleep(0.02)
+        token.undeclare()
+        log(ROLE, f"done; {radio.totals['msgs_delivered']} of {radio.totals['msgs_sent']} deliveries made")
+    return 0

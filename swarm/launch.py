@@ -1,0 +1,152 @@
+"""Start, supervise and stop the processes of one run (world, netem, one per robot).
+
+Every child is started by pid and ended by pid: SIGTERM, then SIGKILL after a grace period. Children also get
+PR_SET_PDEATHSIG, so even a SIGKILLed launcher leaves no orphans behind. A child that exits early or with an
+error ends the whole run with a message naming it and the last line of its log.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from swarm.zconf import endpoint, free_port
+
+
+class RunFailed(RuntimeError):
+    """One run did not complete; the message names the process and why."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines one run (the launcher resolves and validates it)."""
+
+    maze: str
+    strategy: str = "dfs-v1"
+    robots: int = 4
+    loss: float = 0.0
+    range: float = 1500.0
+    seed: int = 1
+    max_ticks: int = 1000
+    profile: str = "paper"
+    out: str = "runs/latest"
+    record: bool = True
+    run_id: str = field(default_factory=lambda: uuid.uuid4().hex[:12])
+    host: str = "127.0.0.1"
+    timeout: float = 600.0  # whole-run bound, seconds
+    tick_timeout: float = 30.0
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log_path: Path
+
+    def last_line(self) -> str:
+        try:
+            lines = [ln for ln in self.log_path.read_text(errors="replace").splitlines() if ln.strip()]
+        except OSError:
+            return ""
+        return lines[-1].strip() if lines else ""
+
+
+def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str]) -> Child:
+    log_path = log_dir / f"{name.replace(' ', '-')}.log"
+    log = open(log_path, "wb")
+    try:
+        proc = subprocess.Popen([sys.executable, *args], stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                env=env)
+    finally:
+        log.close()  # the child holds its own copy of the descriptor
+    return Child(name, proc, log_path)
+
+
+def stop_children(children: list[Child], grace: float = 3.0) -> None:
+    """End the children we started, by pid: SIGTERM, then SIGKILL after ``grace`` seconds."""
+    for c in children:
+        if c.proc.poll() is None:
+            c.proc.terminate()
+    end = time.monotonic() + grace
+    for c in children:
+        try:
+            c.proc.wait(timeout=max(0.0, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            c.proc.kill()
+            c.proc.wait(timeout=5)
+
+
+def run(spec: RunSpec) -> dict:
+    """Run one episode as real processes; return its summary (also in ``spec.out``/summary.json).
+
+    Raises:
+        RunFailed: a process failed or the run exceeded ``spec.timeout``.
+    """
+    out = Path(spec.out)
+    log_dir = out / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd"):
+        (out / stale).unlink(missing_ok=True)
+    ep = endpoint(spec.host, free_port(spec.host))
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env.pop("RERUN_RECORDING_ID", None)
+    common = ["--run-id", spec.run_id]
+    children: list[Child] = []
+    try:
+        world_args = ["-m", "world", *common, "--listen", ep, "--maze", spec.maze, "--robots", str(spec.robots),
+                      "--strategy", spec.strategy, "--loss", repr(spec.loss), "--range", repr(spec.range),
+                      "--profile", spec.profile, "--seed", str(spec.seed), "--max-ticks", str(spec.max_ticks),
+                      "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
+        if not spec.record:
+            world_args.append("--no-record")
+        children.append(_spawn("world", world_args, log_dir, env))
+        children.append(_spawn("netem", ["-m", "netem", *common, "--connect", ep, "--robots", str(spec.robots),
+                                         "--loss", repr(spec.loss), "--range", repr(spec.range),
+                                         "--profile", spec.profile, "--seed", str(spec.seed)], log_dir, env))
+        for k in range(spec.robots):
+            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), "--connect", ep,
+                                                  "--strategy", spec.strategy, "--seed", str(spec.seed)], log_dir, env))
+        _supervise(children, spec.timeout)
+    finally:
+        stop_children(children)
+    return json.loads((out / "summary.json").read_text())
+
+
+def _supervise(children: list[Child], timeout: float) -> None:
+    world = children[0]
+    deadline = time.monotonic() + timeout
+    while True:
+        for c in children:
+            code = c.proc.poll()
+            if code is None:
+                continue
+            if c is world and code == 0:
+                _reap_after_world(children[1:])
+                return
+            if code != 0 or c is world:
+                raise RunFailed(f"{c.name} (pid {c.proc.pid}) exited with status {code}: "
+                                f"{c.last_line() or 'no output'} (log: {c.log_path})")
+            if c is not world and world.proc.poll() is None and code == 0:
+                # A robot or netem ended cleanly while world still runs: world saw 'done' first or will fail.
+                continue
+        if time.monotonic() > deadline:
+            raise RunFailed(f"run exceeded {timeout:g} s; world log: {world.log_path}")
+        time.sleep(0.02)
+
+
+def _reap_after_world(others: list[Child], grace: float = 15.0) -> None:
+    """After world finished cleanly, the others exit on 'done'; a failure among them still fails the run."""
+    end = time.monotonic() + grace
+    for c in others:
+        try:
+            code = c.proc.wait(timeout=max(0.0, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            continue  # stop_children ends it; the episode itself completed
+        if code != 0:
+            raise RunFailed(f"{c.name} (pid {c.proc.pid}) exited with status {code}: {c.last_line() or 'no output'}")

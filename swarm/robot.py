@@ -1,0 +1,133 @@
+"""``python -m swarm.robot --id K``: one robot, its own OS process.
+
+Each tick it waits for world's observation and netem's inbox for that tick, runs the agent loop (sense, merge,
+decide) and publishes its radio batch (to netem) and its intent (to world). It knows nothing else: no maze file,
+no other robot's state except what arrives through netem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+
+import zenoh
+
+from swarm import protocol as P
+from swarm.agent import Agent
+from swarm.cli import Parser, add_run_identity, int_range, non_negative
+from swarm.runtime import Fatal, Presence, die_with_parent, install_sigterm, log, publisher, wait_matching
+from swarm.strategies import resolve
+from swarm.zconf import client_config
+
+
+class RobotLoop:
+    def __init__(self, session: zenoh.Session, keys: P.Keys, robot_id: int, strategy: str, seed: int) -> None:
+        self.id, self.strategy, self.seed = robot_id, strategy, seed
+        self.agent: Agent | None = None
+        self.lock = threading.Lock()
+        self.t = 0
+        self.obs: P.Observation | None = None
+        self.inbox: list[tuple[int, bytes]] | None = None
+        self.dropped = {"bad": 0, "stale": 0}
+        self.finished = threading.Event()
+        self.error: str | None = None
+        self.last_progress = time.monotonic()
+        self.pub_out = publisher(session, keys.out(robot_id))
+        self.pub_intent = publisher(session, keys.intent(robot_id))
+        self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
+                     session.declare_subscriber(keys.inbox(robot_id), self._on_inbox),
+                     session.declare_subscriber(keys.done, lambda s: self.finished.set())]
+
+    def _on_obs(self, sample: zenoh.Sample) -> None:
+        try:
+            obs = P.decode_obs(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if obs.t != self.t or obs.robot != self.id or self.obs is not None:
+                self.dropped["stale"] += 1
+                return
+            self.obs = obs
+            self._maybe_step()
+
+    def _on_inbox(self, sample: zenoh.Sample) -> None:
+        try:
+            t, msgs = P.decode_inbox(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if t != self.t or self.inbox is not None:
+                self.dropped["stale"] += 1
+                return
+            self.inbox = msgs
+            self._maybe_step()
+
+    def _maybe_step(self) -> None:
+        obs, inbox = self.obs, self.inbox
+        if obs is None or inbox is None or self.finished.is_set():
+            return
+        try:
+            if self.agent is None:
+                self.agent = Agent(self.id, obs.n_robots, obs.width, obs.height, self.strategy, self.seed)
+            move, out = self.agent.step(obs, inbox)
+        except Exception as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread
+            self.error = f"strategy failed at tick {obs.t}: {type(e).__name__}: {e}"
+            self.finished.set()
+            return
+        self.pub_out.put(P.encode_batch(obs.t, self.id, out))
+        self.pub_intent.put(P.encode_intent(obs.t, self.id, move))
+        self.t, self.obs, self.inbox = obs.t + 1, None, None
+        self.last_progress = time.monotonic()
+
+
+def run(args: argparse.Namespace) -> int:
+    keys = P.Keys(args.run_id)
+    stop = install_sigterm()
+    with zenoh.open(client_config(args.connect)) as session:
+        loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
+        world_gone = threading.Event()
+        Presence(session, keys, lambda role, k, alive: world_gone.set() if role == "world" and not alive else None)
+        wait_matching([loop.pub_out, loop.pub_intent], time.monotonic() + args.join_timeout, f"robot {args.id}")
+        token = session.liveliness().declare_token(keys.alive("robot", args.id))
+        while not loop.finished.wait(0.05):
+            if stop.is_set():
+                raise Fatal("interrupted")
+            if world_gone.is_set():
+                raise Fatal("world left the run")
+            if time.monotonic() - loop.last_progress > args.timeout:
+                raise Fatal(f"no tick {loop.t} from world and netem for {args.timeout:g} s")
+        if loop.error:
+            raise Fatal(loop.error)
+        token.undeclare()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog="python -m swarm.robot", description="One robot of a mazeswarm run.")
+    add_run_identity(p)
+    p.add_argument("--id", type=int_range(0, 4095), required=True)
+    p.add_argument("--connect", required=True, help="the run's router endpoint, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--strategy", default="dfs")
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
+    p.add_argument("--timeout", type=non_negative, default=60.0, help="seconds without a tick before giving up")
+    args = p.parse_args(argv)
+    try:
+        args.strategy = resolve(args.strategy)
+    except KeyError as e:
+        p.error(e.args[0])
+    die_with_parent()
+    try:
+        return run(args)
+    except Fatal as e:
+        log(f"robot {args.id}", f"error: {e}")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""Zenoh plumbing shared by the world, netem and robot processes (the I/O edge; no run logic here)."""
+
+from __future__ import annotations
+
+import ctypes
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable
+
+import zenoh
+
+from swarm.protocol import Keys
+
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+class Fatal(RuntimeError):
+    """A condition that ends the process with a one-line message and exit status 1."""
+
+
+def log(role: str, msg: str) -> None:
+    print(f"[{role}] {msg}", file=sys.stderr, flush=True)
+
+
+def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """Lockstep traffic must never be silently dropped under load: BLOCK, not Zenoh's default DROP."""
+    return session.declare_publisher(key, congestion_control=BLOCK)
+
+
+def wait_matching(pubs: Iterable[zenoh.Publisher], deadline: float, what: str) -> None:
+    """Wait (bounded) until every publisher has a matching subscriber.
+
+    A put sent before the remote subscriber's declaration has reached us is lost (the declaration race), so
+    no process announces itself before its publishers match.
+    """
+    pending = list(pubs)
+    while pending:
+        pending = [p for p in pending if not p.matching_status.matching]
+        if not pending:
+            return
+        if time.monotonic() > deadline:
+            raise Fatal(f"timed out waiting for subscribers of {', '.join(str(p.key_expr) for p in pending)} ({what})")
+        time.sleep(0.002)
+
+
+class Presence:
+    """Tracks the liveliness tokens of a run (``alive/<role>[/<id>]``) and calls back on changes."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys,
+                 on_change: Callable[[str, int | None, bool], None] | None = None) -> None:
+        self.keys = keys
+        self.present: set[tuple[str, int | None]] = set()
+        self._cond = threading.Condition()
+        self._on_change = on_change
+        self._sub = session.liveliness().declare_subscriber(keys.alive_all, self._cb, history=True)
+
+    def _cb(self, sample: zenoh.Sample) -> None:
+        who = self.keys.parse_alive(str(sample.key_expr))
+        if who is None:
+            return
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with self._cond:
+            if alive:
+                self.present.add(who)
+            else:
+                self.present.discard(who)
+            self._cond.notify_all()
+        if self._on_change is not None:
+            self._on_change(who[0], who[1], alive)
+
+    def wait_for(self, wanted: set[tuple[str, int | None]], deadline: float) -> None:
+        with self._cond:
+            while not wanted <= self.present:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    missing = ", ".join(f"{r}{'' if i is None else ' ' + str(i)}" for r, i in sorted(
+                        wanted - self.present, key=lambda w: (w[0], -1 if w[1] is None else w[1])))
+                    raise Fatal(f"timed out waiting for {missing} to join the run")
+                self._cond.wait(min(left, 0.1))
+
+    def undeclare(self) -> None:
+        self._sub.undeclare()
+
+
+def die_with_parent() -> None:
+    """Linux: have the kernel SIGKILL this process when its parent (the launcher) dies: no orphans."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def install_sigterm() -> threading.Event:
+    """SIGTERM/SIGINT set the returned event so a process can close its files before exiting."""
+    stop = threading.Event()
+
+    def handler(signum, frame):  # noqa: ARG001
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    return stop

@@ -1,0 +1,52 @@
+"""``python -m world``: the world process (see world.process)."""
+
+from __future__ import annotations
+
+import sys
+
+from netem.core import PROFILES
+from swarm.cli import Parser, add_run_identity, int_range, non_negative, probability
+from swarm.runtime import Fatal, die_with_parent, log
+from world.maze import MazeError, load_maze
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog="python -m world", description="The world process of one mazeswarm run.")
+    add_run_identity(p)
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--listen", help="host the run's Zenoh router on this endpoint, e.g. tcp/127.0.0.1:7447")
+    where.add_argument("--connect", help="connect to an existing router at this endpoint instead")
+    p.add_argument("--maze", required=True)
+    p.add_argument("--robots", type=int_range(1, 4096), default=4)
+    p.add_argument("--strategy", default="dfs", help="recorded in config.json and summary.json")
+    p.add_argument("--loss", type=probability, default=0.0)
+    p.add_argument("--range", type=non_negative, default=1500.0)
+    p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000)
+    p.add_argument("--out", required=True)
+    p.add_argument("--record", action="store_true", default=True)
+    p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
+    p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live")
+    p.add_argument("--tick-timeout", type=non_negative, default=30.0)
+    args = p.parse_args(argv)
+    try:
+        maze = load_maze(args.maze)
+    except MazeError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.robots > maze.width * maze.height:
+        print(f"error: {args.robots} robots do not fit in a {maze.width}x{maze.height} maze", file=sys.stderr)
+        return 2
+    die_with_parent()
+    from world.process import run
+
+    try:
+        return run(args, maze)
+    except Fatal as e:
+        log("world", f"error: {e}")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,265 @@
+"""The world process: the true maze, the lockstep clock, move arbitration, metrics, Rerun, artifacts.
+
+A thin Zenoh shell around :class:`world.core.World`. Tick t (DESIGN section 3): publish ``pos`` (for netem) and
+``obs/K`` to every live robot; collect every live robot's ``intent/K`` and netem's ``flush`` for t; arbitrate;
+publish tick t + 1 first (so robots work while we write), then record the tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import threading
+import time
+from importlib import metadata
+from pathlib import Path
+
+import zenoh
+
+from swarm import protocol as P
+from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
+from swarm.sim import metrics_row
+from swarm.zconf import client_config, router_config
+from world.artifacts import RunFiles
+from world.core import World
+from world.maze import Maze, start_cells
+
+ROLE = "world"
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for dist in ("mazeswarm", "eclipse-zenoh", "numpy", "msgpack", "rerun-sdk"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+class WorldLoop:
+    """Lockstep state machine driven from Zenoh callbacks (one lock; the last message of a tick advances it)."""
+
+    def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: dict, files: RunFiles,
+                 recorder) -> None:
+        self.session, self.keys, self.cfg, self.files, self.recorder = session, keys, cfg, files, recorder
+        self.n = cfg["robots"]
+        self.max_ticks = cfg["max_ticks"]
+        self.world = World(maze, start_cells(maze, self.n))
+        self.lock = threading.Lock()
+        self.finished = threading.Event()
+        self.error: str | None = None
+        self.intents: dict[int, int] = {}
+        self.flushed: dict[str, int] | None = None
+        self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
+        self.last_progress = time.monotonic()
+        self.started = False
+        self.reason = ""
+        self.pub_obs = [publisher(session, keys.obs(k)) for k in range(self.n)]
+        self.pub_pos = publisher(session, keys.pos)
+        self.pub_done = publisher(session, keys.done)
+        self.subs = [session.declare_subscriber(keys.intent_all, self._on_intent),
+                     session.declare_subscriber(keys.flush, self._on_flush)]
+        self.t_start = 0.0
+
+    # -- callbacks (Zenoh threads) ------------------------------------------------------------------------
+    def _on_intent(self, sample: zenoh.Sample) -> None:
+        k = P.key_index(str(sample.key_expr))
+        try:
+            t, r, move = P.decode_intent(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if k is None or r != k or k >= self.n:
+                self.dropped["impostor"] += 1
+            elif not self.started or t != self.world.t or not self.world.alive[k] or self.finished.is_set():
+                self.dropped["stale"] += 1
+            else:
+                self.intents[k] = move
+                self._maybe_advance()
+
+    def _on_flush(self, sample: zenoh.Sample) -> None:
+        try:
+            t, stats = P.decode_flush(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if not self.started or t != self.world.t or self.finished.is_set():
+                self.dropped["stale"] += 1
+            else:
+                self.flushed = stats
+                self._maybe_advance()
+
+    def robot_left(self, k: int) -> None:
+        """A robot's liveliness token vanished: it leaves the run (its visits stay covered)."""
+        with self.lock:
+            if self.finished.is_set() or not 0 <= k < self.n or not self.world.alive[k]:
+                return
+            self.world.fail(k)
+            self.intents.pop(k, None)
+            log(ROLE, f"robot {k} left the run at tick {self.world.t}")
+            if not self.world.alive.any():
+                self._finish("all robots failed")
+            else:
+                self._maybe_advance()
+
+    # -- the tick ------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        with self.lock:
+            self.started = True
+            self.t_start = time.monotonic()
+            self._record(None, {})
+            self._publish_tick()
+
+    def _publish_tick(self) -> None:
+        w = self.world
+        cells = w.live_cells()
+        self.pub_pos.put(P.encode_pos(w.t, cells))
+        H, W = w.maze.walls.shape
+        for k, (x, y) in cells.items():
+            self.pub_obs[k].put(P.encode_obs(P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]),
+                                                           width=W, height=H, n_robots=self.n)))
+        self.last_progress = time.monotonic()
+
+    def _maybe_advance(self) -> None:
+        w = self.world
+        if self.flushed is None or any(k not in self.intents for k in w.live_cells()):
+            return
+        comm, intents = self.flushed, self.intents
+        self.flushed, self.intents = None, {}
+        res = w.step(intents)
+        if w.complete:
+            self._finish("coverage")
+        elif w.t >= self.max_ticks:
+            self._finish("max-ticks")
+        else:
+            self._publish_tick()
+        self._record(res, comm)
+
+    def _record(self, res, comm: dict[str, int]) -> None:
+        w = self.world
+        row = metrics_row(w, res, comm)
+        cells = w.live_cells()
+        self.files.tick(row, cells)
+        if self.recorder is not None:
+            self.recorder.log_tick(w.t, w.positions, w.alive, w.visited, w.coverage, w.overlap,
+                                   {k: comm.get(k, 0) for k in ("msgs_sent", "msgs_delivered",
+                                                                  "msgs_dropped_range", "msgs_dropped_loss")})
+
+    def _finish(self, reason: str) -> None:
+        if not self.finished.is_set():
+            self.reason = reason
+            self.pub_done.put(P.encode_done(self.world.t, reason))
+            self.finished.set()
+
+    def fail(self, message: str) -> None:
+        with self.lock:
+            if not self.finished.is_set():
+                self.error = message
+                self.pub_done.put(P.encode_done(self.world.t, "error"))
+                self.finished.set()
+
+    def missing(self) -> str:
+        with self.lock:
+            robots = [k for k in self.world.live_cells() if k not in self.intents]
+            parts = []
+            if robots:
+                parts.append("intents of robot(s) " + ", ".join(map(str, robots)))
+            if self.flushed is None:
+                parts.append("netem's flush")
+            return " and ".join(parts) or "nothing"
+
+
+def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0) -> dict | None:
+    for reply in session.get(keys.netem_stats, timeout=timeout):
+        try:
+            return P.unpack_map(reply.ok.payload.to_bytes(), "netem stats")
+        except Exception:  # an error reply or garbage: the summary says the stats are missing
+            return None
+    return None
+
+
+def run(args: argparse.Namespace, maze: Maze) -> int:
+    keys = P.Keys(args.run_id)
+    out = Path(args.out)
+    cfg = {
+        "run_id": args.run_id, "maze": maze.name, "maze_id": maze.maze_id, "maze_source": maze.source,
+        "maze_size": [maze.width, maze.height], "strategy": args.strategy, "robots": args.robots,
+        "starts": [list(s) for s in start_cells(maze, args.robots)],
+        "loss": args.loss, "range": args.range, "profile": args.profile, "seed": args.seed,
+        "max_ticks": args.max_ticks, "clock": "lockstep", "deterministic": True,
+        "record": args.record, "versions": versions(),
+    }
+    stop = install_sigterm()
+    conf = router_config(args.listen) if args.listen else client_config(args.connect)
+    files = RunFiles(out)
+    files.config(cfg)
+    recorder = None
+    if args.record:
+        from world.recording import Recorder  # rerun costs ~0.3 s to import: only when recording
+
+        recorder = Recorder(maze.walls, args.robots, path=out / "recording.rrd", recording_id=args.run_id,
+                            maze_name=maze.name, grpc_port=args.grpc_port)
+    code = 1
+    try:
+        with zenoh.open(conf) as session:
+            loop = WorldLoop(session, keys, maze, cfg, files, recorder)
+            token = session.liveliness().declare_token(keys.alive("world"))
+
+            def on_presence(role: str, k: int | None, alive: bool) -> None:
+                if alive or not loop.started:
+                    return
+                if role == "robot" and k is not None:
+                    loop.robot_left(k)
+                elif role == "netem":
+                    loop.fail("netem left the run")
+
+            presence = Presence(session, keys, on_presence)
+            deadline = time.monotonic() + args.join_timeout
+            presence.wait_for({("netem", None)} | {("robot", k) for k in range(args.robots)}, deadline)
+            wait_matching(loop.pub_obs + [loop.pub_pos], deadline, "world")
+            log(ROLE, f"all {args.robots} robots and netem joined; run {args.run_id} starts")
+            loop.start()
+            while not loop.finished.wait(0.05):
+                if stop.is_set():
+                    loop.fail("interrupted")
+                elif time.monotonic() - loop.last_progress > args.tick_timeout:
+                    loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
+            wall = time.monotonic() - loop.t_start
+            with loop.lock:
+                summary = build_summary(loop, cfg, wall)
+            netem = fetch_netem_stats(session, keys) if loop.error is None else None
+            if netem is not None:
+                summary["comm"] = netem.get("totals", {})
+                summary["links"] = netem.get("links", [])
+                summary["netem_dropped"] = netem.get("dropped", {})
+            if loop.error is not None:
+                summary["error"] = loop.error
+            files.summary(summary)
+            presence.undeclare()
+            token.undeclare()
+            if loop.error is not None:
+                raise Fatal(loop.error)
+            log(ROLE, f"done at tick {loop.world.t} ({loop.reason}), {loop.world.t / max(wall, 1e-9):.0f} ticks/s")
+            code = 0
+    finally:
+        files.close()
+        if recorder is not None:
+            recorder.close()
+    return code
+
+
+def build_summary(loop: WorldLoop, cfg: dict, wall: float) -> dict:
+    w = loop.world
+    s = w.summary()
+    s.update({k: cfg[k] for k in ("run_id", "strategy", "maze", "maze_id", "robots", "loss", "range", "seed",
+                                  "max_ticks", "profile")})
+    s["end"] = loop.reason or "error"
+    s["wall_s"] = round(wall, 3)
+    s["ticks_per_s"] = round(w.t / wall, 1) if wall > 0 else None
+    s["world_dropped"] = dict(loop.dropped)
+    return s
