@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -39,6 +40,8 @@ class RunSpec:
     record: bool = True
     run_id: str = field(default_factory=lambda: uuid.uuid4().hex[:12])
     host: str = "127.0.0.1"
+    router: str | None = None  # connect every process to this router instead of world hosting one
+    stop_on_coverage: bool = True
     timeout: float = 600.0  # whole-run bound, seconds
     tick_timeout: float = 30.0
 
@@ -93,19 +96,25 @@ def run(spec: RunSpec) -> dict:
     log_dir.mkdir(parents=True, exist_ok=True)
     for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd"):
         (out / stale).unlink(missing_ok=True)
-    ep = endpoint(spec.host, free_port(spec.host))
+    port = free_port(spec.host)
+    ep = spec.router or endpoint(spec.host, port)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.pop("RERUN_RECORDING_ID", None)
     common = ["--run-id", spec.run_id]
     children: list[Child] = []
     try:
-        world_args = ["-m", "world", *common, "--listen", ep, "--maze", spec.maze, "--robots", str(spec.robots),
+        where = ["--connect", ep] if spec.router else ["--listen", ep]
+        world_args = ["-m", "world", *common, *where, "--maze", spec.maze, "--robots", str(spec.robots),
                       "--strategy", spec.strategy, "--loss", repr(spec.loss), "--range", repr(spec.range),
                       "--profile", spec.profile, "--seed", str(spec.seed), "--max-ticks", str(spec.max_ticks),
                       "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
         if not spec.record:
             world_args.append("--no-record")
+        if not spec.stop_on_coverage:
+            world_args.append("--no-stop-on-coverage")
         children.append(_spawn("world", world_args, log_dir, env))
+        if not spec.router:
+            _wait_listening(children[0], spec.host, port)
         children.append(_spawn("netem", ["-m", "netem", *common, "--connect", ep, "--robots", str(spec.robots),
                                          "--loss", repr(spec.loss), "--range", repr(spec.range),
                                          "--profile", spec.profile, "--seed", str(spec.seed)], log_dir, env))
@@ -116,6 +125,21 @@ def run(spec: RunSpec) -> dict:
     finally:
         stop_children(children)
     return json.loads((out / "summary.json").read_text())
+
+
+def _wait_listening(world: Child, host: str, port: int, timeout: float = 30.0) -> None:
+    """Wait until world's router accepts connections: a client that starts earlier retries only after ~1 s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if world.proc.poll() is not None:
+            raise RunFailed(f"world (pid {world.proc.pid}) exited with status {world.proc.returncode}: "
+                            f"{world.last_line() or 'no output'} (log: {world.log_path})")
+        try:
+            with socket.create_connection((host, port), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.01)
+    raise RunFailed(f"world's router did not listen on {host}:{port} within {timeout:g} s")
 
 
 def _supervise(children: list[Child], timeout: float) -> None:

@@ -32,10 +32,10 @@ def _base(mode: str) -> zenoh.Config:
     return conf
 
 
-def router_config(listen: str) -> zenoh.Config:
+def router_config(listen: str, extra_listen: list[str] | None = None) -> zenoh.Config:
     """Config for the process that hosts the router (the world), listening on ``listen``."""
     conf = _base("router")
-    conf.insert_json5("listen/endpoints", json.dumps([listen]))
+    conf.insert_json5("listen/endpoints", json.dumps([listen, *(extra_listen or [])]))
     # A router's open() otherwise waits scouting/delay (500 ms) for nothing: we have no scouting.
     conf.insert_json5("scouting/delay", "0")
     return conf

@@ -28,6 +28,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--record", action="store_true", default=True)
     p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live")
+    p.add_argument("--no-stop-on-coverage", dest="stop_on_coverage", action="store_false",
+                   help="run to --max-ticks even after 99%% coverage (for tick-rate benchmarks)")
     p.add_argument("--tick-timeout", type=non_negative, default=30.0)
     args = p.parse_args(argv)
     try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import queue
 import threading
 import time
 from importlib import metadata
@@ -25,6 +26,7 @@ from world.core import World
 from world.maze import Maze, start_cells
 
 ROLE = "world"
+RECORDED_COMM = ("sent", "delivered", "dropped_range", "dropped_loss")
 
 
 def versions() -> dict[str, str]:
@@ -61,6 +63,9 @@ class WorldLoop:
         self.subs = [session.declare_subscriber(keys.intent_all, self._on_intent),
                      session.declare_subscriber(keys.flush, self._on_flush)]
         self.t_start = 0.0
+        self.writer: queue.SimpleQueue = queue.SimpleQueue()
+        self.writer_thread = threading.Thread(target=self._write_loop, name="writer", daemon=True)
+        self.writer_thread.start()
 
     # -- callbacks (Zenoh threads) ------------------------------------------------------------------------
     def _on_intent(self, sample: zenoh.Sample) -> None:
@@ -132,7 +137,7 @@ class WorldLoop:
         comm, intents = self.flushed, self.intents
         self.flushed, self.intents = None, {}
         res = w.step(intents)
-        if w.complete:
+        if w.complete and self.cfg["stop_on_coverage"]:
             self._finish("coverage")
         elif w.t >= self.max_ticks:
             self._finish("max-ticks")
@@ -141,14 +146,23 @@ class WorldLoop:
         self._record(res, comm)
 
     def _record(self, res, comm: dict[str, int]) -> None:
+        """Hand the tick to the writer thread: files and Rerun are written while robots compute the next."""
         w = self.world
-        row = metrics_row(w, res, comm)
-        cells = w.live_cells()
-        self.files.tick(row, cells)
-        if self.recorder is not None:
-            self.recorder.log_tick(w.t, w.positions, w.alive, w.visited, w.coverage, w.overlap,
-                                   {k: comm.get(k, 0) for k in ("msgs_sent", "msgs_delivered",
-                                                                  "msgs_dropped_range", "msgs_dropped_loss")})
+        self.writer.put((metrics_row(w, res, comm), w.live_cells(), w.positions.copy(), w.alive.copy(),
+                         w.visited.copy() if self.recorder is not None else None, w.coverage, w.overlap, comm))
+
+    def _write_loop(self) -> None:
+        while (item := self.writer.get()) is not None:
+            row, cells, positions, alive, visited, coverage, overlap, comm = item
+            self.files.tick(row, cells)
+            if self.recorder is not None:
+                self.recorder.log_tick(row["tick"], positions, alive, visited, coverage, overlap,
+                                       {k: comm.get(f"msgs_{k}", 0) for k in RECORDED_COMM})
+
+    def drain(self) -> None:
+        """Wait until every recorded tick is on disk."""
+        self.writer.put(None)
+        self.writer_thread.join()
 
     def _finish(self, reason: str) -> None:
         if not self.finished.is_set():
@@ -192,7 +206,7 @@ def run(args: argparse.Namespace, maze: Maze) -> int:
         "starts": [list(s) for s in start_cells(maze, args.robots)],
         "loss": args.loss, "range": args.range, "profile": args.profile, "seed": args.seed,
         "max_ticks": args.max_ticks, "clock": "lockstep", "deterministic": True,
-        "record": args.record, "versions": versions(),
+        "record": args.record, "stop_on_coverage": args.stop_on_coverage, "versions": versions(),
     }
     stop = install_sigterm()
     conf = router_config(args.listen) if args.listen else client_config(args.connect)
@@ -230,6 +244,7 @@ def run(args: argparse.Namespace, maze: Maze) -> int:
                 elif time.monotonic() - loop.last_progress > args.tick_timeout:
                     loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
             wall = time.monotonic() - loop.t_start
+            loop.drain()
             with loop.lock:
                 summary = build_summary(loop, cfg, wall)
             netem = fetch_netem_stats(session, keys) if loop.error is None else None

@@ -1,0 +1,86 @@
+"""Shared fixtures: real runs of the multi-process runtime, bounded and cleaned up by pid."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from swarm.launch import RunSpec, run
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_swarm(out: Path, **kw) -> dict:
+    """One real multi-process run into ``out``; returns summary.json."""
+    kw.setdefault("maze", "2013japan")
+    kw.setdefault("strategy", "dfs")
+    kw.setdefault("timeout", 120.0)
+    return run(RunSpec(out=str(out), **kw))
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def children_of(pid: int) -> list[int]:
+    """Direct children of ``pid`` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def cmdline(pid: int) -> list[str]:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    except OSError:
+        return []
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def wait_until(pred, timeout: float, interval: float = 0.02):
+    """Poll ``pred`` until it returns a truthy value or ``timeout`` passes (then return the last value)."""
+    end = time.monotonic() + timeout
+    while True:
+        v = pred()
+        if v or time.monotonic() > end:
+            return v
+        time.sleep(interval)
+
+
+@pytest.fixture
+def launcher():
+    """Start ``python -m swarm.run ...`` as a process; kill it (by pid) if the test leaves it running."""
+    procs: list[subprocess.Popen] = []
+
+    def start(*args: str) -> subprocess.Popen:
+        p = subprocess.Popen([sys.executable, "-m", "swarm.run", *args], cwd=REPO, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=dict(os.environ, HOME=os.environ.get("HOME", "/tmp")))
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGKILL)
+            p.wait(timeout=10)

@@ -1,0 +1,113 @@
+"""The real multi-process runtime over Zenoh: end to end, determinism, isolation, supervision."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from swarm.sim import simulate
+from swarm.zconf import endpoint, free_port
+from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_swarm, wait_until
+from world.maze import load_maze
+from world.artifacts import METRIC_COLUMNS
+
+
+def sim_rows(maze: str, **kw) -> list[dict[str, str]]:
+    """The in-process simulator's metrics rows, formatted as metrics.csv formats them."""
+    res = simulate(load_maze(maze), kw.pop("strategy", "dfs"), **kw)
+    fmt = lambda v: repr(v) if isinstance(v, float) else str(v)  # noqa: E731
+    return [{c: fmt(r[c]) for c in METRIC_COLUMNS} for r in res.rows]
+
+
+def test_four_dfs_robots_cover_a_paper_maze_at_5pct_loss(tmp_path):
+    s = run_swarm(tmp_path, maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=3)
+    assert s["end"] == "coverage" and s["coverage"] >= 0.99
+    assert s["ticks_to_33"] <= s["ticks_to_66"] <= s["ticks_to_99"] == s["ticks"]
+    for name in ("config.json", "metrics.csv", "trajectories.csv", "summary.json", "recording.rrd"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    rows = read_csv(tmp_path / "metrics.csv")
+    assert [int(r["tick"]) for r in rows] == list(range(s["ticks"] + 1))
+    c = s["comm"]
+    assert c["msgs_sent"] == c["msgs_delivered"] + c["msgs_dropped_range"] + c["msgs_dropped_loss"]
+    assert c["msgs_dropped_range"] == 0  # 1500 px connects a whole 16x16 maze
+    # Loss: every (message, receiver) pair is dropped independently with p = 0.05. Binomial bound: 5 sigma.
+    n, p = c["msgs_sent"], 0.05
+    assert abs(c["msgs_dropped_loss"] - n * p) <= 5 * math.sqrt(n * p * (1 - p)) + 1
+    per_link = sum(link["sent"] for link in s["links"])
+    assert per_link == n and len(s["links"]) == 12  # 4 robots, 4 x 3 directed links
+
+
+def test_same_configuration_twice_gives_identical_files(tmp_path):
+    a = run_swarm(tmp_path / "a", maze="2015apec", loss=0.1, seed=7, record=False)
+    b = run_swarm(tmp_path / "b", maze="2015apec", loss=0.1, seed=7, record=False)
+    assert a["ticks"] == b["ticks"]
+    for name in ("metrics.csv", "trajectories.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+def test_distributed_run_equals_in_process_simulation(tmp_path):
+    run_swarm(tmp_path, maze="2011minos", loss=0.08, seed=11, record=False)
+    assert read_csv(tmp_path / "metrics.csv") == sim_rows("2011minos", loss=0.08, seed=11)
+
+
+def test_two_runs_sharing_one_router_never_see_each_other(tmp_path):
+    """Two runs at once through one standalone router: each must equal its own solo simulation."""
+    ep = endpoint("127.0.0.1", free_port())
+    router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep], cwd=REPO,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        assert "listening" in router.stderr.readline()
+        configs = {"a": dict(maze="2013japan", loss=0.05, seed=1), "b": dict(maze="2013japan", loss=0.05, seed=2)}
+        errors = []
+
+        def go(name):
+            try:
+                run_swarm(tmp_path / name, router=ep, record=False, **configs[name])
+            except Exception as e:  # reported below; a thread must not swallow it
+                errors.append(e)
+
+        threads = [threading.Thread(target=go, args=(n,)) for n in configs]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=180)
+        assert not errors
+        for name, cfg in configs.items():
+            assert read_csv(tmp_path / name / "metrics.csv") == sim_rows(**cfg), name
+        # Different seeds: the runs differ, so a crossed message would have shown.
+        assert read_csv(tmp_path / "a" / "metrics.csv") != read_csv(tmp_path / "b" / "metrics.csv")
+    finally:
+        router.send_signal(signal.SIGTERM)
+        router.wait(timeout=10)
+
+
+def _run_pids(launcher_pid: int, expected: int) -> list[int]:
+    kids = wait_until(lambda: c if len(c := children_of(launcher_pid)) >= expected else None, timeout=30)
+    assert kids and len(kids) == expected, f"expected {expected} children, saw {kids}"
+    return kids
+
+
+@pytest.mark.parametrize("victim", ["robot", "world", "netem"])
+def test_a_dying_process_fails_the_run_with_a_clear_message_and_no_orphans(launcher, tmp_path, victim):
+    p = launcher("--maze", "2013japan", "--strategy", "dfs", "--max-ticks", "100000", "--out", str(tmp_path),
+                 "--no-record")
+    pids = _run_pids(p.pid, 6)
+    # Wait until ticks are flowing (metrics rows appear), then kill -9 the victim.
+    assert wait_until(lambda: (tmp_path / "metrics.csv").exists() and
+                      len((tmp_path / "metrics.csv").read_text().splitlines()) > 20, timeout=30)
+    target = next(pid for pid in pids if (victim == "robot" and "swarm.robot" in cmdline(pid))
+                  or (victim != "robot" and victim in cmdline(pid)))
+    os.kill(target, signal.SIGKILL)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 1
+    assert "run failed" in err and len(err.strip().splitlines()) == 1, err
+    assert victim in err, err
+    assert wait_until(lambda: not any(alive(pid) for pid in pids), timeout=10), "orphan processes left"
+    rows = read_csv(tmp_path / "metrics.csv")
+    assert len(rows) > 20  # everything up to the failure is on disk

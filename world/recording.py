@@ -1,0 +1,736 @@
+"""Rerun recording of a mazeswarm run.
+
+The world process creates one :class:`Recorder` per run and calls :meth:`Recorder.log_tick` once per
+lockstep tick. The recording shows, in one 2D view rooted at ``maze``, the maze walls, a coverage
+grid (which robot has visited which cell), robots as coloured labelled points, their recent trails
+and (optionally) radio links; time series live under ``metrics`` and ``comm``.
+
+Coordinates are in cell units: cell ``(x, y)`` (``x`` = column west to east, ``y`` = row north to
+south) occupies ``[x, x + 1] x [y, y + 1]``. Rerun's 2D view has ``y`` pointing down, so north is up.
+
+Entity paths (all logged through an explicitly created :class:`rerun.RecordingStream`, never the
+global one):
+
+* ``maze`` (static): ``AnnotationContext`` for the coverage class ids.
+* ``maze/walls`` (static): ``LineStrips2D``, collinear wall segments merged.
+* ``maze/coverage`` (timeline ``tick``): ``SegmentationImage`` of :func:`coverage_classes`; the
+  image format, opacity and draw order are static, only the pixel buffer is logged per tick.
+* ``maze/robots`` (``tick``): ``Points2D`` positions at cell centres; labels and radii are static,
+  colours are logged when the alive mask changes (dead robots grey).
+* ``maze/trails`` (``tick``): ``LineStrips2D``, one strip per robot through its last ``trail``
+  positions (not logged when ``trail == 0``).
+* ``maze/links`` (``tick``): ``LineStrips2D`` of radio links, see :meth:`Recorder.log_links`.
+* ``metrics/coverage``, ``metrics/overlap`` (``tick``): ``Scalars`` (fractions), styled by static
+  ``SeriesLines``.
+* ``comm/<name>`` (``tick``): ``Scalars`` per communication counter (its static ``SeriesLines``
+  style is logged the first time the name appears).
+
+The default blueprint puts a 2D view of ``maze`` on the left and time-series views of ``metrics``
+and ``comm`` on the right. Read a file back with :mod:`world.rrd`.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import os
+import threading
+from collections.abc import Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import Final
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.encodings import ChannelDatatype
+
+__all__ = [
+    "COMM_COLORS",
+    "DEAD_COLOR",
+    "OVERLAP_COLOR",
+    "Recorder",
+    "coverage_classes",
+    "merged_wall_segments",
+    "robot_color",
+    "robot_palette",
+]
+
+# Wall bits of a cell.
+WALL_N: Final = 1
+WALL_E: Final = 2
+WALL_S: Final = 4
+WALL_W: Final = 8
+
+# Entity paths.
+ENT_MAZE: Final = "maze"
+ENT_WALLS: Final = "maze/walls"
+ENT_COVERAGE: Final = "maze/coverage"
+ENT_ROBOTS: Final = "maze/robots"
+ENT_TRAILS: Final = "maze/trails"
+ENT_LINKS: Final = "maze/links"
+ENT_COVERAGE_SERIES: Final = "metrics/coverage"
+ENT_OVERLAP_SERIES: Final = "metrics/overlap"
+COMM_PREFIX: Final = "comm"
+TIMELINE: Final = "tick"
+
+# A fixed palette of well-separated colours (Kelly / Tableau inspired), readable on Rerun's dark
+# background. Robots beyond its length get golden-angle hues.
+_BASE_PALETTE: Final[tuple[tuple[int, int, int], ...]] = (
+    (31, 119, 255),  # blue
+    (255, 127, 14),  # orange
+    (44, 200, 44),  # green
+    (235, 40, 40),  # red
+    (170, 110, 230),  # purple
+    (0, 210, 210),  # cyan
+    (255, 215, 0),  # yellow
+    (240, 100, 200),  # pink
+    (140, 86, 75),  # brown
+    (188, 220, 34),  # lime
+    (0, 128, 128),  # teal
+    (255, 170, 120),  # peach
+    (100, 100, 255),  # indigo
+    (128, 0, 64),  # maroon
+    (150, 255, 180),  # mint
+    (200, 150, 0),  # ochre
+)
+OVERLAP_COLOR: Final[tuple[int, int, int, int]] = (245, 245, 245, 255)
+UNVISITED_COLOR: Final[tuple[int, int, int, int]] = (0, 0, 0, 0)
+DEAD_COLOR: Final[tuple[int, int, int, int]] = (120, 120, 120, 255)
+WALL_COLOR: Final[tuple[int, int, int, int]] = (200, 205, 215, 255)
+LINK_OK_COLOR: Final[tuple[int, int, int, int]] = (60, 230, 90, 220)
+LINK_DROP_COLOR: Final[tuple[int, int, int, int]] = (240, 50, 50, 220)
+COVERAGE_SERIES_COLOR: Final[tuple[int, int, int]] = (60, 200, 90)
+OVERLAP_SERIES_COLOR: Final[tuple[int, int, int]] = (255, 140, 30)
+COMM_COLORS: Final[Mapping[str, tuple[int, int, int]]] = {
+    "sent": (90, 160, 255),
+    "delivered": (60, 210, 90),
+    "dropped_range": (255, 170, 40),
+    "dropped_loss": (235, 60, 60),
+}
+
+# 2D draw order: higher is drawn on top.
+_DRAW_COVERAGE: Final = 0.0
+_DRAW_WALLS: Final = 10.0
+_DRAW_TRAILS: Final = 20.0
+_DRAW_LINKS: Final = 25.0
+_DRAW_ROBOTS: Final = 30.0
+
+_COVERAGE_OPACITY: Final = 0.55
+_WALL_RADIUS: Final = 0.05
+_TRAIL_RADIUS: Final = 0.06
+_LINK_RADIUS: Final = 0.035
+_ROBOT_RADIUS: Final = 0.3
+_CLOSE_TIMEOUT_S: Final = 3.0
+
+
+def robot_color(k: int) -> tuple[int, int, int]:
+    """Returns the fixed display colour of robot ``k``.
+
+    Args:
+        k: Robot index, ``k >= 0``.
+
+    Returns:
+        An ``(r, g, b)`` triple of 0..255 ints; the first 16 robots get hand-picked distinct
+        colours, later ones golden-angle hues.
+    """
+    if k < 0:
+        raise ValueError(f"robot index must be >= 0, got {k}")
+    if k < len(_BASE_PALETTE):
+        return _BASE_PALETTE[k]
+    j = k - len(_BASE_PALETTE)
+    hue = (0.137 + j * 0.618033988749895) % 1.0
+    sat = (0.55, 0.8, 0.95)[j % 3]
+    val = (0.95, 0.75, 0.88)[(j // 3) % 3]
+    r, g, b = colorsys.hsv_to_rgb(hue, sat, val)
+    return (round(r * 255), round(g * 255), round(b * 255))
+
+
+def robot_palette(n: int) -> np.ndarray:
+    """Returns the colours of robots ``0..n-1``.
+
+    Args:
+        n: Number of robots.
+
+    Returns:
+        ``uint8`` array of shape ``(n, 4)`` (RGBA, opaque).
+    """
+    out = np.full((n, 4), 255, dtype=np.uint8)
+    for k in range(n):
+        out[k, :3] = robot_color(k)
+    return out
+
+
+def coverage_classes(visited: np.ndarray) -> np.ndarray:
+    """Maps per-robot visit masks to coverage class ids.
+
+    Args:
+        visited: Boolean array of shape ``(N, H, W)``; ``visited[k, y, x]`` is true when robot
+            ``k`` has visited cell ``(x, y)``.
+
+    Returns:
+        Array of shape ``(H, W)`` (``uint8``, or ``uint16`` when ``N + 1 > 255``) with ``0`` for
+        unvisited cells, ``1 + k`` for cells visited by robot ``k`` only and ``N + 1`` for cells
+        visited by two or more robots.
+
+    Raises:
+        ValueError: If ``visited`` is not three-dimensional.
+    """
+    v = np.asarray(visited)
+    if v.ndim != 3:
+        raise ValueError(f"visited must have shape (N, H, W), got {v.shape}")
+    n, h, w = v.shape
+    dtype = np.uint8 if n + 1 <= np.iinfo(np.uint8).max else np.uint16
+    if n == 0:
+        return np.zeros((h, w), dtype=dtype)
+    # One float32 matrix product gives, per cell, the visit count and the sum of 1 + k over
+    # visitors (= the owner's class id when the count is 1); exact for n < 2**24 and much faster
+    # than argmax over the robot axis for many robots.
+    flat = v.reshape(n, h * w).astype(bool, copy=False).astype(np.float32)
+    weights = np.ones((2, n), dtype=np.float32)
+    weights[1] = np.arange(1, n + 1, dtype=np.float32)
+    count, owner = weights @ flat
+    out = np.where(count >= 2, np.float32(n + 1), owner)
+    return out.reshape(h, w).astype(dtype)
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Finds runs of ``True`` along the last axis of a 2D mask.
+
+    Args:
+        mask: Boolean array of shape ``(R, L)``.
+
+    Returns:
+        ``(row, start, stop)`` arrays: row ``row[i]`` is true on ``[start[i], stop[i])``.
+    """
+    r, length = mask.shape
+    padded = np.zeros((r, length + 2), dtype=np.int8)
+    padded[:, 1:-1] = mask
+    d = np.diff(padded, axis=1)
+    rows_s, starts = np.nonzero(d == 1)
+    rows_e, stops = np.nonzero(d == -1)
+    # np.nonzero is row-major, so starts and stops pair up in order.
+    assert np.array_equal(rows_s, rows_e)
+    return rows_s, starts, stops
+
+
+def merged_wall_segments(walls: np.ndarray) -> np.ndarray:
+    """Turns a wall bitmask grid into merged straight wall segments in cell units.
+
+    A wall between two cells counts when either side reports it. Collinear adjacent wall pieces
+    are merged into one segment.
+
+    Args:
+        walls: ``uint8`` array of shape ``(H, W)``; bits N=1, E=2, S=4, W=8 per cell.
+
+    Returns:
+        ``float32`` array of shape ``(M, 2, 2)``: segment ``i`` runs from ``out[i, 0]`` to
+        ``out[i, 1]``, points as ``(x, y)``.
+
+    Raises:
+        ValueError: If ``walls`` is not two-dimensional.
+    """
+    w = np.asarray(walls)
+    if w.ndim != 2:
+        raise ValueError(f"walls must have shape (H, W), got {w.shape}")
+    h, wd = w.shape
+    w = w.astype(np.uint8, copy=False)
+    # Horizontal grid lines y = 0..H, pieces [x, x+1].
+    horiz = np.zeros((h + 1, wd), dtype=bool)
+    horiz[:h] |= (w & WALL_N) != 0
+    horiz[1:] |= (w & WALL_S) != 0
+    # Vertical grid lines x = 0..W, pieces [y, y+1]; transpose so runs go along the last axis.
+    vert = np.zeros((h, wd + 1), dtype=bool)
+    vert[:, :wd] |= (w & WALL_W) != 0
+    vert[:, 1:] |= (w & WALL_E) != 0
+    hy, hx0, hx1 = _runs(horiz)
+    vx, vy0, vy1 = _runs(vert.T)
+    segs = np.empty((hy.size + vx.size, 2, 2), dtype=np.float32)
+    nh = hy.size
+    segs[:nh, 0, 0] = hx0
+    segs[:nh, 0, 1] = hy
+    segs[:nh, 1, 0] = hx1
+    segs[:nh, 1, 1] = hy
+    segs[nh:, 0, 0] = vx
+    segs[nh:, 0, 1] = vy0
+    segs[nh:, 1, 0] = vx
+    segs[nh:, 1, 1] = vy1
+    return segs
+
+
+class _ArrowBatch:
+    """A ready-made Arrow array exposed through Rerun's ``ComponentBatchLike`` protocol.
+
+    Logging prebuilt arrays (with the SDK's own descriptors and Arrow types) skips the SDK's
+    generic per-call conversion, which dominates the per-tick cost otherwise.
+    """
+
+    __slots__ = ("_array",)
+
+    def __init__(self, array: pa.Array) -> None:
+        self._array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        """Returns the wrapped array."""
+        return self._array
+
+
+class _FastComponents:
+    """Descriptors and Arrow types of the components logged every tick, taken from the SDK itself."""
+
+    def __init__(self) -> None:
+        probe_strips = np.zeros((1, 2, 2), dtype=np.float32)
+        self.positions = rr.Points2D.descriptor_positions()
+        self.positions_type: pa.DataType = _arrow_type(
+            rr.Points2D.from_fields(positions=probe_strips[0]), self.positions
+        )
+        self.strips = rr.LineStrips2D.descriptor_strips()
+        self.strips_type: pa.DataType = _arrow_type(rr.LineStrips2D.from_fields(strips=probe_strips), self.strips)
+        self.buffer = rr.SegmentationImage.descriptor_buffer()
+        self.buffer_type: pa.DataType = _arrow_type(
+            rr.SegmentationImage.from_fields(buffer=b"\x00"), self.buffer
+        )
+
+    def positions_batch(self, xy: np.ndarray) -> rr.DescribedComponentBatch:
+        """Wraps ``float32`` ``(N, 2)`` points as a ``Points2D:positions`` batch."""
+        values = pa.array(np.ascontiguousarray(xy, dtype=np.float32).reshape(-1))
+        arr = pa.FixedSizeListArray.from_arrays(values, type=self.positions_type)
+        return rr.DescribedComponentBatch(_ArrowBatch(arr), self.positions)
+
+    def strips_batch(self, strips: np.ndarray) -> rr.DescribedComponentBatch:
+        """Wraps ``float32`` ``(M, L, 2)`` equal-length strips as a ``LineStrips2D:strips`` batch."""
+        m, length, _ = strips.shape
+        values = pa.array(np.ascontiguousarray(strips, dtype=np.float32).reshape(-1))
+        points = pa.FixedSizeListArray.from_arrays(values, type=self.strips_type.value_type)
+        offsets = pa.array(np.arange(0, m * length + 1, max(length, 1), dtype=np.int32)[: m + 1])
+        arr = pa.ListArray.from_arrays(offsets, points, type=self.strips_type)
+        return rr.DescribedComponentBatch(_ArrowBatch(arr), self.strips)
+
+    def buffer_batch(self, image: np.ndarray) -> rr.DescribedComponentBatch:
+        """Wraps an image's raw bytes as a ``SegmentationImage:buffer`` batch (one blob)."""
+        raw = pa.array(np.ascontiguousarray(image).reshape(-1).view(np.uint8))
+        arr = pa.ListArray.from_arrays(pa.array([0, len(raw)], type=pa.int32()), raw, type=self.buffer_type)
+        return rr.DescribedComponentBatch(_ArrowBatch(arr), self.buffer)
+
+
+def _arrow_type(archetype: rr.AsComponents, descriptor: rr.ComponentDescriptor) -> pa.DataType:
+    """Returns the Arrow type the SDK uses for ``descriptor`` in ``archetype``."""
+    for batch in archetype.as_component_batches():
+        if batch.component_descriptor() == descriptor:
+            return batch.as_arrow_array().type
+    raise RuntimeError(f"rerun SDK did not produce component {descriptor}")
+
+
+class Recorder:
+    """Writes a mazeswarm run to a Rerun recording (``.rrd`` file and/or a live gRPC server).
+
+    With neither ``path`` nor ``grpc_port`` the recorder is inactive: every call is accepted and
+    does nothing on the Rerun side (a Rerun stream without sinks would buffer without limit).
+
+    Example:
+        >>> with Recorder(walls, 4, path="run.rrd", recording_id="run-1") as rec:  # doctest: +SKIP
+        ...     rec.log_tick(0, positions, alive, visited, coverage=0.1, overlap=0.0)
+
+    Attributes:
+        walls: The maze wall bitmask, shape ``(H, W)``.
+        n_robots: Number of robots.
+        trail: Trail length in positions.
+        path: The ``.rrd`` file path, or ``None``.
+        grpc_uri: URI a viewer can connect to (``rerun+http://IP:PORT/proxy``), or ``None``.
+        stream: The underlying :class:`rerun.RecordingStream`.
+    """
+
+    def __init__(
+        self,
+        walls: np.ndarray,
+        n_robots: int,
+        *,
+        path: str | os.PathLike[str] | None,
+        recording_id: str,
+        application_id: str = "mazeswarm",
+        trail: int = 64,
+        grpc_port: int | None = None,
+        bind_ip: str = "127.0.0.1",
+        maze_name: str = "",
+    ) -> None:
+        """Creates the recording stream, attaches sinks and logs the static scene.
+
+        Args:
+            walls: ``uint8`` wall bitmask of shape ``(H, W)`` (N=1, E=2, S=4, W=8).
+            n_robots: Number of robots ``N``.
+            path: Where to write the ``.rrd`` file (parent folders are created); ``None`` for no file.
+            recording_id: Rerun recording id (always passed explicitly).
+            application_id: Rerun application id.
+            trail: Number of most recent positions kept per robot trail; ``0`` logs no trails
+                (trails dominate the file size with many robots: about 5 MiB per 1000 ticks for
+                64 robots at the default 64).
+            grpc_port: When given, also host a gRPC server sink on ``bind_ip:grpc_port`` so a
+                viewer can connect live (late viewers still get everything, within the server's
+                memory limit).
+            bind_ip: Interface of the gRPC server.
+            maze_name: Optional maze name, used as the recording name.
+
+        Raises:
+            ValueError: On bad shapes or arguments.
+        """
+        w = np.asarray(walls)
+        if w.ndim != 2:
+            raise ValueError(f"walls must have shape (H, W), got {w.shape}")
+        if n_robots < 0:
+            raise ValueError(f"n_robots must be >= 0, got {n_robots}")
+        if trail < 0:
+            raise ValueError(f"trail must be >= 0, got {trail}")
+        self.walls: np.ndarray = w.astype(np.uint8, copy=True)
+        self.height, self.width = (int(s) for s in w.shape)
+        self.n_robots: int = int(n_robots)
+        self.trail: int = int(trail)
+        self.path: Path | None = Path(path) if path is not None else None
+        self.maze_name: str = maze_name
+        self.grpc_uri: str | None = None
+        self._closed = False
+        self._active = path is not None or grpc_port is not None
+
+        n = self.n_robots
+        self._palette = robot_palette(n)
+        self._labels = [f"r{k}" for k in range(n)]
+        # Trail history: ring buffer of cell-centre positions, plus how many are filled.
+        self._hist = np.zeros((n, self.trail, 2), dtype=np.float32)
+        self._hist_len = 0
+        self._hist_pos = 0  # next write slot
+        self._last_alive: np.ndarray | None = None
+        self._comm_styled: set[str] = set()
+        self._coverage_dtype = coverage_classes(np.zeros((n, 1, 1), dtype=bool)).dtype
+        self._fast = _FastComponents()
+
+        self.stream: rr.RecordingStream = rr.RecordingStream(application_id, recording_id=recording_id)
+        if not self._active:
+            return
+
+        sinks: list[rr.FileSink | rr.GrpcServerSink] = []
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            sinks.append(rr.FileSink(self.path))
+        if grpc_port is not None:
+            server = rr.GrpcServerSink(bind_ip=bind_ip, port=int(grpc_port))
+            self.grpc_uri = server.uri
+            sinks.append(server)
+        self.stream.set_sinks(*sinks, default_blueprint=self._blueprint())
+        if maze_name:
+            self.stream.send_recording_name(maze_name)
+        self._log_static()
+
+    # ----------------------------------------------------------------------------------- setup
+
+    def _blueprint(self) -> rrb.Blueprint:
+        """Builds the default viewer layout: maze view left, time series right.
+
+        Returns:
+            The blueprint.
+        """
+        title = f"maze {self.maze_name}".strip() if self.maze_name else "maze"
+        margin = 0.5
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial2DView(
+                    origin=f"/{ENT_MAZE}",
+                    name=title,
+                    visual_bounds=rrb.VisualBounds2D(
+                        x_range=[-margin, self.width + margin], y_range=[-margin, self.height + margin]
+                    ),
+                ),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin="/metrics", name="coverage / overlap"),
+                    rrb.TimeSeriesView(origin=f"/{COMM_PREFIX}", name="radio"),
+                ),
+                column_shares=[3, 2],
+            ),
+            collapse_panels=True,
+        )
+
+    def _log_static(self) -> None:
+        """Logs the static parts of the scene once."""
+        n = self.n_robots
+        rec = self.stream
+        infos = [rr.AnnotationInfo(id=0, label="unvisited", color=UNVISITED_COLOR)]
+        infos += [
+            rr.AnnotationInfo(id=1 + k, label=self._labels[k], color=tuple(int(c) for c in self._palette[k]))
+            for k in range(n)
+        ]
+        infos.append(rr.AnnotationInfo(id=n + 1, label="overlap", color=OVERLAP_COLOR))
+        rec.log(ENT_MAZE, rr.AnnotationContext(infos), static=True)
+
+        segs = merged_wall_segments(self.walls)
+        rec.log(
+            ENT_WALLS,
+            rr.LineStrips2D(segs, radii=_WALL_RADIUS, colors=WALL_COLOR, draw_order=_DRAW_WALLS),
+            static=True,
+        )
+        # The image format never changes: log it once, then only the pixel buffer per tick.
+        coverage_format = rr.components.ImageFormat(
+            width=self.width,
+            height=self.height,
+            channel_datatype=ChannelDatatype.from_np_dtype(self._coverage_dtype),
+        )
+        rec.log(
+            ENT_COVERAGE,
+            rr.SegmentationImage.from_fields(
+                format=coverage_format, opacity=_COVERAGE_OPACITY, draw_order=_DRAW_COVERAGE
+            ),
+            static=True,
+        )
+        if n:
+            rec.log(
+                ENT_ROBOTS,
+                rr.Points2D.from_fields(
+                    labels=self._labels, radii=_ROBOT_RADIUS, show_labels=True, draw_order=_DRAW_ROBOTS
+                ),
+                static=True,
+            )
+        if n and self.trail:
+            trail_colors = self._palette.copy()
+            trail_colors[:, 3] = 170
+            rec.log(
+                ENT_TRAILS,
+                rr.LineStrips2D.from_fields(
+                    radii=_TRAIL_RADIUS, colors=trail_colors, show_labels=False, draw_order=_DRAW_TRAILS
+                ),
+                static=True,
+            )
+        rec.log(
+            ENT_LINKS,
+            rr.LineStrips2D.from_fields(radii=_LINK_RADIUS, draw_order=_DRAW_LINKS),
+            static=True,
+        )
+        rec.log(
+            ENT_COVERAGE_SERIES,
+            rr.SeriesLines(colors=COVERAGE_SERIES_COLOR, names="coverage", widths=2.0),
+            static=True,
+        )
+        rec.log(
+            ENT_OVERLAP_SERIES,
+            rr.SeriesLines(colors=OVERLAP_SERIES_COLOR, names="overlap", widths=2.0),
+            static=True,
+        )
+
+    def _style_comm(self, name: str) -> None:
+        """Logs the static ``SeriesLines`` style of ``comm/<name>`` once.
+
+        Args:
+            name: Counter name.
+        """
+        if name in self._comm_styled:
+            return
+        self._comm_styled.add(name)
+        color = COMM_COLORS.get(name) or robot_color(len(self._comm_styled) + 3)
+        self.stream.log(
+            f"{COMM_PREFIX}/{name}", rr.SeriesLines(colors=color, names=name, widths=1.5), static=True
+        )
+
+    # ------------------------------------------------------------------------------- per tick
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("Recorder is closed")
+
+    def log_tick(
+        self,
+        t: int,
+        positions: np.ndarray,
+        alive: np.ndarray,
+        visited: np.ndarray,
+        coverage: float,
+        overlap: float,
+        comm: Mapping[str, int] | None = None,
+    ) -> None:
+        """Logs the state after tick ``t`` on timeline ``tick``.
+
+        Args:
+            t: Tick number (``sequence`` time).
+            positions: Integer array ``(N, 2)`` of cell coordinates ``(x, y)``.
+            alive: Boolean array ``(N,)``; dead robots are drawn grey.
+            visited: Boolean array ``(N, H, W)``, see :func:`coverage_classes`.
+            coverage: Fraction of cells visited by anyone, 0..1.
+            overlap: Overlap fraction, 0..1.
+            comm: Optional counters, each logged as ``comm/<name>``.
+
+        Raises:
+            RuntimeError: If the recorder is closed.
+            ValueError: On shape mismatches.
+        """
+        self._check_open()
+        n = self.n_robots
+        pos = np.asarray(positions)
+        if pos.shape != (n, 2):
+            raise ValueError(f"positions must have shape ({n}, 2), got {pos.shape}")
+        alive_arr = np.asarray(alive, dtype=bool).reshape(-1)
+        if alive_arr.shape != (n,):
+            raise ValueError(f"alive must have shape ({n},), got {alive_arr.shape}")
+        vis = np.asarray(visited)
+        if vis.shape != (n, self.height, self.width):
+            raise ValueError(f"visited must have shape ({n}, {self.height}, {self.width}), got {vis.shape}")
+
+        centres = pos.astype(np.float32) + np.float32(0.5)
+        self._push_trail(centres)
+        if not self._active:
+            return
+
+        rec = self.stream
+        rec.set_time(TIMELINE, sequence=int(t))
+        fast = self._fast
+        rec.log(ENT_COVERAGE, [fast.buffer_batch(coverage_classes(vis))])
+        if n:
+            robot_batches = [fast.positions_batch(centres)]
+            if self._last_alive is None or not np.array_equal(alive_arr, self._last_alive):
+                colors = self._palette.copy()
+                colors[~alive_arr] = DEAD_COLOR
+                robot_batches += rr.Points2D.from_fields(colors=colors).as_component_batches()
+                self._last_alive = alive_arr.copy()
+            rec.log(ENT_ROBOTS, robot_batches)
+            if self.trail:
+                rec.log(ENT_TRAILS, [fast.strips_batch(self._trail_strips())])
+        rec.log(ENT_COVERAGE_SERIES, rr.Scalars(float(coverage)))
+        rec.log(ENT_OVERLAP_SERIES, rr.Scalars(float(overlap)))
+        if comm:
+            for name, value in comm.items():
+                if name not in self._comm_styled:
+                    self._style_comm(name)
+                rec.log(f"{COMM_PREFIX}/{name}", rr.Scalars(float(value)))
+
+    def _push_trail(self, centres: np.ndarray) -> None:
+        """Appends one position per robot to the trail ring buffer.
+
+        Args:
+            centres: ``float32`` ``(N, 2)`` cell-centre positions.
+        """
+        if self.trail == 0:
+            return
+        self._hist[:, self._hist_pos] = centres
+        self._hist_pos = (self._hist_pos + 1) % self.trail
+        self._hist_len = min(self._hist_len + 1, self.trail)
+
+    def _trail_strips(self) -> np.ndarray:
+        """Returns the trails, oldest position first.
+
+        Returns:
+            ``float32`` array ``(N, L, 2)`` with ``L`` = number of stored positions.
+        """
+        if self._hist_len < self.trail:
+            return self._hist[:, : self._hist_len]
+        p = self._hist_pos
+        if p == 0:
+            return self._hist
+        return np.concatenate((self._hist[:, p:], self._hist[:, :p]), axis=1)
+
+    def trails(self) -> np.ndarray:
+        """Returns a copy of the current trails.
+
+        Returns:
+            ``float32`` array ``(N, L, 2)`` of cell-centre positions, oldest first, ``L <= trail``.
+        """
+        return np.array(self._trail_strips(), copy=True)
+
+    def log_links(self, t: int, segments: np.ndarray, delivered: np.ndarray) -> None:
+        """Logs radio links at tick ``t`` as ``maze/links`` (delivered green, dropped red).
+
+        An empty ``segments`` clears the links shown from ``t`` on.
+
+        Args:
+            t: Tick number.
+            segments: Float array ``(M, 2, 2)`` of cell-centre endpoints ``(x, y)``.
+            delivered: Boolean array ``(M,)``.
+
+        Raises:
+            RuntimeError: If the recorder is closed.
+            ValueError: On shape mismatches.
+        """
+        self._check_open()
+        seg = np.asarray(segments, dtype=np.float32)
+        if seg.size == 0:
+            seg = np.zeros((0, 2, 2), dtype=np.float32)
+        if seg.ndim != 3 or seg.shape[1:] != (2, 2):
+            raise ValueError(f"segments must have shape (M, 2, 2), got {seg.shape}")
+        ok = np.asarray(delivered, dtype=bool).reshape(-1)
+        if ok.shape != (seg.shape[0],):
+            raise ValueError(f"delivered must have shape ({seg.shape[0]},), got {ok.shape}")
+        if not self._active:
+            return
+        colors = np.where(
+            ok[:, None], np.array(LINK_OK_COLOR, np.uint8), np.array(LINK_DROP_COLOR, np.uint8)
+        ).astype(np.uint8)
+        self.stream.set_time(TIMELINE, sequence=int(t))
+        batches = [self._fast.strips_batch(seg)]
+        batches += rr.LineStrips2D.from_fields(colors=colors).as_component_batches()
+        self.stream.log(ENT_LINKS, batches)
+
+    # ---------------------------------------------------------------------------- lifecycle
+
+    @property
+    def enabled(self) -> bool:
+        """Whether anything is sent to Rerun (a file or gRPC sink is attached and not closed)."""
+        return self._active and not self._closed
+
+    def flush(self) -> None:
+        """Blocks until logged data has reached the sinks (bounded wait).
+
+        Raises:
+            RuntimeError: If the recorder is closed.
+        """
+        self._check_open()
+        if self._active:
+            self.stream.flush(timeout_sec=_CLOSE_TIMEOUT_S)
+
+    def close(self) -> None:
+        """Flushes and disconnects the sinks so the ``.rrd`` has its footer. Idempotent.
+
+        The file sink is finalized before the gRPC server is shut down, and the shutdown runs in
+        a helper thread that is waited on for a few seconds at most, so a gone viewer cannot make
+        this block for long.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        if not self._active:
+            return
+        rec = self.stream
+        try:
+            rec.flush(timeout_sec=_CLOSE_TIMEOUT_S)
+        except Exception:  # noqa: BLE001 - a dead viewer makes flush raise; the file still gets all
+            pass
+        try:
+            # Writes the footer of file-like sinks now, leaving streaming sinks up
+            # (what RecordingStream.__exit__ does).
+            import rerun_bindings
+
+            rerun_bindings.finalize_deferred_sinks(recording=rec.to_native())
+        except Exception:  # noqa: BLE001 - fall back to disconnect() below
+            pass
+        done = threading.Event()
+
+        def _disconnect() -> None:
+            try:
+                rec.disconnect()
+            finally:
+                done.set()
+
+        worker = threading.Thread(target=_disconnect, name="rerun-disconnect", daemon=True)
+        worker.start()
+        done.wait(_CLOSE_TIMEOUT_S)
+
+    def __enter__(self) -> Recorder:
+        """Returns the recorder itself."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Closes the recorder."""
+        self.close()
+
+    def __repr__(self) -> str:
+        return (
+            f"Recorder({self.width}x{self.height}, n_robots={self.n_robots}, path={self.path!s}, "
+            f"grpc_uri={self.grpc_uri}, closed={self._closed})"
+        )
