@@ -65,39 +65,33 @@ PROFILES = {
 }
 
 
-@dataclass
-class LinkStats:
-    sent: int = 0
-    delivered: int = 0
-    dropped_range: int = 0
-    dropped_loss: int = 0
-    bytes_sent: int = 0
-    bytes_delivered: int = 0
-    bytes_dropped_range: int = 0
-    bytes_dropped_loss: int = 0
-
-
 class Radio:
-    """Delivery decisions for one episode. Deterministic given the profile and the rng."""
+    """Delivery decisions for one episode. Deterministic given the profile and the rng.
+
+    Per tick the work is vectorised over (message, receiver) pairs: 64 robots broadcasting every tick make
+    4,032 pairs a tick, too many for a Python loop on the tick's critical path.
+    """
 
     def __init__(self, n_robots: int, profile: RadioProfile, rng: np.random.Generator) -> None:
         self.n = n_robots
         self.profile = profile
         self.rng = rng
-        self._busy_until = np.zeros(n_robots)  # seconds: when each sender's FIFO drains
-        self._pending: dict[int, list[tuple[int, int, int, int, bytes]]] = defaultdict(list)
-        self.links: dict[tuple[int, int], LinkStats] = defaultdict(LinkStats)
+        self._busy_until = [0.0] * n_robots  # seconds: when each sender's FIFO drains
+        # due tick -> [(receivers, source, payload)], appended in (sent tick, source, seq) order
+        self._pending: dict[int, list[tuple[np.ndarray, int, bytes]]] = defaultdict(list)
+        # per-link counters, [src, dst]
+        self._links = {c: np.zeros((n_robots, n_robots), dtype=np.int64) for c in COUNTERS}
+        self._link_bytes = {c: np.zeros((n_robots, n_robots), dtype=np.int64) for c in COUNTERS}
         self.totals = {f"msgs_{c}": 0 for c in COUNTERS} | {f"bytes_{c}": 0 for c in COUNTERS}
         self.totals |= {"msgs_tx": 0, "bytes_tx": 0}
 
-    def _due_tick(self, t: int, src: int, size: int) -> int:
+    def _due_tick(self, t: int, src: int, size: int, jitter_s: float) -> int:
         p = self.profile
         now = t * p.tick_s
         start = max(now, self._busy_until[src])
         done = start + size * 8.0 / p.bandwidth_bps
         self._busy_until[src] = done
-        jitter = self.rng.uniform(-p.jitter_us, p.jitter_us) * 1e-6 if p.jitter_us else 0.0
-        latency = done - now + max(0.0, p.delay_us * 1e-6 + jitter)
+        latency = done - now + max(0.0, p.delay_us * 1e-6 + jitter_s)
         return t + max(1, math.ceil(latency / p.tick_s - 1e-9))
 
     def submit(self, t: int, cells: dict[int, tuple[int, int]], batches: dict[int, list[tuple[int, bytes]]]
@@ -112,43 +106,46 @@ class Radio:
         Returns:
             This tick's totals (the same keys as :attr:`totals`).
         """
+        n, p = self.n, self.profile
+        msgs = [(src, dst, payload) for src in sorted(batches) if src in cells for dst, payload in batches[src]]
         tick = dict.fromkeys(self.totals, 0)
-        live = sorted(cells)
-        px = {k: cell_to_px(*cells[k]) for k in live}
-        r2 = self.profile.range_px ** 2
-        loss = self.profile.loss
-        for src in sorted(batches):
-            if src not in cells:
-                continue
-            for seq, (dst, payload) in enumerate(batches[src]):
-                size = len(payload)
-                tick["msgs_tx"] += 1
-                tick["bytes_tx"] += size
-                due = self._due_tick(t, src, size)
-                # One draw per potential receiver of the whole team, in id order, whatever the range or who is
-                # alive: the loss stream then does not shift when range or liveness change.
-                draws = self.rng.random(self.n)
-                receivers = [k for k in live if k != src] if dst == BROADCAST else (
-                    [dst] if dst in cells and dst != src else [])
-                sx, sy = px[src]
-                for k in receivers:
-                    kx, ky = px[k]
-                    if (kx - sx) ** 2 + (ky - sy) ** 2 > r2:
-                        outcome = "dropped_range"
-                    elif draws[k] < loss:
-                        outcome = "dropped_loss"
-                    else:
-                        outcome = "delivered"
-                        self._pending[due].append((t, src, seq, k, payload))
-                    link = self.links[(src, k)]
-                    link.sent += 1
-                    link.bytes_sent += size
-                    setattr(link, outcome, getattr(link, outcome) + 1)
-                    setattr(link, f"bytes_{outcome}", getattr(link, f"bytes_{outcome}") + size)
-                    tick["msgs_sent"] += 1
-                    tick["bytes_sent"] += size
-                    tick[f"msgs_{outcome}"] += 1
-                    tick[f"bytes_{outcome}"] += size
+        m = len(msgs)
+        if m == 0:
+            return tick
+        src = np.fromiter((s for s, _, _ in msgs), dtype=np.int64, count=m)
+        dst = np.fromiter((d for _, d, _ in msgs), dtype=np.int64, count=m)
+        size = np.fromiter((len(b) for _, _, b in msgs), dtype=np.int64, count=m)
+        jitter = self.rng.uniform(-p.jitter_us, p.jitter_us, m) * 1e-6 if p.jitter_us else np.zeros(m)
+        # One draw per potential receiver of the whole team, whatever the range or who is alive: the loss
+        # stream then does not shift when range or liveness change.
+        draws = self.rng.random((m, n))
+        live = np.zeros(n, dtype=bool)
+        xy = np.zeros((n, 2))
+        for k, (x, y) in cells.items():
+            live[k] = True
+            xy[k] = cell_to_px(x, y)
+        ids = np.arange(n)
+        receivers = np.where((dst == BROADCAST)[:, None], live[None, :], ids[None, :] == dst[:, None])
+        receivers &= live[None, :] & (ids[None, :] != src[:, None])
+        d2 = ((xy[src][:, None, :] - xy[None, :, :]) ** 2).sum(axis=2)
+        in_range = d2 <= p.range_px ** 2
+        lost = draws < p.loss
+        outcome = {"sent": receivers, "dropped_range": receivers & ~in_range,
+                   "dropped_loss": receivers & in_range & lost}
+        outcome["delivered"] = receivers & in_range & ~lost
+        for c, mask in outcome.items():
+            counts = mask.astype(np.int64)
+            np.add.at(self._links[c], src, counts)
+            np.add.at(self._link_bytes[c], src, counts * size[:, None])
+            tick[f"msgs_{c}"] = int(counts.sum())
+            tick[f"bytes_{c}"] = int((counts.sum(axis=1) * size).sum())
+        tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
+        delivered = outcome["delivered"]
+        for i, (s, _, payload) in enumerate(msgs):
+            due = self._due_tick(t, s, int(size[i]), float(jitter[i]))
+            ks = np.flatnonzero(delivered[i])
+            if len(ks):
+                self._pending[due].append((ks, s, payload))
         for key, v in tick.items():
             self.totals[key] += v
         return tick
@@ -156,11 +153,19 @@ class Radio:
     def deliveries(self, t: int, live: set[int] | None = None) -> dict[int, list[tuple[int, bytes]]]:
         """Pop the messages due at tick t: receiver -> [(source, payload)] ordered by (sent tick, source, seq)."""
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
-        for sent_t, src, seq, k, payload in sorted(self._pending.pop(t, []), key=lambda m: m[:4]):
-            if live is None or k in live:
-                out[k].append((src, payload))
+        for ks, src, payload in self._pending.pop(t, []):
+            item = (src, payload)
+            for k in ks.tolist():
+                if live is None or k in live:
+                    out[k].append(item)
         return out
 
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything."""
-        return [{"src": s, "dst": d, **asdict(st)} for (s, d), st in sorted(self.links.items())]
+        rows = []
+        for s, d in zip(*np.nonzero(self._links["sent"])):
+            row = {"src": int(s), "dst": int(d)}
+            row |= {c: int(self._links[c][s, d]) for c in COUNTERS}
+            row |= {f"bytes_{c}": int(self._link_bytes[c][s, d]) for c in COUNTERS}
+            rows.append(row)
+        return rows

@@ -3,7 +3,8 @@
 A thin Zenoh shell around :class:`netem.core.Radio`. For tick t it needs world's ``pos`` (who is live and
 where) and the ``out/K`` batch of every live robot; then it decides every delivery, publishes ``inbox/K`` for
 tick t + 1 to every live robot (possibly empty) and tells world ``flush`` t. Publishing the next inboxes before
-the flush takes netem off the tick's critical path. netem never reads or alters a payload.
+the flush takes netem off the tick's critical path. netem never reads or alters a payload, and passes each
+robot's intent (which rides in its ``out/K`` message) to world untouched, inside the flush.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from netem.core import PROFILES, Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
 from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
-from swarm.zconf import client_config
 
 ROLE = "netem"
 
@@ -30,6 +30,8 @@ class NetemLoop:
         self.t = 0  # the tick whose batches we are collecting
         self.cells: dict[int, tuple[int, int]] | None = None
         self.batches: dict[int, list[tuple[int, bytes]]] = {}
+        self.intents: dict[int, int] = {}
+        self.gone: set[int] = set()
         self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
         self.finished = threading.Event()
         self.pub_inbox = [publisher(session, keys.inbox(k)) for k in range(n)]
@@ -50,17 +52,25 @@ class NetemLoop:
             if t != self.t or self.cells is not None or any(k >= self.n for k in cells):
                 self.dropped["stale"] += 1
                 return
-            self.cells = cells
+            self.cells = {k: c for k, c in cells.items() if k not in self.gone}
             if t == 0:  # nothing can be due at tick 0, but every robot waits for its inbox
                 empty = P.encode_inbox(0, [])
                 for k in cells:
                     self.pub_inbox[k].put(empty)
             self._maybe_flush()
 
+    def robot_left(self, k: int) -> None:
+        """A robot's liveliness token vanished: stop waiting for its batches (world drops it too)."""
+        with self.lock:
+            self.gone.add(k)
+            if self.cells is not None and k in self.cells:
+                del self.cells[k]
+                self._maybe_flush()
+
     def _on_batch(self, sample: zenoh.Sample) -> None:
         k = P.key_index(str(sample.key_expr))
         try:
-            t, r, msgs = P.decode_batch(sample.payload.to_bytes())
+            t, r, msgs, move = P.decode_batch(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
@@ -72,6 +82,7 @@ class NetemLoop:
                 self.dropped["stale"] += 1
             else:
                 self.batches[k] = msgs
+                self.intents[k] = move
                 self._maybe_flush()
 
     def _maybe_flush(self) -> None:
@@ -83,8 +94,9 @@ class NetemLoop:
         due = self.radio.deliveries(t + 1, set(cells))
         for k in cells:
             self.pub_inbox[k].put(P.encode_inbox(t + 1, due.get(k, [])))
-        self.t, self.cells, self.batches = t + 1, None, {}
-        self.pub_flush.put(P.encode_flush(t, stats))
+        intents = {k: self.intents[k] for k in cells}
+        self.t, self.cells, self.batches, self.intents = t + 1, None, {}, {}
+        self.pub_flush.put(P.encode_flush(t, stats, intents))
 
     def _on_stats(self, query: zenoh.Query) -> None:
         with self.lock:
@@ -94,17 +106,23 @@ class NetemLoop:
         query.reply(self.keys.netem_stats, P.pack(body))
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
     keys = P.Keys(args.run_id)
     base = PROFILES[args.profile]
     profile = RadioProfile(**{**base.to_dict(), "loss": args.loss, "range_px": args.range})
     radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM))
     stop = install_sigterm()
-    with zenoh.open(client_config(args.connect)) as session:
+    with zenoh.open(conf) as session:
         loop = NetemLoop(session, keys, args.robots, radio)
         world_gone = threading.Event()
-        presence = Presence(session, keys, lambda role, k, alive: world_gone.set()
-                            if role == "world" and not alive else None)
+
+        def on_presence(role: str, k: int | None, alive: bool) -> None:
+            if role == "world" and not alive:
+                world_gone.set()
+            elif role == "robot" and k is not None and not alive:
+                loop.robot_left(k)
+
+        presence = Presence(session, keys, on_presence)
         deadline = time.monotonic() + args.join_timeout
         wait_matching(loop.pub_inbox + [loop.pub_flush], deadline, "netem")
         token = session.liveliness().declare_token(keys.alive(ROLE))
@@ -118,5 +136,5 @@ def run(args: argparse.Namespace) -> int:
         while ("world", None) in presence.present and time.monotonic() < end and not stop.is_set():
             time.sleep(0.02)
         token.undeclare()
-        log(ROLE, f"done; {radio.totals['msgs_delivered']} of {radio.totals['msgs_sent']} deliveries made")
+        log(ROLE, f"done; {radio.totals['msgs_delivered']} of {radio.totals['msgs_sent']} deliveries made, cpu {time.process_time():.2f} s")
     return 0

@@ -58,6 +58,24 @@ def int_range(lo: int, hi: int):
 
 
 def add_run_identity(p: argparse.ArgumentParser) -> None:
-    """Flags every process of a run shares: its namespace and how to reach the router."""
+    """Flags every process of a run shares: its namespace and how it reaches the others over Zenoh."""
     p.add_argument("--run-id", required=True, help="namespace of the run: every key lives under mazeswarm/RUN_ID/")
+    p.add_argument("--mode", choices=("peer", "client"), default="peer",
+                   help="peer: direct links (--listen/--connect); client: of the router given by --connect")
+    p.add_argument("--listen", action="append", default=[], help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--connect", action="append", default=[], help="endpoint to connect to (repeatable)")
     p.add_argument("--join-timeout", type=non_negative, default=60.0, help="seconds to wait for the others")
+
+
+def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace):
+    """The Zenoh config the flags ask for, or a one-line usage error."""
+    from swarm.zconf import session_config
+
+    if args.mode == "client" and len(args.connect) != 1:
+        p.error("--mode client needs exactly one --connect ROUTER_ENDPOINT")
+    if args.mode == "peer" and not (args.listen or args.connect):
+        p.error("give --listen and/or --connect endpoints")
+    try:
+        return session_config(args.mode, args.listen, args.connect)
+    except Exception as e:  # zenoh rejects malformed endpoints here
+        p.error(f"bad Zenoh endpoint: {e}")

@@ -96,15 +96,19 @@ def run(spec: RunSpec) -> dict:
     log_dir.mkdir(parents=True, exist_ok=True)
     for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd"):
         (out / stale).unlink(missing_ok=True)
-    port = free_port(spec.host)
-    ep = spec.router or endpoint(spec.host, port)
+    world_port, netem_port = free_port(spec.host), free_port(spec.host)
+    world_ep, netem_ep = endpoint(spec.host, world_port), endpoint(spec.host, netem_port)
+    if spec.router:  # every process a client of one router
+        where = {r: ["--mode", "client", "--connect", spec.router] for r in ("world", "netem", "robot")}
+    else:  # direct links: world <- netem, robots -> world and netem
+        where = {"world": ["--listen", world_ep], "netem": ["--listen", netem_ep, "--connect", world_ep],
+                 "robot": ["--connect", world_ep, "--connect", netem_ep]}
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.pop("RERUN_RECORDING_ID", None)
     common = ["--run-id", spec.run_id]
     children: list[Child] = []
     try:
-        where = ["--connect", ep] if spec.router else ["--listen", ep]
-        world_args = ["-m", "world", *common, *where, "--maze", spec.maze, "--robots", str(spec.robots),
+        world_args = ["-m", "world", *common, *where["world"], "--maze", spec.maze, "--robots", str(spec.robots),
                       "--strategy", spec.strategy, "--loss", repr(spec.loss), "--range", repr(spec.range),
                       "--profile", spec.profile, "--seed", str(spec.seed), "--max-ticks", str(spec.max_ticks),
                       "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
@@ -114,12 +118,14 @@ def run(spec: RunSpec) -> dict:
             world_args.append("--no-stop-on-coverage")
         children.append(_spawn("world", world_args, log_dir, env))
         if not spec.router:
-            _wait_listening(children[0], spec.host, port)
-        children.append(_spawn("netem", ["-m", "netem", *common, "--connect", ep, "--robots", str(spec.robots),
+            _wait_listening(children[0], spec.host, world_port)
+        children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--robots", str(spec.robots),
                                          "--loss", repr(spec.loss), "--range", repr(spec.range),
                                          "--profile", spec.profile, "--seed", str(spec.seed)], log_dir, env))
+        if not spec.router:
+            _wait_listening(children[1], spec.host, netem_port)
         for k in range(spec.robots):
-            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), "--connect", ep,
+            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
                                                   "--strategy", spec.strategy, "--seed", str(spec.seed)], log_dir, env))
         _supervise(children, spec.timeout)
     finally:
@@ -128,7 +134,7 @@ def run(spec: RunSpec) -> dict:
 
 
 def _wait_listening(world: Child, host: str, port: int, timeout: float = 30.0) -> None:
-    """Wait until world's router accepts connections: a client that starts earlier retries only after ~1 s."""
+    """Wait until a process accepts connections: one that connects earlier retries only after ~1 s."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if world.proc.poll() is not None:
@@ -139,7 +145,7 @@ def _wait_listening(world: Child, host: str, port: int, timeout: float = 30.0) -
                 return
         except OSError:
             time.sleep(0.01)
-    raise RunFailed(f"world's router did not listen on {host}:{port} within {timeout:g} s")
+    raise RunFailed(f"{world.name} did not listen on {host}:{port} within {timeout:g} s")
 
 
 def _supervise(children: list[Child], timeout: float) -> None:

@@ -11,14 +11,18 @@ key                    publisher        subscriber         payload
 =====================  ===============  =================  ==============================================
 ``obs/K``              world            robot K            observation for tick t (position, cell walls)
 ``pos``                world            netem              live robots and their cells at tick t
-``out/K``              robot K          netem              robot K's outgoing radio batch for tick t
-``intent/K``           robot K          world              robot K's move for tick t
+``out/K``              robot K          netem              robot K's radio batch and its intent for tick t
 ``inbox/K``            netem            robot K            radio messages delivered to K at tick t
-``flush``              netem            world              netem has decided every delivery of tick t
+``flush``              netem            world              netem decided every delivery of tick t; it
+                                                           carries each robot's intent, as received
 ``done``               world            everyone           the episode is over (reason, last tick)
 ``netem/stats``        netem queryable  world              final per-link radio statistics
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
 =====================  ===============  =================  ==============================================
+
+The intent rides in the robot's one ``out/K`` message and reaches world inside netem's ``flush`` (DESIGN has two
+messages; one is measurably faster: every message costs each process a wake-up, see README "Deviations").
+netem copies the intents verbatim; it never decides or alters them.
 """
 
 from __future__ import annotations
@@ -58,19 +62,12 @@ class Keys:
     def out(self, k: int) -> str:
         return f"{self.prefix}/out/{k}"
 
-    def intent(self, k: int) -> str:
-        return f"{self.prefix}/intent/{k}"
-
     def inbox(self, k: int) -> str:
         return f"{self.prefix}/inbox/{k}"
 
     @property
     def out_all(self) -> str:
         return f"{self.prefix}/out/*"
-
-    @property
-    def intent_all(self) -> str:
-        return f"{self.prefix}/intent/*"
 
     @property
     def pos(self) -> str:
@@ -173,25 +170,16 @@ def decode_obs(data: bytes) -> Observation:
                        n_robots=_int(m, "n", "obs", 1, 1 << 16))
 
 
-def encode_intent(t: int, robot: int, move: int) -> bytes:
-    return pack({"v": VERSION, "t": t, "r": robot, "m": move})
+def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]], move: int) -> bytes:
+    """A robot's tick: its radio batch (``msgs``: (destination or BROADCAST, payload)) and its intent ``move``."""
+    return pack({"v": VERSION, "t": t, "r": robot, "m": [[d, p] for d, p in msgs], "i": move})
 
 
-def decode_intent(data: bytes) -> tuple[int, int, int]:
-    """-> (t, robot, move)."""
-    m = unpack_map(data, "intent")
-    return _int(m, "t", "intent"), _int(m, "r", "intent", 0, 1 << 16), _int(m, "m", "intent", 0, 5)
-
-
-def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]]) -> bytes:
-    """A robot's outgoing radio batch: ``msgs`` is a list of (destination or BROADCAST, payload)."""
-    return pack({"v": VERSION, "t": t, "r": robot, "m": [[d, p] for d, p in msgs]})
-
-
-def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]]]:
-    """-> (t, robot, [(dst, payload)]); raises ProtocolError on any malformed entry."""
+def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]], int]:
+    """-> (t, robot, [(dst, payload)], move); raises ProtocolError on any malformed entry."""
     m = unpack_map(data, "batch")
     t, r = _int(m, "t", "batch"), _int(m, "r", "batch", 0, 1 << 16)
+    move = _int(m, "i", "batch", 0, 5)
     raw = m.get("m")
     if not isinstance(raw, list) or len(raw) > MAX_BATCH:
         raise ProtocolError("batch: bad message list")
@@ -201,7 +189,7 @@ def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]]]:
                 or not isinstance(item[1], bytes) or len(item[1]) > MAX_RADIO_PAYLOAD or item[0] < BROADCAST):
             raise ProtocolError("batch: bad message entry")
         msgs.append((item[0], item[1]))
-    return t, r, msgs
+    return t, r, msgs, move
 
 
 def encode_inbox(t: int, msgs: list[tuple[int, bytes]]) -> bytes:
@@ -242,17 +230,23 @@ def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]]]:
     return t, cells
 
 
-def encode_flush(t: int, stats: dict[str, int]) -> bytes:
-    return pack({"v": VERSION, "t": t, "s": stats})
+def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int]) -> bytes:
+    """netem's end of tick t: the radio totals of the tick and every live robot's intent as it arrived."""
+    return pack({"v": VERSION, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())]})
 
 
-def decode_flush(data: bytes) -> tuple[int, dict[str, int]]:
+def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int]]:
     m = unpack_map(data, "flush")
     t = _int(m, "t", "flush")
     s = m.get("s")
     if not isinstance(s, dict) or not all(isinstance(k, str) and type(v) is int for k, v in s.items()):
         raise ProtocolError("flush: bad stats")
-    return t, s
+    raw = m.get("i")
+    if not isinstance(raw, list) or not all(
+            isinstance(e, list) and len(e) == 2 and type(e[0]) is int and type(e[1]) is int and 0 <= e[1] < 5
+            and 0 <= e[0] < 1 << 16 for e in raw):
+        raise ProtocolError("flush: bad intents")
+    return t, s, {k: move for k, move in raw}
 
 
 def encode_done(t: int, reason: str) -> bytes:

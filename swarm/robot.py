@@ -1,7 +1,7 @@
 """``python -m swarm.robot --id K``: one robot, its own OS process.
 
 Each tick it waits for world's observation and netem's inbox for that tick, runs the agent loop (sense, merge,
-decide) and publishes its radio batch (to netem) and its intent (to world). It knows nothing else: no maze file,
+decide) and publishes one message to netem: its radio batch and its intent (netem hands the intent to world). It knows nothing else: no maze file,
 no other robot's state except what arrives through netem.
 """
 
@@ -16,10 +16,9 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.agent import Agent
-from swarm.cli import Parser, add_run_identity, int_range, non_negative
+from swarm.cli import Parser, add_run_identity, int_range, non_negative, zenoh_config
 from swarm.runtime import Fatal, Presence, die_with_parent, install_sigterm, log, publisher, wait_matching
 from swarm.strategies import resolve
-from swarm.zconf import client_config
 
 
 class RobotLoop:
@@ -35,7 +34,6 @@ class RobotLoop:
         self.error: str | None = None
         self.last_progress = time.monotonic()
         self.pub_out = publisher(session, keys.out(robot_id))
-        self.pub_intent = publisher(session, keys.intent(robot_id))
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
                      session.declare_subscriber(keys.inbox(robot_id), self._on_inbox),
                      session.declare_subscriber(keys.done, lambda s: self.finished.set())]
@@ -80,20 +78,19 @@ class RobotLoop:
             self.error = f"strategy failed at tick {obs.t}: {type(e).__name__}: {e}"
             self.finished.set()
             return
-        self.pub_out.put(P.encode_batch(obs.t, self.id, out))
-        self.pub_intent.put(P.encode_intent(obs.t, self.id, move))
+        self.pub_out.put(P.encode_batch(obs.t, self.id, out, move))
         self.t, self.obs, self.inbox = obs.t + 1, None, None
         self.last_progress = time.monotonic()
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
     keys = P.Keys(args.run_id)
     stop = install_sigterm()
-    with zenoh.open(client_config(args.connect)) as session:
+    with zenoh.open(conf) as session:
         loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
         world_gone = threading.Event()
         Presence(session, keys, lambda role, k, alive: world_gone.set() if role == "world" and not alive else None)
-        wait_matching([loop.pub_out, loop.pub_intent], time.monotonic() + args.join_timeout, f"robot {args.id}")
+        wait_matching([loop.pub_out], time.monotonic() + args.join_timeout, f"robot {args.id}")
         token = session.liveliness().declare_token(keys.alive("robot", args.id))
         while not loop.finished.wait(0.05):
             if stop.is_set():
@@ -105,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
         if loop.error:
             raise Fatal(loop.error)
         token.undeclare()
+    log(f"robot {args.id}", f"done at tick {loop.t}, cpu {time.process_time():.2f} s")
     return 0
 
 
@@ -112,18 +110,18 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.robot", description="One robot of a mazeswarm run.")
     add_run_identity(p)
     p.add_argument("--id", type=int_range(0, 4095), required=True)
-    p.add_argument("--connect", required=True, help="the run's router endpoint, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--strategy", default="dfs")
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
     p.add_argument("--timeout", type=non_negative, default=60.0, help="seconds without a tick before giving up")
     args = p.parse_args(argv)
+    conf = zenoh_config(p, args)
     try:
         args.strategy = resolve(args.strategy)
     except KeyError as e:
         p.error(e.args[0])
     die_with_parent()
     try:
-        return run(args)
+        return run(args, conf)
     except Fatal as e:
         log(f"robot {args.id}", f"error: {e}")
         return 1

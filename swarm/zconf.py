@@ -1,9 +1,15 @@
 """Zenoh session configuration: the one place that knows how processes find each other.
 
-Topology (see README "How processes find each other"): the world process hosts a Zenoh *router* that listens
-on one explicit TCP endpoint; netem and every robot open *client* sessions that connect to it. Multicast
-scouting is off everywhere, so nothing needs to be installed or started by hand and two runs on one machine
-(different ports, different run namespaces) never discover each other.
+Topologies (README "How processes find each other"):
+
+* **direct** (the local default): every process is a Zenoh *peer*; world listens on one endpoint, netem listens
+  on another and connects to world, each robot connects to world and to netem. Every message takes exactly one
+  link (no relay hop) and robots share no link with each other.
+* **router**: every process is a *client* of one Zenoh router (``python -m swarm.router``), for containers,
+  several hosts, or several runs sharing one router.
+
+Multicast scouting and gossip are off everywhere, so nothing needs to be installed or started by hand and two
+runs on one machine (different ports, different run namespaces) never discover each other.
 """
 
 from __future__ import annotations
@@ -50,6 +56,35 @@ def client_config(connect: str, timeout_ms: int = 20_000) -> zenoh.Config:
     conf.insert_json5("connect/endpoints", json.dumps([connect]))
     conf.insert_json5("connect/timeout_ms", str(int(timeout_ms)))
     return conf
+
+
+def peer_config(listen: list[str] | None = None, connect: list[str] | None = None,
+                timeout_ms: int = 20_000) -> zenoh.Config:
+    """Config for a peer that listens on ``listen`` and connects straight to ``connect``.
+
+    Gossip is off on purpose: every process connects directly to the processes it talks to (a robot to world
+    and netem), so no message takes a relay hop and robots share no link with each other.
+    """
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    conf.insert_json5("listen/endpoints", json.dumps(listen or []))
+    conf.insert_json5("connect/endpoints", json.dumps(connect or []))
+    if connect:
+        conf.insert_json5("connect/timeout_ms", str(int(timeout_ms)))
+    return conf
+
+
+def session_config(mode: str, listen: list[str] | None, connect: list[str] | None) -> zenoh.Config:
+    """The config for one process: ``peer`` (direct links, the local default) or ``client`` (of a router)."""
+    if mode == "client":
+        if not connect or len(connect) != 1:
+            raise ValueError("client mode needs exactly one --connect router endpoint")
+        return client_config(connect[0])
+    if mode == "router":
+        return router_config(listen[0], extra_listen=listen[1:]) if listen else router_config("tcp/127.0.0.1:0")
+    return peer_config(listen=listen, connect=connect)
 
 
 def endpoint(host: str, port: int) -> str:

@@ -15,6 +15,7 @@ from swarm.sim import simulate
 from swarm.zconf import endpoint, free_port
 from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_swarm, wait_until
 from world.maze import load_maze
+from world.rrd import entity_paths, read_points, read_scalar_series, read_segmentation
 from world.artifacts import METRIC_COLUMNS
 
 
@@ -25,8 +26,14 @@ def sim_rows(maze: str, **kw) -> list[dict[str, str]]:
     return [{c: fmt(r[c]) for c in METRIC_COLUMNS} for r in res.rows]
 
 
-def test_four_dfs_robots_cover_a_paper_maze_at_5pct_loss(tmp_path):
-    s = run_swarm(tmp_path, maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=3)
+@pytest.fixture(scope="module")
+def e2e(tmp_path_factory):
+    out = tmp_path_factory.mktemp("e2e")
+    return out, run_swarm(out, maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=3)
+
+
+def test_four_dfs_robots_cover_a_paper_maze_at_5pct_loss(e2e):
+    tmp_path, s = e2e
     assert s["end"] == "coverage" and s["coverage"] >= 0.99
     assert s["ticks_to_33"] <= s["ticks_to_66"] <= s["ticks_to_99"] == s["ticks"]
     for name in ("config.json", "metrics.csv", "trajectories.csv", "summary.json", "recording.rrd"):
@@ -41,6 +48,33 @@ def test_four_dfs_robots_cover_a_paper_maze_at_5pct_loss(tmp_path):
     assert abs(c["msgs_dropped_loss"] - n * p) <= 5 * math.sqrt(n * p * (1 - p)) + 1
     per_link = sum(link["sent"] for link in s["links"])
     assert per_link == n and len(s["links"]) == 12  # 4 robots, 4 x 3 directed links
+
+
+def test_recording_holds_every_tick_of_the_run(e2e):
+    """Read recording.rrd back: per tick, robot points and coverage equal trajectories.csv and metrics.csv."""
+    out, s = e2e
+    rrd = out / "recording.rrd"
+    metrics = read_csv(out / "metrics.csv")
+    coverage = read_scalar_series(rrd, "metrics/coverage")
+    overlap = read_scalar_series(rrd, "metrics/overlap")
+    assert sorted(coverage) == list(range(s["ticks"] + 1))
+    for row in metrics:
+        t = int(row["tick"])
+        assert coverage[t] == pytest.approx(float(row["coverage"]), abs=1e-12)
+        assert overlap[t] == pytest.approx(float(row["overlap"]), abs=1e-12)
+    points = read_points(rrd, "maze/robots")
+    traj: dict[int, list[tuple[float, float]]] = {}
+    for r in read_csv(out / "trajectories.csv"):
+        traj.setdefault(int(r["tick"]), []).append((int(r["x"]) + 0.5, int(r["y"]) + 0.5))
+    assert sorted(points) == sorted(traj)
+    for t, cells in traj.items():
+        assert [tuple(p) for p in points[t].tolist()] == cells, t
+    grids = read_segmentation(rrd, "maze/coverage")
+    last = grids[max(grids)]
+    reachable = s["reachable"]
+    assert int((last > 0).sum()) == round(s["coverage"] * reachable)  # visited cells in the final grid
+    assert int((last == s["robots"] + 1).sum()) == round(s["overlap"] * reachable)  # overlap class
+    assert "maze/walls" in entity_paths(rrd)
 
 
 def test_same_configuration_twice_gives_identical_files(tmp_path):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from netem.core import PROFILES
-from swarm.cli import Parser, add_run_identity, int_range, non_negative, probability
+from swarm.cli import Parser, add_run_identity, int_range, non_negative, probability, zenoh_config
 from swarm.runtime import Fatal, die_with_parent, log
 from world.maze import MazeError, load_maze
 
@@ -13,9 +13,6 @@ from world.maze import MazeError, load_maze
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m world", description="The world process of one mazeswarm run.")
     add_run_identity(p)
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--listen", help="host the run's Zenoh router on this endpoint, e.g. tcp/127.0.0.1:7447")
-    where.add_argument("--connect", help="connect to an existing router at this endpoint instead")
     p.add_argument("--maze", required=True)
     p.add_argument("--robots", type=int_range(1, 4096), default=4)
     p.add_argument("--strategy", default="dfs", help="recorded in config.json and summary.json")
@@ -32,6 +29,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="run to --max-ticks even after 99%% coverage (for tick-rate benchmarks)")
     p.add_argument("--tick-timeout", type=non_negative, default=30.0)
     args = p.parse_args(argv)
+    conf = zenoh_config(p, args)
     try:
         maze = load_maze(args.maze)
     except MazeError as e:
@@ -41,10 +39,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.robots} robots do not fit in a {maze.width}x{maze.height} maze", file=sys.stderr)
         return 2
     die_with_parent()
+    sys.setswitchinterval(1e-4)  # hand the GIL to Zenoh callbacks quickly while the writer thread records
     from world.process import run
 
     try:
-        return run(args, maze)
+        return run(args, maze, conf)
     except Fatal as e:
         log("world", f"error: {e}")
         return 1

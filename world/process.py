@@ -1,7 +1,7 @@
 """The world process: the true maze, the lockstep clock, move arbitration, metrics, Rerun, artifacts.
 
 A thin Zenoh shell around :class:`world.core.World`. Tick t (DESIGN section 3): publish ``pos`` (for netem) and
-``obs/K`` to every live robot; collect every live robot's ``intent/K`` and netem's ``flush`` for t; arbitrate;
+``obs/K`` to every live robot; wait for netem's ``flush`` of t, which carries every live robot's intent; arbitrate;
 publish tick t + 1 first (so robots work while we write), then record the tick.
 """
 
@@ -20,7 +20,6 @@ import zenoh
 from swarm import protocol as P
 from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from swarm.sim import metrics_row
-from swarm.zconf import client_config, router_config
 from world.artifacts import RunFiles
 from world.core import World
 from world.maze import Maze, start_cells
@@ -60,34 +59,16 @@ class WorldLoop:
         self.pub_obs = [publisher(session, keys.obs(k)) for k in range(self.n)]
         self.pub_pos = publisher(session, keys.pos)
         self.pub_done = publisher(session, keys.done)
-        self.subs = [session.declare_subscriber(keys.intent_all, self._on_intent),
-                     session.declare_subscriber(keys.flush, self._on_flush)]
+        self.subs = [session.declare_subscriber(keys.flush, self._on_flush)]
         self.t_start = 0.0
         self.writer: queue.SimpleQueue = queue.SimpleQueue()
         self.writer_thread = threading.Thread(target=self._write_loop, name="writer", daemon=True)
         self.writer_thread.start()
 
     # -- callbacks (Zenoh threads) ------------------------------------------------------------------------
-    def _on_intent(self, sample: zenoh.Sample) -> None:
-        k = P.key_index(str(sample.key_expr))
-        try:
-            t, r, move = P.decode_intent(sample.payload.to_bytes())
-        except P.ProtocolError:
-            with self.lock:
-                self.dropped["bad"] += 1
-            return
-        with self.lock:
-            if k is None or r != k or k >= self.n:
-                self.dropped["impostor"] += 1
-            elif not self.started or t != self.world.t or not self.world.alive[k] or self.finished.is_set():
-                self.dropped["stale"] += 1
-            else:
-                self.intents[k] = move
-                self._maybe_advance()
-
     def _on_flush(self, sample: zenoh.Sample) -> None:
         try:
-            t, stats = P.decode_flush(sample.payload.to_bytes())
+            t, stats, intents = P.decode_flush(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
@@ -97,6 +78,7 @@ class WorldLoop:
                 self.dropped["stale"] += 1
             else:
                 self.flushed = stats
+                self.intents = {k: m for k, m in intents.items() if k < self.n and self.world.alive[k]}
                 self._maybe_advance()
 
     def robot_left(self, k: int) -> None:
@@ -105,7 +87,6 @@ class WorldLoop:
             if self.finished.is_set() or not 0 <= k < self.n or not self.world.alive[k]:
                 return
             self.world.fail(k)
-            self.intents.pop(k, None)
             log(ROLE, f"robot {k} left the run at tick {self.world.t}")
             if not self.world.alive.any():
                 self._finish("all robots failed")
@@ -132,7 +113,7 @@ class WorldLoop:
 
     def _maybe_advance(self) -> None:
         w = self.world
-        if self.flushed is None or any(k not in self.intents for k in w.live_cells()):
+        if self.flushed is None:
             return
         comm, intents = self.flushed, self.intents
         self.flushed, self.intents = None, {}
@@ -160,8 +141,9 @@ class WorldLoop:
                                        {k: comm.get(f"msgs_{k}", 0) for k in RECORDED_COMM})
 
     def drain(self) -> None:
-        """Wait until every recorded tick is on disk."""
-        self.writer.put(None)
+        """Wait until every recorded tick is on disk (call after the run finished, so no tick follows)."""
+        with self.lock:
+            self.writer.put(None)
         self.writer_thread.join()
 
     def _finish(self, reason: str) -> None:
@@ -178,14 +160,7 @@ class WorldLoop:
                 self.finished.set()
 
     def missing(self) -> str:
-        with self.lock:
-            robots = [k for k in self.world.live_cells() if k not in self.intents]
-            parts = []
-            if robots:
-                parts.append("intents of robot(s) " + ", ".join(map(str, robots)))
-            if self.flushed is None:
-                parts.append("netem's flush")
-            return " and ".join(parts) or "nothing"
+        return "netem's flush (it waits for every live robot's batch)"
 
 
 def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0) -> dict | None:
@@ -197,7 +172,7 @@ def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0
     return None
 
 
-def run(args: argparse.Namespace, maze: Maze) -> int:
+def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
     keys = P.Keys(args.run_id)
     out = Path(args.out)
     cfg = {
@@ -209,7 +184,6 @@ def run(args: argparse.Namespace, maze: Maze) -> int:
         "record": args.record, "stop_on_coverage": args.stop_on_coverage, "versions": versions(),
     }
     stop = install_sigterm()
-    conf = router_config(args.listen) if args.listen else client_config(args.connect)
     files = RunFiles(out)
     files.config(cfg)
     recorder = None
@@ -244,9 +218,9 @@ def run(args: argparse.Namespace, maze: Maze) -> int:
                 elif time.monotonic() - loop.last_progress > args.tick_timeout:
                     loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
             wall = time.monotonic() - loop.t_start
-            loop.drain()
-            with loop.lock:
+            with loop.lock:  # the callback that finished the run still holds it while it queues the last tick
                 summary = build_summary(loop, cfg, wall)
+            loop.drain()
             netem = fetch_netem_stats(session, keys) if loop.error is None else None
             if netem is not None:
                 summary["comm"] = netem.get("totals", {})
@@ -259,7 +233,8 @@ def run(args: argparse.Namespace, maze: Maze) -> int:
             token.undeclare()
             if loop.error is not None:
                 raise Fatal(loop.error)
-            log(ROLE, f"done at tick {loop.world.t} ({loop.reason}), {loop.world.t / max(wall, 1e-9):.0f} ticks/s")
+            log(ROLE, f"done at tick {loop.world.t} ({loop.reason}), {loop.world.t / max(wall, 1e-9):.0f} ticks/s, "
+                      f"cpu {time.process_time():.2f} s")
             code = 0
     finally:
         files.close()

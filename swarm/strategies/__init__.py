@@ -5,9 +5,10 @@ from __future__ import annotations
 from swarm.strategies.commrl import CommRL
 from swarm.strategies.dfs import DFS
 from swarm.strategies.frontier import Frontier
+from swarm.strategies.memory_greedy import MemoryGreedy
 from swarm.strategy import Idle, Strategy
 
-REGISTRY: dict[str, type[Strategy]] = {cls.id: cls for cls in (CommRL, DFS, Frontier, Idle)}
+REGISTRY: dict[str, type[Strategy]] = {cls.id: cls for cls in (CommRL, DFS, Frontier, Idle, MemoryGreedy)}
 
 
 def register(cls: type[Strategy]) -> type[Strategy]:
