@@ -1,10 +1,10 @@
 """The netem process: carries every robot-to-robot message and applies the emulated radio.
 
 A thin Zenoh shell around :class:`netem.core.Radio`. For tick t it needs world's ``pos`` (who is live and
-where) and the ``out/K`` batch of every live robot; then it decides every delivery, publishes ``inbox/K`` for
-tick t + 1 to every live robot (possibly empty) and tells world ``flush`` t. Publishing the next inboxes before
-the flush takes netem off the tick's critical path. netem never reads or alters a payload, and passes each
-robot's intent (which rides in its ``out/K`` message) to world untouched, inside the flush.
+where) and the ``out/K`` message of every live robot (its radio batch and its intent); then it decides every
+delivery and publishes ``flush`` t to world, carrying the intents untouched and, per robot, the opaque blob of
+deliveries due at t + 1, which world copies unopened into that robot's next observation (swarm.protocol).
+netem never reads or alters a payload.
 """
 
 from __future__ import annotations
@@ -34,7 +34,6 @@ class NetemLoop:
         self.gone: set[int] = set()
         self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
         self.finished = threading.Event()
-        self.pub_inbox = [publisher(session, keys.inbox(k)) for k in range(n)]
         self.pub_flush = publisher(session, keys.flush)
         self.subs = [session.declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
@@ -53,10 +52,6 @@ class NetemLoop:
                 self.dropped["stale"] += 1
                 return
             self.cells = {k: c for k, c in cells.items() if k not in self.gone}
-            if t == 0:  # nothing can be due at tick 0, but every robot waits for its inbox
-                empty = P.encode_inbox(0, [])
-                for k in cells:
-                    self.pub_inbox[k].put(empty)
             self._maybe_flush()
 
     def robot_left(self, k: int) -> None:
@@ -92,11 +87,10 @@ class NetemLoop:
         t = self.t
         stats = self.radio.submit(t, cells, {k: v for k, v in self.batches.items() if k in cells})
         due = self.radio.deliveries(t + 1, set(cells))
-        for k in cells:
-            self.pub_inbox[k].put(P.encode_inbox(t + 1, due.get(k, [])))
+        blobs = {k: P.encode_deliveries(msgs) for k, msgs in due.items()}
         intents = {k: self.intents[k] for k in cells}
         self.t, self.cells, self.batches, self.intents = t + 1, None, {}, {}
-        self.pub_flush.put(P.encode_flush(t, stats, intents))
+        self.pub_flush.put(P.encode_flush(t, stats, intents, blobs))
 
     def _on_stats(self, query: zenoh.Query) -> None:
         with self.lock:
@@ -124,7 +118,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
 
         presence = Presence(session, keys, on_presence)
         deadline = time.monotonic() + args.join_timeout
-        wait_matching(loop.pub_inbox + [loop.pub_flush], deadline, "netem")
+        wait_matching([loop.pub_flush], deadline, "netem")
         token = session.liveliness().declare_token(keys.alive(ROLE))
         while not loop.finished.wait(0.05):
             if stop.is_set():

@@ -10,19 +10,23 @@ Keys (K = robot id):
 key                    publisher        subscriber         payload
 =====================  ===============  =================  ==============================================
 ``obs/K``              world            robot K            observation for tick t (position, cell walls)
+                                                           and netem's deliveries to K due at tick t
 ``pos``                world            netem              live robots and their cells at tick t
 ``out/K``              robot K          netem              robot K's radio batch and its intent for tick t
-``inbox/K``            netem            robot K            radio messages delivered to K at tick t
 ``flush``              netem            world              netem decided every delivery of tick t; it
-                                                           carries each robot's intent, as received
+                                                           carries each robot's intent, as received, and
+                                                           each robot's deliveries due at t + 1 (opaque)
 ``done``               world            everyone           the episode is over (reason, last tick)
 ``netem/stats``        netem queryable  world              final per-link radio statistics
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
 =====================  ===============  =================  ==============================================
 
-The intent rides in the robot's one ``out/K`` message and reaches world inside netem's ``flush`` (DESIGN has two
-messages; one is measurably faster: every message costs each process a wake-up, see README "Deviations").
-netem copies the intents verbatim; it never decides or alters them.
+DESIGN section 3 has each robot receive two messages a tick (observation, inbox) and send two (batch, intent).
+Here each robot receives one and sends one, which the tick benchmark shows is much faster (every message costs
+a wake-up in two processes): the intent rides in the robot's ``out/K`` message and netem passes it to world in
+its ``flush``; netem's decided deliveries for tick t + 1 ride in that flush as one opaque msgpack blob per
+robot, which world copies unopened into the robot's next ``obs/K``. netem still decides every delivery and is
+still the only path between robots; world never reads or alters a blob (README "Deviations from DESIGN").
 """
 
 from __future__ import annotations
@@ -61,9 +65,6 @@ class Keys:
 
     def out(self, k: int) -> str:
         return f"{self.prefix}/out/{k}"
-
-    def inbox(self, k: int) -> str:
-        return f"{self.prefix}/inbox/{k}"
 
     @property
     def out_all(self) -> str:
@@ -155,19 +156,28 @@ class Observation:
     n_robots: int
 
 
-def encode_obs(o: Observation) -> bytes:
+EMPTY_DELIVERIES = b"\x90"  # msgpack []
+
+
+def encode_obs(o: Observation, deliveries: bytes = EMPTY_DELIVERIES) -> bytes:
+    """World's message to one robot: its observation plus netem's deliveries blob for the tick, unopened."""
     return pack({"v": VERSION, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
-                 "W": o.width, "H": o.height, "n": o.n_robots})
+                 "W": o.width, "H": o.height, "n": o.n_robots, "d": deliveries})
 
 
-def decode_obs(data: bytes) -> Observation:
+def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
+    """-> (observation, [(source robot, payload)] delivered at the observation's tick)."""
     m = unpack_map(data, "obs")
     W = _int(m, "W", "obs", 1, 4096)
     H = _int(m, "H", "obs", 1, 4096)
-    return Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
-                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
-                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
-                       n_robots=_int(m, "n", "obs", 1, 1 << 16))
+    obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
+                      x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
+                      walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
+                      n_robots=_int(m, "n", "obs", 1, 1 << 16))
+    blob = m.get("d")
+    if not isinstance(blob, bytes):
+        raise ProtocolError("obs: bad deliveries")
+    return obs, decode_deliveries(blob)
 
 
 def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]], move: int) -> bytes:
@@ -192,23 +202,24 @@ def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]], int]:
     return t, r, msgs, move
 
 
-def encode_inbox(t: int, msgs: list[tuple[int, bytes]]) -> bytes:
-    """Messages delivered at tick t: a list of (source robot, payload), in a deterministic order."""
-    return pack({"v": VERSION, "t": t, "m": [[s, p] for s, p in msgs]})
+def encode_deliveries(msgs: list[tuple[int, bytes]]) -> bytes:
+    """netem's deliveries to one robot for one tick: [(source robot, payload)] in a deterministic order."""
+    return pack([[src, p] for src, p in msgs])
 
 
-def decode_inbox(data: bytes) -> tuple[int, list[tuple[int, bytes]]]:
-    m = unpack_map(data, "inbox")
-    t = _int(m, "t", "inbox")
-    raw = m.get("m")
+def decode_deliveries(blob: bytes) -> list[tuple[int, bytes]]:
+    try:
+        raw = msgpack.unpackb(blob, raw=False)
+    except Exception as e:  # msgpack raises several unrelated types for garbage
+        raise ProtocolError(f"deliveries: not msgpack ({type(e).__name__})") from None
     if not isinstance(raw, list):
-        raise ProtocolError("inbox: bad message list")
+        raise ProtocolError("deliveries: not a list")
     out = []
     for item in raw:
         if not isinstance(item, list) or len(item) != 2 or type(item[0]) is not int or not isinstance(item[1], bytes):
-            raise ProtocolError("inbox: bad message entry")
+            raise ProtocolError("deliveries: bad entry")
         out.append((item[0], item[1]))
-    return t, out
+    return out
 
 
 def encode_pos(t: int, cells: dict[int, tuple[int, int]]) -> bytes:
@@ -230,12 +241,14 @@ def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]]]:
     return t, cells
 
 
-def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int]) -> bytes:
-    """netem's end of tick t: the radio totals of the tick and every live robot's intent as it arrived."""
-    return pack({"v": VERSION, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())]})
+def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliveries: dict[int, bytes]) -> bytes:
+    """netem's end of tick t: the tick's radio totals, every live robot's intent as it arrived, and each
+    robot's deliveries blob for tick t + 1 (see :func:`encode_deliveries`)."""
+    return pack({"v": VERSION, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())],
+                 "d": [[k, b] for k, b in sorted(deliveries.items())]})
 
 
-def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int]]:
+def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict[int, bytes]]:
     m = unpack_map(data, "flush")
     t = _int(m, "t", "flush")
     s = m.get("s")
@@ -246,7 +259,11 @@ def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int]]:
             isinstance(e, list) and len(e) == 2 and type(e[0]) is int and type(e[1]) is int and 0 <= e[1] < 5
             and 0 <= e[0] < 1 << 16 for e in raw):
         raise ProtocolError("flush: bad intents")
-    return t, s, {k: move for k, move in raw}
+    dl = m.get("d")
+    if not isinstance(dl, list) or not all(
+            isinstance(e, list) and len(e) == 2 and type(e[0]) is int and isinstance(e[1], bytes) for e in dl):
+        raise ProtocolError("flush: bad deliveries")
+    return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}
 
 
 def encode_done(t: int, reason: str) -> bytes:

@@ -1,7 +1,8 @@
 """``python -m swarm.robot --id K``: one robot, its own OS process.
 
-Each tick it waits for world's observation and netem's inbox for that tick, runs the agent loop (sense, merge,
-decide) and publishes one message to netem: its radio batch and its intent (netem hands the intent to world). It knows nothing else: no maze file,
+Each tick it waits for world's observation (which carries netem's deliveries to it for that tick, unopened by
+world), runs the agent loop (sense, merge, decide) and publishes one message to netem: its radio batch and its
+intent (netem hands the intent to world). It knows nothing else: no maze file,
 no other robot's state except what arrives through netem.
 """
 
@@ -27,49 +28,28 @@ class RobotLoop:
         self.agent: Agent | None = None
         self.lock = threading.Lock()
         self.t = 0
-        self.obs: P.Observation | None = None
-        self.inbox: list[tuple[int, bytes]] | None = None
         self.dropped = {"bad": 0, "stale": 0}
         self.finished = threading.Event()
         self.error: str | None = None
         self.last_progress = time.monotonic()
         self.pub_out = publisher(session, keys.out(robot_id))
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
-                     session.declare_subscriber(keys.inbox(robot_id), self._on_inbox),
                      session.declare_subscriber(keys.done, lambda s: self.finished.set())]
 
     def _on_obs(self, sample: zenoh.Sample) -> None:
         try:
-            obs = P.decode_obs(sample.payload.to_bytes())
+            obs, inbox = P.decode_obs(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            if obs.t != self.t or obs.robot != self.id or self.obs is not None:
+            if obs.t != self.t or obs.robot != self.id or self.finished.is_set():
                 self.dropped["stale"] += 1
                 return
-            self.obs = obs
-            self._maybe_step()
+            self._step(obs, inbox)
 
-    def _on_inbox(self, sample: zenoh.Sample) -> None:
-        try:
-            t, msgs = P.decode_inbox(sample.payload.to_bytes())
-        except P.ProtocolError:
-            with self.lock:
-                self.dropped["bad"] += 1
-            return
-        with self.lock:
-            if t != self.t or self.inbox is not None:
-                self.dropped["stale"] += 1
-                return
-            self.inbox = msgs
-            self._maybe_step()
-
-    def _maybe_step(self) -> None:
-        obs, inbox = self.obs, self.inbox
-        if obs is None or inbox is None or self.finished.is_set():
-            return
+    def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
         try:
             if self.agent is None:
                 self.agent = Agent(self.id, obs.n_robots, obs.width, obs.height, self.strategy, self.seed)
@@ -79,7 +59,7 @@ class RobotLoop:
             self.finished.set()
             return
         self.pub_out.put(P.encode_batch(obs.t, self.id, out, move))
-        self.t, self.obs, self.inbox = obs.t + 1, None, None
+        self.t = obs.t + 1
         self.last_progress = time.monotonic()
 
 

@@ -1,8 +1,9 @@
 """The world process: the true maze, the lockstep clock, move arbitration, metrics, Rerun, artifacts.
 
 A thin Zenoh shell around :class:`world.core.World`. Tick t (DESIGN section 3): publish ``pos`` (for netem) and
-``obs/K`` to every live robot; wait for netem's ``flush`` of t, which carries every live robot's intent; arbitrate;
-publish tick t + 1 first (so robots work while we write), then record the tick.
+``obs/K`` to every live robot (with netem's deliveries for it, copied unopened); wait for netem's ``flush`` of t,
+which carries every live robot's intent and the next deliveries; arbitrate; publish tick t + 1 first (so robots
+work while we write), then record the tick.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ class WorldLoop:
         self.finished = threading.Event()
         self.error: str | None = None
         self.intents: dict[int, int] = {}
+        self.deliveries: dict[int, bytes] = {}  # netem's opaque blobs for the next tick, per robot
         self.flushed: dict[str, int] | None = None
         self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
         self.last_progress = time.monotonic()
@@ -68,7 +70,7 @@ class WorldLoop:
     # -- callbacks (Zenoh threads) ------------------------------------------------------------------------
     def _on_flush(self, sample: zenoh.Sample) -> None:
         try:
-            t, stats, intents = P.decode_flush(sample.payload.to_bytes())
+            t, stats, intents, deliveries = P.decode_flush(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
@@ -79,6 +81,7 @@ class WorldLoop:
             else:
                 self.flushed = stats
                 self.intents = {k: m for k, m in intents.items() if k < self.n and self.world.alive[k]}
+                self.deliveries = deliveries
                 self._maybe_advance()
 
     def robot_left(self, k: int) -> None:
@@ -106,9 +109,12 @@ class WorldLoop:
         cells = w.live_cells()
         self.pub_pos.put(P.encode_pos(w.t, cells))
         H, W = w.maze.walls.shape
+        empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
         for k, (x, y) in cells.items():
-            self.pub_obs[k].put(P.encode_obs(P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]),
-                                                           width=W, height=H, n_robots=self.n)))
+            obs = P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]), width=W, height=H,
+                                n_robots=self.n)
+            self.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
+        self.deliveries = {}
         self.last_progress = time.monotonic()
 
     def _maybe_advance(self) -> None:
