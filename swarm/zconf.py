@@ -15,9 +15,16 @@ runs on one machine (different ports, different run namespaces) never discover e
 from __future__ import annotations
 
 import json
+import os
 import socket
 
-import zenoh
+# One worker thread per Zenoh runtime pool: with ~6-66 processes on 2 cores, Zenoh's default thread pools mostly
+# add context switches (measured: about 5% more lockstep ticks/s, and less CPU per tick). Read when the first
+# session opens; a user's own ZENOH_RUNTIME wins.
+os.environ.setdefault("ZENOH_RUNTIME", "(app: (worker_threads: 1), acc: (worker_threads: 1), "
+                      "tx: (worker_threads: 1), rx: (worker_threads: 1), net: (worker_threads: 1))")
+
+import zenoh  # noqa: E402
 
 DEFAULT_PORT = 7447
 
