@@ -86,7 +86,8 @@ def check_strategy(strategy_id: str, maze: Maze | str, loss: float, seed: int, m
     """
     sid = resolve(strategy_id)
     mz = maze if isinstance(maze, Maze) else load_maze(maze)
-    rep = ConformanceReport(strategy=sid, maze=mz.name, loss=loss, seed=seed, max_ticks=max_ticks, robots=robots)
+    rep = ConformanceReport(strategy=sid, maze=mz.name, loss=loss, seed=seed, max_ticks=max_ticks,
+                            robots=robots)
     first, err1 = _run(mz, sid, robots, loss, seed, max_ticks)
     second, err2 = _run(mz, sid, robots, loss, seed, max_ticks)
     errors = [e for e in (err1, err2) if e]

@@ -15,56 +15,61 @@ What a robot does each tick
    ``max_a'``.) A refused move (arbitration, DESIGN section 3) is a transition ``s -> s`` with reward
    ``-COLLISION`` (III intro: "they receive rewards for discovering new areas and penalties for collisions").
 
-2. **Learning iterations on the known map (Dyna-style replay of Eq. 1).** The paper says a sub-maze "only needs
-   a few iterations to complete the learning" (III "Procedure") without saying what an iteration is. Here an
-   iteration is one synchronous sweep of the *same* Eq. 1 update over every (cell, action) pair of the robot's
-   known map, whose transitions the robot knows from sensed walls (a learned deterministic model, as in Sutton's
-   Dyna-Q); ``SWEEPS`` sweeps per tick. Without them a single online Q-learner needs many episodes for one maze,
-   and the paper's episode loop (Algorithm 1, "for each episode") has no counterpart in a one-shot exploration
-   run. Cells not yet explored are terminal (value 0): reaching one ends the sub-task "get to new ground".
+2. **Learning iterations on the known map (Dyna-style replay of Eq. 1).** The paper says a sub-maze "only
+   needs a few iterations to complete the learning" (III "Procedure") without saying what an iteration is.
+   Here an iteration is one synchronous sweep of the *same* Eq. 1 update over every (cell, action) pair of the
+   robot's known map, whose transitions the robot knows from sensed walls (a learned deterministic model, as
+   in Sutton's Dyna-Q); ``SWEEPS`` sweeps per tick. Without them a single online Q-learner needs many episodes
+   for one maze, and the paper's episode loop (Algorithm 1, "for each episode") has no counterpart in a
+   one-shot exploration run. Cells not yet explored are terminal (value 0): reaching one ends the sub-task
+   "get to new ground".
 
 3. **Reward, Eq. 2 read for one robot and for exploration.**
    ``R_t = sum_i [alpha_i (1/d_{i,t} - 1/d_{i,t-1}) + beta_i (1 - 1/d_{i,t})]`` (III "Reinforcement
    Learning", Eq. 2). Choices:
 
-   * *the goal* ("d_{i,t} is the distance of a robot i from the goal"): exploration has no single goal cell, so
-     ``d`` is the geodesic distance on the robot's known map to the nearest cell not yet explored, counted in
-     cells with the goal cell itself at 1 (``d = BFS moves + 1``, so ``1/d`` is defined on the goal, where it is
-     1; cells with no known path to a goal have ``1/d = 0``). While its own sub-maze still has a reachable
-     unexplored cell, only those cells are goals (item 5).
-   * *the sum over N robots*: each robot learns from its own term ``i = self``; the teammates' terms do not depend
-     on its action. ``alpha_i = ALPHA_R``, ``beta_i = BETA_R`` for every robot ("constants that represent the
-     reward for each robot"). ``BETA_R`` is negative, so ``beta (1 - 1/d)`` is a cost of standing away from the
-     goal, 0 next to it; with a positive beta Eq. 2 would pay robots for staying far from the goal.
+   * *the goal* ("d_{i,t} is the distance of a robot i from the goal"): exploration has no single goal cell,
+     so ``d`` is the geodesic distance on the robot's known map to the nearest cell not yet explored, counted
+     in cells with the goal cell itself at 1 (``d = BFS moves + 1``, so ``1/d`` is defined on the goal, where
+     it is 1; cells with no known path to a goal have ``1/d = 0``). While its own sub-maze still has a
+     reachable unexplored cell, only those cells are goals (item 5).
+   * *the sum over N robots*: each robot learns from its own term ``i = self``; the teammates' terms do not
+     depend on its action. ``alpha_i = ALPHA_R``, ``beta_i = BETA_R`` for every robot ("constants that
+     represent the reward for each robot"). ``BETA_R`` is negative, so ``beta (1 - 1/d)`` is a cost of
+     standing away from the goal, 0 next to it; with a positive beta Eq. 2 would pay robots for staying far
+     from the goal.
    * *looping back*: "This reward function produces a negative reward whenever the agent has looped back and
      no reward otherwise" (after Eq. 2). Moving away from the goal already makes the first term negative; on
      top, entering a cell already explored (by itself or a teammate it heard) costs ``REVISIT``.
    * *repelling*: "We integrate a repelling mechanism similar to potential field-based strategies to avoid
      inter-robot collisions" (Conclusion) and "avoiding inter-robot collisions and path overlaps" (Abstract).
      Entering a cell at Manhattan distance ``m`` of a teammate's last known cell (heard within ``REPEL_TICKS``
-     ticks) costs ``KAPPA * max(0, 1/max(m, 1/2) - 1/RHO)`` (Khatib's repulsive potential, cut off at ``RHO``).
+     ticks) costs ``KAPPA * max(0, 1/max(m, 1/2) - 1/RHO)`` (Khatib's repulsive potential, cut off at
+     ``RHO``).
    * rewards of the replayed transitions (item 2) are computed on the current map; the reward of the real
      transition (item 1) on the map the robot had when it chose the action.
 
 4. **Policy**: greedy on Q over the open actions (Algorithm 1, "Take action a according to the agent's policy
    pi"; the paper names no exploration rule), ties broken by the robot's own seeded stream, ``EPSILON`` = 0 so
    no random actions: exploration comes from the reward's goal being the unexplored cells. A robot whose map
-   has no reachable unexplored cell left stays put. After ``ESCAPE_AFTER`` refused moves in a row it makes one
-   random open move (its own stream), which breaks head-on deadlocks.
+   has no reachable unexplored cell left stays put, unless a teammate was heard next to it, then it steps to a
+   random open neighbour (so an idle robot never plugs a corridor). After ``ESCAPE_AFTER`` refused moves in a
+   row it makes one random open move (its own stream), which breaks head-on deadlocks.
 
 5. **Sub-mazes and Q_cop** (III "Procedure": "Given the target maze M, it is divided into multiple sub-mazes",
-   "Multiple robots use Q-learning to explore these sub-mazes at the same time", "Combine these Q tables as the
-   initialized Q table of the target maze, called Q_cop", "based on Q_cop, the robot completes the exploration
-   of the target maze M"). The division is not given; here each cell belongs to the robot whose start cell is
-   nearest (squared Euclidean distance, ties to the lower id): the Voronoi cells of the start cells, which are
-   the four quadrants for the four corner starts of the paper and generalise to any N. The start cells are the
-   project's deterministic ones (``world.maze.start_cells``; the paper: "Initial positions ... are known").
-   Phase 1: the goals are the unexplored cells of the robot's own sub-maze; once none is reachable on its map it
-   continues on the whole maze (phase 2, goals = every unexplored cell) with its table, which by then holds the
-   Q-values received from the teammates: Q_cop. The combination is done as messages arrive (III "Swarm robot
-   cooperation": "When another robot receives the information, it will update the received Q value in its Q
-   table"): a received Q-vector replaces the entry of a cell outside the receiver's own sub-maze (the sender
-   learned it) and is averaged with the receiver's own entry inside it. The sweeps then refine Q_cop.
+   "Multiple robots use Q-learning to explore these sub-mazes at the same time", "Combine these Q tables as
+   the initialized Q table of the target maze, called Q_cop", "based on Q_cop, the robot completes the
+   exploration of the target maze M"). The division is not given; here each cell belongs to the robot whose
+   start cell is nearest (squared Euclidean distance, ties to the lower id): the Voronoi cells of the start
+   cells, which are the four quadrants for the four corner starts of the paper and generalise to any N. The
+   start cells are the project's deterministic ones (``world.maze.start_cells``; the paper: "Initial positions
+   ... are known"). Phase 1: the goals are the unexplored cells of the robot's own sub-maze; once none is
+   reachable on its map it continues on the whole maze (phase 2, goals = every unexplored cell) with its
+   table, which by then holds the Q-values received from the teammates: Q_cop. The combination is done as
+   messages arrive (III "Swarm robot cooperation": "When another robot receives the information, it will
+   update the received Q value in its Q table"): a received Q-vector replaces the entry of a cell outside the
+   receiver's own sub-maze (the sender learned it) and is averaged with the receiver's own entry inside it.
+   The sweeps then refine Q_cop.
 
 Message
 =======
@@ -72,13 +77,28 @@ Message
 "we only share the current position of a robot_i, its Q-Value for each direction, and mark the current
 situation as explored" (III "Swarm robot cooperation"). One broadcast per tick, a msgpack ``bin`` of 13 bytes
 (15 on the wire): ``struct "<HHB4e"`` = x, y (uint16), the explored mark (uint8, 1 = "the cell at x, y is
-explored"), and Q(s, N), Q(s, E), Q(s, S), Q(s, W) of the current cell quantised to IEEE float16 (3 significant
-digits; values clipped to +-65504). An action blocked by a wall has no Q-value; it is sent as -inf, which is how
-the receiver "update[s] the local map" with that cell's walls, so cells teammates explored can be planned
-through. The size is the same every tick, on every maze up to 65535 x 65535 and for any team size: the message
-never grows with the maze (tests check 16x16 against 32x32).
+explored"), and Q(s, N), Q(s, E), Q(s, S), Q(s, W) of the current cell quantised to IEEE float16 (3
+significant digits; values clipped to +-65504). An action blocked by a wall has no Q-value; it is sent as
+-inf, which is how the receiver "update[s] the local map" with that cell's walls, so cells teammates explored
+can be planned through. The size is the same every tick, on every maze up to 65535 x 65535 and for any team
+size: the message never grows with the maze (tests check 16x16 against 32x32).
 
-Parameters: ALPHA 0.5, GAMMA 0.9, SWEEPS 12, ALPHA_R 1.0, BETA_R -0.5, REVISIT 0.2, COLLISION 1.0 (the
+What is not followed
+====================
+
+* Algorithm 1 ("Update agent's policy pi using gradient ascent on R", per-episode reward functions
+  ``R_i(s_0, s_T)``) describes an episodic policy-gradient loop that contradicts the tabular Q-learning of
+  Eq. 1 and the "Procedure" list, and an exploration run is a single episode; we follow Eq. 1 and "Procedure".
+* The objective ``max_pi {P_a^pi(t) - lambda E_t(a|pi)}`` (III "Reinforcement Learning", first equation) is
+  not optimised directly; its per-step cost ``lambda`` is played by ``BETA_R`` and ``REVISIT``.
+* Eq. 1's ``alpha`` ("controls the balance between the coverage and delay") is the learning rate ``ALPHA``;
+  Eq. 2's ``alpha_i`` is a different constant, ``ALPHA_R``.
+* Robots "of different types ... different speeds and sensor ranges" (III intro): all robots here are alike
+  (one cell per tick, micromouse sensing of the current cell).
+* Messages arrive one tick after they are sent (lockstep, DESIGN section 3), so teammates' cells used by the
+  repelling term are one tick old.
+
+Parameters: ALPHA 0.5, GAMMA 0.95, SWEEPS 12, ALPHA_R 1.0, BETA_R -0.5, REVISIT 0.2, COLLISION 1.0 (the
 collision memory lasts BLOCK_TICKS = 3 ticks in the model), KAPPA 0.5, RHO 3, REPEL_TICKS 2, EPSILON 0,
 ESCAPE_AFTER 3.
 """
@@ -96,12 +116,11 @@ from swarm.strategy import BROADCAST, Outgoing, Strategy
 from world.maze import DIRS, EAST, NORTH, SOUTH, STAY, WEST, start_cells
 
 ALPHA = 0.5
-GAMMA = 0.9
+GAMMA = 0.95
 SWEEPS = 12
 ALPHA_R = 1.0
 BETA_R = -0.5
 REVISIT = 0.2
-OVERLAP = 0.0
 COLLISION = 1.0
 BLOCK_TICKS = 3
 KAPPA = 0.5
@@ -118,6 +137,18 @@ F16_MAX = 65504.0
 BIG = 1e9
 MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
 BITS = tuple(DIRS[m][2] for m in MOVES)
+
+
+def _stencil() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offsets within Manhattan distance < RHO and their repelling cost KAPPA * (1/max(m, 1/2) - 1/RHO)."""
+    offs = [(dx, dy) for dy in range(-RHO, RHO + 1) for dx in range(-RHO, RHO + 1) if abs(dx) + abs(dy) < RHO]
+    dx = np.array([o[0] for o in offs])
+    dy = np.array([o[1] for o in offs])
+    m = np.maximum(np.abs(dx) + np.abs(dy), 0.5)
+    return dx, dy, KAPPA * (1.0 / m - 1.0 / RHO)
+
+
+_STENCIL = _stencil()
 
 
 def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: float = GAMMA) -> float:
@@ -158,22 +189,23 @@ class CommRL(Strategy):
         super().__init__(*args, **kwargs)
         W, H = self.map.width, self.map.height
         n = W * H
-        self.Q = np.zeros((n, 4))
+        # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
+        self._Qa = np.zeros((4, n))
+        self.Q = self._Qa.T
         self.mine = sub_maze_owner(W, H, self.n_robots) == self.robot_id
         self.phase = 1
         self._idx = np.arange(n)
         ys, xs = np.divmod(self._idx, W)
-        self._xs, self._ys = xs, ys
         inside = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
         self._inside = inside
-        self._offsets = np.array([-W, 1, W, -1])
-        self._nxt_all = np.where(inside, self._idx[:, None] + self._offsets, self._idx[:, None])
+        self._nxt_all = np.where(inside, self._idx[:, None] + np.array([-W, 1, W, -1]), self._idx[:, None])
         self._blocked_until = np.zeros((n, 4), dtype=np.int64)
         self._legal = np.zeros((n, 4), dtype=bool)
         self._known = np.zeros(n, dtype=bool)  # cells whose legal actions are in _legal
         self._walls_seen = np.zeros(n, dtype=np.uint8)  # the walls _legal was computed from
-        self._li = np.zeros(0, dtype=np.int64)  # flat (cell * 4 + action) of every legal pair
+        self._li = np.zeros(0, dtype=np.int64)  # flat index (action * n + cell) of every legal pair
         self._nxt_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leads to
+        self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
 
@@ -198,11 +230,12 @@ class CommRL(Strategy):
             q[rows & (q <= -BIG)] = 0.0
             self.Q[new] = q
             self._known[new] = True
-            li = np.flatnonzero(self._legal.ravel())
+            li = np.flatnonzero(self._legal.T.ravel())
             self._li = li
-            self._nxt_l = self._nxt_all.ravel()[li]
+            self._src_l = li % self.Q.shape[0]
+            self._nxt_l = self._nxt_all.T.ravel()[li]
 
-    # -- radio ------------------------------------------------------------------------------------------------
+    # -- radio -----------------------------------------------------------------------------------------------
     def receive(self, src: int, msg: Any) -> None:
         x, y, mark, q = decode(msg)
         if mark != EXPLORED:
@@ -218,17 +251,19 @@ class CommRL(Strategy):
                 walls |= BITS[a]
             elif not self._inside[s, a]:
                 raise ValueError("Q-value for a move off the grid")
-        if self.map.sensed[y, x] and int(self.map.walls[y, x]) != walls:
-            raise ValueError("walls contradict what this robot knows of the cell")
-        self.map.mark(x, y)
-        self.map.sense(x, y, walls)
+        if self.map.sensed[y, x]:
+            if int(self.map.walls[y, x]) != walls:
+                raise ValueError("walls contradict what this robot knows of the cell")
+        else:
+            self.map.mark(x, y)
+            self.map.sense(x, y, walls)
         self.teammates[src] = (x, y, self.t)
         for a in range(4):
             if walls & BITS[a]:
                 continue
             self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
 
-    # -- one tick ---------------------------------------------------------------------------------------------
+    # -- one tick --------------------------------------------------------------------------------------------
     def _goal_distances(self, src: int) -> list[int]:
         """Distance field to the goals of the current phase (switching to phase 2 when phase 1 is done).
 
@@ -246,13 +281,19 @@ class CommRL(Strategy):
             self.phase = 2
         return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
 
-    def _repel(self, x: int, y: int) -> np.ndarray:
+    def _repel(self) -> np.ndarray:
+        """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
         pen = np.zeros(self.Q.shape[0])
-        for j, (tx, ty, heard) in self.teammates.items():
-            if self.t - heard > REPEL_TICKS or abs(tx - x) + abs(ty - y) > 2 * RHO + SWEEPS:
-                continue
-            m = np.maximum(np.abs(self._xs - tx) + np.abs(self._ys - ty), 0.5)
-            pen += KAPPA * np.maximum(0.0, 1.0 / m - 1.0 / RHO)
+        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if self.t - heard <= REPEL_TICKS]
+        if not near:
+            return pen
+        W, H = self.map.width, self.map.height
+        dx, dy, val = _STENCIL
+        T = np.asarray(near)
+        cx = T[:, 0:1] + dx
+        cy = T[:, 1:2] + dy
+        ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
+        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(val, ok.shape)[ok])
         return pen
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
@@ -272,25 +313,22 @@ class CommRL(Strategy):
             else:
                 self._refused = 0
                 s2 = s
-            Q[ps, pa] = q_update(Q[ps, pa], r, max(float(Q[s2].max()), -BIG) if self._known[s2] else 0.0)
+            Q[ps, pa] = q_update(Q[ps, pa], r, float(Q[s2].max()) if self._known[s2] else 0.0, ALPHA, GAMMA)
             self._last = None
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
         inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
         li, nl = self._li, self._nxt_l
-        src_l = li // 4
         inv_n = inv[nl]
-        R = ALPHA_R * (inv_n - inv[src_l]) + BETA_R * (1.0 - inv_n)
-        visited, own = self.map.visited.ravel(), self.map.own.ravel()
-        R -= REVISIT * visited[nl] + OVERLAP * (visited & ~own)[nl]
-        R -= self._repel(x, y)[nl]
-        R -= COLLISION * (self._blocked_until.ravel()[li] > t)
-        Qf = Q.ravel()
-        terminal = ~self._known
+        R = ALPHA_R * (inv_n - inv[self._src_l]) + BETA_R * (1.0 - inv_n)
+        R -= REVISIT * self.map.visited.ravel()[nl]
+        R -= self._repel()[nl]
+        R -= COLLISION * (self._blocked_until.T.ravel()[li] > t)
+        Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
+        # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
         for _ in range(SWEEPS):
-            V = np.maximum(np.maximum(Q[:, 0], Q[:, 1]), np.maximum(Q[:, 2], Q[:, 3]))
-            V[terminal] = 0.0
+            V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
             Qf[li] = (1.0 - ALPHA) * Qf[li] + ALPHA * (R + GAMMA * V[nl])
 
         # 3. Policy.
@@ -307,9 +345,12 @@ class CommRL(Strategy):
                 best = actions[np.flatnonzero(q == q.max())]
                 a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
                 move = MOVES[a]
+        elif actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
+                                  for tx, ty, heard in self.teammates.values()):
+            move = random_open_move(self, x, y)  # nothing left to learn here: step out of a teammate's way
         if move != STAY:
             a = MOVES.index(move)
             nx, ny = move_target(x, y, move)
-            k = int(np.searchsorted(li, s * 4 + a))
+            k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
         return move, [(BROADCAST, encode(x, y, Q[s], legal[s]))]

@@ -1,41 +1,50 @@
 """``frontier-v1``: coordinated frontier exploration after Burgard, Moors, Stachniss, Schneider 2005.
 
 W. Burgard, M. Moors, C. Stachniss, F. Schneider, "Coordinated multi-robot exploration", IEEE Transactions on
-Robotics 21(3), 2005. The paper does not compare with it; it is the strong classical baseline.
+Robotics 21(3), 2005. The paper under study does not compare with it; it is the strong classical baseline.
 
 What each robot does every tick, on its own :class:`~swarm.knowledge.KnownMap` only:
 
-1. **Frontier cells**: cells it knows to be reachable but not yet explored by anyone it heard, i.e. every
-   unexplored cell that a breadth-first search from its cell reaches over sensed cells (an unsensed cell may be
-   entered, never planned through, as in :meth:`KnownMap.bfs`). Teammates' messages carry the walls of their
-   cells, so cells a teammate explored are sensed and can be planned through.
-2. **Cost** ``V(f)``: the geodesic BFS distance (in moves) from the robot to ``f`` on the known map.
-3. **Utility** ``U(f) = 1 - sum_j P(|f - t_j|)`` where ``t_j`` is the target teammate ``j`` last announced,
-   ``|.|`` the Manhattan distance and ``P(d) = max(0, 1 - d / DISCOUNT_RADIUS)`` (Burgard's utility reduction by
-   the probability that the region around an assigned target gets explored by its robot; beyond the walls it
-   has not seen yet a robot cannot know geodesic distances, hence Manhattan). ``U`` may go negative.
-4. **Target**: ``argmax_f U(f) - BETA * V(f)`` (Burgard's trade-off of utility against cost), with a small bonus
-   ``STICKY`` for the current target so a robot does not flip between equal targets; ties go to the lower
-   flat index ``y * W + x``.
+1. **Frontier cells**: the unexplored cells (explored = by itself or by a teammate it heard) that a
+   breadth-first search from its cell reaches over known-open edges; edges leave only sensed cells, so an
+   unsensed cell may be entered, never planned through (as :meth:`KnownMap.bfs`). Teammates' messages carry
+   the walls of their cells, so cells a teammate explored can be planned through.
+2. **Cost** ``V(f)``: the geodesic BFS distance (moves) from the robot to ``f`` on its known map.
+3. **Utility** ``U(f) = 1 - sum_j P(|f - t_j|)`` over the targets ``t_j`` announced by the teammates heard
+   within the last ``RECENT_TICKS`` ticks (Burgard's coordination "only within a connected sub-team"), with
+   ``|.|`` the Manhattan distance and ``P(d) = max(0, 1 - d / DISCOUNT_RADIUS)``: Burgard et al. lower a
+   target's utility by the probability that it gets explored by the robot assigned nearby; with micromouse
+   sensing (one cell) that is the chance the teammate's further exploration reaches it, taken as linear in the
+   distance; beyond walls not yet seen a robot cannot know geodesic distances, hence Manhattan. ``U`` may go
+   negative.
+4. **Target**: ``argmax_f U(f) - BETA * V(f)`` (Burgard's utility-minus-cost rule; ties to the lower flat
+   index ``y * W + x``). Like Burgard et al., who assign a new target when a robot has reached its target, a
+   robot keeps its target while it is still unexplored and reachable, unless it **yields**: a teammate heard
+   within ``RECENT_TICKS`` announces a target closer than ``CONFLICT_RADIUS`` (Manhattan) to its own and has
+   priority, priority being the total order (announced path cost, robot id). Exactly one of two robots aiming
+   at the same area gives way, so a pair cannot keep swapping targets (Burgard's sequential assignment is
+   centralised; this is a decentralised stand-in).
 5. **Move**: the first move of a shortest known path to the target; stay if no frontier is reachable.
 
-**Coordination** (Burgard's assignment is a sequential greedy loop over the robots; this is its decentralised
-form): a teammate's target discounts utilities only if the teammate was heard within the last ``RECENT_TICKS``
-ticks (the connected sub-team) and it has the better claim on that target: its announced path cost is lower
-than this robot's own BFS distance to that target (ties: lower robot id wins). The robot with the worse claim
-re-targets; the other keeps its target, so two robots never keep swapping.
+**Traffic** (arbitration refuses moves into a cell another robot holds or wins): the BFS keeps out of the
+cells of teammates heard this tick within ``NEAR`` (Manhattan) and of every cell a move into was refused in
+the last ``AVOID_TICKS`` ticks; if that leaves no frontier, the robot aims past them but waits rather than
+walk into them. After more than ``ESCAPE_AFTER`` ticks in a row without a successful move, or ``PATIENCE``
+ticks without getting closer to its target (two robots taking turns to block each other), it drops the target
+and makes one random open move from its own seeded stream. A robot with nothing to do that has a teammate next
+to it steps aside the same way, so an idle robot never plugs a corridor. Moves come only from BFS over
+known-open edges or :meth:`KnownMap.open_moves`, so it never asks to move through a known wall.
 
-**Refused moves** (another robot holds or wins the cell): the next tick plans with the refused cell blocked, so
-the robot takes another route or another frontier if one exists, otherwise it waits; after ``ESCAPE_AFTER``
-refusals in a row it makes a random open move (its own seeded stream), which breaks head-on deadlocks in
-corridors. It never asks to move through a known wall: moves come from BFS over known-open edges.
+**Message** (one broadcast per tick): the msgpack list ``[x, y, walls of the current cell, target x, target y,
+path cost to the target]`` (``-1, -1, -1`` when it has no target): 1 byte of list header plus 1 byte per
+number below 128, 2 below 256, 3 below 65536, i.e. 7 bytes on 16x16 mazes unless a path cost reaches 128. It
+does not grow with the team, and only logarithmically with the maze (through the numbers' width).
 
-**Message** (one broadcast per tick, msgpack list of 6 ints, 7 to 10 bytes on 16x16 mazes, 2-5 bytes more for
-coordinates/costs >= 128): ``[x, y, walls of the current cell, target x, target y, path cost to it]``; the target
-is ``-1, -1, -1`` when the robot has none. Its size does not grow with the maze or the team.
+Parameters: DISCOUNT_RADIUS 4, BETA 0.1, CONFLICT_RADIUS 2, RECENT_TICKS 10, NEAR 1, AVOID_TICKS 3,
+ESCAPE_AFTER 3, PATIENCE 8.
 
 The module also holds the small grid-search helpers the other strategies share (pure Python over flat lists:
-one BFS over a 32x32 map costs well under a millisecond).
+one BFS over a 32x32 map costs a fraction of a millisecond).
 """
 
 from __future__ import annotations
@@ -56,12 +65,18 @@ _N, _E, _S, _W = DIRS[NORTH][2], DIRS[EAST][2], DIRS[SOUTH][2], DIRS[WEST][2]
 DISCOUNT_RADIUS = 4
 #: Cost weight: one move of path length is worth BETA of utility (utility is in [.., 1]).
 BETA = 0.1
-#: Bonus for keeping the current target (hysteresis).
-STICKY = 0.15
+#: A robot gives its target up to a teammate with priority aiming closer than this (Manhattan).
+CONFLICT_RADIUS = 2
 #: A teammate counts as part of the connected sub-team if heard within this many ticks.
 RECENT_TICKS = 10
-#: Consecutive refused moves after which a random open move is made.
+#: Consecutive ticks without progress (refused or waiting) after which a random open move is made.
 ESCAPE_AFTER = 3
+#: Teammates heard this tick within this Manhattan distance are obstacles for planning.
+NEAR = 1
+#: A cell a move into was refused is avoided for this many ticks.
+AVOID_TICKS = 3
+#: Ticks without getting closer to the target after which the target is dropped.
+PATIENCE = 8
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -184,13 +199,6 @@ def move_target(x: int, y: int, move: int) -> tuple[int, int]:
     return x + dx, y + dy
 
 
-def parse_int(v: Any) -> int:
-    """A message field that must be a plain int (bool and float are rejected)."""
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise TypeError(f"expected an int, got {type(v).__name__}")
-    return v
-
-
 class Frontier(Strategy):
     """Coordinated frontier exploration (Burgard et al. 2005) on the robot's own known map."""
 
@@ -201,20 +209,25 @@ class Frontier(Strategy):
         self.targets: dict[int, tuple[int, int, int, int]] = {}  # robot -> (tx, ty, cost, tick heard)
         self.target: tuple[int, int] | None = None
         self._pending: tuple[tuple[int, int], tuple[int, int]] | None = None  # (from, to) of last move
-        self._refused = 0
-        self._blocked: int | None = None  # flat cell refused last tick
+        self._stuck = 0  # consecutive ticks with a target but no successful move
+        self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
+        self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
 
     def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list | tuple) or len(msg) != 6:
+        if not isinstance(msg, list) or len(msg) != 6 or not all(type(v) is int for v in msg):
             raise ValueError("frontier message must be a list of 6 ints")
-        x, y, walls, tx, ty, cost = (parse_int(v) for v in msg)
+        x, y, walls, tx, ty, cost = msg
         if not self.map.inside(x, y) or not 0 <= walls <= 15:
             raise ValueError("bad cell or walls")
         has_target = (tx, ty) != (-1, -1)
         if has_target and (not self.map.inside(tx, ty) or cost < 0):
             raise ValueError("bad target")
-        self.map.mark(x, y)
-        self.map.sense(x, y, walls)
+        if self.map.sensed[y, x]:
+            if int(self.map.walls[y, x]) != walls:
+                raise ValueError("walls contradict what this robot knows of the cell")
+        else:
+            self.map.mark(x, y)
+            self.map.sense(x, y, walls)
         self.teammates[src] = (x, y, self.t)
         if has_target:
             self.targets[src] = (tx, ty, cost, self.t)
@@ -222,40 +235,55 @@ class Frontier(Strategy):
             self.targets.pop(src, None)
 
     def _settle(self, here: tuple[int, int]) -> None:
-        self._blocked = None
         if self._pending is None:
             return
         src, dst = self._pending
         self._pending = None
         if here == dst:
-            self._refused = 0
+            self._stuck = 0
         elif here == src:
-            self._refused += 1
-            self._blocked = dst[1] * self.map.width + dst[0]
+            self._refused_until[dst[1] * self.map.width + dst[0]] = self.t + AVOID_TICKS - 1
 
-    def _choose(self, x: int, y: int, dist: list[int]) -> int | None:
-        """The flat index of the chosen frontier cell, or None."""
-        m = self.map
-        W, H = m.width, m.height
-        d = np.asarray(dist, dtype=np.int64)
-        frontier = np.flatnonzero((d > 0) & ~m.visited.ravel())
-        if frontier.size == 0:
-            return None
-        fx, fy = frontier % W, frontier // W
-        utility = np.ones(frontier.size)
-        me = self.robot_id
-        for j, (tx, ty, cost, heard) in self.targets.items():
+    def _yields(self, target: int, cost: int) -> bool:
+        """Whether a recently heard teammate with priority aims near ``target`` (then this robot re-targets).
+
+        Priority is the total order (announced path cost to the own target, robot id), so of two robots
+        aiming at the same area exactly one gives way and the pair cannot keep swapping targets.
+        """
+        W = self.map.width
+        tx, ty = target % W, target // W
+        for j, (jx, jy, jcost, heard) in self.targets.items():
             if self.t - heard > RECENT_TICKS:
                 continue
-            mine = dist[ty * W + tx]
-            if mine >= 0 and (mine < cost or (mine == cost and me < j)):
-                continue  # this robot has the better claim on that target: ignore the teammate's
-            manhattan = np.abs(fx - tx) + np.abs(fy - ty)
-            utility -= np.maximum(0.0, 1.0 - manhattan / DISCOUNT_RADIUS)
-        score = utility - BETA * d[frontier]
+            if abs(jx - tx) + abs(jy - ty) < CONFLICT_RADIUS and (jcost, j) < (cost, self.robot_id):
+                return True
+        return False
+
+    def _choose(self, dist: list[int]) -> int | None:
+        """The flat index of the target frontier cell, or None.
+
+        The current target is kept while it is still an unexplored, reachable cell and no teammate with
+        priority aims near it (Burgard et al. re-assign a robot once it has reached its target); otherwise
+        the best frontier by utility minus cost.
+        """
+        m = self.map
+        W = m.width
+        visited = m.visited.ravel()
         if self.target is not None:
-            tflat = self.target[1] * W + self.target[0]
-            score = score + np.where(frontier == tflat, STICKY, 0.0)
+            cur = self.target[1] * W + self.target[0]
+            if dist[cur] > 0 and not visited[cur] and not self._yields(cur, dist[cur]):
+                return cur
+        d = np.asarray(dist, dtype=np.int64)
+        frontier = np.flatnonzero((d > 0) & ~visited)
+        if frontier.size == 0:
+            return None
+        utility = np.ones(frontier.size)
+        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= RECENT_TICKS]
+        if recent:
+            T = np.asarray(recent)
+            manhattan = np.abs((frontier % W)[:, None] - T[:, 0]) + np.abs((frontier // W)[:, None] - T[:, 1])
+            utility -= np.maximum(0.0, 1.0 - manhattan / DISCOUNT_RADIUS).sum(axis=1)
+        score = utility - BETA * d[frontier]
         return int(frontier[int(np.argmax(score))])  # argmax: first maximum, i.e. lowest flat index
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
@@ -265,31 +293,48 @@ class Frontier(Strategy):
         self._settle(here)
         walls, sensed = flat_map(m)
         src = y * W + x
+        # Cells to keep out of this tick: the one just refused and teammates heard this tick close by (their
+        # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
+        # robot into it head-on.
+        occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
+                    if heard == t and abs(tx - x) + abs(ty - y) <= NEAR}
+        self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
+        avoid = occupied | set(self._refused_until)
+        avoid.discard(src)
+        dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
+        choice = self._choose(dist)
         move = STAY
-        choice = None
-        if self._refused >= ESCAPE_AFTER:
-            self._refused = 0
-            avoid = None if self._blocked is None else (self._blocked % W, self._blocked // W)
-            move = random_open_move(self, x, y, avoid)
-        else:
-            blocked = () if self._blocked is None else (self._blocked,)
-            dist, first = bfs_flat(walls, sensed, W, H, src, blocked)
-            choice = self._choose(x, y, dist)
-            if choice is None and blocked:
-                dist, first = bfs_flat(walls, sensed, W, H, src)
-                choice = self._choose(x, y, dist)
-                if choice is not None and first[choice] == _move_to(here, self._blocked, W):
-                    choice_move = STAY  # the only way on is the refused cell: wait a tick for it to clear
-                    self.target = (choice % W, choice // W)
-                    return choice_move, [(BROADCAST, self._message(x, y, dist[choice]))]
+        if choice is None and avoid:
+            # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
+            dist, first = bfs_flat(walls, sensed, W, H, src)
+            choice = self._choose(dist)
             if choice is not None:
-                move = first[choice]
+                nx, ny = move_target(x, y, first[choice])
+                if ny * W + nx not in avoid:
+                    move = first[choice]
+        elif choice is not None:
+            move = first[choice]
         if choice is not None:
             self.target = (choice % W, choice // W)
             cost = dist[choice]
+            self._stuck += 1  # reset by _settle next tick if the move happens
+            target, best, since = self._best
+            if target != choice or cost < best:
+                self._best = (choice, cost, t)
+            elif t - since >= PATIENCE:
+                # No step closer for PATIENCE ticks (two robots taking turns to block each other): give the
+                # target up and step aside.
+                self._best = (None, 0, t)
+                self.target = None
+                self._stuck = ESCAPE_AFTER + 1
         else:
-            self.target = None
-            cost = -1
+            self.target, cost = None, -1
+            self._stuck = 0
+            if occupied:  # nothing to do here: get out of a teammate's way
+                move = random_open_move(self, x, y)
+        if self._stuck > ESCAPE_AFTER:
+            self._stuck = 0
+            move = random_open_move(self, x, y)
         if move != STAY:
             self._pending = (here, move_target(x, y, move))
         return move, [(BROADCAST, self._message(x, y, cost))]
@@ -299,10 +344,3 @@ class Frontier(Strategy):
         if self.target is None or cost < 0:
             return [x, y, walls, -1, -1, -1]
         return [x, y, walls, self.target[0], self.target[1], int(cost)]
-
-
-def _move_to(here: tuple[int, int], flat: int | None, width: int) -> int:
-    if flat is None:
-        return -1
-    tx, ty = flat % width, flat // width
-    return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}.get((tx - here[0], ty - here[1]), -1)

@@ -2,23 +2,23 @@
 
 X. Yu, Y. Wu, X.-M. Sun, W. Zhou, "A memory-greedy policy with guaranteed convergence for accelerating
 reinforcement learning", Journal of Autonomous Vehicles and Systems 1(1), 011005, 2021. Only its abstract is
-public: tabular Q-learning whose exploration replaces epsilon-greedy's random actions by a *memory* of what the
-agent already did. The paper under study (Latif et al. 2023) uses it as a baseline and says only that robots
-"share only the current state and observed region with other robots" (Experimental Evaluation). Everything
-below is therefore our reading, chosen to be simple and checkable.
+public: tabular Q-learning whose exploration replaces epsilon-greedy's random actions by a *memory* of what
+the agent already did. The paper under study (Latif et al. 2023) uses it as a baseline and says only that
+robots "share only the current state and observed region with other robots" (Experimental Evaluation).
+Everything below is therefore our reading, chosen to be simple and checkable.
 
 Learning (tabular, state = cell, actions = N, E, S, W): after each tick the transition just made is learned
-with the same update as the paper's Eq. 1, ``Q(s,a) <- (1 - ALPHA) Q(s,a) + ALPHA (r + GAMMA max_a' Q(s',a'))``,
-with reward ``NEW`` for entering a cell no robot it heard of had explored, ``REVISIT`` for entering an explored
-cell and ``REFUSED`` for a move arbitration refused (then ``s' = s``).
+with the same update as the paper's Eq. 1, ``Q(s,a) <- (1 - ALPHA) Q(s,a) + ALPHA (r + GAMMA max_a'
+Q(s',a'))``, with reward ``NEW`` for entering a cell no robot it heard of had explored, ``REVISIT`` for
+entering an explored cell and ``REFUSED`` for a move arbitration refused (then ``s' = s``).
 
 Policy, in this order (the memory is ``tried[s, a]``, the actions already taken in each state, and the stored
 path, the cells it came through since it last branched):
 
-1. **prefer untried actions**: among the open moves of ``s`` not yet tried in ``s`` that lead to a cell not known
-   to be explored, take the greedy one on Q; ties (the usual case: such actions have never been updated) go to
-   the robot's own seeded stream. This is where epsilon-greedy would draw a random action; here randomness is
-   confined to actions the memory says are new.
+1. **prefer untried actions**: among the open moves of ``s`` not yet tried in ``s`` that lead to a cell not
+   known to be explored, take the greedy one on Q; ties (the usual case: such actions have never been updated)
+   go to the robot's own seeded stream. This is where epsilon-greedy would draw a random action; here
+   randomness is confined to actions the memory says are new.
 2. **replay the stored path**: when ``s`` has no such action, step back along the stored path (the states it
    came through, newest first) to the last state that may still have one; a refused step back is retried, and
    after ``ESCAPE_AFTER`` refusals in a row the robot makes one random open move (deadlock breaker).
@@ -30,9 +30,9 @@ path, the cells it came through since it last branched):
    must not plug a corridor). Cells where teammates were heard last tick are left out of this search, so
    robots do not queue for the same cell.
 
-So within one episode, in a deterministic maze, the memory does most of the work (steps 1-2 make it a randomised
-depth-first search that skips cells teammates marked) and Q only ranks untried actions; that is a property of
-the reconstruction, not a claim about the original paper.
+So within one episode, in a deterministic maze, the memory does most of the work (steps 1-2 make it a
+randomised depth-first search that skips cells teammates marked) and Q only ranks untried actions; that is a
+property of the reconstruction, not a claim about the original paper.
 
 Message (one broadcast per tick, as the paper's baselines): ``[x, y]``, the robot's cell, which the receiver
 marks explored: 3 bytes of msgpack on mazes up to 128 x 128, whatever the team size.
@@ -159,7 +159,8 @@ class MemoryGreedy(Strategy):
                 else:
                     move = first[c]
                 return (self._go(s, move, here, "greedy") if move != STAY else STAY), out
-        if occupied & {(y + dy) * W + x + dx for dx, dy in ((0, -1), (1, 0), (0, 1), (-1, 0))}:
+        mates = self.teammates.values()
+        if any(t - heard <= 1 and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in mates):
             move = random_open_move(self, x, y)  # nothing to do: step out of a teammate's way
             if move != STAY:
                 return self._go(s, move, here, "greedy"), out
