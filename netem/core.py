@@ -10,6 +10,12 @@ It mirrors CORE's WLAN "basic range" model (DESIGN section 4):
   bytes * 8 / bandwidth, the backlog carries over ticks) + delay + jitter; in lockstep a packet sent at
   tick t is delivered at tick t + max(1, ceil(latency / tick_s)).
 
+Beyond CORE, ``RadioProfile.loss_model`` selects how range and loss are decided (netem.models: ``range``,
+the default and CORE's basic range; ``wireless``, CORE 9's distance ramp; ``gilbert``, bursty Gilbert-Elliott
+loss; ``walls``, attenuation by the maze walls a link crosses). Every model consumes exactly one uniform draw
+per (message, potential receiver of the team), so changing the model's parameters, the range or whether a
+receiver is alive never shifts the stream (docs/radio.md).
+
 Counting: every (message, intended receiver) pair is counted exactly once as delivered, dropped by range or
 dropped by loss, so ``sent == delivered + dropped_range + dropped_loss`` holds per link and in total. A
 broadcast's intended receivers are all other live robots. ``msgs_tx``/``bytes_tx`` count transmissions as the
@@ -24,6 +30,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from netem.models import LOSS_MODELS, GilbertLoss, LossModel, WallLoss, WirelessLoss
+
 BROADCAST = -1
 COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
 
@@ -35,7 +43,23 @@ def cell_to_px(x: int, y: int) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class RadioProfile:
-    """The emulated radio. Field names follow CORE's WLAN parameters (see README, "The emulated radio")."""
+    """The emulated radio. Field names follow CORE's WLAN parameters (docs/radio.md maps them one to one).
+
+    Attributes:
+        name: A label recorded with the run (a shipped profile's name, or where a file came from).
+        range_px: CORE ``range`` (basic range) or ``max-range`` (CORE 9 wireless), canvas pixels.
+        loss: CORE ``error`` / 100 (basic range) or ``loss`` / 100 (CORE 9 wireless): per-receiver loss
+            probability; for ``gilbert`` the long-run loss rate.
+        delay_us: CORE ``delay``, microseconds.
+        bandwidth_bps: CORE ``bandwidth``, bits per second (``inf``: no serialisation time, CORE's 0).
+        jitter_us: CORE ``jitter``: uniform +-jitter on the delay, microseconds.
+        tick_s: The lockstep tick's length in seconds, to turn latency into ticks.
+        loss_model: ``range``, ``wireless``, ``gilbert`` or ``walls`` (netem.models).
+        loss_range_px: ``wireless``: CORE 9's ``loss-range``, where the ramp starts; None = 0.75 x range_px.
+        loss_factor: ``wireless``: CORE 9's ``loss-factor``, the ramp's loss at max-range (x 100%).
+        burst_len: ``gilbert``: mean burst length L, packets (mean sojourn in the bad state).
+        wall_loss: ``walls``: per-wall loss q, P(deliver) = (1 - loss) (1 - q) ** walls.
+    """
 
     name: str = "paper"
     range_px: float = 1500.0
@@ -44,14 +68,34 @@ class RadioProfile:
     bandwidth_bps: float = 54e6
     jitter_us: float = 0.0
     tick_s: float = 0.5
+    loss_model: str = "range"
+    loss_range_px: float | None = None
+    loss_factor: float = 1.0
+    burst_len: float = 4.0
+    wall_loss: float = 0.1
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.loss <= 1.0:
             raise ValueError(f"loss must be in [0, 1], got {self.loss}")
-        if self.range_px < 0:
-            raise ValueError(f"range must be >= 0, got {self.range_px}")
-        if self.bandwidth_bps <= 0 or self.tick_s <= 0 or self.delay_us < 0 or self.jitter_us < 0:
-            raise ValueError("bandwidth and tick must be > 0, delay and jitter >= 0")
+        if not 0 <= self.range_px < math.inf:
+            raise ValueError(f"range must be a finite number >= 0, got {self.range_px}")
+        if not (self.bandwidth_bps > 0 and 0 < self.tick_s < math.inf and 0 <= self.delay_us < math.inf
+                and 0 <= self.jitter_us < math.inf):
+            raise ValueError("bandwidth and tick must be > 0, delay and jitter finite and >= 0")
+        if self.loss_model not in LOSS_MODELS:
+            raise ValueError(f"unknown loss model {self.loss_model!r} (choose from {', '.join(LOSS_MODELS)})")
+        if self.loss_range_px is not None and not 0 <= self.loss_range_px < math.inf:
+            raise ValueError(f"loss range must be a finite number >= 0, got {self.loss_range_px}")
+        if not 0 <= self.loss_factor < math.inf:
+            raise ValueError(f"loss factor must be a finite number >= 0, got {self.loss_factor}")
+        if not 1 <= self.burst_len < math.inf:
+            raise ValueError(f"burst length must be a finite number >= 1 (packets), got {self.burst_len}")
+        if not 0.0 <= self.wall_loss <= 1.0:
+            raise ValueError(f"wall loss must be in [0, 1], got {self.wall_loss}")
+        if self.loss_model == "gilbert" and self.loss < 1 and self.loss > self.burst_len * (1 - self.loss):
+            # P(good -> bad) = p / (L (1 - p)) must be a probability.
+            raise ValueError(f"gilbert: loss {self.loss:g} needs burst length >= p / (1 - p) = "
+                             f"{self.loss / (1 - self.loss):.4g}, got {self.burst_len:g}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -65,6 +109,24 @@ PROFILES = {
 }
 
 
+def make_model(profile: RadioProfile, n_robots: int, walls: np.ndarray | None = None) -> LossModel:
+    """The loss model a profile selects.
+
+    Raises:
+        ValueError: The ``walls`` model without walls.
+    """
+    p = profile
+    if p.loss_model == "wireless":
+        return WirelessLoss(p.range_px, p.loss, p.loss_range_px, p.loss_factor)
+    if p.loss_model == "gilbert":
+        return GilbertLoss(n_robots, p.range_px, p.loss, p.burst_len)
+    if p.loss_model == "walls":
+        if walls is None:
+            raise ValueError("the walls loss model needs the maze's walls (netem --maze)")
+        return WallLoss(p.range_px, p.loss, p.wall_loss, walls)
+    return LossModel(p.range_px, p.loss)
+
+
 class Radio:
     """Delivery decisions for one episode. Deterministic given the profile and the rng.
 
@@ -72,27 +134,53 @@ class Radio:
     4,032 pairs a tick, too many for a Python loop on the tick's critical path.
     """
 
-    def __init__(self, n_robots: int, profile: RadioProfile, rng: np.random.Generator) -> None:
+    def __init__(self, n_robots: int, profile: RadioProfile, rng: np.random.Generator,
+                 walls: np.ndarray | None = None) -> None:
+        """Args:
+            n_robots: Team size; robots are 0..n_robots-1.
+            profile: The radio.
+            rng: netem's own stream (swarm.seeding.NETEM).
+            walls: The maze's uint8 (H, W) wall bitmask; needed by the ``walls`` loss model only.
+
+        Raises:
+            ValueError: The ``walls`` model without walls.
+        """
         self.n = n_robots
         self.profile = profile
         self.rng = rng
-        self._busy_until = [0.0] * n_robots  # seconds: when each sender's FIFO drains
+        self.model = make_model(profile, n_robots, walls)
+        self._width = 0 if walls is None else int(np.shape(walls)[1])
+        self._busy_until = np.zeros(n_robots)  # seconds: when each sender's FIFO drains
         # due tick -> [(receivers, source, payload)], appended in (sent tick, source, seq) order
         self._pending: dict[int, list[tuple[np.ndarray, int, bytes]]] = defaultdict(list)
-        # per-link counters, [src, dst]
-        self._links = {c: np.zeros((n_robots, n_robots), dtype=np.int64) for c in COUNTERS}
-        self._link_bytes = {c: np.zeros((n_robots, n_robots), dtype=np.int64) for c in COUNTERS}
+        # per-link counters [src, counter, dst], counters in COUNTERS order: one array, so that a tick updates
+        # all four with one operation, laid out so that a sender's row is contiguous
+        self._counts = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
+        self._bytes = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
         self.totals = {f"msgs_{c}": 0 for c in COUNTERS} | {f"bytes_{c}": 0 for c in COUNTERS}
         self.totals |= {"msgs_tx": 0, "bytes_tx": 0}
 
-    def _due_tick(self, t: int, src: int, size: int, jitter_s: float) -> int:
+    def _due_ticks(self, t: int, src: np.ndarray, first: np.ndarray, size: np.ndarray, jitter_s: np.ndarray
+                   ) -> np.ndarray:
+        """Due tick of every message: each sender's FIFO serialises its packets in order, backlog carried.
+
+        A sender's packets depend on each other (each starts when the previous one is on the air), different
+        senders' do not: handle the j-th packet of every sender at once, one round per packet of the busiest.
+        """
         p = self.profile
+        m = len(src)
         now = t * p.tick_s
-        start = max(now, self._busy_until[src])
-        done = start + size * 8.0 / p.bandwidth_bps
-        self._busy_until[src] = done
-        latency = done - now + max(0.0, p.delay_us * 1e-6 + jitter_s)
-        return t + max(1, math.ceil(latency / p.tick_s - 1e-9))
+        rank = np.arange(m) - np.repeat(first, np.diff(np.r_[first, m]))
+        due = np.empty(m, dtype=np.int64)
+        for j in range(int(rank.max()) + 1):
+            rows = np.flatnonzero(rank == j)
+            s = src[rows]
+            start = np.maximum(now, self._busy_until[s])
+            done = start + size[rows] * 8.0 / p.bandwidth_bps
+            self._busy_until[s] = done
+            latency = done - now + np.maximum(0.0, p.delay_us * 1e-6 + jitter_s[rows])
+            due[rows] = t + np.maximum(1, np.ceil(latency / p.tick_s - 1e-9)).astype(np.int64)
+        return due
 
     def submit(self, t: int, cells: dict[int, tuple[int, int]], batches: dict[int, list[tuple[int, bytes]]]
                ) -> dict[str, int]:
@@ -107,7 +195,8 @@ class Radio:
             This tick's totals (the same keys as :attr:`totals`).
         """
         n, p = self.n, self.profile
-        msgs = [(src, dst, payload) for src in sorted(batches) if src in cells for dst, payload in batches[src]]
+        msgs = [(src, dst, payload)
+                for src in sorted(batches) if src in cells for dst, payload in batches[src]]
         tick = dict.fromkeys(self.totals, 0)
         m = len(msgs)
         if m == 0:
@@ -119,33 +208,47 @@ class Radio:
         # One draw per potential receiver of the whole team, whatever the range or who is alive: the loss
         # stream then does not shift when range or liveness change.
         draws = self.rng.random((m, n))
+        ks = np.fromiter(cells, dtype=np.int64, count=len(cells))
+        cx = np.fromiter((c[0] for c in cells.values()), dtype=np.int64, count=len(cells))
+        cy = np.fromiter((c[1] for c in cells.values()), dtype=np.int64, count=len(cells))
         live = np.zeros(n, dtype=bool)
-        xy = np.zeros((n, 2))
-        for k, (x, y) in cells.items():
-            live[k] = True
-            xy[k] = cell_to_px(x, y)
+        live[ks] = True
+        px, py = np.zeros(n), np.zeros(n)
+        px[ks], py[ks] = 42.0 + 72.0 * cx, 25.0 + 48.0 * cy  # cell_to_px, vectorised (exact: integers in px)
+        cell_of = np.full(n, -1, dtype=np.int64)
+        cell_of[ks] = cy * self._width + cx
         ids = np.arange(n)
-        receivers = np.where((dst == BROADCAST)[:, None], live[None, :], ids[None, :] == dst[:, None])
-        receivers &= live[None, :] & (ids[None, :] != src[:, None])
-        d2 = ((xy[src][:, None, :] - xy[None, :, :]) ** 2).sum(axis=2)
-        in_range = d2 <= p.range_px ** 2
-        lost = draws < p.loss
-        outcome = {"sent": receivers, "dropped_range": receivers & ~in_range,
-                   "dropped_loss": receivers & in_range & lost}
-        outcome["delivered"] = receivers & in_range & ~lost
-        for c, mask in outcome.items():
-            counts = mask.astype(np.int64)
-            np.add.at(self._links[c], src, counts)
-            np.add.at(self._link_bytes[c], src, counts * size[:, None])
-            tick[f"msgs_{c}"] = int(counts.sum())
-            tick[f"bytes_{c}"] = int((counts.sum(axis=1) * size).sum())
+        receivers = live[None, :] & ((dst == BROADCAST)[:, None] | (ids[None, :] == dst[:, None]))
+        receivers &= ids[None, :] != src[:, None]
+        dx, dy = px[:, None] - px[None, :], py[:, None] - py[None, :]
+        d2 = (dx * dx + dy * dy)[src]  # pairwise once, then one row per message
+        in_range = self.model.in_range(d2)
+        lost = self.model.lost(draws, src, d2, cell_of, receivers & in_range)
+        reached = receivers & in_range
+        delivered = reached & ~lost
+        # [message, counter, receiver], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
+        counts = np.stack([receivers, delivered, receivers & ~in_range, reached & lost], axis=1)
+        counts = counts.astype(np.int64)
+        nbytes = counts * size[:, None, None]
+        # Messages come grouped by sender. One message per sender (the usual tick) adds its rows as they are;
+        # otherwise sum each sender's rows first (np.add.at would be several times slower).
+        first = np.flatnonzero(np.r_[True, src[1:] != src[:-1]])
+        senders = src[first]
+        if len(first) == m:
+            self._counts[senders] += counts
+            self._bytes[senders] += nbytes
+        else:
+            self._counts[senders] += np.add.reduceat(counts, first, axis=0)
+            self._bytes[senders] += np.add.reduceat(nbytes, first, axis=0)
+        for c, msgs_c, bytes_c in zip(COUNTERS, counts.sum(axis=(0, 2)), nbytes.sum(axis=(0, 2))):
+            tick[f"msgs_{c}"], tick[f"bytes_{c}"] = int(msgs_c), int(bytes_c)
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
-        delivered = outcome["delivered"]
-        for i, (s, _, payload) in enumerate(msgs):
-            due = self._due_tick(t, s, int(size[i]), float(jitter[i]))
-            ks = np.flatnonzero(delivered[i])
-            if len(ks):
-                self._pending[due].append((ks, s, payload))
+        due = self._due_ticks(t, src, first, size, jitter).tolist()
+        rows, cols = np.nonzero(delivered)
+        cuts = np.searchsorted(rows, np.arange(1, m))
+        for i, got in enumerate(np.split(cols, cuts)):
+            if len(got):
+                self._pending[due[i]].append((got, msgs[i][0], msgs[i][2]))
         for key, v in tick.items():
             self.totals[key] += v
         return tick
@@ -163,9 +266,9 @@ class Radio:
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything."""
         rows = []
-        for s, d in zip(*np.nonzero(self._links["sent"])):
+        for s, d in zip(*np.nonzero(self._counts[:, 0])):
             row = {"src": int(s), "dst": int(d)}
-            row |= {c: int(self._links[c][s, d]) for c in COUNTERS}
-            row |= {f"bytes_{c}": int(self._link_bytes[c][s, d]) for c in COUNTERS}
+            row |= {c: int(self._counts[s, i, d]) for i, c in enumerate(COUNTERS)}
+            row |= {f"bytes_{c}": int(self._bytes[s, i, d]) for i, c in enumerate(COUNTERS)}
             rows.append(row)
         return rows

@@ -15,6 +15,8 @@ import time
 
 import zenoh
 
+import numpy as np
+
 from netem.core import PROFILES, Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
@@ -37,7 +39,9 @@ class NetemLoop:
         self.pub_flush = publisher(session, keys.flush)
         self.subs = [session.declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
-                     session.declare_subscriber(keys.done, lambda s: self.finished.set())]
+                     session.declare_subscriber(keys.done, lambda s: self.finished.set()),
+                     session.declare_subscriber(keys.cut, self._on_cut)]
+        self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline
         self.queryable = session.declare_queryable(keys.netem_stats, self._on_stats)
 
     def _on_pos(self, sample: zenoh.Sample) -> None:
@@ -80,31 +84,48 @@ class NetemLoop:
                 self.intents[k] = move
                 self._maybe_flush()
 
-    def _maybe_flush(self) -> None:
+    def _on_cut(self, sample: zenoh.Sample) -> None:
+        """Real-time clock: world says tick t's deadline passed; flush with the batches that made it."""
+        try:
+            t = P.decode_cut(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if t == self.t and self.cells is not None:
+                self._maybe_flush(force=True)
+
+    def _maybe_flush(self, force: bool = False) -> None:
         cells = self.cells
-        if cells is None or any(k not in self.batches for k in cells):
+        if cells is None or (not force and any(k not in self.batches for k in cells)):
             return
         t = self.t
+        self.missed += sum(1 for k in cells if k not in self.batches)
         stats = self.radio.submit(t, cells, {k: v for k, v in self.batches.items() if k in cells})
         due = self.radio.deliveries(t + 1, set(cells))
         blobs = {k: P.encode_deliveries(msgs) for k, msgs in due.items()}
-        intents = {k: self.intents[k] for k in cells}
+        intents = {k: self.intents[k] for k in cells if k in self.intents}
         self.t, self.cells, self.batches, self.intents = t + 1, None, {}, {}
         self.pub_flush.put(P.encode_flush(t, stats, intents, blobs))
 
     def _on_stats(self, query: zenoh.Query) -> None:
         with self.lock:
             body = {"v": P.VERSION, "t": self.t, "totals": dict(self.radio.totals),
-                    "links": self.radio.link_table(), "dropped": dict(self.dropped),
+                    "links": self.radio.link_table(), "dropped": dict(self.dropped), "missed": self.missed,
                     "profile": self.radio.profile.to_dict()}
         query.reply(self.keys.netem_stats, P.pack(body))
 
 
-def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
+def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | None = None,
+        walls: np.ndarray | None = None) -> int:
+    """Serve one run. ``profile`` is the resolved radio (netem.config.profile_from_args; without it, the
+    ``--profile`` with ``--loss``/``--range``), ``walls`` the maze's walls for the ``walls`` loss model."""
     keys = P.Keys(args.run_id)
-    base = PROFILES[args.profile]
-    profile = RadioProfile(**{**base.to_dict(), "loss": args.loss, "range_px": args.range})
-    radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM))
+    if profile is None:
+        base = PROFILES[args.profile]
+        profile = RadioProfile(**{**base.to_dict(), "loss": args.loss, "range_px": args.range})
+    radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM), walls)
     stop = install_sigterm()
     with zenoh.open(conf) as session:
         loop = NetemLoop(session, keys, args.robots, radio)

@@ -43,6 +43,13 @@ def non_negative(text: str) -> float:
     return v
 
 
+def positive(text: str) -> float:
+    v = non_negative(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text} must be > 0")
+    return v
+
+
 def int_range(lo: int, hi: int):
     def parse(text: str) -> int:
         try:

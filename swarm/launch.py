@@ -44,6 +44,24 @@ class RunSpec:
     stop_on_coverage: bool = True
     timeout: float = 600.0  # whole-run bound, seconds
     tick_timeout: float = 30.0
+    clock: str = "lockstep"  # or "realtime": world ticks on the wall clock every tick_ms
+    tick_ms: float = 500.0
+    # The radio beyond loss/range (netem.config; docs/radio.md): a JSON/TOML/CORE XML file whose settings the
+    # explicit fields below override, and the loss model with its parameters. None = not given. loss and
+    # range above are always passed as flags, so they win over the file (swarm.run resolves them from it).
+    radio: str | None = None
+    loss_model: str | None = None
+    loss_range: float | None = None
+    loss_factor: float | None = None
+    burst_len: float | None = None
+    wall_loss: float | None = None
+
+    def radio_args(self) -> list[str]:
+        """The flags that pass the radio file and loss-model settings to world and netem."""
+        from netem.config import radio_flag_args
+
+        return radio_flag_args(self.radio, loss_model=self.loss_model, loss_range=self.loss_range,
+                               loss_factor=self.loss_factor, burst_len=self.burst_len, wall_loss=self.wall_loss)
 
 
 @dataclass
@@ -111,17 +129,20 @@ def run(spec: RunSpec) -> dict:
         world_args = ["-m", "world", *common, *where["world"], "--maze", spec.maze, "--robots", str(spec.robots),
                       "--strategy", spec.strategy, "--loss", repr(spec.loss), "--range", repr(spec.range),
                       "--profile", spec.profile, "--seed", str(spec.seed), "--max-ticks", str(spec.max_ticks),
-                      "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
+                      "--out", str(out), "--tick-timeout", repr(spec.tick_timeout), *spec.radio_args()]
         if not spec.record:
             world_args.append("--no-record")
         if not spec.stop_on_coverage:
             world_args.append("--no-stop-on-coverage")
+        world_args += ["--clock", spec.clock, "--tick-ms", repr(spec.tick_ms)]
         children.append(_spawn("world", world_args, log_dir, env))
         if not spec.router:
             _wait_listening(children[0], spec.host, world_port)
-        children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--robots", str(spec.robots),
+        children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--tick-ms", repr(spec.tick_ms),
+                                         "--robots", str(spec.robots),
                                          "--loss", repr(spec.loss), "--range", repr(spec.range),
-                                         "--profile", spec.profile, "--seed", str(spec.seed)], log_dir, env))
+                                         "--profile", spec.profile, "--seed", str(spec.seed),
+                                         "--maze", spec.maze, *spec.radio_args()], log_dir, env))
         if not spec.router:
             _wait_listening(children[1], spec.host, netem_port)
         for k in range(spec.robots):

@@ -16,6 +16,9 @@ key                    publisher        subscriber         payload
 ``flush``              netem            world              netem decided every delivery of tick t; it
                                                            carries each robot's intent, as received, and
                                                            each robot's deliveries due at t + 1 (opaque)
+``claim``              world queryable  robot --id auto    hands out the lowest free robot id
+``cut``                world            netem              real-time clock only: tick t's deadline passed,
+                                                           flush now with the batches that arrived
 ``done``               world            everyone           the episode is over (reason, last tick)
 ``netem/stats``        netem queryable  world              final per-link radio statistics
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
@@ -77,6 +80,14 @@ class Keys:
     @property
     def flush(self) -> str:
         return f"{self.prefix}/flush"
+
+    @property
+    def claim(self) -> str:
+        return f"{self.prefix}/claim"
+
+    @property
+    def cut(self) -> str:
+        return f"{self.prefix}/cut"
 
     @property
     def done(self) -> str:
@@ -264,6 +275,22 @@ def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict
             isinstance(e, list) and len(e) == 2 and type(e[0]) is int and isinstance(e[1], bytes) for e in dl):
         raise ProtocolError("flush: bad deliveries")
     return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}
+
+
+def encode_claim(robot: int) -> bytes:
+    return pack({"v": VERSION, "r": robot})
+
+
+def decode_claim(data: bytes) -> int:
+    return _int(unpack_map(data, "claim"), "r", "claim", 0, 1 << 16)
+
+
+def encode_cut(t: int) -> bytes:
+    return pack({"v": VERSION, "t": t})
+
+
+def decode_cut(data: bytes) -> int:
+    return _int(unpack_map(data, "cut"), "t", "cut")
 
 
 def encode_done(t: int, reason: str) -> bytes:

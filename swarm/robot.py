@@ -44,7 +44,8 @@ class RobotLoop:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            if obs.t != self.t or obs.robot != self.id or self.finished.is_set():
+            # t > self.t happens only on the real-time clock, after this robot missed a deadline: catch up.
+            if obs.t < self.t or obs.robot != self.id or self.finished.is_set():
                 self.dropped["stale"] += 1
                 return
             self._step(obs, inbox)
@@ -63,10 +64,26 @@ class RobotLoop:
         self.last_progress = time.monotonic()
 
 
+def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float) -> int:
+    """``--id auto``: ask world for the lowest free robot id (containers scaled with ``--scale robot=N``)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for reply in session.get(keys.claim, payload=str(session.zid()).encode(), timeout=2.0):
+            try:
+                return P.decode_claim(reply.ok.payload.to_bytes())
+            except (P.ProtocolError, AttributeError, TypeError):  # an error reply: no free id (yet)
+                continue
+        time.sleep(0.2)  # world is not up yet, or every id is taken: ask again until the deadline
+    raise Fatal(f"no robot id from world within {timeout:g} s (is world up, with room for another robot?)")
+
+
 def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
     keys = P.Keys(args.run_id)
     stop = install_sigterm()
     with zenoh.open(conf) as session:
+        if args.id == "auto":
+            args.id = claim_id(session, keys, args.join_timeout)
+            log(f"robot {args.id}", "claimed its id from world")
         loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
         world_gone = threading.Event()
         Presence(session, keys, lambda role, k, alive: world_gone.set() if role == "world" and not alive else None)
@@ -86,10 +103,14 @@ def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
     return 0
 
 
+def robot_id(text: str) -> int | str:
+    return "auto" if text == "auto" else int_range(0, 4095)(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.robot", description="One robot of a mazeswarm run.")
     add_run_identity(p)
-    p.add_argument("--id", type=int_range(0, 4095), required=True)
+    p.add_argument("--id", type=robot_id, required=True, help="robot id 0..N-1, or 'auto' to get one from world")
     p.add_argument("--strategy", default="dfs")
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
     p.add_argument("--timeout", type=non_negative, default=60.0, help="seconds without a tick before giving up")

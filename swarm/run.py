@@ -12,8 +12,9 @@ from __future__ import annotations
 import sys
 import time
 
+from netem.config import RadioConfigError, add_radio_flags, profile_from_args
 from netem.core import PROFILES
-from swarm.cli import Parser, int_range, non_negative, probability
+from swarm.cli import Parser, int_range, non_negative, positive, probability
 from swarm.launch import RunFailed, RunSpec, run
 from swarm.strategies import resolve
 from world.maze import MazeError, load_maze
@@ -36,8 +37,13 @@ def format_summary(s: dict) -> str:
         f"radio: {comm.get('msgs_tx', 0)} messages ({comm.get('bytes_tx', 0)} bytes) sent; deliveries "
         f"{comm.get('msgs_delivered', 0)} of {comm.get('msgs_sent', 0)}, dropped by range "
         f"{comm.get('msgs_dropped_range', 0)}, by loss {comm.get('msgs_dropped_loss', 0)}",
-        f"wall {s['wall_s']} s ({s['ticks_per_s']} ticks/s)",
+        f"wall {s['wall_s']} s ({s['ticks_per_s']} ticks/s), clock {s.get('clock', 'lockstep')}, tick latency "
+        f"p50 {s.get('tick_latency_ms', {}).get('p50', '-')} ms, p95 {s.get('tick_latency_ms', {}).get('p95', '-')} ms",
     ]
+    if s.get("missed_deadlines"):
+        lines.append(f"missed deadlines: {s['missed_deadlines']} (robot: count {s['missed_by_robot']}); robots stayed")
+    if not s.get("deterministic", True):
+        lines.append("real-time clock: results are not reproducible")
     if s.get("failed"):
         lines.append("failed robots (robot: tick): " + ", ".join(f"{k}: {v}" for k, v in s["failed"].items()))
     return "\n".join(lines)
@@ -48,14 +54,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--maze", required=True, help="a maze file path or a shipped maze name (python -m world.maze --list)")
     p.add_argument("--strategy", default="dfs")
     p.add_argument("--robots", type=int_range(1, 4096), default=4)
-    p.add_argument("--loss", type=probability, default=0.0, help="per-receiver packet loss probability, [0, 1]")
-    p.add_argument("--range", type=non_negative, default=1500.0, help="radio range in CORE canvas pixels")
+    # loss/range default to None ("not given"): a --radio file's values then stand (docs/radio.md, precedence).
+    p.add_argument("--loss", type=probability, default=None,
+                   help="per-receiver packet loss probability, [0, 1] (default 0)")
+    p.add_argument("--range", type=non_negative, default=None,
+                   help="radio range in CORE canvas pixels (default 1500)")
     p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
+    add_radio_flags(p)
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000)
     p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
     p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
     p.add_argument("--timeout", type=non_negative, default=600.0, help="bound on the whole run, seconds")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
+    p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length in ms (default 500, as the reference code)")
     args = p.parse_args(argv)
     try:
         strategy = resolve(args.strategy)
@@ -67,10 +80,16 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(e))
     if args.robots > maze.width * maze.height:
         p.error(f"{args.robots} robots do not fit in a {maze.width}x{maze.height} maze")
+    try:
+        radio = profile_from_args(args)  # validates the file and settings before anything starts
+    except RadioConfigError as e:
+        p.error(str(e))
     out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{maze.name}-{strategy}"
     spec = RunSpec(maze=maze.source if not maze.source.startswith("package:") else maze.name, strategy=strategy,
-                   robots=args.robots, loss=args.loss, range=args.range, seed=args.seed, max_ticks=args.max_ticks,
-                   profile=args.profile, out=out, record=args.record, timeout=args.timeout)
+                   robots=args.robots, loss=radio.loss, range=radio.range_px, seed=args.seed,
+                   max_ticks=args.max_ticks, profile=args.profile, out=out, record=args.record, timeout=args.timeout,
+                   radio=args.radio, loss_model=args.loss_model, loss_range=args.loss_range, loss_factor=args.loss_factor,
+                   burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms)
     try:
         summary = run(spec)
     except RunFailed as e:

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from netem.config import resolve_profile
 from netem.core import PROFILES, Radio, RadioProfile
 from swarm import seeding
 from swarm.agent import Agent
@@ -29,25 +30,38 @@ class SimResult:
     agents: list[Agent] = field(repr=False)
 
 
-def metrics_row(world: World, res, comm: dict[str, int]) -> dict:
-    """One metrics.csv row for the world's current tick (shared by the world process and the simulator)."""
+def metrics_row(world: World, res, comm: dict[str, int], missed: int = 0) -> dict:
+    """One metrics.csv row for the world's current tick (shared by the world process and the simulator).
+
+    ``missed`` counts live robots whose intent missed the tick's deadline (real-time clock only; they stayed).
+    """
     row = {"tick": world.t, "coverage": world.coverage, "overlap": world.overlap, "covered": world.covered,
            "overlapped": world.overlapped, "alive": int(world.alive.sum()),
            "moved": res.moved if res else 0, "blocked_wall": res.blocked_wall if res else 0,
-           "blocked_robot": res.blocked_robot if res else 0}
+           "blocked_robot": res.blocked_robot if res else 0, "missed": missed}
     row.update({k: comm.get(k, 0) for k in COMM_KEYS})
     return row
 
 
-def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float = 0.0, range_px: float = 1500.0,
-             seed: int = 1, max_ticks: int = 1000, profile: RadioProfile | None = None,
-             starts: list[tuple[int, int]] | None = None) -> SimResult:
-    """Run one episode in this process and return its summary, metrics rows and trajectories."""
-    base = profile or PROFILES["paper"]
-    prof = RadioProfile(**{**base.to_dict(), "loss": loss, "range_px": range_px})
+def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float | None = 0.0,
+             range_px: float | None = 1500.0, seed: int = 1, max_ticks: int = 1000,
+             profile: RadioProfile | str | None = None, starts: list[tuple[int, int]] | None = None, *,
+             radio: str | None = None, loss_model: str | None = None, loss_range: float | None = None,
+             loss_factor: float | None = None, burst_len: float | None = None,
+             wall_loss: float | None = None) -> SimResult:
+    """Run one episode in this process and return its summary, metrics rows and trajectories.
+
+    The radio is resolved as netem resolves it (netem.config.resolve_profile): ``profile`` (default
+    ``paper``), then the ``radio`` file, then the explicit settings; a None setting is "not given". As in
+    ``swarm.launch.RunSpec``, ``loss`` and ``range_px`` are explicit by default (0.0 and 1500 px): pass None to
+    take them from the file or profile. The ``walls`` loss model reads the walls of ``maze``.
+    """
+    prof = resolve_profile(profile or PROFILES["paper"], radio, loss=loss, range_px=range_px,
+                           loss_model=loss_model, loss_range_px=loss_range, loss_factor=loss_factor,
+                           burst_len=burst_len, wall_loss=wall_loss)
     starts = starts or start_cells(maze, robots)
     world = World(maze, starts)
-    radio = Radio(robots, prof, seeding.stream(seed, seeding.NETEM))
+    net = Radio(robots, prof, seeding.stream(seed, seeding.NETEM), maze.walls if prof.loss_model == "walls" else None)
     H, W = maze.walls.shape
     agents = [Agent(k, robots, W, H, strategy, seed) for k in range(robots)]
     rows = [metrics_row(world, None, {})]
@@ -61,10 +75,10 @@ def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float = 0.0, rang
             x, y, w = world.observation(k)
             obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots)
             intents[k], batches[k] = agents[k].step(obs, inbox.get(k, []))
-        comm = radio.submit(t, cells, batches)
-        inbox = radio.deliveries(t + 1, set(cells))
+        comm = net.submit(t, cells, batches)
+        inbox = net.deliveries(t + 1, set(cells))
         res = world.step(intents)
         rows.append(metrics_row(world, res, comm))
         traj.extend((world.t, k, x, y) for k, (x, y) in world.live_cells().items())
-    summary = world.summary() | {"comm": dict(radio.totals)}
-    return SimResult(summary=summary, rows=rows, trajectories=traj, radio=radio, agents=agents)
+    summary = world.summary() | {"comm": dict(net.totals)}
+    return SimResult(summary=summary, rows=rows, trajectories=traj, radio=net, agents=agents)

@@ -15,6 +15,8 @@ import pytest
 from world import rrd
 from world.recording import (
     DEAD_COLOR,
+    FILE_FLUSH_INTERVAL_S,
+    LIVE_FLUSH_INTERVAL_S,
     Recorder,
     coverage_classes,
     merged_wall_segments,
@@ -353,6 +355,7 @@ def test_grpc_server_sink_still_writes_complete_file(tmp_path: Path) -> None:
     port = _free_port()
     rec = _record(path, frames, grpc_port=port, bind_ip="127.0.0.1")
     assert rec.grpc_uri is not None and f"127.0.0.1:{port}" in rec.grpc_uri
+    assert rec.flush_interval_s == LIVE_FLUSH_INTERVAL_S  # a live viewer may watch: short batches
     # The server listens while the recorder is open.
     with socket.create_connection(("127.0.0.1", port), timeout=5):
         pass
@@ -368,3 +371,216 @@ def test_grpc_server_sink_still_writes_complete_file(tmp_path: Path) -> None:
             [str(cli), "rrd", "verify", str(path)], env=env, capture_output=True, text=True, timeout=120
         )
         assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+# ---------------------------------------------------------------------------------- batching
+
+
+def _log_frame(rec: Recorder, f: dict[str, object]) -> None:
+    """Logs one frame of ``_run()``."""
+    args = (f["t"], f["positions"], f["alive"], f["visited"], f["coverage"], f["overlap"], f["comm"])
+    rec.log_tick(*args)  # type: ignore[arg-type]
+
+
+def _centre(f: dict[str, object], k: int) -> tuple[float, float]:
+    """Robot ``k``'s logged cell centre in frame ``f``."""
+    x, y = f["positions"][k]  # type: ignore[index]
+    return (float(x) + 0.5, float(y) + 0.5)
+
+
+def _read_all(path: Path) -> dict[str, object]:
+    """Everything the read-back helpers return for a recording of ``_run()``-like frames."""
+    out: dict[str, object] = {
+        "points": rrd.read_points(path),
+        "seg": rrd.read_segmentation(path),
+        "coverage": rrd.read_scalar_series(path, "metrics/coverage"),
+        "overlap": rrd.read_scalar_series(path, "metrics/overlap"),
+        "trails": rrd.read_component_rows(path, "maze/trails", "LineStrips2D:strips"),
+        "colors": rrd.read_component_rows(path, "maze/robots", "Points2D:colors"),
+        "entities": rrd.entity_paths(path),
+    }
+    for name in ("sent", "delivered", "dropped_range", "dropped_loss"):
+        out[name] = rrd.read_scalar_series(path, f"comm/{name}")
+    return out
+
+
+def _assert_matches_frames(got: dict[str, object], frames: list[dict[str, object]], trail: int = 4) -> None:
+    """The read-back of a recording equals the per-tick inputs, tick by tick."""
+    ticks = [int(f["t"]) for f in frames]  # type: ignore[call-overload]
+    points, seg, trails = got["points"], got["seg"], got["trails"]
+    assert sorted(points) == ticks  # type: ignore[call-overload]
+    assert sorted(seg) == ticks  # type: ignore[call-overload]
+    assert sorted(trails) == ticks  # type: ignore[call-overload]
+    for i, f in enumerate(frames):
+        t = int(f["t"])  # type: ignore[call-overload]
+        centres = np.asarray(f["positions"], dtype=np.float32) + 0.5
+        np.testing.assert_array_equal(points[t], centres)  # type: ignore[index]
+        expected_seg = coverage_classes(f["visited"])  # type: ignore[arg-type]
+        assert seg[t].dtype == expected_seg.dtype  # type: ignore[index]
+        np.testing.assert_array_equal(seg[t], expected_seg)  # type: ignore[index]
+        lo = max(0, i - trail + 1)
+        for k in range(N):
+            expected = [_centre(frames[s], k) for s in range(lo, i + 1)]
+            assert [tuple(p) for p in trails[t][k]] == expected, (t, k)  # type: ignore[index]
+    assert got["coverage"] == {f["t"]: f["coverage"] for f in frames}
+    assert got["overlap"] == {f["t"]: f["overlap"] for f in frames}
+    for name in ("sent", "delivered", "dropped_range", "dropped_loss"):
+        assert got[name] == {f["t"]: float(f["comm"][name]) for f in frames}  # type: ignore[index]
+
+
+def test_batched_recording_equals_inputs_for_partial_last_batch(tmp_path: Path) -> None:
+    frames = _run()
+    batch = 6
+    assert len(frames) % batch != 0  # the last batch is partial and only sent by close()
+    batched = tmp_path / "batched.rrd"
+    _record(batched, frames, batch_ticks=batch, flush_interval_s=1e9).close()
+    got = _read_all(batched)
+    _assert_matches_frames(got, frames)
+    # Colours only where the alive mask changed (robot 1 dies at tick 12).
+    assert sorted(got["colors"]) == [0, 12]  # type: ignore[call-overload]
+    # Identical read-back to sending every tick at once.
+    per_tick = tmp_path / "per_tick.rrd"
+    _record(per_tick, frames, batch_ticks=1).close()
+    ref = _read_all(per_tick)
+    assert sorted(got) == sorted(ref)
+    for key, value in ref.items():
+        if key in ("points", "seg"):
+            assert sorted(value) == sorted(got[key])  # type: ignore[call-overload]
+            for t in value:  # type: ignore[attr-defined]
+                np.testing.assert_array_equal(got[key][t], value[t])  # type: ignore[index]
+        else:
+            assert got[key] == value, key
+
+
+def test_batched_recording_with_long_trail_and_many_batches(tmp_path: Path) -> None:
+    # Trails longer than a batch and batches longer than the trail both cross batch boundaries.
+    frames = _run()
+    for trail, batch in ((7, 3), (3, 7)):
+        path = tmp_path / f"trail{trail}-batch{batch}.rrd"
+        rec = Recorder(
+            _walls(), N, path=path, recording_id="tb", trail=trail, batch_ticks=batch, flush_interval_s=1e9
+        )
+        for f in frames:
+            _log_frame(rec, f)
+        np.testing.assert_array_equal(
+            rec.trails(),
+            np.stack([np.asarray(f["positions"], dtype=np.float32) + 0.5 for f in frames[-trail:]], axis=1),
+        )
+        rec.close()
+        _assert_matches_frames(_read_all(path), frames, trail=trail)
+
+
+def test_close_right_after_a_few_ticks(tmp_path: Path) -> None:
+    frames = _run()[:3]
+    path = tmp_path / "short.rrd"
+    rec = _record(path, frames, batch_ticks=32, flush_interval_s=1e9)
+    rec.close()
+    got = _read_all(path)
+    _assert_matches_frames(got, frames)
+    assert sorted(got["colors"]) == [0]  # type: ignore[call-overload]
+    expected = {"maze/robots", "maze/trails", "maze/coverage", "metrics/coverage", "comm/sent"}
+    assert expected <= got["entities"]  # type: ignore[operator]
+
+
+def test_coverage_logged_only_on_change_and_filled_forward(
+    recorded: tuple[Path, list[dict[str, object]]],
+) -> None:
+    path, frames = recorded
+    raw = rrd.read_segmentation(path, fill_ticks_from=None)
+    classes = [coverage_classes(f["visited"]) for f in frames]  # type: ignore[arg-type]
+    changed = [
+        f["t"] for i, f in enumerate(frames) if i == 0 or not np.array_equal(classes[i], classes[i - 1])
+    ]
+    assert len(changed) < len(frames)  # the synthetic run has ticks where coverage did not change
+    assert sorted(raw) == changed
+    filled = rrd.read_segmentation(path)
+    assert sorted(filled) == [f["t"] for f in frames]
+    filled[changed[0]][:] = 99  # every tick gets its own array
+    assert not (filled[changed[0] + 1] == 99).all()
+
+
+def test_log_tick_copies_its_inputs(tmp_path: Path) -> None:
+    frames = _run()[:5]
+    path = tmp_path / "reuse.rrd"
+    rec = Recorder(_walls(), N, path=path, recording_id="reuse", trail=4, flush_interval_s=1e9)
+    pos = np.zeros((N, 2), dtype=np.int64)
+    alive = np.ones(N, dtype=bool)
+    visited = np.zeros((N, H, W), dtype=bool)
+    for f in frames:  # one set of arrays, overwritten in place every tick
+        pos[:] = f["positions"]  # type: ignore[index]
+        alive[:] = f["alive"]  # type: ignore[index]
+        visited[:] = f["visited"]  # type: ignore[index]
+        comm = dict(f["comm"])  # type: ignore[call-overload]
+        rec.log_tick(f["t"], pos, alive, visited, f["coverage"], f["overlap"], comm)  # type: ignore[arg-type]
+    pos[:] = -7
+    visited[:] = True
+    rec.close()
+    _assert_matches_frames(_read_all(path), frames)
+
+
+class _SendCounter:
+    """Wraps ``RecordingStream.send_columns`` to record which entities were sent."""
+
+    def __init__(self, rec: Recorder) -> None:
+        self.entities: list[str] = []
+        self._inner = rec.stream.send_columns
+
+        def send_columns(entity: str, **kwargs: object) -> None:
+            self.entities.append(entity)
+            self._inner(entity, **kwargs)  # type: ignore[arg-type]
+
+        rec.stream.send_columns = send_columns  # type: ignore[method-assign]
+
+
+def test_emission_triggers(tmp_path: Path) -> None:
+    frames = _run()
+
+    # By count: nothing is sent before batch_ticks ticks are buffered.
+    rec = Recorder(_walls(), N, path=tmp_path / "n.rrd", recording_id="n", batch_ticks=4, flush_interval_s=9)
+    sent = _SendCounter(rec)
+    for f in frames[:3]:
+        _log_frame(rec, f)
+    assert sent.entities == []
+    _log_frame(rec, frames[3])
+    assert sent.entities.count("maze/robots") == 2  # positions, plus the colours of tick 0
+    assert sent.entities.count("metrics/coverage") == 1
+    rec.flush()  # nothing pending: nothing more sent
+    assert sent.entities.count("metrics/coverage") == 1
+    _log_frame(rec, frames[4])
+    rec.flush()
+    assert sent.entities.count("metrics/coverage") == 2
+    rec.close()
+
+    # By time: a tick logged flush_interval_s after the last emission sends everything pending.
+    rec = Recorder(
+        _walls(), N, path=tmp_path / "time.rrd", recording_id="t", batch_ticks=1000, flush_interval_s=0.05
+    )
+    sent = _SendCounter(rec)
+    time.sleep(0.06)
+    _log_frame(rec, frames[0])  # the recorder was created > 0.05 s ago
+    assert sent.entities.count("metrics/coverage") == 1
+    _log_frame(rec, frames[1])
+    assert sent.entities.count("metrics/coverage") == 1
+    time.sleep(0.06)
+    _log_frame(rec, frames[2])
+    assert sent.entities.count("metrics/coverage") == 2
+    rec.close()
+    assert sorted(rrd.read_points(tmp_path / "time.rrd")) == [0, 1, 2]
+
+    # flush_interval_s=0: every tick is sent at once.
+    rec = Recorder(_walls(), N, path=tmp_path / "zero.rrd", recording_id="z", flush_interval_s=0)
+    sent = _SendCounter(rec)
+    for i, f in enumerate(frames[:3]):
+        _log_frame(rec, f)
+        assert sent.entities.count("metrics/overlap") == i + 1
+    rec.close()
+
+
+def test_batch_arguments_are_checked(tmp_path: Path) -> None:
+    rec = Recorder(_walls(), N, path=tmp_path / "d.rrd", recording_id="d")
+    assert (rec.batch_ticks, rec.flush_interval_s) == (32, FILE_FLUSH_INTERVAL_S)
+    rec.close()
+    with pytest.raises(ValueError):
+        Recorder(_walls(), N, path=None, recording_id="bad", batch_ticks=0)
+    with pytest.raises(ValueError):
+        Recorder(_walls(), N, path=None, recording_id="bad", flush_interval_s=-1.0)

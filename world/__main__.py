@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import sys
 
+from netem.config import add_radio_flags
 from netem.core import PROFILES
-from swarm.cli import Parser, add_run_identity, int_range, non_negative, probability, zenoh_config
+from swarm.cli import Parser, add_run_identity, int_range, non_negative, positive, probability, zenoh_config
 from swarm.runtime import Fatal, die_with_parent, log
 from world.maze import MazeError, load_maze
 
@@ -19,16 +20,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--loss", type=probability, default=0.0)
     p.add_argument("--range", type=non_negative, default=1500.0)
     p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
+    add_radio_flags(p)  # recorded, resolved, in config.json (netem.config.profile_from_args)
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000)
     p.add_argument("--out", required=True)
     p.add_argument("--record", action="store_true", default=True)
     p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
-    p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live")
+    p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
+    p.add_argument("--web-port", type=int_range(1, 65535), default=None,
+                   help="also serve Rerun's web viewer on this port (needs --grpc-port)")
+    p.add_argument("--viewer-bind", default="127.0.0.1", help="address the live viewer servers bind to")
+    p.add_argument("--viewer-host", default="localhost", help="host name in the printed viewer URL")
+    p.add_argument("--linger", type=non_negative, default=0.0,
+                   help="seconds to keep serving the live viewer after the run ended")
     p.add_argument("--no-stop-on-coverage", dest="stop_on_coverage", action="store_false",
                    help="run to --max-ticks even after 99%% coverage (for tick-rate benchmarks)")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length (real-time clock; netem's delay unit)")
     p.add_argument("--tick-timeout", type=non_negative, default=30.0)
     args = p.parse_args(argv)
+    if args.web_port is not None and args.grpc_port is None:
+        p.error("--web-port needs --grpc-port (the web viewer reads the gRPC stream)")
     conf = zenoh_config(p, args)
     try:
         maze = load_maze(args.maze)

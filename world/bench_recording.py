@@ -2,6 +2,8 @@
 
     python -m world.bench_recording                      # 4 robots 16x16 and 64 robots 32x32, 2000 ticks
     python -m world.bench_recording --ticks 5000 --grpc  # also attach a gRPC server sink
+    python -m world.bench_recording --rate 0 1000 50     # pace the ticks like the runtime (ticks/s)
+    python -m world.bench_recording --recorder-file OLD/recording.py  # compare another version
 
 Every case runs in a fresh subprocess (so Rerun's threads and lazy initialisation of one case do not
 leak into the next) and drives a Recorder with a random walk (positions clamped to the grid, the
@@ -66,18 +68,44 @@ def _walls(size: int) -> np.ndarray:
     return walls
 
 
-def run_case(n: int, size: int, ticks: int, *, grpc: bool = False, seed: int = 1, **rec_kwargs: object) -> dict:
-    """Runs one case in this process and returns its measurements (see the module docstring)."""
-    from world.recording import Recorder
+def _recorder_class(recorder_file: str | None) -> type:
+    """Returns ``world.recording.Recorder``, or the ``Recorder`` of another copy of that module."""
+    if not recorder_file:
+        from world.recording import Recorder
+
+        return Recorder
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_bench_recording_alt", recorder_file)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.Recorder
+
+
+def run_case(n: int, size: int, ticks: int, *, grpc: bool = False, seed: int = 1, rate: float = 0.0,
+             recorder_file: str | None = None, **rec_kwargs: object) -> dict:
+    """Runs one case in this process and returns its measurements (see the module docstring).
+
+    ``rate`` paces the loop to that many ticks per second (``0``: as fast as possible); the sleeps
+    cost no CPU, but they let Rerun's threads go idle between ticks, as in the real runtime.
+    """
+    Recorder = _recorder_class(recorder_file)  # noqa: N806
 
     pos, cov, ov = _inputs(n, size, ticks, seed)
     alive = np.ones(n, dtype=bool)
     idx = np.arange(n)
 
-    def loop(rec: Recorder | None) -> np.ndarray:
+    def loop(rec: object | None) -> np.ndarray:
         visited = np.zeros((n, size, size), dtype=bool)
         walls_ms = np.zeros(ticks)
+        start = time.perf_counter()
         for t in range(ticks):
+            if rate > 0:
+                delay = start + t / rate - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
             p = pos[t]
             visited[idx, p[:, 1], p[:, 0]] = True
             if t == ticks // 2:
@@ -144,29 +172,47 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ticks", type=int, default=2000)
     p.add_argument("--grpc", action="store_true", help="also attach a gRPC server sink (no viewer connected)")
     p.add_argument("--repeat", type=int, default=1, help="runs per case (each in its own subprocess)")
+    p.add_argument("--rate", type=float, nargs="+", default=[0.0],
+                   help="tick rates to pace the loop at, ticks/s (0: as fast as possible)")
+    p.add_argument("--recorder-file", help="benchmark the Recorder of another copy of world/recording.py")
+    p.add_argument("--batch-ticks", type=int, default=None, help="Recorder(batch_ticks=...)")
+    p.add_argument("--flush-interval-s", type=float, default=None, help="Recorder(flush_interval_s=...)")
     p.add_argument("--case", help=argparse.SUPPRESS)  # "N,SIZE": run one case here and print JSON
     args = p.parse_args(argv)
     if args.case:
         n, size = (int(v) for v in args.case.split(","))
-        print(json.dumps(run_case(n, size, args.ticks, grpc=args.grpc)))
+        kwargs = {k: v for k, v in (("batch_ticks", args.batch_ticks), ("flush_interval_s", args.flush_interval_s))
+                  if v is not None}
+        print(json.dumps(run_case(n, size, args.ticks, grpc=args.grpc, rate=args.rate[0],
+                                  recorder_file=args.recorder_file, **kwargs)))
         return 0
-    print(f"Recorder cost per tick, {args.ticks} ticks, random walk, trail 64"
+    src = args.recorder_file or "world/recording.py"
+    print(f"Recorder ({src}) cost per tick, {args.ticks} ticks, random walk, trail 64"
           f"{', FileSink + GrpcServerSink' if args.grpc else ', FileSink'} (cpu = whole process incl. Rerun "
           "threads and close(), minus input generation)")
-    print(f"{'robots':>6} {'grid':>6} {'wall mean':>10} {'p99':>7} {'max':>7} {'close':>7} "
+    print(f"{'robots':>6} {'grid':>6} {'rate':>6} {'wall mean':>10} {'p99':>7} {'max':>7} {'close':>7} "
           f"{'cpu/tick':>9} {'target':>7} {'file':>9}")
     ok = True
-    for n, size in CASES:
+    for (n, size), rate in ((c, r) for c in CASES for r in args.rate):
         for _ in range(args.repeat):
-            cmd = [sys.executable, "-m", "world.bench_recording", "--case", f"{n},{size}", "--ticks", str(args.ticks)]
+            cmd = [sys.executable, "-m", "world.bench_recording", "--case", f"{n},{size}",
+                   "--ticks", str(args.ticks), "--rate", str(rate)]
             if args.grpc:
                 cmd.append("--grpc")
+            if args.recorder_file:
+                cmd += ["--recorder-file", str(Path(args.recorder_file).resolve())]
+            if args.batch_ticks is not None:
+                cmd += ["--batch-ticks", str(args.batch_ticks)]
+            if args.flush_interval_s is not None:
+                cmd += ["--flush-interval-s", str(args.flush_interval_s)]
             out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=dict(os.environ),
                                  cwd=Path(__file__).resolve().parents[1]).stdout
             r = json.loads(out.strip().splitlines()[-1])
             target = TARGETS_MS[(n, size)]
             ok &= r["cpu_per_tick_ms"] <= target
-            print(f"{n:>6} {size:>3}x{size:<2} {r['wall_mean_ms']:>8.3f}ms {r['wall_p99_ms']:>5.2f}ms "
+            rate_s = f"{rate:g}" if rate > 0 else "max"
+            print(f"{n:>6} {size:>3}x{size:<2} {rate_s:>6} {r['wall_mean_ms']:>8.3f}ms "
+                  f"{r['wall_p99_ms']:>5.2f}ms "
                   f"{r['wall_max_ms']:>5.1f}ms {r['close_ms']:>5.0f}ms {r['cpu_per_tick_ms']:>7.3f}ms "
                   f"{target:>5.2f}ms {r['file_kib']:>7.0f}KiB")
     print("all within target" if ok else "some case above target")

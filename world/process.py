@@ -16,8 +16,10 @@ import time
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
 import zenoh
 
+from netem.config import profile_from_args
 from swarm import protocol as P
 from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from swarm.sim import metrics_row
@@ -61,7 +63,20 @@ class WorldLoop:
         self.pub_obs = [publisher(session, keys.obs(k)) for k in range(self.n)]
         self.pub_pos = publisher(session, keys.pos)
         self.pub_done = publisher(session, keys.done)
+        self.pub_cut = publisher(session, keys.cut)
         self.subs = [session.declare_subscriber(keys.flush, self._on_flush)]
+        self.claimed: dict[str, int] = {}  # Zenoh session id -> robot id handed out (robots started with --id auto)
+        self.queryable = session.declare_queryable(keys.claim, self._on_claim)
+        # Real-time clock: tick k runs in [t_start + k * tick_s, t_start + (k + 1) * tick_s); callbacks only
+        # arbitrate, the main thread publishes each tick on its boundary and cuts late robots off.
+        self.realtime = cfg["clock"] == "realtime"
+        self.tick_s = cfg["tick_ms"] / 1000.0
+        self.pending_publish = False  # arbitration done, the next tick waits for its boundary
+        self.cut_sent = False
+        self.obs_sent_at = 0.0
+        self.latencies_ms: list[float] = []  # obs published -> flush received, per tick
+        self.missed_by_robot: dict[int, int] = {}
+        self.overruns = 0
         self.t_start = 0.0
         self.writer: queue.SimpleQueue = queue.SimpleQueue()
         self.writer_thread = threading.Thread(target=self._write_loop, name="writer", daemon=True)
@@ -79,10 +94,24 @@ class WorldLoop:
             if not self.started or t != self.world.t or self.finished.is_set():
                 self.dropped["stale"] += 1
             else:
+                self.latencies_ms.append((time.monotonic() - self.obs_sent_at) * 1e3)
                 self.flushed = stats
                 self.intents = {k: m for k, m in intents.items() if k < self.n and self.world.alive[k]}
                 self.deliveries = deliveries
                 self._maybe_advance()
+
+    def _on_claim(self, query: zenoh.Query) -> None:
+        """``--id auto``: hand out the lowest id not yet claimed (the same one again if a robot asks twice)."""
+        who = query.payload.to_bytes().decode(errors="replace")[:64] if query.payload is not None else ""
+        with self.lock:
+            k = self.claimed.get(who)
+            if k is None:
+                free = sorted(set(range(self.n)) - set(self.claimed.values()))
+                if not free or self.started:
+                    query.reply_err(P.pack({"v": P.VERSION, "error": "no free robot id"}))
+                    return
+                k = self.claimed[who] = free[0]
+        query.reply(self.keys.claim, P.encode_claim(k))
 
     def robot_left(self, k: int) -> None:
         """A robot's liveliness token vanished: it leaves the run (its visits stay covered)."""
@@ -115,7 +144,8 @@ class WorldLoop:
                                 n_robots=self.n)
             self.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
         self.deliveries = {}
-        self.last_progress = time.monotonic()
+        self.cut_sent = False
+        self.obs_sent_at = self.last_progress = time.monotonic()
 
     def _maybe_advance(self) -> None:
         w = self.world
@@ -123,19 +153,24 @@ class WorldLoop:
             return
         comm, intents = self.flushed, self.intents
         self.flushed, self.intents = None, {}
+        missed = [k for k in w.live_cells() if k not in intents]
+        for k in missed:  # only on the real-time clock: a late robot stays in place
+            self.missed_by_robot[k] = self.missed_by_robot.get(k, 0) + 1
         res = w.step(intents)
         if w.complete and self.cfg["stop_on_coverage"]:
             self._finish("coverage")
         elif w.t >= self.max_ticks:
             self._finish("max-ticks")
+        elif self.realtime:
+            self.pending_publish = True
         else:
             self._publish_tick()
-        self._record(res, comm)
+        self._record(res, comm, len(missed))
 
-    def _record(self, res, comm: dict[str, int]) -> None:
+    def _record(self, res, comm: dict[str, int], missed: int = 0) -> None:
         """Hand the tick to the writer thread: files and Rerun are written while robots compute the next."""
         w = self.world
-        self.writer.put((metrics_row(w, res, comm), w.live_cells(), w.positions.copy(), w.alive.copy(),
+        self.writer.put((metrics_row(w, res, comm, missed), w.live_cells(), w.positions.copy(), w.alive.copy(),
                          w.visited.copy() if self.recorder is not None else None, w.coverage, w.overlap, comm))
 
     def _write_loop(self) -> None:
@@ -151,6 +186,24 @@ class WorldLoop:
         with self.lock:
             self.writer.put(None)
         self.writer_thread.join()
+
+    def clock_step(self) -> None:
+        """Real-time clock, called often by the main thread: publish ticks on their boundaries, cut deadlines."""
+        with self.lock:
+            if self.finished.is_set():
+                return
+            now = time.monotonic()
+            boundary = self.t_start + self.world.t * self.tick_s
+            if self.pending_publish and now >= boundary:
+                if now > boundary + 0.5 * self.tick_s:
+                    self.overruns += 1
+                self.pending_publish = False
+                self._publish_tick()
+            elif (not self.pending_publish and not self.cut_sent and self.flushed is None
+                  and now >= boundary + 0.8 * self.tick_s):
+                # The deadline: netem flushes with what arrived; robots that missed it stay in place.
+                self.cut_sent = True
+                self.pub_cut.put(P.encode_cut(self.world.t))
 
     def _finish(self, reason: str) -> None:
         if not self.finished.is_set():
@@ -186,8 +239,10 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
         "maze_size": [maze.width, maze.height], "strategy": args.strategy, "robots": args.robots,
         "starts": [list(s) for s in start_cells(maze, args.robots)],
         "loss": args.loss, "range": args.range, "profile": args.profile, "seed": args.seed,
-        "max_ticks": args.max_ticks, "clock": "lockstep", "deterministic": True,
+        "max_ticks": args.max_ticks, "clock": args.clock, "tick_ms": args.tick_ms,
+        "deterministic": args.clock == "lockstep",
         "record": args.record, "stop_on_coverage": args.stop_on_coverage, "versions": versions(),
+        "radio": profile_from_args(args).to_dict(),  # the radio netem resolves from the same flags and file
     }
     stop = install_sigterm()
     files = RunFiles(out)
@@ -197,7 +252,9 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
         from world.recording import Recorder  # rerun costs ~0.3 s to import: only when recording
 
         recorder = Recorder(maze.walls, args.robots, path=out / "recording.rrd", recording_id=args.run_id,
-                            maze_name=maze.name, grpc_port=args.grpc_port)
+                            maze_name=maze.name, grpc_port=args.grpc_port, bind_ip=args.viewer_bind)
+        if args.web_port is not None:
+            serve_web_viewer(args)
     code = 1
     try:
         with zenoh.open(conf) as session:
@@ -215,10 +272,13 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
             presence = Presence(session, keys, on_presence)
             deadline = time.monotonic() + args.join_timeout
             presence.wait_for({("netem", None)} | {("robot", k) for k in range(args.robots)}, deadline)
-            wait_matching(loop.pub_obs + [loop.pub_pos], deadline, "world")
+            wait_matching(loop.pub_obs + [loop.pub_pos] + ([loop.pub_cut] if loop.realtime else []), deadline,
+                          "world")
             log(ROLE, f"all {args.robots} robots and netem joined; run {args.run_id} starts")
             loop.start()
-            while not loop.finished.wait(0.05):
+            while not loop.finished.wait(0.002 if loop.realtime else 0.05):
+                if loop.realtime:
+                    loop.clock_step()
                 if stop.is_set():
                     loop.fail("interrupted")
                 elif time.monotonic() - loop.last_progress > args.tick_timeout:
@@ -235,6 +295,10 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
             if loop.error is not None:
                 summary["error"] = loop.error
             files.summary(summary)
+            if args.linger and recorder is not None:
+                recorder.flush()
+                log(ROLE, f"run over; serving the live viewer {args.linger:g} s more")
+                stop.wait(args.linger)
             presence.undeclare()
             token.undeclare()
             if loop.error is not None:
@@ -249,6 +313,17 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
     return code
 
 
+def serve_web_viewer(args: argparse.Namespace) -> None:
+    """Serve Rerun's web viewer; it streams the run live from the recorder's gRPC server."""
+    import urllib.parse
+
+    import rerun as rr
+
+    rr.serve_web_viewer(web_port=args.web_port, open_browser=False)
+    grpc = f"rerun+http://{args.viewer_host}:{args.grpc_port}/proxy"
+    log(ROLE, f"live viewer: http://{args.viewer_host}:{args.web_port}/?url={urllib.parse.quote(grpc, safe='')}")
+
+
 def build_summary(loop: WorldLoop, cfg: dict, wall: float) -> dict:
     w = loop.world
     s = w.summary()
@@ -258,4 +333,13 @@ def build_summary(loop: WorldLoop, cfg: dict, wall: float) -> dict:
     s["wall_s"] = round(wall, 3)
     s["ticks_per_s"] = round(w.t / wall, 1) if wall > 0 else None
     s["world_dropped"] = dict(loop.dropped)
+    s["clock"], s["tick_ms"] = cfg["clock"], cfg["tick_ms"]
+    s["deterministic"] = cfg["deterministic"]
+    lat = np.array(loop.latencies_ms) if loop.latencies_ms else np.zeros(1)
+    # Measured per-tick latency: observation published -> netem's flush received (both clocks).
+    s["tick_latency_ms"] = {"p50": round(float(np.percentile(lat, 50)), 3),
+                            "p95": round(float(np.percentile(lat, 95)), 3), "max": round(float(lat.max()), 3)}
+    s["missed_deadlines"] = sum(loop.missed_by_robot.values())
+    s["missed_by_robot"] = {str(k): v for k, v in sorted(loop.missed_by_robot.items())}
+    s["tick_overruns"] = loop.overruns
     return s

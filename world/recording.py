@@ -14,7 +14,8 @@ global one):
 * ``maze`` (static): ``AnnotationContext`` for the coverage class ids.
 * ``maze/walls`` (static): ``LineStrips2D``, collinear wall segments merged.
 * ``maze/coverage`` (timeline ``tick``): ``SegmentationImage`` of :func:`coverage_classes`; the
-  image format, opacity and draw order are static, only the pixel buffer is logged per tick.
+  image format, opacity and draw order are static, only the pixel buffer is logged, on the ticks
+  where it changed (see below).
 * ``maze/robots`` (``tick``): ``Points2D`` positions at cell centres; labels and radii are static,
   colours are logged when the alive mask changes (dead robots grey).
 * ``maze/trails`` (``tick``): ``LineStrips2D``, one strip per robot through its last ``trail``
@@ -27,6 +28,22 @@ global one):
 
 The default blueprint puts a 2D view of ``maze`` on the left and time-series views of ``metrics``
 and ``comm`` on the right. Read a file back with :mod:`world.rrd`.
+
+Batching: :meth:`Recorder.log_tick` only buffers the tick (a few numpy copies). Every ``batch_ticks``
+ticks (default 32), or on the first tick after ``flush_interval_s`` has passed since the last
+emission (default 0.2 s with a gRPC server sink, 1 s for a file alone), and always on
+:meth:`Recorder.flush` / :meth:`Recorder.close`, the buffered ticks are sent with
+:meth:`rerun.RecordingStream.send_columns`: one chunk per entity and batch instead of one row per
+entity and tick. Rerun's per-row costs (row ids, the batcher's chunk building, compaction, encoding,
+thread wake-ups) dominate otherwise. Pre-built chunks bypass Rerun's micro-batcher (they reach the
+sinks within milliseconds, while ``log`` rows wait for its 200 ms flush tick), so a live viewer sees
+a tick at most ``flush_interval_s`` (or one tick interval, when ticks are slower) after it was
+logged. Columns carry only the ``tick`` timeline (no ``log_time`` / ``log_tick``).
+
+* ``maze/coverage`` gets a row only on ticks where the coverage image changed (always on the first
+  tick); :func:`world.rrd.read_segmentation` fills frames forward onto every tick of
+  ``metrics/coverage`` (which has a row on every logged tick), like a viewer's latest-at query does.
+* ``maze/robots`` colours get a row only when the alive mask changed (as before).
 """
 
 from __future__ import annotations
@@ -34,6 +51,7 @@ from __future__ import annotations
 import colorsys
 import os
 import threading
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
@@ -48,6 +66,8 @@ from rerun.encodings import ChannelDatatype
 __all__ = [
     "COMM_COLORS",
     "DEAD_COLOR",
+    "FILE_FLUSH_INTERVAL_S",
+    "LIVE_FLUSH_INTERVAL_S",
     "OVERLAP_COLOR",
     "Recorder",
     "coverage_classes",
@@ -122,6 +142,10 @@ _TRAIL_RADIUS: Final = 0.06
 _LINK_RADIUS: Final = 0.035
 _ROBOT_RADIUS: Final = 0.3
 _CLOSE_TIMEOUT_S: Final = 3.0
+# Default longest time between emissions: short with a gRPC server sink (a live viewer may watch),
+# longer for a file alone (every emission costs ~1-2 ms of CPU on a cold core, whatever its size).
+LIVE_FLUSH_INTERVAL_S: Final = 0.2
+FILE_FLUSH_INTERVAL_S: Final = 1.0
 
 
 def robot_color(k: int) -> tuple[int, int, int]:
@@ -258,25 +282,36 @@ def merged_wall_segments(walls: np.ndarray) -> np.ndarray:
     return segs
 
 
-class _ArrowBatch:
-    """A ready-made Arrow array exposed through Rerun's ``ComponentBatchLike`` protocol.
+class _Column:
+    """A ready-made Arrow list array exposed as a column for ``RecordingStream.send_columns``.
 
-    Logging prebuilt arrays (with the SDK's own descriptors and Arrow types) skips the SDK's
-    generic per-call conversion, which dominates the per-tick cost otherwise.
+    Row ``i`` of ``array`` holds the component instances of the ``i``-th time value. Building the
+    arrays directly (with the SDK's own descriptors and Arrow types) skips the SDK's generic
+    conversion, which costs more than the data itself for small per-tick values.
     """
 
-    __slots__ = ("_array",)
+    __slots__ = ("_array", "_descriptor")
 
-    def __init__(self, array: pa.Array) -> None:
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+        self._descriptor = descriptor
         self._array = array
 
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        """Returns the component descriptor."""
+        return self._descriptor
+
     def as_arrow_array(self) -> pa.Array:
-        """Returns the wrapped array."""
+        """Returns the column (a list array, one row per time value)."""
         return self._array
 
 
+def _unit_offsets(rows: int, per_row: int) -> pa.Array:
+    """Returns ``int32`` list offsets ``0, per_row, 2 * per_row, ...`` for ``rows`` rows."""
+    return pa.array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row))
+
+
 class _FastComponents:
-    """Descriptors and Arrow types of the components logged every tick, taken from the SDK itself."""
+    """Descriptors and Arrow types of the components logged per tick, and columns built from numpy."""
 
     def __init__(self) -> None:
         probe_strips = np.zeros((1, 2, 2), dtype=np.float32)
@@ -284,33 +319,67 @@ class _FastComponents:
         self.positions_type: pa.DataType = _arrow_type(
             rr.Points2D.from_fields(positions=probe_strips[0]), self.positions
         )
+        self.point_colors = rr.Points2D.descriptor_colors()
         self.strips = rr.LineStrips2D.descriptor_strips()
-        self.strips_type: pa.DataType = _arrow_type(rr.LineStrips2D.from_fields(strips=probe_strips), self.strips)
+        self.strips_type: pa.DataType = _arrow_type(
+            rr.LineStrips2D.from_fields(strips=probe_strips), self.strips
+        )
+        self.strip_colors = rr.LineStrips2D.descriptor_colors()
         self.buffer = rr.SegmentationImage.descriptor_buffer()
         self.buffer_type: pa.DataType = _arrow_type(
             rr.SegmentationImage.from_fields(buffer=b"\x00"), self.buffer
         )
+        self.scalars = rr.Scalars.descriptor_scalars()
+        self.color_type: pa.DataType = _arrow_type(
+            rr.Points2D.from_fields(colors=np.zeros((1, 4), dtype=np.uint8)), self.point_colors
+        )
+        self.scalar_type: pa.DataType = _arrow_type(rr.Scalars(0.0), self.scalars)
 
-    def positions_batch(self, xy: np.ndarray) -> rr.DescribedComponentBatch:
-        """Wraps ``float32`` ``(N, 2)`` points as a ``Points2D:positions`` batch."""
+    def points_column(self, xy: np.ndarray) -> _Column:
+        """``float32`` ``(T, N, 2)`` points, one row of ``N`` points per time value."""
+        rows, n = xy.shape[:2]
         values = pa.array(np.ascontiguousarray(xy, dtype=np.float32).reshape(-1))
-        arr = pa.FixedSizeListArray.from_arrays(values, type=self.positions_type)
-        return rr.DescribedComponentBatch(_ArrowBatch(arr), self.positions)
+        points = pa.FixedSizeListArray.from_arrays(values, type=self.positions_type)
+        return _Column(self.positions, pa.ListArray.from_arrays(_unit_offsets(rows, n), points))
 
-    def strips_batch(self, strips: np.ndarray) -> rr.DescribedComponentBatch:
-        """Wraps ``float32`` ``(M, L, 2)`` equal-length strips as a ``LineStrips2D:strips`` batch."""
-        m, length, _ = strips.shape
-        values = pa.array(np.ascontiguousarray(strips, dtype=np.float32).reshape(-1))
+    def colors_column(self, descriptor: rr.ComponentDescriptor, rgba: np.ndarray) -> _Column:
+        """``uint8`` ``(T, N, 4)`` RGBA colours, one row of ``N`` colours per time value."""
+        rows, n = rgba.shape[:2]
+        c = np.ascontiguousarray(rgba, dtype=np.uint8).reshape(-1, 4).astype(np.uint32)
+        packed = (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
+        values = pa.array(packed, type=self.color_type)
+        return _Column(descriptor, pa.ListArray.from_arrays(_unit_offsets(rows, n), values))
+
+    def strips_column(
+        self, flat: np.ndarray, strip_lengths: np.ndarray, strips_per_row: np.ndarray
+    ) -> _Column:
+        """Line strips, ``strips_per_row[i]`` strips in row ``i``.
+
+        ``flat`` holds the ``float32`` ``(P, 2)`` points of all strips of all rows in order;
+        strip ``j`` has ``strip_lengths[j]`` of them.
+        """
+        values = pa.array(np.ascontiguousarray(flat, dtype=np.float32).reshape(-1))
         points = pa.FixedSizeListArray.from_arrays(values, type=self.strips_type.value_type)
-        offsets = pa.array(np.arange(0, m * length + 1, max(length, 1), dtype=np.int32)[: m + 1])
-        arr = pa.ListArray.from_arrays(offsets, points, type=self.strips_type)
-        return rr.DescribedComponentBatch(_ArrowBatch(arr), self.strips)
+        strip_offsets = np.zeros(len(strip_lengths) + 1, dtype=np.int32)
+        np.cumsum(strip_lengths, out=strip_offsets[1:])
+        strips = pa.ListArray.from_arrays(pa.array(strip_offsets), points, type=self.strips_type)
+        row_offsets = np.zeros(len(strips_per_row) + 1, dtype=np.int32)
+        np.cumsum(strips_per_row, out=row_offsets[1:])
+        return _Column(self.strips, pa.ListArray.from_arrays(pa.array(row_offsets), strips))
 
-    def buffer_batch(self, image: np.ndarray) -> rr.DescribedComponentBatch:
-        """Wraps an image's raw bytes as a ``SegmentationImage:buffer`` batch (one blob)."""
-        raw = pa.array(np.ascontiguousarray(image).reshape(-1).view(np.uint8))
-        arr = pa.ListArray.from_arrays(pa.array([0, len(raw)], type=pa.int32()), raw, type=self.buffer_type)
-        return rr.DescribedComponentBatch(_ArrowBatch(arr), self.buffer)
+    def buffer_column(self, images: list[np.ndarray]) -> _Column:
+        """Image pixel buffers, one blob per time value (all images of the same byte size)."""
+        raw = np.concatenate([np.ascontiguousarray(im).reshape(-1).view(np.uint8) for im in images])
+        size = raw.size // max(len(images), 1)
+        blobs = pa.ListArray.from_arrays(
+            _unit_offsets(len(images), size), pa.array(raw), type=self.buffer_type
+        )
+        return _Column(self.buffer, pa.ListArray.from_arrays(_unit_offsets(len(images), 1), blobs))
+
+    def scalars_column(self, values: list[float] | np.ndarray) -> _Column:
+        """One scalar per time value."""
+        arr = pa.array(np.asarray(values, dtype=np.float64), type=self.scalar_type)
+        return _Column(self.scalars, pa.ListArray.from_arrays(_unit_offsets(len(arr), 1), arr))
 
 
 def _arrow_type(archetype: rr.AsComponents, descriptor: rr.ComponentDescriptor) -> pa.DataType:
@@ -338,6 +407,8 @@ class Recorder:
         path: The ``.rrd`` file path, or ``None``.
         grpc_uri: URI a viewer can connect to (``rerun+http://IP:PORT/proxy``), or ``None``.
         stream: The underlying :class:`rerun.RecordingStream`.
+        batch_ticks: Most ticks buffered before they are sent.
+        flush_interval_s: Longest time between emissions while ticks keep coming.
     """
 
     def __init__(
@@ -352,6 +423,8 @@ class Recorder:
         grpc_port: int | None = None,
         bind_ip: str = "127.0.0.1",
         maze_name: str = "",
+        batch_ticks: int = 32,
+        flush_interval_s: float | None = None,
     ) -> None:
         """Creates the recording stream, attaches sinks and logs the static scene.
 
@@ -369,6 +442,12 @@ class Recorder:
                 memory limit).
             bind_ip: Interface of the gRPC server.
             maze_name: Optional maze name, used as the recording name.
+            batch_ticks: Ticks buffered before they are sent as one columnar chunk per entity
+                (``1`` sends every tick at once).
+            flush_interval_s: Buffered ticks are also sent by the first :meth:`log_tick` at least
+                this long after the previous emission, which bounds what a live viewer lags behind
+                (``0`` sends every tick at once). ``None``: :data:`LIVE_FLUSH_INTERVAL_S` (0.2 s)
+                with a gRPC server sink, :data:`FILE_FLUSH_INTERVAL_S` (1 s) for a file alone.
 
         Raises:
             ValueError: On bad shapes or arguments.
@@ -380,6 +459,12 @@ class Recorder:
             raise ValueError(f"n_robots must be >= 0, got {n_robots}")
         if trail < 0:
             raise ValueError(f"trail must be >= 0, got {trail}")
+        if batch_ticks < 1:
+            raise ValueError(f"batch_ticks must be >= 1, got {batch_ticks}")
+        if flush_interval_s is None:
+            flush_interval_s = LIVE_FLUSH_INTERVAL_S if grpc_port is not None else FILE_FLUSH_INTERVAL_S
+        if not flush_interval_s >= 0:
+            raise ValueError(f"flush_interval_s must be >= 0, got {flush_interval_s}")
         self.walls: np.ndarray = w.astype(np.uint8, copy=True)
         self.height, self.width = (int(s) for s in w.shape)
         self.n_robots: int = int(n_robots)
@@ -393,14 +478,32 @@ class Recorder:
         n = self.n_robots
         self._palette = robot_palette(n)
         self._labels = [f"r{k}" for k in range(n)]
-        # Trail history: ring buffer of cell-centre positions, plus how many are filled.
-        self._hist = np.zeros((n, self.trail, 2), dtype=np.float32)
-        self._hist_len = 0
-        self._hist_pos = 0  # next write slot
+        # The trails as of the last emission: cell-centre positions (N, <= trail, 2), oldest first.
+        self._trail_state = np.zeros((n, 0, 2), dtype=np.float32)
         self._last_alive: np.ndarray | None = None
         self._comm_styled: set[str] = set()
         self._coverage_dtype = coverage_classes(np.zeros((n, 1, 1), dtype=bool)).dtype
+        # coverage_classes with its weights cached: row 0 counts visitors, row 1 sums 1 + k.
+        self._coverage_weights = np.ones((2, n), dtype=np.float32)
+        self._coverage_weights[1] = np.arange(1, n + 1, dtype=np.float32)
         self._fast = _FastComponents()
+        self.batch_ticks: int = int(batch_ticks)
+        self.flush_interval_s: float = float(flush_interval_s)
+        # Ticks buffered since the last emission: log_tick only validates and copies its inputs,
+        # everything else (coverage classes, change detection, trails, Arrow columns) is done once
+        # per batch in _emit, where the code and data stay hot. log_tick runs on the world's writer
+        # thread while flush / close may come from another one: the lock guards the buffers.
+        self._lock = threading.Lock()
+        self._last_emit = time.monotonic()
+        self._pending_ticks: list[int] = []
+        self._pending_pos: list[np.ndarray] = []
+        self._pending_alive: list[np.ndarray] = []
+        self._pending_visited: list[np.ndarray] = []
+        self._pending_coverage: list[float] = []
+        self._pending_overlap: list[float] = []
+        self._pending_comm: dict[str, tuple[list[int], list[float]]] = {}
+        self._last_visited: np.ndarray | None = None
+        self._last_image: np.ndarray | None = None
 
         self.stream: rr.RecordingStream = rr.RecordingStream(application_id, recording_id=recording_id)
         if not self._active:
@@ -544,6 +647,9 @@ class Recorder:
     ) -> None:
         """Logs the state after tick ``t`` on timeline ``tick``.
 
+        The tick is buffered and sent with the next batch (see the module docstring); the arguments
+        are copied, so the caller may reuse its arrays.
+
         Args:
             t: Tick number (``sequence`` time).
             positions: Integer array ``(N, 2)`` of cell coordinates ``(x, y)``.
@@ -569,57 +675,133 @@ class Recorder:
         if vis.shape != (n, self.height, self.width):
             raise ValueError(f"visited must have shape ({n}, {self.height}, {self.width}), got {vis.shape}")
 
-        centres = pos.astype(np.float32) + np.float32(0.5)
-        self._push_trail(centres)
+        with self._lock:
+            self._check_open()
+            self._pending_ticks.append(int(t))
+            self._pending_pos.append(np.array(pos, copy=True))
+            if self._active:
+                self._pending_alive.append(alive_arr.copy())
+                self._pending_visited.append(np.array(vis, dtype=bool, copy=True))
+                self._pending_coverage.append(float(coverage))
+                self._pending_overlap.append(float(overlap))
+                if comm:
+                    t = int(t)
+                    for name, value in comm.items():
+                        series = self._pending_comm.get(name)
+                        if series is None:
+                            series = self._pending_comm[name] = ([], [])
+                        series[0].append(t)
+                        series[1].append(float(value))
+            now = time.monotonic()
+            if len(self._pending_ticks) >= self.batch_ticks or now - self._last_emit >= self.flush_interval_s:
+                self._emit(now)
+
+    def _send(self, entity: str, ticks: list[int] | np.ndarray, *columns: _Column) -> None:
+        """Sends one chunk: ``columns`` (one row per tick) on the ``tick`` timeline."""
+        index = rr.TimeColumn(TIMELINE, sequence=np.asarray(ticks, dtype=np.int64))
+        self.stream.send_columns(entity, indexes=[index], columns=columns)
+
+    def _coverage_image(self, vis: np.ndarray) -> np.ndarray:
+        """:func:`coverage_classes` of a boolean ``(N, H, W)`` mask, with cached weights."""
+        n = self.n_robots
+        if n == 0:
+            return np.zeros((self.height, self.width), dtype=self._coverage_dtype)
+        count, owner = self._coverage_weights @ vis.reshape(n, -1).astype(np.float32)
+        out = np.where(count >= 2, np.float32(n + 1), owner)
+        return out.reshape(self.height, self.width).astype(self._coverage_dtype)
+
+    def _emit(self, now: float | None = None) -> None:
+        """Sends the buffered ticks as one chunk per entity and clears the buffers (lock held).
+
+        Inactive recorders only fold the buffered positions into the trails.
+        """
+        self._last_emit = time.monotonic() if now is None else now
+        if not self._pending_ticks:
+            return
+        ticks = np.asarray(self._pending_ticks, dtype=np.int64)
+        centres = np.stack(self._pending_pos).astype(np.float32) + np.float32(0.5)  # (T, N, 2)
+        visited, alive = self._pending_visited, self._pending_alive
+        coverage, overlap, comm = self._pending_coverage, self._pending_overlap, self._pending_comm
+        self._pending_ticks, self._pending_pos, self._pending_alive, self._pending_visited = [], [], [], []
+        self._pending_coverage, self._pending_overlap, self._pending_comm = [], [], {}
+        trails = self._fold_trails(centres)
         if not self._active:
             return
-
-        rec = self.stream
-        rec.set_time(TIMELINE, sequence=int(t))
         fast = self._fast
-        rec.log(ENT_COVERAGE, [fast.buffer_batch(coverage_classes(vis))])
-        if n:
-            robot_batches = [fast.positions_batch(centres)]
-            if self._last_alive is None or not np.array_equal(alive_arr, self._last_alive):
-                colors = self._palette.copy()
-                colors[~alive_arr] = DEAD_COLOR
-                robot_batches += rr.Points2D.from_fields(colors=colors).as_component_batches()
-                self._last_alive = alive_arr.copy()
-            rec.log(ENT_ROBOTS, robot_batches)
-            if self.trail:
-                rec.log(ENT_TRAILS, [fast.strips_batch(self._trail_strips())])
-        rec.log(ENT_COVERAGE_SERIES, rr.Scalars(float(coverage)))
-        rec.log(ENT_OVERLAP_SERIES, rr.Scalars(float(overlap)))
-        if comm:
-            for name, value in comm.items():
-                if name not in self._comm_styled:
-                    self._style_comm(name)
-                rec.log(f"{COMM_PREFIX}/{name}", rr.Scalars(float(value)))
+        n = self.n_robots
 
-    def _push_trail(self, centres: np.ndarray) -> None:
-        """Appends one position per robot to the trail ring buffer.
+        # Coverage image: a row only where it changed (it is recomputed only where visited did).
+        image_ticks: list[int] = []
+        images: list[np.ndarray] = []
+        for i, vis in enumerate(visited):
+            if self._last_visited is not None and np.array_equal(vis, self._last_visited):
+                continue
+            self._last_visited = vis
+            image = self._coverage_image(vis)
+            if self._last_image is None or not np.array_equal(image, self._last_image):
+                image_ticks.append(int(ticks[i]))
+                images.append(image)
+                self._last_image = image
+        if images:
+            self._send(ENT_COVERAGE, image_ticks, fast.buffer_column(images))
+
+        if n:
+            self._send(ENT_ROBOTS, ticks, fast.points_column(centres))
+            # Colours: a row only where the alive mask changed (dead robots grey).
+            alive_rows = np.stack(alive)  # (T, N)
+            prev = np.empty_like(alive_rows)
+            prev[1:] = alive_rows[:-1]
+            if self._last_alive is None:
+                prev[0] = ~alive_rows[0]
+            else:
+                prev[0] = self._last_alive
+            changed = np.flatnonzero((alive_rows != prev).any(axis=1))
+            self._last_alive = alive_rows[-1].copy()
+            if changed.size:
+                colors = np.broadcast_to(self._palette, (changed.size, n, 4)).copy()
+                colors[~alive_rows[changed]] = DEAD_COLOR
+                self._send(ENT_ROBOTS, ticks[changed], fast.colors_column(fast.point_colors, colors))
+            if trails is not None:
+                self._send(ENT_TRAILS, ticks, trails)
+
+        self._send(ENT_COVERAGE_SERIES, ticks, fast.scalars_column(coverage))
+        self._send(ENT_OVERLAP_SERIES, ticks, fast.scalars_column(overlap))
+        for name, (comm_ticks, values) in comm.items():
+            if name not in self._comm_styled:
+                self._style_comm(name)
+            self._send(f"{COMM_PREFIX}/{name}", comm_ticks, fast.scalars_column(values))
+
+    def _fold_trails(self, centres: np.ndarray) -> _Column | None:
+        """Appends the pending positions to the trails and builds their ``maze/trails`` column.
 
         Args:
-            centres: ``float32`` ``(N, 2)`` cell-centre positions.
-        """
-        if self.trail == 0:
-            return
-        self._hist[:, self._hist_pos] = centres
-        self._hist_pos = (self._hist_pos + 1) % self.trail
-        self._hist_len = min(self._hist_len + 1, self.trail)
-
-    def _trail_strips(self) -> np.ndarray:
-        """Returns the trails, oldest position first.
+            centres: ``float32`` ``(T, N, 2)`` positions of the pending ticks.
 
         Returns:
-            ``float32`` array ``(N, L, 2)`` with ``L`` = number of stored positions.
+            One row per tick (``N`` strips through each robot's last ``<= trail`` positions), or
+            ``None`` when no trails are logged (inactive recorder, ``trail == 0`` or no robots).
         """
-        if self._hist_len < self.trail:
-            return self._hist[:, : self._hist_len]
-        p = self._hist_pos
-        if p == 0:
-            return self._hist
-        return np.concatenate((self._hist[:, p:], self._hist[:, :p]), axis=1)
+        if self.trail == 0:
+            return None
+        before = self._trail_state
+        seq = np.concatenate((before, centres.transpose(1, 0, 2)), axis=1)  # (N, L0 + T, 2)
+        self._trail_state = seq[:, -self.trail :].copy()
+        rows, n = centres.shape[:2]
+        if not self._active or n == 0:
+            return None
+        ends = before.shape[1] + 1 + np.arange(rows)
+        lengths = np.minimum(ends, self.trail)
+        starts = ends - lengths
+        if lengths[0] == self.trail:
+            # Full trails: the (N, trail) window ending at each tick, copied into place.
+            flat = np.empty((rows, n, self.trail, 2), dtype=np.float32)
+            for i, start in enumerate(starts.tolist()):
+                flat[i] = seq[:, start : start + self.trail]
+        else:
+            flat = np.concatenate([seq[:, s:e].reshape(-1, 2) for s, e in zip(starts, ends, strict=True)])
+        return self._fast.strips_column(
+            flat.reshape(-1, 2), np.repeat(lengths, n), np.full(rows, n, dtype=np.int64)
+        )
 
     def trails(self) -> np.ndarray:
         """Returns a copy of the current trails.
@@ -627,7 +809,12 @@ class Recorder:
         Returns:
             ``float32`` array ``(N, L, 2)`` of cell-centre positions, oldest first, ``L <= trail``.
         """
-        return np.array(self._trail_strips(), copy=True)
+        with self._lock:
+            trail = self._trail_state
+            if self._pending_pos and self.trail:
+                pending = np.stack(self._pending_pos).astype(np.float32) + np.float32(0.5)
+                trail = np.concatenate((trail, pending.transpose(1, 0, 2)), axis=1)[:, -self.trail :]
+            return np.array(trail, dtype=np.float32, copy=True)
 
     def log_links(self, t: int, segments: np.ndarray, delivered: np.ndarray) -> None:
         """Logs radio links at tick ``t`` as ``maze/links`` (delivered green, dropped red).
@@ -657,10 +844,16 @@ class Recorder:
         colors = np.where(
             ok[:, None], np.array(LINK_OK_COLOR, np.uint8), np.array(LINK_DROP_COLOR, np.uint8)
         ).astype(np.uint8)
-        self.stream.set_time(TIMELINE, sequence=int(t))
-        batches = [self._fast.strips_batch(seg)]
-        batches += rr.LineStrips2D.from_fields(colors=colors).as_component_batches()
-        self.stream.log(ENT_LINKS, batches)
+        fast = self._fast
+        m = seg.shape[0]
+        with self._lock:
+            self._check_open()
+            self._send(
+                ENT_LINKS,
+                [int(t)],
+                fast.strips_column(seg.reshape(-1, 2), np.full(m, 2, dtype=np.int64), np.array([m])),
+                fast.colors_column(fast.strip_colors, colors[None]),
+            )
 
     # ---------------------------------------------------------------------------- lifecycle
 
@@ -670,13 +863,15 @@ class Recorder:
         return self._active and not self._closed
 
     def flush(self) -> None:
-        """Blocks until logged data has reached the sinks (bounded wait).
+        """Sends the buffered ticks and blocks until logged data has reached the sinks (bounded wait).
 
         Raises:
             RuntimeError: If the recorder is closed.
         """
         self._check_open()
         if self._active:
+            with self._lock:
+                self._emit()
             self.stream.flush(timeout_sec=_CLOSE_TIMEOUT_S)
 
     def close(self) -> None:
@@ -686,11 +881,16 @@ class Recorder:
         a helper thread that is waited on for a few seconds at most, so a gone viewer cannot make
         this block for long.
         """
-        if self._closed:
-            return
-        self._closed = True
-        if not self._active:
-            return
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            if not self._active:
+                return
+            try:
+                self._emit()
+            except Exception:  # noqa: BLE001 - still finalize the file below
+                pass
         rec = self.stream
         try:
             rec.flush(timeout_sec=_CLOSE_TIMEOUT_S)

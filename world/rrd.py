@@ -4,6 +4,9 @@ They read the first recording store of the file with :class:`rerun.chunk.RrdRead
 temporal chunks of one entity, concatenate them (chunk boundaries vary between runs) and index the
 rows by the ``tick`` timeline. When a tick was logged more than once, the last row wins.
 
+:func:`read_segmentation` fills the coverage image forward onto every logged tick, since the
+recorder logs it only on ticks where it changed.
+
 Entity paths are given and returned without the leading ``/`` (as they are logged); a leading
 ``/`` in an argument is accepted too.
 """
@@ -155,15 +158,26 @@ def _channel_dtype(code: int | None) -> np.dtype[Any] | None:
         return None
 
 
-def read_segmentation(path: PathLike, entity: str = "maze/coverage") -> dict[int, np.ndarray]:
-    """Reads ``SegmentationImage`` frames.
+def read_segmentation(
+    path: PathLike, entity: str = "maze/coverage", *, fill_ticks_from: str | None = "metrics/coverage"
+) -> dict[int, np.ndarray]:
+    """Reads ``SegmentationImage`` frames, filled forward onto every logged tick.
+
+    :class:`world.recording.Recorder` logs the coverage image only on ticks where it changed; the
+    image of every other tick is the last one logged before it (what a viewer's latest-at query
+    shows). So, by default, each tick that has a row in ``fill_ticks_from`` (``metrics/coverage``:
+    one row per logged tick) and no frame of its own gets a copy of the latest earlier frame.
+    Recordings that logged the image on every tick read back the same either way.
 
     Args:
         path: The ``.rrd`` file.
         entity: Entity path.
+        fill_ticks_from: Entity whose ``Scalars`` ticks are filled forward onto; ``None`` returns
+            only the ticks where a frame was logged.
 
     Returns:
-        ``{tick: classes}`` sorted by tick, ``classes`` of shape ``(H, W)`` in the logged dtype.
+        ``{tick: classes}`` sorted by tick, ``classes`` of shape ``(H, W)`` in the logged dtype
+        (each a separate array). Ticks before the first frame have no entry.
 
     Raises:
         ValueError: If a frame has a buffer without a format or an unknown channel datatype.
@@ -190,7 +204,16 @@ def read_segmentation(path: PathLike, entity: str = "maze/coverage") -> dict[int
         raw = bytes(buffers[t][0])
         h, w = int(last_format["height"]), int(last_format["width"])
         out[t] = np.frombuffer(raw, dtype=dtype).reshape(h, w).copy()
-    return out
+    if fill_ticks_from is None or not out:
+        return out
+    frame_ticks = np.asarray(sorted(out), dtype=np.int64)
+    wanted = set(read_component_rows(path, fill_ticks_from, "Scalars:scalars"))
+    wanted.difference_update(out)
+    for t in wanted:
+        i = int(np.searchsorted(frame_ticks, t, side="right")) - 1
+        if i >= 0:
+            out[t] = out[int(frame_ticks[i])].copy()
+    return dict(sorted(out.items()))
 
 
 def entity_paths(path: PathLike) -> set[str]:

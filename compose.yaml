@@ -1,0 +1,50 @@
+# A live swarm: world (with a live Rerun web viewer), netem and ROBOTS robots, each in its own container,
+# on the real-time clock. Settings come from the environment (or a .env file), with defaults:
+#   MAZE=2012japan-ef STRATEGY=dfs LOSS=0.05 RANGE=1500 TICK_MS=500 ROBOTS=4 MAX_TICKS=1000 RUN_ID=live
+#   RUNS_DIR=./runs VIEWER_PORT=9090 GRPC_PORT=9876 PUBLISH_IP=0.0.0.0 (host folder for the runs; host ports
+#   of the live viewer and the host address they are published on: PUBLISH_IP=127.0.0.1 keeps them local)
+#   docker compose up --build                  # then open the printed viewer URL
+#   ROBOTS=8 docker compose up --build         # more robots: ids are handed out by world (--id auto)
+# Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
+# The run stops by itself at 99% coverage or MAX_TICKS.
+x-common: &common
+  build: .
+  image: mazeswarm:latest
+  restart: "no"
+  environment: &env
+    ZENOH_RUNTIME: "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (worker_threads: 1), rx: (worker_threads: 1), net: (worker_threads: 1))"
+
+services:
+  world:
+    <<: *common
+    command: >
+      python -m world --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7447
+      --maze ${MAZE:-2012japan-ef} --robots ${ROBOTS:-4} --strategy ${STRATEGY:-dfs}
+      --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1} --max-ticks ${MAX_TICKS:-1000}
+      --clock realtime --tick-ms ${TICK_MS:-500} --out /runs/${RUN_ID:-live}
+      --grpc-port ${GRPC_PORT:-9876} --web-port ${VIEWER_PORT:-9090} --viewer-bind 0.0.0.0
+      --viewer-host ${VIEWER_HOST:-localhost}
+      --join-timeout 300 --linger ${LINGER_S:-5}
+    ports:  # same number inside and out: the printed URL names the gRPC port the browser must reach
+      - "${PUBLISH_IP:-0.0.0.0}:${VIEWER_PORT:-9090}:${VIEWER_PORT:-9090}"   # the web viewer
+      - "${PUBLISH_IP:-0.0.0.0}:${GRPC_PORT:-9876}:${GRPC_PORT:-9876}"       # its gRPC data stream (the browser connects here too)
+    volumes:
+      - ${RUNS_DIR:-./runs}:/runs
+
+  netem:
+    <<: *common
+    command: >
+      python -m netem --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7448 --connect tcp/world:7447
+      --robots ${ROBOTS:-4} --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1}
+      --tick-ms ${TICK_MS:-500} --join-timeout 300
+    depends_on: [world]
+
+  robot:
+    <<: *common
+    command: >
+      python -m swarm.robot --run-id ${RUN_ID:-live} --id auto
+      --connect tcp/world:7447 --connect tcp/netem:7448
+      --strategy ${STRATEGY:-dfs} --seed ${SEED:-1} --join-timeout 300 --timeout 120
+    depends_on: [world, netem]
+    deploy:
+      replicas: ${ROBOTS:-4}

@@ -1,0 +1,321 @@
+"""The sweeps (experiments.loss_sweep, range_sweep, coverage), report and merge, on tiny real sweeps.
+
+Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh); the in-process
+simulator is used only to check the table against an independent computation and to exercise the report on
+all three paper strategies without the cost of real runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from experiments.common import (TABLE_COLUMNS, TIMING_COLUMNS, Episode, Plan, read_table, shard_of, table_row)
+from experiments.report import build_report, coverage_claims, ablation_claims, Stats
+from swarm.sim import simulate
+from tests.conftest import REPO, wait_until
+from world.maze import load_maze
+
+PNG = b"\x89PNG\r\n\x1a\n"
+# 1 maze x 2 strategies x 2 loss levels; at 200 ticks dfs never reaches 99% on 2013japan, frontier does.
+TINY = ["--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses", "0,0.1", "--max-ticks", "200",
+        "--jobs", "2"]
+COLUMNS = [c for c, _ in TABLE_COLUMNS]
+
+
+def cli(module: str, *args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def ok(p: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
+    assert p.returncode == 0, (p.returncode, p.stdout[-2000:], p.stderr[-2000:])
+    return p
+
+
+def last_run(out: Path) -> dict:
+    return json.loads((out / "sweep.json").read_text())["runs"][-1]
+
+
+def summaries(out: Path) -> dict[str, int]:
+    """Episode key -> mtime (ns) of its summary.json."""
+    return {p.parent.name: p.stat().st_mtime_ns for p in (out / "episodes").glob("*/summary.json")}
+
+
+def untimed(rows: list[dict]) -> list[tuple]:
+    return sorted(tuple(r[c] for c in COLUMNS if c not in TIMING_COLUMNS) for r in rows)
+
+
+def tiny_plan() -> Plan:
+    m = load_maze("2013japan")
+    return Plan(sweep="loss", mazes=("2013japan",), maze_names=("2013japan",), maze_ids=(m.maze_id,),
+                strategies=("dfs-v1", "frontier-v1"), losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,), robots=4,
+                max_ticks=200)
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sweep") / "full"
+    p = ok(cli("experiments.loss_sweep", *TINY, "--out", str(out)))
+    assert "running 4 with 2 jobs" in p.stdout
+    return out
+
+
+def test_table_figures_and_report(full):
+    keys = {e.key for e in tiny_plan().episodes()}
+    parquet = read_table(full / "table.parquet")
+    csv_rows = read_table(full / "table.csv")
+    assert parquet == csv_rows  # the CSV round-trips exactly (floats by repr, nulls empty)
+    assert len(parquet) == 4 and {r["episode"] for r in parquet} == keys
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(full / "table.parquet").column_names == COLUMNS
+    assert (full / "table.csv").read_text().splitlines()[0].split(",") == COLUMNS
+    for r in parquet:
+        d = full / "episodes" / r["episode"]
+        s = json.loads((d / "summary.json").read_text())
+        for f in ("config.json", "metrics.csv", "trajectories.csv", "logs"):
+            assert (d / f).exists(), f
+        assert not (d / "recording.rrd").exists()  # sweeps run with record=False
+        assert (r["maze"], r["strategy"], r["loss"], r["range"], r["ticks"], r["coverage"], r["ticks_to_99"],
+                r["msgs_dropped_loss"]) == (s["maze"], s["strategy"], s["loss"], s["range"], s["ticks"],
+                                            s["coverage"], s["ticks_to_99"], s["comm"]["msgs_dropped_loss"])
+        assert r["episode_s"] > r["wall_s"] > 0
+    dfs = [r for r in parquet if r["strategy"] == "dfs-v1"]
+    assert all(r["ticks_to_99"] is None and r["ticks"] == 200 for r in dfs)  # null when never reached
+    assert all(r["ticks_to_99"] is not None for r in parquet if r["strategy"] == "frontier-v1")
+    png = full / "figures" / "loss_results.png"
+    assert png.read_bytes()[:8] == PNG and png.stat().st_size > 10_000
+    report = (full / "report.md").read_text()
+    assert "frontier-v1 (extra" in report and "figures/loss_results.png" in report
+    assert "without the Rerun recording" in report
+
+
+def end_of(summary: dict, max_ticks: int) -> str:
+    """What world's summary.json says in ``end`` (the simulator's summary leaves it out)."""
+    return "coverage" if summary["ticks_to_99"] is not None else "max-ticks"
+
+
+def test_table_equals_the_simulator(full):
+    """An independent check of the numbers: the in-process simulator gives the same rows bit for bit."""
+    rows = {r["episode"]: r for r in read_table(full / "table.parquet")}
+    for ep in tiny_plan().episodes():
+        s = simulate(load_maze(ep.maze), ep.strategy, robots=ep.robots, loss=ep.loss, range_px=ep.range,
+                     seed=ep.seed, max_ticks=ep.max_ticks).summary
+        s |= {"maze": ep.maze_name, "wall_s": rows[ep.key]["wall_s"], "end": end_of(s, ep.max_ticks)}
+        mine = table_row("loss", ep, s, {"episode_s": rows[ep.key]["episode_s"]})
+        assert mine == rows[ep.key]
+
+
+def test_resume_runs_nothing_again(full):
+    before = summaries(full)
+    table = (full / "table.parquet").read_bytes()
+    p = ok(cli("experiments.loss_sweep", *TINY, "--out", str(full)))
+    assert "4 finished, running 0" in p.stdout
+    assert last_run(full)["ran"] == 0 and last_run(full)["skipped"] == 4
+    assert summaries(full) == before
+    assert read_table(full / "table.parquet") == read_table_bytes(table, full)
+
+
+def read_table_bytes(data: bytes, where: Path) -> list[dict]:
+    tmp = where / "previous.parquet"
+    tmp.write_bytes(data)
+    try:
+        return read_table(tmp)
+    finally:
+        tmp.unlink()
+
+
+def test_interrupted_episode_is_rerun_alone(full):
+    before = summaries(full)
+    rows_before = read_table(full / "table.parquet")
+    victim = sorted(before)[1]
+    (full / "episodes" / victim / "summary.json").unlink()
+    p = ok(cli("experiments.loss_sweep", *TINY, "--out", str(full)))
+    assert "3 finished, running 1" in p.stdout
+    assert last_run(full)["ran"] == 1
+    after = summaries(full)
+    assert set(after) == set(before)
+    assert [k for k in before if after[k] != before[k]] == [victim]
+    assert untimed(read_table(full / "table.parquet")) == untimed(rows_before)  # same result, deterministic
+
+
+def test_report_regenerates_from_the_csv(full, tmp_path):
+    shutil.copy(full / "table.csv", tmp_path / "table.csv")
+    for f in ("curves.parquet", "sweep.json"):
+        shutil.copy(full / f, tmp_path / f)
+    ok(cli("experiments.report", "--table", str(tmp_path / "table.csv")))
+    assert (tmp_path / "report.md").read_text() == (full / "report.md").read_text()
+    assert (tmp_path / "figures" / "loss_results.png").read_bytes()[:8] == PNG
+
+
+def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_path):
+    plan = tiny_plan()
+    a, b = shard_of(plan.episodes(), 0, 2), shard_of(plan.episodes(), 1, 2)
+    assert {e.key for e in a}.isdisjoint({e.key for e in b})
+    assert {e.key for e in a} | {e.key for e in b} == {e.key for e in plan.episodes()}
+    dirs = []
+    for i in (0, 1):
+        d = tmp_path / f"shard{i}"
+        ok(cli("experiments.loss_sweep", *TINY, "--shard", f"{i}/2", "--out", str(d)))
+        assert len(read_table(d / "table.parquet")) == 2
+        dirs.append(d)
+    s0, s1 = ({p.name for p in (d / "episodes").iterdir()} for d in dirs)
+    assert s0.isdisjoint(s1) and s0 | s1 == {p.name for p in (full / "episodes").iterdir()}
+    assert s0 == {e.key for e in a}
+    merged = tmp_path / "merged"
+    p = ok(cli("experiments.merge", str(merged), *map(str, dirs)))
+    assert "warning" not in p.stderr
+    assert untimed(read_table(merged / "table.parquet")) == untimed(read_table(full / "table.parquet"))
+    assert [r["episode"] for r in read_table(merged / "table.parquet")] == sorted(s0 | s1)
+    assert (merged / "figures" / "loss_results.png").read_bytes()[:8] == PNG
+    assert "merged from shards" in (merged / "report.md").read_text()
+    # A shard of another sweep is refused with one line.
+    other = tmp_path / "other"
+    shutil.copytree(dirs[1], other)
+    meta = json.loads((other / "sweep.json").read_text())
+    meta["plan"]["max_ticks"] = 300
+    (other / "sweep.json").write_text(json.dumps(meta))
+    assert_usage_error(cli("experiments.merge", str(tmp_path / "m2"), str(dirs[0]), str(other)), "max_ticks")
+    # An incomplete merge still writes everything and says what is missing.
+    p = ok(cli("experiments.merge", str(tmp_path / "half"), str(dirs[0])))
+    assert "2 of the grid's 4 episodes are missing" in p.stderr
+    assert "Incomplete" in (tmp_path / "half" / "report.md").read_text()
+
+
+def session_members(sid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":  # field 6 of stat: session id
+            out.append(int(stat.parent.name))
+    return out
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
+    out = tmp_path / "sigint"
+    args = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0,0.05,0.1", "--max-ticks", "300",
+            "--jobs", "2", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        # Ctrl-C in a terminal reaches the whole foreground process group: do the same once episodes run.
+        assert wait_until(lambda: len(list((out / "episodes").glob("*/logs/robot-3.log"))) >= 2, 60)
+        time.sleep(0.3)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
+    assert wait_until(lambda: not session_members(proc.pid), 10), "processes left behind"
+    p = ok(cli("experiments.loss_sweep", *args))
+    assert last_run(out)["ran"] + last_run(out)["skipped"] == 3
+    assert len(read_table(out / "table.parquet")) == 3
+
+
+def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+    assert needle in lines[0], (needle, lines[0])
+
+
+@pytest.mark.parametrize("module,args,needle", [
+    ("experiments.loss_sweep", ["--mazes", "no-such-maze"], "no-such-maze"),
+    ("experiments.loss_sweep", ["--mazes", "2013japan,nope"], "nope"),
+    ("experiments.range_sweep", ["--strategies", "dfs,telepathy"], "telepathy"),
+    ("experiments.coverage", ["--strategies", "telepathy"], "telepathy"),
+    ("experiments.loss_sweep", ["--shard", "2/2"], "--shard"),
+    ("experiments.range_sweep", ["--shard", "x"], "--shard"),
+    ("experiments.coverage", ["--shard", "0/0"], "--shard"),
+    ("experiments.loss_sweep", ["--losses", "0.1,1.5"], "--losses"),
+    ("experiments.loss_sweep", ["--losses", "lots"], "--losses"),
+    ("experiments.range_sweep", ["--loss", "2"], "--loss"),
+    ("experiments.coverage", ["--loss", "-0.1"], "--loss"),
+    ("experiments.range_sweep", ["--ranges", "500,-1"], "--ranges"),
+    ("experiments.loss_sweep", ["--seeds", "0"], "--seeds"),
+    ("experiments.loss_sweep", ["--jobs", "0"], "--jobs"),
+    ("experiments.coverage", ["--robots", "300"], "do not fit"),
+    ("experiments.loss_sweep", ["--bogus"], "--bogus"),
+])
+def test_bad_flags_exit_2_with_one_line(module, args, needle, tmp_path):
+    out = tmp_path / "out"
+    assert_usage_error(cli(module, *args, "--out", str(out)), needle)
+    assert not out.exists()  # nothing was started
+
+
+@pytest.mark.parametrize("module,args,needle", [
+    ("experiments.report", ["--table", "/nonexistent/table.parquet"], "--table"),
+    ("experiments.merge", ["OUT"], "shards"),
+    ("experiments.merge", ["OUT", "/nonexistent"], "/nonexistent"),
+])
+def test_bad_report_and_merge_arguments(module, args, needle, tmp_path):
+    args = [str(tmp_path / a) if a == "OUT" else a for a in args]
+    assert_usage_error(cli(module, *args), needle)
+
+
+def test_shard_list_is_deterministic_and_covers_the_grid():
+    eps = Plan(sweep="coverage", mazes=("a", "b", "c"), maze_names=("a", "b", "c"), maze_ids=("a-1", "b-2", "c-3"),
+               strategies=("dfs-v1", "commrl-v1"), losses=(0.0,), ranges=(1500.0,), seeds=(1, 2, 3), robots=4,
+               max_ticks=10).episodes()
+    parts = [shard_of(list(reversed(eps)), i, 4) for i in range(4)]
+    assert sorted(e.key for p in parts for e in p) == sorted(e.key for e in eps)
+    assert parts == [shard_of(eps, i, 4) for i in range(4)]  # independent of the input order
+    assert max(map(len, parts)) - min(map(len, parts)) <= 1
+
+
+def test_episode_matches_only_its_own_completed_summary():
+    ep = Episode("2013japan", "2013japan", "2013japan-x", "dfs-v1", 0.05, 1500.0, 1, 4, 1000)
+    s = {"maze_id": "2013japan-x", "strategy": "dfs-v1", "loss": 0.05, "range": 1500.0, "seed": 1, "robots": 4,
+         "max_ticks": 1000, "profile": "paper", "end": "coverage"}
+    assert ep.matches(s)
+    assert not ep.matches(s | {"loss": 0.06})
+    assert not ep.matches(s | {"error": "interrupted", "end": "error"})
+    assert not ep.matches({k: v for k, v in s.items() if k != "end"})
+
+
+def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_ticks=1000):
+    rows, curves = [], []
+    for name in mazes:
+        m = load_maze(name)
+        for sid in ("dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"):
+            for loss in losses:
+                ep = Episode(name, name, m.maze_id, sid, loss, 1500.0, 1, 4, max_ticks)
+                res = simulate(m, sid, loss=loss, max_ticks=max_ticks)
+                s = res.summary | {"maze": name, "wall_s": 0.1, "end": end_of(res.summary, max_ticks)}
+                rows.append(table_row(sweep, ep, s, {"episode_s": 1.0}))
+                curves += [{"episode": ep.key, "strategy": sid, "tick": r["tick"], "coverage": r["coverage"],
+                            "overlap": r["overlap"]} for r in res.rows]
+    return rows, curves
+
+
+def test_report_on_all_paper_strategies(tmp_path):
+    """Aggregation and claims over the paper's three strategies (rows from the simulator, to stay fast)."""
+    rows, curves = sim_rows("coverage")
+    claims = coverage_claims(Stats(rows, curves))
+    assert len(claims) >= 12 and all(c.verdict != "not testable" for c in claims)
+    build_report(rows, curves, tmp_path, None)
+    text = (tmp_path / "report.md").read_text()
+    assert "DFS takes approx. 100" in text and "| commrl-v1 |" in text
+    for f in ("time_per_coverage.png", "coverage_results.png", "overlap_results.png"):
+        assert (tmp_path / "figures" / f).read_bytes()[:8] == PNG
+    rows, curves = sim_rows("loss", losses=(0.01, 0.1), mazes=("2013japan",), max_ticks=300)
+    claims = ablation_claims(Stats(rows, curves), "loss")
+    assert len(claims) == 7 and all(c.verdict != "not testable" for c in claims)
+    rows = [r | {"sweep": "range", "range": 500.0 if r["loss"] == 0.1 else 1500.0, "loss": 0.0} for r in rows]
+    assert len(ablation_claims(Stats(rows), "range")) == 9
