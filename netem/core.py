@@ -33,6 +33,8 @@ import numpy as np
 from netem.models import LOSS_MODELS, GilbertLoss, LossModel, WallLoss, WirelessLoss
 
 BROADCAST = -1
+# Codes of Radio.last_links[src, dst]: what happened on a directed link in the last submitted tick.
+LINK_NONE, LINK_OUT_OF_RANGE, LINK_LOST, LINK_DELIVERED = 0, 1, 2, 3
 COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
 
 
@@ -159,6 +161,7 @@ class Radio:
         self._bytes = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
         self.totals = {f"msgs_{c}": 0 for c in COUNTERS} | {f"bytes_{c}": 0 for c in COUNTERS}
         self.totals |= {"msgs_tx": 0, "bytes_tx": 0}
+        self.last_links = np.zeros((n_robots, n_robots), dtype=np.uint8)
 
     def _due_ticks(self, t: int, src: np.ndarray, first: np.ndarray, size: np.ndarray, jitter_s: np.ndarray
                    ) -> np.ndarray:
@@ -199,6 +202,7 @@ class Radio:
                 for src in sorted(batches) if src in cells for dst, payload in batches[src]]
         tick = dict.fromkeys(self.totals, 0)
         m = len(msgs)
+        self.last_links = np.zeros((n, n), dtype=np.uint8)
         if m == 0:
             return tick
         src = np.fromiter((s for s, _, _ in msgs), dtype=np.int64, count=m)
@@ -228,6 +232,10 @@ class Radio:
         delivered = reached & ~lost
         # [message, counter, receiver], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
         counts = np.stack([receivers, delivered, receivers & ~in_range, reached & lost], axis=1)
+        # This tick's state of each directed link, for the recording: delivered beats lost beats out of range.
+        codes = (LINK_DELIVERED * delivered + LINK_LOST * (reached & lost)
+                 + LINK_OUT_OF_RANGE * (receivers & ~in_range)).astype(np.uint8)
+        np.maximum.at(self.last_links, src, codes)
         counts = counts.astype(np.int64)
         nbytes = counts * size[:, None, None]
         # Messages come grouped by sender. One message per sender (the usual tick) adds its rows as they are;

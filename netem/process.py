@@ -107,7 +107,7 @@ class NetemLoop:
         blobs = {k: P.encode_deliveries(msgs) for k, msgs in due.items()}
         intents = {k: self.intents[k] for k in cells if k in self.intents}
         self.t, self.cells, self.batches, self.intents = t + 1, None, {}, {}
-        self.pub_flush.put(P.encode_flush(t, stats, intents, blobs))
+        self.pub_flush.put(P.encode_flush(t, stats, intents, blobs, self.radio.last_links.tobytes()))
 
     def _on_stats(self, query: zenoh.Query) -> None:
         with self.lock:

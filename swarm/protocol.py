@@ -252,14 +252,17 @@ def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]]]:
     return t, cells
 
 
-def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliveries: dict[int, bytes]) -> bytes:
-    """netem's end of tick t: the tick's radio totals, every live robot's intent as it arrived, and each
-    robot's deliveries blob for tick t + 1 (see :func:`encode_deliveries`)."""
+def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliveries: dict[int, bytes],
+                 links: bytes = b"") -> bytes:
+    """netem's end of tick t: the tick's radio totals, every live robot's intent as it arrived, each
+    robot's deliveries blob for tick t + 1 (see :func:`encode_deliveries`), and the N x N link states of the
+    tick (``netem.core.LINK_*`` codes, row-major uint8) for the recording."""
     return pack({"v": VERSION, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())],
-                 "d": [[k, b] for k, b in sorted(deliveries.items())]})
+                 "d": [[k, b] for k, b in sorted(deliveries.items())], "l": links})
 
 
-def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict[int, bytes]]:
+def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict[int, bytes], bytes]:
+    """-> (t, stats, intents, deliveries, link states)."""
     m = unpack_map(data, "flush")
     t = _int(m, "t", "flush")
     s = m.get("s")
@@ -274,7 +277,10 @@ def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict
     if not isinstance(dl, list) or not all(
             isinstance(e, list) and len(e) == 2 and type(e[0]) is int and isinstance(e[1], bytes) for e in dl):
         raise ProtocolError("flush: bad deliveries")
-    return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}
+    links = m.get("l", b"")
+    if not isinstance(links, bytes):
+        raise ProtocolError("flush: bad link states")
+    return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}, links
 
 
 def encode_claim(robot: int) -> bytes:

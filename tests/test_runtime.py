@@ -15,7 +15,7 @@ from swarm.sim import simulate
 from swarm.zconf import endpoint, free_port
 from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_swarm, wait_until
 from world.maze import load_maze
-from world.rrd import entity_paths, read_points, read_scalar_series, read_segmentation
+from world.rrd import entity_paths, read_component_rows, read_points, read_scalar_series, read_segmentation
 from world.artifacts import METRIC_COLUMNS
 
 
@@ -170,3 +170,28 @@ def test_robots_with_auto_ids_get_unique_ids_and_finish(tmp_path):
     ids = sorted(int(e.split("[robot ")[1].split("]")[0]) for e in errs[2:])
     assert ids == [0, 1, 2]
     assert (tmp_path / "summary.json").exists()
+
+
+def test_recording_draws_radio_links_between_robots_in_range(tmp_path):
+    """maze/links at tick t: one segment per pair of robots in range at t - 1 (dfs broadcasts every tick);
+    green when a message got through, red when all were lost; no segment beyond the range."""
+    s = run_swarm(tmp_path, maze="2013japan", loss=0.3, range=700.0, seed=5, max_ticks=60)
+    rrd = tmp_path / "recording.rrd"
+    strips = read_component_rows(rrd, "maze/links", "LineStrips2D:strips")
+    colors = read_component_rows(rrd, "maze/links", "LineStrips2D:colors")
+    cells: dict[int, dict[int, tuple[int, int]]] = {}
+    for r in read_csv(tmp_path / "trajectories.csv"):
+        cells.setdefault(int(r["tick"]), {})[int(r["robot"])] = (int(r["x"]), int(r["y"]))
+    seen_colors = set()
+    for t in range(1, s["ticks"] + 1):
+        prev = cells[t - 1]
+        expected = set()
+        for i in prev:
+            for j in prev:
+                (xi, yi), (xj, yj) = prev[i], prev[j]
+                if i < j and (72 * (xi - xj)) ** 2 + (48 * (yi - yj)) ** 2 <= 700.0 ** 2:
+                    expected.add(((xi + 0.5, yi + 0.5), (xj + 0.5, yj + 0.5)))
+        got = {tuple(map(tuple, seg)) for seg in strips.get(t, [])}
+        assert got == expected, t
+        seen_colors.update(colors.get(t, []))
+    assert len(seen_colors) == 2  # both delivered and lost links occurred at 30% loss

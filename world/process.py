@@ -23,11 +23,13 @@ from netem.config import profile_from_args
 from swarm import protocol as P
 from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from swarm.sim import metrics_row
+from netem.core import LINK_DELIVERED, LINK_LOST
 from world.artifacts import RunFiles
 from world.core import World
 from world.maze import Maze, start_cells
 
 ROLE = "world"
+LINK_VIEW_MAX = 16  # draw radio links for teams up to this size (64 robots would be 2016 segments a tick)
 RECORDED_COMM = ("sent", "delivered", "dropped_range", "dropped_loss")
 
 
@@ -55,6 +57,7 @@ class WorldLoop:
         self.error: str | None = None
         self.intents: dict[int, int] = {}
         self.deliveries: dict[int, bytes] = {}  # netem's opaque blobs for the next tick, per robot
+        self.links = b""  # netem's link states of the tick (drawn in the recording for small teams)
         self.flushed: dict[str, int] | None = None
         self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
         self.last_progress = time.monotonic()
@@ -85,7 +88,7 @@ class WorldLoop:
     # -- callbacks (Zenoh threads) ------------------------------------------------------------------------
     def _on_flush(self, sample: zenoh.Sample) -> None:
         try:
-            t, stats, intents, deliveries = P.decode_flush(sample.payload.to_bytes())
+            t, stats, intents, deliveries, links = P.decode_flush(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
@@ -98,6 +101,7 @@ class WorldLoop:
                 self.flushed = stats
                 self.intents = {k: m for k, m in intents.items() if k < self.n and self.world.alive[k]}
                 self.deliveries = deliveries
+                self.links = links
                 self._maybe_advance()
 
     def _on_claim(self, query: zenoh.Query) -> None:
@@ -154,6 +158,7 @@ class WorldLoop:
         comm, intents = self.flushed, self.intents
         self.flushed, self.intents = None, {}
         missed = [k for k in w.live_cells() if k not in intents]
+        sent_from = w.positions.copy() if self.recorder is not None and self.n <= LINK_VIEW_MAX else None
         for k in missed:  # only on the real-time clock: a late robot stays in place
             self.missed_by_robot[k] = self.missed_by_robot.get(k, 0) + 1
         res = w.step(intents)
@@ -165,18 +170,23 @@ class WorldLoop:
             self.pending_publish = True
         else:
             self._publish_tick()
-        self._record(res, comm, len(missed))
+        self._record(res, comm, len(missed), (sent_from, self.links) if sent_from is not None else None)
 
-    def _record(self, res, comm: dict[str, int], missed: int = 0) -> None:
+    def _record(self, res, comm: dict[str, int], missed: int = 0, links=None) -> None:
         """Hand the tick to the writer thread: files and Rerun are written while robots compute the next."""
         w = self.world
         self.writer.put((metrics_row(w, res, comm, missed), w.live_cells(), w.positions.copy(), w.alive.copy(),
-                         w.visited.copy() if self.recorder is not None else None, w.coverage, w.overlap, comm))
+                         w.visited.copy() if self.recorder is not None else None, w.coverage, w.overlap, comm,
+                         links))
 
     def _write_loop(self) -> None:
         while (item := self.writer.get()) is not None:
-            row, cells, positions, alive, visited, coverage, overlap, comm = item
+            row, cells, positions, alive, visited, coverage, overlap, comm, links = item
             self.files.tick(row, cells)
+            if self.recorder is not None and links is not None:
+                segments, delivered = link_segments(links[0], links[1], self.n)
+                # Links of the messages sent at tick t - 1, drawn at tick t with the tick's other results.
+                self.recorder.log_links(row["tick"], segments, delivered)
             if self.recorder is not None:
                 self.recorder.log_tick(row["tick"], positions, alive, visited, coverage, overlap,
                                        {k: comm.get(f"msgs_{k}", 0) for k in RECORDED_COMM})
@@ -220,6 +230,21 @@ class WorldLoop:
 
     def missing(self) -> str:
         return "netem's flush (it waits for every live robot's batch)"
+
+
+def link_segments(positions: np.ndarray, links: bytes, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Segments between robots that had a radio link in a tick (delivered, or in range but lost).
+
+    Out-of-range pairs are not drawn: under CORE's range model there is no link between them.
+    """
+    if len(links) != n * n:
+        return np.zeros((0, 2, 2)), np.zeros(0, dtype=bool)
+    code = np.frombuffer(links, dtype=np.uint8).reshape(n, n)
+    both = np.maximum(code, code.T)  # one segment per pair: delivered in either direction wins
+    i, j = np.nonzero(np.triu(both >= LINK_LOST, 1))
+    centres = positions.astype(float) + 0.5
+    segments = np.stack([centres[i], centres[j]], axis=1)
+    return segments, both[i, j] == LINK_DELIVERED
 
 
 def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0) -> dict | None:
