@@ -20,7 +20,7 @@ import numpy as np
 from netem.core import PROFILES, Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
-from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
+from swarm.runtime import Fatal, Presence, on_done, install_sigterm, log, publisher, wait_matching
 
 ROLE = "netem"
 
@@ -39,7 +39,7 @@ class NetemLoop:
         self.pub_flush = publisher(session, keys.flush)
         self.subs = [session.declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
-                     session.declare_subscriber(keys.done, lambda s: self.finished.set()),
+                     session.declare_subscriber(keys.done, on_done(self.finished, self.dropped)),
                      session.declare_subscriber(keys.cut, self._on_cut)]
         self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline
         self.queryable = session.declare_queryable(keys.netem_stats, self._on_stats)

@@ -18,7 +18,7 @@ import zenoh
 from swarm import protocol as P
 from swarm.agent import Agent
 from swarm.cli import Parser, add_run_identity, int_range, non_negative, zenoh_config
-from swarm.runtime import Fatal, Presence, die_with_parent, install_sigterm, log, publisher, wait_matching
+from swarm.runtime import Fatal, Presence, on_done, die_with_parent, install_sigterm, log, publisher, wait_matching
 from swarm.strategies import resolve
 
 
@@ -34,7 +34,7 @@ class RobotLoop:
         self.last_progress = time.monotonic()
         self.pub_out = publisher(session, keys.out(robot_id))
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
-                     session.declare_subscriber(keys.done, lambda s: self.finished.set())]
+                     session.declare_subscriber(keys.done, on_done(self.finished, self.dropped))]
 
     def _on_obs(self, sample: zenoh.Sample) -> None:
         try:
@@ -99,7 +99,9 @@ def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
         if loop.error:
             raise Fatal(loop.error)
         token.undeclare()
-    log(f"robot {args.id}", f"done at tick {loop.t}, cpu {time.process_time():.2f} s")
+    rejected = loop.agent.rejected if loop.agent else 0
+    log(f"robot {args.id}", f"done at tick {loop.t}, cpu {time.process_time():.2f} s, dropped {loop.dropped}, "
+                            f"rejected radio messages {rejected}")
     return 0
 
 
