@@ -44,6 +44,7 @@ class RunSpec:
     stop_on_coverage: bool = True
     timeout: float = 600.0  # whole-run bound, seconds
     tick_timeout: float = 30.0
+    tolerate_robot_failures: bool = False  # a dying robot leaves the run instead of failing it
     clock: str = "lockstep"  # or "realtime": world ticks on the wall clock every tick_ms
     tick_ms: float = 500.0
     # The radio beyond loss/range (netem.config; docs/radio.md): a JSON/TOML/CORE XML file whose settings the
@@ -148,7 +149,7 @@ def run(spec: RunSpec) -> dict:
         for k in range(spec.robots):
             children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
                                                   "--strategy", spec.strategy, "--seed", str(spec.seed)], log_dir, env))
-        _supervise(children, spec.timeout)
+        _supervise(children, spec.timeout, spec.tolerate_robot_failures)
     finally:
         stop_children(children)
     return json.loads((out / "summary.json").read_text())
@@ -169,17 +170,22 @@ def _wait_listening(world: Child, host: str, port: int, timeout: float = 30.0) -
     raise RunFailed(f"{world.name} did not listen on {host}:{port} within {timeout:g} s")
 
 
-def _supervise(children: list[Child], timeout: float) -> None:
+def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = False) -> None:
     world = children[0]
     deadline = time.monotonic() + timeout
+    tolerated: set[str] = set()
     while True:
         for c in children:
             code = c.proc.poll()
-            if code is None:
+            if code is None or c.name in tolerated:
                 continue
             if c is world and code == 0:
-                _reap_after_world(children[1:])
+                _reap_after_world([o for o in children[1:] if o.name not in tolerated])
                 return
+            if code != 0 and tolerate_robots and c.name.startswith("robot"):
+                # World sees the robot's liveliness token vanish and the run goes on without it.
+                tolerated.add(c.name)
+                continue
             if code != 0 or c is world:
                 raise RunFailed(f"{c.name} (pid {c.proc.pid}) exited with status {code}: "
                                 f"{c.last_line() or 'no output'} (log: {c.log_path})")

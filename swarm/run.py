@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
     p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
     p.add_argument("--timeout", type=non_negative, default=600.0, help="bound on the whole run, seconds")
+    p.add_argument("--tolerate-robot-failures", action="store_true",
+                   help="a robot that dies leaves the run (recorded in summary.json) instead of failing it")
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
                    help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
     p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length in ms (default 500, as the reference code)")
@@ -89,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
                    robots=args.robots, loss=radio.loss, range=radio.range_px, seed=args.seed,
                    max_ticks=args.max_ticks, profile=args.profile, out=out, record=args.record, timeout=args.timeout,
                    radio=args.radio, loss_model=args.loss_model, loss_range=args.loss_range, loss_factor=args.loss_factor,
-                   burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms)
+                   burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms,
+                   tolerate_robot_failures=args.tolerate_robot_failures)
     try:
         summary = run(spec)
     except RunFailed as e:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -195,3 +196,26 @@ def test_recording_draws_radio_links_between_robots_in_range(tmp_path):
         assert got == expected, t
         seen_colors.update(colors.get(t, []))
     assert len(seen_colors) == 2  # both delivered and lost links occurred at 30% loss
+
+
+def test_a_killed_robot_leaves_the_run_and_the_others_finish(launcher, tmp_path):
+    p = launcher("--maze", "2013japan", "--strategy", "dfs", "--out", str(tmp_path), "--no-record",
+                 "--tolerate-robot-failures", "--robots", "4")
+    pids = _run_pids(p.pid, 6)
+    assert wait_until(lambda: (tmp_path / "metrics.csv").exists() and
+                      len((tmp_path / "metrics.csv").read_text().splitlines()) > 30, timeout=30)
+    victim = next(pid for pid in pids if "swarm.robot" in (c := cmdline(pid)) and c[c.index("--id") + 1] == "1")
+    os.kill(victim, signal.SIGKILL)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["coverage"] >= 0.99 and list(s["failed"]) == ["1"]
+    died = s["failed"]["1"]
+    rows = read_csv(tmp_path / "metrics.csv")
+    # It left during tick `died`: that tick's row (written before) still counts it, later rows do not.
+    assert all(int(r["alive"]) == 4 for r in rows if int(r["tick"]) <= died)
+    assert all(int(r["alive"]) == 3 for r in rows if int(r["tick"]) > died)
+    cov = [float(r["coverage"]) for r in rows]
+    assert cov == sorted(cov)  # the dead robot's cells stay covered
+    traj = read_csv(tmp_path / "trajectories.csv")
+    assert max(int(r["tick"]) for r in traj if r["robot"] == "1") == died < s["ticks"]
