@@ -8,8 +8,7 @@
 # Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
 # The run stops by itself at 99% coverage or MAX_TICKS.
 x-common: &common
-  build: .
-  image: mazeswarm:latest
+  image: mazeswarm:latest  # built once, by world's `build:`; netem and the robots run the same image
   restart: "no"
   environment: &env
     ZENOH_RUNTIME: "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (worker_threads: 1), rx: (worker_threads: 1), net: (worker_threads: 1))"
@@ -17,6 +16,7 @@ x-common: &common
 services:
   world:
     <<: *common
+    build: .
     command: >
       python -m world --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7447
       --maze ${MAZE:-2012japan-ef} --robots ${ROBOTS:-4} --strategy ${STRATEGY:-dfs}

@@ -139,7 +139,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | No
 
         presence = Presence(session, keys, on_presence)
         deadline = time.monotonic() + args.join_timeout
-        wait_matching([loop.pub_flush], deadline, "netem")
+        wait_matching([loop.pub_flush], deadline, "netem", stop)
         token = session.liveliness().declare_token(keys.alive(ROLE))
         while not loop.finished.wait(0.05):
             if stop.is_set():

@@ -64,10 +64,10 @@ class RobotLoop:
         self.last_progress = time.monotonic()
 
 
-def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float) -> int:
+def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> int:
     """``--id auto``: ask world for the lowest free robot id (containers scaled with ``--scale robot=N``)."""
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not stop.is_set():
         for reply in session.get(keys.claim, payload=str(session.zid()).encode(), timeout=2.0):
             try:
                 return P.decode_claim(reply.ok.payload.to_bytes())
@@ -82,12 +82,12 @@ def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
     stop = install_sigterm()
     with zenoh.open(conf) as session:
         if args.id == "auto":
-            args.id = claim_id(session, keys, args.join_timeout)
+            args.id = claim_id(session, keys, args.join_timeout, stop)
             log(f"robot {args.id}", "claimed its id from world")
         loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
         world_gone = threading.Event()
         Presence(session, keys, lambda role, k, alive: world_gone.set() if role == "world" and not alive else None)
-        wait_matching([loop.pub_out], time.monotonic() + args.join_timeout, f"robot {args.id}")
+        wait_matching([loop.pub_out], time.monotonic() + args.join_timeout, f"robot {args.id}", stop)
         token = session.liveliness().declare_token(keys.alive("robot", args.id))
         while not loop.finished.wait(0.05):
             if stop.is_set():

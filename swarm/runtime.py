@@ -29,7 +29,8 @@ def publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     return session.declare_publisher(key, congestion_control=BLOCK)
 
 
-def wait_matching(pubs: Iterable[zenoh.Publisher], deadline: float, what: str) -> None:
+def wait_matching(pubs: Iterable[zenoh.Publisher], deadline: float, what: str,
+                  stop: threading.Event | None = None) -> None:
     """Wait (bounded) until every publisher has a matching subscriber.
 
     A put sent before the remote subscriber's declaration has reached us is lost (the declaration race), so
@@ -40,6 +41,8 @@ def wait_matching(pubs: Iterable[zenoh.Publisher], deadline: float, what: str) -
         pending = [p for p in pending if not p.matching_status.matching]
         if not pending:
             return
+        if stop is not None and stop.is_set():
+            raise Fatal("interrupted while joining")
         if time.monotonic() > deadline:
             raise Fatal(f"timed out waiting for subscribers of {', '.join(str(p.key_expr) for p in pending)} ({what})")
         time.sleep(0.002)

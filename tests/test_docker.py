@@ -44,7 +44,8 @@ def _engine_problem() -> str | None:
     try:
         info = _run("docker", "info", "--format", "{{.ServerVersion}}", timeout=30)
         if info.returncode != 0:
-            return f"no Docker engine answers (`docker info`: {info.stderr.strip().splitlines()[-1:]})"
+            last = (info.stderr.strip().splitlines() or ["no output"])[-1]
+            return f"no Docker engine answers (`docker info`: {last})"
         comp = _run("docker", "compose", "version", timeout=30)
         if comp.returncode != 0:
             return "the Docker Compose v2 plugin is missing (`docker compose version` failed)"
@@ -81,6 +82,38 @@ def _leftovers(project: str, env: dict[str, str]) -> dict[str, list[str]]:
     }
 
 
+def _containers(project: str, env: dict[str, str]) -> list[dict]:
+    """``docker compose ps -a`` as a list of dicts (Service, State, ExitCode, ...)."""
+    ps = _compose(project, "ps", "-a", "--format", "json", env=env)
+    assert ps.returncode == 0, ps.stderr
+    text = ps.stdout.strip()
+    if not text:
+        return []
+    return json.loads(text) if text.startswith("[") else [json.loads(line) for line in text.splitlines()]
+
+
+def _wait_up(up: subprocess.Popen, project: str, env: dict[str, str],
+             deadline: float) -> tuple[int | None, str]:
+    """Waits for ``compose up`` to return (every container exited), at most until ``deadline``.
+
+    A world that fails (bad flag, crash) would leave netem and the robots waiting out their join timeout
+    (300 s), and this compose/engine pair hangs after ``--abort-on-container-failure``: so watch world and
+    give up early when it exits non-zero. Returns (exit status of compose up, "") or (None, why).
+    """
+    world_failed_at = None
+    while time.monotonic() < deadline:
+        try:
+            return up.wait(timeout=3), ""
+        except subprocess.TimeoutExpired:
+            pass
+        world = [r for r in _containers(project, env) if r["Service"] == "world"]
+        if world and world[0]["State"] == "exited" and world[0]["ExitCode"] != 0:
+            world_failed_at = world_failed_at or time.monotonic()
+            if time.monotonic() - world_failed_at > 15:
+                return None, f"world exited {world[0]['ExitCode']}; netem and robots were still waiting"
+    return None, f"compose up did not finish in {UP_TIMEOUT_S:g} s"
+
+
 @pytest.mark.parametrize("robots", [4, 6])
 def test_compose_up_runs_a_live_swarm_to_coverage(docker_engine, tmp_path, robots):
     tag = uuid.uuid4().hex[:10]
@@ -103,28 +136,23 @@ def test_compose_up_runs_a_live_swarm_to_coverage(docker_engine, tmp_path, robot
             up = subprocess.Popen(["docker", "compose", "-f", str(REPO / "compose.yaml"), "-p", project,
                                    "up", "--build", "--no-color"], cwd=REPO, env=env, stdout=log,
                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-            try:
-                code = up.wait(timeout=UP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
+            code, why = _wait_up(up, project, env, t0 + UP_TIMEOUT_S)
+            if code is None:
                 up.kill()
                 up.wait(timeout=30)
-                pytest.fail(f"compose up did not finish in {UP_TIMEOUT_S:g} s; log tail:\n"
-                            + log_path.read_text()[-4000:])
+                pytest.fail(f"{why}; compose log tail:\n" + log_path.read_text()[-4000:])
         took = time.monotonic() - t0
         out = log_path.read_text()
         assert code == 0, out[-4000:]
         print(f"compose up ({robots} robots) took {took:.1f} s")
 
         # Every container ran to the end and exited 0: world, netem and one robot per replica.
-        ps = _compose(project, "ps", "-a", "--format", "json", env=env)
-        assert ps.returncode == 0, ps.stderr
-        text = ps.stdout.strip()
-        rows = json.loads(text) if text.startswith("[") else [json.loads(line) for line in text.splitlines()]
+        rows = _containers(project, env)
         services = sorted(r["Service"] for r in rows)
         assert services == ["netem", *["robot"] * robots, "world"], services
         assert all(r["State"] == "exited" and r["ExitCode"] == 0 for r in rows), (rows, out[-4000:])
-        assert f"live viewer: http://localhost:{viewer_port}/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc_port}" \
-               "%2Fproxy" in out, out[-4000:]
+        url = f"http://localhost:{viewer_port}/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc_port}%2Fproxy"
+        assert f"live viewer: {url}" in out, out[-4000:]  # the URL names the published host ports
 
         run_dir = runs / run_id
         s = json.loads((run_dir / "summary.json").read_text())
@@ -148,7 +176,8 @@ def test_compose_up_runs_a_live_swarm_to_coverage(docker_engine, tmp_path, robot
         down = _compose(project, "down", "--remove-orphans", "--timeout", "10", env=env)
         down_done = True
         assert down.returncode == 0, down.stderr
-        assert _leftovers(project, env) == {"compose ps -a -q": [], "docker ps -a": [], "docker network ls": []}
+        left = _leftovers(project, env)
+        assert left == {"compose ps -a -q": [], "docker ps -a": [], "docker network ls": []}, left
     finally:
         if not down_done:
             _compose(project, "down", "--remove-orphans", "--timeout", "10", env=env)

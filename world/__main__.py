@@ -29,7 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
     p.add_argument("--web-port", type=int_range(1, 65535), default=None,
                    help="also serve Rerun's web viewer on this port (needs --grpc-port)")
-    p.add_argument("--viewer-bind", default="127.0.0.1", help="address the live viewer servers bind to")
+    p.add_argument("--viewer-bind", default="127.0.0.1",
+                   help="address the recording's gRPC server binds to (rerun 0.41's web server always binds 0.0.0.0)")
     p.add_argument("--viewer-host", default="localhost", help="host name in the printed viewer URL")
     p.add_argument("--linger", type=non_negative, default=0.0,
                    help="seconds to keep serving the live viewer after the run ended")
