@@ -144,7 +144,8 @@ def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | No
         while not loop.finished.wait(0.05):
             if stop.is_set():
                 raise Fatal("interrupted")
-            if world_gone.is_set():
+            # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
+            if world_gone.is_set() and not loop.finished.wait(1.0):
                 raise Fatal("world left the run")
         # world queries our statistics after 'done': keep serving until it has gone (bounded).
         end = time.monotonic() + args.linger

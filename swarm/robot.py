@@ -92,7 +92,8 @@ def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
         while not loop.finished.wait(0.05):
             if stop.is_set():
                 raise Fatal("interrupted")
-            if world_gone.is_set():
+            # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
+            if world_gone.is_set() and not loop.finished.wait(1.0):
                 raise Fatal("world left the run")
             if time.monotonic() - loop.last_progress > args.timeout:
                 raise Fatal(f"no tick {loop.t} from world and netem for {args.timeout:g} s")

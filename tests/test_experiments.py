@@ -1,8 +1,8 @@
 """The sweeps (experiments.loss_sweep, range_sweep, coverage), report and merge, on tiny real sweeps.
 
-Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh); the in-process
-simulator is used only to check the table against an independent computation and to exercise the report on
-all three paper strategies without the cost of real runs.
+Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh); the
+in-process simulator is used only to check the table against an independent computation and to exercise the
+report on all three paper strategies without the cost of real runs.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from experiments.common import (TABLE_COLUMNS, TIMING_COLUMNS, Episode, Plan, read_table, shard_of, table_row)
+from experiments.common import (TABLE_COLUMNS, TIMING_COLUMNS, Episode, Plan, read_table, shard_of, table_row,
+                                time_average)
 from experiments.report import build_report, coverage_claims, ablation_claims, Stats
 from swarm.sim import simulate
 from tests.conftest import REPO, wait_until
@@ -57,8 +58,8 @@ def untimed(rows: list[dict]) -> list[tuple]:
 def tiny_plan() -> Plan:
     m = load_maze("2013japan")
     return Plan(sweep="loss", mazes=("2013japan",), maze_names=("2013japan",), maze_ids=(m.maze_id,),
-                strategies=("dfs-v1", "frontier-v1"), losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,), robots=4,
-                max_ticks=200)
+                strategies=("dfs-v1", "frontier-v1"), losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,),
+                robots=4, max_ticks=200)
 
 
 @pytest.fixture(scope="module")
@@ -108,10 +109,12 @@ def test_table_equals_the_simulator(full):
     """An independent check of the numbers: the in-process simulator gives the same rows bit for bit."""
     rows = {r["episode"]: r for r in read_table(full / "table.parquet")}
     for ep in tiny_plan().episodes():
-        s = simulate(load_maze(ep.maze), ep.strategy, robots=ep.robots, loss=ep.loss, range_px=ep.range,
-                     seed=ep.seed, max_ticks=ep.max_ticks).summary
+        res = simulate(load_maze(ep.maze), ep.strategy, robots=ep.robots, loss=ep.loss, range_px=ep.range,
+                       seed=ep.seed, max_ticks=ep.max_ticks)
+        s = dict(res.summary)
         s |= {"maze": ep.maze_name, "wall_s": rows[ep.key]["wall_s"], "end": end_of(s, ep.max_ticks)}
-        mine = table_row("loss", ep, s, {"episode_s": rows[ep.key]["episode_s"]})
+        curve = [{"tick": r["tick"], "coverage": r["coverage"], "overlap": r["overlap"]} for r in res.rows]
+        mine = table_row("loss", ep, s, {"episode_s": rows[ep.key]["episode_s"]}, curve)
         assert mine == rows[ep.key]
 
 
@@ -270,19 +273,25 @@ def test_bad_report_and_merge_arguments(module, args, needle, tmp_path):
 
 
 def test_shard_list_is_deterministic_and_covers_the_grid():
-    eps = Plan(sweep="coverage", mazes=("a", "b", "c"), maze_names=("a", "b", "c"), maze_ids=("a-1", "b-2", "c-3"),
-               strategies=("dfs-v1", "commrl-v1"), losses=(0.0,), ranges=(1500.0,), seeds=(1, 2, 3), robots=4,
-               max_ticks=10).episodes()
+    eps = Plan(sweep="coverage", mazes=("a", "b", "c"), maze_names=("a", "b", "c"),
+               maze_ids=("a-1", "b-2", "c-3"), strategies=("dfs-v1", "commrl-v1"), losses=(0.0,),
+               ranges=(1500.0,), seeds=(1, 2, 3), robots=4, max_ticks=10).episodes()
     parts = [shard_of(list(reversed(eps)), i, 4) for i in range(4)]
     assert sorted(e.key for p in parts for e in p) == sorted(e.key for e in eps)
     assert parts == [shard_of(eps, i, 4) for i in range(4)]  # independent of the input order
     assert max(map(len, parts)) - min(map(len, parts)) <= 1
 
 
+def test_time_average_carries_the_final_state():
+    curve = [{"tick": 0, "coverage": 0.0}, {"tick": 1, "coverage": 0.5}, {"tick": 2, "coverage": 1.0}]
+    assert time_average(curve, 3, "coverage") == (0 + 0.5 + 1 + 1) / 4
+    assert time_average(curve, 1, "coverage") == 0.25
+
+
 def test_episode_matches_only_its_own_completed_summary():
     ep = Episode("2013japan", "2013japan", "2013japan-x", "dfs-v1", 0.05, 1500.0, 1, 4, 1000)
-    s = {"maze_id": "2013japan-x", "strategy": "dfs-v1", "loss": 0.05, "range": 1500.0, "seed": 1, "robots": 4,
-         "max_ticks": 1000, "profile": "paper", "end": "coverage"}
+    s = {"maze_id": "2013japan-x", "strategy": "dfs-v1", "loss": 0.05, "range": 1500.0, "seed": 1,
+         "robots": 4, "max_ticks": 1000, "profile": "paper", "end": "coverage"}
     assert ep.matches(s)
     assert not ep.matches(s | {"loss": 0.06})
     assert not ep.matches(s | {"error": "interrupted", "end": "error"})
@@ -298,9 +307,10 @@ def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_tic
                 ep = Episode(name, name, m.maze_id, sid, loss, 1500.0, 1, 4, max_ticks)
                 res = simulate(m, sid, loss=loss, max_ticks=max_ticks)
                 s = res.summary | {"maze": name, "wall_s": 0.1, "end": end_of(res.summary, max_ticks)}
-                rows.append(table_row(sweep, ep, s, {"episode_s": 1.0}))
-                curves += [{"episode": ep.key, "strategy": sid, "tick": r["tick"], "coverage": r["coverage"],
-                            "overlap": r["overlap"]} for r in res.rows]
+                curve = [{"episode": ep.key, "strategy": sid, "tick": r["tick"], "coverage": r["coverage"],
+                          "overlap": r["overlap"]} for r in res.rows]
+                rows.append(table_row(sweep, ep, s, {"episode_s": 1.0}, curve))
+                curves += curve
     return rows, curves
 
 
@@ -318,4 +328,4 @@ def test_report_on_all_paper_strategies(tmp_path):
     claims = ablation_claims(Stats(rows, curves), "loss")
     assert len(claims) == 7 and all(c.verdict != "not testable" for c in claims)
     rows = [r | {"sweep": "range", "range": 500.0 if r["loss"] == 0.1 else 1500.0, "loss": 0.0} for r in rows]
-    assert len(ablation_claims(Stats(rows), "range")) == 9
+    assert len(ablation_claims(Stats(rows), "range")) == 8
