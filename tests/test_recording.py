@@ -584,3 +584,27 @@ def test_batch_arguments_are_checked(tmp_path: Path) -> None:
         Recorder(_walls(), N, path=None, recording_id="bad", batch_ticks=0)
     with pytest.raises(ValueError):
         Recorder(_walls(), N, path=None, recording_id="bad", flush_interval_s=-1.0)
+
+
+def test_batched_links_tick_by_tick(tmp_path: Path) -> None:
+    frames = _run()[:7]
+    path = tmp_path / "links.rrd"
+    rec = Recorder(_walls(), N, path=path, recording_id="links", trail=4, batch_ticks=3, flush_interval_s=1e9)
+    expected: dict[int, tuple[list[list[list[float]]], list[bool]]] = {}
+    for i, f in enumerate(frames):
+        m = i % 3  # 0, 1 or 2 links; zero clears the links shown
+        seg = np.array([[[0.5 + j, 0.5], [1.5, 0.5 + i]] for j in range(m)], dtype=np.float32)
+        seg = seg.reshape(m, 2, 2)
+        ok = np.array([(i + j) % 2 == 0 for j in range(m)], dtype=bool)
+        rec.log_links(f["t"], seg, ok)  # type: ignore[arg-type]
+        _log_frame(rec, f)
+        expected[int(f["t"])] = (seg.tolist(), ok.tolist())  # type: ignore[call-overload]
+    rec.close()
+    strips = rrd.read_component_rows(path, "maze/links", "LineStrips2D:strips")
+    colors = rrd.read_component_rows(path, "maze/links", "LineStrips2D:colors")
+    assert sorted(strips) == sorted(expected)
+    for t, (seg_list, ok_list) in expected.items():
+        assert strips[t] == seg_list, t
+        green = [((c >> 16) & 255) > ((c >> 24) & 255) for c in colors.get(t, [])]
+        assert green == ok_list, t
+    _assert_matches_frames(_read_all(path), frames)

@@ -12,8 +12,11 @@ process does), writing a ``.rrd`` into a temporary folder.
 
 Reported per tick, averaged over all ticks:
 
-* ``wall``: mean ``perf_counter`` time inside ``log_tick`` (also the p99 and the maximum, which show the
-  batch emissions), plus the time of ``close()``;
+Teams of up to 16 robots also log their radio links every tick (``log_links`` before ``log_tick``, as
+``world.process`` does).
+
+* ``wall``: mean ``perf_counter`` time inside ``log_links`` + ``log_tick`` (also the p99 and the
+  maximum, which show the batch emissions), plus the time of ``close()``;
 * ``cpu``: ``time.process_time()`` delta of the whole process (it includes Rerun's background threads)
   from just before the Recorder is created to just after ``close()``, minus the CPU of the same loop
   without a Recorder (input generation), divided by the number of ticks. This is the number that lowers
@@ -36,6 +39,7 @@ import numpy as np
 CASES = ((4, 16), (64, 32))
 TARGETS_MS = {(4, 16): 0.25, (64, 32): 0.6}
 COMM = ("sent", "delivered", "dropped_range", "dropped_loss")
+LINK_VIEW_MAX = 16  # like world.process: links drawn (log_links every tick) for teams up to this size
 
 
 def _inputs(n: int, size: int, ticks: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -96,6 +100,8 @@ def run_case(n: int, size: int, ticks: int, *, grpc: bool = False, seed: int = 1
     pos, cov, ov = _inputs(n, size, ticks, seed)
     alive = np.ones(n, dtype=bool)
     idx = np.arange(n)
+    links = n <= LINK_VIEW_MAX
+    pair_i, pair_j = np.triu_indices(n, 1)
 
     def loop(rec: object | None) -> np.ndarray:
         visited = np.zeros((n, size, size), dtype=bool)
@@ -111,8 +117,14 @@ def run_case(n: int, size: int, ticks: int, *, grpc: bool = False, seed: int = 1
             if t == ticks // 2:
                 alive[n - 1] = False
             comm = {k: (t * (j + 1)) for j, k in enumerate(COMM)}
+            if links:  # like world.process: every pair of a small team, some lost
+                centres = p.astype(float) + 0.5
+                segments = np.stack([centres[pair_i], centres[pair_j]], axis=1)
+                delivered = (pair_i + pair_j + t) % 7 != 0
             if rec is not None:
                 t0 = time.perf_counter()
+                if links:
+                    rec.log_links(t, segments, delivered)
                 rec.log_tick(t, p, alive, visited.copy(), float(cov[t]), float(ov[t]), comm)
                 walls_ms[t] = (time.perf_counter() - t0) * 1e3
             else:
@@ -181,8 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.case:
         n, size = (int(v) for v in args.case.split(","))
-        kwargs = {k: v for k, v in (("batch_ticks", args.batch_ticks), ("flush_interval_s", args.flush_interval_s))
-                  if v is not None}
+        options = (("batch_ticks", args.batch_ticks), ("flush_interval_s", args.flush_interval_s))
+        kwargs = {k: v for k, v in options if v is not None}
         print(json.dumps(run_case(n, size, args.ticks, grpc=args.grpc, rate=args.rate[0],
                                   recorder_file=args.recorder_file, **kwargs)))
         return 0

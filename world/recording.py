@@ -342,13 +342,21 @@ class _FastComponents:
         points = pa.FixedSizeListArray.from_arrays(values, type=self.positions_type)
         return _Column(self.positions, pa.ListArray.from_arrays(_unit_offsets(rows, n), points))
 
-    def colors_column(self, descriptor: rr.ComponentDescriptor, rgba: np.ndarray) -> _Column:
-        """``uint8`` ``(T, N, 4)`` RGBA colours, one row of ``N`` colours per time value."""
-        rows, n = rgba.shape[:2]
+    def colors_column(
+        self, descriptor: rr.ComponentDescriptor, rgba: np.ndarray, counts: np.ndarray | None = None
+    ) -> _Column:
+        """RGBA colours: ``uint8`` ``(T, N, 4)``, one row of ``N`` colours per time value, or
+        ``(K, 4)`` with ``counts[i]`` colours in row ``i``."""
         c = np.ascontiguousarray(rgba, dtype=np.uint8).reshape(-1, 4).astype(np.uint32)
         packed = (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
         values = pa.array(packed, type=self.color_type)
-        return _Column(descriptor, pa.ListArray.from_arrays(_unit_offsets(rows, n), values))
+        if counts is None:
+            offsets = _unit_offsets(rgba.shape[0], rgba.shape[1])
+        else:
+            row_offsets = np.zeros(len(counts) + 1, dtype=np.int32)
+            np.cumsum(counts, out=row_offsets[1:])
+            offsets = pa.array(row_offsets)
+        return _Column(descriptor, pa.ListArray.from_arrays(offsets, values))
 
     def strips_column(
         self, flat: np.ndarray, strip_lengths: np.ndarray, strips_per_row: np.ndarray
@@ -502,6 +510,7 @@ class Recorder:
         self._pending_coverage: list[float] = []
         self._pending_overlap: list[float] = []
         self._pending_comm: dict[str, tuple[list[int], list[float]]] = {}
+        self._pending_links: list[tuple[int, np.ndarray, np.ndarray]] = []  # (tick, segments, delivered)
         self._last_visited: np.ndarray | None = None
         self._last_image: np.ndarray | None = None
 
@@ -716,6 +725,9 @@ class Recorder:
         Inactive recorders only fold the buffered positions into the trails.
         """
         self._last_emit = time.monotonic() if now is None else now
+        if self._pending_links:
+            links, self._pending_links = self._pending_links, []
+            self._send_links(links)
         if not self._pending_ticks:
             return
         ticks = np.asarray(self._pending_ticks, dtype=np.int64)
@@ -819,7 +831,8 @@ class Recorder:
     def log_links(self, t: int, segments: np.ndarray, delivered: np.ndarray) -> None:
         """Logs radio links at tick ``t`` as ``maze/links`` (delivered green, dropped red).
 
-        An empty ``segments`` clears the links shown from ``t`` on.
+        An empty ``segments`` clears the links shown from ``t`` on. Buffered and sent in batches
+        like :meth:`log_tick`.
 
         Args:
             t: Tick number.
@@ -841,19 +854,26 @@ class Recorder:
             raise ValueError(f"delivered must have shape ({seg.shape[0]},), got {ok.shape}")
         if not self._active:
             return
-        colors = np.where(
-            ok[:, None], np.array(LINK_OK_COLOR, np.uint8), np.array(LINK_DROP_COLOR, np.uint8)
-        ).astype(np.uint8)
-        fast = self._fast
-        m = seg.shape[0]
         with self._lock:
             self._check_open()
-            self._send(
-                ENT_LINKS,
-                [int(t)],
-                fast.strips_column(seg.reshape(-1, 2), np.full(m, 2, dtype=np.int64), np.array([m])),
-                fast.colors_column(fast.strip_colors, colors[None]),
-            )
+            self._pending_links.append((int(t), seg.copy(), ok.copy()))
+            now = time.monotonic()
+            if len(self._pending_links) >= self.batch_ticks or now - self._last_emit >= self.flush_interval_s:
+                self._emit(now)
+
+    def _send_links(self, links: list[tuple[int, np.ndarray, np.ndarray]]) -> None:
+        """Sends buffered :meth:`log_links` rows as one ``maze/links`` chunk."""
+        fast = self._fast
+        counts = np.array([seg.shape[0] for _, seg, _ in links], dtype=np.int64)
+        seg = np.concatenate([seg for _, seg, _ in links]).reshape(-1, 2)
+        ok = np.concatenate([ok for _, _, ok in links])
+        colors = np.where(ok[:, None], np.array(LINK_OK_COLOR, np.uint8), np.array(LINK_DROP_COLOR, np.uint8))
+        self._send(
+            ENT_LINKS,
+            [t for t, _, _ in links],
+            fast.strips_column(seg, np.full(len(ok), 2, dtype=np.int64), counts),
+            fast.colors_column(fast.strip_colors, colors, counts),
+        )
 
     # ---------------------------------------------------------------------------- lifecycle
 
