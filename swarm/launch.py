@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -150,9 +151,39 @@ def run(spec: RunSpec) -> dict:
             children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
                                                   "--strategy", spec.strategy, "--seed", str(spec.seed)], log_dir, env))
         _supervise(children, spec.timeout, spec.tolerate_robot_failures)
+    except RunFailed:
+        stop_children(children)
+        if children and children[0].proc.returncode not in (0, None):
+            repair_recording(out / "recording.rrd")
+        raise
     finally:
         stop_children(children)
     return json.loads((out / "summary.json").read_text())
+
+
+def repair_recording(path: Path, timeout: float = 120.0) -> bool:
+    """Give a recording cut off by a killed world its footer (``rerun rrd optimize``), so viewers and
+    ``rerun rrd verify`` accept it. The cut file is kept as ``recording.partial.rrd`` if repair fails."""
+    if not path.exists() or path.stat().st_size == 0:
+        return False
+    rerun = Path(sys.executable).parent / "rerun"
+    cli = str(rerun) if rerun.exists() else shutil.which("rerun")
+    if cli is None:
+        return False
+    fixed = path.with_suffix(".repaired.rrd")
+    try:
+        with open(fixed, "wb") as f:
+            done = subprocess.run([cli, "rrd", "optimize", str(path)], stdout=f, stderr=subprocess.DEVNULL,
+                                  stdin=subprocess.DEVNULL, timeout=timeout)
+    except (OSError, subprocess.TimeoutExpired):
+        fixed.unlink(missing_ok=True)
+        return False
+    if done.returncode != 0 or fixed.stat().st_size == 0:
+        fixed.unlink(missing_ok=True)
+        return False
+    os.replace(path, path.with_suffix(".partial.rrd"))
+    os.replace(fixed, path)
+    return True
 
 
 def _wait_listening(world: Child, host: str, port: int, timeout: float = 30.0) -> None:

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -219,3 +220,25 @@ def test_a_killed_robot_leaves_the_run_and_the_others_finish(launcher, tmp_path)
     assert cov == sorted(cov)  # the dead robot's cells stay covered
     traj = read_csv(tmp_path / "trajectories.csv")
     assert max(int(r["tick"]) for r in traj if r["robot"] == "1") == died < s["ticks"]
+
+
+def test_a_killed_world_leaves_a_readable_recording(launcher, tmp_path):
+    """kill -9 world: no footer was written, so the launcher repairs the recording; rerun accepts it."""
+    p = launcher("--maze", "2013japan", "--max-ticks", "100000", "--clock", "realtime", "--tick-ms", "20",
+                 "--out", str(tmp_path))
+    pids = _run_pids(p.pid, 6)
+    assert wait_until(lambda: (tmp_path / "metrics.csv").exists() and
+                      len((tmp_path / "metrics.csv").read_text().splitlines()) > 20, timeout=30)
+    os.kill(next(pid for pid in pids if "world" in cmdline(pid)), signal.SIGKILL)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 1 and "world" in err
+    assert (tmp_path / "recording.partial.rrd").exists()
+    rerun = Path(sys.executable).parent / "rerun"
+    if not rerun.exists():
+        pytest.skip("no rerun CLI beside the interpreter")
+    env = dict(os.environ, HOME=str(tmp_path))
+    verify = subprocess.run([str(rerun), "rrd", "verify", str(tmp_path / "recording.rrd")], capture_output=True,
+                            text=True, env=env, timeout=120)
+    assert verify.returncode == 0, verify.stderr
+    coverage = read_scalar_series(tmp_path / "recording.rrd", "metrics/coverage")
+    assert len(coverage) > 0
