@@ -42,6 +42,7 @@ from typing import Any
 
 from netem.core import PROFILES, RadioProfile
 from netem.models import LOSS_MODELS
+from swarm.cli import non_negative, probability
 
 # CORE's basic_range parameters and their defaults (core/location/mobility.py, BasicRangeModel.options).
 CORE_BASIC_RANGE_DEFAULTS = {"range": 275.0, "bandwidth": 54_000_000.0, "jitter": 0.0, "delay": 5000.0,
@@ -229,28 +230,8 @@ def resolve_profile(profile: str | RadioProfile = "paper", radio: str | Path | N
 
 # -- command line ------------------------------------------------------------------------------------------
 
-def _probability(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text} is outside [0, 1]")
-    return v
-
-
-def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 <= v < math.inf:
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0")
-    return v
-
-
 def _burst(text: str) -> float:
-    v = _non_negative(text)
+    v = non_negative(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text} must be >= 1 (packets)")
     return v
@@ -266,13 +247,13 @@ def add_radio_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loss-model", choices=LOSS_MODELS, default=None,
                    help="range (CORE basic range, the default), wireless (CORE 9 distance ramp), gilbert "
                         "(bursty), walls (maze walls attenuate)")
-    p.add_argument("--loss-range", type=_non_negative, default=None,
+    p.add_argument("--loss-range", type=non_negative, default=None,
                    help="wireless: px where the loss ramp starts (default 0.75 x range)")
-    p.add_argument("--loss-factor", type=_non_negative, default=None,
+    p.add_argument("--loss-factor", type=non_negative, default=None,
                    help="wireless: loss at max-range as a multiple of 100%% (default 1)")
     p.add_argument("--burst-len", type=_burst, default=None,
                    help="gilbert: mean burst length, packets (default 4)")
-    p.add_argument("--wall-loss", type=_probability, default=None,
+    p.add_argument("--wall-loss", type=probability, default=None,
                    help="walls: per-wall loss q, P(deliver) = (1 - loss)(1 - q)^walls (default 0.1)")
 
 

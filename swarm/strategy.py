@@ -40,12 +40,24 @@ class Strategy(ABC):
 
     def receive(self, src: int, msg: Any) -> None:
         """Merge one received message. The default understands ``[x, y]`` and ``[x, y, walls]`` marks."""
-        x, y = int(msg[0]), int(msg[1])
-        if not self.map.inside(x, y):
-            raise ValueError("cell outside the maze")
+        if not isinstance(msg, list) or len(msg) not in (2, 3) or any(type(v) is not int for v in msg):
+            raise ValueError("not an [x, y] or [x, y, walls] mark")
+        self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
+
+    def merge_cell(self, src: int, x: int, y: int, walls: int | None = None) -> None:
+        """A teammate stood in (x, y) (and saw ``walls`` there): mark it explored, learn its walls.
+
+        Walls that contradict what this robot sensed itself are rejected (ValueError), never merged.
+        """
+        if not self.map.inside(x, y) or (walls is not None and not 0 <= walls <= 15):
+            raise ValueError("bad cell or walls")
+        if walls is not None:
+            if self.map.sensed[y, x]:
+                if int(self.map.walls[y, x]) != walls:
+                    raise ValueError("walls contradict what this robot knows of the cell")
+            else:
+                self.map.sense(x, y, walls)
         self.map.mark(x, y)
-        if len(msg) > 2:
-            self.map.sense(x, y, int(msg[2]) & 15)
         self.teammates[src] = (x, y, self.t)
 
     def observe(self, t: int, x: int, y: int, walls: int) -> None:

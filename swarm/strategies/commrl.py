@@ -251,13 +251,7 @@ class CommRL(Strategy):
                 walls |= BITS[a]
             elif not self._inside[s, a]:
                 raise ValueError("Q-value for a move off the grid")
-        if self.map.sensed[y, x]:
-            if int(self.map.walls[y, x]) != walls:
-                raise ValueError("walls contradict what this robot knows of the cell")
-        else:
-            self.map.mark(x, y)
-            self.map.sense(x, y, walls)
-        self.teammates[src] = (x, y, self.t)
+        self.merge_cell(src, x, y, walls)
         for a in range(4):
             if walls & BITS[a]:
                 continue

@@ -222,13 +222,7 @@ class Frontier(Strategy):
         has_target = (tx, ty) != (-1, -1)
         if has_target and (not self.map.inside(tx, ty) or cost < 0):
             raise ValueError("bad target")
-        if self.map.sensed[y, x]:
-            if int(self.map.walls[y, x]) != walls:
-                raise ValueError("walls contradict what this robot knows of the cell")
-        else:
-            self.map.mark(x, y)
-            self.map.sense(x, y, walls)
-        self.teammates[src] = (x, y, self.t)
+        self.merge_cell(src, x, y, walls)
         if has_target:
             self.targets[src] = (tx, ty, cost, self.t)
         else:
