@@ -36,7 +36,7 @@ services:
     command: >
       python -m netem --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7448 --connect tcp/world:7447
       --robots ${ROBOTS:-4} --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1}
-      --tick-ms ${TICK_MS:-500} --join-timeout 300
+      --clock realtime --tick-ms ${TICK_MS:-500} --join-timeout 300
     depends_on: [world]
 
   robot:

@@ -24,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     add_radio_flags(p)
     p.add_argument("--maze", default=None,
                    help="maze name or path; netem reads its walls for --loss-model walls only")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="realtime: flush a tick when world's deadline passes, with the batches that arrived")
     p.add_argument("--tick-ms", type=positive, default=None,
                    help="tick length in ms: the unit delays are rounded up to (default: the profile's, 500)")
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)

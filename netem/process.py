@@ -26,7 +26,7 @@ ROLE = "netem"
 
 
 class NetemLoop:
-    def __init__(self, session: zenoh.Session, keys: P.Keys, n: int, radio: Radio) -> None:
+    def __init__(self, session: zenoh.Session, keys: P.Keys, n: int, radio: Radio, realtime: bool = False) -> None:
         self.keys, self.n, self.radio = keys, n, radio
         self.lock = threading.Lock()
         self.t = 0  # the tick whose batches we are collecting
@@ -40,7 +40,9 @@ class NetemLoop:
         self.subs = [session.declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
                      session.declare_subscriber(keys.done, on_done(self.finished, self.dropped)),
-                     session.declare_subscriber(keys.cut, self._on_cut)]
+]
+        if realtime:  # in lockstep nothing may cut a tick short: a 'cut' there would break determinism
+            self.subs.append(session.declare_subscriber(keys.cut, self._on_cut))
         self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline
         self.queryable = session.declare_queryable(keys.netem_stats, self._on_stats)
 
@@ -128,7 +130,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | No
     radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM), walls)
     stop = install_sigterm()
     with zenoh.open(conf) as session:
-        loop = NetemLoop(session, keys, args.robots, radio)
+        loop = NetemLoop(session, keys, args.robots, radio, realtime=args.clock == "realtime")
         world_gone = threading.Event()
 
         def on_presence(role: str, k: int | None, alive: bool) -> None:

@@ -141,6 +141,7 @@ def run(spec: RunSpec) -> dict:
         if not spec.router:
             _wait_listening(children[0], spec.host, world_port)
         children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--tick-ms", repr(spec.tick_ms),
+                                         "--clock", spec.clock,
                                          "--robots", str(spec.robots),
                                          "--loss", repr(spec.loss), "--range", repr(spec.range),
                                          "--profile", spec.profile, "--seed", str(spec.seed),

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-import os
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -13,8 +15,8 @@ from hypothesis import strategies as st
 
 from swarm import protocol as P
 from swarm.sim import simulate
-from swarm.zconf import peer_config
-from tests.conftest import children_of, cmdline, read_csv, run_swarm, wait_until
+from swarm.zconf import client_config, endpoint, free_port
+from tests.conftest import REPO, read_csv, run_swarm
 from world.maze import load_maze
 
 DECODERS = [P.decode_obs, P.decode_batch, P.decode_pos, P.decode_flush, P.decode_done, P.decode_cut,
@@ -64,8 +66,8 @@ def test_wrong_version_and_oversized_messages_are_rejected():
 
 
 def test_garbage_on_every_key_during_a_run_is_dropped_and_counted(tmp_path):
-    """A hostile peer floods every key of a live run with garbage: the run completes exactly as the simulator
-    says, and the processes count what they dropped."""
+    """A hostile client of the run's router floods every key with garbage from before the run starts to its end:
+    the run completes exactly as the simulator says, and world and netem count what they dropped."""
     run_id = "fuzzrun"
     keys = P.Keys(run_id)
     junk = [b"", b"\xc1", b"not msgpack", msgpack.packb([1, 2, 3]), msgpack.packb({"v": 99, "t": 0}),
@@ -73,44 +75,40 @@ def test_garbage_on_every_key_during_a_run_is_dropped_and_counted(tmp_path):
             P.pack({"v": P.VERSION, "t": 0, "why": 5})]  # a 'done' with a bad reason
     targets = [keys.obs(k) for k in range(4)] + [keys.out(k) for k in range(4)] + [
         keys.pos, keys.flush, keys.done, keys.cut]
+    ep = endpoint("127.0.0.1", free_port())
+    router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep], cwd=REPO,
+                              stderr=subprocess.PIPE, text=True)
     stop = threading.Event()
+    flooding = threading.Event()
     errors: list[BaseException] = []
-    result: dict = {}
 
-    def flood(connect: list[str]) -> None:
+    def flood() -> None:
         try:
-            with zenoh.open(peer_config(connect=connect)) as s:
+            with zenoh.open(client_config(ep)) as s:
                 pubs = [s.declare_publisher(k) for k in targets]
-                end = time.monotonic() + 60
+                end = time.monotonic() + 120
                 while not stop.is_set() and time.monotonic() < end:
                     for pub in pubs:
                         for j in junk:
                             pub.put(j)
+                    flooding.set()
                     time.sleep(0.001)
         except BaseException as e:  # reported by the test
             errors.append(e)
 
-    def go() -> None:
-        try:
-            result["s"] = run_swarm(tmp_path, maze="2013japan", loss=0.05, seed=4, record=False, run_id=run_id,
-                                    max_ticks=400)
-        except BaseException as e:
-            errors.append(e)
-
-    runner = threading.Thread(target=go)
-    runner.start()
-    # The launcher's endpoints are not known up front: read them from the world's and netem's command lines.
-    eps = wait_until(lambda: e if len(e := sorted({c[c.index("--listen") + 1] for pid in children_of(os.getpid())
-                                                   if "--listen" in (c := cmdline(pid))})) == 2 else None,
-                     timeout=30)
-    flooder = threading.Thread(target=flood, args=(eps,))
-    flooder.start()
-    runner.join(timeout=180)
-    stop.set()
-    flooder.join(timeout=30)
+    flooder = threading.Thread(target=flood)
+    try:
+        assert "listening" in router.stderr.readline()
+        flooder.start()
+        assert flooding.wait(30)
+        s = run_swarm(tmp_path, maze="2013japan", loss=0.05, seed=4, record=False, run_id=run_id, router=ep)
+    finally:
+        stop.set()
+        flooder.join(timeout=30)
+        router.send_signal(signal.SIGTERM)
+        router.wait(timeout=10)
     assert not errors, errors
-    s = result["s"]
-    sim = simulate(load_maze("2013japan"), "dfs", loss=0.05, seed=4, max_ticks=400)
+    sim = simulate(load_maze("2013japan"), "dfs", loss=0.05, seed=4)
     assert s["ticks"] == sim.summary["ticks"] and s["coverage"] == sim.summary["coverage"]
     assert [r["coverage"] for r in read_csv(tmp_path / "metrics.csv")] == [repr(r["coverage"]) for r in sim.rows]
     assert sum(s["world_dropped"].values()) > 0 and sum(s["netem_dropped"].values()) > 0

@@ -223,13 +223,15 @@ def test_a_killed_robot_leaves_the_run_and_the_others_finish(launcher, tmp_path)
 
 
 def test_a_killed_world_leaves_a_readable_recording(launcher, tmp_path):
-    """kill -9 world: no footer was written, so the launcher repairs the recording; rerun accepts it."""
+    """kill -9 world: no footer was written, so the launcher repairs the recording; rerun accepts it, and it
+    holds the ticks up to shortly before the kill (the recorder emits at least every 0.25 s = 12.5 ticks)."""
     p = launcher("--maze", "2013japan", "--max-ticks", "100000", "--clock", "realtime", "--tick-ms", "20",
                  "--out", str(tmp_path))
     pids = _run_pids(p.pid, 6)
-    assert wait_until(lambda: (tmp_path / "metrics.csv").exists() and
-                      len((tmp_path / "metrics.csv").read_text().splitlines()) > 20, timeout=30)
+    metrics = tmp_path / "metrics.csv"
+    assert wait_until(lambda: metrics.exists() and len(metrics.read_text().splitlines()) > 80, timeout=30)
     os.kill(next(pid for pid in pids if "world" in cmdline(pid)), signal.SIGKILL)
+    rows_at_kill = len(read_csv(metrics))
     out, err = p.communicate(timeout=120)
     assert p.returncode == 1 and "world" in err
     assert (tmp_path / "recording.partial.rrd").exists()
@@ -241,4 +243,4 @@ def test_a_killed_world_leaves_a_readable_recording(launcher, tmp_path):
                             text=True, env=env, timeout=120)
     assert verify.returncode == 0, verify.stderr
     coverage = read_scalar_series(tmp_path / "recording.rrd", "metrics/coverage")
-    assert len(coverage) > 0
+    assert coverage and max(coverage) >= rows_at_kill - 40  # 0.25 s of 20 ms ticks, plus generous slack

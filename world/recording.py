@@ -145,7 +145,8 @@ _CLOSE_TIMEOUT_S: Final = 3.0
 # Default longest time between emissions: short with a gRPC server sink (a live viewer may watch),
 # longer for a file alone (every emission costs ~1-2 ms of CPU on a cold core, whatever its size).
 LIVE_FLUSH_INTERVAL_S: Final = 0.2
-FILE_FLUSH_INTERVAL_S: Final = 1.0
+# 0.25 s, not longer: a world killed with SIGKILL loses what is still buffered (metrics.csv keeps every tick).
+FILE_FLUSH_INTERVAL_S: Final = 0.25
 
 
 def robot_color(k: int) -> tuple[int, int, int]:
@@ -455,7 +456,7 @@ class Recorder:
             flush_interval_s: Buffered ticks are also sent by the first :meth:`log_tick` at least
                 this long after the previous emission, which bounds what a live viewer lags behind
                 (``0`` sends every tick at once). ``None``: :data:`LIVE_FLUSH_INTERVAL_S` (0.2 s)
-                with a gRPC server sink, :data:`FILE_FLUSH_INTERVAL_S` (1 s) for a file alone.
+                with a gRPC server sink, :data:`FILE_FLUSH_INTERVAL_S` (0.25 s) for a file alone.
 
         Raises:
             ValueError: On bad shapes or arguments.
