@@ -72,7 +72,7 @@ class Swarm:
                               "--viewer-bind", "127.0.0.1", "--viewer-host", "127.0.0.1",
                               "--linger", str(args.linger)], watch=True)
         self._start("netem", [*py, "netem", *run, "--listen", nep, "--connect", wep, *robots, *radio,
-                              "--tick-ms", str(args.tick_ms)])
+                              "--clock", "realtime", "--tick-ms", str(args.tick_ms)])
         for k in range(args.robots):
             self._start(f"robot-{k}", [*py, "swarm.robot", *run, "--id", "auto", "--connect", wep,
                                        "--connect", nep, "--strategy", args.strategy,

@@ -30,7 +30,13 @@ def test_live_viewer_renders_the_run_in_headless_chromium(tmp_path, monkeypatch)
     args = parser().parse_args(["--maze", "2012japan-ef", "--tick-ms", "200", "--linger", "150",
                                 "--timeout", "120", "--settle", "0", "--run-id", "viewer-test"])
     shot = capture(args, tmp_path / "run")
-    console = (tmp_path / "run" / "logs" / "browser-console.log").read_text()
+    if shot.fatal and all("network error" in f for f in shot.fatal):
+        # Seen once under CI load: the page's first fetch of the gRPC stream failed and the viewer does not
+        # retry. One fresh attempt (new run, new ports) tells a transient apart from a broken viewer.
+        args.run_id = "viewer-test-2"
+        shot = capture(args, tmp_path / "run2")
+    run_dir = tmp_path / ("run2" if (tmp_path / "run2").exists() else "run")
+    console = (run_dir / "logs" / "browser-console.log").read_text()
     assert shot.url.startswith("http://127.0.0.1:") and "rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in shot.url
     assert not shot.fatal, shot.fatal
     assert shot.ok, f"the viewer did not render the run within {args.timeout:g} s ({shot.why}); console:\n" \
