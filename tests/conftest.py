@@ -30,17 +30,23 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def children_of(pid: int) -> list[int]:
-    """Direct children of ``pid`` (Linux /proc)."""
-    out = []
+def proc_stats():
+    """(pid, fields of /proc/PID/stat after the command name) for every process (Linux)."""
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
+            yield int(stat.parent.name), stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
             continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
+
+
+def children_of(pid: int) -> list[int]:
+    """Direct children of ``pid``."""
+    return [p for p, fields in proc_stats() if int(fields[1]) == pid]
+
+
+def session_members(sid: int) -> list[int]:
+    """Live (not zombie) processes of session ``sid``."""
+    return [p for p, fields in proc_stats() if int(fields[3]) == sid and fields[0] != "Z"]
 
 
 def cmdline(pid: int) -> list[str]:

@@ -22,7 +22,7 @@ from experiments.common import (TABLE_COLUMNS, TIMING_COLUMNS, Episode, Plan, re
                                 time_average)
 from experiments.report import build_report, coverage_claims, ablation_claims, Stats
 from swarm.sim import simulate
-from tests.conftest import REPO, wait_until
+from tests.conftest import REPO, session_members, wait_until
 from world.maze import load_maze
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -192,18 +192,6 @@ def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_pat
     p = ok(cli("experiments.merge", str(tmp_path / "half"), str(dirs[0])))
     assert "2 of the grid's 4 episodes are missing" in p.stderr
     assert "Incomplete" in (tmp_path / "half" / "report.md").read_text()
-
-
-def session_members(sid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == sid and fields[0] != "Z":  # field 6 of stat: session id
-            out.append(int(stat.parent.name))
-    return out
 
 
 def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
