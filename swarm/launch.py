@@ -219,6 +219,11 @@ def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = Fa
                 tolerated.add(c.name)
                 continue
             if code != 0 or c is world:
+                # Name the cause, not a victim: robots and netem exit because world (or netem) went first.
+                for cause in children[:2]:
+                    if cause.proc.poll() not in (None, 0):
+                        c, code = cause, cause.proc.returncode
+                        break
                 raise RunFailed(f"{c.name} (pid {c.proc.pid}) exited with status {code}: "
                                 f"{c.last_line() or 'no output'} (log: {c.log_path})")
             if c is not world and world.proc.poll() is None and code == 0:
