@@ -139,6 +139,7 @@ def test_a_dying_process_fails_the_run_with_a_clear_message_and_no_orphans(launc
                       len((tmp_path / "metrics.csv").read_text().splitlines()) > 20, timeout=30)
     target = next(pid for pid in pids if (victim == "robot" and "swarm.robot" in cmdline(pid))
                   or (victim != "robot" and victim in cmdline(pid)))
+    seen = len(read_csv(tmp_path / "metrics.csv"))
     os.kill(target, signal.SIGKILL)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 1
@@ -146,7 +147,7 @@ def test_a_dying_process_fails_the_run_with_a_clear_message_and_no_orphans(launc
     assert victim in err, err
     assert wait_until(lambda: not any(alive(pid) for pid in pids), timeout=10), "orphan processes left"
     rows = read_csv(tmp_path / "metrics.csv")
-    assert len(rows) > 20  # everything up to the failure is on disk
+    assert len(rows) >= seen >= 20  # every row written before the kill is still on disk
 
 
 def test_robots_with_auto_ids_get_unique_ids_and_finish(tmp_path):
