@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 
@@ -47,12 +48,22 @@ def main(argv: list[str] | None = None) -> int:
             walls = load_maze(args.maze).walls
         except MazeError as e:
             p.error(str(e))
-    conf = zenoh_config(p, args)
+    robot_conf = None
+    if args.auth is not None and args.mode == "peer" and args.listen and args.connect:
+        # Zenoh authenticates the process that opens a link, not the one that accepts it, so netem's link to
+        # world (which netem opens) carries no user name on netem's side and a default-deny access list there
+        # would shut world out. netem therefore uses two sessions: one that connects to world (trusted by
+        # address), one that listens for robots and enforces the run's access control on every robot link.
+        conf = zenoh_config(p, argparse.Namespace(**{**vars(args), "listen": []}), user="netem")
+        robot_conf = zenoh_config(p, argparse.Namespace(**{**vars(args), "connect": []}), user="netem",
+                                  listener="netem", robots=args.robots)
+    else:
+        conf = zenoh_config(p, args, user="netem", listener="netem", robots=args.robots)
     die_with_parent()
     from netem.process import run
 
     try:
-        return run(args, conf, profile, walls)
+        return run(args, conf, profile, walls, robot_conf)
     except Fatal as e:
         log("netem", f"error: {e}")
         return 1

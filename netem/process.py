@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import threading
 import time
+from contextlib import nullcontext
 
 import zenoh
 
@@ -26,7 +27,8 @@ ROLE = "netem"
 
 
 class NetemLoop:
-    def __init__(self, session: zenoh.Session, keys: P.Keys, n: int, radio: Radio, realtime: bool = False) -> None:
+    def __init__(self, session: zenoh.Session, keys: P.Keys, n: int, radio: Radio, realtime: bool = False,
+                 robot_session: zenoh.Session | None = None) -> None:
         self.keys, self.n, self.radio = keys, n, radio
         self.lock = threading.Lock()
         self.t = 0  # the tick whose batches we are collecting
@@ -37,7 +39,8 @@ class NetemLoop:
         self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
         self.finished = threading.Event()
         self.pub_flush = publisher(session, keys.flush)
-        self.subs = [session.declare_subscriber(keys.out_all, self._on_batch),
+        # Robots' batches arrive on the robot-facing session when netem has one (--auth; netem.__main__).
+        self.subs = [(robot_session or session).declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
                      session.declare_subscriber(keys.done, on_done(self.finished, self.dropped)),
 ]
@@ -120,17 +123,18 @@ class NetemLoop:
 
 
 def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | None = None,
-        walls: np.ndarray | None = None) -> int:
+        walls: np.ndarray | None = None, robot_conf: zenoh.Config | None = None) -> int:
     """Serve one run. ``profile`` is the resolved radio (netem.config.profile_from_args; without it, the
-    ``--profile`` with ``--loss``/``--range``), ``walls`` the maze's walls for the ``walls`` loss model."""
+    ``--profile`` with ``--loss``/``--range``), ``walls`` the maze's walls for the ``walls`` loss model.
+    ``robot_conf``: a second session that listens for robots under access control (netem.__main__)."""
     keys = P.Keys(args.run_id)
     if profile is None:
         base = PROFILES[args.profile]
         profile = RadioProfile(**{**base.to_dict(), "loss": args.loss, "range_px": args.range})
     radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM), walls)
     stop = install_sigterm()
-    with zenoh.open(conf) as session:
-        loop = NetemLoop(session, keys, args.robots, radio, realtime=args.clock == "realtime")
+    with zenoh.open(conf) as session, (zenoh.open(robot_conf) if robot_conf is not None else nullcontext()) as rs:
+        loop = NetemLoop(session, keys, args.robots, radio, realtime=args.clock == "realtime", robot_session=rs)
         world_gone = threading.Event()
 
         def on_presence(role: str, k: int | None, alive: bool) -> None:
@@ -140,6 +144,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | No
                 loop.robot_left(k)
 
         presence = Presence(session, keys, on_presence)
+        robot_presence = Presence(rs, keys, on_presence) if rs is not None else None  # noqa: F841 (kept alive)
         deadline = time.monotonic() + args.join_timeout
         wait_matching([loop.pub_flush], deadline, "netem", stop)
         token = session.liveliness().declare_token(keys.alive(ROLE))

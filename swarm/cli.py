@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 import sys
 from typing import NoReturn
 
@@ -72,17 +73,42 @@ def add_run_identity(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", action="append", default=[], help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--connect", action="append", default=[], help="endpoint to connect to (repeatable)")
     p.add_argument("--join-timeout", type=non_negative, default=60.0, help="seconds to wait for the others")
+    p.add_argument("--auth", metavar="DIR", default=None,
+                   help="authenticate with Zenoh user-password credentials from DIR (swarm.access; made by "
+                        "'python -m swarm.access'); a listening process also enforces the run's access control")
+    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
+                   help="Zenoh link lease: a silent peer counts as gone after this long (default 2000)")
 
 
-def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace):
-    """The Zenoh config the flags ask for, or a one-line usage error."""
-    from swarm.zconf import session_config
+def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace, user: str | None = None,
+                 listener: str | None = None, robots: int = 0, password: str | None = None):
+    """The Zenoh config the flags ask for, or a one-line usage error.
+
+    ``user`` is who this process authenticates as with ``--auth``; ``listener`` (world or netem) marks a
+    process whose listening endpoints enforce the run's access control for ``robots`` robots (peer mode only:
+    with ``--mode client`` the router enforces it). ``password`` overrides the one in ``--auth`` (a robot of
+    ``--id auto`` receives its password with its id).
+    """
+    from swarm import access
+    from swarm.protocol import Keys
+    from swarm.zconf import DEFAULT_LEASE_MS, secure, session_config, set_lease
 
     if args.mode == "client" and len(args.connect) != 1:
         p.error("--mode client needs exactly one --connect ROUTER_ENDPOINT")
     if args.mode == "peer" and not (args.listen or args.connect):
         p.error("give --listen and/or --connect endpoints")
     try:
-        return session_config(args.mode, args.listen, args.connect)
+        conf = session_config(args.mode, args.listen, args.connect)
     except Exception as e:  # zenoh rejects malformed endpoints here
         p.error(f"bad Zenoh endpoint: {e}")
+    set_lease(conf, args.lease_ms or DEFAULT_LEASE_MS)
+    if args.auth is not None:
+        enforce = listener is not None and args.mode == "peer" and bool(args.listen)
+        try:
+            creds = access.Secrets(Path(args.auth))
+            block = access.usrpwd(user, password or creds.password(user), creds.users_file if enforce else None)
+            rules = access.acl(Keys(args.run_id).prefix, robots, listener) if enforce else None
+            secure(conf, block, rules)
+        except ValueError as e:
+            p.error(f"--auth: {e}")
+    return conf

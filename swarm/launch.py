@@ -13,6 +13,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -48,6 +49,12 @@ class RunSpec:
     tolerate_robot_failures: bool = False  # a dying robot leaves the run instead of failing it
     clock: str = "lockstep"  # or "realtime": world ticks on the wall clock every tick_ms
     tick_ms: float = 500.0
+    # Zenoh authentication + access control (swarm.access): fresh random credentials per run, in a private
+    # temporary directory removed afterwards. ``auth_dir`` uses an existing one instead (needed with ``router``,
+    # whose users file must hold the same credentials); with a router and no auth_dir, no authentication.
+    auth: bool = True
+    auth_dir: str | None = None
+    lease_ms: int | None = None  # Zenoh link lease (swarm.zconf.DEFAULT_LEASE_MS when None)
     # The radio beyond loss/range (netem.config; docs/radio.md): a JSON/TOML/CORE XML file whose settings the
     # explicit fields below override, and the loss model with its parameters. None = not given. loss and
     # range above are always passed as flags, so they win over the file (swarm.run resolves them from it).
@@ -126,6 +133,17 @@ def run(spec: RunSpec) -> dict:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.pop("RERUN_RECORDING_ID", None)
     common = ["--run-id", spec.run_id]
+    if spec.lease_ms is not None:
+        common += ["--lease-ms", str(spec.lease_ms)]
+    made_secrets = None
+    if spec.auth_dir is not None:
+        common += ["--auth", spec.auth_dir]
+    elif spec.auth and not spec.router:
+        from swarm.access import write_secrets
+
+        made_secrets = Path(tempfile.mkdtemp(prefix="mazeswarm-auth-"))
+        write_secrets(made_secrets, spec.robots)
+        common += ["--auth", str(made_secrets)]
     children: list[Child] = []
     try:
         world_args = ["-m", "world", *common, *where["world"], "--maze", spec.maze, "--robots", str(spec.robots),
@@ -159,6 +177,8 @@ def run(spec: RunSpec) -> dict:
         raise
     finally:
         stop_children(children)
+        if made_secrets is not None:
+            shutil.rmtree(made_secrets, ignore_errors=True)
     return json.loads((out / "summary.json").read_text())
 
 

@@ -16,7 +16,8 @@ key                    publisher        subscriber         payload
 ``flush``              netem            world              netem decided every delivery of tick t; it
                                                            carries each robot's intent, as received, and
                                                            each robot's deliveries due at t + 1 (opaque)
-``claim``              world queryable  robot --id auto    hands out the lowest free robot id
+``claim``              world queryable  robot --id auto    hands out the lowest free robot id (and, with
+                                                           ``--auth``, that robot's Zenoh password)
 ``cut``                world            netem              real-time clock only: tick t's deadline passed,
                                                            flush now with the batches that arrived
 ``done``               world            everyone           the episode is over (reason, last tick)
@@ -283,12 +284,20 @@ def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict
     return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}, links
 
 
-def encode_claim(robot: int) -> bytes:
-    return pack({"v": VERSION, "r": robot})
+def encode_claim(robot: int, password: str | None = None) -> bytes:
+    """World's answer to ``claim``: the robot id, and with authentication on that robot's Zenoh password."""
+    body = {"v": VERSION, "r": robot}
+    if password is not None:
+        body["pw"] = password
+    return pack(body)
 
 
-def decode_claim(data: bytes) -> int:
-    return _int(unpack_map(data, "claim"), "r", "claim", 0, 1 << 16)
+def decode_claim(data: bytes) -> tuple[int, str | None]:
+    m = unpack_map(data, "claim")
+    pw = m.get("pw")
+    if pw is not None and (not isinstance(pw, str) or not 0 < len(pw) <= 256 or ":" in pw):
+        raise ProtocolError("claim: bad password")
+    return _int(m, "r", "claim", 0, 1 << 16), pw
 
 
 def encode_cut(t: int) -> bytes:

@@ -15,6 +15,7 @@ import time
 
 import zenoh
 
+from swarm import access
 from swarm import protocol as P
 from swarm.agent import Agent
 from swarm.cli import Parser, add_run_identity, int_range, non_negative, zenoh_config
@@ -64,8 +65,9 @@ class RobotLoop:
         self.last_progress = time.monotonic()
 
 
-def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> int:
-    """``--id auto``: ask world for the lowest free robot id (containers scaled with ``--scale robot=N``)."""
+def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> tuple[int, str | None]:
+    """``--id auto``: ask world for the lowest free robot id (containers scaled with ``--scale robot=N``), and
+    with ``--auth`` that robot's password."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and not stop.is_set():
         for reply in session.get(keys.claim, payload=str(session.zid()).encode(), timeout=2.0):
@@ -77,12 +79,21 @@ def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threadi
     raise Fatal(f"no robot id from world within {timeout:g} s (is world up, with room for another robot?)")
 
 
-def run(args: argparse.Namespace, conf: zenoh.Config) -> int:
+def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
+    """Run one robot. With ``--id auto`` and ``--auth``, ``conf`` is the claimant's: the robot claims its id
+    (and password) with it, then ``reconfigure(id, password)`` gives the config of its own session."""
     keys = P.Keys(args.run_id)
     stop = install_sigterm()
+    if args.id == "auto" and args.auth is not None:
+        with zenoh.open(conf) as claimant:
+            args.id, password = claim_id(claimant, keys, args.join_timeout, stop)
+        if password is None:
+            raise Fatal("world handed out an id without a password: is world running with --auth?")
+        log(f"robot {args.id}", "claimed its id and credentials from world")
+        conf = reconfigure(args.id, password)
     with zenoh.open(conf) as session:
         if args.id == "auto":
-            args.id = claim_id(session, keys, args.join_timeout, stop)
+            args.id, _ = claim_id(session, keys, args.join_timeout, stop)
             log(f"robot {args.id}", "claimed its id from world")
         loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
         world_gone = threading.Event()
@@ -118,14 +129,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
     p.add_argument("--timeout", type=non_negative, default=60.0, help="seconds without a tick before giving up")
     args = p.parse_args(argv)
-    conf = zenoh_config(p, args)
+    user = access.CLAIMANT if args.id == "auto" else access.robot_user(args.id)
+    conf = zenoh_config(p, args, user=user)
     try:
         args.strategy = resolve(args.strategy)
     except KeyError as e:
         p.error(e.args[0])
     die_with_parent()
     try:
-        return run(args, conf)
+        return run(args, conf, lambda k, pw: zenoh_config(p, args, user=access.robot_user(k), password=pw))
     except Fatal as e:
         log(f"robot {args.id}", f"error: {e}")
         return 1

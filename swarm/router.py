@@ -8,21 +8,40 @@ each run has its own ``mazeswarm/<run_id>/`` namespace).
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import zenoh
 
-from swarm.cli import Parser
+from swarm import access
+from swarm import protocol as P
+from swarm.cli import Parser, int_range
 from swarm.runtime import install_sigterm, log
-from swarm.zconf import router_config
+from swarm.zconf import DEFAULT_LEASE_MS, router_config, secure, set_lease
 
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.router", description="A Zenoh router for mazeswarm processes.")
     p.add_argument("--listen", action="append", required=True, help="endpoint(s), e.g. tcp/0.0.0.0:7447")
+    p.add_argument("--auth", metavar="DIR", default=None,
+                   help="accept only the users in DIR/users.txt (python -m swarm.access) and enforce every run's "
+                        "access control (swarm.access) on the keys mazeswarm/*/...")
+    p.add_argument("--robots", type=int_range(1, 4096), default=None,
+                   help="with --auth: robot ids 0..N-1 get rights (required with --auth)")
+    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS)
     args = p.parse_args(argv)
+    if args.auth is not None and args.robots is None:
+        p.error("--auth needs --robots N")
+    conf = set_lease(router_config(args.listen[0], extra_listen=args.listen[1:]), args.lease_ms)
+    if args.auth is not None:
+        try:
+            users = access.Secrets(Path(args.auth)).users_file
+        except ValueError as e:
+            p.error(f"--auth: {e}")
+        # Only the router accepts links here, so it sees every process's user name and enforces the list.
+        secure(conf, {"dictionary_file": str(users)}, access.acl(f"{P.ROOT}/*", args.robots, "router"))
     stop = install_sigterm()
     try:
-        session = zenoh.open(router_config(args.listen[0], extra_listen=args.listen[1:]))
+        session = zenoh.open(conf)
     except zenoh.ZError as e:
         print(f"python -m swarm.router: error: cannot listen on {', '.join(args.listen)}: {e}", file=sys.stderr)
         return 2

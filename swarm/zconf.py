@@ -27,6 +27,11 @@ os.environ.setdefault("ZENOH_RUNTIME", "(app: (worker_threads: 1), acc: (worker_
 import zenoh  # noqa: E402
 
 DEFAULT_PORT = 7447
+#: Zenoh link lease: a peer that sends nothing (not even Zenoh's keep-alives, 4 per lease) for this long is
+#: declared gone and its liveliness tokens vanish. Zenoh's default is 10 s; 2 s lets world notice a hung
+#: (SIGSTOPped) robot well before the 30 s lockstep tick timeout. Keep-alives come from Zenoh's own threads,
+#: so a busy Python process still sends them.
+DEFAULT_LEASE_MS = 2000
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -92,6 +97,20 @@ def session_config(mode: str, listen: list[str] | None, connect: list[str] | Non
     if mode == "router":
         return router_config(listen[0], extra_listen=listen[1:]) if listen else router_config("tcp/127.0.0.1:0")
     return peer_config(listen=listen, connect=connect)
+
+
+def set_lease(conf: zenoh.Config, lease_ms: int = DEFAULT_LEASE_MS) -> zenoh.Config:
+    """Lower (or raise) how long a silent link lives (see DEFAULT_LEASE_MS)."""
+    conf.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    return conf
+
+
+def secure(conf: zenoh.Config, usrpwd: dict, acl: dict | None = None) -> zenoh.Config:
+    """Add user-password authentication and, on a listening process, access control (swarm.access)."""
+    conf.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
+    if acl is not None:
+        conf.insert_json5("access_control", json.dumps(acl))
+    return conf
 
 
 def endpoint(host: str, port: int) -> str:

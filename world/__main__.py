@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.web_port is not None and args.grpc_port is None:
         p.error("--web-port needs --grpc-port (the web viewer reads the gRPC stream)")
-    conf = zenoh_config(p, args)
+    conf = zenoh_config(p, args, user="world", listener="world", robots=args.robots)
     try:
         maze = load_maze(args.maze)
     except MazeError as e:

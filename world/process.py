@@ -21,6 +21,7 @@ import zenoh
 
 from netem.config import profile_from_args
 from swarm import protocol as P
+from swarm.access import Secrets, robot_user
 from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from swarm.sim import metrics_row
 from netem.core import LINK_DELIVERED, LINK_LOST
@@ -47,8 +48,9 @@ class WorldLoop:
     """Lockstep state machine driven from Zenoh callbacks (one lock; the last message of a tick advances it)."""
 
     def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: dict, files: RunFiles,
-                 recorder) -> None:
+                 recorder, secrets=None) -> None:
         self.session, self.keys, self.cfg, self.files, self.recorder = session, keys, cfg, files, recorder
+        self.secrets = secrets  # swarm.access.Secrets with --auth: a claimed id comes with that robot's password
         self.n = cfg["robots"]
         self.max_ticks = cfg["max_ticks"]
         self.world = World(maze, start_cells(maze, self.n))
@@ -115,7 +117,13 @@ class WorldLoop:
                     query.reply_err(P.pack({"v": P.VERSION, "error": "no free robot id"}))
                     return
                 k = self.claimed[who] = free[0]
-        query.reply(self.keys.claim, P.encode_claim(k))
+        try:
+            pw = self.secrets.password(robot_user(k)) if self.secrets is not None else None
+        except ValueError as e:
+            log(ROLE, f"cannot hand out robot {k}: {e}")
+            query.reply_err(P.pack({"v": P.VERSION, "error": "no credentials for that robot"}))
+            return
+        query.reply(self.keys.claim, P.encode_claim(k, pw))
 
     def robot_left(self, k: int) -> None:
         """A robot's liveliness token vanished: it leaves the run (its visits stay covered)."""
@@ -283,7 +291,8 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
     code = 1
     try:
         with zenoh.open(conf) as session:
-            loop = WorldLoop(session, keys, maze, cfg, files, recorder)
+            loop = WorldLoop(session, keys, maze, cfg, files, recorder,
+                             Secrets(Path(args.auth)) if args.auth else None)
             token = session.liveliness().declare_token(keys.alive("world"))
 
             def on_presence(role: str, k: int | None, alive: bool) -> None:

@@ -1,0 +1,184 @@
+"""Who may say what: Zenoh user-password authentication and access control for one run.
+
+Every process of a run authenticates with its own user (``world``, ``netem``, ``robot-K``, and ``claimant`` for
+robots started with ``--id auto``), checked by Zenoh itself against a dictionary held only by the listening
+processes (world and netem in the direct topology, the router otherwise). Those listeners also enforce an
+access-control list built here, default *deny*:
+
+* world and netem (the infrastructure) may exchange anything under the run's prefix;
+* robot K may publish only ``out/K`` (its radio batch and intent, to netem), subscribe only to ``obs/K`` and
+  ``done``, declare only its own liveliness token ``alive/robot/K``, watch tokens, and query ``claim``;
+* robot K receives only ``obs/K`` and ``done``;
+* ``claimant`` may only query ``claim`` (world answers with an id and that robot's password).
+
+So a process that publishes as robot 1 while being robot 2 is stopped at the first Zenoh hop (its ``out/1``
+is never forwarded), a robot cannot put into another robot's inbox (``obs/J``: only world may publish it), and
+a process without credentials cannot open a link at all. The decision is Zenoh's, made before our code runs;
+the sender-versus-key checks in world and netem (``impostor`` counters) stay as a second line.
+
+Everything here is pure (no Zenoh import): the config fragments are plain dicts; :mod:`swarm.zconf` inserts
+them. :func:`write_secrets` is the one I/O helper (a private directory of password files).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+
+USERS_FILE = "users.txt"
+CLAIMANT = "claimant"
+INFRA = ("world", "netem")
+#: Every message kind Zenoh 1.10's access control knows.
+ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
+                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
+#: A listener that enforces the list: world and netem in the direct topology, the router otherwise.
+LISTENERS = ("world", "netem", "router")
+
+
+def robot_user(k: int) -> str:
+    return f"robot-{k}"
+
+
+def users(robots: int) -> list[str]:
+    """Every user name of a run with ``robots`` robots."""
+    return [*INFRA, *(robot_user(k) for k in range(robots)), CLAIMANT]
+
+
+def _rule(rid: str, flow: str, messages: list[str], keys: list[str]) -> dict:
+    return {"id": rid, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": keys}
+
+
+def acl(prefix: str, robots: int, listener: str) -> dict:
+    """The ``access_control`` block for ``listener`` (world, netem or router) guarding keys under ``prefix``.
+
+    ``prefix`` is ``mazeswarm/<run_id>`` for world and netem; a router shared by several runs uses
+    ``mazeswarm/*`` (robot K of any run it serves has the same rights in its own run).
+    """
+    if listener not in LISTENERS:
+        raise ValueError(f"unknown listener {listener!r} (one of {', '.join(LISTENERS)})")
+    p = prefix
+    rules = [
+        _rule("infra-in", "ingress", ALL_MESSAGES, [f"{p}/**"]),
+        _rule("infra-out", "egress", ALL_MESSAGES, [f"{p}/**"]),
+        # Declarations name keys only (all public in swarm.protocol); robots need them to see subscribers match.
+        _rule("robot-see", "egress", ["declare_subscriber", "declare_queryable", "liveliness_token",
+                                      "declare_liveliness_subscriber"], [f"{p}/**"]),
+        _rule("robot-watch", "ingress", ["declare_liveliness_subscriber", "liveliness_query"], [f"{p}/alive/**"]),
+        _rule("robot-claim", "ingress", ["query"], [f"{p}/claim"]),
+        _rule("robot-claimed", "egress", ["reply"], [f"{p}/claim"]),
+        _rule("robot-done", "egress", ["put"], [f"{p}/done"]),
+    ]
+    subjects = [{"id": u, "usernames": [u]} for u in (*INFRA, CLAIMANT)]
+    policies = [{"id": "infra", "subjects": list(INFRA), "rules": ["infra-in", "infra-out"]},
+                {"id": CLAIMANT, "subjects": [CLAIMANT], "rules": ["robot-see", "robot-claim", "robot-claimed"]}]
+    common = ["robot-see", "robot-watch", "robot-claim", "robot-claimed", "robot-done"]
+    for k in range(robots):
+        u = robot_user(k)
+        own = [f"robot-{k}-alive"]
+        rules.append(_rule(own[0], "ingress", ["liveliness_token"], [f"{p}/alive/robot/{k}"]))
+        if listener in ("netem", "router"):  # its radio batch + intent goes to netem, and nowhere else
+            own.append(f"robot-{k}-out")
+            rules.append(_rule(own[-1], "ingress", ["put"], [f"{p}/out/{k}"]))
+        if listener in ("world", "router"):  # its observation (with netem's deliveries) comes from world
+            own += [f"robot-{k}-sub", f"robot-{k}-obs"]
+            rules.append(_rule(own[-2], "ingress", ["declare_subscriber"], [f"{p}/obs/{k}", f"{p}/done"]))
+            rules.append(_rule(own[-1], "egress", ["put"], [f"{p}/obs/{k}"]))
+        subjects.append({"id": u, "usernames": [u]})
+        policies.append({"id": u, "subjects": [u], "rules": common + own})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+@dataclass(frozen=True)
+class Secrets:
+    """A directory of one run's credentials: ``<user>.pw`` files, and the listeners' ``users.txt``."""
+
+    root: Path
+
+    def password(self, user: str) -> str:
+        path = self.root / f"{user}.pw"
+        try:
+            pw = path.read_text().strip()
+        except OSError as e:
+            raise ValueError(f"no password for {user!r}: cannot read {path} ({e.strerror})") from None
+        if not pw or any(c in pw for c in ":\n\r"):
+            raise ValueError(f"{path}: not a password file (one line, no ':')")
+        return pw
+
+    @property
+    def users_file(self) -> Path:
+        """Zenoh's ``dictionary_file``: ``user:password`` lines (only world, netem and a router need it)."""
+        path = self.root / USERS_FILE
+        if not path.is_file():
+            raise ValueError(f"{path}: missing (a listener needs the run's users file)")
+        return path
+
+
+def write_secrets(root: Path, robots: int, *, robot_passwords: bool = True) -> Secrets:
+    """Create fresh random credentials for a run in ``root`` (made private: mode 0700, files 0600).
+
+    ``robot_passwords=False`` writes only what a container of ``--id auto`` robots needs (``claimant.pw``).
+    """
+    root.mkdir(parents=True, exist_ok=True)
+    os.chmod(root, 0o700)
+    names = users(robots) if robot_passwords else [CLAIMANT]
+    pw = {u: secrets.token_urlsafe(24) for u in names}
+    for u, p in pw.items():
+        _private_write(root / f"{u}.pw", p + "\n")
+    if robot_passwords:
+        _private_write(root / USERS_FILE, "".join(f"{u}:{p}\n" for u, p in pw.items()))
+    return Secrets(root)
+
+
+def export(src: Secrets, dst: Path, names: list[str]) -> Secrets:
+    """Copy the password files of ``names`` from ``src`` into a private ``dst`` (what one host needs)."""
+    dst.mkdir(parents=True, exist_ok=True)
+    os.chmod(dst, 0o700)
+    for u in names:
+        _private_write(dst / f"{u}.pw", src.password(u) + "\n")
+    return Secrets(dst)
+
+
+def _private_write(path: Path, text: str) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(path, 0o600)
+
+
+def usrpwd(user: str, password: str, dictionary: Path | None = None) -> dict:
+    """The ``transport/auth/usrpwd`` block: who this process is, and (listeners) whom it accepts."""
+    block = {"user": user, "password": password}
+    if dictionary is not None:
+        block["dictionary_file"] = str(dictionary)
+    return block
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m swarm.access DIR --robots N [--claimant-dir DIR2]``: fresh credentials for a run."""
+    from swarm.cli import Parser, int_range
+
+    p = Parser(prog="python -m swarm.access",
+               description="Write fresh Zenoh credentials for a run (world, netem, robot-K, claimant).")
+    p.add_argument("dir", help="directory for every password file and users.txt (world, netem, a router)")
+    p.add_argument("--robots", type=int_range(1, 4096), required=True)
+    p.add_argument("--claimant-dir", default=None,
+                   help="also write only claimant.pw here: all that robots started with --id auto need")
+    args = p.parse_args(argv)
+    try:
+        creds = write_secrets(Path(args.dir), args.robots)
+        if args.claimant_dir:
+            export(creds, Path(args.claimant_dir), [CLAIMANT])
+    except OSError as e:
+        p.error(f"cannot write credentials: {e}")
+    print(f"wrote credentials for {args.robots} robots to {args.dir}"
+          + (f" (claimant only: {args.claimant_dir})" if args.claimant_dir else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
