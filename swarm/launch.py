@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -103,6 +104,10 @@ def stop_children(children: list[Child], grace: float = 3.0) -> None:
     for c in children:
         if c.proc.poll() is None:
             c.proc.terminate()
+            try:  # a hung (SIGSTOPped) child acts on SIGTERM only once continued
+                os.kill(c.proc.pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass
     end = time.monotonic() + grace
     for c in children:
         try:
@@ -232,7 +237,13 @@ def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = Fa
             if code is None or c.name in tolerated:
                 continue
             if c is world and code == 0:
-                _reap_after_world([o for o in children[1:] if o.name not in tolerated])
+                # A robot world dropped as failed (hung, so its link lease ran out) is not waited for.
+                failed = _failed_robots(world.log_path.parent.parent / "summary.json")
+                if failed - tolerated and not tolerate_robots:
+                    raise RunFailed(f"{', '.join(sorted(failed - tolerated))} stopped answering (its Zenoh link "
+                                    f"lease ran out) and world dropped it; use --tolerate-robot-failures to accept "
+                                    f"that (summary: {world.log_path.parent.parent / 'summary.json'})")
+                _reap_after_world([o for o in children[1:] if o.name not in tolerated and o.name not in failed])
                 return
             if code != 0 and tolerate_robots and c.name.startswith("robot"):
                 # World sees the robot's liveliness token vanish and the run goes on without it.
@@ -252,6 +263,13 @@ def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = Fa
         if time.monotonic() > deadline:
             raise RunFailed(f"run exceeded {timeout:g} s; world log: {world.log_path}")
         time.sleep(0.02)
+
+
+def _failed_robots(summary: Path) -> set[str]:
+    try:
+        return {f"robot {k}" for k in json.loads(summary.read_text()).get("failed", {})}
+    except (OSError, ValueError, AttributeError):
+        return set()
 
 
 def _reap_after_world(others: list[Child], grace: float = 15.0) -> None:

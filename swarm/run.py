@@ -71,6 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
                    help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
     p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length in ms (default 500, as the reference code)")
+    p.add_argument("--tick-timeout", type=positive, default=30.0,
+                   help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
+    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
+                   help="Zenoh link lease: a hung process counts as gone after this long (default 2000)")
+    p.add_argument("--no-auth", dest="auth", action="store_false",
+                   help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
     args = p.parse_args(argv)
     try:
         strategy = resolve(args.strategy)
@@ -92,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
                    max_ticks=args.max_ticks, profile=args.profile, out=out, record=args.record, timeout=args.timeout,
                    radio=args.radio, loss_model=args.loss_model, loss_range=args.loss_range, loss_factor=args.loss_factor,
                    burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms,
-                   tolerate_robot_failures=args.tolerate_robot_failures)
+                   tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
+                   lease_ms=args.lease_ms, auth=args.auth)
     try:
         summary = run(spec)
     except RunFailed as e:

@@ -48,13 +48,14 @@ def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float | None = 0.
              profile: RadioProfile | str | None = None, starts: list[tuple[int, int]] | None = None, *,
              radio: str | None = None, loss_model: str | None = None, loss_range: float | None = None,
              loss_factor: float | None = None, burst_len: float | None = None,
-             wall_loss: float | None = None) -> SimResult:
+             wall_loss: float | None = None, stop_on_coverage: bool = True) -> SimResult:
     """Run one episode in this process and return its summary, metrics rows and trajectories.
 
     The radio is resolved as netem resolves it (netem.config.resolve_profile): ``profile`` (default
     ``paper``), then the ``radio`` file, then the explicit settings; a None setting is "not given". As in
     ``swarm.launch.RunSpec``, ``loss`` and ``range_px`` are explicit by default (0.0 and 1500 px): pass None to
     take them from the file or profile. The ``walls`` loss model reads the walls of ``maze``.
+    ``stop_on_coverage=False`` runs all ``max_ticks`` (world's ``--no-stop-on-coverage``).
     """
     prof = resolve_profile(profile or PROFILES["paper"], radio, loss=loss, range_px=range_px,
                            loss_model=loss_model, loss_range_px=loss_range, loss_factor=loss_factor,
@@ -67,7 +68,7 @@ def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float | None = 0.
     rows = [metrics_row(world, None, {})]
     traj = [(0, k, x, y) for k, (x, y) in world.live_cells().items()]
     inbox: dict[int, list[tuple[int, bytes]]] = {}
-    while not world.complete and world.t < max_ticks:
+    while not (world.complete and stop_on_coverage) and world.t < max_ticks:
         t = world.t
         cells = world.live_cells()
         intents, batches = {}, {}

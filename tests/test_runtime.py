@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from swarm.launch import RunFailed, RunSpec, run
 from swarm.sim import simulate
 from swarm.zconf import endpoint, free_port
 from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_swarm, wait_until
@@ -245,3 +246,36 @@ def test_a_killed_world_leaves_a_readable_recording(launcher, tmp_path):
     assert verify.returncode == 0, verify.stderr
     coverage = read_scalar_series(tmp_path / "recording.rrd", "metrics/coverage")
     assert coverage and max(coverage) >= rows_at_kill - 40  # 0.25 s of 20 ms ticks, plus generous slack
+
+
+@pytest.mark.parametrize("tolerate", [True, False])
+def test_a_hung_robot_is_dropped_after_the_link_lease(tmp_path, tolerate):
+    """SIGSTOP a robot in lockstep: Zenoh's lease (2 s here; its default is 10 s) ends its link, its liveliness
+    token vanishes and world drops it, well before the 8 s tick timeout would fail the run. With
+    --tolerate-robot-failures the others finish; without, the run fails naming the robot."""
+    spec = RunSpec(out=str(tmp_path), maze="2013japan", strategy="dfs", record=False, tick_timeout=8.0,
+                   lease_ms=2000, tolerate_robot_failures=tolerate, timeout=120)
+    errors: list[BaseException] = []
+    runner = threading.Thread(target=lambda: _catch(errors, run, spec))
+    runner.start()
+    kids = wait_until(lambda: c if len(c := children_of(os.getpid())) >= 6 else None, timeout=30)
+    robot1 = next(pid for pid in kids if "swarm.robot" in (c := cmdline(pid)) and c[c.index("--id") + 1] == "1")
+    metrics = tmp_path / "metrics.csv"
+    assert wait_until(lambda: metrics.exists() and len(metrics.read_text().splitlines()) > 20, timeout=30)
+    os.kill(robot1, signal.SIGSTOP)
+    runner.join(timeout=120)
+    assert not runner.is_alive()
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert list(s["failed"]) == ["1"] and s["end"] == "coverage", s
+    assert not alive(robot1)  # the launcher ended the hung process (by pid) once the run was over
+    if tolerate:
+        assert errors == []
+    else:
+        assert len(errors) == 1 and isinstance(errors[0], RunFailed) and "robot 1 stopped answering" in str(errors[0])
+
+
+def _catch(errors: list, fn, *args):
+    try:
+        fn(*args)
+    except BaseException as e:  # reported by the test
+        errors.append(e)
