@@ -7,6 +7,9 @@
 #   ROBOTS=8 docker compose up --build         # more robots: ids are handed out by world (--id auto)
 # Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
 # The run stops by itself at 99% coverage or MAX_TICKS.
+# Zenoh authentication and access control are on (swarm/access.py): the one-shot `keys` service writes fresh
+# credentials on every `up` into two volumes, all of them for world and netem, only the claimant's for the
+# robots (each robot gets its own password from world with its id). `docker compose down -v` deletes them.
 x-common: &common
   image: mazeswarm:latest  # built once, by world's `build:`; netem and the robots run the same image
   restart: "no"
@@ -14,11 +17,19 @@ x-common: &common
     ZENOH_RUNTIME: "(app: (worker_threads: 1), acc: (worker_threads: 1), tx: (worker_threads: 1), rx: (worker_threads: 1), net: (worker_threads: 1))"
 
 services:
+  keys:
+    <<: *common
+    command: >
+      python -m swarm.access /keys/infra --robots ${ROBOTS:-4} --claimant-dir /keys/robots
+    volumes:
+      - infra-keys:/keys/infra
+      - robot-keys:/keys/robots
+
   world:
     <<: *common
     build: .
     command: >
-      python -m world --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7447
+      python -m world --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7447 --auth /keys
       --maze ${MAZE:-2012japan-ef} --robots ${ROBOTS:-4} --strategy ${STRATEGY:-dfs}
       --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1} --max-ticks ${MAX_TICKS:-1000}
       --clock realtime --tick-ms ${TICK_MS:-500} --out /runs/${RUN_ID:-live}
@@ -30,21 +41,32 @@ services:
       - "${PUBLISH_IP:-0.0.0.0}:${GRPC_PORT:-9876}:${GRPC_PORT:-9876}"       # its gRPC data stream (the browser connects here too)
     volumes:
       - ${RUNS_DIR:-./runs}:/runs
+      - infra-keys:/keys:ro
+    depends_on:
+      keys: {condition: service_completed_successfully}
 
   netem:
     <<: *common
     command: >
-      python -m netem --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7448 --connect tcp/world:7447
+      python -m netem --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7448 --connect tcp/world:7447 --auth /keys
       --robots ${ROBOTS:-4} --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1}
       --clock realtime --tick-ms ${TICK_MS:-500} --join-timeout 300
+    volumes:
+      - infra-keys:/keys:ro
     depends_on: [world]
 
   robot:
     <<: *common
     command: >
-      python -m swarm.robot --run-id ${RUN_ID:-live} --id auto
+      python -m swarm.robot --run-id ${RUN_ID:-live} --id auto --auth /keys
       --connect tcp/world:7447 --connect tcp/netem:7448
       --strategy ${STRATEGY:-dfs} --seed ${SEED:-1} --join-timeout 300 --timeout 120
+    volumes:
+      - robot-keys:/keys:ro
     depends_on: [world, netem]
     deploy:
       replicas: ${ROBOTS:-4}
+
+volumes:
+  infra-keys:
+  robot-keys:

@@ -41,11 +41,11 @@ def _cpu_seconds(log_dir: Path) -> dict[str, float]:
 
 
 def measure_runtime(robots: int, ticks: int, maze: str = "2013japan", strategy: str = "dfs",
-                    loss: float = 0.05, record: bool = True) -> dict:
+                    loss: float = 0.05, record: bool = True, auth: bool = True) -> dict:
     """One real episode; the summary plus ``cpu`` (seconds per role, start-up included)."""
     with tempfile.TemporaryDirectory(prefix="mazeswarm-bench-") as out:
         s = run(RunSpec(maze=maze, strategy=strategy, robots=robots, loss=loss, seed=1, max_ticks=ticks, out=out,
-                        record=record, stop_on_coverage=False, timeout=600))
+                        record=record, stop_on_coverage=False, timeout=600, auth=auth))
         s["cpu"] = _cpu_seconds(Path(out) / "logs")
     return s
 
@@ -60,8 +60,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-record", dest="record", action="store_false")
     p.add_argument("--losses", type=float, nargs="+", default=[0.05],
                    help="netem loss rates to run the runtime at (e.g. 0 0.1 for netem's cost)")
+    p.add_argument("--no-auth", dest="auth", action="store_false",
+                   help="run without Zenoh authentication and access control (to measure their cost)")
     args = p.parse_args(argv)
     print(f"lockstep tick rate, runtime ({args.strategy}, recording {'on' if args.record else 'off'}, "
+          f"auth {'on' if args.auth else 'off'}, "
           f"maze {args.maze}) vs bare Zenoh floor (1 publisher, N repliers, 1 relay hop)")
     print(f"{'robots':>6} {'floor t/s':>10} {'loss':>5} {'runtime t/s':>12} {'ratio':>6} {'target':>7} "
           f"{'netem cpu':>10}  verdict")
@@ -70,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         floor = measure_floor(n, seconds=args.seconds)
         ticks = args.ticks or max(300, int(floor * args.seconds * 0.5))
         for loss in args.losses:
-            s = measure_runtime(n, ticks, maze=args.maze, strategy=args.strategy, record=args.record, loss=loss)
+            s = measure_runtime(n, ticks, maze=args.maze, strategy=args.strategy, record=args.record, loss=loss,
+                                 auth=args.auth)
             rate = s["ticks_per_s"]
             ratio = rate / floor
             target = TARGETS.get(n, 0.4)

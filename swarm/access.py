@@ -97,7 +97,12 @@ class Secrets:
 
     root: Path
 
+    def _dir(self) -> None:
+        if not self.root.is_dir():
+            raise ValueError(f"{self.root}: not a directory (make one with python -m swarm.access)")
+
     def password(self, user: str) -> str:
+        self._dir()
         path = self.root / f"{user}.pw"
         try:
             pw = path.read_text().strip()
@@ -110,9 +115,14 @@ class Secrets:
     @property
     def users_file(self) -> Path:
         """Zenoh's ``dictionary_file``: ``user:password`` lines (only world, netem and a router need it)."""
+        self._dir()
         path = self.root / USERS_FILE
-        if not path.is_file():
-            raise ValueError(f"{path}: missing (a listener needs the run's users file)")
+        try:
+            lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+        except OSError:
+            raise ValueError(f"{path}: missing (a listener needs the run's users file)") from None
+        if not lines or not all(ln.count(":") == 1 and ln.split(":")[0] and ln.split(":")[1] for ln in lines):
+            raise ValueError(f"{path}: not a users file (user:password lines)")
         return path
 
 

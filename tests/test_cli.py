@@ -62,9 +62,57 @@ def test_bad_flags_of_swarm_run(args, needle, tmp_path):
     ("swarm.robot", ["--run-id", "x", "--connect", "tcp/127.0.0.1:1", "--id", "0", "--strategy", "nope"], "nope"),
     ("swarm.robot", ["--run-id", "x", "--connect", "tcp/127.0.0.1:1"], "--id"),
     ("swarm.router", [], "--listen"),
+    ("swarm.router", ["--listen", "tcp/127.0.0.1:1", "--auth", "keys"], "--robots"),
+    ("swarm.access", ["--robots", "2"], "dir"),
+    ("swarm.access", ["d", "--robots", "0"], "--robots"),
+    ("swarm.robot", ["--run-id", "x", "--connect", "tcp/127.0.0.1:1", "--id", "0", "--lease-ms", "5"],
+     "--lease-ms"),
 ])
 def test_bad_flags_of_each_process(module, args, needle):
     assert_usage_error(run_cli(module, *args), needle)
+
+
+@pytest.fixture
+def keys(tmp_path):
+    from swarm.access import write_secrets
+
+    return write_secrets(tmp_path / "keys", 2).root
+
+
+@pytest.mark.parametrize("module,args,needle", [
+    ("world", ["--listen", "tcp/127.0.0.1:1", "--maze", "2012japan-ef", "--out", "o", "--robots", "2"], "users.txt"),
+    ("netem", ["--listen", "tcp/127.0.0.1:1", "--connect", "tcp/127.0.0.1:2", "--robots", "2"], "netem.pw"),
+    ("swarm.robot", ["--connect", "tcp/127.0.0.1:1", "--id", "1"], "robot-1.pw"),
+    ("swarm.robot", ["--connect", "tcp/127.0.0.1:1", "--id", "auto"], "claimant.pw"),
+    ("swarm.router", ["--listen", "tcp/127.0.0.1:1", "--robots", "2"], "users.txt"),
+])
+@pytest.mark.parametrize("damage", ["missing", "empty", "not-a-dir"])
+def test_bad_credentials_directory(module, args, needle, damage, keys, tmp_path):
+    """--auth pointing at a directory without the file this process needs, with an empty password file, or at
+    no directory at all: one line naming the file, exit status 2."""
+    target = keys / needle
+    if damage == "missing":
+        target.unlink()
+    elif damage == "empty":
+        target.write_text("\n")
+    where = keys if damage != "not-a-dir" else tmp_path / "nowhere"
+    run = [] if module == "swarm.router" else ["--run-id", "x"]
+    assert_usage_error(run_cli(module, *run, *args, "--auth", str(where)), "--auth",
+                       needle if damage != "not-a-dir" else "not a directory")
+
+
+def test_access_cli_writes_private_credentials(tmp_path):
+    p = run_cli("swarm.access", str(tmp_path / "k"), "--robots", "3", "--claimant-dir", str(tmp_path / "r"))
+    assert p.returncode == 0, p.stderr
+    assert sorted(f.name for f in (tmp_path / "k").iterdir()) == [
+        "claimant.pw", "netem.pw", "robot-0.pw", "robot-1.pw", "robot-2.pw", "users.txt", "world.pw"]
+    assert [f.name for f in (tmp_path / "r").iterdir()] == ["claimant.pw"]
+    assert (tmp_path / "r" / "claimant.pw").read_text() == (tmp_path / "k" / "claimant.pw").read_text()
+    for d in ("k", "r"):
+        assert (tmp_path / d).stat().st_mode & 0o777 == 0o700
+        assert all(f.stat().st_mode & 0o777 == 0o600 for f in (tmp_path / d).iterdir())
+    users = dict(line.split(":", 1) for line in (tmp_path / "k" / "users.txt").read_text().splitlines())
+    assert users["robot-1"] == (tmp_path / "k" / "robot-1.pw").read_text().strip()
 
 
 def test_world_maze_checker_lists_and_rejects(bad_maze):

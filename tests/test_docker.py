@@ -73,12 +73,13 @@ def _compose(project: str, *args: str, env: dict[str, str], timeout: float = CMD
 
 
 def _leftovers(project: str, env: dict[str, str]) -> dict[str, list[str]]:
-    """Whatever of the compose project still exists: its containers (two ways) and its networks."""
+    """Whatever of the compose project still exists: its containers (two ways), networks and volumes."""
     label = f"label=com.docker.compose.project={project}"
     return {
         "compose ps -a -q": _compose(project, "ps", "-a", "-q", env=env).stdout.split(),
         "docker ps -a": _run("docker", "ps", "-a", "-q", "--filter", label).stdout.split(),
         "docker network ls": _run("docker", "network", "ls", "-q", "--filter", label).stdout.split(),
+        "docker volume ls": _run("docker", "volume", "ls", "-q", "--filter", label).stdout.split(),
     }
 
 
@@ -146,10 +147,10 @@ def test_compose_up_runs_a_live_swarm_to_coverage(docker_engine, tmp_path, robot
         assert code == 0, out[-4000:]
         print(f"compose up ({robots} robots) took {took:.1f} s")
 
-        # Every container ran to the end and exited 0: world, netem and one robot per replica.
+        # Every container ran to the end and exited 0: the one-shot keys writer, world, netem, one robot each.
         rows = _containers(project, env)
         services = sorted(r["Service"] for r in rows)
-        assert services == ["netem", *["robot"] * robots, "world"], services
+        assert services == ["keys", "netem", *["robot"] * robots, "world"], services
         assert all(r["State"] == "exited" and r["ExitCode"] == 0 for r in rows), (rows, out[-4000:])
         url = f"http://localhost:{viewer_port}/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A{grpc_port}%2Fproxy"
         assert f"live viewer: {url}" in out, out[-4000:]  # the URL names the published host ports
@@ -173,11 +174,16 @@ def test_compose_up_runs_a_live_swarm_to_coverage(docker_engine, tmp_path, robot
         verify = _run(str(rerun), "rrd", "verify", str(rrd), env=dict(os.environ, HOME=str(tmp_path)))
         assert verify.returncode == 0, verify.stdout + verify.stderr
 
-        down = _compose(project, "down", "--remove-orphans", "--timeout", "10", env=env)
+        # Authentication was on: every robot claimed its id and its credentials from world.
+        logs = _compose(project, "logs", "--no-color", "robot", env=env).stdout
+        assert logs.count("claimed its id and credentials from world") == robots, logs[-3000:]
+
+        down = _compose(project, "down", "-v", "--remove-orphans", "--timeout", "10", env=env)
         down_done = True
         assert down.returncode == 0, down.stderr
         left = _leftovers(project, env)
-        assert left == {"compose ps -a -q": [], "docker ps -a": [], "docker network ls": []}, left
+        assert left == {"compose ps -a -q": [], "docker ps -a": [], "docker network ls": [],
+                        "docker volume ls": []}, left
     finally:
         if not down_done:
-            _compose(project, "down", "--remove-orphans", "--timeout", "10", env=env)
+            _compose(project, "down", "-v", "--remove-orphans", "--timeout", "10", env=env)
