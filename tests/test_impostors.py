@@ -339,3 +339,31 @@ def test_without_authentication_the_same_impostor_is_seen(tmp_path):
             read_csv(tmp_path / "run" / "trajectories.csv")]
     assert len(forged) >= 50
     assert sum(s["netem_dropped"].values()) > 0 or traj != sim.trajectories or s["failed"]
+
+
+def test_the_launcher_makes_private_credentials_per_run_and_removes_them(tmp_path):
+    """Each run gets fresh credentials in a private directory that every process is given with --auth, and
+    that is gone once the run is over."""
+    spec = RunSpec(out=str(tmp_path / "run"), maze="2012japan-ef", strategy="dfs", record=False, max_ticks=2000,
+                   stop_on_coverage=False, timeout=120)
+    result: dict = {}
+    runner = threading.Thread(target=lambda: result.update(s=run(spec)))
+    runner.start()
+    try:
+        def auth_dirs():
+            kids = children_of(os.getpid())
+            dirs = {(c := cmdline(pid))[c.index("--auth") + 1] for pid in kids if "--auth" in cmdline(pid)}
+            return (dirs, len(kids)) if len(kids) == 6 else None
+
+        seen = wait_until(auth_dirs, WAIT)
+        assert seen, "the run's six processes never all started"
+        dirs, n = seen
+        assert len(dirs) == 1
+        root = Path(next(iter(dirs)))
+        assert root.stat().st_mode & 0o777 == 0o700
+        assert sorted(f.name for f in root.iterdir()) == sorted(
+            [f"{u}.pw" for u in access.users(4)] + [access.USERS_FILE])
+    finally:
+        runner.join(timeout=150)
+    assert result["s"]["ticks"] == 2000
+    assert not root.exists()
