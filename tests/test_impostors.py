@@ -257,88 +257,75 @@ def _endpoints_of_run(timeout: float = WAIT) -> tuple[str, str]:
     return eps["world"], eps["netem"]
 
 
-@pytest.mark.parametrize("topology", ["direct", "router"])
-def test_an_impostor_robot_changes_nothing_in_a_run(tmp_path, topology):
-    """A process holding robot 2's credentials forges robot 1's batch (with the right tick) and inbox, a
-    pos for netem, and robot 3's presence, every tick: the run equals the simulator bit for bit and world and
-    netem never even saw the forgeries (Zenoh refused them; their own impostor counters stay at 0)."""
-    creds = access.write_secrets(tmp_path / "keys", 4)
-    run_id = f"imp-{topology}"
-    keys = P.Keys(run_id)
-    cfg = dict(maze="2013japan", loss=0.05, seed=3, max_ticks=1500)
-    spec = RunSpec(out=str(tmp_path / "run"), strategy="dfs", record=False, run_id=run_id, auth_dir=str(creds.root),
-                   stop_on_coverage=False, timeout=120, **cfg)
+CFG = dict(maze="2013japan", loss=0.05, seed=3, max_ticks=1500)
+
+
+def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | None):
+    """One real run (``CFG``, all ticks) with the impostor in it, holding robot 2's credentials when ``creds``
+    is given (auth on) and none otherwise. Returns (summary, ticks forged, trajectories, simulated run)."""
+    run_id = f"imp-{topology}-{'auth' if creds else 'open'}"
+    spec = RunSpec(out=str(tmp_path / "run"), strategy="dfs", record=False, run_id=run_id, stop_on_coverage=False,
+                   timeout=120, auth=creds is not None, auth_dir=str(creds.root) if creds else None, **CFG)
     router = None
     if topology == "router":
         ep = endpoint("127.0.0.1", free_port())
-        router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep, "--auth", str(creds.root),
-                                   "--robots", "4"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+        auth = ["--auth", str(creds.root), "--robots", "4"] if creds else []
+        router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep, *auth], cwd=REPO,
+                                  stderr=subprocess.PIPE, text=True)
         assert "listening" in router.stderr.readline()
         spec = RunSpec(**{**spec.__dict__, "router": ep})
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(s=run(spec)))
     stop, forged, errors = threading.Event(), [], []
+    imp = None
     try:
         runner.start()
-        if topology == "router":
-            conf = client_config(ep)
-        else:
-            conf = peer_config(connect=list(_endpoints_of_run()))
-        secure(conf, access.usrpwd("robot-2", creds.password("robot-2")))
-        imp = threading.Thread(target=_impostor, args=(keys, conf, stop, forged, errors))
+        conf = client_config(ep) if topology == "router" else peer_config(connect=list(_endpoints_of_run()))
+        if creds is not None:
+            secure(conf, access.usrpwd("robot-2", creds.password("robot-2")))
+        imp = threading.Thread(target=_impostor, args=(P.Keys(run_id), conf, stop, forged, errors))
         imp.start()
         runner.join(timeout=150)
     finally:
         stop.set()
+        if imp is not None:
+            imp.join(timeout=30)
         if router is not None:
             router.send_signal(signal.SIGTERM)
             router.wait(timeout=10)
-    imp.join(timeout=30)
-    assert not errors, errors
-    s = result["s"]
-    assert len(forged) >= 50, f"the impostor forged only {len(forged)} ticks: it was not really in the run"
-    sim = simulate(load_maze(cfg["maze"]), "dfs", loss=cfg["loss"], seed=cfg["seed"], max_ticks=cfg["max_ticks"],
-                   stop_on_coverage=False)
-    rows = read_csv(tmp_path / "run" / "metrics.csv")
-    assert [(int(r["tick"]), r["coverage"]) for r in rows] == [(r["tick"], repr(r["coverage"])) for r in sim.rows]
+    assert not errors and "s" in result, (errors, result)
     traj = [(int(r["tick"]), int(r["robot"]), int(r["x"]), int(r["y"])) for r in
             read_csv(tmp_path / "run" / "trajectories.csv")]
+    sim = simulate(load_maze(CFG["maze"]), "dfs", loss=CFG["loss"], seed=CFG["seed"], max_ticks=CFG["max_ticks"],
+                   stop_on_coverage=False)
+    return result["s"], len(forged), traj, sim
+
+
+@pytest.mark.parametrize("topology", ["direct", "router"])
+def test_an_impostor_robot_changes_nothing_in_a_run(tmp_path, topology):
+    """A process holding robot 2's credentials forges robot 1's batch (with the right tick) and inbox, a
+    pos for netem, and robot 3's presence, every tick: the run equals the simulator bit for bit and world and
+    netem never even saw the forgeries (Zenoh refused them; their own impostor counters stay at 0)."""
+    s, forged, traj, sim = _run_with_impostor(tmp_path, topology, access.write_secrets(tmp_path / "keys", 4))
+    assert forged >= 50, f"the impostor forged only {forged} ticks: it was not really in the run"
+    rows = read_csv(tmp_path / "run" / "metrics.csv")
+    assert [(int(r["tick"]), r["coverage"]) for r in rows] == [(r["tick"], repr(r["coverage"])) for r in sim.rows]
     assert traj == sim.trajectories
-    assert s["failed"] == {} and s["ticks"] == 1500
+    assert s["failed"] == {} and s["ticks"] == CFG["max_ticks"]
     assert s["world_dropped"] == {"bad": 0, "stale": 0, "impostor": 0}
     assert s["netem_dropped"] == {"bad": 0, "stale": 0, "impostor": 0}
     logs = [(tmp_path / "run" / "logs" / f"robot-{k}.log").read_text() for k in range(4)]
     assert all("dropped {'bad': 0, 'stale': 0}, rejected radio messages 0" in log for log in logs), logs
 
 
-def test_without_authentication_the_same_impostor_is_seen(tmp_path):
-    """The control for the test above: with auth off, the forged batches reach netem (counted as stale or
-    taken for robot 1's, which changes the run), so that test can fail."""
-    run_id = "imp-open"
-    keys = P.Keys(run_id)
-    cfg = dict(maze="2013japan", loss=0.05, seed=3, max_ticks=1500)
-    spec = RunSpec(out=str(tmp_path / "run"), strategy="dfs", record=False, run_id=run_id, auth=False,
-                   stop_on_coverage=False, timeout=120, **cfg)
-    result: dict = {}
-    runner = threading.Thread(target=lambda: result.update(s=run(spec)))
-    stop, forged, errors = threading.Event(), [], []
-    try:
-        runner.start()
-        imp = threading.Thread(target=_impostor, args=(keys, peer_config(connect=list(_endpoints_of_run())), stop,
-                                                       forged, errors))
-        imp.start()
-        runner.join(timeout=150)
-    finally:
-        stop.set()
-    imp.join(timeout=30)
-    assert not errors and "s" in result, (errors, result)
-    s = result["s"]
-    sim = simulate(load_maze(cfg["maze"]), "dfs", loss=cfg["loss"], seed=cfg["seed"], max_ticks=cfg["max_ticks"],
-                   stop_on_coverage=False)
-    traj = [(int(r["tick"]), int(r["robot"]), int(r["x"]), int(r["y"])) for r in
-            read_csv(tmp_path / "run" / "trajectories.csv")]
-    assert len(forged) >= 50
-    assert sum(s["netem_dropped"].values()) > 0 or traj != sim.trajectories or s["failed"]
+@pytest.mark.parametrize("topology", ["direct", "router"])
+def test_without_authentication_the_same_impostor_is_seen(tmp_path, topology):
+    """The control for the test above: with auth off, the forged messages reach world and netem (counted, or
+    taken for robot 1's batch or netem's pos, which changes the run), so that test can fail."""
+    s, forged, traj, sim = _run_with_impostor(tmp_path, topology, None)
+    assert forged >= 50
+    counted = sum(s["netem_dropped"].values()) + sum(s["world_dropped"].values())
+    assert counted > 0 or traj != sim.trajectories or s["failed"]
 
 
 def test_the_launcher_makes_private_credentials_per_run_and_removes_them(tmp_path):
