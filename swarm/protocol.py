@@ -25,6 +25,10 @@ key                    publisher        subscriber         payload
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
 =====================  ===============  =================  ==============================================
 
+The publisher and subscriber columns are enforced, not just documented: with ``--auth`` (the launcher's
+default) Zenoh's access control lets robot K publish only ``out/K`` and receive only ``obs/K`` and ``done``
+(swarm.access).
+
 DESIGN section 3 has each robot receive two messages a tick (observation, inbox) and send two (batch, intent).
 Here each robot receives one and sends one, which the tick benchmark shows is much faster (every message costs
 a wake-up in two processes): the intent rides in the robot's ``out/K`` message and netem passes it to world in

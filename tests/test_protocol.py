@@ -66,7 +66,8 @@ def test_wrong_version_and_oversized_messages_are_rejected():
 
 
 def test_garbage_on_every_key_during_a_run_is_dropped_and_counted(tmp_path):
-    """A hostile client of the run's router floods every key with garbage from before the run starts to its end:
+    """A hostile client of the run's router floods every key with garbage from before the run starts to its end
+    (puts on every subscribed key, queries on both queryables, liveliness tokens on malformed keys):
     the run completes exactly as the simulator says, and world and netem count what they dropped."""
     run_id = "fuzzrun"
     keys = P.Keys(run_id)
@@ -86,13 +87,24 @@ def test_garbage_on_every_key_during_a_run_is_dropped_and_counted(tmp_path):
         try:
             with zenoh.open(client_config(ep)) as s:
                 pubs = [s.declare_publisher(k) for k in targets]
+                # Liveliness tokens on keys world and netem watch: unparsable, out-of-range and unknown roles.
+                tokens = [s.liveliness().declare_token(f"{keys.prefix}/alive/{k}")
+                          for k in ("robot/x", "robot/99999", "robot/1/2", "bogus", "world/3")]
                 end = time.monotonic() + 120
+                rounds = 0
                 while not stop.is_set() and time.monotonic() < end:
                     for pub in pubs:
                         for j in junk:
                             pub.put(j)
+                    if rounds % 20 == 0:  # and the queryables: garbage queries, answered or refused, no crash
+                        for q in (keys.claim, keys.netem_stats):
+                            for j in junk[:4]:
+                                list(s.get(q, payload=j, timeout=0.5))
+                    rounds += 1
                     flooding.set()
                     time.sleep(0.001)
+                for tok in tokens:
+                    tok.undeclare()
         except BaseException as e:  # reported by the test
             errors.append(e)
 
