@@ -102,6 +102,13 @@ class Inbox:
         self.got: list[tuple[str, bytes]] = []
         self.cond = threading.Condition()
 
+    @classmethod
+    def on(cls, session: zenoh.Session, key: str) -> "Inbox":
+        """A new inbox subscribed to ``key`` on ``session``."""
+        inbox = cls()
+        session.declare_subscriber(key, inbox)
+        return inbox
+
     def __call__(self, sample: zenoh.Sample) -> None:
         with self.cond:
             self.got.append((str(sample.key_expr), sample.payload.to_bytes()))
@@ -121,11 +128,9 @@ def test_a_robot_cannot_publish_as_another_or_into_another_robots_inbox(guarded)
     open_as, _ = guarded
     keys = P.Keys("r1")
     netem = open_as("netem")
-    to_netem = Inbox()
-    netem.declare_subscriber(keys.out_all, to_netem)
+    to_netem = Inbox.on(netem, keys.out_all)
     robot1 = open_as("robot-1")
-    inbox1 = Inbox()
-    robot1.declare_subscriber(keys.obs(1), inbox1)
+    inbox1 = Inbox.on(robot1, keys.obs(1))
     world = open_as("world")
     w_obs1 = world.declare_publisher(keys.obs(1))
     _matched(w_obs1)
@@ -169,8 +174,7 @@ def test_a_process_without_valid_credentials_gets_no_link(guarded):
     open_as, _ = guarded
     keys = P.Keys("r1")
     netem = open_as("netem")
-    to_netem = Inbox()
-    netem.declare_subscriber(keys.out_all, to_netem)
+    to_netem = Inbox.on(netem, keys.out_all)
     for user, password in ((None, None), ("robot-1", "not-the-password"), ("nobody", "x")):
         try:
             s = open_as(user, password, timeout_ms=1500)
@@ -193,8 +197,7 @@ def test_a_claimant_may_only_ask_for_an_id(guarded):
     world = open_as("world")
     asked = threading.Event()
     world.declare_queryable(keys.claim, lambda q: (q.reply(keys.claim, P.encode_claim(0, "pw")), asked.set()))
-    to_world = Inbox()
-    world.declare_subscriber(f"{keys.prefix}/**", to_world)
+    to_world = Inbox.on(world, f"{keys.prefix}/**")
     claimant = open_as(access.CLAIMANT)
     for key in (keys.out(0), keys.obs(0), keys.flush, keys.pos):
         claimant.put(key, b"forged")
