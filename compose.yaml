@@ -7,9 +7,10 @@
 #   ROBOTS=8 docker compose up --build         # more robots: ids are handed out by world (--id auto)
 # Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
 # The run stops by itself at 99% coverage or MAX_TICKS.
-# Zenoh authentication and access control are on (swarm/access.py): the one-shot `keys` service writes fresh
-# credentials on every `up` into two volumes, all of them for world and netem, only the claimant's for the
-# robots (each robot gets its own password from world with its id). `docker compose down -v` deletes them.
+# Zenoh authentication, access control and mutual TLS are on (swarm/access.py): the one-shot `keys` service
+# writes fresh credentials and certificates on every `up` into two volumes, all of them for world and netem,
+# only the claimant's for the robots (each robot gets its own password, key and certificate from world with its
+# id, over TLS). `docker compose down -v` deletes them.
 x-common: &common
   image: mazeswarm:latest  # built once, by world's `build:`; netem and the robots run the same image
   restart: "no"
@@ -20,7 +21,7 @@ services:
   keys:
     <<: *common
     command: >
-      python -m swarm.access /keys/infra --robots ${ROBOTS:-4} --claimant-dir /keys/robots
+      python -m swarm.access /keys/infra --robots ${ROBOTS:-4} --claimant-dir /keys/robots --tls
     volumes:
       - infra-keys:/keys/infra
       - robot-keys:/keys/robots
@@ -29,7 +30,7 @@ services:
     <<: *common
     build: .
     command: >
-      python -m world --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7447 --auth /keys
+      python -m world --run-id ${RUN_ID:-live} --listen tls/0.0.0.0:7447 --auth /keys
       --maze ${MAZE:-2012japan-ef} --robots ${ROBOTS:-4} --strategy ${STRATEGY:-dfs}
       --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1} --max-ticks ${MAX_TICKS:-1000}
       --clock realtime --tick-ms ${TICK_MS:-500} --out /runs/${RUN_ID:-live}
@@ -48,7 +49,7 @@ services:
   netem:
     <<: *common
     command: >
-      python -m netem --run-id ${RUN_ID:-live} --listen tcp/0.0.0.0:7448 --connect tcp/world:7447 --auth /keys
+      python -m netem --run-id ${RUN_ID:-live} --listen tls/0.0.0.0:7448 --connect tls/world:7447 --auth /keys
       --robots ${ROBOTS:-4} --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1}
       --clock realtime --tick-ms ${TICK_MS:-500} --join-timeout 300
     volumes:
@@ -59,7 +60,7 @@ services:
     <<: *common
     command: >
       python -m swarm.robot --run-id ${RUN_ID:-live} --id auto --auth /keys
-      --connect tcp/world:7447 --connect tcp/netem:7448
+      --connect tls/world:7447 --connect tls/netem:7448
       --strategy ${STRATEGY:-dfs} --seed ${SEED:-1} --join-timeout 300 --timeout 120
     volumes:
       - robot-keys:/keys:ro

@@ -22,13 +22,16 @@ them. :func:`write_secrets` is the one I/O helper (a private directory of passwo
 
 from __future__ import annotations
 
+import base64
 import os
 import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
 USERS_FILE = "users.txt"
+CA_FILE = "ca.pem"
 CLAIMANT = "claimant"
+ROUTER = "router"  # a standalone router's identity on tls/ endpoints; it has no rights of its own
 INFRA = ("world", "netem")
 #: Every message kind Zenoh 1.10's access control knows.
 ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
@@ -43,19 +46,23 @@ def robot_user(k: int) -> str:
 
 def users(robots: int) -> list[str]:
     """Every user name of a run with ``robots`` robots."""
-    return [*INFRA, *(robot_user(k) for k in range(robots)), CLAIMANT]
+    return [*INFRA, *(robot_user(k) for k in range(robots)), CLAIMANT, ROUTER]
 
 
 def _rule(rid: str, flow: str, messages: list[str], keys: list[str]) -> dict:
     return {"id": rid, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": keys}
 
 
-def acl(prefix: str, robots: int, listener: str) -> dict:
+def acl(prefix: str, robots: int, listener: str, by: str = "usernames") -> dict:
     """The ``access_control`` block for ``listener`` (world, netem or router) guarding keys under ``prefix``.
 
     ``prefix`` is ``mazeswarm/<run_id>`` for world and netem; a router shared by several runs uses
-    ``mazeswarm/*`` (robot K of any run it serves has the same rights in its own run).
+    ``mazeswarm/*`` (robot K of any run it serves has the same rights in its own run). ``by`` names subjects
+    by ``usernames`` (user-password: known only on links the other side opened) or ``cert_common_names``
+    (mutual TLS: known on every link).
     """
+    if by not in ("usernames", "cert_common_names"):
+        raise ValueError(f"unknown subject attribute {by!r}")
     if listener not in LISTENERS:
         raise ValueError(f"unknown listener {listener!r} (one of {', '.join(LISTENERS)})")
     p = prefix
@@ -70,7 +77,7 @@ def acl(prefix: str, robots: int, listener: str) -> dict:
         _rule("robot-claimed", "egress", ["reply"], [f"{p}/claim"]),
         _rule("robot-done", "egress", ["put"], [f"{p}/done"]),
     ]
-    subjects = [{"id": u, "usernames": [u]} for u in (*INFRA, CLAIMANT)]
+    subjects = [{"id": u, by: [u]} for u in (*INFRA, CLAIMANT)]
     policies = [{"id": "infra", "subjects": list(INFRA), "rules": ["infra-in", "infra-out"]},
                 {"id": CLAIMANT, "subjects": [CLAIMANT], "rules": ["robot-see", "robot-claim", "robot-claimed"]}]
     common = ["robot-see", "robot-watch", "robot-claim", "robot-claimed", "robot-done"]
@@ -85,7 +92,7 @@ def acl(prefix: str, robots: int, listener: str) -> dict:
             own += [f"robot-{k}-sub", f"robot-{k}-obs"]
             rules.append(_rule(own[-2], "ingress", ["declare_subscriber"], [f"{p}/obs/{k}", f"{p}/done"]))
             rules.append(_rule(own[-1], "egress", ["put"], [f"{p}/obs/{k}"]))
-        subjects.append({"id": u, "usernames": [u]})
+        subjects.append({"id": u, by: [u]})
         policies.append({"id": u, "subjects": [u], "rules": common + own})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
@@ -125,29 +132,65 @@ class Secrets:
             raise ValueError(f"{path}: not a users file (user:password lines)")
         return path
 
+    @property
+    def has_tls(self) -> bool:
+        return (self.root / CA_FILE).is_file()
 
-def write_secrets(root: Path, robots: int, *, robot_passwords: bool = True) -> Secrets:
-    """Create fresh random credentials for a run in ``root`` (made private: mode 0700, files 0600).
+    def _pem(self, name: str, marker: bytes) -> bytes:
+        self._dir()
+        path = self.root / name
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise ValueError(f"cannot read {path} ({e.strerror}; tls/ endpoints need the run's certificates: "
+                             f"python -m swarm.access DIR --tls)") from None
+        if marker not in data:
+            raise ValueError(f"{path}: not a PEM {marker.decode().strip('- ')}")
+        return data
 
-    ``robot_passwords=False`` writes only what a container of ``--id auto`` robots needs (``claimant.pw``).
-    """
+    def ca(self) -> bytes:
+        return self._pem(CA_FILE, b"-----BEGIN CERTIFICATE-----")
+
+    def key_pair(self, user: str) -> tuple[bytes, bytes]:
+        """``user``'s private key and certificate (PEM)."""
+        return self._pem(f"{user}.key", b"PRIVATE KEY-----"), self._pem(f"{user}.pem", b"-----BEGIN CERTIFICATE-----")
+
+
+def write_secrets(root: Path, robots: int, *, tls: bool = False) -> Secrets:
+    """Create fresh random credentials for a run in ``root`` (made private: mode 0700, files 0600): a password
+    per user and the listeners' ``users.txt``; with ``tls`` also a CA certificate (``ca.pem``) and a key and
+    certificate per user (``<user>.key``, ``<user>.pem``; swarm.certs) for ``tls/`` endpoints."""
     root.mkdir(parents=True, exist_ok=True)
     os.chmod(root, 0o700)
-    names = users(robots) if robot_passwords else [CLAIMANT]
+    names = users(robots)
     pw = {u: secrets.token_urlsafe(24) for u in names}
     for u, p in pw.items():
         _private_write(root / f"{u}.pw", p + "\n")
-    if robot_passwords:
-        _private_write(root / USERS_FILE, "".join(f"{u}:{p}\n" for u, p in pw.items()))
+    _private_write(root / USERS_FILE, "".join(f"{u}:{p}\n" for u, p in pw.items()))
+    if tls:
+        from swarm.certs import issue
+
+        ca, pairs = issue(names)
+        _private_write(root / CA_FILE, ca.decode())
+        for u, (key, cert) in pairs.items():
+            _private_write(root / f"{u}.key", key.decode())
+            _private_write(root / f"{u}.pem", cert.decode())
     return Secrets(root)
 
 
 def export(src: Secrets, dst: Path, names: list[str]) -> Secrets:
-    """Copy the password files of ``names`` from ``src`` into a private ``dst`` (what one host needs)."""
+    """Copy the credentials of ``names`` from ``src`` into a private ``dst`` (what one host needs): passwords,
+    and with TLS the CA certificate and each name's key and certificate."""
     dst.mkdir(parents=True, exist_ok=True)
     os.chmod(dst, 0o700)
     for u in names:
         _private_write(dst / f"{u}.pw", src.password(u) + "\n")
+        if src.has_tls:
+            key, cert = src.key_pair(u)
+            _private_write(dst / f"{u}.key", key.decode())
+            _private_write(dst / f"{u}.pem", cert.decode())
+    if src.has_tls:
+        _private_write(dst / CA_FILE, src.ca().decode())
     return Secrets(dst)
 
 
@@ -156,6 +199,15 @@ def _private_write(path: Path, text: str) -> None:
     with os.fdopen(fd, "w") as f:
         f.write(text)
     os.chmod(path, 0o600)
+
+
+def tls_link(ca: bytes, key: bytes, cert: bytes) -> dict:
+    """The ``transport/link/tls`` block: mutual TLS, this process's key and certificate for the links it
+    accepts and opens, the run's CA to check the other side's. Host names are not checked (swarm.certs)."""
+    b64 = lambda data: base64.b64encode(data).decode()  # noqa: E731
+    return {"root_ca_certificate_base64": b64(ca), "enable_mtls": True, "verify_name_on_connect": False,
+            "listen_private_key_base64": b64(key), "listen_certificate_base64": b64(cert),
+            "connect_private_key_base64": b64(key), "connect_certificate_base64": b64(cert)}
 
 
 def usrpwd(user: str, password: str, dictionary: Path | None = None) -> dict:
@@ -175,10 +227,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("dir", help="directory for every password file and users.txt (world, netem, a router)")
     p.add_argument("--robots", type=int_range(1, 4096), required=True)
     p.add_argument("--claimant-dir", default=None,
-                   help="also write only claimant.pw here: all that robots started with --id auto need")
+                   help="also write only the claimant's credentials here: all that robots started with --id auto need")
+    p.add_argument("--tls", action="store_true",
+                   help="also write a CA and a key + certificate per user, for tls/ endpoints (mutual TLS)")
     args = p.parse_args(argv)
     try:
-        creds = write_secrets(Path(args.dir), args.robots)
+        creds = write_secrets(Path(args.dir), args.robots, tls=args.tls)
         if args.claimant_dir:
             export(creds, Path(args.claimant_dir), [CLAIMANT])
     except OSError as e:

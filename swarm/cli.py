@@ -81,13 +81,15 @@ def add_run_identity(p: argparse.ArgumentParser) -> None:
 
 
 def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace, user: str | None = None,
-                 listener: str | None = None, robots: int = 0, password: str | None = None):
+                 listener: str | None = None, robots: int = 0, password: str | None = None,
+                 key_pair: tuple[bytes, bytes] | None = None):
     """The Zenoh config the flags ask for, or a one-line usage error.
 
     ``user`` is who this process authenticates as with ``--auth``; ``listener`` (world or netem) marks a
     process whose listening endpoints enforce the run's access control for ``robots`` robots (peer mode only:
-    with ``--mode client`` the router enforces it). ``password`` overrides the one in ``--auth`` (a robot of
-    ``--id auto`` receives its password with its id).
+    with ``--mode client`` the router enforces it). ``password`` and ``key_pair`` (TLS key and certificate)
+    override those in ``--auth`` (a robot of ``--id auto`` receives them with its id). ``tls/`` endpoints
+    switch on mutual TLS with the run's certificates from ``--auth``.
     """
     from swarm import access
     from swarm.protocol import Keys
@@ -102,13 +104,18 @@ def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace, user: str
     except Exception as e:  # zenoh rejects malformed endpoints here
         p.error(f"bad Zenoh endpoint: {e}")
     set_lease(conf, args.lease_ms or DEFAULT_LEASE_MS)
+    tls = any(e.startswith("tls/") for e in [*args.listen, *args.connect])
+    if tls and args.auth is None:
+        p.error("tls/ endpoints need --auth DIR with the run's certificates (python -m swarm.access DIR --tls)")
     if args.auth is not None:
         enforce = listener is not None and args.mode == "peer" and bool(args.listen)
         try:
             creds = access.Secrets(Path(args.auth))
             block = access.usrpwd(user, password or creds.password(user), creds.users_file if enforce else None)
-            rules = access.acl(Keys(args.run_id).prefix, robots, listener) if enforce else None
-            secure(conf, block, rules)
+            by = "cert_common_names" if tls else "usernames"
+            rules = access.acl(Keys(args.run_id).prefix, robots, listener, by=by) if enforce else None
+            link = access.tls_link(creds.ca(), *(key_pair or creds.key_pair(user))) if tls else None
+            secure(conf, block, rules, link)
         except ValueError as e:
             p.error(f"--auth: {e}")
     return conf

@@ -55,6 +55,7 @@ class RunSpec:
     # whose users file must hold the same credentials); with a router and no auth_dir, no authentication.
     auth: bool = True
     auth_dir: str | None = None
+    tls: bool = False  # direct links over mutual TLS (swarm.certs; needs auth): encrypted, both ends identified
     lease_ms: int | None = None  # Zenoh link lease (swarm.zconf.DEFAULT_LEASE_MS when None)
     # The radio beyond loss/range (netem.config; docs/radio.md): a JSON/TOML/CORE XML file whose settings the
     # explicit fields below override, and the loss model with its parameters. None = not given. loss and
@@ -129,7 +130,8 @@ def run(spec: RunSpec) -> dict:
     for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd"):
         (out / stale).unlink(missing_ok=True)
     world_port, netem_port = free_port(spec.host), free_port(spec.host)
-    world_ep, netem_ep = endpoint(spec.host, world_port), endpoint(spec.host, netem_port)
+    proto = "tls" if spec.tls else "tcp"
+    world_ep, netem_ep = endpoint(spec.host, world_port, proto), endpoint(spec.host, netem_port, proto)
     if spec.router:  # every process a client of one router
         where = {r: ["--mode", "client", "--connect", spec.router] for r in ("world", "netem", "robot")}
     else:  # direct links: world <- netem, robots -> world and netem
@@ -137,6 +139,8 @@ def run(spec: RunSpec) -> dict:
                  "robot": ["--connect", world_ep, "--connect", netem_ep]}
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.pop("RERUN_RECORDING_ID", None)
+    if spec.tls and not (spec.auth or spec.auth_dir):
+        raise ValueError("tls needs authentication: its certificates live with the run's credentials")
     common = ["--run-id", spec.run_id]
     if spec.lease_ms is not None:
         common += ["--lease-ms", str(spec.lease_ms)]
@@ -147,7 +151,7 @@ def run(spec: RunSpec) -> dict:
         from swarm.access import write_secrets
 
         made_secrets = Path(tempfile.mkdtemp(prefix="mazeswarm-auth-"))
-        write_secrets(made_secrets, spec.robots)
+        write_secrets(made_secrets, spec.robots, tls=spec.tls)
         common += ["--auth", str(made_secrets)]
     children: list[Child] = []
     try:

@@ -40,7 +40,7 @@ still the only path between robots; world never reads or alters a blob (README "
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgpack
 
@@ -288,20 +288,36 @@ def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict
     return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}, links
 
 
-def encode_claim(robot: int, password: str | None = None) -> bytes:
-    """World's answer to ``claim``: the robot id, and with authentication on that robot's Zenoh password."""
-    body = {"v": VERSION, "r": robot}
+class Claim(NamedTuple):
+    """World's answer to ``claim``: the robot id and, with ``--auth``, that robot's Zenoh password and (tls/
+    endpoints) its TLS key and certificate, PEM."""
+
+    robot: int
+    password: str | None = None
+    key: bytes | None = None
+    cert: bytes | None = None
+
+
+def encode_claim(robot: int, password: str | None = None, key: bytes | None = None,
+                 cert: bytes | None = None) -> bytes:
+    body: dict[str, Any] = {"v": VERSION, "r": robot}
     if password is not None:
         body["pw"] = password
+    if key is not None and cert is not None:
+        body["key"], body["crt"] = key, cert
     return pack(body)
 
 
-def decode_claim(data: bytes) -> tuple[int, str | None]:
+def decode_claim(data: bytes) -> Claim:
     m = unpack_map(data, "claim")
     pw = m.get("pw")
     if pw is not None and (not isinstance(pw, str) or not 0 < len(pw) <= 256 or ":" in pw):
         raise ProtocolError("claim: bad password")
-    return _int(m, "r", "claim", 0, 1 << 16), pw
+    key, cert = m.get("key"), m.get("crt")
+    if (key is None) != (cert is None) or any(v is not None and (not isinstance(v, bytes) or len(v) > 16384)
+                                              for v in (key, cert)):
+        raise ProtocolError("claim: bad key pair")
+    return Claim(_int(m, "r", "claim", 0, 1 << 16), pw, key, cert)
 
 
 def encode_cut(t: int) -> bytes:

@@ -65,9 +65,9 @@ class RobotLoop:
         self.last_progress = time.monotonic()
 
 
-def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> tuple[int, str | None]:
+def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> P.Claim:
     """``--id auto``: ask world for the lowest free robot id (containers scaled with ``--scale robot=N``), and
-    with ``--auth`` that robot's password."""
+    with ``--auth`` that robot's credentials."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and not stop.is_set():
         for reply in session.get(keys.claim, payload=str(session.zid()).encode(), timeout=2.0):
@@ -81,19 +81,20 @@ def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threadi
 
 def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
     """Run one robot. With ``--id auto`` and ``--auth``, ``conf`` is the claimant's: the robot claims its id
-    (and password) with it, then ``reconfigure(id, password)`` gives the config of its own session."""
+    (and credentials) with it, then ``reconfigure(claim)`` gives the config of its own session."""
     keys = P.Keys(args.run_id)
     stop = install_sigterm()
     if args.id == "auto" and args.auth is not None:
         with zenoh.open(conf) as claimant:
-            args.id, password = claim_id(claimant, keys, args.join_timeout, stop)
-        if password is None:
+            claim = claim_id(claimant, keys, args.join_timeout, stop)
+        if claim.password is None:
             raise Fatal("world handed out an id without a password: is world running with --auth?")
+        args.id = claim.robot
         log(f"robot {args.id}", "claimed its id and credentials from world")
-        conf = reconfigure(args.id, password)
+        conf = reconfigure(claim)
     with zenoh.open(conf) as session:
         if args.id == "auto":
-            args.id, _ = claim_id(session, keys, args.join_timeout, stop)
+            args.id = claim_id(session, keys, args.join_timeout, stop).robot
             log(f"robot {args.id}", "claimed its id from world")
         loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
         world_gone = threading.Event()
@@ -137,7 +138,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error(e.args[0])
     die_with_parent()
     try:
-        return run(args, conf, lambda k, pw: zenoh_config(p, args, user=access.robot_user(k), password=pw))
+        return run(args, conf, lambda c: zenoh_config(
+            p, args, user=access.robot_user(c.robot), password=c.password,
+            key_pair=(c.key, c.cert) if c.key is not None else None))
     except Fatal as e:
         log(f"robot {args.id}", f"error: {e}")
         return 1

@@ -34,11 +34,18 @@ def main(argv: list[str] | None = None) -> int:
     conf = set_lease(router_config(args.listen[0], extra_listen=args.listen[1:]), args.lease_ms)
     if args.auth is not None:
         try:
-            users = access.Secrets(Path(args.auth)).users_file
+            creds = access.Secrets(Path(args.auth))
+            users = creds.users_file
         except ValueError as e:
             p.error(f"--auth: {e}")
         # Only the router accepts links here, so it sees every process's user name and enforces the list.
-        secure(conf, {"dictionary_file": str(users)}, access.acl(f"{P.ROOT}/*", args.robots, "router"))
+        tls = any(e.startswith("tls/") for e in args.listen)
+        try:
+            link = access.tls_link(creds.ca(), *creds.key_pair(access.ROUTER)) if tls else None
+        except ValueError as e:
+            p.error(f"--auth: {e}")
+        secure(conf, {"dictionary_file": str(users)},
+               access.acl(f"{P.ROOT}/*", args.robots, "router", by="cert_common_names" if tls else "usernames"), link)
     stop = install_sigterm()
     try:
         session = zenoh.open(conf)

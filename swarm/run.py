@@ -77,7 +77,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="Zenoh link lease: a hung process counts as gone after this long (default 2000)")
     p.add_argument("--no-auth", dest="auth", action="store_false",
                    help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
+    p.add_argument("--tls", action="store_true",
+                   help="carry every link over mutual TLS with per-run certificates (encrypted; see README Security)")
     args = p.parse_args(argv)
+    if args.tls and not args.auth:
+        p.error("--tls needs authentication (drop --no-auth)")
     try:
         strategy = resolve(args.strategy)
     except KeyError as e:
@@ -99,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                    radio=args.radio, loss_model=args.loss_model, loss_range=args.loss_range, loss_factor=args.loss_factor,
                    burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
-                   lease_ms=args.lease_ms, auth=args.auth)
+                   lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)
     try:
         summary = run(spec)
     except RunFailed as e:

@@ -105,14 +105,17 @@ def set_lease(conf: zenoh.Config, lease_ms: int = DEFAULT_LEASE_MS) -> zenoh.Con
     return conf
 
 
-def secure(conf: zenoh.Config, usrpwd: dict, acl: dict | None = None) -> zenoh.Config:
-    """Add user-password authentication and, on a listening process, access control (swarm.access)."""
+def secure(conf: zenoh.Config, usrpwd: dict, acl: dict | None = None, tls: dict | None = None) -> zenoh.Config:
+    """Add user-password authentication, on a listening process access control, and for ``tls/`` endpoints
+    the mutual-TLS settings (all built by swarm.access)."""
     conf.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
     if acl is not None:
         conf.insert_json5("access_control", json.dumps(acl))
+    if tls is not None:
+        conf.insert_json5("transport/link/tls", json.dumps(tls))
     return conf
 
 
-def endpoint(host: str, port: int) -> str:
-    """A Zenoh TCP endpoint string."""
-    return f"tcp/{host}:{port}"
+def endpoint(host: str, port: int, proto: str = "tcp") -> str:
+    """A Zenoh endpoint string (``tcp`` or ``tls``)."""
+    return f"{proto}/{host}:{port}"

@@ -101,11 +101,22 @@ def test_bad_credentials_directory(module, args, needle, damage, keys, tmp_path)
                        needle if damage != "not-a-dir" else "not a directory")
 
 
+@pytest.mark.parametrize("module,args", [
+    ("world", ["--listen", "tls/127.0.0.1:1", "--maze", "2012japan-ef", "--out", "o", "--robots", "2"]),
+    ("netem", ["--listen", "tls/127.0.0.1:1", "--connect", "tls/127.0.0.1:2", "--robots", "2"]),
+    ("swarm.robot", ["--connect", "tls/127.0.0.1:1", "--id", "1"]),
+])
+def test_tls_endpoints_need_the_runs_certificates(module, args, keys):
+    """tls/ endpoints without --auth, or with a credentials directory that has no certificates: one line."""
+    assert_usage_error(run_cli(module, "--run-id", "x", *args), "--auth")
+    assert_usage_error(run_cli(module, "--run-id", "x", *args, "--auth", str(keys)), "--auth", "--tls")
+
+
 def test_access_cli_writes_private_credentials(tmp_path):
     p = run_cli("swarm.access", str(tmp_path / "k"), "--robots", "3", "--claimant-dir", str(tmp_path / "r"))
     assert p.returncode == 0, p.stderr
     assert sorted(f.name for f in (tmp_path / "k").iterdir()) == [
-        "claimant.pw", "netem.pw", "robot-0.pw", "robot-1.pw", "robot-2.pw", "users.txt", "world.pw"]
+        "claimant.pw", "netem.pw", "robot-0.pw", "robot-1.pw", "robot-2.pw", "router.pw", "users.txt", "world.pw"]
     assert [f.name for f in (tmp_path / "r").iterdir()] == ["claimant.pw"]
     assert (tmp_path / "r" / "claimant.pw").read_text() == (tmp_path / "k" / "claimant.pw").read_text()
     for d in ("k", "r"):

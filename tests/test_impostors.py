@@ -202,7 +202,7 @@ def test_a_claimant_may_only_ask_for_an_id(guarded):
     for key in (keys.out(0), keys.obs(0), keys.flush, keys.pos):
         claimant.put(key, b"forged")
     replies = list(claimant.get(keys.claim, timeout=WAIT))
-    assert [P.decode_claim(r.ok.payload.to_bytes()) for r in replies] == [(0, "pw")] and asked.is_set()
+    assert [P.decode_claim(r.ok.payload.to_bytes()) for r in replies] == [P.Claim(0, "pw")] and asked.is_set()
     assert to_world.got == []  # the puts went first on the same link and were refused
 
 
@@ -265,10 +265,12 @@ CFG = dict(maze="2013japan", loss=0.05, seed=3, max_ticks=1500)
 
 def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | None):
     """One real run (``CFG``, all ticks) with the impostor in it, holding robot 2's credentials when ``creds``
-    is given (auth on) and none otherwise. Returns (summary, ticks forged, trajectories, simulated run)."""
+    is given (auth on) and none otherwise; topology ``direct``, ``direct-tls`` or ``router``.
+    Returns (summary, ticks forged, trajectories, simulated run)."""
     run_id = f"imp-{topology}-{'auth' if creds else 'open'}"
     spec = RunSpec(out=str(tmp_path / "run"), strategy="dfs", record=False, run_id=run_id, stop_on_coverage=False,
-                   timeout=120, auth=creds is not None, auth_dir=str(creds.root) if creds else None, **CFG)
+                   timeout=120, auth=creds is not None, auth_dir=str(creds.root) if creds else None,
+                   tls=topology == "direct-tls", **CFG)
     router = None
     if topology == "router":
         ep = endpoint("127.0.0.1", free_port())
@@ -285,7 +287,8 @@ def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | No
         runner.start()
         conf = client_config(ep) if topology == "router" else peer_config(connect=list(_endpoints_of_run()))
         if creds is not None:
-            secure(conf, access.usrpwd("robot-2", creds.password("robot-2")))
+            tls = access.tls_link(creds.ca(), *creds.key_pair("robot-2")) if topology == "direct-tls" else None
+            secure(conf, access.usrpwd("robot-2", creds.password("robot-2")), tls=tls)
         imp = threading.Thread(target=_impostor, args=(P.Keys(run_id), conf, stop, forged, errors))
         imp.start()
         runner.join(timeout=150)
@@ -304,12 +307,13 @@ def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | No
     return result["s"], len(forged), traj, sim
 
 
-@pytest.mark.parametrize("topology", ["direct", "router"])
+@pytest.mark.parametrize("topology", ["direct", "direct-tls", "router"])
 def test_an_impostor_robot_changes_nothing_in_a_run(tmp_path, topology):
     """A process holding robot 2's credentials forges robot 1's batch (with the right tick) and inbox, a
     pos for netem, and robot 3's presence, every tick: the run equals the simulator bit for bit and world and
     netem never even saw the forgeries (Zenoh refused them; their own impostor counters stay at 0)."""
-    s, forged, traj, sim = _run_with_impostor(tmp_path, topology, access.write_secrets(tmp_path / "keys", 4))
+    creds = access.write_secrets(tmp_path / "keys", 4, tls=topology == "direct-tls")
+    s, forged, traj, sim = _run_with_impostor(tmp_path, topology, creds)
     assert forged >= 50, f"the impostor forged only {forged} ticks: it was not really in the run"
     rows = read_csv(tmp_path / "run" / "metrics.csv")
     assert [(int(r["tick"]), r["coverage"]) for r in rows] == [(r["tick"], repr(r["coverage"])) for r in sim.rows]
@@ -357,3 +361,86 @@ def test_the_launcher_makes_private_credentials_per_run_and_removes_them(tmp_pat
         runner.join(timeout=150)
     assert result["s"]["ticks"] == 2000
     assert not root.exists()
+
+
+# ------------------------------------------------------------------------------------------- mutual TLS links
+
+def test_a_tls_endpoint_admits_only_certificates_of_the_run(tmp_path):
+    """A router on a tls/ endpoint with the run's certificates: a robot with its certificate gets through; a
+    plain-TCP client, a client without a certificate and one with a certificate from another CA get no link."""
+    creds = access.write_secrets(tmp_path / "keys", 2, tls=True)
+    stranger = access.write_secrets(tmp_path / "other", 2, tls=True)  # same names, another CA
+    port = free_port()
+    ep = endpoint("127.0.0.1", port, "tls")
+    rconf = router_config(ep)
+    secure(rconf, {"dictionary_file": str(creds.users_file)},
+           access.acl(f"{P.ROOT}/*", 2, "router", by="cert_common_names"),
+           access.tls_link(creds.ca(), *creds.key_pair(access.ROUTER)))
+    keys = P.Keys("r1")
+    sessions = []
+
+    def client(connect: str, pw_from: access.Secrets, tls_from: access.Secrets | None, user: str, timeout_ms=20_000):
+        conf = client_config(connect, timeout_ms=timeout_ms)
+        link = access.tls_link(tls_from.ca(), *tls_from.key_pair(user)) if tls_from else None
+        secure(conf, access.usrpwd(user, pw_from.password(user)), tls=link)
+        try:
+            s = zenoh.open(conf)
+        except zenoh.ZError:
+            return None  # refused outright
+        sessions.append(s)
+        return s
+
+    router = zenoh.open(rconf)
+    try:
+        netem = client(ep, creds, creds, "netem")
+        to_netem = Inbox.on(netem, keys.out_all)
+        refused = [client(endpoint("127.0.0.1", port), creds, None, "robot-1", 1500),
+                   client(ep, creds, None, "robot-1", 1500),
+                   client(ep, creds, stranger, "robot-1", 1500)]
+        for s in refused:
+            if s is not None:
+                assert s.info.routers_zid() == []
+                s.put(keys.out(1), b"refused")
+        robot1 = client(ep, creds, creds, "robot-1")
+        pub = robot1.declare_publisher(keys.out(1))
+        _matched(pub)
+        pub.put(b"marker")
+        to_netem.wait_key(keys.out(1))
+        assert [p for _, p in to_netem.got] == [b"marker"]
+    finally:
+        for s in reversed(sessions):
+            s.close()
+        router.close()
+
+
+def test_auto_id_robots_get_their_certificates_from_world_over_tls(tmp_path):
+    """compose's setup: world and netem hold every credential, the robots only the claimant's; over tls/
+    links each robot claims an id, receives that robot's password, key and certificate, and the run completes."""
+    creds = access.write_secrets(tmp_path / "infra", 3, tls=True)
+    robots_dir = access.export(creds, tmp_path / "robots", [access.CLAIMANT])
+    assert sorted(f.name for f in robots_dir.root.iterdir()) == ["ca.pem", "claimant.key", "claimant.pem",
+                                                               "claimant.pw"]
+    wep, nep = endpoint("127.0.0.1", free_port(), "tls"), endpoint("127.0.0.1", free_port(), "tls")
+    run_id = ["--run-id", "autotls"]
+    py = [sys.executable, "-m"]
+    procs = [subprocess.Popen([*py, "world", *run_id, "--listen", wep, "--auth", str(creds.root), "--maze",
+                               "2012japan-ef", "--robots", "3", "--out", str(tmp_path / "out"), "--no-record"],
+                              cwd=REPO, stderr=subprocess.PIPE, text=True),
+             subprocess.Popen([*py, "netem", *run_id, "--listen", nep, "--connect", wep, "--auth", str(creds.root),
+                               "--robots", "3"], cwd=REPO, stderr=subprocess.PIPE, text=True)]
+    procs += [subprocess.Popen([*py, "swarm.robot", *run_id, "--id", "auto", "--connect", wep, "--connect", nep,
+                                "--auth", str(robots_dir.root)], cwd=REPO, stderr=subprocess.PIPE, text=True)
+              for _ in range(3)]
+    try:
+        errs = [p.communicate(timeout=120)[1] for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)
+    assert [p.returncode for p in procs] == [0] * 5, errs
+    assert all("claimed its id and credentials from world" in e for e in errs[2:]), errs
+    ids = sorted(int(e.split("[robot ")[1].split("]")[0]) for e in errs[2:])
+    assert ids == [0, 1, 2]
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["end"] == "coverage" and s["failed"] == {}

@@ -50,7 +50,7 @@ class WorldLoop:
     def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: dict, files: RunFiles,
                  recorder, secrets=None) -> None:
         self.session, self.keys, self.cfg, self.files, self.recorder = session, keys, cfg, files, recorder
-        self.secrets = secrets  # swarm.access.Secrets with --auth: a claimed id comes with that robot's password
+        self.secrets = secrets  # swarm.access.Secrets with --auth: a claimed id comes with that robot's credentials
         self.n = cfg["robots"]
         self.max_ticks = cfg["max_ticks"]
         self.world = World(maze, start_cells(maze, self.n))
@@ -117,13 +117,16 @@ class WorldLoop:
                     query.reply_err(P.pack({"v": P.VERSION, "error": "no free robot id"}))
                     return
                 k = self.claimed[who] = free[0]
+        pw = pair = None
         try:
-            pw = self.secrets.password(robot_user(k)) if self.secrets is not None else None
+            if self.secrets is not None:
+                pw = self.secrets.password(robot_user(k))
+                pair = self.secrets.key_pair(robot_user(k)) if self.secrets.has_tls else None
         except ValueError as e:
             log(ROLE, f"cannot hand out robot {k}: {e}")
             query.reply_err(P.pack({"v": P.VERSION, "error": "no credentials for that robot"}))
             return
-        query.reply(self.keys.claim, P.encode_claim(k, pw))
+        query.reply(self.keys.claim, P.encode_claim(k, pw, *(pair or (None, None))))
 
     def robot_left(self, k: int) -> None:
         """A robot's liveliness token vanished: it leaves the run (its visits stay covered)."""
