@@ -41,11 +41,11 @@ def _cpu_seconds(log_dir: Path) -> dict[str, float]:
 
 
 def measure_runtime(robots: int, ticks: int, maze: str = "2013japan", strategy: str = "dfs",
-                    loss: float = 0.05, record: bool = True, auth: bool = True) -> dict:
+                    loss: float = 0.05, record: bool = True, auth: bool = True, tls: bool = False) -> dict:
     """One real episode; the summary plus ``cpu`` (seconds per role, start-up included)."""
     with tempfile.TemporaryDirectory(prefix="mazeswarm-bench-") as out:
         s = run(RunSpec(maze=maze, strategy=strategy, robots=robots, loss=loss, seed=1, max_ticks=ticks, out=out,
-                        record=record, stop_on_coverage=False, timeout=600, auth=auth))
+                        record=record, stop_on_coverage=False, timeout=600, auth=auth, tls=tls))
         s["cpu"] = _cpu_seconds(Path(out) / "logs")
     return s
 
@@ -62,9 +62,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="netem loss rates to run the runtime at (e.g. 0 0.1 for netem's cost)")
     p.add_argument("--no-auth", dest="auth", action="store_false",
                    help="run without Zenoh authentication and access control (to measure their cost)")
+    p.add_argument("--tls", action="store_true", help="links over mutual TLS (swarm.run --tls)")
     args = p.parse_args(argv)
     print(f"lockstep tick rate, runtime ({args.strategy}, recording {'on' if args.record else 'off'}, "
-          f"auth {'on' if args.auth else 'off'}, "
+          f"auth {'on' if args.auth else 'off'}, tls {'on' if args.tls else 'off'}, "
           f"maze {args.maze}) vs bare Zenoh floor (1 publisher, N repliers, 1 relay hop)")
     print(f"{'robots':>6} {'floor t/s':>10} {'loss':>5} {'runtime t/s':>12} {'ratio':>6} {'target':>7} "
           f"{'netem cpu':>10}  verdict")
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         ticks = args.ticks or max(300, int(floor * args.seconds * 0.5))
         for loss in args.losses:
             s = measure_runtime(n, ticks, maze=args.maze, strategy=args.strategy, record=args.record, loss=loss,
-                                 auth=args.auth)
+                                 auth=args.auth, tls=args.tls)
             rate = s["ticks_per_s"]
             ratio = rate / floor
             target = TARGETS.get(n, 0.4)

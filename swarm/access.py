@@ -16,8 +16,12 @@ is never forwarded), a robot cannot put into another robot's inbox (``obs/J``: o
 a process without credentials cannot open a link at all. The decision is Zenoh's, made before our code runs;
 the sender-versus-key checks in world and netem (``impostor`` counters) stay as a second line.
 
-Everything here is pure (no Zenoh import): the config fragments are plain dicts; :mod:`swarm.zconf` inserts
-them. :func:`write_secrets` is the one I/O helper (a private directory of password files).
+With ``tls/`` endpoints every link is also mutual TLS with per-run certificates (swarm.certs); subjects are
+then named by certificate common name, which Zenoh knows on both ends of a link (a user-password login is known
+only to the side that accepted the link).
+
+The config fragments are plain dicts; :mod:`swarm.zconf` inserts them. :func:`write_secrets` and
+:func:`export` are the I/O helpers (a private directory of password, key and certificate files).
 """
 
 from __future__ import annotations
