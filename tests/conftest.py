@@ -25,6 +25,30 @@ def run_swarm(out: Path, **kw) -> dict:
     return run(RunSpec(out=str(out), **kw))
 
 
+def run_auto_id_swarm(out: Path, run_id: str, robots: int = 3, proto: str = "tcp",
+                      infra_args: list[str] = (), robot_args: list[str] = ()) -> tuple[list[int], list[str]]:
+    """world, netem and ``robots`` robots started with ``--id auto``, each its own process on loopback
+    (``proto`` tcp or tls endpoints); waits (bounded) and kills any leftover by pid.
+    Returns (exit statuses, stderr texts) in the order world, netem, robots."""
+    from swarm.zconf import endpoint, free_port
+
+    wep, nep = endpoint("127.0.0.1", free_port(), proto), endpoint("127.0.0.1", free_port(), proto)
+    run, py = ["--run-id", run_id], [sys.executable, "-m"]
+    commands = [["world", *run, "--listen", wep, *infra_args, "--maze", "2012japan-ef", "--robots", str(robots),
+                 "--out", str(out), "--no-record"],
+                ["netem", *run, "--listen", nep, "--connect", wep, *infra_args, "--robots", str(robots)]]
+    commands += [["swarm.robot", *run, "--id", "auto", "--connect", wep, "--connect", nep, *robot_args]] * robots
+    procs = [subprocess.Popen([*py, *cmd], cwd=REPO, stderr=subprocess.PIPE, text=True) for cmd in commands]
+    try:
+        errs = [p.communicate(timeout=120)[1] for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)
+    return [p.returncode for p in procs], errs
+
+
 def read_csv(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))

@@ -24,7 +24,7 @@ from swarm import protocol as P
 from swarm.launch import RunSpec, run
 from swarm.sim import simulate
 from swarm.zconf import client_config, endpoint, free_port, peer_config, router_config, secure
-from tests.conftest import REPO, children_of, cmdline, read_csv, wait_until
+from tests.conftest import REPO, children_of, cmdline, read_csv, run_auto_id_swarm, wait_until
 from world.maze import load_maze
 
 WAIT = 20.0  # bound on every wait below, seconds
@@ -420,25 +420,9 @@ def test_auto_id_robots_get_their_certificates_from_world_over_tls(tmp_path):
     robots_dir = access.export(creds, tmp_path / "robots", [access.CLAIMANT])
     assert sorted(f.name for f in robots_dir.root.iterdir()) == ["ca.pem", "claimant.key", "claimant.pem",
                                                                "claimant.pw"]
-    wep, nep = endpoint("127.0.0.1", free_port(), "tls"), endpoint("127.0.0.1", free_port(), "tls")
-    run_id = ["--run-id", "autotls"]
-    py = [sys.executable, "-m"]
-    procs = [subprocess.Popen([*py, "world", *run_id, "--listen", wep, "--auth", str(creds.root), "--maze",
-                               "2012japan-ef", "--robots", "3", "--out", str(tmp_path / "out"), "--no-record"],
-                              cwd=REPO, stderr=subprocess.PIPE, text=True),
-             subprocess.Popen([*py, "netem", *run_id, "--listen", nep, "--connect", wep, "--auth", str(creds.root),
-                               "--robots", "3"], cwd=REPO, stderr=subprocess.PIPE, text=True)]
-    procs += [subprocess.Popen([*py, "swarm.robot", *run_id, "--id", "auto", "--connect", wep, "--connect", nep,
-                                "--auth", str(robots_dir.root)], cwd=REPO, stderr=subprocess.PIPE, text=True)
-              for _ in range(3)]
-    try:
-        errs = [p.communicate(timeout=120)[1] for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=10)
-    assert [p.returncode for p in procs] == [0] * 5, errs
+    codes, errs = run_auto_id_swarm(tmp_path / "out", "autotls", proto="tls", infra_args=["--auth", str(creds.root)],
+                                    robot_args=["--auth", str(robots_dir.root)])
+    assert codes == [0] * 5, errs
     assert all("claimed its id and credentials from world" in e for e in errs[2:]), errs
     ids = sorted(int(e.split("[robot ")[1].split("]")[0]) for e in errs[2:])
     assert ids == [0, 1, 2]

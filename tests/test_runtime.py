@@ -16,7 +16,7 @@ import pytest
 from swarm.launch import RunFailed, RunSpec, run
 from swarm.sim import simulate
 from swarm.zconf import endpoint, free_port
-from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_swarm, wait_until
+from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_auto_id_swarm, run_swarm, wait_until
 from world.maze import load_maze
 from world.rrd import entity_paths, read_component_rows, read_points, read_scalar_series, read_segmentation
 from world.artifacts import METRIC_COLUMNS
@@ -153,24 +153,8 @@ def test_a_dying_process_fails_the_run_with_a_clear_message_and_no_orphans(launc
 
 def test_robots_with_auto_ids_get_unique_ids_and_finish(tmp_path):
     """``--id auto`` (for ``docker compose --scale``): world hands out 0..N-1, once each."""
-    wport, nport = free_port(), free_port()
-    wep, nep = endpoint("127.0.0.1", wport), endpoint("127.0.0.1", nport)
-    run = ["--run-id", "auto1"]
-    py = [sys.executable, "-m"]
-    procs = [subprocess.Popen([*py, "world", *run, "--listen", wep, "--maze", "2012japan-ef", "--robots", "3",
-                               "--out", str(tmp_path), "--no-record"], cwd=REPO, stderr=subprocess.PIPE, text=True),
-             subprocess.Popen([*py, "netem", *run, "--listen", nep, "--connect", wep, "--robots", "3"], cwd=REPO,
-                              stderr=subprocess.PIPE, text=True)]
-    procs += [subprocess.Popen([*py, "swarm.robot", *run, "--id", "auto", "--connect", wep, "--connect", nep],
-                               cwd=REPO, stderr=subprocess.PIPE, text=True) for _ in range(3)]
-    try:
-        errs = [p.communicate(timeout=120)[1] for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=10)
-    assert [p.returncode for p in procs] == [0] * 5, errs
+    codes, errs = run_auto_id_swarm(tmp_path, "auto1")
+    assert codes == [0] * 5, errs
     ids = sorted(int(e.split("[robot ")[1].split("]")[0]) for e in errs[2:])
     assert ids == [0, 1, 2]
     assert (tmp_path / "summary.json").exists()
