@@ -7,7 +7,7 @@
 #   ROBOTS=8 docker compose up --build         # more robots: ids are handed out by world (--id auto)
 # Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
 # The run stops by itself at 99% coverage or MAX_TICKS.
-# Zenoh authentication, access control and mutual TLS are on (swarm/access.py): the one-shot `keys` service
+# Zenoh authentication, access control and mutual TLS are on (swarm/transport/access.py): the one-shot `keys` service
 # writes fresh credentials and certificates on every `up` into two volumes, all of them for world and netem,
 # only the claimant's for the robots (each robot gets its own password, key and certificate from world with its
 # id, over TLS). `docker compose down -v` deletes them.
@@ -21,7 +21,7 @@ services:
   keys:
     <<: *common
     command: >
-      python -m swarm.access /keys/infra --robots ${ROBOTS:-4} --claimant-dir /keys/robots --tls
+      python -m swarm.transport.access /keys/infra --robots ${ROBOTS:-4} --claimant-dir /keys/robots --tls
     volumes:
       - infra-keys:/keys/infra
       - robot-keys:/keys/robots

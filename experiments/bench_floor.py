@@ -43,7 +43,7 @@ from pathlib import Path
 import msgpack
 import zenoh
 
-from swarm import zconf
+from swarm.transport import session as zconf
 
 HOST = "127.0.0.1"
 # How the subscribers in each process receive samples:

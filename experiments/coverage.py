@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import DEFAULT_LOSS, DEFAULT_RANGE, sweep_main
+from experiments.common import DEFAULT_LOSS, DEFAULT_RANGE
+from experiments.sweep import sweep_main
 from swarm.cli import non_negative, probability
 
 

@@ -12,8 +12,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from experiments.common import (TIMING_COLUMNS, Plan, read_curves, read_json, read_table, write_json,
-                                write_outputs)
+from experiments.common import (
+    TIMING_COLUMNS,
+    Plan,
+    read_curves,
+    read_json,
+    read_table,
+    write_json,
+)
+from experiments.sweep import write_outputs
 from swarm.cli import Parser
 
 PROG = "python -m experiments.merge"

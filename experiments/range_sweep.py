@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import DEFAULT_LOSS, DEFAULT_RANGES, parse_list, sweep_main
+from experiments.common import DEFAULT_LOSS, DEFAULT_RANGES, parse_list
+from experiments.sweep import sweep_main
 from swarm.cli import non_negative, probability
 
 

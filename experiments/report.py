@@ -29,8 +29,15 @@ from typing import Callable
 
 import numpy as np
 
-from experiments.common import (EXTRA_STRATEGIES, PAPER_STRATEGIES, SWEEP_TITLES, fmt_duration, read_curves,
-                                read_json, read_table)
+from experiments.common import (
+    EXTRA_STRATEGIES,
+    PAPER_STRATEGIES,
+    SWEEP_TITLES,
+    fmt_duration,
+    read_curves,
+    read_json,
+    read_table,
+)
 from swarm.cli import Parser
 
 STYLE = {"dfs": ("tab:blue", "-", "o"), "memory-greedy": ("tab:orange", "-", "s"),
@@ -744,8 +751,8 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
     if meta and meta.get("command"):
         lines += [f"Sweep command: `{meta['command']}`" + (" (merged from "
                                                            "shards)" if meta.get("shards") else ""), ""]
-    lines += [f"Regenerate figures and this report: `python -m experiments.report --table TABLE` "
-              f"(`table.parquet` or `table.csv`).", ""]
+    lines += ["Regenerate figures and this report: `python -m experiments.report --table TABLE` "
+              "(`table.parquet` or `table.csv`).", ""]
     expected = (meta or {}).get("episodes")
     lines += ["## Setup", "",
               f"- {len(rows)} episodes: {len(mazes)} mazes x {len(strategies)} strategies"
@@ -778,7 +785,7 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
                      f"and "
                      f"CORE's default.")
     else:
-        lines.append(f"- Radio: " + "; ".join(f"loss {100 * lo:g}%, range {rg:g} px" for lo, rg in conds)
+        lines.append("- Radio: " + "; ".join(f"loss {100 * lo:g}%, range {rg:g} px" for lo, rg in conds)
                      + ". The paper states no loss for its main results; our default is 0, the error of the "
                        "reference CORE scenario (maze.xml) and CORE's default.")
     extra = [s for s in strategies if is_extra(s)]

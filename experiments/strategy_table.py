@@ -22,8 +22,8 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from statistics import mean
 
+from swarm.robot.strategies import resolve
 from swarm.sim import simulate
-from swarm.strategies import resolve
 from world.maze import PAPER_MAZES, MazeError, load_maze
 
 DEFAULT_STRATEGIES = ("dfs", "memory-greedy", "commrl", "frontier")

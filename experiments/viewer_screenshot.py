@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-from swarm.zconf import endpoint, free_port
+from swarm.transport.session import endpoint, free_port
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"

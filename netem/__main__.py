@@ -8,8 +8,9 @@ import sys
 
 from netem.config import RadioConfigError, add_radio_flags, profile_from_args
 from netem.core import PROFILES
-from swarm.cli import Parser, add_run_identity, int_range, non_negative, positive, probability, zenoh_config
-from swarm.runtime import Fatal, die_with_parent, log
+from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.transport.flags import add_run_identity, zenoh_config
+from swarm.transport.runtime import Fatal, die_with_parent, log
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,8 +19,9 @@ import time
 
 import numpy as np
 
-from netem.core import BROADCAST, Radio, RadioProfile
+from netem.core import Radio, RadioProfile
 from netem.models import LOSS_MODELS
+from swarm.grid import BROADCAST
 from world.maze import MazeError, load_maze
 
 TEAMS = (4, 16, 64)

@@ -31,16 +31,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from netem.models import LOSS_MODELS, GilbertLoss, LossModel, WallLoss, WirelessLoss
+from swarm.grid import BROADCAST, CANVAS_ORIGIN_PX, CELL_PX
 
-BROADCAST = -1
-# Codes of Radio.last_links[src, dst]: what happened on a directed link in the last submitted tick.
-LINK_NONE, LINK_OUT_OF_RANGE, LINK_LOST, LINK_DELIVERED = 0, 1, 2, 3
+# Codes of Radio.last_links[src, dst] (what happened on a directed link in the last submitted tick), which
+# netem's flush carries to world for the recording.
+from swarm.protocol import LINK_DELIVERED, LINK_LOST, LINK_NONE, LINK_OUT_OF_RANGE  # noqa: F401
+
 COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
-
-
-def cell_to_px(x: int, y: int) -> tuple[float, float]:
-    """CORE canvas position of a maze cell, as the reference code's CORE controller places nodes."""
-    return 42.0 + 72.0 * x, 25.0 + 48.0 * y
 
 
 @dataclass(frozen=True)
@@ -218,7 +215,9 @@ class Radio:
         live = np.zeros(n, dtype=bool)
         live[ks] = True
         px, py = np.zeros(n), np.zeros(n)
-        px[ks], py[ks] = 42.0 + 72.0 * cx, 25.0 + 48.0 * cy  # cell_to_px, vectorised (exact: integers in px)
+        # swarm.grid.cell_to_px, vectorised (exact: integers in px)
+        px[ks] = CANVAS_ORIGIN_PX[0] + CELL_PX[0] * cx
+        py[ks] = CANVAS_ORIGIN_PX[1] + CELL_PX[1] * cy
         cell_of = np.full(n, -1, dtype=np.int64)
         cell_of[ks] = cy * self._width + cx
         ids = np.arange(n)

@@ -35,8 +35,10 @@ from __future__ import annotations
 
 import numpy as np
 
-# Wall bits of world.maze (copied, not imported, so the radio's core does not depend on the world package).
-_N, _E, _S, _W = 1, 2, 4, 8
+from swarm.grid import E as _E
+from swarm.grid import N as _N
+from swarm.grid import S as _S
+from swarm.grid import W as _W
 
 LOSS_MODELS = ("range", "wireless", "gilbert", "walls")
 # CORE 9 wireless node defaults: max-range 400 px, loss-range 300 px.

@@ -14,14 +14,13 @@ import threading
 import time
 from contextlib import nullcontext
 
-import zenoh
-
 import numpy as np
+import zenoh
 
 from netem.core import PROFILES, Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
-from swarm.runtime import Fatal, Presence, on_done, install_sigterm, log, publisher, wait_matching
+from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, on_done, publisher, wait_matching
 
 ROLE = "netem"
 

@@ -21,8 +21,8 @@ import argparse
 import sys
 from dataclasses import dataclass, field
 
+from swarm.robot.strategies import resolve
 from swarm.sim import SimResult, simulate
-from swarm.strategies import resolve
 from world.maze import Maze, MazeError, load_maze
 
 

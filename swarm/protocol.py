@@ -27,7 +27,7 @@ key                    publisher        subscriber         payload
 
 The publisher and subscriber columns are enforced, not just documented: with ``--auth`` (the launcher's
 default) Zenoh's access control lets robot K publish only ``out/K`` and receive only ``obs/K`` and ``done``
-(swarm.access).
+(swarm.transport.access).
 
 DESIGN section 3 has each robot receive two messages a tick (observation, inbox) and send two (batch, intent).
 Here each robot receives one and sends one, which the tick benchmark shows is much faster (every message costs
@@ -44,6 +44,8 @@ from typing import Any, NamedTuple
 
 import msgpack
 
+from swarm.grid import BROADCAST
+
 VERSION = 1
 ROOT = "mazeswarm"
 #: Upper bound on any message we accept; bigger payloads are dropped before decoding.
@@ -51,7 +53,8 @@ MAX_MESSAGE_BYTES = 1 << 20
 #: Upper bound on one robot-to-robot payload (a radio message), and on messages per batch.
 MAX_RADIO_PAYLOAD = 64 * 1024
 MAX_BATCH = 256
-BROADCAST = -1
+#: Codes of a flush's link states (``l``): what happened on each directed link (src, dst) in the tick.
+LINK_NONE, LINK_OUT_OF_RANGE, LINK_LOST, LINK_DELIVERED = 0, 1, 2, 3
 
 
 class ProtocolError(ValueError):
@@ -261,7 +264,7 @@ def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliver
                  links: bytes = b"") -> bytes:
     """netem's end of tick t: the tick's radio totals, every live robot's intent as it arrived, each
     robot's deliveries blob for tick t + 1 (see :func:`encode_deliveries`), and the N x N link states of the
-    tick (``netem.core.LINK_*`` codes, row-major uint8) for the recording."""
+    tick (``LINK_*`` codes, row-major uint8) for the recording."""
     return pack({"v": VERSION, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())],
                  "d": [[k, b] for k, b in sorted(deliveries.items())], "l": links})
 

@@ -9,16 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from netem.config import resolve_profile
 from netem.core import PROFILES, Radio, RadioProfile
 from swarm import seeding
-from swarm.agent import Agent
 from swarm.protocol import Observation
-from world.artifacts import COMM_KEYS
+from swarm.robot.agent import Agent
 from world.core import World
 from world.maze import Maze, start_cells
+from world.metrics import metrics_row
 
 
 @dataclass
@@ -28,19 +26,6 @@ class SimResult:
     trajectories: list[tuple[int, int, int, int]]
     radio: Radio = field(repr=False)
     agents: list[Agent] = field(repr=False)
-
-
-def metrics_row(world: World, res, comm: dict[str, int], missed: int = 0) -> dict:
-    """One metrics.csv row for the world's current tick (shared by the world process and the simulator).
-
-    ``missed`` counts live robots whose intent missed the tick's deadline (real-time clock only; they stayed).
-    """
-    row = {"tick": world.t, "coverage": world.coverage, "overlap": world.overlap, "covered": world.covered,
-           "overlapped": world.overlapped, "alive": int(world.alive.sum()),
-           "moved": res.moved if res else 0, "blocked_wall": res.blocked_wall if res else 0,
-           "blocked_robot": res.blocked_robot if res else 0, "missed": missed}
-    row.update({k: comm.get(k, 0) for k in COMM_KEYS})
-    return row
 
 
 def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float | None = 0.0,

@@ -30,7 +30,7 @@ def run_auto_id_swarm(out: Path, run_id: str, robots: int = 3, proto: str = "tcp
     """world, netem and ``robots`` robots started with ``--id auto``, each its own process on loopback
     (``proto`` tcp or tls endpoints); waits (bounded) and kills any leftover by pid.
     Returns (exit statuses, stderr texts) in the order world, netem, robots."""
-    from swarm.zconf import endpoint, free_port
+    from swarm.transport.session import endpoint, free_port
 
     wep, nep = endpoint("127.0.0.1", free_port(), proto), endpoint("127.0.0.1", free_port(), proto)
     run, py = ["--run-id", run_id], [sys.executable, "-m"]

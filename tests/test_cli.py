@@ -61,10 +61,10 @@ def test_bad_flags_of_swarm_run(args, needle, tmp_path):
     ("netem", ["--run-id", "x", "--connect", "not-an-endpoint"], "endpoint"),
     ("swarm.robot", ["--run-id", "x", "--connect", "tcp/127.0.0.1:1", "--id", "0", "--strategy", "nope"], "nope"),
     ("swarm.robot", ["--run-id", "x", "--connect", "tcp/127.0.0.1:1"], "--id"),
-    ("swarm.router", [], "--listen"),
-    ("swarm.router", ["--listen", "tcp/127.0.0.1:1", "--auth", "keys"], "--robots"),
-    ("swarm.access", ["--robots", "2"], "dir"),
-    ("swarm.access", ["d", "--robots", "0"], "--robots"),
+    ("swarm.transport.router", [], "--listen"),
+    ("swarm.transport.router", ["--listen", "tcp/127.0.0.1:1", "--auth", "keys"], "--robots"),
+    ("swarm.transport.access", ["--robots", "2"], "dir"),
+    ("swarm.transport.access", ["d", "--robots", "0"], "--robots"),
     ("swarm.robot", ["--run-id", "x", "--connect", "tcp/127.0.0.1:1", "--id", "0", "--lease-ms", "5"],
      "--lease-ms"),
 ])
@@ -74,7 +74,7 @@ def test_bad_flags_of_each_process(module, args, needle):
 
 @pytest.fixture
 def keys(tmp_path):
-    from swarm.access import write_secrets
+    from swarm.transport.access import write_secrets
 
     return write_secrets(tmp_path / "keys", 2).root
 
@@ -84,7 +84,7 @@ def keys(tmp_path):
     ("netem", ["--listen", "tcp/127.0.0.1:1", "--connect", "tcp/127.0.0.1:2", "--robots", "2"], "netem.pw"),
     ("swarm.robot", ["--connect", "tcp/127.0.0.1:1", "--id", "1"], "robot-1.pw"),
     ("swarm.robot", ["--connect", "tcp/127.0.0.1:1", "--id", "auto"], "claimant.pw"),
-    ("swarm.router", ["--listen", "tcp/127.0.0.1:1", "--robots", "2"], "users.txt"),
+    ("swarm.transport.router", ["--listen", "tcp/127.0.0.1:1", "--robots", "2"], "users.txt"),
 ])
 @pytest.mark.parametrize("damage", ["missing", "empty", "not-a-dir"])
 def test_bad_credentials_directory(module, args, needle, damage, keys, tmp_path):
@@ -96,7 +96,7 @@ def test_bad_credentials_directory(module, args, needle, damage, keys, tmp_path)
     elif damage == "empty":
         target.write_text("\n")
     where = keys if damage != "not-a-dir" else tmp_path / "nowhere"
-    run = [] if module == "swarm.router" else ["--run-id", "x"]
+    run = [] if module == "swarm.transport.router" else ["--run-id", "x"]
     assert_usage_error(run_cli(module, *run, *args, "--auth", str(where)), "--auth",
                        needle if damage != "not-a-dir" else "not a directory")
 
@@ -113,7 +113,7 @@ def test_tls_endpoints_need_the_runs_certificates(module, args, keys):
 
 
 def test_access_cli_writes_private_credentials(tmp_path):
-    p = run_cli("swarm.access", str(tmp_path / "k"), "--robots", "3", "--claimant-dir", str(tmp_path / "r"))
+    p = run_cli("swarm.transport.access", str(tmp_path / "k"), "--robots", "3", "--claimant-dir", str(tmp_path / "r"))
     assert p.returncode == 0, p.stderr
     assert sorted(f.name for f in (tmp_path / "k").iterdir()) == [
         "claimant.pw", "netem.pw", "robot-0.pw", "robot-1.pw", "robot-2.pw", "router.pw", "users.txt", "world.pw"]

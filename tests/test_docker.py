@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm.zconf import free_port
+from swarm.transport.session import free_port
 from tests.conftest import REPO, read_csv
 from world.rrd import read_scalar_series
 

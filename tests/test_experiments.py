@@ -18,9 +18,17 @@ from pathlib import Path
 
 import pytest
 
-from experiments.common import (TABLE_COLUMNS, TIMING_COLUMNS, Episode, Plan, read_table, shard_of, table_row,
-                                time_average)
-from experiments.report import build_report, coverage_claims, ablation_claims, Stats
+from experiments.common import (
+    TABLE_COLUMNS,
+    TIMING_COLUMNS,
+    Episode,
+    Plan,
+    read_table,
+    shard_of,
+    table_row,
+    time_average,
+)
+from experiments.report import Stats, ablation_claims, build_report, coverage_claims
 from swarm.sim import simulate
 from tests.conftest import REPO, session_members, wait_until
 from world.maze import load_maze

@@ -13,17 +13,16 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 import zenoh
 
-from swarm import access
 from swarm import protocol as P
 from swarm.launch import RunSpec, run
 from swarm.sim import simulate
-from swarm.zconf import client_config, endpoint, free_port, peer_config, router_config, secure
+from swarm.transport import access
+from swarm.transport.session import client_config, endpoint, free_port, peer_config, router_config, secure
 from tests.conftest import REPO, children_of, cmdline, read_csv, run_auto_id_swarm, wait_until
 from world.maze import load_maze
 
@@ -70,7 +69,7 @@ def test_the_access_list_gives_each_robot_only_its_own_keys():
 
 @pytest.fixture
 def guarded(tmp_path):
-    """A real Zenoh router enforcing the run ACL (as ``python -m swarm.router --auth`` does), an
+    """A real Zenoh router enforcing the run ACL (as ``python -m swarm.transport.router --auth`` does), an
     infrastructure client (``world``) and a robot-1 client. Yields (open_as, world, robot1, inbox)."""
     creds = access.write_secrets(tmp_path / "keys", 3)
     ep = endpoint("127.0.0.1", free_port())
@@ -275,7 +274,7 @@ def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | No
     if topology == "router":
         ep = endpoint("127.0.0.1", free_port())
         auth = ["--auth", str(creds.root), "--robots", "4"] if creds else []
-        router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep, *auth], cwd=REPO,
+        router = subprocess.Popen([sys.executable, "-m", "swarm.transport.router", "--listen", ep, *auth], cwd=REPO,
                                   stderr=subprocess.PIPE, text=True)
         assert "listening" in router.stderr.readline()
         spec = RunSpec(**{**spec.__dict__, "router": ep})

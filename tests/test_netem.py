@@ -16,12 +16,13 @@ import numpy as np
 import pytest
 
 from netem.config import RadioConfigError, profile_from_args, read_radio_file, resolve_profile
-from netem.core import BROADCAST, COUNTERS, PROFILES, Radio, RadioProfile, cell_to_px
+from netem.core import COUNTERS, PROFILES, Radio, RadioProfile
 from netem.models import WallLoss, WirelessLoss, walls_crossed
+from swarm.grid import BROADCAST, cell_to_px
 from swarm.sim import simulate
 from tests.conftest import REPO, read_csv, run_swarm
-from world.artifacts import METRIC_COLUMNS
 from world.maze import E, N, S, W, load_maze
+from world.metrics import METRIC_COLUMNS
 
 TOL = 4.5  # standard deviations
 MAZE_XML = "/work/shared/core/maze.xml"

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from swarm import protocol as P
 from swarm.sim import simulate
-from swarm.zconf import client_config, endpoint, free_port
+from swarm.transport.session import client_config, endpoint, free_port
 from tests.conftest import REPO, read_csv, run_swarm
 from world.maze import load_maze
 
@@ -77,7 +77,7 @@ def test_garbage_on_every_key_during_a_run_is_dropped_and_counted(tmp_path):
     targets = [keys.obs(k) for k in range(4)] + [keys.out(k) for k in range(4)] + [
         keys.pos, keys.flush, keys.done, keys.cut]
     ep = endpoint("127.0.0.1", free_port())
-    router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep], cwd=REPO,
+    router = subprocess.Popen([sys.executable, "-m", "swarm.transport.router", "--listen", ep], cwd=REPO,
                               stderr=subprocess.PIPE, text=True)
     stop = threading.Event()
     flooding = threading.Event()

@@ -7,7 +7,7 @@ import os
 import signal
 import time
 
-from tests.conftest import cmdline, children_of, read_csv, run_swarm, wait_until
+from tests.conftest import children_of, cmdline, read_csv, run_swarm, wait_until
 
 
 def test_realtime_run_ticks_on_the_wall_clock(tmp_path):

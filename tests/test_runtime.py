@@ -15,11 +15,20 @@ import pytest
 
 from swarm.launch import RunFailed, RunSpec, run
 from swarm.sim import simulate
-from swarm.zconf import endpoint, free_port
-from tests.conftest import REPO, alive, children_of, cmdline, read_csv, run_auto_id_swarm, run_swarm, wait_until
+from swarm.transport.session import endpoint, free_port
+from tests.conftest import (
+    REPO,
+    alive,
+    children_of,
+    cmdline,
+    read_csv,
+    run_auto_id_swarm,
+    run_swarm,
+    wait_until,
+)
 from world.maze import load_maze
+from world.metrics import METRIC_COLUMNS
 from world.rrd import entity_paths, read_component_rows, read_points, read_scalar_series, read_segmentation
-from world.artifacts import METRIC_COLUMNS
 
 
 def sim_rows(maze: str, **kw) -> list[dict[str, str]]:
@@ -96,7 +105,7 @@ def test_distributed_run_equals_in_process_simulation(tmp_path):
 def test_two_runs_sharing_one_router_never_see_each_other(tmp_path):
     """Two runs at once through one standalone router: each must equal its own solo simulation."""
     ep = endpoint("127.0.0.1", free_port())
-    router = subprocess.Popen([sys.executable, "-m", "swarm.router", "--listen", ep], cwd=REPO,
+    router = subprocess.Popen([sys.executable, "-m", "swarm.transport.router", "--listen", ep], cwd=REPO,
                               stderr=subprocess.PIPE, text=True)
     try:
         assert "listening" in router.stderr.readline()

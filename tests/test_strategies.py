@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from swarm import conformance
-from swarm.agent import Agent
+from swarm.grid import BROADCAST
 from swarm.protocol import Observation
+from swarm.robot.agent import Agent
+from swarm.robot.strategies import REGISTRY, commrl, names
 from swarm.sim import simulate
-from swarm.strategies import REGISTRY, commrl, names
-from swarm.strategy import BROADCAST
-from world.maze import EAST, Maze, N, S, W, E, load_maze, read_maze
+from world.maze import EAST, E, Maze, N, S, W, load_maze, read_maze
 
 STRATEGIES = [s for s in names() if s != "idle-v1"]
 # 2011minos: the north-west start is walled in, so robot 0 can never move.

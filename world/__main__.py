@@ -6,8 +6,9 @@ import sys
 
 from netem.config import add_radio_flags
 from netem.core import PROFILES
-from swarm.cli import Parser, add_run_identity, int_range, non_negative, positive, probability, zenoh_config
-from swarm.runtime import Fatal, die_with_parent, log
+from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.transport.flags import add_run_identity, zenoh_config
+from swarm.transport.runtime import Fatal, die_with_parent, log
 from world.maze import MazeError, load_maze
 
 

@@ -12,10 +12,7 @@ import os
 from pathlib import Path
 from typing import IO, Any
 
-COMM_KEYS = ("msgs_tx", "bytes_tx", "msgs_sent", "msgs_delivered", "msgs_dropped_range", "msgs_dropped_loss",
-             "bytes_sent", "bytes_delivered", "bytes_dropped_range", "bytes_dropped_loss")
-METRIC_COLUMNS = ("tick", "coverage", "overlap", "covered", "overlapped", "alive", "moved", "blocked_wall",
-                  "blocked_robot", "missed", *COMM_KEYS)
+from world.metrics import METRIC_COLUMNS
 
 
 def write_json(path: Path, obj: Any) -> None:

@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.maze import DIRS, STAY, Maze, reachable
-
-MOVE_NAMES = {0: "stay", 1: "N", 2: "E", 3: "S", 4: "W"}
+from swarm.grid import DIRS, STAY
+from world.maze import Maze, reachable
 
 # Summary checkpoints of the paper (coverage/overlap after 100 and 400 iterations).
 CHECKPOINTS = (100, 400)

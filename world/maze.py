@@ -46,6 +46,9 @@ from typing import Any
 
 import numpy as np
 
+from swarm import grid
+from swarm.grid import DIRS, EAST, NORTH, SOUTH, STAY, WEST, E, N, S, W
+
 __all__ = [
     "DIRS",
     "E",
@@ -69,21 +72,6 @@ __all__ = [
     "shipped_mazes",
     "start_cells",
 ]
-
-# Wall bits of one cell.
-N, E, S, W = 1, 2, 4, 8
-
-# Moves, as robots send them in their intents.
-STAY, NORTH, EAST, SOUTH, WEST = 0, 1, 2, 3, 4
-
-# move -> (dx, dy, wall bit that blocks it). STAY is left out on purpose: it has no wall, and code that
-# enumerates neighbours by iterating DIRS must not see the cell itself.
-DIRS: dict[int, tuple[int, int, int]] = {
-    NORTH: (0, -1, N),
-    EAST: (1, 0, E),
-    SOUTH: (0, 1, S),
-    WEST: (-1, 0, W),
-}
 
 # The 17 mazes of the paper's experiments, shipped in world/mazes/. Written out rather than derived
 # from the package listing so that importing this module does no I/O; a test checks it against
@@ -529,29 +517,7 @@ def start_cells(maze: Maze, n: int) -> list[tuple[int, int]]:
     Raises:
         ValueError: If n < 1 or n > W*H.
     """
-    width, height = maze.width, maze.height
-    if isinstance(n, bool) or not isinstance(n, int | np.integer):
-        raise ValueError(f"n must be an int, got {n!r}")
-    if not 1 <= n <= width * height:
-        limit = width * height
-        raise ValueError(f"cannot place {n} robots on a {width}x{height} maze: need 1 <= n <= {limit}")
-    chosen: list[tuple[int, int]] = []
-    for corner in ((0, 0), (width - 1, 0), (0, height - 1), (width - 1, height - 1)):
-        # Corners coincide on mazes one cell wide or high; keep the starts distinct.
-        if len(chosen) < n and corner not in chosen:
-            chosen.append(corner)
-    if len(chosen) < n:
-        ys, xs = np.mgrid[0:height, 0:width]
-        # Integer arithmetic: exact ties, so the row-major tie rule is reproducible everywhere.
-        best = np.full((height, width), np.iinfo(np.int64).max, dtype=np.int64)
-        for cx, cy in chosen:
-            best = np.minimum(best, (xs - cx) ** 2 + (ys - cy) ** 2)
-        while len(chosen) < n:
-            flat = int(np.argmax(best))  # first maximum in row-major order
-            cy, cx = divmod(flat, width)
-            chosen.append((cx, cy))
-            best = np.minimum(best, (xs - cx) ** 2 + (ys - cy) ** 2)
-    return chosen
+    return grid.start_cells(maze.width, maze.height, n)
 
 
 def render_ascii(maze: Maze) -> str:

@@ -21,13 +21,12 @@ import zenoh
 
 from netem.config import profile_from_args
 from swarm import protocol as P
-from swarm.access import Secrets, robot_user
-from swarm.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
-from swarm.sim import metrics_row
-from netem.core import LINK_DELIVERED, LINK_LOST
+from swarm.transport.access import Secrets, robot_user
+from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from world.artifacts import RunFiles
 from world.core import World
 from world.maze import Maze, start_cells
+from world.metrics import metrics_row
 
 ROLE = "world"
 LINK_VIEW_MAX = 16  # draw radio links for teams up to this size (64 robots would be 2016 segments a tick)
@@ -50,7 +49,7 @@ class WorldLoop:
     def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: dict, files: RunFiles,
                  recorder, secrets=None) -> None:
         self.session, self.keys, self.cfg, self.files, self.recorder = session, keys, cfg, files, recorder
-        self.secrets = secrets  # swarm.access.Secrets with --auth: a claimed id comes with that robot's credentials
+        self.secrets = secrets  # swarm.transport.access.Secrets with --auth: a claimed id comes with that robot's credentials
         self.n = cfg["robots"]
         self.max_ticks = cfg["max_ticks"]
         self.world = World(maze, start_cells(maze, self.n))
@@ -252,10 +251,10 @@ def link_segments(positions: np.ndarray, links: bytes, n: int) -> tuple[np.ndarr
         return np.zeros((0, 2, 2)), np.zeros(0, dtype=bool)
     code = np.frombuffer(links, dtype=np.uint8).reshape(n, n)
     both = np.maximum(code, code.T)  # one segment per pair: delivered in either direction wins
-    i, j = np.nonzero(np.triu(both >= LINK_LOST, 1))
+    i, j = np.nonzero(np.triu(both >= P.LINK_LOST, 1))
     centres = positions.astype(float) + 0.5
     segments = np.stack([centres[i], centres[j]], axis=1)
-    return segments, both[i, j] == LINK_DELIVERED
+    return segments, both[i, j] == P.LINK_DELIVERED
 
 
 def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0) -> dict | None:

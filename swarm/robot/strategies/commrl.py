@@ -106,14 +106,13 @@ ESCAPE_AFTER 3.
 from __future__ import annotations
 
 import struct
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from swarm.strategies.frontier import bfs_to_sources, flat_map, move_target, random_open_move
-from swarm.strategy import BROADCAST, Outgoing, Strategy
-from world.maze import DIRS, EAST, NORTH, SOUTH, STAY, WEST, start_cells
+from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
+from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.strategy import Outgoing, Strategy
 
 ALPHA = 0.5
 GAMMA = 0.95
@@ -158,7 +157,7 @@ def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: f
 
 def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
     """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes)."""
-    starts = start_cells(SimpleNamespace(width=width, height=height), n_robots)
+    starts = start_cells(width, height, n_robots)
     ys, xs = np.divmod(np.arange(width * height), width)
     d2 = np.stack([(xs - sx) ** 2 + (ys - sy) ** 2 for sx, sy in starts])
     return np.argmin(d2, axis=0)  # first minimum: ties to the lower robot id

@@ -1,4 +1,4 @@
-"""Certificates for Zenoh's TLS transport with mutual authentication (``tls/`` endpoints, swarm.access).
+"""Certificates for Zenoh's TLS transport with mutual authentication (``tls/`` endpoints, swarm.transport.access).
 
 One throw-away certificate authority per run signs one certificate per user (common name = the user name:
 ``world``, ``netem``, ``robot-K``, ``claimant``); its private key is never written, so nobody can add an

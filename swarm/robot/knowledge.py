@@ -9,9 +9,8 @@ from collections import deque
 
 import numpy as np
 
-from world.maze import DIRS, EAST, NORTH, SOUTH, WEST
+from swarm.grid import DIRS, EAST, NORTH, OPPOSITE_BIT, SOUTH, WEST
 
-OPPOSITE_BIT = {1: 4, 2: 8, 4: 1, 8: 2}
 #: Neighbour orders strategies use; the reference DFS order is left, up, right, down.
 ORDER_WNES = (WEST, NORTH, EAST, SOUTH)
 ORDER_NESW = (NORTH, EAST, SOUTH, WEST)

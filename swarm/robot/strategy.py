@@ -17,10 +17,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarm.knowledge import KnownMap
-from world.maze import STAY
+from swarm.grid import STAY
+from swarm.robot.knowledge import KnownMap
 
-BROADCAST = -1
 Outgoing = list[tuple[int, Any]]
 
 

@@ -20,7 +20,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from swarm.zconf import endpoint, free_port
+from swarm.transport.session import endpoint, free_port
 
 
 class RunFailed(RuntimeError):
@@ -50,13 +50,13 @@ class RunSpec:
     tolerate_robot_failures: bool = False  # a dying robot leaves the run instead of failing it
     clock: str = "lockstep"  # or "realtime": world ticks on the wall clock every tick_ms
     tick_ms: float = 500.0
-    # Zenoh authentication + access control (swarm.access): fresh random credentials per run, in a private
+    # Zenoh authentication + access control (swarm.transport.access): fresh random credentials per run, in a private
     # temporary directory removed afterwards. ``auth_dir`` uses an existing one instead (needed with ``router``,
     # whose users file must hold the same credentials); with a router and no auth_dir, no authentication.
     auth: bool = True
     auth_dir: str | None = None
-    tls: bool = False  # direct links over mutual TLS (swarm.certs; needs auth): encrypted, both ends identified
-    lease_ms: int | None = None  # Zenoh link lease (swarm.zconf.DEFAULT_LEASE_MS when None)
+    tls: bool = False  # direct links over mutual TLS (swarm.transport.certs; needs auth): encrypted, both ends identified
+    lease_ms: int | None = None  # Zenoh link lease (swarm.transport.session.DEFAULT_LEASE_MS when None)
     # The radio beyond loss/range (netem.config; docs/radio.md): a JSON/TOML/CORE XML file whose settings the
     # explicit fields below override, and the loss model with its parameters. None = not given. loss and
     # range above are always passed as flags, so they win over the file (swarm.run resolves them from it).
@@ -148,7 +148,7 @@ def run(spec: RunSpec) -> dict:
     if spec.auth_dir is not None:
         common += ["--auth", spec.auth_dir]
     elif spec.auth and not spec.router:
-        from swarm.access import write_secrets
+        from swarm.transport.access import write_secrets
 
         made_secrets = Path(tempfile.mkdtemp(prefix="mazeswarm-auth-"))
         write_secrets(made_secrets, spec.robots, tls=spec.tls)

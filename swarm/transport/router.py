@@ -1,4 +1,4 @@
-"""``python -m swarm.router --listen tcp/0.0.0.0:7447``: a standalone Zenoh router for mazeswarm runs.
+"""``python -m swarm.transport.router --listen tcp/0.0.0.0:7447``: a standalone Zenoh router for mazeswarm runs.
 
 Local runs do not need it (the world process hosts the router). Use it when world, netem and robots run in
 separate containers or on several hosts, or when several runs share one router (their keys never collide:
@@ -12,19 +12,19 @@ from pathlib import Path
 
 import zenoh
 
-from swarm import access
 from swarm import protocol as P
 from swarm.cli import Parser, int_range
-from swarm.runtime import install_sigterm, log
-from swarm.zconf import DEFAULT_LEASE_MS, router_config, secure, set_lease
+from swarm.transport import access
+from swarm.transport.runtime import install_sigterm, log
+from swarm.transport.session import DEFAULT_LEASE_MS, router_config, secure, set_lease
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = Parser(prog="python -m swarm.router", description="A Zenoh router for mazeswarm processes.")
+    p = Parser(prog="python -m swarm.transport.router", description="A Zenoh router for mazeswarm processes.")
     p.add_argument("--listen", action="append", required=True, help="endpoint(s), e.g. tcp/0.0.0.0:7447")
     p.add_argument("--auth", metavar="DIR", default=None,
-                   help="accept only the users in DIR/users.txt (python -m swarm.access) and enforce every run's "
-                        "access control (swarm.access) on the keys mazeswarm/*/...")
+                   help="accept only the users in DIR/users.txt (python -m swarm.transport.access) and enforce every run's "
+                        "access control (swarm.transport.access) on the keys mazeswarm/*/...")
     p.add_argument("--robots", type=int_range(1, 4096), default=None,
                    help="with --auth: robot ids 0..N-1 get rights (required with --auth)")
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS)
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         session = zenoh.open(conf)
     except zenoh.ZError as e:
-        print(f"python -m swarm.router: error: cannot listen on {', '.join(args.listen)}: {e}", file=sys.stderr)
+        print(f"python -m swarm.transport.router: error: cannot listen on {', '.join(args.listen)}: {e}", file=sys.stderr)
         return 2
     log("router", f"listening on {', '.join(args.listen)}")
     with session:

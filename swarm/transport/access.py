@@ -16,11 +16,11 @@ is never forwarded), a robot cannot put into another robot's inbox (``obs/J``: o
 a process without credentials cannot open a link at all. The decision is Zenoh's, made before our code runs;
 the sender-versus-key checks in world and netem (``impostor`` counters) stay as a second line.
 
-With ``tls/`` endpoints every link is also mutual TLS with per-run certificates (swarm.certs); subjects are
+With ``tls/`` endpoints every link is also mutual TLS with per-run certificates (swarm.transport.certs); subjects are
 then named by certificate common name, which Zenoh knows on both ends of a link (a user-password login is known
 only to the side that accepted the link).
 
-The config fragments are plain dicts; :mod:`swarm.zconf` inserts them. :func:`write_secrets` and
+The config fragments are plain dicts; :mod:`swarm.transport.session` inserts them. :func:`write_secrets` and
 :func:`export` are the I/O helpers (a private directory of password, key and certificate files).
 """
 
@@ -110,7 +110,7 @@ class Secrets:
 
     def _dir(self) -> None:
         if not self.root.is_dir():
-            raise ValueError(f"{self.root}: not a directory (make one with python -m swarm.access)")
+            raise ValueError(f"{self.root}: not a directory (make one with python -m swarm.transport.access)")
 
     def password(self, user: str) -> str:
         self._dir()
@@ -147,7 +147,7 @@ class Secrets:
             data = path.read_bytes()
         except OSError as e:
             raise ValueError(f"cannot read {path} ({e.strerror}; tls/ endpoints need the run's certificates: "
-                             f"python -m swarm.access DIR --tls)") from None
+                             f"python -m swarm.transport.access DIR --tls)") from None
         if marker not in data:
             raise ValueError(f"{path}: not a PEM {marker.decode().strip('- ')}")
         return data
@@ -163,7 +163,7 @@ class Secrets:
 def write_secrets(root: Path, robots: int, *, tls: bool = False) -> Secrets:
     """Create fresh random credentials for a run in ``root`` (made private: mode 0700, files 0600): a password
     per user and the listeners' ``users.txt``; with ``tls`` also a CA certificate (``ca.pem``) and a key and
-    certificate per user (``<user>.key``, ``<user>.pem``; swarm.certs) for ``tls/`` endpoints."""
+    certificate per user (``<user>.key``, ``<user>.pem``; swarm.transport.certs) for ``tls/`` endpoints."""
     root.mkdir(parents=True, exist_ok=True)
     os.chmod(root, 0o700)
     names = users(robots)
@@ -172,7 +172,7 @@ def write_secrets(root: Path, robots: int, *, tls: bool = False) -> Secrets:
         _private_write(root / f"{u}.pw", p + "\n")
     _private_write(root / USERS_FILE, "".join(f"{u}:{p}\n" for u, p in pw.items()))
     if tls:
-        from swarm.certs import issue
+        from swarm.transport.certs import issue
 
         ca, pairs = issue(names)
         _private_write(root / CA_FILE, ca.decode())
@@ -207,7 +207,7 @@ def _private_write(path: Path, text: str) -> None:
 
 def tls_link(ca: bytes, key: bytes, cert: bytes) -> dict:
     """The ``transport/link/tls`` block: mutual TLS, this process's key and certificate for the links it
-    accepts and opens, the run's CA to check the other side's. Host names are not checked (swarm.certs)."""
+    accepts and opens, the run's CA to check the other side's. Host names are not checked (swarm.transport.certs)."""
     b64 = lambda data: base64.b64encode(data).decode()  # noqa: E731
     return {"root_ca_certificate_base64": b64(ca), "enable_mtls": True, "verify_name_on_connect": False,
             "listen_private_key_base64": b64(key), "listen_certificate_base64": b64(cert),
@@ -223,10 +223,10 @@ def usrpwd(user: str, password: str, dictionary: Path | None = None) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m swarm.access DIR --robots N [--claimant-dir DIR2]``: fresh credentials for a run."""
+    """``python -m swarm.transport.access DIR --robots N [--claimant-dir DIR2]``: fresh credentials for a run."""
     from swarm.cli import Parser, int_range
 
-    p = Parser(prog="python -m swarm.access",
+    p = Parser(prog="python -m swarm.transport.access",
                description="Write fresh Zenoh credentials for a run (world, netem, robot-K, claimant).")
     p.add_argument("dir", help="directory for every password file and users.txt (world, netem, a router)")
     p.add_argument("--robots", type=int_range(1, 4096), required=True)

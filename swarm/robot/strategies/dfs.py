@@ -13,9 +13,9 @@ robots backtracking into each other cannot deadlock.
 
 from __future__ import annotations
 
-from swarm.knowledge import ORDER_WNES
-from swarm.strategy import BROADCAST, Outgoing, Strategy
-from world.maze import EAST, NORTH, SOUTH, STAY, WEST
+from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST
+from swarm.robot.knowledge import ORDER_WNES
+from swarm.robot.strategy import Outgoing, Strategy
 
 
 class DFS(Strategy):

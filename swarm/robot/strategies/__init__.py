@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from swarm.strategies.commrl import CommRL
-from swarm.strategies.dfs import DFS
-from swarm.strategies.frontier import Frontier
-from swarm.strategies.memory_greedy import MemoryGreedy
-from swarm.strategy import Idle, Strategy
+from swarm.robot.strategies.commrl import CommRL
+from swarm.robot.strategies.dfs import DFS
+from swarm.robot.strategies.frontier import Frontier
+from swarm.robot.strategies.memory_greedy import MemoryGreedy
+from swarm.robot.strategy import Idle, Strategy
 
 REGISTRY: dict[str, type[Strategy]] = {cls.id: cls for cls in (CommRL, DFS, Frontier, Idle, MemoryGreedy)}
 

@@ -9,10 +9,9 @@ from __future__ import annotations
 import msgpack
 
 from swarm import seeding
+from swarm.grid import BROADCAST, STAY
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation
-from swarm.strategies import REGISTRY, resolve
-from swarm.strategy import BROADCAST
-from world.maze import STAY
+from swarm.robot.strategies import REGISTRY, resolve
 
 # What a strategy's receive() may raise on a malformed (but valid msgpack) message from a teammate.
 _BAD_MESSAGE = (ValueError, TypeError, KeyError, IndexError, OverflowError)

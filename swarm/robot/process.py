@@ -15,12 +15,22 @@ import time
 
 import zenoh
 
-from swarm import access
 from swarm import protocol as P
-from swarm.agent import Agent
-from swarm.cli import Parser, add_run_identity, int_range, non_negative, zenoh_config
-from swarm.runtime import Fatal, Presence, on_done, die_with_parent, install_sigterm, log, publisher, wait_matching
-from swarm.strategies import resolve
+from swarm.cli import Parser, int_range, non_negative
+from swarm.robot.agent import Agent
+from swarm.robot.strategies import resolve
+from swarm.transport import access
+from swarm.transport.flags import add_run_identity, zenoh_config
+from swarm.transport.runtime import (
+    Fatal,
+    Presence,
+    die_with_parent,
+    install_sigterm,
+    log,
+    on_done,
+    publisher,
+    wait_matching,
+)
 
 
 class RobotLoop:

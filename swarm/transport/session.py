@@ -5,7 +5,7 @@ Topologies (README "How processes find each other"):
 * **direct** (the local default): every process is a Zenoh *peer*; world listens on one endpoint, netem listens
   on another and connects to world, each robot connects to world and to netem. Every message takes exactly one
   link (no relay hop) and robots share no link with each other.
-* **router**: every process is a *client* of one Zenoh router (``python -m swarm.router``), for containers,
+* **router**: every process is a *client* of one Zenoh router (``python -m swarm.transport.router``), for containers,
   several hosts, or several runs sharing one router.
 
 Multicast scouting and gossip are off everywhere, so nothing needs to be installed or started by hand and two
@@ -107,7 +107,7 @@ def set_lease(conf: zenoh.Config, lease_ms: int = DEFAULT_LEASE_MS) -> zenoh.Con
 
 def secure(conf: zenoh.Config, usrpwd: dict, acl: dict | None = None, tls: dict | None = None) -> zenoh.Config:
     """Add user-password authentication, on a listening process access control, and for ``tls/`` endpoints
-    the mutual-TLS settings (all built by swarm.access)."""
+    the mutual-TLS settings (all built by swarm.transport.access)."""
     conf.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
     if acl is not None:
         conf.insert_json5("access_control", json.dumps(acl))

@@ -46,10 +46,10 @@ from typing import Any
 
 import numpy as np
 
-from swarm.strategies.commrl import q_update
-from swarm.strategies.frontier import bfs_flat, flat_map, move_target, random_open_move
-from swarm.strategy import BROADCAST, Outgoing, Strategy
-from world.maze import EAST, NORTH, SOUTH, STAY, WEST
+from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
+from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.strategies.commrl import q_update
+from swarm.robot.strategy import Outgoing, Strategy
 
 ALPHA = 0.5
 GAMMA = 0.9

@@ -1,0 +1,1 @@
+"""The run configuration (to be filled)."""

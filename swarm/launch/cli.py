@@ -1,0 +1,122 @@
+"""``python -m swarm.run``: one run of the swarm as real processes (DESIGN section 7).
+
+    python -m swarm.run --maze 2012japan-ef --strategy dfs --robots 4 --loss 0.05 --range 1500 \
+        --seed 1 --max-ticks 1000 --out runs/demo
+
+starts world, netem and one process per robot, supervises them, writes DIR (config.json, metrics.csv,
+trajectories.csv, summary.json, recording.rrd, logs/) and prints the summary.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from netem.config import RadioConfigError, add_radio_flags, profile_from_args
+from netem.core import PROFILES
+from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.launch.supervisor import RunFailed, RunSpec, run
+from swarm.robot.strategies import resolve
+from world.maze import MazeError, load_maze
+
+
+def format_summary(s: dict) -> str:
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.1f}%"
+
+    comm = s.get("comm", {})
+    lines = [
+        f"maze {s['maze']} ({s['maze_id']}), strategy {s['strategy']}, {s['robots']} robots, "
+        f"loss {s['loss']:g}, range {s['range']:g} px, seed {s['seed']}",
+        f"ticks {s['ticks']} (end: {s['end']}), coverage {pct(s['coverage'])} of {s['reachable']} reachable cells, "
+        f"overlap {pct(s['overlap'])}",
+        "ticks to 33/66/99%: " + " / ".join("-" if s[k] is None else str(s[k])
+                                            for k in ("ticks_to_33", "ticks_to_66", "ticks_to_99")),
+        f"coverage at 100/400: {pct(s['coverage_at_100'])} / {pct(s['coverage_at_400'])}; "
+        f"overlap at 100/400: {pct(s['overlap_at_100'])} / {pct(s['overlap_at_400'])}",
+        f"radio: {comm.get('msgs_tx', 0)} messages ({comm.get('bytes_tx', 0)} bytes) sent; deliveries "
+        f"{comm.get('msgs_delivered', 0)} of {comm.get('msgs_sent', 0)}, dropped by range "
+        f"{comm.get('msgs_dropped_range', 0)}, by loss {comm.get('msgs_dropped_loss', 0)}",
+        f"wall {s['wall_s']} s ({s['ticks_per_s']} ticks/s), clock {s.get('clock', 'lockstep')}, tick latency "
+        f"p50 {s.get('tick_latency_ms', {}).get('p50', '-')} ms, p95 {s.get('tick_latency_ms', {}).get('p95', '-')} ms",
+    ]
+    if s.get("missed_deadlines"):
+        lines.append(f"missed deadlines: {s['missed_deadlines']} (robot: count {s['missed_by_robot']}); robots stayed")
+    if not s.get("deterministic", True):
+        lines.append("real-time clock: results are not reproducible")
+    if s.get("failed"):
+        lines.append("failed robots (robot: tick): " + ", ".join(f"{k}: {v}" for k, v in s["failed"].items()))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog="python -m swarm.run", description="Run one mazeswarm episode as real processes.")
+    p.add_argument("--maze", required=True, help="a maze file path or a shipped maze name (python -m world.maze --list)")
+    p.add_argument("--strategy", default="dfs")
+    p.add_argument("--robots", type=int_range(1, 4096), default=4)
+    # loss/range default to None ("not given"): a --radio file's values then stand (docs/radio.md, precedence).
+    p.add_argument("--loss", type=probability, default=None,
+                   help="per-receiver packet loss probability, [0, 1] (default 0)")
+    p.add_argument("--range", type=non_negative, default=None,
+                   help="radio range in CORE canvas pixels (default 1500)")
+    p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
+    add_radio_flags(p)
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000)
+    p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
+    p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
+    p.add_argument("--timeout", type=non_negative, default=600.0, help="bound on the whole run, seconds")
+    p.add_argument("--tolerate-robot-failures", action="store_true",
+                   help="a robot that dies leaves the run (recorded in summary.json) instead of failing it")
+    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
+    p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length in ms (default 500, as the reference code)")
+    p.add_argument("--tick-timeout", type=positive, default=30.0,
+                   help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
+    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
+                   help="Zenoh link lease: a hung process counts as gone after this long (default 2000)")
+    p.add_argument("--no-auth", dest="auth", action="store_false",
+                   help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
+    p.add_argument("--tls", action="store_true",
+                   help="carry every link over mutual TLS with per-run certificates (encrypted; see README Security)")
+    args = p.parse_args(argv)
+    if args.tls and not args.auth:
+        p.error("--tls needs authentication (drop --no-auth)")
+    try:
+        strategy = resolve(args.strategy)
+    except KeyError as e:
+        p.error(e.args[0])
+    try:
+        maze = load_maze(args.maze)
+    except MazeError as e:
+        p.error(str(e))
+    if args.robots > maze.width * maze.height:
+        p.error(f"{args.robots} robots do not fit in a {maze.width}x{maze.height} maze")
+    try:
+        radio = profile_from_args(args)  # validates the file and settings before anything starts
+    except RadioConfigError as e:
+        p.error(str(e))
+    out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{maze.name}-{strategy}"
+    spec = RunSpec(maze=maze.source if not maze.source.startswith("package:") else maze.name, strategy=strategy,
+                   robots=args.robots, loss=radio.loss, range=radio.range_px, seed=args.seed,
+                   max_ticks=args.max_ticks, profile=args.profile, out=out, record=args.record, timeout=args.timeout,
+                   radio=args.radio, loss_model=args.loss_model, loss_range=args.loss_range, loss_factor=args.loss_factor,
+                   burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms,
+                   tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
+                   lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)
+    try:
+        summary = run(spec)
+    except RunFailed as e:
+        print(f"mazeswarm: run failed: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("mazeswarm: interrupted; processes stopped", file=sys.stderr)
+        return 130
+    print(format_summary(summary))
+    print(f"wrote {out}/ (config.json, metrics.csv, trajectories.csv, summary.json"
+          f"{', recording.rrd' if args.record else ''})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
