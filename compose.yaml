@@ -6,6 +6,8 @@
 #   docker compose up --build                  # then open the printed viewer URL
 #   ROBOTS=8 docker compose up --build         # more robots: ids are handed out by world (--id auto)
 # Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
+# The run's configuration (maze, strategy, radio, seed, clock) is world's alone: world writes it to config.json
+# and hands netem and the robots their parts with tick 0 (swarm/config.py), so nothing else takes those flags.
 # The run stops by itself at 99% coverage or MAX_TICKS.
 # Zenoh authentication, access control and mutual TLS are on (swarm/transport/access.py): the one-shot `keys` service
 # writes fresh credentials and certificates on every `up` into two volumes, all of them for world and netem,
@@ -50,8 +52,7 @@ services:
     <<: *common
     command: >
       python -m netem --run-id ${RUN_ID:-live} --listen tls/0.0.0.0:7448 --connect tls/world:7447 --auth /keys
-      --robots ${ROBOTS:-4} --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1}
-      --clock realtime --tick-ms ${TICK_MS:-500} --join-timeout 300
+      --robots ${ROBOTS:-4} --join-timeout 300
     volumes:
       - infra-keys:/keys:ro
     depends_on: [world]
@@ -61,7 +62,7 @@ services:
     command: >
       python -m swarm.robot --run-id ${RUN_ID:-live} --id auto --auth /keys
       --connect tls/world:7447 --connect tls/netem:7448
-      --strategy ${STRATEGY:-dfs} --seed ${SEED:-1} --join-timeout 300 --timeout 120
+      --join-timeout 300 --timeout 120
     volumes:
       - robot-keys:/keys:ro
     depends_on: [world, netem]

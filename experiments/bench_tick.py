@@ -24,7 +24,7 @@ import tempfile
 from pathlib import Path
 
 from experiments.bench_floor import measure_floor
-from swarm.launch import RunSpec, run
+from swarm.launch import run, spec_of
 
 TARGETS = {4: 0.5, 16: 0.4, 64: 0.4}
 
@@ -44,7 +44,7 @@ def measure_runtime(robots: int, ticks: int, maze: str = "2013japan", strategy: 
                     loss: float = 0.05, record: bool = True, auth: bool = True, tls: bool = False) -> dict:
     """One real episode; the summary plus ``cpu`` (seconds per role, start-up included)."""
     with tempfile.TemporaryDirectory(prefix="mazeswarm-bench-") as out:
-        s = run(RunSpec(maze=maze, strategy=strategy, robots=robots, loss=loss, seed=1, max_ticks=ticks, out=out,
+        s = run(spec_of(out, maze=maze, strategy=strategy, robots=robots, loss=loss, seed=1, max_ticks=ticks,
                         record=record, stop_on_coverage=False, timeout=600, auth=auth, tls=tls))
         s["cpu"] = _cpu_seconds(Path(out) / "logs")
     return s

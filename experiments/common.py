@@ -292,8 +292,8 @@ def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges
     for s in strat_args:
         try:
             strategies.append(resolve(s))
-        except KeyError as e:
-            raise UsageError(f"--strategies: {e.args[0]}") from None
+        except ValueError as e:
+            raise UsageError(f"--strategies: {e}") from None
     mazes, names, ids = [], [], []
     for m in maze_args:
         try:
@@ -373,15 +373,14 @@ class Progress:
 
 def run_episode(out: Path, ep: Episode, record: bool, timeout: float) -> dict:
     """One real multi-process episode into its folder; returns its summary. Raises on failure."""
-    from swarm.launch import RunFailed, RunSpec, run
+    from swarm.launch import RunFailed, run, spec_of
 
     d = episode_dir(out, ep)
     d.mkdir(parents=True, exist_ok=True)
     (d / "failed.txt").unlink(missing_ok=True)
     (d / "episode.json").unlink(missing_ok=True)
-    spec = RunSpec(maze=ep.maze, strategy=ep.strategy, robots=ep.robots, loss=ep.loss, range=ep.range,
-                   seed=ep.seed, max_ticks=ep.max_ticks, profile=ep.profile, out=str(d), record=record,
-                   timeout=timeout)
+    spec = spec_of(d, maze=ep.maze, strategy=ep.strategy, robots=ep.robots, loss=ep.loss, range=ep.range,
+                   seed=ep.seed, max_ticks=ep.max_ticks, profile=ep.profile, record=record, timeout=timeout)
     t0 = time.monotonic()
     try:
         summary = run(spec)

@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from swarm.launch import RunSpec, run
+from swarm.launch import run, spec_of
 
 HALFSIZE = Path(__file__).resolve().parents[2] / "shared" / "mazes" / "mazefiles" / "halfsize" / "chubu-42-2025-hs.txt"
 
@@ -47,7 +47,7 @@ def live_children() -> int:
 
 def load(maze: str, robots: int, strategy: str) -> int:
     with tempfile.TemporaryDirectory(prefix="mazeswarm-load-") as out:
-        s = run(RunSpec(maze=maze, strategy=strategy, robots=robots, loss=0.05, max_ticks=1000, out=out,
+        s = run(spec_of(out, maze=maze, strategy=strategy, robots=robots, loss=0.05, max_ticks=1000,
                         timeout=1800, tick_timeout=60))
     print(f"load: {robots} robots, {strategy}, {Path(maze).name}: {s['ticks']} ticks ({s['end']}), coverage "
           f"{s['coverage']:.3f}, {s['ticks_per_s']} ticks/s, tick latency p95 {s['tick_latency_ms']['p95']} ms, "
@@ -59,7 +59,7 @@ def soak(episodes: int, maze: str, strategy: str) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="mazeswarm-soak-") as out:
         for i in range(episodes):
-            s = run(RunSpec(maze=maze, strategy=strategy, robots=4, loss=0.05, seed=i + 1, out=f"{out}/{i}",
+            s = run(spec_of(f"{out}/{i}", maze=maze, strategy=strategy, robots=4, loss=0.05, seed=i + 1,
                             record=True))
             rows.append((rss_mib(), open_fds(), live_children()))
             print(f"episode {i + 1:3d}: ticks {s['ticks']:4d}, launcher RSS {rows[-1][0]:6.1f} MiB, open fds "

@@ -1,56 +1,44 @@
-"""``python -m netem``: the emulated radio between robots (see netem.process)."""
+"""``python -m netem``: the emulated radio between robots (see netem.process).
+
+netem holds no run settings of its own: the radio, the seed, the team and the clock arrive from world with
+tick 0 (swarm.config). Radio flags given here (``--loss``, ``--range``, ``--radio FILE`` ...) are netem's
+contribution to the run's configuration: world merges them and records the result, and a setting world was
+given differently fails the run with one line naming both.
+"""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
-from netem.config import RadioConfigError, add_radio_flags, profile_from_args
-from netem.core import PROFILES
-from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.cli import Parser, int_range, non_negative
+from swarm.config import ConfigError, add_radio_source_flags, radio_from_given, radio_given
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import Fatal, die_with_parent, log
 
+PROG = "python -m netem"
+
 
 def main(argv: list[str] | None = None) -> int:
-    p = Parser(prog="python -m netem", description="The netem process of one mazeswarm run.")
+    p = Parser(prog=PROG, description="The netem process of one mazeswarm run.")
     add_run_identity(p)
-    p.add_argument("--robots", type=int_range(1, 4096), default=4)
-    # loss and range default to None ("not given") so that a --radio file's values stand; without a file the
-    # profile's own values apply (paper: loss 0, range 1500 px).
-    p.add_argument("--loss", type=probability, default=None, help="per-receiver loss probability (default 0)")
-    p.add_argument("--range", type=non_negative, default=None,
-                   help="radio range in CORE canvas pixels (default 1500)")
-    p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
-    add_radio_flags(p)
-    p.add_argument("--maze", default=None,
-                   help="maze name or path; netem reads its walls for --loss-model walls only")
-    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
-                   help="realtime: flush a tick when world's deadline passes, with the batches that arrived")
-    p.add_argument("--tick-ms", type=positive, default=None,
-                   help="tick length in ms: the unit delays are rounded up to (default: the profile's, 500)")
-    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
-    p.add_argument("--linger", type=non_negative, default=10.0, help="seconds to serve stats after the end")
+    p.add_argument("--robots", type=int_range(1, 4096), default=None,
+                   help="team size: the robots the access list admits (needed with --auth); checked against "
+                        "the run's")
+    add_radio_source_flags(p)
+    p.add_argument("--linger", type=non_negative, default=10.0,
+                   help="seconds to keep serving radio statistics to world after the end (default 10)")
     args = p.parse_args(argv)
     try:
-        profile = profile_from_args(args)
-    except RadioConfigError as e:
+        given = radio_given(args)
+        radio_from_given(given, 500.0)  # every setting valid before anything starts (the tick comes later)
+    except ConfigError as e:
         p.error(str(e))
-    if args.tick_ms is not None:
-        profile = dataclasses.replace(profile, tick_s=args.tick_ms / 1000.0)
-    walls = None
-    if profile.loss_model == "walls":
-        if args.maze is None:
-            p.error("--loss-model walls needs --maze (netem reads the maze's walls)")
-        from world.maze import MazeError, load_maze
-
-        try:
-            walls = load_maze(args.maze).walls
-        except MazeError as e:
-            p.error(str(e))
+    listens = args.mode == "peer" and bool(args.listen)
+    if args.auth is not None and listens and args.robots is None:
+        p.error("--auth with --listen needs --robots N (the robots the access list admits)")
     robot_conf = None
-    if args.auth is not None and args.mode == "peer" and args.listen and args.connect:
+    if args.auth is not None and listens and args.connect:
         # Zenoh authenticates the process that opens a link, not the one that accepts it, so netem's link to
         # world (which netem opens) carries no user name on netem's side and a default-deny access list there
         # would shut world out. netem therefore uses two sessions: one that connects to world (trusted by
@@ -59,12 +47,12 @@ def main(argv: list[str] | None = None) -> int:
         robot_conf = zenoh_config(p, argparse.Namespace(**{**vars(args), "connect": []}), user="netem",
                                   listener="netem", robots=args.robots)
     else:
-        conf = zenoh_config(p, args, user="netem", listener="netem", robots=args.robots)
+        conf = zenoh_config(p, args, user="netem", listener="netem", robots=args.robots or 0)
     die_with_parent()
     from netem.process import run
 
     try:
-        return run(args, conf, profile, walls, robot_conf)
+        return run(args, conf, given, robot_conf)
     except Fatal as e:
         log("netem", f"error: {e}")
         return 1

@@ -1,7 +1,8 @@
 """The netem process: carries every robot-to-robot message and applies the emulated radio.
 
-A thin Zenoh shell around :class:`netem.core.Radio`. For tick t it needs world's ``pos`` (who is live and
-where) and the ``out/K`` message of every live robot (its radio batch and its intent); then it decides every
+A thin Zenoh shell around :class:`netem.core.Radio`. Its radio, seed, team size and clock arrive with world's
+tick-0 ``pos`` (the run's configuration, swarm.config); until then netem only answers ``netem/hello`` with the
+radio settings it was given by hand. For tick t it needs world's ``pos`` (who is live and where) and the ``out/K`` message of every live robot (its radio batch and its intent); then it decides every
 delivery and publishes ``flush`` t to world, carrying the intents untouched and, per robot, the opaque blob of
 deliveries due at t + 1, which world copies unopened into that robot's next observation (swarm.protocol).
 netem never reads or alters a payload.
@@ -17,18 +18,25 @@ from contextlib import nullcontext
 import numpy as np
 import zenoh
 
-from netem.core import PROFILES, Radio, RadioProfile
+from netem.core import Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
+from swarm.protocol import MAX_TEAM
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, on_done, publisher, wait_matching
 
 ROLE = "netem"
 
 
 class NetemLoop:
-    def __init__(self, session: zenoh.Session, keys: P.Keys, n: int, radio: Radio, realtime: bool = False,
+    def __init__(self, session: zenoh.Session, keys: P.Keys, given: dict, robots: int | None = None,
                  robot_session: zenoh.Session | None = None) -> None:
-        self.keys, self.n, self.radio = keys, n, radio
+        """``given``: the radio settings netem was given by hand (for ``netem/hello``); ``robots``: its
+        ``--robots``, if any (the team the access list admits), checked against the run's."""
+        self.keys, self.given, self.expected_robots = keys, given, robots
+        self.n = robots or MAX_TEAM  # until the setup: an upper bound for batches arriving early
+        self.radio: Radio | None = None  # built from the setup in the tick-0 pos
+        self.realtime = False
+        self.error: str | None = None
         self.lock = threading.Lock()
         self.t = 0  # the tick whose batches we are collecting
         self.cells: dict[int, tuple[int, int]] | None = None
@@ -42,20 +50,50 @@ class NetemLoop:
         self.subs = [(robot_session or session).declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
                      session.declare_subscriber(keys.done, on_done(self.finished, self.dropped)),
-]
-        if realtime:  # in lockstep nothing may cut a tick short: a 'cut' there would break determinism
-            self.subs.append(session.declare_subscriber(keys.cut, self._on_cut))
+                     session.declare_subscriber(keys.cut, self._on_cut)]
         self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline
-        self.queryable = session.declare_queryable(keys.netem_stats, self._on_stats)
+        self.queryables = [session.declare_queryable(keys.netem_stats, self._on_stats),
+                           session.declare_queryable(keys.netem_hello, self._on_hello)]
+
+    def _on_hello(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.netem_hello, P.encode_hello(self.given, self.expected_robots))
+
+    def _setup(self, setup: P.NetemSetup) -> None:
+        """The run's configuration for netem: build the radio (called under the lock, once)."""
+        if self.expected_robots is not None and setup.robots != self.expected_robots:
+            raise ValueError(f"netem was started for {self.expected_robots} robots (--robots), the run has "
+                             f"{setup.robots}")
+        profile = RadioProfile(**setup.radio)
+        walls = None
+        if setup.walls is not None and setup.size is not None:
+            w, h = setup.size
+            walls = np.frombuffer(setup.walls, dtype=np.uint8).reshape(h, w)
+        self.radio = Radio(setup.robots, profile, seeding.stream(setup.seed, seeding.NETEM), walls)
+        self.n = setup.robots
+        self.realtime = setup.clock == "realtime"
+        for k in [k for k in self.batches if k >= self.n]:  # early batches from ids the run does not have
+            del self.batches[k]
+            self.intents.pop(k, None)
+            self.dropped["impostor"] += 1
 
     def _on_pos(self, sample: zenoh.Sample) -> None:
         try:
-            t, cells = P.decode_pos(sample.payload.to_bytes())
+            t, cells, setup = P.decode_pos(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
             return
         with self.lock:
+            if setup is not None and self.radio is None:
+                try:
+                    self._setup(setup)
+                except (TypeError, ValueError) as e:  # a radio RadioProfile rejects: this run cannot go on
+                    self.error = f"bad setup from world: {' '.join(str(e).split())}"
+                    self.finished.set()
+                    return
+            elif setup is not None or self.radio is None:
+                self.dropped["stale"] += 1
+                return
             if t != self.t or self.cells is not None or any(k >= self.n for k in cells):
                 self.dropped["stale"] += 1
                 return
@@ -97,7 +135,10 @@ class NetemLoop:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            if t == self.t and self.cells is not None:
+            # In lockstep nothing may cut a tick short: a 'cut' there would break determinism.
+            if not self.realtime:
+                self.dropped["stale"] += 1
+            elif t == self.t and self.cells is not None:
                 self._maybe_flush(force=True)
 
     def _maybe_flush(self, force: bool = False) -> None:
@@ -115,25 +156,22 @@ class NetemLoop:
 
     def _on_stats(self, query: zenoh.Query) -> None:
         with self.lock:
+            if self.radio is None:
+                query.reply_err(P.pack({"v": P.VERSION, "error": "no run set up yet"}))
+                return
             body = {"v": P.VERSION, "t": self.t, "totals": dict(self.radio.totals),
                     "links": self.radio.link_table(), "dropped": dict(self.dropped), "missed": self.missed,
                     "profile": self.radio.profile.to_dict()}
         query.reply(self.keys.netem_stats, P.pack(body))
 
 
-def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | None = None,
-        walls: np.ndarray | None = None, robot_conf: zenoh.Config | None = None) -> int:
-    """Serve one run. ``profile`` is the resolved radio (netem.config.profile_from_args; without it, the
-    ``--profile`` with ``--loss``/``--range``), ``walls`` the maze's walls for the ``walls`` loss model.
+def run(args: argparse.Namespace, conf: zenoh.Config, given: dict, robot_conf: zenoh.Config | None = None) -> int:
+    """Serve one run. ``given``: the radio settings netem was given by hand (swarm.config.radio_given).
     ``robot_conf``: a second session that listens for robots under access control (netem.__main__)."""
     keys = P.Keys(args.run_id)
-    if profile is None:
-        base = PROFILES[args.profile]
-        profile = RadioProfile(**{**base.to_dict(), "loss": args.loss, "range_px": args.range})
-    radio = Radio(args.robots, profile, seeding.stream(args.seed, seeding.NETEM), walls)
     stop = install_sigterm()
     with zenoh.open(conf) as session, (zenoh.open(robot_conf) if robot_conf is not None else nullcontext()) as rs:
-        loop = NetemLoop(session, keys, args.robots, radio, realtime=args.clock == "realtime", robot_session=rs)
+        loop = NetemLoop(session, keys, given, args.robots, robot_session=rs)
         world_gone = threading.Event()
 
         def on_presence(role: str, k: int | None, alive: bool) -> None:
@@ -153,10 +191,14 @@ def run(args: argparse.Namespace, conf: zenoh.Config, profile: RadioProfile | No
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
             if world_gone.is_set() and not loop.finished.wait(1.0):
                 raise Fatal("world left the run")
+        if loop.error is not None:
+            raise Fatal(loop.error)
         # world queries our statistics after 'done': keep serving until it has gone (bounded).
         end = time.monotonic() + args.linger
         while ("world", None) in presence.present and time.monotonic() < end and not stop.is_set():
             time.sleep(0.02)
         token.undeclare()
-        log(ROLE, f"done; {radio.totals['msgs_delivered']} of {radio.totals['msgs_sent']} deliveries made, cpu {time.process_time():.2f} s")
+        totals = loop.radio.totals if loop.radio is not None else {"msgs_delivered": 0, "msgs_sent": 0}
+        log(ROLE, f"done; {totals['msgs_delivered']} of {totals['msgs_sent']} deliveries made, "
+                  f"cpu {time.process_time():.2f} s")
     return 0

@@ -1,1 +1,396 @@
-"""The run configuration (to be filled)."""
+"""The run configuration: everything that decides a run's results, resolved once, written to ``config.json``.
+
+A :class:`RunConfig` is pure and serialisable (``to_json`` / ``from_json``, unknown keys are an error). It is
+made in one place, :func:`resolve_run`, from the settings a user gave (flags, a radio file, strategy
+parameters), and then every process runs by it:
+
+* ``python -m swarm.run`` (and the experiments) resolve it before anything starts, write it to the run's
+  ``config.json`` and hand that file to world (``--config``);
+* world (started by hand, by compose, or by the launcher) is the configuration's authority: it resolves it from
+  its own flags or reads ``--config``, merges what netem was told about the radio (netem's ``--loss``,
+  ``--radio`` ... flags, asked over Zenoh before the start; a setting both were given with different values is
+  an error), writes ``config.json``, and sends each process its part with the episode's first message: netem
+  the radio, the seed and the team size, each robot its strategy, parameters and seed (swarm.protocol);
+* netem and the robots hold no run settings of their own, so nothing they run by can differ from the record.
+
+``strategy`` is the strategy's label, its versioned id plus the parameters that differ from their defaults
+(``commrl-v1[share_q=false]``), the name results carry; ``strategy_spec`` is how robot processes load it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from netem.config import FLAG_FIELDS, RadioConfigError, add_radio_flags, read_radio_file, resolve_profile
+from netem.core import PROFILES, RadioProfile
+from swarm import grid
+from swarm.cli import int_range, non_negative, positive, probability
+from swarm.robot.strategies import StrategyError, load, strategy_label
+from swarm.robot.strategy import check_params, parse_param_args
+from world.maze import Maze, MazeError, load_maze
+
+SCHEMA = 1
+CLOCKS = ("lockstep", "realtime")
+#: RadioProfile fields a process can be given (flags or a file); tick_s belongs to the clock (tick_ms).
+RADIO_FIELDS = tuple(f.name for f in fields(RadioProfile) if f.name != "tick_s")
+MAX_CONFIG_BYTES = 1 << 20
+
+
+class ConfigError(ValueError):
+    """Settings that do not make a run; ``str(e)`` is one line (the command line's exit-status-2 message)."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every setting that changes a run's results (DESIGN sections 3-7), resolved.
+
+    Attributes:
+        maze: The maze's name.
+        maze_id: Name and content hash, ``name-sha256[:12]``: an edited file is another maze.
+        maze_source: Where it is read from: ``package:world/mazes/NAME.txt`` or a file path.
+        maze_size: (W, H).
+        strategy: Label: versioned id plus non-default parameters (swarm.robot.strategies.label).
+        strategy_id: The versioned id, e.g. ``dfs-v1``.
+        strategy_spec: How a robot process loads the class (a built-in name, ``module:Class``, ``file.py:Class``).
+        strategy_params: Every declared parameter, checked, defaults filled in.
+        robots: Team size.
+        starts: Start cell (x, y) of each robot.
+        radio: The resolved radio (netem.core.RadioProfile), its tick length the clock's.
+        seed: The run seed (swarm.seeding streams for netem and every robot).
+        max_ticks: The horizon.
+        stop_on_coverage: End at 99% coverage (False: the fixed-horizon mode, always ``max_ticks`` ticks).
+        clock: ``lockstep`` (deterministic) or ``realtime`` (a tick every ``tick_ms``).
+        tick_ms: Tick length: the real-time clock's period and netem's unit of delay.
+    """
+
+    maze: str
+    maze_id: str
+    maze_source: str
+    maze_size: tuple[int, int]
+    strategy: str
+    strategy_id: str
+    strategy_spec: str
+    strategy_params: Mapping[str, Any]
+    robots: int
+    starts: tuple[tuple[int, int], ...]
+    radio: RadioProfile
+    seed: int = 1
+    max_ticks: int = 1000
+    stop_on_coverage: bool = True
+    clock: str = "lockstep"
+    tick_ms: float = 500.0
+    schema: int = field(default=SCHEMA)
+
+    def __post_init__(self) -> None:
+        if self.clock not in CLOCKS:
+            raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
+        if len(self.starts) != self.robots:
+            raise ConfigError(f"{self.robots} robots but {len(self.starts)} start cells")
+        if abs(self.radio.tick_s * 1000.0 - self.tick_ms) > 1e-9 * self.tick_ms:
+            raise ConfigError(f"the radio's tick ({self.radio.tick_s * 1000.0:g} ms) is not the clock's "
+                              f"({self.tick_ms:g} ms)")
+
+    # -- what the old flat names said -------------------------------------------------------------------
+    @property
+    def loss(self) -> float:
+        return self.radio.loss
+
+    @property
+    def range(self) -> float:
+        return self.radio.range_px
+
+    @property
+    def profile(self) -> str:
+        return self.radio.name
+
+    @property
+    def deterministic(self) -> bool:
+        """Lockstep runs are reproducible bit for bit; real-time runs are not."""
+        return self.clock == "lockstep"
+
+    # -- serialisation ----------------------------------------------------------------------------------
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (``loss``, ``range`` and ``profile`` repeat the radio's, for readers of old files)."""
+        return {"schema": self.schema, "maze": self.maze, "maze_id": self.maze_id, "maze_source": self.maze_source,
+                "maze_size": list(self.maze_size), "strategy": self.strategy, "strategy_id": self.strategy_id,
+                "strategy_spec": self.strategy_spec, "strategy_params": dict(self.strategy_params),
+                "robots": self.robots, "starts": [list(s) for s in self.starts], "radio": self.radio.to_dict(),
+                "loss": self.loss, "range": self.range, "profile": self.profile, "seed": self.seed,
+                "max_ticks": self.max_ticks, "stop_on_coverage": self.stop_on_coverage, "clock": self.clock,
+                "tick_ms": self.tick_ms, "deterministic": self.deterministic}
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, Any], where: str = "configuration") -> RunConfig:
+        """The configuration :meth:`to_json` wrote; keys a run adds beside it (``run_id``, ``versions``,
+        ``record``) are ignored, anything else unknown is an error.
+
+        Raises:
+            ConfigError: A missing, unknown or malformed field.
+        """
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"{where}: not a JSON object")
+        derived = {"loss", "range", "profile", "deterministic"}
+        metadata = {"run_id", "versions", "record", "team_file"}
+        own = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - own - derived - metadata)
+        if unknown:
+            raise ConfigError(f"{where}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}")
+        missing = sorted(k for k in own - {"schema"} if k not in d)
+        if missing:
+            raise ConfigError(f"{where}: missing {', '.join(missing)}")
+        if d.get("schema", SCHEMA) != SCHEMA:
+            raise ConfigError(f"{where}: schema {d.get('schema')!r}, this mazeswarm reads {SCHEMA}")
+        try:
+            radio = RadioProfile(**dict(d["radio"]))
+            return cls(maze=str(d["maze"]), maze_id=str(d["maze_id"]), maze_source=str(d["maze_source"]),
+                       maze_size=(int(d["maze_size"][0]), int(d["maze_size"][1])), strategy=str(d["strategy"]),
+                       strategy_id=str(d["strategy_id"]), strategy_spec=str(d["strategy_spec"]),
+                       strategy_params=dict(d["strategy_params"]), robots=int(d["robots"]),
+                       starts=tuple((int(x), int(y)) for x, y in d["starts"]), radio=radio, seed=int(d["seed"]),
+                       max_ticks=int(d["max_ticks"]), stop_on_coverage=bool(d["stop_on_coverage"]),
+                       clock=str(d["clock"]), tick_ms=float(d["tick_ms"]))
+        except ConfigError:
+            raise
+        except (TypeError, ValueError, KeyError, IndexError) as e:
+            raise ConfigError(f"{where}: {' '.join(str(e).split())}") from None
+
+    # -- the parts the other processes get --------------------------------------------------------------
+    def robot_setup(self) -> dict[str, Any]:
+        """What every robot needs to build its agent (its own id comes with its observation)."""
+        return {"strategy": self.strategy_spec, "strategy_id": self.strategy_id,
+                "params": dict(self.strategy_params), "seed": self.seed}
+
+    def netem_setup(self, walls: bytes | None = None) -> dict[str, Any]:
+        """What netem needs: the radio, the seed, the team, the clock (and the maze's walls for the ``walls``
+        loss model, which netem no longer reads from a file)."""
+        out: dict[str, Any] = {"radio": self.radio.to_dict(), "seed": self.seed, "robots": self.robots,
+                               "clock": self.clock}
+        if walls is not None:
+            out["walls"] = walls
+            out["size"] = tuple(self.maze_size)
+        return out
+
+    def with_radio(self, radio: RadioProfile) -> RunConfig:
+        return replace(self, radio=radio)
+
+
+# ------------------------------------------------------------------------------------------------- resolution
+
+def read_config(path: str) -> RunConfig:
+    """A run configuration file (config.json).
+
+    Raises:
+        ConfigError: Unreadable, not JSON, or not a configuration.
+    """
+    try:
+        with open(path, "rb") as f:
+            text = f.read(MAX_CONFIG_BYTES + 1)
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read configuration: {e.strerror or e}") from None
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: larger than 1 MiB, not a run configuration")
+    try:
+        data = json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ConfigError(f"{path}: not JSON: {' '.join(str(e).split())}") from None
+    return RunConfig.from_json(data, where=path)
+
+
+
+def _maze_spec(maze: Maze) -> str:
+    """How a process finds the maze again: a shipped name, or the file's absolute path."""
+    return maze.source if not maze.source.startswith("package:") else maze.name
+
+
+def load_config_maze(cfg: RunConfig) -> Maze:
+    """The maze a configuration names, checked against its content hash.
+
+    Raises:
+        ConfigError: It cannot be read, or its content is not the configuration's.
+    """
+    spec = cfg.maze if cfg.maze_source.startswith("package:") else cfg.maze_source
+    try:
+        maze = load_maze(spec)
+    except MazeError as e:
+        raise ConfigError(str(e)) from None
+    if maze.maze_id != cfg.maze_id:
+        raise ConfigError(f"{spec}: content differs from the configuration's maze {cfg.maze_id} "
+                          f"(this file is {maze.maze_id})")
+    return maze
+
+
+def resolve_radio(profile: str | None, radio_file: str | None, tick_ms: float,
+                  **overrides: Any) -> RadioProfile:
+    """The radio from a shipped profile, a file and explicit settings (netem.config.resolve_profile).
+
+    Raises:
+        ConfigError: As RadioConfigError.
+    """
+    try:
+        return resolve_profile(profile or "paper", radio_file, tick_s=tick_ms / 1000.0, **overrides)
+    except RadioConfigError as e:
+        raise ConfigError(str(e)) from None
+
+
+def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str, Any] | None = None,
+                robots: int = 4, seed: int = 1, max_ticks: int = 1000, stop_on_coverage: bool = True,
+                clock: str = "lockstep", tick_ms: float = 500.0, starts: list[tuple[int, int]] | None = None,
+                radio: RadioProfile | None = None, profile: str | None = None, radio_file: str | None = None,
+                **radio_overrides: Any) -> RunConfig:
+    """The one place a run's configuration is made.
+
+    Args:
+        maze: A shipped maze name, a file path, or a Maze.
+        strategy: A strategy spec (swarm.robot.strategies.load).
+        params: Strategy parameters (strings from ``--param`` or JSON values).
+        robots: Team size.
+        seed: Run seed.
+        max_ticks: Horizon.
+        stop_on_coverage: End at 99% coverage (False: fixed horizon).
+        clock: ``lockstep`` or ``realtime``.
+        tick_ms: Tick length.
+        starts: Start cells; default: swarm.grid.start_cells (corners, then farthest points).
+        radio: A resolved RadioProfile to use as is (its tick set to ``tick_ms``); else the radio comes from
+            ``profile``, ``radio_file`` and ``radio_overrides`` (RadioProfile fields; None = not given).
+
+    Raises:
+        ConfigError: Anything that does not make a run (one line).
+    """
+    try:
+        mz = maze if isinstance(maze, Maze) else load_maze(maze)
+    except MazeError as e:
+        raise ConfigError(str(e)) from None
+    try:
+        cls = load(strategy)
+        checked = check_params(cls, params or {})
+    except StrategyError as e:
+        raise ConfigError(str(e)) from None
+    if clock not in CLOCKS:
+        raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
+    if not 1 <= robots <= mz.width * mz.height:
+        raise ConfigError(f"{robots} robots do not fit in a {mz.width}x{mz.height} maze")
+    if starts is None:
+        starts = grid.start_cells(mz.width, mz.height, robots)
+    if radio is not None:
+        rp = replace(radio, tick_s=tick_ms / 1000.0)
+    else:
+        rp = resolve_radio(profile, radio_file, tick_ms, **radio_overrides)
+    # Built-ins travel as their versioned id (robots load exactly that version); plug-ins as given.
+    spec = cls.id if _is_builtin_name(strategy) else strategy
+    return RunConfig(maze=mz.name, maze_id=mz.maze_id, maze_source=mz.source, maze_size=(mz.width, mz.height),
+                     strategy=strategy_label(cls, checked), strategy_id=cls.id,
+                     strategy_spec=_portable_spec(spec), strategy_params=checked, robots=robots,
+                     starts=tuple((int(x), int(y)) for x, y in starts), radio=rp, seed=seed, max_ticks=max_ticks,
+                     stop_on_coverage=stop_on_coverage, clock=clock, tick_ms=float(tick_ms))
+
+
+def _is_builtin_name(spec: str) -> bool:
+    from swarm.robot.strategies import BUILTIN, aliases
+
+    return spec in BUILTIN or spec in aliases()
+
+
+def _portable_spec(spec: str) -> str:
+    """A file spec made absolute, so robot processes started elsewhere load the same file."""
+    where, sep, attr = spec.rpartition(":")
+    if sep and (where.endswith(".py") or "/" in where):
+        return f"{Path(where).resolve()}:{attr}"
+    return spec
+
+
+# ----------------------------------------------------------------------------------------------- command line
+
+def add_run_flags(p: argparse.ArgumentParser) -> None:
+    """The flags that make a run's configuration, shared by ``swarm.run`` and ``world`` (and the sim)."""
+    p.add_argument("--maze", required=True,
+                   help="a maze file path or a shipped maze name (python -m world.maze --list)")
+    p.add_argument("--strategy", default="dfs",
+                   help="built-in name (dfs, memory-greedy, commrl, frontier), package.module:Class, "
+                        "path/to/file.py:Class or an entry point of mazeswarm.strategies (default dfs)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="a strategy parameter (repeatable); see docs/strategies.md for each strategy's")
+    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1, help="run seed (default 1)")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
+    p.add_argument("--fixed-horizon", action="store_true",
+                   help="run all --max-ticks ticks even after 99%% coverage (coverage at 400 ticks, tick rates)")
+    add_radio_source_flags(p)
+    p.add_argument("--clock", choices=CLOCKS, default="lockstep",
+                   help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
+    p.add_argument("--tick-ms", type=positive, default=500.0,
+                   help="tick length in ms: the real-time clock's period and netem's delay unit (default 500)")
+
+
+def add_radio_source_flags(p: argparse.ArgumentParser) -> None:
+    """``--loss``, ``--range``, ``--profile`` and the radio-file and loss-model flags, all defaulting to "not
+    given" (None), so that a file's value stands and a process can tell what it was told (world and netem)."""
+    p.add_argument("--loss", type=probability, default=None,
+                   help="per-receiver packet loss probability, [0, 1] (default 0)")
+    p.add_argument("--range", type=non_negative, default=None,
+                   help="radio range in CORE canvas pixels (default 1500)")
+    p.add_argument("--profile", choices=sorted(PROFILES), default=None,
+                   help="shipped radio profile: paper (0.2 us, 54 Mbps) or maze-xml (20000 us) (default paper)")
+    add_radio_flags(p)
+
+
+def radio_given(args: argparse.Namespace) -> dict[str, Any]:
+    """The radio settings a process was explicitly given: the file's fields, then the flags over them, plus
+    ``profile`` when named. What world merges with netem's (see the module docstring).
+
+    Raises:
+        ConfigError: A bad radio file.
+    """
+    out: dict[str, Any] = {}
+    if getattr(args, "radio", None) is not None:
+        try:
+            out.update(read_radio_file(args.radio))
+        except RadioConfigError as e:
+            raise ConfigError(str(e)) from None
+    for dest, fld in FLAG_FIELDS.items():
+        v = getattr(args, dest, None)
+        if v is not None:
+            out[fld] = v
+    if getattr(args, "profile", None) is not None:
+        out["profile"] = args.profile
+    return out
+
+
+def radio_from_given(given: Mapping[str, Any], tick_ms: float) -> RadioProfile:
+    """The radio that a set of given settings (:func:`radio_given`) resolves to."""
+    settings = dict(given)
+    profile = settings.pop("profile", None)
+    return resolve_radio(profile, None, tick_ms, **settings)
+
+
+def merge_radio(world: Mapping[str, Any], netem: Mapping[str, Any]) -> dict[str, Any]:
+    """World's and netem's given radio settings as one; a setting both were given differently is an error.
+
+    Raises:
+        ConfigError: Naming every disagreement.
+    """
+    clash = [f"{k} {world[k]!r} (world) vs {netem[k]!r} (netem)" for k in sorted(set(world) & set(netem))
+             if k != "name" and world[k] != netem[k]]
+    if clash:
+        raise ConfigError("world and netem were given different radio settings: " + "; ".join(clash))
+    return {**netem, **world}
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """:func:`resolve_run` from the flags of :func:`add_run_flags`.
+
+    Raises:
+        ConfigError: One line.
+    """
+    try:
+        params = parse_param_args(args.param)
+    except StrategyError as e:
+        raise ConfigError(str(e)) from None
+    given = radio_given(args)
+    return resolve_run(args.maze, args.strategy, params=params, robots=args.robots, seed=args.seed,
+                       max_ticks=args.max_ticks, stop_on_coverage=not args.fixed_horizon, clock=args.clock,
+                       tick_ms=args.tick_ms, radio=radio_from_given(given, args.tick_ms))

@@ -10,8 +10,11 @@ Keys (K = robot id):
 key                    publisher        subscriber         payload
 =====================  ===============  =================  ==============================================
 ``obs/K``              world            robot K            observation for tick t (position, cell walls)
-                                                           and netem's deliveries to K due at tick t
-``pos``                world            netem              live robots and their cells at tick t
+                                                           and netem's deliveries to K due at tick t; at
+                                                           tick 0 also the robot's setup (strategy, params,
+                                                           seed: its part of the run's configuration)
+``pos``                world            netem              live robots and their cells at tick t; at tick 0
+                                                           also netem's setup (radio, seed, team, clock)
 ``out/K``              robot K          netem              robot K's radio batch and its intent for tick t
 ``flush``              netem            world              netem decided every delivery of tick t; it
                                                            carries each robot's intent, as received, and
@@ -22,6 +25,8 @@ key                    publisher        subscriber         payload
                                                            flush now with the batches that arrived
 ``done``               world            everyone           the episode is over (reason, last tick)
 ``netem/stats``        netem queryable  world              final per-link radio statistics
+``netem/hello``        netem queryable  world              the radio settings netem was given by hand (its
+                                                           flags), merged by world into the configuration
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
 =====================  ===============  =================  ==============================================
 
@@ -53,6 +58,8 @@ MAX_MESSAGE_BYTES = 1 << 20
 #: Upper bound on one robot-to-robot payload (a radio message), and on messages per batch.
 MAX_RADIO_PAYLOAD = 64 * 1024
 MAX_BATCH = 256
+#: Largest team any message may name (robot ids are 0..MAX_TEAM-1).
+MAX_TEAM = 4096
 #: Codes of a flush's link states (``l``): what happened on each directed link (src, dst) in the tick.
 LINK_NONE, LINK_OUT_OF_RANGE, LINK_LOST, LINK_DELIVERED = 0, 1, 2, 3
 
@@ -104,6 +111,10 @@ class Keys:
     @property
     def netem_stats(self) -> str:
         return f"{self.prefix}/netem/stats"
+
+    @property
+    def netem_hello(self) -> str:
+        return f"{self.prefix}/netem/hello"
 
     def alive(self, role: str, k: int | None = None) -> str:
         return f"{self.prefix}/alive/{role}" + ("" if k is None else f"/{k}")
@@ -162,8 +173,32 @@ def _int(obj: dict, key: str, kind: str, lo: int = 0, hi: int = 1 << 31) -> int:
 # --------------------------------------------------------------------------------------------- messages
 
 @dataclass(frozen=True)
+class RobotSetup:
+    """A robot's part of the run's configuration, sent with its tick-0 observation (swarm.config)."""
+
+    strategy: str  # the spec the robot loads (swarm.robot.strategies.load)
+    strategy_id: str  # the versioned id that spec must give
+    params: dict[str, Any]
+    seed: int
+
+
+@dataclass(frozen=True)
+class NetemSetup:
+    """netem's part of the run's configuration, sent with the tick-0 ``pos``: the resolved radio (RadioProfile
+    fields), the seed, the team size, the clock, and the maze's walls (row-major uint8) for the ``walls`` model."""
+
+    radio: dict[str, Any]
+    seed: int
+    robots: int
+    clock: str
+    walls: bytes | None = None
+    size: tuple[int, int] | None = None
+
+
+@dataclass(frozen=True)
 class Observation:
-    """What world tells robot ``robot`` at tick ``t``: its cell and that cell's walls (N=1 E=2 S=4 W=8)."""
+    """What world tells robot ``robot`` at tick ``t``: its cell and that cell's walls (N=1 E=2 S=4 W=8); at
+    tick 0 also the robot's setup."""
 
     t: int
     robot: int
@@ -173,15 +208,44 @@ class Observation:
     width: int
     height: int
     n_robots: int
+    setup: RobotSetup | None = None
 
 
 EMPTY_DELIVERIES = b"\x90"  # msgpack []
+MAX_SETUP_TEXT = 4096
+_PARAM_TYPES = (bool, int, float, str)
+
+
+def _setup_text(m: dict, key: str, kind: str) -> str:
+    val = m.get(key)
+    if not isinstance(val, str) or not 0 < len(val) <= MAX_SETUP_TEXT:
+        raise ProtocolError(f"{kind}: bad {key!r}")
+    return val
+
+
+def _encode_robot_setup(s: RobotSetup) -> dict:
+    return {"s": s.strategy, "id": s.strategy_id, "p": dict(s.params), "seed": s.seed}
+
+
+def _decode_robot_setup(m: Any) -> RobotSetup:
+    if not isinstance(m, dict):
+        raise ProtocolError("obs: bad setup")
+    params = m.get("p")
+    if not isinstance(params, dict) or len(params) > 256 or not all(
+            isinstance(k, str) and len(k) <= 64 and type(v) in _PARAM_TYPES and
+            (not isinstance(v, str) or len(v) <= MAX_SETUP_TEXT) for k, v in params.items()):
+        raise ProtocolError("obs: bad strategy parameters")
+    return RobotSetup(strategy=_setup_text(m, "s", "obs"), strategy_id=_setup_text(m, "id", "obs"),
+                      params=params, seed=_int(m, "seed", "obs", 0, 1 << 63))
 
 
 def encode_obs(o: Observation, deliveries: bytes = EMPTY_DELIVERIES) -> bytes:
     """World's message to one robot: its observation plus netem's deliveries blob for the tick, unopened."""
-    return pack({"v": VERSION, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
-                 "W": o.width, "H": o.height, "n": o.n_robots, "d": deliveries})
+    body = {"v": VERSION, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
+            "W": o.width, "H": o.height, "n": o.n_robots, "d": deliveries}
+    if o.setup is not None:
+        body["c"] = _encode_robot_setup(o.setup)
+    return pack(body)
 
 
 def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
@@ -189,10 +253,13 @@ def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     m = unpack_map(data, "obs")
     W = _int(m, "W", "obs", 1, 4096)
     H = _int(m, "H", "obs", 1, 4096)
+    setup = _decode_robot_setup(m["c"]) if "c" in m else None
     obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
-                      n_robots=_int(m, "n", "obs", 1, 1 << 16))
+                      n_robots=_int(m, "n", "obs", 1, 1 << 16), setup=setup)
+    if (setup is None) != (obs.t != 0):
+        raise ProtocolError("obs: a setup comes with tick 0, and only then")
     blob = m.get("d")
     if not isinstance(blob, bytes):
         raise ProtocolError("obs: bad deliveries")
@@ -241,14 +308,43 @@ def decode_deliveries(blob: bytes) -> list[tuple[int, bytes]]:
     return out
 
 
-def encode_pos(t: int, cells: dict[int, tuple[int, int]]) -> bytes:
-    """Live robots and their cells at tick t (netem needs them for range gating)."""
-    return pack({"v": VERSION, "t": t, "p": [[k, x, y] for k, (x, y) in sorted(cells.items())]})
+def encode_pos(t: int, cells: dict[int, tuple[int, int]], setup: NetemSetup | None = None) -> bytes:
+    """Live robots and their cells at tick t (netem needs them for range gating); at tick 0 netem's setup."""
+    body: dict[str, Any] = {"v": VERSION, "t": t, "p": [[k, x, y] for k, (x, y) in sorted(cells.items())]}
+    if setup is not None:
+        body["c"] = {"radio": dict(setup.radio), "seed": setup.seed, "n": setup.robots, "clock": setup.clock}
+        if setup.walls is not None and setup.size is not None:
+            body["c"]["walls"], body["c"]["size"] = setup.walls, list(setup.size)
+    return pack(body)
 
 
-def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]]]:
+def _decode_netem_setup(m: Any) -> NetemSetup:
+    if not isinstance(m, dict):
+        raise ProtocolError("pos: bad setup")
+    radio = m.get("radio")
+    if not isinstance(radio, dict) or len(radio) > 64 or not all(
+            isinstance(k, str) and (v is None or type(v) in _PARAM_TYPES) for k, v in radio.items()):
+        raise ProtocolError("pos: bad radio")
+    clock = m.get("clock")
+    if clock not in ("lockstep", "realtime"):
+        raise ProtocolError("pos: bad clock")
+    walls, size = m.get("walls"), m.get("size")
+    if walls is not None:
+        if (not isinstance(walls, bytes) or not isinstance(size, list) or len(size) != 2
+                or not all(type(v) is int and 0 < v <= 4096 for v in size) or len(walls) != size[0] * size[1]):
+            raise ProtocolError("pos: bad walls")
+        size = (size[0], size[1])
+    return NetemSetup(radio=radio, seed=_int(m, "seed", "pos", 0, 1 << 63), robots=_int(m, "n", "pos", 1, 1 << 16),
+                      clock=clock, walls=walls, size=size if walls is not None else None)
+
+
+def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]], NetemSetup | None]:
+    """-> (t, live robots' cells, netem's setup at tick 0 else None)."""
     m = unpack_map(data, "pos")
     t = _int(m, "t", "pos")
+    setup = _decode_netem_setup(m["c"]) if "c" in m else None
+    if (setup is None) != (t != 0):
+        raise ProtocolError("pos: a setup comes with tick 0, and only then")
     raw = m.get("p")
     if not isinstance(raw, list):
         raise ProtocolError("pos: bad list")
@@ -257,7 +353,24 @@ def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]]]:
         if not isinstance(item, list) or len(item) != 3 or any(type(v) is not int or v < 0 for v in item):
             raise ProtocolError("pos: bad entry")
         cells[item[0]] = (item[1], item[2])
-    return t, cells
+    return t, cells, setup
+
+
+def encode_hello(radio: dict[str, Any], robots: int | None) -> bytes:
+    """netem's answer to ``netem/hello``: the radio settings it was given by hand, and its ``--robots``."""
+    body: dict[str, Any] = {"v": VERSION, "radio": dict(radio)}
+    if robots is not None:
+        body["n"] = robots
+    return pack(body)
+
+
+def decode_hello(data: bytes) -> tuple[dict[str, Any], int | None]:
+    m = unpack_map(data, "hello")
+    radio = m.get("radio")
+    if not isinstance(radio, dict) or len(radio) > 64 or not all(
+            isinstance(k, str) and (v is None or type(v) in _PARAM_TYPES) for k, v in radio.items()):
+        raise ProtocolError("hello: bad radio")
+    return radio, (_int(m, "n", "hello", 1, 1 << 16) if "n" in m else None)
 
 
 def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliveries: dict[int, bytes],

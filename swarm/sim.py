@@ -10,12 +10,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from netem.config import resolve_profile
-from netem.core import PROFILES, Radio, RadioProfile
+from netem.core import Radio, RadioProfile
 from swarm import seeding
+from swarm.config import RunConfig, load_config_maze, resolve_run
 from swarm.protocol import Observation
 from swarm.robot.agent import Agent
+from swarm.robot.strategies import load
 from world.core import World
-from world.maze import Maze, start_cells
+from world.maze import Maze
 from world.metrics import metrics_row
 
 
@@ -28,32 +30,56 @@ class SimResult:
     agents: list[Agent] = field(repr=False)
 
 
-def simulate(maze: Maze, strategy: str, robots: int = 4, loss: float | None = 0.0,
+def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: float | None = 0.0,
              range_px: float | None = 1500.0, seed: int = 1, max_ticks: int = 1000,
              profile: RadioProfile | str | None = None, starts: list[tuple[int, int]] | None = None, *,
              radio: str | None = None, loss_model: str | None = None, loss_range: float | None = None,
              loss_factor: float | None = None, burst_len: float | None = None,
-             wall_loss: float | None = None, stop_on_coverage: bool = True) -> SimResult:
-    """Run one episode in this process and return its summary, metrics rows and trajectories.
+             wall_loss: float | None = None, stop_on_coverage: bool = True,
+             params: dict | None = None) -> SimResult:
+    """Run one episode in this process from the run's settings (swarm.config.resolve_run): its summary,
+    metrics rows and trajectories.
 
-    The radio is resolved as netem resolves it (netem.config.resolve_profile): ``profile`` (default
-    ``paper``), then the ``radio`` file, then the explicit settings; a None setting is "not given". As in
-    ``swarm.launch.RunSpec``, ``loss`` and ``range_px`` are explicit by default (0.0 and 1500 px): pass None to
-    take them from the file or profile. The ``walls`` loss model reads the walls of ``maze``.
-    ``stop_on_coverage=False`` runs all ``max_ticks`` (world's ``--no-stop-on-coverage``).
+    The radio is resolved as for a real run: ``profile`` (default ``paper``), then the ``radio`` file, then the
+    explicit settings; a None setting is "not given". ``loss`` and ``range_px`` are explicit by default (0.0 and
+    1500 px): pass None to take them from the file or profile.
+
+    Raises:
+        swarm.config.ConfigError: Settings that do not make a run.
     """
-    prof = resolve_profile(profile or PROFILES["paper"], radio, loss=loss, range_px=range_px,
-                           loss_model=loss_model, loss_range_px=loss_range, loss_factor=loss_factor,
-                           burst_len=burst_len, wall_loss=wall_loss)
-    starts = starts or start_cells(maze, robots)
-    world = World(maze, starts)
-    net = Radio(robots, prof, seeding.stream(seed, seeding.NETEM), maze.walls if prof.loss_model == "walls" else None)
+    if isinstance(profile, RadioProfile):
+        prof = resolve_profile(profile, radio, loss=loss, range_px=range_px, loss_model=loss_model,
+                               loss_range_px=loss_range, loss_factor=loss_factor, burst_len=burst_len,
+                               wall_loss=wall_loss)
+        extra: dict = {"radio": prof, "tick_ms": prof.tick_s * 1000.0}
+    else:
+        extra = {"profile": profile, "radio_file": radio, "loss": loss, "range_px": range_px,
+                 "loss_model": loss_model, "loss_range_px": loss_range, "loss_factor": loss_factor,
+                 "burst_len": burst_len, "wall_loss": wall_loss}
+    mz = maze if isinstance(maze, Maze) else None
+    cfg = resolve_run(mz or maze, strategy, params=params, robots=robots, seed=seed, max_ticks=max_ticks,
+                      stop_on_coverage=stop_on_coverage, starts=starts, **extra)
+    return run_config(cfg, mz)
+
+
+def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
+    """Run one episode of a resolved configuration in this process, exactly as the processes would.
+
+    ``maze``: the configuration's maze if already loaded (else read and checked against its hash).
+    """
+    maze = maze if maze is not None else load_config_maze(cfg)
+    robots = cfg.robots
+    world = World(maze, list(cfg.starts))
+    prof = cfg.radio
+    net = Radio(robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
+                maze.walls if prof.loss_model == "walls" else None)
     H, W = maze.walls.shape
-    agents = [Agent(k, robots, W, H, strategy, seed) for k in range(robots)]
+    cls = load(cfg.strategy_spec)
+    agents = [Agent(k, robots, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(robots)]
     rows = [metrics_row(world, None, {})]
     traj = [(0, k, x, y) for k, (x, y) in world.live_cells().items()]
     inbox: dict[int, list[tuple[int, bytes]]] = {}
-    while not (world.complete and stop_on_coverage) and world.t < max_ticks:
+    while not (world.complete and cfg.stop_on_coverage) and world.t < cfg.max_ticks:
         t = world.t
         cells = world.live_cells()
         intents, batches = {}, {}

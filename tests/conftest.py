@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm.launch import RunSpec, run
+from swarm.launch import run, spec_of
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -22,7 +22,7 @@ def run_swarm(out: Path, **kw) -> dict:
     kw.setdefault("maze", "2013japan")
     kw.setdefault("strategy", "dfs")
     kw.setdefault("timeout", 120.0)
-    return run(RunSpec(out=str(out), **kw))
+    return run(spec_of(out, **kw))
 
 
 def run_auto_id_swarm(out: Path, run_id: str, robots: int = 3, proto: str = "tcp",

@@ -7,6 +7,7 @@ forbidden ones would already have arrived had Zenoh let them through.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -19,7 +20,7 @@ import pytest
 import zenoh
 
 from swarm import protocol as P
-from swarm.launch import RunSpec, run
+from swarm.launch import run, spec_of
 from swarm.sim import simulate
 from swarm.transport import access
 from swarm.transport.session import client_config, endpoint, free_port, peer_config, router_config, secure
@@ -267,7 +268,7 @@ def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | No
     is given (auth on) and none otherwise; topology ``direct``, ``direct-tls`` or ``router``.
     Returns (summary, ticks forged, trajectories, simulated run)."""
     run_id = f"imp-{topology}-{'auth' if creds else 'open'}"
-    spec = RunSpec(out=str(tmp_path / "run"), strategy="dfs", record=False, run_id=run_id, stop_on_coverage=False,
+    spec = spec_of(tmp_path / "run", strategy="dfs", record=False, run_id=run_id, stop_on_coverage=False,
                    timeout=120, auth=creds is not None, auth_dir=str(creds.root) if creds else None,
                    tls=topology == "direct-tls", **CFG)
     router = None
@@ -277,7 +278,7 @@ def _run_with_impostor(tmp_path: Path, topology: str, creds: access.Secrets | No
         router = subprocess.Popen([sys.executable, "-m", "swarm.transport.router", "--listen", ep, *auth], cwd=REPO,
                                   stderr=subprocess.PIPE, text=True)
         assert "listening" in router.stderr.readline()
-        spec = RunSpec(**{**spec.__dict__, "router": ep})
+        spec = dataclasses.replace(spec, router=ep)
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(s=run(spec)))
     stop, forged, errors = threading.Event(), [], []
@@ -337,7 +338,7 @@ def test_without_authentication_the_same_impostor_is_seen(tmp_path, topology):
 def test_the_launcher_makes_private_credentials_per_run_and_removes_them(tmp_path):
     """Each run gets fresh credentials in a private directory that every process is given with --auth, and
     that is gone once the run is over."""
-    spec = RunSpec(out=str(tmp_path / "run"), maze="2012japan-ef", strategy="dfs", record=False, max_ticks=2000,
+    spec = spec_of(tmp_path / "run", maze="2012japan-ef", strategy="dfs", record=False, max_ticks=2000,
                    stop_on_coverage=False, timeout=120)
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(s=run(spec)))

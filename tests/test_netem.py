@@ -385,8 +385,9 @@ def test_swarm_run_rejects_bad_radio_settings_with_one_line_and_exit_2(tmp_path,
 
 @pytest.mark.parametrize("args,needle", [
     (["--radio", "/no/such/radio.xml"], "/no/such/radio.xml"),
-    (["--loss-model", "walls"], "--maze"),
-    (["--loss-model", "walls", "--maze", "no-such-maze"], "no-such-maze"),
+    (["--loss", "1.5"], "--loss"),
+    (["--burst-len", "0.5", "--loss-model", "gilbert"], "--burst-len"),
+    (["--maze", "2012japan-ef"], "unrecognized"),  # netem reads no maze: the walls come from world
 ])
 def test_netem_rejects_bad_radio_settings_with_one_line_and_exit_2(args, needle):
     p = run_cli("netem", "--run-id", "x", "--connect", "tcp/127.0.0.1:1", *args)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm.launch import RunFailed, RunSpec, run
+from swarm.launch import RunFailed, run, spec_of
 from swarm.sim import simulate
 from swarm.transport.session import endpoint, free_port
 from tests.conftest import (
@@ -246,7 +246,7 @@ def test_a_hung_robot_is_dropped_after_the_link_lease(tmp_path, tolerate):
     """SIGSTOP a robot in lockstep: Zenoh's lease (2 s here; its default is 10 s) ends its link, its liveliness
     token vanishes and world drops it, well before the 8 s tick timeout would fail the run. With
     --tolerate-robot-failures the others finish; without, the run fails naming the robot."""
-    spec = RunSpec(out=str(tmp_path), maze="2013japan", strategy="dfs", record=False, tick_timeout=8.0,
+    spec = spec_of(tmp_path, maze="2013japan", strategy="dfs", record=False, tick_timeout=8.0,
                    lease_ms=2000, tolerate_robot_failures=tolerate, timeout=120)
     errors: list[BaseException] = []
     runner = threading.Thread(target=lambda: _catch(errors, run, spec))

@@ -14,7 +14,7 @@ from swarm import conformance
 from swarm.grid import BROADCAST
 from swarm.protocol import Observation
 from swarm.robot.agent import Agent
-from swarm.robot.strategies import REGISTRY, commrl, names
+from swarm.robot.strategies import BUILTIN, commrl, names
 from swarm.sim import simulate
 from world.maze import EAST, E, Maze, N, S, W, load_maze, read_maze
 
@@ -33,7 +33,7 @@ def test_conformance(strategy: str, maze: str, loss: float) -> None:
 
 
 def test_registry_has_the_four_strategies() -> None:
-    assert {"dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"} <= set(REGISTRY)
+    assert {"dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"} <= set(BUILTIN)
 
 
 def test_minos_robot_zero_is_walled_in() -> None:

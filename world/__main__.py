@@ -1,31 +1,39 @@
-"""``python -m world``: the world process (see world.process)."""
+"""``python -m world``: the world process (see world.process).
+
+Its run configuration comes from ``--config FILE`` (what ``python -m swarm.run`` writes) or from the run flags
+(``--maze``, ``--strategy``, ``--loss`` ...: compose and hand-assembled runs); netem's radio flags, if any,
+are merged in once netem has joined (swarm.config).
+"""
 
 from __future__ import annotations
 
 import sys
 
-from netem.config import add_radio_flags
-from netem.core import PROFILES
-from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.cli import Parser, int_range, non_negative
+from swarm.config import (
+    RADIO_FIELDS,
+    ConfigError,
+    add_run_flags,
+    config_from_args,
+    load_config_maze,
+    radio_given,
+    read_config,
+)
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import Fatal, die_with_parent, log
-from world.maze import MazeError, load_maze
+
+PROG = "python -m world"
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = Parser(prog="python -m world", description="The world process of one mazeswarm run.")
+    p = Parser(prog=PROG, description="The world process of one mazeswarm run.")
     add_run_identity(p)
-    p.add_argument("--maze", required=True)
-    p.add_argument("--robots", type=int_range(1, 4096), default=4)
-    p.add_argument("--strategy", default="dfs", help="recorded in config.json and summary.json")
-    p.add_argument("--loss", type=probability, default=0.0)
-    p.add_argument("--range", type=non_negative, default=1500.0)
-    p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
-    add_radio_flags(p)  # recorded, resolved, in config.json (netem.config.profile_from_args)
-    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
-    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000)
-    p.add_argument("--out", required=True)
-    p.add_argument("--record", action="store_true", default=True)
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="the run's configuration (a config.json written by python -m swarm.run); "
+                        "instead of the run flags below")
+    add_run_flags(p)
+    p.add_argument("--out", required=True, help="output folder of the run's files")
+    p.add_argument("--record", action="store_true", default=True, help="write the Rerun recording (default)")
     p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
     p.add_argument("--web-port", type=int_range(1, 65535), default=None,
@@ -35,29 +43,36 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--viewer-host", default="localhost", help="host name in the printed viewer URL")
     p.add_argument("--linger", type=non_negative, default=0.0,
                    help="seconds to keep serving the live viewer after the run ended")
-    p.add_argument("--no-stop-on-coverage", dest="stop_on_coverage", action="store_false",
-                   help="run to --max-ticks even after 99%% coverage (for tick-rate benchmarks)")
-    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
-    p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length (real-time clock; netem's delay unit)")
-    p.add_argument("--tick-timeout", type=non_negative, default=30.0)
+    p.add_argument("--tick-timeout", type=non_negative, default=30.0,
+                   help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
+    # --maze is required unless --config gives it: the shared run flags declare it required, so relax it here.
+    for action in p._actions:
+        if action.dest == "maze":
+            action.required = False
     args = p.parse_args(argv)
     if args.web_port is not None and args.grpc_port is None:
         p.error("--web-port needs --grpc-port (the web viewer reads the gRPC stream)")
-    conf = zenoh_config(p, args, user="world", listener="world", robots=args.robots)
     try:
-        maze = load_maze(args.maze)
-    except MazeError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    if args.robots > maze.width * maze.height:
-        print(f"error: {args.robots} robots do not fit in a {maze.width}x{maze.height} maze", file=sys.stderr)
-        return 2
+        if args.config is not None:
+            if args.maze is not None:
+                p.error("give --config or the run flags (--maze ...), not both")
+            cfg = read_config(args.config)
+            world_radio = {k: v for k, v in cfg.radio.to_dict().items() if k in RADIO_FIELDS}
+        else:
+            if args.maze is None:
+                p.error("give --maze (or --config FILE)")
+            cfg = config_from_args(args)
+            world_radio = radio_given(args)
+        maze = load_config_maze(cfg)
+    except ConfigError as e:
+        p.error(str(e))
+    conf = zenoh_config(p, args, user="world", listener="world", robots=cfg.robots)
     die_with_parent()
     sys.setswitchinterval(1e-4)  # hand the GIL to Zenoh callbacks quickly while the writer thread records
     from world.process import run
 
     try:
-        return run(args, maze, conf)
+        return run(args, cfg, world_radio, maze, conf)
     except Fatal as e:
         log("world", f"error: {e}")
         return 1

@@ -1,9 +1,13 @@
 """The world process: the true maze, the lockstep clock, move arbitration, metrics, Rerun, artifacts.
 
-A thin Zenoh shell around :class:`world.core.World`. Tick t (DESIGN section 3): publish ``pos`` (for netem) and
-``obs/K`` to every live robot (with netem's deliveries for it, copied unopened); wait for netem's ``flush`` of t,
-which carries every live robot's intent and the next deliveries; arbitrate; publish tick t + 1 first (so robots
-work while we write), then record the tick.
+A thin Zenoh shell around :class:`world.core.World`. world is the authority of the run's configuration
+(swarm.config): once everyone has joined it merges the radio settings netem was given by hand, writes
+``config.json`` and sends each process its part with tick 0 (netem's in ``pos``, each robot's in its ``obs``).
+
+Tick t (DESIGN section 3): publish ``pos`` (for netem) and ``obs/K`` to every live robot (with netem's
+deliveries for it, copied unopened); wait for netem's ``flush`` of t, which carries every live robot's intent
+and the next deliveries; arbitrate; publish tick t + 1 first (so robots work while we write), then record the
+tick.
 """
 
 from __future__ import annotations
@@ -19,13 +23,13 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from netem.config import profile_from_args
 from swarm import protocol as P
+from swarm.config import ConfigError, RunConfig, merge_radio, radio_from_given
 from swarm.transport.access import Secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from world.artifacts import RunFiles
 from world.core import World
-from world.maze import Maze, start_cells
+from world.maze import Maze
 from world.metrics import metrics_row
 
 ROLE = "world"
@@ -46,13 +50,14 @@ def versions() -> dict[str, str]:
 class WorldLoop:
     """Lockstep state machine driven from Zenoh callbacks (one lock; the last message of a tick advances it)."""
 
-    def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: dict, files: RunFiles,
+    def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: RunConfig, files: RunFiles,
                  recorder, secrets=None) -> None:
         self.session, self.keys, self.cfg, self.files, self.recorder = session, keys, cfg, files, recorder
-        self.secrets = secrets  # swarm.transport.access.Secrets with --auth: a claimed id comes with that robot's credentials
-        self.n = cfg["robots"]
-        self.max_ticks = cfg["max_ticks"]
-        self.world = World(maze, start_cells(maze, self.n))
+        self.secrets = secrets  # swarm.transport.access.Secrets with --auth: a claimed id comes with its credentials
+        self.maze = maze
+        self.n = cfg.robots
+        self.max_ticks = cfg.max_ticks
+        self.world = World(maze, list(cfg.starts))
         self.lock = threading.Lock()
         self.finished = threading.Event()
         self.error: str | None = None
@@ -73,8 +78,8 @@ class WorldLoop:
         self.queryable = session.declare_queryable(keys.claim, self._on_claim)
         # Real-time clock: tick k runs in [t_start + k * tick_s, t_start + (k + 1) * tick_s); callbacks only
         # arbitrate, the main thread publishes each tick on its boundary and cuts late robots off.
-        self.realtime = cfg["clock"] == "realtime"
-        self.tick_s = cfg["tick_ms"] / 1000.0
+        self.realtime = cfg.clock == "realtime"
+        self.tick_s = cfg.tick_ms / 1000.0
         self.pending_publish = False  # arbitration done, the next tick waits for its boundary
         self.cut_sent = False
         self.obs_sent_at = 0.0
@@ -150,16 +155,22 @@ class WorldLoop:
     def _publish_tick(self) -> None:
         w = self.world
         cells = w.live_cells()
-        self.pub_pos.put(P.encode_pos(w.t, cells))
+        first = w.t == 0  # the episode's first tick carries each process's part of the configuration
+        self.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None))
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
+        setup = P.RobotSetup(**self.cfg.robot_setup()) if first else None
         for k, (x, y) in cells.items():
             obs = P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]), width=W, height=H,
-                                n_robots=self.n)
+                                n_robots=self.n, setup=setup)
             self.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
         self.deliveries = {}
         self.cut_sent = False
         self.obs_sent_at = self.last_progress = time.monotonic()
+
+    def netem_setup(self) -> P.NetemSetup:
+        walls = self.maze.walls.tobytes() if self.cfg.radio.loss_model == "walls" else None
+        return P.NetemSetup(**self.cfg.netem_setup(walls))
 
     def _maybe_advance(self) -> None:
         w = self.world
@@ -172,7 +183,7 @@ class WorldLoop:
         for k in missed:  # only on the real-time clock: a late robot stays in place
             self.missed_by_robot[k] = self.missed_by_robot.get(k, 0) + 1
         res = w.step(intents)
-        if w.complete and self.cfg["stop_on_coverage"]:
+        if w.complete and self.cfg.stop_on_coverage:
             self._finish("coverage")
         elif w.t >= self.max_ticks:
             self._finish("max-ticks")
@@ -266,27 +277,54 @@ def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0
     return None
 
 
-def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
+def netem_given_radio(session: zenoh.Session, keys: P.Keys, deadline: float) -> tuple[dict, int | None]:
+    """The radio settings netem was given by hand (``netem/hello``), and its ``--robots``; asked until the
+    deadline, since netem's queryable may still be on its way when its liveliness token arrives."""
+    while True:
+        for reply in session.get(keys.netem_hello, timeout=max(0.1, min(2.0, deadline - time.monotonic()))):
+            try:
+                return P.decode_hello(reply.ok.payload.to_bytes())
+            except (P.ProtocolError, AttributeError):  # an error reply or garbage: ask again
+                continue
+        if time.monotonic() > deadline:
+            raise Fatal("netem did not answer netem/hello (its radio settings) in time")
+        time.sleep(0.05)
+
+
+def settle_config(cfg: RunConfig, world_radio: dict, netem_radio: dict, netem_robots: int | None) -> RunConfig:
+    """The configuration with netem's radio settings merged in (swarm.config.merge_radio).
+
+    Raises:
+        Fatal: netem was given a setting world was given differently, or another team size.
+    """
+    if netem_robots is not None and netem_robots != cfg.robots:
+        raise Fatal(f"netem was started for {netem_robots} robots (--robots), the run has {cfg.robots}")
+    if not netem_radio:
+        return cfg
+    try:
+        merged = merge_radio(world_radio, netem_radio)
+        return cfg.with_radio(radio_from_given(merged, cfg.tick_ms))
+    except ConfigError as e:
+        raise Fatal(str(e)) from None
+
+
+def record_config(cfg: RunConfig, run_id: str, record: bool) -> dict:
+    """What ``config.json`` holds: the configuration, and beside it the run's id, recording and versions."""
+    return {**cfg.to_json(), "run_id": run_id, "record": record, "versions": versions()}
+
+
+def run(args: argparse.Namespace, cfg: RunConfig, world_radio: dict, maze: Maze, conf: zenoh.Config) -> int:
+    """Serve one run. ``world_radio``: the radio settings world itself was given (all of them with
+    ``--config``), which netem's must not contradict."""
     keys = P.Keys(args.run_id)
     out = Path(args.out)
-    cfg = {
-        "run_id": args.run_id, "maze": maze.name, "maze_id": maze.maze_id, "maze_source": maze.source,
-        "maze_size": [maze.width, maze.height], "strategy": args.strategy, "robots": args.robots,
-        "starts": [list(s) for s in start_cells(maze, args.robots)],
-        "loss": args.loss, "range": args.range, "profile": args.profile, "seed": args.seed,
-        "max_ticks": args.max_ticks, "clock": args.clock, "tick_ms": args.tick_ms,
-        "deterministic": args.clock == "lockstep",
-        "record": args.record, "stop_on_coverage": args.stop_on_coverage, "versions": versions(),
-        "radio": profile_from_args(args).to_dict(),  # the radio netem resolves from the same flags and file
-    }
     stop = install_sigterm()
     files = RunFiles(out)
-    files.config(cfg)
     recorder = None
     if args.record:
         from world.recording import Recorder  # rerun costs ~0.3 s to import: only when recording
 
-        recorder = Recorder(maze.walls, args.robots, path=out / "recording.rrd", recording_id=args.run_id,
+        recorder = Recorder(maze.walls, cfg.robots, path=out / "recording.rrd", recording_id=args.run_id,
                             maze_name=maze.name, grpc_port=args.grpc_port, bind_ip=args.viewer_bind)
         if args.web_port is not None:
             serve_web_viewer(args)
@@ -307,10 +345,12 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
 
             presence = Presence(session, keys, on_presence)
             deadline = time.monotonic() + args.join_timeout
-            presence.wait_for({("netem", None)} | {("robot", k) for k in range(args.robots)}, deadline)
+            presence.wait_for({("netem", None)} | {("robot", k) for k in range(cfg.robots)}, deadline)
+            cfg = loop.cfg = settle_config(cfg, world_radio, *netem_given_radio(session, keys, deadline))
+            files.config(record_config(cfg, args.run_id, args.record))
             wait_matching(loop.pub_obs + [loop.pub_pos] + ([loop.pub_cut] if loop.realtime else []), deadline,
                           "world")
-            log(ROLE, f"all {args.robots} robots and netem joined; run {args.run_id} starts")
+            log(ROLE, f"all {cfg.robots} robots and netem joined; run {args.run_id} starts")
             loop.start()
             while not loop.finished.wait(0.002 if loop.realtime else 0.05):
                 if loop.realtime:
@@ -321,13 +361,16 @@ def run(args: argparse.Namespace, maze: Maze, conf: zenoh.Config) -> int:
                     loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
             wall = time.monotonic() - loop.t_start
             with loop.lock:  # the callback that finished the run still holds it while it queues the last tick
-                summary = build_summary(loop, cfg, wall)
+                summary = build_summary(loop, cfg, args.run_id, wall)
             loop.drain()
             netem = fetch_netem_stats(session, keys) if loop.error is None else None
             if netem is not None:
                 summary["comm"] = netem.get("totals", {})
                 summary["links"] = netem.get("links", [])
                 summary["netem_dropped"] = netem.get("dropped", {})
+                summary["netem_radio"] = netem.get("profile")
+                if netem.get("profile") != cfg.radio.to_dict():  # cannot happen: netem runs by the setup
+                    loop.error = "netem reports a radio other than the run's configuration"
             if loop.error is not None:
                 summary["error"] = loop.error
             files.summary(summary)
@@ -360,17 +403,18 @@ def serve_web_viewer(args: argparse.Namespace) -> None:
     log(ROLE, f"live viewer: http://{args.viewer_host}:{args.web_port}/?url={urllib.parse.quote(grpc, safe='')}")
 
 
-def build_summary(loop: WorldLoop, cfg: dict, wall: float) -> dict:
+def build_summary(loop: WorldLoop, cfg: RunConfig, run_id: str, wall: float) -> dict:
     w = loop.world
     s = w.summary()
-    s.update({k: cfg[k] for k in ("run_id", "strategy", "maze", "maze_id", "robots", "loss", "range", "seed",
-                                  "max_ticks", "profile")})
+    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
+              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range, "seed": cfg.seed,
+              "max_ticks": cfg.max_ticks, "profile": cfg.profile})
     s["end"] = loop.reason or "error"
     s["wall_s"] = round(wall, 3)
     s["ticks_per_s"] = round(w.t / wall, 1) if wall > 0 else None
     s["world_dropped"] = dict(loop.dropped)
-    s["clock"], s["tick_ms"] = cfg["clock"], cfg["tick_ms"]
-    s["deterministic"] = cfg["deterministic"]
+    s["clock"], s["tick_ms"] = cfg.clock, cfg.tick_ms
+    s["deterministic"] = cfg.deterministic
     lat = np.array(loop.latencies_ms) if loop.latencies_ms else np.zeros(1)
     # Measured per-tick latency: observation published -> netem's flush received (both clocks).
     s["tick_latency_ms"] = {"p50": round(float(np.percentile(lat, 50)), 3),

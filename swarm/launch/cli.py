@@ -12,12 +12,9 @@ from __future__ import annotations
 import sys
 import time
 
-from netem.config import RadioConfigError, add_radio_flags, profile_from_args
-from netem.core import PROFILES
-from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.cli import Parser, int_range, non_negative, positive
+from swarm.config import ConfigError, add_run_flags, config_from_args
 from swarm.launch.supervisor import RunFailed, RunSpec, run
-from swarm.robot.strategies import resolve
-from world.maze import MazeError, load_maze
 
 
 def format_summary(s: dict) -> str:
@@ -51,26 +48,12 @@ def format_summary(s: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.run", description="Run one mazeswarm episode as real processes.")
-    p.add_argument("--maze", required=True, help="a maze file path or a shipped maze name (python -m world.maze --list)")
-    p.add_argument("--strategy", default="dfs")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4)
-    # loss/range default to None ("not given"): a --radio file's values then stand (docs/radio.md, precedence).
-    p.add_argument("--loss", type=probability, default=None,
-                   help="per-receiver packet loss probability, [0, 1] (default 0)")
-    p.add_argument("--range", type=non_negative, default=None,
-                   help="radio range in CORE canvas pixels (default 1500)")
-    p.add_argument("--profile", choices=sorted(PROFILES), default="paper")
-    add_radio_flags(p)
-    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
-    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000)
+    add_run_flags(p)
     p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
     p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
     p.add_argument("--timeout", type=non_negative, default=600.0, help="bound on the whole run, seconds")
     p.add_argument("--tolerate-robot-failures", action="store_true",
                    help="a robot that dies leaves the run (recorded in summary.json) instead of failing it")
-    p.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
-                   help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
-    p.add_argument("--tick-ms", type=positive, default=500.0, help="tick length in ms (default 500, as the reference code)")
     p.add_argument("--tick-timeout", type=positive, default=30.0,
                    help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
@@ -83,25 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.tls and not args.auth:
         p.error("--tls needs authentication (drop --no-auth)")
     try:
-        strategy = resolve(args.strategy)
-    except KeyError as e:
-        p.error(e.args[0])
-    try:
-        maze = load_maze(args.maze)
-    except MazeError as e:
+        cfg = config_from_args(args)  # everything checked before anything starts
+    except ConfigError as e:
         p.error(str(e))
-    if args.robots > maze.width * maze.height:
-        p.error(f"{args.robots} robots do not fit in a {maze.width}x{maze.height} maze")
-    try:
-        radio = profile_from_args(args)  # validates the file and settings before anything starts
-    except RadioConfigError as e:
-        p.error(str(e))
-    out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{maze.name}-{strategy}"
-    spec = RunSpec(maze=maze.source if not maze.source.startswith("package:") else maze.name, strategy=strategy,
-                   robots=args.robots, loss=radio.loss, range=radio.range_px, seed=args.seed,
-                   max_ticks=args.max_ticks, profile=args.profile, out=out, record=args.record, timeout=args.timeout,
-                   radio=args.radio, loss_model=args.loss_model, loss_range=args.loss_range, loss_factor=args.loss_factor,
-                   burst_len=args.burst_len, wall_loss=args.wall_loss, clock=args.clock, tick_ms=args.tick_ms,
+    out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{cfg.maze}-{cfg.strategy_id}"
+    spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.timeout,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
                    lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)
     try:

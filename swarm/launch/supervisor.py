@@ -20,7 +20,9 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from swarm.config import RunConfig, resolve_run
 from swarm.transport.session import endpoint, free_port
+from world.artifacts import write_json
 
 
 class RunFailed(RuntimeError):
@@ -29,50 +31,44 @@ class RunFailed(RuntimeError):
 
 @dataclass(frozen=True)
 class RunSpec:
-    """Everything that defines one run (the launcher resolves and validates it)."""
+    """One run: its configuration (what decides the results, swarm.config) and how to run it here."""
 
-    maze: str
-    strategy: str = "dfs-v1"
-    robots: int = 4
-    loss: float = 0.0
-    range: float = 1500.0
-    seed: int = 1
-    max_ticks: int = 1000
-    profile: str = "paper"
+    config: RunConfig
     out: str = "runs/latest"
     record: bool = True
     run_id: str = field(default_factory=lambda: uuid.uuid4().hex[:12])
     host: str = "127.0.0.1"
-    router: str | None = None  # connect every process to this router instead of world hosting one
-    stop_on_coverage: bool = True
+    router: str | None = None  # connect every process to this router instead of direct links
     timeout: float = 600.0  # whole-run bound, seconds
     tick_timeout: float = 30.0
     tolerate_robot_failures: bool = False  # a dying robot leaves the run instead of failing it
-    clock: str = "lockstep"  # or "realtime": world ticks on the wall clock every tick_ms
-    tick_ms: float = 500.0
-    # Zenoh authentication + access control (swarm.transport.access): fresh random credentials per run, in a private
-    # temporary directory removed afterwards. ``auth_dir`` uses an existing one instead (needed with ``router``,
-    # whose users file must hold the same credentials); with a router and no auth_dir, no authentication.
+    # Zenoh authentication + access control (swarm.transport.access): fresh random credentials per run, in a
+    # private temporary directory removed afterwards. ``auth_dir`` uses an existing one instead (needed with
+    # ``router``, whose users file must hold the same credentials); with a router and no auth_dir, no
+    # authentication.
     auth: bool = True
     auth_dir: str | None = None
-    tls: bool = False  # direct links over mutual TLS (swarm.transport.certs; needs auth): encrypted, both ends identified
+    tls: bool = False  # direct links over mutual TLS (swarm.transport.certs; needs auth)
     lease_ms: int | None = None  # Zenoh link lease (swarm.transport.session.DEFAULT_LEASE_MS when None)
-    # The radio beyond loss/range (netem.config; docs/radio.md): a JSON/TOML/CORE XML file whose settings the
-    # explicit fields below override, and the loss model with its parameters. None = not given. loss and
-    # range above are always passed as flags, so they win over the file (swarm.run resolves them from it).
-    radio: str | None = None
-    loss_model: str | None = None
-    loss_range: float | None = None
-    loss_factor: float | None = None
-    burst_len: float | None = None
-    wall_loss: float | None = None
 
-    def radio_args(self) -> list[str]:
-        """The flags that pass the radio file and loss-model settings to world and netem."""
-        from netem.config import radio_flag_args
 
-        return radio_flag_args(self.radio, loss_model=self.loss_model, loss_range=self.loss_range,
-                               loss_factor=self.loss_factor, burst_len=self.burst_len, wall_loss=self.wall_loss)
+#: RunSpec.of's names for the run's settings, as resolve_run spells them (the old flat names of RunSpec).
+_SETTINGS = {"maze": "maze", "strategy": "strategy", "params": "params", "robots": "robots", "seed": "seed",
+             "max_ticks": "max_ticks", "stop_on_coverage": "stop_on_coverage", "clock": "clock",
+             "tick_ms": "tick_ms", "starts": "starts", "profile": "profile", "radio": "radio_file",
+             "loss": "loss", "range": "range_px", "loss_model": "loss_model", "loss_range": "loss_range_px",
+             "loss_factor": "loss_factor", "burst_len": "burst_len", "wall_loss": "wall_loss"}
+
+
+def spec_of(out: str | Path, **kw) -> RunSpec:
+    """A RunSpec from the run's settings and the process options in one call (tests, benchmarks, notebooks):
+    ``spec_of("runs/x", maze="2013japan", loss=0.05, seed=3, record=False)``.
+
+    Raises:
+        swarm.config.ConfigError: Settings that do not make a run.
+    """
+    settings = {_SETTINGS[k]: kw.pop(k) for k in list(kw) if k in _SETTINGS}
+    return RunSpec(config=resolve_run(**settings), out=str(out), **kw)
 
 
 @dataclass
@@ -121,14 +117,20 @@ def stop_children(children: list[Child], grace: float = 3.0) -> None:
 def run(spec: RunSpec) -> dict:
     """Run one episode as real processes; return its summary (also in ``spec.out``/summary.json).
 
+    The configuration goes to world as ``OUT/config.json``; netem and the robots get only where to connect
+    (world sends them their parts with tick 0).
+
     Raises:
         RunFailed: a process failed or the run exceeded ``spec.timeout``.
     """
+    cfg = spec.config
     out = Path(spec.out)
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd"):
         (out / stale).unlink(missing_ok=True)
+    # world rewrites it once everyone has joined (the same content: netem gets no radio flags from us).
+    write_json(out / "config.json", {**cfg.to_json(), "run_id": spec.run_id, "record": spec.record})
     world_port, netem_port = free_port(spec.host), free_port(spec.host)
     proto = "tls" if spec.tls else "tcp"
     world_ep, netem_ep = endpoint(spec.host, world_port, proto), endpoint(spec.host, netem_port, proto)
@@ -151,33 +153,24 @@ def run(spec: RunSpec) -> dict:
         from swarm.transport.access import write_secrets
 
         made_secrets = Path(tempfile.mkdtemp(prefix="mazeswarm-auth-"))
-        write_secrets(made_secrets, spec.robots, tls=spec.tls)
+        write_secrets(made_secrets, cfg.robots, tls=spec.tls)
         common += ["--auth", str(made_secrets)]
     children: list[Child] = []
     try:
-        world_args = ["-m", "world", *common, *where["world"], "--maze", spec.maze, "--robots", str(spec.robots),
-                      "--strategy", spec.strategy, "--loss", repr(spec.loss), "--range", repr(spec.range),
-                      "--profile", spec.profile, "--seed", str(spec.seed), "--max-ticks", str(spec.max_ticks),
-                      "--out", str(out), "--tick-timeout", repr(spec.tick_timeout), *spec.radio_args()]
+        world_args = ["-m", "world", *common, *where["world"], "--config", str(out / "config.json"),
+                      "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
         if not spec.record:
             world_args.append("--no-record")
-        if not spec.stop_on_coverage:
-            world_args.append("--no-stop-on-coverage")
-        world_args += ["--clock", spec.clock, "--tick-ms", repr(spec.tick_ms)]
         children.append(_spawn("world", world_args, log_dir, env))
         if not spec.router:
             _wait_listening(children[0], spec.host, world_port)
-        children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--tick-ms", repr(spec.tick_ms),
-                                         "--clock", spec.clock,
-                                         "--robots", str(spec.robots),
-                                         "--loss", repr(spec.loss), "--range", repr(spec.range),
-                                         "--profile", spec.profile, "--seed", str(spec.seed),
-                                         "--maze", spec.maze, *spec.radio_args()], log_dir, env))
+        children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--robots", str(cfg.robots)],
+                               log_dir, env))
         if not spec.router:
             _wait_listening(children[1], spec.host, netem_port)
-        for k in range(spec.robots):
-            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
-                                                  "--strategy", spec.strategy, "--seed", str(spec.seed)], log_dir, env))
+        for k in range(cfg.robots):
+            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"]],
+                                   log_dir, env))
         _supervise(children, spec.timeout, spec.tolerate_robot_failures)
     except RunFailed:
         stop_children(children)

@@ -6,12 +6,15 @@ so a simulated run and a distributed run agree bit for bit.
 
 from __future__ import annotations
 
+from typing import Any
+
 import msgpack
 
 from swarm import seeding
 from swarm.grid import BROADCAST, STAY
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation
-from swarm.robot.strategies import REGISTRY, resolve
+from swarm.robot.strategies import load
+from swarm.robot.strategy import Strategy
 
 # What a strategy's receive() may raise on a malformed (but valid msgpack) message from a teammate.
 _BAD_MESSAGE = (ValueError, TypeError, KeyError, IndexError, OverflowError)
@@ -20,11 +23,14 @@ _BAD_MESSAGE = (ValueError, TypeError, KeyError, IndexError, OverflowError)
 class Agent:
     """One robot's mind: its strategy plus the bookkeeping of what it received."""
 
-    def __init__(self, robot_id: int, n_robots: int, width: int, height: int, strategy: str, seed: int) -> None:
+    def __init__(self, robot_id: int, n_robots: int, width: int, height: int, strategy: str | type[Strategy],
+                 seed: int, params: dict[str, Any] | None = None) -> None:
+        """``strategy`` is a spec (swarm.robot.strategies.load) or a class; ``params`` its parameters."""
         self.robot_id = robot_id
-        self.strategy_id = resolve(strategy)
+        cls = load(strategy) if isinstance(strategy, str) else strategy
+        self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
-        self.strategy = REGISTRY[self.strategy_id](robot_id, n_robots, width, height, rng)
+        self.strategy = cls(robot_id, n_robots, width, height, rng, params)
         self.n_robots = n_robots
         self.received = 0
         self.rejected = 0  # undecodable or malformed radio messages, dropped

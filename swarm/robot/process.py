@@ -2,8 +2,10 @@
 
 Each tick it waits for world's observation (which carries netem's deliveries to it for that tick, unopened by
 world), runs the agent loop (sense, merge, decide) and publishes one message to netem: its radio batch and its
-intent (netem hands the intent to world). It knows nothing else: no maze file,
-no other robot's state except what arrives through netem.
+intent (netem hands the intent to world). It knows nothing else: no maze file, no other robot's state except
+what arrives through netem. Its strategy, the strategy's parameters and the seed arrive with its tick-0
+observation (its part of the run's configuration, swarm.config); ``--strategy``, if given, is only checked
+against them.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import zenoh
 from swarm import protocol as P
 from swarm.cli import Parser, int_range, non_negative
 from swarm.robot.agent import Agent
-from swarm.robot.strategies import resolve
+from swarm.robot.strategies import StrategyError, load, resolve
 from swarm.transport import access
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import (
@@ -34,8 +36,9 @@ from swarm.transport.runtime import (
 
 
 class RobotLoop:
-    def __init__(self, session: zenoh.Session, keys: P.Keys, robot_id: int, strategy: str, seed: int) -> None:
-        self.id, self.strategy, self.seed = robot_id, strategy, seed
+    def __init__(self, session: zenoh.Session, keys: P.Keys, robot_id: int, expect: str | None = None) -> None:
+        """``expect``: the strategy id this robot was told to run (``--strategy``), checked against the run's."""
+        self.id, self.expect = robot_id, expect
         self.agent: Agent | None = None
         self.lock = threading.Lock()
         self.t = 0
@@ -62,9 +65,17 @@ class RobotLoop:
             self._step(obs, inbox)
 
     def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
+        if obs.setup is not None and self.agent is None:
+            try:
+                self.agent = self._agent(obs)
+            except (StrategyError, ValueError, TypeError) as e:
+                self.error = " ".join(str(e).split())
+                self.finished.set()
+                return
+        if self.agent is None:  # an observation before any setup cannot come from a run that started here
+            self.dropped["stale"] += 1
+            return
         try:
-            if self.agent is None:
-                self.agent = Agent(self.id, obs.n_robots, obs.width, obs.height, self.strategy, self.seed)
             move, out = self.agent.step(obs, inbox)
         except Exception as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread
             self.error = f"strategy failed at tick {obs.t}: {type(e).__name__}: {e}"
@@ -73,6 +84,18 @@ class RobotLoop:
         self.pub_out.put(P.encode_batch(obs.t, self.id, out, move))
         self.t = obs.t + 1
         self.last_progress = time.monotonic()
+
+
+    def _agent(self, obs: P.Observation) -> Agent:
+        """The agent the run's configuration asks for (strategy loaded here, by its spec)."""
+        s = obs.setup
+        cls = load(s.strategy)
+        if cls.id != s.strategy_id:
+            raise StrategyError(f"strategy {s.strategy!r} is {cls.id} here, the run's is {s.strategy_id} "
+                                f"(another version installed on this host?)")
+        if self.expect is not None and self.expect != cls.id:
+            raise StrategyError(f"robot {self.id} was started with --strategy {self.expect}, the run uses {cls.id}")
+        return Agent(self.id, obs.n_robots, obs.width, obs.height, cls, s.seed, s.params)
 
 
 def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> P.Claim:
@@ -106,7 +129,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
         if args.id == "auto":
             args.id = claim_id(session, keys, args.join_timeout, stop).robot
             log(f"robot {args.id}", "claimed its id from world")
-        loop = RobotLoop(session, keys, args.id, args.strategy, args.seed)
+        loop = RobotLoop(session, keys, args.id, args.strategy)
         world_gone = threading.Event()
         Presence(session, keys, lambda role, k, alive: world_gone.set() if role == "world" and not alive else None)
         wait_matching([loop.pub_out], time.monotonic() + args.join_timeout, f"robot {args.id}", stop)
@@ -136,16 +159,19 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.robot", description="One robot of a mazeswarm run.")
     add_run_identity(p)
     p.add_argument("--id", type=robot_id, required=True, help="robot id 0..N-1, or 'auto' to get one from world")
-    p.add_argument("--strategy", default="dfs")
-    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1)
-    p.add_argument("--timeout", type=non_negative, default=60.0, help="seconds without a tick before giving up")
+    p.add_argument("--strategy", default=None,
+                   help="the strategy this robot expects to run (any --strategy form); the run's configuration "
+                        "decides, this only checks it (default: accept the run's)")
+    p.add_argument("--timeout", type=non_negative, default=60.0,
+                   help="seconds without a tick from world and netem before giving up (default 60)")
     args = p.parse_args(argv)
     user = access.CLAIMANT if args.id == "auto" else access.robot_user(args.id)
     conf = zenoh_config(p, args, user=user)
-    try:
-        args.strategy = resolve(args.strategy)
-    except KeyError as e:
-        p.error(e.args[0])
+    if args.strategy is not None:
+        try:
+            args.strategy = resolve(args.strategy)
+        except StrategyError as e:
+            p.error(str(e))
     die_with_parent()
     try:
         return run(args, conf, lambda c: zenoh_config(

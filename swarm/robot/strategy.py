@@ -8,11 +8,19 @@ received (already decoded from msgpack). Each tick the agent loop calls, in orde
 2. :meth:`Strategy.decide` with the robot's sensed cell, returning the move and the outgoing messages.
 
 Messages are (destination robot or BROADCAST, msgpack-able object); their encoded size is what netem counts.
+
+Parameters: a strategy declares its switches and constants in ``PARAMS`` (name -> :class:`Param`: type, default,
+help, bounds). They arrive already checked as ``self.params`` (every declared name, defaults filled in); an
+unknown name or a bad value is a :class:`StrategyError` before the run starts (``--param KEY=VALUE``; the
+run's configuration records them, see swarm.robot.strategies.label).
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -23,13 +31,76 @@ from swarm.robot.knowledge import KnownMap
 Outgoing = list[tuple[int, Any]]
 
 
+class StrategyError(ValueError):
+    """A strategy that cannot be loaded, or parameters it does not accept; ``str(e)`` is one line."""
+
+
+_TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One declared strategy parameter.
+
+    Attributes:
+        type: ``bool``, ``int``, ``float`` or ``str``.
+        default: The value when the parameter is not given (of ``type``).
+        help: What it changes, one line.
+        lo: Smallest allowed value (numbers), inclusive.
+        hi: Largest allowed value (numbers), inclusive.
+        choices: Allowed values (strings).
+    """
+
+    type: type
+    default: Any
+    help: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] | None = None
+
+    def parse(self, name: str, value: Any) -> Any:
+        """``value`` (a command-line string, or a JSON value from a configuration) as this parameter's type.
+
+        Raises:
+            StrategyError: The value does not fit.
+        """
+        t = self.type
+        if isinstance(value, str) and t is not str:
+            text = value.strip().lower()
+            try:
+                if t is bool:
+                    if text not in _TRUE + _FALSE:
+                        raise ValueError
+                    value = text in _TRUE
+                else:
+                    value = t(text)
+            except ValueError:
+                raise StrategyError(f"parameter {name}: {value!r} is not a {t.__name__}") from None
+        if t is float and type(value) is int:
+            value = float(value)
+        if type(value) is not t:
+            raise StrategyError(f"parameter {name}: {value!r} is not a {t.__name__}")
+        if t is float and not math.isfinite(value):
+            raise StrategyError(f"parameter {name}: {value!r} is not a finite number")
+        if self.lo is not None and value < self.lo or self.hi is not None and value > self.hi:
+            raise StrategyError(f"parameter {name}: {value!r} is outside [{self.lo}, {self.hi}]")
+        if self.choices is not None and value not in self.choices:
+            raise StrategyError(f"parameter {name}: {value!r} is not one of {', '.join(self.choices)}")
+        return value
+
+
 class Strategy(ABC):
     """Base class: keeps the robot's :class:`KnownMap` and the last known cells of teammates."""
 
     #: Versioned id, e.g. "dfs-v1": bump the version whenever behaviour changes results.
     id: ClassVar[str] = "base-v0"
+    #: Declared parameters (name -> Param); subclasses extend their parent's: ``{**Base.PARAMS, ...}``.
+    PARAMS: ClassVar[dict[str, Param]] = {}
 
-    def __init__(self, robot_id: int, n_robots: int, width: int, height: int, rng: np.random.Generator) -> None:
+    def __init__(self, robot_id: int, n_robots: int, width: int, height: int, rng: np.random.Generator,
+                 params: Mapping[str, Any] | None = None) -> None:
+        #: Every declared parameter's value, checked, defaults filled in.
+        self.params: dict[str, Any] = check_params(type(self), params or {})
         self.robot_id = robot_id
         self.n_robots = n_robots
         self.map = KnownMap(width, height)
@@ -77,3 +148,36 @@ class Idle(Strategy):
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         return STAY, []
+
+
+def check_params(cls: type[Strategy], given: Mapping[str, Any]) -> dict[str, Any]:
+    """Every parameter ``cls`` declares, typed: ``given`` (strings or JSON values) over the defaults.
+
+    Raises:
+        StrategyError: An undeclared name or a value that does not fit.
+    """
+    declared = cls.PARAMS
+    unknown = sorted(set(given) - set(declared))
+    if unknown:
+        known = ", ".join(sorted(declared)) or "none"
+        raise StrategyError(f"{cls.id}: unknown parameter{'s' if len(unknown) > 1 else ''} "
+                            f"{', '.join(unknown)} (declared: {known})")
+    return {name: (p.parse(name, given[name]) if name in given else p.default) for name, p in declared.items()}
+
+
+def parse_param_args(items: list[str]) -> dict[str, str]:
+    """``["k=v", ...]`` (``--param KEY=VALUE``, repeatable) -> {k: v}, values still text.
+
+    Raises:
+        StrategyError: An item without ``=``, an empty key, or a key given twice.
+    """
+    out: dict[str, str] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise StrategyError(f"--param {item!r}: expected KEY=VALUE")
+        if key in out:
+            raise StrategyError(f"--param {key} given twice")
+        out[key] = value.strip()
+    return out

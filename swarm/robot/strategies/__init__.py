@@ -1,40 +1,191 @@
-"""Strategy registry: versioned ids (``dfs-v1``) and short aliases (``dfs`` -> the latest version)."""
+"""Finding a strategy: built-in names, ``package.module:Class``, ``path/to/file.py:Class``, entry points.
+
+A *strategy spec* is what a user types after ``--strategy``; :func:`load` turns it into a class:
+
+* a built-in name or versioned id: ``dfs`` (the newest version) or ``dfs-v1``;
+* ``package.module:Class``, imported;
+* ``path/to/file.py:Class``, loaded from the file;
+* a name registered by an installed package under the entry-point group ``mazeswarm.strategies``
+  (``[project.entry-points."mazeswarm.strategies"] mine = "mypkg.mine:Mine"``).
+
+The built-ins register through the same door: :data:`BUILTIN` maps their ids to ``module:Class`` strings, loaded
+on first use, so importing this module loads no strategy. Every strategy class has a versioned ``id``
+(``name-vN``) and declares its parameters (``Strategy.PARAMS``); :func:`label` names a strategy with the
+parameters that differ from their defaults, e.g. ``commrl-v1[share_q=false]``, the name results carry.
+"""
 
 from __future__ import annotations
 
-from swarm.robot.strategies.commrl import CommRL
-from swarm.robot.strategies.dfs import DFS
-from swarm.robot.strategies.frontier import Frontier
-from swarm.robot.strategies.memory_greedy import MemoryGreedy
-from swarm.robot.strategy import Idle, Strategy
+import hashlib
+import importlib
+import importlib.metadata
+import importlib.util
+import re
+import sys
+from pathlib import Path
+from typing import Any
 
-REGISTRY: dict[str, type[Strategy]] = {cls.id: cls for cls in (CommRL, DFS, Frontier, Idle, MemoryGreedy)}
+from swarm.robot.strategy import Strategy, StrategyError, check_params
+
+ENTRY_POINT_GROUP = "mazeswarm.strategies"
+#: Built-in strategies: versioned id -> "module:Class".
+BUILTIN: dict[str, str] = {
+    "commrl-v1": "swarm.robot.strategies.commrl:CommRL",
+    "dfs-v1": "swarm.robot.strategies.dfs:DFS",
+    "frontier-v1": "swarm.robot.strategies.frontier:Frontier",
+    "idle-v1": "swarm.robot.strategy:Idle",
+    "memory-greedy-v1": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
+}
+_ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
+#: Classes registered in this process with :func:`register` (tests, notebooks).
+_REGISTERED: dict[str, type[Strategy]] = {}
 
 
 def register(cls: type[Strategy]) -> type[Strategy]:
-    """Add a strategy class to the registry (usable as a decorator)."""
-    REGISTRY[cls.id] = cls
+    """Make a strategy class known by its id in this process (usable as a decorator).
+
+    Only this process sees it: robot processes find a strategy by its spec (``module:Class``, a file, an entry
+    point), so use one of those for real runs.
+    """
+    _check_class(cls, cls.__name__)
+    _REGISTERED[cls.id] = cls
     return cls
 
 
 def aliases() -> dict[str, str]:
-    """Short name -> newest versioned id, e.g. {"dfs": "dfs-v1"}."""
+    """Short name -> newest versioned id of the built-ins, e.g. {"dfs": "dfs-v1"}."""
     out: dict[str, str] = {}
-    for sid in sorted(REGISTRY, key=lambda s: (s.rsplit("-v", 1)[0], int(s.rsplit("-v", 1)[1]))):
+    for sid in sorted([*BUILTIN, *_REGISTERED], key=lambda s: (s.rsplit("-v", 1)[0], int(s.rsplit("-v", 1)[1]))):
         out[sid.rsplit("-v", 1)[0]] = sid
     return out
 
 
-def resolve(name: str) -> str:
-    """The versioned id for ``name`` (an id or an alias); KeyError with a one-line message if unknown."""
-    if name in REGISTRY:
-        return name
-    al = aliases()
-    if name in al:
-        return al[name]
-    raise KeyError(f"unknown strategy {name!r} (known: {', '.join(sorted(al))})")
-
-
 def names() -> list[str]:
-    """Every registered versioned id (for parametrised tests)."""
-    return sorted(REGISTRY)
+    """Every built-in (and registered) versioned id, for parametrised tests."""
+    return sorted({*BUILTIN, *_REGISTERED})
+
+
+def _check_class(obj: Any, spec: str) -> type[Strategy]:
+    if not (isinstance(obj, type) and issubclass(obj, Strategy)):
+        raise StrategyError(f"strategy {spec!r} is not a subclass of swarm.robot.strategy.Strategy")
+    if not isinstance(getattr(obj, "id", None), str) or not _ID.fullmatch(obj.id):
+        raise StrategyError(f"strategy {spec!r} has no versioned id (a class attribute like 'mine-v1')")
+    if obj.id == Strategy.id:
+        raise StrategyError(f"strategy {spec!r} does not set its own id")
+    return obj
+
+
+def _from_module(module: str, attr: str, spec: str) -> type[Strategy]:
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as e:
+        raise StrategyError(f"strategy {spec!r}: cannot import {module}: {e}") from None
+    except Exception as e:  # a plug-in that fails while importing: one line, not its traceback
+        raise StrategyError(f"strategy {spec!r}: importing {module} failed: {type(e).__name__}: {e}") from None
+    if not hasattr(mod, attr):
+        raise StrategyError(f"strategy {spec!r}: module {module} has no {attr}")
+    return _check_class(getattr(mod, attr), spec)
+
+
+def _from_file(path: str, attr: str, spec: str) -> type[Strategy]:
+    file = Path(path)
+    if not file.is_file():
+        raise StrategyError(f"strategy {spec!r}: {path} is not a file")
+    # One module name per file content, so two processes loading the same file agree and an edited file is
+    # not confused with the old one.
+    digest = hashlib.sha256(file.read_bytes()).hexdigest()[:12]
+    name = f"mazeswarm_plugin_{re.sub(r'[^A-Za-z0-9_]', '_', file.stem)}_{digest}"
+    mod = sys.modules.get(name)
+    if mod is None:
+        loader_spec = importlib.util.spec_from_file_location(name, file)
+        if loader_spec is None or loader_spec.loader is None:
+            raise StrategyError(f"strategy {spec!r}: cannot load {path} as Python")
+        mod = importlib.util.module_from_spec(loader_spec)
+        sys.modules[name] = mod  # dataclasses and pickling look their module up here
+        try:
+            loader_spec.loader.exec_module(mod)
+        except Exception as e:
+            del sys.modules[name]
+            raise StrategyError(f"strategy {spec!r}: loading {path} failed: {type(e).__name__}: {e}") from None
+    if not hasattr(mod, attr):
+        raise StrategyError(f"strategy {spec!r}: {path} has no {attr}")
+    return _check_class(getattr(mod, attr), spec)
+
+
+def _entry_point(name: str) -> str | None:
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            return ep.value
+    return None
+
+
+def entry_point_names() -> list[str]:
+    """Names installed packages register under ``mazeswarm.strategies``."""
+    return sorted({ep.name for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)})
+
+
+def load(spec: str) -> type[Strategy]:
+    """The strategy class a spec names (see the module docstring for the forms).
+
+    Raises:
+        StrategyError: Unknown name, unimportable module or file, or not a proper Strategy subclass.
+    """
+    spec = str(spec).strip()
+    if spec in _REGISTERED:
+        return _REGISTERED[spec]
+    sid = spec if spec in BUILTIN else aliases().get(spec)
+    if sid in _REGISTERED:
+        return _REGISTERED[sid]
+    if sid in BUILTIN:
+        module, attr = BUILTIN[sid].split(":")
+        return _from_module(module, attr, spec)
+    if ":" in spec:
+        where, attr = spec.rsplit(":", 1)
+        if not attr.isidentifier():
+            raise StrategyError(f"strategy {spec!r}: {attr!r} is not a class name")
+        if where.endswith(".py") or "/" in where or "\\" in where:
+            return _from_file(where, attr, spec)
+        return _from_module(where, attr, spec)
+    target = _entry_point(spec)
+    if target is not None:
+        module, _, attr = target.partition(":")
+        return _from_module(module, attr, spec)
+    known = sorted({*aliases(), *entry_point_names()})
+    raise StrategyError(f"unknown strategy {spec!r} (known: {', '.join(known)}; or give package.module:Class "
+                        f"or path/to/file.py:Class)")
+
+
+def resolve(spec: str) -> str:
+    """The versioned id of the strategy a spec names.
+
+    Raises:
+        StrategyError: As :func:`load`.
+    """
+    return load(spec).id
+
+
+def label(sid: str, params: dict[str, Any], defaults: dict[str, Any]) -> str:
+    """A strategy's name in results: its id, plus the parameters that differ from their defaults, sorted.
+
+    ``label("commrl-v1", {"share_q": False, ...}, {"share_q": True, ...}) == "commrl-v1[share_q=false]"``;
+    with every parameter at its default the label is the bare id.
+    """
+    changed = {k: v for k, v in params.items() if k not in defaults or defaults[k] != v}
+    if not changed:
+        return sid
+    return sid + "[" + ",".join(f"{k}={_text(v)}" for k, v in sorted(changed.items())) + "]"
+
+
+def _text(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def strategy_label(cls: type[Strategy], params: dict[str, Any]) -> str:
+    """:func:`label` of a class with its checked parameters."""
+    return label(cls.id, check_params(cls, params), check_params(cls, {}))
+
+
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "StrategyError", "aliases", "entry_point_names", "label", "load",
+           "names", "register", "resolve", "strategy_label"]
