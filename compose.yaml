@@ -62,7 +62,7 @@ services:
     command: >
       python -m swarm.robot --run-id ${RUN_ID:-live} --id auto --auth /keys
       --connect tls/world:7447 --connect tls/netem:7448
-      --join-timeout 300 --timeout 120
+      --join-timeout 300 --idle-timeout 120
     volumes:
       - robot-keys:/keys:ro
     depends_on: [world, netem]

@@ -71,12 +71,10 @@ class Swarm:
                               "--grpc-port", str(self.grpc_port), "--web-port", str(self.web_port),
                               "--viewer-bind", "127.0.0.1", "--viewer-host", "127.0.0.1",
                               "--linger", str(args.linger)], watch=True)
-        self._start("netem", [*py, "netem", *run, "--listen", nep, "--connect", wep, *robots, *radio,
-                              "--clock", "realtime", "--tick-ms", str(args.tick_ms)])
+        self._start("netem", [*py, "netem", *run, "--listen", nep, "--connect", wep, *robots])
         for k in range(args.robots):
             self._start(f"robot-{k}", [*py, "swarm.robot", *run, "--id", "auto", "--connect", wep,
-                                       "--connect", nep, "--strategy", args.strategy,
-                                       "--seed", str(args.seed), "--timeout", "60"])
+                                       "--connect", nep, "--strategy", args.strategy, "--idle-timeout", "60"])
 
     def _start(self, name: str, cmd: list[str], watch: bool = False) -> None:
         log = open(self.logs / f"{name}.log", "w")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from swarm.cli import Parser, int_range, non_negative
+from swarm.cli import Parser, add_record, int_range, non_negative
 from swarm.config import (
     RADIO_FIELDS,
     ConfigError,
@@ -33,8 +33,7 @@ def main(argv: list[str] | None = None) -> int:
                         "instead of the run flags below")
     add_run_flags(p)
     p.add_argument("--out", required=True, help="output folder of the run's files")
-    p.add_argument("--record", action="store_true", default=True, help="write the Rerun recording (default)")
-    p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
+    add_record(p, True)
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
     p.add_argument("--web-port", type=int_range(1, 65535), default=None,
                    help="also serve Rerun's web viewer on this port (needs --grpc-port)")

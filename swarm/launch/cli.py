@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 import time
 
-from swarm.cli import Parser, int_range, non_negative, positive
+from swarm.cli import Parser, add_record, int_range, non_negative, positive
 from swarm.config import ConfigError, add_run_flags, config_from_args
 from swarm.launch.supervisor import RunFailed, RunSpec, run
 
@@ -50,8 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.run", description="Run one mazeswarm episode as real processes.")
     add_run_flags(p)
     p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
-    p.add_argument("--no-record", dest="record", action="store_false", help="skip the Rerun recording")
-    p.add_argument("--timeout", type=non_negative, default=600.0, help="bound on the whole run, seconds")
+    add_record(p, True)
+    p.add_argument("--run-timeout", type=non_negative, default=600.0,
+                   help="bound on the whole run, seconds (default 600)")
     p.add_argument("--tolerate-robot-failures", action="store_true",
                    help="a robot that dies leaves the run (recorded in summary.json) instead of failing it")
     p.add_argument("--tick-timeout", type=positive, default=30.0,
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         p.error(str(e))
     out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{cfg.maze}-{cfg.strategy_id}"
-    spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.timeout,
+    spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.run_timeout,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
                    lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)
     try:

@@ -140,8 +140,8 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
             if world_gone.is_set() and not loop.finished.wait(1.0):
                 raise Fatal("world left the run")
-            if time.monotonic() - loop.last_progress > args.timeout:
-                raise Fatal(f"no tick {loop.t} from world and netem for {args.timeout:g} s")
+            if time.monotonic() - loop.last_progress > args.idle_timeout:
+                raise Fatal(f"no tick {loop.t} from world and netem for {args.idle_timeout:g} s")
         if loop.error:
             raise Fatal(loop.error)
         token.undeclare()
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--strategy", default=None,
                    help="the strategy this robot expects to run (any --strategy form); the run's configuration "
                         "decides, this only checks it (default: accept the run's)")
-    p.add_argument("--timeout", type=non_negative, default=60.0,
+    p.add_argument("--idle-timeout", type=non_negative, default=60.0,
                    help="seconds without a tick from world and netem before giving up (default 60)")
     args = p.parse_args(argv)
     user = access.CLAIMANT if args.id == "auto" else access.robot_user(args.id)
