@@ -22,44 +22,52 @@ from netem.core import Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
 from swarm.protocol import MAX_TEAM
-from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, on_done, publisher, wait_matching
+from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 
 ROLE = "netem"
 
 
 class NetemLoop:
+    """netem's state machine, driven from Zenoh callbacks under one lock. It lives as long as the process and
+    plays episode after episode (a persistent swarm): each tick-0 ``pos`` of a newer episode carries that
+    episode's setup and starts it afresh (new radio, counters, tick 0)."""
+
     def __init__(self, session: zenoh.Session, keys: P.Keys, given: dict, robots: int | None = None,
                  robot_session: zenoh.Session | None = None) -> None:
         """``given``: the radio settings netem was given by hand (for ``netem/hello``); ``robots``: its
         ``--robots``, if any (the team the access list admits), checked against the run's."""
         self.keys, self.given, self.expected_robots = keys, given, robots
-        self.n = robots or MAX_TEAM  # until the setup: an upper bound for batches arriving early
-        self.radio: Radio | None = None  # built from the setup in the tick-0 pos
+        self.n = robots or MAX_TEAM  # until the first setup: an upper bound for batches arriving early
+        self.lock = threading.Lock()
+        self.e = -1  # the episode being played (-1: none yet)
+        self.over = False  # the current episode's 'done' arrived
+        self.radio: Radio | None = None  # built from the episode's setup
         self.realtime = False
         self.error: str | None = None
-        self.lock = threading.Lock()
         self.t = 0  # the tick whose batches we are collecting
         self.cells: dict[int, tuple[int, int]] | None = None
         self.batches: dict[int, list[tuple[int, bytes]]] = {}
         self.intents: dict[int, int] = {}
+        self.early: dict[int, tuple[list[tuple[int, bytes]], int]] = {}  # next episode's tick-0 batches
         self.gone: set[int] = set()
-        self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
-        self.finished = threading.Event()
+        self.dropped = {"bad": 0, "stale": 0, "impostor": 0}  # over the process's life
+        self.dropped_at_start = dict(self.dropped)
+        self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline, this episode
+        self.finished = threading.Event()  # no more episodes: the process exits
         self.pub_flush = publisher(session, keys.flush)
         # Robots' batches arrive on the robot-facing session when netem has one (--auth; netem.__main__).
         self.subs = [(robot_session or session).declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
-                     session.declare_subscriber(keys.done, on_done(self.finished, self.dropped)),
+                     session.declare_subscriber(keys.done, self._on_done),
                      session.declare_subscriber(keys.cut, self._on_cut)]
-        self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline
         self.queryables = [session.declare_queryable(keys.netem_stats, self._on_stats),
                            session.declare_queryable(keys.netem_hello, self._on_hello)]
 
     def _on_hello(self, query: zenoh.Query) -> None:
         query.reply(self.keys.netem_hello, P.encode_hello(self.given, self.expected_robots))
 
-    def _setup(self, setup: P.NetemSetup) -> None:
-        """The run's configuration for netem: build the radio (called under the lock, once)."""
+    def _setup(self, setup: P.NetemSetup, e: int) -> None:
+        """Start episode ``e`` with its part of the run's configuration (under the lock)."""
         if self.expected_robots is not None and setup.robots != self.expected_robots:
             raise ValueError(f"netem was started for {self.expected_robots} robots (--robots), the run has "
                              f"{setup.robots}")
@@ -69,35 +77,38 @@ class NetemLoop:
             w, h = setup.size
             walls = np.frombuffer(setup.walls, dtype=np.uint8).reshape(h, w)
         self.radio = Radio(setup.robots, profile, seeding.stream(setup.seed, seeding.NETEM), walls)
+        self.e, self.over, self.t, self.cells = e, False, 0, None
         self.n = setup.robots
         self.realtime = setup.clock == "realtime"
-        for k in [k for k in self.batches if k >= self.n]:  # early batches from ids the run does not have
-            del self.batches[k]
-            self.intents.pop(k, None)
-            self.dropped["impostor"] += 1
+        self.missed = 0
+        self.dropped_at_start = dict(self.dropped)
+        early, self.early = self.early, {}
+        self.batches = {k: msgs for k, (msgs, _) in early.items() if k < self.n}
+        self.intents = {k: move for k, (_, move) in early.items() if k < self.n}
+        self.dropped["impostor"] += sum(1 for k in early if k >= self.n)  # ids the run does not have
 
     def _on_pos(self, sample: zenoh.Sample) -> None:
         try:
-            t, cells, setup = P.decode_pos(sample.payload.to_bytes())
+            pos = P.decode_pos(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            if setup is not None and self.radio is None:
+            if pos.setup is not None and pos.e > self.e:
                 try:
-                    self._setup(setup)
+                    self._setup(pos.setup, pos.e)
                 except (TypeError, ValueError) as e:  # a radio RadioProfile rejects: this run cannot go on
                     self.error = f"bad setup from world: {' '.join(str(e).split())}"
                     self.finished.set()
                     return
-            elif setup is not None or self.radio is None:
+            elif pos.setup is not None or pos.e != self.e or self.radio is None or self.over:
                 self.dropped["stale"] += 1
                 return
-            if t != self.t or self.cells is not None or any(k >= self.n for k in cells):
+            if pos.t != self.t or self.cells is not None or any(k >= self.n for k in pos.cells):
                 self.dropped["stale"] += 1
                 return
-            self.cells = {k: c for k, c in cells.items() if k not in self.gone}
+            self.cells = {k: c for k, c in pos.cells.items() if k not in self.gone}
             self._maybe_flush()
 
     def robot_left(self, k: int) -> None:
@@ -111,34 +122,50 @@ class NetemLoop:
     def _on_batch(self, sample: zenoh.Sample) -> None:
         k = P.key_index(str(sample.key_expr))
         try:
-            t, r, msgs, move = P.decode_batch(sample.payload.to_bytes())
+            b = P.decode_batch(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            if k is None or r != k or k >= self.n:
+            if k is None or b.robot != k or k >= self.n:
                 self.dropped["impostor"] += 1
-            elif t != self.t or k in self.batches:
-                self.dropped["stale"] += 1
-            else:
-                self.batches[k] = msgs
-                self.intents[k] = move
+            elif b.e == self.e and not self.over and b.t == self.t and k not in self.batches:
+                self.batches[k] = b.msgs
+                self.intents[k] = b.move
                 self._maybe_flush()
+            elif b.e == self.e + 1 and b.t == 0 and k not in self.early:
+                # The next episode's first batch overtook world's tick-0 pos (another link): keep it.
+                self.early[k] = (b.msgs, b.move)
+            else:
+                self.dropped["stale"] += 1
+
+    def _on_done(self, sample: zenoh.Sample) -> None:
+        try:
+            d = P.decode_done(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if d.e == self.e:
+                self.over = True
+            if not d.more:
+                self.finished.set()
 
     def _on_cut(self, sample: zenoh.Sample) -> None:
         """Real-time clock: world says tick t's deadline passed; flush with the batches that made it."""
         try:
-            t = P.decode_cut(sample.payload.to_bytes())
+            c = P.decode_cut(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
             return
         with self.lock:
             # In lockstep nothing may cut a tick short: a 'cut' there would break determinism.
-            if not self.realtime:
+            if not self.realtime or c.e != self.e:
                 self.dropped["stale"] += 1
-            elif t == self.t and self.cells is not None:
+            elif c.t == self.t and self.cells is not None:
                 self._maybe_flush(force=True)
 
     def _maybe_flush(self, force: bool = False) -> None:
@@ -152,21 +179,22 @@ class NetemLoop:
         blobs = {k: P.encode_deliveries(msgs) for k, msgs in due.items()}
         intents = {k: self.intents[k] for k in cells if k in self.intents}
         self.t, self.cells, self.batches, self.intents = t + 1, None, {}, {}
-        self.pub_flush.put(P.encode_flush(t, stats, intents, blobs, self.radio.last_links.tobytes()))
+        self.pub_flush.put(P.encode_flush(t, stats, intents, blobs, self.radio.last_links.tobytes(), e=self.e))
 
     def _on_stats(self, query: zenoh.Query) -> None:
         with self.lock:
             if self.radio is None:
                 query.reply_err(P.pack({"v": P.VERSION, "error": "no run set up yet"}))
                 return
-            body = {"v": P.VERSION, "t": self.t, "totals": dict(self.radio.totals),
-                    "links": self.radio.link_table(), "dropped": dict(self.dropped), "missed": self.missed,
+            dropped = {k: v - self.dropped_at_start.get(k, 0) for k, v in self.dropped.items()}
+            body = {"v": P.VERSION, "e": self.e, "t": self.t, "totals": dict(self.radio.totals),
+                    "links": self.radio.link_table(), "dropped": dropped, "missed": self.missed,
                     "profile": self.radio.profile.to_dict()}
         query.reply(self.keys.netem_stats, P.pack(body))
 
 
 def run(args: argparse.Namespace, conf: zenoh.Config, given: dict, robot_conf: zenoh.Config | None = None) -> int:
-    """Serve one run. ``given``: the radio settings netem was given by hand (swarm.config.radio_given).
+    """Serve one run (one episode, or many for a persistent swarm). ``given``: the radio settings netem was given by hand (swarm.config.radio_given).
     ``robot_conf``: a second session that listens for robots under access control (netem.__main__)."""
     keys = P.Keys(args.run_id)
     stop = install_sigterm()

@@ -30,6 +30,12 @@ key                    publisher        subscriber         payload
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
 =====================  ===============  =================  ==============================================
 
+Episodes: one set of processes may play many episodes in a row (a persistent swarm, swarm.launch.Swarm). Every
+tick message carries the episode number ``e`` (0, 1, ...) beside its tick ``t``, and a receiver drops (and
+counts) a message of another episode. An episode starts with its tick-0 ``pos`` and ``obs`` (which carry the
+setups) and ends with ``done`` for that episode; ``done``'s ``more`` says whether another episode may follow
+(False: the processes exit).
+
 The publisher and subscriber columns are enforced, not just documented: with ``--auth`` (the launcher's
 default) Zenoh's access control lets robot K publish only ``out/K`` and receive only ``obs/K`` and ``done``
 (swarm.transport.access).
@@ -209,6 +215,60 @@ class Observation:
     height: int
     n_robots: int
     setup: RobotSetup | None = None
+    episode: int = 0
+
+
+class Batch(NamedTuple):
+    """A robot's ``out/K`` message: its radio batch and its intent for tick ``t`` of episode ``e``."""
+
+    e: int
+    t: int
+    robot: int
+    msgs: list[tuple[int, bytes]]
+    move: int
+
+
+class Pos(NamedTuple):
+    """world's ``pos``: the live robots' cells at tick ``t`` of episode ``e`` (netem's setup at tick 0)."""
+
+    e: int
+    t: int
+    cells: dict[int, tuple[int, int]]
+    setup: NetemSetup | None
+
+
+class Flush(NamedTuple):
+    """netem's ``flush``: it decided every delivery of tick ``t`` of episode ``e``."""
+
+    e: int
+    t: int
+    stats: dict[str, int]
+    intents: dict[int, int]
+    deliveries: dict[int, bytes]
+    links: bytes
+
+
+class Done(NamedTuple):
+    """world's ``done``: episode ``e`` ended at tick ``t`` (``why``); ``more``: another episode may follow."""
+
+    e: int
+    t: int
+    why: str
+    more: bool
+
+
+class Cut(NamedTuple):
+    """world's ``cut`` (real-time clock): tick ``t`` of episode ``e`` passed its deadline."""
+
+    e: int
+    t: int
+
+
+MAX_EPISODES = 1 << 31
+
+
+def _episode(m: dict, kind: str) -> int:
+    return _int(m, "e", kind, 0, MAX_EPISODES) if "e" in m else 0
 
 
 EMPTY_DELIVERIES = b"\x90"  # msgpack []
@@ -241,7 +301,7 @@ def _decode_robot_setup(m: Any) -> RobotSetup:
 
 def encode_obs(o: Observation, deliveries: bytes = EMPTY_DELIVERIES) -> bytes:
     """World's message to one robot: its observation plus netem's deliveries blob for the tick, unopened."""
-    body = {"v": VERSION, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
+    body = {"v": VERSION, "e": o.episode, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
             "W": o.width, "H": o.height, "n": o.n_robots, "d": deliveries}
     if o.setup is not None:
         body["c"] = _encode_robot_setup(o.setup)
@@ -257,7 +317,7 @@ def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
-                      n_robots=_int(m, "n", "obs", 1, 1 << 16), setup=setup)
+                      n_robots=_int(m, "n", "obs", 1, 1 << 16), setup=setup, episode=_episode(m, "obs"))
     if (setup is None) != (obs.t != 0):
         raise ProtocolError("obs: a setup comes with tick 0, and only then")
     blob = m.get("d")
@@ -266,13 +326,13 @@ def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     return obs, decode_deliveries(blob)
 
 
-def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]], move: int) -> bytes:
+def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]], move: int, e: int = 0) -> bytes:
     """A robot's tick: its radio batch (``msgs``: (destination or BROADCAST, payload)) and its intent ``move``."""
-    return pack({"v": VERSION, "t": t, "r": robot, "m": [[d, p] for d, p in msgs], "i": move})
+    return pack({"v": VERSION, "e": e, "t": t, "r": robot, "m": [[d, p] for d, p in msgs], "i": move})
 
 
-def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]], int]:
-    """-> (t, robot, [(dst, payload)], move); raises ProtocolError on any malformed entry."""
+def decode_batch(data: bytes) -> Batch:
+    """Raises ProtocolError on any malformed entry."""
     m = unpack_map(data, "batch")
     t, r = _int(m, "t", "batch"), _int(m, "r", "batch", 0, 1 << 16)
     move = _int(m, "i", "batch", 0, 5)
@@ -285,7 +345,7 @@ def decode_batch(data: bytes) -> tuple[int, int, list[tuple[int, bytes]], int]:
                 or not isinstance(item[1], bytes) or len(item[1]) > MAX_RADIO_PAYLOAD or item[0] < BROADCAST):
             raise ProtocolError("batch: bad message entry")
         msgs.append((item[0], item[1]))
-    return t, r, msgs, move
+    return Batch(_episode(m, "batch"), t, r, msgs, move)
 
 
 def encode_deliveries(msgs: list[tuple[int, bytes]]) -> bytes:
@@ -308,9 +368,10 @@ def decode_deliveries(blob: bytes) -> list[tuple[int, bytes]]:
     return out
 
 
-def encode_pos(t: int, cells: dict[int, tuple[int, int]], setup: NetemSetup | None = None) -> bytes:
+def encode_pos(t: int, cells: dict[int, tuple[int, int]], setup: NetemSetup | None = None, e: int = 0) -> bytes:
     """Live robots and their cells at tick t (netem needs them for range gating); at tick 0 netem's setup."""
-    body: dict[str, Any] = {"v": VERSION, "t": t, "p": [[k, x, y] for k, (x, y) in sorted(cells.items())]}
+    body: dict[str, Any] = {"v": VERSION, "e": e, "t": t,
+                            "p": [[k, x, y] for k, (x, y) in sorted(cells.items())]}
     if setup is not None:
         body["c"] = {"radio": dict(setup.radio), "seed": setup.seed, "n": setup.robots, "clock": setup.clock}
         if setup.walls is not None and setup.size is not None:
@@ -338,8 +399,8 @@ def _decode_netem_setup(m: Any) -> NetemSetup:
                       clock=clock, walls=walls, size=size if walls is not None else None)
 
 
-def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]], NetemSetup | None]:
-    """-> (t, live robots' cells, netem's setup at tick 0 else None)."""
+def decode_pos(data: bytes) -> Pos:
+    """The live robots' cells, and netem's setup at tick 0 (None otherwise)."""
     m = unpack_map(data, "pos")
     t = _int(m, "t", "pos")
     setup = _decode_netem_setup(m["c"]) if "c" in m else None
@@ -353,7 +414,7 @@ def decode_pos(data: bytes) -> tuple[int, dict[int, tuple[int, int]], NetemSetup
         if not isinstance(item, list) or len(item) != 3 or any(type(v) is not int or v < 0 for v in item):
             raise ProtocolError("pos: bad entry")
         cells[item[0]] = (item[1], item[2])
-    return t, cells, setup
+    return Pos(_episode(m, "pos"), t, cells, setup)
 
 
 def encode_hello(radio: dict[str, Any], robots: int | None) -> bytes:
@@ -374,16 +435,15 @@ def decode_hello(data: bytes) -> tuple[dict[str, Any], int | None]:
 
 
 def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliveries: dict[int, bytes],
-                 links: bytes = b"") -> bytes:
+                 links: bytes = b"", e: int = 0) -> bytes:
     """netem's end of tick t: the tick's radio totals, every live robot's intent as it arrived, each
     robot's deliveries blob for tick t + 1 (see :func:`encode_deliveries`), and the N x N link states of the
     tick (``LINK_*`` codes, row-major uint8) for the recording."""
-    return pack({"v": VERSION, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())],
+    return pack({"v": VERSION, "e": e, "t": t, "s": stats, "i": [[k, m] for k, m in sorted(intents.items())],
                  "d": [[k, b] for k, b in sorted(deliveries.items())], "l": links})
 
 
-def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict[int, bytes], bytes]:
-    """-> (t, stats, intents, deliveries, link states)."""
+def decode_flush(data: bytes) -> Flush:
     m = unpack_map(data, "flush")
     t = _int(m, "t", "flush")
     s = m.get("s")
@@ -401,7 +461,7 @@ def decode_flush(data: bytes) -> tuple[int, dict[str, int], dict[int, int], dict
     links = m.get("l", b"")
     if not isinstance(links, bytes):
         raise ProtocolError("flush: bad link states")
-    return t, s, {k: move for k, move in raw}, {k: b for k, b in dl}, links
+    return Flush(_episode(m, "flush"), t, s, {k: move for k, move in raw}, {k: b for k, b in dl}, links)
 
 
 class Claim(NamedTuple):
@@ -436,21 +496,24 @@ def decode_claim(data: bytes) -> Claim:
     return Claim(_int(m, "r", "claim", 0, 1 << 16), pw, key, cert)
 
 
-def encode_cut(t: int) -> bytes:
-    return pack({"v": VERSION, "t": t})
+def encode_cut(t: int, e: int = 0) -> bytes:
+    return pack({"v": VERSION, "e": e, "t": t})
 
 
-def decode_cut(data: bytes) -> int:
-    return _int(unpack_map(data, "cut"), "t", "cut")
+def decode_cut(data: bytes) -> Cut:
+    m = unpack_map(data, "cut")
+    return Cut(_episode(m, "cut"), _int(m, "t", "cut"))
 
 
-def encode_done(t: int, reason: str) -> bytes:
-    return pack({"v": VERSION, "t": t, "why": reason})
+def encode_done(t: int, reason: str, e: int = 0, more: bool = False) -> bytes:
+    return pack({"v": VERSION, "e": e, "t": t, "why": reason, "more": more})
 
 
-def decode_done(data: bytes) -> tuple[int, str]:
+def decode_done(data: bytes) -> Done:
     m = unpack_map(data, "done")
-    why = m.get("why")
-    if not isinstance(why, str):
+    why, more = m.get("why"), m.get("more", False)
+    if not isinstance(why, str) or len(why) > 256:
         raise ProtocolError("done: bad reason")
-    return _int(m, "t", "done"), why
+    if not isinstance(more, bool):
+        raise ProtocolError("done: bad 'more'")
+    return Done(_episode(m, "done"), _int(m, "t", "done"), why, more)

@@ -56,7 +56,7 @@ def test_decoders_survive_wrong_schemas(m):
 
 def test_wrong_version_and_oversized_messages_are_rejected():
     good = P.encode_cut(3)
-    assert P.decode_cut(good) == 3
+    assert P.decode_cut(good) == P.Cut(0, 3)
     for bad in (msgpack.packb({"v": P.VERSION + 1, "t": 3}), b"\x00" * (P.MAX_MESSAGE_BYTES + 1)):
         try:
             P.decode_cut(bad)

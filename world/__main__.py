@@ -2,17 +2,25 @@
 
 Its run configuration comes from ``--config FILE`` (what ``python -m swarm.run`` writes) or from the run flags
 (``--maze``, ``--strategy``, ``--loss`` ...: compose and hand-assembled runs); netem's radio flags, if any,
-are merged in once netem has joined (swarm.config).
+are merged in once netem has joined (swarm.config). With ``--serve`` world plays episode after episode through
+the same netem and robot processes (a persistent swarm, swarm.launch.Swarm): it reads one JSON line per
+episode on stdin, ``{"config": CONFIG, "out": DIR, "record": BOOL}``, and answers on stdout with one JSON line
+per episode, ``{"episode": E, "ok": BOOL, "error": ...}`` (after ``{"ready": true}`` once everyone joined);
+the end of stdin ends the swarm.
 """
 
 from __future__ import annotations
 
+import json
 import sys
+from collections.abc import Iterator
+from pathlib import Path
 
 from swarm.cli import Parser, add_record, int_range, non_negative
 from swarm.config import (
     RADIO_FIELDS,
     ConfigError,
+    RunConfig,
     add_run_flags,
     config_from_args,
     load_config_maze,
@@ -21,6 +29,7 @@ from swarm.config import (
 )
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import Fatal, die_with_parent, log
+from world.process import Order, run
 
 PROG = "python -m world"
 
@@ -32,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="the run's configuration (a config.json written by python -m swarm.run); "
                         "instead of the run flags below")
     add_run_flags(p)
-    p.add_argument("--out", required=True, help="output folder of the run's files")
+    p.add_argument("--out", default=None, help="output folder of the run's files (not with --serve)")
     add_record(p, True)
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
     p.add_argument("--web-port", type=int_range(1, 65535), default=None,
@@ -44,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="seconds to keep serving the live viewer after the run ended")
     p.add_argument("--tick-timeout", type=non_negative, default=30.0,
                    help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
+    p.add_argument("--serve", action="store_true",
+                   help="play episodes read as JSON lines from stdin through the same processes (a persistent "
+                        "swarm of --robots robots; see the module docstring)")
     # --maze is required unless --config gives it: the shared run flags declare it required, so relax it here.
     for action in p._actions:
         if action.dest == "maze":
@@ -51,30 +63,59 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.web_port is not None and args.grpc_port is None:
         p.error("--web-port needs --grpc-port (the web viewer reads the gRPC stream)")
-    try:
-        if args.config is not None:
-            if args.maze is not None:
-                p.error("give --config or the run flags (--maze ...), not both")
-            cfg = read_config(args.config)
-            world_radio = {k: v for k, v in cfg.radio.to_dict().items() if k in RADIO_FIELDS}
-        else:
-            if args.maze is None:
-                p.error("give --maze (or --config FILE)")
-            cfg = config_from_args(args)
-            world_radio = radio_given(args)
-        maze = load_config_maze(cfg)
-    except ConfigError as e:
-        p.error(str(e))
-    conf = zenoh_config(p, args, user="world", listener="world", robots=cfg.robots)
+    if args.serve:
+        if args.config is not None or args.maze is not None:
+            p.error("--serve takes its episodes from stdin, not --config or --maze")
+        if args.grpc_port is not None or args.linger:
+            p.error("--serve records to files only (no --grpc-port, no --linger)")
+        robots, orders = args.robots, episodes_from(sys.stdin)
+    else:
+        if args.out is None:
+            p.error("give --out DIR (the run's files)")
+        try:
+            if args.config is not None:
+                if args.maze is not None:
+                    p.error("give --config or the run flags (--maze ...), not both")
+                cfg = read_config(args.config)
+                world_radio = {k: v for k, v in cfg.radio.to_dict().items() if k in RADIO_FIELDS}
+            else:
+                if args.maze is None:
+                    p.error("give --maze (or --config FILE)")
+                cfg = config_from_args(args)
+                world_radio = radio_given(args)
+            load_config_maze(cfg)  # readable and the configuration's before anything starts
+        except ConfigError as e:
+            p.error(str(e))
+        robots, orders = cfg.robots, iter([Order(cfg, world_radio, Path(args.out), args.record)])
+    conf = zenoh_config(p, args, user="world", listener="world", robots=robots)
     die_with_parent()
     sys.setswitchinterval(1e-4)  # hand the GIL to Zenoh callbacks quickly while the writer thread records
-    from world.process import run
-
     try:
-        return run(args, cfg, world_radio, maze, conf)
+        return run(args, orders, robots, conf, report_line if args.serve else None)
     except Fatal as e:
         log("world", f"error: {e}")
         return 1
+
+
+def report_line(obj: dict) -> None:
+    """One JSON line on stdout, the persistent swarm's answer channel."""
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def episodes_from(lines) -> Iterator[Order]:
+    """The orders of ``--serve``, one JSON line each; a malformed line ends the swarm with one line (Fatal)."""
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            msg = json.loads(line)
+            cfg = RunConfig.from_json(msg["config"], where=f"stdin line {n}")
+            out = Path(str(msg["out"]))
+            record = bool(msg.get("record", False))
+        except (ValueError, KeyError, TypeError) as e:
+            raise Fatal(f"stdin line {n}: not an episode order: {' '.join(str(e).split())}") from None
+        yield Order(cfg, {k: v for k, v in cfg.radio.to_dict().items() if k in RADIO_FIELDS}, out, record)
 
 
 if __name__ == "__main__":

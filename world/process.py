@@ -17,6 +17,8 @@ import platform
 import queue
 import threading
 import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
@@ -24,7 +26,7 @@ import numpy as np
 import zenoh
 
 from swarm import protocol as P
-from swarm.config import ConfigError, RunConfig, merge_radio, radio_from_given
+from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, radio_from_given
 from swarm.transport.access import Secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from world.artifacts import RunFiles
@@ -47,68 +49,43 @@ def versions() -> dict[str, str]:
     return out
 
 
-class WorldLoop:
-    """Lockstep state machine driven from Zenoh callbacks (one lock; the last message of a tick advances it)."""
+class WorldNode:
+    """The long-lived half of world: its Zenoh publishers and subscribers, presence and id claims. It plays
+    episode after episode through the same processes (a :class:`WorldLoop` each); callbacks go to the current
+    episode and a message of another episode is dropped and counted."""
 
-    def __init__(self, session: zenoh.Session, keys: P.Keys, maze: Maze, cfg: RunConfig, files: RunFiles,
-                 recorder, secrets=None) -> None:
-        self.session, self.keys, self.cfg, self.files, self.recorder = session, keys, cfg, files, recorder
+    def __init__(self, session: zenoh.Session, keys: P.Keys, robots: int, secrets=None) -> None:
+        self.session, self.keys, self.n = session, keys, robots
         self.secrets = secrets  # swarm.transport.access.Secrets with --auth: a claimed id comes with its credentials
-        self.maze = maze
-        self.n = cfg.robots
-        self.max_ticks = cfg.max_ticks
-        self.world = World(maze, list(cfg.starts))
         self.lock = threading.Lock()
-        self.finished = threading.Event()
-        self.error: str | None = None
-        self.intents: dict[int, int] = {}
-        self.deliveries: dict[int, bytes] = {}  # netem's opaque blobs for the next tick, per robot
-        self.links = b""  # netem's link states of the tick (drawn in the recording for small teams)
-        self.flushed: dict[str, int] | None = None
-        self.dropped = {"bad": 0, "stale": 0, "impostor": 0}
-        self.last_progress = time.monotonic()
-        self.started = False
-        self.reason = ""
-        self.pub_obs = [publisher(session, keys.obs(k)) for k in range(self.n)]
+        self.episode: WorldLoop | None = None  # the episode being played, if any
+        self.started = False  # the first episode started: no more id claims
+        self.dropped = {"bad": 0, "stale": 0, "impostor": 0}  # over the node's life; episodes report deltas
+        self.pub_obs = [publisher(session, keys.obs(k)) for k in range(robots)]
         self.pub_pos = publisher(session, keys.pos)
         self.pub_done = publisher(session, keys.done)
         self.pub_cut = publisher(session, keys.cut)
         self.subs = [session.declare_subscriber(keys.flush, self._on_flush)]
         self.claimed: dict[str, int] = {}  # Zenoh session id -> robot id handed out (robots started with --id auto)
         self.queryable = session.declare_queryable(keys.claim, self._on_claim)
-        # Real-time clock: tick k runs in [t_start + k * tick_s, t_start + (k + 1) * tick_s); callbacks only
-        # arbitrate, the main thread publishes each tick on its boundary and cuts late robots off.
-        self.realtime = cfg.clock == "realtime"
-        self.tick_s = cfg.tick_ms / 1000.0
-        self.pending_publish = False  # arbitration done, the next tick waits for its boundary
-        self.cut_sent = False
-        self.obs_sent_at = 0.0
-        self.latencies_ms: list[float] = []  # obs published -> flush received, per tick
-        self.missed_by_robot: dict[int, int] = {}
-        self.overruns = 0
-        self.t_start = 0.0
-        self.writer: queue.SimpleQueue = queue.SimpleQueue()
-        self.writer_thread = threading.Thread(target=self._write_loop, name="writer", daemon=True)
-        self.writer_thread.start()
 
-    # -- callbacks (Zenoh threads) ------------------------------------------------------------------------
+    @property
+    def publishers(self) -> list[zenoh.Publisher]:
+        return [*self.pub_obs, self.pub_pos, self.pub_cut]
+
     def _on_flush(self, sample: zenoh.Sample) -> None:
         try:
-            t, stats, intents, deliveries, links = P.decode_flush(sample.payload.to_bytes())
+            f = P.decode_flush(sample.payload.to_bytes())
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            if not self.started or t != self.world.t or self.finished.is_set():
+            ep = self.episode
+            if ep is None or f.e != ep.e or not ep.started or f.t != ep.world.t or ep.finished.is_set():
                 self.dropped["stale"] += 1
             else:
-                self.latencies_ms.append((time.monotonic() - self.obs_sent_at) * 1e3)
-                self.flushed = stats
-                self.intents = {k: m for k, m in intents.items() if k < self.n and self.world.alive[k]}
-                self.deliveries = deliveries
-                self.links = links
-                self._maybe_advance()
+                ep.on_flush(f)
 
     def _on_claim(self, query: zenoh.Query) -> None:
         """``--id auto``: hand out the lowest id not yet claimed (the same one again if a robot asks twice)."""
@@ -132,6 +109,76 @@ class WorldLoop:
             return
         query.reply(self.keys.claim, P.encode_claim(k, pw, *(pair or (None, None))))
 
+    def on_presence(self, role: str, k: int | None, alive: bool) -> None:
+        """A liveliness token came or went: a robot that leaves during an episode leaves that episode."""
+        if alive or not self.started:
+            return
+        with self.lock:
+            ep = self.episode
+        if ep is None:
+            return
+        if role == "robot" and k is not None:
+            ep.robot_left(k)
+        elif role == "netem":
+            ep.fail("netem left the run")
+
+    def shutdown(self, e: int) -> None:
+        """No more episodes: netem and the robots exit."""
+        self.pub_done.put(P.encode_done(0, "shutdown", e=max(e, 0), more=False))
+
+
+class WorldLoop:
+    """One episode: the lockstep state machine driven from Zenoh callbacks (the node's lock; the last message
+    of a tick advances it)."""
+
+    def __init__(self, node: WorldNode, e: int, maze: Maze, cfg: RunConfig, files: RunFiles, recorder,
+                 more: bool = False) -> None:
+        """``more``: another episode may follow (told to netem and the robots in ``done``)."""
+        self.node, self.e, self.cfg, self.files, self.recorder, self.more = node, e, cfg, files, recorder, more
+        self.lock = node.lock
+        self.maze = maze
+        self.n = cfg.robots
+        self.max_ticks = cfg.max_ticks
+        self.world = World(maze, list(cfg.starts))
+        self.finished = threading.Event()
+        self.error: str | None = None
+        self.intents: dict[int, int] = {}
+        self.deliveries: dict[int, bytes] = {}  # netem's opaque blobs for the next tick, per robot
+        self.links = b""  # netem's link states of the tick (drawn in the recording for small teams)
+        self.flushed: dict[str, int] | None = None
+        self.dropped_at_start = dict(node.dropped)
+        self.last_progress = time.monotonic()
+        self.started = False
+        self.reason = ""
+        # Real-time clock: tick k runs in [t_start + k * tick_s, t_start + (k + 1) * tick_s); callbacks only
+        # arbitrate, the main thread publishes each tick on its boundary and cuts late robots off.
+        self.realtime = cfg.clock == "realtime"
+        self.tick_s = cfg.tick_ms / 1000.0
+        self.pending_publish = False  # arbitration done, the next tick waits for its boundary
+        self.cut_sent = False
+        self.obs_sent_at = 0.0
+        self.latencies_ms: list[float] = []  # obs published -> flush received, per tick
+        self.missed_by_robot: dict[int, int] = {}
+        self.overruns = 0
+        self.t_start = 0.0
+        self.writer: queue.SimpleQueue = queue.SimpleQueue()
+        self.writer_thread = threading.Thread(target=self._write_loop, name="writer", daemon=True)
+        self.writer_thread.start()
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Messages world dropped during this episode, by reason."""
+        return {k: v - self.dropped_at_start.get(k, 0) for k, v in self.node.dropped.items()}
+
+    # -- callbacks (Zenoh threads, under the node's lock) ----------------------------------------------------
+    def on_flush(self, f: P.Flush) -> None:
+        self.latencies_ms.append((time.monotonic() - self.obs_sent_at) * 1e3)
+        self.flushed = f.stats
+        self.intents = {k: m for k, m in f.intents.items() if k < self.n and self.world.alive[k]}
+        self.deliveries = f.deliveries
+        self.links = f.links
+        self._maybe_advance()
+
     def robot_left(self, k: int) -> None:
         """A robot's liveliness token vanished: it leaves the run (its visits stay covered)."""
         with self.lock:
@@ -153,17 +200,17 @@ class WorldLoop:
             self._publish_tick()
 
     def _publish_tick(self) -> None:
-        w = self.world
+        w, node, e = self.world, self.node, self.e
         cells = w.live_cells()
         first = w.t == 0  # the episode's first tick carries each process's part of the configuration
-        self.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None))
+        node.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None, e=e))
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
         setup = P.RobotSetup(**self.cfg.robot_setup()) if first else None
         for k, (x, y) in cells.items():
             obs = P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]), width=W, height=H,
-                                n_robots=self.n, setup=setup)
-            self.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
+                                n_robots=self.n, setup=setup, episode=e)
+            node.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
         self.deliveries = {}
         self.cut_sent = False
         self.obs_sent_at = self.last_progress = time.monotonic()
@@ -234,19 +281,20 @@ class WorldLoop:
                   and now >= boundary + 0.8 * self.tick_s):
                 # The deadline: netem flushes with what arrived; robots that missed it stay in place.
                 self.cut_sent = True
-                self.pub_cut.put(P.encode_cut(self.world.t))
+                self.node.pub_cut.put(P.encode_cut(self.world.t, e=self.e))
 
     def _finish(self, reason: str) -> None:
         if not self.finished.is_set():
             self.reason = reason
-            self.pub_done.put(P.encode_done(self.world.t, reason))
+            self.node.pub_done.put(P.encode_done(self.world.t, reason, e=self.e, more=self.more))
             self.finished.set()
 
     def fail(self, message: str) -> None:
         with self.lock:
             if not self.finished.is_set():
                 self.error = message
-                self.pub_done.put(P.encode_done(self.world.t, "error"))
+                # After a failed episode nothing more is played here: everyone ends (a persistent swarm restarts).
+                self.node.pub_done.put(P.encode_done(self.world.t, "error", e=self.e, more=False))
                 self.finished.set()
 
     def missing(self) -> str:
@@ -268,12 +316,15 @@ def link_segments(positions: np.ndarray, links: bytes, n: int) -> tuple[np.ndarr
     return segments, both[i, j] == P.LINK_DELIVERED
 
 
-def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, timeout: float = 5.0) -> dict | None:
+def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, e: int = 0, timeout: float = 5.0) -> dict | None:
+    """netem's final statistics of episode ``e`` (None if it does not answer for that episode)."""
     for reply in session.get(keys.netem_stats, timeout=timeout):
         try:
-            return P.unpack_map(reply.ok.payload.to_bytes(), "netem stats")
+            body = P.unpack_map(reply.ok.payload.to_bytes(), "netem stats")
         except Exception:  # an error reply or garbage: the summary says the stats are missing
-            return None
+            continue
+        if body.get("e", 0) == e:
+            return body
     return None
 
 
@@ -313,83 +364,129 @@ def record_config(cfg: RunConfig, run_id: str, record: bool) -> dict:
     return {**cfg.to_json(), "run_id": run_id, "record": record, "versions": versions()}
 
 
-def run(args: argparse.Namespace, cfg: RunConfig, world_radio: dict, maze: Maze, conf: zenoh.Config) -> int:
-    """Serve one run. ``world_radio``: the radio settings world itself was given (all of them with
-    ``--config``), which netem's must not contradict."""
+@dataclass(frozen=True)
+class Order:
+    """One episode to play: its configuration, the radio settings world itself was given (all of them with
+    ``--config``; netem's must not contradict them), where its files go, and whether to record it."""
+
+    cfg: RunConfig
+    world_radio: dict
+    out: Path
+    record: bool
+
+
+def run(args: argparse.Namespace, orders: Iterable[Order], robots: int, conf: zenoh.Config,
+        report: Callable[[dict], None] | None = None) -> int:
+    """Play ``orders`` one after another through one set of processes (netem and ``robots`` robots).
+
+    One order (``--config`` or the run flags): the processes exit after it, as they always did. With
+    ``report`` (``--serve``: a persistent swarm, swarm.launch.Swarm), each episode's outcome is reported
+    (``{"episode": e, "ok": bool, "error": str|None}``) and another may follow; the end of ``orders`` ends
+    everyone. A failed episode ends the swarm (its launcher starts a new one).
+    """
     keys = P.Keys(args.run_id)
-    out = Path(args.out)
     stop = install_sigterm()
-    files = RunFiles(out)
-    recorder = None
-    if args.record:
-        from world.recording import Recorder  # rerun costs ~0.3 s to import: only when recording
-
-        recorder = Recorder(maze.walls, cfg.robots, path=out / "recording.rrd", recording_id=args.run_id,
-                            maze_name=maze.name, grpc_port=args.grpc_port, bind_ip=args.viewer_bind)
-        if args.web_port is not None:
-            serve_web_viewer(args)
-    code = 1
-    try:
-        with zenoh.open(conf) as session:
-            loop = WorldLoop(session, keys, maze, cfg, files, recorder,
-                             Secrets(Path(args.auth)) if args.auth else None)
-            token = session.liveliness().declare_token(keys.alive("world"))
-
-            def on_presence(role: str, k: int | None, alive: bool) -> None:
-                if alive or not loop.started:
-                    return
-                if role == "robot" and k is not None:
-                    loop.robot_left(k)
-                elif role == "netem":
-                    loop.fail("netem left the run")
-
-            presence = Presence(session, keys, on_presence)
-            deadline = time.monotonic() + args.join_timeout
-            presence.wait_for({("netem", None)} | {("robot", k) for k in range(cfg.robots)}, deadline)
-            cfg = loop.cfg = settle_config(cfg, world_radio, *netem_given_radio(session, keys, deadline))
-            files.config(record_config(cfg, args.run_id, args.record))
-            wait_matching(loop.pub_obs + [loop.pub_pos] + ([loop.pub_cut] if loop.realtime else []), deadline,
-                          "world")
-            log(ROLE, f"all {cfg.robots} robots and netem joined; run {args.run_id} starts")
-            loop.start()
-            while not loop.finished.wait(0.002 if loop.realtime else 0.05):
-                if loop.realtime:
-                    loop.clock_step()
+    persistent = report is not None
+    if args.web_port is not None:
+        serve_web_viewer(args)
+    with zenoh.open(conf) as session:
+        node = WorldNode(session, keys, robots, Secrets(Path(args.auth)) if args.auth else None)
+        token = session.liveliness().declare_token(keys.alive("world"))
+        presence = Presence(session, keys, node.on_presence)
+        wanted = {("netem", None)} | {("robot", k) for k in range(robots)}
+        deadline = time.monotonic() + args.join_timeout
+        presence.wait_for(wanted, deadline)
+        netem_radio, netem_robots = netem_given_radio(session, keys, deadline)
+        wait_matching(node.publishers, deadline, "world")
+        log(ROLE, f"all {robots} robots and netem joined; run {args.run_id} starts")
+        if persistent:
+            report({"ready": True})
+        e = -1
+        mazes: dict[str, Maze] = {}
+        try:
+            for e, order in enumerate(orders):
                 if stop.is_set():
-                    loop.fail("interrupted")
-                elif time.monotonic() - loop.last_progress > args.tick_timeout:
-                    loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
-            wall = time.monotonic() - loop.t_start
-            with loop.lock:  # the callback that finished the run still holds it while it queues the last tick
-                summary = build_summary(loop, cfg, args.run_id, wall)
-            loop.drain()
-            netem = fetch_netem_stats(session, keys) if loop.error is None else None
-            if netem is not None:
-                summary["comm"] = netem.get("totals", {})
-                summary["links"] = netem.get("links", [])
-                summary["netem_dropped"] = netem.get("dropped", {})
-                summary["netem_radio"] = netem.get("profile")
-                if netem.get("profile") != cfg.radio.to_dict():  # cannot happen: netem runs by the setup
-                    loop.error = "netem reports a radio other than the run's configuration"
-            if loop.error is not None:
-                summary["error"] = loop.error
-            files.summary(summary)
-            if args.linger and recorder is not None:
-                recorder.flush()
-                log(ROLE, f"run over; serving the live viewer {args.linger:g} s more")
-                stop.wait(args.linger)
+                    raise Fatal("interrupted")
+                missing = wanted - presence.present
+                if missing:
+                    raise Fatal("the swarm lost " + ", ".join(f"{r}{'' if i is None else f' {i}'}"
+                                                            for r, i in sorted(missing, key=str)))
+                try:
+                    cfg = settle_config(order.cfg, order.world_radio, netem_radio, netem_robots)
+                    if cfg.robots != robots:
+                        raise Fatal(f"the episode has {cfg.robots} robots, this swarm {robots}")
+                    maze = mazes.get(cfg.maze_id) or mazes.setdefault(cfg.maze_id, load_config_maze(cfg))
+                except ConfigError as err:
+                    raise Fatal(str(err)) from None
+                summary, error = play(args, node, e, cfg, maze, order, more=persistent, stop=stop)
+                if persistent:
+                    report({"episode": e, "ok": error is None, "error": error})
+                if error is not None:
+                    raise Fatal(error)
+                if persistent and summary.get("failed"):
+                    raise Fatal("robots failed during the episode: " + ", ".join(summary["failed"]))
+                log(ROLE, f"episode {e} done at tick {summary['ticks']} ({summary['end']}), "
+                          f"{summary['ticks_per_s']} ticks/s, cpu {time.process_time():.2f} s")
+        finally:
+            if persistent:
+                node.shutdown(e)
             presence.undeclare()
             token.undeclare()
-            if loop.error is not None:
-                raise Fatal(loop.error)
-            log(ROLE, f"done at tick {loop.world.t} ({loop.reason}), {loop.world.t / max(wall, 1e-9):.0f} ticks/s, "
-                      f"cpu {time.process_time():.2f} s")
-            code = 0
+    return 0
+
+
+def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze: Maze, order: Order,
+         more: bool, stop: threading.Event) -> tuple[dict, str | None]:
+    """Play one episode through the node; returns (its summary, the error that ended it or None). Its files
+    are complete on return, the summary included."""
+    files = RunFiles(order.out)
+    recorder = None
+    try:
+        files.config(record_config(cfg, args.run_id, order.record))
+        if order.record:
+            from world.recording import Recorder  # rerun costs ~0.3 s to import: only when recording
+
+            recorder = Recorder(maze.walls, cfg.robots, path=order.out / "recording.rrd",
+                                recording_id=f"{args.run_id}-{e}" if more else args.run_id, maze_name=maze.name,
+                                grpc_port=args.grpc_port, bind_ip=args.viewer_bind)
+        loop = WorldLoop(node, e, maze, cfg, files, recorder, more=more)
+        with node.lock:
+            node.episode, node.started = loop, True
+        loop.start()
+        while not loop.finished.wait(0.002 if loop.realtime else 0.05):
+            if loop.realtime:
+                loop.clock_step()
+            if stop.is_set():
+                loop.fail("interrupted")
+            elif time.monotonic() - loop.last_progress > args.tick_timeout:
+                loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
+        wall = time.monotonic() - loop.t_start
+        with loop.lock:  # the callback that finished the run still holds it while it queues the last tick
+            summary = build_summary(loop, cfg, args.run_id, wall)
+            node.episode = None
+        loop.drain()
+        netem = fetch_netem_stats(node.session, node.keys, e) if loop.error is None else None
+        if netem is not None:
+            summary["comm"] = netem.get("totals", {})
+            summary["links"] = netem.get("links", [])
+            summary["netem_dropped"] = netem.get("dropped", {})
+            summary["netem_radio"] = netem.get("profile")
+            if netem.get("profile") != cfg.radio.to_dict():  # cannot happen: netem runs by the setup
+                loop.error = "netem reports a radio other than the run's configuration"
+        elif loop.error is None:
+            loop.error = "netem did not answer netem/stats for the episode"
+        if loop.error is not None:
+            summary["error"] = loop.error
+        files.summary(summary)
+        if args.linger and recorder is not None:
+            recorder.flush()
+            log(ROLE, f"run over; serving the live viewer {args.linger:g} s more")
+            stop.wait(args.linger)
+        return summary, loop.error
     finally:
         files.close()
         if recorder is not None:
             recorder.close()
-    return code
 
 
 def serve_web_viewer(args: argparse.Namespace) -> None:

@@ -85,12 +85,17 @@ class Child:
         return lines[-1].strip() if lines else ""
 
 
-def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str]) -> Child:
+def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str], control: bool = False) -> Child:
+    """Start ``python ARGS`` with its output in ``log_dir/NAME.log``. ``control``: keep its stdin and stdout as
+    pipes (world ``--serve``: episode orders in, outcomes out; its log is then stderr alone)."""
     log_path = log_dir / f"{name.replace(' ', '-')}.log"
     log = open(log_path, "wb")
     try:
-        proc = subprocess.Popen([sys.executable, *args], stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=env)
+        pipe = subprocess.PIPE
+        proc = subprocess.Popen([sys.executable, *args], stdout=pipe if control else log,
+                                stderr=log if control else subprocess.STDOUT,
+                                stdin=pipe if control else subprocess.DEVNULL, env=env, text=control or None,
+                                bufsize=1 if control else -1)
     finally:
         log.close()  # the child holds its own copy of the descriptor
     return Child(name, proc, log_path)

@@ -29,26 +29,49 @@ from swarm.transport.runtime import (
     die_with_parent,
     install_sigterm,
     log,
-    on_done,
     publisher,
     wait_matching,
 )
 
 
 class RobotLoop:
+    """One robot's state machine, driven from Zenoh callbacks under one lock. It lives as long as the process and
+    plays episode after episode (a persistent swarm): the tick-0 observation of a newer episode carries that
+    episode's setup, and the robot starts afresh with a new agent (nothing carries over)."""
+
     def __init__(self, session: zenoh.Session, keys: P.Keys, robot_id: int, expect: str | None = None) -> None:
         """``expect``: the strategy id this robot was told to run (``--strategy``), checked against the run's."""
         self.id, self.expect = robot_id, expect
         self.agent: Agent | None = None
         self.lock = threading.Lock()
+        self.e = -1  # the episode being played (-1: none yet)
+        self.over = False  # the current episode's 'done' arrived: wait for the next one
         self.t = 0
         self.dropped = {"bad": 0, "stale": 0}
-        self.finished = threading.Event()
+        self.finished = threading.Event()  # no more episodes (or an error): the process exits
         self.error: str | None = None
         self.last_progress = time.monotonic()
         self.pub_out = publisher(session, keys.out(robot_id))
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
-                     session.declare_subscriber(keys.done, on_done(self.finished, self.dropped))]
+                     session.declare_subscriber(keys.done, self._on_done)]
+
+    @property
+    def waiting_for_ticks(self) -> bool:
+        """Inside an episode, or before the first: the idle timeout applies (not between episodes)."""
+        return self.e < 0 or not self.over
+
+    def _on_done(self, sample: zenoh.Sample) -> None:
+        try:
+            d = P.decode_done(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if d.e == self.e:
+                self.over = True
+            if not d.more:
+                self.finished.set()
 
     def _on_obs(self, sample: zenoh.Sample) -> None:
         try:
@@ -58,30 +81,35 @@ class RobotLoop:
                 self.dropped["bad"] += 1
             return
         with self.lock:
-            # t > self.t happens only on the real-time clock, after this robot missed a deadline: catch up.
-            if obs.t < self.t or obs.robot != self.id or self.finished.is_set():
+            if obs.robot != self.id or self.finished.is_set():
                 self.dropped["stale"] += 1
-                return
-            self._step(obs, inbox)
+            elif obs.episode > self.e and obs.setup is not None:
+                self._begin(obs)
+                if self.agent is not None:
+                    self._step(obs, inbox)
+            # t > self.t happens only on the real-time clock, after this robot missed a deadline: catch up.
+            elif obs.episode != self.e or self.over or self.agent is None or obs.t < self.t:
+                self.dropped["stale"] += 1
+            else:
+                self._step(obs, inbox)
+
+    def _begin(self, obs: P.Observation) -> None:
+        """Start the observation's episode with a new agent built from its setup."""
+        self.e, self.over, self.t, self.agent = obs.episode, False, 0, None
+        try:
+            self.agent = self._agent(obs)
+        except (StrategyError, ValueError, TypeError) as e:
+            self.error = " ".join(str(e).split())
+            self.finished.set()
 
     def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
-        if obs.setup is not None and self.agent is None:
-            try:
-                self.agent = self._agent(obs)
-            except (StrategyError, ValueError, TypeError) as e:
-                self.error = " ".join(str(e).split())
-                self.finished.set()
-                return
-        if self.agent is None:  # an observation before any setup cannot come from a run that started here
-            self.dropped["stale"] += 1
-            return
         try:
             move, out = self.agent.step(obs, inbox)
         except Exception as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread
             self.error = f"strategy failed at tick {obs.t}: {type(e).__name__}: {e}"
             self.finished.set()
             return
-        self.pub_out.put(P.encode_batch(obs.t, self.id, out, move))
+        self.pub_out.put(P.encode_batch(obs.t, self.id, out, move, e=self.e))
         self.t = obs.t + 1
         self.last_progress = time.monotonic()
 
@@ -140,7 +168,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
             if world_gone.is_set() and not loop.finished.wait(1.0):
                 raise Fatal("world left the run")
-            if time.monotonic() - loop.last_progress > args.idle_timeout:
+            if loop.waiting_for_ticks and time.monotonic() - loop.last_progress > args.idle_timeout:
                 raise Fatal(f"no tick {loop.t} from world and netem for {args.idle_timeout:g} s")
         if loop.error:
             raise Fatal(loop.error)

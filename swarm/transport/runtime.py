@@ -87,21 +87,6 @@ class Presence:
         self._sub.undeclare()
 
 
-def on_done(event: threading.Event, dropped: dict[str, int]) -> Callable[[zenoh.Sample], None]:
-    """A ``done`` subscriber callback: a valid end-of-run message sets ``event``; garbage is dropped and counted."""
-    from swarm.protocol import ProtocolError, decode_done
-
-    def cb(sample: zenoh.Sample) -> None:
-        try:
-            decode_done(sample.payload.to_bytes())
-        except ProtocolError:
-            dropped["bad"] = dropped.get("bad", 0) + 1
-            return
-        event.set()
-
-    return cb
-
-
 def die_with_parent() -> None:
     """Linux: have the kernel SIGKILL this process when its parent (the launcher) dies: no orphans."""
     try:
