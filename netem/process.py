@@ -218,7 +218,8 @@ def run(args: argparse.Namespace, conf: zenoh.Config, given: dict, robot_conf: z
                 raise Fatal("interrupted")
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
             if world_gone.is_set() and not loop.finished.wait(1.0):
-                raise Fatal("world left the run")
+                raise Fatal("lost world: its liveliness token vanished (world ended, or this process's own links "
+                            "closed because it was stopped or hung longer than the link lease)")
         if loop.error is not None:
             raise Fatal(loop.error)
         # world queries our statistics after 'done': keep serving until it has gone (bounded).

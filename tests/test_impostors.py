@@ -333,34 +333,56 @@ def test_without_authentication_the_same_impostor_is_seen(tmp_path, topology):
     assert forged >= 50
     counted = sum(s["netem_dropped"].values()) + sum(s["world_dropped"].values())
     assert counted > 0 or traj != sim.trajectories or s["failed"]
+    if counted:  # what was counted makes the run say its results are suspect
+        assert "something outside the run spoke on its keys" in s["suspect"], s
 
 
-def test_the_launcher_makes_private_credentials_per_run_and_removes_them(tmp_path):
-    """Each run gets fresh credentials in a private directory that every process is given with --auth, and
-    that is gone once the run is over."""
+def test_the_launcher_hands_each_process_its_credentials_on_a_descriptor_and_writes_none(tmp_path, monkeypatch):
+    """Fresh credentials per run, never on disk: each process gets ``--auth fd:N``, an anonymous memory file
+    it reads once at start and closes; only world and netem, which accept links, keep the users file, also as
+    anonymous memory. No temporary folder holds a secret at any time."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(tmp))
     spec = spec_of(tmp_path / "run", maze="2012japan-ef", strategy="dfs", record=False, max_ticks=2000,
                    stop_on_coverage=False, timeout=120)
     result: dict = {}
     runner = threading.Thread(target=lambda: result.update(s=run(spec)))
     runner.start()
     try:
-        def auth_dirs():
+        def ticking():
             kids = children_of(os.getpid())
-            dirs = {(c := cmdline(pid))[c.index("--auth") + 1] for pid in kids if "--auth" in cmdline(pid)}
-            return (dirs, len(kids)) if len(kids) == 6 else None
+            m = tmp_path / "run" / "metrics.csv"
+            return kids if len(kids) == 6 and m.exists() and len(m.read_text().splitlines()) > 50 else None
 
-        seen = wait_until(auth_dirs, WAIT)
-        assert seen, "the run's six processes never all started"
-        dirs, n = seen
-        assert len(dirs) == 1
-        root = Path(next(iter(dirs)))
-        assert root.stat().st_mode & 0o777 == 0o700
-        assert sorted(f.name for f in root.iterdir()) == sorted(
-            [f"{u}.pw" for u in access.users(4)] + [access.USERS_FILE])
+        kids = wait_until(ticking, WAIT)
+        assert kids, "the run's six processes never all started ticking"
+        for pid in kids:
+            c = cmdline(pid)
+            auth = c[c.index("--auth") + 1]
+            assert auth.startswith("fd:"), c
+            links = {os.readlink(f) for f in Path(f"/proc/{pid}/fd").iterdir() if os.path.islink(f)}
+            assert not any("mazeswarm-credentials" in ln for ln in links), (c, links)  # read and closed
+            keeps_users = any("mazeswarm-users.txt" in ln and ln.startswith("/memfd:") for ln in links)
+            assert keeps_users == (c[c.index("-m") + 1] in ("world", "netem")), (c, links)
+        assert list(tmp.iterdir()) == []
     finally:
         runner.join(timeout=150)
-    assert result["s"]["ticks"] == 2000
-    assert not root.exists()
+    assert result["s"]["ticks"] == 2000 and "suspect" not in result["s"]
+    assert list(tmp.iterdir()) == []
+
+
+def test_each_process_is_handed_only_what_it_needs():
+    from swarm.launch.supervisor import credentials_for
+
+    creds = access.make_secrets(3, tls=True)
+    robot = credentials_for(creds, "robot 2")
+    assert sorted(robot) == ["ca.pem", "robot-2.key", "robot-2.pem", "robot-2.pw"]
+    assert sorted(credentials_for(creds, "world")) == ["ca.pem", "users.txt", "world.key", "world.pem", "world.pw"]
+    opened = access.open_secrets(f"fd:{access.handover(robot)}")
+    assert opened.password("robot-2") == robot["robot-2.pw"].strip()
+    with pytest.raises(ValueError, match="no password for 'robot-1'"):
+        opened.password("robot-1")
 
 
 # ------------------------------------------------------------------------------------------- mutual TLS links

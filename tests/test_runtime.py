@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -154,7 +155,8 @@ def test_a_dying_process_fails_the_run_with_a_clear_message_and_no_orphans(launc
     out, err = p.communicate(timeout=60)
     assert p.returncode == 1
     assert "run failed" in err and len(err.strip().splitlines()) == 1, err
-    assert victim in err, err
+    # The victim is named with its fate (not, say, world's stale last log line "... run starts").
+    assert f"{victim} " in err and "was killed by SIGKILL" in err and "run starts" not in err, err
     assert wait_until(lambda: not any(alive(pid) for pid in pids), timeout=10), "orphan processes left"
     rows = read_csv(tmp_path / "metrics.csv")
     assert len(rows) >= seen >= 20  # every row written before the kill is still on disk
@@ -242,10 +244,11 @@ def test_a_killed_world_leaves_a_readable_recording(launcher, tmp_path):
 
 
 @pytest.mark.parametrize("tolerate", [True, False])
-def test_a_hung_robot_is_dropped_after_the_link_lease(tmp_path, tolerate):
-    """SIGSTOP a robot in lockstep: Zenoh's lease (2 s here; its default is 10 s) ends its link, its liveliness
-    token vanishes and world drops it, well before the 8 s tick timeout would fail the run. With
-    --tolerate-robot-failures the others finish; without, the run fails naming the robot."""
+def test_a_hung_robot_is_detected_within_the_link_lease(tmp_path, tolerate):
+    """SIGSTOP a robot in lockstep: Zenoh's lease (2 s here; its default is 10 s) ends its link and its
+    liveliness token vanishes, well before the 8 s tick timeout. Without --tolerate-robot-failures the run fails
+    at once, naming the robot as hung (and not blaming world when it is continued later); with it, world drops
+    the robot and the others finish."""
     spec = spec_of(tmp_path, maze="2013japan", strategy="dfs", record=False, tick_timeout=8.0,
                    lease_ms=2000, tolerate_robot_failures=tolerate, timeout=120)
     errors: list[BaseException] = []
@@ -256,15 +259,20 @@ def test_a_hung_robot_is_dropped_after_the_link_lease(tmp_path, tolerate):
     metrics = tmp_path / "metrics.csv"
     assert wait_until(lambda: metrics.exists() and len(metrics.read_text().splitlines()) > 20, timeout=30)
     os.kill(robot1, signal.SIGSTOP)
+    stopped_at = time.monotonic()
     runner.join(timeout=120)
     assert not runner.is_alive()
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert list(s["failed"]) == ["1"] and s["end"] == "coverage", s
-    assert not alive(robot1)  # the launcher ended the hung process (by pid) once the run was over
+    assert list(s["failed"]) == ["1"], s
+    assert not alive(robot1)  # the launcher ended the hung process (by pid)
     if tolerate:
-        assert errors == []
+        assert errors == [] and s["end"] == "coverage"
     else:
-        assert len(errors) == 1 and isinstance(errors[0], RunFailed) and "robot 1 stopped answering" in str(errors[0])
+        assert time.monotonic() - stopped_at < 8.0  # at the lease, not after the episode played or timed out
+        assert len(errors) == 1 and isinstance(errors[0], RunFailed), errors
+        line = str(errors[0])
+        assert "robot 1 (pid" in line and "is hung: stopped by a signal" in line and "\n" not in line, line
+        assert s["end"] == "error" and "robot 1 stopped answering" in s["error"]
 
 
 def _catch(errors: list, fn, *args):

@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="seconds to keep serving the live viewer after the run ended")
     p.add_argument("--tick-timeout", type=non_negative, default=30.0,
                    help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
+    p.add_argument("--tolerate-robot-failures", action="store_true",
+                   help="a robot that dies or hangs leaves the run (recorded in summary.json) instead of failing "
+                        "it at once")
     p.add_argument("--serve", action="store_true",
                    help="play episodes read as JSON lines from stdin through the same processes (a persistent "
                         "swarm of --robots robots; see the module docstring)")

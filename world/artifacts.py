@@ -14,6 +14,11 @@ from typing import IO, Any
 
 from world.metrics import METRIC_COLUMNS
 
+#: The Rerun recording of a run, and its name while world is still writing it: a file cut off by a killed
+#: world keeps the partial name, so nobody takes it for a complete recording (the launcher repairs it).
+RECORDING = "recording.rrd"
+PARTIAL_RECORDING = "recording.partial.rrd"
+
 
 def write_json(path: Path, obj: Any) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")

@@ -13,6 +13,7 @@ tick.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import queue
 import threading
@@ -27,9 +28,9 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, radio_from_given
-from swarm.transport.access import Secrets, robot_user
+from swarm.transport.access import open_secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
-from world.artifacts import RunFiles
+from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
 from world.core import World
 from world.maze import Maze
 from world.metrics import metrics_row
@@ -132,9 +133,11 @@ class WorldLoop:
     of a tick advances it)."""
 
     def __init__(self, node: WorldNode, e: int, maze: Maze, cfg: RunConfig, files: RunFiles, recorder,
-                 more: bool = False) -> None:
-        """``more``: another episode may follow (told to netem and the robots in ``done``)."""
+                 more: bool = False, tolerate: bool = False) -> None:
+        """``more``: another episode may follow (told to netem and the robots in ``done``); ``tolerate``: a robot
+        that leaves during the episode leaves it (``--tolerate-robot-failures``) instead of failing it at once."""
         self.node, self.e, self.cfg, self.files, self.recorder, self.more = node, e, cfg, files, recorder, more
+        self.tolerate = tolerate
         self.lock = node.lock
         self.maze = maze
         self.n = cfg.robots
@@ -180,11 +183,19 @@ class WorldLoop:
         self._maybe_advance()
 
     def robot_left(self, k: int) -> None:
-        """A robot's liveliness token vanished: it leaves the run (its visits stay covered)."""
+        """A robot's liveliness token vanished: its process ended, or it stopped answering (hung) for the link
+        lease. It fails the episode at once, or with ``tolerate`` it leaves (its visits stay covered)."""
         with self.lock:
             if self.finished.is_set() or not 0 <= k < self.n or not self.world.alive[k]:
                 return
             self.world.fail(k)
+            if not self.tolerate:
+                self.error = (f"robot {k} stopped answering at tick {self.world.t}: its Zenoh link closed (the "
+                              f"process ended, or hung longer than the link lease); --tolerate-robot-failures "
+                              f"lets the others go on")
+                self.node.pub_done.put(P.encode_done(self.world.t, "error", e=self.e, more=False))
+                self.finished.set()
+                return
             log(ROLE, f"robot {k} left the run at tick {self.world.t}")
             if not self.world.alive.any():
                 self._finish("all robots failed")
@@ -390,7 +401,7 @@ def run(args: argparse.Namespace, orders: Iterable[Order], robots: int, conf: ze
     if args.web_port is not None:
         serve_web_viewer(args)
     with zenoh.open(conf) as session:
-        node = WorldNode(session, keys, robots, Secrets(Path(args.auth)) if args.auth else None)
+        node = WorldNode(session, keys, robots, open_secrets(args.auth) if args.auth else None)
         token = session.liveliness().declare_token(keys.alive("world"))
         presence = Presence(session, keys, node.on_presence)
         wanted = {("netem", None)} | {("robot", k) for k in range(robots)}
@@ -446,10 +457,10 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
         if order.record:
             from world.recording import Recorder  # rerun costs ~0.3 s to import: only when recording
 
-            recorder = Recorder(maze.walls, cfg.robots, path=order.out / "recording.rrd",
+            recorder = Recorder(maze.walls, cfg.robots, path=order.out / PARTIAL_RECORDING,
                                 recording_id=f"{args.run_id}-{e}" if more else args.run_id, maze_name=maze.name,
                                 grpc_port=args.grpc_port, bind_ip=args.viewer_bind)
-        loop = WorldLoop(node, e, maze, cfg, files, recorder, more=more)
+        loop = WorldLoop(node, e, maze, cfg, files, recorder, more=more, tolerate=args.tolerate_robot_failures)
         with node.lock:
             node.episode, node.started = loop, True
         loop.start()
@@ -477,6 +488,10 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
             loop.error = "netem did not answer netem/stats for the episode"
         if loop.error is not None:
             summary["error"] = loop.error
+        why = suspect(summary, cfg)
+        if why is not None:
+            summary["suspect"] = why
+            log(ROLE, f"results are suspect: {why}")
         files.summary(summary)
         if args.linger and recorder is not None:
             recorder.flush()
@@ -487,6 +502,8 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
         files.close()
         if recorder is not None:
             recorder.close()
+            # Complete now (footer written): only a complete recording carries the final name.
+            os.replace(order.out / PARTIAL_RECORDING, order.out / RECORDING)
 
 
 def serve_web_viewer(args: argparse.Namespace) -> None:
@@ -498,6 +515,22 @@ def serve_web_viewer(args: argparse.Namespace) -> None:
     rr.serve_web_viewer(web_port=args.web_port, open_browser=False)
     grpc = f"rerun+http://{args.viewer_host}:{args.grpc_port}/proxy"
     log(ROLE, f"live viewer: http://{args.viewer_host}:{args.web_port}/?url={urllib.parse.quote(grpc, safe='')}")
+
+
+def suspect(summary: dict, cfg: RunConfig) -> str | None:
+    """Why a run's results cannot be trusted, or None: world or netem dropped messages that no process of the
+    run sends in a healthy run (garbage, a sender speaking for another robot, and in lockstep any message out
+    of turn: a forged ``flush`` or batch that got there first can have driven the run). With authentication
+    and access control Zenoh refuses such messages before they arrive, so this flags runs without them
+    (``--no-auth``) that someone else spoke in, and bugs."""
+    kinds = ("bad", "impostor") if cfg.clock == "realtime" else ("bad", "impostor", "stale")  # late = stale
+    seen = []
+    for who in ("world", "netem"):
+        counts = summary.get(f"{who}_dropped") or {}
+        seen += [f"{who} dropped {counts[k]} {k}" for k in kinds if counts.get(k)]
+    if not seen:
+        return None
+    return ", ".join(seen) + " messages: something outside the run spoke on its keys"
 
 
 def build_summary(loop: WorldLoop, cfg: RunConfig, run_id: str, wall: float) -> dict:

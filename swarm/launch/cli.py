@@ -9,12 +9,15 @@ trajectories.csv, summary.json, recording.rrd, logs/) and prints the summary.
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 
 from swarm.cli import Parser, add_record, int_range, non_negative, positive
 from swarm.config import ConfigError, add_run_flags, config_from_args
 from swarm.launch.supervisor import RunFailed, RunSpec, run
+
+PROG = "python -m swarm.run"
 
 
 def format_summary(s: dict) -> str:
@@ -47,7 +50,7 @@ def format_summary(s: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = Parser(prog="python -m swarm.run", description="Run one mazeswarm episode as real processes.")
+    p = Parser(prog=PROG, description="Run one mazeswarm episode as real processes.")
     add_run_flags(p)
     p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
     add_record(p, True)
@@ -63,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
     p.add_argument("--tls", action="store_true",
                    help="carry every link over mutual TLS with per-run certificates (encrypted; see README Security)")
+    p.add_argument("--accept-suspect", action="store_true",
+                   help="exit 0 even when the results are suspect (messages from outside the run were dropped "
+                        "and counted; README Security): the summary still says so")
     args = p.parse_args(argv)
     if args.tls and not args.auth:
         p.error("--tls needs authentication (drop --no-auth)")
@@ -74,18 +80,38 @@ def main(argv: list[str] | None = None) -> int:
     spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.run_timeout,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
                    lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)
+    # SIGTERM ends the run like Ctrl-C: every child is stopped by pid and a cut recording repaired (finally).
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         summary = run(spec)
     except RunFailed as e:
-        print(f"mazeswarm: run failed: {e}", file=sys.stderr)
+        print(f"{PROG}: run failed: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("mazeswarm: interrupted; processes stopped", file=sys.stderr)
+        print(f"{PROG}: interrupted; processes stopped", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"{PROG}: terminated (SIGTERM); processes stopped", file=sys.stderr)
+        return 143
     print(format_summary(summary))
     print(f"wrote {out}/ (config.json, metrics.csv, trajectories.csv, summary.json"
           f"{', recording.rrd' if args.record else ''})")
+    if summary.get("suspect"):
+        print(f"{PROG}: results are suspect: {summary['suspect']}", file=sys.stderr)
+        return 0 if args.accept_suspect else EXIT_SUSPECT
     return 0
+
+
+#: Exit status of a run that completed but whose results are suspect (summary.json "suspect").
+EXIT_SUSPECT = 3
+
+
+class Terminated(BaseException):
+    """The launcher got SIGTERM (not an Exception: nothing may swallow it on the way out)."""
+
+
+def _terminated(signum, frame) -> None:  # noqa: ARG001
+    raise Terminated()
 
 
 if __name__ == "__main__":

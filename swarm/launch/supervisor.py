@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from swarm.config import RunConfig, resolve_run
 from swarm.transport.session import endpoint, free_port
-from world.artifacts import write_json
+from world.artifacts import PARTIAL_RECORDING, RECORDING, write_json
 
 
 class RunFailed(RuntimeError):
@@ -85,20 +85,46 @@ class Child:
         return lines[-1].strip() if lines else ""
 
 
-def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str], control: bool = False) -> Child:
+def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str], control: bool = False,
+           credentials: dict[str, str] | None = None) -> Child:
     """Start ``python ARGS`` with its output in ``log_dir/NAME.log``. ``control``: keep its stdin and stdout as
-    pipes (world ``--serve``: episode orders in, outcomes out; its log is then stderr alone)."""
+    pipes (world ``--serve``: episode orders in, outcomes out; its log is then stderr alone). ``credentials``:
+    the files of its Zenoh credentials, handed over on an inherited anonymous memory file (``--auth fd:N``), so
+    that no secret touches the disk (swarm.transport.access.handover)."""
     log_path = log_dir / f"{name.replace(' ', '-')}.log"
+    fds: tuple[int, ...] = ()
+    if credentials is not None:
+        from swarm.transport.access import handover
+
+        fd = handover(credentials)
+        fds = (fd,)
+        args = [*args, "--auth", f"fd:{fd}"]
     log = open(log_path, "wb")
     try:
         pipe = subprocess.PIPE
         proc = subprocess.Popen([sys.executable, *args], stdout=pipe if control else log,
                                 stderr=log if control else subprocess.STDOUT,
                                 stdin=pipe if control else subprocess.DEVNULL, env=env, text=control or None,
-                                bufsize=1 if control else -1)
+                                bufsize=1 if control else -1, pass_fds=fds)
     finally:
         log.close()  # the child holds its own copy of the descriptor
+        for fd in fds:
+            os.close(fd)
     return Child(name, proc, log_path)
+
+
+def credentials_for(secrets, name: str) -> dict[str, str] | None:
+    """What one process of a run needs of its credentials (None without authentication): its own password
+    (and key and certificate with TLS); world and netem, which accept links, also the users file."""
+    if secrets is None:
+        return None
+    from swarm.transport.access import USERS_FILE
+
+    user = name.replace(" ", "-")  # "robot 3" -> "robot-3"
+    files = secrets.subset([user])
+    if name in ("world", "netem"):
+        files[USERS_FILE] = secrets._read(USERS_FILE)
+    return files
 
 
 def stop_children(children: list[Child], grace: float = 3.0) -> None:
@@ -132,7 +158,7 @@ def run(spec: RunSpec) -> dict:
     out = Path(spec.out)
     log_dir = out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd"):
+    for stale in ("summary.json", "metrics.csv", "trajectories.csv", "config.json", RECORDING, PARTIAL_RECORDING):
         (out / stale).unlink(missing_ok=True)
     # world rewrites it once everyone has joined (the same content: netem gets no radio flags from us).
     write_json(out / "config.json", {**cfg.to_json(), "run_id": spec.run_id, "record": spec.record})
@@ -151,57 +177,57 @@ def run(spec: RunSpec) -> dict:
     common = ["--run-id", spec.run_id]
     if spec.lease_ms is not None:
         common += ["--lease-ms", str(spec.lease_ms)]
-    made_secrets = None
+    secrets = None  # fresh credentials, in memory only: each child gets its own on a descriptor
     if spec.auth_dir is not None:
         common += ["--auth", spec.auth_dir]
     elif spec.auth and not spec.router:
-        from swarm.transport.access import write_secrets
+        from swarm.transport.access import make_secrets
 
-        made_secrets = Path(tempfile.mkdtemp(prefix="mazeswarm-auth-"))
-        write_secrets(made_secrets, cfg.robots, tls=spec.tls)
-        common += ["--auth", str(made_secrets)]
+        secrets = make_secrets(cfg.robots, tls=spec.tls)
     children: list[Child] = []
     try:
         world_args = ["-m", "world", *common, *where["world"], "--config", str(out / "config.json"),
                       "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
+        if spec.tolerate_robot_failures:
+            world_args.append("--tolerate-robot-failures")
         if not spec.record:
             world_args.append("--no-record")
-        children.append(_spawn("world", world_args, log_dir, env))
+        children.append(_spawn("world", world_args, log_dir, env, credentials=credentials_for(secrets, "world")))
         if not spec.router:
             _wait_listening(children[0], spec.host, world_port)
         children.append(_spawn("netem", ["-m", "netem", *common, *where["netem"], "--robots", str(cfg.robots)],
-                               log_dir, env))
+                               log_dir, env, credentials=credentials_for(secrets, "netem")))
         if not spec.router:
             _wait_listening(children[1], spec.host, netem_port)
         for k in range(cfg.robots):
             children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"]],
-                                   log_dir, env))
+                                   log_dir, env, credentials=credentials_for(secrets, f"robot {k}")))
         _supervise(children, spec.timeout, spec.tolerate_robot_failures)
-    except RunFailed:
-        stop_children(children)
-        if children and children[0].proc.returncode not in (0, None):
-            repair_recording(out / "recording.rrd")
-        raise
     finally:
         stop_children(children)
-        if made_secrets is not None:
-            shutil.rmtree(made_secrets, ignore_errors=True)
+        repair_recording(out)  # a recording world could not close (it died or was ended) is repaired
     return json.loads((out / "summary.json").read_text())
 
 
-def repair_recording(path: Path, timeout: float = 120.0) -> bool:
-    """Give a recording cut off by a killed world its footer (``rerun rrd optimize``), so viewers and
-    ``rerun rrd verify`` accept it. The cut file is kept as ``recording.partial.rrd`` if repair fails."""
-    if not path.exists() or path.stat().st_size == 0:
+def repair_recording(out: Path, timeout: float = 120.0) -> bool:
+    """Repair the recording of a run that world could not close (killed, or ended by a signal).
+
+    world records to ``recording.partial.rrd`` and renames it ``recording.rrd`` only once the file is complete
+    (world.process), so a cut-off recording is always marked by its name. This writes a repaired copy as
+    ``recording.rrd`` (``rerun rrd optimize`` adds what viewers and ``rerun rrd verify`` need) and keeps the
+    cut file beside it. Returns whether a repair was made.
+    """
+    cut, path = out / PARTIAL_RECORDING, out / RECORDING
+    if path.exists() or not cut.exists() or cut.stat().st_size == 0:
         return False
     rerun = Path(sys.executable).parent / "rerun"
     cli = str(rerun) if rerun.exists() else shutil.which("rerun")
     if cli is None:
         return False
-    fixed = path.with_suffix(".repaired.rrd")
+    fixed = out / "recording.repaired.rrd"
     try:
         with open(fixed, "wb") as f:
-            done = subprocess.run([cli, "rrd", "optimize", str(path)], stdout=f, stderr=subprocess.DEVNULL,
+            done = subprocess.run([cli, "rrd", "optimize", str(cut)], stdout=f, stderr=subprocess.DEVNULL,
                                   stdin=subprocess.DEVNULL, timeout=timeout)
     except (OSError, subprocess.TimeoutExpired):
         fixed.unlink(missing_ok=True)
@@ -209,7 +235,6 @@ def repair_recording(path: Path, timeout: float = 120.0) -> bool:
     if done.returncode != 0 or fixed.stat().st_size == 0:
         fixed.unlink(missing_ok=True)
         return False
-    os.replace(path, path.with_suffix(".partial.rrd"))
     os.replace(fixed, path)
     return True
 
@@ -219,14 +244,59 @@ def _wait_listening(world: Child, host: str, port: int, timeout: float = 30.0) -
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if world.proc.poll() is not None:
-            raise RunFailed(f"world (pid {world.proc.pid}) exited with status {world.proc.returncode}: "
-                            f"{world.last_line() or 'no output'} (log: {world.log_path})")
+            raise RunFailed(describe(world))
         try:
             with socket.create_connection((host, port), timeout=0.2):
                 return
         except OSError:
             time.sleep(0.01)
     raise RunFailed(f"{world.name} did not listen on {host}:{port} within {timeout:g} s")
+
+
+def describe(c: Child) -> str:
+    """One line on what became of a child: killed by which signal, or its exit status and last log line, or
+    the state of a process that is still there (a hung one: stopped, or running but silent)."""
+    code = c.proc.poll()
+    if code is not None and code < 0:
+        try:
+            sig = signal.Signals(-code).name
+        except ValueError:
+            sig = f"signal {-code}"
+        return f"{c.name} (pid {c.proc.pid}) was killed by {sig} (log: {c.log_path})"
+    if code is not None:
+        return f"{c.name} (pid {c.proc.pid}) exited with status {code}: {c.last_line() or 'no output'} (log: {c.log_path})"
+    state = process_state(c.proc.pid)
+    what = {"T": "stopped by a signal (SIGSTOP?)", "t": "stopped by a debugger", "D": "stuck in the kernel",
+            "Z": "a zombie"}.get(state, "running but silent")
+    return f"{c.name} (pid {c.proc.pid}) is hung: {what} (log: {c.log_path})"
+
+
+def process_state(pid: int) -> str:
+    """The one-letter state of a process (Linux /proc: R running, S sleeping, T stopped, ...), '' if gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""
+
+
+_ROBOT_GONE = re.compile(r"robot (\d+) stopped answering")
+
+
+def _world_failure(children: list[Child]) -> str:
+    """Why a run failed when world exited with an error: the process world blames (netem, or a robot that
+    stopped answering) named with its own fate; world's own fate (a signal, its last line) otherwise."""
+    world = children[0]
+    last = world.last_line()
+    if world.proc.poll() is not None and world.proc.poll() < 0:
+        return describe(world)  # killed: whatever it last logged says nothing about why
+    if "netem left the run" in last and len(children) > 1:
+        return f"{describe(children[1])}; world: {last}"
+    m = _ROBOT_GONE.search(last)
+    if m:
+        robot = next((c for c in children if c.name == f"robot {m.group(1)}"), None)
+        if robot is not None:
+            return f"{describe(robot)}; world: {world.last_line()}"
+    return describe(world)
 
 
 def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = False) -> None:
@@ -238,30 +308,22 @@ def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = Fa
             code = c.proc.poll()
             if code is None or c.name in tolerated:
                 continue
-            if c is world and code == 0:
-                # A robot world dropped as failed (hung, so its link lease ran out) is not waited for.
+            if c is world:
+                if code != 0:
+                    raise RunFailed(_world_failure(children))
+                # A robot world dropped as failed (tolerated: hung, so its link lease ran out) is not waited for.
                 failed = _failed_robots(world.log_path.parent.parent / "summary.json")
-                if failed - tolerated and not tolerate_robots:
-                    raise RunFailed(f"{', '.join(sorted(failed - tolerated))} stopped answering (its Zenoh link "
-                                    f"lease ran out) and world dropped it; use --tolerate-robot-failures to accept "
-                                    f"that (summary: {world.log_path.parent.parent / 'summary.json'})")
                 _reap_after_world([o for o in children[1:] if o.name not in tolerated and o.name not in failed])
                 return
             if code != 0 and tolerate_robots and c.name.startswith("robot"):
                 # World sees the robot's liveliness token vanish and the run goes on without it.
                 tolerated.add(c.name)
                 continue
-            if code != 0 or c is world:
-                # Name the cause, not a victim: robots and netem exit because world (or netem) went first.
-                for cause in children[:2]:
-                    if cause.proc.poll() not in (None, 0):
-                        c, code = cause, cause.proc.returncode
-                        break
-                raise RunFailed(f"{c.name} (pid {c.proc.pid}) exited with status {code}: "
-                                f"{c.last_line() or 'no output'} (log: {c.log_path})")
-            if c is not world and world.proc.poll() is None and code == 0:
-                # A robot or netem ended cleanly while world still runs: world saw 'done' first or will fail.
-                continue
+            if code != 0:
+                # Name the cause, not a victim: robots exit because netem went first.
+                netem = children[1]
+                raise RunFailed(describe(netem if netem.proc.poll() not in (None, 0) else c))
+            # A robot or netem ended cleanly while world still runs: world saw 'done' first or will fail.
         if time.monotonic() > deadline:
             raise RunFailed(f"run exceeded {timeout:g} s; world log: {world.log_path}")
         time.sleep(0.02)

@@ -31,11 +31,12 @@ import uuid
 from pathlib import Path
 
 from swarm.config import RunConfig
-from swarm.launch.supervisor import Child, RunFailed, _spawn, _wait_listening, stop_children
+from swarm.launch.supervisor import Child, RunFailed, _spawn, _wait_listening, describe, stop_children
 from swarm.transport.session import endpoint, free_port
+from world.artifacts import PARTIAL_RECORDING, RECORDING
 
 #: Files an episode writes; removed before it is played so a failed episode leaves no stale ones.
-EPISODE_FILES = ("summary.json", "metrics.csv", "trajectories.csv", "config.json", "recording.rrd")
+EPISODE_FILES = ("summary.json", "metrics.csv", "trajectories.csv", "config.json", RECORDING, PARTIAL_RECORDING)
 
 
 class Swarm:
@@ -212,19 +213,13 @@ class Swarm:
                     raise RunFailed(f"world wrote a line that is not JSON: {line.strip()[:200]!r}") from None
             for c in self.children[1:]:
                 if c.proc.poll() is not None:
-                    raise RunFailed(f"{what}: {self._describe(c)}")
+                    raise RunFailed(f"{what}: {describe(c)}")
             if time.monotonic() > deadline:
                 raise RunFailed(f"{what} exceeded its time; world log: {self.children[0].log_path}")
 
     def _cause(self) -> str:
         for c in self.children[:2]:  # world or netem first: the robots follow them
             if c.proc.poll() not in (None, 0):
-                return self._describe(c)
+                return describe(c)
         world = self.children[0] if self.children else None
-        return self._describe(world) if world is not None else "no processes"
-
-    @staticmethod
-    def _describe(c: Child) -> str:
-        code = c.proc.poll()
-        state = "is running" if code is None else f"exited with status {code}"
-        return f"{c.name} (pid {c.proc.pid}) {state}: {c.last_line() or 'no output'} (log: {c.log_path})"
+        return describe(world) if world is not None else "no processes"

@@ -27,9 +27,11 @@ The config fragments are plain dicts; :mod:`swarm.transport.session` inserts the
 from __future__ import annotations
 
 import base64
+import json
 import os
 import secrets
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 USERS_FILE = "users.txt"
@@ -104,52 +106,69 @@ def acl(prefix: str, robots: int, listener: str, by: str = "usernames") -> dict:
 
 @dataclass(frozen=True)
 class Secrets:
-    """A directory of one run's credentials: ``<user>.pw`` files, and the listeners' ``users.txt``."""
+    """One run's credentials: ``<user>.pw`` password files, the listeners' ``users.txt`` and, for TLS, the CA
+    certificate and each user's key and certificate. Either a directory of those files (``root``: written by
+    ``python -m swarm.transport.access DIR``, for compose and hand-assembled runs) or the same files held in
+    memory (``files``: what the launcher hands each child on an inherited descriptor, so that no secret is
+    ever written to disk and none outlives the run, however it ends; see :func:`open_secrets`)."""
 
-    root: Path
+    root: Path | None = None
+    files: Mapping[str, str] | None = field(default=None, repr=False)
 
-    def _dir(self) -> None:
+    def _where(self, name: str) -> str:
+        return str(self.root / name) if self.root is not None else f"the handed-over credentials ({name})"
+
+    def _read(self, name: str) -> str:
+        if self.files is not None:
+            if name not in self.files:
+                raise OSError(2, "not handed over")
+            return self.files[name]
         if not self.root.is_dir():
             raise ValueError(f"{self.root}: not a directory (make one with python -m swarm.transport.access)")
+        return (self.root / name).read_text()
+
+    def has(self, name: str) -> bool:
+        if self.files is not None:
+            return name in self.files
+        return (self.root / name).is_file()
 
     def password(self, user: str) -> str:
-        self._dir()
-        path = self.root / f"{user}.pw"
+        name = f"{user}.pw"
         try:
-            pw = path.read_text().strip()
+            pw = self._read(name).strip()
         except OSError as e:
-            raise ValueError(f"no password for {user!r}: cannot read {path} ({e.strerror})") from None
+            raise ValueError(f"no password for {user!r}: cannot read {self._where(name)} ({e.strerror})") from None
         if not pw or any(c in pw for c in ":\n\r"):
-            raise ValueError(f"{path}: not a password file (one line, no ':')")
+            raise ValueError(f"{self._where(name)}: not a password file (one line, no ':')")
         return pw
 
     @property
     def users_file(self) -> Path:
-        """Zenoh's ``dictionary_file``: ``user:password`` lines (only world, netem and a router need it)."""
-        self._dir()
-        path = self.root / USERS_FILE
+        """Zenoh's ``dictionary_file``: ``user:password`` lines (only world, netem and a router need it). In
+        memory, an anonymous memory file (memfd) this process holds open, named by its /proc/self/fd path."""
         try:
-            lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+            text = self._read(USERS_FILE)
         except OSError:
-            raise ValueError(f"{path}: missing (a listener needs the run's users file)") from None
+            raise ValueError(f"{self._where(USERS_FILE)}: missing (a listener needs the run's users file)") from None
+        lines = [ln for ln in text.splitlines() if ln.strip()]
         if not lines or not all(ln.count(":") == 1 and ln.split(":")[0] and ln.split(":")[1] for ln in lines):
-            raise ValueError(f"{path}: not a users file (user:password lines)")
-        return path
+            raise ValueError(f"{self._where(USERS_FILE)}: not a users file (user:password lines)")
+        if self.root is not None:
+            return self.root / USERS_FILE
+        return _memory_file(USERS_FILE, text)
 
     @property
     def has_tls(self) -> bool:
-        return (self.root / CA_FILE).is_file()
+        return self.has(CA_FILE)
 
     def _pem(self, name: str, marker: bytes) -> bytes:
-        self._dir()
-        path = self.root / name
         try:
-            data = path.read_bytes()
+            data = self._read(name).encode()
         except OSError as e:
-            raise ValueError(f"cannot read {path} ({e.strerror}; tls/ endpoints need the run's certificates: "
-                             f"python -m swarm.transport.access DIR --tls)") from None
+            raise ValueError(f"cannot read {self._where(name)} ({e.strerror}; tls/ endpoints need the run's "
+                             f"certificates: python -m swarm.transport.access DIR --tls)") from None
         if marker not in data:
-            raise ValueError(f"{path}: not a PEM {marker.decode().strip('- ')}")
+            raise ValueError(f"{self._where(name)}: not a PEM {marker.decode().strip('- ')}")
         return data
 
     def ca(self) -> bytes:
@@ -158,6 +177,87 @@ class Secrets:
     def key_pair(self, user: str) -> tuple[bytes, bytes]:
         """``user``'s private key and certificate (PEM)."""
         return self._pem(f"{user}.key", b"PRIVATE KEY-----"), self._pem(f"{user}.pem", b"-----BEGIN CERTIFICATE-----")
+
+    def subset(self, names: list[str]) -> dict[str, str]:
+        """The files that ``names`` need (their passwords, and with TLS the CA and their keys and
+        certificates), for handing over to one process."""
+        out: dict[str, str] = {}
+        for u in names:
+            out[f"{u}.pw"] = self._read(f"{u}.pw")
+            if self.has_tls:
+                out[f"{u}.key"], out[f"{u}.pem"] = self._read(f"{u}.key"), self._read(f"{u}.pem")
+        if self.has_tls:
+            out[CA_FILE] = self._read(CA_FILE)
+        return out
+
+
+#: memfds this process keeps open for Zenoh (a dictionary_file path must stay readable while sessions open).
+_MEMORY_FILES: dict[str, int] = {}
+
+
+def _memory_file(name: str, text: str) -> Path:
+    if name not in _MEMORY_FILES:
+        fd = os.memfd_create(f"mazeswarm-{name}", 0)  # no MFD_CLOEXEC needed: only this process reads it
+        os.write(fd, text.encode())
+        _MEMORY_FILES[name] = fd
+    return Path(f"/proc/self/fd/{_MEMORY_FILES[name]}")
+
+
+MAX_HANDOVER_BYTES = 1 << 20
+_OPENED: dict[str, Secrets] = {}
+
+
+def open_secrets(spec: str) -> Secrets:
+    """The credentials ``--auth`` names: a directory, or ``fd:N``, an inherited descriptor holding them as a
+    JSON object {file name: text} (read once, then closed; the same object for every later call).
+
+    Raises:
+        ValueError: A descriptor that cannot be read or does not hold credentials.
+    """
+    if spec in _OPENED:
+        return _OPENED[spec]
+    if spec.startswith("fd:"):
+        try:
+            fd = int(spec[3:])
+            with os.fdopen(fd, "rb", closefd=True) as f:
+                data = f.read(MAX_HANDOVER_BYTES + 1)
+            files = json.loads(data)
+        except (ValueError, OSError) as e:
+            raise ValueError(f"--auth {spec}: cannot read the handed-over credentials ({e})") from None
+        if len(data) > MAX_HANDOVER_BYTES or not isinstance(files, dict) or not all(
+                isinstance(k, str) and "/" not in k and isinstance(v, str) for k, v in files.items()):
+            raise ValueError(f"--auth {spec}: not a credentials hand-over")
+        secrets_ = Secrets(files=files)
+    else:
+        secrets_ = Secrets(root=Path(spec))
+    _OPENED[spec] = secrets_
+    return secrets_
+
+
+def make_secrets(robots: int, *, tls: bool = False) -> Secrets:
+    """Fresh random credentials for a run, in memory (:func:`write_secrets` writes the same to a directory)."""
+    names = users(robots)
+    pw = {u: secrets.token_urlsafe(24) for u in names}
+    files = {f"{u}.pw": p + "\n" for u, p in pw.items()}
+    files[USERS_FILE] = "".join(f"{u}:{p}\n" for u, p in pw.items())
+    if tls:
+        from swarm.transport.certs import issue
+
+        ca, pairs = issue(names)
+        files[CA_FILE] = ca.decode()
+        for u, (key, cert) in pairs.items():
+            files[f"{u}.key"], files[f"{u}.pem"] = key.decode(), cert.decode()
+    return Secrets(files=files)
+
+
+def handover(files: dict[str, str]) -> int:
+    """An anonymous memory file holding ``files`` as JSON, positioned at its start: pass it to one child
+    (``pass_fds``, ``--auth fd:N``) and close it here. Nothing reaches the disk; the memory is freed when the
+    last process holding it ends."""
+    fd = os.memfd_create("mazeswarm-credentials", 0)
+    os.write(fd, json.dumps(files).encode())
+    os.lseek(fd, 0, os.SEEK_SET)
+    return fd
 
 
 def write_secrets(root: Path, robots: int, *, tls: bool = False) -> Secrets:
@@ -179,7 +279,7 @@ def write_secrets(root: Path, robots: int, *, tls: bool = False) -> Secrets:
         for u, (key, cert) in pairs.items():
             _private_write(root / f"{u}.key", key.decode())
             _private_write(root / f"{u}.pem", cert.decode())
-    return Secrets(root)
+    return Secrets(root=root)
 
 
 def export(src: Secrets, dst: Path, names: list[str]) -> Secrets:
@@ -195,7 +295,7 @@ def export(src: Secrets, dst: Path, names: list[str]) -> Secrets:
             _private_write(dst / f"{u}.pem", cert.decode())
     if src.has_tls:
         _private_write(dst / CA_FILE, src.ca().decode())
-    return Secrets(dst)
+    return Secrets(root=dst)
 
 
 def _private_write(path: Path, text: str) -> None:

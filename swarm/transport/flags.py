@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from swarm.cli import int_range, non_negative
 from swarm.protocol import Keys
@@ -52,7 +51,7 @@ def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace, user: str
     if args.auth is not None:
         enforce = listener is not None and args.mode == "peer" and bool(args.listen)
         try:
-            creds = access.Secrets(Path(args.auth))
+            creds = access.open_secrets(args.auth)
             block = access.usrpwd(user, password or creds.password(user), creds.users_file if enforce else None)
             by = "cert_common_names" if tls else "usernames"
             rules = access.acl(Keys(args.run_id).prefix, robots, listener, by=by) if enforce else None

@@ -8,7 +8,6 @@ each run has its own ``mazeswarm/<run_id>/`` namespace).
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import zenoh
 
@@ -34,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     conf = set_lease(router_config(args.listen[0], extra_listen=args.listen[1:]), args.lease_ms)
     if args.auth is not None:
         try:
-            creds = access.Secrets(Path(args.auth))
+            creds = access.open_secrets(args.auth)
             users = creds.users_file
         except ValueError as e:
             p.error(f"--auth: {e}")
