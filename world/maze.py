@@ -53,6 +53,7 @@ __all__ = [
     "DIRS",
     "E",
     "EAST",
+    "MAZES_32X32",
     "N",
     "NORTH",
     "PAPER_MAZES",
@@ -95,6 +96,12 @@ PAPER_MAZES: tuple[str, ...] = (
     "2016apec",
     "95japx",
 )
+
+# Larger mazes, 32x32 half-size contest finals from micromouseonline/mazefiles, shipped in world/mazes/32x32/
+# (provenance in world/mazes/README.md). Loaded by name like the paper's (load_maze("japan2019hef")), but not
+# among shipped_mazes(), which lists the 16x16 set the experiments sweep. A test checks this against the folder.
+MAZES_32X32: tuple[str, ...] = ("japan2013hef", "japan2016hef", "japan2019hef", "japan2024hef")
+_FOLDER_32X32 = "32x32"
 
 # '.' is the bottom-left post of 16 of the paper's files; 'o' is the mazefiles post.
 _POSTS = frozenset("+o.")
@@ -463,6 +470,10 @@ def load_maze(name_or_path: str) -> Maze:
     if name in shipped_mazes():
         resource = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, f"{name}.txt")
         source = f"package:{_PACKAGE}/{_PACKAGE_DIR}/{name}.txt"
+        return _parse_bytes(resource.read_bytes(), source=source, name=name)
+    if name in MAZES_32X32:
+        resource = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, _FOLDER_32X32, f"{name}.txt")
+        source = f"package:{_PACKAGE}/{_PACKAGE_DIR}/{_FOLDER_32X32}/{name}.txt"
         return _parse_bytes(resource.read_bytes(), source=source, name=name)
     why = "a directory, not a file" if path.is_dir() else "not a file"
     reason = f"unknown maze {str(name_or_path)!r}: {why} and not a shipped maze ({_LIST_HINT})"
