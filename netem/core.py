@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -126,6 +127,20 @@ def make_model(profile: RadioProfile, n_robots: int, walls: np.ndarray | None = 
     return LossModel(p.range_px, p.loss)
 
 
+def _sender_range2(ranges: Sequence[float], n_robots: int, profile: RadioProfile) -> np.ndarray:
+    """Squared per-sender ranges, checked."""
+    r = np.asarray(ranges, dtype=float)
+    if r.shape != (n_robots,):
+        raise ValueError(f"ranges must give one range per robot ({n_robots}), got shape {r.shape}")
+    if not np.all((r >= 0) & np.isfinite(r)):
+        raise ValueError("every range must be a finite number >= 0")
+    if profile.loss_model == "wireless":
+        # CORE 9's ramp is defined by one max-range and loss-range; a per-robot range would need a per-robot ramp.
+        raise ValueError("per-robot ranges are defined for the range, gilbert and walls loss models, not wireless")
+    # The same arithmetic as LossModel's range2 = range_px ** 2, so equal ranges decide equal links.
+    return np.array([float(v) ** 2 for v in r])
+
+
 class Radio:
     """Delivery decisions for one episode. Deterministic given the profile and the rng.
 
@@ -134,20 +149,24 @@ class Radio:
     """
 
     def __init__(self, n_robots: int, profile: RadioProfile, rng: np.random.Generator,
-                 walls: np.ndarray | None = None) -> None:
+                 walls: np.ndarray | None = None, ranges: Sequence[float] | None = None) -> None:
         """Args:
             n_robots: Team size; robots are 0..n_robots-1.
             profile: The radio.
             rng: netem's own stream (swarm.seeding.NETEM).
             walls: The maze's uint8 (H, W) wall bitmask; needed by the ``walls`` loss model only.
+            ranges: Each robot's transmit range in px (heterogeneous teams, swarm.team), or None: every robot
+                has the profile's range, CORE's one symmetric range (today's behaviour and code path).
 
         Raises:
-            ValueError: The ``walls`` model without walls.
+            ValueError: The ``walls`` model without walls; ``ranges`` of the wrong length, negative or not finite,
+                or given with the ``wireless`` model.
         """
         self.n = n_robots
         self.profile = profile
         self.rng = rng
         self.model = make_model(profile, n_robots, walls)
+        self._range2 = None if ranges is None else _sender_range2(ranges, n_robots, profile)
         self._width = 0 if walls is None else int(np.shape(walls)[1])
         self._busy_until = np.zeros(n_robots)  # seconds: when each sender's FIFO drains
         # due tick -> [(receivers, source, payload)], appended in (sent tick, source, seq) order
@@ -225,7 +244,9 @@ class Radio:
         receivers &= ids[None, :] != src[:, None]
         dx, dy = px[:, None] - px[None, :], py[:, None] - py[None, :]
         d2 = (dx * dx + dy * dy)[src]  # pairwise once, then one row per message
-        in_range = self.model.in_range(d2)
+        # Per-sender range (an extension of CORE, whose basic range WLAN links a pair iff d <= its one range, the
+        # same both ways): with ranges, s -> d is a link iff d <= range of s, so links may be one-way.
+        in_range = self.model.in_range(d2) if self._range2 is None else d2 <= self._range2[src][:, None]
         lost = self.model.lost(draws, src, d2, cell_of, receivers & in_range)
         reached = receivers & in_range
         delivered = reached & ~lost

@@ -11,16 +11,25 @@ Arbitration (one tick, all intents at once; the tie rule is fixed and documented
    would swap cells both stay. Losers are counted as ``blocked_robot``.
 3. Robots whose targets survive move simultaneously (following a robot that moves away is allowed).
 
+Speed (heterogeneous teams, swarm.team): a robot with period k may move only on ticks t with ``t % k == 0``.
+On any other tick its intent to move becomes "stay" before step 1 (counted as ``blocked_speed``): it holds its
+cell like any robot that stays. A move refused on one of its own ticks (a wall, another robot) is not retried
+on the next tick: the turn is spent. Without periods (the default) every robot moves every tick, as before.
+
 Failed robots leave the grid: their cell no longer blocks anyone; the cells they visited stay covered.
+
+Sensing: ``World.observation`` is today's micromouse rule, the four walls of the robot's own cell;
+:func:`corridor_view` (and ``World.sense``) adds what a robot sees along its four straight lines of sight.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarm.grid import DIRS, STAY
+from swarm.grid import DIRS, EAST, NORTH, SOUTH, STAY, WEST
 from world.maze import Maze, reachable
 
 # Summary checkpoints of the paper (coverage/overlap after 100 and 400 iterations).
@@ -34,10 +43,12 @@ class TickResult:
     moved: int
     blocked_wall: int
     blocked_robot: int
+    #: Live robots that wanted to move on a tick their speed period does not allow (0 without periods).
+    blocked_speed: int = 0
 
 
-def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, intents: dict[int, int]) -> tuple[
-        np.ndarray, TickResult]:
+def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, intents: dict[int, int],
+              periods: Sequence[int] | None = None, t: int = 0) -> tuple[np.ndarray, TickResult]:
     """Resolve one tick of simultaneous moves.
 
     Args:
@@ -45,6 +56,9 @@ def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, inten
         positions: int (N, 2) current cells as (x, y).
         alive: bool (N); dead robots neither move nor block.
         intents: robot id -> move (STAY, NORTH, EAST, SOUTH, WEST); missing ids stay.
+        periods: Each robot's speed period k >= 1 (robot k may move only when ``t % k == 0``), or None: every
+            robot may move every tick (today's rule, and its code path).
+        t: The tick the intents were made at (only read with ``periods``).
 
     Returns:
         The new positions (a new array) and counts of what happened.
@@ -54,10 +68,13 @@ def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, inten
     pos = [tuple(int(v) for v in p) for p in positions]
     target = list(pos)
     live = [k for k in range(n) if alive[k]]
-    blocked_wall = blocked_robot = 0
+    blocked_wall = blocked_robot = blocked_speed = 0
     for k in live:
         move = intents.get(k, STAY)
         if move == STAY:
+            continue
+        if periods is not None and t % periods[k]:
+            blocked_speed += 1
             continue
         dx, dy, bit = DIRS[move]
         x, y = pos[k]
@@ -91,7 +108,50 @@ def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, inten
                 changed = True
     new = np.array(target, dtype=np.int64).reshape(n, 2)
     moved = sum(1 for k in live if target[k] != pos[k])
-    return new, TickResult(moved=moved, blocked_wall=blocked_wall, blocked_robot=blocked_robot)
+    return new, TickResult(moved=moved, blocked_wall=blocked_wall, blocked_robot=blocked_robot,
+                           blocked_speed=blocked_speed)
+
+
+#: One cell a robot sees: (x, y, its four wall bits).
+Sighting = tuple[int, int, int]
+# Lines of sight in the order a corridor view lists them.
+_SIGHT_LINES = tuple(DIRS[m] for m in (NORTH, EAST, SOUTH, WEST))
+
+
+def corridor_view(walls: np.ndarray | list[list[int]], x: int, y: int, depth: int) -> tuple[Sighting, ...]:
+    """What a robot in (x, y) with corridor sensing of depth ``depth`` sees.
+
+    The robot sees its own cell, then, along each straight line in the order N, E, S, W, the cells it can look
+    into: the next cell while no wall is in between and the grid goes on, at most ``depth`` cells beyond its
+    own. A seen cell is seen whole, all four walls (the robot looks down the corridor at its side walls and at
+    the wall that ends it). Robots do not block the view: the sensor sees walls, and the true positions of the
+    others are not the robot's to know.
+
+    ``depth = 0`` is the ``cell`` rule: ``((x, y, walls[y, x]),)``.
+
+    Args:
+        walls: uint8 (H, W) wall bitmask, or the same as nested lists (``walls.tolist()``, faster to index; pass
+            that when sensing every tick).
+        x: Column of the robot's cell.
+        y: Row of the robot's cell.
+        depth: Cells seen beyond its own along each line, >= 0.
+
+    Returns:
+        Sightings (x, y, walls), the own cell first, then each line nearest first: at most 1 + 4 * depth, every
+        cell at most once (two lines of one cell never meet).
+    """
+    rows = walls.tolist() if isinstance(walls, np.ndarray) else walls
+    H, W = len(rows), len(rows[0])
+    out = [(x, y, int(rows[y][x]))]
+    for dx, dy, bit in _SIGHT_LINES:
+        cx, cy = x, y
+        for _ in range(depth):
+            nx, ny = cx + dx, cy + dy
+            if rows[cy][cx] & bit or not (0 <= nx < W and 0 <= ny < H):
+                break
+            cx, cy = nx, ny
+            out.append((cx, cy, int(rows[cy][cx])))
+    return tuple(out)
 
 
 @dataclass
@@ -100,10 +160,12 @@ class World:
 
     ``positions[k]`` is robot k's cell (x, y); ``visited[k, y, x]`` whether robot k has stood in (x, y).
     Tick t is the state after t arbitrations; tick 0 holds the start cells (which count as visited).
+    ``periods``: each robot's speed period (see :func:`arbitrate`), None = every robot moves every tick.
     """
 
     maze: Maze
     starts: list[tuple[int, int]]
+    periods: tuple[int, ...] | None = None
     positions: np.ndarray = field(init=False)
     alive: np.ndarray = field(init=False)
     visited: np.ndarray = field(init=False)
@@ -113,6 +175,11 @@ class World:
         n = len(self.starts)
         H, W = self.maze.walls.shape
         self.positions = np.array(self.starts, dtype=np.int64).reshape(n, 2)
+        if self.periods is not None:
+            self.periods = tuple(int(k) for k in self.periods)
+            if len(self.periods) != n or min(self.periods) < 1:
+                raise ValueError(f"periods must be {n} integers >= 1, got {self.periods}")
+        self._rows = self.maze.walls.tolist()  # list indexing: corridor sensing reads many cells a tick
         self.alive = np.ones(n, dtype=bool)
         self.visited = np.zeros((n, H, W), dtype=bool)
         self.reach = reachable(self.maze, self.starts)
@@ -168,6 +235,11 @@ class World:
         x, y = (int(v) for v in self.positions[k])
         return x, y, int(self.maze.walls[y, x])
 
+    def sense(self, k: int, depth: int = 0) -> tuple[Sighting, ...]:
+        """Robot k's corridor view (:func:`corridor_view`); ``depth = 0`` is :meth:`observation`'s cell."""
+        x, y = (int(v) for v in self.positions[k])
+        return corridor_view(self._rows, x, y, depth)
+
     def live_cells(self) -> dict[int, tuple[int, int]]:
         return {int(k): (int(self.positions[k][0]), int(self.positions[k][1])) for k in np.flatnonzero(self.alive)}
 
@@ -179,7 +251,7 @@ class World:
 
     def step(self, intents: dict[int, int]) -> TickResult:
         """Arbitrate one tick of intents and advance to tick t + 1."""
-        self.positions, res = arbitrate(self.maze.walls, self.positions, self.alive, intents)
+        self.positions, res = arbitrate(self.maze.walls, self.positions, self.alive, intents, self.periods, self.t)
         self.t += 1
         self._mark_visits()
         return res
