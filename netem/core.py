@@ -135,8 +135,9 @@ def _sender_range2(ranges: Sequence[float], n_robots: int, profile: RadioProfile
     if not np.all((r >= 0) & np.isfinite(r)):
         raise ValueError("every range must be a finite number >= 0")
     if profile.loss_model == "wireless":
-        # CORE 9's ramp is defined by one max-range and loss-range; a per-robot range would need a per-robot ramp.
-        raise ValueError("per-robot ranges are defined for the range, gilbert and walls loss models, not wireless")
+        # CORE 9's ramp hangs on one max-range and loss-range; per-robot ranges would need per-robot ramps.
+        raise ValueError("per-robot ranges are defined for the range, gilbert and walls loss models, "
+                         "not wireless")
     # The same arithmetic as LossModel's range2 = range_px ** 2, so equal ranges decide equal links.
     return np.array([float(v) ** 2 for v in r])
 
@@ -159,8 +160,8 @@ class Radio:
                 has the profile's range, CORE's one symmetric range (today's behaviour and code path).
 
         Raises:
-            ValueError: The ``walls`` model without walls; ``ranges`` of the wrong length, negative or not finite,
-                or given with the ``wireless`` model.
+            ValueError: The ``walls`` model without walls; ``ranges`` of the wrong length, negative or not
+                finite, or given with the ``wireless`` model.
         """
         self.n = n_robots
         self.profile = profile
@@ -244,8 +245,8 @@ class Radio:
         receivers &= ids[None, :] != src[:, None]
         dx, dy = px[:, None] - px[None, :], py[:, None] - py[None, :]
         d2 = (dx * dx + dy * dy)[src]  # pairwise once, then one row per message
-        # Per-sender range (an extension of CORE, whose basic range WLAN links a pair iff d <= its one range, the
-        # same both ways): with ranges, s -> d is a link iff d <= range of s, so links may be one-way.
+        # Per-sender range, an extension of CORE (whose basic range WLAN links a pair iff d <= its one range,
+        # the same both ways): with ranges, s -> d is a link iff d <= range of s, so links may be one-way.
         in_range = self.model.in_range(d2) if self._range2 is None else d2 <= self._range2[src][:, None]
         lost = self.model.lost(draws, src, d2, cell_of, receivers & in_range)
         reached = receivers & in_range

@@ -1,5 +1,5 @@
-"""The shipped 32x32 mazes (world/mazes/32x32/): they load by name, are 32x32 with a closed border, and are the
-shared data set's files byte for byte."""
+"""The shipped 32x32 mazes (world/mazes/32x32/): they load by name, are 32x32 with a closed border, and are
+the shared data set's files byte for byte."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""netem: per-sender transmit range (heterogeneous teams). A link s -> d exists iff distance <= range of s; without
-per-robot ranges the radio is CORE's basic range (one range, symmetric links), bit for bit as before."""
+"""netem: per-sender transmit range (heterogeneous teams). A link s -> d exists iff distance <= range of s;
+without per-robot ranges the radio is CORE's basic range (one range, symmetric links), bit for bit as
+before."""
 
 from __future__ import annotations
 
@@ -57,8 +58,9 @@ def _episode(r: Radio, seed: int, ticks: int = 150) -> list:
         live = [k for k in range(n) if rng.random() < 0.9]
         flat = rng.choice(256, size=len(live), replace=False)
         cells = {k: (int(c % 16), int(c // 16)) for k, c in zip(live, flat)}
-        batches = {k: [(BROADCAST if rng.random() < 0.7 else int(rng.integers(n)), bytes(int(rng.integers(1, 80))))
-                       for _ in range(int(rng.integers(0, 3)))] for k in live}
+        batches = {k: [(BROADCAST if rng.random() < 0.7 else int(rng.integers(n)),
+                        bytes(int(rng.integers(1, 80)))) for _ in range(int(rng.integers(0, 3)))]
+                   for k in live}
         tick = r.submit(t, cells, batches)
         got = {k: [(s, len(p)) for s, p in v] for k, v in sorted(r.deliveries(t + 1, set(live)).items())}
         out.append((tick, got, r.last_links.tolist()))
@@ -77,8 +79,8 @@ def test_every_robot_at_the_profiles_range_decides_exactly_as_no_ranges(model):
 
 
 def test_per_robot_ranges_do_not_shift_the_loss_stream():
-    # One draw per (message, potential receiver) whatever the ranges: after an episode the stream stands at the
-    # same place, and a pair in range under both settings gets the same outcome.
+    # One draw per (message, potential receiver) whatever the ranges: after an episode the stream stands at
+    # the same place, and a pair in range under both settings gets the same outcome.
     short = _episode(radio(5, [100.0, 300.0, 600.0, 900.0, 1500.0], seed=2, loss=0.3), seed=5)
     full = _episode(radio(5, None, seed=2, loss=0.3, range_px=1500.0), seed=5)
     assert short[-1] == full[-1]

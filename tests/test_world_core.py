@@ -107,12 +107,12 @@ def test_a_slow_robot_moves_only_on_its_ticks_and_its_intent_elsewhere_counts_as
 
 def test_staying_and_dead_robots_are_not_counted_as_blocked_by_speed():
     alive = np.array([True, True, False])
-    _, res = arbitrate(walls(), pos((0, 0), (2, 2), (1, 1)), alive, {0: STAY, 2: EAST}, periods=(2, 2, 2), t=1)
+    _, res = arbitrate(walls(), pos((0, 0), (2, 2), (1, 1)), alive, {0: STAY, 2: EAST}, periods=(2,) * 3, t=1)
     assert (res.moved, res.blocked_speed, res.blocked_wall, res.blocked_robot) == (0, 0, 0, 0)
 
 
 def test_a_robot_held_by_its_speed_keeps_its_cell_against_a_faster_one():
-    # Robot 1 (period 2) wants to leave (1, 0) at tick 1 but may not; robot 0 follows into (1, 0) and is refused.
+    # Robot 1 (period 2) wants to leave (1, 0) at tick 1 but may not; robot 0, following it, is refused.
     new, res = arbitrate(walls(), pos((0, 0), (1, 0)), ALIVE[:2], {0: EAST, 1: EAST}, periods=(1, 2), t=1)
     assert new.tolist() == [[0, 0], [1, 0]] and (res.blocked_speed, res.blocked_robot) == (1, 1)
     new, res = arbitrate(walls(), pos((0, 0), (1, 0)), ALIVE[:2], {0: EAST, 1: EAST}, periods=(1, 2), t=2)

@@ -130,15 +130,15 @@ def corridor_view(walls: np.ndarray | list[list[int]], x: int, y: int, depth: in
     ``depth = 0`` is the ``cell`` rule: ``((x, y, walls[y, x]),)``.
 
     Args:
-        walls: uint8 (H, W) wall bitmask, or the same as nested lists (``walls.tolist()``, faster to index; pass
-            that when sensing every tick).
+        walls: uint8 (H, W) wall bitmask, or the same as nested lists (``walls.tolist()``, faster to index;
+            pass that when sensing every tick).
         x: Column of the robot's cell.
         y: Row of the robot's cell.
         depth: Cells seen beyond its own along each line, >= 0.
 
     Returns:
-        Sightings (x, y, walls), the own cell first, then each line nearest first: at most 1 + 4 * depth, every
-        cell at most once (two lines of one cell never meet).
+        Sightings (x, y, walls), the own cell first, then each line nearest first: at most 1 + 4 * depth,
+        every cell at most once (two lines of one cell never meet).
     """
     rows = walls.tolist() if isinstance(walls, np.ndarray) else walls
     H, W = len(rows), len(rows[0])
@@ -251,7 +251,8 @@ class World:
 
     def step(self, intents: dict[int, int]) -> TickResult:
         """Arbitrate one tick of intents and advance to tick t + 1."""
-        self.positions, res = arbitrate(self.maze.walls, self.positions, self.alive, intents, self.periods, self.t)
+        self.positions, res = arbitrate(self.maze.walls, self.positions, self.alive, intents,
+                                        self.periods, self.t)
         self.t += 1
         self._mark_visits()
         return res

@@ -97,9 +97,10 @@ PAPER_MAZES: tuple[str, ...] = (
     "95japx",
 )
 
-# Larger mazes, 32x32 half-size contest finals from micromouseonline/mazefiles, shipped in world/mazes/32x32/
+# Larger mazes: 32x32 half-size contest finals from micromouseonline/mazefiles, shipped in world/mazes/32x32/
 # (provenance in world/mazes/README.md). Loaded by name like the paper's (load_maze("japan2019hef")), but not
-# among shipped_mazes(), which lists the 16x16 set the experiments sweep. A test checks this against the folder.
+# among shipped_mazes(), which lists the 16x16 set the experiments sweep. A test checks this list against
+# the folder.
 MAZES_32X32: tuple[str, ...] = ("japan2013hef", "japan2016hef", "japan2019hef", "japan2024hef")
 _FOLDER_32X32 = "32x32"
 
