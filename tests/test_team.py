@@ -359,3 +359,23 @@ def test_the_module_is_pure():
             "and m not in ('swarm.team', 'swarm.grid')); print(bad)")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
+
+
+# -- the benchmark runs and reports (its figures are measured on an idle machine, not here) -----------------
+
+def test_the_team_benchmark_prints_the_three_teams_and_the_ratio(capsys):
+    from world.bench_team import main as bench
+
+    assert bench(["--ticks", "50", "--rounds", "2", "--robots", "6"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in out[2:5]] == ["uniform", "uniform-generic", "mixed"]
+    assert out[2].split()[4:] == ["1.000", "1.000"]
+    assert out[-1].startswith("mixed / uniform (medians) = ")
+
+
+def test_the_benchmarks_mixed_team_is_mixed():
+    from world.bench_team import mixed_team
+
+    team = mixed_team(4, 5)
+    assert team.periods == (1, 2, 1, 3)
+    assert [(r.sensing, r.depth) for r in team.robots] == [("cell", None), ("corridor", 5)] * 2

@@ -179,7 +179,9 @@ class World:
             self.periods = tuple(int(k) for k in self.periods)
             if len(self.periods) != n or min(self.periods) < 1:
                 raise ValueError(f"periods must be {n} integers >= 1, got {self.periods}")
-        self._rows = self.maze.walls.tolist()  # list indexing: corridor sensing reads many cells a tick
+        # The maze never changes, nor does what a cell's view holds: each (cell, depth) is computed once.
+        self._rows = self.maze.walls.tolist()
+        self._views: dict[tuple[int, int, int], tuple[Sighting, ...]] = {}
         self.alive = np.ones(n, dtype=bool)
         self.visited = np.zeros((n, H, W), dtype=bool)
         self.reach = reachable(self.maze, self.starts)
@@ -237,8 +239,12 @@ class World:
 
     def sense(self, k: int, depth: int = 0) -> tuple[Sighting, ...]:
         """Robot k's corridor view (:func:`corridor_view`); ``depth = 0`` is :meth:`observation`'s cell."""
-        x, y = (int(v) for v in self.positions[k])
-        return corridor_view(self._rows, x, y, depth)
+        x, y = self.positions[k].tolist()
+        key = (x, y, depth)
+        view = self._views.get(key)
+        if view is None:
+            view = self._views[key] = corridor_view(self._rows, x, y, depth)
+        return view
 
     def live_cells(self) -> dict[int, tuple[int, int]]:
         return {int(k): (int(self.positions[k][0]), int(self.positions[k][1])) for k in np.flatnonzero(self.alive)}
