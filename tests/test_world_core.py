@@ -219,3 +219,15 @@ def test_world_sense_follows_the_robot():
     world = World(_maze(ROW_5), [(0, 0)])
     world.step({0: EAST})
     assert world.sense(0, 2) == ((1, 0, N | S), (2, 0, N | E | S), (0, 0, N | S | W))
+
+
+def test_world_sense_reuses_views_that_are_the_pure_functions():
+    maze = load_maze("japan2019hef")
+    rng = np.random.default_rng(5)
+    world = World(maze, [(0, 31), (31, 0)])
+    for _ in range(300):
+        world.step({0: int(rng.integers(5)), 1: int(rng.integers(5))})
+        for k in range(2):
+            x, y = world.live_cells()[k]
+            for depth in (0, 2, 64):
+                assert world.sense(k, depth) == corridor_view(maze.walls, x, y, depth)
