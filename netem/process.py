@@ -76,7 +76,8 @@ class NetemLoop:
         if setup.walls is not None and setup.size is not None:
             w, h = setup.size
             walls = np.frombuffer(setup.walls, dtype=np.uint8).reshape(h, w)
-        self.radio = Radio(setup.robots, profile, seeding.stream(setup.seed, seeding.NETEM), walls)
+        self.radio = Radio(setup.robots, profile, seeding.stream(setup.seed, seeding.NETEM), walls,
+                           setup.ranges)
         self.e, self.over, self.t, self.cells = e, False, 0, None
         self.n = setup.robots
         self.realtime = setup.clock == "realtime"

@@ -15,6 +15,12 @@ parameters), and then every process runs by it:
 
 ``strategy`` is the strategy's label, its versioned id plus the parameters that differ from their defaults
 (``commrl-v1[share_q=false]``), the name results carry; ``strategy_spec`` is how robot processes load it.
+
+A heterogeneous team (``--team FILE``, swarm.team, docs/teams.md) is part of the configuration: ``team`` is
+the validated team (its starts filled in, also in ``starts``), ``team_id`` names its content
+(``name-sha256[:12]`` of the file's bytes, like ``maze_id``) and ``team_file`` where it was read. Without
+a team file all three are None and ``config.json`` holds none of their keys, so a default run's file is byte
+for byte what it was before teams existed; ``--starts`` alone sets only ``starts``.
 """
 
 from __future__ import annotations
@@ -32,6 +38,16 @@ from swarm import grid
 from swarm.cli import int_range, non_negative, positive, probability
 from swarm.robot.strategies import StrategyError, load, strategy_label
 from swarm.robot.strategy import check_params, parse_param_args
+from swarm.team import (
+    Team,
+    TeamError,
+    parse_starts,
+    read_team_file,
+    spec_to_wire,
+    team_digest,
+    team_id,
+    validate_team,
+)
 from world.maze import Maze, MazeError, load_maze
 
 SCHEMA = 1
@@ -66,6 +82,10 @@ class RunConfig:
         stop_on_coverage: End at 99% coverage (False: the fixed-horizon mode, always ``max_ticks`` ticks).
         clock: ``lockstep`` (deterministic) or ``realtime`` (a tick every ``tick_ms``).
         tick_ms: Tick length: the real-time clock's period and netem's unit of delay.
+        team: The heterogeneous team (swarm.team.Team, validated, starts filled in and equal to ``starts``),
+            or None: today's team, every robot moving every tick with cell sensing at the run's range.
+        team_id: The team's content, ``name-sha256[:12]`` (swarm.team.team_id); None without a team.
+        team_file: Where the team was read (as given), None without a team file.
     """
 
     maze: str
@@ -84,6 +104,9 @@ class RunConfig:
     stop_on_coverage: bool = True
     clock: str = "lockstep"
     tick_ms: float = 500.0
+    team: Team | None = None
+    team_id: str | None = None
+    team_file: str | None = None
     schema: int = field(default=SCHEMA)
 
     def __post_init__(self) -> None:
@@ -94,6 +117,15 @@ class RunConfig:
         if abs(self.radio.tick_s * 1000.0 - self.tick_ms) > 1e-9 * self.tick_ms:
             raise ConfigError(f"the radio's tick ({self.radio.tick_s * 1000.0:g} ms) is not the clock's "
                               f"({self.tick_ms:g} ms)")
+        if self.team is None:
+            if self.team_id is not None or self.team_file is not None:
+                raise ConfigError("a team id or team file without a team")
+        else:
+            if not isinstance(self.team, Team) or self.team_id is None:
+                raise ConfigError("a team needs its swarm.team.Team and its team_id")
+            if len(self.team) != self.robots or self.team.starts != self.starts:
+                raise ConfigError(f"the team's {len(self.team)} robots and starts are not the run's "
+                                  f"({self.robots} robots)")
 
     # -- what the old flat names said -------------------------------------------------------------------
     @property
@@ -122,7 +154,13 @@ class RunConfig:
                 "robots": self.robots, "starts": [list(s) for s in self.starts], "radio": self.radio.to_dict(),
                 "loss": self.loss, "range": self.range, "profile": self.profile, "seed": self.seed,
                 "max_ticks": self.max_ticks, "stop_on_coverage": self.stop_on_coverage, "clock": self.clock,
-                "tick_ms": self.tick_ms, "deterministic": self.deterministic}
+                "tick_ms": self.tick_ms, "deterministic": self.deterministic, **self._team_json()}
+
+    def _team_json(self) -> dict[str, Any]:
+        # No keys at all without a team: a default run's config.json stays what it was.
+        if self.team is None:
+            return {}
+        return {"team": self.team.to_json(), "team_id": self.team_id, "team_file": self.team_file}
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any], where: str = "configuration") -> RunConfig:
@@ -135,25 +173,30 @@ class RunConfig:
         if not isinstance(d, Mapping):
             raise ConfigError(f"{where}: not a JSON object")
         derived = {"loss", "range", "profile", "deterministic"}
-        metadata = {"run_id", "versions", "record", "team_file"}
+        metadata = {"run_id", "versions", "record"}
+        optional = {"schema", "team", "team_id", "team_file"}
         own = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - own - derived - metadata)
         if unknown:
             raise ConfigError(f"{where}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}")
-        missing = sorted(k for k in own - {"schema"} if k not in d)
+        missing = sorted(k for k in own - optional if k not in d)
         if missing:
             raise ConfigError(f"{where}: missing {', '.join(missing)}")
         if d.get("schema", SCHEMA) != SCHEMA:
             raise ConfigError(f"{where}: schema {d.get('schema')!r}, this mazeswarm reads {SCHEMA}")
         try:
             radio = RadioProfile(**dict(d["radio"]))
+            team = None if d.get("team") is None else Team.from_json(d["team"], source="team")
+            tid, tfile = d.get("team_id"), d.get("team_file")
             return cls(maze=str(d["maze"]), maze_id=str(d["maze_id"]), maze_source=str(d["maze_source"]),
                        maze_size=(int(d["maze_size"][0]), int(d["maze_size"][1])), strategy=str(d["strategy"]),
                        strategy_id=str(d["strategy_id"]), strategy_spec=str(d["strategy_spec"]),
                        strategy_params=dict(d["strategy_params"]), robots=int(d["robots"]),
                        starts=tuple((int(x), int(y)) for x, y in d["starts"]), radio=radio, seed=int(d["seed"]),
                        max_ticks=int(d["max_ticks"]), stop_on_coverage=bool(d["stop_on_coverage"]),
-                       clock=str(d["clock"]), tick_ms=float(d["tick_ms"]))
+                       clock=str(d["clock"]), tick_ms=float(d["tick_ms"]), team=team,
+                       team_id=None if tid is None else str(tid),
+                       team_file=None if tfile is None else str(tfile))
         except ConfigError:
             raise
         except (TypeError, ValueError, KeyError, IndexError) as e:
@@ -165,18 +208,64 @@ class RunConfig:
         return {"strategy": self.strategy_spec, "strategy_id": self.strategy_id,
                 "params": dict(self.strategy_params), "seed": self.seed}
 
+    def robot_setups(self) -> list[dict[str, Any]]:
+        """Each robot's setup (swarm.protocol.RobotSetup fields), robot k's at index k: :meth:`robot_setup`,
+        plus with a team its own capabilities (``me``) and, when the team is ``known``, every robot's
+        (``team``), and every robot's start when they are not the default ones (``starts``). Capabilities
+        travel without their starts (swarm.team.spec_to_wire), which ``starts`` (or the default rule) gives.
+        Starts are always known to the robots (swarm.team.TeamView); a default run's setups are today's."""
+        common = self.robot_setup()
+        extra: dict[str, Any] = {}
+        W, H = self.maze_size
+        if self.starts != tuple(grid.start_cells(W, H, self.robots)):
+            extra["starts"] = self.starts
+        if self.team is None:
+            return [dict(common, **extra) for _ in range(self.robots)]
+        specs = tuple(spec_to_wire(r) for r in self.team.robots)
+        if self.team.known:
+            extra["team"] = specs
+        return [dict(common, **extra, me=specs[k]) for k in range(self.robots)]
+
     def netem_setup(self, walls: bytes | None = None) -> dict[str, Any]:
         """What netem needs: the radio, the seed, the team, the clock (and the maze's walls for the ``walls``
         loss model, which netem no longer reads from a file)."""
         out: dict[str, Any] = {"radio": self.radio.to_dict(), "seed": self.seed, "robots": self.robots,
                                "clock": self.clock}
+        ranges = self.ranges
+        if ranges is not None:  # a team with transmit ranges (netem.core.Radio's ranges); else today's path
+            out["ranges"] = ranges
         if walls is not None:
             out["walls"] = walls
             out["size"] = tuple(self.maze_size)
         return out
 
+    @property
+    def periods(self) -> tuple[int, ...] | None:
+        """Each robot's speed period for world.core.World, None when every robot moves every tick."""
+        return None if self.team is None else self.team.periods
+
+    @property
+    def depths(self) -> tuple[int, ...] | None:
+        """Each robot's corridor depth (0: cell sensing), None when every robot senses only its cell."""
+        if self.team is None or all(r.sensing == "cell" for r in self.team.robots):
+            return None
+        return tuple(r.depth if r.sensing == "corridor" else 0 for r in self.team.robots)
+
+    @property
+    def ranges(self) -> tuple[float, ...] | None:
+        """Each robot's transmit range for netem.core.Radio, None when every robot has the radio's."""
+        return None if self.team is None else self.team.ranges(self.radio.range_px)
+
     def with_radio(self, radio: RadioProfile) -> RunConfig:
+        if self.team is not None and radio.loss_model == "wireless" and self.ranges is not None:
+            raise ConfigError(_wireless_ranges(self.team, self.team_file or "team"))
         return replace(self, radio=radio)
+
+
+def _wireless_ranges(team: Team, source: str) -> str:
+    first = next(i for i, r in enumerate(team.robots) if r.range_px is not None)
+    why = "per-robot ranges are defined for the range, gilbert and walls loss models, not wireless"
+    return str(TeamError(source, f"robot[{first}].range", why))
 
 
 # ------------------------------------------------------------------------------------------------- resolution
@@ -241,7 +330,7 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
                 robots: int = 4, seed: int = 1, max_ticks: int = 1000, stop_on_coverage: bool = True,
                 clock: str = "lockstep", tick_ms: float = 500.0, starts: list[tuple[int, int]] | None = None,
                 radio: RadioProfile | None = None, profile: str | None = None, radio_file: str | None = None,
-                **radio_overrides: Any) -> RunConfig:
+                team: Team | str | Path | None = None, **radio_overrides: Any) -> RunConfig:
     """The one place a run's configuration is made.
 
     Args:
@@ -254,9 +343,12 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         stop_on_coverage: End at 99% coverage (False: fixed horizon).
         clock: ``lockstep`` or ``realtime``.
         tick_ms: Tick length.
-        starts: Start cells; default: swarm.grid.start_cells (corners, then farthest points).
+        starts: Start cells, one per robot, checked against the maze (swarm.team.validate_team); default:
+            swarm.grid.start_cells (corners, then farthest points). Not with ``team``.
         radio: A resolved RadioProfile to use as is (its tick set to ``tick_ms``); else the radio comes from
             ``profile``, ``radio_file`` and ``radio_overrides`` (RadioProfile fields; None = not given).
+        team: A team file (path) or a swarm.team.Team, checked against the maze and ``robots``; its starts
+            become the run's. None: today's team.
 
     Raises:
         ConfigError: Anything that does not make a run (one line).
@@ -274,19 +366,56 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
     if not 1 <= robots <= mz.width * mz.height:
         raise ConfigError(f"{robots} robots do not fit in a {mz.width}x{mz.height} maze")
-    if starts is None:
+    the_team, tid, tfile = _resolve_team(team, starts, mz, robots)
+    if the_team is not None:
+        starts = the_team.starts
+    elif starts is None:
         starts = grid.start_cells(mz.width, mz.height, robots)
     if radio is not None:
         rp = replace(radio, tick_s=tick_ms / 1000.0)
     else:
         rp = resolve_radio(profile, radio_file, tick_ms, **radio_overrides)
+    if the_team is not None and rp.loss_model == "wireless" and the_team.ranges(rp.range_px) is not None:
+        raise ConfigError(_wireless_ranges(the_team, tfile or "team"))
     # Built-ins travel as their versioned id (robots load exactly that version); plug-ins as given.
     spec = cls.id if _is_builtin_name(strategy) else strategy
     return RunConfig(maze=mz.name, maze_id=mz.maze_id, maze_source=mz.source, maze_size=(mz.width, mz.height),
                      strategy=strategy_label(cls, checked), strategy_id=cls.id,
                      strategy_spec=_portable_spec(spec), strategy_params=checked, robots=robots,
                      starts=tuple((int(x), int(y)) for x, y in starts), radio=rp, seed=seed, max_ticks=max_ticks,
-                     stop_on_coverage=stop_on_coverage, clock=clock, tick_ms=float(tick_ms))
+                     stop_on_coverage=stop_on_coverage, clock=clock, tick_ms=float(tick_ms), team=the_team,
+                     team_id=tid, team_file=tfile)
+
+
+def _resolve_team(team: Team | str | Path | None, starts, maze: Maze, robots: int
+                  ) -> tuple[Team | None, str | None, str | None]:
+    """(validated team or None, its id, its file) from ``resolve_run``'s ``team`` and ``starts``; validated
+    ``starts`` replace the caller's list in place of a team when only they are given.
+
+    Raises:
+        ConfigError: One line naming the file (or ``--starts``) and the key (swarm.team.TeamError).
+    """
+    try:
+        if team is None:
+            if starts is not None:
+                starts = [tuple(s) for s in starts]
+                if len(starts) != robots:
+                    why = f"{len(starts)} start cells, the run has {robots} robots"
+                    raise TeamError("--starts", None, why)
+                validate_team(Team.from_starts(starts), maze.walls, robots, "--starts")
+            return None, None, None
+        if starts is not None:
+            raise ConfigError("give a team file or start cells, not both (a team file's robots carry their "
+                              "starts)")
+        if isinstance(team, Team):
+            name, source, digest, file = "team", "team", team_digest(team), None
+        else:
+            source = file = str(team)
+            loaded, digest = read_team_file(file)
+            name, team = Path(file).stem, loaded
+        return validate_team(team, maze.walls, robots, source), team_id(name, digest), file
+    except TeamError as e:
+        raise ConfigError(str(e)) from None
 
 
 def _is_builtin_name(spec: str) -> bool:
@@ -319,6 +448,11 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
     p.add_argument("--fixed-horizon", action="store_true",
                    help="run all --max-ticks ticks even after 99%% coverage (coverage at 400 ticks, tick rates)")
+    p.add_argument("--team", default=None, metavar="FILE",
+                   help="a heterogeneous team: TOML or JSON, each robot's start, speed, sensing and radio "
+                        "range (docs/teams.md); its robots must be --robots; empty means none (compose)")
+    p.add_argument("--starts", default=None, metavar="X,Y;X,Y;...",
+                   help="start cells, one per robot in id order (not with --team, whose robots carry theirs)")
     add_radio_source_flags(p)
     p.add_argument("--clock", choices=CLOCKS, default="lockstep",
                    help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
@@ -391,6 +525,14 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     except StrategyError as e:
         raise ConfigError(str(e)) from None
     given = radio_given(args)
+    team = getattr(args, "team", None) or None  # an empty --team (compose without TEAM) is no team
+    starts = getattr(args, "starts", None)
+    if starts is not None:
+        try:
+            starts = list(parse_starts(starts))
+        except TeamError as e:
+            raise ConfigError(str(e)) from None
     return resolve_run(args.maze, args.strategy, params=params, robots=args.robots, seed=args.seed,
                        max_ticks=args.max_ticks, stop_on_coverage=not args.fixed_horizon, clock=args.clock,
-                       tick_ms=args.tick_ms, radio=radio_from_given(given, args.tick_ms))
+                       tick_ms=args.tick_ms, radio=radio_from_given(given, args.tick_ms), team=team,
+                       starts=starts)

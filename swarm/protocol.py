@@ -56,6 +56,7 @@ from typing import Any, NamedTuple
 import msgpack
 
 from swarm.grid import BROADCAST
+from swarm.team import MAX_DEPTH, RobotSpec, TeamError, spec_from_wire, spec_to_wire
 
 VERSION = 1
 ROOT = "mazeswarm"
@@ -180,18 +181,43 @@ def _int(obj: dict, key: str, kind: str, lo: int = 0, hi: int = 1 << 31) -> int:
 
 @dataclass(frozen=True)
 class RobotSetup:
-    """A robot's part of the run's configuration, sent with its tick-0 observation (swarm.config)."""
+    """A robot's part of the run's configuration, sent with its tick-0 observation (swarm.config).
+
+    With a heterogeneous team (swarm.team) it also carries the robot's own capabilities (``me``), every
+    robot's when the team is known in advance (``team``), and every start cell when they are not the default
+    ones (``starts``); capabilities travel without their starts (swarm.team.spec_to_wire). Without a team the
+    three are None and the message is today's, byte for byte.
+    """
 
     strategy: str  # the spec the robot loads (swarm.robot.strategies.load)
     strategy_id: str  # the versioned id that spec must give
     params: dict[str, Any]
     seed: int
+    me: RobotSpec | list | None = None  # a RobotSpec or its wire form [speed, depth, range]
+    team: tuple | None = None  # every robot's, RobotSpecs or wire forms, when the team is known
+    starts: tuple[tuple[int, int], ...] | None = None
+
+    def __post_init__(self) -> None:
+        # Keep one form, RobotSpec without start, whichever the caller gave (swarm.config gives wire forms).
+        def spec(v):
+            return spec_from_wire(spec_to_wire(v) if isinstance(v, RobotSpec) else v)
+
+        try:
+            if self.me is not None:
+                object.__setattr__(self, "me", spec(self.me))
+            if self.team is not None:
+                object.__setattr__(self, "team", tuple(spec(v) for v in self.team))
+        except TeamError as e:
+            raise ValueError(f"bad capabilities in a robot setup: {e}") from None
+        if self.starts is not None:
+            object.__setattr__(self, "starts", tuple((int(x), int(y)) for x, y in self.starts))
 
 
 @dataclass(frozen=True)
 class NetemSetup:
     """netem's part of the run's configuration, sent with the tick-0 ``pos``: the resolved radio (RadioProfile
-    fields), the seed, the team size, the clock, and the maze's walls (row-major uint8) for the ``walls`` model."""
+    fields), the seed, the team size, the clock, the maze's walls (row-major uint8) for the ``walls`` model,
+    and each robot's transmit range in px when a team sets ranges (None: every robot at the radio's)."""
 
     radio: dict[str, Any]
     seed: int
@@ -199,12 +225,19 @@ class NetemSetup:
     clock: str
     walls: bytes | None = None
     size: tuple[int, int] | None = None
+    ranges: tuple[float, ...] | None = None
+
+
+#: Most extra cells one observation may carry: four lines of sight of swarm.team.MAX_DEPTH cells.
+MAX_SIGHTINGS = 4 * MAX_DEPTH
 
 
 @dataclass(frozen=True)
 class Observation:
     """What world tells robot ``robot`` at tick ``t``: its cell and that cell's walls (N=1 E=2 S=4 W=8); at
-    tick 0 also the robot's setup."""
+    tick 0 also the robot's setup. A robot with corridor sensing (swarm.team) also gets ``sightings``, the
+    other cells it sees this tick as ``(x, y, walls)`` (world.core.corridor_view without its own cell); the
+    key is absent when there are none, so a cell-sensing robot's message is today's byte for byte."""
 
     t: int
     robot: int
@@ -216,6 +249,7 @@ class Observation:
     n_robots: int
     setup: RobotSetup | None = None
     episode: int = 0
+    sightings: tuple[tuple[int, int, int], ...] = ()
 
 
 class Batch(NamedTuple):
@@ -284,7 +318,37 @@ def _setup_text(m: dict, key: str, kind: str) -> str:
 
 
 def _encode_robot_setup(s: RobotSetup) -> dict:
-    return {"s": s.strategy, "id": s.strategy_id, "p": dict(s.params), "seed": s.seed}
+    body = {"s": s.strategy, "id": s.strategy_id, "p": dict(s.params), "seed": s.seed}
+    if s.me is not None:
+        body["me"] = spec_to_wire(s.me)
+    if s.team is not None:
+        body["tm"] = [spec_to_wire(r) for r in s.team]
+    if s.starts is not None:
+        body["st"] = [[x, y] for x, y in s.starts]
+    return body
+
+
+def _decode_capabilities(m: dict) -> dict[str, Any]:
+    """The team part of a robot's setup (``me``, ``tm``, ``st``), checked; {} when absent."""
+    out: dict[str, Any] = {}
+    try:
+        if "me" in m:
+            out["me"] = spec_from_wire(m["me"])
+        if "tm" in m:
+            team = m["tm"]
+            if not isinstance(team, list) or not 0 < len(team) <= MAX_TEAM or "me" not in m:
+                raise ProtocolError("obs: bad team")
+            out["team"] = tuple(spec_from_wire(r) for r in team)
+    except TeamError:
+        raise ProtocolError("obs: bad capabilities") from None
+    if "st" in m:
+        starts = m["st"]
+        if not isinstance(starts, list) or not 0 < len(starts) <= MAX_TEAM or not all(
+                isinstance(c, list) and len(c) == 2 and all(type(v) is int and 0 <= v < 4096 for v in c)
+                for c in starts):
+            raise ProtocolError("obs: bad starts")
+        out["starts"] = tuple((x, y) for x, y in starts)
+    return out
 
 
 def _decode_robot_setup(m: Any) -> RobotSetup:
@@ -296,7 +360,7 @@ def _decode_robot_setup(m: Any) -> RobotSetup:
             (not isinstance(v, str) or len(v) <= MAX_SETUP_TEXT) for k, v in params.items()):
         raise ProtocolError("obs: bad strategy parameters")
     return RobotSetup(strategy=_setup_text(m, "s", "obs"), strategy_id=_setup_text(m, "id", "obs"),
-                      params=params, seed=_int(m, "seed", "obs", 0, 1 << 63))
+                      params=params, seed=_int(m, "seed", "obs", 0, 1 << 63), **_decode_capabilities(m))
 
 
 def encode_obs(o: Observation, deliveries: bytes = EMPTY_DELIVERIES) -> bytes:
@@ -305,7 +369,22 @@ def encode_obs(o: Observation, deliveries: bytes = EMPTY_DELIVERIES) -> bytes:
             "W": o.width, "H": o.height, "n": o.n_robots, "d": deliveries}
     if o.setup is not None:
         body["c"] = _encode_robot_setup(o.setup)
+    if o.sightings:
+        body["s"] = [v for cell in o.sightings for v in cell]
     return pack(body)
+
+
+def _decode_sightings(m: dict, W: int, H: int) -> tuple[tuple[int, int, int], ...]:
+    raw = m.get("s")
+    if raw is None:
+        return ()
+    if (not isinstance(raw, list) or not 0 < len(raw) <= 3 * MAX_SIGHTINGS or len(raw) % 3
+            or any(type(v) is not int for v in raw)):
+        raise ProtocolError("obs: bad sightings")
+    cells = tuple(zip(raw[0::3], raw[1::3], raw[2::3]))
+    if not all(0 <= x < W and 0 <= y < H and 0 <= w < 16 for x, y, w in cells):
+        raise ProtocolError("obs: bad sightings")
+    return cells
 
 
 def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
@@ -317,7 +396,8 @@ def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
-                      n_robots=_int(m, "n", "obs", 1, 1 << 16), setup=setup, episode=_episode(m, "obs"))
+                      n_robots=_int(m, "n", "obs", 1, 1 << 16), setup=setup, episode=_episode(m, "obs"),
+                      sightings=_decode_sightings(m, W, H))
     if (setup is None) != (obs.t != 0):
         raise ProtocolError("obs: a setup comes with tick 0, and only then")
     blob = m.get("d")
@@ -376,6 +456,8 @@ def encode_pos(t: int, cells: dict[int, tuple[int, int]], setup: NetemSetup | No
         body["c"] = {"radio": dict(setup.radio), "seed": setup.seed, "n": setup.robots, "clock": setup.clock}
         if setup.walls is not None and setup.size is not None:
             body["c"]["walls"], body["c"]["size"] = setup.walls, list(setup.size)
+        if setup.ranges is not None:
+            body["c"]["rg"] = [float(r) for r in setup.ranges]
     return pack(body)
 
 
@@ -395,8 +477,15 @@ def _decode_netem_setup(m: Any) -> NetemSetup:
                 or not all(type(v) is int and 0 < v <= 4096 for v in size) or len(walls) != size[0] * size[1]):
             raise ProtocolError("pos: bad walls")
         size = (size[0], size[1])
-    return NetemSetup(radio=radio, seed=_int(m, "seed", "pos", 0, 1 << 63), robots=_int(m, "n", "pos", 1, 1 << 16),
-                      clock=clock, walls=walls, size=size if walls is not None else None)
+    robots = _int(m, "n", "pos", 1, 1 << 16)
+    ranges = m.get("rg")
+    if ranges is not None:
+        if (not isinstance(ranges, list) or len(ranges) != robots
+                or not all(type(r) is float and 0 <= r < float("inf") for r in ranges)):
+            raise ProtocolError("pos: bad ranges")
+        ranges = tuple(ranges)
+    return NetemSetup(radio=radio, seed=_int(m, "seed", "pos", 0, 1 << 63), robots=robots,
+                      clock=clock, walls=walls, size=size if walls is not None else None, ranges=ranges)
 
 
 def decode_pos(data: bytes) -> Pos:

@@ -13,8 +13,8 @@ from netem.config import resolve_profile
 from netem.core import Radio, RadioProfile
 from swarm import seeding
 from swarm.config import RunConfig, load_config_maze, resolve_run
-from swarm.protocol import Observation
-from swarm.robot.agent import Agent
+from swarm.protocol import Observation, RobotSetup
+from swarm.robot.agent import Agent, agent_from_setup
 from swarm.robot.strategies import load
 from world.core import World
 from world.maze import Maze
@@ -36,13 +36,14 @@ def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: flo
              radio: str | None = None, loss_model: str | None = None, loss_range: float | None = None,
              loss_factor: float | None = None, burst_len: float | None = None,
              wall_loss: float | None = None, stop_on_coverage: bool = True,
-             params: dict | None = None) -> SimResult:
+             params: dict | None = None, team=None) -> SimResult:
     """Run one episode in this process from the run's settings (swarm.config.resolve_run): its summary,
     metrics rows and trajectories.
 
     The radio is resolved as for a real run: ``profile`` (default ``paper``), then the ``radio`` file, then the
     explicit settings; a None setting is "not given". ``loss`` and ``range_px`` are explicit by default (0.0 and
-    1500 px): pass None to take them from the file or profile.
+    1500 px): pass None to take them from the file or profile. ``team``: a team file or swarm.team.Team
+    (resolve_run's).
 
     Raises:
         swarm.config.ConfigError: Settings that do not make a run.
@@ -58,24 +59,28 @@ def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: flo
                  "burst_len": burst_len, "wall_loss": wall_loss}
     mz = maze if isinstance(maze, Maze) else None
     cfg = resolve_run(mz or maze, strategy, params=params, robots=robots, seed=seed, max_ticks=max_ticks,
-                      stop_on_coverage=stop_on_coverage, starts=starts, **extra)
+                      stop_on_coverage=stop_on_coverage, starts=starts, team=team, **extra)
     return run_config(cfg, mz)
 
 
 def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
     """Run one episode of a resolved configuration in this process, exactly as the processes would.
 
-    ``maze``: the configuration's maze if already loaded (else read and checked against its hash).
+    ``maze``: the configuration's maze if already loaded (else read and checked against its hash). A team's
+    speed periods, corridor sensing, transmit ranges and starts are applied as world, netem and the robots
+    apply them (each robot's setup built by the same RunConfig.robot_setups and swarm.robot.agent code).
     """
     maze = maze if maze is not None else load_config_maze(cfg)
     robots = cfg.robots
-    world = World(maze, list(cfg.starts))
+    world = World(maze, list(cfg.starts), periods=cfg.periods)
     prof = cfg.radio
     net = Radio(robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
-                maze.walls if prof.loss_model == "walls" else None)
+                maze.walls if prof.loss_model == "walls" else None, cfg.ranges)
     H, W = maze.walls.shape
     cls = load(cfg.strategy_spec)
-    agents = [Agent(k, robots, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(robots)]
+    agents = [agent_from_setup(k, robots, W, H, cls, RobotSetup(**setup))
+              for k, setup in enumerate(cfg.robot_setups())]
+    depths = cfg.depths
     rows = [metrics_row(world, None, {})]
     traj = [(0, k, x, y) for k, (x, y) in world.live_cells().items()]
     inbox: dict[int, list[tuple[int, bytes]]] = {}
@@ -85,7 +90,9 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
         intents, batches = {}, {}
         for k in cells:
             x, y, w = world.observation(k)
-            obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots)
+            seen = world.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
+            obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots,
+                              sightings=seen)
             intents[k], batches[k] = agents[k].step(obs, inbox.get(k, []))
         comm = net.submit(t, cells, batches)
         inbox = net.deliveries(t + 1, set(cells))

@@ -49,9 +49,11 @@ Pure except :func:`read_team`, which reads one file; numpy and the grid vocabula
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import re
 import stat
 import tomllib
 from collections import deque
@@ -302,6 +304,92 @@ class Team:
         return cls(tuple(RobotSpec.from_json(r, source, i) for i, r in enumerate(robots)), known=known)
 
 
+# ---------------------------------------------------------------------------------------- what a robot knows
+
+def spec_to_wire(spec: RobotSpec) -> list[Any]:
+    """A spec's capabilities as the robots' setup carries them (swarm.protocol): ``[speed, depth, range]``,
+    depth 0 for ``cell`` sensing, range None for "the run's range". The start travels apart (every robot's,
+    :class:`TeamView`), so the list is 3 small values whatever the maze."""
+    return [spec.speed, spec.depth if spec.sensing == "corridor" else 0, spec.range_px]
+
+
+def spec_from_wire(item: Any, source: str = "setup") -> RobotSpec:
+    """The inverse of :func:`spec_to_wire` (start None).
+
+    Raises:
+        TeamError: Not ``[speed, depth, range]`` or a bad value.
+    """
+    if not isinstance(item, list | tuple) or len(item) != 3 or not _is_int(item[1]):
+        raise TeamError(source, "robot", f"not [speed, depth, range]: {_show(item)}")
+    speed, depth, range_px = item
+    if depth:
+        return RobotSpec(speed=speed, sensing="corridor", depth=depth, range_px=range_px)
+    return RobotSpec(speed=speed, range_px=range_px)
+
+
+@dataclass(frozen=True)
+class TeamView:
+    """What robot ``robot`` knows of its team when an episode starts (``Team.visible_to`` plus the starts).
+
+    Built by :func:`make_view` from the robot's setup (swarm.protocol.RobotSetup), in the robot process and in
+    the simulator alike; a strategy gets it through ``Strategy.join_team``.
+
+    Attributes:
+        robot: The robot's id.
+        me: Its own capabilities, start included: always known.
+        team: Every robot's capabilities as far as this robot knows them, ``team[robot] == me``: a teammate's
+            spec when the team is ``known`` (starts included), None otherwise (it may learn it from
+            messages). None when the run has no team file: every robot is today's robot.
+        starts: Every robot's start cell, always known. The paper's problem statement: "initial positions,
+            motion constraints, communication channels, and maze dimensions are known"; without a team
+            file or ``--starts`` they are the default ones (``swarm.grid.start_cells``), which every robot
+            computes.
+    """
+
+    robot: int
+    me: RobotSpec
+    team: tuple[RobotSpec | None, ...] | None
+    starts: tuple[tuple[int, int], ...]
+
+    def speed_of(self, k: int) -> int | None:
+        """Robot k's speed period if this robot knows it (its own always; 1 for everyone without a team)."""
+        if self.team is None:
+            return 1
+        spec = self.team[k]
+        return None if spec is None else spec.speed
+
+
+def make_view(robot: int, n_robots: int, width: int, height: int, me: RobotSpec | None,
+              team: Iterable[RobotSpec] | None, starts: Iterable[tuple[int, int]] | None) -> TeamView:
+    """The :class:`TeamView` of robot ``robot`` from what its setup carries: its own spec (None without a
+    team file), every robot's spec (only when the team is known) and every start (None: the default ones).
+
+    Raises:
+        TeamError: The parts do not fit together (wrong lengths, ``team[robot]`` not ``me``).
+    """
+    cells = tuple(tuple(s) for s in starts) if starts is not None else tuple(grid.start_cells(width, height,
+                                                                                              n_robots))
+    if len(cells) != n_robots or not 0 <= robot < n_robots:
+        raise TeamError("setup", "starts", f"{len(cells)} start cells for robot {robot} of {n_robots}")
+
+    def placed(spec: RobotSpec, k: int) -> RobotSpec:
+        return RobotSpec(start=cells[k], speed=spec.speed, sensing=spec.sensing, depth=spec.depth,
+                         range_px=spec.range_px)
+
+    if me is None:
+        if team is not None:
+            raise TeamError("setup", "team", "teammates' capabilities without the robot's own")
+        return TeamView(robot, RobotSpec(start=cells[robot]), None, cells)
+    mine = placed(me, robot)
+    if team is None:
+        known: tuple[RobotSpec | None, ...] = tuple(mine if k == robot else None for k in range(n_robots))
+    else:
+        known = tuple(placed(s, k) for k, s in enumerate(team))
+        if len(known) != n_robots or known[robot] != mine:
+            raise TeamError("setup", "team", "the team's capabilities do not include the robot's own")
+    return TeamView(robot, mine, known, cells)
+
+
 # ------------------------------------------------------------------------------------------------- reading
 
 def read_team(path: str | Path) -> Team:
@@ -311,8 +399,37 @@ def read_team(path: str | Path) -> Team:
     Raises:
         TeamError: Unreadable, not a regular file, larger than :data:`MAX_TEAM_BYTES`, not TOML/JSON, or bad.
     """
+    return read_team_file(path)[0]
+
+
+def read_team_file(path: str | Path) -> tuple[Team, str]:
+    """:func:`read_team`, plus the hex SHA-256 of the bytes it read (the file's content hash, which
+    :func:`team_id` names; one read, so the hash is of exactly the team returned).
+
+    Raises:
+        TeamError: As :func:`read_team`.
+    """
     source = str(path)
     data = _read_regular_file(source)
+    return _parse_team(data, source), hashlib.sha256(data).hexdigest()
+
+
+def team_id(name: str, sha256: str) -> str:
+    """A team's id, ``"{name}-{sha256[:12]}"`` like a maze's (``world.maze.Maze.maze_id``): ``name`` is the
+    file's stem (characters other than letters, digits, ``.``, ``_`` and ``-`` become ``_``, so the id is a
+    folder name), so an edited file is another team."""
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", name) or "team"
+    return f"{stem}-{sha256[:12]}"
+
+
+def team_digest(team: Team) -> str:
+    """Hex SHA-256 of a team's canonical JSON (:meth:`Team.to_json`, keys sorted): the content hash of a team
+    built in code rather than read from a file."""
+    text = json.dumps(team.to_json(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _parse_team(data: bytes, source: str) -> Team:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:

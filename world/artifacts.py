@@ -56,10 +56,11 @@ def _fmt(v: Any) -> str:
 class RunFiles:
     """Writes one run's artifacts into ``out``."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, columns: tuple[str, ...] = METRIC_COLUMNS) -> None:
+        """``columns``: metrics.csv's (world.metrics.metric_columns: ``blocked_speed`` with speed periods)."""
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        self.metrics = RowWriter(self.out / "metrics.csv", METRIC_COLUMNS)
+        self.metrics = RowWriter(self.out / "metrics.csv", columns)
         self.trajectories = RowWriter(self.out / "trajectories.csv", ("tick", "robot", "x", "y"))
 
     def config(self, cfg: dict) -> None:

@@ -33,7 +33,7 @@ from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publi
 from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
 from world.core import World
 from world.maze import Maze
-from world.metrics import metrics_row
+from world.metrics import metric_columns, metrics_row
 
 ROLE = "world"
 LINK_VIEW_MAX = 16  # draw radio links for teams up to this size (64 robots would be 2016 segments a tick)
@@ -142,7 +142,8 @@ class WorldLoop:
         self.maze = maze
         self.n = cfg.robots
         self.max_ticks = cfg.max_ticks
-        self.world = World(maze, list(cfg.starts))
+        self.world = World(maze, list(cfg.starts), periods=cfg.periods)
+        self.depths = cfg.depths  # corridor sensing depth per robot (0: its cell), None: all sense their cell
         self.finished = threading.Event()
         self.error: str | None = None
         self.intents: dict[int, int] = {}
@@ -217,10 +218,13 @@ class WorldLoop:
         node.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None, e=e))
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
-        setup = P.RobotSetup(**self.cfg.robot_setup()) if first else None
+        setups = [P.RobotSetup(**s) for s in self.cfg.robot_setups()] if first else None
+        depths = self.depths
         for k, (x, y) in cells.items():
+            seen = w.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
             obs = P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]), width=W, height=H,
-                                n_robots=self.n, setup=setup, episode=e)
+                                n_robots=self.n, setup=setups[k] if first else None, episode=e,
+                                sightings=seen)
             node.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
         self.deliveries = {}
         self.cut_sent = False
@@ -450,7 +454,7 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
          more: bool, stop: threading.Event) -> tuple[dict, str | None]:
     """Play one episode through the node; returns (its summary, the error that ended it or None). Its files
     are complete on return, the summary included."""
-    files = RunFiles(order.out)
+    files = RunFiles(order.out, metric_columns(cfg.periods))
     recorder = None
     try:
         files.config(record_config(cfg, args.run_id, order.record))

@@ -19,7 +19,7 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.cli import Parser, int_range, non_negative
-from swarm.robot.agent import Agent
+from swarm.robot.agent import Agent, agent_from_setup
 from swarm.robot.strategies import StrategyError, load, resolve
 from swarm.transport import access
 from swarm.transport.flags import add_run_identity, zenoh_config
@@ -123,7 +123,7 @@ class RobotLoop:
                                 f"(another version installed on this host?)")
         if self.expect is not None and self.expect != cls.id:
             raise StrategyError(f"robot {self.id} was started with --strategy {self.expect}, the run uses {cls.id}")
-        return Agent(self.id, obs.n_robots, obs.width, obs.height, cls, s.seed, s.params)
+        return agent_from_setup(self.id, obs.n_robots, obs.width, obs.height, cls, s)
 
 
 def claim_id(session: zenoh.Session, keys: P.Keys, timeout: float, stop: threading.Event) -> P.Claim:

@@ -9,6 +9,13 @@ received (already decoded from msgpack). Each tick the agent loop calls, in orde
 
 Messages are (destination robot or BROADCAST, msgpack-able object); their encoded size is what netem counts.
 
+Heterogeneous teams (swarm.team, docs/teams.md): a strategy knows its own capabilities (``self.me``: start,
+speed period, sensing, range), every robot's start (``self.starts``) and its teammates' capabilities only when
+the team is known in advance (``self.team``; None in a run without a team file, where every robot is today's
+robot). The agent calls :meth:`Strategy.join_team` once, before the first tick, in a run with a team or custom
+starts; :meth:`Strategy.see` with the extra cells a corridor-sensing robot sees; and on a tick the robot's
+speed period does not let it move (``t % self.me.speed != 0``), :meth:`Strategy.hold` instead of ``decide``.
+
 Parameters: a strategy declares its switches and constants in ``PARAMS`` (name -> :class:`Param`: type, default,
 help, bounds). They arrive already checked as ``self.params`` (every declared name, defaults filled in); an
 unknown name or a bad value is a :class:`StrategyError` before the run starts (``--param KEY=VALUE``; the
@@ -25,8 +32,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swarm.grid import STAY
+from swarm.grid import STAY, start_cells
 from swarm.robot.knowledge import KnownMap
+from swarm.team import RobotSpec, TeamView
 
 Outgoing = list[tuple[int, Any]]
 
@@ -107,6 +115,45 @@ class Strategy(ABC):
         self.rng = rng
         self.teammates: dict[int, tuple[int, int, int]] = {}  # robot -> (x, y, tick heard)
         self.t = 0
+        #: Its own capabilities (swarm.team.RobotSpec); today's robot unless join_team says otherwise.
+        self.me = RobotSpec()
+        #: Each robot's capabilities as far as it knows them (None entries: unknown), or None: no team file.
+        self.team: tuple[RobotSpec | None, ...] | None = None
+        self._starts: tuple[tuple[int, int], ...] | None = None
+
+    # -- what the robot knows of its team (heterogeneous teams, swarm.team) ---------------------------------
+    @property
+    def starts(self) -> tuple[tuple[int, int], ...]:
+        """Every robot's start cell (always known; the default ones unless the run set others)."""
+        if self._starts is None:
+            self._starts = tuple(start_cells(self.map.width, self.map.height, self.n_robots))
+        return self._starts
+
+    def join_team(self, view: TeamView) -> None:
+        """What the robot knows of its team (swarm.team.TeamView), given once before the first tick.
+        Strategies that plan with starts or capabilities override it (calling this first)."""
+        self.me, self.team, self._starts = view.me, view.team, view.starts
+
+    def moves_at(self, t: int) -> bool:
+        """Whether its speed period lets it move at tick t (the agent then calls decide, else hold)."""
+        return t % self.me.speed == 0
+
+    def see(self, sightings) -> None:
+        """Corridor sensing: the walls of the other cells it sees this tick, ``(x, y, walls)`` each. They are
+        sensed, not explored: only cells it stands in are marked (called by the agent after observe)."""
+        sense = self.map.sense
+        for x, y, walls in sightings:
+            sense(x, y, walls)
+
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: the messages to send, and STAY.
+
+        The default runs :meth:`decide` and discards its move, so a strategy that does not override this sees
+        the held move as refused on its next tick (which it must handle anyway). The built-ins override it to
+        keep their bookkeeping of moves exact.
+        """
+        _, out = self.decide(t, x, y)
+        return STAY, out
 
     def receive(self, src: int, msg: Any) -> None:
         """Merge one received message. The default understands ``[x, y]`` and ``[x, y, walls]`` marks."""

@@ -163,6 +163,17 @@ def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
     return np.argmin(d2, axis=0)  # first minimum: ties to the lower robot id
 
 
+def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray:
+    """:func:`sub_maze_owner` for given start cells (heterogeneous teams, swarm.team): each cell to the robot
+    nearest to it, in ticks when ``periods`` (speed periods) are given: a robot with period k counts distances
+    k times, so a slow robot gets a smaller sub-maze (a multiplicatively weighted Voronoi split). Integer
+    arithmetic, ties to the lower robot id; the default starts without periods give sub_maze_owner's split."""
+    ys, xs = np.divmod(np.arange(width * height), width)
+    k2 = [1] * len(starts) if periods is None else [int(k) ** 2 for k in periods]
+    d2 = np.stack([((xs - sx) ** 2 + (ys - sy) ** 2) * w for (sx, sy), w in zip(starts, k2)])
+    return np.argmin(d2, axis=0)
+
+
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray) -> bytes:
     """The 13-byte message: position, explored mark, Q-values (-inf where a wall blocks the action)."""
     vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
@@ -207,6 +218,7 @@ class CommRL(Strategy):
         self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
+        self._holding = False  # inside hold(): a tick its speed period does not let it move
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -324,6 +336,9 @@ class CommRL(Strategy):
             V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
             Qf[li] = (1.0 - ALPHA) * Qf[li] + ALPHA * (R + GAMMA * V[nl])
 
+        if self._holding:  # a tick it may not move (hold): it learned above, broadcasts, commits nothing
+            return STAY, [(BROADCAST, encode(x, y, Q[s], legal[s]))]
+
         # 3. Policy.
         actions = np.flatnonzero(legal[s])
         move = STAY
@@ -347,3 +362,25 @@ class CommRL(Strategy):
             k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
         return move, [(BROADCAST, encode(x, y, Q[s], legal[s]))]
+
+    # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
+    def join_team(self, view) -> None:
+        """The sub-mazes follow the actual start cells (always known: "initial positions ... are known"),
+        weighted by the speed periods when every teammate's is known (``known = true``); without known
+        speeds every robot splits by distance alone, so all robots compute the same split either way."""
+        super().join_team(view)
+        team = self.team
+        periods = None
+        if team is not None and all(r is not None for r in team):
+            periods = [r.speed for r in team]
+        W, H = self.map.width, self.map.height
+        self.mine = owner_of_starts(W, H, self.starts, periods) == self.robot_id
+
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: Eq. 1 on last tick's transition and the learning
+        sweeps run as in decide, the message is sent, no action is chosen (nothing to settle next tick)."""
+        self._holding = True
+        try:
+            return self.decide(t, x, y)
+        finally:
+            self._holding = False

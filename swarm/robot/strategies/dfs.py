@@ -76,6 +76,14 @@ class DFS(Strategy):
         return STAY, out
 
 
+    # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: settle last tick's move, say where it is, stay.
+        Nothing is pushed or popped, so the stack and the refusal counts see only the ticks it may move on."""
+        self._settle((x, y))
+        return STAY, [(BROADCAST, [x, y])]
+
+
 def _move_towards(a: tuple[int, int], b: tuple[int, int]) -> int:
     dx, dy = b[0] - a[0], b[1] - a[1]
     return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}[(dx, dy)]

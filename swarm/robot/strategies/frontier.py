@@ -40,6 +40,11 @@ path cost to the target]`` (``-1, -1, -1`` when it has no target): 1 byte of lis
 number below 128, 2 below 256, 3 below 65536, i.e. 7 bytes on 16x16 mazes unless a path cost reaches 128. It
 does not grow with the team, and only logarithmically with the maze (through the numbers' width).
 
+**Heterogeneous teams** (swarm.team): the announced cost, and the robot's own side of the priority order, are
+in ticks, the path cost times the robot's speed period (``_eta``), so a slow robot gives way to a fast one
+aiming at the same area; teammates need not know its speed, the message says it. On a tick its period does
+not let it move it only settles and broadcasts (:meth:`Frontier.hold`). With every period 1 nothing changes.
+
 Parameters: DISCOUNT_RADIUS 4, BETA 0.1, CONFLICT_RADIUS 2, RECENT_TICKS 10, NEAR 1, AVOID_TICKS 3,
 ESCAPE_AFTER 3, PATIENCE 8.
 """
@@ -122,7 +127,8 @@ class Frontier(Strategy):
         for j, (jx, jy, jcost, heard) in self.targets.items():
             if self.t - heard > RECENT_TICKS:
                 continue
-            if abs(jx - tx) + abs(jy - ty) < CONFLICT_RADIUS and (jcost, j) < (cost, self.robot_id):
+            mine = (self._eta(cost), self.robot_id)
+            if abs(jx - tx) + abs(jy - ty) < CONFLICT_RADIUS and (jcost, j) < mine:
                 return True
         return False
 
@@ -210,4 +216,25 @@ class Frontier(Strategy):
         walls = int(self.map.walls[y, x])
         if self.target is None or cost < 0:
             return [x, y, walls, -1, -1, -1]
-        return [x, y, walls, self.target[0], self.target[1], int(cost)]
+        return [x, y, walls, self.target[0], self.target[1], int(self._eta(cost))]
+
+    # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
+    def _eta(self, cost: int) -> int:
+        """Ticks to walk ``cost`` moves at its speed period (the cost itself for today's robot)."""
+        return cost * self.me.speed
+
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: settle last tick's move, announce the current target
+        and its cost from here, stay. No target is chosen and no stuck or patience count advances, so those
+        see only the ticks it may move on."""
+        self._settle((x, y))
+        cost = -1
+        if self.target is not None:
+            m = self.map
+            W = m.width
+            walls, sensed = flat_map(m)
+            dist, _ = bfs_flat(walls, sensed, W, m.height, y * W + x)
+            c = self.target[1] * W + self.target[0]
+            if dist[c] > 0 and not m.visited[self.target[1], self.target[0]]:
+                cost = dist[c]
+        return STAY, [(BROADCAST, self._message(x, y, cost))]

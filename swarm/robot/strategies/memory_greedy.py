@@ -167,5 +167,13 @@ class MemoryGreedy(Strategy):
         return STAY, out
 
 
+    # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: learn last tick's transition, say where it is, stay
+        (no action is tried, so the memory and the stored path see only the ticks it may move on)."""
+        self._learn((x, y))
+        return STAY, [(BROADCAST, [x, y])]
+
+
 def _towards(a: tuple[int, int], b: tuple[int, int]) -> int | None:
     return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}.get((b[0] - a[0], b[1] - a[1]))
