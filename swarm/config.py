@@ -348,7 +348,8 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         radio: A resolved RadioProfile to use as is (its tick set to ``tick_ms``); else the radio comes from
             ``profile``, ``radio_file`` and ``radio_overrides`` (RadioProfile fields; None = not given).
         team: A team file (path) or a swarm.team.Team, checked against the maze and ``robots``; its starts
-            become the run's. None: today's team.
+            become the run's. None: today's team. Pass a Team as a file gives it, not one validate_team
+            returned: there every start counts as given, and a walled-in default corner is then refused.
 
     Raises:
         ConfigError: Anything that does not make a run (one line).
