@@ -13,7 +13,16 @@ import pytest
 from swarm import protocol as P
 from swarm.cli import Parser
 from swarm.config import ConfigError, RunConfig, add_run_flags, config_from_args, resolve_run
-from swarm.team import RobotSpec, Team, TeamView, make_view, read_team_file, spec_from_wire, spec_to_wire, team_id
+from swarm.team import (
+    RobotSpec,
+    Team,
+    TeamView,
+    make_view,
+    read_team_file,
+    spec_from_wire,
+    spec_to_wire,
+    team_id,
+)
 from tests.conftest import REPO
 from world.metrics import METRIC_COLUMNS, SPEED_METRIC_COLUMNS, metric_columns
 
@@ -74,7 +83,8 @@ def test_a_team_file_is_recorded_with_its_name_and_content_hash_and_survives_jso
     assert cfg.team_id == "scouts-" + digest[:12] and len(digest) == 64
     # Validation filled in the default starts; the run's starts are the team's.
     assert cfg.starts == ((0, 0), (15, 0), (0, 15), (10, 10)) == cfg.team.starts
-    assert cfg.periods == (2, 1, 1, 3) and cfg.depths == (5, 0, 3, 0) and cfg.ranges == (400.0, 900.0, 900.0, 900.0)
+    assert cfg.periods == (2, 1, 1, 3) and cfg.depths == (5, 0, 3, 0)
+    assert cfg.ranges == (400.0, 900.0, 900.0, 900.0)
     text = json.dumps(cfg.to_json())
     again = RunConfig.from_json(json.loads(text))
     assert again == cfg and again.team == cfg.team
@@ -84,7 +94,8 @@ def test_a_team_file_is_recorded_with_its_name_and_content_hash_and_survives_jso
 
 def test_an_edited_team_file_is_another_team(tmp_path):
     a = resolve_run("2013japan", team=str(write(tmp_path, "t.toml", TEAM_TOML)))
-    b = resolve_run("2013japan", team=str(write(tmp_path, "t.toml", TEAM_TOML.replace("depth = 5", "depth = 6"))))
+    deeper = TEAM_TOML.replace("depth = 5", "depth = 6")
+    b = resolve_run("2013japan", team=str(write(tmp_path, "t.toml", deeper)))
     c = resolve_run("2013japan", team=str(write(tmp_path, "t.toml", TEAM_TOML + "\n# a comment\n")))
     assert len({a.team_id, b.team_id, c.team_id}) == 3  # the content hash is of the file's bytes
 
@@ -110,7 +121,8 @@ def test_a_configuration_whose_team_disagrees_with_its_starts_is_refused():
     ("[[robot]]\n[[robot]]\n[[robot]]\n", "t.toml: robot: 3 robots in the file, the run has 4"),
     ("[[robot]]\nstart = [16, 3]\n" + "[[robot]]\n" * 3, "t.toml: robot[0].start: cell (16, 3) is outside"),
     ("[[robot]]\nsped = 2\n" + "[[robot]]\n" * 3, "t.toml: robot[0].sped: unknown key 'sped'"),
-    ("[[robot]]\n[[robot]]\nstart = [0, 0]\n" + "[[robot]]\n" * 2, "t.toml: robot[1].start: two robots on (0, 0)"),
+    ("[[robot]]\n[[robot]]\nstart = [0, 0]\n" + "[[robot]]\n" * 2,
+     "t.toml: robot[1].start: two robots on (0, 0)"),
     ("[[robot]]\nspeed = 0\n" + "[[robot]]\n" * 3, "t.toml: robot[0].speed: speed must be an integer >= 1"),
 ])
 def test_a_bad_team_is_one_config_error_naming_the_file_and_the_key(tmp_path, text, expected):
@@ -210,8 +222,9 @@ def test_sightings_and_capabilities_survive_the_wire(tmp_path):
     o = P.Observation(t=0, robot=3, x=10, y=10, walls=6, width=16, height=16, n_robots=4, setup=setup,
                       sightings=seen)
     back, inbox = P.decode_obs(P.encode_obs(o))
-    assert back == o and inbox == [] and back.setup.team == tuple(
-        RobotSpec(speed=r.speed, sensing=r.sensing, depth=r.depth, range_px=r.range_px) for r in cfg.team.robots)
+    unplaced = tuple(RobotSpec(speed=r.speed, sensing=r.sensing, depth=r.depth, range_px=r.range_px)
+                     for r in cfg.team.robots)
+    assert back == o and inbox == [] and back.setup.team == unplaced
 
 
 @pytest.mark.parametrize("patch,why", [

@@ -94,7 +94,8 @@ def test_a_mixed_team_through_the_processes_equals_the_simulator(tmp_path, strat
 
 
 def test_a_persistent_swarms_team_episode_equals_a_fresh_run_and_the_next_default_one_is_todays(tmp_path):
-    mixed = resolve_run("2013japan", "commrl", team=str(team_file(tmp_path)), loss=0.05, seed=8, max_ticks=2000)
+    mixed = resolve_run("2013japan", "commrl", team=str(team_file(tmp_path)), loss=0.05, seed=8,
+                        max_ticks=2000)
     plain = resolve_run("2013japan", "frontier", loss=0.05, seed=8, max_ticks=2000)
     with Swarm(4, tmp_path / "logs") as swarm:
         swarm.run(mixed, tmp_path / "swarm-mixed")
@@ -153,7 +154,7 @@ class Probe(Strategy):
 '''
 
 
-def test_each_robot_process_knows_its_own_capabilities_the_starts_and_no_teammate_of_an_unknown_team(tmp_path):
+def test_each_robot_process_knows_itself_the_starts_and_no_teammate_of_an_unknown_team(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     path = team_file(tmp_path)
@@ -180,8 +181,8 @@ def test_a_bad_team_on_the_command_line_is_one_line_naming_file_and_key_and_exit
     path = team_file(tmp_path, text, "bad.toml")
     out = tmp_path / "out"
     extra = ["--run-id", "bad-team"] if prog == "world" else []
-    p = subprocess.run([sys.executable, "-m", prog, *extra, "--maze", "2013japan", "--team", str(path), "--out",
-                        str(out)], cwd=REPO, capture_output=True, text=True, timeout=120)
+    p = subprocess.run([sys.executable, "-m", prog, *extra, "--maze", "2013japan", "--team", str(path),
+                        "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"python -m {prog}: error: {path}: {key}: {reason}"), lines
@@ -189,8 +190,9 @@ def test_a_bad_team_on_the_command_line_is_one_line_naming_file_and_key_and_exit
 
 
 def test_bad_starts_on_the_command_line_are_one_line_and_exit_2(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "swarm.run", "--maze", "2011minos", "--starts", "1,0;0,0;0,15;9,9",
-                        "--out", str(tmp_path / "o")], cwd=REPO, capture_output=True, text=True, timeout=120)
+    p = subprocess.run([sys.executable, "-m", "swarm.run", "--maze", "2011minos", "--starts",
+                        "1,0;0,0;0,15;9,9", "--out", str(tmp_path / "o")], cwd=REPO, capture_output=True,
+                       text=True, timeout=120)
     assert p.returncode == 2
-    assert p.stderr.strip() == ("python -m swarm.run: error: --starts: robot[1].start: cell (0, 0) is walled in "
-                                "(no move leads out of it)")
+    assert p.stderr.strip() == ("python -m swarm.run: error: --starts: robot[1].start: cell (0, 0) is walled "
+                                "in (no move leads out of it)")

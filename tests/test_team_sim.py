@@ -1,5 +1,5 @@
-"""Heterogeneous teams in the pure cores and the simulator: what each robot knows, corridor sensing in its map,
-speed periods respected by every built-in strategy, per-sender ranges, commrl's split and frontier's
+"""Heterogeneous teams in the pure cores and the simulator: what each robot knows, corridor sensing in its
+map, speed periods respected by every built-in strategy, per-sender ranges, commrl's split and frontier's
 commitments, and the conformance check's mixed-team case."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import msgpack
 import numpy as np
 import pytest
 
-from swarm.conformance import check_mixed_team, mixed_team
 from swarm.config import resolve_run
+from swarm.conformance import check_mixed_team, mixed_team
 from swarm.grid import STAY, start_cells
 from swarm.protocol import Observation, RobotSetup
 from swarm.robot.agent import agent_from_setup

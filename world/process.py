@@ -543,6 +543,8 @@ def build_summary(loop: WorldLoop, cfg: RunConfig, run_id: str, wall: float) -> 
     s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
               "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range, "seed": cfg.seed,
               "max_ticks": cfg.max_ticks, "profile": cfg.profile})
+    if cfg.team_id is not None:  # only with a team: a default run's summary keeps today's keys
+        s["team_id"] = cfg.team_id
     s["end"] = loop.reason or "error"
     s["wall_s"] = round(wall, 3)
     s["ticks_per_s"] = round(w.t / wall, 1) if wall > 0 else None
