@@ -141,9 +141,12 @@ class Strategy(ABC):
     def see(self, sightings) -> None:
         """Corridor sensing: the walls of the other cells it sees this tick, ``(x, y, walls)`` each. They are
         sensed, not explored: only cells it stands in are marked (called by the agent after observe)."""
-        sense = self.map.sense
+        m = self.map
+        sensed, known, sense = m.sensed, m.walls, m.sense
         for x, y, walls in sightings:
-            sense(x, y, walls)
+            # A cell seen again (most of a corridor view, tick after tick) changes nothing: skip the update.
+            if not (sensed[y, x] and known[y, x] == walls):
+                sense(x, y, walls)
 
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         """A tick its speed period does not let it move: the messages to send, and STAY.
