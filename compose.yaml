@@ -5,6 +5,8 @@
 #   of the live viewer and the host address they are published on: PUBLISH_IP=127.0.0.1 keeps them local)
 #   docker compose up --build                  # then open the printed viewer URL
 #   ROBOTS=8 docker compose up --build         # more robots: ids are handed out by world (--id auto)
+#   TEAM=/teams/mixed.toml docker compose up --build   # a heterogeneous team (docs/teams.md): TEAM names a file
+#       in TEAM_DIR (default ./examples/teams), mounted read-only on /teams in world; it needs ROBOTS robots
 # Recordings and summaries land in $RUNS_DIR/$RUN_ID/ (./runs/live/ by default).
 # The run's configuration (maze, strategy, radio, seed, clock) is world's alone: world writes it to config.json
 # and hands netem and the robots their parts with tick 0 (swarm/config.py), so nothing else takes those flags.
@@ -35,6 +37,7 @@ services:
       python -m world --run-id ${RUN_ID:-live} --listen tls/0.0.0.0:7447 --auth /keys
       --maze ${MAZE:-2012japan-ef} --robots ${ROBOTS:-4} --strategy ${STRATEGY:-dfs}
       --loss ${LOSS:-0.05} --range ${RANGE:-1500} --seed ${SEED:-1} --max-ticks ${MAX_TICKS:-1000}
+      --team=${TEAM:-}
       --clock realtime --tick-ms ${TICK_MS:-500} --out /runs/${RUN_ID:-live}
       --grpc-port ${GRPC_PORT:-9876} --web-port ${VIEWER_PORT:-9090} --viewer-bind 0.0.0.0
       --viewer-host ${VIEWER_HOST:-localhost}
@@ -45,6 +48,7 @@ services:
     volumes:
       - ${RUNS_DIR:-./runs}:/runs
       - infra-keys:/keys:ro
+      - ${TEAM_DIR:-./examples/teams}:/teams:ro  # team files for TEAM (world alone reads the team)
     depends_on:
       keys: {condition: service_completed_successfully}
 

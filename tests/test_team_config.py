@@ -285,3 +285,32 @@ def test_a_view_without_a_team_is_todays_robot_at_its_start():
     assert (known.speed_of(0), known.speed_of(1)) == (3, 2)
     alone = make_view(0, 2, 16, 16, RobotSpec(speed=3), None, None)
     assert (alone.speed_of(0), alone.speed_of(1)) == (3, None)
+
+
+# ------------------------------------------------------------------------------------------------- compose
+
+def _compose_world_args(env: dict[str, str]) -> list[str]:
+    """world's command line in compose.yaml as compose would give it: ${VAR:-default} interpolated from
+    ``env``, the folded command split into words."""
+    import re
+    import shlex
+
+    text = (REPO / "compose.yaml").read_text()
+    command = text.split("  world:", 1)[1].split("command: >", 1)[1].split("    ports:", 1)[0]
+    command = re.sub(r"\$\{(\w+):-([^}]*)\}", lambda m: env.get(m.group(1)) or m.group(2), command)
+    words = shlex.split(command)
+    assert words[:3] == ["python", "-m", "world"]
+    return words[3:]
+
+
+def test_compose_takes_the_team_from_the_TEAM_variable_and_none_without_it():
+    text = (REPO / "compose.yaml").read_text()
+    assert "${TEAM_DIR:-./examples/teams}:/teams:ro" in text
+    p = Parser(prog="world")
+    add_run_flags(p)
+    without, _ = p.parse_known_args(_compose_world_args({}))
+    assert config_from_args(without).team is None
+    # /teams is TEAM_DIR (./examples/teams) mounted: read the same file from here.
+    given, _ = p.parse_known_args(_compose_world_args({"TEAM": str(MIXED)}))
+    cfg = config_from_args(given)
+    assert cfg.team_file == str(MIXED) and cfg.maze == "2012japan-ef" and len(cfg.team) == 4
