@@ -40,6 +40,12 @@ def test_a_robot_that_misses_deadlines_stays_in_place_and_is_counted(launcher, t
     missed_ticks = [int(r["tick"]) for r in rows if int(r["missed"]) > 0]
     assert len(missed_ticks) >= 5
     traj = {(int(r["tick"]), int(r["robot"])): (int(r["x"]), int(r["y"])) for r in read_csv(tmp_path / "trajectories.csv")}
-    # Robot 1 did not move on a tick whose deadline it missed (it was stopped for the whole run of them).
-    stuck = [t for t in missed_ticks if (t, 1) in traj and (t - 1, 1) in traj]
-    assert stuck and all(traj[(t, 1)] == traj[(t - 1, 1)] for t in stuck[1:-1])
+    # Robot 1 did not move while it was stopped: the longest run of consecutive ticks with a missed deadline
+    # is its stop (other robots may miss a tick now and then on a loaded machine, so the run, not every tick).
+    runs, cur = [], [missed_ticks[0]]
+    for t in missed_ticks[1:]:
+        cur = cur + [t] if t == cur[-1] + 1 else [t]
+        runs.append(cur)
+    stop = max(runs or [cur], key=len)
+    assert len(stop) >= 5, missed_ticks
+    assert all(traj[(t, 1)] == traj[(t - 1, 1)] for t in stop[1:-1] if (t, 1) in traj and (t - 1, 1) in traj)
