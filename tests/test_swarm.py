@@ -102,3 +102,23 @@ def test_a_recorded_episode_through_a_persistent_swarm_is_readable(tmp_path):
     for i in range(2):
         series = read_scalar_series(tmp_path / f"e{i}" / "recording.rrd", "metrics/coverage")
         assert max(series) == summary["ticks"]
+
+
+def test_many_recorded_episodes_leave_no_threads_descriptors_or_sockets_behind(tmp_path):
+    """What the soak (python -m experiments.soak) measures at length, briefly: after warm-up, every process
+    of a persistent swarm holds exactly as many threads, descriptors and sockets after each episode (a leaked
+    Rerun stream, file or Zenoh link would show)."""
+    from experiments.soak import proc_sample
+
+    counts = []
+    with Swarm(4, tmp_path / "logs") as swarm:
+        for i in range(6):
+            swarm.run(resolve_run("2013japan", "dfs", robots=4, seed=i + 1, loss=0.05), tmp_path / str(i),
+                      record=True)
+            counts.append({c.name: {k: v for k, v in proc_sample(c.proc.pid).items() if k != "rss"}
+                           for c in swarm.children})
+        assert swarm.starts == 1
+    for later in counts[2:]:
+        for name, c in later.items():
+            assert c["fds"] == counts[1][name]["fds"] and c["sockets"] == counts[1][name]["sockets"], (name, c)
+            assert c["threads"] <= counts[1][name]["threads"] + 1, (name, c)  # Zenoh's timer may come and go

@@ -57,11 +57,17 @@ from pathlib import Path
 from types import TracebackType
 from typing import Final
 
-import numpy as np
-import pyarrow as pa
-import rerun as rr
-import rerun.blueprint as rrb
-from rerun.encodings import ChannelDatatype
+# Rerun logs a warning when a blueprint stream we end holds a message it never sent (harmless: see
+# _blueprint_stream); keep it out of world's log, whose last line the launcher quotes on failure.
+os.environ.setdefault("RUST_LOG", "warn,re_sdk::log_sink=error")
+
+import numpy as np  # noqa: E402
+import pyarrow as pa  # noqa: E402
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+import rerun_bindings  # noqa: E402
+from rerun.encodings import ChannelDatatype  # noqa: E402
+from rerun.recording_stream import RecordingStream  # noqa: E402
 
 __all__ = [
     "COMM_COLORS",
@@ -399,6 +405,16 @@ def _arrow_type(archetype: rr.AsComponents, descriptor: rr.ComponentDescriptor) 
     raise RuntimeError(f"rerun SDK did not produce component {descriptor}")
 
 
+def _blueprint_stream(application_id: str, blueprint: rrb.Blueprint) -> RecordingStream:
+    """The blueprint as a stream of its own, which the caller ends with ``disconnect()`` (what
+    ``rerun.blueprint.api.create_in_memory_blueprint`` does, minus the stream nobody can end)."""
+    stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
+        application_id=application_id, make_default=False, make_thread_default=False, default_enabled=True))
+    stream.set_time("blueprint", sequence=0)
+    blueprint.to_blueprint()._log_to_stream(stream)
+    return stream
+
+
 class Recorder:
     """Writes a mazeswarm run to a Rerun recording (``.rrd`` file and/or a live gRPC server).
 
@@ -527,7 +543,13 @@ class Recorder:
             server = rr.GrpcServerSink(bind_ip=bind_ip, port=int(grpc_port))
             self.grpc_uri = server.uri
             sinks.append(server)
-        self.stream.set_sinks(*sinks, default_blueprint=self._blueprint())
+        # Not set_sinks(default_blueprint=...): that makes a blueprint stream nobody can end, and every one
+        # keeps two native threads for the process's life (measured: +2 threads per recording), which a
+        # persistent swarm's world, recording episode after episode, would pile up. We make the blueprint stream
+        # ourselves and end it in close() (rerun 0.41: pyproject pins it below 0.42).
+        self._bp_stream = _blueprint_stream(application_id, self._blueprint())
+        rerun_bindings.set_sinks(sinks, default_blueprint=self._bp_stream.memory_recording().storage,
+                                 recording=self.stream.to_native())
         if maze_name:
             self.stream.send_recording_name(maze_name)
         self._log_static()
@@ -936,6 +958,17 @@ class Recorder:
         worker = threading.Thread(target=_disconnect, name="rerun-disconnect", daemon=True)
         worker.start()
         done.wait(_CLOSE_TIMEOUT_S)
+        worker.join(_CLOSE_TIMEOUT_S)
+        bp = getattr(self, "_bp_stream", None)
+        if bp is not None:
+            self._bp_stream = None
+            bp.disconnect()  # frees its threads (see __init__); the files already hold the blueprint
+        # Drop our native recording now rather than whenever the garbage collector gets to this recorder:
+        # each one holds native threads until rerun sweeps it up as orphaned.
+        del rec, worker, _disconnect
+        self.stream = None  # type: ignore[assignment]
+        del bp
+        rerun_bindings.flush_and_cleanup_orphaned_recordings()
 
     def __enter__(self) -> Recorder:
         """Returns the recorder itself."""
