@@ -449,9 +449,12 @@ class _Eval:
     def compare(self, chk: Check, metric: str, a: str, b: str, rows: list[dict], where: str) -> Part:
         m = METRICS[metric]
         va, vb = self.f.values(rows, a, metric), self.f.values(rows, b, metric)
-        keys = sorted(k for k in set(va) & set(vb) if va[k] is not None and vb[k] is not None)
+        common = set(va) & set(vb)
+        keys = sorted(k for k in common if va[k] is not None and vb[k] is not None)
         if not keys:
-            return Part(NA, f"{m.label}: no episodes of {a} and {b} on one maze and seed {where}".rstrip())
+            why = (f"no episodes of {a} and {b} on one maze and seed" if not common else
+                   f"no pair of episodes where both {a} and {b} have a value (never reached 99%?)")
+            return Part(NA, f"{m.label}{' ' + where if where else ''}: {why}")
         p = self.pair(va, vb, keys)
         d = p.diff
         unit = ""

@@ -115,8 +115,8 @@ def stratified_bootstrap(values: Sequence[float], strata: Sequence, level: float
         groups.setdefault(s, []).append(i)
     rng = np.random.default_rng(seed)
     total = np.zeros(resamples)
-    for s in sorted(groups, key=str):  # a fixed order: same draws, same bytes
-        g = x[groups[s]]
+    for s in sorted(groups, key=str):  # fixed orders (strata, then values): the same draws for the same data
+        g = np.sort(x[groups[s]])
         draws = rng.integers(0, len(g), size=(resamples, len(g)))
         total += g[draws].sum(axis=1)
     means = total / n

@@ -1,8 +1,8 @@
 """The sweeps (experiments.loss_sweep, range_sweep, coverage), report and merge, on tiny real sweeps.
 
 Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh); the
-in-process simulator is used only to check the table against an independent computation and to exercise the
-report on all three paper strategies without the cost of real runs.
+in-process simulator is used only to check the table against an independent computation. The report's parts
+on constructed tables (and on simulator rows of all strategies) are in tests/test_report.py.
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ from experiments.common import (
     table_row,
     time_average,
 )
-from experiments.report import Stats, ablation_claims, build_report, coverage_claims
 from swarm.sim import simulate
 from tests.conftest import REPO, session_members, wait_until
 from world.maze import load_maze
@@ -259,7 +258,6 @@ def test_bad_flags_exit_2_with_one_line(module, args, needle, tmp_path):
 
 
 @pytest.mark.parametrize("module,args,needle", [
-    ("experiments.report", ["--table", "/nonexistent/table.parquet"], "--table"),
     ("experiments.merge", ["OUT"], "shards"),
     ("experiments.merge", ["OUT", "/nonexistent"], "/nonexistent"),
 ])
@@ -292,36 +290,3 @@ def test_episode_matches_only_its_own_completed_summary():
     assert not ep.matches(s | {"loss": 0.06})
     assert not ep.matches(s | {"error": "interrupted", "end": "error"})
     assert not ep.matches({k: v for k, v in s.items() if k != "end"})
-
-
-def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_ticks=1000):
-    rows, curves = [], []
-    for name in mazes:
-        m = load_maze(name)
-        for sid in ("dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"):
-            for loss in losses:
-                ep = Episode(name, name, m.maze_id, sid, loss, 1500.0, 1, 4, max_ticks)
-                res = simulate(m, sid, loss=loss, max_ticks=max_ticks)
-                s = res.summary | {"maze": name, "wall_s": 0.1, "end": end_of(res.summary, max_ticks)}
-                curve = [{"episode": ep.key, "strategy": sid, "tick": r["tick"], "coverage": r["coverage"],
-                          "overlap": r["overlap"]} for r in res.rows]
-                rows.append(table_row(sweep, ep, s, {"episode_s": 1.0}, curve))
-                curves += curve
-    return rows, curves
-
-
-def test_report_on_all_paper_strategies(tmp_path):
-    """Aggregation and claims over the paper's three strategies (rows from the simulator, to stay fast)."""
-    rows, curves = sim_rows("coverage")
-    claims = coverage_claims(Stats(rows, curves))
-    assert len(claims) >= 12 and all(c.verdict != "not testable" for c in claims)
-    build_report(rows, curves, tmp_path, None)
-    text = (tmp_path / "report.md").read_text()
-    assert "DFS takes approx. 100" in text and "| commrl-v1 |" in text
-    for f in ("time_per_coverage.png", "coverage_results.png", "overlap_results.png"):
-        assert (tmp_path / "figures" / f).read_bytes()[:8] == PNG
-    rows, curves = sim_rows("loss", losses=(0.01, 0.1), mazes=("2013japan",), max_ticks=300)
-    claims = ablation_claims(Stats(rows, curves), "loss")
-    assert len(claims) == 7 and all(c.verdict != "not testable" for c in claims)
-    rows = [r | {"sweep": "range", "range": 500.0 if r["loss"] == 0.1 else 1500.0, "loss": 0.0} for r in rows]
-    assert len(ablation_claims(Stats(rows), "range")) == 8
