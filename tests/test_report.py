@@ -299,7 +299,11 @@ def test_ablation_change_claims_pair_each_maze_and_seed_across_the_ends():
                         sweep="loss", loss=loss, horizon=horizon)
         return out
 
-    assert verdict("loss-dfs-300", rows_at(300)).verdict == HOLDS
+    j = verdict("loss-dfs-300", rows_at(300))
+    rise = S.t_interval([300 + x for x in NOISE])
+    assert j.verdict == HOLDS
+    assert (f"ticks to 99% of dfs, loss 1% -> loss 10%: rise {rise.fmt(1, signed=True)} (paper: +300 +- 75)"
+            in j.text)
     assert verdict("loss-dfs-300", rows_at(80)).verdict == PARTLY  # rises, not by 300 +- 75
     assert verdict("loss-dfs-300", rows_at(0)).verdict == INCONCLUSIVE  # a wobble around no change
     assert verdict("loss-dfs-300", rows_at(-50)).verdict == NOT  # faster at high loss
@@ -314,6 +318,27 @@ def test_ablation_change_claims_pair_each_maze_and_seed_across_the_ends():
         r["coverage_avg"] = 0.9
     j = verdict("loss-coverage-falls", falls)
     assert (j.verdict, j.alt_verdict) == (HOLDS, NOT) and "time-averaged: " in j.text
+
+
+def test_a_level_claim_is_judged_against_the_papers_number_at_its_level():
+    """"DFS only able to cover 82% ... with the 500 range": 80% holds (within 5 pp), 99% fails, a mean of 88%
+    whose CI reaches 87% is unclear; only the 500 px episodes count."""
+    def table(dfs_at_500, spread=0.0):
+        out = []
+        for rng in (500.0, 1000.0, 1500.0):
+            out += grid(lambda s, i: {"coverage": dfs_at_500 + spread * NOISE[i] if s == "dfs" and rng == 500
+                                      else 0.99}, sweep="range", range_=rng, horizon="fixed")
+        return out
+
+    j = verdict("range-dfs-82", table(0.80, 0.001))
+    e = S.t_interval([80 + 0.1 * x for x in NOISE])
+    assert j.verdict == HOLDS
+    assert f"final coverage (%) of dfs at range 500 px: {e.fmt(1)} (paper: 82 +- 5)" in j.text
+    assert verdict("range-dfs-82", table(0.99)).verdict == NOT
+    assert verdict("range-dfs-82", table(0.88, 0.01)).verdict == INCONCLUSIVE
+    # "can cover the maximum region even with a range of 500": equal coverage is at least as much (a tie)
+    j = verdict("range-proposed-max", table(0.99))
+    assert [p.outcome for p in j.parts] == [C.YES] * 4 and j.verdict == HOLDS
 
 
 def test_a_named_level_absent_from_the_table_is_untestable():
