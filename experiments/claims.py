@@ -310,13 +310,14 @@ class Frame:
         self.columns = set(rows[0]) if rows else set()
         self.ci = ci
         self.horizons = sorted({horizon_of(r) for r in rows})
+        self._levels = sorted({r[self.param] for r in rows}) if self.param else []
 
     def primary_horizon(self) -> str:
         """Claims that need no fixed horizon use the episodes that stopped at 99% when the table has both."""
         return "coverage" if "coverage" in self.horizons else "fixed"
 
     def levels(self) -> list[float]:
-        return sorted({r[self.param] for r in self.rows}) if self.param else []
+        return list(self._levels)
 
     def end(self, which: str) -> float:
         """The weak end of the sweep (the highest loss, the shortest range) or the strong end."""

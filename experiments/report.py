@@ -351,7 +351,8 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
     lines += ["## Per maze", "",
               "Ticks to 99% per maze: mean over the seeds [95% t-CI]"
               + (f", at {frame.level_text(frame.end('weak'))}" if frame.param else "") + ".", ""]
-    weak = [r for r in primary if not frame.param or r[frame.param] == frame.end("weak")]
+    weak_end = frame.end("weak") if frame.param else None
+    weak = [r for r in primary if not frame.param or r[frame.param] == weak_end]
     lines += per_maze_table(frame, weak) + [""]
     lines += ["## Figures", ""]
     for f in figures:

@@ -113,12 +113,23 @@ def stratified_bootstrap(values: Sequence[float], strata: Sequence, level: float
     groups: dict = {}
     for i, (_, s) in enumerate(pairs):
         groups.setdefault(s, []).append(i)
-    rng = np.random.default_rng(seed)
-    total = np.zeros(resamples)
-    for s in sorted(groups, key=str):  # fixed orders (strata, then values): the same draws for the same data
+    # Fixed orders (strata, then values within each): the same data gives the same draws. A stratum of one
+    # value contributes that value to every resample; the others are drawn in one (resamples x k) matrix.
+    fixed, pool, start, size = 0.0, [], [], []
+    for s in sorted(groups, key=str):
         g = np.sort(x[groups[s]])
-        draws = rng.integers(0, len(g), size=(resamples, len(g)))
-        total += g[draws].sum(axis=1)
+        if len(g) == 1:
+            fixed += float(g[0])
+            continue
+        start += [len(pool)] * len(g)
+        size += [len(g)] * len(g)
+        pool += g.tolist()
+    total = np.full(resamples, fixed)
+    if pool:
+        rng = np.random.default_rng(seed)
+        start_a, size_a = np.array(start), np.array(size)
+        draws = start_a + (rng.random((resamples, len(start))) * size_a).astype(np.int64)
+        total += np.asarray(pool)[draws].sum(axis=1)
     means = total / n
     lo, hi = np.percentile(means, [50 * (1 - level), 50 * (1 + level)])
     return Estimate(m, float(lo), float(hi), n)
