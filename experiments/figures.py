@@ -265,6 +265,8 @@ def fig_communication(rows: list[dict], path: Path, ci: str) -> None:
         if missing:
             ax.text(0.5, 0.5, f"not scored: no {', '.join(missing)} column", ha="center", va="center",
                     transform=ax.transAxes)
+            ax.set_xticks([])
+            ax.set_yticks([])
             continue
         if param:
             _lines(ax, rows, param, metric, strategies, ci, 100.0 if param == "loss" else 1.0)

@@ -183,9 +183,12 @@ def setup_lines(frame: Frame, rows: list[dict], meta: dict | None) -> list[str]:
     seed_text = ", ".join(map(str, seeds)) if len(seeds) <= 12 else f"{seeds[0]}..{seeds[-1]}"
     ends = {"coverage": "an episode ends at 99% coverage of the reachable cells (or at max_ticks)",
             "fixed": "every episode runs all max_ticks ticks (fixed horizon)"}
-    lines = [f"- {len(rows)} episodes: {len(mazes)} mazes x {len(strategies)} strategies"
-             + (f" x {len(frame.levels())} {param} levels" if param else "")
-             + f" x {len(seeds)} seed{'s' if len(seeds) != 1 else ''} ({seed_text}); {rows[0]['robots']} "
+    def n_of(k: int, word: str) -> str:
+        return f"{k} {word}" if k == 1 else f"{k} {word[:-1]}ies" if word.endswith("y") else f"{k} {word}s"
+
+    lines = [f"- {len(rows)} episodes: {n_of(len(mazes), 'maze')} x {n_of(len(strategies), 'strategy')}"
+             + (f" x {n_of(len(frame.levels()), param + ' level')}" if param else "")
+             + f" x {n_of(len(seeds), 'seed')} ({seed_text}); {rows[0]['robots']} "
              f"robots at the corners; max {rows[0]['max_ticks']} ticks; "
              + "; ".join(f"{ends[h]}" + (f" ({sum(horizon_of(r) == h for r in rows)} episodes)"
                                          if len(horizons) > 1 else "") for h in horizons) + ".",
