@@ -307,10 +307,26 @@ class Frame:
         self.sweep = rows[0]["sweep"] if rows else None
         self.param = self.sweep if self.sweep in ("loss", "range") else None
         self.ids = {n: pick((r["strategy"] for r in rows), n) for n in PAPER}
-        self.columns = set(rows[0]) if rows else set()
+        self.columns = self._scored(rows)
         self.ci = ci
         self.horizons = sorted({horizon_of(r) for r in rows})
         self._levels = sorted({r[self.param] for r in rows}) if self.param else []
+
+    @staticmethod
+    def _scored(rows: list[dict]) -> set[str]:
+        """The columns the table really has. A reader may fill a column an older table lacks with nulls: a
+        column null in every row counts as absent, except where null means something (``ticks_to_*``: never
+        reached; ``*_to_99``: when no episode reached 99% either)."""
+        if not rows:
+            return set()
+        reached = any(r.get("ticks_to_99") is not None for r in rows)
+        out = set()
+        for c in rows[0]:
+            if c.startswith("ticks_to_") or any(r.get(c) is not None for r in rows):
+                out.add(c)
+            elif c.endswith("_to_99") and not reached:
+                out.add(c)
+        return out
 
     def primary_horizon(self) -> str:
         """Claims that need no fixed horizon use the episodes that stopped at 99% when the table has both."""

@@ -377,6 +377,9 @@ def test_communication_is_scored_per_robot_tick_and_to_99():
     old = [{k: v for k, v in r.items() if k not in NEW_COLUMNS} for r in grid(comm)]
     j = verdict("update-cost", old)
     assert j.verdict == UNTESTABLE and "not scored: the table has no bytes_to_99 column" in j.text
+    # ... and so has one whose reader filled the missing columns with nulls
+    filled = [r | dict.fromkeys(NEW_COLUMNS) for r in old]
+    assert "not scored: the table has no bytes_to_99 column" in verdict("update-cost", filled).text
 
 
 def test_a_missing_strategy_or_curves_make_a_claim_untestable():
