@@ -16,13 +16,28 @@ File formats (chosen by extension: ``.json``, ``.toml``, ``.xml``; otherwise by 
   ``wall_loss``, ``name``). An unknown key or a value of the wrong type is an error. ``tick_s`` is not a radio
   setting but the run's clock (``--tick-ms``), so a file may not set it: world, netem and the simulator must
   agree on it.
-* CORE scenario XML: the first WLAN with a ``basic_range`` model, in CORE 4.x's NMF-plan form
-  (``<channel><type domain="CORE">basic_range</type><parameter name="range">...``, as in the reference
-  ``maze.xml``) or CORE 5-9's (``<mobility_configuration model="basic_range"><configuration name="range"
-  value="..."/>``). Its parameters ``range``, ``bandwidth``, ``jitter``, ``delay`` and ``error`` (a percentage)
-  map onto ``range_px``, ``bandwidth_bps`` (0 = unlimited), ``jitter_us``, ``delay_us`` and ``loss``; one the file
-  leaves out takes CORE's own default (range 275, bandwidth 54000000, jitter 0, delay 5000, error 0), as CORE
-  itself would.
+* CORE scenario XML, read as CORE reads it (``core/xml/corexml.py``; CORE 4.x's ``xmlparser1.py``): the first
+  wireless network in document order, either
+
+  - a WLAN with CORE's ``basic_range`` model: CORE 4.x's NMF-plan channel (``<channel><type domain="CORE">
+    basic_range</type><parameter name="range">...``, as in the reference ``maze.xml``; a wireless channel with
+    no CORE type is basic_range too), or CORE 5-9's ``<network type="WIRELESS_LAN">`` with its
+    ``<mobility_configuration node="ID" model="basic_range">`` if there is one (CORE's writer leaves the block
+    out when nothing differs from the defaults, and CORE then loads the defaults: ``Session.add_node`` gives
+    every WLAN ``basic_range``). Its parameters ``range``, ``bandwidth``, ``jitter``, ``delay`` and ``error``
+    (a percentage) map onto ``range_px``, ``bandwidth_bps`` (0 = unlimited), ``jitter_us``, ``delay_us`` and
+    ``loss``; one the file leaves out takes CORE's default (``BasicRangeModel.options``: range 275, bandwidth
+    54000000, jitter 0, delay 5000, error 0);
+  - or CORE 9's wireless node, ``<network type="WIRELESS">`` with its ``<wireless><configuration name=...>``
+    block: the ``wireless`` loss model, ``max-range``, ``bandwidth``, ``delay``, ``jitter``, ``loss-range``,
+    ``loss-factor`` and ``loss`` (a percentage) onto ``range_px``, ``bandwidth_bps``, ``delay_us``,
+    ``jitter_us``, ``loss_range_px``, ``loss_factor`` and ``loss``, CORE 9's defaults (``core/nodes/
+    wireless.py``: 400, 54000000, 5000, 0, 300, 1.0, 0) for what it leaves out. ``movement`` must be 1:
+    with 0, CORE links nothing by distance and leaves every link to its API, which a file cannot express.
+
+Radio times are bounded where they are parsed (netem.core.RadioProfile): delay and jitter at most one day,
+the tick between 0.1 ms and one hour, bandwidth at least 1 bit/s; so a packet's due tick always fits the
+int64 tick counter. Files are read with swarm.cli.read_bounded (a regular file of at most 8 MiB).
 
 Every error is a :class:`RadioConfigError` whose ``str`` is one line naming the file (and line and column where
 the parser knows them), for the command line's exit-status-2 contract.
@@ -42,11 +57,14 @@ from typing import Any
 
 from netem.core import PROFILES, RadioProfile
 from netem.models import LOSS_MODELS
-from swarm.cli import non_negative, probability
+from swarm.cli import MAX_RADIO_BYTES, PathError, input_file, non_negative, probability, read_bounded
 
 # CORE's basic_range parameters and their defaults (core/location/mobility.py, BasicRangeModel.options).
 CORE_BASIC_RANGE_DEFAULTS = {"range": 275.0, "bandwidth": 54_000_000.0, "jitter": 0.0, "delay": 5000.0,
                              "error": 0.0}
+# CORE 9's wireless node options and their defaults (core/nodes/wireless.py, WirelessNode.options).
+CORE_WIRELESS_DEFAULTS = {"max-range": 400.0, "bandwidth": 54_000_000.0, "delay": 5000.0, "jitter": 0.0,
+                          "loss-range": 300.0, "loss-factor": 1.0, "loss": 0.0}
 # Flag destination (argparse) -> RadioProfile field, for the flags that override a file.
 FLAG_FIELDS = {"loss": "loss", "range": "range_px", "loss_model": "loss_model", "loss_range": "loss_range_px",
                "loss_factor": "loss_factor", "burst_len": "burst_len", "wall_loss": "wall_loss"}
@@ -112,21 +130,62 @@ def _local(tag: object) -> str:
     return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
 
 
-def _core_wlans(root: ET.Element) -> list[tuple[str, dict[str, str]]]:
-    """Every basic_range WLAN in a CORE scenario, as (its id, {parameter: text}), in document order."""
+def _configurations(el: ET.Element) -> dict[str, str]:
+    """``<configuration name=... value=...>`` children of a CORE 5-9 element, as CORE reads them."""
+    return {c.get("name", ""): c.get("value", "") for c in el if _local(c.tag) == "configuration"}
+
+
+def _core_radios(root: ET.Element) -> list[tuple[str, str, dict[str, str]]]:
+    """Every wireless network of a CORE scenario that CORE would give a radio, in document order, as
+    (where, ``basic_range`` or ``wireless``, {parameter: text as written})."""
+    parent = {child: el for el in root.iter() for child in el}
+    mobility: dict[str, dict[str, str]] = {}
+    for el in root.iter():
+        if _local(el.tag) == "mobility_configuration" and el.get("model") == "basic_range":
+            mobility.setdefault(el.get("node", "?"), _configurations(el))
+    wlans = {el.get("id") for el in root.iter()
+             if _local(el.tag) == "network" and el.get("type") == "WIRELESS_LAN"}
     found = []
     for el in root.iter():
         tag = _local(el.tag)
         if tag == "channel":  # CORE 4.x NMF plan
-            kinds = [(c.text or "").strip() for c in el if _local(c.tag) == "type"]
-            if "basic_range" in kinds:
+            core_types = [(c.text or "").strip() for c in el
+                          if _local(c.tag) == "type" and c.get("domain") == "CORE"]
+            net = parent.get(el)
+            wireless = net is not None and any(
+                _local(c.tag) == "type" and (c.text or "").strip() == "wireless" for c in net)
+            # xmlparser1: a wireless channel's model is its CORE type, basic_range when it names none.
+            if "basic_range" in core_types or (wireless and not core_types):
                 params = {c.get("name", ""): (c.text or "").strip()
                           for c in el if _local(c.tag) == "parameter"}
-                found.append((el.get("id") or el.get("name") or "channel", params))
-        elif tag == "mobility_configuration" and el.get("model") == "basic_range":  # CORE 5-9
-            params = {c.get("name", ""): c.get("value", "") for c in el if _local(c.tag) == "configuration"}
-            found.append((f"node {el.get('node', '?')}", params))
+                found.append((f"WLAN {el.get('id') or el.get('name') or 'channel'}", "basic_range", params))
+        elif tag == "network" and el.get("type") == "WIRELESS_LAN":  # CORE 5-9: defaults if no block
+            node = el.get("id", "?")
+            found.append((f"WLAN node {node}", "basic_range", mobility.get(node, {})))
+        elif tag == "network" and el.get("type") == "WIRELESS":  # CORE 9's wireless node
+            block = next((c for c in el if _local(c.tag) == "wireless"), None)
+            found.append((f"wireless node {el.get('id', '?')}", "wireless",
+                          _configurations(block) if block is not None else {}))
+        elif (tag == "mobility_configuration" and el.get("model") == "basic_range"
+              and el.get("node") not in wlans):
+            # A basic_range block whose WLAN the file does not declare (a fragment): read it as that WLAN's.
+            found.append((f"WLAN node {el.get('node', '?')}", "basic_range", _configurations(el)))
     return found
+
+
+def _numbers(path: str, where: str, given: dict[str, str], defaults: dict[str, float]) -> dict[str, float]:
+    """The parameters of ``defaults`` as numbers: the file's where it gives one, else CORE's default."""
+    values = {}
+    for name, default in defaults.items():
+        raw = given.get(name)
+        try:
+            values[name] = default if raw is None or raw.strip() == "" else float(raw)
+        except ValueError:
+            raise RadioConfigError(f"{path}: {where}: parameter {name} is not a number: {raw!r}") from None
+        if not 0 <= values[name] < math.inf:
+            raise RadioConfigError(f"{path}: {where}: parameter {name} must be a finite number >= 0, "
+                                   f"got {raw!r}")
+    return values
 
 
 def _read_core_xml(path: str, text: str) -> dict[str, Any]:
@@ -137,28 +196,31 @@ def _read_core_xml(path: str, text: str) -> dict[str, Any]:
         # The position leads our message; ElementTree's own copy at its end would repeat it.
         reason = re.sub(r":? line \d+, column \d+$", "", _one_line(e))
         raise RadioConfigError(f"{path}:{line}:{col + 1}: malformed XML: {reason}") from None
-    wlans = _core_wlans(root)
-    if not wlans:
-        raise RadioConfigError(f"{path}: no WLAN with a basic_range model in this CORE scenario")
-    wlan, given = wlans[0]
-    values = {}
-    for name, default in CORE_BASIC_RANGE_DEFAULTS.items():
-        raw = given.get(name)
-        try:
-            values[name] = default if raw is None or raw == "" else float(raw)
-        except ValueError:
-            raise RadioConfigError(f"{path}: WLAN {wlan}: parameter {name} is not a number: "
-                                   f"{raw!r}") from None
-        if not 0 <= values[name] < math.inf:
-            raise RadioConfigError(f"{path}: WLAN {wlan}: parameter {name} must be a finite number >= 0, "
-                                   f"got {raw!r}")
-    if values["error"] > 100:
-        raise RadioConfigError(f"{path}: WLAN {wlan}: error is a percentage in [0, 100], "
-                               f"got {values['error']:g}")
-    return {"name": f"core:{Path(path).name}", "range_px": values["range"],
+    radios = _core_radios(root)
+    if not radios:
+        raise RadioConfigError(f"{path}: no WLAN with a basic_range model and no CORE 9 wireless node in "
+                               f"this CORE scenario")
+    where, kind, given = radios[0]
+    name = f"core:{Path(path).name}"
+    if kind == "wireless":
+        movement = (given.get("movement") or "1").strip()
+        if movement != "1":
+            raise RadioConfigError(f"{path}: {where}: movement {movement!r}: with movement off CORE links "
+                                   f"nodes only through its API, which mazeswarm does not model "
+                                   f"(use movement 1)")
+        v = _numbers(path, where, given, CORE_WIRELESS_DEFAULTS)
+        if v["loss"] > 100:
+            raise RadioConfigError(f"{path}: {where}: loss is a percentage in [0, 100], got {v['loss']:g}")
+        return {"name": name, "loss_model": "wireless", "range_px": v["max-range"],
+                "bandwidth_bps": v["bandwidth"] or math.inf, "delay_us": v["delay"], "jitter_us": v["jitter"],
+                "loss_range_px": v["loss-range"], "loss_factor": v["loss-factor"], "loss": v["loss"] / 100.0}
+    v = _numbers(path, where, given, CORE_BASIC_RANGE_DEFAULTS)
+    if v["error"] > 100:
+        raise RadioConfigError(f"{path}: {where}: error is a percentage in [0, 100], got {v['error']:g}")
+    return {"name": name, "range_px": v["range"],
             # CORE treats bandwidth 0 as "no rate limit" (BasicRangeModel.values_from_config).
-            "bandwidth_bps": values["bandwidth"] or math.inf, "jitter_us": values["jitter"],
-            "delay_us": values["delay"], "loss": values["error"] / 100.0}
+            "bandwidth_bps": v["bandwidth"] or math.inf, "jitter_us": v["jitter"],
+            "delay_us": v["delay"], "loss": v["error"] / 100.0}
 
 
 def read_radio_file(path: str | Path) -> dict[str, Any]:
@@ -168,17 +230,18 @@ def read_radio_file(path: str | Path) -> dict[str, Any]:
         path: A JSON, TOML or CORE scenario XML file.
 
     Returns:
-        Field name -> value, only the fields the file sets (for XML, all five CORE parameters).
+        Field name -> value, only the fields the file sets (for XML, all of the model's CORE parameters, and
+        ``loss_model`` ``wireless`` for a CORE 9 wireless node).
 
     Raises:
-        RadioConfigError: The file cannot be read, is malformed, has unknown keys or wrong types, or (XML) has
-            no basic_range WLAN.
+        RadioConfigError: The file cannot be read (missing, not a regular file, larger than 8 MiB), is
+            malformed, has unknown keys or wrong types, or (XML) has no basic_range WLAN or wireless node.
     """
     path = str(path)
     try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except OSError as e:
-        raise RadioConfigError(f"{path}: cannot read radio file: {e.strerror or e}") from None
+        text = read_bounded(path, MAX_RADIO_BYTES).decode("utf-8")
+    except PathError as e:
+        raise RadioConfigError(f"{path}: cannot read radio file: {e.reason}") from None
     except UnicodeDecodeError as e:
         raise RadioConfigError(f"{path}: not UTF-8 text (byte {e.start})") from None
     suffix = Path(path).suffix.lower()
@@ -241,9 +304,10 @@ def add_radio_flags(p: argparse.ArgumentParser) -> None:
     """The radio-file and loss-model flags shared by ``python -m netem``, ``python -m world`` and
     ``python -m swarm.run``. Their defaults are None ("not given"), so a file's value stands unless a flag is
     given (:func:`resolve_profile`)."""
-    p.add_argument("--radio", default=None, metavar="FILE",
-                   help="radio settings: JSON/TOML of RadioProfile fields or a CORE scenario XML (its basic_range "
-                        "WLAN); explicit flags override it (docs/radio.md)")
+    p.add_argument("--radio", default=None, metavar="FILE", type=input_file(MAX_RADIO_BYTES),
+                   help="radio settings: JSON/TOML of RadioProfile fields or a CORE scenario XML (its "
+                        "basic_range WLAN or CORE 9 wireless node; a regular file of at most 8 MiB); "
+                        "explicit flags override it (docs/radio.md)")
     p.add_argument("--loss-model", choices=LOSS_MODELS, default=None,
                    help="range (CORE basic range, the default), wireless (CORE 9 distance ramp), gilbert "
                         "(bursty), walls (maze walls attenuate)")

@@ -16,10 +16,13 @@ loss; ``walls``, attenuation by the maze walls a link crosses). Every model cons
 per (message, potential receiver of the team), so changing the model's parameters, the range or whether a
 receiver is alive never shifts the stream (docs/radio.md).
 
-Counting: every (message, intended receiver) pair is counted exactly once as delivered, dropped by range or
-dropped by loss, so ``sent == delivered + dropped_range + dropped_loss`` holds per link and in total. A
-broadcast's intended receivers are all other live robots. ``msgs_tx``/``bytes_tx`` count transmissions as the
-robots put them on the air (one per broadcast).
+Counting: every (message, intended receiver) pair is counted exactly once as delivered, dropped by range,
+dropped by loss or in flight, so ``sent == delivered + dropped_range + dropped_loss + in_flight`` holds per
+link and in total, at every tick. A pair is ``delivered`` when it is handed to its receiver
+(:meth:`Radio.deliveries`), not when it is sent; until then it is ``in_flight``, and one that never arrives
+(the episode ended first, or its receiver left the run before it was due) stays in flight. A broadcast's
+intended receivers are all other live robots. ``msgs_tx``/``bytes_tx`` count transmissions as the robots put
+them on the air (one per broadcast).
 """
 
 from __future__ import annotations
@@ -37,7 +40,20 @@ from swarm.grid import BROADCAST, CANVAS_ORIGIN_PX, CELL_PX
 # netem's flush carries to world for the recording.
 from swarm.protocol import LINK_DELIVERED, LINK_LOST, LINK_NONE, LINK_OUT_OF_RANGE  # noqa: F401
 
+# What is counted per (src, dst) link, in this order in Radio's arrays. ``in_flight`` is not stored: it is
+# sent - delivered - dropped_range - dropped_loss (see the module docstring).
 COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
+#: The per-link and total counts reported (COUNTERS plus the packets not yet delivered).
+REPORTED = (*COUNTERS, "in_flight")
+_SENT, _DELIVERED = COUNTERS.index("sent"), COUNTERS.index("delivered")
+
+# Bounds on the radio's times, checked wherever a profile is made (flags, files, config.json, world's setup):
+# with delay + jitter <= 2 days and a tick >= 0.1 ms a packet is due at most ~1.7e9 ticks after it was sent,
+# and at >= 1 bit/s a sender's backlog after the longest run (1e7 ticks of 1 MiB batches) is ~8.4e13 s, i.e.
+# ~8.4e17 ticks: every due tick fits the int64 tick counter (9.2e18).
+MAX_DELAY_US = 86_400e6  # one day
+MIN_TICK_S, MAX_TICK_S = 1e-4, 3600.0  # 0.1 ms .. one hour
+MIN_BANDWIDTH_BPS = 1.0
 
 
 @dataclass(frozen=True)
@@ -49,10 +65,11 @@ class RadioProfile:
         range_px: CORE ``range`` (basic range) or ``max-range`` (CORE 9 wireless), canvas pixels.
         loss: CORE ``error`` / 100 (basic range) or ``loss`` / 100 (CORE 9 wireless): per-receiver loss
             probability; for ``gilbert`` the long-run loss rate.
-        delay_us: CORE ``delay``, microseconds.
-        bandwidth_bps: CORE ``bandwidth``, bits per second (``inf``: no serialisation time, CORE's 0).
-        jitter_us: CORE ``jitter``: uniform +-jitter on the delay, microseconds.
-        tick_s: The lockstep tick's length in seconds, to turn latency into ticks.
+        delay_us: CORE ``delay``, microseconds, at most one day (:data:`MAX_DELAY_US`).
+        bandwidth_bps: CORE ``bandwidth``, bits per second, at least 1 (``inf``: no serialisation time,
+            CORE's 0).
+        jitter_us: CORE ``jitter``: uniform +-jitter on the delay, microseconds, at most one day.
+        tick_s: The lockstep tick's length in seconds, to turn latency into ticks: 0.1 ms to one hour.
         loss_model: ``range``, ``wireless``, ``gilbert`` or ``walls`` (netem.models).
         loss_range_px: ``wireless``: CORE 9's ``loss-range``, where the ramp starts; None = 0.75 x range_px.
         loss_factor: ``wireless``: CORE 9's ``loss-factor``, the ramp's loss at max-range (x 100%).
@@ -78,9 +95,16 @@ class RadioProfile:
             raise ValueError(f"loss must be in [0, 1], got {self.loss}")
         if not 0 <= self.range_px < math.inf:
             raise ValueError(f"range must be a finite number >= 0, got {self.range_px}")
-        if not (self.bandwidth_bps > 0 and 0 < self.tick_s < math.inf and 0 <= self.delay_us < math.inf
-                and 0 <= self.jitter_us < math.inf):
-            raise ValueError("bandwidth and tick must be > 0, delay and jitter finite and >= 0")
+        if not self.bandwidth_bps >= MIN_BANDWIDTH_BPS:
+            raise ValueError(f"bandwidth must be at least {MIN_BANDWIDTH_BPS:g} bit/s (inf: no limit), "
+                             f"got {self.bandwidth_bps:g}")
+        if not MIN_TICK_S <= self.tick_s <= MAX_TICK_S:
+            raise ValueError(f"tick must be between {MIN_TICK_S * 1e3:g} ms and {MAX_TICK_S * 1e3:g} ms "
+                             f"(one hour), got {self.tick_s * 1e3:g} ms")
+        for what, value in (("delay", self.delay_us), ("jitter", self.jitter_us)):
+            if not 0 <= value <= MAX_DELAY_US:
+                raise ValueError(f"{what} must be between 0 and {MAX_DELAY_US:.0f} us (one day), "
+                                 f"got {value:g} us")
         if self.loss_model not in LOSS_MODELS:
             raise ValueError(f"unknown loss model {self.loss_model!r} (choose from {', '.join(LOSS_MODELS)})")
         if self.loss_range_px is not None and not 0 <= self.loss_range_px < math.inf:
@@ -156,9 +180,12 @@ class Radio:
         # all four with one operation, laid out so that a sender's row is contiguous
         self._counts = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
         self._bytes = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
-        self.totals = {f"msgs_{c}": 0 for c in COUNTERS} | {f"bytes_{c}": 0 for c in COUNTERS}
+        self.totals = {f"msgs_{c}": 0 for c in REPORTED} | {f"bytes_{c}": 0 for c in REPORTED}
         self.totals |= {"msgs_tx": 0, "bytes_tx": 0}
         self.last_links = np.zeros((n_robots, n_robots), dtype=np.uint8)
+        # The counts of the tick being stepped: submit(t) opens them (sent and dropped), deliveries(t + 1)
+        # adds what arrives; submit returns this dict, so the caller's row shows both (see submit).
+        self.tick_counts: dict[str, int] = dict.fromkeys(self.totals, 0)
 
     def _due_ticks(self, t: int, src: np.ndarray, first: np.ndarray, size: np.ndarray, jitter_s: np.ndarray
                    ) -> np.ndarray:
@@ -192,12 +219,16 @@ class Radio:
             batches: sender -> [(destination or BROADCAST, payload)], in the sender's order.
 
         Returns:
-            This tick's totals (the same keys as :attr:`totals`).
+            This tick's counts (the same keys as :attr:`totals`, :attr:`tick_counts`): what was sent at t
+            and dropped, and (added by the next :meth:`deliveries` call, for tick t + 1) what arrived. So in
+            the lockstep order of world and the simulator (submit t, then deliveries t + 1) the dict holds,
+            once both ran, the tick's sent, dropped and delivered packets; ``msgs_in_flight`` is the change of
+            the number in flight (sent and not lost, minus arrived).
         """
         n, p = self.n, self.profile
         msgs = [(src, dst, payload)
                 for src in sorted(batches) if src in cells for dst, payload in batches[src]]
-        tick = dict.fromkeys(self.totals, 0)
+        tick = self.tick_counts = dict.fromkeys(self.totals, 0)
         m = len(msgs)
         self.last_links = np.zeros((n, n), dtype=np.uint8)
         if m == 0:
@@ -230,7 +261,9 @@ class Radio:
         reached = receivers & in_range
         delivered = reached & ~lost
         # [message, counter, receiver], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
-        counts = np.stack([receivers, delivered, receivers & ~in_range, reached & lost], axis=1)
+        # Delivered stays zero here: a packet counts as delivered when deliveries() hands it over.
+        nothing = np.zeros_like(receivers)
+        counts = np.stack([receivers, nothing, receivers & ~in_range, reached & lost], axis=1)
         # This tick's state of each directed link, for the recording: delivered beats lost beats out of range.
         codes = (LINK_DELIVERED * delivered + LINK_LOST * (reached & lost)
                  + LINK_OUT_OF_RANGE * (receivers & ~in_range)).astype(np.uint8)
@@ -249,6 +282,8 @@ class Radio:
             self._bytes[senders] += np.add.reduceat(nbytes, first, axis=0)
         for c, msgs_c, bytes_c in zip(COUNTERS, counts.sum(axis=(0, 2)), nbytes.sum(axis=(0, 2))):
             tick[f"msgs_{c}"], tick[f"bytes_{c}"] = int(msgs_c), int(bytes_c)
+        scheduled = delivered.sum(axis=1)
+        tick["msgs_in_flight"], tick["bytes_in_flight"] = int(scheduled.sum()), int((scheduled * size).sum())
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
         due = self._due_ticks(t, src, first, size, jitter).tolist()
         rows, cols = np.nonzero(delivered)
@@ -261,21 +296,39 @@ class Radio:
         return tick
 
     def deliveries(self, t: int, live: set[int] | None = None) -> dict[int, list[tuple[int, bytes]]]:
-        """Pop the messages due at tick t: receiver -> [(source, payload)] ordered by (sent tick, source, seq)."""
+        """Pop the messages due at tick t: receiver -> [(source, payload)], by (sent tick, source, seq).
+
+        Each one handed over counts as delivered now (in :attr:`totals`, the link table and the open
+        :attr:`tick_counts`); one whose receiver is not in ``live`` is not handed over and stays in flight.
+        """
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
+        msgs = nbytes = 0
         for ks, src, payload in self._pending.pop(t, []):
             item = (src, payload)
-            for k in ks.tolist():
-                if live is None or k in live:
-                    out[k].append(item)
+            got = [k for k in ks.tolist() if live is None or k in live]
+            for k in got:
+                out[k].append(item)
+            if got:
+                self._counts[src, _DELIVERED, got] += 1
+                self._bytes[src, _DELIVERED, got] += len(payload)
+                msgs, nbytes = msgs + len(got), nbytes + len(got) * len(payload)
+        for counts in (self.totals, self.tick_counts):
+            counts["msgs_delivered"] += msgs
+            counts["bytes_delivered"] += nbytes
+            counts["msgs_in_flight"] -= msgs
+            counts["bytes_in_flight"] -= nbytes
         return out
 
     def link_table(self) -> list[dict]:
-        """Per-link statistics, one dict per (src, dst) pair that carried anything."""
+        """Per-link statistics, one dict per (src, dst) pair that carried anything: the COUNTERS and
+        ``in_flight``, in messages and in bytes (sent = delivered + dropped_range + dropped_loss
+        + in_flight)."""
         rows = []
-        for s, d in zip(*np.nonzero(self._counts[:, 0])):
+        for s, d in zip(*np.nonzero(self._counts[:, _SENT])):
             row = {"src": int(s), "dst": int(d)}
             row |= {c: int(self._counts[s, i, d]) for i, c in enumerate(COUNTERS)}
             row |= {f"bytes_{c}": int(self._bytes[s, i, d]) for i, c in enumerate(COUNTERS)}
+            for unit in ("", "bytes_"):
+                row[f"{unit}in_flight"] = row[f"{unit}sent"] - sum(row[f"{unit}{c}"] for c in COUNTERS[1:])
             rows.append(row)
         return rows

@@ -27,9 +27,17 @@ from pathlib import Path
 from typing import Any
 
 from netem.config import FLAG_FIELDS, RadioConfigError, add_radio_flags, read_radio_file, resolve_profile
-from netem.core import PROFILES, RadioProfile
+from netem.core import MAX_TICK_S, MIN_TICK_S, PROFILES, RadioProfile
 from swarm import grid
-from swarm.cli import int_range, non_negative, positive, probability
+from swarm.cli import (
+    MAX_CONFIG_BYTES,
+    PathError,
+    float_range,
+    int_range,
+    non_negative,
+    probability,
+    read_bounded,
+)
 from swarm.robot.strategies import StrategyError, load, strategy_label
 from swarm.robot.strategy import check_params, parse_param_args
 from world.maze import Maze, MazeError, load_maze
@@ -38,7 +46,6 @@ SCHEMA = 1
 CLOCKS = ("lockstep", "realtime")
 #: RadioProfile fields a process can be given (flags or a file); tick_s belongs to the clock (tick_ms).
 RADIO_FIELDS = tuple(f.name for f in fields(RadioProfile) if f.name != "tick_s")
-MAX_CONFIG_BYTES = 1 << 20
 
 
 class ConfigError(ValueError):
@@ -185,15 +192,13 @@ def read_config(path: str) -> RunConfig:
     """A run configuration file (config.json).
 
     Raises:
-        ConfigError: Unreadable, not JSON, or not a configuration.
+        ConfigError: Unreadable (missing, not a regular file, larger than 1 MiB), not JSON, or not a
+            configuration.
     """
     try:
-        with open(path, "rb") as f:
-            text = f.read(MAX_CONFIG_BYTES + 1)
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read configuration: {e.strerror or e}") from None
-    if len(text) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{path}: larger than 1 MiB, not a run configuration")
+        text = read_bounded(path, MAX_CONFIG_BYTES)
+    except PathError as e:
+        raise ConfigError(f"{path}: cannot read configuration: {e.reason}") from None
     try:
         data = json.loads(text)
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
@@ -322,8 +327,9 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
     add_radio_source_flags(p)
     p.add_argument("--clock", choices=CLOCKS, default="lockstep",
                    help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
-    p.add_argument("--tick-ms", type=positive, default=500.0,
-                   help="tick length in ms: the real-time clock's period and netem's delay unit (default 500)")
+    p.add_argument("--tick-ms", type=float_range(MIN_TICK_S * 1e3, MAX_TICK_S * 1e3, "ms"), default=500.0,
+                   help="tick length in ms, 0.1 to 3600000 (one hour): the real-time clock's period and "
+                        "netem's delay unit (default 500)")
 
 
 def add_radio_source_flags(p: argparse.ArgumentParser) -> None:

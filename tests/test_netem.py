@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from netem.config import RadioConfigError, profile_from_args, read_radio_file, resolve_profile
-from netem.core import COUNTERS, PROFILES, Radio, RadioProfile
+from netem.core import PROFILES, REPORTED, Radio, RadioProfile
 from netem.models import WallLoss, WirelessLoss, walls_crossed
 from swarm.grid import BROADCAST, cell_to_px
 from swarm.sim import simulate
@@ -91,9 +91,11 @@ def test_a_link_exists_iff_distance_le_range_equality_links(a, b, dist):
     cells = {0: a, 1: b}
     exact = make_radio(2, range_px=dist)
     exact.submit(0, cells, {0: [(BROADCAST, b"m")]})
+    exact.deliveries(1)
     assert exact.totals["msgs_delivered"] == 1  # distance == range: linked (CORE unlinks only at d > range)
     short = make_radio(2, range_px=math.nextafter(dist, 0))
     short.submit(0, cells, {0: [(BROADCAST, b"m")]})
+    short.deliveries(1)
     assert short.totals["msgs_dropped_range"] == 1 and short.totals["msgs_delivered"] == 0
 
 
@@ -101,6 +103,7 @@ def test_default_range_connects_a_whole_16x16_maze():
     corners = {0: (0, 0), 1: (15, 0), 2: (0, 15), 3: (15, 15)}
     r = make_radio(4)
     r.submit(0, corners, {k: [(BROADCAST, b"m")] for k in corners})
+    r.deliveries(1)
     assert r.totals["msgs_delivered"] == 12 and r.totals["msgs_dropped_range"] == 0
 
 
@@ -206,19 +209,23 @@ def test_counters_identity_per_link_and_in_total(model):
         batches = {k: [(BROADCAST if rng.random() < 0.6 else int(rng.integers(n)), bytes(int(rng.integers(1, 500))))
                        for _ in range(int(rng.integers(0, 3)))] for k in cells}
         tick = r.submit(t, cells, batches)
-        assert tick["msgs_sent"] == tick["msgs_delivered"] + tick["msgs_dropped_range"] + tick["msgs_dropped_loss"]
         r.deliveries(t + 1, set(cells))
+        # With the paper's delay everything sent at t arrives at t + 1: the tick's row closes.
+        assert tick["msgs_sent"] == (tick["msgs_delivered"] + tick["msgs_dropped_range"]
+                                     + tick["msgs_dropped_loss"])
+        assert tick["msgs_in_flight"] == tick["bytes_in_flight"] == 0
     tot = r.totals
     for unit in ("msgs", "bytes"):
-        assert tot[f"{unit}_sent"] == sum(tot[f"{unit}_{c}"] for c in COUNTERS[1:])
+        assert tot[f"{unit}_sent"] == sum(tot[f"{unit}_{c}"] for c in REPORTED[1:])
     links = r.link_table()
     for row in links:
-        assert row["sent"] == row["delivered"] + row["dropped_range"] + row["dropped_loss"]
-        assert row["bytes_sent"] == row["bytes_delivered"] + row["bytes_dropped_range"] + row["bytes_dropped_loss"]
-    for c in COUNTERS:
+        assert row["sent"] == row["delivered"] + row["dropped_range"] + row["dropped_loss"] + row["in_flight"]
+        assert row["bytes_sent"] == (row["bytes_delivered"] + row["bytes_dropped_range"]
+                                     + row["bytes_dropped_loss"] + row["bytes_in_flight"])
+    for c in REPORTED:
         assert sum(row[c] for row in links) == tot[f"msgs_{c}"]
         assert sum(row[f"bytes_{c}"] for row in links) == tot[f"bytes_{c}"]
-    assert tot["msgs_dropped_loss"] > 0 and tot["msgs_dropped_range"] > 0
+    assert tot["msgs_dropped_loss"] > 0 and tot["msgs_dropped_range"] > 0 and tot["msgs_in_flight"] == 0
 
 
 def test_same_seed_same_deliveries():
@@ -366,7 +373,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("content,extra,needle", [
     ('{"loss": 0.1, "colour": "blue"}', [], "colour"),
     ('{"loss": 0.1', [], "malformed JSON"),
-    (None, [], "cannot read radio file"),
+    (None, [], "no such file"),
     ('{"loss": 0.1}', ["--loss-model", "fading"], "--loss-model"),
     ('{"loss": 0.1}', ["--wall-loss", "2"], "--wall-loss"),
     ('{"loss": 0.1}', ["--burst-len", "0.5"], "--burst-len"),

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from swarm.cli import Parser, add_record, int_range, non_negative
+from swarm.cli import MAX_CONFIG_BYTES, Parser, add_record, input_file, int_range, non_negative, output_dir
 from swarm.config import (
     RADIO_FIELDS,
     ConfigError,
@@ -28,11 +28,12 @@ PROG = "python -m world"
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description="The world process of one mazeswarm run.")
     add_run_identity(p)
-    p.add_argument("--config", default=None, metavar="FILE",
+    p.add_argument("--config", default=None, metavar="FILE", type=input_file(MAX_CONFIG_BYTES),
                    help="the run's configuration (a config.json written by python -m swarm.run); "
                         "instead of the run flags below")
     add_run_flags(p)
-    p.add_argument("--out", required=True, help="output folder of the run's files")
+    p.add_argument("--out", required=True, type=output_dir,
+                   help="output folder of the run's files (new or writable)")
     add_record(p, True)
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
     p.add_argument("--web-port", type=int_range(1, 65535), default=None,

@@ -19,8 +19,12 @@ Two text formats are read by the same code, which takes the cell width from line
       | | |
       .-+-+
 
-* micromouseonline/mazefiles style, 4 characters per cell, posts ``o``, cell centres may hold
-  ``S`` or ``G``::
+  Posts and cell centres may carry marks where they cannot hide a wall: a post that no wall touches may be
+  blank or a letter (the goal-centre ``G`` or ``A`` of some contest files), a cell may hold a letter, or
+  ``|`` between two walls (some files draw the start cell ``|||``); a post where a wall ends must be drawn.
+
+* micromouseonline/mazefiles style, 4 characters per cell, posts ``o`` (every one drawn), cell centres may
+  hold ``S`` or ``G``::
 
       o---o---o
       | G     |
@@ -47,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from swarm import grid
+from swarm.cli import MAX_MAZE_BYTES, PathError, read_bounded
 from swarm.grid import DIRS, EAST, NORTH, SOUTH, STAY, WEST, E, N, S, W
 
 __all__ = [
@@ -98,6 +103,16 @@ PAPER_MAZES: tuple[str, ...] = (
 
 # '.' is the bottom-left post of 16 of the paper's files; 'o' is the mazefiles post.
 _POSTS = frozenset("+o.")
+# In tcp4me files (2 characters per cell) only the wall slots carry walls; posts and cell centres are drawing,
+# and some files mark them: the goal-centre post is blank in 00japan and holds 'A' or 'G' in 82us, 83us, 86,
+# 94japan and museum, and the start cell of 82us, 83us, 86 and museum is drawn '|||' (bblodget/MicromouseSim's
+# copies of www.tcp4me.com/mmr/mazes; that simulator's converter reads the wall slots only). We accept such
+# marks where they cannot hide a wall: a post may be blank or a letter only if no wall touches it (a wall
+# ends on a drawn post), a cell may hold a letter, or '|' only between two walls (a wall line shifted by one
+# column puts each '|' between spaces, and stays an error). The mazefiles format (4 characters per cell)
+# requires every post ("all posts must be present in the grid even if there is no wall attached to them",
+# micromouseonline/mazefiles README) and marks cells with 'S' or 'G' only.
+_TCP4ME_CELL = 2
 # What a cell centre may hold: mazefiles mark the start and goal cells.
 _CELL_MARKS = frozenset(" SG")
 _LINE_STARTS = _POSTS | {"|"}
@@ -301,13 +316,27 @@ def _geometry(lines: list[str], source: str) -> tuple[int, int, int]:
     return c, width, height
 
 
-def _post_line(line: str, lineno: int, c: int, width: int, source: str) -> list[bool]:
-    """The horizontal walls of a post line (posts at columns c*x, walls between them)."""
+def _post_line(line: str, lineno: int, c: int, width: int, source: str, above: str | None = None,
+               below: str | None = None) -> list[bool]:
+    """The horizontal walls of a post line (posts at columns c*x, walls between them).
+
+    ``above`` and ``below`` are the neighbouring wall lines (padded), to tell whether a wall touches a post.
+    """
     for x in range(width + 1):
         ch = line[c * x]
-        if ch not in _POSTS:
-            what = "missing post" if ch == " " else f"unexpected {ch!r} where a post belongs"
-            raise MazeError(source, lineno, c * x + 1, f"{what} (expected '+', 'o' or '.')")
+        if ch in _POSTS:
+            continue
+        if c == _TCP4ME_CELL and (ch == " " or (ch.isascii() and ch.isalpha())):
+            col = c * x
+            touching = [line[col - 1] if x > 0 else " ", line[col + 1] if x < width else " ",
+                        above[col] if above is not None else " ", below[col] if below is not None else " "]
+            if all(t == " " for t in touching):
+                continue  # a post no wall touches: tcp4me may leave it out or label it
+            reason = (f"{'missing post' if ch == ' ' else f'{ch!r} in place of a post'} where a wall ends "
+                      f"(expected '+' or '.'; only a post that no wall touches may be blank or a letter)")
+            raise MazeError(source, lineno, col + 1, reason)
+        what = "missing post" if ch == " " else f"unexpected {ch!r} where a post belongs"
+        raise MazeError(source, lineno, c * x + 1, f"{what} (expected '+', 'o' or '.')")
     walls = []
     for x in range(width):
         slot = line[c * x + 1 : c * x + c]
@@ -335,9 +364,14 @@ def _wall_line(line: str, lineno: int, c: int, width: int, source: str) -> list[
     for x in range(width):
         for k in range(1, c):
             ch = line[c * x + k]
-            if ch not in _CELL_MARKS:
-                reason = f"unexpected {ch!r} inside a cell (expected ' ', 'S' or 'G')"
-                raise MazeError(source, lineno, c * x + k + 1, reason)
+            if ch in _CELL_MARKS:
+                continue
+            letter = ch.isascii() and ch.isalpha()
+            if c == _TCP4ME_CELL and (letter or (ch == "|" and walls[x] and walls[x + 1])):
+                continue  # a mark: a letter, or '|' between two walls (the start cell of 82us is drawn '|||')
+            expected = "' ', a letter, or '|' between two walls" if c == _TCP4ME_CELL else "' ', 'S' or 'G'"
+            reason = f"unexpected {ch!r} inside a cell (expected {expected})"
+            raise MazeError(source, lineno, c * x + k + 1, reason)
     return walls
 
 
@@ -380,10 +414,12 @@ def parse_maze(
     # vertical line (0..W) of row y. One slot per wall, so both sides of a wall get the same answer.
     h = np.zeros((height + 1, width), dtype=bool)
     v = np.zeros((height, width + 1), dtype=bool)
-    for i, raw in enumerate(lines):
-        line = raw.ljust(len(lines[0]))  # lines shorter than needed mean spaces
+    padded = [raw.ljust(len(lines[0])) for raw in lines]  # lines shorter than needed mean spaces
+    for i, line in enumerate(padded):
         if i % 2 == 0:
-            h[i // 2] = _post_line(line, i + 1, c, width, source)
+            above = padded[i - 1] if i > 0 else None
+            below = padded[i + 1] if i + 1 < len(padded) else None
+            h[i // 2] = _post_line(line, i + 1, c, width, source, above, below)
         else:
             v[i // 2] = _wall_line(line, i + 1, c, width, source)
 
@@ -423,13 +459,14 @@ def read_maze(path: str | Path) -> Maze:
         The maze, named after the file's stem, with the SHA-256 of the file's raw bytes.
 
     Raises:
-        MazeError: If the file cannot be read (line 0), is not UTF-8 (line 0), or is malformed.
+        MazeError: If the file cannot be read (line 0: missing, not a regular file, e.g. a FIFO or a
+            device, or larger than swarm.cli.MAX_MAZE_BYTES, 1 MiB), is not UTF-8 (line 0), or is malformed.
     """
     source = str(path)
     try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise MazeError(source, 0, None, f"cannot read file: {exc.strerror or exc}") from None
+        data = read_bounded(path, MAX_MAZE_BYTES)
+    except PathError as exc:
+        raise MazeError(source, 0, None, f"cannot read file: {exc.reason}") from None
     return _parse_bytes(data, source=source)
 
 
@@ -456,7 +493,7 @@ def load_maze(name_or_path: str) -> Maze:
         MazeError: If it is neither a file nor a shipped maze, or the file is malformed.
     """
     path = Path(name_or_path)
-    if path.is_file():
+    if path.exists() and not path.is_dir():  # a FIFO or a device is refused by read_maze, never opened
         return read_maze(path)
     name = str(name_or_path).removesuffix(".txt")
     # Membership in the listing (not a path join) keeps names like "../x" from reaching outside.

@@ -12,8 +12,18 @@ from __future__ import annotations
 import sys
 import time
 
-from swarm.cli import Parser, add_record, int_range, non_negative, positive
+from swarm.cli import (
+    Parser,
+    PathError,
+    add_record,
+    check_output_dir,
+    int_range,
+    non_negative,
+    output_dir,
+    positive,
+)
 from swarm.config import ConfigError, add_run_flags, config_from_args
+from swarm.launch.capacity import CapacityError, check_team
 from swarm.launch.supervisor import RunFailed, RunSpec, run
 
 
@@ -49,7 +59,8 @@ def format_summary(s: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.run", description="Run one mazeswarm episode as real processes.")
     add_run_flags(p)
-    p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
+    p.add_argument("--out", default=None, type=output_dir,
+                   help="output folder, new or writable (default runs/<time>-<maze>-<strategy>)")
     add_record(p, True)
     p.add_argument("--run-timeout", type=non_negative, default=600.0,
                    help="bound on the whole run, seconds (default 600)")
@@ -63,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
     p.add_argument("--tls", action="store_true",
                    help="carry every link over mutual TLS with per-run certificates (encrypted; see README Security)")
+    p.add_argument("--oversubscribe", action="store_true",
+                   help="start the team even if it needs more processes or memory than this machine has "
+                        "(swarm.launch.capacity: at most 64 processes per CPU, ~32 MiB per robot)")
     args = p.parse_args(argv)
     if args.tls and not args.auth:
         p.error("--tls needs authentication (drop --no-auth)")
@@ -70,7 +84,16 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config_from_args(args)  # everything checked before anything starts
     except ConfigError as e:
         p.error(str(e))
+    if not args.oversubscribe:
+        try:
+            check_team(cfg.robots)
+        except CapacityError as e:
+            p.error(str(e))
     out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{cfg.maze}-{cfg.strategy_id}"
+    try:
+        check_output_dir(out)
+    except PathError as e:
+        p.error(f"--out: {e}")
     spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.run_timeout,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
                    lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)

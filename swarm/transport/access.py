@@ -32,6 +32,8 @@ import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
+from swarm.cli import MAX_SECRET_BYTES, PathError, read_bounded
+
 USERS_FILE = "users.txt"
 CA_FILE = "ca.pem"
 CLAIMANT = "claimant"
@@ -42,6 +44,11 @@ ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declar
                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
 #: A listener that enforces the list: world and netem in the direct topology, the router otherwise.
 LISTENERS = ("world", "netem", "router")
+
+
+def _read(path: Path) -> str:
+    """A credentials file's text: a regular file of at most 1 MiB (a FIFO there must not hang a process)."""
+    return read_bounded(path, MAX_SECRET_BYTES).decode("utf-8", errors="replace")
 
 
 def robot_user(k: int) -> str:
@@ -116,9 +123,9 @@ class Secrets:
         self._dir()
         path = self.root / f"{user}.pw"
         try:
-            pw = path.read_text().strip()
-        except OSError as e:
-            raise ValueError(f"no password for {user!r}: cannot read {path} ({e.strerror})") from None
+            pw = _read(path).strip()
+        except PathError as e:
+            raise ValueError(f"no password for {user!r}: cannot read {path} ({e.reason})") from None
         if not pw or any(c in pw for c in ":\n\r"):
             raise ValueError(f"{path}: not a password file (one line, no ':')")
         return pw
@@ -129,9 +136,10 @@ class Secrets:
         self._dir()
         path = self.root / USERS_FILE
         try:
-            lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
-        except OSError:
-            raise ValueError(f"{path}: missing (a listener needs the run's users file)") from None
+            lines = [ln for ln in _read(path).splitlines() if ln.strip()]
+        except PathError as e:
+            what = "missing" if not path.exists() else e.reason
+            raise ValueError(f"{path}: {what} (a listener needs the run's users file)") from None
         if not lines or not all(ln.count(":") == 1 and ln.split(":")[0] and ln.split(":")[1] for ln in lines):
             raise ValueError(f"{path}: not a users file (user:password lines)")
         return path
@@ -144,9 +152,9 @@ class Secrets:
         self._dir()
         path = self.root / name
         try:
-            data = path.read_bytes()
-        except OSError as e:
-            raise ValueError(f"cannot read {path} ({e.strerror}; tls/ endpoints need the run's certificates: "
+            data = read_bounded(path, MAX_SECRET_BYTES)
+        except PathError as e:
+            raise ValueError(f"cannot read {path} ({e.reason}; tls/ endpoints need the run's certificates: "
                              f"python -m swarm.transport.access DIR --tls)") from None
         if marker not in data:
             raise ValueError(f"{path}: not a PEM {marker.decode().strip('- ')}")
@@ -224,13 +232,14 @@ def usrpwd(user: str, password: str, dictionary: Path | None = None) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m swarm.transport.access DIR --robots N [--claimant-dir DIR2]``: fresh credentials for a run."""
-    from swarm.cli import Parser, int_range
+    from swarm.cli import Parser, int_range, output_dir
 
     p = Parser(prog="python -m swarm.transport.access",
                description="Write fresh Zenoh credentials for a run (world, netem, robot-K, claimant).")
-    p.add_argument("dir", help="directory for every password file and users.txt (world, netem, a router)")
+    p.add_argument("dir", type=output_dir,
+                   help="directory for every password file and users.txt (world, netem, a router)")
     p.add_argument("--robots", type=int_range(1, 4096), required=True)
-    p.add_argument("--claimant-dir", default=None,
+    p.add_argument("--claimant-dir", default=None, type=output_dir,
                    help="also write only the claimant's credentials here: all that robots started with --id auto need")
     p.add_argument("--tls", action="store_true",
                    help="also write a CA and a key + certificate per user, for tls/ endpoints (mutual TLS)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from swarm.cli import int_range, non_negative
+from swarm.cli import input_dir, int_range, non_negative
 from swarm.protocol import Keys
 from swarm.transport import access
 from swarm.transport.session import DEFAULT_LEASE_MS, secure, session_config, set_lease
@@ -19,7 +19,7 @@ def add_run_identity(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", action="append", default=[], help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--connect", action="append", default=[], help="endpoint to connect to (repeatable)")
     p.add_argument("--join-timeout", type=non_negative, default=60.0, help="seconds to wait for the others")
-    p.add_argument("--auth", metavar="DIR", default=None,
+    p.add_argument("--auth", metavar="DIR", default=None, type=input_dir,
                    help="authenticate with Zenoh user-password credentials from DIR (swarm.transport.access; made by "
                         "'python -m swarm.transport.access'); a listening process also enforces the run's access control")
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,

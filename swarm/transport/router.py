@@ -13,7 +13,7 @@ from pathlib import Path
 import zenoh
 
 from swarm import protocol as P
-from swarm.cli import Parser, int_range
+from swarm.cli import Parser, PathError, check_input_dir, int_range
 from swarm.transport import access
 from swarm.transport.runtime import install_sigterm, log
 from swarm.transport.session import DEFAULT_LEASE_MS, router_config, secure, set_lease
@@ -31,6 +31,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.auth is not None and args.robots is None:
         p.error("--auth needs --robots N")
+    if args.auth is not None:
+        try:
+            check_input_dir(args.auth)
+        except PathError as e:
+            p.error(f"--auth: {e}")
     conf = set_lease(router_config(args.listen[0], extra_listen=args.listen[1:]), args.lease_ms)
     if args.auth is not None:
         try:
