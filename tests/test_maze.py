@@ -1,7 +1,10 @@
 """Tests of world.maze: the reader against every known maze file, golden facts about the data, the API.
 
-The data set lives outside the repository (``../shared/mazes`` from the repository root, or the folder
-named by ``MAZESWARM_SHARED_MAZES``); without it the whole module is skipped, with the reason.
+The full data set lives outside the repository (``../shared/mazes`` from the repository root, or the folder
+named by ``MAZESWARM_SHARED_MAZES``). Without it the tests run on the 18 paper mazes shipped in
+``world/mazes/`` (byte-identical copies of ``shared/mazes/paper/``), and only the tests of the mazefiles
+collections are skipped, with the reason. ``MAZESWARM_TCP4ME_MAZES`` may name a folder of tcp4me-style files
+(e.g. bblodget/MicromouseSim's ``mazes_text/``, GPL, not shipped) for one more test.
 """
 
 from __future__ import annotations
@@ -42,32 +45,37 @@ from world.maze import (
     start_cells,
 )
 
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED_DIR = REPO / "world" / "mazes"
+
 
 def _shared_mazes() -> Path:
     env = os.environ.get("MAZESWARM_SHARED_MAZES")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[2] / "shared" / "mazes"
+    return REPO.parent / "shared" / "mazes"
 
 
 SHARED = _shared_mazes()
-if not SHARED.is_dir():
-    pytest.skip(
-        f"maze data set not found at {SHARED} (set MAZESWARM_SHARED_MAZES to the shared/mazes folder)",
-        allow_module_level=True,
-    )
+HAVE_SHARED = SHARED.is_dir()
+needs_shared = pytest.mark.skipif(
+    not HAVE_SHARED,
+    reason=f"mazefiles collections not found at {SHARED} (MAZESWARM_SHARED_MAZES names shared/mazes)",
+)
 
-PAPER = SHARED / "paper"
+# The paper's mazes: the shared originals, or else the shipped copies (test_shipped_copies_byte_identical).
+PAPER = SHARED / "paper" if HAVE_SHARED else SHIPPED_DIR
 CLASSIC = SHARED / "mazefiles" / "classic"
 HALFSIZE = SHARED / "mazefiles" / "halfsize"
-ALL_FILES = sorted(SHARED.rglob("*.txt"))
+ROOT = SHARED if HAVE_SHARED else SHIPPED_DIR
+ALL_FILES = sorted(ROOT.rglob("*.txt"))
 PAPER_FILES = sorted(PAPER.glob("*.txt"))
-REPO = Path(__file__).resolve().parents[1]
-SHIPPED_DIR = REPO / "world" / "mazes"
+HALFSIZE_FILES = sorted(HALFSIZE.glob("*.txt")) if HAVE_SHARED else []
+CLASSIC_FILES = sorted(CLASSIC.glob("*.txt")) if HAVE_SHARED else []
 
 
 def _id(path: Path) -> str:
-    return str(path.relative_to(SHARED))
+    return str(path.relative_to(ROOT))
 
 
 # Reachable cells from the south-west start (0, 15), from SOURCES.md; every other paper maze has 256.
@@ -127,10 +135,13 @@ def test_paper_maze_border_closed_in_file(path: Path) -> None:
 # --- golden facts about the data -------------------------------------------------------------------
 
 
-def test_sizes() -> None:
+def test_paper_sizes() -> None:
     assert len(PAPER_FILES) == 18
     assert {(m.width, m.height) for m in map(read_maze, PAPER_FILES)} == {(16, 16)}
 
+
+@needs_shared
+def test_mazefiles_sizes() -> None:
     halfsize_files = sorted(HALFSIZE.glob("*.txt"))
     halfsize = collections.Counter((m.width, m.height) for m in map(read_maze, halfsize_files))
     assert halfsize == {(32, 32): 33, (21, 21): 6, (16, 16): 3}
@@ -169,6 +180,7 @@ def test_2011minos_north_west_corner_walled_in() -> None:
     assert int(reachable(maze, start_cells(maze, 4)).sum()) == 242
 
 
+@needs_shared
 def test_paper_mazes_against_mazefiles() -> None:
     # SOURCES.md: 8 paper mazes are identical to a mazefiles maze, 7 differ in 1-6 walls, 2 are absent.
     others = [read_maze(p) for p in sorted((SHARED / "mazefiles").rglob("*.txt"))]
@@ -208,6 +220,7 @@ def test_paper_mazes_against_mazefiles() -> None:
     assert np.array_equal(load_maze("2013japan").walls, read_maze(CLASSIC / "japan2013ef.txt").walls)
 
 
+@needs_shared
 def test_classic_mazes_with_a_corner_cut_off() -> None:
     count = 0
     for path in sorted(CLASSIC.glob("*.txt")):
@@ -220,6 +233,7 @@ def test_classic_mazes_with_a_corner_cut_off() -> None:
 # --- shipped copies and loading --------------------------------------------------------------------
 
 
+@needs_shared
 def test_shipped_copies_byte_identical() -> None:
     names = shipped_mazes()
     assert names == sorted(p.stem for p in PAPER_FILES)
@@ -271,7 +285,7 @@ def test_load_maze_unknown(name: str, tmp_path: Path, monkeypatch: pytest.Monkey
 # --- tolerant reading ------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("path", PAPER_FILES[:3] + sorted(HALFSIZE.glob("*.txt"))[:2], ids=_id)
+@pytest.mark.parametrize("path", PAPER_FILES[:3] + HALFSIZE_FILES[:2], ids=_id)
 def test_line_end_and_trailing_blank_variants(path: Path) -> None:
     clean = path.read_text().rstrip("\n") + "\n"
     reference = parse_maze(clean).walls
@@ -288,6 +302,7 @@ def test_line_end_and_trailing_blank_variants(path: Path) -> None:
         assert np.array_equal(parse_maze(text).walls, reference), what
 
 
+@needs_shared
 def test_crlf_files_in_data() -> None:
     for name in ["br2025-robochallenge-day1", "br2025-robochallenge-day2"]:
         raw = (CLASSIC / f"{name}.txt").read_bytes()
@@ -339,10 +354,10 @@ def test_render_round_trip_paper(path: Path) -> None:
     assert text == path.read_text().replace(".", "+").rstrip("\n") + "\n"
 
 
-@pytest.mark.parametrize(
-    "path", sorted(HALFSIZE.glob("*.txt"))[:5] + sorted(CLASSIC.glob("*.txt"))[:5], ids=_id
-)
-def test_render_round_trip_mazefiles(path: Path) -> None:
+@needs_shared
+@pytest.mark.parametrize("index", range(10))
+def test_render_round_trip_mazefiles(index: int) -> None:
+    path = (HALFSIZE_FILES[:5] + CLASSIC_FILES[:5])[index]
     maze = read_maze(path)
     assert np.array_equal(parse_maze(render_ascii(maze)).walls, maze.walls)
 
@@ -387,6 +402,79 @@ def test_malformed(case: str) -> None:
     assert str(err) == f"{where}: {err.reason}"
     assert "\n" not in str(err)
     assert isinstance(err, ValueError)
+
+
+# --- marks in tcp4me files: what the format allows, and what stays an error ----------------------------
+
+# A 4x4 tcp4me maze whose goal-centre post (line 5, column 5) no wall touches, as in 00japan, 82us, 83us, 86,
+# 94japan and museum (there it is line 17, column 17 of a 16x16 maze).
+GOAL = """\
++-+-+-+-+
+|       |
++ +-+-+ +
+| |   | |
++ +{centre}+ +
+| |   | |
++ +-+-+ +
+|{start}      |
++-+-+-+-+
+"""
+
+
+@pytest.mark.parametrize("centre", [" ", "G", "A", "x"])
+def test_tcp4me_goal_centre_post_may_be_blank_or_a_letter(centre: str) -> None:
+    drawn = parse_maze(GOAL.format(centre=" + ", start=" "))
+    marked = parse_maze(GOAL.format(centre=f" {centre} ", start=" "))
+    assert np.array_equal(marked.walls, drawn.walls)
+    # The goal area (1, 1)..(2, 2) is open inside: the centre post has no wall.
+    assert marked.is_open(1, 1, EAST) and marked.is_open(1, 1, SOUTH) and marked.is_open(2, 2, NORTH)
+
+
+def test_tcp4me_cell_marks_letters_and_a_bar_between_two_walls() -> None:
+    # 82us, 83us, 86 and museum draw their start cell '|||': a '|' inside a cell closed on both sides.
+    text = "+-+-+\n|||S|\n+ + +\n| | |\n+-+-+\n"
+    plain = "+-+-+\n| | |\n+ + +\n| | |\n+-+-+\n"
+    assert np.array_equal(parse_maze(text).walls, parse_maze(plain).walls)
+
+
+_DRAWN = GOAL.format(centre=" + ", start=" ")
+TCP4ME_ERRORS = {
+    # name: (text, line, col, words in the reason)
+    "blank post where a wall ends": (_lines_with(_DRAWN, 3, "+  -+-+ +"), 3, 3, "missing post where a wall"),
+    "letter post where a wall ends": (_lines_with(_DRAWN, 3, "+ X-+-+ +"), 3, 3,
+                                      "'X' in place of a post where a wall ends"),
+    "letter post on a vertical wall": (_lines_with(GOAL.format(centre=" G ", start=" "), 6, "| | | | |"),
+                                       5, 5, "where a wall ends"),
+    "bar in a cell beside an open side": (GOAL.format(centre=" + ", start="|"), 8, 2, "'|' inside a cell"),
+    "inner walls drawn one column off": (_lines_with(_DRAWN, 4, "|  |   ||"), 4, 4, "'|' inside a cell"),
+    "digit in a cell": (_lines_with(TINY, 4, "|1  |"), 4, 2, "inside a cell"),
+    "mazefiles: blank post": ("o---o---o\n|       |\no   o   o\n|       |\no---o---o\n".replace("o   o   o",
+                              "o       o"), 3, 5, "missing post"),
+    "mazefiles: letter in a cell": ("o---o---o\n| A     |\no---o---o\n", 2, 3, "inside a cell"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TCP4ME_ERRORS))
+def test_marks_that_could_hide_a_wall_stay_errors(case: str) -> None:
+    text, line, col, words = TCP4ME_ERRORS[case]
+    with pytest.raises(MazeError) as info:
+        parse_maze(text, source="m.txt")
+    err = info.value
+    assert (err.line, err.col) == (line, col), str(err)
+    assert words in err.reason and "\n" not in str(err), str(err)
+
+
+_TCP4ME = os.environ.get("MAZESWARM_TCP4ME_MAZES")
+
+
+@pytest.mark.skipif(not _TCP4ME, reason="set MAZESWARM_TCP4ME_MAZES to a folder of tcp4me-style maze files "
+                                        "(e.g. bblodget/MicromouseSim's mazes_text/)")
+def test_every_tcp4me_file_reads() -> None:
+    files = [p for p in sorted(Path(_TCP4ME).iterdir()) if p.is_file() and p.read_bytes()[:1] in (b"+", b".")]
+    assert files
+    for path in files:
+        maze = read_maze(path)
+        assert maze.walls.shape == (16, 16), path
 
 
 def test_malformed_real_file_missing_last_line(tmp_path: Path) -> None:
@@ -555,9 +643,17 @@ def test_start_cells_corners() -> None:
     assert start_cells(maze, 6)[:5] == start_cells(maze, 5)
 
 
-@pytest.mark.parametrize("path", [PAPER / "2013apec.txt", *sorted(HALFSIZE.glob("*.txt"))[:1]], ids=_id)
-def test_start_cells_distinct(path: Path) -> None:
-    maze = read_maze(path)
+# A 32x32 maze when the half-size collection is absent: the open grid of that size (border only).
+_BORDER, _CELLS, _POSTS_ONLY = "+" + "-+" * 32, "|" + " " * 63 + "|", "+" + " +" * 32
+_OPEN_32 = "\n".join([_BORDER] + [_CELLS, _POSTS_ONLY] * 31 + [_CELLS, _BORDER]) + "\n"
+
+
+@pytest.mark.parametrize("source", ["2013apec", "32x32"])
+def test_start_cells_distinct(source: str) -> None:
+    if source == "32x32":
+        maze = read_maze(HALFSIZE_FILES[0]) if HALFSIZE_FILES else parse_maze(_OPEN_32)
+    else:
+        maze = read_maze(PAPER / f"{source}.txt")
     assert maze.width in (16, 32)
     cells = start_cells(maze, 64)
     assert len(cells) == len(set(cells)) == 64
