@@ -25,7 +25,32 @@ from world.maze import E, N, S, W, load_maze
 from world.metrics import METRIC_COLUMNS
 
 TOL = 4.5  # standard deviations
-MAZE_XML = "/work/shared/core/maze.xml"
+# The reference scenario of the paper's code (herolab-uga/MazeCommRL, maze.xml), if the shared data is beside the
+# repository; the tests use MAZE_XML_LIKE, our own CORE 4.x file with the same WLAN.
+REFERENCE_XML = REPO.parent / "shared" / "core" / "maze.xml"
+MAZE_XML_LIKE = """<?xml version="1.0" encoding="UTF-8"?>
+<scenario compiled="true" name="maze.xml" version="1.0" xmlns="nmfPlan" xmlns:CORE="coreSpecific">
+  <network id="wlan5" name="wlan5">
+    <type>wireless</type>
+    <member type="channel">wlan5/wireless</member>
+    <channel id="wlan5/wireless" name="wireless">
+      <type domain="CORE">basic_range</type>
+      <parameter name="range">1500.0</parameter>
+      <parameter name="bandwidth">54000000</parameter>
+      <parameter name="jitter">0.0</parameter>
+      <parameter name="delay">20000</parameter>
+      <parameter name="error">0.0</parameter>
+    </channel>
+  </network>
+</scenario>
+"""
+
+
+@pytest.fixture
+def maze_xml(tmp_path) -> str:
+    path = tmp_path / "maze.xml"
+    path.write_text(MAZE_XML_LIKE)
+    return str(path)
 
 
 # -- helpers ------------------------------------------------------------------------------------------------
@@ -228,6 +253,74 @@ def test_counters_identity_per_link_and_in_total(model):
     assert tot["msgs_dropped_loss"] > 0 and tot["msgs_dropped_range"] > 0 and tot["msgs_in_flight"] == 0
 
 
+def test_a_packet_counts_as_delivered_when_it_arrives_and_in_flight_until_then():
+    # delay 5 s at 0.5 s ticks, no serialisation time: a packet sent at t is due at t + 10.
+    r = make_radio(2, delay_us=5e6, bandwidth_bps=math.inf)
+    cells = {0: (0, 0), 1: (1, 0)}
+    ticks = []
+    for t in range(5):
+        ticks.append(r.submit(t, cells, {0: [(BROADCAST, b"abc")]}))
+        assert r.deliveries(t + 1, set(cells)) == {}
+    assert ticks[0]["msgs_sent"] == 1 and ticks[0]["msgs_delivered"] == 0 and ticks[0]["msgs_in_flight"] == 1
+    tot = r.totals
+    assert (tot["msgs_sent"], tot["msgs_delivered"], tot["msgs_in_flight"], tot["bytes_in_flight"]) == (5, 0, 5, 15)
+    (link,) = r.link_table()
+    assert (link["sent"], link["delivered"], link["in_flight"], link["bytes_in_flight"]) == (5, 0, 5, 15)
+    # Nothing more is sent; the five arrive at ticks 10..14, each counted in the tick that hands it over.
+    arrived = []
+    for t in range(5, 15):
+        tick = r.submit(t, cells, {})
+        got = r.deliveries(t + 1, set(cells))
+        arrived.append((t + 1, tick["msgs_delivered"], tick["msgs_in_flight"], len(got.get(1, []))))
+    assert arrived == [(t, 0, 0, 0) for t in range(6, 10)] + [(t, 1, -1, 1) for t in range(10, 15)] + [(15, 0, 0, 0)]
+    assert (r.totals["msgs_delivered"], r.totals["msgs_in_flight"]) == (5, 0)
+    assert r.link_table()[0]["delivered"] == 5 and r.link_table()[0]["in_flight"] == 0
+
+
+def test_a_packet_whose_receiver_left_before_it_arrived_stays_in_flight():
+    r = make_radio(3)
+    r.submit(0, {0: (0, 0), 1: (1, 0), 2: (2, 0)}, {0: [(BROADCAST, b"hi")]})
+    assert r.deliveries(1, {0, 1}) == {1: [(0, b"hi")]}  # robot 2 left the run at tick 1
+    assert (r.totals["msgs_sent"], r.totals["msgs_delivered"], r.totals["msgs_in_flight"]) == (2, 1, 1)
+    links = {(x["src"], x["dst"]): x for x in r.link_table()}
+    assert links[(0, 1)]["in_flight"] == 0 and links[(0, 2)]["in_flight"] == 1
+
+
+@pytest.mark.parametrize("field,value,needle", [
+    ("delay_us", 1e12, "delay must be between 0 and 86400000000 us"),
+    ("delay_us", 1e300, "delay must be between"),
+    ("delay_us", math.inf, "delay must be between"),
+    ("jitter_us", 86_400e6 + 1, "jitter must be between"),
+    ("tick_s", 5e-5, "tick must be between 0.1 ms"),
+    ("tick_s", 3601.0, "tick must be between"),
+    ("bandwidth_bps", 0.5, "bandwidth must be at least 1 bit/s"),
+    ("delay_us", math.nan, "delay must be between"),
+])
+def test_radio_times_are_bounded(field, value, needle):
+    with pytest.raises(ValueError, match=needle.replace("(", r"\(")):
+        RadioProfile(**{field: value})
+
+
+def test_the_longest_radio_times_schedule_without_overflow():
+    import warnings
+
+    r = make_radio(2, delay_us=86_400e6, jitter_us=86_400e6, tick_s=1e-4, bandwidth_bps=1.0, seed=3)
+    with warnings.catch_warnings(), np.errstate(all="raise"):
+        warnings.simplefilter("error")
+        r.submit(10**7, {0: (0, 0), 1: (1, 0)}, {0: [(BROADCAST, bytes(64 * 1024))] * 3})
+    due = sorted(r._pending)
+    # 3 packets of 64 KiB at 1 bit/s queue behind each other; delay + jitter adds up to 2 days.
+    assert len(due) == 3 and all(10**7 < d < 10**7 + (3 * 524288 + 2 * 86400) / 1e-4 + 2 for d in due)
+    assert r.totals["msgs_in_flight"] == 3 and r.totals["msgs_delivered"] == 0
+
+
+def test_a_radio_file_with_an_endless_delay_is_an_error_naming_the_file(tmp_path):
+    f = tmp_path / "slow.json"
+    f.write_text('{"delay_us": 1e300}')
+    with pytest.raises(RadioConfigError, match="slow.json: delay must be between 0 and 86400000000 us"):
+        resolve_profile("paper", f)
+
+
 def test_same_seed_same_deliveries():
     def trace(seed: int) -> list:
         r = make_radio(4, seed=seed, loss=0.3, jitter_us=50000.0)
@@ -277,11 +370,16 @@ def test_shipped_profiles():
     assert xml.delay_us == 20000.0 and xml.bandwidth_bps == 54e6 and xml.loss_model == "range"
 
 
-def test_reference_core_scenario_reads_as_the_maze_xml_profile():
-    prof = resolve_profile("paper", MAZE_XML)
+def test_a_scenario_like_the_reference_reads_as_the_maze_xml_profile(maze_xml):
+    prof = resolve_profile("paper", maze_xml)
     assert prof.name == "core:maze.xml"
     assert {k: v for k, v in prof.to_dict().items() if k != "name"} == \
         {k: v for k, v in PROFILES["maze-xml"].to_dict().items() if k != "name"}
+
+
+@pytest.mark.skipif(not REFERENCE_XML.is_file(), reason=f"reference scenario not found at {REFERENCE_XML}")
+def test_reference_core_scenario_reads_as_the_maze_xml_profile(maze_xml):
+    assert read_radio_file(REFERENCE_XML) == read_radio_file(maze_xml)
 
 
 CORE4_WLAN = """<?xml version="1.0"?>
@@ -316,7 +414,85 @@ def test_core_5_to_9_xml_format(tmp_path):
                                                                                              0.025)
 
 
-def test_json_and_toml_files_and_the_precedence_profile_then_file_then_flags(tmp_path):
+def _scenario(networks: str, mobility: str = "") -> str:
+    """A CORE 5-9 scenario shaped like CORE's writer's (core/xml/corexml.py): networks, then devices, then the
+    mobility configurations, if any."""
+    return (f"<?xml version='1.0' encoding='UTF-8'?>\n<scenario name='/tmp/x.xml'>\n  <networks>{networks}</networks>"
+            f"\n  <devices><device id='1' name='n1' type='mdr'><position x='10.0' y='20.0'/></device></devices>"
+            + (f"\n  <mobility_configurations>{mobility}</mobility_configurations>" if mobility else "")
+            + "\n</scenario>\n")
+
+
+def _mobility(node: str, model: str, **values: str) -> str:
+    confs = "".join(f"<configuration name='{k}' value='{v}'/>" for k, v in values.items())
+    return f"<mobility_configuration node='{node}' model='{model}'>{confs}</mobility_configuration>"
+
+
+def test_core_wlan_without_a_mobility_block_takes_cores_defaults(tmp_path):
+    """CORE's writer leaves <mobility_configuration> out when nothing differs from the defaults, and CORE then
+    loads BasicRangeModel's defaults (Session.add_node gives every WLAN basic_range)."""
+    f = tmp_path / "default.xml"
+    wlan = "<network id='3' name='wlan3' icon='' canvas='1' model='basic_range' type='WIRELESS_LAN'>" \
+           "<position x='294.0' y='149.0'/></network>"
+    f.write_text(_scenario(wlan))
+    assert read_radio_file(f) == {"name": "core:default.xml", "range_px": 275.0, "bandwidth_bps": 54e6,
+                                  "jitter_us": 0.0, "delay_us": 5000.0, "loss": 0.0}
+    # A block for another model (ns-2 script mobility) leaves the basic_range defaults as they are.
+    f.write_text(_scenario(wlan, _mobility("3", "ns2script", file="/tmp/moves.txt", refresh_ms="50")))
+    assert read_radio_file(f)["range_px"] == 275.0
+    # The block of this WLAN sets what it names; what it leaves out stays CORE's default.
+    f.write_text(_scenario(wlan, _mobility("3", "basic_range", range="800", error="10")))
+    got = read_radio_file(f)
+    assert (got["range_px"], got["loss"], got["delay_us"]) == (800.0, 0.1, 5000.0)
+
+
+def test_core_first_wireless_network_in_document_order_is_used(tmp_path):
+    f = tmp_path / "two.xml"
+    nets = ("<network id='1' type='SWITCH'/><network id='7' type='WIRELESS_LAN'/>"
+            "<network id='8' type='WIRELESS_LAN'/>")
+    f.write_text(_scenario(nets, _mobility("8", "basic_range", range="100") + _mobility("7", "basic_range",
+                                                                                      range="700")))
+    assert read_radio_file(f)["range_px"] == 700.0
+    # CORE 4.x: a wireless network's channel that names no CORE type is basic_range (xmlparser1).
+    f.write_text("<scenario xmlns='nmfPlan'><network id='w'><type>wireless</type><channel id='w/c'>"
+                 "<parameter name='range'>321</parameter></channel></network></scenario>")
+    assert read_radio_file(f)["range_px"] == 321.0
+
+
+def _wireless(**values: str) -> str:
+    confs = "".join(f"<configuration name='{k}' value='{v}'/>" for k, v in values.items())
+    return (f"<network id='4' name='n4' icon='' canvas='1' type='WIRELESS'><position x='170.0' y='184.0'/>"
+            f"{f'<wireless>{confs}</wireless>' if values else ''}</network>")
+
+
+def test_core_9_wireless_node_maps_to_the_wireless_loss_model(tmp_path):
+    f = tmp_path / "w.xml"
+    f.write_text(_scenario(_wireless(**{"movement": "1", "max-range": "720.0", "bandwidth": "11000000",
+                                        "delay": "20000", "jitter": "0", "loss-range": "360.0",
+                                        "loss-factor": "0.5", "loss": "5.0"})))
+    got = read_radio_file(f)
+    assert got == {"name": "core:w.xml", "loss_model": "wireless", "range_px": 720.0, "bandwidth_bps": 11e6,
+                   "delay_us": 20000.0, "jitter_us": 0.0, "loss_range_px": 360.0, "loss_factor": 0.5, "loss": 0.05}
+    # What the block leaves out, or the whole block, takes CORE 9's defaults (core/nodes/wireless.py).
+    f.write_text(_scenario(_wireless()))
+    assert read_radio_file(f) == {"name": "core:w.xml", "loss_model": "wireless", "range_px": 400.0,
+                                  "bandwidth_bps": 54e6, "delay_us": 5000.0, "jitter_us": 0.0,
+                                  "loss_range_px": 300.0, "loss_factor": 1.0, "loss": 0.0}
+
+
+def test_core_9_wireless_scenario_runs_as_the_wireless_flags_do(tmp_path):
+    f = tmp_path / "w.xml"
+    f.write_text(_scenario(_wireless(**{"max-range": "720.0", "loss-range": "360.0", "loss": "5.0",
+                                        "delay": "0"})))
+    maze = load_maze("2013japan")
+    by_file = simulate(maze, "dfs", loss=None, range_px=None, seed=4, max_ticks=80, radio=str(f))
+    by_flags = simulate(maze, "dfs", loss=0.05, range_px=720.0, seed=4, max_ticks=80, loss_model="wireless",
+                        loss_range=360.0, profile=RadioProfile(delay_us=0.0, bandwidth_bps=54e6))
+    assert by_file.radio.profile.loss_model == "wireless"
+    assert by_file.rows == by_flags.rows and by_file.summary["comm"] == by_flags.summary["comm"]
+
+
+def test_json_and_toml_files_and_the_precedence_profile_then_file_then_flags(tmp_path, maze_xml):
     j = tmp_path / "r.json"
     j.write_text(json.dumps({"loss": 0.1, "range_px": 700, "loss_model": "gilbert", "burst_len": 3}))
     t = tmp_path / "r.toml"
@@ -326,7 +502,7 @@ def test_json_and_toml_files_and_the_precedence_profile_then_file_then_flags(tmp
     assert (a.loss, a.range_px, a.loss_model, a.burst_len, a.delay_us) == (0.1, 700.0, "gilbert", 3.0, 20000.0)
     c = resolve_profile("maze-xml", j, loss=0.2, range_px=None, burst_len=5.0)  # None = flag not given
     assert (c.loss, c.range_px, c.burst_len) == (0.2, 700.0, 5.0)
-    x = resolve_profile("paper", MAZE_XML, loss=0.05, range_px=500.0)
+    x = resolve_profile("paper", maze_xml, loss=0.05, range_px=500.0)
     assert (x.loss, x.range_px, x.delay_us) == (0.05, 500.0, 20000.0)
 
 
@@ -354,6 +530,19 @@ def test_flags_resolve_like_the_processes_do(tmp_path):
     ("c.toml", "tick_s = 0.1", "tick_s is the run's clock"),
     ("bad.xml", "<scenario><network></scenario>", "bad.xml:1:"),
     ("none.xml", "<scenario><network id='n1'/></scenario>", "no WLAN with a basic_range model"),
+    ("switch.xml", "<scenario><networks><network id='1' type='SWITCH'/></networks></scenario>",
+     "no CORE 9 wireless node"),
+    ("moves.xml", "<scenario><networks><network id='4' type='WIRELESS'><wireless>"
+                  "<configuration name='movement' value='0'/></wireless></network></networks></scenario>",
+     "movement '0'"),
+    ("w100.xml", "<scenario><networks><network id='4' type='WIRELESS'><wireless>"
+                 "<configuration name='loss' value='150'/></wireless></network></networks></scenario>",
+     "loss is a percentage"),
+    ("wnan.xml", "<scenario><networks><network id='4' type='WIRELESS'><wireless>"
+                 "<configuration name='max-range' value='far'/></wireless></network></networks></scenario>",
+     "max-range is not a number"),
+    ("slow.xml", CORE4_WLAN.format(range=100, error=0, more='<parameter name="delay">1e12</parameter>'),
+     "delay must be between 0 and 86400000000 us"),
     ("nan.xml", CORE4_WLAN.format(range="far", error=0, more=""), "range is not a number"),
     ("pct.xml", CORE4_WLAN.format(range=100, error=150, more=""), "error is a percentage"),
 ])
@@ -577,7 +766,7 @@ def test_walls_model_needs_walls():
 
 # -- the simulator takes the same options, and equals the runtime -------------------------------------------
 
-def test_simulate_defaults_unchanged_and_takes_every_model():
+def test_simulate_defaults_unchanged_and_takes_every_model(maze_xml):
     maze = load_maze("2013japan")
     base = simulate(maze, "dfs", loss=0.1, seed=3, max_ticks=60)
     assert simulate(maze, "dfs", loss=0.1, seed=3, max_ticks=60, loss_model="range").rows == base.rows
@@ -585,7 +774,7 @@ def test_simulate_defaults_unchanged_and_takes_every_model():
         a = simulate(maze, "dfs", loss=0.1, seed=3, max_ticks=60, loss_model=model, wall_loss=0.5)
         b = simulate(maze, "dfs", loss=0.1, seed=3, max_ticks=60, loss_model=model, wall_loss=0.5)
         assert a.rows == b.rows and a.radio.model.name == model
-    xml = simulate(maze, "dfs", loss=None, range_px=None, seed=3, max_ticks=30, radio=MAZE_XML)
+    xml = simulate(maze, "dfs", loss=None, range_px=None, seed=3, max_ticks=30, radio=maze_xml)
     assert xml.radio.profile.delay_us == 20000.0 and xml.radio.profile.range_px == 1500.0
 
 
@@ -601,3 +790,24 @@ def test_distributed_run_equals_in_process_simulation_for_other_loss_models(tmp_
     assert read_csv(tmp_path / "out" / "metrics.csv") == [{c: fmt(r[c]) for c in METRIC_COLUMNS} for r in res.rows]
     cfg = json.loads((tmp_path / "out" / "config.json").read_text())
     assert cfg["radio"] == res.radio.profile.to_dict() and cfg["radio"]["loss_model"] == model
+
+
+@pytest.mark.e2e
+def test_summary_counts_packets_still_in_flight_at_the_end_like_the_simulator(tmp_path):
+    """A 2 s delay (4 ticks) and a fixed horizon: the packets of the last ticks never arrive. summary.json counts
+    them as in_flight, per link and in total, and the in-process simulator reports the same numbers."""
+    radio = tmp_path / "slow.json"
+    radio.write_text('{"delay_us": 2000000, "loss": 0.1}')
+    kw = dict(maze="2013japan", seed=5, max_ticks=40)
+    summary = run_swarm(tmp_path / "out", record=False, radio=str(radio), loss=None, stop_on_coverage=False, **kw)
+    sim = simulate(load_maze(kw["maze"]), "dfs", loss=None, seed=kw["seed"], max_ticks=kw["max_ticks"],
+                   radio=str(radio), stop_on_coverage=False)
+    comm = summary["comm"]
+    assert comm == sim.summary["comm"] and summary["links"] == sim.radio.link_table()
+    assert comm["msgs_in_flight"] > 0 and comm["msgs_dropped_loss"] > 0
+    for unit in ("msgs", "bytes"):
+        assert comm[f"{unit}_sent"] == sum(comm[f"{unit}_{c}"] for c in REPORTED[1:])
+    for row in summary["links"]:
+        assert row["sent"] == row["delivered"] + row["dropped_range"] + row["dropped_loss"] + row["in_flight"]
+    on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert on_disk["comm"]["msgs_in_flight"] == comm["msgs_in_flight"]
