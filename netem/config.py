@@ -71,6 +71,7 @@ FLAG_FIELDS = {"loss": "loss", "range": "range_px", "loss_model": "loss_model", 
 _FIELD_TYPES = {f.name: f.type for f in fields(RadioProfile)}
 # What a JSON/TOML file may set: everything but the tick length, which belongs to the run's clock.
 FILE_KEYS = tuple(k for k in _FIELD_TYPES if k != "tick_s")
+_TIME_FIELDS = ("delay_us", "jitter_us", "bandwidth_bps")
 
 
 class RadioConfigError(ValueError):
@@ -247,11 +248,17 @@ def read_radio_file(path: str | Path) -> dict[str, Any]:
     suffix = Path(path).suffix.lower()
     head = text.lstrip()[:1]
     if suffix == ".xml" or (suffix not in (".json", ".toml") and head == "<"):
-        return _read_core_xml(path, text)
-    if suffix == ".json" or (suffix != ".toml" and head in ("{", "[")):
+        table = _read_core_xml(path, text)
+    elif suffix == ".json" or (suffix != ".toml" and head in ("{", "[")):
         table = _read_json(path, text)
     else:
         table = _read_toml(path, text)
+    # The times are bounded whatever the other settings: say so here, naming the file (the whole profile is
+    # checked again once flags and profile are merged in).
+    try:
+        RadioProfile(**{k: table[k] for k in _TIME_FIELDS if table.get(k) is not None})
+    except ValueError as e:
+        raise RadioConfigError(f"{path}: {_one_line(e)}") from None
     return table if "name" in table else {"name": Path(path).stem, **table}
 
 
