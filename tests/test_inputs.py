@@ -36,7 +36,8 @@ ROOT = os.geteuid() == 0
 
 
 def run_cli(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=TIMEOUT)
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=TIMEOUT)
 
 
 def assert_usage_error(p: subprocess.CompletedProcess, *needles: str) -> str:
@@ -108,7 +109,7 @@ def test_output_dir_checks(tmp_path, a_file):
     assert _error(check_output_dir, a_file) == f"{a_file}: exists and is a file, not a folder"
     assert _error(check_output_dir, a_file / "out") == \
         f"{a_file / 'out'}: lies under {a_file}, which is a file, not a folder"
-    assert "inside /proc, the kernel's process information file system" in _error(check_output_dir, "/proc/1/x")
+    assert "inside /proc, the kernel's process information" in _error(check_output_dir, "/proc/1/x")
     assert "inside /sys" in _error(check_output_dir, "/sys/kernel/mazeswarm")
     assert "character device" in _error(check_output_dir, "/dev/null")
     assert _error(check_input_dir, a_file) == f"{a_file}: not a directory (a file)"
@@ -151,16 +152,18 @@ def test_out_in_a_read_only_folder(tmp_path):
     ro.mkdir()
     ro.chmod(0o555)
     try:
-        assert_usage_error(run_cli("swarm.run", "--maze", "2013japan", "--out", str(ro / "run")), "cannot write")
+        p = run_cli("swarm.run", "--maze", "2013japan", "--out", str(ro / "run"))
+        assert_usage_error(p, "cannot write")
     finally:
         ro.chmod(0o755)
 
 
-# -- --radio, --config, --maze, --auth: FIFOs, endless devices, folders, oversized files ----------------------
+# -- --radio, --config, --maze, --auth: FIFOs, endless devices, folders, oversized files ---------------------
 
 @pytest.mark.e2e
 def test_radio_fifo_and_endless_device_are_refused_at_once(fifo):
-    for module in (["swarm.run", "--maze", "2013japan"], ["netem", "--run-id", "x", "--connect", "tcp/127.0.0.1:1"]):
+    netem = ["netem", "--run-id", "x", "--connect", "tcp/127.0.0.1:1"]
+    for module in (["swarm.run", "--maze", "2013japan"], netem):
         assert_usage_error(run_cli(*module, "--radio", str(fifo)), "--radio", "FIFO")
         assert_usage_error(run_cli(*module, "--radio", "/dev/zero"), "--radio", "character device")
         assert_usage_error(run_cli(*module, "--radio", str(fifo.parent)), "--radio", "a directory")
@@ -187,7 +190,8 @@ def test_a_fifo_in_the_credentials_folder_does_not_hang_a_process(tmp_path):
     keys = write_secrets(tmp_path / "keys", 2).root
     (keys / "robot-1.pw").unlink()
     os.mkfifo(keys / "robot-1.pw")
-    p = run_cli("swarm.robot", "--run-id", "x", "--connect", "tcp/127.0.0.1:1", "--id", "1", "--auth", str(keys))
+    p = run_cli("swarm.robot", "--run-id", "x", "--connect", "tcp/127.0.0.1:1", "--id", "1",
+                "--auth", str(keys))
     assert_usage_error(p, "--auth", "robot-1.pw", "FIFO")
 
 
@@ -235,16 +239,16 @@ def test_core_9_wireless_node_is_accepted_as_the_wireless_model(tmp_path):
 def test_endless_radio_delays_are_refused(tmp_path, text, needle):
     f = tmp_path / "slow.json"
     f.write_text(text)
-    assert_usage_error(run_cli("swarm.run", "--maze", "2013japan", "--radio", str(f), "--out", str(tmp_path / "o")),
-                       "slow.json", needle)
+    p = run_cli("swarm.run", "--maze", "2013japan", "--radio", str(f), "--out", str(tmp_path / "o"))
+    assert_usage_error(p, "slow.json", needle)
     assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.e2e
 @pytest.mark.parametrize("tick", ["0", "0.01", "1e12", "nan"])
 def test_tick_ms_is_bounded(tick, tmp_path):
-    assert_usage_error(run_cli("swarm.run", "--maze", "2013japan", "--tick-ms", tick, "--out", str(tmp_path / "o")),
-                       "--tick-ms")
+    p = run_cli("swarm.run", "--maze", "2013japan", "--tick-ms", tick, "--out", str(tmp_path / "o"))
+    assert_usage_error(p, "--tick-ms")
 
 
 # -- the team against the machine ----------------------------------------------------------------------------
@@ -266,7 +270,7 @@ def test_capacity_rule():
     assert need(1024) == (1026, 1024 * (32 << 20) + 2 * (64 << 20) + 64 * 1024 ** 2)
     with pytest.raises(CapacityError, match="process limit"):
         check_team(10, where=Machine(cpus=64, mem_available=None, nproc_limit=8))
-    check_team(10**4, where=Machine(cpus=None, mem_available=None, nproc_limit=None))  # nothing known: no check
+    check_team(10**4, where=Machine(cpus=None, mem_available=None, nproc_limit=None))  # nothing known
 
 
 def test_machine_reads_this_machine():

@@ -25,8 +25,8 @@ from world.maze import E, N, S, W, load_maze
 from world.metrics import METRIC_COLUMNS
 
 TOL = 4.5  # standard deviations
-# The reference scenario of the paper's code (herolab-uga/MazeCommRL, maze.xml), if the shared data is beside the
-# repository; the tests use MAZE_XML_LIKE, our own CORE 4.x file with the same WLAN.
+# The reference scenario of the paper's code (herolab-uga/MazeCommRL, maze.xml), if the shared data is beside
+# the repository; the tests use MAZE_XML_LIKE, our own CORE 4.x file with the same WLAN.
 REFERENCE_XML = REPO.parent / "shared" / "core" / "maze.xml"
 MAZE_XML_LIKE = """<?xml version="1.0" encoding="UTF-8"?>
 <scenario compiled="true" name="maze.xml" version="1.0" xmlns="nmfPlan" xmlns:CORE="coreSpecific">
@@ -263,7 +263,8 @@ def test_a_packet_counts_as_delivered_when_it_arrives_and_in_flight_until_then()
         assert r.deliveries(t + 1, set(cells)) == {}
     assert ticks[0]["msgs_sent"] == 1 and ticks[0]["msgs_delivered"] == 0 and ticks[0]["msgs_in_flight"] == 1
     tot = r.totals
-    assert (tot["msgs_sent"], tot["msgs_delivered"], tot["msgs_in_flight"], tot["bytes_in_flight"]) == (5, 0, 5, 15)
+    assert (tot["msgs_sent"], tot["msgs_delivered"]) == (5, 0)
+    assert (tot["msgs_in_flight"], tot["bytes_in_flight"]) == (5, 15)
     (link,) = r.link_table()
     assert (link["sent"], link["delivered"], link["in_flight"], link["bytes_in_flight"]) == (5, 0, 5, 15)
     # Nothing more is sent; the five arrive at ticks 10..14, each counted in the tick that hands it over.
@@ -272,7 +273,8 @@ def test_a_packet_counts_as_delivered_when_it_arrives_and_in_flight_until_then()
         tick = r.submit(t, cells, {})
         got = r.deliveries(t + 1, set(cells))
         arrived.append((t + 1, tick["msgs_delivered"], tick["msgs_in_flight"], len(got.get(1, []))))
-    assert arrived == [(t, 0, 0, 0) for t in range(6, 10)] + [(t, 1, -1, 1) for t in range(10, 15)] + [(15, 0, 0, 0)]
+    assert arrived == ([(t, 0, 0, 0) for t in range(6, 10)] + [(t, 1, -1, 1) for t in range(10, 15)]
+                       + [(15, 0, 0, 0)])
     assert (r.totals["msgs_delivered"], r.totals["msgs_in_flight"]) == (5, 0)
     assert r.link_table()[0]["delivered"] == 5 and r.link_table()[0]["in_flight"] == 0
 
@@ -417,8 +419,9 @@ def test_core_5_to_9_xml_format(tmp_path):
 def _scenario(networks: str, mobility: str = "") -> str:
     """A CORE 5-9 scenario shaped like CORE's writer's (core/xml/corexml.py): networks, then devices, then the
     mobility configurations, if any."""
-    return (f"<?xml version='1.0' encoding='UTF-8'?>\n<scenario name='/tmp/x.xml'>\n  <networks>{networks}</networks>"
-            f"\n  <devices><device id='1' name='n1' type='mdr'><position x='10.0' y='20.0'/></device></devices>"
+    return ("<?xml version='1.0' encoding='UTF-8'?>\n<scenario name='/tmp/x.xml'>\n"
+            f"  <networks>{networks}</networks>\n"
+            f"  <devices><device id='1' name='n1' type='mdr'><position x='10.0' y='20.0'/></device></devices>"
             + (f"\n  <mobility_configurations>{mobility}</mobility_configurations>" if mobility else "")
             + "\n</scenario>\n")
 
@@ -472,7 +475,8 @@ def test_core_9_wireless_node_maps_to_the_wireless_loss_model(tmp_path):
                                         "loss-factor": "0.5", "loss": "5.0"})))
     got = read_radio_file(f)
     assert got == {"name": "core:w.xml", "loss_model": "wireless", "range_px": 720.0, "bandwidth_bps": 11e6,
-                   "delay_us": 20000.0, "jitter_us": 0.0, "loss_range_px": 360.0, "loss_factor": 0.5, "loss": 0.05}
+                   "delay_us": 20000.0, "jitter_us": 0.0, "loss_range_px": 360.0, "loss_factor": 0.5,
+                   "loss": 0.05}
     # What the block leaves out, or the whole block, takes CORE 9's defaults (core/nodes/wireless.py).
     f.write_text(_scenario(_wireless()))
     assert read_radio_file(f) == {"name": "core:w.xml", "loss_model": "wireless", "range_px": 400.0,
@@ -794,12 +798,13 @@ def test_distributed_run_equals_in_process_simulation_for_other_loss_models(tmp_
 
 @pytest.mark.e2e
 def test_summary_counts_packets_still_in_flight_at_the_end_like_the_simulator(tmp_path):
-    """A 2 s delay (4 ticks) and a fixed horizon: the packets of the last ticks never arrive. summary.json counts
-    them as in_flight, per link and in total, and the in-process simulator reports the same numbers."""
+    """A 2 s delay (4 ticks) and a fixed horizon: the packets of the last ticks never arrive. summary.json
+    counts them as in_flight, per link and in total, and the in-process simulator reports the same numbers."""
     radio = tmp_path / "slow.json"
     radio.write_text('{"delay_us": 2000000, "loss": 0.1}')
     kw = dict(maze="2013japan", seed=5, max_ticks=40)
-    summary = run_swarm(tmp_path / "out", record=False, radio=str(radio), loss=None, stop_on_coverage=False, **kw)
+    summary = run_swarm(tmp_path / "out", record=False, radio=str(radio), loss=None, stop_on_coverage=False,
+                        **kw)
     sim = simulate(load_maze(kw["maze"]), "dfs", loss=None, seed=kw["seed"], max_ticks=kw["max_ticks"],
                    radio=str(radio), stop_on_coverage=False)
     comm = summary["comm"]
