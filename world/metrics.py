@@ -18,7 +18,8 @@ def metrics_row(world: World, res: TickResult | None, comm: dict[str, int], miss
     """One metrics.csv row for the world's current tick.
 
     ``res`` is the arbitration that led to this tick (None at tick 0); ``comm`` the radio counters of the
-    messages sent at the previous tick; ``missed`` the live robots whose intent missed the tick's deadline
+    messages sent at the previous tick (sent, dropped) and of those that arrived at this one (delivered; see
+    netem.core.Radio.submit); ``missed`` the live robots whose intent missed the tick's deadline
     (real-time clock only; they stayed).
     """
     row = {"tick": world.t, "coverage": world.coverage, "overlap": world.overlap, "covered": world.covered,

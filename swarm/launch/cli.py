@@ -43,7 +43,8 @@ def format_summary(s: dict) -> str:
         f"overlap at 100/400: {pct(s['overlap_at_100'])} / {pct(s['overlap_at_400'])}",
         f"radio: {comm.get('msgs_tx', 0)} messages ({comm.get('bytes_tx', 0)} bytes) sent; deliveries "
         f"{comm.get('msgs_delivered', 0)} of {comm.get('msgs_sent', 0)}, dropped by range "
-        f"{comm.get('msgs_dropped_range', 0)}, by loss {comm.get('msgs_dropped_loss', 0)}",
+        f"{comm.get('msgs_dropped_range', 0)}, by loss {comm.get('msgs_dropped_loss', 0)}, still in flight "
+        f"{comm.get('msgs_in_flight', 0)}",
         f"wall {s['wall_s']} s ({s['ticks_per_s']} ticks/s), clock {s.get('clock', 'lockstep')}, tick latency "
         f"p50 {s.get('tick_latency_ms', {}).get('p50', '-')} ms, p95 {s.get('tick_latency_ms', {}).get('p95', '-')} ms",
     ]
