@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from swarm.cli import input_dir, int_range, non_negative
 from swarm.protocol import Keys
 from swarm.transport import access
 from swarm.transport.session import DEFAULT_LEASE_MS, secure, session_config, set_lease
+
+
+def auth_source(text: str) -> str:
+    """argparse type of ``--auth``: an existing folder of credentials, or ``fd:N`` (handed over by the launcher)."""
+    return text if text.startswith("fd:") else input_dir(text)
 
 
 def add_run_identity(p: argparse.ArgumentParser) -> None:
@@ -19,7 +23,7 @@ def add_run_identity(p: argparse.ArgumentParser) -> None:
     p.add_argument("--listen", action="append", default=[], help="endpoint to listen on, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--connect", action="append", default=[], help="endpoint to connect to (repeatable)")
     p.add_argument("--join-timeout", type=non_negative, default=60.0, help="seconds to wait for the others")
-    p.add_argument("--auth", metavar="DIR", default=None, type=input_dir,
+    p.add_argument("--auth", metavar="DIR", default=None, type=auth_source,
                    help="authenticate with Zenoh user-password credentials from DIR (swarm.transport.access; made by "
                         "'python -m swarm.transport.access'); a listening process also enforces the run's access control")
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
@@ -52,7 +56,7 @@ def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace, user: str
     if args.auth is not None:
         enforce = listener is not None and args.mode == "peer" and bool(args.listen)
         try:
-            creds = access.Secrets(Path(args.auth))
+            creds = access.open_secrets(args.auth)
             block = access.usrpwd(user, password or creds.password(user), creds.users_file if enforce else None)
             by = "cert_common_names" if tls else "usernames"
             rules = access.acl(Keys(args.run_id).prefix, robots, listener, by=by) if enforce else None
