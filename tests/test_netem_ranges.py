@@ -22,9 +22,10 @@ def test_a_link_is_gated_by_the_senders_range_so_links_may_be_one_way():
     cells = {0: (0, 0), 1: (1, 0)}  # 72 px apart
     r = radio(2, ranges=(100.0, 50.0))
     tick = r.submit(0, cells, {0: [(BROADCAST, b"a")], 1: [(BROADCAST, b"b")]})
+    got = r.deliveries(1)  # a packet counts as delivered when it arrives (netem.core)
     assert tick["msgs_delivered"] == 1 and tick["msgs_dropped_range"] == 1
-    assert [(s, payload) for s, payload in r.deliveries(1)[1]] == [(0, b"a")]
-    assert 0 not in r.deliveries(1)
+    assert [(s, payload) for s, payload in got[1]] == [(0, b"a")]
+    assert 0 not in got
     links = {(row["src"], row["dst"]): row for row in r.link_table()}
     assert links[(0, 1)]["delivered"] == 1 and links[(1, 0)]["dropped_range"] == 1
 
@@ -43,9 +44,11 @@ def test_the_senders_range_links_at_equality(dist):
     cells = {0: (0, 0), 1: {72.0: (1, 0), 48.0: (0, 1), 480.0: (4, 8)}[dist]}
     exact = radio(2, ranges=(dist, 0.0))
     exact.submit(0, cells, {0: [(1, b"m")]})
+    exact.deliveries(1)
     assert exact.totals["msgs_delivered"] == 1
     short = radio(2, ranges=(math.nextafter(dist, 0), 1500.0))
     short.submit(0, cells, {0: [(1, b"m")]})
+    short.deliveries(1)
     assert short.totals["msgs_dropped_range"] == 1 and short.totals["msgs_delivered"] == 0
 
 
