@@ -11,7 +11,7 @@ from swarm.transport.session import DEFAULT_LEASE_MS, secure, session_config, se
 
 
 def auth_source(text: str) -> str:
-    """argparse type of ``--auth``: an existing folder of credentials, or ``fd:N`` (handed over by the launcher)."""
+    """argparse type of ``--auth``: an existing folder of credentials, or ``fd:N`` (the launcher's hand-over)."""
     return text if text.startswith("fd:") else input_dir(text)
 
 
