@@ -321,3 +321,15 @@ def test_tcp4me_goal_centre_and_start_marks_read_as_the_plain_maze(tmp_path, nam
     assert np.array_equal(read_maze(f).walls, load_maze(name).walls)
     p = run_cli("world.maze", str(f))
     assert p.returncode == 0 and p.stdout.split("\t")[1] == "16x16", p.stderr
+
+
+def test_a_serve_order_whose_out_is_a_file_ends_the_swarm_with_one_line(a_file):
+    import json
+
+    from swarm.config import resolve_run
+    from swarm.transport.runtime import Fatal
+    from world.__main__ import episodes_from
+
+    order = json.dumps({"config": resolve_run("2013japan").to_json(), "out": str(a_file)})
+    with pytest.raises(Fatal, match="stdin line 1: .*exists and is a file, not a folder"):
+        list(episodes_from([order]))
