@@ -13,8 +13,18 @@ import signal
 import sys
 import time
 
-from swarm.cli import Parser, add_record, int_range, non_negative, positive
+from swarm.cli import (
+    Parser,
+    PathError,
+    add_record,
+    check_output_dir,
+    int_range,
+    non_negative,
+    output_dir,
+    positive,
+)
 from swarm.config import ConfigError, add_run_flags, config_from_args
+from swarm.launch.capacity import CapacityError, check_team
 from swarm.launch.supervisor import RunFailed, RunSpec, run
 
 PROG = "python -m swarm.run"
@@ -36,7 +46,8 @@ def format_summary(s: dict) -> str:
         f"overlap at 100/400: {pct(s['overlap_at_100'])} / {pct(s['overlap_at_400'])}",
         f"radio: {comm.get('msgs_tx', 0)} messages ({comm.get('bytes_tx', 0)} bytes) sent; deliveries "
         f"{comm.get('msgs_delivered', 0)} of {comm.get('msgs_sent', 0)}, dropped by range "
-        f"{comm.get('msgs_dropped_range', 0)}, by loss {comm.get('msgs_dropped_loss', 0)}",
+        f"{comm.get('msgs_dropped_range', 0)}, by loss {comm.get('msgs_dropped_loss', 0)}, still in flight "
+        f"{comm.get('msgs_in_flight', 0)}",
         f"wall {s['wall_s']} s ({s['ticks_per_s']} ticks/s), clock {s.get('clock', 'lockstep')}, tick latency "
         f"p50 {s.get('tick_latency_ms', {}).get('p50', '-')} ms, p95 {s.get('tick_latency_ms', {}).get('p95', '-')} ms",
     ]
@@ -52,7 +63,8 @@ def format_summary(s: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description="Run one mazeswarm episode as real processes.")
     add_run_flags(p)
-    p.add_argument("--out", default=None, help="output folder (default runs/<time>-<maze>-<strategy>)")
+    p.add_argument("--out", default=None, type=output_dir,
+                   help="output folder, new or writable (default runs/<time>-<maze>-<strategy>)")
     add_record(p, True)
     p.add_argument("--run-timeout", type=non_negative, default=600.0,
                    help="bound on the whole run, seconds (default 600)")
@@ -66,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
     p.add_argument("--tls", action="store_true",
                    help="carry every link over mutual TLS with per-run certificates (encrypted; see README Security)")
+    p.add_argument("--oversubscribe", action="store_true",
+                   help="start the team even if it needs more processes or memory than this machine has "
+                        "(swarm.launch.capacity: at most 64 processes per CPU, ~32 MiB per robot)")
     p.add_argument("--accept-suspect", action="store_true",
                    help="exit 0 even when the results are suspect (messages from outside the run were dropped "
                         "and counted; README Security): the summary still says so")
@@ -76,7 +91,16 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config_from_args(args)  # everything checked before anything starts
     except ConfigError as e:
         p.error(str(e))
+    if not args.oversubscribe:
+        try:
+            check_team(cfg.robots)
+        except CapacityError as e:
+            p.error(str(e))
     out = args.out or f"runs/{time.strftime('%Y%m%d-%H%M%S')}-{cfg.maze}-{cfg.strategy_id}"
+    try:
+        check_output_dir(out)
+    except PathError as e:
+        p.error(f"--out: {e}")
     spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.run_timeout,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
                    lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)

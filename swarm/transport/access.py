@@ -27,12 +27,15 @@ The config fragments are plain dicts; :mod:`swarm.transport.session` inserts the
 from __future__ import annotations
 
 import base64
+import errno
 import json
 import os
 import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from swarm.cli import MAX_SECRET_BYTES, PathError, read_bounded
 
 USERS_FILE = "users.txt"
 CA_FILE = "ca.pem"
@@ -125,7 +128,10 @@ class Secrets:
             return self.files[name]
         if not self.root.is_dir():
             raise ValueError(f"{self.root}: not a directory (make one with python -m swarm.transport.access)")
-        return (self.root / name).read_text()
+        try:  # a regular file of at most 1 MiB: a FIFO planted here must not hang the process
+            return read_bounded(self.root / name, MAX_SECRET_BYTES).decode("utf-8", errors="replace")
+        except PathError as e:
+            raise OSError(errno.ENOENT if not (self.root / name).exists() else errno.EINVAL, e.reason) from None
 
     def has(self, name: str) -> bool:
         if self.files is not None:
@@ -324,13 +330,14 @@ def usrpwd(user: str, password: str, dictionary: Path | None = None) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m swarm.transport.access DIR --robots N [--claimant-dir DIR2]``: fresh credentials for a run."""
-    from swarm.cli import Parser, int_range
+    from swarm.cli import Parser, int_range, output_dir
 
     p = Parser(prog="python -m swarm.transport.access",
                description="Write fresh Zenoh credentials for a run (world, netem, robot-K, claimant).")
-    p.add_argument("dir", help="directory for every password file and users.txt (world, netem, a router)")
+    p.add_argument("dir", type=output_dir,
+                   help="directory for every password file and users.txt (world, netem, a router)")
     p.add_argument("--robots", type=int_range(1, 4096), required=True)
-    p.add_argument("--claimant-dir", default=None,
+    p.add_argument("--claimant-dir", default=None, type=output_dir,
                    help="also write only the claimant's credentials here: all that robots started with --id auto need")
     p.add_argument("--tls", action="store_true",
                    help="also write a CA and a key + certificate per user, for tls/ endpoints (mutual TLS)")
