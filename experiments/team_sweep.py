@@ -371,20 +371,13 @@ def write_table(out: Path, rows: list[dict]) -> None:
             w.writerow(["" if r[c] is None else repr(r[c]) if t == "f" else r[c] for c, t in TABLE_COLUMNS])
 
 
-def mean_ci(values: list[float], level: float = 0.95) -> tuple[float, float, float]:
-    """(mean, low, high): Student's t interval of the mean (scipy.stats); NaN bounds for a single value, the
-    mean itself when every value is equal (no spread)."""
-    from scipy import stats
+def mean_ci(values: list[float]) -> tuple[float, float, float]:
+    """(mean, low, high): the report's Student t interval of the mean (experiments.stats.t_interval, 95%):
+    NaN bounds for a single value, the mean itself when every value is equal."""
+    from experiments.stats import t_interval
 
-    x = np.asarray(values, dtype=float)
-    m = float(x.mean())
-    if len(x) < 2:
-        return m, math.nan, math.nan
-    sem = float(stats.sem(x))
-    if sem == 0.0:
-        return m, m, m
-    lo, hi = stats.t.interval(level, len(x) - 1, loc=m, scale=sem)
-    return m, float(lo), float(hi)
+    e = t_interval(values)
+    return e.mean, e.lo, e.hi
 
 
 def statistics(rows: list[dict]) -> list[dict]:
