@@ -1,6 +1,6 @@
 """Benchmark: lockstep ticks per second of the real runtime, a uniform team against a mixed team (issue 15).
 
-    python -m experiments.bench_team_tick                       # 4 robots, dfs, 2013japan, 600 ticks x 5 rounds
+    python -m experiments.bench_team_tick                       # 4 robots, dfs, 2013japan, 600 ticks x 5
     python -m experiments.bench_team_tick --robots 16 --ticks 1000 --rounds 3 --strategy frontier
 
 The target: a mixed team must not slow the tick rate of a uniform team by more than 5%. Both teams play the
@@ -54,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     add_record(p, False)
     args = p.parse_args(argv)
     try:
-        common = dict(robots=args.robots, seed=1, loss=args.loss, max_ticks=args.ticks, stop_on_coverage=False)
+        common = dict(robots=args.robots, seed=1, loss=args.loss, max_ticks=args.ticks,
+                      stop_on_coverage=False)
         uniform = resolve_run(args.maze, args.strategy, **common)
         mixed = resolve_run(args.maze, args.strategy, team=bench_team(args.robots, args.depth), **common)
     except ConfigError as e:
@@ -64,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     load0 = os.getloadavg()
     rates: dict[str, list[float]] = {"uniform": [], "mixed": []}
     print(f"{args.strategy} on {args.maze}, {args.robots} robots, {args.ticks} ticks x {args.rounds} rounds, "
-          f"recording {'on' if args.record else 'off'}; mixed: periods 1,2,1,3..., corridor depth {args.depth} "
-          f"on every other robot, 600 px range on every fourth")
+          f"recording {'on' if args.record else 'off'}; mixed: periods 1,2,1,3..., corridor depth "
+          f"{args.depth} on every other robot, 600 px range on every fourth")
     with tempfile.TemporaryDirectory(prefix="mazeswarm-bench-team-") as tmp, \
             Swarm(args.robots, Path(tmp) / "logs") as swarm:
         try:
@@ -73,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
                 for name, cfg in (("uniform", uniform), ("mixed", mixed)):
                     s = swarm.run(cfg, Path(tmp) / f"{name}{r}", record=args.record)
                     rates[name].append(s["ticks_per_s"])
-                    print(f"round {r} {name:<8} {s['ticks_per_s']:>10,.1f} ticks/s ({s['ticks']} ticks)", flush=True)
+                    print(f"round {r} {name:<8} {s['ticks_per_s']:>10,.1f} ticks/s ({s['ticks']} ticks)",
+                          flush=True)
         except RunFailed as e:
             print(f"{PROG}: run failed: {e}", file=sys.stderr)
             return 1
@@ -82,8 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"median ticks/s: uniform {med['uniform']:,.1f}, mixed {med['mixed']:,.1f}; slowdown "
           f"{slowdown:.3f} ({'within' if slowdown <= TARGET else 'over'} the {TARGET:.2f} target)")
     print(f"load average before {tuple(round(x, 2) for x in load0)}, after "
-          f"{tuple(round(x, 2) for x in os.getloadavg())} on {os.cpu_count()} cpus (measure on an idle machine "
-          f"before quoting)")
+          f"{tuple(round(x, 2) for x in os.getloadavg())} on {os.cpu_count()} cpus (measure on an idle "
+          f"machine before quoting)")
     return 0
 
 

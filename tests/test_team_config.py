@@ -314,3 +314,11 @@ def test_compose_takes_the_team_from_the_TEAM_variable_and_none_without_it():
     given, _ = p.parse_known_args(_compose_world_args({"TEAM": str(MIXED)}))
     cfg = config_from_args(given)
     assert cfg.team_file == str(MIXED) and cfg.maze == "2012japan-ef" and len(cfg.team) == 4
+
+
+def test_the_example_team_is_valid_on_every_shipped_16x16_and_32x32_maze():
+    from world.maze import MAZES_32X32, PAPER_MAZES
+
+    for maze in (*PAPER_MAZES, *MAZES_32X32):
+        cfg = resolve_run(maze, team=str(MIXED))
+        assert cfg.team.known and cfg.periods == (2, 1, 1, 3) and cfg.starts[3] == (10, 10), maze

@@ -196,3 +196,15 @@ def test_bad_starts_on_the_command_line_are_one_line_and_exit_2(tmp_path):
     assert p.returncode == 2
     assert p.stderr.strip() == ("python -m swarm.run: error: --starts: robot[1].start: cell (0, 0) is walled "
                                 "in (no move leads out of it)")
+
+
+def test_the_runtime_team_benchmark_runs_both_teams_and_prints_the_slowdown(capsys):
+    from experiments import bench_team_tick
+
+    team = bench_team_tick.bench_team(8, 3)
+    assert team.periods == (1, 2, 1, 3, 1, 2, 1, 3) and team.ranges(1500.0)[3::4] == (600.0, 600.0)
+    assert [r.sensing for r in team.robots][:2] == ["cell", "corridor"]
+    assert bench_team_tick.main(["--ticks", "30", "--rounds", "2"]) == 0
+    out = capsys.readouterr().out
+    assert out.count(" uniform ") == 2 and out.count(" mixed ") == 2 and "(30 ticks)" in out
+    assert "slowdown" in out and "load average" in out
