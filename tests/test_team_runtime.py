@@ -206,5 +206,6 @@ def test_the_runtime_team_benchmark_runs_both_teams_and_prints_the_slowdown(caps
     assert [r.sensing for r in team.robots][:2] == ["cell", "corridor"]
     assert bench_team_tick.main(["--ticks", "30", "--rounds", "2"]) == 0
     out = capsys.readouterr().out
-    assert out.count(" uniform ") == 2 and out.count(" mixed ") == 2 and "(30 ticks)" in out
+    rounds = [line.split()[2] for line in out.splitlines() if line.startswith("round ")]
+    assert rounds == ["uniform", "mixed"] * 2 and "(30 ticks)" in out
     assert "slowdown" in out and "load average" in out
