@@ -30,7 +30,7 @@ from netem.config import FLAG_FIELDS, RadioConfigError, add_radio_flags, read_ra
 from netem.core import PROFILES, RadioProfile
 from swarm import grid
 from swarm.cli import int_range, non_negative, positive, probability
-from swarm.robot.strategies import StrategyError, load, strategy_label
+from swarm.robot.strategies import StrategyError, builtin_id, load, strategy_label
 from swarm.robot.strategy import check_params, parse_param_args
 from world.maze import Maze, MazeError, load_maze
 
@@ -280,19 +280,14 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         rp = replace(radio, tick_s=tick_ms / 1000.0)
     else:
         rp = resolve_radio(profile, radio_file, tick_ms, **radio_overrides)
-    # Built-ins travel as their versioned id (robots load exactly that version); plug-ins as given.
-    spec = cls.id if _is_builtin_name(strategy) else strategy
+    # Built-ins travel as their versioned id (robots load exactly that version), also when named by their
+    # module (swarm.robot.strategies.dfs:DFS is the class dfs names: one run, one config.json); plug-ins as given.
+    spec = cls.id if builtin_id(cls) else strategy
     return RunConfig(maze=mz.name, maze_id=mz.maze_id, maze_source=mz.source, maze_size=(mz.width, mz.height),
                      strategy=strategy_label(cls, checked), strategy_id=cls.id,
                      strategy_spec=_portable_spec(spec), strategy_params=checked, robots=robots,
                      starts=tuple((int(x), int(y)) for x, y in starts), radio=rp, seed=seed, max_ticks=max_ticks,
                      stop_on_coverage=stop_on_coverage, clock=clock, tick_ms=float(tick_ms))
-
-
-def _is_builtin_name(spec: str) -> bool:
-    from swarm.robot.strategies import BUILTIN, aliases
-
-    return spec in BUILTIN or spec in aliases()
 
 
 def _portable_spec(spec: str) -> str:

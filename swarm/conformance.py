@@ -8,27 +8,36 @@ bytes as the distributed runtime) and checks the contract every strategy promise
 * **determinism**: two runs with the same configuration give identical metrics rows and trajectories;
 * **completion**: it reaches 99% coverage of the cells reachable from the start cells within ``max_ticks``.
 
-Run it from the command line::
+Any strategy spec works (a built-in name, ``package.module:Class``, ``path/to/file.py:Class``, an entry point of
+``mazeswarm.strategies``), with its parameters::
 
     python -m swarm.conformance --strategy frontier --maze 2011minos --loss 0.1 --seed 1
+    python -m swarm.conformance --strategy my_strategy.py:Mine --param hand=right --maze 2013japan
 
-It prints one line per check and exits 0 if all pass, 1 otherwise (2 on bad arguments).
+It prints one line per check and exits 0 if all pass, 1 otherwise (2 on bad arguments: one line).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
-from swarm.robot.strategies import resolve
-from swarm.sim import SimResult, simulate
+from swarm.cli import Parser, int_range, probability
+from swarm.config import ConfigError, resolve_run
+from swarm.robot.strategy import StrategyError, parse_param_args
+from swarm.sim import SimResult, run_config
 from world.maze import Maze, MazeError, load_maze
 
 
 @dataclass
 class ConformanceReport:
-    """The outcome of :func:`check_strategy`. ``ok`` is True iff every check passed."""
+    """The outcome of :func:`check_strategy`. ``ok`` is True iff every check passed.
+
+    ``strategy`` is the strategy's label (its versioned id plus the parameters that differ from their
+    defaults, e.g. ``wallfollower-v1[hand=right]``), the name results carry.
+    """
 
     strategy: str
     maze: str
@@ -36,6 +45,7 @@ class ConformanceReport:
     seed: int
     max_ticks: int
     robots: int = 4
+    params: dict[str, Any] = field(default_factory=dict)
     no_wall_moves: bool = False
     deterministic: bool = False
     reached_99: bool = False
@@ -61,35 +71,40 @@ class ConformanceReport:
         return "\n".join(lines)
 
 
-def _run(maze: Maze, strategy: str, robots: int, loss: float, seed: int, max_ticks: int
-         ) -> tuple[SimResult | None, str | None]:
+def _run(cfg, maze: Maze) -> tuple[SimResult | None, str | None]:
     try:
-        return simulate(maze, strategy, robots=robots, loss=loss, seed=seed, max_ticks=max_ticks), None
+        return run_config(cfg, maze), None
     except RuntimeError as e:  # the agent loop's verdict on a move through a known wall or a bad message
         return None, str(e)
 
 
-def check_strategy(strategy_id: str, maze: Maze | str, loss: float, seed: int, max_ticks: int = 1000,
-                   robots: int = 4) -> ConformanceReport:
+def check_strategy(strategy: str, maze: Maze | str, loss: float, seed: int, max_ticks: int = 1000,
+                   robots: int = 4, params: Mapping[str, Any] | None = None) -> ConformanceReport:
     """Check one strategy on one maze (see the module docstring for what is checked).
 
     Args:
-        strategy_id: A registered id or alias (``"frontier"`` or ``"frontier-v1"``).
+        strategy: Any strategy spec (swarm.robot.strategies.load): ``"frontier"``, ``"frontier-v1"``,
+            ``"pkg.mod:Class"``, ``"path/file.py:Class"`` or an entry-point name.
         maze: A :class:`~world.maze.Maze` or a name/path for :func:`~world.maze.load_maze`.
         loss: Radio loss probability per receiver and packet.
         seed: Run seed.
         max_ticks: Tick budget for reaching 99% coverage.
         robots: Team size (4: the paper's four corner starts).
+        params: The strategy's parameters (``--param`` strings or typed values); the rest take their defaults.
 
     Returns:
         The report; ``report.ok`` tells whether it passed, ``str(report)`` explains.
+
+    Raises:
+        swarm.config.ConfigError: An unknown strategy, bad parameters or a maze that does not fit the team.
+        world.maze.MazeError: A maze that cannot be read.
     """
-    sid = resolve(strategy_id)
     mz = maze if isinstance(maze, Maze) else load_maze(maze)
-    rep = ConformanceReport(strategy=sid, maze=mz.name, loss=loss, seed=seed, max_ticks=max_ticks,
-                            robots=robots)
-    first, err1 = _run(mz, sid, robots, loss, seed, max_ticks)
-    second, err2 = _run(mz, sid, robots, loss, seed, max_ticks)
+    cfg = resolve_run(mz, strategy, params=params, robots=robots, seed=seed, max_ticks=max_ticks, loss=loss)
+    rep = ConformanceReport(strategy=cfg.strategy, maze=mz.name, loss=loss, seed=seed, max_ticks=max_ticks,
+                            robots=robots, params=dict(cfg.strategy_params))
+    first, err1 = _run(cfg, mz)
+    second, err2 = _run(cfg, mz)
     errors = [e for e in (err1, err2) if e]
     rep.no_wall_moves = not any("known wall" in e for e in errors)
     rep.problems.extend(errors)
@@ -109,23 +124,26 @@ def check_strategy(strategy_id: str, maze: Maze | str, loss: float, seed: int, m
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m swarm.conformance", description=__doc__.splitlines()[0])
-    p.add_argument("--strategy", required=True)
-    p.add_argument("--maze", required=True)
-    p.add_argument("--loss", type=float, default=0.0)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--max-ticks", type=int, default=1000)
+    p = Parser(prog="python -m swarm.conformance", description=__doc__.splitlines()[0])
+    p.add_argument("--strategy", required=True,
+                   help="built-in name (dfs, memory-greedy, commrl, frontier), package.module:Class, "
+                        "path/to/file.py:Class or an entry point of mazeswarm.strategies")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="a strategy parameter (repeatable); undeclared names and bad values are errors")
+    p.add_argument("--maze", required=True,
+                   help="a maze file path or a shipped maze name (python -m world.maze --list)")
+    p.add_argument("--loss", type=probability, default=0.0,
+                   help="per-receiver packet loss probability, [0, 1] (default 0)")
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1, help="run seed (default 1)")
+    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000,
+                   help="tick budget for reaching 99%% coverage (default 1000)")
     a = p.parse_args(argv)
     try:
-        resolve(a.strategy)
-        maze = load_maze(a.maze)
-        if not 0.0 <= a.loss <= 1.0:
-            raise ValueError(f"loss must be in [0, 1], got {a.loss}")
-    except (KeyError, MazeError, ValueError) as e:
-        print(f"error: {e.args[0] if isinstance(e, KeyError) else e}", file=sys.stderr)
-        return 2
-    rep = check_strategy(a.strategy, maze, a.loss, a.seed, a.max_ticks, a.robots)
+        params = parse_param_args(a.param)
+        rep = check_strategy(a.strategy, a.maze, a.loss, a.seed, a.max_ticks, a.robots, params=params)
+    except (StrategyError, ConfigError, MazeError) as e:
+        p.error(" ".join(str(e).split()))
     print(rep)
     return 0 if rep.ok else 1
 

@@ -3,16 +3,27 @@
 It performs the steps of DESIGN section 3 in exactly the order the processes do, feeding the agents the same
 msgpack bytes, so its metrics equal a real multi-process run's bit for bit (a test checks this). Use it to
 develop strategies and for the strategy conformance check; experiments run the real runtime.
+
+From the command line, one episode with the run flags of ``python -m swarm.run`` (swarm.config.add_run_flags),
+printing the same summary and, with ``--out DIR``, writing the same config.json, metrics.csv, trajectories.csv
+and summary.json (no recording)::
+
+    python -m swarm.sim --maze 2013japan --strategy my_strategy.py:Mine --param hand=right --loss 0.05 --out o
 """
 
 from __future__ import annotations
 
+import sys
+import time
+import uuid
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from netem.config import resolve_profile
 from netem.core import Radio, RadioProfile
 from swarm import seeding
-from swarm.config import RunConfig, load_config_maze, resolve_run
+from swarm.cli import Parser
+from swarm.config import ConfigError, RunConfig, add_run_flags, config_from_args, load_config_maze, resolve_run
 from swarm.protocol import Observation
 from swarm.robot.agent import Agent
 from swarm.robot.strategies import load
@@ -94,3 +105,75 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
         traj.extend((world.t, k, x, y) for k, (x, y) in world.live_cells().items())
     summary = world.summary() | {"comm": dict(net.totals)}
     return SimResult(summary=summary, rows=rows, trajectories=traj, radio=net, agents=agents)
+
+
+# ----------------------------------------------------------------------------------------------- command line
+
+def run_summary(cfg: RunConfig, res: SimResult, run_id: str, wall: float) -> dict:
+    """summary.json of a simulated episode: the keys world writes for a real run (world.process.build_summary),
+    without the ones only processes have (tick latencies, missed deadlines, per-link radio statistics)."""
+    s = dict(res.summary)
+    ticks = s["ticks"]
+    complete = s["covered"] * 100 >= 99 * s["reachable"]  # World.complete, the loop's stopping rule
+    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
+              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
+              "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile,
+              "end": "coverage" if complete and cfg.stop_on_coverage else "max-ticks",
+              "wall_s": round(wall, 3), "ticks_per_s": round(ticks / wall, 1) if wall > 0 else None,
+              "clock": cfg.clock, "tick_ms": cfg.tick_ms, "deterministic": cfg.deterministic, "engine": "sim"})
+    return s
+
+
+def write_artifacts(out: Path, cfg: RunConfig, res: SimResult, summary: dict) -> None:
+    """The files a real run writes (world.artifacts.RunFiles), byte for byte the same metrics.csv and
+    trajectories.csv for the same configuration."""
+    from world.artifacts import RunFiles
+
+    files = RunFiles(out)
+    try:
+        files.config({**cfg.to_json(), "run_id": summary["run_id"], "record": False})
+        by_tick: dict[int, dict[int, tuple[int, int]]] = {}
+        for t, k, x, y in res.trajectories:
+            by_tick.setdefault(t, {})[k] = (x, y)
+        for row in res.rows:
+            files.tick(row, by_tick.get(row["tick"], {}))
+        files.summary(summary)
+    finally:
+        files.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m swarm.sim``: one episode in this process (see the module docstring)."""
+    p = Parser(prog="python -m swarm.sim",
+               description="Run one mazeswarm episode in this process (the same cores and bytes as swarm.run).")
+    add_run_flags(p)
+    p.add_argument("--out", default=None,
+                   help="also write config.json, metrics.csv, trajectories.csv and summary.json into this folder")
+    args = p.parse_args(argv)
+    if args.clock != "lockstep":
+        p.error("--clock realtime: the simulator runs the lockstep clock only (use python -m swarm.run)")
+    try:
+        cfg = config_from_args(args)
+        maze = load_config_maze(cfg)
+    except ConfigError as e:
+        p.error(str(e))
+    t0 = time.perf_counter()
+    try:
+        res = run_config(cfg, maze)
+    except RuntimeError as e:  # the agent loop's verdict on a move through a known wall or a bad message
+        print(f"mazeswarm: run failed: {e}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - t0
+    summary = run_summary(cfg, res, f"sim-{uuid.uuid4().hex[:8]}", wall)
+    if args.out is not None:
+        write_artifacts(Path(args.out), cfg, res, summary)
+    from swarm.launch.cli import format_summary  # the launcher's wording (imported late: it pulls in zenoh)
+
+    print(format_summary(summary))
+    if args.out is not None:
+        print(f"wrote {args.out}/ (config.json, metrics.csv, trajectories.csv, summary.json)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -37,6 +37,12 @@ class Agent:
 
     def step(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> tuple[int, list[tuple[int, bytes]]]:
         """One tick: returns (move, [(destination or BROADCAST, payload bytes)])."""
+        self.sense(obs, inbox)
+        return self.act(obs)
+
+    def sense(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> None:
+        """The first half of a tick: sense the cell, merge the received messages (swarm.env looks at the
+        robot's knowledge between the halves)."""
         s = self.strategy
         s.observe(obs.t, obs.x, obs.y, obs.walls)
         for src, payload in inbox:
@@ -50,6 +56,10 @@ class Agent:
                 self.rejected += 1
             except Exception:  # msgpack's own errors for garbage bytes
                 self.rejected += 1
+
+    def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:
+        """The second half of a tick: decide, check the move and the messages, encode them."""
+        s = self.strategy
         move, out = s.decide(obs.t, obs.x, obs.y)
         if move != STAY and not s.map.can_move(obs.x, obs.y, move):
             raise RuntimeError(f"{self.strategy_id} asked to move through a known wall at t={obs.t}")

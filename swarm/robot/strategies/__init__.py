@@ -8,6 +8,14 @@ A *strategy spec* is what a user types after ``--strategy``; :func:`load` turns 
 * a name registered by an installed package under the entry-point group ``mazeswarm.strategies``
   (``[project.entry-points."mazeswarm.strategies"] mine = "mypkg.mine:Mine"``).
 
+Precedence, when a name could mean two things: classes :func:`register`-ed in this process, then the
+built-ins (ids and short names), then entry points; ``module:Class`` and ``file.py:Class`` contain a colon and
+so never clash with a name. An installed entry point named like a built-in (``dfs``, ``dfs-v1``) is never
+loaded by that name: the name gives the built-in, with a :class:`StrategyWarning` that names the entry point's
+``module:Class``, which loads it. A plug-in class (from a module, a file or an entry point) that carries a
+built-in's id without being that built-in class (a copy of ``dfs.py`` that kept ``id = "dfs-v1"``) is refused,
+since its results would carry the built-in's name.
+
 The built-ins register through the same door: :data:`BUILTIN` maps their ids to ``module:Class`` strings, loaded
 on first use, so importing this module loads no strategy. Every strategy class has a versioned ``id``
 (``name-vN``) and declares its parameters (``Strategy.PARAMS``); :func:`label` names a strategy with the
@@ -22,6 +30,7 @@ import importlib.metadata
 import importlib.util
 import re
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +46,10 @@ BUILTIN: dict[str, str] = {
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
 }
 _ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
+class StrategyWarning(UserWarning):
+    """An installed entry point that a built-in shadows (see the module docstring)."""
+
+
 #: Classes registered in this process with :func:`register` (tests, notebooks).
 _REGISTERED: dict[str, type[Strategy]] = {}
 
@@ -124,11 +137,37 @@ def entry_point_names() -> list[str]:
     return sorted({ep.name for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)})
 
 
+def _builtin(sid: str, spec: str) -> type[Strategy]:
+    module, attr = BUILTIN[sid].split(":")
+    return _from_module(module, attr, spec)
+
+
+def builtin_id(cls: type[Strategy]) -> str | None:
+    """The built-in id of ``cls`` if it is a built-in strategy class itself (not a copy), else None.
+
+    ``swarm.robot.strategies.dfs:DFS`` loads the very class ``dfs`` names, so it is the built-in ``dfs-v1``.
+    """
+    sid = getattr(cls, "id", None)
+    if sid not in BUILTIN or sid in _REGISTERED:
+        return None
+    return sid if _builtin(sid, sid) is cls else None
+
+
+def _plugin(cls: type[Strategy], spec: str) -> type[Strategy]:
+    """A plug-in class, refused if it carries a built-in's id without being that built-in."""
+    if cls.id in BUILTIN and builtin_id(cls) is None:
+        raise StrategyError(f"strategy {spec!r} has the id {cls.id!r} of a built-in strategy but is another "
+                            f"class; give it its own versioned id (results are named by it), or give {cls.id} to run the "
+                            f"built-in")
+    return cls
+
+
 def load(spec: str) -> type[Strategy]:
-    """The strategy class a spec names (see the module docstring for the forms).
+    """The strategy class a spec names (see the module docstring for the forms and their precedence).
 
     Raises:
-        StrategyError: Unknown name, unimportable module or file, or not a proper Strategy subclass.
+        StrategyError: Unknown name, unimportable module or file, not a proper Strategy subclass, or a
+            plug-in that carries a built-in's id.
     """
     spec = str(spec).strip()
     if spec in _REGISTERED:
@@ -137,19 +176,23 @@ def load(spec: str) -> type[Strategy]:
     if sid in _REGISTERED:
         return _REGISTERED[sid]
     if sid in BUILTIN:
-        module, attr = BUILTIN[sid].split(":")
-        return _from_module(module, attr, spec)
+        shadowed = _entry_point(spec)
+        if shadowed is not None:
+            warnings.warn(f"strategy {spec!r} is the built-in {sid}; the entry point {spec!r} of "
+                          f"{ENTRY_POINT_GROUP} ({shadowed}) is not used: give --strategy {shadowed} to run it",
+                          StrategyWarning, stacklevel=2)
+        return _builtin(sid, spec)
     if ":" in spec:
         where, attr = spec.rsplit(":", 1)
         if not attr.isidentifier():
             raise StrategyError(f"strategy {spec!r}: {attr!r} is not a class name")
         if where.endswith(".py") or "/" in where or "\\" in where:
-            return _from_file(where, attr, spec)
-        return _from_module(where, attr, spec)
+            return _plugin(_from_file(where, attr, spec), spec)
+        return _plugin(_from_module(where, attr, spec), spec)
     target = _entry_point(spec)
     if target is not None:
         module, _, attr = target.partition(":")
-        return _from_module(module, attr, spec)
+        return _plugin(_from_module(module, attr, spec), spec)
     known = sorted({*aliases(), *entry_point_names()})
     raise StrategyError(f"unknown strategy {spec!r} (known: {', '.join(known)}; or give package.module:Class "
                         f"or path/to/file.py:Class)")
@@ -187,5 +230,5 @@ def strategy_label(cls: type[Strategy], params: dict[str, Any]) -> str:
     return label(cls.id, check_params(cls, params), check_params(cls, {}))
 
 
-__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "StrategyError", "aliases", "entry_point_names", "label", "load",
-           "names", "register", "resolve", "strategy_label"]
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "StrategyError", "StrategyWarning", "aliases", "builtin_id",
+           "entry_point_names", "label", "load", "names", "register", "resolve", "strategy_label"]
