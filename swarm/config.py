@@ -281,7 +281,8 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
     else:
         rp = resolve_radio(profile, radio_file, tick_ms, **radio_overrides)
     # Built-ins travel as their versioned id (robots load exactly that version), also when named by their
-    # module (swarm.robot.strategies.dfs:DFS is the class dfs names: one run, one config.json); plug-ins as given.
+    # module (swarm.robot.strategies.dfs:DFS is the class dfs names: one run, one config.json); plug-ins as
+    # given.
     spec = cls.id if builtin_id(cls) else strategy
     return RunConfig(maze=mz.name, maze_id=mz.maze_id, maze_source=mz.source, maze_size=(mz.width, mz.height),
                      strategy=strategy_label(cls, checked), strategy_id=cls.id,

@@ -8,8 +8,8 @@ bytes as the distributed runtime) and checks the contract every strategy promise
 * **determinism**: two runs with the same configuration give identical metrics rows and trajectories;
 * **completion**: it reaches 99% coverage of the cells reachable from the start cells within ``max_ticks``.
 
-Any strategy spec works (a built-in name, ``package.module:Class``, ``path/to/file.py:Class``, an entry point of
-``mazeswarm.strategies``), with its parameters::
+Any strategy spec works (a built-in name, ``package.module:Class``, ``path/to/file.py:Class``, an entry
+point of ``mazeswarm.strategies``), with its parameters::
 
     python -m swarm.conformance --strategy frontier --maze 2011minos --loss 0.1 --seed 1
     python -m swarm.conformance --strategy my_strategy.py:Mine --param hand=right --maze 2013japan
@@ -123,7 +123,8 @@ def check_strategy(strategy: str, maze: Maze | str, loss: float, seed: int, max_
     return rep
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """The command line of ``python -m swarm.conformance``."""
     p = Parser(prog="python -m swarm.conformance", description=__doc__.splitlines()[0])
     p.add_argument("--strategy", required=True,
                    help="built-in name (dfs, memory-greedy, commrl, frontier), package.module:Class, "
@@ -138,6 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000,
                    help="tick budget for reaching 99%% coverage (default 1000)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = parser()
     a = p.parse_args(argv)
     try:
         params = parse_param_args(a.param)

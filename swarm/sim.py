@@ -23,7 +23,14 @@ from netem.config import resolve_profile
 from netem.core import Radio, RadioProfile
 from swarm import seeding
 from swarm.cli import Parser
-from swarm.config import ConfigError, RunConfig, add_run_flags, config_from_args, load_config_maze, resolve_run
+from swarm.config import (
+    ConfigError,
+    RunConfig,
+    add_run_flags,
+    config_from_args,
+    load_config_maze,
+    resolve_run,
+)
 from swarm.protocol import Observation
 from swarm.robot.agent import Agent
 from swarm.robot.strategies import load
@@ -110,8 +117,9 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
 # ----------------------------------------------------------------------------------------------- command line
 
 def run_summary(cfg: RunConfig, res: SimResult, run_id: str, wall: float) -> dict:
-    """summary.json of a simulated episode: the keys world writes for a real run (world.process.build_summary),
-    without the ones only processes have (tick latencies, missed deadlines, per-link radio statistics)."""
+    """summary.json of a simulated episode: the keys world writes for a real run
+    (world.process.build_summary), without the ones only processes have (tick latencies, missed deadlines,
+    per-link radio statistics)."""
     s = dict(res.summary)
     ticks = s["ticks"]
     complete = s["covered"] * 100 >= 99 * s["reachable"]  # World.complete, the loop's stopping rule
@@ -120,7 +128,8 @@ def run_summary(cfg: RunConfig, res: SimResult, run_id: str, wall: float) -> dic
               "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile,
               "end": "coverage" if complete and cfg.stop_on_coverage else "max-ticks",
               "wall_s": round(wall, 3), "ticks_per_s": round(ticks / wall, 1) if wall > 0 else None,
-              "clock": cfg.clock, "tick_ms": cfg.tick_ms, "deterministic": cfg.deterministic, "engine": "sim"})
+              "clock": cfg.clock, "tick_ms": cfg.tick_ms, "deterministic": cfg.deterministic,
+              "engine": "sim"})
     return s
 
 
@@ -145,10 +154,10 @@ def write_artifacts(out: Path, cfg: RunConfig, res: SimResult, summary: dict) ->
 def main(argv: list[str] | None = None) -> int:
     """``python -m swarm.sim``: one episode in this process (see the module docstring)."""
     p = Parser(prog="python -m swarm.sim",
-               description="Run one mazeswarm episode in this process (the same cores and bytes as swarm.run).")
+               description="Run one mazeswarm episode in this process (the cores and bytes of swarm.run).")
     add_run_flags(p)
     p.add_argument("--out", default=None,
-                   help="also write config.json, metrics.csv, trajectories.csv and summary.json into this folder")
+                   help="also write config.json, metrics.csv, trajectories.csv and summary.json here")
     args = p.parse_args(argv)
     if args.clock != "lockstep":
         p.error("--clock realtime: the simulator runs the lockstep clock only (use python -m swarm.run)")

@@ -157,8 +157,8 @@ def _plugin(cls: type[Strategy], spec: str) -> type[Strategy]:
     """A plug-in class, refused if it carries a built-in's id without being that built-in."""
     if cls.id in BUILTIN and builtin_id(cls) is None:
         raise StrategyError(f"strategy {spec!r} has the id {cls.id!r} of a built-in strategy but is another "
-                            f"class; give it its own versioned id (results are named by it), or give {cls.id} to run the "
-                            f"built-in")
+                            f"class; give it its own versioned id (results are named by it), or give "
+                            f"{cls.id} to run the built-in")
     return cls
 
 
@@ -179,8 +179,8 @@ def load(spec: str) -> type[Strategy]:
         shadowed = _entry_point(spec)
         if shadowed is not None:
             warnings.warn(f"strategy {spec!r} is the built-in {sid}; the entry point {spec!r} of "
-                          f"{ENTRY_POINT_GROUP} ({shadowed}) is not used: give --strategy {shadowed} to run it",
-                          StrategyWarning, stacklevel=2)
+                          f"{ENTRY_POINT_GROUP} ({shadowed}) is not used: give --strategy {shadowed} to run "
+                          f"it", StrategyWarning, stacklevel=2)
         return _builtin(sid, spec)
     if ":" in spec:
         where, attr = spec.rsplit(":", 1)
