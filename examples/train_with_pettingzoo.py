@@ -14,9 +14,9 @@ The second command runs the trained policy as a strategy (:class:`LinearPolicy`,
 with ``--param policy=FILE``) in one process per robot; each computes the same features from the same bytes as
 the env did, so with the same seed the run is the env's episode (tests/test_env.py checks this end to end).
 
-**Mazes and seeds** (tune on one set, report on another): training uses :data:`TRAIN_MAZES` with seeds from
-1000 on; the evaluation printed at the end uses the other paper mazes (:data:`EVAL_MAZES`) with seeds 1, 2, ...,
-and compares with the hand-set weights of PolicyStrategy and with dfs on the same mazes and seeds.
+**Mazes and seeds** (tune on one set, report on another): training uses :data:`TRAIN_MAZES` with seeds
+from 1000 on; the evaluation printed at the end uses the other paper mazes (:data:`EVAL_MAZES`) with seeds
+1, 2, ..., and compares with the hand-set weights of PolicyStrategy and with dfs on the same mazes and seeds.
 
 This module is also the strategy's file: robot processes load it, so it imports neither PettingZoo nor the
 env at module level (only :func:`train` and :func:`main` do).
@@ -63,7 +63,8 @@ def read_policy(path: str) -> np.ndarray:
         StrategyError: No file given, unreadable, or not a policy over PolicyStrategy's features.
     """
     if not path:
-        raise StrategyError("trained-linear-v1 needs --param policy=FILE (written by train_with_pettingzoo.py)")
+        raise StrategyError("trained-linear-v1 needs --param policy=FILE "
+                            "(written by train_with_pettingzoo.py)")
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as e:
@@ -71,7 +72,8 @@ def read_policy(path: str) -> np.ndarray:
     if not isinstance(data, dict) or data.get("format") != POLICY_FORMAT:
         raise StrategyError(f"policy {path}: not a {POLICY_FORMAT} file")
     if data.get("features") != list(FEATURES):
-        raise StrategyError(f"policy {path}: trained on features {data.get('features')}, these are {FEATURES}")
+        raise StrategyError(f"policy {path}: trained on features {data.get('features')}, "
+                            f"these are {FEATURES}")
     w = data.get("weights")
     if not (isinstance(w, list) and len(w) == len(FEATURES)
             and all(isinstance(v, (int, float)) and math.isfinite(v) for v in w)):
@@ -97,34 +99,43 @@ def episode_return(env, weights: np.ndarray, seed: int) -> float:
     return total
 
 
-def train(mazes=TRAIN_MAZES, *, generations: int = 8, population: int = 12, elite: int = 3,
-          episodes: int = 2, max_ticks: int = 500, loss: float = 0.05, robots: int = 4, step_cost: float = 0.1,
-          seed: int = 0, log=print) -> tuple[np.ndarray, list[float]]:
+def train(mazes=TRAIN_MAZES, *, generations: int = 10, population: int = 12, elite: int = 3,
+          episodes: int = 4, max_ticks: int = 500, loss: float = 0.05, robots: int = 4,
+          step_cost: float = 0.1, seed: int = 0, log=print) -> tuple[np.ndarray, list[float]]:
     """The cross-entropy method over linear weights, on the env.
 
     Every candidate of a generation runs the same ``episodes`` (maze, seed) pairs, cycling through ``mazes``
-    with seeds from TRAIN_SEED0 (common random numbers: candidates differ by their weights only).
+    with seeds from TRAIN_SEED0 on (common random numbers: candidates differ by their weights only; the next
+    generation gets new seeds). The result is the better, on the last generation's episodes, of the final
+    mean and the best candidate seen in it.
 
     Returns:
-        The final mean weights and the best mean return of each generation.
+        The weights and the best mean return of each generation.
     """
     from swarm.env import parallel_env
 
-    envs = {m: parallel_env(m, robots=robots, loss=loss, max_ticks=max_ticks, step_cost=step_cost) for m in mazes}
+    envs = {m: parallel_env(m, robots=robots, loss=loss, max_ticks=max_ticks, step_cost=step_cost)
+            for m in mazes}
     rng = np.random.default_rng(seed)
     mean, std = np.zeros(len(FEATURES)), np.full(len(FEATURES), 2.0)
     history = []
     n_ep = 0
+
+    def score(w: np.ndarray, trials) -> float:
+        return float(np.mean([episode_return(envs[m], w, s) for m, s in trials]))
+
     for g in range(generations):
         trials = [(mazes[(n_ep + i) % len(mazes)], TRAIN_SEED0 + n_ep + i) for i in range(episodes)]
         n_ep += episodes
         cands = mean + std * rng.standard_normal((population, len(FEATURES)))
-        scores = np.array([np.mean([episode_return(envs[m], w, s) for m, s in trials]) for w in cands])
-        best = cands[np.argsort(scores)[::-1][:elite]]
-        mean, std = best.mean(axis=0), best.std(axis=0) + 0.1  # the floor keeps exploring
-        history.append(float(scores.max()))
-        log(f"generation {g + 1}/{generations}: best return {scores.max():.1f}, mean {scores.mean():.1f}")
-    return mean, history
+        scores = np.array([score(w, trials) for w in cands])
+        order = np.argsort(scores)[::-1]
+        best, best_score = cands[order[0]], float(scores[order[0]])
+        top = cands[order[:elite]]
+        mean, std = top.mean(axis=0), top.std(axis=0) + 0.1  # the floor keeps exploring
+        history.append(best_score)
+        log(f"generation {g + 1}/{generations}: best return {best_score:.1f}, mean {scores.mean():.1f}")
+    return (mean if score(mean, trials) >= best_score else best), history
 
 
 def evaluate(weights: np.ndarray, mazes, seeds, loss: float, robots: int, max_ticks: int) -> dict[str, list]:
@@ -166,12 +177,13 @@ def main(argv: list[str] | None = None) -> int:
     from swarm.cli import Parser, int_range, non_negative, probability
 
     p = Parser(prog="python examples/train_with_pettingzoo.py", description=__doc__.splitlines()[0])
-    p.add_argument("--out", default="policy.json", help="where to write the trained policy (default policy.json)")
-    p.add_argument("--generations", type=int_range(1, 1000), default=8, help="CEM generations (default 8)")
+    p.add_argument("--out", default="policy.json",
+                   help="where to write the trained policy (default policy.json)")
+    p.add_argument("--generations", type=int_range(1, 1000), default=10, help="CEM generations (default 10)")
     p.add_argument("--population", type=int_range(2, 1000), default=12, help="candidates per generation (12)")
     p.add_argument("--elite", type=int_range(1, 1000), default=3, help="candidates kept per generation (3)")
-    p.add_argument("--episodes", type=int_range(1, 1000), default=2,
-                   help="training episodes per candidate and generation (default 2)")
+    p.add_argument("--episodes", type=int_range(1, 1000), default=4,
+                   help="training episodes per candidate and generation (default 4, one per training maze)")
     p.add_argument("--max-ticks", type=int_range(1, 10**6), default=500, help="episode horizon (default 500)")
     p.add_argument("--loss", type=probability, default=0.05, help="radio loss probability (default 0.05)")
     p.add_argument("--robots", type=int_range(1, 64), default=4, help="team size (default 4)")

@@ -1,4 +1,4 @@
-"""A PettingZoo ``ParallelEnv`` over the runtime's own cores and bytes: ``from swarm.env import parallel_env``.
+"""A PettingZoo ``ParallelEnv`` over the runtime's cores and bytes (``from swarm.env import parallel_env``).
 
 One agent per robot (``robot_0`` ... ``robot_{N-1}``). Each step does what one lockstep tick of the
 distributed runtime does, in the same order and with the same pure code (``swarm.sim`` does the same, and a
@@ -65,10 +65,11 @@ def agent_name(k: int) -> str:
 
 
 def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEGY, *,
-                 params: Mapping[str, Any] | None = None, robots: int = 4, seed: int = 1, max_ticks: int = 1000,
-                 loss: float | None = 0.0, range_px: float | None = None, config: RunConfig | None = None,
-                 new_cell_reward: float = 1.0, step_cost: float = 0.01, team_reward: bool = False,
-                 record: bool = False, render_mode: str | None = None, **radio: Any):
+                 params: Mapping[str, Any] | None = None, robots: int = 4, seed: int = 1,
+                 max_ticks: int = 1000, loss: float | None = 0.0, range_px: float | None = None,
+                 config: RunConfig | None = None, new_cell_reward: float = 1.0, step_cost: float = 0.01,
+                 team_reward: bool = False, record: bool = False, render_mode: str | None = None,
+                 **radio: Any):
     """A :class:`MazeSwarmEnv` (see the module docstring).
 
     Args:
@@ -120,7 +121,8 @@ class _Episodes:
         self.config = config
         self.maze = maze if maze is not None else load_config_maze(config)
         self.strategy_class = cls
-        self.new_cell_reward, self.step_cost, self.team_reward = float(new_cell_reward), float(step_cost), team_reward
+        self.new_cell_reward, self.step_cost = float(new_cell_reward), float(step_cost)
+        self.team_reward = team_reward
         self.record = record
         self.render_mode = render_mode
         self.possible_agents = [agent_name(k) for k in range(config.robots)]
@@ -159,13 +161,14 @@ class _Episodes:
         for x, y in cfg.starts:
             self.covered[y, x] = True
         self.rows = [metrics_row(self.world, None, {})] if self.record else []
-        self.trajectories = [(0, k, x, y) for k, (x, y) in self.world.live_cells().items()] if self.record else []
+        self.trajectories = ([(0, k, x, y) for k, (x, y) in self.world.live_cells().items()]
+                             if self.record else [])
         self.agents = list(self.possible_agents)
         obs = self._sense({}, self.world.live_cells())
         return obs, {a: {} for a in self.agents}
 
     def step(self, actions: Mapping[str, Any]):
-        """One tick for every live agent; returns (observations, rewards, terminations, truncations, infos)."""
+        """One tick of every live agent: (observations, rewards, terminations, truncations, infos)."""
         if not self.agents:
             raise RuntimeError("step() after the episode ended: call reset()")
         world, radio = self.world, self.radio
@@ -234,7 +237,8 @@ class _Episodes:
         out = {}
         for k in cells:
             x, y, walls = world.observation(k)
-            obs = self._obs[k] = Observation(t=t, robot=k, x=x, y=y, walls=walls, width=W, height=H, n_robots=n)
+            obs = self._obs[k] = Observation(t=t, robot=k, x=x, y=y, walls=walls, width=W, height=H,
+                                             n_robots=n)
             robot = self.robots[k]
             robot.sense(obs, inbox.get(k, []))
             out[self.possible_agents[k]] = robot.strategy.observation()
@@ -261,4 +265,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["DEFAULT_STRATEGY", "MazeSwarmEnv", "agent_name", "parallel_env"]
+__all__ = ["DEFAULT_STRATEGY", "MazeSwarmEnv", "agent_name", "parallel_env"]  # noqa: F822 (module __getattr__)

@@ -18,7 +18,6 @@ from pettingzoo.test import parallel_api_test  # noqa: E402
 
 from swarm.config import ConfigError, read_config, resolve_run  # noqa: E402
 from swarm.env import MazeSwarmEnv, parallel_env  # noqa: E402
-from swarm.grid import STAY  # noqa: E402
 from swarm.robot.policy import FEATURES, PolicyStrategy, linear_choice  # noqa: E402
 from swarm.sim import run_config  # noqa: E402
 from tests.conftest import REPO  # noqa: E402
@@ -84,7 +83,7 @@ def test_every_observation_is_in_its_space_and_the_mask_is_the_robots_known_wall
         obs, *_ = env.step({a: int(rng.integers(5)) for a in env.agents})  # walls included: they are stays
 
 
-# -- seeding ---------------------------------------------------------------------------------------------------
+# -- seeding ------------------------------------------------------------------------------------------------
 
 def test_the_same_seed_gives_the_same_episode_and_another_seed_another():
     a = rollout(parallel_env("2015apec", loss=0.1), 21)
@@ -94,7 +93,8 @@ def test_the_same_seed_gives_the_same_episode_and_another_seed_another():
     assert not same_steps(a, c)
     # random actions from one generator seed, the env's seed fixed: identical too
     env = parallel_env("2015apec", loss=0.1, max_ticks=150)
-    assert same_steps(rollout(env, 3, rng=np.random.default_rng(1)), rollout(env, 3, rng=np.random.default_rng(1)))
+    first, again = (rollout(env, 3, rng=np.random.default_rng(1)) for _ in range(2))
+    assert same_steps(first, again)
 
 
 def test_reset_without_a_seed_takes_the_next_seed():
@@ -124,7 +124,8 @@ def test_bad_seeds_and_actions_are_errors():
 
 # -- the same episode as the simulator and the runtime -------------------------------------------------------
 
-@pytest.mark.parametrize("maze,loss,seed", [("2011minos", 0.08, 11), ("2013japan", 0.0, 2), ("2015apec", 0.3, 5)])
+@pytest.mark.parametrize("maze,loss,seed", [("2011minos", 0.08, 11), ("2013japan", 0.0, 2),
+                                            ("2015apec", 0.3, 5)])
 def test_the_env_driven_by_the_strategys_own_policy_is_the_simulators_episode(maze, loss, seed):
     """Actions from PolicyStrategy's default policy, applied outside: the same metrics rows and trajectories
     as swarm.sim running PolicyStrategy itself (which chooses inside each robot)."""
@@ -198,7 +199,8 @@ def test_render_and_pickle():
 def test_the_core_does_not_need_pettingzoo():
     """Nothing but swarm.env's env class imports PettingZoo; without it, parallel_env says what to install."""
     code = ("import sys; sys.modules['pettingzoo'] = None\n"
-            "import swarm.sim, swarm.conformance, swarm.launch, swarm.robot.process, world.process, netem.process\n"
+            "import swarm.sim, swarm.conformance, swarm.launch, swarm.robot.process\n"
+            "import world.process, netem.process\n"
             "import swarm.env\n"
             "assert 'gymnasium' not in sys.modules\n"
             "try:\n    swarm.env.parallel_env('2013japan')\nexcept ImportError as e:\n    print(e)\n")
@@ -207,7 +209,7 @@ def test_the_core_does_not_need_pettingzoo():
     assert p.stdout.strip() == "swarm.env needs PettingZoo: pip install -e '.[rl]'"
 
 
-# -- train, save, run on the real runtime ----------------------------------------------------------------------
+# -- train, save, run on the real runtime -------------------------------------------------------------------
 
 @pytest.mark.e2e
 def test_a_policy_trained_with_the_env_runs_on_the_real_runtime_as_in_the_env(tmp_path):
@@ -224,8 +226,8 @@ def test_a_policy_trained_with_the_env_runs_on_the_real_runtime_as_in_the_env(tm
     spec = f"{EXAMPLE}:LinearPolicy"
     flags = ["--maze", "2013japan", "--strategy", spec, "--param", f"policy={policy}", "--loss", "0.05",
              "--seed", "3", "--max-ticks", "400"]
-    run = subprocess.run([sys.executable, "-m", "swarm.run", *flags, "--no-record", "--out", str(tmp_path / "run")],
-                         cwd=REPO, capture_output=True, text=True, timeout=300)
+    run = subprocess.run([sys.executable, "-m", "swarm.run", *flags, "--no-record", "--out",
+                          str(tmp_path / "run")], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-3000:]
     sim = subprocess.run([sys.executable, "-m", "swarm.sim", *flags, "--out", str(tmp_path / "sim")],
                          cwd=REPO, capture_output=True, text=True, timeout=300)
@@ -235,7 +237,8 @@ def test_a_policy_trained_with_the_env_runs_on_the_real_runtime_as_in_the_env(tm
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["strategy"] == f"trained-linear-v1[policy={policy}]"
     # The env, the same seed, the weights applied outside the robots: the same episode.
-    env = parallel_env("2013japan", spec, params={"policy": str(policy)}, loss=0.05, max_ticks=400, record=True)
+    env = parallel_env("2013japan", spec, params={"policy": str(policy)}, loss=0.05, max_ticks=400,
+                       record=True)
     rollout(env, 3, policy=lambda o: linear_choice(o, np.asarray(data["weights"])))
     assert env.trajectories == [(int(t), int(k), int(x), int(y)) for t, k, x, y in
                                 (line.split(",") for line in
@@ -249,6 +252,7 @@ def test_the_trained_policy_strategy_needs_a_readable_policy_file(tmp_path):
     bad.write_text('{"format": "something else"}')
     for param, needle in ((["--param", f"policy={bad}"], "not a mazeswarm-linear-policy/1 file"),
                           ([], "needs --param policy=FILE")):
-        p = subprocess.run([sys.executable, "-m", "swarm.conformance", "--strategy", f"{EXAMPLE}:LinearPolicy",
-                            *param, "--maze", "2013japan"], cwd=REPO, capture_output=True, text=True, timeout=60)
+        p = subprocess.run([sys.executable, "-m", "swarm.conformance", "--strategy",
+                            f"{EXAMPLE}:LinearPolicy", *param, "--maze", "2013japan"], cwd=REPO,
+                           capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and needle in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr

@@ -21,8 +21,7 @@ import pytest
 
 from swarm.config import ConfigError, resolve_run
 from swarm.conformance import check_strategy
-from swarm.robot.strategies import StrategyError, StrategyWarning, builtin_id, load
-from swarm.robot.strategies.dfs import DFS
+from swarm.robot.strategies import BUILTIN, StrategyError, StrategyWarning, aliases, builtin_id, load
 from swarm.sim import run_config
 from tests.conftest import REPO, read_csv
 from tests.test_cli import assert_usage_error
@@ -48,26 +47,29 @@ def files_of(out: Path) -> tuple[bytes, bytes]:
 def test_a_builtin_named_by_its_module_is_the_builtin_class_and_configuration():
     """``swarm.robot.strategies.dfs:DFS`` imports the very module ``dfs`` names: the same class, so the run's
     configuration records the built-in's versioned id as the spec robots load (one run, one config.json)."""
-    assert load(DFS_MODULE) is load("dfs") is load("dfs-v1") is DFS
-    assert builtin_id(DFS) == "dfs-v1"
+    newest = aliases()["dfs"]
+    assert load(DFS_MODULE) is load("dfs") is load(newest)
+    assert builtin_id(load(DFS_MODULE)) == newest
     by_name = resolve_run("2013japan", "dfs", loss=0.05, seed=3)
     by_module = resolve_run("2013japan", DFS_MODULE, loss=0.05, seed=3)
-    assert by_module.strategy_spec == by_name.strategy_spec == "dfs-v1"
+    assert by_module.strategy_spec == by_name.strategy_spec == newest
     assert by_module.to_json() == by_name.to_json()
     a, b = run_config(by_name), run_config(by_module)
     assert a.rows == b.rows and a.trajectories == b.trajectories
 
 
 def test_a_copy_of_a_builtin_that_keeps_its_id_is_refused(tmp_path):
-    """A file copy of dfs.py (another module, another class) would publish results under ``dfs-v1``."""
+    """A class that carries a built-in's id without being it (a file copy of dfs.py, another module, another
+    class) would publish results under that id; so would the built-in's own file loaded by path."""
     copy = tmp_path / "mydfs.py"
-    copy.write_text((REPO / "swarm/robot/strategies/dfs.py").read_text())
-    with pytest.raises(StrategyError, match="id 'dfs-v1' of a built-in"):
+    copy.write_text("from swarm.grid import STAY\nfrom swarm.robot.strategy import Strategy\n\n\n"
+                    "class DFS(Strategy):\n    id = 'dfs-v1'\n\n"
+                    "    def decide(self, t, x, y):\n        return STAY, []\n")
+    with pytest.raises(StrategyError, match="has the id 'dfs-v1' of a built-in strategy but is another"):
         load(f"{copy}:DFS")
-    # The built-in's own file, loaded by path, is such a copy too; the message says what to give instead.
-    with pytest.raises(StrategyError, match="give dfs-v1 to run the built-in"):
+    with pytest.raises(StrategyError, match=r"give dfs-v\d+ to run the built-in"):
         load(f"{REPO}/swarm/robot/strategies/dfs.py:DFS")
-    copy.write_text(copy.read_text().replace('id = "dfs-v1"', 'id = "mydfs-v1"'))
+    copy.write_text(copy.read_text().replace("'dfs-v1'", "'mydfs-v1'"))
     assert load(f"{copy}:DFS").id == "mydfs-v1"
     assert builtin_id(load(f"{copy}:DFS")) is None
 
@@ -95,7 +97,7 @@ def test_an_entry_point_named_like_a_builtin_warns_and_the_builtin_wins(tmp_path
         "dfs": "fakeplug_mod:Mine", "dfs-v1": "fakeplug_mod:Mine", "mine": "fakeplug_mod:Mine"})))
     for name in ("dfs", "dfs-v1"):
         with pytest.warns(StrategyWarning, match=r"entry point .* \(fakeplug_mod:Mine\) is not used"):
-            assert load(name) is DFS
+            assert builtin_id(load(name)) == (name if name in BUILTIN else aliases()[name])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert load("mine").id == "mine-v1"
@@ -108,6 +110,16 @@ def test_an_entry_point_class_with_a_builtin_id_is_refused(tmp_path, monkeypatch
                                                       sid="dfs-v1")))
     with pytest.raises(StrategyError, match="'notdfs' has the id 'dfs-v1' of a built-in"):
         load("notdfs")
+
+
+def test_the_example_of_docs_strategies_md_passes_conformance(tmp_path):
+    """The code block of "Write your own strategy" is a working strategy, file form and parameter included."""
+    text = (REPO / "docs" / "strategies.md").read_text()
+    section = text[text.index("## Write your own strategy"):]
+    code = section[section.index("```python\n") + 10:]
+    (tmp_path / "mine.py").write_text(code[:code.index("```")])
+    rep = check_strategy(f"{tmp_path}/mine.py:Nearest", "2015apec", loss=0.1, seed=3, params={"jam": "3"})
+    assert rep.ok and rep.strategy == "nearest-v1[jam=3]", str(rep)
 
 
 # -- conformance --------------------------------------------------------------------------------------------
@@ -213,7 +225,7 @@ def test_a_builtin_by_module_spec_gives_the_files_of_the_builtin_by_name(tmp_pat
             assert p.returncode == 0, p.stderr[-2000:]
             outputs[engine, form] = files_of(out)
             cfg = json.loads((out / "config.json").read_text())
-            assert (cfg["strategy"], cfg["strategy_spec"]) == ("dfs-v1", "dfs-v1")
+            assert (cfg["strategy"], cfg["strategy_spec"]) == (aliases()["dfs"],) * 2
     assert len(set(outputs.values())) == 1, list(outputs)
 
 

@@ -1,4 +1,4 @@
-"""Strategies whose move a policy picks from features of the robot's own knowledge (what ``swarm.env`` drives).
+"""Strategies whose move a policy picks from features of the robot's own knowledge (driven by ``swarm.env``).
 
 :class:`PolicyStrategy` splits a strategy in two: the robot's side (what it remembers, the features it
 computes, the messages it sends) and the policy (features -> move). ``swarm.env`` runs the robot's side of
@@ -123,7 +123,7 @@ class PolicyStrategy(Strategy):
         return {"observation": np.array(rows, dtype=np.float32), "action_mask": np.array(mask, dtype=np.int8)}
 
     def steer(self, move: int) -> None:
-        """Make the next :meth:`decide` take ``move`` instead of asking :meth:`choose` (swarm.env's actions)."""
+        """The next :meth:`decide` takes ``move`` instead of asking :meth:`choose` (swarm.env's actions)."""
         self._steered = int(move)
 
     def choose(self, obs: dict[str, np.ndarray]) -> int:
