@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         res = run_config(cfg, maze)
     except RuntimeError as e:  # the agent loop's verdict on a move through a known wall or a bad message
-        print(f"mazeswarm: run failed: {e}", file=sys.stderr)
+        print(f"python -m swarm.sim: run failed: {e}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0
     summary = run_summary(cfg, res, f"sim-{uuid.uuid4().hex[:8]}", wall)
