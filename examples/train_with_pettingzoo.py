@@ -42,6 +42,7 @@ TRAIN_MAZES = ("maze2", "2009japanb", "2010japan", "2011robotic")
 EVAL_MAZES = ("2011minos", "2011uk-techfest", "2012japan-ef", "2012japan-eq", "2012minos", "2012uk-techfest",
               "2013apec", "2013japan", "2014apec", "2014japan", "2015apec", "2015japan", "2016apec", "95japx")
 TRAIN_SEED0 = 1000
+EVAL_TICKS = 1000
 
 
 class LinearPolicy(PolicyStrategy):
@@ -167,10 +168,11 @@ def _run_weights(cfg, weights: np.ndarray):
     return env.world.summary()["ticks_to_99"]
 
 
-def _describe(ticks: list) -> str:
+def _describe(ticks: list, horizon: int) -> str:
     done = [t for t in ticks if t is not None]
-    mean = f"{np.mean(done):.0f}" if done else "-"
-    return f"ticks to 99% mean {mean} over {len(done)}/{len(ticks)} episodes that got there"
+    charged = [horizon if t is None else t for t in ticks]  # one that never got there costs the horizon
+    return (f"reached 99% in {len(done)}/{len(ticks)} episodes; ticks to 99% mean {np.mean(charged):.0f} "
+            f"(the horizon, {horizon}, where not reached)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -208,10 +210,10 @@ def main(argv: list[str] | None = None) -> int:
           + ", ".join(f"{n} {w:+.2f}" for n, w in zip(FEATURES, weights)) + f"; wrote {a.out}")
     if a.eval_seeds:
         seeds = list(range(1, a.eval_seeds + 1))
-        res = evaluate(weights, EVAL_MAZES, seeds, a.loss, a.robots, 1000)
-        print(f"evaluation on {len(EVAL_MAZES)} held-out mazes x seeds {seeds}, loss {a.loss}, 1000 ticks:")
+        res = evaluate(weights, EVAL_MAZES, seeds, a.loss, a.robots, EVAL_TICKS)
+        print(f"evaluation on {len(EVAL_MAZES)} held-out mazes x seeds {seeds}, loss {a.loss}:")
         for name, ticks in res.items():
-            print(f"  {name:9s} {_describe(ticks)}")
+            print(f"  {name:9s} {_describe(ticks, EVAL_TICKS)}")
     print(f"run it: python -m swarm.run --strategy {Path(__file__).resolve()}:LinearPolicy "
           f"--param policy={Path(a.out).resolve()} --maze 2013japan --loss {a.loss}")
     return 0
