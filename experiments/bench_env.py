@@ -8,7 +8,7 @@ arbitrates, every robot senses and computes its observation): the same work as o
 * **env, random**: uniformly random allowed moves (the policy's time is not counted: only ``env.step``);
 * **env, greedy**: PolicyStrategy's hand-set linear policy applied outside the robots (again only
   ``env.step``); its episode is the simulator's ``policy-v1`` episode;
-* **sim policy-v1 / sim dfs-v1**: ``swarm.sim.run_config`` with the policy strategy and with dfs.
+* **sim policy-v1 / sim dfs**: ``swarm.sim.run_config`` with the policy strategy and with dfs.
 
 The target is >= 3,000 team steps/s for 4 robots on a 16x16 maze at loss 0.05, on one core (``--cpu K`` pins
 this process to core K). It prints the load average before and after: figures taken while other work runs on
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     runs = {"env, random actions (team steps/s)": lambda: env_rate(cfg, "random", a.seed),
             "env, greedy policy-v1 (team steps/s)": lambda: env_rate(cfg, "greedy", a.seed),
             "sim policy-v1 (ticks/s)": lambda: sim_rate(cfgs["policy"]),
-            "sim dfs-v1 (ticks/s)": lambda: sim_rate(cfgs["dfs"])}
+            f"sim {cfgs['dfs'].strategy_id} (ticks/s)": lambda: sim_rate(cfgs["dfs"])}
     rates: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(a.repeats):  # interleaved, so a change of load hits every measurement alike
         for name, fn in runs.items():

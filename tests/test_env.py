@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import re
 import subprocess
 import sys
 import warnings
@@ -256,3 +257,21 @@ def test_the_trained_policy_strategy_needs_a_readable_policy_file(tmp_path):
                             f"{EXAMPLE}:LinearPolicy", *param, "--maze", "2013japan"], cwd=REPO,
                            capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and needle in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+@pytest.mark.e2e
+def test_the_benchmark_prints_the_envs_rate_beside_the_simulators():
+    """A tiny run of experiments.bench_env: it measures (the figures themselves are not checked here)."""
+    p = subprocess.run([sys.executable, "-m", "experiments.bench_env", "--ticks", "30", "--repeats", "1"],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    rates = {line.split(" median")[0].strip(): float(line.split()[-1]) for line in p.stdout.splitlines()
+             if " median " in line}
+    assert len(rates) == 4 and {"env, random actions (team steps/s)", "env, greedy policy-v1 (team steps/s)",
+                                "sim policy-v1 (ticks/s)"} < set(rates)
+    assert any(re.fullmatch(r"sim dfs-v\d+ \(ticks/s\)", k) for k in rates), rates
+    assert all(r > 0 for r in rates.values())
+    assert "load average before:" in p.stdout and "target >= 3000 team steps/s" in p.stdout
+    bad = subprocess.run([sys.executable, "-m", "experiments.bench_env", "--robots", "0"], cwd=REPO,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--robots" in bad.stderr
