@@ -275,3 +275,32 @@ def test_the_benchmark_prints_the_envs_rate_beside_the_simulators():
     bad = subprocess.run([sys.executable, "-m", "experiments.bench_env", "--robots", "0"], cwd=REPO,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--robots" in bad.stderr
+
+
+def test_the_policy_strategys_fast_merge_is_the_base_classs():
+    """PolicyStrategy.receive inlines Strategy.receive for [x, y, walls]: the same errors and the same state
+    on every kind of message, well-formed or not."""
+    from swarm.robot.strategy import Strategy
+
+    rng = np.random.default_rng(0)
+    fast, base = (PolicyStrategy(0, 3, 5, 4, np.random.default_rng(1)) for _ in range(2))
+    for s in (fast, base):
+        s.observe(0, 2, 1, 0b0101)
+    candidates = [[2, 1, 0b0101], [2, 1, 0b0011], [4, 3, 9], [5, 0, 1], [0, 4, 1], [1, 1, 16], [1, 1, -1],
+                  [1, 1], [1, 1, 2, 3], [1.0, 1, 2], [True, 1, 2], "x", None, [[1], 1, 2], (1, 1, 2)]
+    for i in range(3000):
+        msg = candidates[i % len(candidates)] if i < 2 * len(candidates) else \
+            [int(v) for v in rng.integers(-1, 17, 3)]
+        src = int(rng.integers(1, 3))
+        outcome = []
+        for s, receive in ((fast, fast.receive), (base, lambda a, b: Strategy.receive(base, a, b))):
+            s.t = i // 7
+            try:
+                receive(src, msg)
+                outcome.append(None)
+            except (ValueError, TypeError, KeyError, IndexError) as e:
+                outcome.append((type(e), str(e)))
+        assert outcome[0] == outcome[1], msg
+    for field in ("walls", "sensed", "visited", "own"):
+        assert np.array_equal(getattr(fast.map, field), getattr(base.map, field)), field
+    assert fast.teammates == base.teammates

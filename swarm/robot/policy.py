@@ -95,6 +95,25 @@ class PolicyStrategy(Strategy):
         super().observe(t, x, y, walls)
         self.dice = self.rng.random(N_MOVES)
 
+    def receive(self, src: int, msg: Any) -> None:
+        """The base class's ``[x, y, walls]`` merge (same checks, same errors, same state), inlined: swarm.env
+        runs it for every robot and teammate every tick. Anything else goes to the base class."""
+        if type(msg) is list and len(msg) == 3:
+            x, y, walls = msg
+            if type(x) is int and type(y) is int and type(walls) is int:
+                m = self.map
+                if not (0 <= x < m.width and 0 <= y < m.height and 0 <= walls <= 15):
+                    raise ValueError("bad cell or walls")
+                if m.sensed[y, x]:
+                    if int(m.walls[y, x]) != walls:
+                        raise ValueError("walls contradict what this robot knows of the cell")
+                else:
+                    m.sense(x, y, walls)
+                m.visited[y, x] = True
+                self.teammates[src] = (x, y, self.t)
+                return
+        super().receive(src, msg)
+
     def observation(self) -> dict[str, np.ndarray]:
         """The features of this tick (call after :meth:`observe` and the tick's :meth:`receive` calls)."""
         # Plain Python over the few cells around the robot, one array at the end: this runs for every robot
