@@ -11,8 +11,9 @@ arbitrates, every robot senses and computes its observation): the same work as o
 * **sim policy-v1 / sim dfs**: ``swarm.sim.run_config`` with the policy strategy and with dfs.
 
 The target is >= 3,000 team steps/s for 4 robots on a 16x16 maze at loss 0.05, on one core (``--cpu K`` pins
-this process to core K). It prints the load average before and after: figures taken while other work runs on
-the machine are not the machine's.
+this process to core K), per wall-clock second. It prints the load average before and after: figures taken
+while other work runs on the machine are not the machine's; the rate per CPU second of this process, printed
+beside, is less (not un-) affected by other work.
 
     python -m experiments.bench_env --maze 2013japan --robots 4 --loss 0.05 --ticks 1000 --repeats 5 --cpu 0
 """
@@ -37,32 +38,36 @@ POLICY_SPEC = "swarm.robot.policy:PolicyStrategy"
 TARGET = 3000.0
 
 
-def env_rate(cfg: RunConfig, policy: str, seed: int) -> float:
-    """Team steps per second of ``env.step`` over one episode of ``cfg`` (fixed horizon)."""
+def env_rate(cfg: RunConfig, policy: str, seed: int) -> tuple[float, float]:
+    """Team steps per second of ``env.step`` over one episode of ``cfg`` (fixed horizon): per wall-clock
+    second and per CPU second of this process."""
     from swarm.env import parallel_env
 
     env = parallel_env(config=cfg)
     rng = np.random.default_rng(seed)
     weights = np.asarray(PolicyStrategy.WEIGHTS)
     obs, _ = env.reset(seed=cfg.seed)
-    spent, steps = 0.0, 0
+    wall = cpu = 0.0
+    steps = 0
     while env.agents:
         if policy == "random":
             actions = {a: int(rng.choice(np.flatnonzero(o["action_mask"]))) for a, o in obs.items()}
         else:
             actions = {a: linear_choice(o, weights) for a, o in obs.items()}
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         obs, *_ = env.step(actions)
-        spent += time.perf_counter() - t0
+        wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
         steps += 1
-    return steps / spent
+    return steps / wall, steps / cpu
 
 
-def sim_rate(cfg: RunConfig) -> float:
-    """Ticks per second of swarm.sim.run_config on ``cfg``."""
-    t0 = time.perf_counter()
+def sim_rate(cfg: RunConfig) -> tuple[float, float]:
+    """Ticks per wall-clock second and per CPU second of swarm.sim.run_config on ``cfg``."""
+    t0, c0 = time.perf_counter(), time.process_time()
     res = run_config(cfg)
-    return (len(res.rows) - 1) / (time.perf_counter() - t0)
+    ticks = len(res.rows) - 1
+    return ticks / (time.perf_counter() - t0), ticks / (time.process_time() - c0)
 
 
 def load_average() -> str:
@@ -106,13 +111,15 @@ def main(argv: list[str] | None = None) -> int:
             "env, greedy policy-v1 (team steps/s)": lambda: env_rate(cfg, "greedy", a.seed),
             "sim policy-v1 (ticks/s)": lambda: sim_rate(cfgs["policy"]),
             f"sim {cfgs['dfs'].strategy_id} (ticks/s)": lambda: sim_rate(cfgs["dfs"])}
-    rates: dict[str, list[float]] = {k: [] for k in runs}
+    rates: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
     for _ in range(a.repeats):  # interleaved, so a change of load hits every measurement alike
         for name, fn in runs.items():
             rates[name].append(fn())
     for name, rs in rates.items():
-        print(f"  {name:38s} median {statistics.median(rs):8.0f}   best {max(rs):8.0f}")
-    best_env = max(rates["env, random actions (team steps/s)"])
+        wall, cpu = [r[0] for r in rs], [r[1] for r in rs]
+        print(f"  {name:38s} median {statistics.median(wall):8.0f}   best {max(wall):8.0f}   "
+              f"(per CPU second: median {statistics.median(cpu):8.0f})")
+    best_env = max(r[0] for r in rates["env, random actions (team steps/s)"])
     print(f"load average after: {load_average()}")
     print(f"target >= {TARGET:.0f} team steps/s (env, random actions, best): "
           f"{'met' if best_env >= TARGET else 'NOT met'} ({best_env:.0f})")

@@ -265,12 +265,12 @@ def test_the_benchmark_prints_the_envs_rate_beside_the_simulators():
     p = subprocess.run([sys.executable, "-m", "experiments.bench_env", "--ticks", "30", "--repeats", "1"],
                        cwd=REPO, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    rates = {line.split(" median")[0].strip(): float(line.split()[-1]) for line in p.stdout.splitlines()
-             if " median " in line}
+    rates = {line.split(" median")[0].strip(): [float(v) for v in re.findall(r"(?:median|best) +(\d+)", line)]
+             for line in p.stdout.splitlines() if " median " in line}
     assert len(rates) == 4 and {"env, random actions (team steps/s)", "env, greedy policy-v1 (team steps/s)",
                                 "sim policy-v1 (ticks/s)"} < set(rates)
     assert any(re.fullmatch(r"sim dfs-v\d+ \(ticks/s\)", k) for k in rates), rates
-    assert all(r > 0 for r in rates.values())
+    assert all(len(r) == 3 and min(r) > 0 for r in rates.values()), rates  # wall median, best; CPU median
     assert "load average before:" in p.stdout and "target >= 3000 team steps/s" in p.stdout
     bad = subprocess.run([sys.executable, "-m", "experiments.bench_env", "--robots", "0"], cwd=REPO,
                          capture_output=True, text=True, timeout=60)
