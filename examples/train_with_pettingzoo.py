@@ -18,6 +18,16 @@ the env did, so with the same seed the run is the env's episode (tests/test_env.
 from 1000 on; the evaluation printed at the end uses the other paper mazes (:data:`EVAL_MAZES`) with seeds
 1, 2, ..., and compares with the hand-set weights of PolicyStrategy and with dfs on the same mazes and seeds.
 
+**What it gives** (the defaults; training and evaluation are deterministic given ``--seed``, only the time
+varies): from zero weights, the trained team reached 99% coverage in 24 of the 28 held-out episodes (mean
+ticks to 99% 326, charging the 1000-tick horizon to the 4 that never got there), against 28/28 and 231 for the
+hand-set weights and 28/28 and 239 for dfs. Started from the hand-set weights (``--init hand-set``) it
+reached 28/28 with a mean of 238: within these 28 episodes, no gain over the hand-set weights. The features
+are the limit: nothing in them points at an unexplored cell beyond the neighbours but the robot's own trail
+(a path-to-the-nearest-frontier feature would need a search per robot per tick, which the env's speed target
+does not leave room for). The example shows the loop, train in the env, deploy on the runtime; it is not a
+better strategy.
+
 This module is also the strategy's file: robot processes load it, so it imports neither PettingZoo nor the
 env at module level (only :func:`train` and :func:`main` do).
 """
@@ -102,13 +112,15 @@ def episode_return(env, weights: np.ndarray, seed: int) -> float:
 
 def train(mazes=TRAIN_MAZES, *, generations: int = 10, population: int = 12, elite: int = 3,
           episodes: int = 4, max_ticks: int = 500, loss: float = 0.05, robots: int = 4,
-          step_cost: float = 0.1, seed: int = 0, log=print) -> tuple[np.ndarray, list[float]]:
+          step_cost: float = 0.1, seed: int = 0, init: str = "zeros", log=print
+          ) -> tuple[np.ndarray, list[float]]:
     """The cross-entropy method over linear weights, on the env.
 
     Every candidate of a generation runs the same ``episodes`` (maze, seed) pairs, cycling through ``mazes``
     with seeds from TRAIN_SEED0 on (common random numbers: candidates differ by their weights only; the next
-    generation gets new seeds). The result is the better, on the last generation's episodes, of the final
-    mean and the best candidate seen in it.
+    generation gets new seeds). The search starts from zero weights (``init="zeros"``, std 2) or from
+    PolicyStrategy's hand-set ones (``init="hand-set"``, std 1). The result is the better, on the last
+    generation's episodes, of the final mean and the best candidate seen in it.
 
     Returns:
         The weights and the best mean return of each generation.
@@ -118,7 +130,10 @@ def train(mazes=TRAIN_MAZES, *, generations: int = 10, population: int = 12, eli
     envs = {m: parallel_env(m, robots=robots, loss=loss, max_ticks=max_ticks, step_cost=step_cost)
             for m in mazes}
     rng = np.random.default_rng(seed)
-    mean, std = np.zeros(len(FEATURES)), np.full(len(FEATURES), 2.0)
+    if init == "hand-set":
+        mean, std = np.asarray(PolicyStrategy.WEIGHTS, dtype=np.float64), np.full(len(FEATURES), 1.0)
+    else:
+        mean, std = np.zeros(len(FEATURES)), np.full(len(FEATURES), 2.0)
     history = []
     n_ep = 0
 
@@ -191,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", type=int_range(1, 64), default=4, help="team size (default 4)")
     p.add_argument("--step-cost", type=non_negative, default=0.1,
                    help="the env's cost per robot and step (default 0.1: finishing sooner pays)")
+    p.add_argument("--init", choices=("zeros", "hand-set"), default="zeros",
+                   help="start the search from zero weights or from PolicyStrategy's hand-set ones "
+                        "(default zeros)")
     p.add_argument("--seed", type=int_range(0, 2**32 - 1), default=0, help="seed of the CEM's own sampling")
     p.add_argument("--eval-seeds", type=int_range(0, 100), default=2,
                    help="evaluation seeds 1..N on each evaluation maze (default 2; 0 skips the evaluation)")
@@ -200,11 +218,11 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     weights, history = train(generations=a.generations, population=a.population, elite=a.elite,
                              episodes=a.episodes, max_ticks=a.max_ticks, loss=a.loss, robots=a.robots,
-                             step_cost=a.step_cost, seed=a.seed)
+                             step_cost=a.step_cost, seed=a.seed, init=a.init)
     write_policy(a.out, weights, {"trained_on": list(TRAIN_MAZES), "train_seed0": TRAIN_SEED0,
                                   "generations": a.generations, "population": a.population,
                                   "episodes": a.episodes, "loss": a.loss, "robots": a.robots,
-                                  "step_cost": a.step_cost, "max_ticks": a.max_ticks,
+                                  "step_cost": a.step_cost, "max_ticks": a.max_ticks, "init": a.init,
                                   "best_returns": history})
     print(f"trained in {time.perf_counter() - t0:.1f} s; weights "
           + ", ".join(f"{n} {w:+.2f}" for n, w in zip(FEATURES, weights)) + f"; wrote {a.out}")
