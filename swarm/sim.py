@@ -22,7 +22,7 @@ from pathlib import Path
 from netem.config import resolve_profile
 from netem.core import Radio, RadioProfile
 from swarm import seeding
-from swarm.cli import Parser
+from swarm.cli import Parser, output_dir
 from swarm.config import (
     ConfigError,
     RunConfig,
@@ -156,8 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m swarm.sim",
                description="Run one mazeswarm episode in this process (the cores and bytes of swarm.run).")
     add_run_flags(p)
-    p.add_argument("--out", default=None,
-                   help="also write config.json, metrics.csv, trajectories.csv and summary.json here")
+    p.add_argument("--out", default=None, type=output_dir,
+                   help="also write config.json, metrics.csv, trajectories.csv and summary.json here "
+                        "(a new or writable folder)")
     args = p.parse_args(argv)
     if args.clock != "lockstep":
         p.error("--clock realtime: the simulator runs the lockstep clock only (use python -m swarm.run)")

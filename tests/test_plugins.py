@@ -196,9 +196,11 @@ def test_sim_command_prints_the_summary_and_writes_the_runs_files(tmp_path):
     (["--maze", "2013japan", "--param", "x=1"], "unknown parameter x"),
     (["--maze", "2013japan", "--loss", "-1"], "--loss"),
     ([], "--maze"),
+    (["--maze", "2013japan", "--out", "/proc/no"], "--out"),
 ])
 def test_bad_input_to_the_sim_command_is_one_line_and_exit_2(args, needle, tmp_path):
-    assert_usage_error(run_cli("swarm.sim", *args, "--out", str(tmp_path / "o")), needle)
+    out = [] if "--out" in args else ["--out", str(tmp_path / "o")]
+    assert_usage_error(run_cli("swarm.sim", *args, *out), needle)
     assert not (tmp_path / "o").exists()
 
 
