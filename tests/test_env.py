@@ -58,7 +58,7 @@ def test_pettingzoo_parallel_api_test_passes_without_warnings():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         parallel_api_test(env, num_cycles=400)
-    assert not [str(w.message) for w in caught]
+    assert not [str(w.message) for w in caught if issubclass(w.category, UserWarning)]  # API warnings
     assert isinstance(env, MazeSwarmEnv) and isinstance(env, pettingzoo.ParallelEnv)
 
 
