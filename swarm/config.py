@@ -44,7 +44,7 @@ from swarm.cli import (
     probability,
     read_bounded,
 )
-from swarm.robot.strategies import StrategyError, load, strategy_label
+from swarm.robot.strategies import StrategyError, builtin_id, load, strategy_label
 from swarm.robot.strategy import check_params, parse_param_args
 from swarm.team import (
     Team,
@@ -383,8 +383,10 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         rp = resolve_radio(profile, radio_file, tick_ms, **radio_overrides)
     if the_team is not None and rp.loss_model == "wireless" and the_team.ranges(rp.range_px) is not None:
         raise ConfigError(_wireless_ranges(the_team, tfile or "team"))
-    # Built-ins travel as their versioned id (robots load exactly that version); plug-ins as given.
-    spec = cls.id if _is_builtin_name(strategy) else strategy
+    # Built-ins travel as their versioned id (robots load exactly that version), also when named by their
+    # module (swarm.robot.strategies.dfs:DFS is the class dfs names: one run, one config.json); plug-ins as
+    # given.
+    spec = cls.id if builtin_id(cls) else strategy
     return RunConfig(maze=mz.name, maze_id=mz.maze_id, maze_source=mz.source, maze_size=(mz.width, mz.height),
                      strategy=strategy_label(cls, checked), strategy_id=cls.id,
                      strategy_spec=_portable_spec(spec), strategy_params=checked, robots=robots,
@@ -422,12 +424,6 @@ def _resolve_team(team: Team | str | Path | None, starts, maze: Maze, robots: in
         return validate_team(team, maze.walls, robots, source), team_id(name, digest), file
     except TeamError as e:
         raise ConfigError(str(e)) from None
-
-
-def _is_builtin_name(spec: str) -> bool:
-    from swarm.robot.strategies import BUILTIN, aliases
-
-    return spec in BUILTIN or spec in aliases()
 
 
 def _portable_spec(spec: str) -> str:

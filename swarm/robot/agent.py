@@ -48,6 +48,12 @@ class Agent:
 
     def step(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> tuple[int, list[tuple[int, bytes]]]:
         """One tick: returns (move, [(destination or BROADCAST, payload bytes)])."""
+        self.sense(obs, inbox)
+        return self.act(obs)
+
+    def sense(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> None:
+        """The first half of a tick: sense the cell, merge the received messages (swarm.env looks at the
+        robot's knowledge between the halves)."""
         s = self.strategy
         s.observe(obs.t, obs.x, obs.y, obs.walls)
         if obs.sightings:
@@ -63,6 +69,11 @@ class Agent:
                 self.rejected += 1
             except Exception:  # msgpack's own errors for garbage bytes
                 self.rejected += 1
+
+    def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:
+        """The second half of a tick: decide (or hold, on a tick its speed period does not let it move), check
+        the move and the messages, encode them."""
+        s = self.strategy
         if self.period == 1 or obs.t % self.period == 0:
             move, out = s.decide(obs.t, obs.x, obs.y)
         else:
