@@ -46,7 +46,7 @@ import numpy as np
 from netem.core import Radio
 from swarm import seeding
 from swarm.config import ConfigError, RunConfig, load_config_maze, resolve_run
-from swarm.grid import STAY
+from swarm.grid import STAY, start_cells
 from swarm.protocol import Observation
 from swarm.robot.agent import Agent
 from swarm.robot.policy import FEATURES, N_MOVES, PolicyStrategy
@@ -116,6 +116,9 @@ class _Episodes:
         if not issubclass(cls, PolicyStrategy):
             raise ConfigError(f"swarm.env drives PolicyStrategy subclasses (swarm.robot.policy); "
                               f"{config.strategy_spec!r} is {cls.__module__}.{cls.__name__}")
+        if config.team is not None or config.starts != tuple(start_cells(*config.maze_size, config.robots)):
+            # Periods, sightings, ranges and the robots' views are the runtime's (swarm.sim); not played here.
+            raise ConfigError("swarm.env plays today's team only: no --team, no --starts (docs/teams.md)")
         if render_mode not in (None, "ansi"):
             raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
         self.config = config
