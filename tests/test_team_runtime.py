@@ -13,13 +13,12 @@ import pytest
 
 from swarm.config import RunConfig, resolve_run
 from swarm.launch import RunSpec, Swarm, run
-from swarm.sim import run_config
+from swarm.sim import run_config, run_summary, write_artifacts
 from swarm.team import spec_to_wire
 from tests.conftest import REPO
-from world.artifacts import RunFiles
 from world.core import corridor_view
 from world.maze import load_maze
-from world.metrics import SPEED_METRIC_COLUMNS, metric_columns
+from world.metrics import SPEED_METRIC_COLUMNS
 
 pytestmark = pytest.mark.e2e
 
@@ -56,17 +55,9 @@ def team_file(tmp_path: Path, text: str = MIXED, name: str = "mixed.toml") -> Pa
 
 
 def sim_files(cfg: RunConfig, out: Path) -> Path:
-    """The simulator's metrics.csv and trajectories.csv for ``cfg``, written as world writes them."""
+    """The simulator's files for ``cfg``, written by ``python -m swarm.sim --out``'s writer."""
     res = run_config(cfg)
-    files = RunFiles(out, metric_columns(cfg.periods))
-    by_tick: dict[int, dict[int, tuple[int, int]]] = {}
-    for t, k, x, y in res.trajectories:
-        by_tick.setdefault(t, {})[k] = (x, y)
-    try:
-        for row in res.rows:
-            files.tick(row, by_tick[row["tick"]])
-    finally:
-        files.close()
+    write_artifacts(out, cfg, res, run_summary(cfg, res, "sim", 1.0))
     return out
 
 
@@ -209,3 +200,16 @@ def test_the_runtime_team_benchmark_runs_both_teams_and_prints_the_slowdown(caps
     rounds = [line.split()[2] for line in out.splitlines() if line.startswith("round ")]
     assert rounds == ["uniform", "mixed"] * 2 and "(30 ticks)" in out
     assert "slowdown" in out and "load average" in out
+
+
+def test_the_simulators_command_line_takes_a_team_and_writes_what_world_writes(tmp_path):
+    path = team_file(tmp_path)
+    p = subprocess.run([sys.executable, "-m", "swarm.sim", "--maze", "2013japan", "--strategy", "frontier",
+                        "--team", str(path), "--loss", "0.05", "--out", str(tmp_path / "sim")], cwd=REPO,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    cfg = resolve_run("2013japan", "frontier", team=str(path), loss=0.05)
+    assert json.loads((tmp_path / "sim" / "summary.json").read_text())["team_id"] == cfg.team_id
+    assert RunConfig.from_json(json.loads((tmp_path / "sim" / "config.json").read_text())) == cfg
+    run(RunSpec(config=cfg, out=str(tmp_path / "run"), record=False, timeout=300))
+    same_runs(tmp_path / "run", tmp_path / "sim")
