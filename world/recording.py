@@ -405,6 +405,10 @@ def _arrow_type(archetype: rr.AsComponents, descriptor: rr.ComponentDescriptor) 
     raise RuntimeError(f"rerun SDK did not produce component {descriptor}")
 
 
+def _disconnect(rec: rr.RecordingStream) -> None:
+    rec.disconnect()
+
+
 def _blueprint_stream(application_id: str, blueprint: rrb.Blueprint) -> RecordingStream:
     """The blueprint as a stream of its own, which the caller ends with ``disconnect()`` (what
     ``rerun.blueprint.api.create_in_memory_blueprint`` does, minus the stream nobody can end)."""
@@ -947,27 +951,17 @@ class Recorder:
             rerun_bindings.finalize_deferred_sinks(recording=rec.to_native())
         except Exception:  # noqa: BLE001 - fall back to disconnect() below
             pass
-        done = threading.Event()
-
-        def _disconnect() -> None:
-            try:
-                rec.disconnect()
-            finally:
-                done.set()
-
-        worker = threading.Thread(target=_disconnect, name="rerun-disconnect", daemon=True)
+        # A gone viewer makes disconnect() block for seconds: it runs in a helper thread waited on for a while.
+        worker = threading.Thread(target=_disconnect, args=(rec,), name="rerun-disconnect", daemon=True)
         worker.start()
-        done.wait(_CLOSE_TIMEOUT_S)
         worker.join(_CLOSE_TIMEOUT_S)
-        bp = getattr(self, "_bp_stream", None)
+        bp, self._bp_stream = getattr(self, "_bp_stream", None), None
         if bp is not None:
-            self._bp_stream = None
             bp.disconnect()  # frees its threads (see __init__); the files already hold the blueprint
         # Drop our native recording now rather than whenever the garbage collector gets to this recorder:
         # each one holds native threads until rerun sweeps it up as orphaned.
-        del rec, worker, _disconnect
+        del rec, worker, bp
         self.stream = None  # type: ignore[assignment]
-        del bp
         rerun_bindings.flush_and_cleanup_orphaned_recordings()
 
     def __enter__(self) -> Recorder:
