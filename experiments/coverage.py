@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import DEFAULT_LOSS, DEFAULT_RANGE
+from experiments.grids import DEFAULT_LOSS, DEFAULT_RANGE
 from experiments.sweep import sweep_main
 from swarm.cli import non_negative, probability
 

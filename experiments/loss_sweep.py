@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import DEFAULT_LOSSES, DEFAULT_RANGE, parse_list
+from experiments.grids import DEFAULT_LOSSES, DEFAULT_RANGE
 from experiments.sweep import sweep_main
-from swarm.cli import non_negative, probability
+from swarm.cli import add_list, non_negative, probability
 
 
 def grid(p):
-    p.add_argument("--losses", type=parse_list(probability), default=list(DEFAULT_LOSSES),
-                   help="comma-separated loss probabilities in [0, 1] (default 0.01,0.02,...,0.1)")
+    add_list(p, "--losses", probability, default=list(DEFAULT_LOSSES), metavar="LOSS",
+             help="per-receiver loss probabilities in [0, 1], comma- or space-separated "
+                  "(default 0.01,0.02,...,0.1)")
     p.add_argument("--range", type=non_negative, default=DEFAULT_RANGE,
                    help=f"radio range in CORE canvas pixels (default {DEFAULT_RANGE:g})")
     return lambda a: (a.losses, [a.range])

@@ -1,10 +1,11 @@
 """Join the outputs of a sharded sweep: ``python -m experiments.merge OUT_DIR SHARD_DIR...``.
 
-Each SHARD_DIR is the ``--out`` of one ``--shard I/N`` run of the same sweep (same grid: mazes, strategies,
-loss levels, ranges, seeds, robots, max ticks). The merged table holds every shard's rows once, sorted by
-episode key, exactly as the unsharded sweep writes it; OUT_DIR gets table.parquet, table.csv, curves.parquet,
-figures/, report.md and a sweep.json naming the shards. Episode folders stay where they are. A grid that is
-not fully covered is merged anyway, with a one-line warning and a note in the report.
+Each SHARD_DIR is the ``--out`` of one ``--shard I/N`` run of the same sweep (same grid: mazes, strategies and
+parameters, loss levels, ranges, seeds, robots, max ticks, horizon), with any engine, on any machine. The
+merged table holds every shard's rows once, sorted by episode key, exactly as the unsharded sweep writes it;
+OUT_DIR gets table.parquet, table.csv, curves.parquet, figures/, report.md and a sweep.json naming the shards
+and their engines. Episode folders stay where they are. A grid that is not fully covered is merged anyway,
+with a one-line warning and a note in the report.
 """
 
 from __future__ import annotations
@@ -12,15 +13,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from experiments.common import (
-    TIMING_COLUMNS,
-    Plan,
-    read_curves,
-    read_json,
-    read_table,
-    write_json,
-)
+from experiments.episodes import Plan, read_json, write_json
 from experiments.sweep import write_outputs
+from experiments.tables import TIMING_COLUMNS, read_curves, read_table
 from swarm.cli import Parser
 
 PROG = "python -m experiments.merge"
@@ -33,7 +28,7 @@ def _same_sweep(a: dict, b: dict) -> list[str]:
 
 def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
     """Merge; returns (rows, episodes of the grid). Raises ValueError with a one-line reason."""
-    plan_json, rows, curves, shards, seen = None, {}, [], [], set()
+    plan_json, rows, curves, shards, seen, engines = None, {}, [], [], set(), []
     have_curves = True
     for d in shard_dirs:
         table = d / "table.parquet"
@@ -49,7 +44,9 @@ def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
         elif diff := _same_sweep(plan_json, meta["plan"]):
             raise ValueError(f"{d} belongs to another sweep than {shard_dirs[0]} ({', '.join(diff)} differ)")
         which = "/".join(map(str, meta["shard"])) if meta.get("shard") else "all"
-        shards.append({"dir": str(d), "shard": which, "runs": meta.get("runs", [])})
+        engine = meta.get("engine", "runtime")
+        engines.append(engine)
+        shards.append({"dir": str(d), "shard": which, "engine": engine, "runs": meta.get("runs", [])})
         for r in read_table(table):
             prev = rows.get(r["episode"])
             if prev is None:
@@ -64,10 +61,11 @@ def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
             seen |= {x["episode"] for x in c}
     plan = Plan.from_json(plan_json)
     merged = [rows[k] for k in sorted(rows)]
-    wanted = {e.key for e in plan.episodes()}
+    wanted = set(plan.keys())
     if extra := set(rows) - wanted:
         raise ValueError(f"{len(extra)} rows are not episodes of the sweep's grid (e.g. {sorted(extra)[0]})")
     meta = {"plan": plan_json, "shard": None, "episodes": len(wanted), "shards": shards,
+            "engine": ", ".join(dict.fromkeys(engines)),
             "command": f"{PROG} {out} " + " ".join(map(str, shard_dirs))}
     out.mkdir(parents=True, exist_ok=True)
     write_outputs(out, merged, curves if have_curves else None, meta)

@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import sys
 
-from experiments.common import DEFAULT_LOSS, DEFAULT_RANGES, parse_list
+from experiments.grids import DEFAULT_LOSS, DEFAULT_RANGES
 from experiments.sweep import sweep_main
-from swarm.cli import non_negative, probability
+from swarm.cli import add_list, non_negative, probability
 
 
 def grid(p):
-    p.add_argument("--ranges", type=parse_list(non_negative), default=list(DEFAULT_RANGES),
-                   help="comma-separated ranges in CORE canvas pixels (default 500,750,1000,1250,1500)")
+    add_list(p, "--ranges", non_negative, default=list(DEFAULT_RANGES), metavar="PX",
+             help="radio ranges in CORE canvas pixels, comma- or space-separated "
+                  "(default 500,750,1000,1250,1500)")
     p.add_argument("--loss", type=probability, default=DEFAULT_LOSS,
                    help=f"per-receiver loss probability in [0, 1] (default {DEFAULT_LOSS:g}; the paper "
                         f"states none)")

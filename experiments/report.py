@@ -29,15 +29,10 @@ from typing import Callable
 
 import numpy as np
 
-from experiments.common import (
-    EXTRA_STRATEGIES,
-    PAPER_STRATEGIES,
-    SWEEP_TITLES,
-    fmt_duration,
-    read_curves,
-    read_json,
-    read_table,
-)
+from experiments.episodes import read_json
+from experiments.execute import fmt_duration
+from experiments.grids import EXTRA_STRATEGIES, PAPER_STRATEGIES, SWEEP_TITLES
+from experiments.tables import read_curves, read_table
 from swarm.cli import Parser
 
 STYLE = {"dfs": ("tab:blue", "-", "o"), "memory-greedy": ("tab:orange", "-", "s"),

@@ -1,37 +1,171 @@
-"""The life of one sweep command: parse, plan, run the missing episodes, then write the table, curves,
-figures and report (the three sweeps are thin front ends of :func:`sweep_main`)."""
+"""The sweep command: its flags, the plan they make, and the life of one invocation.
+
+The three sweeps (``loss_sweep``, ``range_sweep``, ``coverage``) are thin front ends of :func:`sweep_main`:
+each adds its grid's flags. One invocation parses (bad input: one line, exit 2), plans, runs the episodes that
+are not finished (``experiments.execute`` over a local pool or a Dask cluster, with the engine ``--engine``),
+then rebuilds the table, curves, figures and report from the episode folders. Outputs in ``--out``:
+``table.parquet`` and ``table.csv`` (one row per episode), ``curves.parquet`` (per episode per tick),
+``figures/*.png``, ``report.md`` (``experiments.report``) and ``sweep.json`` (the grid, the engine and each
+invocation's timing). See docs/experiments.md.
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
-from experiments.common import (
-    CURVE_COLUMNS,
-    SWEEP_TITLES,
-    Episode,
-    Plan,
-    UsageError,
-    build_plan,
-    execute,
-    fmt_duration,
-    gather,
-    is_finished,
-    make_parser,
-    read_json,
-    shard_of,
-    write_csv,
-    write_json,
-    write_parquet,
-)
-from experiments.report import build_report
+from experiments.engines import DEFAULT_EPISODE_TIMEOUT, ENGINES, EngineSpec
+from experiments.episodes import Episode, Plan, is_finished, read_json, shard_of, write_json
+from experiments.execute import Outcome, execute, fmt_duration
+from experiments.grids import DEFAULT_OUT, DEFAULT_STRATEGIES, SWEEP_MODULES, SWEEP_TITLES
+from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
+from experiments.workers import Pool, PoolFailed
+from swarm.cli import Parser, add_list, add_record, int_range, non_negative, seed_list
+
+#: Exit statuses: a sweep with failed episodes or a lost cluster, and Ctrl-C.
+EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
+
+
+class UsageError(Exception):
+    """A bad flag or input: one line on stderr, exit status 2."""
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"{text!r} is not I/N (e.g. 0/4)")
+    i, n = int(m.group(1)), int(m.group(2))
+    if n < 1 or not 0 <= i < n:
+        raise argparse.ArgumentTypeError(f"{text!r}: need N >= 1 and 0 <= I < N")
+    return i, n
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler address: ``tcp://HOST:PORT`` (or ``tls://``), or ``HOST:PORT`` for tcp."""
+    t = text.strip()
+    m = re.fullmatch(r"(?:(tcp|tls)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", t)
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r} is not tcp://HOST:PORT")
+    return t if m.group(1) else f"tcp://{t}"
+
+
+def make_parser(prog: str, description: str, default_out: str, *, default_engine: str = "runtime") -> Parser:
+    """The flags every sweep takes (the sweep adds its grid's flags)."""
+    p = Parser(prog=prog, description=description)
+    add_list(p, "--mazes", metavar="MAZE",
+             help="maze names or files, comma- or space-separated (default: the 17 paper mazes)")
+    add_list(p, "--strategies", metavar="STRATEGY",
+             help="comma- or space-separated, each in any --strategy form: a built-in name (dfs, "
+                  "memory-greedy, commrl, frontier), package.module:Class, path/to/file.py:Class or an entry "
+                  "point (default: dfs,memory-greedy,commrl and frontier, the extra baseline)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="a strategy parameter (repeatable), applied to every strategy of the sweep that "
+                        "declares it; a KEY no strategy declares is an error (docs/strategies.md lists them)")
+    add_list(p, "--seeds", int, parse=seed_list, default=[1], metavar="SEEDS",
+             help="seeds: S (that seed), A-B (a range) or A,B,C, comma- or space-separated (default 1)")
+    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000,
+                   help="horizon in ticks: an episode ends at 99%% coverage or here (default 1000)")
+    p.add_argument("--fixed-horizon", action="store_true",
+                   help="run every episode to --max-ticks even after 99%% coverage (the horizon column says "
+                        "fixed)")
+    p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+    p.add_argument("--jobs", type=int_range(1, 256), default=None,
+                   help="episodes run at once on this machine (default 2; not with --scheduler, where the "
+                        "workers' threads decide)")
+    p.add_argument("--shard", type=parse_shard, default=None, metavar="I/N",
+                   help="run only shard I of N (0-based) of the key-sorted episode list")
+    add_record(p, False)
+    p.add_argument("--episode-timeout", type=non_negative, default=DEFAULT_EPISODE_TIMEOUT, metavar="S",
+                   help=f"bound on one runtime episode, seconds (default {DEFAULT_EPISODE_TIMEOUT:g})")
+    p.add_argument("--list", action="store_true", help="print the episodes (key and done/todo) and exit")
+    p.add_argument("--engine", choices=sorted(ENGINES), default=default_engine,
+                   help="runtime: real processes over Zenoh, fresh for each episode; sim: the in-process "
+                        "simulator, the same results in every deterministic column "
+                        f"(default {default_engine})")
+    p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="tcp://HOST:PORT",
+                   help="run the episodes on this Dask scheduler's workers "
+                        "(pip install 'mazeswarm[cluster]'; docs/experiments.md)")
+    return p
+
+
+def sweep_parser(sweep: str, doc: str) -> Parser:
+    return make_parser(f"python -m {SWEEP_MODULES[sweep]}", doc.strip().splitlines()[0], DEFAULT_OUT[sweep])
+
+
+def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges: list[float]) -> Plan:
+    """Resolve names into a plan.
+
+    Raises:
+        UsageError: An unknown maze or strategy, a parameter no strategy declares or a bad value, robots that
+            do not fit, an option the engine does not have.
+    """
+    from swarm.config import ConfigError, resolve_run
+    from swarm.robot.strategies import StrategyError, load
+    from swarm.robot.strategy import check_params, parse_param_args
+    from world.maze import PAPER_MAZES, MazeError, load_maze
+
+    if args.record and not ENGINES[args.engine].records:
+        raise UsageError(f"--record: the {args.engine} engine writes no recording (use --engine runtime)")
+    if args.scheduler and args.jobs is not None:
+        raise UsageError("--jobs: with --scheduler the workers' threads decide (dask worker --nthreads)")
+    try:
+        params = parse_param_args(args.param)
+    except StrategyError as e:
+        raise UsageError(str(e)) from None
+    classes = {}
+    for s in args.strategies or DEFAULT_STRATEGIES:
+        try:
+            classes[s] = load(s)
+        except StrategyError as e:
+            raise UsageError(f"--strategies: {e}") from None
+    declared = {k for cls in classes.values() for k in cls.PARAMS}
+    if unknown := sorted(set(params) - declared):
+        known = ", ".join(sorted(declared)) or "none"
+        raise UsageError(f"--param {unknown[0]}: no strategy of the sweep declares it (declared: {known})")
+    mazes, ids, first = [], [], None
+    for m in args.mazes or PAPER_MAZES:
+        try:
+            maze = load_maze(m)
+        except MazeError as e:
+            raise UsageError(f"--mazes: {e}") from None
+        if args.robots > maze.width * maze.height:
+            raise UsageError(f"--robots: {args.robots} robots do not fit in the {maze.width}x{maze.height} "
+                             f"maze {maze.name}")
+        if maze.maze_id not in ids:
+            shipped = maze.source.startswith("package:")
+            mazes.append(maze.name if shipped else str(Path(maze.source).resolve()))
+            ids.append(maze.maze_id)
+            first = first or maze
+    specs, labels = [], []
+    for s, cls in classes.items():
+        own = {k: v for k, v in params.items() if k in cls.PARAMS}
+        try:
+            check_params(cls, own)
+            cfg = resolve_run(first, s, params=own, robots=args.robots, max_ticks=args.max_ticks)
+        except (StrategyError, ConfigError) as e:
+            raise UsageError(f"--param: {e}") from None
+        if cfg.strategy not in labels:  # dfs and dfs-v1 are one strategy
+            specs.append(cfg.strategy_spec)
+            labels.append(cfg.strategy)
+    return Plan(sweep=sweep, mazes=tuple(mazes), maze_ids=tuple(ids), strategies=tuple(specs),
+                labels=tuple(labels), params=tuple(sorted(params.items())),
+                losses=tuple(dict.fromkeys(float(x) for x in losses)),
+                ranges=tuple(dict.fromkeys(float(x) for x in ranges)), seeds=tuple(args.seeds),
+                robots=args.robots, max_ticks=args.max_ticks, fixed_horizon=args.fixed_horizon,
+                record=args.record)
 
 
 def write_outputs(out: Path, rows: list[dict], curves: list[dict] | None, meta: dict) -> None:
     """Table (Parquet + CSV), curves, figures and report into ``out``."""
+    from experiments.report import build_report
+
     out.mkdir(parents=True, exist_ok=True)
     write_parquet(out / "table.parquet", rows)
     write_csv(out / "table.csv", rows)
@@ -40,30 +174,20 @@ def write_outputs(out: Path, rows: list[dict], curves: list[dict] | None, meta: 
     build_report(rows, curves, out, meta)
 
 
+def open_pool(args: argparse.Namespace) -> Pool:
+    """The pool the flags ask for: a Dask cluster (``--scheduler``) or this machine's threads or processes.
 
-def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid) -> int:
-    """The whole life of one sweep command. ``grid(parser) -> callable(args) -> (losses, ranges)``."""
-    p = make_parser(sweep, doc)
-    resolve_grid = grid(p)
-    args = p.parse_args(argv)
-    prog = p.prog
-    try:
-        losses, ranges = resolve_grid(args)
-        plan = build_plan(sweep, args, losses, ranges)
-    except UsageError as e:
-        p.error(str(e))
-    everything = plan.episodes()
-    mine = shard_of(everything, *args.shard) if args.shard else everything
-    out = Path(args.out)
-    if args.list:
-        for ep in mine:
-            print(f"{'done' if is_finished(out, ep) else 'todo'} {ep.key}")
-        return 0
-    try:
-        return _sweep(sweep, prog, args, plan, mine, out, argv)
-    except KeyboardInterrupt:  # outside the episode loop (which handles its own): nothing is half-written
-        print(f"{prog}: interrupted; run the same command again to resume", file=sys.stderr)
-        return 130
+    Raises:
+        experiments.cluster.ClusterUnavailable: Dask is missing or the scheduler cannot be reached.
+    """
+    spec = EngineSpec(args.engine, record=args.record, episode_timeout=args.episode_timeout)
+    if args.scheduler:
+        from experiments.cluster import ClusterPool
+
+        return ClusterPool(args.scheduler, spec)
+    from experiments.workers import local_pool
+
+    return local_pool(spec, args.jobs or 2)
 
 
 def _load() -> list[float] | None:
@@ -73,43 +197,115 @@ def _load() -> list[float] | None:
         return None
 
 
-def _sweep(sweep: str, prog: str, args, plan: Plan, mine: list[Episode], out: Path, argv) -> int:
+def plan_from_args(p: Parser, sweep: str, argv: list[str] | None,
+                   grid: Callable) -> tuple[argparse.Namespace, Plan, list[Episode]]:
+    """Parse, plan and pick this shard's episodes; bad input exits 2 (one line).
+
+    ``grid(parser)`` adds the sweep's grid flags and returns ``resolve(args) -> (losses, ranges)``.
+    """
+    from swarm.config import ConfigError
+
+    resolve_grid = grid(p)
+    args = p.parse_args(argv)
+    try:
+        losses, ranges = resolve_grid(args)
+        plan = build_plan(sweep, args, losses, ranges)
+        if args.scheduler:
+            from experiments.cluster import ClusterUnavailable, require_dask
+
+            try:
+                require_dask()
+            except ClusterUnavailable as e:
+                raise UsageError(str(e)) from None
+        everything = plan.episodes()
+    except (UsageError, ConfigError) as e:
+        p.error(str(e))
+    mine = shard_of(everything, *args.shard) if args.shard else everything
+    return args, plan, mine
+
+
+def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> int:
+    """The whole life of one sweep command. ``grid(parser) -> callable(args) -> (losses, ranges)``."""
+    p = sweep_parser(sweep, doc)
+    args, plan, mine = plan_from_args(p, sweep, argv, grid)
+    out = Path(args.out)
+    if args.list:
+        for ep in mine:
+            print(f"{'done' if is_finished(out, ep, args.engine) else 'todo'} {ep.key}")
+        return 0
+    command = f"{p.prog} " + " ".join(sys.argv[1:] if argv is None else argv)
+    try:
+        status, rows, curves, meta = run_sweep(p.prog, args, plan, mine, out, command)
+        if status in (0, EXIT_FAILED) and meta is not None:
+            write_outputs(out, rows, curves, meta)
+            print(f"wrote {out}/table.parquet, table.csv, report.md, figures/ ({len(rows)} rows)")
+        return status
+    except KeyboardInterrupt:  # outside the episode loop (which handles its own): nothing is half-written
+        print(f"{p.prog}: interrupted; run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episode], out: Path,
+              command: str) -> tuple[int, list[dict], list[dict], dict | None]:
+    """Run the episodes of ``mine`` not yet finished, record the invocation in ``sweep.json`` and gather the
+    table. Returns (exit status, rows, curves, meta); meta is None when nothing should be written."""
+    from experiments.cluster import ClusterUnavailable
+
+    todo = [ep for ep in mine if not is_finished(out, ep, args.engine)]
+    try:
+        pool = open_pool(args) if todo else None
+    except ClusterUnavailable as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return EXIT_FAILED, [], [], None
+    try:
+        return _run(prog, args, plan, mine, todo, out, command, pool)
+    finally:
+        if pool is not None:
+            pool.close()
+
+
+def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: Path, command: str,
+         pool: Pool | None) -> tuple[int, list[dict], list[dict], dict | None]:
     out.mkdir(parents=True, exist_ok=True)
     meta_path = out / "sweep.json"
     old = read_json(meta_path) or {}
-    meta = {"plan": plan.to_json(), "shard": list(args.shard) if args.shard else None,
-            "episodes": len(mine), "command": f"{prog} " + " ".join(sys.argv[1:] if argv is None else argv),
-            "runs": []}
+    meta = {"plan": plan.to_json(), "shard": list(args.shard) if args.shard else None, "episodes": len(mine),
+            "engine": args.engine, "scheduler": args.scheduler, "command": command, "runs": []}
     # History of invocations of this sweep (and shard) in this folder; compared as JSON (tuples -> lists).
     if json.loads(json.dumps([meta["plan"], meta["shard"]])) == [old.get("plan"), old.get("shard")]:
         meta["runs"] = old.get("runs", [])
-    todo = [ep for ep in mine if not is_finished(out, ep)]
+    where = pool.where if pool is not None else f"{args.jobs or 2} jobs"
     shard_txt = f", shard {args.shard[0]}/{args.shard[1]}: {len(mine)}" if args.shard else ""
-    print(f"{SWEEP_TITLES[sweep].lower()}: {plan.describe()}{shard_txt}; {len(mine) - len(todo)} finished, "
-          f"running {len(todo)} with {args.jobs} job{'s' if args.jobs != 1 else ''} into {out}/", flush=True)
+    print(f"{SWEEP_TITLES[plan.sweep].lower()}: {plan.describe()}{shard_txt}; {len(mine) - len(todo)} "
+          f"finished, running {len(todo)} with {where} (engine {args.engine}) into {out}/", flush=True)
     write_json(meta_path, meta)
     load0 = _load()
-    res = execute(out, todo, args.jobs, plan.record, args.timeout, desc=sweep)
+    lost = None
+    try:
+        res = execute(out, todo, pool, args.engine, desc=plan.sweep) if todo else Outcome()
+    except PoolFailed as e:
+        res, lost = Outcome(), str(e)
     res.skipped = len(mine) - len(todo)
     started = time.localtime(time.time() - res.wall_s)
-    meta["runs"].append({"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", started),
-                         "ran": res.ran, "skipped": res.skipped, "failed": len(res.failed),
-                         "interrupted": res.interrupted, "jobs": args.jobs, "wall_s": round(res.wall_s, 2),
-                         "cpus": os.cpu_count(), "load_before": load0, "load_after": _load()})
+    meta["runs"].append({"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", started), "engine": args.engine,
+                         "scheduler": args.scheduler, "where": where, "ran": res.ran, "skipped": res.skipped,
+                         "failed": len(res.failed), "interrupted": res.interrupted, "jobs": args.jobs or 2,
+                         "wall_s": round(res.wall_s, 2), "cpus": os.cpu_count(), "load_before": load0,
+                         "load_after": _load()})
     write_json(meta_path, meta)
+    if lost is not None:
+        print(f"{prog}: {lost}; run the same command again to resume", file=sys.stderr)
+        return EXIT_FAILED, [], [], None
     if res.interrupted:
-        done = sum(is_finished(out, ep) for ep in mine)
+        done = sum(is_finished(out, ep, args.engine) for ep in mine)
         print(f"{prog}: interrupted: {done} of {len(mine)} episodes finished; run the same command again to "
               f"resume", file=sys.stderr)
-        return 130
-    rows, curves = gather(out, plan, mine)
-    write_outputs(out, rows, curves, meta)
+        return EXIT_INTERRUPTED, [], [], None
+    rows, curves = gather(out, plan.sweep, mine, args.engine)
     rate = f" ({60 * res.ran / res.wall_s:.1f} episodes/min)" if res.ran and res.wall_s > 0 else ""
-    print(f"ran {res.ran} episodes in {fmt_duration(res.wall_s)}{rate}; wrote {out}/table.parquet, "
-          f"table.csv, report.md, figures/ ({len(rows)} rows)")
+    print(f"ran {res.ran} episodes in {fmt_duration(res.wall_s)}{rate}")
     if res.failed:
         print(f"{prog}: {len(res.failed)} episodes failed (see failed.txt in their folders); run the same "
               f"command again to retry them", file=sys.stderr)
-        return 1
-    return 0
-
+        return EXIT_FAILED, rows, curves, meta
+    return 0, rows, curves, meta

@@ -1,0 +1,179 @@
+"""How one episode is run: an :class:`Engine`, made once per worker (thread or process) and reused.
+
+``Engine.run(episode, out_dir) -> summary`` writes the episode's files into ``out_dir`` (``config.json``,
+``metrics.csv``, ``trajectories.csv``, ``summary.json``, and what else the engine has) and returns its
+summary; it raises on a failed run. ``Engine.close()`` releases what the engine holds. Engines:
+
+* ``runtime`` (the default): the real multi-process runtime, started afresh for each episode
+  (``swarm.launch.run``: world + netem + one process per robot over Zenoh);
+* ``sim``: the in-process simulator (``swarm.sim.run_config``), which runs the same pure cores in the same
+  order and writes the same files through ``world.artifacts``, so every deterministic column of the table is
+  the same as the runtime's (tests/test_engines.py compares them).
+
+An engine that keeps processes between episodes (a persistent swarm) is another subclass: it starts them in
+``__init__`` or on first use, reuses them in ``run`` and stops them in ``close``.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+from experiments.episodes import RUN_FILES, Episode
+
+DEFAULT_EPISODE_TIMEOUT = 600.0
+
+
+@dataclass(frozen=True)
+class EngineSpec:
+    """What makes an engine (picklable: it travels to worker processes and cluster workers).
+
+    Attributes:
+        name: A key of :data:`ENGINES`.
+        record: Write each episode's Rerun recording (runtime only).
+        episode_timeout: Bound on one episode, seconds (runtime; a simulated episode is bounded by its ticks).
+    """
+
+    name: str = "runtime"
+    record: bool = False
+    episode_timeout: float = DEFAULT_EPISODE_TIMEOUT
+
+
+class Engine(ABC):
+    """Runs episodes one at a time; one instance per worker, reused for many episodes."""
+
+    #: The ``--engine`` name.
+    name: ClassVar[str]
+    #: How one machine runs several at once: ``threads`` (the work happens in child processes) or
+    #: ``processes`` (the work happens in this interpreter, so threads would share one GIL).
+    pool: ClassVar[str]
+    #: Whether it can write a Rerun recording (``--record``).
+    records: ClassVar[bool] = False
+
+    def __init__(self, spec: EngineSpec) -> None:
+        self.spec = spec
+
+    @abstractmethod
+    def run(self, episode: Episode, out_dir: Path) -> dict:
+        """Run ``episode`` into ``out_dir``; return its summary.
+
+        Raises:
+            Exception: The episode did not complete (the message, one line, says why).
+        """
+
+    def close(self) -> None:
+        """Release what the engine holds (processes, sessions); it is not used again."""
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RuntimeEngine(Engine):
+    """The real runtime, fresh processes for every episode (``swarm.launch.run``)."""
+
+    name = "runtime"
+    pool = "threads"
+    records = True
+
+    def run(self, episode: Episode, out_dir: Path) -> dict:
+        from swarm.launch import RunSpec, run
+
+        return run(RunSpec(config=episode.config, out=str(out_dir), record=self.spec.record,
+                           timeout=self.spec.episode_timeout))
+
+
+class SimEngine(Engine):
+    """The in-process simulator, writing the runtime's files (``world.artifacts``) and summary."""
+
+    name = "sim"
+    pool = "processes"
+
+    def __init__(self, spec: EngineSpec) -> None:
+        super().__init__(spec)
+        self._mazes: dict[str, object] = {}  # maze id -> Maze: loaded and hash-checked once per worker
+        self._versions: dict[str, str] | None = None  # package versions: looked up once (4 ms a time)
+
+    def run(self, episode: Episode, out_dir: Path) -> dict:
+        from swarm.config import load_config_maze
+        from swarm.sim import run_config
+        from world.artifacts import RunFiles
+        from world.process import versions
+
+        cfg = episode.config
+        maze = self._mazes.get(cfg.maze_id)
+        if maze is None:
+            maze = self._mazes[cfg.maze_id] = load_config_maze(cfg)
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for stale in RUN_FILES:
+            (out_dir / stale).unlink(missing_ok=True)
+        run_id = uuid.uuid4().hex[:12]
+        files = RunFiles(out_dir)
+        try:
+            if self._versions is None:
+                self._versions = versions()
+            # what world's record_config writes (world/process.py), the versions looked up once
+            files.config({**cfg.to_json(), "run_id": run_id, "record": False, "versions": self._versions})
+            t0 = time.monotonic()
+            res = run_config(cfg, maze)
+            wall = time.monotonic() - t0
+            for row in res.rows:
+                files.metrics.write(row)
+            # world writes each tick's live robots in id order
+            files.trajectories.write_many([list(t) for t in sorted(res.trajectories)])
+            summary = sim_summary(cfg, res, run_id, wall)
+            files.summary(summary)
+        finally:
+            files.close()
+        return summary
+
+
+def sim_summary(cfg, res, run_id: str, wall: float) -> dict:
+    """The summary.json world's ``build_summary`` (world/process.py) writes, from a simulated episode.
+
+    Every deterministic field is world's; ``wall_s`` and ``ticks_per_s`` are the simulator's own timing, and
+    ``tick_latency_ms`` (observation published to netem's flush received) has no meaning in one process and is
+    left out.
+    """
+    s = {k: v for k, v in res.summary.items() if k != "comm"}
+    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
+              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
+              "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile})
+    # world's stopping rule: 99% coverage (with stop_on_coverage) before max_ticks; the sim stops likewise
+    s["end"] = "coverage" if cfg.stop_on_coverage and s.get("ticks_to_99") is not None else "max-ticks"
+    s["wall_s"] = round(wall, 3)
+    s["ticks_per_s"] = round(s["ticks"] / wall, 1) if wall > 0 else None
+    s["world_dropped"] = {"bad": 0, "stale": 0, "impostor": 0}
+    s["clock"], s["tick_ms"] = cfg.clock, cfg.tick_ms
+    s["deterministic"] = cfg.deterministic
+    s["missed_deadlines"] = 0
+    s["missed_by_robot"] = {}
+    s["tick_overruns"] = 0
+    # what world adds from netem's stats (netem/process.py _on_stats)
+    s["comm"] = dict(res.radio.totals)
+    s["links"] = res.radio.link_table()
+    s["netem_dropped"] = {"bad": 0, "stale": 0, "impostor": 0}
+    s["netem_radio"] = res.radio.profile.to_dict()
+    return s
+
+
+#: ``--engine`` name -> class.
+ENGINES: dict[str, type[Engine]] = {cls.name: cls for cls in (RuntimeEngine, SimEngine)}
+#: Summary fields that are timing, not results (they differ between runs and between engines).
+TIMING_SUMMARY_FIELDS = ("run_id", "wall_s", "ticks_per_s", "tick_latency_ms")
+
+
+def make_engine(spec: EngineSpec) -> Engine:
+    """The engine ``spec`` names.
+
+    Raises:
+        KeyError: An unknown engine name.
+    """
+    return ENGINES[spec.name](spec)
