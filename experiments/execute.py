@@ -102,7 +102,7 @@ def settle(out: Path, ep: Episode, res: Attempt, engine: str) -> None:
     if res.error is not None:
         (d / FAILED_TXT).write_text(res.error + "\n")
         return
-    write_json(d / EPISODE_JSON, {"episode": ep.key, "engine": engine, "host": res.host,
+    write_json(d / EPISODE_JSON, {"episode": ep.key, "engine": engine, "host": res.host, "pid": res.pid,
                                   "episode_s": res.episode_s, "run_id": (res.summary or {}).get("run_id"),
                                   "config": ep.config.to_json()})
 

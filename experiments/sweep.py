@@ -243,6 +243,9 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
     except KeyboardInterrupt:  # outside the episode loop (which handles its own): nothing is half-written
         print(f"{p.prog}: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # stdout closed (e.g. piped into head): the episodes and files are all written
+        sys.stdout = open(os.devnull, "w")
+        return 0
 
 
 def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episode], out: Path,

@@ -11,6 +11,7 @@ the same over a Dask cluster.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import shutil
 import signal
 import socket
@@ -39,6 +40,7 @@ class Attempt:
         error: Why it failed, one line (None if it completed).
         episode_s: The whole episode as the worker saw it (start-up, ticks, shutdown), seconds.
         host: Where it ran.
+        pid: The worker process that ran it (its engine served every episode that process ran).
         files: Only when run away from the sweep's folder (a cluster worker): the episode folder's files,
             path relative to the folder -> content, for the sweep to write.
     """
@@ -47,6 +49,7 @@ class Attempt:
     error: str | None
     episode_s: float
     host: str
+    pid: int = 0
     files: dict[str, bytes] | None = None
 
 
@@ -62,7 +65,7 @@ def attempt(engine: Engine, ep: Episode, out_dir: Path) -> Attempt:
     except Exception as e:  # noqa: BLE001 - any failure of one episode is recorded and the sweep goes on
         error = one_line(e)
     return Attempt(summary if error is None else None, error, round(time.monotonic() - t0, 3),
-                   socket.gethostname())
+                   socket.gethostname(), os.getpid())
 
 
 def shipped_attempt(engine: Engine, ep: Episode) -> Attempt:

@@ -18,20 +18,15 @@ from pathlib import Path
 
 import pytest
 
-from experiments.common import (
-    TABLE_COLUMNS,
-    TIMING_COLUMNS,
-    Episode,
-    Plan,
-    read_table,
-    shard_of,
-    table_row,
-    time_average,
-)
+from experiments.episodes import Episode, Plan, shard_of
 from experiments.report import Stats, ablation_claims, build_report, coverage_claims
-from swarm.sim import simulate
+from experiments.tables import TABLE_COLUMNS, TIMING_COLUMNS, curve_rows, read_table, table_row, time_average
+from swarm.config import resolve_run
+from swarm.sim import run_config
 from tests.conftest import REPO, session_members, wait_until
+from world.artifacts import RowWriter
 from world.maze import load_maze
+from world.metrics import METRIC_COLUMNS
 
 PNG = b"\x89PNG\r\n\x1a\n"
 # 1 maze x 2 strategies x 2 loss levels; at 200 ticks dfs never reaches 99% on 2013japan, frontier does.
@@ -65,16 +60,16 @@ def untimed(rows: list[dict]) -> list[tuple]:
 
 def tiny_plan() -> Plan:
     m = load_maze("2013japan")
-    return Plan(sweep="loss", mazes=("2013japan",), maze_names=("2013japan",), maze_ids=(m.maze_id,),
-                strategies=("dfs-v1", "frontier-v1"), losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,),
-                robots=4, max_ticks=200)
+    return Plan(sweep="loss", mazes=("2013japan",), maze_ids=(m.maze_id,),
+                strategies=("dfs-v1", "frontier-v1"), labels=("dfs-v1", "frontier-v1"), params=(),
+                losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,), robots=4, max_ticks=200)
 
 
 @pytest.fixture(scope="module")
 def full(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("sweep") / "full"
     p = ok(cli("experiments.loss_sweep", *TINY, "--out", str(out)))
-    assert "running 4 with 2 jobs" in p.stdout
+    assert "running 4 with 2 jobs (engine runtime)" in p.stdout
     return out
 
 
@@ -108,22 +103,37 @@ def test_table_figures_and_report(full):
     assert "without the Rerun recording" in report
 
 
-def end_of(summary: dict, max_ticks: int) -> str:
+def end_of(summary: dict) -> str:
     """What world's summary.json says in ``end`` (the simulator's summary leaves it out)."""
     return "coverage" if summary["ticks_to_99"] is not None else "max-ticks"
 
 
-def test_table_equals_the_simulator(full):
-    """An independent check of the numbers: the in-process simulator gives the same rows bit for bit."""
+def sim_curve(ep: Episode, rows: list[dict], where: Path) -> list[dict]:
+    """The curve rows of simulated metrics rows, read back through a metrics.csv as the sweep reads it."""
+    path = where / f"{ep.key}.csv"
+    w = RowWriter(path, METRIC_COLUMNS)
+    for r in rows:
+        w.write(r)
+    w.close()
+    return curve_rows(ep.key, ep.config.strategy, path)
+
+
+def test_table_equals_the_simulator(full, tmp_path):
+    """An independent check of the numbers: the simulator's summary, put through table_row, gives the
+    runtime's rows bit for bit."""
     rows = {r["episode"]: r for r in read_table(full / "table.parquet")}
     for ep in tiny_plan().episodes():
-        res = simulate(load_maze(ep.maze), ep.strategy, robots=ep.robots, loss=ep.loss, range_px=ep.range,
-                       seed=ep.seed, max_ticks=ep.max_ticks)
+        res = run_config(ep.config)
         s = dict(res.summary)
-        s |= {"maze": ep.maze_name, "wall_s": rows[ep.key]["wall_s"], "end": end_of(s, ep.max_ticks)}
-        curve = [{"tick": r["tick"], "coverage": r["coverage"], "overlap": r["overlap"]} for r in res.rows]
+        s |= {"maze": ep.config.maze, "wall_s": rows[ep.key]["wall_s"], "end": end_of(s)}
+        curve = sim_curve(ep, res.rows, tmp_path)
         mine = table_row("loss", ep, s, {"episode_s": rows[ep.key]["episode_s"]}, curve)
         assert mine == rows[ep.key]
+        assert (mine["params"], mine["horizon"], mine["strategy_id"]) == ("{}", "coverage", mine["strategy"])
+        if mine["end"] == "coverage":  # everything was sent in ticks 0..ticks_to_99 - 1
+            assert (mine["bytes_to_99"], mine["msgs_to_99"]) == (mine["bytes_tx"], mine["msgs_tx"])
+        else:
+            assert mine["bytes_to_99"] is None and mine["msgs_to_99"] is None
 
 
 def test_resume_runs_nothing_again(full):
@@ -222,7 +232,7 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
     assert wait_until(lambda: not session_members(proc.pid), 10), "processes left behind"
-    p = ok(cli("experiments.loss_sweep", *args))
+    ok(cli("experiments.loss_sweep", *args))
     assert last_run(out)["ran"] + last_run(out)["skipped"] == 3
     assert len(read_table(out / "table.parquet")) == 3
 
@@ -247,8 +257,17 @@ def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
     ("experiments.range_sweep", ["--loss", "2"], "--loss"),
     ("experiments.coverage", ["--loss", "-0.1"], "--loss"),
     ("experiments.range_sweep", ["--ranges", "500,-1"], "--ranges"),
-    ("experiments.loss_sweep", ["--seeds", "0"], "--seeds"),
+    ("experiments.loss_sweep", ["--seeds", "-1"], "--seeds"),
+    ("experiments.loss_sweep", ["--seeds", "5-1"], "--seeds"),
     ("experiments.loss_sweep", ["--jobs", "0"], "--jobs"),
+    ("experiments.loss_sweep", ["--param", "nonsense"], "KEY=VALUE"),
+    ("experiments.loss_sweep", ["--param", "share_q=false"], "share_q"),
+    ("experiments.coverage", ["--engine", "warp"], "--engine"),
+    ("experiments.coverage", ["--engine", "sim", "--record"], "--record"),
+    ("experiments.loss_sweep", ["--scheduler", "not an address"], "--scheduler"),
+    ("experiments.loss_sweep", ["--scheduler", "tcp://127.0.0.1:8786", "--jobs", "2"], "--jobs"),
+    ("experiments.range_sweep", ["--episode-timeout", "-5"], "--episode-timeout"),
+    ("experiments.range_sweep", ["--timeout", "5"], "--timeout"),
     ("experiments.coverage", ["--robots", "300"], "do not fit"),
     ("experiments.loss_sweep", ["--bogus"], "--bogus"),
 ])
@@ -269,9 +288,11 @@ def test_bad_report_and_merge_arguments(module, args, needle, tmp_path):
 
 
 def test_shard_list_is_deterministic_and_covers_the_grid():
-    eps = Plan(sweep="coverage", mazes=("a", "b", "c"), maze_names=("a", "b", "c"),
-               maze_ids=("a-1", "b-2", "c-3"), strategies=("dfs-v1", "commrl-v1"), losses=(0.0,),
+    mazes = ("2013japan", "2015apec", "2012japan-ef")
+    eps = Plan(sweep="coverage", mazes=mazes, maze_ids=tuple(load_maze(m).maze_id for m in mazes),
+               strategies=("dfs-v1", "commrl-v1"), labels=("dfs-v1", "commrl-v1"), params=(), losses=(0.0,),
                ranges=(1500.0,), seeds=(1, 2, 3), robots=4, max_ticks=10).episodes()
+    assert len(eps) == 18
     parts = [shard_of(list(reversed(eps)), i, 4) for i in range(4)]
     assert sorted(e.key for p in parts for e in p) == sorted(e.key for e in eps)
     assert parts == [shard_of(eps, i, 4) for i in range(4)]  # independent of the input order
@@ -284,14 +305,50 @@ def test_time_average_carries_the_final_state():
     assert time_average(curve, 1, "coverage") == 0.25
 
 
-def test_episode_matches_only_its_own_completed_summary():
-    ep = Episode("2013japan", "2013japan", "2013japan-x", "dfs-v1", 0.05, 1500.0, 1, 4, 1000)
-    s = {"maze_id": "2013japan-x", "strategy": "dfs-v1", "loss": 0.05, "range": 1500.0, "seed": 1,
-         "robots": 4, "max_ticks": 1000, "profile": "paper", "end": "coverage"}
-    assert ep.matches(s)
-    assert not ep.matches(s | {"loss": 0.06})
-    assert not ep.matches(s | {"error": "interrupted", "end": "error"})
-    assert not ep.matches({k: v for k, v in s.items() if k != "end"})
+def test_episode_matches_only_its_own_completed_summary_and_configuration():
+    ep = Episode(resolve_run("2013japan", "dfs", loss=0.05, max_ticks=1000))
+    s = {"maze_id": ep.config.maze_id, "strategy": "dfs-v1", "strategy_id": "dfs-v1", "loss": 0.05,
+         "range": 1500.0, "seed": 1, "robots": 4, "max_ticks": 1000, "profile": "paper", "end": "coverage"}
+    assert ep.summary_matches(s)
+    assert not ep.summary_matches(s | {"loss": 0.06})
+    assert not ep.summary_matches(s | {"error": "interrupted", "end": "error"})
+    assert not ep.summary_matches({k: v for k, v in s.items() if k != "end"})
+    recorded = json.loads(json.dumps(ep.config.to_json() | {"run_id": "x", "versions": {}}))
+    assert ep.config_matches(recorded)  # through JSON, with what a run adds beside the configuration
+    assert not ep.config_matches(recorded | {"stop_on_coverage": False})
+    assert not ep.config_matches(recorded | {"radio": recorded["radio"] | {"delay_us": 20000.0}})
+    assert not ep.config_matches(recorded | {"strategy_params": {"x": 1}})
+    assert not ep.config_matches(None)
+
+
+def test_episode_key_names_label_and_horizon():
+    ep = Episode(resolve_run("2013japan", "dfs", loss=0.05, max_ticks=300, stop_on_coverage=False))
+    assert ep.key == "2013japan-dcaafb9a683d__dfs-v1__loss0.05__range1500.0__seed1__n4__t300__fixed"
+    from experiments.episodes import folder_name
+
+    assert folder_name("commrl-v1[share_q=false]") == "commrl-v1+share_q=false"
+    assert folder_name("a-v1[k=2,z=true]") == "a-v1+k=2+z=true"
+    odd = folder_name("a-v1[name=x/y z]")
+    assert "/" not in odd and " " not in odd and odd != folder_name("a-v1[name=x_y_z]")
+
+
+def test_lists_are_comma_or_space_separated_and_seeds_are_seeds(tmp_path):
+    def keys(*args: str) -> list[str]:
+        p = ok(cli("experiments.coverage", *args, "--list", "--out", str(tmp_path / "o")))
+        return [line.split()[1] for line in p.stdout.splitlines()]
+
+    comma = keys("--mazes", "2013japan,2015apec", "--strategies", "dfs,frontier", "--seeds", "1-3,7")
+    space = keys("--mazes", "2013japan", "2015apec", "--strategies", "dfs", "frontier", "--seeds", "1-3", "7")
+    assert comma == space and len(comma) == 2 * 2 * 4
+    assert {k.split("__seed")[1].split("__")[0] for k in comma} == {"1", "2", "3", "7"}
+    assert all("__seed5__" in k for k in keys("--mazes", "2013japan", "--seeds", "5"))  # 5 = seed 5
+    assert len(keys("--mazes", "2013japan", "--seeds", "5")) == 4
+    assert not (tmp_path / "o").exists()  # --list runs and writes nothing
+
+
+def curve_of(ep: Episode, rows: list[dict]) -> list[dict]:
+    return [{"episode": ep.key, "strategy": ep.config.strategy, "tick": r["tick"], "coverage": r["coverage"],
+             "overlap": r["overlap"], "bytes_tx": r["bytes_tx"], "msgs_tx": r["msgs_tx"]} for r in rows]
 
 
 def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_ticks=1000):
@@ -300,11 +357,10 @@ def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_tic
         m = load_maze(name)
         for sid in ("dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"):
             for loss in losses:
-                ep = Episode(name, name, m.maze_id, sid, loss, 1500.0, 1, 4, max_ticks)
-                res = simulate(m, sid, loss=loss, max_ticks=max_ticks)
-                s = res.summary | {"maze": name, "wall_s": 0.1, "end": end_of(res.summary, max_ticks)}
-                curve = [{"episode": ep.key, "strategy": sid, "tick": r["tick"], "coverage": r["coverage"],
-                          "overlap": r["overlap"]} for r in res.rows]
+                ep = Episode(resolve_run(m, sid, loss=loss, max_ticks=max_ticks))
+                res = run_config(ep.config, m)
+                s = res.summary | {"maze": name, "wall_s": 0.1, "end": end_of(res.summary)}
+                curve = curve_of(ep, res.rows)
                 rows.append(table_row(sweep, ep, s, {"episode_s": 1.0}, curve))
                 curves += curve
     return rows, curves

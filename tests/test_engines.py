@@ -1,0 +1,237 @@
+"""The engines of a sweep: the simulator engine gives the runtime's table, files and summaries; engines are
+made once per worker and reused; strategy parameters and the horizon reach every engine and the table."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from experiments.engines import ENGINES, TIMING_SUMMARY_FIELDS, Engine, EngineSpec
+from experiments.episodes import Episode
+from experiments.execute import execute
+from experiments.tables import CURVE_COLUMNS, TABLE_COLUMNS, TIMING_COLUMNS, read_curves, read_table
+from experiments.workers import ThreadPool
+from swarm.config import resolve_run
+from tests.conftest import REPO
+
+# The grid of the engine-equality test: 2 mazes x 4 strategies x 3 losses x 2 seeds = 48 episodes per engine.
+GRID = ["--mazes", "2013japan,2015apec", "--strategies", "dfs,memory-greedy,commrl,frontier",
+        "--losses", "0,0.05,0.1", "--seeds", "1,2", "--max-ticks", "300"]
+# A strategy plug-in with a declared parameter (loaded by file path, as robots load it).
+SPARSE = '''
+from swarm.robot.strategies.dfs import DFS
+from swarm.robot.strategy import Param
+
+
+class SparseDFS(DFS):
+    """dfs-v1 that broadcasts only every ``every``-th tick."""
+
+    id = "sparse-dfs-v1"
+    PARAMS = {**DFS.PARAMS, "every": Param(int, 1, "broadcast every k-th tick", lo=1, hi=100)}
+
+    def decide(self, t, x, y):
+        move, out = super().decide(t, x, y)
+        return move, out if t % self.params["every"] == 0 else []
+'''
+
+
+def sweep(*args: str, timeout: float = 900) -> subprocess.CompletedProcess:
+    p = subprocess.run([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, capture_output=True,
+                       text=True, timeout=timeout)
+    assert p.returncode == 0, (p.returncode, p.stdout[-2000:], p.stderr[-2000:])
+    return p
+
+
+def untimed(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def both(tmp_path_factory) -> dict[str, Path]:
+    """The same 48-episode grid run by each engine."""
+    root = tmp_path_factory.mktemp("engines")
+    outs = {}
+    for engine in ("runtime", "sim"):
+        outs[engine] = root / engine
+        p = sweep(*GRID, "--engine", engine, "--jobs", "2", "--out", str(outs[engine]))
+        assert "running 48 with 2 " in p.stdout and f"(engine {engine})" in p.stdout
+    return outs
+
+
+@pytest.mark.e2e
+def test_the_simulator_engine_gives_the_runtimes_table_in_every_deterministic_column(both):
+    runtime, sim = (read_table(both[e] / "table.parquet") for e in ("runtime", "sim"))
+    assert len(runtime) == len(sim) == 48
+    assert [r["episode"] for r in runtime] == [r["episode"] for r in sim]
+    assert untimed(runtime) == untimed(sim)
+    assert set(TIMING_COLUMNS) < {c for c, _ in TABLE_COLUMNS}
+    # the grid is varied enough for the comparison to mean something
+    assert {r["strategy"] for r in sim} == {"dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"}
+    assert {r["end"] for r in sim} == {"coverage", "max-ticks"}
+    assert any(r["msgs_dropped_loss"] > 0 for r in sim)
+    assert read_curves(both["runtime"] / "curves.parquet") == read_curves(both["sim"] / "curves.parquet")
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(both["sim"] / "curves.parquet").column_names == [c for c, _ in CURVE_COLUMNS]
+
+
+@pytest.mark.e2e
+def test_the_simulator_engine_writes_the_runtimes_files(both):
+    for d in sorted((both["sim"] / "episodes").iterdir()):
+        r = both["runtime"] / "episodes" / d.name
+        for f in ("metrics.csv", "trajectories.csv"):
+            assert (d / f).read_bytes() == (r / f).read_bytes(), (d.name, f)
+        ss, rs = (json.loads((x / "summary.json").read_text()) for x in (d, r))
+        assert set(rs) - set(ss) == {"tick_latency_ms"} and set(ss) <= set(rs)
+        assert {k: v for k, v in ss.items() if k not in TIMING_SUMMARY_FIELDS} == \
+               {k: v for k, v in rs.items() if k not in TIMING_SUMMARY_FIELDS}
+        sc, rc = (json.loads((x / "config.json").read_text()) for x in (d, r))
+        assert set(sc) == set(rc) and {**sc, "run_id": None} == {**rc, "run_id": None}
+        assert ss["run_id"] == sc["run_id"] and rs["run_id"] == rc["run_id"]
+        assert json.loads((d / "episode.json").read_text())["engine"] == "sim"
+        assert json.loads((r / "episode.json").read_text())["engine"] == "runtime"
+        assert (r / "logs").is_dir() and not (d / "logs").exists()
+
+
+@pytest.mark.e2e
+def test_sweep_json_names_the_engine_and_episodes_count_as_finished_only_for_theirs(both):
+    for engine, out in both.items():
+        meta = json.loads((out / "sweep.json").read_text())
+        assert meta["engine"] == engine and meta["runs"][-1]["engine"] == engine
+        other = "sim" if engine == "runtime" else "runtime"
+        p = sweep(*GRID, "--engine", other, "--out", str(out), "--list")
+        assert {line.split()[0] for line in p.stdout.splitlines()} == {"todo"}
+        p = sweep(*GRID, "--engine", engine, "--out", str(out), "--list")
+        assert {line.split()[0] for line in p.stdout.splitlines()} == {"done"}
+
+
+@pytest.mark.e2e
+def test_sim_worker_processes_each_keep_one_engine(both):
+    pids = {json.loads(p.read_text())["pid"] for p in (both["sim"] / "episodes").glob("*/episode.json")}
+    assert 1 <= len(pids) <= 2  # --jobs 2: two worker processes served all 48 episodes
+
+
+class Counting(Engine):
+    """A test engine: counts instances, runs and closes (the runs go to the simulator engine)."""
+
+    name, pool = "counting", "threads"
+    made: list[Counting] = []
+    lock = threading.Lock()
+
+    def __init__(self, spec: EngineSpec) -> None:
+        super().__init__(spec)
+        self.runs, self.closed, self.threads = 0, False, set()
+        self.inner = ENGINES["sim"](spec)
+        with self.lock:
+            self.made.append(self)
+
+    def run(self, episode, out_dir):
+        assert not self.closed
+        self.runs += 1
+        self.threads.add(threading.get_ident())
+        return self.inner.run(episode, out_dir)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_an_engine_is_made_once_per_worker_thread_reused_and_closed(tmp_path, monkeypatch):
+    monkeypatch.setitem(ENGINES, "counting", Counting)
+    Counting.made.clear()
+    eps = [Episode(resolve_run("2013japan", "frontier", seed=s, max_ticks=60)) for s in range(1, 9)]
+    pool = ThreadPool(EngineSpec("counting"), jobs=2)
+    try:
+        res = execute(tmp_path, eps, pool, "counting", "test", progress=False)
+    finally:
+        pool.close()
+    assert res.ran == 8 and not res.failed
+    assert 1 <= len(Counting.made) <= 2 and sum(e.runs for e in Counting.made) == 8
+    assert all(e.closed and len(e.threads) == 1 for e in Counting.made)
+    recorded = [json.loads(p.read_text()) for p in tmp_path.glob("episodes/*/episode.json")]
+    assert len(recorded) == 8 and {r["engine"] for r in recorded} == {"counting"}
+
+
+def test_a_failing_episode_is_recorded_and_the_others_run(tmp_path, monkeypatch):
+    class Flaky(Counting):
+        name = "flaky"
+
+        def run(self, episode, out_dir):
+            if episode.config.seed == 2:
+                raise RuntimeError("robot 3 exited with status 1:\n  the last line")
+            return super().run(episode, out_dir)
+
+    monkeypatch.setitem(ENGINES, "flaky", Flaky)
+    eps = [Episode(resolve_run("2013japan", "frontier", seed=s, max_ticks=40)) for s in (1, 2, 3)]
+    pool = ThreadPool(EngineSpec("flaky"), jobs=2)
+    try:
+        res = execute(tmp_path, eps, pool, "flaky", "test", progress=False)
+    finally:
+        pool.close()
+    assert res.ran == 2 and [k for k, _ in res.failed] == [eps[1].key]
+    failed = tmp_path / "episodes" / eps[1].key / "failed.txt"
+    assert failed.read_text() == "robot 3 exited with status 1: the last line\n"  # one line
+    assert not (failed.parent / "episode.json").exists()
+
+
+def sparse_grid(tmp_path: Path) -> list[str]:
+    plugin = tmp_path / "sparse.py"
+    plugin.write_text(SPARSE)
+    return ["--mazes", "2013japan", "--strategies", f"dfs,{plugin}:SparseDFS", "--param", "every=3",
+            "--losses", "0.05", "--max-ticks", "200"]
+
+
+def test_a_param_reaches_only_the_strategies_that_declare_it(tmp_path):
+    out = tmp_path / "sim"
+    sweep(*sparse_grid(tmp_path), "--engine", "sim", "--out", str(out))
+    rows = {r["strategy_id"]: r for r in read_table(out / "table.csv")}
+    assert rows["dfs-v1"]["strategy"] == "dfs-v1" and rows["dfs-v1"]["params"] == "{}"
+    sparse = rows["sparse-dfs-v1"]
+    assert sparse["strategy"] == "sparse-dfs-v1[every=3]" and json.loads(sparse["params"]) == {"every": 3}
+    assert "__sparse-dfs-v1+every=3__" in sparse["episode"]
+    # broadcasting on one tick in three sends about a third of dfs's messages
+    assert sparse["msgs_tx"] < 0.5 * rows["dfs-v1"]["msgs_tx"]
+    cfg = json.loads((out / "episodes" / sparse["episode"] / "config.json").read_text())
+    assert cfg["strategy_params"] == {"every": 3}
+
+
+@pytest.mark.e2e
+def test_a_plugin_with_a_param_gives_the_same_table_on_the_runtime(tmp_path):
+    grid = sparse_grid(tmp_path)
+    sweep(*grid, "--engine", "sim", "--out", str(tmp_path / "sim"))
+    sweep(*grid, "--engine", "runtime", "--out", str(tmp_path / "runtime"))
+    sim, runtime = (read_table(tmp_path / e / "table.parquet") for e in ("sim", "runtime"))
+    assert len(sim) == 2 and untimed(sim) == untimed(runtime)
+
+
+def test_a_bad_param_value_is_one_line_exit_2(tmp_path):
+    args = sparse_grid(tmp_path)
+    args[args.index("every=3")] = "every=0"
+    p = subprocess.run([sys.executable, "-m", "experiments.loss_sweep", *args, "--out", str(tmp_path / "o")],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "every" in p.stderr, p.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_fixed_horizon_runs_every_episode_to_max_ticks(tmp_path):
+    out = tmp_path / "fixed"
+    args = ["--mazes", "2013japan", "--strategies", "frontier,dfs", "--losses", "0", "--max-ticks", "400",
+            "--engine", "sim"]
+    sweep(*args, "--fixed-horizon", "--out", str(out))
+    sweep(*args, "--out", str(tmp_path / "coverage"))
+    fixed = {r["strategy"]: r for r in read_table(out / "table.parquet")}
+    stop = {r["strategy"]: r for r in read_table(tmp_path / "coverage" / "table.parquet")}
+    for s, r in fixed.items():
+        assert (r["ticks"], r["end"], r["horizon"]) == (400, "max-ticks", "fixed")
+        assert r["episode"].endswith("__t400__fixed")
+        assert stop[s]["horizon"] == "coverage" and stop[s]["episode"].endswith("__t400__coverage")
+        # the same run up to 99%: the levels and the traffic until then agree
+        for k in ("ticks_to_33", "ticks_to_66", "ticks_to_99", "bytes_to_99", "msgs_to_99"):
+            assert r[k] == stop[s][k], (s, k)
+    f = fixed["frontier-v1"]
+    assert f["ticks_to_99"] < 400 and f["bytes_to_99"] < f["bytes_tx"]  # traffic goes on after 99%
+    assert stop["frontier-v1"]["bytes_to_99"] == stop["frontier-v1"]["bytes_tx"]
