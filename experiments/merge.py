@@ -59,7 +59,10 @@ def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
         else:
             curves += [x for x in c if x["episode"] not in seen]
             seen |= {x["episode"] for x in c}
-    plan = Plan.from_json(plan_json)
+    try:
+        plan = Plan.from_json(plan_json)
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{shard_dirs[0]}: sweep.json's plan is not one this version writes ({e})") from None
     merged = [rows[k] for k in sorted(rows)]
     wanted = set(plan.keys())
     if extra := set(rows) - wanted:

@@ -235,3 +235,34 @@ def test_fixed_horizon_runs_every_episode_to_max_ticks(tmp_path):
     f = fixed["frontier-v1"]
     assert f["ticks_to_99"] < 400 and f["bytes_to_99"] < f["bytes_tx"]  # traffic goes on after 99%
     assert stop["frontier-v1"]["bytes_to_99"] == stop["frontier-v1"]["bytes_tx"]
+
+
+@pytest.mark.e2e
+def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path):
+    import os
+    import signal
+
+    from tests.conftest import session_members, wait_until
+
+    out = tmp_path / "sigint"
+    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs,commrl", "--seeds", "1-3", "--max-ticks",
+            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 120 episodes
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        assert wait_until(lambda: len(list(out.glob("episodes/*/episode.json"))) >= 6, 120)
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the sweep and its worker processes
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
+    assert wait_until(lambda: not session_members(proc.pid), 10), "worker processes left behind"
+    done = len(list(out.glob("episodes/*/episode.json")))
+    assert 6 <= done < 120
+    p = sweep(*args)
+    assert f"{done} finished, running {120 - done}" in p.stdout
+    assert len(read_table(out / "table.parquet")) == 120
