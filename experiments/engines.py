@@ -6,12 +6,14 @@ summary; it raises on a failed run. ``Engine.close()`` releases what the engine 
 
 * ``runtime`` (the default): the real multi-process runtime, started afresh for each episode
   (``swarm.launch.run``: world + netem + one process per robot over Zenoh);
+* ``swarm``: the same processes started once per worker and team size and reused for every episode
+  (``swarm.launch.Swarm``, a persistent swarm; restarted after a process dies), the same files as ``runtime``;
 * ``sim``: the in-process simulator (``swarm.sim.run_config``), which runs the same pure cores in the same
   order and writes the same files through ``world.artifacts``, so every deterministic column of the table is
   the same as the runtime's (tests/test_engines.py compares them).
 
-An engine that keeps processes between episodes (a persistent swarm) is another subclass: it starts them in
-``__init__`` or on first use, reuses them in ``run`` and stops them in ``close``.
+An engine that keeps processes between episodes (``swarm``) starts them on first use, reuses them in ``run``
+and stops them in ``close``.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ class EngineSpec:
     name: str = "runtime"
     record: bool = False
     episode_timeout: float = DEFAULT_EPISODE_TIMEOUT
+    log_dir: str | None = None  # swarm: where each worker's processes log (None: a temporary folder, kept)
 
 
 class Engine(ABC):
@@ -87,6 +90,44 @@ class RuntimeEngine(Engine):
 
         return run(RunSpec(config=episode.config, out=str(out_dir), record=self.spec.record,
                            timeout=self.spec.episode_timeout))
+
+
+class SwarmEngine(Engine):
+    """The real runtime through a persistent swarm (``swarm.launch.Swarm``): this worker's world, netem and
+    robot processes are started on its first episode and play every later one (restarted with another team
+    size, or after a process died); ``close`` stops them. The processes log to one folder per worker under
+    ``EngineSpec.log_dir`` (episode folders get no ``logs/``)."""
+
+    name = "swarm"
+    pool = "threads"
+    records = True
+
+    def __init__(self, spec: EngineSpec) -> None:
+        super().__init__(spec)
+        self._swarm = None
+
+    def run(self, episode: Episode, out_dir: Path) -> dict:
+        if self._swarm is None:
+            import os
+            import socket
+            import tempfile
+            import threading
+
+            from swarm.launch import Swarm
+
+            worker = f"{socket.gethostname()}-{os.getpid()}-{threading.get_ident()}"
+            if self.spec.log_dir is not None:
+                logs = Path(self.spec.log_dir) / worker
+            else:
+                logs = Path(tempfile.mkdtemp(prefix=f"mazeswarm-swarm-{worker}-"))
+            self._swarm = Swarm(episode.config.robots, logs)
+        return self._swarm.run(episode.config, Path(out_dir), record=self.spec.record,
+                               timeout=self.spec.episode_timeout)
+
+    def close(self) -> None:
+        if self._swarm is not None:
+            self._swarm.stop()
+            self._swarm = None
 
 
 class SimEngine(Engine):
@@ -165,7 +206,7 @@ def sim_summary(cfg, res, run_id: str, wall: float) -> dict:
 
 
 #: ``--engine`` name -> class.
-ENGINES: dict[str, type[Engine]] = {cls.name: cls for cls in (RuntimeEngine, SimEngine)}
+ENGINES: dict[str, type[Engine]] = {cls.name: cls for cls in (RuntimeEngine, SwarmEngine, SimEngine)}
 #: Summary fields that are timing, not results (they differ between runs and between engines).
 TIMING_SUMMARY_FIELDS = ("run_id", "wall_s", "ticks_per_s", "tick_latency_ms")
 

@@ -86,8 +86,9 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
                    help=f"bound on one runtime episode, seconds (default {DEFAULT_EPISODE_TIMEOUT:g})")
     p.add_argument("--list", action="store_true", help="print the episodes (key and done/todo) and exit")
     p.add_argument("--engine", choices=sorted(ENGINES), default=default_engine,
-                   help="runtime: real processes over Zenoh, fresh for each episode; sim: the in-process "
-                        "simulator, the same results in every deterministic column "
+                   help="runtime: real processes over Zenoh, fresh for each episode; swarm: the same "
+                        "processes started once per worker and reused (a persistent swarm); sim: the "
+                        "in-process simulator; all give the same results in every deterministic column "
                         f"(default {default_engine})")
     p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="tcp://HOST:PORT",
                    help="run the episodes on this Dask scheduler's workers "
@@ -180,7 +181,8 @@ def open_pool(args: argparse.Namespace) -> Pool:
     Raises:
         experiments.cluster.ClusterUnavailable: Dask is missing or the scheduler cannot be reached.
     """
-    spec = EngineSpec(args.engine, record=args.record, episode_timeout=args.episode_timeout)
+    spec = EngineSpec(args.engine, record=args.record, episode_timeout=args.episode_timeout,
+                      log_dir=None if args.scheduler else str(Path(args.out).resolve() / "swarm-logs"))
     if args.scheduler:
         from experiments.cluster import ClusterPool
 
