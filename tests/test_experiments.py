@@ -381,3 +381,19 @@ def test_report_on_all_paper_strategies(tmp_path):
     assert len(claims) == 7 and all(c.verdict != "not testable" for c in claims)
     rows = [r | {"sweep": "range", "range": 500.0 if r["loss"] == 0.1 else 1500.0, "loss": 0.0} for r in rows]
     assert len(ablation_claims(Stats(rows), "range")) == 8
+
+
+@pytest.mark.parametrize("module", ["loss_sweep", "range_sweep", "coverage", "strategy_table"])
+def test_every_sweep_flag_has_help(module):
+    import importlib
+
+    from experiments.sweep import make_parser
+
+    mod = importlib.import_module(f"experiments.{module}")
+    p = make_parser(f"python -m experiments.{module}", "x", "out")
+    mod.grid(p)
+    flags = {a.option_strings[-1]: a.help for a in p._actions if a.option_strings and a.dest != "help"}
+    common = {"--mazes", "--strategies", "--param", "--seeds", "--robots", "--max-ticks", "--fixed-horizon",
+              "--out", "--jobs", "--shard", "--no-record", "--episode-timeout", "--list", "--engine", "--scheduler"}
+    assert common <= set(flags) and len(flags) > len(common)  # and the sweep's grid flags
+    assert all(h and len(h) > 10 for h in flags.values()), [f for f, h in flags.items() if not h]
