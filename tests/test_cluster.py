@@ -18,7 +18,7 @@ import pytest
 from experiments.tables import TIMING_COLUMNS, read_table
 from tests.conftest import REPO, wait_until
 
-pytest.importorskip("distributed", reason="the [cluster] extra is not installed (pip install -e '.[cluster]')")
+pytest.importorskip("distributed", reason="the [cluster] extra is not installed: pip install -e '.[cluster]'")
 pytestmark = pytest.mark.e2e
 
 DASK = Path(sys.executable).parent / "dask"
@@ -33,8 +33,8 @@ def free_port() -> int:
 
 
 def sweep(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
 
 
 def ok(p: subprocess.CompletedProcess) -> subprocess.CompletedProcess:
@@ -117,7 +117,8 @@ def test_a_cluster_sweep_gives_the_local_table(on_cluster, local, cluster):
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["engine"] == "sim" and meta["scheduler"] == address
     for d in (out / "episodes").iterdir():  # the files came back from the workers
-        assert {"config.json", "metrics.csv", "trajectories.csv", "summary.json"} <= {f.name for f in d.iterdir()}
+        names = {f.name for f in d.iterdir()}
+        assert {"config.json", "metrics.csv", "trajectories.csv", "summary.json"} <= names
 
 
 def test_a_cluster_sweep_resumes(on_cluster, cluster):
@@ -173,8 +174,8 @@ def test_ctrl_c_stops_a_cluster_sweep_and_the_rerun_finishes(cluster, local, tmp
 def test_an_unreachable_scheduler_is_one_line_and_exit_1(tmp_path):
     out = tmp_path / "out"
     t0 = time.monotonic()
-    p = sweep("--mazes", "2013japan", "--strategies", "dfs", "--losses", "0", "--engine", "sim", "--scheduler",
-              f"tcp://127.0.0.1:{free_port()}", "--out", str(out), timeout=120)
+    p = sweep("--mazes", "2013japan", "--strategies", "dfs", "--losses", "0", "--engine", "sim",
+              "--scheduler", f"tcp://127.0.0.1:{free_port()}", "--out", str(out), timeout=120)
     took = time.monotonic() - t0
     assert p.returncode == 1, (p.returncode, p.stderr)
     lines = p.stderr.strip().splitlines()
@@ -189,13 +190,14 @@ def test_scheduler_without_dask_is_one_line_exit_2(tmp_path):
     (fake / "__init__.py").write_text("raise ImportError(\"No module named 'distributed'\")\n")
     env = dict(os.environ, PYTHONPATH=str(fake.parent))
     p = subprocess.run([sys.executable, "-m", "experiments.loss_sweep", "--mazes", "2013japan", "--scheduler",
-                        "tcp://127.0.0.1:8786", "--out", str(tmp_path / "out")], cwd=REPO, capture_output=True,
-                       text=True, timeout=60, env=env)
+                        "tcp://127.0.0.1:8786", "--out", str(tmp_path / "out")], cwd=REPO,
+                       capture_output=True, text=True, timeout=60, env=env)
     assert p.returncode == 2, (p.returncode, p.stderr)
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "mazeswarm[cluster]" in lines[0] and "Traceback" not in p.stderr, p.stderr
     # and without --scheduler the sweep never imports Dask
-    p = subprocess.run([sys.executable, "-m", "experiments.loss_sweep", "--mazes", "2013japan", "--strategies",
-                        "frontier", "--losses", "0", "--max-ticks", "50", "--engine", "sim", "--out",
-                        str(tmp_path / "local")], cwd=REPO, capture_output=True, text=True, timeout=120, env=env)
+    p = subprocess.run([sys.executable, "-m", "experiments.loss_sweep", "--mazes", "2013japan",
+                        "--strategies", "frontier", "--losses", "0", "--max-ticks", "50", "--engine", "sim",
+                        "--out", str(tmp_path / "local")], cwd=REPO, capture_output=True, text=True,
+                       timeout=120, env=env)
     assert p.returncode == 0, p.stderr

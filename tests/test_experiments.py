@@ -394,6 +394,7 @@ def test_every_sweep_flag_has_help(module):
     mod.grid(p)
     flags = {a.option_strings[-1]: a.help for a in p._actions if a.option_strings and a.dest != "help"}
     common = {"--mazes", "--strategies", "--param", "--seeds", "--robots", "--max-ticks", "--fixed-horizon",
-              "--out", "--jobs", "--shard", "--no-record", "--episode-timeout", "--list", "--engine", "--scheduler"}
+              "--out", "--jobs", "--shard", "--no-record", "--episode-timeout", "--list", "--engine",
+              "--scheduler"}
     assert common <= set(flags) and len(flags) > len(common)  # and the sweep's grid flags
     assert all(h and len(h) > 10 for h in flags.values()), [f for f, h in flags.items() if not h]
