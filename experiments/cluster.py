@@ -96,8 +96,11 @@ class ClusterPool(Pool):
         return f"{self.threads} worker thread{'s' if self.threads != 1 else ''} of {self.address}"
 
     def submit(self, ep: Episode, out_dir: Path) -> Future:
-        task = self.client.submit(run_in_worker, self.spec, ep, None, key=f"episode-{self.run_tag}-{ep.key}",
-                                  pure=False, retries=0)
+        try:
+            task = self.client.submit(run_in_worker, self.spec, ep, None, pure=False, retries=0,
+                                      key=f"episode-{self.run_tag}-{ep.key}")
+        except Exception as e:  # noqa: BLE001 - a closed client: the cluster is gone
+            raise PoolFailed(f"cannot submit to {self.address}: {one_line(e)}") from None
         mine: Future = Future()
         mine.set_running_or_notify_cancel()
         self.futures[mine] = task

@@ -19,6 +19,7 @@ import tempfile
 import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing.util import Finalize
 from pathlib import Path
@@ -191,10 +192,13 @@ class ProcessPool(Pool):
         self.ex.submit(int).result()
 
     def submit(self, ep: Episode, out_dir: Path) -> Future:
-        return self.ex.submit(run_in_worker, self.spec, ep, str(out_dir))
+        try:
+            return self.ex.submit(run_in_worker, self.spec, ep, str(out_dir))
+        except BrokenProcessPool as e:
+            raise PoolFailed(f"a worker process died: {one_line(e)}") from None
 
     def close(self) -> None:
-        self.ex.shutdown(wait=True)
+        self.ex.shutdown(wait=True, cancel_futures=True)
 
 
 def local_pool(spec: EngineSpec, jobs: int) -> Pool:

@@ -282,3 +282,32 @@ def test_the_swarm_engine_reuses_its_processes_and_gives_the_same_table(tmp_path
     assert 1 <= len(run_ids) <= 2  # two workers, each one set of processes for its episodes
     workers = list((out / "swarm-logs").iterdir())
     assert 1 <= len(workers) <= 2 and all((w / "world.log").exists() for w in workers)
+
+
+class Dying(Engine):
+    """A test engine whose worker process dies on seed 3 (as a crash or the OOM killer would end it)."""
+
+    name, pool = "dying", "processes"
+
+    def run(self, episode, out_dir):
+        import os
+
+        if episode.config.seed == 3:
+            os._exit(9)
+        return ENGINES["sim"](self.spec).run(episode, out_dir)
+
+
+def test_a_dead_worker_process_fails_its_episodes_and_stops_the_sweep_with_one_reason(tmp_path, monkeypatch):
+    from experiments.workers import PoolFailed, ProcessPool
+
+    monkeypatch.setitem(ENGINES, "dying", Dying)  # before the pool forks its workers, which inherit it
+    eps = [Episode(resolve_run("2013japan", "frontier", seed=s, max_ticks=40)) for s in range(1, 17)]
+    pool = ProcessPool(EngineSpec("dying"), jobs=2)
+    try:
+        with pytest.raises(PoolFailed, match="a worker process died"):
+            execute(tmp_path, eps, pool, "dying", "test", progress=False)
+    finally:
+        pool.close()
+    victim = tmp_path / "episodes" / eps[2].key / "failed.txt"
+    assert victim.exists() and "the worker running it failed" in victim.read_text()
+    assert len(victim.read_text().splitlines()) == 1
