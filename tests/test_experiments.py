@@ -343,6 +343,9 @@ def test_lists_are_comma_or_space_separated_and_seeds_are_seeds(tmp_path):
     assert {k.split("__seed")[1].split("__")[0] for k in comma} == {"1", "2", "3", "7"}
     assert all("__seed5__" in k for k in keys("--mazes", "2013japan", "--seeds", "5"))  # 5 = seed 5
     assert len(keys("--mazes", "2013japan", "--seeds", "5")) == 4
+    # package.module:Class names a strategy as well; the same class twice is one strategy
+    mod = keys("--mazes", "2013japan", "--strategies", "swarm.robot.strategies.frontier:Frontier,frontier-v1")
+    assert len(mod) == 1 and "__frontier-v1__" in mod[0]
     assert not (tmp_path / "o").exists()  # --list runs and writes nothing
 
 
