@@ -245,9 +245,10 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
     except KeyboardInterrupt:  # outside the episode loop (which handles its own): nothing is half-written
         print(f"{p.prog}: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except BrokenPipeError:  # stdout closed (e.g. piped into head): the episodes and files are all written
+    except BrokenPipeError:  # stdout closed (e.g. piped into head): what finished is on disk
         sys.stdout = open(os.devnull, "w")
-        return 0
+        print(f"{p.prog}: stdout was closed; run the same command again to resume", file=sys.stderr)
+        return EXIT_FAILED
 
 
 def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episode], out: Path,
