@@ -26,7 +26,7 @@ from experiments.execute import Outcome, execute, fmt_duration
 from experiments.grids import DEFAULT_OUT, DEFAULT_STRATEGIES, SWEEP_MODULES, SWEEP_TITLES
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
-from swarm.cli import Parser, add_list, add_record, int_range, non_negative, seed_list
+from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
 
 #: Exit statuses: a sweep with failed episodes or a lost cluster, and Ctrl-C.
 EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
@@ -75,7 +75,8 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
     p.add_argument("--fixed-horizon", action="store_true",
                    help="run every episode to --max-ticks even after 99%% coverage (the horizon column says "
                         "fixed)")
-    p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+    p.add_argument("--out", type=output_dir, default=default_out,
+                   help=f"output folder, made if missing (default {default_out})")
     p.add_argument("--jobs", type=int_range(1, 256), default=None,
                    help="episodes run at once on this machine (default 2; not with --scheduler, where the "
                         "workers' threads decide)")

@@ -16,7 +16,16 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from swarm.cli import Parser, add_record, int_range, non_negative
+from swarm.cli import (
+    MAX_CONFIG_BYTES,
+    Parser,
+    add_record,
+    check_output_dir,
+    input_file,
+    int_range,
+    non_negative,
+    output_dir,
+)
 from swarm.config import (
     RADIO_FIELDS,
     ConfigError,
@@ -37,11 +46,12 @@ PROG = "python -m world"
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description="The world process of one mazeswarm run.")
     add_run_identity(p)
-    p.add_argument("--config", default=None, metavar="FILE",
+    p.add_argument("--config", default=None, metavar="FILE", type=input_file(MAX_CONFIG_BYTES),
                    help="the run's configuration (a config.json written by python -m swarm.run); "
                         "instead of the run flags below")
     add_run_flags(p)
-    p.add_argument("--out", default=None, help="output folder of the run's files (not with --serve)")
+    p.add_argument("--out", default=None, type=output_dir,
+                   help="output folder of the run's files, new or writable (not with --serve)")
     add_record(p, True)
     p.add_argument("--grpc-port", type=int_range(1, 65535), default=None, help="also serve the recording live (gRPC)")
     p.add_argument("--web-port", type=int_range(1, 65535), default=None,
@@ -114,7 +124,7 @@ def episodes_from(lines) -> Iterator[Order]:
         try:
             msg = json.loads(line)
             cfg = RunConfig.from_json(msg["config"], where=f"stdin line {n}")
-            out = Path(str(msg["out"]))
+            out = Path(check_output_dir(str(msg["out"])))
             record = bool(msg.get("record", False))
         except (ValueError, KeyError, TypeError) as e:
             raise Fatal(f"stdin line {n}: not an episode order: {' '.join(str(e).split())}") from None

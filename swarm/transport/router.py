@@ -12,7 +12,7 @@ import sys
 import zenoh
 
 from swarm import protocol as P
-from swarm.cli import Parser, int_range
+from swarm.cli import Parser, PathError, check_input_dir, int_range
 from swarm.transport import access
 from swarm.transport.runtime import install_sigterm, log
 from swarm.transport.session import DEFAULT_LEASE_MS, router_config, secure, set_lease
@@ -30,6 +30,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.auth is not None and args.robots is None:
         p.error("--auth needs --robots N")
+    if args.auth is not None and not args.auth.startswith("fd:"):
+        try:
+            check_input_dir(args.auth)
+        except PathError as e:
+            p.error(f"--auth: {e}")
     conf = set_lease(router_config(args.listen[0], extra_listen=args.listen[1:]), args.lease_ms)
     if args.auth is not None:
         try:
