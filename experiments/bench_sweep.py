@@ -6,13 +6,15 @@ Runs ``python -m experiments.loss_sweep --strategies dfs,memory-greedy,commrl --
 --jobs 2`` (17 paper mazes x 3 strategies x 10 loss levels = 510 episodes) into an empty ``--out`` (a
 temporary folder, removed afterwards, unless ``--out`` is given), then prints the wall time of the whole
 command (episodes, table, figures and report) and of its episodes alone, with the 1-minute load average
-before and after: the machine is shared, so the figure means something only beside the load. Target on an
-idle 2-core machine: under 45 s.
+before and after, and the CPU time the sweep used (its own and its worker processes'): the machine is
+shared, so the wall time means something only beside the load, and CPU time / cores is the floor an idle
+machine would give. Target on an idle 2-core machine: under 45 s.
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import sys
 import tempfile
@@ -35,6 +37,12 @@ def _load() -> float | None:
         return None
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the sweep's worker processes are joined)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.bench_sweep", description=__doc__.strip().splitlines()[0])
     p.add_argument("--engine", choices=sorted(ENGINES), default="sim",
@@ -51,9 +59,11 @@ def main(argv: list[str] | None = None) -> int:
              "--out", str(out)]
     try:
         load0 = _load()
+        cpu0 = _cpu()
         t0 = time.monotonic()
         status = loss_sweep.main(sweep)
         total = time.monotonic() - t0
+        cpu = _cpu() - cpu0
         load1 = _load()
         meta = read_json(out / "sweep.json") or {}
         run = (meta.get("runs") or [{}])[-1]
@@ -65,8 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     command = "python -m experiments.loss_sweep " + " ".join(sweep[:-2])
     print(f"bench_sweep: {ran} of {episodes} episodes ({command}) in {total:.1f} s "
           f"({run.get('wall_s', float('nan')):.1f} s of episodes, the rest table, figures and report); "
-          f"{os.cpu_count()} CPUs, 1-min load average {load0} before, {load1} after; target "
-          f"< {TARGET_S:g} s on an idle 2-core machine: {met}")
+          f"{os.cpu_count()} CPUs, 1-min load average {load0} before, {load1} after; {cpu:.1f} CPU s in all "
+          f"(on {args.jobs} idle cores at least {cpu / args.jobs:.1f} s); target < {TARGET_S:g} s on an idle "
+          f"2-core machine: {met}")
     return status if status else (0 if ran == episodes == 510 else 1)
 
 
