@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from experiments.common import PAPER_STRATEGIES
+from experiments.grids import PAPER_STRATEGIES
 from experiments.stats import Estimate, Paired, estimate, paired
 
 CLAIMS_FILE = Path(__file__).with_name("claims.toml")

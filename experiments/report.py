@@ -31,9 +31,12 @@ from experiments.claims import (
     judge,
     ordered,
 )
-from experiments.common import SWEEP_TITLES, fmt_duration, read_curves, read_json, read_table
+from experiments.episodes import read_json
+from experiments.execute import fmt_duration
 from experiments.figures import FIGURES, make_figures
+from experiments.grids import SWEEP_TITLES
 from experiments.stats import METHOD_NAMES, METHODS, estimate, paired
+from experiments.tables import read_curves, read_table
 from swarm.cli import Parser
 
 SECTIONS = {"coverage": "Results (and the Conclusion's summary)",
@@ -371,7 +374,7 @@ def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: d
     """Figures into ``out``/figures and ``out``/report.md; returns the report's path.
 
     Args:
-        rows: the table (one dict per episode, experiments.common's columns; the newer ``horizon``,
+        rows: the table (one dict per episode, experiments.tables' columns; the newer ``horizon``,
             ``bytes_to_99``, ``msgs_to_99`` may be absent).
         curves: coverage and overlap per episode per tick (curves.parquet), or None.
         out: the folder.
