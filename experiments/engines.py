@@ -4,16 +4,17 @@
 ``metrics.csv``, ``trajectories.csv``, ``summary.json``, and what else the engine has) and returns its
 summary; it raises on a failed run. ``Engine.close()`` releases what the engine holds. Engines:
 
-* ``runtime`` (the default): the real multi-process runtime, started afresh for each episode
-  (``swarm.launch.run``: world + netem + one process per robot over Zenoh);
-* ``swarm``: the same processes started once per worker and team size and reused for every episode
-  (``swarm.launch.Swarm``, a persistent swarm; restarted after a process dies), the same files as ``runtime``;
+* ``runtime`` (the default): the real multi-process runtime (world + netem + one process per robot over
+  Zenoh), its processes started once per worker and team size and reused for every episode
+  (``swarm.launch.Swarm``, a persistent swarm; restarted after a process dies); with ``--fresh-processes``
+  (``EngineSpec.fresh_processes``) started afresh for each episode (``swarm.launch.run``), as before
+  persistent swarms existed: the same files either way (tests/test_swarm.py);
 * ``sim``: the in-process simulator (``swarm.sim.run_config``), which runs the same pure cores in the same
   order and writes the same files through ``world.artifacts``, so every deterministic column of the table is
   the same as the runtime's (tests/test_engines.py compares them).
 
-An engine that keeps processes between episodes (``swarm``) starts them on first use, reuses them in ``run``
-and stops them in ``close``.
+An engine that keeps processes between episodes (the persistent runtime) starts them on first use, reuses
+them in ``run`` and stops them in ``close``.
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ class EngineSpec:
     name: str = "runtime"
     record: bool = False
     episode_timeout: float = DEFAULT_EPISODE_TIMEOUT
-    log_dir: str | None = None  # swarm: where each worker's processes log (None: a temporary folder, kept)
+    log_dir: str | None = None  # persistent runtime: where each worker's processes log (None: a temp folder)
+    fresh_processes: bool = False  # runtime: new processes for every episode (swarm.launch.run)
 
 
 class Engine(ABC):
@@ -79,26 +81,13 @@ class Engine(ABC):
 
 
 class RuntimeEngine(Engine):
-    """The real runtime, fresh processes for every episode (``swarm.launch.run``)."""
+    """The real runtime. By default through a persistent swarm (``swarm.launch.Swarm``): this worker's world,
+    netem and robot processes are started on its first episode and play every later one (restarted with another
+    team size, or after a process died); ``close`` stops them. The processes log to one folder per worker under
+    ``EngineSpec.log_dir`` (episode folders get no ``logs/``). With ``fresh_processes``, new processes for every
+    episode (``swarm.launch.run``; each episode folder gets its ``logs/``)."""
 
     name = "runtime"
-    pool = "threads"
-    records = True
-
-    def run(self, episode: Episode, out_dir: Path) -> dict:
-        from swarm.launch import RunSpec, run
-
-        return run(RunSpec(config=episode.config, out=str(out_dir), record=self.spec.record,
-                           timeout=self.spec.episode_timeout))
-
-
-class SwarmEngine(Engine):
-    """The real runtime through a persistent swarm (``swarm.launch.Swarm``): this worker's world, netem and
-    robot processes are started on its first episode and play every later one (restarted with another team
-    size, or after a process died); ``close`` stops them. The processes log to one folder per worker under
-    ``EngineSpec.log_dir`` (episode folders get no ``logs/``)."""
-
-    name = "swarm"
     pool = "threads"
     records = True
 
@@ -107,6 +96,11 @@ class SwarmEngine(Engine):
         self._swarm = None
 
     def run(self, episode: Episode, out_dir: Path) -> dict:
+        if self.spec.fresh_processes:
+            from swarm.launch import RunSpec, run
+
+            return run(RunSpec(config=episode.config, out=str(out_dir), record=self.spec.record,
+                               timeout=self.spec.episode_timeout))
         if self._swarm is None:
             import os
             import socket
@@ -206,7 +200,7 @@ def sim_summary(cfg, res, run_id: str, wall: float) -> dict:
 
 
 #: ``--engine`` name -> class.
-ENGINES: dict[str, type[Engine]] = {cls.name: cls for cls in (RuntimeEngine, SwarmEngine, SimEngine)}
+ENGINES: dict[str, type[Engine]] = {cls.name: cls for cls in (RuntimeEngine, SimEngine)}
 #: Summary fields that are timing, not results (they differ between runs and between engines).
 TIMING_SUMMARY_FIELDS = ("run_id", "wall_s", "ticks_per_s", "tick_latency_ms")
 

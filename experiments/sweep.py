@@ -87,10 +87,12 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
                    help=f"bound on one runtime episode, seconds (default {DEFAULT_EPISODE_TIMEOUT:g})")
     p.add_argument("--list", action="store_true", help="print the episodes (key and done/todo) and exit")
     p.add_argument("--engine", choices=sorted(ENGINES), default=default_engine,
-                   help="runtime: real processes over Zenoh, fresh for each episode; swarm: the same "
-                        "processes started once per worker and reused (a persistent swarm); sim: the "
-                        "in-process simulator; all give the same results in every deterministic column "
-                        f"(default {default_engine})")
+                   help="runtime: real processes over Zenoh, started once per worker and team size and "
+                        "reused (a persistent swarm); sim: the in-process simulator; both give the same "
+                        f"results in every deterministic column (default {default_engine})")
+    p.add_argument("--fresh-processes", action="store_true",
+                   help="runtime: start new processes for every episode (the way before persistent swarms; "
+                        "for comparison: same results, slower)")
     p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="tcp://HOST:PORT",
                    help="run the episodes on this Dask scheduler's workers "
                         "(pip install 'mazeswarm[cluster]'; docs/experiments.md)")
@@ -115,6 +117,8 @@ def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges
 
     if args.record and not ENGINES[args.engine].records:
         raise UsageError(f"--record: the {args.engine} engine writes no recording (use --engine runtime)")
+    if args.fresh_processes and args.engine != "runtime":
+        raise UsageError("--fresh-processes: only the runtime engine starts processes")
     if args.scheduler and args.jobs is not None:
         raise UsageError("--jobs: with --scheduler the workers' threads decide (dask worker --nthreads)")
     try:
@@ -183,7 +187,8 @@ def open_pool(args: argparse.Namespace) -> Pool:
         experiments.cluster.ClusterUnavailable: Dask is missing or the scheduler cannot be reached.
     """
     spec = EngineSpec(args.engine, record=args.record, episode_timeout=args.episode_timeout,
-                      log_dir=None if args.scheduler else str(Path(args.out).resolve() / "swarm-logs"))
+                      log_dir=None if args.scheduler else str(Path(args.out).resolve() / "swarm-logs"),
+                      fresh_processes=args.fresh_processes)
     if args.scheduler:
         from experiments.cluster import ClusterPool
 

@@ -269,12 +269,12 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
 
 
 @pytest.mark.e2e
-def test_the_swarm_engine_reuses_its_processes_and_gives_the_same_table(tmp_path):
+def test_the_runtime_engine_reuses_its_processes_and_gives_the_table_of_fresh_processes(tmp_path):
     grid = ["--mazes", "2013japan", "--strategies", "dfs,commrl", "--losses", "0,0.1", "--seeds", "1,2",
             "--max-ticks", "300"]
     out = tmp_path / "swarm"
-    p = sweep(*grid, "--engine", "swarm", "--jobs", "2", "--out", str(out))
-    assert "running 8 with 2 jobs (engine swarm)" in p.stdout
+    p = sweep(*grid, "--engine", "runtime", "--jobs", "2", "--out", str(out))
+    assert "running 8 with 2 jobs (engine runtime)" in p.stdout
     sweep(*grid, "--engine", "sim", "--out", str(tmp_path / "sim"))
     swarm, sim = (read_table(d / "table.parquet") for d in (out, tmp_path / "sim"))
     assert len(swarm) == 8 and untimed(swarm) == untimed(sim)
@@ -282,6 +282,10 @@ def test_the_swarm_engine_reuses_its_processes_and_gives_the_same_table(tmp_path
     assert 1 <= len(run_ids) <= 2  # two workers, each one set of processes for its episodes
     workers = list((out / "swarm-logs").iterdir())
     assert 1 <= len(workers) <= 2 and all((w / "world.log").exists() for w in workers)
+    fresh = tmp_path / "fresh"
+    sweep(*grid, "--fresh-processes", "--jobs", "2", "--out", str(fresh))
+    assert untimed(read_table(fresh / "table.parquet")) == untimed(swarm)
+    assert len({json.loads(f.read_text())["run_id"] for f in fresh.glob("episodes/*/summary.json")}) == 8
 
 
 class Dying(Engine):
