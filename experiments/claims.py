@@ -305,7 +305,7 @@ class Frame:
         self.rows = [r | derived.get(r["episode"], {}) for r in rows]
         self.has_curves = bool(derived)
         self.sweep = rows[0]["sweep"] if rows else None
-        self.param = self.sweep if self.sweep in ("loss", "range") else None
+        self.param = {"loss": "loss", "range": "range", "team": "robots"}.get(self.sweep)
         self.ids = {n: pick((r["strategy"] for r in rows), n) for n in PAPER}
         self.columns = self._scored(rows)
         self.ci = ci
@@ -342,6 +342,8 @@ class Frame:
         return (lv[-1] if weak_is_high else lv[0]) if which == "weak" else (lv[0] if weak_is_high else lv[-1])
 
     def level_text(self, v: float) -> str:
+        if self.param == "robots":
+            return f"robots {v:g}"
         return f"loss {100 * v:g}%" if self.param == "loss" else f"range {v:g} px"
 
     def missing(self, metric: str) -> str | None:

@@ -82,10 +82,10 @@ class Engine(ABC):
 
 class RuntimeEngine(Engine):
     """The real runtime. By default through a persistent swarm (``swarm.launch.Swarm``): this worker's world,
-    netem and robot processes are started on its first episode and play every later one (restarted with another
-    team size, or after a process died); ``close`` stops them. The processes log to one folder per worker under
-    ``EngineSpec.log_dir`` (episode folders get no ``logs/``). With ``fresh_processes``, new processes for every
-    episode (``swarm.launch.run``; each episode folder gets its ``logs/``)."""
+    netem and robot processes are started on its first episode and play every later one (restarted with
+    another team size, or after a process died); ``close`` stops them. The processes log to one folder per
+    worker under ``EngineSpec.log_dir`` (episode folders get no ``logs/``). With ``fresh_processes``, new
+    processes for every episode (``swarm.launch.run``; each episode folder gets its ``logs/``)."""
 
     name = "runtime"
     pool = "threads"
@@ -139,6 +139,7 @@ class SimEngine(Engine):
         from swarm.config import load_config_maze
         from swarm.sim import run_config
         from world.artifacts import RunFiles
+        from world.metrics import metric_columns
         from world.process import versions
 
         cfg = episode.config
@@ -150,7 +151,7 @@ class SimEngine(Engine):
         for stale in RUN_FILES:
             (out_dir / stale).unlink(missing_ok=True)
         run_id = uuid.uuid4().hex[:12]
-        files = RunFiles(out_dir)
+        files = RunFiles(out_dir, metric_columns(cfg.periods))  # as world's play: blocked_speed with periods
         try:
             if self._versions is None:
                 self._versions = versions()
@@ -181,6 +182,8 @@ def sim_summary(cfg, res, run_id: str, wall: float) -> dict:
     s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
               "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
               "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile})
+    if cfg.team_id is not None:  # as world: only with a team, so a default run's summary keeps its keys
+        s["team_id"] = cfg.team_id
     # world's stopping rule: 99% coverage (with stop_on_coverage) before max_ticks; the sim stops likewise
     s["end"] = "coverage" if cfg.stop_on_coverage and s.get("ticks_to_99") is not None else "max-ticks"
     s["wall_s"] = round(wall, 3)

@@ -4,7 +4,10 @@
   ``overlap_results.png`` (per-tick mean curve with its band, then the 100- and 400-tick checkpoints).
 * ``loss`` / ``range``: ``loss_results.png`` / ``range_results.png`` (the paper's three panels against the
   swept parameter, then radio drops and the time-averaged readings).
-* every sweep: ``communication.png`` (bytes and messages per robot per tick, bytes and messages until 99%).
+* ``team``: ``ticks_to_99_vs_robots.png`` (ticks to 99% against team size per strategy, one panel per maze
+  size: 16x16 and 32x32).
+* the paper's sweeps: ``communication.png`` (bytes and messages per robot per tick, bytes and messages until
+  99%).
 
 Points and error bars use the report's interval method (``t`` or the stratified ``bootstrap``,
 experiments/stats.py); the per-tick bands of the curves are always t intervals (a bootstrap per tick would
@@ -27,7 +30,8 @@ OTHER_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan",
 FIGURES = {"coverage": ("time_per_coverage.png", "coverage_results.png", "overlap_results.png",
                         "communication.png"),
            "loss": ("loss_results.png", "communication.png"),
-           "range": ("range_results.png", "communication.png")}
+           "range": ("range_results.png", "communication.png"),
+           "team": ("ticks_to_99_vs_robots.png",)}
 COMM_PANELS = ("bytes_per_robot_tick", "msgs_per_robot_tick", "bytes_to_99", "msgs_to_99")
 
 
@@ -286,6 +290,75 @@ def fig_communication(rows: list[dict], path: Path, ci: str) -> None:
     _save(fig, path)
 
 
+def side(size: str) -> tuple[int, str]:
+    """Sort key of a ``maze_size`` such as ``16x16`` (by area; an unknown size last)."""
+    try:
+        w, h = (int(v) for v in size.split("x"))
+    except (AttributeError, ValueError):
+        return (1 << 62, str(size))
+    return (w * h, size)
+
+
+def team_name(tid: str | None) -> str:
+    """A team id without its hash (``mixed-cycled-3fa0b1c2d3e4`` -> ``mixed-cycled``; one name for the
+    cycled teams of every size), or "today's uniform team"."""
+    return tid.rsplit("-", 1)[0] if tid else "today's uniform team"
+
+
+def fig_team(rows: list[dict], path: Path, ci: str) -> None:
+    """Ticks to 99% against team size: one panel per maze size, one line per strategy, mean and 95% CI over
+    the mazes and seeds of each point; a hollow marker where some episodes never reached 99% (counted as
+    max_ticks: the mean is then a lower bound), the count written beside it."""
+    plt = _plt()
+    sizes = sorted({r.get("maze_size") or "?" for r in rows}, key=side)
+    strategies = ordered(r["strategy"] for r in rows)
+    fig, axes = plt.subplots(1, len(sizes), figsize=(6.2 * len(sizes), 5.2), squeeze=False)
+    for ax, size in zip(axes[0], sizes):
+        at = [r for r in rows if (r.get("maze_size") or "?") == size]
+        robots = sorted({r["robots"] for r in at})
+        for k, sid in enumerate(strategies):
+            colour, ls, marker = style(sid, k)
+            shift = 2 ** ((k - (len(strategies) - 1) / 2) * 0.04)  # side by side on the log axis
+            pts = []
+            for n in robots:
+                group = [r for r in at if r["strategy"] == sid and r["robots"] == n]
+                e, _ = _est(group, "t99", ci)
+                if e.n:
+                    pts.append((n * shift, e, sum(r.get("ticks_to_99") is None for r in group)))
+            if not pts:
+                continue
+            x = [p[0] for p in pts]
+            ax.plot(x, [p[1].mean for p in pts], ls, color=colour, lw=1.5 if is_extra(sid) else 2,
+                    label=legend_label(sid))
+            for xi, e, never in pts:
+                yerr = [[e.mean - e.lo], [e.hi - e.mean]] if e.has_ci else None
+                ax.errorbar([xi], [e.mean], yerr=yerr, fmt=marker, color=colour, ms=7, capsize=4, lw=1.4,
+                            mfc="white" if never else colour, mec=colour, zorder=3)
+                if never:
+                    ax.annotate(f"{never} never", (xi, e.mean), textcoords="offset points", xytext=(6, 4),
+                                fontsize=7, color="darkred")
+        if any(r.get("ticks_to_99") is None for r in at):  # the ceiling the never-finished episodes sit on
+            ax.axhline(max(r["max_ticks"] for r in at), color="k", lw=0.8, ls=":")
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(robots, [str(n) for n in robots])
+        ax.minorticks_off()
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel("robots in the team")
+        ax.set_ylabel("ticks to 99% coverage (never reached = max_ticks)")
+        mazes, seeds = len({r["maze_id"] for r in at}), len({r["seed"] for r in at})
+        ax.set_title(f"{size} mazes: {mazes} maze{'s' if mazes != 1 else ''} x {seeds} "
+                     f"seed{'s' if seeds != 1 else ''} per point", fontsize=10)
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8, frameon=False)
+    teams = sorted({team_name(r.get("team")) for r in rows})
+    fig.suptitle(f"Ticks to 99% coverage against team size; mean and 95% CI ({METHOD_NAMES[ci]}) over mazes "
+                 f"and seeds\nteam: {', '.join(teams) if len(teams) <= 2 else f'{len(teams)} teams'}; hollow "
+                 f"marker: some episodes never reached 99% (the mean is then a lower bound)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.9))
+    _save(fig, path)
+
+
 def make_figures(rows: list[dict], curves: list[dict] | None, fig_dir: Path, ci: str = "t") -> list[Path]:
     """Every figure of the table's sweep into ``fig_dir``; returns their paths.
 
@@ -297,6 +370,9 @@ def make_figures(rows: list[dict], curves: list[dict] | None, fig_dir: Path, ci:
     stopped = [r for r in rows if horizon_of(r) != "fixed"]
     primary = stopped or fixed
     paths = [fig_dir / name for name in FIGURES[sweep]]
+    if sweep == "team":
+        fig_team(primary, paths[0], ci)
+        return paths
     if sweep == "coverage":
         fig_time_per_coverage(primary, paths[0], ci)
         fig_checkpoints(fixed or primary, curves, "coverage", paths[1], ci)

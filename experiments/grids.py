@@ -1,4 +1,4 @@
-"""The three sweeps and the paper's grids: names, titles, default strategies, losses and ranges.
+"""The sweeps and the paper's grids: names, titles, default strategies, losses, ranges and team sizes.
 
 Only names and numbers, so the command (``experiments.sweep``), the report and the benchmarks share them.
 """
@@ -19,7 +19,35 @@ DEFAULT_RANGES = (500.0, 750.0, 1000.0, 1250.0, 1500.0)
 DEFAULT_LOSS = 0.0
 DEFAULT_RANGE = 1500.0
 
-SWEEP_TITLES = {"loss": "Packet loss sweep", "range": "Communication range sweep", "coverage": "Coverage"}
+SWEEP_TITLES = {"loss": "Packet loss sweep", "range": "Communication range sweep", "coverage": "Coverage",
+                "team": "Team size sweep"}
 SWEEP_MODULES = {"loss": "experiments.loss_sweep", "range": "experiments.range_sweep",
-                 "coverage": "experiments.coverage"}
-DEFAULT_OUT = {"loss": "runs/loss_sweep", "range": "runs/range_sweep", "coverage": "runs/coverage"}
+                 "coverage": "experiments.coverage", "team": "experiments.team_sweep"}
+DEFAULT_OUT = {"loss": "runs/loss_sweep", "range": "runs/range_sweep", "coverage": "runs/coverage",
+               "team": "runs/team_sweep"}
+
+# Per-sweep defaults where a sweep differs from the paper's setup (4 robots, 1000 ticks, its 17 mazes).
+DEFAULT_ROBOTS = {"team": (2, 4, 8, 16)}
+# Two robots on a 32x32 maze (1024 cells) need well over 1000 ticks to reach 99%.
+DEFAULT_MAX_TICKS = {"team": 4000}
+# Maze sets: "paper" (world.maze.PAPER_MAZES, 16x16), "32x32" (world.maze.MAZES_32X32, shipped).
+DEFAULT_MAZE_SETS = {"team": ("paper", "32x32")}
+# Sweeps that cycle a team file's capabilities over every team size (experiments.teams); the others use the
+# file as it is.
+CYCLED_TEAMS = frozenset({"team"})
+
+
+def default_robots(sweep: str) -> tuple[int, ...]:
+    return DEFAULT_ROBOTS.get(sweep, (4,))
+
+
+def default_max_ticks(sweep: str) -> int:
+    return DEFAULT_MAX_TICKS.get(sweep, 1000)
+
+
+def maze_sets(sweep: str) -> tuple[str, ...]:
+    return DEFAULT_MAZE_SETS.get(sweep, ("paper",))
+
+
+def team_rule(sweep: str) -> str:
+    return "cycle" if sweep in CYCLED_TEAMS else "file"

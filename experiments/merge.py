@@ -1,7 +1,9 @@
 """Join the outputs of a sharded sweep: ``python -m experiments.merge OUT_DIR SHARD_DIR...``.
 
 Each SHARD_DIR is the ``--out`` of one ``--shard I/N`` run of the same sweep (same grid: mazes, strategies and
-parameters, loss levels, ranges, seeds, robots, max ticks, horizon), with any engine, on any machine. The
+parameters, loss levels, ranges, seeds, team sizes and team, max ticks, horizon), with any engine, on any
+machine; a shard's sweep.json from before team sizes were an axis (one ``robots`` number) reads as that one
+size. The
 merged table holds every shard's rows once, sorted by episode key, exactly as the unsharded sweep writes it;
 OUT_DIR gets table.parquet, table.csv, curves.parquet, figures/, report.md and a sweep.json naming the shards
 and their engines. Episode folders stay where they are. A grid that is not fully covered is merged anyway,
@@ -14,7 +16,7 @@ import sys
 from pathlib import Path
 
 from experiments.episodes import Plan, read_json, write_json
-from experiments.sweep import write_outputs
+from experiments.sweep import normalised_plan, write_outputs
 from experiments.tables import TIMING_COLUMNS, read_curves, read_table
 from swarm.cli import Parser
 
@@ -28,7 +30,7 @@ def _same_sweep(a: dict, b: dict) -> list[str]:
 
 def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
     """Merge; returns (rows, episodes of the grid). Raises ValueError with a one-line reason."""
-    plan_json, rows, curves, shards, seen, engines = None, {}, [], [], set(), []
+    plan_json, rows, curves, shards, seen, engines, fresh = None, {}, [], [], set(), [], []
     have_curves = True
     for d in shard_dirs:
         table = d / "table.parquet"
@@ -39,13 +41,18 @@ def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
         meta = read_json(d / "sweep.json")
         if not meta or "plan" not in meta:
             raise ValueError(f"{d}: no sweep.json (is it a sweep's --out?)")
+        plan_d = normalised_plan(meta["plan"])
+        if plan_d is None:
+            raise ValueError(f"{d}: sweep.json's plan is not one this version reads")
         if plan_json is None:
-            plan_json = meta["plan"]
-        elif diff := _same_sweep(plan_json, meta["plan"]):
+            plan_json = plan_d
+        elif diff := _same_sweep(plan_json, plan_d):
             raise ValueError(f"{d} belongs to another sweep than {shard_dirs[0]} ({', '.join(diff)} differ)")
         which = "/".join(map(str, meta["shard"])) if meta.get("shard") else "all"
         engine = meta.get("engine", "runtime")
         engines.append(engine)
+        if engine == "runtime":
+            fresh.append(meta.get("fresh_processes"))
         shards.append({"dir": str(d), "shard": which, "engine": engine, "runs": meta.get("runs", [])})
         for r in read_table(table):
             prev = rows.get(r["episode"])
@@ -59,16 +66,16 @@ def merge(out: Path, shard_dirs: list[Path]) -> tuple[int, int]:
         else:
             curves += [x for x in c if x["episode"] not in seen]
             seen |= {x["episode"] for x in c}
-    try:
-        plan = Plan.from_json(plan_json)
-    except (KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"{shard_dirs[0]}: sweep.json's plan is not one this version writes ({e})") from None
+    plan = Plan.from_json(plan_json)
     merged = [rows[k] for k in sorted(rows)]
     wanted = set(plan.keys())
     if extra := set(rows) - wanted:
         raise ValueError(f"{len(extra)} rows are not episodes of the sweep's grid (e.g. {sorted(extra)[0]})")
     meta = {"plan": plan_json, "shard": None, "episodes": len(wanted), "shards": shards,
             "engine": ", ".join(dict.fromkeys(engines)),
+            # runtime shards: persistent swarms (False), fresh processes (True), "mixed", or not recorded
+            "fresh_processes": (None if not fresh or None in fresh else fresh[0] if len(set(fresh)) == 1
+                                else "mixed"),
             "command": f"{PROG} {out} " + " ".join(map(str, shard_dirs))}
     out.mkdir(parents=True, exist_ok=True)
     write_outputs(out, merged, curves if have_curves else None, meta)

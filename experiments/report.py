@@ -7,9 +7,10 @@ each claim of the paper.
 The parts: experiments/claims.py (the paper's claims as data, claims.toml, and ``judge``),
 experiments/stats.py (intervals and paired tests), experiments/figures.py (the figures); this module
 assembles them. Which claims and figures depends on the table's ``sweep`` column (``coverage``: the paper's
-"Results" and Conclusion; ``loss`` / ``range``: its "Ablation studies on communication efficiency"; every
-sweep: the communication cost). ``curves.parquet`` beside the table feeds the per-tick panels and two claims;
-``sweep.json`` the header (command, engine) and the run time.
+"Results" and Conclusion; ``loss`` / ``range``: its "Ablation studies on communication efficiency"; those
+three: the communication cost; ``team``, the team-size sweep: no claims, as the paper makes none about team
+size, but its numbers per maze size, strategy and team size). ``curves.parquet`` beside the table feeds the
+per-tick panels and two claims; ``sweep.json`` the header (command, engine) and the run time.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from experiments.claims import (
 )
 from experiments.episodes import read_json
 from experiments.execute import fmt_duration
-from experiments.figures import FIGURES, make_figures
+from experiments.figures import FIGURES, make_figures, side
 from experiments.grids import SWEEP_TITLES
 from experiments.stats import METHOD_NAMES, METHODS, estimate, paired
 from experiments.tables import read_curves, read_table
@@ -153,20 +154,41 @@ def per_maze_table(frame: Frame, rows: list[dict]) -> list[str]:
 
 # ----------------------------------------------------------------------------------------------- sections
 
+#: How the runtime's processes served the episodes (sweep.json's ``fresh_processes``): header, setup words.
+PROCESSES = {
+    False: ("persistent swarms: each worker's world, netem and robot processes started once per team size "
+            "and reused for every episode",
+            "played by a persistent swarm (`swarm.launch.Swarm`: each worker's processes started once per "
+            "team size and reused for every episode; their logs in `swarm-logs/`)"),
+    True: ("fresh processes: new world, netem and robot processes for every episode (`--fresh-processes`)",
+           "each with new processes (`swarm.launch.run`, `--fresh-processes`; their logs in the episode's "
+           "`logs/`)"),
+    "mixed": ("persistent swarms in some shards, fresh processes in others (sweep.json's `shards`)",
+              "played by persistent swarms in some shards and with new processes for every episode in "
+              "others"),
+}
+
+
 def engine_lines(meta: dict | None) -> tuple[str, str]:
-    """(header line, setup sentence) for ``meta["engine"]``."""
+    """(header line, setup sentence) for ``meta["engine"]`` (and, for the runtime,
+    ``meta["fresh_processes"]``: persistent swarms or fresh processes; absent in a sweep.json from before it
+    was recorded)."""
     engine = (meta or {}).get("engine")
     plan = (meta or {}).get("plan") or {}
     rec = ("with" if plan.get("record") else "without") + " the Rerun recording (`record=" \
         + ("True" if plan.get("record") else "False") + "`; `--record` turns it on)"
-    runtime = ("Every episode is a real multi-process run (`swarm.launch.run`: world, netem and one process "
-               "per robot, over Zenoh, lockstep clock, `paper` radio profile) into `episodes/<episode key>/` "
-               f"with its config.json, metrics.csv, trajectories.csv, summary.json and logs; {rec}.")
+    how = PROCESSES.get((meta or {}).get("fresh_processes"))
+    played = how[1] if how else ("persistent swarms or fresh processes: not recorded in this sweep.json, "
+                                 "from before it was")
+    runtime = ("Every episode is a real multi-process run (world, netem and one process per robot, over "
+               f"Zenoh, lockstep clock, `paper` radio profile), {played}, into `episodes/<episode key>/` "
+               f"with its config.json, metrics.csv, trajectories.csv and summary.json; {rec}.")
     if engine is None:
         return ("Engine: not recorded in sweep.json (sweeps before the engine option ran the multi-process "
                 "runtime)", runtime)
     if engine == "runtime":
-        return "Engine: `runtime` (the multi-process runtime over Zenoh)", runtime
+        return ("Engine: `runtime` (the multi-process runtime over Zenoh)"
+                + (f". Processes: {how[0]}" if how else ""), runtime)
     if engine == "sim":
         return ("Engine: `sim` (the in-process simulator)",
                 "Every episode ran in the in-process simulator (`swarm.sim`), which runs the same pure cores "
@@ -176,6 +198,17 @@ def engine_lines(meta: dict | None) -> tuple[str, str]:
                 f"Episodes were distributed by Dask (`{engine}`, see sweep.json); each runs the same pure "
                 "cores as the multi-process runtime.")
     return f"Engine: `{engine}`", f"Engine `{engine}` (see sweep.json)."
+
+
+def robots_text(rows: list[dict]) -> str:
+    """``4 robots at the corners`` (or the team sizes, and the team when there is one)."""
+    sizes = sorted({r["robots"] for r in rows})
+    teams = sorted({r["team"] for r in rows if r.get("team")})
+    text = f"{', '.join(map(str, sizes))} robots"
+    if teams:
+        return text + f", team {', '.join(f'`{t}`' for t in teams)} (`--team`, docs/teams.md)"
+    return text + (" at the corners" if max(sizes) <= 4 else
+                   " at the corners, then at farthest points (swarm.grid.start_cells)")
 
 
 def setup_lines(frame: Frame, rows: list[dict], meta: dict | None) -> list[str]:
@@ -191,8 +224,8 @@ def setup_lines(frame: Frame, rows: list[dict], meta: dict | None) -> list[str]:
 
     lines = [f"- {len(rows)} episodes: {n_of(len(mazes), 'maze')} x {n_of(len(strategies), 'strategy')}"
              + (f" x {n_of(len(frame.levels()), param + ' level')}" if param else "")
-             + f" x {n_of(len(seeds), 'seed')} ({seed_text}); {rows[0]['robots']} "
-             f"robots at the corners; max {rows[0]['max_ticks']} ticks; "
+             + f" x {n_of(len(seeds), 'seed')} ({seed_text}); {robots_text(rows)}; max "
+             f"{rows[0]['max_ticks']} ticks; "
              + "; ".join(f"{ends[h]}" + (f" ({sum(horizon_of(r) == h for r in rows)} episodes)"
                                          if len(horizons) > 1 else "") for h in horizons) + ".",
              "- " + engine_lines(meta)[1]]
@@ -311,10 +344,113 @@ def timing_lines(rows: list[dict], meta: dict | None) -> list[str]:
     return lines
 
 
+# ------------------------------------------------------------------------------------------- team sweep
+
+def by_maze_size(rows: list[dict]) -> list[tuple[str, list[dict]]]:
+    """(maze size, rows) per maze size, smallest first (16x16, then 32x32)."""
+    sizes = sorted({r.get("maze_size") or "?" for r in rows}, key=side)
+    return [(z, [r for r in rows if (r.get("maze_size") or "?") == z]) for z in sizes]
+
+
+def team_lines(rows: list[dict], meta: dict | None) -> list[str]:
+    """What the team was: today's uniform team, or a file's (its rule and each size's team id)."""
+    plan = (meta or {}).get("plan") or {}
+    if not any(r.get("team") for r in rows):
+        return ["- Team: today's uniform team (every robot moves every tick, senses its own cell and has the "
+                "run's range), robots 0..3 at the corners, more at farthest points (swarm.grid.start_cells)."]
+    ids = sorted({r["team"] for r in rows if r.get("team")})
+    where = f"`{plan['team_file']}`" if plan.get("team_file") else "a team file (sweep.json not found)"
+    if plan.get("team_rule") == "file":
+        rule = "used as it is, its starts included"
+    else:
+        rule = ("robot i of a team of n takes the capabilities of the file's robot i mod m (speed, "
+                "sensing, depth, range; `known` as the file says) and its default start among n: the file's "
+                "starts are for its own size and are not used (experiments.teams)")
+    sizes = ", ".join(f"{n}: `{t}`" for n, t in zip(plan.get("robots", []), plan.get("team_ids", [])))
+    return [f"- Team: {where}, {rule}. Team ids" + (f" per team size: {sizes}." if sizes else
+                                                    f": {', '.join(f'`{t}`' for t in ids)}."),
+            f"- `blocked_speed` (moves asked on ticks a robot's speed period does not allow, summed over the "
+            f"episode): {sum(r.get('blocked_speed') or 0 for r in rows)} in all (the built-in strategies "
+            f"never ask; a plug-in may)."]
+
+
+def render_team_report(frame: Frame, rows: list[dict], meta: dict | None, figures: list[Path]) -> str:
+    """report.md of a team-size sweep: numbers only (the paper runs four robots and makes no claim about team
+    size), per maze size, strategy and team size."""
+    primary = [r for r in frame.rows if horizon_of(r) == frame.primary_horizon()]
+    lines = [f"# {SWEEP_TITLES['team']}: ticks to 99% coverage against team size", "",
+             engine_lines(meta)[0] + ".", ""]
+    if meta and meta.get("command"):
+        merged = " (merged from shards)" if meta.get("shards") else ""
+        lines += [f"Sweep command: `{meta['command']}`{merged}", ""]
+    lines += ["Regenerate figures and this report: `python -m experiments.report --table TABLE` "
+              "(`table.parquet` or `table.csv`; `--ci bootstrap` for the stratified bootstrap).", ""]
+    mazes = {(r["maze_id"], r.get("maze_size") or "?") for r in rows}
+    per_size = ", ".join(f"{sum(z == size for _, z in mazes)} {size}" for size, _ in by_maze_size(rows))
+    strategies = ordered(r["strategy"] for r in rows)
+    seeds = sorted({r["seed"] for r in rows})
+    sizes = sorted({r["robots"] for r in rows})
+    conds = sorted({(r["loss"], r["range"]) for r in rows})
+    expected = (meta or {}).get("episodes")
+    extra = [s for s in strategies if is_extra(s)]
+    lines += ["## Setup", "",
+              f"- {len(rows)} episodes: {len(mazes)} mazes ({per_size}) x {len(strategies)} strategies x "
+              f"{len(sizes)} team sizes ({', '.join(map(str, sizes))} robots) x {len(seeds)} seeds "
+              f"({', '.join(map(str, seeds)) if len(seeds) <= 12 else f'{seeds[0]}..{seeds[-1]}'}); max "
+              f"{rows[0]['max_ticks']} ticks; "
+              + ("an episode ends at 99% coverage of the reachable cells (or at max_ticks)."
+                 if frame.primary_horizon() == "coverage" else "every episode runs all max_ticks ticks."),
+              "- " + engine_lines(meta)[1]]
+    if expected is not None and expected != len(rows):
+        lines.append(f"- **Incomplete:** {len(rows)} of the grid's {expected} episodes are in this table.")
+    lines += team_lines(rows, meta)
+    lines += ["- Radio: " + "; ".join(f"loss {100 * lo:g}%, range {rg:g} px" for lo, rg in conds) + ".",
+              f"- Strategies: {', '.join(strategies)}."
+              + (f" {', '.join(extra)}: not the paper's strategies (an extra baseline or a variant)."
+                 if extra else ""),
+              "- No claims: the paper runs four robots and says nothing about team size, so this report "
+              "states numbers only, without verdicts.",
+              f"- Statistics: mean over the (maze, seed) pairs of each maze size, strategy and team size, "
+              f"with its 95% confidence interval ({METHOD_NAMES[frame.ci]}); `n` = mazes x seeds. An episode "
+              f"that never reaches a level within max_ticks counts as max_ticks (the mean is then a lower "
+              f"bound) and is counted (`not 99%`).", ""]
+    never = [r for r in primary if r.get("ticks_to_99") is None]
+    where = [f"{len(rs)} on {z} mazes" for z, rs in by_maze_size(never)]
+    lines += ["## Ticks to 99% against team size", "",
+              f"{len(never)} of {len(primary)} episodes never reached 99% coverage within max_ticks "
+              f"({rows[0]['max_ticks']}) and count as max_ticks" + (f": {', '.join(where)}" if never else "")
+              + ".", ""]
+    for f in figures:
+        lines += [f"![{f.stem}](figures/{f.name})", ""]
+    for size, at in by_maze_size(primary):
+        lines += [f"### {size} mazes", "",
+                  "Mean [95% CI] ticks to 33, 66 and 99% coverage; `not 99%` = episodes that never reached "
+                  "99% (counted as max_ticks).", ""]
+        lines += table(frame, at, TIME_COLUMNS,
+                       ("not 99%", lambda rs: str(sum(r.get("ticks_to_99") is None for r in rs)))) + [""]
+    lines += ["## Communication", "",
+              "Payload bytes and messages put on the air per robot per tick, and in all until the tick that "
+              "reached 99% coverage (episodes that never did are left out); dropped % = (message, receiver) "
+              "pairs lost to range or loss / all pairs. Mean [95% CI].", ""]
+    for size, at in by_maze_size(primary):
+        lines += [f"### {size} mazes", ""] + table(frame, at, COMM_COLUMNS) + [""]
+    lines += ["## Coverage and overlap", "",
+              "Coverage and overlap (%): final values, averaged over ticks 0..max_ticks, and at 100 and 400 "
+              "ticks (after an episode's end: its final state).", ""]
+    for size, at in by_maze_size(frame.rows):
+        lines += [f"### {size} mazes", ""] + table(frame, at, MAP_COLUMNS) + [""]
+    tl = timing_lines(rows, meta)
+    if tl:
+        lines += ["## Run time", ""] + tl + [""]
+    return "\n".join(lines)
+
+
 def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None, figures: list[Path],
                   ci: str = "t") -> str:
     frame = Frame(rows, curves, ci)
     sweep = frame.sweep
+    if sweep == "team":
+        return render_team_report(frame, rows, meta, figures)
     primary = [r for r in frame.rows if horizon_of(r) == frame.primary_horizon()]
     lines = [f"# {SWEEP_TITLES[sweep]}: our numbers against the paper", "", engine_lines(meta)[0] + ".",
              ""]

@@ -88,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     sent_by = {r["episode"]: robot_ticks(out, by_key[r["episode"]], r["ticks"]) for r in rows}
     losses = ",".join(f"{v:g}" for v in plan.losses)
     seeds = ",".join(map(str, plan.seeds))
-    print(f"<!-- {PROG} --seeds {seeds} --robots {plan.robots} --range {plan.ranges[0]:g} --max-ticks "
+    robots = ",".join(map(str, plan.robots))
+    print(f"<!-- {PROG} --seeds {seeds} --robots {robots} --range {plan.ranges[0]:g} --max-ticks "
           f"{plan.max_ticks} --losses {losses} --engine {args.engine}; {len(plan.mazes)} mazes -->")
     print(markdown(rows, sent_by, plan.max_ticks))
     return status

@@ -1,12 +1,13 @@
 """The sweep command: its flags, the plan they make, and the life of one invocation.
 
-The three sweeps (``loss_sweep``, ``range_sweep``, ``coverage``) are thin front ends of :func:`sweep_main`:
-each adds its grid's flags. One invocation parses (bad input: one line, exit 2), plans, runs the episodes that
-are not finished (``experiments.execute`` over a local pool or a Dask cluster, with the engine ``--engine``),
-then rebuilds the table, curves, figures and report from the episode folders. Outputs in ``--out``:
-``table.parquet`` and ``table.csv`` (one row per episode), ``curves.parquet`` (per episode per tick),
-``figures/*.png``, ``report.md`` (``experiments.report``) and ``sweep.json`` (the grid, the engine and each
-invocation's timing). See docs/experiments.md.
+The sweeps (``loss_sweep``, ``range_sweep``, ``coverage``, ``team_sweep``) are thin front ends of
+:func:`sweep_main`: each adds its grid's flags (``experiments.grids`` holds their defaults). One invocation
+parses (bad input: one line, exit 2), plans, runs the episodes that are not finished
+(``experiments.execute`` over a local pool or a Dask cluster, with the engine ``--engine``), then rebuilds
+the table, curves, figures and report from the episode folders. Outputs in ``--out``: ``table.parquet`` and
+``table.csv`` (one row per episode), ``curves.parquet`` (per episode per tick), ``figures/*.png``,
+``report.md`` (``experiments.report``) and ``sweep.json`` (the grid, the engine and each invocation's
+timing). See docs/experiments.md.
 """
 
 from __future__ import annotations
@@ -23,7 +24,16 @@ from typing import Callable
 from experiments.engines import DEFAULT_EPISODE_TIMEOUT, ENGINES, EngineSpec
 from experiments.episodes import Episode, Plan, is_finished, read_json, shard_of, write_json
 from experiments.execute import Outcome, execute, fmt_duration
-from experiments.grids import DEFAULT_OUT, DEFAULT_STRATEGIES, SWEEP_MODULES, SWEEP_TITLES
+from experiments.grids import (
+    DEFAULT_OUT,
+    DEFAULT_STRATEGIES,
+    SWEEP_MODULES,
+    SWEEP_TITLES,
+    default_max_ticks,
+    default_robots,
+    maze_sets,
+    team_rule,
+)
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
 from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
@@ -55,11 +65,20 @@ def scheduler_address(text: str) -> str:
     return t if m.group(1) else f"tcp://{t}"
 
 
-def make_parser(prog: str, description: str, default_out: str, *, default_engine: str = "runtime") -> Parser:
-    """The flags every sweep takes (the sweep adds its grid's flags)."""
+MAZE_SET_TEXT = {"paper": "the 17 paper mazes (16x16)", "32x32": "the 4 shipped 32x32 mazes"}
+
+
+def make_parser(prog: str, description: str, default_out: str, *, default_engine: str = "runtime",
+                robots: tuple[int, ...] = (4,), max_ticks: int = 1000,
+                mazes: tuple[str, ...] = ("paper",), teams: str = "file") -> Parser:
+    """The flags every sweep takes (the sweep adds its grid's flags); ``robots``, ``max_ticks`` and ``mazes``
+    (maze sets, :func:`default_mazes`) are the sweep's defaults, ``teams`` its team rule
+    (experiments.teams)."""
     p = Parser(prog=prog, description=description)
     add_list(p, "--mazes", metavar="MAZE",
-             help="maze names or files, comma- or space-separated (default: the 17 paper mazes)")
+             help="maze names or files, comma- or space-separated (default: "
+                  f"{' and '.join(MAZE_SET_TEXT[m] for m in mazes)})")
+    p.set_defaults(maze_sets=tuple(mazes))
     add_list(p, "--strategies", metavar="STRATEGY",
              help="comma- or space-separated, each in any --strategy form: a built-in name (dfs, "
                   "memory-greedy, commrl, frontier), package.module:Class, path/to/file.py:Class or an entry "
@@ -69,9 +88,17 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
                         "declares it; a KEY no strategy declares is an error (docs/strategies.md lists them)")
     add_list(p, "--seeds", int, parse=seed_list, default=[1], metavar="SEEDS",
              help="seeds: S (that seed), A-B (a range) or A,B,C, comma- or space-separated (default 1)")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
-    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000,
-                   help="horizon in ticks: an episode ends at 99%% coverage or here (default 1000)")
+    sizes = ",".join(map(str, robots))
+    add_list(p, "--robots", int_range(1, 4096), default=list(robots), metavar="N",
+             help=f"team sizes, comma- or space-separated: an axis of the grid (default {sizes})")
+    p.add_argument("--team", default=None, metavar="FILE",
+                   help="a heterogeneous team for every episode (TOML or JSON, docs/teams.md): "
+                        + ("robot i of a team of n takes the capabilities of the file's robot i mod m and "
+                           "its default start" if teams == "cycle" else
+                           "used as it is, so it must hold --robots robots")
+                        + "; default: today's uniform team")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=max_ticks,
+                   help=f"horizon in ticks: an episode ends at 99%% coverage or here (default {max_ticks})")
     p.add_argument("--fixed-horizon", action="store_true",
                    help="run every episode to --max-ticks even after 99%% coverage (the horizon column says "
                         "fixed)")
@@ -93,6 +120,10 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
     p.add_argument("--fresh-processes", action="store_true",
                    help="runtime: start new processes for every episode (the way before persistent swarms; "
                         "for comparison: same results, slower)")
+    p.add_argument("--oversubscribe", action="store_true",
+                   help="runtime: start the episodes even if --jobs teams of the largest --robots need more "
+                        "processes or memory than this machine has (swarm.launch.capacity, as swarm.run's "
+                        "--oversubscribe)")
     p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="tcp://HOST:PORT",
                    help="run the episodes on this Dask scheduler's workers "
                         "(pip install 'mazeswarm[cluster]'; docs/experiments.md)")
@@ -100,7 +131,17 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
 
 
 def sweep_parser(sweep: str, doc: str) -> Parser:
-    return make_parser(f"python -m {SWEEP_MODULES[sweep]}", doc.strip().splitlines()[0], DEFAULT_OUT[sweep])
+    return make_parser(f"python -m {SWEEP_MODULES[sweep]}", doc.strip().splitlines()[0], DEFAULT_OUT[sweep],
+                       robots=default_robots(sweep), max_ticks=default_max_ticks(sweep),
+                       mazes=maze_sets(sweep), teams=team_rule(sweep))
+
+
+def default_mazes(sets: tuple[str, ...]) -> list[str]:
+    """The maze names of maze sets: ``paper`` (world.maze.PAPER_MAZES), ``32x32`` (MAZES_32X32)."""
+    from world.maze import MAZES_32X32, PAPER_MAZES
+
+    named = {"paper": PAPER_MAZES, "32x32": MAZES_32X32}
+    return [m for s in sets for m in named[s]]
 
 
 def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges: list[float]) -> Plan:
@@ -108,12 +149,14 @@ def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges
 
     Raises:
         UsageError: An unknown maze or strategy, a parameter no strategy declares or a bad value, robots that
-            do not fit, an option the engine does not have.
+            do not fit, a team file that does not make a run on every maze and team size, an option the
+            engine does not have.
     """
+    from experiments.teams import TeamError, TeamSource
     from swarm.config import ConfigError, resolve_run
     from swarm.robot.strategies import StrategyError, load
     from swarm.robot.strategy import check_params, parse_param_args
-    from world.maze import PAPER_MAZES, MazeError, load_maze
+    from world.maze import MazeError, load_maze
 
     if args.record and not ENGINES[args.engine].records:
         raise UsageError(f"--record: the {args.engine} engine writes no recording (use --engine runtime)")
@@ -135,37 +178,55 @@ def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges
     if unknown := sorted(set(params) - declared):
         known = ", ".join(sorted(declared)) or "none"
         raise UsageError(f"--param {unknown[0]}: no strategy of the sweep declares it (declared: {known})")
-    mazes, ids, first = [], [], None
-    for m in args.mazes or PAPER_MAZES:
+    robots = tuple(dict.fromkeys(args.robots))
+    source = None
+    if args.team:
+        try:
+            source = TeamSource.read(args.team, team_rule(sweep))
+            source.check_sizes(robots)
+        except TeamError as e:
+            raise UsageError(f"--team: {e}") from None
+    mazes, ids, loaded = [], [], []
+    for m in args.mazes or default_mazes(args.maze_sets):
         try:
             maze = load_maze(m)
         except MazeError as e:
             raise UsageError(f"--mazes: {e}") from None
-        if args.robots > maze.width * maze.height:
-            raise UsageError(f"--robots: {args.robots} robots do not fit in the {maze.width}x{maze.height} "
+        if max(robots) > maze.width * maze.height:
+            raise UsageError(f"--robots: {max(robots)} robots do not fit in the {maze.width}x{maze.height} "
                              f"maze {maze.name}")
         if maze.maze_id not in ids:
             shipped = maze.source.startswith("package:")
             mazes.append(maze.name if shipped else str(Path(maze.source).resolve()))
             ids.append(maze.maze_id)
-            first = first or maze
+            loaded.append(maze)
     specs, labels = [], []
     for s, cls in classes.items():
         own = {k: v for k, v in params.items() if k in cls.PARAMS}
         try:
             check_params(cls, own)
-            cfg = resolve_run(first, s, params=own, robots=args.robots, max_ticks=args.max_ticks)
+            cfg = resolve_run(loaded[0], s, params=own, robots=robots[0], max_ticks=args.max_ticks)
         except (StrategyError, ConfigError) as e:
             raise UsageError(f"--param: {e}") from None
         if cfg.strategy not in labels:  # dfs and dfs-v1 are one strategy
             specs.append(cfg.strategy_spec)
             labels.append(cfg.strategy)
+    if source is not None:  # a team that does not make a run fails now, naming the maze, not in episode 1000
+        for maze in loaded:
+            for n in robots:
+                team, name = source.for_size(n)
+                try:
+                    resolve_run(maze, specs[0], robots=n, team=team, team_name=name)
+                except ConfigError as e:
+                    raise UsageError(f"--team: on {maze.name} with {n} robots: {e}") from None
     return Plan(sweep=sweep, mazes=tuple(mazes), maze_ids=tuple(ids), strategies=tuple(specs),
                 labels=tuple(labels), params=tuple(sorted(params.items())),
                 losses=tuple(dict.fromkeys(float(x) for x in losses)),
                 ranges=tuple(dict.fromkeys(float(x) for x in ranges)), seeds=tuple(args.seeds),
-                robots=args.robots, max_ticks=args.max_ticks, fixed_horizon=args.fixed_horizon,
-                record=args.record)
+                robots=robots, max_ticks=args.max_ticks, fixed_horizon=args.fixed_horizon,
+                record=args.record, team_file=source.path if source else None,
+                team_rule=source.rule if source else "file",
+                team_ids=tuple(source.planned_id(n) for n in robots) if source else ())
 
 
 def write_outputs(out: Path, rows: list[dict], curves: list[dict] | None, meta: dict) -> None:
@@ -205,6 +266,24 @@ def _load() -> list[float] | None:
         return None
 
 
+def check_capacity(args: argparse.Namespace, plan: Plan) -> None:
+    """Refuse a runtime sweep whose ``--jobs`` teams of its largest size this machine cannot hold
+    (swarm.launch.capacity, the rule of ``swarm.run``); not for the simulator, nor on a cluster (whose
+    workers' machines are not this one).
+
+    Raises:
+        UsageError: One line; ``--oversubscribe`` skips the check.
+    """
+    if args.engine != "runtime" or args.scheduler or args.oversubscribe:
+        return
+    from swarm.launch.capacity import CapacityError, check_team
+
+    try:
+        check_team(max(plan.robots), concurrent=args.jobs or 2)
+    except CapacityError as e:
+        raise UsageError(f"--robots: {e}") from None
+
+
 def plan_from_args(p: Parser, sweep: str, argv: list[str] | None,
                    grid: Callable) -> tuple[argparse.Namespace, Plan, list[Episode]]:
     """Parse, plan and pick this shard's episodes; bad input exits 2 (one line).
@@ -226,6 +305,8 @@ def plan_from_args(p: Parser, sweep: str, argv: list[str] | None,
             except ClusterUnavailable as e:
                 raise UsageError(str(e)) from None
         everything = plan.episodes()
+        if not args.list:
+            check_capacity(args, plan)
     except (UsageError, ConfigError) as e:
         p.error(str(e))
     mine = shard_of(everything, *args.shard) if args.shard else everything
@@ -263,7 +344,9 @@ def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episod
     table. Returns (exit status, rows, curves, meta); meta is None when nothing should be written."""
     from experiments.cluster import ClusterUnavailable
 
-    todo = [ep for ep in mine if not is_finished(out, ep, args.engine)]
+    # By team size first: a worker's persistent swarm restarts only when the size changes.
+    todo = sorted((ep for ep in mine if not is_finished(out, ep, args.engine)),
+                  key=lambda e: (e.config.robots, e.key))
     try:
         pool = open_pool(args) if todo else None
     except ClusterUnavailable as e:
@@ -276,15 +359,29 @@ def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episod
             pool.close()
 
 
+def normalised_plan(plan_json: dict | None) -> dict | None:
+    """A sweep.json's plan as this version writes it (an older one's single ``robots`` becomes a list), or
+    None when it is not a plan this version reads."""
+    if not isinstance(plan_json, dict):
+        return None
+    try:
+        return json.loads(json.dumps(Plan.from_json(plan_json).to_json()))
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
 def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: Path, command: str,
          pool: Pool | None) -> tuple[int, list[dict], list[dict], dict | None]:
     out.mkdir(parents=True, exist_ok=True)
     meta_path = out / "sweep.json"
     old = read_json(meta_path) or {}
     meta = {"plan": plan.to_json(), "shard": list(args.shard) if args.shard else None, "episodes": len(mine),
-            "engine": args.engine, "scheduler": args.scheduler, "command": command, "runs": []}
-    # History of invocations of this sweep (and shard) in this folder; compared as JSON (tuples -> lists).
-    if json.loads(json.dumps([meta["plan"], meta["shard"]])) == [old.get("plan"), old.get("shard")]:
+            "engine": args.engine, "fresh_processes": bool(args.fresh_processes), "scheduler": args.scheduler,
+            "command": command, "runs": []}
+    # History of invocations of this sweep (and shard) in this folder; compared as JSON (tuples -> lists),
+    # an older sweep.json's plan read as this version reads it.
+    if json.loads(json.dumps([meta["plan"], meta["shard"]])) == [normalised_plan(old.get("plan")),
+                                                                old.get("shard")]:
         meta["runs"] = old.get("runs", [])
     where = pool.where if pool is not None else f"{args.jobs or 2} jobs"
     shard_txt = f", shard {args.shard[0]}/{args.shard[1]}: {len(mine)}" if args.shard else ""
@@ -300,7 +397,8 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
     res.skipped = len(mine) - len(todo)
     started = time.localtime(time.time() - res.wall_s)
     meta["runs"].append({"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", started), "engine": args.engine,
-                         "scheduler": args.scheduler, "where": where, "ran": res.ran, "skipped": res.skipped,
+                         "fresh_processes": bool(args.fresh_processes), "scheduler": args.scheduler,
+                         "where": where, "ran": res.ran, "skipped": res.skipped,
                          "failed": len(res.failed), "interrupted": res.interrupted, "jobs": args.jobs or 2,
                          "wall_s": round(res.wall_s, 2), "cpus": os.cpu_count(), "load_before": load0,
                          "load_after": _load()})

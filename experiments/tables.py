@@ -15,17 +15,21 @@ from typing import Any
 
 from experiments.episodes import EPISODE_JSON, Episode, episode_dir, is_finished, read_json
 
+# summary.json's comm (netem's totals): sent = delivered + dropped_loss + dropped_range + in_flight per
+# (message, receiver); in flight = sent and not lost, not yet arrived when the episode ended.
 COMM_COLUMNS = ("msgs_tx", "bytes_tx", "msgs_sent", "msgs_delivered", "msgs_dropped_loss",
-                "msgs_dropped_range", "bytes_sent", "bytes_delivered", "bytes_dropped_loss",
-                "bytes_dropped_range")
+                "msgs_dropped_range", "msgs_in_flight", "bytes_sent", "bytes_delivered", "bytes_dropped_loss",
+                "bytes_dropped_range", "bytes_in_flight")
 # (column, type) of the tidy table, in order. "i" int, "f" float, "s" string; ticks_to_* may be null.
 TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("sweep", "s"), ("episode", "s"),
     ("maze", "s"), ("maze_id", "s"),
+    ("maze_size", "s"),    # WxH, e.g. 16x16
     ("strategy", "s"),     # the label: versioned id and non-default parameters, e.g. commrl-v1[share_q=false]
     ("strategy_id", "s"),  # the versioned id alone
     ("params", "s"),       # JSON of the non-default parameters ("{}" for none)
     ("loss", "f"), ("range", "f"), ("seed", "i"), ("robots", "i"), ("max_ticks", "i"),
+    ("team", "s"),         # the team's id (swarm.config.RunConfig.team_id); null without --team
     ("horizon", "s"),      # "coverage" (the episode ends at 99%) or "fixed" (always max_ticks ticks)
     ("ticks", "i"), ("end", "s"), ("reachable", "i"), ("covered", "i"),
     ("ticks_to_33", "i"), ("ticks_to_66", "i"), ("ticks_to_99", "i"),
@@ -38,6 +42,9 @@ TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
     # what robots put on the air in ticks 0..ticks_to_99-1 (metrics.csv); null if 99% was never reached
     ("bytes_to_99", "i"), ("msgs_to_99", "i"),
     ("failed_robots", "i"),
+    # moves asked on ticks a robot's speed period does not allow, summed over ticks (metrics.csv; 0 without
+    # speed periods, where the column is absent)
+    ("blocked_speed", "i"),
     ("wall_s", "f"),     # world's tick loop, tick 0 to the end (summary.json)
     ("episode_s", "f"),  # the whole episode as the sweep saw it: process start-up, join, ticks, shutdown
 )
@@ -47,6 +54,8 @@ TIMING_COLUMNS = ("wall_s", "episode_s")
 CURVE_COLUMNS: tuple[tuple[str, str], ...] = (("episode", "s"), ("strategy", "s"), ("tick", "i"),
                                              ("coverage", "f"), ("overlap", "f"), ("bytes_tx", "i"),
                                              ("msgs_tx", "i"))
+#: Columns an older table may lack: a reader fills them with nulls.
+NEWER_COLUMNS = frozenset({"maze_size", "team", "msgs_in_flight", "bytes_in_flight", "blocked_speed"})
 _SUMMARY_COLUMNS = ("ticks", "end", "reachable", "covered", "ticks_to_33", "ticks_to_66", "ticks_to_99",
                     "coverage_at_100", "coverage_at_400", "overlap_at_100", "overlap_at_400", "coverage",
                     "overlap", "wall_s")
@@ -79,8 +88,9 @@ def table_row(sweep: str, ep: Episode, summary: dict, record: dict | None, curve
     comm = summary.get("comm", {})
     row: dict[str, Any] = {"sweep": sweep, "episode": ep.key, "maze": summary.get("maze", c.maze),
                            "maze_id": c.maze_id, "strategy": c.strategy, "strategy_id": c.strategy_id,
+                           "maze_size": f"{c.maze_size[0]}x{c.maze_size[1]}",
                            "params": json.dumps(ep.params, sort_keys=True), "loss": c.loss, "range": c.range,
-                           "seed": c.seed, "robots": c.robots, "max_ticks": c.max_ticks,
+                           "seed": c.seed, "robots": c.robots, "max_ticks": c.max_ticks, "team": c.team_id,
                            "horizon": ep.horizon}
     for k in _SUMMARY_COLUMNS:
         row[k] = summary.get(k)
@@ -91,6 +101,7 @@ def table_row(sweep: str, ep: Episode, summary: dict, record: dict | None, curve
     if curve:
         row["bytes_to_99"] = sent_until(curve, summary.get("ticks_to_99"), "bytes_tx")
         row["msgs_to_99"] = sent_until(curve, summary.get("ticks_to_99"), "msgs_tx")
+        row["blocked_speed"] = sum(int(r.get("blocked_speed", 0)) for r in curve)
     row["failed_robots"] = len(summary.get("failed") or {})
     row["episode_s"] = (record or {}).get("episode_s")
     return typed(row, TABLE_COLUMNS)
@@ -108,13 +119,15 @@ def typed(row: dict, columns) -> dict:
 
 
 def curve_rows(key: str, strategy: str, metrics_csv: Path) -> list[dict]:
-    """The curve rows of one episode from its metrics.csv."""
+    """The curve rows of one episode from its metrics.csv (:data:`CURVE_COLUMNS`, plus ``blocked_speed``
+    for the table's sum: 0 where the file has no such column, a run without speed periods)."""
     rows = []
     with open(metrics_csv, newline="") as f:
         for r in csv.DictReader(f):
             rows.append({"episode": key, "strategy": strategy, "tick": int(r["tick"]),
                          "coverage": float(r["coverage"]), "overlap": float(r["overlap"]),
-                         "bytes_tx": int(r["bytes_tx"]), "msgs_tx": int(r["msgs_tx"])})
+                         "bytes_tx": int(r["bytes_tx"]), "msgs_tx": int(r["msgs_tx"]),
+                         "blocked_speed": int(r.get("blocked_speed") or 0)})
     return rows
 
 
@@ -137,7 +150,6 @@ def gather(out: Path, sweep: str, episodes: list[Episode], engine: str) -> tuple
         rows.append(table_row(sweep, ep, summary, read_json(d / EPISODE_JSON), curve))
         curves += curve
     return rows, curves
-
 
 
 def _arrow_schema(columns):
@@ -178,18 +190,20 @@ def read_table(path: str | Path) -> list[dict]:
     if path.suffix == ".csv":
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
-            missing = [c for c, _ in TABLE_COLUMNS if c not in (reader.fieldnames or [])]
-            if missing:
-                raise ValueError(f"{path}: not a sweep table (missing columns {', '.join(missing)})")
-            return [typed({c: (r[c] if r[c] != "" else None) for c, _ in TABLE_COLUMNS}, TABLE_COLUMNS)
-                    for r in reader]
+            _check_columns(path, reader.fieldnames or [])
+            return [typed({c: (r.get(c) if r.get(c) != "" else None) for c, _ in TABLE_COLUMNS},
+                          TABLE_COLUMNS) for r in reader]
     import pyarrow.parquet as pq
 
     table = pq.read_table(path)
-    missing = [c for c, _ in TABLE_COLUMNS if c not in table.column_names]
+    _check_columns(path, table.column_names)
+    return [typed(r, TABLE_COLUMNS) for r in table.to_pylist()]
+
+
+def _check_columns(path: Path, names) -> None:
+    missing = [c for c, _ in TABLE_COLUMNS if c not in names and c not in NEWER_COLUMNS]
     if missing:
         raise ValueError(f"{path}: not a sweep table (missing columns {', '.join(missing)})")
-    return [typed(r, TABLE_COLUMNS) for r in table.to_pylist()]
 
 
 def read_curves(path: Path) -> list[dict] | None:

@@ -335,7 +335,8 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
                 robots: int = 4, seed: int = 1, max_ticks: int = 1000, stop_on_coverage: bool = True,
                 clock: str = "lockstep", tick_ms: float = 500.0, starts: list[tuple[int, int]] | None = None,
                 radio: RadioProfile | None = None, profile: str | None = None, radio_file: str | None = None,
-                team: Team | str | Path | None = None, **radio_overrides: Any) -> RunConfig:
+                team: Team | str | Path | None = None, team_name: str = "team",
+                **radio_overrides: Any) -> RunConfig:
     """The one place a run's configuration is made.
 
     Args:
@@ -355,6 +356,8 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         team: A team file (path) or a swarm.team.Team, checked against the maze and ``robots``; its starts
             become the run's. None: today's team. Pass a Team as a file gives it, not one validate_team
             returned: there every start counts as given, and a walled-in default corner is then refused.
+        team_name: The name in the ``team_id`` of a Team passed in code (``team_name-sha256[:12]`` of its
+            canonical JSON); a file's team is named by the file's stem.
 
     Raises:
         ConfigError: Anything that does not make a run (one line).
@@ -372,7 +375,7 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
     if not 1 <= robots <= mz.width * mz.height:
         raise ConfigError(f"{robots} robots do not fit in a {mz.width}x{mz.height} maze")
-    the_team, tid, tfile = _resolve_team(team, starts, mz, robots)
+    the_team, tid, tfile = _resolve_team(team, starts, mz, robots, team_name)
     if the_team is not None:
         starts = the_team.starts
     elif starts is None:
@@ -395,7 +398,7 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
                      team_id=tid, team_file=tfile)
 
 
-def _resolve_team(team: Team | str | Path | None, starts, maze: Maze, robots: int
+def _resolve_team(team: Team | str | Path | None, starts, maze: Maze, robots: int, team_name: str = "team"
                   ) -> tuple[Team | None, str | None, str | None]:
     """(validated team or None, its id, its file) from ``resolve_run``'s ``team`` and ``starts``; validated
     ``starts`` replace the caller's list in place of a team when only they are given.
@@ -416,7 +419,7 @@ def _resolve_team(team: Team | str | Path | None, starts, maze: Maze, robots: in
             raise ConfigError("give a team file or start cells, not both (a team file's robots carry their "
                               "starts)")
         if isinstance(team, Team):
-            name, source, digest, file = "team", "team", team_digest(team), None
+            name, source, digest, file = team_name, "team", team_digest(team), None
         else:
             source = file = str(team)
             loaded, digest = read_team_file(file)

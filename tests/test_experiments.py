@@ -1,4 +1,5 @@
-"""The sweeps (experiments.loss_sweep, range_sweep, coverage), report and merge, on tiny real sweeps.
+"""The sweeps (experiments.loss_sweep, range_sweep, coverage), report and merge, on tiny real sweeps; the
+episode keys, plans and sweep.json of older versions, teams in the keys and the resume check.
 
 Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh); the
 in-process simulator is used only to check the table against an independent computation. The report's parts
@@ -61,7 +62,7 @@ def tiny_plan() -> Plan:
     m = load_maze("2013japan")
     return Plan(sweep="loss", mazes=("2013japan",), maze_ids=(m.maze_id,),
                 strategies=("dfs-v1", "frontier-v1"), labels=("dfs-v1", "frontier-v1"), params=(),
-                losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,), robots=4, max_ticks=200)
+                losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,), robots=(4,), max_ticks=200)
 
 
 @pytest.fixture(scope="module")
@@ -91,6 +92,11 @@ def test_table_figures_and_report(full):
         assert (r["maze"], r["strategy"], r["loss"], r["range"], r["ticks"], r["coverage"], r["ticks_to_99"],
                 r["msgs_dropped_loss"]) == (s["maze"], s["strategy"], s["loss"], s["range"], s["ticks"],
                                             s["coverage"], s["ticks_to_99"], s["comm"]["msgs_dropped_loss"])
+        assert (r["msgs_in_flight"], r["bytes_in_flight"]) == (s["comm"]["msgs_in_flight"],
+                                                               s["comm"]["bytes_in_flight"])
+        assert r["msgs_sent"] == (r["msgs_delivered"] + r["msgs_dropped_loss"] + r["msgs_dropped_range"]
+                                  + r["msgs_in_flight"])
+        assert (r["team"], r["blocked_speed"], r["maze_size"]) == (None, 0, "16x16") and "team_id" not in s
         assert r["episode_s"] > r["wall_s"] > 0
     dfs = [r for r in parquet if r["strategy"] == "dfs-v1"]
     assert all(r["ticks_to_99"] is None and r["ticks"] == 200 for r in dfs)  # null when never reached
@@ -268,6 +274,11 @@ def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
     ("experiments.range_sweep", ["--episode-timeout", "-5"], "--episode-timeout"),
     ("experiments.range_sweep", ["--timeout", "5"], "--timeout"),
     ("experiments.coverage", ["--robots", "300"], "do not fit"),
+    ("experiments.coverage", ["--robots", "4,300"], "300 robots do not fit"),
+    ("experiments.loss_sweep", ["--team", "/nonexistent.toml"], "--team: /nonexistent.toml"),
+    ("experiments.range_sweep", ["--team", "examples/teams/mixed.toml", "--robots", "2,4"], "holds 4 robots"),
+    ("experiments.loss_sweep", ["--starts", "0,0;1,1;2,2;3,3"], "--starts"),
+    ("experiments.coverage", ["--robots", "200", "--jobs", "64"], "--oversubscribe"),
     ("experiments.loss_sweep", ["--bogus"], "--bogus"),
 ])
 def test_bad_flags_exit_2_with_one_line(module, args, needle, tmp_path):
@@ -294,7 +305,7 @@ def test_shard_list_is_deterministic_and_covers_the_grid():
     mazes = ("2013japan", "2015apec", "2012japan-ef")
     eps = Plan(sweep="coverage", mazes=mazes, maze_ids=tuple(load_maze(m).maze_id for m in mazes),
                strategies=("dfs-v1", "commrl-v1"), labels=("dfs-v1", "commrl-v1"), params=(), losses=(0.0,),
-               ranges=(1500.0,), seeds=(1, 2, 3), robots=4, max_ticks=10).episodes()
+               ranges=(1500.0,), seeds=(1, 2, 3), robots=(4,), max_ticks=10).episodes()
     assert len(eps) == 18
     parts = [shard_of(list(reversed(eps)), i, 4) for i in range(4)]
     assert sorted(e.key for p in parts for e in p) == sorted(e.key for e in eps)
@@ -352,7 +363,7 @@ def test_lists_are_comma_or_space_separated_and_seeds_are_seeds(tmp_path):
     assert not (tmp_path / "o").exists()  # --list runs and writes nothing
 
 
-@pytest.mark.parametrize("module", ["loss_sweep", "range_sweep", "coverage", "strategy_table"])
+@pytest.mark.parametrize("module", ["loss_sweep", "range_sweep", "coverage", "team_sweep", "strategy_table"])
 def test_every_sweep_flag_has_help(module):
     import importlib
 
@@ -364,6 +375,84 @@ def test_every_sweep_flag_has_help(module):
     flags = {a.option_strings[-1]: a.help for a in p._actions if a.option_strings and a.dest != "help"}
     common = {"--mazes", "--strategies", "--param", "--seeds", "--robots", "--max-ticks", "--fixed-horizon",
               "--out", "--jobs", "--shard", "--no-record", "--episode-timeout", "--list", "--engine",
-              "--scheduler"}
+              "--scheduler", "--team", "--fresh-processes", "--oversubscribe"}
     assert common <= set(flags) and len(flags) > len(common)  # and the sweep's grid flags
     assert all(h and len(h) > 10 for h in flags.values()), [f for f, h in flags.items() if not h]
+
+
+def test_a_team_shows_in_the_key_and_the_resume_check_only_when_there_is_one():
+    from experiments.episodes import episode_key
+
+    plain = Episode(resolve_run("2013japan", "dfs", max_ticks=300))
+    team = Episode(resolve_run("2013japan", "dfs", max_ticks=300, team=REPO / "examples/teams/mixed.toml"))
+    assert plain.key == "2013japan-dcaafb9a683d__dfs-v1__loss0.0__range1500.0__seed1__n4__t300__coverage"
+    assert team.key == f"{plain.key}__team-{team.config.team_id}" and team.config.team_id.startswith("mixed-")
+    assert episode_key("m", "dfs-v1", 0, 1500, 1, 4, 300, "coverage", None) == \
+        episode_key("m", "dfs-v1", 0, 1500, 1, 4, 300, "coverage")
+    s = {k: v for k, v in team.expected().items() if k != "team_id"} | {"end": "coverage"}
+    assert plain.summary_matches(s) and not team.summary_matches(s)  # world writes team_id only with a team
+    assert team.summary_matches(s | {"team_id": team.config.team_id})
+    assert not plain.summary_matches(s | {"team_id": team.config.team_id})
+    assert not team.summary_matches(s | {"team_id": "mixed-000000000000"})
+
+
+def test_an_older_sweep_json_with_one_robots_number_reads_as_one_size(tmp_path):
+    from experiments.sweep import normalised_plan
+
+    plan = tiny_plan()
+    old = plan.to_json()
+    old["robots"] = 4
+    for k in ("team_file", "team_rule", "team_ids"):
+        del old[k]
+    assert Plan.from_json(old) == plan and Plan.from_json(old).keys() == plan.keys()
+    assert normalised_plan(old) == json.loads(json.dumps(plan.to_json()))
+    assert normalised_plan({"sweep": "loss"}) is None and normalised_plan(None) is None
+
+
+def test_merge_joins_a_shard_of_an_older_version_with_one_of_this(tmp_path):
+    """A sweep.json whose plan has one ``robots`` number merges with one that has a list of sizes."""
+    from experiments.merge import merge
+    from experiments.tables import write_csv
+
+    plan = tiny_plan()
+    rows = []
+    for i, ep in enumerate(plan.episodes()):
+        res = run_config(ep.config)
+        s = dict(res.summary) | {"maze": ep.config.maze, "wall_s": 0.1, "end": end_of(res.summary)}
+        rows.append(table_row("loss", ep, s, {"episode_s": 0.2}, sim_curve(ep, res.rows, tmp_path)))
+    dirs = []
+    for i, plan_json in enumerate((plan.to_json(), {**plan.to_json(), "robots": 4})):
+        d = tmp_path / f"shard{i}"
+        d.mkdir()
+        write_csv(d / "table.csv", rows[i::2])
+        (d / "sweep.json").write_text(json.dumps({"plan": plan_json, "shard": [i, 2], "engine": "sim"}))
+        dirs.append(d)
+    n, total = merge(tmp_path / "merged", dirs)
+    assert (n, total) == (4, 4)
+    merged = json.loads((tmp_path / "merged" / "sweep.json").read_text())
+    assert merged["plan"]["robots"] == [4]
+    other = json.loads((dirs[1] / "sweep.json").read_text())
+    other["plan"]["robots"] = 8
+    (dirs[1] / "sweep.json").write_text(json.dumps(other))
+    with pytest.raises(ValueError, match="robots"):
+        merge(tmp_path / "m2", dirs)
+
+
+@pytest.mark.parametrize("fresh,needle", [
+    (False, "Processes: persistent swarms: each worker's world, netem and robot processes started once"),
+    (True, "Processes: fresh processes: new world, netem and robot processes for every episode"),
+    ("mixed", "Processes: persistent swarms in some shards, fresh processes in others"),
+    (None, None),
+])
+def test_the_report_says_how_the_runtime_served_the_episodes(fresh, needle):
+    from experiments.report import engine_lines
+
+    meta = {"engine": "runtime", **({"fresh_processes": fresh} if fresh is not None else {})}
+    header, setup = engine_lines(meta)
+    assert header.startswith("Engine: `runtime` (the multi-process runtime over Zenoh)")
+    if needle is None:  # a sweep.json from before it was recorded: the header says nothing, the setup says so
+        assert header == "Engine: `runtime` (the multi-process runtime over Zenoh)" and "not recorded" in setup
+    else:
+        assert needle in header and "not recorded" not in setup
+    assert ("swarm.launch.Swarm" in setup) == (fresh is False)
+    assert ("`--fresh-processes`" in setup) == (fresh is True)
