@@ -211,7 +211,7 @@ def robots_text(rows: list[dict]) -> str:
                    " at the corners, then at farthest points (swarm.grid.start_cells)")
 
 
-def setup_lines(frame: Frame, rows: list[dict], meta: dict | None) -> list[str]:
+def setup_lines(frame: Frame, rows: list[dict], meta: dict | None, complete_check: bool = True) -> list[str]:
     sweep, param = frame.sweep, frame.param
     strategies = ordered(r["strategy"] for r in rows)
     mazes, seeds = sorted({r["maze"] for r in rows}), sorted({r["seed"] for r in rows})
@@ -230,7 +230,7 @@ def setup_lines(frame: Frame, rows: list[dict], meta: dict | None) -> list[str]:
                                          if len(horizons) > 1 else "") for h in horizons) + ".",
              "- " + engine_lines(meta)[1]]
     expected = (meta or {}).get("episodes")
-    if expected is not None and expected != len(rows):
+    if complete_check and expected is not None and expected != len(rows):
         lines.append(f"- **Incomplete:** {len(rows)} of the grid's {expected} episodes are in this table.")
     if sweep == "loss":
         lines.append(f"- Loss levels {', '.join(frame.level_text(v)[5:] for v in frame.levels())} (per "
@@ -446,7 +446,8 @@ def render_team_report(frame: Frame, rows: list[dict], meta: dict | None, figure
 
 
 def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None, figures: list[Path],
-                  ci: str = "t") -> str:
+                  ci: str = "t", note: str | None = None) -> str:
+    """report.md's text. ``note``: a setup line on the rows left out (:func:`one_team_size`)."""
     frame = Frame(rows, curves, ci)
     sweep = frame.sweep
     if sweep == "team":
@@ -459,7 +460,8 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
         lines += [f"Sweep command: `{meta['command']}`{merged}", ""]
     lines += ["Regenerate figures and this report: `python -m experiments.report --table TABLE` "
               "(`table.parquet` or `table.csv`; `--ci bootstrap` for the stratified bootstrap).", ""]
-    lines += ["## Setup", ""] + setup_lines(frame, rows, meta) + method_lines(frame) + [""]
+    setup = setup_lines(frame, rows, meta, complete_check=note is None) + ([note] if note else [])
+    lines += ["## Setup", ""] + setup + method_lines(frame) + [""]
     lines += [f"## Claims of the paper's {SECTIONS[sweep]}", ""] + claim_lines(frame, sweep) + [""]
     lines += ["## Communication", "",
               "Payload bytes and messages the robots put on the air (a broadcast counts once), per robot per "
@@ -528,9 +530,28 @@ def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: d
     sweeps = {r["sweep"] for r in rows}
     if len(sweeps) != 1:
         raise ValueError(f"the table mixes sweeps {', '.join(sorted(sweeps))}")
+    rows, note = one_team_size(rows)
     figures = make_figures(rows, curves, out / "figures", ci)
-    path.write_text(render_report(rows, curves, meta, figures, ci) + "\n")
+    path.write_text(render_report(rows, curves, meta, figures, ci, note) + "\n")
     return path
+
+
+def one_team_size(rows: list[dict]) -> tuple[list[dict], str | None]:
+    """The rows a report of one of the paper's sweeps covers, and a setup line saying so when that is not all.
+
+    The paper's claims are about its four robots, and the report pairs and pools episodes over mazes and seeds
+    only, so a loss, range or coverage table with several team sizes (``--robots 2,4``) is reported at one
+    size: 4 when the table has it, else the smallest. A team-size table keeps every row.
+    """
+    sizes = sorted({r["robots"] for r in rows})
+    if rows[0]["sweep"] == "team" or len(sizes) == 1:
+        return rows, None
+    pick = 4 if 4 in sizes else sizes[0]
+    kept = [r for r in rows if r["robots"] == pick]
+    why = "the paper's team" if pick == 4 else "the paper runs 4 robots, which this table does not have"
+    return kept, (f"- **One team size:** the table holds team sizes {', '.join(map(str, sizes))}; this "
+                  f"report and its figures cover the {pick}-robot episodes ({len(kept)} of {len(rows)}; "
+                  f"{why}). `python -m experiments.team_sweep` reports against team size.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,5 +1,6 @@
-"""The engines of a sweep: the simulator engine gives the runtime's table, files and summaries; engines are
-made once per worker and reused; strategy parameters and the horizon reach every engine and the table."""
+"""The engines of a sweep: the simulator engine gives the runtime's table, files and summaries (also for a
+heterogeneous team); engines are made once per worker and reused; strategy parameters and the horizon reach
+every engine and the table."""
 
 from __future__ import annotations
 
@@ -22,6 +23,10 @@ from tests.conftest import REPO
 # The grid of the engine-equality test: 2 mazes x 4 strategies x 3 losses x 2 seeds = 48 episodes per engine.
 GRID = ["--mazes", "2013japan,2015apec", "--strategies", "dfs,memory-greedy,commrl,frontier",
         "--losses", "0,0.05,0.1", "--seeds", "1,2", "--max-ticks", "300"]
+# The same equality for a heterogeneous team (speeds 2 and 3, corridor sensing, per-robot ranges, a moved
+# start: examples/teams/mixed.toml as it is): 1 maze x 2 strategies x 2 losses = 4 episodes per engine.
+TEAM_GRID = ["--mazes", "2013japan", "--strategies", "commrl,frontier", "--losses", "0,0.1", "--max-ticks",
+             "300", "--team", str(REPO / "examples" / "teams" / "mixed.toml")]
 # A strategy plug-in with a declared parameter (loaded by file path, as robots load it).
 SPARSE = '''
 from swarm.robot.strategies.dfs import DFS
@@ -80,8 +85,41 @@ def test_the_simulator_engine_gives_the_runtimes_table_in_every_deterministic_co
     assert pq.read_table(both["sim"] / "curves.parquet").column_names == [c for c, _ in CURVE_COLUMNS]
 
 
+@pytest.fixture(scope="module")
+def both_team(tmp_path_factory) -> dict[str, Path]:
+    """TEAM_GRID run by each engine."""
+    root = tmp_path_factory.mktemp("engines-team")
+    outs = {}
+    for engine in ("runtime", "sim"):
+        outs[engine] = root / engine
+        p = sweep(*TEAM_GRID, "--engine", engine, "--jobs", "2", "--out", str(outs[engine]))
+        assert "running 4 with 2 " in p.stdout
+    return outs
+
+
+@pytest.mark.e2e
+def test_the_simulator_engine_gives_the_runtimes_table_for_a_team(both_team):
+    runtime, sim = (read_table(both_team[e] / "table.parquet") for e in ("runtime", "sim"))
+    assert len(runtime) == len(sim) == 4 and untimed(runtime) == untimed(sim)
+    team = {r["team"] for r in sim}
+    assert len(team) == 1 and team.pop().startswith("mixed-")
+    assert all(r["episode"].endswith(f"__team-{r['team']}") for r in sim)
+    assert any(r["msgs_dropped_range"] > 0 for r in sim)  # the short ranges act
+    curves = [read_curves(both_team[e] / "curves.parquet") for e in ("runtime", "sim")]
+    assert curves[0] == curves[1]
+    _same_files(both_team)
+    first = next((both_team["sim"] / "episodes").iterdir())
+    assert "blocked_speed" in (first / "metrics.csv").read_text().splitlines()[0].split(",")
+
+
 @pytest.mark.e2e
 def test_the_simulator_engine_writes_the_runtimes_files(both):
+    _same_files(both)
+
+
+def _same_files(both: dict[str, Path]) -> None:
+    """Every episode's metrics.csv and trajectories.csv byte for byte, summary.json and config.json but their
+    timing, and each engine's own records."""
     for d in sorted((both["sim"] / "episodes").iterdir()):
         r = both["runtime"] / "episodes" / d.name
         for f in ("metrics.csv", "trajectories.csv"):
@@ -95,7 +133,9 @@ def test_the_simulator_engine_writes_the_runtimes_files(both):
         assert ss["run_id"] == sc["run_id"] and rs["run_id"] == rc["run_id"]
         assert json.loads((d / "episode.json").read_text())["engine"] == "sim"
         assert json.loads((r / "episode.json").read_text())["engine"] == "runtime"
-        assert (r / "logs").is_dir() and not (d / "logs").exists()
+        # a persistent swarm's processes log to swarm-logs/<worker>/, not into the episode's folder
+        assert not (d / "logs").exists() and not (r / "logs").exists()
+    assert (both["runtime"] / "swarm-logs").is_dir()
 
 
 @pytest.mark.e2e

@@ -86,8 +86,9 @@ def test_table_figures_and_report(full):
     for r in parquet:
         d = full / "episodes" / r["episode"]
         s = json.loads((d / "summary.json").read_text())
-        for f in ("config.json", "metrics.csv", "trajectories.csv", "logs"):
+        for f in ("config.json", "metrics.csv", "trajectories.csv"):
             assert (d / f).exists(), f
+        assert not (d / "logs").exists()  # a persistent swarm's processes log to swarm-logs/<worker>/
         assert not (d / "recording.rrd").exists()  # sweeps run with record=False
         assert (r["maze"], r["strategy"], r["loss"], r["range"], r["ticks"], r["coverage"], r["ticks_to_99"],
                 r["msgs_dropped_loss"]) == (s["maze"], s["strategy"], s["loss"], s["range"], s["ticks"],
@@ -219,13 +220,14 @@ def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_pat
 
 def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     out = tmp_path / "sigint"
-    args = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0,0.05,0.1", "--max-ticks", "300",
-            "--jobs", "2", "--out", str(out)]
+    args = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0,0.05,0.1", "--seeds", "1-3",
+            "--max-ticks", "300", "--jobs", "2", "--out", str(out)]  # 9 episodes
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
-        # Ctrl-C in a terminal reaches the whole foreground process group: do the same once episodes run.
-        assert wait_until(lambda: len(list((out / "episodes").glob("*/logs/robot-3.log"))) >= 2, 60)
+        # Ctrl-C in a terminal reaches the whole foreground process group: do the same once the persistent
+        # swarms play episodes (one has finished, others are running).
+        assert wait_until(lambda: len(list(out.glob("episodes/*/episode.json"))) >= 1, 120)
         time.sleep(0.3)
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
@@ -237,9 +239,10 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
     assert wait_until(lambda: not session_members(proc.pid), 10), "processes left behind"
-    ok(cli("experiments.loss_sweep", *args))
-    assert last_run(out)["ran"] + last_run(out)["skipped"] == 3
-    assert len(read_table(out / "table.parquet")) == 3
+    assert len(list(out.glob("episodes/*/episode.json"))) < 9
+    ok(cli("experiments.loss_sweep", *args, timeout=300))
+    assert last_run(out)["ran"] + last_run(out)["skipped"] == 9
+    assert len(read_table(out / "table.parquet")) == 9
 
 
 def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
@@ -451,8 +454,23 @@ def test_the_report_says_how_the_runtime_served_the_episodes(fresh, needle):
     header, setup = engine_lines(meta)
     assert header.startswith("Engine: `runtime` (the multi-process runtime over Zenoh)")
     if needle is None:  # a sweep.json from before it was recorded: the header says nothing, the setup says so
-        assert header == "Engine: `runtime` (the multi-process runtime over Zenoh)" and "not recorded" in setup
+        assert header == "Engine: `runtime` (the multi-process runtime over Zenoh)"
+        assert "not recorded" in setup
     else:
         assert needle in header and "not recorded" not in setup
     assert ("swarm.launch.Swarm" in setup) == (fresh is False)
     assert ("`--fresh-processes`" in setup) == (fresh is True)
+
+
+def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path):
+    out = tmp_path / "sizes"
+    p = ok(cli("experiments.loss_sweep", "--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses", "0",
+               "--robots", "2,4", "--max-ticks", "200", "--engine", "sim", "--out", str(out)))
+    assert "4 episodes (1 maze x 2 strategies x 1 loss level x 2 team sizes x 1 seed)" in p.stdout
+    rows = read_table(out / "table.parquet")
+    assert sorted(r["robots"] for r in rows) == [2, 2, 4, 4]
+    assert all(r["episode"].split("__n")[1].startswith(str(r["robots"])) for r in rows)
+    report = (out / "report.md").read_text()
+    assert "**One team size:** the table holds team sizes 2, 4" in report
+    assert "the 4-robot episodes (2 of 4; the paper's team)" in report and "Incomplete" not in report
+    assert "4 robots at the corners" in report and "| dfs-v1 | 0% | 1x1 |" in report

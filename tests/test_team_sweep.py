@@ -96,8 +96,8 @@ def test_a_sim_team_sweep_writes_the_table_the_figure_and_the_report(sim_sweep):
             for n in (2, 3):
                 group = [r for r in rows if (r["maze_size"], r["strategy"], r["robots"]) == (size, sid, n)]
                 name = sid + (" (extra)" if sid == "frontier-v1" else "")
-                cells = re.search(rf"\| {re.escape(name)} \| {n} \| 1x2 \| [^|]+ \| [^|]+ \| ([^|]+) \| (\d+) \|",
-                                  section)
+                row = rf"\| {re.escape(name)} \| {n} \| 1x2 \| [^|]+ \| [^|]+ \| ([^|]+) \| (\d+) \|"
+                cells = re.search(row, section)
                 assert cells, (size, sid, n)
                 assert cells.group(1).strip() == t99_cell(group)
                 assert int(cells.group(2)) == sum(r["ticks_to_99"] is None for r in group)
@@ -114,6 +114,21 @@ def test_a_rerun_resumes_and_lists_every_episode_done(sim_sweep, capsys):
     assert ts.main([*GRID, "--engine", "sim", "--out", str(sim_sweep), "--list"]) == 0
     listed = capsys.readouterr().out.splitlines()
     assert len(listed) == 16 and all(line.startswith("done ") for line in listed)
+
+
+def test_the_team_report_regenerates_from_the_csv_and_takes_the_bootstrap(sim_sweep, tmp_path, capsys):
+    import shutil
+
+    from experiments.report import build_report, main
+
+    for f in ("table.csv", "curves.parquet", "sweep.json"):
+        shutil.copy(sim_sweep / f, tmp_path / f)
+    assert main(["--table", str(tmp_path / "table.csv")]) == 0
+    assert (tmp_path / "report.md").read_text() == (sim_sweep / "report.md").read_text()
+    assert (tmp_path / "figures" / FIGURE).read_bytes()[:8] == PNG
+    rows = read_table(sim_sweep / "table.parquet")
+    text = build_report(rows, None, tmp_path / "boot", None, ci="bootstrap").read_text()
+    assert "stratified (by maze) percentile bootstrap" in text and "### 32x32 mazes" in text
 
 
 def read_table_bytes(data: bytes, where):
@@ -182,7 +197,7 @@ def test_an_edited_team_file_no_longer_resolves_the_plan(tmp_path):
 
 @pytest.mark.parametrize("argv,needle", [
     (["--team", "/nonexistent/t.toml"], "--team: /nonexistent/t.toml: cannot read team file"),
-    (["--robots", "300", "--mazes", "2013japan"], "--robots: 300 robots do not fit in the 16x16 maze 2013japan"),
+    (["--robots", "300", "--mazes", "2013japan"], "--robots: 300 robots do not fit in the 16x16 maze"),
     (["--robots", "2,x"], "--robots"),
     (["--robots", "0"], "--robots"),
     (["--strategies", "nope"], "--strategies:"),
