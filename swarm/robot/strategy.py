@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -49,6 +49,11 @@ class Param:
         lo: Smallest allowed value (numbers), inclusive.
         hi: Largest allowed value (numbers), inclusive.
         choices: Allowed values (strings).
+        check: An optional validator, called with the typed value after the checks above (not for the
+            default); it returns the value to use (it may normalise it, e.g. make a path absolute) and raises
+            StrategyError or ValueError, with a one-line reason, if the value is unusable. A ``str`` parameter
+            naming a file is checked here, when the run's configuration is resolved, so a bad file is one line
+            and exit status 2 before anything starts.
     """
 
     type: type
@@ -57,6 +62,7 @@ class Param:
     lo: float | None = None
     hi: float | None = None
     choices: tuple[str, ...] | None = None
+    check: Callable[[Any], Any] | None = None
 
     def parse(self, name: str, value: Any) -> Any:
         """``value`` (a command-line string, or a JSON value from a configuration) as this parameter's type.
@@ -86,7 +92,17 @@ class Param:
             raise StrategyError(f"parameter {name}: {value!r} is outside [{self.lo}, {self.hi}]")
         if self.choices is not None and value not in self.choices:
             raise StrategyError(f"parameter {name}: {value!r} is not one of {', '.join(self.choices)}")
+        if self.check is not None and value != self.default:
+            try:
+                value = self.check(value)
+            except (StrategyError, ValueError) as e:
+                raise StrategyError(f"parameter {name}: {e}") from None
         return value
+
+
+#: The switch every built-in declares: whether its broadcast carries the walls of the sender's cell.
+SHARE_WALLS = Param(bool, True, "the broadcast carries the walls of the sender's cell (receivers can plan "
+                                "through cells teammates explored); false: the position only")
 
 
 class Strategy(ABC):
@@ -113,6 +129,12 @@ class Strategy(ABC):
         if not isinstance(msg, list) or len(msg) not in (2, 3) or any(type(v) is not int for v in msg):
             raise ValueError("not an [x, y] or [x, y, walls] mark")
         self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
+
+    def cell_message(self, x: int, y: int) -> list[int]:
+        """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else ``[x, y]``."""
+        if self.params.get("share_walls", False):
+            return [x, y, int(self.map.walls[y, x])]
+        return [x, y]
 
     def merge_cell(self, src: int, x: int, y: int, walls: int | None = None) -> None:
         """A teammate stood in (x, y) (and saw ``walls`` there): mark it explored, learn its walls.

@@ -31,7 +31,8 @@ ENTRY_POINT_GROUP = "mazeswarm.strategies"
 #: Built-in strategies: versioned id -> "module:Class".
 BUILTIN: dict[str, str] = {
     "commrl-v1": "swarm.robot.strategies.commrl:CommRL",
-    "dfs-v1": "swarm.robot.strategies.dfs:DFS",
+    "dfs-v1": "swarm.robot.strategies.dfs:DFSv1",
+    "dfs-v2": "swarm.robot.strategies.dfs:DFS",
     "frontier-v1": "swarm.robot.strategies.frontier:Frontier",
     "idle-v1": "swarm.robot.strategy:Idle",
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy:MemoryGreedy",

@@ -112,25 +112,32 @@ import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
 from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
-from swarm.robot.strategy import Outgoing, Strategy
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
-ALPHA = 0.5
-GAMMA = 0.95
-SWEEPS = 12
-ALPHA_R = 1.0
-BETA_R = -0.5
-REVISIT = 0.2
-COLLISION = 1.0
-BLOCK_TICKS = 3
-KAPPA = 0.5
-RHO = 3
-REPEL_TICKS = 2
-EPSILON = 0.0
-ESCAPE_AFTER = 3
+#: Declared parameters (``--param NAME=VALUE``).
+PARAMS = {
+    "share_walls": SHARE_WALLS,
+    "share_q": Param(bool, True, "merge the Q-values teammates send into the own table (false: ignore them)"),
+    "alpha": Param(float, 0.5, "learning rate of Eq. 1", lo=0.0, hi=1.0),
+    "gamma": Param(float, 0.95, "discount factor of Eq. 1", lo=0.0, hi=0.999),
+    "sweeps": Param(int, 12, "learning sweeps of Eq. 1 over the known map per tick", lo=0, hi=1000),
+    "alpha_r": Param(float, 1.0, "Eq. 2's alpha_i: weight of getting closer to the goal", lo=-100, hi=100),
+    "beta_r": Param(float, -0.5, "Eq. 2's beta_i: weight of (1 - 1/d), negative = a cost", lo=-100, hi=100),
+    "revisit": Param(float, 0.2, "cost of entering a cell already explored", lo=0.0, hi=100),
+    "collision": Param(float, 1.0, "cost of a refused move", lo=0.0, hi=100),
+    "block_ticks": Param(int, 3, "ticks a refused (cell, action) keeps its cost in the model", lo=0, hi=1000),
+    "kappa": Param(float, 0.5, "weight of the repelling potential around teammates", lo=0.0, hi=100),
+    "rho": Param(int, 3, "cut-off of the repelling potential (Manhattan)", lo=1, hi=64),
+    "repel_ticks": Param(int, 2, "teammates heard within this many ticks repel", lo=0, hi=1000),
+    "epsilon": Param(float, 0.0, "probability of a random open move (epsilon-greedy)", lo=0.0, hi=1.0),
+    "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
+}
+ALPHA, GAMMA = PARAMS["alpha"].default, PARAMS["gamma"].default
 
 #: Wire format of one message: x, y, explored mark, four float16 Q-values (N, E, S, W).
 MESSAGE = struct.Struct("<HHB4e")
-EXPLORED = 1
+EXPLORED = 1  # explored, and -inf marks the walls
+EXPLORED_NO_WALLS = 2  # explored, walls not given (-inf only off the grid)
 F16_MAX = 65504.0
 #: Q of an action a wall blocks (kept in the table so max over a row needs no mask).
 BIG = 1e9
@@ -138,16 +145,13 @@ MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
 BITS = tuple(DIRS[m][2] for m in MOVES)
 
 
-def _stencil() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Offsets within Manhattan distance < RHO and their repelling cost KAPPA * (1/max(m, 1/2) - 1/RHO)."""
-    offs = [(dx, dy) for dy in range(-RHO, RHO + 1) for dx in range(-RHO, RHO + 1) if abs(dx) + abs(dy) < RHO]
+def stencil(kappa: float, rho: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offsets within Manhattan distance < rho and their repelling cost kappa * (1/max(m, 1/2) - 1/rho)."""
+    offs = [(dx, dy) for dy in range(-rho, rho + 1) for dx in range(-rho, rho + 1) if abs(dx) + abs(dy) < rho]
     dx = np.array([o[0] for o in offs])
     dy = np.array([o[1] for o in offs])
     m = np.maximum(np.abs(dx) + np.abs(dy), 0.5)
-    return dx, dy, KAPPA * (1.0 / m - 1.0 / RHO)
-
-
-_STENCIL = _stencil()
+    return dx, dy, kappa * (1.0 / m - 1.0 / rho)
 
 
 def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: float = GAMMA) -> float:
@@ -163,10 +167,21 @@ def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
     return np.argmin(d2, axis=0)  # first minimum: ties to the lower robot id
 
 
-def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray) -> bytes:
-    """The 13-byte message: position, explored mark, Q-values (-inf where a wall blocks the action)."""
-    vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
-    return MESSAGE.pack(x, y, EXPLORED, *vals)
+def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
+    """The 13-byte message: position, explored mark, Q-values.
+
+    With walls (``inside`` None): -inf where a wall or the border blocks the action, mark EXPLORED. Without
+    (``inside`` = which moves stay on the grid): -inf only off the grid (which every robot knows), and an
+    action a wall blocks is sent with the best open action's value, so the record says nothing about walls;
+    mark EXPLORED_NO_WALLS.
+    """
+    if inside is None:
+        vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
+        return MESSAGE.pack(x, y, EXPLORED, *vals)
+    best = max((float(q[a]) for a in range(4) if legal[a]), default=0.0)
+    vals = [float("-inf") if not inside[a] else float(np.clip(q[a] if legal[a] else best, -F16_MAX, F16_MAX))
+            for a in range(4)]
+    return MESSAGE.pack(x, y, EXPLORED_NO_WALLS, *vals)
 
 
 def decode(payload: Any) -> tuple[int, int, int, list[float]]:
@@ -183,9 +198,13 @@ class CommRL(Strategy):
     """Sub-maze Q-learning with Q_cop and 13-byte messages (the paper's proposed method)."""
 
     id = "commrl-v1"
+    PARAMS = PARAMS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        p = self.params
+        self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
+        self._stencil = stencil(p["kappa"], p["rho"])
         W, H = self.map.width, self.map.height
         n = W * H
         # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
@@ -237,7 +256,7 @@ class CommRL(Strategy):
     # -- radio -----------------------------------------------------------------------------------------------
     def receive(self, src: int, msg: Any) -> None:
         x, y, mark, q = decode(msg)
-        if mark != EXPLORED:
+        if mark not in (EXPLORED, EXPLORED_NO_WALLS):
             raise ValueError("bad explored mark")
         if not self.map.inside(x, y):
             raise ValueError("cell outside the maze")
@@ -248,11 +267,15 @@ class CommRL(Strategy):
                 raise ValueError("Q-value is NaN or +inf")
             if q[a] == float("-inf"):
                 walls |= BITS[a]
+                if mark == EXPLORED_NO_WALLS and self._inside[s, a]:
+                    raise ValueError("-inf for a move on the grid in a message without walls")
             elif not self._inside[s, a]:
                 raise ValueError("Q-value for a move off the grid")
-        self.merge_cell(src, x, y, walls)
+        self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
+        if not self.params["share_q"]:
+            return
         for a in range(4):
-            if walls & BITS[a]:
+            if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
                 continue
             self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
 
@@ -277,11 +300,11 @@ class CommRL(Strategy):
     def _repel(self) -> np.ndarray:
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
         pen = np.zeros(self.Q.shape[0])
-        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if self.t - heard <= REPEL_TICKS]
+        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if self.t - heard <= self.params["repel_ticks"]]
         if not near:
             return pen
         W, H = self.map.width, self.map.height
-        dx, dy, val = _STENCIL
+        dx, dy, val = self._stencil
         T = np.asarray(near)
         cx = T[:, 0:1] + dx
         cy = T[:, 1:2] + dy
@@ -290,6 +313,7 @@ class CommRL(Strategy):
         return pen
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        p = self.params
         W = self.map.width
         s = y * W + x
         self._refresh_model()
@@ -301,12 +325,12 @@ class CommRL(Strategy):
             ps, pa, expected, r = self._last
             if s != expected:
                 self._refused += 1
-                self._blocked_until[ps, pa] = t + BLOCK_TICKS
-                r, s2 = -COLLISION, ps
+                self._blocked_until[ps, pa] = t + p["block_ticks"]
+                r, s2 = -p["collision"], ps
             else:
                 self._refused = 0
                 s2 = s
-            Q[ps, pa] = q_update(Q[ps, pa], r, float(Q[s2].max()) if self._known[s2] else 0.0, ALPHA, GAMMA)
+            Q[ps, pa] = q_update(Q[ps, pa], r, float(Q[s2].max()) if self._known[s2] else 0.0, self._alpha, self._gamma)
             self._last = None
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
@@ -314,24 +338,25 @@ class CommRL(Strategy):
         inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
         li, nl = self._li, self._nxt_l
         inv_n = inv[nl]
-        R = ALPHA_R * (inv_n - inv[self._src_l]) + BETA_R * (1.0 - inv_n)
-        R -= REVISIT * self.map.visited.ravel()[nl]
+        R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
+        R -= p["revisit"] * self.map.visited.ravel()[nl]
         R -= self._repel()[nl]
-        R -= COLLISION * (self._blocked_until.T.ravel()[li] > t)
+        R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
         Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
         # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
-        for _ in range(SWEEPS):
+        alpha, gamma = self._alpha, self._gamma
+        for _ in range(self._sweeps):
             V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
-            Qf[li] = (1.0 - ALPHA) * Qf[li] + ALPHA * (R + GAMMA * V[nl])
+            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * V[nl])
 
         # 3. Policy.
         actions = np.flatnonzero(legal[s])
         move = STAY
         if dist[s] >= 0 and actions.size:
-            if self._refused >= ESCAPE_AFTER:
+            if self._refused >= p["escape_after"]:
                 self._refused = 0
                 move = random_open_move(self, x, y)
-            elif EPSILON > 0 and self.rng.random() < EPSILON:
+            elif p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
                 move = MOVES[int(actions[int(self.rng.integers(actions.size))])]
             else:
                 q = Q[s, actions]
@@ -346,4 +371,5 @@ class CommRL(Strategy):
             nx, ny = move_target(x, y, move)
             k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
-        return move, [(BROADCAST, encode(x, y, Q[s], legal[s]))]
+        hide = None if p["share_walls"] else self._inside[s]
+        return move, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]

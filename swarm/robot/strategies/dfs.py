@@ -1,7 +1,7 @@
-"""``dfs-v1``: the reference code's multi-robot depth-first search.
+"""``dfs-v2``: the reference code's multi-robot depth-first search.
 
 Each robot runs DFS on its own stack, skipping cells marked explored by itself or by any teammate it heard
-(every tick it broadcasts its current cell: the "explored" mark). Neighbour order is left, up, right, down
+(every tick it broadcasts its current cell: the "explored" mark, with the cell's walls when ``share_walls``). Neighbour order is left, up, right, down
 (west, north, east, south), as in herolab-uga/MazeCommRL. When no unexplored neighbour is left it backtracks
 along its stack; with an empty stack it stays.
 
@@ -9,17 +9,32 @@ Arbitration can refuse a move (another robot holds or wins the cell). The DFS th
 again; a forward move refused twice in a row is skipped for now (the cell is revisited on the way back), and a
 backtrack refused three times in a row sidesteps to a random open neighbour (its own seeded stream) so two
 robots backtracking into each other cannot deadlock.
+
+Parameters (``PARAMS``): ``share_walls`` (default true: the message is ``[x, y, walls]``, 4 bytes of msgpack;
+false: ``[x, y]``, 3 bytes, as ``dfs-v1``), ``skip_after`` 2 (refused forward moves in a row before that
+neighbour is skipped), ``escape_after`` 3 (refused backtracks in a row before a random side step). DFS plans
+nothing beyond its own cell's open moves, so the walls it receives never change its moves: ``dfs-v2`` and
+``dfs-v1`` (``share_walls`` false by default) make identical trajectories and differ only in bytes sent. The
+walls are sent so that every strategy of the paper's comparison sends the same information (see
+docs/strategies.md, "Fair messages").
 """
 
 from __future__ import annotations
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST
 from swarm.robot.knowledge import ORDER_WNES
-from swarm.robot.strategy import Outgoing, Strategy
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
 
 class DFS(Strategy):
-    id = "dfs-v1"
+    id = "dfs-v2"
+    PARAMS = {
+        "share_walls": SHARE_WALLS,
+        "skip_after": Param(int, 2, "refused forward moves in a row before that neighbour is skipped for now",
+                            lo=1, hi=1000),
+        "escape_after": Param(int, 3, "refused backtracks in a row before a random open side step",
+                              lo=1, hi=1000),
+    }
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -45,7 +60,7 @@ class DFS(Strategy):
         self._refused += 1
         if kind == "forward":
             self.stack.pop()
-            if self._refused >= 2:
+            if self._refused >= self.params["skip_after"]:
                 self._avoid.add(dst)
         elif kind == "back":
             self.stack.append(dst)
@@ -55,14 +70,14 @@ class DFS(Strategy):
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         here = (x, y)
         self._settle(here)
-        out: Outgoing = [(BROADCAST, [x, y])]
+        out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
         for move, nx, ny in self.map.open_moves(x, y, ORDER_WNES):
             if not self.map.visited[ny, nx] and (nx, ny) not in self._avoid:
                 self.stack.append(here)
                 self._pending = (here, (nx, ny), "forward")
                 return move, out
         if self.stack:
-            if self._refused >= 3:
+            if self._refused >= self.params["escape_after"]:
                 options = self.map.open_moves(x, y, ORDER_WNES)
                 move, nx, ny = options[int(self.rng.integers(len(options)))]
                 self.stack.append(here)
@@ -79,3 +94,10 @@ class DFS(Strategy):
 def _move_towards(a: tuple[int, int], b: tuple[int, int]) -> int:
     dx, dy = b[0] - a[0], b[1] - a[1]
     return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}[(dx, dy)]
+
+
+class DFSv1(DFS):
+    """``dfs-v1``: the same search with the position-only message of the first version (``[x, y]``)."""
+
+    id = "dfs-v1"
+    PARAMS = {**DFS.PARAMS, "share_walls": Param(bool, False, SHARE_WALLS.help)}

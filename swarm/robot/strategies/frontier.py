@@ -11,25 +11,25 @@ What each robot does every tick, on its own :class:`~swarm.robot.knowledge.Known
    the walls of their cells, so cells a teammate explored can be planned through.
 2. **Cost** ``V(f)``: the geodesic BFS distance (moves) from the robot to ``f`` on its known map.
 3. **Utility** ``U(f) = 1 - sum_j P(|f - t_j|)`` over the targets ``t_j`` announced by the teammates heard
-   within the last ``RECENT_TICKS`` ticks (Burgard's coordination "only within a connected sub-team"), with
-   ``|.|`` the Manhattan distance and ``P(d) = max(0, 1 - d / DISCOUNT_RADIUS)``: Burgard et al. lower a
+   within the last ``recent_ticks`` ticks (Burgard's coordination "only within a connected sub-team"), with
+   ``|.|`` the Manhattan distance and ``P(d) = max(0, 1 - d / discount_radius)``: Burgard et al. lower a
    target's utility by the probability that it gets explored by the robot assigned nearby; with micromouse
    sensing (one cell) that is the chance the teammate's further exploration reaches it, taken as linear in the
    distance; beyond walls not yet seen a robot cannot know geodesic distances, hence Manhattan. ``U`` may go
    negative.
-4. **Target**: ``argmax_f U(f) - BETA * V(f)`` (Burgard's utility-minus-cost rule; ties to the lower flat
+4. **Target**: ``argmax_f U(f) - beta * V(f)`` (Burgard's utility-minus-cost rule; ties to the lower flat
    index ``y * W + x``). Like Burgard et al., who assign a new target when a robot has reached its target, a
    robot keeps its target while it is still unexplored and reachable, unless it **yields**: a teammate heard
-   within ``RECENT_TICKS`` announces a target closer than ``CONFLICT_RADIUS`` (Manhattan) to its own and has
+   within ``recent_ticks`` announces a target closer than ``conflict_radius`` (Manhattan) to its own and has
    priority, priority being the total order (announced path cost, robot id). Exactly one of two robots aiming
    at the same area gives way, so a pair cannot keep swapping targets (Burgard's sequential assignment is
    centralised; this is a decentralised stand-in).
 5. **Move**: the first move of a shortest known path to the target; stay if no frontier is reachable.
 
 **Traffic** (arbitration refuses moves into a cell another robot holds or wins): the BFS keeps out of the
-cells of teammates heard this tick within ``NEAR`` (Manhattan) and of every cell a move into was refused in
-the last ``AVOID_TICKS`` ticks; if that leaves no frontier, the robot aims past them but waits rather than
-walk into them. After more than ``ESCAPE_AFTER`` ticks in a row without a successful move, or ``PATIENCE``
+cells of teammates heard this tick within ``near`` (Manhattan) and of every cell a move into was refused in
+the last ``avoid_ticks`` ticks; if that leaves no frontier, the robot aims past them but waits rather than
+walk into them. After more than ``escape_after`` ticks in a row without a successful move, or ``patience``
 ticks without getting closer to its target (two robots taking turns to block each other), it drops the target
 and makes one random open move from its own seeded stream. A robot with nothing to do that has a teammate next
 to it steps aside the same way, so an idle robot never plugs a corridor. Moves come only from BFS over
@@ -38,10 +38,13 @@ known-open edges or :meth:`KnownMap.open_moves`, so it never asks to move throug
 **Message** (one broadcast per tick): the msgpack list ``[x, y, walls of the current cell, target x, target y,
 path cost to the target]`` (``-1, -1, -1`` when it has no target): 1 byte of list header plus 1 byte per
 number below 128, 2 below 256, 3 below 65536, i.e. 7 bytes on 16x16 mazes unless a path cost reaches 128. It
-does not grow with the team, and only logarithmically with the maze (through the numbers' width).
+does not grow with the team, and only logarithmically with the maze (through the numbers' width). With
+``share_walls`` false the walls are left out: ``[x, y, target x, target y, cost]``, 6 bytes; cells teammates
+explored are then marked but not sensed, so the BFS can enter them but not plan through them.
 
-Parameters: DISCOUNT_RADIUS 4, BETA 0.1, CONFLICT_RADIUS 2, RECENT_TICKS 10, NEAR 1, AVOID_TICKS 3,
-ESCAPE_AFTER 3, PATIENCE 8.
+Parameters (``PARAMS``, defaults as in the first version, so the id stays ``frontier-v1``): ``share_walls``
+true, ``discount_radius`` 4, ``beta`` 0.1, ``conflict_radius`` 2, ``recent_ticks`` 10, ``near`` 1,
+``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8.
 """
 
 from __future__ import annotations
@@ -52,33 +55,41 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
-from swarm.robot.strategy import Outgoing, Strategy
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
-#: Utility discount radius around a teammate's target, in cells (Manhattan).
-DISCOUNT_RADIUS = 4
-#: Cost weight: one move of path length is worth BETA of utility (utility is in [.., 1]).
-BETA = 0.1
-#: A robot gives its target up to a teammate with priority aiming closer than this (Manhattan).
-CONFLICT_RADIUS = 2
-#: A teammate counts as part of the connected sub-team if heard within this many ticks.
-RECENT_TICKS = 10
-#: Consecutive ticks without progress (refused or waiting) after which a random open move is made.
-ESCAPE_AFTER = 3
-#: Teammates heard this tick within this Manhattan distance are obstacles for planning.
-NEAR = 1
-#: A cell a move into was refused is avoided for this many ticks.
-AVOID_TICKS = 3
-#: Ticks without getting closer to the target after which the target is dropped.
-PATIENCE = 8
+#: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
+PARAMS = {
+    "share_walls": SHARE_WALLS,
+    "discount_radius": Param(float, 4.0, "utility discount radius around a teammate's target, cells (Manhattan)",
+                             lo=0.5, hi=1000),
+    "beta": Param(float, 0.1, "cost weight: one move of path length is worth beta of utility", lo=0.0, hi=100),
+    "conflict_radius": Param(int, 2, "give the target up to a teammate with priority aiming closer than this",
+                             lo=0, hi=1000),
+    "recent_ticks": Param(int, 10, "a teammate heard within this many ticks counts as part of the sub-team",
+                          lo=0, hi=100000),
+    "escape_after": Param(int, 3, "ticks without progress after which a random open move is made",
+                          lo=1, hi=1000),
+    "near": Param(int, 1, "teammates heard this tick within this Manhattan distance are planning obstacles",
+                  lo=0, hi=1000),
+    "avoid_ticks": Param(int, 3, "a cell a move into was refused is avoided for this many ticks",
+                         lo=1, hi=1000),
+    "patience": Param(int, 8, "ticks without getting closer to the target after which it is dropped",
+                      lo=1, hi=100000),
+}
 
 
 class Frontier(Strategy):
     """Coordinated frontier exploration (Burgard et al. 2005) on the robot's own known map."""
 
     id = "frontier-v1"
+    PARAMS = PARAMS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        p = self.params
+        self._discount_radius, self._beta = p["discount_radius"], p["beta"]
+        self._conflict_radius, self._recent, self._near = p["conflict_radius"], p["recent_ticks"], p["near"]
+        self._escape_after, self._avoid_ticks, self._patience = p["escape_after"], p["avoid_ticks"], p["patience"]
         self.targets: dict[int, tuple[int, int, int, int]] = {}  # robot -> (tx, ty, cost, tick heard)
         self.target: tuple[int, int] | None = None
         self._pending: tuple[tuple[int, int], tuple[int, int]] | None = None  # (from, to) of last move
@@ -87,11 +98,16 @@ class Frontier(Strategy):
         self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
 
     def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list) or len(msg) != 6 or not all(type(v) is int for v in msg):
-            raise ValueError("frontier message must be a list of 6 ints")
-        x, y, walls, tx, ty, cost = msg
-        if not self.map.inside(x, y) or not 0 <= walls <= 15:
-            raise ValueError("bad cell or walls")
+        if not isinstance(msg, list) or len(msg) not in (5, 6) or not all(type(v) is int for v in msg):
+            raise ValueError("frontier message must be a list of 5 or 6 ints")
+        if len(msg) == 6:
+            x, y, walls, tx, ty, cost = msg
+            if not 0 <= walls <= 15:
+                raise ValueError("bad walls")
+        else:
+            (x, y, tx, ty, cost), walls = msg, None
+        if not self.map.inside(x, y):
+            raise ValueError("bad cell")
         has_target = (tx, ty) != (-1, -1)
         if has_target and (not self.map.inside(tx, ty) or cost < 0):
             raise ValueError("bad target")
@@ -109,7 +125,7 @@ class Frontier(Strategy):
         if here == dst:
             self._stuck = 0
         elif here == src:
-            self._refused_until[dst[1] * self.map.width + dst[0]] = self.t + AVOID_TICKS - 1
+            self._refused_until[dst[1] * self.map.width + dst[0]] = self.t + self._avoid_ticks - 1
 
     def _yields(self, target: int, cost: int) -> bool:
         """Whether a recently heard teammate with priority aims near ``target`` (then this robot re-targets).
@@ -120,9 +136,9 @@ class Frontier(Strategy):
         W = self.map.width
         tx, ty = target % W, target // W
         for j, (jx, jy, jcost, heard) in self.targets.items():
-            if self.t - heard > RECENT_TICKS:
+            if self.t - heard > self._recent:
                 continue
-            if abs(jx - tx) + abs(jy - ty) < CONFLICT_RADIUS and (jcost, j) < (cost, self.robot_id):
+            if abs(jx - tx) + abs(jy - ty) < self._conflict_radius and (jcost, j) < (cost, self.robot_id):
                 return True
         return False
 
@@ -145,12 +161,12 @@ class Frontier(Strategy):
         if frontier.size == 0:
             return None
         utility = np.ones(frontier.size)
-        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= RECENT_TICKS]
+        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= self._recent]
         if recent:
             T = np.asarray(recent)
             manhattan = np.abs((frontier % W)[:, None] - T[:, 0]) + np.abs((frontier // W)[:, None] - T[:, 1])
-            utility -= np.maximum(0.0, 1.0 - manhattan / DISCOUNT_RADIUS).sum(axis=1)
-        score = utility - BETA * d[frontier]
+            utility -= np.maximum(0.0, 1.0 - manhattan / self._discount_radius).sum(axis=1)
+        score = utility - self._beta * d[frontier]
         return int(frontier[int(np.argmax(score))])  # argmax: first maximum, i.e. lowest flat index
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
@@ -164,7 +180,7 @@ class Frontier(Strategy):
         # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
         # robot into it head-on.
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
-                    if heard == t and abs(tx - x) + abs(ty - y) <= NEAR}
+                    if heard == t and abs(tx - x) + abs(ty - y) <= self._near}
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
@@ -188,18 +204,18 @@ class Frontier(Strategy):
             target, best, since = self._best
             if target != choice or cost < best:
                 self._best = (choice, cost, t)
-            elif t - since >= PATIENCE:
-                # No step closer for PATIENCE ticks (two robots taking turns to block each other): give the
+            elif t - since >= self._patience:
+                # No step closer for `patience` ticks (two robots taking turns to block each other): give the
                 # target up and step aside.
                 self._best = (None, 0, t)
                 self.target = None
-                self._stuck = ESCAPE_AFTER + 1
+                self._stuck = self._escape_after + 1
         else:
             self.target, cost = None, -1
             self._stuck = 0
             if occupied:  # nothing to do here: get out of a teammate's way
                 move = random_open_move(self, x, y)
-        if self._stuck > ESCAPE_AFTER:
+        if self._stuck > self._escape_after:
             self._stuck = 0
             move = random_open_move(self, x, y)
         if move != STAY:
@@ -207,7 +223,5 @@ class Frontier(Strategy):
         return move, [(BROADCAST, self._message(x, y, cost))]
 
     def _message(self, x: int, y: int, cost: int) -> list[int]:
-        walls = int(self.map.walls[y, x])
-        if self.target is None or cost < 0:
-            return [x, y, walls, -1, -1, -1]
-        return [x, y, walls, self.target[0], self.target[1], int(cost)]
+        target = [-1, -1, -1] if self.target is None or cost < 0 else [self.target[0], self.target[1], int(cost)]
+        return [*self.cell_message(x, y), *target]

@@ -49,14 +49,18 @@ import numpy as np
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
 from swarm.robot.strategies.commrl import q_update
-from swarm.robot.strategy import Outgoing, Strategy
+from swarm.robot.strategy import Outgoing, Param, Strategy
 
-ALPHA = 0.5
-GAMMA = 0.9
-NEW = 1.0
-REVISIT = -0.1
-REFUSED = -0.5
-ESCAPE_AFTER = 3
+PARAMS = {
+    "share_walls": Param(bool, False, "the broadcast carries the walls of the sender's cell"),
+    "learn": Param(bool, True, "apply Eq. 1 (false: Q stays 0)"),
+    "alpha": Param(float, 0.5, "learning rate", lo=0.0, hi=1.0),
+    "gamma": Param(float, 0.9, "discount", lo=0.0, hi=0.999),
+    "new": Param(float, 1.0, "reward for entering an unexplored cell", lo=-100, hi=100),
+    "revisit": Param(float, -0.1, "reward for entering an explored cell", lo=-100, hi=100),
+    "refused": Param(float, -0.5, "reward of a refused move", lo=-100, hi=100),
+    "escape_after": Param(int, 3, "refusals in a row before a random open move", lo=1, hi=1000),
+}
 
 MOVES = (NORTH, EAST, SOUTH, WEST)
 
@@ -65,6 +69,7 @@ class MemoryGreedy(Strategy):
     """Q-learning whose exploration is driven by a memory of tried actions and of the path taken."""
 
     id = "memory-greedy-v1"
+    PARAMS = PARAMS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -76,13 +81,9 @@ class MemoryGreedy(Strategy):
         self._refused = 0
 
     def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list) or len(msg) != 2 or not all(type(v) is int for v in msg):
-            raise ValueError("memory-greedy message must be [x, y]")
-        x, y = msg
-        if not self.map.inside(x, y):
-            raise ValueError("cell outside the maze")
-        self.map.mark(x, y)
-        self.teammates[src] = (x, y, self.t)
+        if not isinstance(msg, list) or len(msg) not in (2, 3) or not all(type(v) is int for v in msg):
+            raise ValueError("memory-greedy message must be [x, y] or [x, y, walls]")
+        self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
     def _learn(self, here: tuple[int, int]) -> None:
         """Eq. 1 on last tick's transition, and the bookkeeping of the stored path if the move was refused."""
@@ -90,13 +91,14 @@ class MemoryGreedy(Strategy):
             return
         s, a, dst, new, kind = self._pending
         self._pending = None
+        p = self.params
         W = self.map.width
         if here == dst:
             self._refused = 0
-            r, s2 = (NEW if new else REVISIT), here[1] * W + here[0]
+            r, s2 = (p["new"] if new else p["revisit"]), here[1] * W + here[0]
         else:
             self._refused += 1
-            r, s2 = REFUSED, s
+            r, s2 = p["refused"], s
             if kind == "forward":
                 self.path.pop()
             elif kind == "back":
@@ -105,7 +107,8 @@ class MemoryGreedy(Strategy):
                 self.path.pop()
         legal = [self.map.can_move(s2 % W, s2 // W, m) for m in MOVES]
         nxt = max((self.Q[s2, i] for i in range(4) if legal[i]), default=0.0)
-        self.Q[s, a] = q_update(self.Q[s, a], r, nxt, ALPHA, GAMMA)
+        if p["learn"]:
+            self.Q[s, a] = q_update(self.Q[s, a], r, nxt, p["alpha"], p["gamma"])
 
     def _go(self, s: int, move: int, here: tuple[int, int], kind: str) -> int:
         a = MOVES.index(move)
@@ -120,7 +123,7 @@ class MemoryGreedy(Strategy):
         here = (x, y)
         s = y * W + x
         self._learn(here)
-        out: Outgoing = [(BROADCAST, [x, y])]
+        out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
         # 1. untried actions towards cells not known to be explored, greedy on Q, ties by the own stream.
         cand = [(mv, nx, ny) for mv, nx, ny in m.open_moves(x, y)
                 if not m.visited[ny, nx] and not self.tried[s, MOVES.index(mv)]]
@@ -132,7 +135,7 @@ class MemoryGreedy(Strategy):
             return self._go(s, cand[pick][0], here, "forward"), out
         # 2. replay the stored path backwards.
         if self.path:
-            if self._refused >= ESCAPE_AFTER:
+            if self._refused >= self.params["escape_after"]:
                 self._refused = 0
                 move = random_open_move(self, x, y)
                 if move != STAY:
@@ -153,7 +156,7 @@ class MemoryGreedy(Strategy):
             cells = np.flatnonzero((d > 0) & goal)
             if cells.size:
                 c = int(cells[int(np.argmin(d[cells]))])
-                if self._refused >= ESCAPE_AFTER:
+                if self._refused >= self.params["escape_after"]:
                     self._refused = 0
                     move = random_open_move(self, x, y)
                 else:
