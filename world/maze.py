@@ -56,6 +56,7 @@ __all__ = [
     "N",
     "NORTH",
     "PAPER_MAZES",
+    "training_mazes",
     "S",
     "SOUTH",
     "STAY",
@@ -440,6 +441,15 @@ def shipped_mazes() -> list[str]:
     return sorted(names)
 
 
+_TRAIN = "train"
+
+
+def training_mazes() -> list[str]:
+    """Sorted names (``train/NAME``) of the shipped training mazes (``world/mazes/train/``, no paper maze)."""
+    folder = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, _TRAIN)
+    return sorted(f"{_TRAIN}/{e.name.removesuffix('.txt')}" for e in folder.iterdir() if e.name.endswith(".txt"))
+
+
 def load_maze(name_or_path: str) -> Maze:
     """Load a maze by file path, or by the name of a shipped maze.
 
@@ -447,7 +457,7 @@ def load_maze(name_or_path: str) -> Maze:
 
     Args:
         name_or_path: A path to a maze file, or a shipped name with or without ``.txt``
-            (e.g. ``"2012japan-ef"``).
+            (e.g. ``"2012japan-ef"``, or ``"train/13ye"`` for a training maze, see :func:`training_mazes`).
 
     Returns:
         The maze. A shipped maze's source is ``"package:world/mazes/NAME.txt"``.
@@ -460,7 +470,7 @@ def load_maze(name_or_path: str) -> Maze:
         return read_maze(path)
     name = str(name_or_path).removesuffix(".txt")
     # Membership in the listing (not a path join) keeps names like "../x" from reaching outside.
-    if name in shipped_mazes():
+    if name in shipped_mazes() or name.startswith(f"{_TRAIN}/") and name in training_mazes():
         resource = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, f"{name}.txt")
         source = f"package:{_PACKAGE}/{_PACKAGE_DIR}/{name}.txt"
         return _parse_bytes(resource.read_bytes(), source=source, name=name)

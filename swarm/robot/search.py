@@ -6,6 +6,8 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from swarm.grid import EAST, NORTH, SOUTH, STAY, WEST
 from swarm.grid import E as _E
 from swarm.grid import N as _N
@@ -125,3 +127,52 @@ def random_open_move(strategy: Strategy, x: int, y: int, avoid: tuple[int, int] 
     return preferred[int(strategy.rng.integers(len(preferred)))][0]
 
 
+
+
+class TransitionModel:
+    """The deterministic transition model a robot knows from its map, as flat arrays for vectorised sweeps.
+
+    A pair (cell, action) is *legal* when the cell is sensed and neither a known wall nor the border blocks
+    the action. Actions are indexed N, E, S, W (0..3); pairs are flat indices ``action * n + cell`` (action
+    major, so a sweep's max over actions reads contiguous rows of an ``(4, n)`` table). True walls never
+    change, so a cell's row is fixed once sensed; it is recomputed only if the map's walls of a known cell
+    change (a teammate's message that contradicts what is known).
+    """
+
+    def __init__(self, width: int, height: int) -> None:
+        self.width, self.height = width, height
+        n = self.n = width * height
+        idx = np.arange(n)
+        ys, xs = np.divmod(idx, width)
+        #: Which of N, E, S, W stay on the grid, per cell.
+        self.inside = np.stack([ys > 0, xs < width - 1, ys < height - 1, xs > 0], axis=1)
+        #: The cell each action leads to (the cell itself off the grid).
+        self.nxt_all = np.where(self.inside, idx[:, None] + np.array([-width, 1, width, -1]), idx[:, None])
+        self.legal = np.zeros((n, 4), dtype=bool)
+        self.known = np.zeros(n, dtype=bool)  # cells whose legal actions are in `legal`
+        self._walls_seen = np.zeros(n, dtype=np.uint8)
+        self.li = np.zeros(0, dtype=np.int64)  # flat index (action * n + cell) of every legal pair
+        self.src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
+        self.nxt_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leads to
+
+    def refresh(self, m: KnownMap) -> tuple[np.ndarray, np.ndarray]:
+        """Take in newly sensed (or changed) cells; returns their flat indices and their legal rows."""
+        sensed = m.sensed.ravel()
+        all_walls = m.walls.ravel()
+        new = np.flatnonzero((sensed & ~self.known) | (self.known & (all_walls != self._walls_seen)))
+        if not new.size:
+            return new, np.zeros((0, 4), dtype=bool)
+        walls = all_walls[new]
+        self._walls_seen[new] = walls
+        rows = np.stack([(walls & b) == 0 for b in (_N, _E, _S, _W)], axis=1) & self.inside[new]
+        self.legal[new] = rows
+        self.known[new] = True
+        li = np.flatnonzero(self.legal.T.ravel())
+        self.li = li
+        self.src_l = li % self.n
+        self.nxt_l = self.nxt_all.T.ravel()[li]
+        return new, rows
+
+    def pair(self, cell: int, action: int) -> int:
+        """Position of the legal pair (cell, action) in ``li`` (it must be legal)."""
+        return int(np.searchsorted(self.li, action * self.n + cell))

@@ -30,12 +30,14 @@ from swarm.robot.strategy import Strategy, StrategyError, check_params
 ENTRY_POINT_GROUP = "mazeswarm.strategies"
 #: Built-in strategies: versioned id -> "module:Class".
 BUILTIN: dict[str, str] = {
-    "commrl-v1": "swarm.robot.strategies.commrl:CommRL",
+    "commrl-v1": "swarm.robot.strategies.commrl_v1:CommRL",
+    "commrl-v2": "swarm.robot.strategies.commrl:CommRL",
     "dfs-v1": "swarm.robot.strategies.dfs:DFSv1",
     "dfs-v2": "swarm.robot.strategies.dfs:DFS",
     "frontier-v1": "swarm.robot.strategies.frontier:Frontier",
     "idle-v1": "swarm.robot.strategy:Idle",
-    "memory-greedy-v1": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
+    "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
+    "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
 }
 _ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
 #: Classes registered in this process with :func:`register` (tests, notebooks).

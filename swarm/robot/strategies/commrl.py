@@ -112,6 +112,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
 from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.strategies.policy import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``).
@@ -129,9 +130,20 @@ PARAMS = {
     "kappa": Param(float, 0.5, "weight of the repelling potential around teammates", lo=0.0, hi=100),
     "rho": Param(int, 3, "cut-off of the repelling potential (Manhattan)", lo=1, hi=64),
     "repel_ticks": Param(int, 2, "teammates heard within this many ticks repel", lo=0, hi=1000),
+    "intent": Param(float, 1.0, "weight of the repelling potential around the cell a teammate's received "
+                                "Q-values say it enters next (needs share_q)", lo=0.0, hi=100),
+    "own_bonus": Param(float, 0.0, "reward for entering a cell of the own sub-maze (a policy weight)",
+                       lo=-100, hi=100),
+    "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
+                       lo=-100, hi=100),
+    "gain": Param(float, 0.0, "reward per unexplored known-open neighbour of the cell entered, / 4 (a policy "
+                              "weight)", lo=-100, hi=100),
     "epsilon": Param(float, 0.0, "probability of a random open move (epsilon-greedy)", lo=0.0, hi=1.0),
     "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
 }
+#: The parameters a trained policy sets (swarm.robot.strategies.policy): the weights of the reward's terms.
+POLICY_WEIGHTS = ("alpha_r", "beta_r", "revisit", "kappa", "intent", "own_bonus", "mate_land", "gain")
+PARAMS["policy"] = policy_param("commrl-v2", POLICY_WEIGHTS, PARAMS)
 ALPHA, GAMMA = PARAMS["alpha"].default, PARAMS["gamma"].default
 
 #: Wire format of one message: x, y, explored mark, four float16 Q-values (N, E, S, W).
@@ -197,11 +209,13 @@ def decode(payload: Any) -> tuple[int, int, int, list[float]]:
 class CommRL(Strategy):
     """Sub-maze Q-learning with Q_cop and 13-byte messages (the paper's proposed method)."""
 
-    id = "commrl-v1"
+    id = "commrl-v2"
     PARAMS = PARAMS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        if self.params["policy"]:
+            self.params.update(weights(self.params["policy"], self.id, POLICY_WEIGHTS, PARAMS))
         p = self.params
         self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
         self._stencil = stencil(p["kappa"], p["rho"])
@@ -226,6 +240,7 @@ class CommRL(Strategy):
         self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
+        self._intents: dict[int, tuple[int, int, int]] = {}  # robot -> (cell it heads for, tick heard)
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -274,6 +289,13 @@ class CommRL(Strategy):
         self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
         if not self.params["share_q"]:
             return
+        # The sender's greedy action (a unique maximum, else no intent): the cell it is about to enter.
+        best = max(q)
+        if best != float("-inf") and q.count(best) == 1:
+            nx, ny = move_target(x, y, MOVES[q.index(best)])
+            self._intents[src] = (nx, ny, self.t)
+        else:
+            self._intents.pop(src, None)
         for a in range(4):
             if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
                 continue
@@ -295,22 +317,40 @@ class CommRL(Strategy):
             if dist[src] >= 0:
                 return dist
             self.phase = 2
-        return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+        dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+        if dist[src] < 0:
+            # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls this
+            # robot was not sent (only without share_walls), as the unexplored ground may lie beyond them.
+            unseen = np.zeros(W * H, dtype=bool)
+            unseen[nl[~self.map.sensed.ravel()[nl]]] = True
+            if unseen.any():
+                return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(unseen).tolist())
+        return dist
 
     def _repel(self) -> np.ndarray:
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
         pen = np.zeros(self.Q.shape[0])
-        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if self.t - heard <= self.params["repel_ticks"]]
-        if not near:
+        recent = self.t - self.params["repel_ticks"]
+        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
+        w = self.params["intent"]
+        ahead = [(tx, ty) for tx, ty, heard in self._intents.values() if heard >= recent] if w else []
+        if not near and not ahead:
             return pen
+        self._stamp(pen, near, 1.0)
+        self._stamp(pen, ahead, w)
+        return pen
+
+    def _stamp(self, pen: np.ndarray, cells: list[tuple[int, int]], weight: float) -> None:
+        if not cells:
+            return
         W, H = self.map.width, self.map.height
         dx, dy, val = self._stencil
-        T = np.asarray(near)
+        T = np.asarray(cells)
         cx = T[:, 0:1] + dx
         cy = T[:, 1:2] + dy
         ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
-        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(val, ok.shape)[ok])
-        return pen
+        v = val if weight == 1.0 else weight * val
+        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok])
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         p = self.params
@@ -342,6 +382,15 @@ class CommRL(Strategy):
         R -= p["revisit"] * self.map.visited.ravel()[nl]
         R -= self._repel()[nl]
         R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
+        visited = self.map.visited.ravel()
+        if p["own_bonus"]:
+            R += p["own_bonus"] * self.mine[nl]
+        if p["mate_land"]:
+            R -= p["mate_land"] * (visited & ~self.map.own.ravel())[nl]
+        if p["gain"]:
+            # Unexplored cells one known-open step beyond the cell entered (what entering it may reveal next).
+            fresh = np.bincount(self._src_l[~visited[nl]], minlength=visited.size)
+            R += p["gain"] * 0.25 * fresh[nl]
         Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
         # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
         alpha, gamma = self._alpha, self._gamma

@@ -1,43 +1,47 @@
-"""``memory-greedy-v1``: a documented reconstruction of the memory-greedy baseline of the paper.
+"""``memory-greedy-v2``: a documented reconstruction of the memory-greedy baseline of the paper.
 
 X. Yu, Y. Wu, X.-M. Sun, W. Zhou, "A memory-greedy policy with guaranteed convergence for accelerating
 reinforcement learning", Journal of Autonomous Vehicles and Systems 1(1), 011005, 2021. Only its abstract is
 public: tabular Q-learning whose exploration replaces epsilon-greedy's random actions by a *memory* of what
 the agent already did. The paper under study (Latif et al. 2023) uses it as a baseline and says only that
 robots "share only the current state and observed region with other robots" (Experimental Evaluation).
-Everything below is therefore our reading, chosen to be simple and checkable.
+Everything below is therefore our reading, chosen so that each part can be switched off and measured.
 
-Learning (tabular, state = cell, actions = N, E, S, W): after each tick the transition just made is learned
-with the same update as the paper's Eq. 1, ``Q(s,a) <- (1 - ALPHA) Q(s,a) + ALPHA (r + GAMMA max_a'
-Q(s',a'))``, with reward ``NEW`` for entering a cell no robot it heard of had explored, ``REVISIT`` for
-entering an explored cell and ``REFUSED`` for a move arbitration refused (then ``s' = s``).
+Why a second version: in ``memory-greedy-v1`` the learned values never changed a decision (its candidates
+were always untried actions, whose Q is always 0, so "greedy" was always the random tie-break; with the update
+removed, 102 of 102 episodes were bit-identical). Here Q is what brings a robot back to unexplored ground.
 
-Policy, in this order (the memory is ``tried[s, a]``, the actions already taken in each state, and the stored
-path, the cells it came through since it last branched):
+Learning (tabular, state = cell, actions = N, E, S, W):
 
-1. **prefer untried actions**: among the open moves of ``s`` not yet tried in ``s`` that lead to a cell not
-   known to be explored, take the greedy one on Q; ties (the usual case: such actions have never been updated)
-   go to the robot's own seeded stream. This is where epsilon-greedy would draw a random action; here
-   randomness is confined to actions the memory says are new.
-2. **replay the stored path**: when ``s`` has no such action, step back along the stored path (the states it
-   came through, newest first) to the last state that may still have one; a refused step back is retried, and
-   after ``ESCAPE_AFTER`` refusals in a row the robot makes one random open move (deadlock breaker).
-3. **greedy path**: when the stored path is empty but its map still shows a reachable unexplored cell (cells
-   skipped after refusals, cells whose teammate's mark was lost), it follows a shortest known path to the
-   nearest one; when no unexplored cell is reachable it goes to the nearest cell it has not sensed (a cell a
-   teammate explored, whose walls it does not know), so that no part of the maze stays hidden behind one.
-   Otherwise it stays, or steps to a random open neighbour if a teammate was heard next to it (an idle robot
-   must not plug a corridor). Cells where teammates were heard last tick are left out of this search, so
-   robots do not queue for the same cell.
+* **Eq. 1 on every real transition** (the paper's update, ``Q(s,a) <- (1 - alpha) Q(s,a) + alpha (r + gamma
+  max_a' Q(s',a'))``), reward ``new`` for entering a cell nobody it heard of had explored, ``revisit`` for
+  entering an explored cell, ``refused`` for a move arbitration refused (then ``s' = s``).
+* **Replay of the memory**: each tick ``replay`` sweeps of the same update over every transition the robot
+  knows, i.e. every (cell, action) of a cell whose walls it has sensed or received (``share_walls``): a learned
+  deterministic model, replayed as in Dyna-Q / Lin's experience replay. Rewards are those of the current map:
+  ``new`` into an unexplored cell, ``revisit`` into an explored one, ``refused`` for a pair refused in the
+  last ``block_ticks`` ticks or into a cell a teammate was heard in this tick. A cell the robot knows nothing
+  of beyond the mark (unexplored, or explored by a teammate whose walls it was not sent) is terminal with value
+  0: what lies beyond is unknown. So Q(s, a) is the discounted value of the nearest new ground, or of the
+  nearest cell it has yet to see, along known paths.
 
-So within one episode, in a deterministic maze, the memory does most of the work (steps 1-2 make it a
-randomised depth-first search that skips cells teammates marked) and Q only ranks untried actions; that is a
-property of the reconstruction, not a claim about the original paper.
+Policy (the memory is ``tried[s, a]``, the actions already taken in each state):
 
-Message (one broadcast per tick, as the paper's baselines): ``[x, y]``, the robot's cell, which the receiver
-marks explored: 3 bytes of msgpack on mazes up to 128 x 128, whatever the team size.
+1. **memory**: among the open moves of ``s`` not yet tried in ``s`` that lead to a cell not known to be
+   explored, the greedy one on Q (ties: the robot's own seeded stream). This is where epsilon-greedy would
+   draw a random action; here randomness is confined to actions the memory says are new.
+2. **greedy**: otherwise the greedy open move on Q (ties: own stream), which with learning is a shortest known
+   path to the nearest unexplored (else unseen) cell. A robot whose map holds no such cell stays, or steps to a
+   random open neighbour if a teammate was heard next to it (an idle robot must not plug a corridor); after
+   ``escape_after`` refused moves in a row it makes one random open move (deadlock breaker).
 
-Parameters: ALPHA 0.5, GAMMA 0.9, NEW 1.0, REVISIT -0.1, REFUSED -0.5, ESCAPE_AFTER 3.
+With ``learn`` false Q stays 0: step 1 still walks into new cells (a randomised depth-first descent), but
+step 2 is a random walk over tried moves. The ablation (docs/strategies.md) measures what learning is worth.
+
+Message (one broadcast per tick, as dfs): ``[x, y, walls]`` with ``share_walls`` (default, so that every
+strategy of the paper's comparison sends the observed cell: docs/strategies.md, "Fair messages"), else
+``[x, y]``; the receiver marks the cell explored (and learns its walls). 4 (3) bytes of msgpack on mazes up to
+128 x 128, whatever the team size.
 """
 
 from __future__ import annotations
@@ -47,37 +51,54 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
-from swarm.robot.search import bfs_flat, flat_map, random_open_move
-from swarm.robot.strategies.commrl import q_update
-from swarm.robot.strategy import Outgoing, Param, Strategy
+from swarm.robot.search import TransitionModel, random_open_move
+from swarm.robot.strategies.commrl import stencil
+from swarm.robot.strategies.policy import policy_param, weights
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+
+MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
+#: Q of an action a wall blocks (kept in the table so the max over a row needs no mask).
+BIG = 1e9
 
 PARAMS = {
-    "share_walls": Param(bool, False, "the broadcast carries the walls of the sender's cell"),
-    "learn": Param(bool, True, "apply Eq. 1 (false: Q stays 0)"),
-    "alpha": Param(float, 0.5, "learning rate", lo=0.0, hi=1.0),
-    "gamma": Param(float, 0.9, "discount", lo=0.0, hi=0.999),
+    "share_walls": SHARE_WALLS,
+    "learn": Param(bool, True, "apply Eq. 1 and the replay (false: Q stays 0, the ablation of learning)"),
+    "alpha": Param(float, 0.5, "learning rate of Eq. 1", lo=0.0, hi=1.0),
+    "gamma": Param(float, 0.9, "discount factor", lo=0.0, hi=0.999),
     "new": Param(float, 1.0, "reward for entering an unexplored cell", lo=-100, hi=100),
     "revisit": Param(float, -0.1, "reward for entering an explored cell", lo=-100, hi=100),
-    "refused": Param(float, -0.5, "reward of a refused move", lo=-100, hi=100),
-    "escape_after": Param(int, 3, "refusals in a row before a random open move", lo=1, hi=1000),
+    "refused": Param(float, -0.5, "reward of a refused move, and of entering a teammate's cell", lo=-100, hi=100),
+    "replay": Param(int, 24, "replay sweeps of Eq. 1 over the known transitions per tick", lo=0, hi=1000),
+    "block_ticks": Param(int, 3, "ticks a refused (cell, action) keeps the refused reward", lo=0, hi=1000),
+    "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
+    "repel": Param(float, 0.0, "cost of entering a cell near a teammate heard within 2 ticks, times "
+                               "(1/max(m, 1/2) - 1/3) at Manhattan distance m < 3 (a policy weight)", lo=0.0, hi=100),
+    "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
+                       lo=-100, hi=100),
 }
-
-MOVES = (NORTH, EAST, SOUTH, WEST)
+#: The parameters a trained policy sets (swarm.robot.strategies.policy): the weights of the reward's terms.
+POLICY_WEIGHTS = ("new", "revisit", "refused", "repel", "mate_land")
+PARAMS["policy"] = policy_param("memory-greedy-v2", POLICY_WEIGHTS, PARAMS)
 
 
 class MemoryGreedy(Strategy):
-    """Q-learning whose exploration is driven by a memory of tried actions and of the path taken."""
+    """Q-learning with replay of the known transitions, exploration driven by a memory of tried actions."""
 
-    id = "memory-greedy-v1"
+    id = "memory-greedy-v2"
     PARAMS = PARAMS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        if self.params["policy"]:
+            self.params.update(weights(self.params["policy"], self.id, POLICY_WEIGHTS, PARAMS))
+        self._stencil = stencil(self.params["repel"], 3)
         n = self.map.width * self.map.height
-        self.Q = np.zeros((n, 4))
+        self.model = TransitionModel(self.map.width, self.map.height)
+        self._Qa = np.zeros((4, n))  # action-major; Q[s, a] is the view below
+        self.Q = self._Qa.T
         self.tried = np.zeros((n, 4), dtype=bool)
-        self.path: list[tuple[int, int]] = []  # stored path, newest last
-        self._pending: tuple[int, int, tuple[int, int], bool, str] | None = None  # (s, a, dst, new, kind)
+        self._blocked_until = np.zeros((4, n), dtype=np.int64)
+        self._last: tuple[int, int, int, bool] | None = None  # (s, a, s' expected, entered new ground)
         self._refused = 0
 
     def receive(self, src: int, msg: Any) -> None:
@@ -85,90 +106,96 @@ class MemoryGreedy(Strategy):
             raise ValueError("memory-greedy message must be [x, y] or [x, y, walls]")
         self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
-    def _learn(self, here: tuple[int, int]) -> None:
-        """Eq. 1 on last tick's transition, and the bookkeeping of the stored path if the move was refused."""
-        if self._pending is None:
-            return
-        s, a, dst, new, kind = self._pending
-        self._pending = None
-        p = self.params
-        W = self.map.width
-        if here == dst:
-            self._refused = 0
-            r, s2 = (p["new"] if new else p["revisit"]), here[1] * W + here[0]
-        else:
-            self._refused += 1
-            r, s2 = p["refused"], s
-            if kind == "forward":
-                self.path.pop()
-            elif kind == "back":
-                self.path.append(dst)
-            elif kind == "side":
-                self.path.pop()
-        legal = [self.map.can_move(s2 % W, s2 // W, m) for m in MOVES]
-        nxt = max((self.Q[s2, i] for i in range(4) if legal[i]), default=0.0)
-        if p["learn"]:
-            self.Q[s, a] = q_update(self.Q[s, a], r, nxt, p["alpha"], p["gamma"])
+    def _refresh(self) -> None:
+        new, rows = self.model.refresh(self.map)
+        if new.size:
+            q = self.Q[new]
+            q[~rows] = -BIG
+            q[rows & (q <= -BIG)] = 0.0
+            self.Q[new] = q
 
-    def _go(self, s: int, move: int, here: tuple[int, int], kind: str) -> int:
-        a = MOVES.index(move)
-        dst = move_target(here[0], here[1], move)
-        self.tried[s, a] = True
-        self._pending = (s, a, dst, not bool(self.map.visited[dst[1], dst[0]]), kind)
-        return move
+    def _learn(self, t: int, s: int) -> None:
+        """Eq. 1 on last tick's transition, then the replay sweeps over the known transitions."""
+        p = self.params
+        alpha, gamma = p["alpha"], p["gamma"]
+        model, m = self.model, self.map
+        if self._last is not None:
+            ps, pa, expected, new = self._last
+            if s != expected:
+                self._refused += 1
+                self._blocked_until[pa, ps] = t + p["block_ticks"]
+                r, s2 = p["refused"], ps
+            else:
+                self._refused = 0
+                r, s2 = (p["new"] if new else p["revisit"]), s
+            if p["learn"]:
+                nxt = float(self.Q[s2].max()) if model.known[s2] and m.visited.ravel()[s2] else 0.0
+                self.Q[ps, pa] = (1.0 - alpha) * self.Q[ps, pa] + alpha * (r + gamma * nxt)
+            self._last = None
+        if not p["learn"] or not p["replay"]:
+            return
+        li, nl = model.li, model.nxt_l
+        visited = m.visited.ravel()
+        W = m.width
+        R = np.where(visited[nl], p["revisit"], p["new"])
+        occupied = [ty * W + tx for tx, ty, heard in self.teammates.values() if heard == t]
+        if occupied:
+            R = np.where(np.isin(nl, occupied), p["refused"], R)
+        R = np.where(self._blocked_until.ravel()[li] > t, p["refused"], R)
+        if p["mate_land"]:
+            R = R - p["mate_land"] * (visited & ~m.own.ravel())[nl]
+        if p["repel"]:
+            near = [(tx, ty) for tx, ty, heard in self.teammates.values() if t - heard <= 2]
+            if near:
+                pen = np.zeros(visited.size)
+                dx, dy, val = self._stencil
+                T = np.asarray(near)
+                cx, cy = T[:, 0:1] + dx, T[:, 1:2] + dy
+                ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < m.height)
+                np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(val, ok.shape)[ok])
+                R = R - pen[nl]
+        # Terminal (value 0) where the robot knows nothing beyond the mark: unexplored or unsensed cells.
+        cont = (visited & model.known)[nl]
+        Qa, Qf = self._Qa, self._Qa.reshape(-1)
+        for _ in range(p["replay"]):
+            V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
+            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * np.where(cont, V[nl], 0.0))
+
+    def _greedy(self, s: int, actions: list[int]) -> int:
+        q = self.Q[s, actions]
+        best = np.flatnonzero(q == q.max())
+        return actions[int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])]
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         m = self.map
         W = m.width
-        here = (x, y)
         s = y * W + x
-        self._learn(here)
+        self._refresh()
+        self._learn(t, s)
         out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
-        # 1. untried actions towards cells not known to be explored, greedy on Q, ties by the own stream.
-        cand = [(mv, nx, ny) for mv, nx, ny in m.open_moves(x, y)
-                if not m.visited[ny, nx] and not self.tried[s, MOVES.index(mv)]]
-        if cand:
-            q = np.array([self.Q[s, MOVES.index(mv)] for mv, _, _ in cand])
-            best = np.flatnonzero(q == q.max())
-            pick = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
-            self.path.append(here)
-            return self._go(s, cand[pick][0], here, "forward"), out
-        # 2. replay the stored path backwards.
-        if self.path:
+        legal = np.flatnonzero(self.model.legal[s]).tolist()
+        move = STAY
+        if legal:
+            visited = m.visited.ravel()
+            nxt = self.model.nxt_all[s]
+            fresh = [a for a in legal if not visited[nxt[a]] and not self.tried[s, a]]
+            # Anything left to find: a cell not known explored, or explored but not yet seen by this robot.
+            todo = bool(np.any(~visited | ~m.sensed.ravel()))
             if self._refused >= self.params["escape_after"]:
                 self._refused = 0
                 move = random_open_move(self, x, y)
-                if move != STAY:
-                    self.path.append(here)
-                    return self._go(s, move, here, "side"), out
-            px, py = self.path.pop()
-            move = _towards(here, (px, py))
-            if move is None or not m.can_move(x, y, move):  # not adjacent (cannot happen): drop the path
-                self.path.clear()
-            else:
-                return self._go(s, move, here, "back"), out
-        # 3. greedy path to the nearest unexplored cell, else to the nearest unsensed one.
-        walls, sensed = flat_map(m)
-        occupied = {ty * W + tx for tx, ty, heard in self.teammates.values() if t - heard <= 1} - {s}
-        dist, first = bfs_flat(walls, sensed, W, m.height, s, occupied)
-        d = np.asarray(dist)
-        for goal in (~m.visited.ravel(), ~m.sensed.ravel()):
-            cells = np.flatnonzero((d > 0) & goal)
-            if cells.size:
-                c = int(cells[int(np.argmin(d[cells]))])
-                if self._refused >= self.params["escape_after"]:
-                    self._refused = 0
-                    move = random_open_move(self, x, y)
-                else:
-                    move = first[c]
-                return (self._go(s, move, here, "greedy") if move != STAY else STAY), out
-        mates = self.teammates.values()
-        if any(t - heard <= 1 and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in mates):
-            move = random_open_move(self, x, y)  # nothing to do: step out of a teammate's way
-            if move != STAY:
-                return self._go(s, move, here, "greedy"), out
-        return STAY, out
+            elif fresh:
+                move = MOVES[self._greedy(s, fresh)]
+            elif todo:
+                move = MOVES[self._greedy(s, legal)]
+            elif any(heard == t and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in self.teammates.values()):
+                move = random_open_move(self, x, y)  # nothing to do: step out of a teammate's way
+        if move != STAY:
+            a = MOVES.index(move)
+            self.tried[s, a] = True
+            nx, ny = move_target(x, y, move)
+            self._last = (s, a, ny * W + nx, not bool(m.visited[ny, nx]))
+        return move, out
 
 
-def _towards(a: tuple[int, int], b: tuple[int, int]) -> int | None:
-    return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}.get((b[0] - a[0], b[1] - a[1]))
+

@@ -1,0 +1,375 @@
+"""``commrl-v1``: the paper's communication-efficient cooperative Q-learning (Latif, Song, Parasuraman 2023).
+
+Where the paper is precise this follows it; where it is vague every choice is written down below with the
+paragraph it interprets (section / subsection and a short quote). "the paper" is ``shared/paper/``.
+
+What a robot does each tick
+===========================
+
+1. **Eq. 1, on the transition it just made.** State ``s`` = its cell, actions = N, E, S, W (only those its map
+   knows to be open). After moving from ``s`` with action ``a`` to ``s'`` and receiving reward ``r``::
+
+       Q(s, a) <- (1 - ALPHA) Q(s, a) + ALPHA (r + GAMMA max_a' Q(s', a'))
+
+   (III "Reinforcement Learning", Eq. 1; the paper prints ``max Q_t(s_{t+1}, a_t)``, read as the usual
+   ``max_a'``.) A refused move (arbitration, DESIGN section 3) is a transition ``s -> s`` with reward
+   ``-COLLISION`` (III intro: "they receive rewards for discovering new areas and penalties for collisions").
+
+2. **Learning iterations on the known map (Dyna-style replay of Eq. 1).** The paper says a sub-maze "only
+   needs a few iterations to complete the learning" (III "Procedure") without saying what an iteration is.
+   Here an iteration is one synchronous sweep of the *same* Eq. 1 update over every (cell, action) pair of the
+   robot's known map, whose transitions the robot knows from sensed walls (a learned deterministic model, as
+   in Sutton's Dyna-Q); ``SWEEPS`` sweeps per tick. Without them a single online Q-learner needs many episodes
+   for one maze, and the paper's episode loop (Algorithm 1, "for each episode") has no counterpart in a
+   one-shot exploration run. Cells not yet explored are terminal (value 0): reaching one ends the sub-task
+   "get to new ground".
+
+3. **Reward, Eq. 2 read for one robot and for exploration.**
+   ``R_t = sum_i [alpha_i (1/d_{i,t} - 1/d_{i,t-1}) + beta_i (1 - 1/d_{i,t})]`` (III "Reinforcement
+   Learning", Eq. 2). Choices:
+
+   * *the goal* ("d_{i,t} is the distance of a robot i from the goal"): exploration has no single goal cell,
+     so ``d`` is the geodesic distance on the robot's known map to the nearest cell not yet explored, counted
+     in cells with the goal cell itself at 1 (``d = BFS moves + 1``, so ``1/d`` is defined on the goal, where
+     it is 1; cells with no known path to a goal have ``1/d = 0``). While its own sub-maze still has a
+     reachable unexplored cell, only those cells are goals (item 5).
+   * *the sum over N robots*: each robot learns from its own term ``i = self``; the teammates' terms do not
+     depend on its action. ``alpha_i = ALPHA_R``, ``beta_i = BETA_R`` for every robot ("constants that
+     represent the reward for each robot"). ``BETA_R`` is negative, so ``beta (1 - 1/d)`` is a cost of
+     standing away from the goal, 0 next to it; with a positive beta Eq. 2 would pay robots for staying far
+     from the goal.
+   * *looping back*: "This reward function produces a negative reward whenever the agent has looped back and
+     no reward otherwise" (after Eq. 2). Moving away from the goal already makes the first term negative; on
+     top, entering a cell already explored (by itself or a teammate it heard) costs ``REVISIT``.
+   * *repelling*: "We integrate a repelling mechanism similar to potential field-based strategies to avoid
+     inter-robot collisions" (Conclusion) and "avoiding inter-robot collisions and path overlaps" (Abstract).
+     Entering a cell at Manhattan distance ``m`` of a teammate's last known cell (heard within ``REPEL_TICKS``
+     ticks) costs ``KAPPA * max(0, 1/max(m, 1/2) - 1/RHO)`` (Khatib's repulsive potential, cut off at
+     ``RHO``).
+   * rewards of the replayed transitions (item 2) are computed on the current map; the reward of the real
+     transition (item 1) on the map the robot had when it chose the action.
+
+4. **Policy**: greedy on Q over the open actions (Algorithm 1, "Take action a according to the agent's policy
+   pi"; the paper names no exploration rule), ties broken by the robot's own seeded stream, ``EPSILON`` = 0 so
+   no random actions: exploration comes from the reward's goal being the unexplored cells. A robot whose map
+   has no reachable unexplored cell left stays put, unless a teammate was heard next to it, then it steps to a
+   random open neighbour (so an idle robot never plugs a corridor). After ``ESCAPE_AFTER`` refused moves in a
+   row it makes one random open move (its own stream), which breaks head-on deadlocks.
+
+5. **Sub-mazes and Q_cop** (III "Procedure": "Given the target maze M, it is divided into multiple sub-mazes",
+   "Multiple robots use Q-learning to explore these sub-mazes at the same time", "Combine these Q tables as
+   the initialized Q table of the target maze, called Q_cop", "based on Q_cop, the robot completes the
+   exploration of the target maze M"). The division is not given; here each cell belongs to the robot whose
+   start cell is nearest (squared Euclidean distance, ties to the lower id): the Voronoi cells of the start
+   cells, which are the four quadrants for the four corner starts of the paper and generalise to any N. The
+   start cells are the project's deterministic ones (``world.maze.start_cells``; the paper: "Initial positions
+   ... are known"). Phase 1: the goals are the unexplored cells of the robot's own sub-maze; once none is
+   reachable on its map it continues on the whole maze (phase 2, goals = every unexplored cell) with its
+   table, which by then holds the Q-values received from the teammates: Q_cop. The combination is done as
+   messages arrive (III "Swarm robot cooperation": "When another robot receives the information, it will
+   update the received Q value in its Q table"): a received Q-vector replaces the entry of a cell outside the
+   receiver's own sub-maze (the sender learned it) and is averaged with the receiver's own entry inside it.
+   The sweeps then refine Q_cop.
+
+Message
+=======
+
+"we only share the current position of a robot_i, its Q-Value for each direction, and mark the current
+situation as explored" (III "Swarm robot cooperation"). One broadcast per tick, a msgpack ``bin`` of 13 bytes
+(15 on the wire): ``struct "<HHB4e"`` = x, y (uint16), the explored mark (uint8, 1 = "the cell at x, y is
+explored"), and Q(s, N), Q(s, E), Q(s, S), Q(s, W) of the current cell quantised to IEEE float16 (3
+significant digits; values clipped to +-65504). An action blocked by a wall has no Q-value; it is sent as
+-inf, which is how the receiver "update[s] the local map" with that cell's walls, so cells teammates explored
+can be planned through. The size is the same every tick, on every maze up to 65535 x 65535 and for any team
+size: the message never grows with the maze (tests check 16x16 against 32x32).
+
+What is not followed
+====================
+
+* Algorithm 1 ("Update agent's policy pi using gradient ascent on R", per-episode reward functions
+  ``R_i(s_0, s_T)``) describes an episodic policy-gradient loop that contradicts the tabular Q-learning of
+  Eq. 1 and the "Procedure" list, and an exploration run is a single episode; we follow Eq. 1 and "Procedure".
+* The objective ``max_pi {P_a^pi(t) - lambda E_t(a|pi)}`` (III "Reinforcement Learning", first equation) is
+  not optimised directly; its per-step cost ``lambda`` is played by ``BETA_R`` and ``REVISIT``.
+* Eq. 1's ``alpha`` ("controls the balance between the coverage and delay") is the learning rate ``ALPHA``;
+  Eq. 2's ``alpha_i`` is a different constant, ``ALPHA_R``.
+* Robots "of different types ... different speeds and sensor ranges" (III intro): all robots here are alike
+  (one cell per tick, micromouse sensing of the current cell).
+* Messages arrive one tick after they are sent (lockstep, DESIGN section 3), so teammates' cells used by the
+  repelling term are one tick old.
+
+Parameters: ALPHA 0.5, GAMMA 0.95, SWEEPS 12, ALPHA_R 1.0, BETA_R -0.5, REVISIT 0.2, COLLISION 1.0 (the
+collision memory lasts BLOCK_TICKS = 3 ticks in the model), KAPPA 0.5, RHO 3, REPEL_TICKS 2, EPSILON 0,
+ESCAPE_AFTER 3.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+import numpy as np
+
+from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
+from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+
+#: Declared parameters (``--param NAME=VALUE``).
+PARAMS = {
+    "share_walls": SHARE_WALLS,
+    "share_q": Param(bool, True, "merge the Q-values teammates send into the own table (false: ignore them)"),
+    "alpha": Param(float, 0.5, "learning rate of Eq. 1", lo=0.0, hi=1.0),
+    "gamma": Param(float, 0.95, "discount factor of Eq. 1", lo=0.0, hi=0.999),
+    "sweeps": Param(int, 12, "learning sweeps of Eq. 1 over the known map per tick", lo=0, hi=1000),
+    "alpha_r": Param(float, 1.0, "Eq. 2's alpha_i: weight of getting closer to the goal", lo=-100, hi=100),
+    "beta_r": Param(float, -0.5, "Eq. 2's beta_i: weight of (1 - 1/d), negative = a cost", lo=-100, hi=100),
+    "revisit": Param(float, 0.2, "cost of entering a cell already explored", lo=0.0, hi=100),
+    "collision": Param(float, 1.0, "cost of a refused move", lo=0.0, hi=100),
+    "block_ticks": Param(int, 3, "ticks a refused (cell, action) keeps its cost in the model", lo=0, hi=1000),
+    "kappa": Param(float, 0.5, "weight of the repelling potential around teammates", lo=0.0, hi=100),
+    "rho": Param(int, 3, "cut-off of the repelling potential (Manhattan)", lo=1, hi=64),
+    "repel_ticks": Param(int, 2, "teammates heard within this many ticks repel", lo=0, hi=1000),
+    "epsilon": Param(float, 0.0, "probability of a random open move (epsilon-greedy)", lo=0.0, hi=1.0),
+    "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
+}
+ALPHA, GAMMA = PARAMS["alpha"].default, PARAMS["gamma"].default
+
+#: Wire format of one message: x, y, explored mark, four float16 Q-values (N, E, S, W).
+MESSAGE = struct.Struct("<HHB4e")
+EXPLORED = 1  # explored, and -inf marks the walls
+EXPLORED_NO_WALLS = 2  # explored, walls not given (-inf only off the grid)
+F16_MAX = 65504.0
+#: Q of an action a wall blocks (kept in the table so max over a row needs no mask).
+BIG = 1e9
+MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
+BITS = tuple(DIRS[m][2] for m in MOVES)
+
+
+def stencil(kappa: float, rho: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offsets within Manhattan distance < rho and their repelling cost kappa * (1/max(m, 1/2) - 1/rho)."""
+    offs = [(dx, dy) for dy in range(-rho, rho + 1) for dx in range(-rho, rho + 1) if abs(dx) + abs(dy) < rho]
+    dx = np.array([o[0] for o in offs])
+    dy = np.array([o[1] for o in offs])
+    m = np.maximum(np.abs(dx) + np.abs(dy), 0.5)
+    return dx, dy, kappa * (1.0 / m - 1.0 / rho)
+
+
+def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: float = GAMMA) -> float:
+    """Eq. 1 of the paper: ``(1 - alpha) q + alpha (r + gamma next_max)``."""
+    return (1.0 - alpha) * q + alpha * (r + gamma * next_max)
+
+
+def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
+    """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes)."""
+    starts = start_cells(width, height, n_robots)
+    ys, xs = np.divmod(np.arange(width * height), width)
+    d2 = np.stack([(xs - sx) ** 2 + (ys - sy) ** 2 for sx, sy in starts])
+    return np.argmin(d2, axis=0)  # first minimum: ties to the lower robot id
+
+
+def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
+    """The 13-byte message: position, explored mark, Q-values.
+
+    With walls (``inside`` None): -inf where a wall or the border blocks the action, mark EXPLORED. Without
+    (``inside`` = which moves stay on the grid): -inf only off the grid (which every robot knows), and an
+    action a wall blocks is sent with the best open action's value, so the record says nothing about walls;
+    mark EXPLORED_NO_WALLS.
+    """
+    if inside is None:
+        vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
+        return MESSAGE.pack(x, y, EXPLORED, *vals)
+    best = max((float(q[a]) for a in range(4) if legal[a]), default=0.0)
+    vals = [float("-inf") if not inside[a] else float(np.clip(q[a] if legal[a] else best, -F16_MAX, F16_MAX))
+            for a in range(4)]
+    return MESSAGE.pack(x, y, EXPLORED_NO_WALLS, *vals)
+
+
+def decode(payload: Any) -> tuple[int, int, int, list[float]]:
+    """(x, y, mark, [qN, qE, qS, qW]); ValueError/TypeError on anything else."""
+    if not isinstance(payload, bytes):
+        raise TypeError("commrl message must be bytes")
+    if len(payload) != MESSAGE.size:
+        raise ValueError(f"commrl message must be {MESSAGE.size} bytes, got {len(payload)}")
+    x, y, mark, *q = MESSAGE.unpack(payload)
+    return x, y, mark, q
+
+
+class CommRL(Strategy):
+    """Sub-maze Q-learning with Q_cop and 13-byte messages (the paper's proposed method)."""
+
+    id = "commrl-v1"
+    PARAMS = PARAMS
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        p = self.params
+        self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
+        self._stencil = stencil(p["kappa"], p["rho"])
+        W, H = self.map.width, self.map.height
+        n = W * H
+        # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
+        self._Qa = np.zeros((4, n))
+        self.Q = self._Qa.T
+        self.mine = sub_maze_owner(W, H, self.n_robots) == self.robot_id
+        self.phase = 1
+        self._idx = np.arange(n)
+        ys, xs = np.divmod(self._idx, W)
+        inside = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
+        self._inside = inside
+        self._nxt_all = np.where(inside, self._idx[:, None] + np.array([-W, 1, W, -1]), self._idx[:, None])
+        self._blocked_until = np.zeros((n, 4), dtype=np.int64)
+        self._legal = np.zeros((n, 4), dtype=bool)
+        self._known = np.zeros(n, dtype=bool)  # cells whose legal actions are in _legal
+        self._walls_seen = np.zeros(n, dtype=np.uint8)  # the walls _legal was computed from
+        self._li = np.zeros(0, dtype=np.int64)  # flat index (action * n + cell) of every legal pair
+        self._nxt_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leads to
+        self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
+        self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
+        self._refused = 0
+
+    # -- model of the known map ----------------------------------------------------------------------------
+    def _refresh_model(self) -> None:
+        """Legal actions of newly sensed cells.
+
+        True walls never change, so a row is fixed once sensed; it is recomputed only if the map's walls of a
+        known cell change (a teammate's message contradicting what is known), so the table never holds a move
+        through a known wall.
+        """
+        sensed = self.map.sensed.ravel()
+        all_walls = self.map.walls.ravel()
+        new = np.flatnonzero((sensed & ~self._known) | (self._known & (all_walls != self._walls_seen)))
+        if new.size:
+            walls = all_walls[new]
+            self._walls_seen[new] = walls
+            rows = np.stack([(walls & b) == 0 for b in BITS], axis=1) & self._inside[new]
+            self._legal[new] = rows
+            q = self.Q[new]
+            q[~rows] = -BIG  # a blocked action is never the max
+            q[rows & (q <= -BIG)] = 0.0
+            self.Q[new] = q
+            self._known[new] = True
+            li = np.flatnonzero(self._legal.T.ravel())
+            self._li = li
+            self._src_l = li % self.Q.shape[0]
+            self._nxt_l = self._nxt_all.T.ravel()[li]
+
+    # -- radio -----------------------------------------------------------------------------------------------
+    def receive(self, src: int, msg: Any) -> None:
+        x, y, mark, q = decode(msg)
+        if mark not in (EXPLORED, EXPLORED_NO_WALLS):
+            raise ValueError("bad explored mark")
+        if not self.map.inside(x, y):
+            raise ValueError("cell outside the maze")
+        s = y * self.map.width + x
+        walls = 0
+        for a in range(4):
+            if q[a] != q[a] or q[a] == float("inf"):
+                raise ValueError("Q-value is NaN or +inf")
+            if q[a] == float("-inf"):
+                walls |= BITS[a]
+                if mark == EXPLORED_NO_WALLS and self._inside[s, a]:
+                    raise ValueError("-inf for a move on the grid in a message without walls")
+            elif not self._inside[s, a]:
+                raise ValueError("Q-value for a move off the grid")
+        self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
+        if not self.params["share_q"]:
+            return
+        for a in range(4):
+            if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
+                continue
+            self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
+
+    # -- one tick --------------------------------------------------------------------------------------------
+    def _goal_distances(self, src: int) -> list[int]:
+        """Distance field to the goals of the current phase (switching to phase 2 when phase 1 is done).
+
+        Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
+        """
+        walls, sensed = flat_map(self.map)
+        W, H = self.map.width, self.map.height
+        frontier = np.zeros(W * H, dtype=bool)
+        nl = self._nxt_l
+        frontier[nl[~self.map.visited.ravel()[nl]]] = True
+        if self.phase == 1:
+            dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine).tolist())
+            if dist[src] >= 0:
+                return dist
+            self.phase = 2
+        return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+
+    def _repel(self) -> np.ndarray:
+        """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
+        pen = np.zeros(self.Q.shape[0])
+        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if self.t - heard <= self.params["repel_ticks"]]
+        if not near:
+            return pen
+        W, H = self.map.width, self.map.height
+        dx, dy, val = self._stencil
+        T = np.asarray(near)
+        cx = T[:, 0:1] + dx
+        cy = T[:, 1:2] + dy
+        ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
+        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(val, ok.shape)[ok])
+        return pen
+
+    def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        p = self.params
+        W = self.map.width
+        s = y * W + x
+        self._refresh_model()
+        legal = self._legal
+        Q = self.Q
+
+        # 1. Eq. 1 on the real transition of last tick (the terminal value of an unexplored cell is 0).
+        if self._last is not None:
+            ps, pa, expected, r = self._last
+            if s != expected:
+                self._refused += 1
+                self._blocked_until[ps, pa] = t + p["block_ticks"]
+                r, s2 = -p["collision"], ps
+            else:
+                self._refused = 0
+                s2 = s
+            Q[ps, pa] = q_update(Q[ps, pa], r, float(Q[s2].max()) if self._known[s2] else 0.0, self._alpha, self._gamma)
+            self._last = None
+
+        # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
+        dist = np.asarray(self._goal_distances(s), dtype=np.float64)
+        inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
+        li, nl = self._li, self._nxt_l
+        inv_n = inv[nl]
+        R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
+        R -= p["revisit"] * self.map.visited.ravel()[nl]
+        R -= self._repel()[nl]
+        R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
+        Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
+        # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
+        alpha, gamma = self._alpha, self._gamma
+        for _ in range(self._sweeps):
+            V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
+            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * V[nl])
+
+        # 3. Policy.
+        actions = np.flatnonzero(legal[s])
+        move = STAY
+        if dist[s] >= 0 and actions.size:
+            if self._refused >= p["escape_after"]:
+                self._refused = 0
+                move = random_open_move(self, x, y)
+            elif p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
+                move = MOVES[int(actions[int(self.rng.integers(actions.size))])]
+            else:
+                q = Q[s, actions]
+                best = actions[np.flatnonzero(q == q.max())]
+                a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
+                move = MOVES[a]
+        elif actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
+                                  for tx, ty, heard in self.teammates.values()):
+            move = random_open_move(self, x, y)  # nothing left to learn here: step out of a teammate's way
+        if move != STAY:
+            a = MOVES.index(move)
+            nx, ny = move_target(x, y, move)
+            k = int(np.searchsorted(li, a * Q.shape[0] + s))
+            self._last = (s, a, ny * W + nx, float(R[k]))
+        hide = None if p["share_walls"] else self._inside[s]
+        return move, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]

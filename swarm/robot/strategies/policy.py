@@ -1,0 +1,110 @@
+"""Trained policies: a file of weights for a strategy's reward terms, made by ``python -m experiments.train``.
+
+A strategy that can be trained declares ``POLICY_WEIGHTS``, the names of float parameters that weight the terms
+of its reward (each term a function of what the robot knows: its map, its teammates' messages). A policy is a
+value for each of them, learned over many episodes on training mazes (the paper's Algorithm 1, "for each
+episode ... update agent's policy using gradient ascent on R"); since the terms are computed from the robot's
+own knowledge, not from cell ids, a policy trained on some mazes applies to any other.
+
+The file is JSON::
+
+    {"format": "mazeswarm-policy-1", "strategy": "commrl-v2", "weights": {"revisit": 0.21, ...},
+     "training": {...how it was made...}, "sha256": "<of the canonical JSON of the other four fields>"}
+
+A robot loads it with ``--param policy=FILE``: :func:`policy_param` checks the file when the run's
+configuration is resolved (missing, not JSON, wrong format, hash mismatch, trained for another strategy, a
+weight the strategy does not declare or out of its bounds: one line, exit status 2) and the strategy reads its
+weights once at construction, which is the only file a strategy reads.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from swarm.robot.strategy import Param, StrategyError
+
+FORMAT = "mazeswarm-policy-1"
+MAX_BYTES = 1 << 20
+_CACHE: dict[tuple[str, int, int, str], dict[str, Any]] = {}
+
+
+def digest(doc: Mapping[str, Any]) -> str:
+    """SHA-256 of the canonical JSON of a policy's content (every field but ``sha256``)."""
+    body = {k: doc[k] for k in ("format", "strategy", "weights", "training")}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def make(strategy_id: str, weights: Mapping[str, float], training: Mapping[str, Any]) -> dict[str, Any]:
+    """A policy document (with its hash) ready for :func:`save`."""
+    doc = {"format": FORMAT, "strategy": strategy_id, "weights": {k: float(v) for k, v in sorted(weights.items())},
+           "training": dict(training)}
+    doc["sha256"] = digest(doc)
+    return doc
+
+
+def save(doc: Mapping[str, Any], path: str | Path) -> None:
+    Path(path).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+
+
+def read(path: str | Path, strategy_id: str, declared: Mapping[str, Param]) -> dict[str, Any]:
+    """The checked policy document at ``path`` for ``strategy_id``, whose weights must be ``declared`` floats.
+
+    Raises:
+        StrategyError: The file is missing, unreadable, malformed, altered, or not for this strategy.
+    """
+    file = Path(path)
+    try:
+        st = file.stat()
+        key = (str(file.resolve()), st.st_mtime_ns, st.st_size, strategy_id)
+        if key in _CACHE:
+            return _CACHE[key]
+        if st.st_size > MAX_BYTES:
+            raise StrategyError(f"policy file {path} is larger than {MAX_BYTES} bytes")
+        doc = json.loads(file.read_bytes())
+    except OSError as e:
+        raise StrategyError(f"cannot read policy file {path}: {e.strerror or e}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise StrategyError(f"policy file {path} is not JSON: {e}") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise StrategyError(f"policy file {path} is not a {FORMAT} file")
+    missing = [k for k in ("strategy", "weights", "training", "sha256") if k not in doc]
+    if missing or not isinstance(doc["weights"], dict) or not isinstance(doc["training"], dict):
+        raise StrategyError(f"policy file {path} is malformed (missing or bad: {', '.join(missing) or 'weights'})")
+    if doc["sha256"] != digest(doc):
+        raise StrategyError(f"policy file {path} does not match its sha256 (edited or corrupt)")
+    if doc["strategy"] != strategy_id:
+        raise StrategyError(f"policy file {path} was trained for {doc['strategy']}, not {strategy_id}")
+    for name, value in doc["weights"].items():
+        p = declared.get(name)
+        if p is None or p.type is not float:
+            raise StrategyError(f"policy file {path}: {strategy_id} has no policy weight {name!r}")
+        if type(value) not in (int, float) or not math.isfinite(value):
+            raise StrategyError(f"policy file {path}: weight {name} is not a finite number")
+        p.parse(name, float(value))  # within the parameter's bounds
+    _CACHE[key] = doc
+    return doc
+
+
+def policy_param(strategy_id: str, names: tuple[str, ...], params: Mapping[str, Param]) -> Param:
+    """The ``policy`` parameter of a trainable strategy: a file path, checked and made absolute."""
+    declared = {n: params[n] for n in names}
+
+    def check(value: str) -> str:
+        if not value.strip():
+            raise StrategyError("empty policy file name")
+        read(value, strategy_id, declared)
+        return str(Path(value).resolve())
+
+    return Param(str, "", f"a trained policy file (python -m experiments.train); its weights replace "
+                          f"{', '.join(names)}", check=check)
+
+
+def weights(path: str, strategy_id: str, names: tuple[str, ...], params: Mapping[str, Param]) -> dict[str, float]:
+    """The weights of the policy file ``path`` (already checked by :func:`policy_param`)."""
+    doc = read(path, strategy_id, {n: params[n] for n in names})
+    return {k: float(v) for k, v in doc["weights"].items()}
