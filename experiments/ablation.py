@@ -21,7 +21,6 @@ parameters is the reference of its rows (added if missing).
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import sys
 from collections.abc import Sequence

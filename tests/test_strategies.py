@@ -33,7 +33,9 @@ def test_conformance(strategy: str, maze: str, loss: float) -> None:
 
 
 def test_registry_has_the_four_strategies() -> None:
-    assert {"dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"} <= set(BUILTIN)
+    assert {"dfs-v2", "memory-greedy-v2", "commrl-v2", "frontier-v1"} <= set(BUILTIN)
+    # The first versions stay loadable, so results that name them can be reproduced.
+    assert {"dfs-v1", "memory-greedy-v1", "commrl-v1"} <= set(BUILTIN)
 
 
 def test_minos_robot_zero_is_walled_in() -> None:
@@ -48,20 +50,20 @@ def test_q_update_hand_computed() -> None:
     assert commrl.q_update(0.0, -1.0, 0.0, alpha=1.0, gamma=0.5) == pytest.approx(-1.0)
 
 
-def test_commrl_applies_eq1_to_its_real_transition(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_commrl_applies_eq1_to_its_real_transition() -> None:
     """Two ticks on an open 4x4 grid with the replay sweeps off: Q(s0, E) must be exactly Eq. 1."""
-    monkeypatch.setattr(commrl, "SWEEPS", 0)
-    s = commrl.CommRL(0, 1, 4, 4, np.random.default_rng(0))
+    s = commrl.CommRL(0, 1, 4, 4, np.random.default_rng(0), {"sweeps": 0})
+    P = {k: p.default for k, p in commrl.PARAMS.items()}
     s.observe(0, 0, 0, N | W | S)  # only EAST is open from (0, 0)
     move, _ = s.decide(0, 0, 0)
     assert move == EAST
     # The reward of that move, from Eq. 2 with d = moves + 1: from d=2 to the goal cell (d=1):
     # ALPHA_R * (1/1 - 1/2) + BETA_R * (1 - 1/1) = 0.5; no revisit, no teammate.
-    r = commrl.ALPHA_R * 0.5
+    r = P["alpha_r"] * 0.5
     s.observe(1, 1, 0, N)  # (1, 0): walls N only
     s.Q[1, 1] = 2.0  # a known value of Q((1, 0), E) to bootstrap from
     s.decide(1, 1, 0)
-    expected = (1 - commrl.ALPHA) * 0.0 + commrl.ALPHA * (r + commrl.GAMMA * 2.0)
+    expected = (1 - P["alpha"]) * 0.0 + P["alpha"] * (r + P["gamma"] * 2.0)
     assert s.Q[0, 1] == pytest.approx(expected)
 
 
@@ -77,7 +79,7 @@ def _open_maze(size: int) -> Maze:
 
 
 def _bytes_per_robot_tick(maze: Maze) -> set[float]:
-    res = simulate(maze, "commrl-v1", robots=4, loss=0.0, seed=1, max_ticks=60)
+    res = simulate(maze, "commrl", robots=4, loss=0.0, seed=1, max_ticks=60)
     rows = res.rows[1:]  # row 0 is the start state, before anyone sent
     assert all(r["msgs_tx"] == r["alive"] for r in res.rows[:-1][1:])
     return {r["bytes_tx"] / 4 for r in rows}
@@ -103,13 +105,17 @@ def test_commrl_message_content() -> None:
 # -- malformed messages --------------------------------------------------------------------------------------
 
 COMMON_BAD = ["hello", None, {"x": 1}, [], [1], [None, None], [1000, 1000], [-1, 0]]
+COMMRL_BAD = [b"\x00" * 5, [1, 2], struct.pack("<HHB4e", 1, 1, 1, math.nan, 0, 0, 0),
+              struct.pack("<HHB4e", 1, 1, 7, 0, 0, 0, 0), struct.pack("<HHB4e", 0, 0, 1, 0, 0, 0, 0),
+              struct.pack("<HHB4e", 99, 1, 1, 0, 0, 0, 0),
+              struct.pack("<HHB4e", 1, 1, 2, -math.inf, 0, 0, 0)]  # no-walls mark with -inf on the grid
+MG_BAD = [[1, 2, 99], [1, 2, 3, 4], [1.5, 2], ["1", "2"]]
 EXTRA_BAD = {
-    "commrl-v1": [b"\x00" * 5, [1, 2], struct.pack("<HHB4e", 1, 1, 1, math.nan, 0, 0, 0),
-                  struct.pack("<HHB4e", 1, 1, 7, 0, 0, 0, 0), struct.pack("<HHB4e", 0, 0, 1, 0, 0, 0, 0),
-                  struct.pack("<HHB4e", 99, 1, 1, 0, 0, 0, 0)],
+    "commrl-v1": COMMRL_BAD, "commrl-v2": COMMRL_BAD,
     "frontier-v1": [[1, 2], [1, 2, 3, 4, 5, "a"], [1, 2, 99, -1, -1, -1], [1, 2, 3, 50, 50, 1],
-                    [1, 2, 3, True, 1, 1]],
-    "memory-greedy-v1": [[1, 2, 3], [1.5, 2], ["1", "2"]],
+                    [1, 2, 3, True, 1, 1], [1, 2, 50, 50, 1]],
+    "memory-greedy-v1": MG_BAD, "memory-greedy-v2": MG_BAD,
+    "dfs-v1": [[1, 2, 99]], "dfs-v2": [[1, 2, 99]],
 }
 
 

@@ -211,6 +211,7 @@ class CommRL(Strategy):
 
     id = "commrl-v2"
     PARAMS = PARAMS
+    POLICY_WEIGHTS = POLICY_WEIGHTS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)

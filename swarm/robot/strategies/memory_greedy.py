@@ -86,6 +86,7 @@ class MemoryGreedy(Strategy):
 
     id = "memory-greedy-v2"
     PARAMS = PARAMS
+    POLICY_WEIGHTS = POLICY_WEIGHTS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
