@@ -1,7 +1,17 @@
-"""``commrl-v1``: the paper's communication-efficient cooperative Q-learning (Latif, Song, Parasuraman 2023).
+"""``commrl-v2``: the paper's communication-efficient cooperative Q-learning (Latif, Song, Parasuraman 2023).
 
 Where the paper is precise this follows it; where it is vague every choice is written down below with the
-paragraph it interprets (section / subsection and a short quote). "the paper" is ``shared/paper/``.
+paragraph it interprets (section / subsection and a short quote). "the paper" is ``shared/paper/``. Parameter
+names are in lower case (``--param sweeps=6``); upper-case names below are the same parameters.
+
+What changed from ``commrl-v1`` (kept loadable, ``commrl_v1.py``): in v1 the received Q-values did nothing
+measurable (the sweeps overwrite them: 12 sweeps with alpha 0.5 leave 2^-12 of any value; ignoring them
+changed ticks to 99% by -1.0 [-2.6, +0.6], 51 episodes). v2 adds (a) the **intent** a teammate's Q-values
+carry (item 6), the one thing in them a receiver that shares the walls cannot compute itself; (b)
+``share_walls`` false, a message without walls, in which received Q-values are the receiver's only news of
+the ground teammates explored (item 5; a robot then also walks into teammates' cells it has not seen when
+nothing else is left, item 4); (c) policy weights for terms of the reward (item 3), zero by default, that
+``python -m experiments.train`` learns over episodes (Algorithm 1) and ``--param policy=FILE`` loads.
 
 What a robot does each tick
 ===========================
@@ -48,13 +58,20 @@ What a robot does each tick
      ``RHO``).
    * rewards of the replayed transitions (item 2) are computed on the current map; the reward of the real
      transition (item 1) on the map the robot had when it chose the action.
+   * *policy weights* (zero unless a trained policy or ``--param`` sets them): ``OWN_BONUS`` for entering a
+     cell of the own sub-maze, ``-MATE_LAND`` for entering a cell only teammates explored, ``GAIN / 4`` per
+     unexplored known-open neighbour of the cell entered. Algorithm 1's "reward functions R_1, ..., R_n" are
+     read as these terms, and its policy update as learning their weights (``POLICY_WEIGHTS``: ALPHA_R,
+     BETA_R, REVISIT, KAPPA, INTENT, OWN_BONUS, MATE_LAND, GAIN) across episodes (experiments/train.py).
 
 4. **Policy**: greedy on Q over the open actions (Algorithm 1, "Take action a according to the agent's policy
    pi"; the paper names no exploration rule), ties broken by the robot's own seeded stream, ``EPSILON`` = 0 so
    no random actions: exploration comes from the reward's goal being the unexplored cells. A robot whose map
    has no reachable unexplored cell left stays put, unless a teammate was heard next to it, then it steps to a
    random open neighbour (so an idle robot never plugs a corridor). After ``ESCAPE_AFTER`` refused moves in a
-   row it makes one random open move (its own stream), which breaks head-on deadlocks.
+   row it makes one random open move (its own stream), which breaks head-on deadlocks. When no unexplored cell
+   is reachable but the map holds cells teammates explored whose walls the robot was not sent (only with
+   ``share_walls`` false), those cells are the goals: it goes to see them, as new ground may lie beyond.
 
 5. **Sub-mazes and Q_cop** (III "Procedure": "Given the target maze M, it is divided into multiple sub-mazes",
    "Multiple robots use Q-learning to explore these sub-mazes at the same time", "Combine these Q tables as
@@ -69,7 +86,18 @@ What a robot does each tick
    messages arrive (III "Swarm robot cooperation": "When another robot receives the information, it will
    update the received Q value in its Q table"): a received Q-vector replaces the entry of a cell outside the
    receiver's own sub-maze (the sender learned it) and is averaged with the receiver's own entry inside it.
-   The sweeps then refine Q_cop.
+   The sweeps then refine Q_cop. With the walls shared, the sweeps recompute those entries from the
+   receiver's own map within a tick, so the merge has no lasting effect; without them (``share_walls``
+   false) a merged row belongs to a cell the receiver has not sensed, which the sweeps never overwrite: its
+   value (the sender's estimate of the way on from there) is what the receiver bootstraps from when it
+   considers entering it.
+
+6. **Intent** (Abstract: "avoiding inter-robot collisions and path overlaps"; III "Swarm robot cooperation":
+   the message carries "its Q-Value for each direction"). A teammate's Q-values for its current cell say
+   which way it is about to go: when their maximum is unique, the receiver takes the cell that action leads
+   to as the teammate's next cell and adds the repelling potential of item 3 around it too, weighted
+   ``INTENT``, for ``REPEL_TICKS``. This is what ``share_q`` switches besides the merge; it is the one part of
+   a Q-vector a receiver with the same map cannot compute itself.
 
 Message
 =======
@@ -83,12 +111,18 @@ significant digits; values clipped to +-65504). An action blocked by a wall has 
 can be planned through. The size is the same every tick, on every maze up to 65535 x 65535 and for any team
 size: the message never grows with the maze (tests check 16x16 against 32x32).
 
+With ``share_walls`` false the record is the same size but carries no walls: the mark is 2 (explored, walls
+not given), -inf appears only for moves off the grid (which every robot knows), and an action a wall blocks
+is sent with the value of the cell's best open action, so neither the values nor their pattern tell a wall.
+
 What is not followed
 ====================
 
 * Algorithm 1 ("Update agent's policy pi using gradient ascent on R", per-episode reward functions
-  ``R_i(s_0, s_T)``) describes an episodic policy-gradient loop that contradicts the tabular Q-learning of
-  Eq. 1 and the "Procedure" list, and an exploration run is a single episode; we follow Eq. 1 and "Procedure".
+  ``R_i(s_0, s_T)``) describes an episodic policy-gradient loop beside the tabular Q-learning of Eq. 1 and
+  the "Procedure" list. Within one run we follow Eq. 1 and "Procedure"; across runs the episode loop is
+  ``python -m experiments.train`` (gradient ascent on the episode return, estimated by evolution
+  strategies, over the reward's weights ``POLICY_WEIGHTS``), whose result is loaded with ``policy``.
 * The objective ``max_pi {P_a^pi(t) - lambda E_t(a|pi)}`` (III "Reinforcement Learning", first equation) is
   not optimised directly; its per-step cost ``lambda`` is played by ``BETA_R`` and ``REVISIT``.
 * Eq. 1's ``alpha`` ("controls the balance between the coverage and delay") is the learning rate ``ALPHA``;
@@ -98,9 +132,11 @@ What is not followed
 * Messages arrive one tick after they are sent (lockstep, DESIGN section 3), so teammates' cells used by the
   repelling term are one tick old.
 
-Parameters: ALPHA 0.5, GAMMA 0.95, SWEEPS 12, ALPHA_R 1.0, BETA_R -0.5, REVISIT 0.2, COLLISION 1.0 (the
-collision memory lasts BLOCK_TICKS = 3 ticks in the model), KAPPA 0.5, RHO 3, REPEL_TICKS 2, EPSILON 0,
-ESCAPE_AFTER 3.
+Parameters (``PARAMS``; defaults): share_walls true, share_q true, alpha 0.5, gamma 0.95, sweeps 12,
+alpha_r 1.0, beta_r -0.5, revisit 0.2, collision 1.0 (the collision memory lasts block_ticks = 3 ticks in
+the model), kappa 0.5, rho 3, repel_ticks 2, intent 1.0, own_bonus 0, mate_land 0, gain 0, epsilon 0,
+escape_after 3, policy "" (none). The v1 constants were chosen by the previous version's author on the 17
+paper mazes; intent was checked on the training mazes (docs/strategies.md, "Honest tuning").
 """
 
 from __future__ import annotations
@@ -320,8 +356,8 @@ class CommRL(Strategy):
             self.phase = 2
         dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
         if dist[src] < 0:
-            # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls this
-            # robot was not sent (only without share_walls), as the unexplored ground may lie beyond them.
+            # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
+            # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
             unseen = np.zeros(W * H, dtype=bool)
             unseen[nl[~self.map.sensed.ravel()[nl]]] = True
             if unseen.any():
@@ -371,7 +407,8 @@ class CommRL(Strategy):
             else:
                 self._refused = 0
                 s2 = s
-            Q[ps, pa] = q_update(Q[ps, pa], r, float(Q[s2].max()) if self._known[s2] else 0.0, self._alpha, self._gamma)
+            nxt = float(Q[s2].max()) if self._known[s2] else 0.0
+            Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
             self._last = None
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).

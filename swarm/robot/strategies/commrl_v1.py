@@ -1,5 +1,9 @@
 """``commrl-v1``: the paper's communication-efficient cooperative Q-learning (Latif, Song, Parasuraman 2023).
 
+Frozen first version, kept so that results naming ``commrl-v1`` can be reproduced; the current version is
+``commrl-v2`` (commrl.py), which adds the intent in received Q-values and trainable policy weights. Its
+constants are declared parameters (``PARAMS``, lower-case names) with the values below as defaults.
+
 Where the paper is precise this follows it; where it is vague every choice is written down below with the
 paragraph it interprets (section / subsection and a short quote). "the paper" is ``shared/paper/``.
 

@@ -1,5 +1,9 @@
 """``memory-greedy-v1``: a documented reconstruction of the memory-greedy baseline of the paper.
 
+Frozen first version, kept so that results naming ``memory-greedy-v1`` can be reproduced; its learned values
+never change a decision (see memory_greedy.py, ``memory-greedy-v2``, for why and for the current version). Its
+constants are declared parameters (``PARAMS``, lower-case names) with the values below as defaults.
+
 X. Yu, Y. Wu, X.-M. Sun, W. Zhou, "A memory-greedy policy with guaranteed convergence for accelerating
 reinforcement learning", Journal of Autonomous Vehicles and Systems 1(1), 011005, 2021. Only its abstract is
 public: tabular Q-learning whose exploration replaces epsilon-greedy's random actions by a *memory* of what
