@@ -11,9 +11,9 @@ An episode that does not reach 99% within ``--max-ticks`` counts as ``--max-tick
 
 Usage::
 
-    python -m experiments.ablation                       # the default switches, 17 mazes x seeds 1..10, loss 0
+    python -m experiments.ablation                 # the default switches, 17 mazes x seeds 1..10, loss 0
     python -m experiments.ablation --losses 0 0.1 --seeds 1-10 --jobs 2
-    python -m experiments.ablation --variants commrl commrl:share_q=false "commrl:policy=runs/train/policy.json"
+    python -m experiments.ablation --variants commrl commrl:share_q=false commrl:policy=runs/t/policy.json
 
 A variant is ``STRATEGY`` or ``STRATEGY:KEY=VALUE,KEY=VALUE``; the first variant of each strategy with no
 parameters is the reference of its rows (added if missing).
@@ -39,7 +39,8 @@ from world.maze import PAPER_MAZES, MazeError, load_maze
 DEFAULT_VARIANTS = (
     "dfs", "dfs:share_walls=false",
     "memory-greedy", "memory-greedy:learn=false", "memory-greedy:share_walls=false",
-    "commrl", "commrl:share_q=false", "commrl:share_walls=false", "commrl:share_walls=false,share_q=false",
+    "commrl", "commrl:share_q=false", "commrl:intent=0", "commrl:share_walls=false",
+    "commrl:share_walls=false,share_q=false",
     "frontier", "frontier:share_walls=false",
 )
 
@@ -103,7 +104,8 @@ def paired(values: Sequence[float], reference: Sequence[float]) -> tuple[float, 
 
 
 def run_grid(variants: list[Variant], mazes: list[str], seeds: list[int], losses: list[float], robots: int,
-             max_ticks: int, jobs: int, range_px: float = 1500.0) -> dict[tuple[Variant, float], list[Outcome]]:
+             max_ticks: int, jobs: int, range_px: float = 1500.0
+             ) -> dict[tuple[Variant, float], list[Outcome]]:
     """Every (variant, loss) -> outcomes in the order (maze, seed)."""
     keys = [(v, loss) for v in variants for loss in losses]
     tasks = [(v, m, s, loss, range_px, robots, max_ticks) for v, loss in keys for m in mazes for s in seeds]
@@ -163,11 +165,13 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.ablation", description=__doc__.splitlines()[0])
     p.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS),
                    help="STRATEGY or STRATEGY:KEY=VALUE,... (default: every switch of the built-ins)")
-    p.add_argument("--mazes", nargs="+", default=list(PAPER_MAZES), help="maze names or files (default: the 17)")
+    p.add_argument("--mazes", nargs="+", default=list(PAPER_MAZES),
+                   help="maze names or files (default: the 17 paper mazes)")
     p.add_argument("--seeds", default="1-10", help="N (1..N), A-B or A,B,C (default 1-10)")
     p.add_argument("--losses", nargs="+", type=float, default=[0.0])
     p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--range", dest="range_px", type=float, default=1500.0, help="radio range, px (default 1500)")
+    p.add_argument("--range", dest="range_px", type=float, default=1500.0,
+                   help="radio range, px (default 1500)")
     p.add_argument("--max-ticks", type=int, default=1000)
     p.add_argument("--jobs", type=int, default=2, help="worker processes (results do not depend on it)")
     a = p.parse_args(argv)

@@ -69,8 +69,8 @@ def moving_average(x: np.ndarray, k: int = SMOOTH) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def train(strategy: str, mazes: list[str], episodes: int, seed: int, *, batch: int = 4, sigma: float = 0.1,
-          lr: float = 0.1, loss: float = 0.0, robots: int = 4, max_ticks: int = 1000, jobs: int = 2,
+def train(strategy: str, mazes: list[str], episodes: int, seed: int, *, batch: int = 4, sigma: float = 0.3,
+          lr: float = 0.05, loss: float = 0.0, robots: int = 4, max_ticks: int = 1000, jobs: int = 2,
           progress=None) -> tuple[dict, list[dict]]:
     """Run the training; returns (policy document, one row per episode)."""
     cls = load(strategy)
@@ -118,7 +118,8 @@ def train(strategy: str, mazes: list[str], episodes: int, seed: int, *, batch: i
                 "seed": seed, "batch": batch, "sigma": sigma, "lr": lr, "loss": loss, "robots": robots,
                 "max_ticks": max_ticks, "return": "-ticks_to_99", "method": "antithetic ES, centred ranks",
                 "initial": dict(zip(names, map(float, w0))),
-                "first_mean_ticks_to_99": float(t[:SMOOTH].mean()), "last_mean_ticks_to_99": float(t[-SMOOTH:].mean()),
+                "first_mean_ticks_to_99": float(t[:SMOOTH].mean()),
+                "last_mean_ticks_to_99": float(t[-SMOOTH:].mean()),
                 "wall_s": round(time.monotonic() - started, 1)}
     return policy.make(cls.id, dict(zip(names, map(float, w))), training), rows
 
@@ -152,13 +153,15 @@ def write_outputs(out: Path, doc: dict, rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.train", description=__doc__.splitlines()[0])
     p.add_argument("--strategy", required=True, help="a trainable strategy (commrl, memory-greedy)")
-    p.add_argument("--mazes", nargs="+", default=None, help="training mazes (default: every train/NAME shipped)")
+    p.add_argument("--mazes", nargs="+", default=None,
+                   help="training mazes (default: every shipped train/NAME)")
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--out", required=True)
     p.add_argument("--batch", type=int, default=4, help="episodes per update (an even number)")
-    p.add_argument("--sigma", type=float, default=0.1, help="perturbation size, in units of each weight's scale")
-    p.add_argument("--lr", type=float, default=0.1, help="step size, in units of each weight's scale")
+    p.add_argument("--sigma", type=float, default=0.3,
+                   help="perturbation size, in units of each weight's scale")
+    p.add_argument("--lr", type=float, default=0.05, help="step size, in units of each weight's scale")
     p.add_argument("--loss", type=float, default=0.0)
     p.add_argument("--robots", type=int, default=4)
     p.add_argument("--max-ticks", type=int, default=1000)
@@ -181,8 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     def progress(done: int, total: int, mean: float) -> None:
         print(f"episodes {done}/{total}: batch mean ticks to 99% {mean:.1f}", file=sys.stderr, flush=True)
 
-    doc, rows = train(a.strategy, mazes, a.episodes, a.seed, batch=a.batch, sigma=a.sigma, lr=a.lr, loss=a.loss,
-                      robots=a.robots, max_ticks=a.max_ticks, jobs=a.jobs, progress=progress)
+    doc, rows = train(a.strategy, mazes, a.episodes, a.seed, batch=a.batch, sigma=a.sigma, lr=a.lr,
+                      loss=a.loss, robots=a.robots, max_ticks=a.max_ticks, jobs=a.jobs, progress=progress)
     out = Path(a.out)
     write_outputs(out, doc, rows)
     tr = doc["training"]

@@ -119,7 +119,7 @@ def test_commrl_received_q_values_change_results() -> None:
     assert np.mean(off) > np.mean(full)
 
 
-# -- share_walls: message content and size --------------------------------------------------------------------
+# -- share_walls: message content and size ------------------------------------------------------------------
 
 @pytest.mark.parametrize("name, with_walls, without", [("dfs", 4, 3), ("memory-greedy", 4, 3),
                                                       ("frontier", 7, 6), ("commrl", 15, 15)])
@@ -234,10 +234,10 @@ def test_bad_policy_files_are_one_line_errors(trained: Path, tmp_path: Path) -> 
         "edited": (_edited(trained, tmp_path / "e.json", lambda d: d["weights"].update(kappa=9.0)), "sha256"),
         "strategy": (_edited(trained, tmp_path / "s.json", lambda d: (d.update(strategy="memory-greedy-v2"),
                                                                       rehash(d))), "trained for"),
-        "weight": (_edited(trained, tmp_path / "w.json", lambda d: (d["weights"].update(sweeps=3.0), rehash(d))),
-                   "no policy weight"),
-        "bounds": (_edited(trained, tmp_path / "b.json", lambda d: (d["weights"].update(kappa=-1.0), rehash(d))),
-                   "outside"),
+        "weight": (_edited(trained, tmp_path / "w.json",
+                           lambda d: (d["weights"].update(sweeps=3.0), rehash(d))), "no policy weight"),
+        "bounds": (_edited(trained, tmp_path / "b.json",
+                           lambda d: (d["weights"].update(kappa=-1.0), rehash(d))), "outside"),
     }
     (tmp_path / "x.json").write_text("{not json")
     for name, (path, why) in cases.items():

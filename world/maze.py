@@ -447,7 +447,8 @@ _TRAIN = "train"
 def training_mazes() -> list[str]:
     """Sorted names (``train/NAME``) of the shipped training mazes (``world/mazes/train/``, no paper maze)."""
     folder = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, _TRAIN)
-    return sorted(f"{_TRAIN}/{e.name.removesuffix('.txt')}" for e in folder.iterdir() if e.name.endswith(".txt"))
+    names = (e.name.removesuffix(".txt") for e in folder.iterdir() if e.name.endswith(".txt"))
+    return sorted(f"{_TRAIN}/{n}" for n in names)
 
 
 def load_maze(name_or_path: str) -> Maze:

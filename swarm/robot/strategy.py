@@ -9,10 +9,10 @@ received (already decoded from msgpack). Each tick the agent loop calls, in orde
 
 Messages are (destination robot or BROADCAST, msgpack-able object); their encoded size is what netem counts.
 
-Parameters: a strategy declares its switches and constants in ``PARAMS`` (name -> :class:`Param`: type, default,
-help, bounds). They arrive already checked as ``self.params`` (every declared name, defaults filled in); an
-unknown name or a bad value is a :class:`StrategyError` before the run starts (``--param KEY=VALUE``; the
-run's configuration records them, see swarm.robot.strategies.label).
+Parameters: a strategy declares its switches and constants in ``PARAMS`` (name -> :class:`Param`: type,
+default, help, bounds, an optional validator). They arrive already checked as ``self.params`` (every declared
+name, defaults filled in); an unknown name or a bad value is a :class:`StrategyError` before the run starts
+(``--param KEY=VALUE``; the run's configuration records them, see swarm.robot.strategies.label).
 """
 
 from __future__ import annotations
@@ -131,7 +131,8 @@ class Strategy(ABC):
         self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
     def cell_message(self, x: int, y: int) -> list[int]:
-        """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else ``[x, y]``."""
+        """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else
+        ``[x, y]``."""
         if self.params.get("share_walls", False):
             return [x, y, int(self.map.walls[y, x])]
         return [x, y]
@@ -184,7 +185,8 @@ def check_params(cls: type[Strategy], given: Mapping[str, Any]) -> dict[str, Any
         known = ", ".join(sorted(declared)) or "none"
         raise StrategyError(f"{cls.id}: unknown parameter{'s' if len(unknown) > 1 else ''} "
                             f"{', '.join(unknown)} (declared: {known})")
-    return {name: (p.parse(name, given[name]) if name in given else p.default) for name, p in declared.items()}
+    return {name: (p.parse(name, given[name]) if name in given else p.default)
+            for name, p in declared.items()}
 
 
 def parse_param_args(items: list[str]) -> dict[str, str]:

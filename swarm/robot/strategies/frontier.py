@@ -60,9 +60,10 @@ from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
 PARAMS = {
     "share_walls": SHARE_WALLS,
-    "discount_radius": Param(float, 4.0, "utility discount radius around a teammate's target, cells (Manhattan)",
-                             lo=0.5, hi=1000),
-    "beta": Param(float, 0.1, "cost weight: one move of path length is worth beta of utility", lo=0.0, hi=100),
+    "discount_radius": Param(float, 4.0, "utility discount radius around a teammate's target, cells "
+                                         "(Manhattan)", lo=0.5, hi=1000),
+    "beta": Param(float, 0.1, "cost weight: one move of path length is worth beta of utility",
+                  lo=0.0, hi=100),
     "conflict_radius": Param(int, 2, "give the target up to a teammate with priority aiming closer than this",
                              lo=0, hi=1000),
     "recent_ticks": Param(int, 10, "a teammate heard within this many ticks counts as part of the sub-team",
@@ -89,7 +90,8 @@ class Frontier(Strategy):
         p = self.params
         self._discount_radius, self._beta = p["discount_radius"], p["beta"]
         self._conflict_radius, self._recent, self._near = p["conflict_radius"], p["recent_ticks"], p["near"]
-        self._escape_after, self._avoid_ticks, self._patience = p["escape_after"], p["avoid_ticks"], p["patience"]
+        self._escape_after, self._avoid_ticks = p["escape_after"], p["avoid_ticks"]
+        self._patience = p["patience"]
         self.targets: dict[int, tuple[int, int, int, int]] = {}  # robot -> (tx, ty, cost, tick heard)
         self.target: tuple[int, int] | None = None
         self._pending: tuple[tuple[int, int], tuple[int, int]] | None = None  # (from, to) of last move
@@ -223,5 +225,8 @@ class Frontier(Strategy):
         return move, [(BROADCAST, self._message(x, y, cost))]
 
     def _message(self, x: int, y: int, cost: int) -> list[int]:
-        target = [-1, -1, -1] if self.target is None or cost < 0 else [self.target[0], self.target[1], int(cost)]
+        if self.target is None or cost < 0:
+            target = [-1, -1, -1]
+        else:
+            target = [self.target[0], self.target[1], int(cost)]
         return [*self.cell_message(x, y), *target]

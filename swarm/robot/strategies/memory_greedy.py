@@ -17,13 +17,13 @@ Learning (tabular, state = cell, actions = N, E, S, W):
   max_a' Q(s',a'))``), reward ``new`` for entering a cell nobody it heard of had explored, ``revisit`` for
   entering an explored cell, ``refused`` for a move arbitration refused (then ``s' = s``).
 * **Replay of the memory**: each tick ``replay`` sweeps of the same update over every transition the robot
-  knows, i.e. every (cell, action) of a cell whose walls it has sensed or received (``share_walls``): a learned
-  deterministic model, replayed as in Dyna-Q / Lin's experience replay. Rewards are those of the current map:
-  ``new`` into an unexplored cell, ``revisit`` into an explored one, ``refused`` for a pair refused in the
-  last ``block_ticks`` ticks or into a cell a teammate was heard in this tick. A cell the robot knows nothing
-  of beyond the mark (unexplored, or explored by a teammate whose walls it was not sent) is terminal with value
-  0: what lies beyond is unknown. So Q(s, a) is the discounted value of the nearest new ground, or of the
-  nearest cell it has yet to see, along known paths.
+  knows, i.e. every (cell, action) of a cell whose walls it has sensed or received (``share_walls``): a
+  learned deterministic model, replayed as in Dyna-Q / Lin's experience replay. Rewards are those of the
+  current map: ``new`` into an unexplored cell, ``revisit`` into an explored one, ``refused`` for a pair
+  refused in the last ``block_ticks`` ticks or into a cell a teammate was heard in this tick. A cell the
+  robot knows nothing of beyond the mark (unexplored, or explored by a teammate whose walls it was not sent)
+  is terminal with value 0: what lies beyond is unknown. So Q(s, a) is the discounted value of the nearest
+  new ground, or of the nearest cell it has yet to see, along known paths.
 
 Policy (the memory is ``tried[s, a]``, the actions already taken in each state):
 
@@ -31,8 +31,8 @@ Policy (the memory is ``tried[s, a]``, the actions already taken in each state):
    explored, the greedy one on Q (ties: the robot's own seeded stream). This is where epsilon-greedy would
    draw a random action; here randomness is confined to actions the memory says are new.
 2. **greedy**: otherwise the greedy open move on Q (ties: own stream), which with learning is a shortest known
-   path to the nearest unexplored (else unseen) cell. A robot whose map holds no such cell stays, or steps to a
-   random open neighbour if a teammate was heard next to it (an idle robot must not plug a corridor); after
+   path to the nearest unexplored (else unseen) cell. A robot whose map holds no such cell stays, or steps to
+   a random open neighbour if a teammate was heard next to it (an idle robot must not plug a corridor); after
    ``escape_after`` refused moves in a row it makes one random open move (deadlock breaker).
 
 With ``learn`` false Q stays 0: step 1 still walks into new cells (a randomised depth-first descent), but
@@ -67,12 +67,14 @@ PARAMS = {
     "gamma": Param(float, 0.9, "discount factor", lo=0.0, hi=0.999),
     "new": Param(float, 1.0, "reward for entering an unexplored cell", lo=-100, hi=100),
     "revisit": Param(float, -0.1, "reward for entering an explored cell", lo=-100, hi=100),
-    "refused": Param(float, -0.5, "reward of a refused move, and of entering a teammate's cell", lo=-100, hi=100),
+    "refused": Param(float, -0.5, "reward of a refused move, and of entering a teammate's cell",
+                     lo=-100, hi=100),
     "replay": Param(int, 24, "replay sweeps of Eq. 1 over the known transitions per tick", lo=0, hi=1000),
     "block_ticks": Param(int, 3, "ticks a refused (cell, action) keeps the refused reward", lo=0, hi=1000),
     "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
     "repel": Param(float, 0.0, "cost of entering a cell near a teammate heard within 2 ticks, times "
-                               "(1/max(m, 1/2) - 1/3) at Manhattan distance m < 3 (a policy weight)", lo=0.0, hi=100),
+                               "(1/max(m, 1/2) - 1/3) at Manhattan distance m < 3 (a policy weight)",
+                   lo=0.0, hi=100),
     "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
                        lo=-100, hi=100),
 }
@@ -189,7 +191,8 @@ class MemoryGreedy(Strategy):
                 move = MOVES[self._greedy(s, fresh)]
             elif todo:
                 move = MOVES[self._greedy(s, legal)]
-            elif any(heard == t and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in self.teammates.values()):
+            elif any(heard == t and abs(tx - x) + abs(ty - y) == 1
+                     for tx, ty, heard in self.teammates.values()):
                 move = random_open_move(self, x, y)  # nothing to do: step out of a teammate's way
         if move != STAY:
             a = MOVES.index(move)

@@ -1,8 +1,8 @@
-"""Trained policies: a file of weights for a strategy's reward terms, made by ``python -m experiments.train``.
+"""Trained policies: a file of weights for a strategy's reward terms (``python -m experiments.train``).
 
-A strategy that can be trained declares ``POLICY_WEIGHTS``, the names of float parameters that weight the terms
-of its reward (each term a function of what the robot knows: its map, its teammates' messages). A policy is a
-value for each of them, learned over many episodes on training mazes (the paper's Algorithm 1, "for each
+A strategy that can be trained declares ``POLICY_WEIGHTS``, the names of float parameters that weight the
+terms of its reward (each term a function of what the robot knows: its map, its teammates' messages). A policy
+is a value for each of them, learned over many episodes on training mazes (the paper's Algorithm 1, "for each
 episode ... update agent's policy using gradient ascent on R"); since the terms are computed from the robot's
 own knowledge, not from cell ids, a policy trained on some mazes applies to any other.
 
@@ -41,8 +41,8 @@ def digest(doc: Mapping[str, Any]) -> str:
 
 def make(strategy_id: str, weights: Mapping[str, float], training: Mapping[str, Any]) -> dict[str, Any]:
     """A policy document (with its hash) ready for :func:`save`."""
-    doc = {"format": FORMAT, "strategy": strategy_id, "weights": {k: float(v) for k, v in sorted(weights.items())},
-           "training": dict(training)}
+    doc = {"format": FORMAT, "strategy": strategy_id,
+           "weights": {k: float(v) for k, v in sorted(weights.items())}, "training": dict(training)}
     doc["sha256"] = digest(doc)
     return doc
 
@@ -74,7 +74,8 @@ def read(path: str | Path, strategy_id: str, declared: Mapping[str, Param]) -> d
         raise StrategyError(f"policy file {path} is not a {FORMAT} file")
     missing = [k for k in ("strategy", "weights", "training", "sha256") if k not in doc]
     if missing or not isinstance(doc["weights"], dict) or not isinstance(doc["training"], dict):
-        raise StrategyError(f"policy file {path} is malformed (missing or bad: {', '.join(missing) or 'weights'})")
+        bad = ", ".join(missing) or "weights or training"
+        raise StrategyError(f"policy file {path} is malformed (missing or bad: {bad})")
     if doc["sha256"] != digest(doc):
         raise StrategyError(f"policy file {path} does not match its sha256 (edited or corrupt)")
     if doc["strategy"] != strategy_id:
@@ -104,7 +105,8 @@ def policy_param(strategy_id: str, names: tuple[str, ...], params: Mapping[str, 
                           f"{', '.join(names)}", check=check)
 
 
-def weights(path: str, strategy_id: str, names: tuple[str, ...], params: Mapping[str, Param]) -> dict[str, float]:
+def weights(path: str, strategy_id: str, names: tuple[str, ...],
+            params: Mapping[str, Param]) -> dict[str, float]:
     """The weights of the policy file ``path`` (already checked by :func:`policy_param`)."""
     doc = read(path, strategy_id, {n: params[n] for n in names})
     return {k: float(v) for k, v in doc["weights"].items()}
