@@ -2,8 +2,8 @@
 
 Each robot runs DFS on its own stack, skipping cells marked explored by itself or by any teammate it heard
 (every tick it broadcasts its current cell: the "explored" mark, with the cell's walls if ``share_walls``).
-Neighbour order is left, up, right, down (west, north, east, south), as in herolab-uga/MazeCommRL. When no unexplored neighbour is left it backtracks
-along its stack; with an empty stack it stays.
+Neighbour order is left, up, right, down (west, north, east, south), as in herolab-uga/MazeCommRL. When no
+unexplored neighbour is left it backtracks along its stack; with an empty stack it stays.
 
 Arbitration can refuse a move (another robot holds or wins the cell). The DFS then undoes that step and tries
 again; a forward move refused twice in a row is skipped for now (the cell is revisited on the way back), and a
