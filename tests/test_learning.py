@@ -257,3 +257,28 @@ def test_trained_policy_through_the_runtime_equals_the_simulator(trained: Path, 
     assert s["comm"]["bytes_tx"] == sim["comm"]["bytes_tx"]
     cfg = json.loads((tmp_path / "config.json").read_text())
     assert cfg["strategy_params"]["policy"] == str(trained.resolve())
+
+
+def test_commrl_v2_without_intent_is_v1() -> None:
+    """With intent=0, commrl-v2 moves exactly as commrl-v1 (the first version stays reproducible)."""
+    for maze, loss in (("2013japan", 0.0), ("2015apec", 0.1)):
+        a = simulate(load_maze(maze), "commrl-v1", loss=loss, seed=3)
+        b = simulate(load_maze(maze), "commrl", loss=loss, seed=3, params={"intent": 0.0})
+        assert a.trajectories == b.trajectories and a.rows == b.rows
+
+
+def test_dfs_v2_moves_as_v1() -> None:
+    a = simulate(load_maze("2015apec"), "dfs-v1", loss=0.1, seed=3)
+    b = simulate(load_maze("2015apec"), "dfs", loss=0.1, seed=3)
+    assert a.trajectories == b.trajectories
+    assert b.summary["comm"]["bytes_tx"] == a.summary["comm"]["bytes_tx"] * 4 // 3  # 4 bytes instead of 3
+
+
+def test_training_mazes_are_shipped_and_disjoint_from_the_paper_mazes() -> None:
+    names = training_mazes()
+    assert len(names) == 32 and all(n.startswith("train/") for n in names)
+    paper = {load_maze(m).walls.tobytes() for m in PAPER_MAZES}
+    for n in names:
+        mz = load_maze(n)
+        assert (mz.width, mz.height) == (16, 16) and mz.source == f"package:world/mazes/{n}.txt"
+        assert mz.walls.tobytes() not in paper
