@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import msgpack
@@ -18,7 +17,7 @@ import pytest
 
 from swarm import conformance
 from swarm.config import ConfigError, resolve_run
-from swarm.robot.strategies import commrl, load, policy, register, strategy_label
+from swarm.robot.strategies import commrl, load, policy, strategy_label
 from swarm.robot.strategy import StrategyError, check_params
 from swarm.sim import simulate
 from tests.conftest import REPO, run_swarm
@@ -154,20 +153,10 @@ SWITCHES = [("dfs", {"share_walls": False}), ("memory-greedy", {"share_walls": F
             ("frontier", {"share_walls": False})]
 
 
-def _pinned(name: str, params: dict) -> str:
-    """A class registered in this process whose defaults are ``params`` (check_strategy takes an id only)."""
-    base = load(name)
-    tag = "-".join(f"{k.replace('_', '')}{int(v)}" for k, v in sorted(params.items()))
-    sid = f"{base.id.rsplit('-v', 1)[0]}-{tag}-v1"
-    declared = {k: replace(p, default=params[k]) if k in params else p for k, p in base.PARAMS.items()}
-    register(type(sid, (base,), {"id": sid, "PARAMS": declared}))
-    return sid
-
-
 @pytest.mark.parametrize("loss", [0.0, 0.1])
 @pytest.mark.parametrize("name, params", SWITCHES, ids=[f"{n}-{p}" for n, p in SWITCHES])
 def test_every_switch_is_deterministic(name: str, params: dict, loss: float) -> None:
-    rep = conformance.check_strategy(_pinned(name, params), "2015apec", loss=loss, seed=3, max_ticks=400)
+    rep = conformance.check_strategy(name, "2015apec", loss=loss, seed=3, max_ticks=400, params=params)
     assert rep.no_wall_moves and rep.deterministic, str(rep)
     if not (name == "memory-greedy" and not params.get("learn", True)):  # a random walk need not finish
         assert rep.reached_99, str(rep)
