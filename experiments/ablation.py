@@ -149,15 +149,18 @@ def table(grid: dict[tuple[Variant, float], list[Outcome]], max_ticks: int) -> s
 def parse_seeds(text: str) -> list[int]:
     """``N`` (1..N), ``A-B`` or ``A,B,C``."""
     text = text.strip()
-    if "-" in text:
-        a, b = text.split("-", 1)
-        out = list(range(int(a), int(b) + 1))
-    elif "," in text:
-        out = [int(v) for v in text.split(",") if v.strip()]
-    else:
-        out = list(range(1, int(text) + 1))
+    try:
+        if "-" in text:
+            a, b = text.split("-", 1)
+            out = list(range(int(a), int(b) + 1))
+        elif "," in text:
+            out = [int(v) for v in text.split(",") if v.strip()]
+        else:
+            out = list(range(1, int(text) + 1))
+    except ValueError:
+        raise ValueError(f"--seeds {text!r}: expected N, A-B or A,B,C") from None
     if not out or min(out) < 0:
-        raise ValueError(f"no seeds in {text!r}")
+        raise ValueError(f"--seeds {text!r}: no seeds")
     return out
 
 

@@ -169,6 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     mazes = a.mazes or training_mazes()
     try:
+        if a.batch < 2 or a.batch % 2:
+            raise ValueError(f"--batch must be an even number >= 2, got {a.batch}")
         if a.episodes < a.batch:
             raise ValueError(f"--episodes must be at least --batch ({a.batch})")
         if not (a.sigma > 0 and a.lr > 0 and 0.0 <= a.loss <= 1.0):

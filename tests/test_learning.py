@@ -271,3 +271,42 @@ def test_training_mazes_are_shipped_and_disjoint_from_the_paper_mazes() -> None:
         mz = load_maze(n)
         assert (mz.width, mz.height) == (16, 16) and mz.source == f"package:world/mazes/{n}.txt"
         assert mz.walls.tobytes() not in paper
+
+
+# -- the ablation and training commands ----------------------------------------------------------------------
+
+def test_ablation_table_pairs_variants_with_the_full_strategy() -> None:
+    from experiments import ablation
+
+    names = ("dfs", "dfs:share_walls=false", "commrl", "commrl:sweeps=1")
+    variants = [ablation.Variant.parse(v) for v in names]
+    grid = ablation.run_grid(variants, ["2013japan", "2015apec"], [1, 2], [0.0], robots=4, max_ticks=1000,
+                             jobs=1)
+    text = ablation.table(grid, 1000)
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines()[2:]}
+    assert set(rows) == {"dfs", "dfs:share_walls=false", "commrl", "commrl:sweeps=1"}
+    assert "| 0/4 |" in rows["dfs:share_walls=false"] and "+0.0 [+0.0, +0.0]" in rows["dfs:share_walls=false"]
+    full = [o.t99 for o in grid[(variants[2], 0.0)]]
+    one = [o.t99 for o in grid[(variants[3], 0.0)]]
+    m, lo, hi, p = ablation.paired(one, full)
+    assert m == pytest.approx(np.mean(np.subtract(one, full))) and lo <= m <= hi and 0 <= p <= 1
+    assert f"{m:+.1f} [{lo:+.1f}, {hi:+.1f}]" in rows["commrl:sweeps=1"]
+
+
+@pytest.mark.parametrize("argv, why", [
+    (["experiments.ablation", "--variants", "commrl:nope=1"], "unknown parameter nope"),
+    (["experiments.ablation", "--seeds", "x"], "expected N, A-B or A,B,C"),
+    (["experiments.train", "--strategy", "dfs", "--out", "/nonexistent/x"], "cannot be trained"),
+    (["experiments.train", "--strategy", "commrl", "--mazes", "nope", "--out", "/nonexistent/x"],
+     "unknown maze"),
+    (["experiments.train", "--strategy", "commrl", "--batch", "3", "--out", "/nonexistent/x"], "batch"),
+])
+def test_ablation_and_train_reject_bad_input_with_one_line(argv: list[str], why: str, capsys) -> None:
+    import importlib
+
+    mod = importlib.import_module(argv[0])
+    with pytest.raises(SystemExit) as e:
+        mod.main(argv[1:])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and why in err[0], err
