@@ -19,7 +19,7 @@ since its results would carry the built-in's name.
 The built-ins register through the same door: :data:`BUILTIN` maps their ids to ``module:Class`` strings, loaded
 on first use, so importing this module loads no strategy. Every strategy class has a versioned ``id``
 (``name-vN``) and declares its parameters (``Strategy.PARAMS``); :func:`label` names a strategy with the
-parameters that differ from their defaults, e.g. ``commrl-v1[share_q=false]``, the name results carry.
+parameters that differ from their defaults, e.g. ``commrl-v2[share_q=false]``, the name results carry.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def register(cls: type[Strategy]) -> type[Strategy]:
 
 
 def aliases() -> dict[str, str]:
-    """Short name -> newest versioned id of the built-ins, e.g. {"dfs": "dfs-v1"}."""
+    """Short name -> newest versioned id of the built-ins, e.g. {"dfs": "dfs-v2"}."""
     out: dict[str, str] = {}
     for sid in sorted([*BUILTIN, *_REGISTERED], key=lambda s: (s.rsplit("-v", 1)[0], int(s.rsplit("-v", 1)[1]))):
         out[sid.rsplit("-v", 1)[0]] = sid
