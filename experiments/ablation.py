@@ -39,8 +39,7 @@ from world.maze import PAPER_MAZES, MazeError, load_maze
 DEFAULT_VARIANTS = (
     "dfs", "dfs:share_walls=false",
     "memory-greedy", "memory-greedy:learn=false", "memory-greedy:share_walls=false",
-    "commrl", "commrl:share_q=false", "commrl:intent=0", "commrl:share_walls=false",
-    "commrl:share_walls=false,share_q=false",
+    "commrl", "commrl:share_q=false", "commrl:share_walls=false", "commrl:share_walls=false,share_q=false",
     "frontier", "frontier:share_walls=false",
 )
 
