@@ -65,7 +65,7 @@ def untimed(rows: list[dict]) -> list[tuple]:
 def tiny_plan() -> Plan:
     m = load_maze("2013japan")
     return Plan(sweep="loss", mazes=("2013japan",), maze_names=("2013japan",), maze_ids=(m.maze_id,),
-                strategies=("dfs-v1", "frontier-v1"), losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,),
+                strategies=("dfs-v2", "frontier-v1"), losses=(0.0, 0.1), ranges=(1500.0,), seeds=(1,),
                 robots=4, max_ticks=200)
 
 
@@ -97,7 +97,7 @@ def test_table_figures_and_report(full):
                 r["msgs_dropped_loss"]) == (s["maze"], s["strategy"], s["loss"], s["range"], s["ticks"],
                                             s["coverage"], s["ticks_to_99"], s["comm"]["msgs_dropped_loss"])
         assert r["episode_s"] > r["wall_s"] > 0
-    dfs = [r for r in parquet if r["strategy"] == "dfs-v1"]
+    dfs = [r for r in parquet if r["strategy"] == "dfs-v2"]
     assert all(r["ticks_to_99"] is None and r["ticks"] == 200 for r in dfs)  # null when never reached
     assert all(r["ticks_to_99"] is not None for r in parquet if r["strategy"] == "frontier-v1")
     png = full / "figures" / "loss_results.png"
