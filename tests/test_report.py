@@ -33,9 +33,10 @@ from experiments.claims import (
     load_claims,
     normalise,
 )
-from experiments.common import TABLE_COLUMNS, Episode, read_table, table_row, write_csv, write_parquet
+from experiments.episodes import Episode
 from experiments.figures import FIGURES, make_figures
 from experiments.report import build_report, main
+from experiments.tables import TABLE_COLUMNS, read_table, table_row, write_csv, write_parquet
 from tests.conftest import REPO
 
 PAPER_TEXT = Path("/work/shared/paper/000_f2f8325c86849ad2.txt")
@@ -525,7 +526,8 @@ def test_bad_report_arguments_exit_2_with_one_line(tmp_path, args, needle):
 def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_ticks=1000, fixed=False):
     """Rows of the simulator's episodes (fast; equal to the runtime's), with the newer columns filled in
     from the per-tick metrics as the sweep will (bytes and messages to the tick that reached 99%)."""
-    from swarm.sim import simulate
+    from swarm.config import resolve_run
+    from swarm.sim import run_config
     from world.maze import load_maze
 
     rows, curves = [], []
@@ -533,13 +535,14 @@ def sim_rows(sweep: str, losses=(0.0,), mazes=("2013japan", "2015apec"), max_tic
         m = load_maze(name)
         for sid in ("dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"):
             for loss in losses:
-                ep = Episode(name, name, m.maze_id, sid, loss, 1500.0, 1, 4, max_ticks)
-                res = simulate(m, sid, loss=loss, max_ticks=max_ticks, stop_on_coverage=not fixed)
+                ep = Episode(resolve_run(m, sid, loss=loss, max_ticks=max_ticks, stop_on_coverage=not fixed))
+                res = run_config(ep.config, m)
                 end = "coverage" if res.summary["ticks_to_99"] is not None else "max-ticks"
                 s = res.summary | {"maze": name, "wall_s": 0.1, "end": end}
-                key = ep.key + ("__fixed" if fixed else "")
+                key = ep.key
                 curve = [{"episode": key, "strategy": sid, "tick": r["tick"], "coverage": r["coverage"],
-                          "overlap": r["overlap"]} for r in res.rows]
+                          "overlap": r["overlap"], "bytes_tx": r["bytes_tx"], "msgs_tx": r["msgs_tx"]}
+                         for r in res.rows]
                 r = table_row(sweep, ep, s, {"episode_s": 1.0}, curve) | {"episode": key}
                 t99 = r["ticks_to_99"]
                 upto = [x for x in res.rows if t99 is not None and x["tick"] <= t99]

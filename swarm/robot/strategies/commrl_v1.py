@@ -116,6 +116,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
 from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.strategies.commrl import owner_of_starts
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``).
@@ -230,6 +231,7 @@ class CommRL(Strategy):
         self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
+        self._holding = False  # inside hold(): a tick its speed period does not let it move
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -353,6 +355,10 @@ class CommRL(Strategy):
             V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
             Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * V[nl])
 
+        hide = None if p["share_walls"] else self._inside[s]
+        if self._holding:  # a tick it may not move (hold): it learned above, broadcasts, commits nothing
+            return STAY, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
+
         # 3. Policy.
         actions = np.flatnonzero(legal[s])
         move = STAY
@@ -375,5 +381,23 @@ class CommRL(Strategy):
             nx, ny = move_target(x, y, move)
             k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
-        hide = None if p["share_walls"] else self._inside[s]
         return move, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
+
+    # -- heterogeneous teams (swarm.team), as commrl-v2 ------------------------------------------------------
+    def join_team(self, view) -> None:
+        """The sub-mazes follow the actual start cells, weighted by the speed periods when all are known."""
+        super().join_team(view)
+        team = self.team
+        periods = None
+        if team is not None and all(r is not None for r in team):
+            periods = [r.speed for r in team]
+        W, H = self.map.width, self.map.height
+        self.mine = owner_of_starts(W, H, self.starts, periods) == self.robot_id
+
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: learn and broadcast as in decide, choose nothing."""
+        self._holding = True
+        try:
+            return self.decide(t, x, y)
+        finally:
+            self._holding = False

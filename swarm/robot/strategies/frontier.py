@@ -42,6 +42,11 @@ does not grow with the team, and only logarithmically with the maze (through the
 ``share_walls`` false the walls are left out: ``[x, y, target x, target y, cost]``, 6 bytes; cells teammates
 explored are then marked but not sensed, so the BFS can enter them but not plan through them.
 
+**Heterogeneous teams** (swarm.team): the announced cost, and the robot's own side of the priority order, are
+in ticks, the path cost times the robot's speed period (``_eta``), so a slow robot gives way to a fast one
+aiming at the same area; teammates need not know its speed, the message says it. On a tick its period does
+not let it move it only settles and broadcasts (:meth:`Frontier.hold`). With every period 1 nothing changes.
+
 Parameters (``PARAMS``, defaults as in the first version, so the id stays ``frontier-v1``): ``share_walls``
 true, ``discount_radius`` 4, ``beta`` 0.1, ``conflict_radius`` 2, ``recent_ticks`` 10, ``near`` 1,
 ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8.
@@ -140,7 +145,8 @@ class Frontier(Strategy):
         for j, (jx, jy, jcost, heard) in self.targets.items():
             if self.t - heard > self._recent:
                 continue
-            if abs(jx - tx) + abs(jy - ty) < self._conflict_radius and (jcost, j) < (cost, self.robot_id):
+            mine = (self._eta(cost), self.robot_id)
+            if abs(jx - tx) + abs(jy - ty) < self._conflict_radius and (jcost, j) < mine:
                 return True
         return False
 
@@ -228,5 +234,26 @@ class Frontier(Strategy):
         if self.target is None or cost < 0:
             target = [-1, -1, -1]
         else:
-            target = [self.target[0], self.target[1], int(cost)]
+            target = [self.target[0], self.target[1], int(self._eta(cost))]
         return [*self.cell_message(x, y), *target]
+
+    # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
+    def _eta(self, cost: int) -> int:
+        """Ticks to walk ``cost`` moves at its speed period (the cost itself for today's robot)."""
+        return cost * self.me.speed
+
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: settle last tick's move, announce the current target
+        and its cost from here, stay. No target is chosen and no stuck or patience count advances, so those
+        see only the ticks it may move on."""
+        self._settle((x, y))
+        cost = -1
+        if self.target is not None:
+            m = self.map
+            W = m.width
+            walls, sensed = flat_map(m)
+            dist, _ = bfs_flat(walls, sensed, W, m.height, y * W + x)
+            c = self.target[1] * W + self.target[0]
+            if dist[c] > 0 and not m.visited[self.target[1], self.target[0]]:
+                cost = dist[c]
+        return STAY, [(BROADCAST, self._message(x, y, cost))]

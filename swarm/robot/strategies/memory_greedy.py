@@ -202,4 +202,10 @@ class MemoryGreedy(Strategy):
         return move, out
 
 
-
+    # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: learn last tick's transition and replay, say where it
+        is, stay (no action is tried, so the memory sees only the ticks it may move on)."""
+        self._refresh()
+        self._learn(t, y * self.map.width + x)
+        return STAY, [(BROADCAST, self.cell_message(x, y))]
