@@ -260,7 +260,7 @@ def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
     ("experiments.loss_sweep", ["--seeds", "5-1"], "--seeds"),
     ("experiments.loss_sweep", ["--jobs", "0"], "--jobs"),
     ("experiments.loss_sweep", ["--param", "nonsense"], "KEY=VALUE"),
-    ("experiments.loss_sweep", ["--param", "share_q=false"], "share_q"),
+    ("experiments.loss_sweep", ["--param", "share_nothing=false"], "share_nothing"),  # no strategy declares it
     ("experiments.coverage", ["--engine", "warp"], "--engine"),
     ("experiments.coverage", ["--engine", "sim", "--record"], "--record"),
     ("experiments.loss_sweep", ["--scheduler", "not an address"], "--scheduler"),
@@ -310,7 +310,7 @@ def test_time_average_carries_the_final_state():
 
 def test_episode_matches_only_its_own_completed_summary_and_configuration():
     ep = Episode(resolve_run("2013japan", "dfs", loss=0.05, max_ticks=1000))
-    s = {"maze_id": ep.config.maze_id, "strategy": "dfs-v1", "strategy_id": "dfs-v1", "loss": 0.05,
+    s = {"maze_id": ep.config.maze_id, "strategy": "dfs-v2", "strategy_id": "dfs-v2", "loss": 0.05,
          "range": 1500.0, "seed": 1, "robots": 4, "max_ticks": 1000, "profile": "paper", "end": "coverage"}
     assert ep.summary_matches(s)
     assert not ep.summary_matches(s | {"loss": 0.06})
@@ -326,7 +326,7 @@ def test_episode_matches_only_its_own_completed_summary_and_configuration():
 
 def test_episode_key_names_label_and_horizon():
     ep = Episode(resolve_run("2013japan", "dfs", loss=0.05, max_ticks=300, stop_on_coverage=False))
-    assert ep.key == "2013japan-dcaafb9a683d__dfs-v1__loss0.05__range1500.0__seed1__n4__t300__fixed"
+    assert ep.key == "2013japan-dcaafb9a683d__dfs-v2__loss0.05__range1500.0__seed1__n4__t300__fixed"
     from experiments.episodes import folder_name
 
     assert folder_name("commrl-v1[share_q=false]") == "commrl-v1+share_q=false"
