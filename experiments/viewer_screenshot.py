@@ -26,6 +26,7 @@ import threading
 import time
 from pathlib import Path
 
+from swarm.cli import Parser, int_range, non_negative, positive, probability
 from swarm.transport.session import endpoint, free_port
 
 REPO = Path(__file__).resolve().parents[1]
@@ -184,7 +185,7 @@ def capture(args: argparse.Namespace, out: Path) -> Shot:
                 page.on("pageerror", lambda e: shot.fatal.append(f"page error: {e}"))
                 t0 = time.monotonic()
                 page.goto(shot.url, wait_until="load", timeout=60_000)
-                while time.monotonic() - t0 < args.timeout and not shot.fatal:
+                while time.monotonic() - t0 < args.viewer_timeout and not shot.fatal:
                     page.wait_for_timeout(3000)
                     shot.png = page.screenshot()
                     shot.ok, shot.why = rendered(shot.png, args.robots)
@@ -204,24 +205,24 @@ def capture(args: argparse.Namespace, out: Path) -> Shot:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m experiments.viewer_screenshot",
-                                description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m experiments.viewer_screenshot", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="docs/images/live-viewer.png", help="the screenshot (PNG)")
-    p.add_argument("--maze", default="2013japan")
-    p.add_argument("--strategy", default="dfs")
-    p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--loss", type=float, default=0.05)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--tick-ms", type=float, default=300.0)
-    p.add_argument("--max-ticks", type=int, default=1000)
-    p.add_argument("--linger", type=float, default=120.0, help="seconds world keeps serving after the run")
-    p.add_argument("--run-id", default="viewer-shot")
-    p.add_argument("--timeout", type=float, default=120.0, help="bound on waiting for the viewer to render")
-    p.add_argument("--settle", type=float, default=8.0,
+    p.add_argument("--maze", default="2013japan", help="maze of the live run (default 2013japan)")
+    p.add_argument("--strategy", default="dfs", help="strategy of the live run (default dfs)")
+    p.add_argument("--robots", type=int_range(1, 64), default=4, help="team size (default 4)")
+    p.add_argument("--loss", type=probability, default=0.05, help="packet loss (default 0.05)")
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1, help="run seed (default 1)")
+    p.add_argument("--tick-ms", type=positive, default=300.0, help="real-time tick length, ms (default 300)")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon (default 1000)")
+    p.add_argument("--linger", type=non_negative, default=120.0, help="seconds world keeps serving after the run")
+    p.add_argument("--run-id", default="viewer-shot", help="the live run's id (default viewer-shot)")
+    p.add_argument("--viewer-timeout", type=positive, default=120.0,
+                   help="bound on waiting for the viewer to render, seconds (default 120)")
+    p.add_argument("--settle", type=non_negative, default=8.0,
                    help="seconds to wait after the first rendered frame (the run goes on meanwhile)")
-    p.add_argument("--width", type=int, default=1400)
-    p.add_argument("--height", type=int, default=850)
-    p.add_argument("--chromium", default=CHROMIUM)
+    p.add_argument("--width", type=int_range(200, 8000), default=1400, help="browser width, px (default 1400)")
+    p.add_argument("--height", type=int_range(200, 8000), default=850, help="browser height, px (default 850)")
+    p.add_argument("--chromium", default=CHROMIUM, help=f"the Chromium binary (default {CHROMIUM})")
     p.add_argument("--keep", metavar="DIR",
                    help="keep the run's files and logs here (default: a temporary folder)")
     return p
@@ -229,14 +230,13 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    p = parser()
     if not Path(args.chromium).exists():
-        print(f"error: no Chromium at {args.chromium} (apt-get install -y chromium)", file=sys.stderr)
-        return 2
+        p.error(f"no Chromium at {args.chromium} (apt-get install -y chromium)")
     try:
         import playwright.sync_api  # noqa: F401
     except ImportError:
-        print("error: the playwright package is missing (.venv/bin/pip install playwright)", file=sys.stderr)
-        return 2
+        p.error("the playwright package is missing (.venv/bin/pip install playwright)")
     dest = Path(args.out)
     dest.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="viewer-shot-") as tmp:

@@ -13,7 +13,6 @@ cache and any interference from other processes.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from netem.core import Radio, RadioProfile
 from netem.models import LOSS_MODELS
+from swarm.cli import Parser, int_range
 from swarm.grid import BROADCAST
 from world.maze import MazeError, load_maze
 
@@ -61,8 +61,8 @@ def run_case(model: str, n: int, loss: float, walls: np.ndarray, ticks: int, see
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m netem.bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--ticks", type=int, default=500)
+    p = Parser(prog="python -m netem.bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--ticks", type=int_range(1, 10**7), default=500, help="ticks per measured case (default 500)")
     p.add_argument("--maze", default="2012japan-ef", help="maze whose walls the walls model uses")
     args = p.parse_args(argv)
     try:

@@ -138,7 +138,9 @@ def test_the_runtime_engine_runs_on_the_workers(cluster, local, tmp_path):
     want = {r["episode"]: r for r in untimed(read_table(local / "table.parquet"))}
     assert len(rows) == 2 and untimed(rows) == [want[r["episode"]] for r in rows]
     for d in (out / "episodes").iterdir():
-        assert {f.name for f in (d / "logs").iterdir()} >= {"world.log", "netem.log", "robot-0.log"}
+        # real processes ran it: world wrote the configuration, netem's statistics came back in the summary
+        summary = json.loads((d / "summary.json").read_text())
+        assert summary["netem_radio"]["loss"] == 0.1 and "tick_latency_ms" in summary
         assert json.loads((d / "episode.json").read_text())["pid"] in cluster[1]
 
 

@@ -28,7 +28,7 @@ pytestmark = [
 def test_live_viewer_renders_the_run_in_headless_chromium(tmp_path, monkeypatch):
     monkeypatch.setenv("MAZESWARM_HOME", str(tmp_path))  # rerun's analytics files, if any
     args = parser().parse_args(["--maze", "2012japan-ef", "--tick-ms", "200", "--linger", "150",
-                                "--timeout", "120", "--settle", "0", "--run-id", "viewer-test"])
+                                "--viewer-timeout", "120", "--settle", "0", "--run-id", "viewer-test"])
     shot = capture(args, tmp_path / "run")
     if shot.fatal and all("network error" in f for f in shot.fatal):
         # Seen once under CI load: the page's first fetch of the gRPC stream failed and the viewer does not
@@ -39,7 +39,7 @@ def test_live_viewer_renders_the_run_in_headless_chromium(tmp_path, monkeypatch)
     console = (run_dir / "logs" / "browser-console.log").read_text()
     assert shot.url.startswith("http://127.0.0.1:") and "rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in shot.url
     assert not shot.fatal, shot.fatal
-    assert shot.ok, f"the viewer did not render the run within {args.timeout:g} s ({shot.why}); console:\n" \
+    assert shot.ok, f"the viewer did not render the run within {args.viewer_timeout:g} s ({shot.why}); console:\n" \
                     + console[-3000:]
     (tmp_path / "viewer.png").write_bytes(shot.png)
     assert rendered(shot.png, args.robots)[0]

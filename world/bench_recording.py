@@ -180,8 +180,10 @@ def run_case(n: int, size: int, ticks: int, *, grpc: bool = False, seed: int = 1
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m world.bench_recording", description=__doc__.split("\n")[0])
-    p.add_argument("--ticks", type=int, default=2000)
+    from swarm.cli import Parser, int_range
+
+    p = Parser(prog="python -m world.bench_recording", description=__doc__.split("\n")[0])
+    p.add_argument("--ticks", type=int_range(1, 10**7), default=2000, help="ticks recorded per case (default 2000)")
     p.add_argument("--grpc", action="store_true", help="also attach a gRPC server sink (no viewer connected)")
     p.add_argument("--repeat", type=int, default=1, help="runs per case (each in its own subprocess)")
     p.add_argument("--rate", type=float, nargs="+", default=[0.0],

@@ -38,7 +38,6 @@ touch files; the rest can be unit-tested on strings.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import importlib.resources
 import sys
@@ -600,11 +599,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     number of cells reachable from the first four start cells; ``--list`` prints the shipped names.
 
     Returns:
-        0 on success, 2 on a bad maze (one line ``error: ...`` on stderr).
+        0 on success, 2 on a bad maze or flag (one line ``python -m world.maze: error: ...`` on stderr).
     """
-    parser = argparse.ArgumentParser(
-        prog="python -m world.maze", description="Describe maze files, or list the shipped mazes."
-    )
+    from swarm.cli import Parser
+
+    parser = Parser(prog="python -m world.maze", description="Describe maze files, or list the shipped mazes.")
     parser.add_argument("mazes", nargs="*", metavar="FILE", help="maze file path or shipped maze name")
     parser.add_argument("--list", action="store_true", help="print the names of the shipped mazes")
     args = parser.parse_args(argv)
@@ -617,7 +616,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             maze = load_maze(arg)
         except MazeError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"{parser.prog}: error: {exc}", file=sys.stderr)
             return 2
         starts = start_cells(maze, min(4, maze.width * maze.height))
         count = int(reachable(maze, starts).sum())

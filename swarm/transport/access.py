@@ -336,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
                description="Write fresh Zenoh credentials for a run (world, netem, robot-K, claimant).")
     p.add_argument("dir", type=output_dir,
                    help="directory for every password file and users.txt (world, netem, a router)")
-    p.add_argument("--robots", type=int_range(1, 4096), required=True)
+    p.add_argument("--robots", type=int_range(1, 4096), required=True, help="team size: robot-0 .. robot-N-1")
     p.add_argument("--claimant-dir", default=None, type=output_dir,
                    help="also write only the claimant's credentials here: all that robots started with --id auto need")
     p.add_argument("--tls", action="store_true",

@@ -26,7 +26,8 @@ def main(argv: list[str] | None = None) -> int:
                         "access control (swarm.transport.access) on the keys mazeswarm/*/...")
     p.add_argument("--robots", type=int_range(1, 4096), default=None,
                    help="with --auth: robot ids 0..N-1 get rights (required with --auth)")
-    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS)
+    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS,
+                   help=f"Zenoh link lease: a silent process counts as gone after this long (default {DEFAULT_LEASE_MS})")
     args = p.parse_args(argv)
     if args.auth is not None and args.robots is None:
         p.error("--auth needs --robots N")
