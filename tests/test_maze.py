@@ -523,7 +523,7 @@ def test_cli_bad_file(tmp_path: Path) -> None:
     result = _run_cli(str(bad), cwd=tmp_path)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
-    assert result.stderr.splitlines() == [f"error: {bad}:1:4: {parse_error_reason(bad)}"]
+    assert result.stderr.splitlines() == [f"python -m world.maze: error: {bad}:1:4: {parse_error_reason(bad)}"]
 
 
 def parse_error_reason(path: Path) -> str:
@@ -537,7 +537,7 @@ def test_cli_unknown_maze(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     lines = result.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: no-such-maze:0: unknown maze 'no-such-maze'")
+    assert len(lines) == 1 and lines[0].startswith("python -m world.maze: error: no-such-maze:0: unknown maze 'no-such-maze'")
 
 
 def test_cli_describes_and_lists(tmp_path: Path) -> None:
@@ -556,7 +556,7 @@ def test_main_in_process(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> 
     bad.write_text("")
     assert main([str(bad)]) == 2
     captured = capsys.readouterr()
-    assert captured.err == f"error: {bad}:1: empty file: no maze lines\n"
+    assert captured.err == f"python -m world.maze: error: {bad}:1: empty file: no maze lines\n"
     assert main(["2012japan-ef"]) == 0
     assert "reachable 255/256" in capsys.readouterr().out
 
