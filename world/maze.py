@@ -38,7 +38,6 @@ touch files; the rest can be unit-tested on strings.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import importlib.resources
 import sys
@@ -62,6 +61,7 @@ __all__ = [
     "N",
     "NORTH",
     "PAPER_MAZES",
+    "training_mazes",
     "S",
     "SOUTH",
     "STAY",
@@ -485,6 +485,16 @@ def shipped_mazes() -> list[str]:
     return sorted(names)
 
 
+_TRAIN = "train"
+
+
+def training_mazes() -> list[str]:
+    """Sorted names (``train/NAME``) of the shipped training mazes (``world/mazes/train/``, no paper maze)."""
+    folder = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, _TRAIN)
+    names = (e.name.removesuffix(".txt") for e in folder.iterdir() if e.name.endswith(".txt"))
+    return sorted(f"{_TRAIN}/{n}" for n in names)
+
+
 def load_maze(name_or_path: str) -> Maze:
     """Load a maze by file path, or by the name of a shipped maze.
 
@@ -492,7 +502,7 @@ def load_maze(name_or_path: str) -> Maze:
 
     Args:
         name_or_path: A path to a maze file, or a shipped name with or without ``.txt``
-            (e.g. ``"2012japan-ef"``).
+            (e.g. ``"2012japan-ef"``, or ``"train/13ye"`` for a training maze, see :func:`training_mazes`).
 
     Returns:
         The maze. A shipped maze's source is ``"package:world/mazes/NAME.txt"``.
@@ -505,7 +515,7 @@ def load_maze(name_or_path: str) -> Maze:
         return read_maze(path)
     name = str(name_or_path).removesuffix(".txt")
     # Membership in the listing (not a path join) keeps names like "../x" from reaching outside.
-    if name in shipped_mazes():
+    if name in shipped_mazes() or name.startswith(f"{_TRAIN}/") and name in training_mazes():
         resource = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, f"{name}.txt")
         source = f"package:{_PACKAGE}/{_PACKAGE_DIR}/{name}.txt"
         return _parse_bytes(resource.read_bytes(), source=source, name=name)
@@ -600,11 +610,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     number of cells reachable from the first four start cells; ``--list`` prints the shipped names.
 
     Returns:
-        0 on success, 2 on a bad maze (one line ``error: ...`` on stderr).
+        0 on success, 2 on a bad maze or flag (one line ``python -m world.maze: error: ...`` on stderr).
     """
-    parser = argparse.ArgumentParser(
-        prog="python -m world.maze", description="Describe maze files, or list the shipped mazes."
-    )
+    from swarm.cli import Parser
+
+    parser = Parser(prog="python -m world.maze", description="Describe maze files, or list the shipped mazes.")
     parser.add_argument("mazes", nargs="*", metavar="FILE", help="maze file path or shipped maze name")
     parser.add_argument("--list", action="store_true", help="print the names of the shipped mazes")
     args = parser.parse_args(argv)
@@ -617,7 +627,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             maze = load_maze(arg)
         except MazeError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"{parser.prog}: error: {exc}", file=sys.stderr)
             return 2
         starts = start_cells(maze, min(4, maze.width * maze.height))
         count = int(reachable(maze, starts).sum())

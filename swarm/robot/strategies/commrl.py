@@ -1,7 +1,17 @@
-"""``commrl-v1``: the paper's communication-efficient cooperative Q-learning (Latif, Song, Parasuraman 2023).
+"""``commrl-v2``: the paper's communication-efficient cooperative Q-learning (Latif, Song, Parasuraman 2023).
 
 Where the paper is precise this follows it; where it is vague every choice is written down below with the
-paragraph it interprets (section / subsection and a short quote). "the paper" is ``shared/paper/``.
+paragraph it interprets (section / subsection and a short quote). "the paper" is ``shared/paper/``. Parameter
+names are in lower case (``--param sweeps=6``); upper-case names below are the same parameters.
+
+What changed from ``commrl-v1`` (kept loadable, ``commrl_v1.py``): in v1 the received Q-values did nothing
+measurable (the sweeps overwrite them: 12 sweeps with alpha 0.5 leave 2^-12 of any value; ignoring them
+changed ticks to 99% by -1.0 [-2.6, +0.6], 51 episodes). v2 adds (a) the **intent** a teammate's Q-values
+carry (item 6), the one thing in them a receiver that shares the walls cannot compute itself; (b)
+``share_walls`` false, a message without walls, in which received Q-values are the receiver's only news of
+the ground teammates explored (item 5; a robot then also walks into teammates' cells it has not seen when
+nothing else is left, item 4); (c) policy weights for terms of the reward (item 3), zero by default, that
+``python -m experiments.train`` learns over episodes (Algorithm 1) and ``--param policy=FILE`` loads.
 
 What a robot does each tick
 ===========================
@@ -48,13 +58,20 @@ What a robot does each tick
      ``RHO``).
    * rewards of the replayed transitions (item 2) are computed on the current map; the reward of the real
      transition (item 1) on the map the robot had when it chose the action.
+   * *policy weights* (zero unless a trained policy or ``--param`` sets them): ``OWN_BONUS`` for entering a
+     cell of the own sub-maze, ``-MATE_LAND`` for entering a cell only teammates explored, ``GAIN / 4`` per
+     unexplored known-open neighbour of the cell entered. Algorithm 1's "reward functions R_1, ..., R_n" are
+     read as these terms, and its policy update as learning their weights (``POLICY_WEIGHTS``: ALPHA_R,
+     BETA_R, REVISIT, KAPPA, INTENT, OWN_BONUS, MATE_LAND, GAIN) across episodes (experiments/train.py).
 
 4. **Policy**: greedy on Q over the open actions (Algorithm 1, "Take action a according to the agent's policy
    pi"; the paper names no exploration rule), ties broken by the robot's own seeded stream, ``EPSILON`` = 0 so
    no random actions: exploration comes from the reward's goal being the unexplored cells. A robot whose map
    has no reachable unexplored cell left stays put, unless a teammate was heard next to it, then it steps to a
    random open neighbour (so an idle robot never plugs a corridor). After ``ESCAPE_AFTER`` refused moves in a
-   row it makes one random open move (its own stream), which breaks head-on deadlocks.
+   row it makes one random open move (its own stream), which breaks head-on deadlocks. When no unexplored cell
+   is reachable but the map holds cells teammates explored whose walls the robot was not sent (only with
+   ``share_walls`` false), those cells are the goals: it goes to see them, as new ground may lie beyond.
 
 5. **Sub-mazes and Q_cop** (III "Procedure": "Given the target maze M, it is divided into multiple sub-mazes",
    "Multiple robots use Q-learning to explore these sub-mazes at the same time", "Combine these Q tables as
@@ -69,7 +86,18 @@ What a robot does each tick
    messages arrive (III "Swarm robot cooperation": "When another robot receives the information, it will
    update the received Q value in its Q table"): a received Q-vector replaces the entry of a cell outside the
    receiver's own sub-maze (the sender learned it) and is averaged with the receiver's own entry inside it.
-   The sweeps then refine Q_cop.
+   The sweeps then refine Q_cop. With the walls shared, the sweeps recompute those entries from the
+   receiver's own map within a tick, so the merge has no lasting effect; without them (``share_walls``
+   false) a merged row belongs to a cell the receiver has not sensed, which the sweeps never overwrite: its
+   value (the sender's estimate of the way on from there) is what the receiver bootstraps from when it
+   considers entering it.
+
+6. **Intent** (Abstract: "avoiding inter-robot collisions and path overlaps"; III "Swarm robot cooperation":
+   the message carries "its Q-Value for each direction"). A teammate's Q-values for its current cell say
+   which way it is about to go: when their maximum is unique, the receiver takes the cell that action leads
+   to as the teammate's next cell and adds the repelling potential of item 3 around it too, weighted
+   ``INTENT``, for ``REPEL_TICKS``. This is what ``share_q`` switches besides the merge; it is the one part of
+   a Q-vector a receiver with the same map cannot compute itself.
 
 Message
 =======
@@ -83,12 +111,18 @@ significant digits; values clipped to +-65504). An action blocked by a wall has 
 can be planned through. The size is the same every tick, on every maze up to 65535 x 65535 and for any team
 size: the message never grows with the maze (tests check 16x16 against 32x32).
 
+With ``share_walls`` false the record is the same size but carries no walls: the mark is 2 (explored, walls
+not given), -inf appears only for moves off the grid (which every robot knows), and an action a wall blocks
+is sent with the value of the cell's best open action, so neither the values nor their pattern tell a wall.
+
 What is not followed
 ====================
 
 * Algorithm 1 ("Update agent's policy pi using gradient ascent on R", per-episode reward functions
-  ``R_i(s_0, s_T)``) describes an episodic policy-gradient loop that contradicts the tabular Q-learning of
-  Eq. 1 and the "Procedure" list, and an exploration run is a single episode; we follow Eq. 1 and "Procedure".
+  ``R_i(s_0, s_T)``) describes an episodic policy-gradient loop beside the tabular Q-learning of Eq. 1 and
+  the "Procedure" list. Within one run we follow Eq. 1 and "Procedure"; across runs the episode loop is
+  ``python -m experiments.train`` (gradient ascent on the episode return, estimated by evolution
+  strategies, over the reward's weights ``POLICY_WEIGHTS``), whose result is loaded with ``policy``.
 * The objective ``max_pi {P_a^pi(t) - lambda E_t(a|pi)}`` (III "Reinforcement Learning", first equation) is
   not optimised directly; its per-step cost ``lambda`` is played by ``BETA_R`` and ``REVISIT``.
 * Eq. 1's ``alpha`` ("controls the balance between the coverage and delay") is the learning rate ``ALPHA``;
@@ -98,9 +132,11 @@ What is not followed
 * Messages arrive one tick after they are sent (lockstep, DESIGN section 3), so teammates' cells used by the
   repelling term are one tick old.
 
-Parameters: ALPHA 0.5, GAMMA 0.95, SWEEPS 12, ALPHA_R 1.0, BETA_R -0.5, REVISIT 0.2, COLLISION 1.0 (the
-collision memory lasts BLOCK_TICKS = 3 ticks in the model), KAPPA 0.5, RHO 3, REPEL_TICKS 2, EPSILON 0,
-ESCAPE_AFTER 3.
+Parameters (``PARAMS``; defaults): share_walls true, share_q true, alpha 0.5, gamma 0.95, sweeps 12,
+alpha_r 1.0, beta_r -0.5, revisit 0.2, collision 1.0 (the collision memory lasts block_ticks = 3 ticks in
+the model), kappa 0.5, rho 3, repel_ticks 2, intent 1.0, own_bonus 0, mate_land 0, gain 0, epsilon 0,
+escape_after 3, policy "" (none). The v1 constants were chosen by the previous version's author on the 17
+paper mazes; intent was checked on the training mazes (docs/strategies.md, "Honest tuning").
 """
 
 from __future__ import annotations
@@ -112,25 +148,44 @@ import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
 from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
-from swarm.robot.strategy import Outgoing, Strategy
+from swarm.robot.strategies.policy import policy_param, weights
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
-ALPHA = 0.5
-GAMMA = 0.95
-SWEEPS = 12
-ALPHA_R = 1.0
-BETA_R = -0.5
-REVISIT = 0.2
-COLLISION = 1.0
-BLOCK_TICKS = 3
-KAPPA = 0.5
-RHO = 3
-REPEL_TICKS = 2
-EPSILON = 0.0
-ESCAPE_AFTER = 3
+#: Declared parameters (``--param NAME=VALUE``).
+PARAMS = {
+    "share_walls": SHARE_WALLS,
+    "share_q": Param(bool, True, "merge the Q-values teammates send into the own table (false: ignore them)"),
+    "alpha": Param(float, 0.5, "learning rate of Eq. 1", lo=0.0, hi=1.0),
+    "gamma": Param(float, 0.95, "discount factor of Eq. 1", lo=0.0, hi=0.999),
+    "sweeps": Param(int, 12, "learning sweeps of Eq. 1 over the known map per tick", lo=0, hi=1000),
+    "alpha_r": Param(float, 1.0, "Eq. 2's alpha_i: weight of getting closer to the goal", lo=-100, hi=100),
+    "beta_r": Param(float, -0.5, "Eq. 2's beta_i: weight of (1 - 1/d), negative = a cost", lo=-100, hi=100),
+    "revisit": Param(float, 0.2, "cost of entering a cell already explored", lo=0.0, hi=100),
+    "collision": Param(float, 1.0, "cost of a refused move", lo=0.0, hi=100),
+    "block_ticks": Param(int, 3, "ticks a refused (cell, action) keeps its cost in the model", lo=0, hi=1000),
+    "kappa": Param(float, 0.5, "weight of the repelling potential around teammates", lo=0.0, hi=100),
+    "rho": Param(int, 3, "cut-off of the repelling potential (Manhattan)", lo=1, hi=64),
+    "repel_ticks": Param(int, 2, "teammates heard within this many ticks repel", lo=0, hi=1000),
+    "intent": Param(float, 1.0, "weight of the repelling potential around the cell a teammate's received "
+                                "Q-values say it enters next (needs share_q)", lo=0.0, hi=100),
+    "own_bonus": Param(float, 0.0, "reward for entering a cell of the own sub-maze (a policy weight)",
+                       lo=-100, hi=100),
+    "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
+                       lo=-100, hi=100),
+    "gain": Param(float, 0.0, "reward per unexplored known-open neighbour of the cell entered, / 4 (a policy "
+                              "weight)", lo=-100, hi=100),
+    "epsilon": Param(float, 0.0, "probability of a random open move (epsilon-greedy)", lo=0.0, hi=1.0),
+    "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
+}
+#: The parameters a trained policy sets (swarm.robot.strategies.policy): the weights of the reward's terms.
+POLICY_WEIGHTS = ("alpha_r", "beta_r", "revisit", "kappa", "intent", "own_bonus", "mate_land", "gain")
+PARAMS["policy"] = policy_param("commrl-v2", POLICY_WEIGHTS, PARAMS)
+ALPHA, GAMMA = PARAMS["alpha"].default, PARAMS["gamma"].default
 
 #: Wire format of one message: x, y, explored mark, four float16 Q-values (N, E, S, W).
 MESSAGE = struct.Struct("<HHB4e")
-EXPLORED = 1
+EXPLORED = 1  # explored, and -inf marks the walls
+EXPLORED_NO_WALLS = 2  # explored, walls not given (-inf only off the grid)
 F16_MAX = 65504.0
 #: Q of an action a wall blocks (kept in the table so max over a row needs no mask).
 BIG = 1e9
@@ -138,16 +193,13 @@ MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
 BITS = tuple(DIRS[m][2] for m in MOVES)
 
 
-def _stencil() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Offsets within Manhattan distance < RHO and their repelling cost KAPPA * (1/max(m, 1/2) - 1/RHO)."""
-    offs = [(dx, dy) for dy in range(-RHO, RHO + 1) for dx in range(-RHO, RHO + 1) if abs(dx) + abs(dy) < RHO]
+def stencil(kappa: float, rho: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offsets within Manhattan distance < rho and their repelling cost kappa * (1/max(m, 1/2) - 1/rho)."""
+    offs = [(dx, dy) for dy in range(-rho, rho + 1) for dx in range(-rho, rho + 1) if abs(dx) + abs(dy) < rho]
     dx = np.array([o[0] for o in offs])
     dy = np.array([o[1] for o in offs])
     m = np.maximum(np.abs(dx) + np.abs(dy), 0.5)
-    return dx, dy, KAPPA * (1.0 / m - 1.0 / RHO)
-
-
-_STENCIL = _stencil()
+    return dx, dy, kappa * (1.0 / m - 1.0 / rho)
 
 
 def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: float = GAMMA) -> float:
@@ -174,10 +226,21 @@ def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray
     return np.argmin(d2, axis=0)
 
 
-def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray) -> bytes:
-    """The 13-byte message: position, explored mark, Q-values (-inf where a wall blocks the action)."""
-    vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
-    return MESSAGE.pack(x, y, EXPLORED, *vals)
+def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
+    """The 13-byte message: position, explored mark, Q-values.
+
+    With walls (``inside`` None): -inf where a wall or the border blocks the action, mark EXPLORED. Without
+    (``inside`` = which moves stay on the grid): -inf only off the grid (which every robot knows), and an
+    action a wall blocks is sent with the best open action's value, so the record says nothing about walls;
+    mark EXPLORED_NO_WALLS.
+    """
+    if inside is None:
+        vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
+        return MESSAGE.pack(x, y, EXPLORED, *vals)
+    best = max((float(q[a]) for a in range(4) if legal[a]), default=0.0)
+    vals = [float("-inf") if not inside[a] else float(np.clip(q[a] if legal[a] else best, -F16_MAX, F16_MAX))
+            for a in range(4)]
+    return MESSAGE.pack(x, y, EXPLORED_NO_WALLS, *vals)
 
 
 def decode(payload: Any) -> tuple[int, int, int, list[float]]:
@@ -193,10 +256,17 @@ def decode(payload: Any) -> tuple[int, int, int, list[float]]:
 class CommRL(Strategy):
     """Sub-maze Q-learning with Q_cop and 13-byte messages (the paper's proposed method)."""
 
-    id = "commrl-v1"
+    id = "commrl-v2"
+    PARAMS = PARAMS
+    POLICY_WEIGHTS = POLICY_WEIGHTS
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        if self.params["policy"]:
+            self.params.update(weights(self.params["policy"], self.id, POLICY_WEIGHTS, PARAMS))
+        p = self.params
+        self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
+        self._stencil = stencil(p["kappa"], p["rho"])
         W, H = self.map.width, self.map.height
         n = W * H
         # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
@@ -218,6 +288,7 @@ class CommRL(Strategy):
         self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
+        self._intents: dict[int, tuple[int, int, int]] = {}  # robot -> (cell it heads for, tick heard)
         self._holding = False  # inside hold(): a tick its speed period does not let it move
 
     # -- model of the known map ----------------------------------------------------------------------------
@@ -249,7 +320,7 @@ class CommRL(Strategy):
     # -- radio -----------------------------------------------------------------------------------------------
     def receive(self, src: int, msg: Any) -> None:
         x, y, mark, q = decode(msg)
-        if mark != EXPLORED:
+        if mark not in (EXPLORED, EXPLORED_NO_WALLS):
             raise ValueError("bad explored mark")
         if not self.map.inside(x, y):
             raise ValueError("cell outside the maze")
@@ -260,11 +331,22 @@ class CommRL(Strategy):
                 raise ValueError("Q-value is NaN or +inf")
             if q[a] == float("-inf"):
                 walls |= BITS[a]
+                if mark == EXPLORED_NO_WALLS and self._inside[s, a]:
+                    raise ValueError("-inf for a move on the grid in a message without walls")
             elif not self._inside[s, a]:
                 raise ValueError("Q-value for a move off the grid")
-        self.merge_cell(src, x, y, walls)
+        self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
+        if not self.params["share_q"]:
+            return
+        # The sender's greedy action (a unique maximum, else no intent): the cell it is about to enter.
+        best = max(q)
+        if best != float("-inf") and q.count(best) == 1:
+            nx, ny = move_target(x, y, MOVES[q.index(best)])
+            self._intents[src] = (nx, ny, self.t)
+        else:
+            self._intents.pop(src, None)
         for a in range(4):
-            if walls & BITS[a]:
+            if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
                 continue
             self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
 
@@ -284,24 +366,43 @@ class CommRL(Strategy):
             if dist[src] >= 0:
                 return dist
             self.phase = 2
-        return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+        dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+        if dist[src] < 0:
+            # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
+            # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
+            unseen = np.zeros(W * H, dtype=bool)
+            unseen[nl[~self.map.sensed.ravel()[nl]]] = True
+            if unseen.any():
+                return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(unseen).tolist())
+        return dist
 
     def _repel(self) -> np.ndarray:
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
         pen = np.zeros(self.Q.shape[0])
-        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if self.t - heard <= REPEL_TICKS]
-        if not near:
+        recent = self.t - self.params["repel_ticks"]
+        near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
+        w = self.params["intent"]
+        ahead = [(tx, ty) for tx, ty, heard in self._intents.values() if heard >= recent] if w else []
+        if not near and not ahead:
             return pen
+        self._stamp(pen, near, 1.0)
+        self._stamp(pen, ahead, w)
+        return pen
+
+    def _stamp(self, pen: np.ndarray, cells: list[tuple[int, int]], weight: float) -> None:
+        if not cells:
+            return
         W, H = self.map.width, self.map.height
-        dx, dy, val = _STENCIL
-        T = np.asarray(near)
+        dx, dy, val = self._stencil
+        T = np.asarray(cells)
         cx = T[:, 0:1] + dx
         cy = T[:, 1:2] + dy
         ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
-        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(val, ok.shape)[ok])
-        return pen
+        v = val if weight == 1.0 else weight * val
+        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok])
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        p = self.params
         W = self.map.width
         s = y * W + x
         self._refresh_model()
@@ -313,12 +414,13 @@ class CommRL(Strategy):
             ps, pa, expected, r = self._last
             if s != expected:
                 self._refused += 1
-                self._blocked_until[ps, pa] = t + BLOCK_TICKS
-                r, s2 = -COLLISION, ps
+                self._blocked_until[ps, pa] = t + p["block_ticks"]
+                r, s2 = -p["collision"], ps
             else:
                 self._refused = 0
                 s2 = s
-            Q[ps, pa] = q_update(Q[ps, pa], r, float(Q[s2].max()) if self._known[s2] else 0.0, ALPHA, GAMMA)
+            nxt = float(Q[s2].max()) if self._known[s2] else 0.0
+            Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
             self._last = None
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
@@ -326,27 +428,38 @@ class CommRL(Strategy):
         inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
         li, nl = self._li, self._nxt_l
         inv_n = inv[nl]
-        R = ALPHA_R * (inv_n - inv[self._src_l]) + BETA_R * (1.0 - inv_n)
-        R -= REVISIT * self.map.visited.ravel()[nl]
+        R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
+        R -= p["revisit"] * self.map.visited.ravel()[nl]
         R -= self._repel()[nl]
-        R -= COLLISION * (self._blocked_until.T.ravel()[li] > t)
+        R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
+        visited = self.map.visited.ravel()
+        if p["own_bonus"]:
+            R += p["own_bonus"] * self.mine[nl]
+        if p["mate_land"]:
+            R -= p["mate_land"] * (visited & ~self.map.own.ravel())[nl]
+        if p["gain"]:
+            # Unexplored cells one known-open step beyond the cell entered (what entering it may reveal next).
+            fresh = np.bincount(self._src_l[~visited[nl]], minlength=visited.size)
+            R += p["gain"] * 0.25 * fresh[nl]
         Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
         # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
-        for _ in range(SWEEPS):
+        alpha, gamma = self._alpha, self._gamma
+        for _ in range(self._sweeps):
             V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
-            Qf[li] = (1.0 - ALPHA) * Qf[li] + ALPHA * (R + GAMMA * V[nl])
+            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * V[nl])
 
+        hide = None if p["share_walls"] else self._inside[s]
         if self._holding:  # a tick it may not move (hold): it learned above, broadcasts, commits nothing
-            return STAY, [(BROADCAST, encode(x, y, Q[s], legal[s]))]
+            return STAY, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
 
         # 3. Policy.
         actions = np.flatnonzero(legal[s])
         move = STAY
         if dist[s] >= 0 and actions.size:
-            if self._refused >= ESCAPE_AFTER:
+            if self._refused >= p["escape_after"]:
                 self._refused = 0
                 move = random_open_move(self, x, y)
-            elif EPSILON > 0 and self.rng.random() < EPSILON:
+            elif p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
                 move = MOVES[int(actions[int(self.rng.integers(actions.size))])]
             else:
                 q = Q[s, actions]
@@ -361,7 +474,7 @@ class CommRL(Strategy):
             nx, ny = move_target(x, y, move)
             k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
-        return move, [(BROADCAST, encode(x, y, Q[s], legal[s]))]
+        return move, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
 
     # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
     def join_team(self, view) -> None:
