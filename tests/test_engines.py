@@ -34,7 +34,7 @@ from swarm.robot.strategy import Param
 
 
 class SparseDFS(DFS):
-    """dfs-v1 that broadcasts only every ``every``-th tick."""
+    """dfs that broadcasts only every ``every``-th tick."""
 
     id = "sparse-dfs-v1"
     PARAMS = {**DFS.PARAMS, "every": Param(int, 1, "broadcast every k-th tick", lo=1, hi=100)}
@@ -76,7 +76,7 @@ def test_the_simulator_engine_gives_the_runtimes_table_in_every_deterministic_co
     assert untimed(runtime) == untimed(sim)
     assert set(TIMING_COLUMNS) < {c for c, _ in TABLE_COLUMNS}
     # the grid is varied enough for the comparison to mean something
-    assert {r["strategy"] for r in sim} == {"dfs-v1", "memory-greedy-v1", "commrl-v1", "frontier-v1"}
+    assert {r["strategy"] for r in sim} == {"dfs-v2", "memory-greedy-v2", "commrl-v2", "frontier-v1"}
     assert {r["end"] for r in sim} == {"coverage", "max-ticks"}
     assert any(r["msgs_dropped_loss"] > 0 for r in sim)
     assert read_curves(both["runtime"] / "curves.parquet") == read_curves(both["sim"] / "curves.parquet")
@@ -229,14 +229,18 @@ def test_a_param_reaches_only_the_strategies_that_declare_it(tmp_path):
     out = tmp_path / "sim"
     sweep(*sparse_grid(tmp_path), "--engine", "sim", "--out", str(out))
     rows = {r["strategy_id"]: r for r in read_table(out / "table.csv")}
-    assert rows["dfs-v1"]["strategy"] == "dfs-v1" and rows["dfs-v1"]["params"] == "{}"
+    assert rows["dfs-v2"]["strategy"] == "dfs-v2" and rows["dfs-v2"]["params"] == "{}"
     sparse = rows["sparse-dfs-v1"]
     assert sparse["strategy"] == "sparse-dfs-v1[every=3]" and json.loads(sparse["params"]) == {"every": 3}
     assert "__sparse-dfs-v1+every=3__" in sparse["episode"]
     # broadcasting on one tick in three sends about a third of dfs's messages
-    assert sparse["msgs_tx"] < 0.5 * rows["dfs-v1"]["msgs_tx"]
+    assert sparse["msgs_tx"] < 0.5 * rows["dfs-v2"]["msgs_tx"]
     cfg = json.loads((out / "episodes" / sparse["episode"] / "config.json").read_text())
-    assert cfg["strategy_params"] == {"every": 3}
+    from swarm.robot.strategies.dfs import DFS
+    from swarm.robot.strategy import check_params
+
+    # every parameter travels (the plug-in's and, at their defaults, those it inherits from dfs)
+    assert cfg["strategy_params"] == json.loads(json.dumps(check_params(DFS, {}) | {"every": 3}))
 
 
 @pytest.mark.e2e

@@ -269,7 +269,7 @@ def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
     ("experiments.loss_sweep", ["--seeds", "5-1"], "--seeds"),
     ("experiments.loss_sweep", ["--jobs", "0"], "--jobs"),
     ("experiments.loss_sweep", ["--param", "nonsense"], "KEY=VALUE"),
-    ("experiments.loss_sweep", ["--param", "share_nothing=false"], "share_nothing"),  # no strategy declares it
+    ("experiments.loss_sweep", ["--param", "share_nothing=false"], "share_nothing"),  # declared by none
     ("experiments.coverage", ["--engine", "warp"], "--engine"),
     ("experiments.coverage", ["--engine", "sim", "--record"], "--record"),
     ("experiments.loss_sweep", ["--scheduler", "not an address"], "--scheduler"),
@@ -388,7 +388,7 @@ def test_a_team_shows_in_the_key_and_the_resume_check_only_when_there_is_one():
 
     plain = Episode(resolve_run("2013japan", "dfs", max_ticks=300))
     team = Episode(resolve_run("2013japan", "dfs", max_ticks=300, team=REPO / "examples/teams/mixed.toml"))
-    assert plain.key == "2013japan-dcaafb9a683d__dfs-v1__loss0.0__range1500.0__seed1__n4__t300__coverage"
+    assert plain.key == "2013japan-dcaafb9a683d__dfs-v2__loss0.0__range1500.0__seed1__n4__t300__coverage"
     assert team.key == f"{plain.key}__team-{team.config.team_id}" and team.config.team_id.startswith("mixed-")
     assert episode_key("m", "dfs-v1", 0, 1500, 1, 4, 300, "coverage", None) == \
         episode_key("m", "dfs-v1", 0, 1500, 1, 4, 300, "coverage")
@@ -464,8 +464,8 @@ def test_the_report_says_how_the_runtime_served_the_episodes(fresh, needle):
 
 def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path):
     out = tmp_path / "sizes"
-    p = ok(cli("experiments.loss_sweep", "--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses", "0",
-               "--robots", "2,4", "--max-ticks", "200", "--engine", "sim", "--out", str(out)))
+    p = ok(cli("experiments.loss_sweep", "--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses",
+               "0", "--robots", "2,4", "--max-ticks", "200", "--engine", "sim", "--out", str(out)))
     assert "4 episodes (1 maze x 2 strategies x 1 loss level x 2 team sizes x 1 seed)" in p.stdout
     rows = read_table(out / "table.parquet")
     assert sorted(r["robots"] for r in rows) == [2, 2, 4, 4]
@@ -473,4 +473,4 @@ def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path)
     report = (out / "report.md").read_text()
     assert "**One team size:** the table holds team sizes 2, 4" in report
     assert "the 4-robot episodes (2 of 4; the paper's team)" in report and "Incomplete" not in report
-    assert "4 robots at the corners" in report and "| dfs-v1 | 0% | 1x1 |" in report
+    assert "4 robots at the corners" in report and "| dfs-v2 | 0% | 1x1 |" in report

@@ -92,7 +92,7 @@ def test_a_sim_team_sweep_writes_the_table_the_figure_and_the_report(sim_sweep):
     assert "No claims" in report and "| # | the paper says" not in report  # numbers, no claims table
     for size in ("16x16", "32x32"):
         section = report.split(f"### {size} mazes")[1]  # the first such section: ticks to 33/66/99%
-        for sid in ("dfs-v1", "frontier-v1"):
+        for sid in ("dfs-v2", "frontier-v1"):
             for n in (2, 3):
                 group = [r for r in rows if (r["maze_size"], r["strategy"], r["robots"]) == (size, sid, n)]
                 name = sid + (" (extra)" if sid == "frontier-v1" else "")
@@ -150,7 +150,7 @@ def test_episodes_that_never_reach_99_percent_count_as_the_horizon_and_are_count
     assert 0 < len(never) < len(rows) and all(r["ticks"] == 300 for r in never)
     report = (out / "report.md").read_text()
     assert f"{len(never)} of {len(rows)} episodes never reached 99% coverage within max_ticks (300)" in report
-    small = [r for r in rows if r["maze_size"] == "16x16" and r["strategy"] == "dfs-v1" and r["robots"] == 2]
+    small = [r for r in rows if r["maze_size"] == "16x16" and r["strategy"] == "dfs-v2" and r["robots"] == 2]
     assert t99_cell(small) in report.split("### 16x16 mazes")[1]
 
 
