@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from swarm.cli import Parser
+from swarm.cli import Parser, add_list, int_range, non_negative, probability, seed_list
 from swarm.config import ConfigError, resolve_run
 from swarm.robot.strategy import StrategyError, parse_param_args
 from swarm.sim import run_config
@@ -145,40 +145,24 @@ def table(grid: dict[tuple[Variant, float], list[Outcome]], max_ticks: int) -> s
     return "\n".join(lines)
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``N`` (1..N), ``A-B`` or ``A,B,C``."""
-    text = text.strip()
-    try:
-        if "-" in text:
-            a, b = text.split("-", 1)
-            out = list(range(int(a), int(b) + 1))
-        elif "," in text:
-            out = [int(v) for v in text.split(",") if v.strip()]
-        else:
-            out = list(range(1, int(text) + 1))
-    except ValueError:
-        raise ValueError(f"--seeds {text!r}: expected N, A-B or A,B,C") from None
-    if not out or min(out) < 0:
-        raise ValueError(f"--seeds {text!r}: no seeds")
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.ablation", description=__doc__.splitlines()[0])
     p.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS),
-                   help="STRATEGY or STRATEGY:KEY=VALUE,... (default: every switch of the built-ins)")
-    p.add_argument("--mazes", nargs="+", default=list(PAPER_MAZES),
-                   help="maze names or files (default: the 17 paper mazes)")
-    p.add_argument("--seeds", default="1-10", help="N (1..N), A-B or A,B,C (default 1-10)")
-    p.add_argument("--losses", nargs="+", type=float, default=[0.0])
-    p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--range", dest="range_px", type=float, default=1500.0,
+                   help="STRATEGY or STRATEGY:KEY=VALUE,... , space-separated (default: every switch of the "
+                        "built-ins)")
+    add_list(p, "--mazes", default=list(PAPER_MAZES), help="maze names or files (default: the 17 paper mazes)")
+    add_list(p, "--seeds", parse=seed_list, default=list(range(1, 11)),
+             help="seeds: S, A-B or A,B,C (default 1-10)")
+    add_list(p, "--losses", probability, default=[0.0], help="loss probabilities in [0, 1] (default 0)")
+    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--range", dest="range_px", type=non_negative, default=1500.0,
                    help="radio range, px (default 1500)")
-    p.add_argument("--max-ticks", type=int, default=1000)
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (results do not depend on it)")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
+    p.add_argument("--jobs", type=int_range(1, 256), default=2,
+                   help="worker processes (results do not depend on it; default 2)")
     a = p.parse_args(argv)
     try:
-        seeds = parse_seeds(a.seeds)
+        seeds = a.seeds
         variants: list[Variant] = []
         for text in a.variants:
             v = Variant.parse(text)
@@ -189,9 +173,6 @@ def main(argv: list[str] | None = None) -> int:
             load_maze(m)
         for v in variants:  # every parameter checked (and a policy file read) before anything runs
             resolve_run(a.mazes[0], v.strategy, params=dict(v.params), robots=a.robots, max_ticks=a.max_ticks)
-        for loss in a.losses:
-            if not 0.0 <= loss <= 1.0:
-                raise ValueError(f"loss must be in [0, 1], got {loss}")
     except (ConfigError, MazeError, StrategyError, ValueError) as e:
         p.error(str(e))
     # Each strategy's reference first, then its variants, in the order given.
@@ -199,7 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     variants.sort(key=lambda v: first[v.strategy])
     grid = run_grid(variants, list(a.mazes), seeds, list(a.losses), a.robots, a.max_ticks, a.jobs, a.range_px)
     losses = " ".join(f"{v:g}" for v in a.losses)
-    print(f"<!-- python -m experiments.ablation --seeds {a.seeds} --losses {losses} --robots {a.robots} "
+    seed_text = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else \
+        ",".join(map(str, seeds))
+    print(f"<!-- python -m experiments.ablation --seeds {seed_text} --losses {losses} --robots {a.robots} "
           f"--range {a.range_px:g} --max-ticks {a.max_ticks}; {len(a.mazes)} mazes x {len(seeds)} seeds -->")
     print(table(grid, a.max_ticks))
     return 0

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.cli import Parser
+from swarm.cli import Parser, add_list, int_range, output_dir, positive, probability
 from swarm.config import ConfigError, resolve_run
 from swarm.robot.strategies import StrategyError, load, policy
 from swarm.sim import run_config
@@ -153,19 +153,19 @@ def write_outputs(out: Path, doc: dict, rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.train", description=__doc__.splitlines()[0])
     p.add_argument("--strategy", required=True, help="a trainable strategy (commrl, memory-greedy)")
-    p.add_argument("--mazes", nargs="+", default=None,
-                   help="training mazes (default: every shipped train/NAME)")
-    p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--out", required=True)
-    p.add_argument("--batch", type=int, default=4, help="episodes per update (an even number)")
-    p.add_argument("--sigma", type=float, default=0.3,
+    add_list(p, "--mazes", default=None, help="training mazes (default: every shipped train/NAME)")
+    p.add_argument("--episodes", type=int_range(2, 10**6), default=200, help="training episodes (default 200)")
+    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1,
+                   help="training seed: episode seeds and perturbations derive from it (default 1)")
+    p.add_argument("--out", type=output_dir, required=True, help="folder for policy.json and the learning curve")
+    p.add_argument("--batch", type=int_range(2, 10**4), default=4, help="episodes per update (an even number)")
+    p.add_argument("--sigma", type=positive, default=0.3,
                    help="perturbation size, in units of each weight's scale")
-    p.add_argument("--lr", type=float, default=0.05, help="step size, in units of each weight's scale")
-    p.add_argument("--loss", type=float, default=0.0)
-    p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--max-ticks", type=int, default=1000)
-    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--lr", type=positive, default=0.05, help="step size, in units of each weight's scale")
+    p.add_argument("--loss", type=probability, default=0.0, help="packet loss during training (default 0)")
+    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
+    p.add_argument("--jobs", type=int_range(1, 256), default=2, help="worker processes (default 2)")
     a = p.parse_args(argv)
     mazes = a.mazes or training_mazes()
     try:
@@ -173,8 +173,6 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--batch must be an even number >= 2, got {a.batch}")
         if a.episodes < a.batch:
             raise ValueError(f"--episodes must be at least --batch ({a.batch})")
-        if not (a.sigma > 0 and a.lr > 0 and 0.0 <= a.loss <= 1.0):
-            raise ValueError("--sigma and --lr must be > 0 and --loss in [0, 1]")
         for m in mazes:
             resolve_run(m, a.strategy, robots=a.robots)
         cls = load(a.strategy)

@@ -295,7 +295,7 @@ def test_ablation_table_pairs_variants_with_the_full_strategy() -> None:
 
 @pytest.mark.parametrize("argv, why", [
     (["experiments.ablation", "--variants", "commrl:nope=1"], "unknown parameter nope"),
-    (["experiments.ablation", "--seeds", "x"], "expected N, A-B or A,B,C"),
+    (["experiments.ablation", "--seeds", "x"], "is not a seed, A-B or A,B,C"),
     (["experiments.train", "--strategy", "dfs", "--out", "/nonexistent/x"], "cannot be trained"),
     (["experiments.train", "--strategy", "commrl", "--mazes", "nope", "--out", "/nonexistent/x"],
      "unknown maze"),

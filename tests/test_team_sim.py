@@ -86,7 +86,7 @@ def test_a_plugin_without_hold_never_moves_off_its_ticks_either():
         def decide(self, t, x, y):
             return (2 if self.map.can_move(x, y, 2) else STAY), []
 
-    cfg = resolve_run("2013japan", "dfs", team=Team((RobotSpec(speed=2),) * 4), max_ticks=40)
+    cfg = resolve_run("2013japan", "idle", team=Team((RobotSpec(speed=2),) * 4), max_ticks=40)
     maze = load_maze("2013japan")
     world = World(maze, list(cfg.starts), periods=cfg.periods)
     agents = [agent_from_setup(k, 4, 16, 16, East, RobotSetup(**s)) for k, s in enumerate(cfg.robot_setups())]
