@@ -1,90 +1,140 @@
-"""Benchmark: lockstep ticks per second of the real runtime beside the bare Zenoh floor, in one run.
+"""Benchmark: lockstep ticks per second of the runtime beside two floors, and each process's CPU, in one run.
 
-    python -m experiments.bench_tick                 # 4, 16 and 64 robots
-    python -m experiments.bench_tick --robots 4 --ticks 2000
+    python -m experiments.bench_tick                      # 4, 16 and 64 robots
+    python -m experiments.bench_tick --robots 4 --ticks 2000 --repeat 3 --no-record
 
-For each team size it measures, back to back on this machine:
+For each team size, back to back on this machine and over the same window of ticks (``--warmup`` ticks first,
+then ``--ticks`` measured; every process reports its own CPU over the window, swarm.transport.probe):
 
-* **floor**: ``experiments.bench_floor`` (a bare barrier: one publisher, N repliers, one relay hop; no work);
-* **runtime**: a real ``swarm.run`` episode (world + netem + N robot processes, ``dfs`` strategy, 5% loss,
-  Rerun recording and all artifacts on) on a paper maze, run to ``--ticks`` ticks (the coverage stop is off so
-  every team size runs the same number of ticks); the rate is world's ticks from tick 0 to the end, without
-  process start-up.
+* **runtime**: a real ``swarm.run`` episode (world + netem + N robot processes, ``dfs``, 5% loss,
+  authentication on, Rerun recording and all artifacts on unless ``--no-record``) on a paper maze, the
+  coverage stop off so every team size plays the same ticks;
+* **same-topology floor**: the runtime's processes, links, Zenoh config and messages with no work
+  (experiments.floor, ``direct``): what the runtime is measured against;
+* **relay floor**: a bare barrier through a Zenoh router and a relay hop (experiments.floor, ``relay``), the
+  floor of earlier versions: another topology, shown for comparison.
 
-Targets (issue #2): runtime >= 50% of the floor at 4 robots, >= 40% at 16 and 64, and >= 25 ticks/s at 64.
-Round trips vary ~3x between runs on 2 cores (shared/ZENOH_RERUN_NOTES.md): compare within one run only.
+Targets (issue 12): runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16 and 64, and 64 robots
+>= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
+on 2 shared cores (shared/ZENOH_RERUN_NOTES.md): compare within one run, and use ``--repeat`` (each
+measurement repeated, interleaved; the medians are compared).
 """
 
 from __future__ import annotations
 
-import argparse
-import re
+import statistics
 import sys
-import tempfile
-from pathlib import Path
 
-from experiments.bench_floor import measure_floor
-from swarm.launch import run, spec_of
+from experiments.floor.driver import Measured, measure_runtime, run_floor
+from swarm.cli import Parser, add_list, add_record, int_range, probability
 
+PROG = "python -m experiments.bench_tick"
+#: issue 12: runtime / same-topology floor, by team size; and the rate 64 robots must reach.
 TARGETS = {4: 0.5, 16: 0.4, 64: 0.4}
+DEFAULT_TARGET = 0.4
+MIN_RATE_64 = 60.0
+ROLES = ("world", "netem", "robot")
+LABELS = {"runtime": "runtime", "direct": "floor", "relay": "relay"}
 
 
-def _cpu_seconds(log_dir: Path) -> dict[str, float]:
-    """CPU time each process reported in its last log line ("cpu X s"), by role."""
-    out: dict[str, float] = {}
-    for log in log_dir.glob("*.log"):
-        m = re.search(r"cpu ([0-9.]+) s", log.read_text(errors="replace"))
-        if m:
-            role = "robot" if log.stem.startswith("robot") else log.stem
-            out[role] = out.get(role, 0.0) + float(m.group(1))
+def default_ticks(robots: int) -> int:
+    """Measured ticks for a team size: about 2-4 s of the runtime on this machine."""
+    return max(300, 8000 // robots)
+
+
+def target_of(robots: int) -> float:
+    return TARGETS.get(robots, DEFAULT_TARGET)
+
+
+def meets(robots: int, runtime_rate: float, floor_rate: float) -> bool:
+    ok = runtime_rate >= target_of(robots) * floor_rate
+    return ok and (robots != 64 or runtime_rate >= MIN_RATE_64)
+
+
+def cpu_table(rows: list[tuple[int, Measured]]) -> list[str]:
+    """Per role: CPU ms per tick (share of wall time, 1.00 = one core); robots summed, and the mean robot."""
+    head = (f"{'robots':>6} {'run':<8} {'world':>14} {'netem':>14} {'robots (sum)':>15} {'robot (mean)':>15} "
+            f"{'all':>14}")
+    out = [head]
+    for n, m in rows:
+        cells = []
+        total_s = total_share = 0.0
+        for role in ROLES:
+            s, share = m.cpu(role)
+            total_s, total_share = total_s + s, total_share + share
+            cells.append(f"{s * 1e3:>7.3f} ({share:.2f})")
+        rs, rshare = m.cpu("robot")
+        k = max(1, len(m.role("robot")))
+        mean = f"{rs / k * 1e3:>7.3f} ({rshare / k:.2f})"
+        out.append(f"{n:>6} {LABELS.get(m.what, m.what):<8} {cells[0]:>14} {cells[1]:>14} {cells[2]:>15} "
+                   f"{mean:>15} {total_s * 1e3:>7.3f} ({total_share:.2f})")
     return out
 
 
-def measure_runtime(robots: int, ticks: int, maze: str = "2013japan", strategy: str = "dfs",
-                    loss: float = 0.05, record: bool = True, auth: bool = True, tls: bool = False) -> dict:
-    """One real episode; the summary plus ``cpu`` (seconds per role, start-up included)."""
-    with tempfile.TemporaryDirectory(prefix="mazeswarm-bench-") as out:
-        s = run(spec_of(out, maze=maze, strategy=strategy, robots=robots, loss=loss, seed=1, max_ticks=ticks,
-                        record=record, stop_on_coverage=False, timeout=600, auth=auth, tls=tls))
-        s["cpu"] = _cpu_seconds(Path(out) / "logs")
-    return s
-
-
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m experiments.bench_tick", description=__doc__.split("\n")[0])
-    p.add_argument("--robots", type=int, nargs="+", default=[4, 16, 64])
-    p.add_argument("--ticks", type=int, default=None, help="ticks per runtime episode (default: ~3 s worth)")
-    p.add_argument("--seconds", type=float, default=3.0, help="floor measuring time")
-    p.add_argument("--maze", default="2013japan")
-    p.add_argument("--strategy", default="dfs")
-    p.add_argument("--no-record", dest="record", action="store_false")
-    p.add_argument("--losses", type=float, nargs="+", default=[0.05],
-                   help="netem loss rates to run the runtime at (e.g. 0 0.1 for netem's cost)")
+    p = Parser(prog=PROG, description=__doc__.split("\n")[0])
+    add_list(p, "--robots", int_range(1, 256), default=[4, 16, 64], help="team sizes (default 4,16,64)")
+    p.add_argument("--ticks", type=int_range(10, 10_000_000), default=None,
+                   help="measured ticks per run (default: max(300, 8000 / robots))")
+    p.add_argument("--warmup", type=int_range(1, 100_000), default=100,
+                   help="ticks before the window (default 100)")
+    p.add_argument("--repeat", type=int_range(1, 100), default=1,
+                   help="measure each run this many times, interleaved; medians are compared (default 1)")
+    p.add_argument("--maze", default="2013japan", help="maze of the runtime (and of the floor's messages)")
+    p.add_argument("--strategy", default="dfs", help="strategy of the runtime (default dfs)")
+    add_list(p, "--losses", probability, default=[0.05],
+             help="netem loss rates to run the runtime at, e.g. 0,0.1 for netem's cost (default 0.05)")
+    add_record(p, True)
     p.add_argument("--no-auth", dest="auth", action="store_false",
-                   help="run without Zenoh authentication and access control (to measure their cost)")
-    p.add_argument("--tls", action="store_true", help="links over mutual TLS (swarm.run --tls)")
+                   help="run the runtime and the same-topology floor without Zenoh authentication and access "
+                        "control")
+    p.add_argument("--tls", action="store_true", help="the runtime's links over mutual TLS (swarm.run --tls)")
+    p.add_argument("--no-relay", dest="relay", action="store_false", help="skip the relay floor")
     args = p.parse_args(argv)
-    print(f"lockstep tick rate, runtime ({args.strategy}, recording {'on' if args.record else 'off'}, "
-          f"auth {'on' if args.auth else 'off'}, tls {'on' if args.tls else 'off'}, "
-          f"maze {args.maze}) vs bare Zenoh floor (1 publisher, N repliers, 1 relay hop)")
-    print(f"{'robots':>6} {'floor t/s':>10} {'loss':>5} {'runtime t/s':>12} {'ratio':>6} {'target':>7} "
-          f"{'netem cpu':>10}  verdict")
+    on = {True: "on", False: "off"}
+    print(f"lockstep ticks/s: runtime ({args.strategy}, maze {args.maze}, recording {on[args.record]}, "
+          f"auth {on[args.auth]}, tls {on[args.tls]}) vs the same-topology floor "
+          f"(the runtime's processes, links and messages, no work) and the relay floor (router + relay hop); "
+          f"{args.warmup} warm-up ticks, then the window; {args.repeat} repetition(s), medians")
+    print(f"{'robots':>6} {'loss':>5} {'ticks':>6} {'runtime':>9} {'floor':>9} {'relay':>9} {'rt/floor':>9} "
+          f"{'target':>7}  verdict")
     ok = True
+    cpu_rows: list[tuple[int, Measured]] = []
     for n in args.robots:
-        floor = measure_floor(n, seconds=args.seconds)
-        ticks = args.ticks or max(300, int(floor * args.seconds * 0.5))
+        ticks = args.ticks or default_ticks(n)
         for loss in args.losses:
-            s = measure_runtime(n, ticks, maze=args.maze, strategy=args.strategy, record=args.record, loss=loss,
-                                 auth=args.auth, tls=args.tls)
-            rate = s["ticks_per_s"]
-            ratio = rate / floor
-            target = TARGETS.get(n, 0.4)
-            good = ratio >= target and (n != 64 or rate >= 25)
+            got: dict[str, list[Measured]] = {"runtime": [], "direct": [], "relay": []}
+            for _ in range(args.repeat):
+                got["direct"].append(run_floor("direct", n, warmup=args.warmup, ticks=ticks, maze=args.maze,
+                                               loss=loss, auth=args.auth))
+                if args.relay:
+                    got["relay"].append(run_floor("relay", n, warmup=args.warmup, ticks=ticks))
+                rt, _summary = measure_runtime(n, warmup=args.warmup, ticks=ticks, maze=args.maze,
+                                               strategy=args.strategy, loss=loss, record=args.record,
+                                               auth=args.auth, tls=args.tls)
+                got["runtime"].append(rt)
+            rate = {k: statistics.median(m.ticks_per_s for m in v) if v else float("nan")
+                    for k, v in got.items()}
+            ratio = rate["runtime"] / rate["direct"]
+            good = meets(n, rate["runtime"], rate["direct"])
             ok &= good
-            share = s["cpu"].get("netem", 0.0) / max(sum(s["cpu"].values()), 1e-9)
-            print(f"{n:>6} {floor:>10,.0f} {loss:>5.0%} {rate:>12,.0f} {ratio:>6.0%} {target:>7.0%} {share:>10.0%}  "
-                  f"{'meets target' if good else 'BELOW target'} ({s['ticks']} ticks)", flush=True)
-    print("netem cpu: netem's share of all the run's processes' CPU time (start-up included)")
+            spread = ""
+            if args.repeat > 1:
+                spread = "  ranges: " + ", ".join(
+                    f"{k} {min(m.ticks_per_s for m in v):,.0f}-{max(m.ticks_per_s for m in v):,.0f}"
+                    for k, v in got.items() if v)
+            print(f"{n:>6} {loss:>5.0%} {ticks:>6} {rate['runtime']:>9,.0f} {rate['direct']:>9,.0f} "
+                  f"{rate['relay']:>9,.0f} {ratio:>9.0%} {target_of(n):>7.0%}  "
+                  f"{'meets target' if good else 'BELOW target'}"
+                  f"{'' if n != 64 else f' (64 robots need >= {MIN_RATE_64:g} ticks/s)'}{spread}", flush=True)
+            for kind in ("runtime", "direct", "relay"):
+                if got[kind]:  # the repetition with the median rate
+                    ms = sorted(got[kind], key=lambda m: m.ticks_per_s)
+                    cpu_rows.append((n, ms[len(ms) // 2]))
+    print()
+    print("CPU of each process over the window, measured by the process itself (getrusage: user + system, "
+          "all its threads): ms per tick (share of wall time; 1.00 = one core busy, this machine has 2)")
+    print("\n".join(cpu_table(cpu_rows)))
     return 0 if ok else 1
 
 

@@ -22,6 +22,7 @@ from netem.core import Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
 from swarm.protocol import MAX_TEAM
+from swarm.transport import probe
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 
 ROLE = "netem"
@@ -55,6 +56,7 @@ class NetemLoop:
         self.missed = 0  # real-time clock: live robots whose batch missed a tick's deadline, this episode
         self.finished = threading.Event()  # no more episodes: the process exits
         self.pub_flush = publisher(session, keys.flush)
+        self.probe = probe.from_env(ROLE)  # benchmarks: this process's CPU over a window of ticks
         # Robots' batches arrive on the robot-facing session when netem has one (--auth; netem.__main__).
         self.subs = [(robot_session or session).declare_subscriber(keys.out_all, self._on_batch),
                      session.declare_subscriber(keys.pos, self._on_pos),
@@ -173,6 +175,7 @@ class NetemLoop:
         if cells is None or (not force and any(k not in self.batches for k in cells)):
             return
         t = self.t
+        self.probe.tick(t)
         self.missed += sum(1 for k in cells if k not in self.batches)
         stats = self.radio.submit(t, cells, {k: v for k, v in self.batches.items() if k in cells})
         due = self.radio.deliveries(t + 1, set(cells))

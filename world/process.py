@@ -28,6 +28,7 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, radio_from_given
+from swarm.transport import probe
 from swarm.transport.access import open_secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
@@ -69,6 +70,7 @@ class WorldNode:
         self.subs = [session.declare_subscriber(keys.flush, self._on_flush)]
         self.claimed: dict[str, int] = {}  # Zenoh session id -> robot id handed out (robots started with --id auto)
         self.queryable = session.declare_queryable(keys.claim, self._on_claim)
+        self.probe = probe.from_env(ROLE)  # benchmarks: this process's CPU over a window of ticks
 
     @property
     def publishers(self) -> list[zenoh.Publisher]:
@@ -212,6 +214,7 @@ class WorldLoop:
 
     def _publish_tick(self) -> None:
         w, node, e = self.world, self.node, self.e
+        node.probe.tick(w.t)
         cells = w.live_cells()
         first = w.t == 0  # the episode's first tick carries each process's part of the configuration
         node.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None, e=e))

@@ -21,7 +21,7 @@ from swarm import protocol as P
 from swarm.cli import Parser, int_range, non_negative
 from swarm.robot.agent import Agent
 from swarm.robot.strategies import StrategyError, load, resolve
-from swarm.transport import access
+from swarm.transport import access, probe
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import (
     Fatal,
@@ -52,6 +52,7 @@ class RobotLoop:
         self.error: str | None = None
         self.last_progress = time.monotonic()
         self.pub_out = publisher(session, keys.out(robot_id))
+        self.probe = probe.from_env(f"robot {robot_id}")  # benchmarks: CPU over a window of ticks
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
                      session.declare_subscriber(keys.done, self._on_done)]
 
@@ -103,6 +104,7 @@ class RobotLoop:
             self.finished.set()
 
     def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
+        self.probe.tick(obs.t)
         try:
             move, out = self.agent.step(obs, inbox)
         except Exception as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread

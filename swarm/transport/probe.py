@@ -1,0 +1,132 @@
+"""A process's own CPU and wall time over a window of ticks, measured when a benchmark asks for it.
+
+A benchmark sets ``MAZESWARM_PROBE=T0:T1`` in the environment of the processes it starts (the runtime's world,
+netem and robots, and the floor's: experiments.floor). Each process calls :meth:`Probe.tick` as it handles
+tick t (world as it publishes t, netem as it flushes t, a robot as it answers t); at T0 and at T1 it reads
+``getrusage(RUSAGE_SELF)`` (user and system CPU of all its threads, Zenoh's included, to the microsecond;
+``os.times()`` counts in 10 ms clock ticks) and the wall clock, and after T1 it logs one line on stderr::
+
+    [world] probe {"role": "world", "t0": 100, "t1": 2100, "wall_s": 3.2, "user_s": 1.9, "system_s": 0.4}
+
+:func:`read_probes` collects those lines from a run's logs. The window's ends are the same ticks in every
+process, so the figures of one run are over (nearly) the same wall-clock interval: lockstep keeps the
+processes within one tick of each other. Without the variable :meth:`Probe.tick` does one integer comparison.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarm.transport.runtime import Fatal
+
+ENV = "MAZESWARM_PROBE"
+_LINE = re.compile(r"\bprobe (\{.*\})\s*$")
+
+
+class ProbeError(Fatal):
+    """A malformed ``MAZESWARM_PROBE`` value (a process that reads it ends with this one line, exit 1)."""
+
+
+def parse_window(text: str) -> tuple[int, int]:
+    """``"T0:T1"`` -> (T0, T1), with 0 <= T0 < T1.
+
+    Raises:
+        ProbeError: Anything else.
+    """
+    try:
+        a, b = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise ProbeError(f"{ENV} must be T0:T1 (two tick numbers), got {text!r}") from None
+    if not 0 <= a < b:
+        raise ProbeError(f"{ENV}: need 0 <= T0 < T1, got {text!r}")
+    return a, b
+
+
+def window_env(t0: int, t1: int) -> dict[str, str]:
+    """The environment entry that asks the processes of a run to measure ticks t0..t1."""
+    parse_window(f"{t0}:{t1}")
+    return {ENV: f"{t0}:{t1}"}
+
+
+class Probe:
+    """Measures this process between two ticks (disabled: ``window`` None)."""
+
+    __slots__ = ("role", "t0", "t1", "_start", "_log")
+
+    def __init__(self, role: str, window: tuple[int, int] | None, log=None) -> None:
+        self.role = role
+        self.t0, self.t1 = window if window is not None else (-1, -1)
+        self._start: tuple[float, resource.struct_rusage] | None = None
+        self._log = log or _stderr
+
+    def tick(self, t: int) -> None:
+        """The process handles tick ``t`` now (call it once per tick, on the tick's path)."""
+        if t == self.t0:
+            self._start = (time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF))
+        elif t == self.t1 and self._start is not None:
+            wall0, cpu0 = self._start
+            wall1, cpu1 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
+            self._start = None
+            body = {"role": self.role, "t0": self.t0, "t1": self.t1, "wall_s": round(wall1 - wall0, 6),
+                    "user_s": round(cpu1.ru_utime - cpu0.ru_utime, 6),
+                    "system_s": round(cpu1.ru_stime - cpu0.ru_stime, 6)}
+            self._log(f"[{self.role}] probe {json.dumps(body)}")
+
+
+def _stderr(line: str) -> None:
+    import sys
+
+    print(line, file=sys.stderr, flush=True)
+
+
+def from_env(role: str) -> Probe:
+    """The probe ``MAZESWARM_PROBE`` asks for (disabled when unset; a malformed value raises ProbeError)."""
+    text = os.environ.get(ENV)
+    return Probe(role, parse_window(text) if text else None)
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One process's measured window."""
+
+    role: str
+    t0: int
+    t1: int
+    wall_s: float
+    user_s: float
+    system_s: float
+
+    @property
+    def ticks(self) -> int:
+        return self.t1 - self.t0
+
+    @property
+    def cpu_s(self) -> float:
+        return self.user_s + self.system_s
+
+
+def parse_lines(lines: Iterable[str]) -> list[Sample]:
+    """Every probe line among ``lines`` (other lines are ignored)."""
+    out = []
+    for line in lines:
+        m = _LINE.search(line)
+        if m:
+            b = json.loads(m.group(1))
+            out.append(Sample(str(b["role"]), int(b["t0"]), int(b["t1"]), float(b["wall_s"]),
+                              float(b["user_s"]), float(b["system_s"])))
+    return out
+
+
+def read_probes(log_dir: Path) -> list[Sample]:
+    """The probe lines of every ``*.log`` in a run's log folder."""
+    out: list[Sample] = []
+    for log in sorted(Path(log_dir).glob("*.log")):
+        out.extend(parse_lines(log.read_text(errors="replace").splitlines()))
+    return out
