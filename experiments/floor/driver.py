@@ -19,7 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swarm.launch import run, spec_of
-from swarm.launch.supervisor import Child, _spawn, _supervise, _wait_listening, credentials_for, stop_children
+from swarm.launch.supervisor import (
+    Child,
+    RunFailed,
+    _spawn,
+    _supervise,
+    _wait_listening,
+    credentials_for,
+    stop_children,
+)
 from swarm.transport import probe
 from swarm.transport.session import endpoint, free_port
 
@@ -137,7 +145,11 @@ def run_floor(kind: str, robots: int, *, warmup: int = 100, ticks: int = 1000, t
             for k in range(robots):
                 children.append(_spawn(f"robot {k}", [*common, "relay-robot", *ident, "--id", str(k),
                                                       "--connect", router], logs, env))
-        _supervise(children, timeout)
+        try:
+            _supervise(children, timeout)
+        except RunFailed as e:  # a robot that exits names world's fate only; say what world and netem said
+            last = "; ".join(f"{c.name}: {c.last_line() or 'no output'}" for c in children[:2])
+            raise RunFailed(f"{kind} floor, {robots} robots: {e} ({last})") from None
         got = Measured(kind, robots, tuple(probe.read_probes(logs)))
         got.check()
         return got

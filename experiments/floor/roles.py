@@ -51,6 +51,7 @@ class Lockstep:
         self.dropped = 0  # undecodable or out-of-turn messages (none in a healthy floor)
         self.last_progress = time.monotonic()
         self.probe = probe.from_env(role)
+        self.world_gone = threading.Event()  # set by watch()
 
     def progressed(self) -> None:
         self.last_progress = time.monotonic()
@@ -63,14 +64,24 @@ class Lockstep:
             return
         self.finished.set()
 
-    def serve(self, stop: threading.Event, idle_timeout: float, presence: Presence | None = None) -> None:
-        """Wait (bounded) for the end: ``done``, an error, SIGTERM, world's token gone (with ``presence``; its
-        ``done`` may trail it by a moment) or no progress for ``idle_timeout`` s."""
+    def watch(self, s: zenoh.Session, keys: P.Keys) -> Presence:
+        """Watch the run's liveliness tokens: world's going away (before its ``done``) ends this process."""
+
+        def changed(role: str, k: int | None, alive: bool) -> None:
+            if role == "world" and not alive:
+                self.world_gone.set()
+
+        return Presence(s, keys, changed)
+
+    def serve(self, stop: threading.Event, args: argparse.Namespace) -> None:
+        """Wait (bounded) for the end: ``done``, an error, SIGTERM, world's token gone (see :meth:`watch`; its
+        ``done`` may trail it by a moment) or no progress for ``--idle-timeout`` s (before tick 0: world waits
+        up to ``--join-timeout`` for everyone, so that much longer)."""
         while not self.finished.wait(0.05):
+            idle_timeout = args.idle_timeout + (0.0 if self.t > 0 else args.join_timeout)
             if stop.is_set():
                 raise Fatal("interrupted")
-            gone = presence is not None and ("world", None) not in presence.present
-            if gone and not self.finished.wait(1.0):
+            if self.world_gone.is_set() and not self.finished.wait(1.0):
                 raise Fatal("world left before the end")
             if time.monotonic() - self.last_progress > idle_timeout:
                 raise Fatal(f"no progress at tick {self.t} for {idle_timeout:g} s")
@@ -270,7 +281,7 @@ def _world(p: Parser, args: argparse.Namespace, stop: threading.Event) -> int:
         wait_matching([*w.pub_obs, w.pub_pos], deadline, "world")
         w.progressed()
         w.start()
-        w.serve(stop, args.idle_timeout)
+        w.serve(stop, args)
         _wait_gone(presence, others, args.join_timeout)
         token.undeclare()
     log("world", f"done at tick {w.t}, dropped {w.dropped}")
@@ -289,11 +300,11 @@ def _netem(p: Parser, args: argparse.Namespace, stop: threading.Event) -> int:
     conf, robot_conf = netem_configs(p, args)
     with zenoh.open(conf) as s, (zenoh.open(robot_conf) if robot_conf is not None else _Null()) as rs:
         n = FloorNetem(s, rs, keys)
-        presence = Presence(s, keys)
+        n.watch(s, keys)
         wait_matching([n.pub_flush], time.monotonic() + args.join_timeout, "netem", stop)
         token = s.liveliness().declare_token(keys.alive("netem"))
         n.progressed()
-        n.serve(stop, args.idle_timeout, presence)
+        n.serve(stop, args)
         token.undeclare()
     log("netem", f"done at tick {n.t}, dropped {n.dropped}")
     return 0
@@ -312,11 +323,11 @@ def _robot(p: Parser, args: argparse.Namespace, stop: threading.Event) -> int:
     conf = zenoh_config(p, args, user=access.robot_user(args.id))
     with zenoh.open(conf) as s:
         r = FloorRobot(s, keys, args.id)
-        presence = Presence(s, keys)
+        r.watch(s, keys)
         wait_matching([r.pub_out], time.monotonic() + args.join_timeout, f"robot {args.id}", stop)
         token = s.liveliness().declare_token(keys.alive("robot", args.id))
         r.progressed()
-        r.serve(stop, args.idle_timeout, presence)
+        r.serve(stop, args)
         token.undeclare()
     return 0
 
@@ -430,7 +441,7 @@ def _relay_world(p: Parser, args: argparse.Namespace, stop: threading.Event) -> 
         w.progressed()
         with w.lock:
             w.publish()
-        w.serve(stop, args.idle_timeout)
+        w.serve(stop, args)
         _wait_gone(presence, others, args.join_timeout)
         token.undeclare()
     return 0
@@ -440,13 +451,13 @@ def _relay_client(make, p: Parser, args: argparse.Namespace, stop: threading.Eve
     keys = P.Keys(args.run_id)
     with zenoh.open(_relay_session(args, p)) as s:
         c = make(s, keys)
-        presence = Presence(s, keys)
+        c.watch(s, keys)
         pub = c.pub_flush if isinstance(c, Relay) else c.pub_out
         wait_matching([pub], time.monotonic() + args.join_timeout, c.role, stop)
         token = s.liveliness().declare_token(keys.alive("netem") if isinstance(c, Relay)
                                              else keys.alive("robot", args.id))
         c.progressed()
-        c.serve(stop, args.idle_timeout, presence)
+        c.serve(stop, args)
         token.undeclare()
     return 0
 
