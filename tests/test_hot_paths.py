@@ -1,0 +1,130 @@
+"""The per-tick hot paths stay bit for bit what they were before they were made faster (issue 12).
+
+Each case plays the simulator (the same pure cores and message bytes as the processes) and digests everything a
+run produces: metrics rows, trajectories, the radio's link table and totals, every delivery, and the wire bytes
+of every message a tick sends (observations, batches, pos, flush, deliveries). The digests were recorded with
+the code before the optimisations of experiments.bench_tick's account (README "Performance"); a change that
+alters any of it, in any case, fails here. The sim-equality tests (tests/test_runtime.py, tests/test_netem.py)
+then tie the processes to the same bits.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from netem.core import Radio, RadioProfile
+from swarm import protocol as P
+from swarm import seeding
+from swarm.config import load_config_maze, resolve_run
+from swarm.robot.agent import Agent
+from swarm.robot.strategies import load
+from world.core import World
+from world.metrics import metrics_row
+
+# name -> (settings, digest recorded before the optimisations); TICKS ticks each, 64 robots fewer
+CASES = {
+    "dfs-4": (dict(maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=1),
+              "fd14baef47437a69"),
+    "dfs-16-gilbert": (dict(maze="2015apec", strategy="dfs", robots=16, loss=0.2, loss_model="gilbert",
+                            burst_len=3.0, seed=5), "5b8ce39ef86fc34f"),
+    "frontier-9-walls": (dict(maze="2011minos", strategy="frontier", robots=9, loss=0.1, loss_model="walls",
+                              seed=3), "0f673d07ecd5d238"),
+    "commrl-6-slow-radio": (dict(maze="2013japan", strategy="commrl", robots=6, loss=0.0, range_px=400.0,
+                                 bandwidth_bps=2_000.0, jitter_us=300_000.0, delay_us=100_000.0, seed=2),
+                            "d7da90eee2269c74"),
+    "memory-greedy-33-wireless": (dict(maze="2016apec", strategy="memory-greedy", robots=33, loss=0.05,
+                                       loss_model="wireless", range_px=700.0, seed=9), "38d7fc46bbdf7281"),
+    "dfs-64": (dict(maze="2013japan", strategy="dfs", robots=64, loss=0.05, seed=1), "612b6de9780f2059"),
+}
+TICKS = 120
+# Radio alone: senders with several messages a tick (unicast and broadcast), jitter and a slow link (each
+# sender's FIFO carries over ticks), robots that die, a receiver list that changes.
+RADIO_DIGEST = "6c55aa5a5cd208d4"
+
+
+def play(settings: dict, ticks: int = TICKS) -> str:
+    """Play like the processes do, digesting every row, cell, delivery and message byte."""
+    cfg = resolve_run(**settings, max_ticks=ticks, stop_on_coverage=False)
+    maze = load_config_maze(cfg)
+    n = cfg.robots
+    world = World(maze, list(cfg.starts))
+    net = Radio(n, cfg.radio, seeding.stream(cfg.seed, seeding.NETEM),
+                maze.walls if cfg.radio.loss_model == "walls" else None)
+    H, W = maze.walls.shape
+    cls = load(cfg.strategy_spec)
+    agents = [Agent(k, n, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(n)]
+    h = hashlib.sha256()
+
+    def eat(obj) -> None:
+        h.update(repr(obj).encode() if not isinstance(obj, bytes) else obj)
+
+    blobs: dict[int, bytes] = {}
+    eat(metrics_row(world, None, {}))
+    setup = P.RobotSetup(**cfg.robot_setup())
+    while world.t < ticks:
+        t = world.t
+        cells = world.live_cells()
+        eat(P.encode_pos(t, cells, P.NetemSetup(**cfg.netem_setup()) if t == 0 else None))
+        intents, batches = {}, {}
+        for k, (x, y) in cells.items():
+            obs = P.Observation(t=t, robot=k, x=x, y=y, walls=int(maze.walls[y, x]), width=W, height=H,
+                                n_robots=n, setup=setup if t == 0 else None)
+            wire = P.encode_obs(obs, blobs.get(k, P.EMPTY_DELIVERIES))
+            eat(wire)
+            got, inbox = P.decode_obs(wire)
+            move, out = agents[k].step(got, inbox)
+            batch = P.encode_batch(t, k, out, move)
+            eat(batch)
+            b = P.decode_batch(batch)
+            intents[k], batches[k] = b.move, b.msgs
+        stats = net.submit(t, cells, batches)
+        due = net.deliveries(t + 1, set(cells))
+        blobs = {k: P.encode_deliveries(msgs) for k, msgs in due.items()}
+        flush = P.encode_flush(t, stats, intents, blobs, net.last_links.tobytes())
+        eat(flush)
+        f = P.decode_flush(flush)
+        res = world.step(f.intents)
+        eat(metrics_row(world, res, f.stats))
+        eat(world.live_cells())
+        blobs = f.deliveries
+    eat(world.summary())
+    eat(net.totals)
+    eat(net.link_table())
+    eat(np.asarray(world.visited).tobytes())
+    return h.hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_hot_paths_give_the_recorded_bits(name):
+    settings, digest = CASES[name]
+    assert play(settings, TICKS if settings["robots"] < 64 else 40) == digest
+
+
+def play_radio(ticks: int = 150) -> str:
+    rng = np.random.default_rng(4)
+    n = 12
+    radio = Radio(n, RadioProfile(loss=0.15, range_px=600.0, bandwidth_bps=20_000.0, jitter_us=80_000.0,
+                                  delay_us=30_000.0), np.random.default_rng(8))
+    h = hashlib.sha256()
+    for t in range(ticks):
+        live = [k for k in range(n) if not (k == 3 and t > 40) and not (k == 7 and 60 < t < 90)]
+        cells = {k: (int(rng.integers(0, 16)), int(rng.integers(0, 16))) for k in live}
+        batches = {}
+        for k in live:
+            msgs = []
+            for _ in range(int(rng.integers(0, 4))):
+                dst = -1 if rng.random() < 0.5 else int(rng.integers(0, n))
+                msgs.append((dst, bytes(rng.integers(0, 256, int(rng.integers(1, 40))).astype(np.uint8))))
+            batches[k] = msgs
+        h.update(repr(radio.submit(t, cells, batches)).encode())
+        h.update(radio.last_links.tobytes())
+        h.update(repr(sorted(radio.deliveries(t + 1, set(live)).items())).encode())
+    h.update(repr(radio.totals).encode() + repr(radio.link_table()).encode())
+    return h.hexdigest()[:16]
+
+
+def test_the_radio_gives_the_recorded_bits_with_fifos_jitter_and_deaths():
+    assert play_radio() == RADIO_DIGEST
