@@ -1,11 +1,11 @@
 """The per-tick hot paths stay bit for bit what they were before they were made faster (issue 12).
 
-Each case plays the simulator (the same pure cores and message bytes as the processes) and digests everything a
-run produces: metrics rows, trajectories, the radio's link table and totals, every delivery, and the wire bytes
-of every message a tick sends (observations, batches, pos, flush, deliveries). The digests were recorded with
-the code before the optimisations of experiments.bench_tick's account (README "Performance"); a change that
-alters any of it, in any case, fails here. The sim-equality tests (tests/test_runtime.py, tests/test_netem.py)
-then tie the processes to the same bits.
+Each case plays the simulator (the same pure cores and message bytes as the processes) and digests everything
+a run produces: metrics rows, trajectories, the radio's link table and totals, every delivery, and the wire
+bytes of every message a tick sends (observations, batches, pos, flush, deliveries). The digests were recorded
+with the code before the optimisations of experiments.bench_tick's account (README "Performance"); a change
+that alters any of it, in any case, fails here. The sim-equality tests (tests/test_runtime.py,
+tests/test_netem.py) then tie the processes to the same bits.
 """
 
 from __future__ import annotations
