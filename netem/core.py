@@ -190,10 +190,13 @@ class Radio:
         p = self.profile
         m = len(src)
         now = t * p.tick_s
-        rank = np.arange(m) - np.repeat(first, np.diff(np.r_[first, m]))
+        if len(first) == m:  # one packet per sender (the usual tick): one round, every row
+            rounds = [np.arange(m)]
+        else:
+            rank = np.arange(m) - np.repeat(first, np.diff(np.append(first, m)))
+            rounds = [np.flatnonzero(rank == j) for j in range(int(rank.max()) + 1)]
         due = np.empty(m, dtype=np.int64)
-        for j in range(int(rank.max()) + 1):
-            rows = np.flatnonzero(rank == j)
+        for rows in rounds:
             s = src[rows]
             start = np.maximum(now, self._busy_until[s])
             done = start + size[rows] * 8.0 / p.bandwidth_bps
@@ -222,16 +225,15 @@ class Radio:
         self.last_links = np.zeros((n, n), dtype=np.uint8)
         if m == 0:
             return tick
-        src = np.fromiter((s for s, _, _ in msgs), dtype=np.int64, count=m)
-        dst = np.fromiter((d for _, d, _ in msgs), dtype=np.int64, count=m)
-        size = np.fromiter((len(b) for _, _, b in msgs), dtype=np.int64, count=m)
+        src = np.array([s for s, _, _ in msgs], dtype=np.int64)
+        dst = np.array([d for _, d, _ in msgs], dtype=np.int64)
+        size = np.array([len(b) for _, _, b in msgs], dtype=np.int64)
         jitter = self.rng.uniform(-p.jitter_us, p.jitter_us, m) * 1e-6 if p.jitter_us else np.zeros(m)
         # One draw per potential receiver of the whole team, whatever the range or who is alive: the loss
         # stream then does not shift when range or liveness change.
         draws = self.rng.random((m, n))
-        ks = np.fromiter(cells, dtype=np.int64, count=len(cells))
-        cx = np.fromiter((c[0] for c in cells.values()), dtype=np.int64, count=len(cells))
-        cy = np.fromiter((c[1] for c in cells.values()), dtype=np.int64, count=len(cells))
+        ks = np.array(list(cells), dtype=np.int64)
+        cx, cy = np.array(list(cells.values()), dtype=np.int64).reshape(len(cells), 2).T
         live = np.zeros(n, dtype=bool)
         live[ks] = True
         px, py = np.zeros(n), np.zeros(n)
@@ -261,7 +263,7 @@ class Radio:
         nbytes = counts * size[:, None, None]
         # Messages come grouped by sender. One message per sender (the usual tick) adds its rows as they are;
         # otherwise sum each sender's rows first (np.add.at would be several times slower).
-        first = np.flatnonzero(np.r_[True, src[1:] != src[:-1]])
+        first = np.flatnonzero(np.concatenate(([True], src[1:] != src[:-1])))
         senders = src[first]
         if len(first) == m:
             self._counts[senders] += counts
@@ -274,10 +276,10 @@ class Radio:
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
         due = self._due_ticks(t, src, first, size, jitter).tolist()
         rows, cols = np.nonzero(delivered)
-        cuts = np.searchsorted(rows, np.arange(1, m))
-        for i, got in enumerate(np.split(cols, cuts)):
-            if len(got):
-                self._pending[due[i]].append((got, msgs[i][0], msgs[i][2]))
+        bounds = np.searchsorted(rows, np.arange(m + 1)).tolist()  # message i's receivers: cols[a:b]
+        for i, (a, b) in enumerate(zip(bounds, bounds[1:])):
+            if b > a:
+                self._pending[due[i]].append((cols[a:b], msgs[i][0], msgs[i][2]))
         for key, v in tick.items():
             self.totals[key] += v
         return tick
