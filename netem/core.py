@@ -286,13 +286,28 @@ class Radio:
 
     def deliveries(self, t: int, live: set[int] | None = None) -> dict[int, list[tuple[int, bytes]]]:
         """Pop the messages due at tick t: receiver -> [(source, payload)] ordered by (sent tick, source, seq)."""
+        items, index = self.due(t, live)
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
-        for ks, src, payload in self._pending.pop(t, []):
-            item = (src, payload)
+        for k, got in index.items():
+            out[k] = [items[i] for i in got]
+        return out
+
+    def due(self, t: int, live: set[int] | None = None
+            ) -> tuple[list[tuple[int, bytes]], dict[int, list[int]]]:
+        """Pop the messages due at tick t, as :meth:`deliveries` does, without a copy per receiver.
+
+        Returns:
+            The messages [(source, payload)] in delivery order, and receiver -> the indices of its messages
+            in that order: ``deliveries(t, live)[k] == [items[i] for i in index[k]]`` (a receiver that gets
+            nothing has no entry).
+        """
+        pending = self._pending.pop(t, [])
+        index: dict[int, list[int]] = defaultdict(list)
+        for i, (ks, _, _) in enumerate(pending):
             for k in ks.tolist():
                 if live is None or k in live:
-                    out[k].append(item)
-        return out
+                    index[k].append(i)
+        return [(src, payload) for _, src, payload in pending], index
 
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything."""

@@ -178,8 +178,9 @@ class NetemLoop:
         self.probe.tick(t)
         self.missed += sum(1 for k in cells if k not in self.batches)
         stats = self.radio.submit(t, cells, {k: v for k, v in self.batches.items() if k in cells})
-        due = self.radio.deliveries(t + 1, set(cells))
-        blobs = {k: P.encode_deliveries(msgs) for k, msgs in due.items()}
+        items, index = self.radio.due(t + 1, set(cells))
+        packed = [P.pack_delivery(src, payload) for src, payload in items]  # a broadcast is packed once
+        blobs = {k: P.join_deliveries([packed[i] for i in got]) for k, got in index.items()}
         intents = {k: self.intents[k] for k in cells if k in self.intents}
         self.t, self.cells, self.batches, self.intents = t + 1, None, {}, {}
         self.pub_flush.put(P.encode_flush(t, stats, intents, blobs, self.radio.last_links.tobytes(), e=self.e))

@@ -353,6 +353,20 @@ def encode_deliveries(msgs: list[tuple[int, bytes]]) -> bytes:
     return pack([[src, p] for src, p in msgs])
 
 
+def pack_delivery(src: int, payload: bytes) -> bytes:
+    """One delivered message as it sits inside a deliveries blob: pack it once, join it for every receiver."""
+    return pack([src, payload])
+
+
+def join_deliveries(packed: list[bytes]) -> bytes:
+    """:func:`encode_deliveries`, byte for byte, of the messages whose :func:`pack_delivery` bytes these
+    are."""
+    n = len(packed)
+    head = bytes((0x90 | n,)) if n < 16 else (b"\xdc" + n.to_bytes(2, "big") if n < 1 << 16
+                                             else b"\xdd" + n.to_bytes(4, "big"))  # msgpack's array header
+    return head + b"".join(packed)
+
+
 def decode_deliveries(blob: bytes) -> list[tuple[int, bytes]]:
     try:
         raw = msgpack.unpackb(blob, raw=False)

@@ -128,3 +128,27 @@ def play_radio(ticks: int = 150) -> str:
 
 def test_the_radio_gives_the_recorded_bits_with_fifos_jitter_and_deaths():
     assert play_radio() == RADIO_DIGEST
+
+
+@pytest.mark.parametrize("count", [0, 1, 15, 16, 300, 65535, 65536])
+def test_joined_deliveries_are_the_encoded_list_byte_for_byte(count):
+    msgs = [(k % 70, bytes([k % 251]) * (k % 5)) for k in range(count)]
+    assert P.join_deliveries([P.pack_delivery(s, p) for s, p in msgs]) == P.encode_deliveries(msgs)
+
+
+def test_due_gives_what_deliveries_gives_without_repeating_messages():
+    def radios():
+        return [Radio(10, RadioProfile(loss=0.3, range_px=500.0, jitter_us=400_000.0, bandwidth_bps=5_000.0),
+                      np.random.default_rng(6)) for _ in range(2)]
+    a, b = radios()
+    rng = np.random.default_rng(2)
+    for t in range(80):
+        live = {k for k in range(10) if rng.random() > 0.2}
+        cells = {k: (int(rng.integers(0, 16)), int(rng.integers(0, 16))) for k in sorted(live)}
+        batches = {k: [(-1 if rng.random() < 0.6 else int(rng.integers(0, 10)), bytes([k, t % 256]))
+                       for _ in range(int(rng.integers(0, 3)))] for k in cells}
+        a.submit(t, cells, batches)
+        b.submit(t, cells, batches)
+        want = a.deliveries(t + 1, live if t % 3 else None)
+        items, index = b.due(t + 1, live if t % 3 else None)
+        assert {k: [items[i] for i in got] for k, got in index.items()} == dict(want)
