@@ -65,9 +65,9 @@ def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, inten
     """
     H, W = walls.shape
     n = len(positions)
-    pos = [tuple(int(v) for v in p) for p in positions]
+    pos = [tuple(p) for p in np.asarray(positions, dtype=np.int64).tolist()]  # Python ints, not numpy scalars
     target = list(pos)
-    live = [k for k in range(n) if alive[k]]
+    live = np.flatnonzero(alive).tolist()
     blocked_wall = blocked_robot = blocked_speed = 0
     for k in live:
         move = intents.get(k, STAY)
@@ -199,8 +199,9 @@ class World:
         return len(self.starts)
 
     def _mark_visits(self) -> None:
-        for k in np.flatnonzero(self.alive):
-            x, y = (int(v) for v in self.positions[k])
+        positions = self.positions.tolist()
+        for k in np.flatnonzero(self.alive).tolist():
+            x, y = positions[k]
             if not self.visited[k, y, x]:
                 self.visited[k, y, x] = True
                 self._visitors[y, x] += 1
@@ -247,7 +248,8 @@ class World:
         return view
 
     def live_cells(self) -> dict[int, tuple[int, int]]:
-        return {int(k): (int(self.positions[k][0]), int(self.positions[k][1])) for k in np.flatnonzero(self.alive)}
+        positions = self.positions.tolist()
+        return {k: (positions[k][0], positions[k][1]) for k in np.flatnonzero(self.alive).tolist()}
 
     def fail(self, k: int) -> None:
         """Robot k leaves the run at the current tick (its visits stay counted)."""
