@@ -50,6 +50,7 @@ still the only path between robots; world never reads or alters a blob (README "
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -150,8 +151,19 @@ def key_index(key: str) -> int | None:
 
 # --------------------------------------------------------------------------------------------- encoding
 
+_packers = threading.local()
+
+
 def pack(obj: Any) -> bytes:
-    return msgpack.packb(obj, use_bin_type=True)
+    """msgpack bytes of ``obj`` (bin type for bytes), the same as ``msgpack.packb(obj, use_bin_type=True)``.
+
+    One Packer per thread, reused: packb builds a new one per call, about 1 us of a tick's few-us messages.
+    """
+    try:
+        packer = _packers.packer
+    except AttributeError:
+        packer = _packers.packer = msgpack.Packer(use_bin_type=True)
+    return packer.pack(obj)
 
 
 def unpack_map(data: bytes, kind: str) -> dict:
@@ -301,10 +313,18 @@ def _decode_robot_setup(m: Any) -> RobotSetup:
 
 def encode_obs(o: Observation, deliveries: bytes = EMPTY_DELIVERIES) -> bytes:
     """World's message to one robot: its observation plus netem's deliveries blob for the tick, unopened."""
-    body = {"v": VERSION, "e": o.episode, "t": o.t, "r": o.robot, "x": o.x, "y": o.y, "w": o.walls,
-            "W": o.width, "H": o.height, "n": o.n_robots, "d": deliveries}
-    if o.setup is not None:
-        body["c"] = _encode_robot_setup(o.setup)
+    return encode_obs_fields(o.t, o.robot, o.x, o.y, o.walls, o.width, o.height, o.n_robots, o.episode,
+                             deliveries, o.setup)
+
+
+def encode_obs_fields(t: int, robot: int, x: int, y: int, walls: int, width: int, height: int, n_robots: int,
+                      episode: int = 0, deliveries: bytes = EMPTY_DELIVERIES, setup: RobotSetup | None = None
+                      ) -> bytes:
+    """:func:`encode_obs` of the Observation these fields make, without making it (world's tick loop)."""
+    body = {"v": VERSION, "e": episode, "t": t, "r": robot, "x": x, "y": y, "w": walls, "W": width,
+            "H": height, "n": n_robots, "d": deliveries}
+    if setup is not None:
+        body["c"] = _encode_robot_setup(setup)
     return pack(body)
 
 
@@ -369,17 +389,15 @@ def join_deliveries(packed: list[bytes]) -> bytes:
 
 def decode_deliveries(blob: bytes) -> list[tuple[int, bytes]]:
     try:
-        raw = msgpack.unpackb(blob, raw=False)
+        raw = msgpack.unpackb(blob, raw=False, use_list=False)  # arrays as tuples: the entries as they are
     except Exception as e:  # msgpack raises several unrelated types for garbage
         raise ProtocolError(f"deliveries: not msgpack ({type(e).__name__})") from None
-    if not isinstance(raw, list):
+    if type(raw) is not tuple:
         raise ProtocolError("deliveries: not a list")
-    out = []
     for item in raw:
-        if not isinstance(item, list) or len(item) != 2 or type(item[0]) is not int or not isinstance(item[1], bytes):
+        if type(item) is not tuple or len(item) != 2 or type(item[0]) is not int or type(item[1]) is not bytes:
             raise ProtocolError("deliveries: bad entry")
-        out.append((item[0], item[1]))
-    return out
+    return list(raw)
 
 
 def encode_pos(t: int, cells: dict[int, tuple[int, int]], setup: NetemSetup | None = None, e: int = 0) -> bytes:

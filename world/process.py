@@ -145,6 +145,7 @@ class WorldLoop:
         self.n = cfg.robots
         self.max_ticks = cfg.max_ticks
         self.world = World(maze, list(cfg.starts))
+        self.walls_rows = maze.walls.tolist()  # each observation reads its cell's walls: Python ints, not numpy
         self.finished = threading.Event()
         self.error: str | None = None
         self.intents: dict[int, int] = {}
@@ -221,10 +222,9 @@ class WorldLoop:
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
         setup = P.RobotSetup(**self.cfg.robot_setup()) if first else None
+        walls, t, n, encode = self.walls_rows, w.t, self.n, P.encode_obs_fields
         for k, (x, y) in cells.items():
-            obs = P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]), width=W, height=H,
-                                n_robots=self.n, setup=setup, episode=e)
-            node.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
+            node.pub_obs[k].put(encode(t, k, x, y, walls[y][x], W, H, n, e, deliveries.get(k, empty), setup))
         self.deliveries = {}
         self.cut_sent = False
         self.obs_sent_at = self.last_progress = time.monotonic()

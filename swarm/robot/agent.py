@@ -12,7 +12,7 @@ import msgpack
 
 from swarm import seeding
 from swarm.grid import BROADCAST, STAY
-from swarm.protocol import MAX_RADIO_PAYLOAD, Observation
+from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, pack
 from swarm.robot.strategies import load
 from swarm.robot.strategy import Strategy
 
@@ -55,7 +55,7 @@ class Agent:
             raise RuntimeError(f"{self.strategy_id} asked to move through a known wall at t={obs.t}")
         encoded = []
         for dst, msg in out:
-            payload = msgpack.packb(msg, use_bin_type=True)
+            payload = pack(msg)
             if len(payload) > MAX_RADIO_PAYLOAD or not (dst == BROADCAST or 0 <= dst < self.n_robots):
                 raise RuntimeError(f"{self.strategy_id} produced an invalid message at t={obs.t}")
             encoded.append((dst, payload))
