@@ -4,17 +4,18 @@
     python -m experiments.profile_tick --robots 64 --no-record --py-spy
 
 Starts a real run (swarm.launch.run: world, netem, N robots; dfs, 5% loss, authentication on, recording on
-unless ``--no-record``), waits for ``--warmup`` ticks (world's metrics.csv rows: each row is flushed as the tick
-is recorded), then measures for ``--ticks`` ticks:
+unless ``--no-record``), waits for ``--warmup`` ticks (world's metrics.csv rows: each row is flushed as the
+tick is recorded), then measures for ``--ticks`` ticks:
 
 1. **per thread CPU**: every thread's run time from the kernel (``/proc/PID/task/TID/schedstat``, nanoseconds)
    before and after the window, divided by the ticks played: Zenoh's own threads (``rx-0``, ``tx-0``,
    ``net-0``, ``acc-0``), each Python thread (the subscriber callback threads zenoh-python starts, world's
    writer), Rerun's threads;
 2. with ``--py-spy`` (``pip install py-spy``, the ``profile`` extra), after that window: a sampling profile
-   (``py-spy record --native``, every Python thread) of world, netem and robot 0 for ``--seconds``; each on-CPU sample
-   is charged to the innermost function of this project on its stack and the library it was in (zenoh,
-   msgpack, numpy, rerun, ...); samples of threads waiting (channel, queue, lock, GIL) are counted apart.
+   (``py-spy record --native``, every Python thread) of world, netem and robot 0 for ``--seconds``; each
+   on-CPU sample is charged to the innermost function of this project on its stack and the library it was in
+   (zenoh, msgpack, numpy, rerun, ...); samples of threads waiting (channel, queue, lock, GIL) are counted
+   apart.
    ``CPU ms/tick`` of a row is its share of the thread's samples times the thread's measured CPU per tick.
 
 Sampling with native stacks pauses a process for each sample (milliseconds on a loaded machine), so the
@@ -50,7 +51,7 @@ LIBRARIES = (("zenoh", "zenoh"), ("msgpack", "msgpack"), ("numpy", "numpy"), ("r
              ("pyarrow", "pyarrow"), ("csv", "csv"), ("_io", "io"), ("json", "json"))
 
 
-# ------------------------------------------------------------------------------------------ processes, threads
+# ------------------------------------------------------------------------------------- processes, threads
 
 def children(pid: int) -> dict[int, str]:
     """This process's children that are a run's processes: pid -> role (``world``, ``netem``, ``robot K``)."""
@@ -179,11 +180,14 @@ def py_spy(pids: dict[str, int], seconds: int, rate: int, where: Path) -> dict[s
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description=__doc__.split("\n")[0])
     p.add_argument("--robots", type=int_range(1, 256), default=4, help="team size (default 4)")
-    p.add_argument("--warmup", type=int_range(1, 100_000), default=200, help="ticks before measuring (default 200)")
+    p.add_argument("--warmup", type=int_range(1, 100_000), default=200,
+                   help="ticks before measuring (default 200)")
     p.add_argument("--ticks", type=int_range(10, 10_000_000), default=None,
                    help="ticks of the CPU window (default: max(300, 12000 / robots))")
-    p.add_argument("--seconds", type=int_range(1, 3600), default=15, help="py-spy's sampling time (default 15)")
-    p.add_argument("--rate", type=int_range(1, 1000), default=100, help="py-spy samples per second (default 100)")
+    p.add_argument("--seconds", type=int_range(1, 3600), default=15,
+                   help="py-spy's sampling time (default 15)")
+    p.add_argument("--rate", type=int_range(1, 1000), default=100,
+                   help="py-spy samples per second (default 100)")
     p.add_argument("--py-spy", dest="spy", action="store_true", help="also sample world, netem and robot 0")
     p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")
     p.add_argument("--strategy", default="dfs", help="strategy (default dfs)")
@@ -245,8 +249,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if not runner.is_alive():
             shutil.rmtree(out, ignore_errors=True)
-    print(f"{args.robots} robots, {args.strategy}, maze {args.maze}, recording {'on' if args.record else 'off'}: "
-          f"{played} ticks at {rate:,.0f} ticks/s (CPU window); per thread CPU from /proc/PID/task/TID/schedstat")
+    rec = "on" if args.record else "off"
+    print(f"{args.robots} robots, {args.strategy}, maze {args.maze}, recording {rec}: "
+          f"{played} ticks at {rate:,.0f} ticks/s (CPU window); per thread CPU from "
+          f"/proc/PID/task/TID/schedstat")
     report_threads(procs, before, after, played, profiles)
     if profiles:
         report_profiles(procs, before, after, played, profiles)

@@ -87,3 +87,41 @@ def test_bench_tick_prints_the_table(capsys):
     assert "meets target" in out or "BELOW target" in out
     rows = [ln.split() for ln in out.splitlines() if ln.split()[:2] in (["2", "runtime"], ["2", "floor"])]
     assert len(rows) == 2
+
+
+def test_py_spy_samples_are_charged_to_the_innermost_project_function_and_waits_counted_apart():
+    from experiments.profile_tick import parse_raw
+
+    raw = "\n".join([
+        "thread (7): Thread-1;Thread.run (threading.py:982);WorldNode._on_flush (world/process.py:91);"
+        "WorldLoop._publish_tick (world/process.py:227);_RNvWaker4wake (zenoh/zenoh.abi3.so);"
+        "write (libc.so.6) 5",
+        "thread (7): Thread-1;Thread.run (threading.py:982);flume_recv (zenoh/zenoh.abi3.so);"
+        "_RNvNtNtCs2AWtUsOyxgP_3std6thread9functions4park (zenoh/zenoh.abi3.so);syscall (libc.so.6) 40",
+        "thread (9): writer;WorldLoop._write_loop (world/process.py:269);"
+        "link_segments (world/process.py:329);array_subscript (numpy/_core/_multiarray_umath.so) 3",
+    ])
+    prof = parse_raw(raw)
+    assert prof.working[7] == {("WorldLoop._publish_tick", "zenoh"): 5}
+    assert prof.working[9] == {("link_segments", "numpy"): 3}
+    assert prof.waiting[7] == 40 and prof.names == {7: "WorldNode._on_flush", 9: "WorldLoop._write_loop"}
+
+
+def test_the_step_replay_gives_a_positive_cost_for_every_step():
+    from experiments.bench_steps import replay
+
+    cost = replay(3, 15, record=False)
+    assert {k.split(":")[0] for k in cost} == {"world", "netem", "robots", "world writer"}
+    assert all(v > 0 for v in cost.values()) and "netem: Radio.submit" in cost
+
+
+@pytest.mark.parametrize("module,args", [("experiments.bench_tick", ["--robots", "0"]),
+                                         ("experiments.bench_floor", ["--ticks", "x"]),
+                                         ("experiments.profile_tick", ["--robots", "-1"]),
+                                         ("experiments.bench_steps", ["--bogus"])])
+def test_bad_flags_are_one_line_and_exit_2(module, args):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "error:" in p.stderr, p.stderr

@@ -1,0 +1,156 @@
+"""What each step of a tick costs each process, replayed in one process with the runtime's own functions.
+
+    python -m experiments.bench_steps                  # 4, 16 and 64 robots, recording on
+    python -m experiments.bench_steps --robots 64 --no-record
+
+One episode (dfs, 5% loss, the coverage stop off) is played as the simulator plays it, but step by step as the
+processes split the work, each step timed with the wall clock (no Zenoh, no other thread: the cost of the
+Python work alone). Rows are per tick; a robot's rows are summed over the team (and shown per robot):
+
+* world, on netem's flush: ``decode_flush``; the arbitration step (``World.step`` and the intents); the next
+  tick's ``pos`` and every ``obs/K`` encoded (``live_cells``, ``encode_pos``, ``encode_obs_fields``); the row
+  and copies handed to the writer (``metrics_row``); world's writer thread: files (``RunFiles.tick``) and
+  Rerun (``link_segments``, ``Recorder.log_links``, ``Recorder.log_tick``);
+* netem: ``decode_pos``, ``decode_batch`` of every robot, ``Radio.submit``, ``Radio.due`` and the deliveries'
+  blobs (``pack_delivery``, ``join_deliveries``), ``encode_flush``;
+* robots: ``decode_obs`` (with the deliveries), ``Agent.step`` (sense, merge every received message, decide),
+  ``encode_batch``.
+
+Beside experiments.profile_tick (each running process's threads, measured by the kernel) this says which part
+of a Python thread's CPU is the work and which is Zenoh's put and callback overhead.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from netem.core import Radio
+from swarm import protocol as P
+from swarm import seeding
+from swarm.cli import Parser, add_list, add_record, int_range
+from swarm.config import load_config_maze, resolve_run
+from swarm.robot.agent import Agent
+from swarm.robot.strategies import load
+from world.artifacts import RunFiles
+from world.core import World
+from world.metrics import metrics_row
+from world.process import LINK_VIEW_MAX, RECORDED_COMM, link_segments
+
+PROG = "python -m experiments.bench_steps"
+
+
+def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strategy: str = "dfs",
+           loss: float = 0.05) -> dict[str, float]:
+    """Seconds per tick of each step, keyed ``process: step``."""
+    cfg = resolve_run(maze, strategy, robots=robots, loss=loss, max_ticks=ticks + 1, stop_on_coverage=False)
+    mz = load_config_maze(cfg)
+    world = World(mz, list(cfg.starts))
+    radio = Radio(robots, cfg.radio, seeding.stream(cfg.seed, seeding.NETEM))
+    H, W = mz.walls.shape
+    rows = mz.walls.tolist()
+    cls = load(cfg.strategy_spec)
+    agents = [Agent(k, robots, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(robots)]
+    cost: dict[str, float] = defaultdict(float)
+
+    def timed(key: str, fn, *args):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        cost[key] += time.perf_counter() - t0
+        return out
+
+    with tempfile.TemporaryDirectory(prefix="mazeswarm-steps-") as tmp:
+        files = RunFiles(Path(tmp))
+        recorder = None
+        if record:
+            from world.recording import Recorder
+
+            recorder = Recorder(mz.walls, robots, path=Path(tmp) / "r.rrd", recording_id="steps",
+                                maze_name=mz.name)
+        robot_setup, netem_setup = P.RobotSetup(**cfg.robot_setup()), P.NetemSetup(**cfg.netem_setup())
+        blobs: dict[int, bytes] = {}
+
+        def publish():
+            cells = world.live_cells()
+            t, first = world.t, world.t == 0
+            pos = P.encode_pos(t, cells, netem_setup if first else None)
+            obs = {k: P.encode_obs_fields(t, k, x, y, rows[y][x], W, H, robots, 0,
+                                          blobs.get(k, P.EMPTY_DELIVERIES), robot_setup if first else None)
+                   for k, (x, y) in cells.items()}
+            return pos, obs
+
+        def flush_blobs(t, cells):
+            items, index = radio.due(t + 1, set(cells))
+            packed = [P.pack_delivery(s, p) for s, p in items]
+            return {k: P.join_deliveries([packed[i] for i in got]) for k, got in index.items()}
+
+        def arbitrate(f):
+            intents = {k: m for k, m in f.intents.items() if k < robots and world.alive[k]}
+            sent_from = world.positions.copy() if recorder is not None and robots <= LINK_VIEW_MAX else None
+            return world.step(intents), sent_from
+
+        for t in range(ticks):
+            pos_b, obs_b = timed("world: encode pos + obs", publish)
+            batches_b = {}
+            for k in range(robots):
+                obs, inbox = timed("robots: decode_obs", P.decode_obs, obs_b[k])
+                move, out = timed("robots: Agent.step (strategy)", agents[k].step, obs, inbox)
+                batches_b[k] = timed("robots: encode_batch", P.encode_batch, obs.t, k, out, move)
+            cells = timed("netem: decode_pos", P.decode_pos, pos_b).cells
+            batches, intents = {}, {}
+            for k, raw in batches_b.items():
+                b = timed("netem: decode_batch", P.decode_batch, raw)
+                batches[k], intents[k] = b.msgs, b.move
+            stats = timed("netem: Radio.submit", radio.submit, t, cells, batches)
+            dl = timed("netem: Radio.due + blobs", flush_blobs, t, cells)
+            links = radio.last_links.tobytes()
+            flush = timed("netem: encode_flush", P.encode_flush, t, stats, intents, dl, links)
+            f = timed("world: decode_flush", P.decode_flush, flush)
+            res, sent_from = timed("world: arbitration (World.step)", arbitrate, f)
+            blobs = f.deliveries
+            row = timed("world: metrics_row + copies", lambda: (
+                metrics_row(world, res, f.stats), world.live_cells(), world.positions.copy(),
+                world.alive.copy(), world.visited.copy() if recorder is not None else None))
+            row, live, positions, alive, visited = row
+            timed("world writer: files", files.tick, row, live)
+            if recorder is not None:
+                if sent_from is not None:
+                    seg, ok = timed("world writer: link_segments", link_segments, sent_from, f.links, robots)
+                    timed("world writer: Rerun links", recorder.log_links, row["tick"], seg, ok)
+                timed("world writer: Rerun tick", recorder.log_tick, row["tick"], positions, alive, visited,
+                      world.coverage, world.overlap, {k: f.stats.get(f"msgs_{k}", 0) for k in RECORDED_COMM})
+        files.close()
+        if recorder is not None:
+            recorder.close()
+    return {k: v / ticks for k, v in cost.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog=PROG, description=__doc__.split("\n")[0])
+    add_list(p, "--robots", int_range(1, 256), default=[4, 16, 64], help="team sizes (default 4,16,64)")
+    p.add_argument("--ticks", type=int_range(10, 1_000_000), default=None,
+                   help="ticks per team size (default: max(150, 4000 / robots))")
+    p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")
+    add_record(p, True)
+    args = p.parse_args(argv)
+    print(f"per-tick cost of each step, replayed in one process (wall clock, no Zenoh), maze {args.maze}, "
+          f"dfs, 5% loss, recording {'on' if args.record else 'off'}")
+    for n in args.robots:
+        ticks = args.ticks or max(150, 4000 // n)
+        cost = replay(n, ticks, args.record, maze=args.maze)
+        print(f"\n{n} robots, {ticks} ticks: us per tick")
+        totals: dict[str, float] = defaultdict(float)
+        for key, s in sorted(cost.items()):
+            who = key.split(":")[0]
+            totals[who] += s
+            each = f"  ({s / n * 1e6:,.1f} per robot)" if who == "robots" else ""
+            print(f"  {s * 1e6:>10,.1f}  {key}{each}")
+        print("  " + ", ".join(f"{who} {s * 1e6:,.1f}" for who, s in totals.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
