@@ -134,14 +134,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ticks", type=int_range(10, 1_000_000), default=None,
                    help="ticks per team size (default: max(150, 4000 / robots))")
     p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")
+    p.add_argument("--repeat", type=int_range(1, 100), default=3,
+                   help="play each team size this many times and keep each step's least cost (default 3: on a "
+                        "shared machine the least is the step's own cost, the rest is others' load)")
     add_record(p, True)
     args = p.parse_args(argv)
     print(f"per-tick cost of each step, replayed in one process (wall clock, no Zenoh), maze {args.maze}, "
           f"dfs, 5% loss, recording {'on' if args.record else 'off'}")
     for n in args.robots:
         ticks = args.ticks or max(150, 4000 // n)
-        cost = replay(n, ticks, args.record, maze=args.maze)
-        print(f"\n{n} robots, {ticks} ticks: us per tick")
+        runs = [replay(n, ticks, args.record, maze=args.maze) for _ in range(args.repeat)]
+        cost = {k: min(r[k] for r in runs) for k in runs[0]}
+        print(f"\n{n} robots, {ticks} ticks, least of {args.repeat}: us per tick")
         totals: dict[str, float] = defaultdict(float)
         for key, s in sorted(cost.items()):
             who = key.split(":")[0]
