@@ -135,8 +135,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="ticks per team size (default: max(150, 4000 / robots))")
     p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")
     p.add_argument("--repeat", type=int_range(1, 100), default=3,
-                   help="play each team size this many times and keep each step's least cost (default 3: on a "
-                        "shared machine the least is the step's own cost, the rest is others' load)")
+                   help="play each team size this many times and keep each step's least cost (default 3: "
+                        "on a shared machine the least is the step's own cost, the rest is others' load)")
     add_record(p, True)
     args = p.parse_args(argv)
     print(f"per-tick cost of each step, replayed in one process (wall clock, no Zenoh), maze {args.maze}, "
