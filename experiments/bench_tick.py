@@ -123,8 +123,9 @@ def main(argv: list[str] | None = None) -> int:
                 spread = "  ranges: " + ", ".join(
                     f"{k} {min(m.ticks_per_s for m in v):,.0f}-{max(m.ticks_per_s for m in v):,.0f}"
                     for k, v in got.items() if v)
+            relay = f"{rate['relay']:>9,.0f}" if got["relay"] else f"{'-':>9}"
             print(f"{n:>6} {loss:>5.0%} {ticks:>6} {rate['runtime']:>9,.0f} {rate['direct']:>9,.0f} "
-                  f"{rate['relay']:>9,.0f} {ratio:>9.0%} {target_of(n):>7.0%}  "
+                  f"{relay} {ratio:>9.0%} {target_of(n):>7.0%}  "
                   f"{'meets target' if good else 'BELOW target'}"
                   f"{'' if n != 64 else f' (64 robots need >= {MIN_RATE_64:g} ticks/s)'}{spread}", flush=True)
             for kind in ("runtime", "direct", "relay"):

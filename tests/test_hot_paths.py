@@ -152,3 +152,20 @@ def test_due_gives_what_deliveries_gives_without_repeating_messages():
         want = a.deliveries(t + 1, live if t % 3 else None)
         items, index = b.due(t + 1, live if t % 3 else None)
         assert {k: [items[i] for i in got] for k, got in index.items()} == dict(want)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 16])
+def test_link_segments_are_what_the_upper_triangle_gives(n):
+    from world.process import link_segments
+
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        codes = rng.integers(0, 4, (n, n)).astype(np.uint8)
+        np.fill_diagonal(codes, 0)
+        pos = rng.integers(0, 16, (n, 2))
+        both = np.maximum(codes, codes.T)  # the reference: the formula before the pairs were cached
+        i, j = np.nonzero(np.triu(both >= P.LINK_LOST, 1))
+        centres = pos.astype(float) + 0.5
+        segments, delivered = link_segments(pos, codes.tobytes(), n)
+        assert np.array_equal(segments, np.stack([centres[i], centres[j]], axis=1).reshape(-1, 2, 2))
+        assert np.array_equal(delivered, both[i, j] == P.LINK_DELIVERED)

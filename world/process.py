@@ -13,6 +13,7 @@ tick.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import queue
@@ -323,11 +324,18 @@ def link_segments(positions: np.ndarray, links: bytes, n: int) -> tuple[np.ndarr
     if len(links) != n * n:
         return np.zeros((0, 2, 2)), np.zeros(0, dtype=bool)
     code = np.frombuffer(links, dtype=np.uint8).reshape(n, n)
-    both = np.maximum(code, code.T)  # one segment per pair: delivered in either direction wins
-    i, j = np.nonzero(np.triu(both >= P.LINK_LOST, 1))
+    iu, ju = _pairs(n)  # the pairs i < j, row by row (as np.nonzero of the upper triangle lists them)
+    both = np.maximum(code[iu, ju], code[ju, iu])  # one segment per pair: delivered in either direction wins
+    keep = both >= P.LINK_LOST
+    i, j = iu[keep], ju[keep]
     centres = positions.astype(float) + 0.5
     segments = np.stack([centres[i], centres[j]], axis=1)
-    return segments, both[i, j] == P.LINK_DELIVERED
+    return segments, both[keep] == P.LINK_DELIVERED
+
+
+@functools.lru_cache(maxsize=8)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(n, 1)
 
 
 def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, e: int = 0, timeout: float = 5.0) -> dict | None:
