@@ -33,7 +33,7 @@ from swarm import protocol as P
 from swarm import seeding
 from swarm.cli import Parser, add_list, add_record, int_range
 from swarm.config import load_config_maze, resolve_run
-from swarm.robot.agent import Agent
+from swarm.robot.agent import agent_from_setup
 from swarm.robot.strategies import load
 from world.artifacts import RunFiles
 from world.core import World
@@ -53,7 +53,8 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
     H, W = mz.walls.shape
     rows = mz.walls.tolist()
     cls = load(cfg.strategy_spec)
-    agents = [Agent(k, robots, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(robots)]
+    robot_setups = [P.RobotSetup(**s) for s in cfg.robot_setups()]
+    agents = [agent_from_setup(k, robots, W, H, cls, s) for k, s in enumerate(robot_setups)]
     cost: dict[str, float] = defaultdict(float)
 
     def timed(key: str, fn, *args):
@@ -70,7 +71,7 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
 
             recorder = Recorder(mz.walls, robots, path=Path(tmp) / "r.rrd", recording_id="steps",
                                 maze_name=mz.name)
-        robot_setup, netem_setup = P.RobotSetup(**cfg.robot_setup()), P.NetemSetup(**cfg.netem_setup())
+        netem_setup = P.NetemSetup(**cfg.netem_setup())
         blobs: dict[int, bytes] = {}
 
         def publish():
@@ -78,7 +79,8 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
             t, first = world.t, world.t == 0
             pos = P.encode_pos(t, cells, netem_setup if first else None)
             obs = {k: P.encode_obs_fields(t, k, x, y, rows[y][x], W, H, robots, 0,
-                                          blobs.get(k, P.EMPTY_DELIVERIES), robot_setup if first else None)
+                                          blobs.get(k, P.EMPTY_DELIVERIES),
+                                          robot_setups[k] if first else None)
                    for k, (x, y) in cells.items()}
             return pos, obs
 

@@ -3,18 +3,36 @@
 It performs the steps of DESIGN section 3 in exactly the order the processes do, feeding the agents the same
 msgpack bytes, so its metrics equal a real multi-process run's bit for bit (a test checks this). Use it to
 develop strategies and for the strategy conformance check; experiments run the real runtime.
+
+From the command line, one episode with the run flags of ``python -m swarm.run`` (swarm.config.add_run_flags),
+printing the same summary and, with ``--out DIR``, writing the same config.json, metrics.csv, trajectories.csv
+and summary.json (no recording)::
+
+    python -m swarm.sim --maze 2013japan --strategy my_strategy.py:Mine --param hand=right --loss 0.05 --out o
 """
 
 from __future__ import annotations
 
+import sys
+import time
+import uuid
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from netem.config import resolve_profile
 from netem.core import Radio, RadioProfile
 from swarm import seeding
-from swarm.config import RunConfig, load_config_maze, resolve_run
-from swarm.protocol import Observation
-from swarm.robot.agent import Agent
+from swarm.cli import Parser, output_dir
+from swarm.config import (
+    ConfigError,
+    RunConfig,
+    add_run_flags,
+    config_from_args,
+    load_config_maze,
+    resolve_run,
+)
+from swarm.protocol import Observation, RobotSetup
+from swarm.robot.agent import Agent, agent_from_setup
 from swarm.robot.strategies import load
 from world.core import World
 from world.maze import Maze
@@ -36,13 +54,14 @@ def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: flo
              radio: str | None = None, loss_model: str | None = None, loss_range: float | None = None,
              loss_factor: float | None = None, burst_len: float | None = None,
              wall_loss: float | None = None, stop_on_coverage: bool = True,
-             params: dict | None = None) -> SimResult:
+             params: dict | None = None, team=None) -> SimResult:
     """Run one episode in this process from the run's settings (swarm.config.resolve_run): its summary,
     metrics rows and trajectories.
 
     The radio is resolved as for a real run: ``profile`` (default ``paper``), then the ``radio`` file, then the
     explicit settings; a None setting is "not given". ``loss`` and ``range_px`` are explicit by default (0.0 and
-    1500 px): pass None to take them from the file or profile.
+    1500 px): pass None to take them from the file or profile. ``team``: a team file or swarm.team.Team
+    (resolve_run's).
 
     Raises:
         swarm.config.ConfigError: Settings that do not make a run.
@@ -58,24 +77,28 @@ def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: flo
                  "burst_len": burst_len, "wall_loss": wall_loss}
     mz = maze if isinstance(maze, Maze) else None
     cfg = resolve_run(mz or maze, strategy, params=params, robots=robots, seed=seed, max_ticks=max_ticks,
-                      stop_on_coverage=stop_on_coverage, starts=starts, **extra)
+                      stop_on_coverage=stop_on_coverage, starts=starts, team=team, **extra)
     return run_config(cfg, mz)
 
 
 def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
     """Run one episode of a resolved configuration in this process, exactly as the processes would.
 
-    ``maze``: the configuration's maze if already loaded (else read and checked against its hash).
+    ``maze``: the configuration's maze if already loaded (else read and checked against its hash). A team's
+    speed periods, corridor sensing, transmit ranges and starts are applied as world, netem and the robots
+    apply them (each robot's setup built by the same RunConfig.robot_setups and swarm.robot.agent code).
     """
     maze = maze if maze is not None else load_config_maze(cfg)
     robots = cfg.robots
-    world = World(maze, list(cfg.starts))
+    world = World(maze, list(cfg.starts), periods=cfg.periods)
     prof = cfg.radio
     net = Radio(robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
-                maze.walls if prof.loss_model == "walls" else None)
+                maze.walls if prof.loss_model == "walls" else None, cfg.ranges)
     H, W = maze.walls.shape
     cls = load(cfg.strategy_spec)
-    agents = [Agent(k, robots, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(robots)]
+    agents = [agent_from_setup(k, robots, W, H, cls, RobotSetup(**setup))
+              for k, setup in enumerate(cfg.robot_setups())]
+    depths = cfg.depths
     rows = [metrics_row(world, None, {})]
     traj = [(0, k, x, y) for k, (x, y) in world.live_cells().items()]
     inbox: dict[int, list[tuple[int, bytes]]] = {}
@@ -85,7 +108,9 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
         intents, batches = {}, {}
         for k in cells:
             x, y, w = world.observation(k)
-            obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots)
+            seen = world.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
+            obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots,
+                              sightings=seen)
             intents[k], batches[k] = agents[k].step(obs, inbox.get(k, []))
         comm = net.submit(t, cells, batches)
         inbox = net.deliveries(t + 1, set(cells))
@@ -94,3 +119,81 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
         traj.extend((world.t, k, x, y) for k, (x, y) in world.live_cells().items())
     summary = world.summary() | {"comm": dict(net.totals)}
     return SimResult(summary=summary, rows=rows, trajectories=traj, radio=net, agents=agents)
+
+
+# ----------------------------------------------------------------------------------------------- command line
+
+def run_summary(cfg: RunConfig, res: SimResult, run_id: str, wall: float) -> dict:
+    """summary.json of a simulated episode: the keys world writes for a real run
+    (world.process.build_summary), without the ones only processes have (tick latencies, missed deadlines,
+    per-link radio statistics)."""
+    s = dict(res.summary)
+    ticks = s["ticks"]
+    complete = s["covered"] * 100 >= 99 * s["reachable"]  # World.complete, the loop's stopping rule
+    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
+              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
+              "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile,
+              "end": "coverage" if complete and cfg.stop_on_coverage else "max-ticks",
+              "wall_s": round(wall, 3), "ticks_per_s": round(ticks / wall, 1) if wall > 0 else None,
+              "clock": cfg.clock, "tick_ms": cfg.tick_ms, "deterministic": cfg.deterministic,
+              "engine": "sim"})
+    if cfg.team_id is not None:  # as world: only with a team
+        s["team_id"] = cfg.team_id
+    return s
+
+
+def write_artifacts(out: Path, cfg: RunConfig, res: SimResult, summary: dict) -> None:
+    """The files a real run writes (world.artifacts.RunFiles), byte for byte the same metrics.csv and
+    trajectories.csv for the same configuration."""
+    from world.artifacts import RunFiles
+    from world.metrics import metric_columns
+
+    files = RunFiles(out, metric_columns(cfg.periods))  # blocked_speed with speed periods, as world
+    try:
+        files.config({**cfg.to_json(), "run_id": summary["run_id"], "record": False})
+        by_tick: dict[int, dict[int, tuple[int, int]]] = {}
+        for t, k, x, y in res.trajectories:
+            by_tick.setdefault(t, {})[k] = (x, y)
+        for row in res.rows:
+            files.tick(row, by_tick.get(row["tick"], {}))
+        files.summary(summary)
+    finally:
+        files.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m swarm.sim``: one episode in this process (see the module docstring)."""
+    p = Parser(prog="python -m swarm.sim",
+               description="Run one mazeswarm episode in this process (the cores and bytes of swarm.run).")
+    add_run_flags(p)
+    p.add_argument("--out", default=None, type=output_dir,
+                   help="also write config.json, metrics.csv, trajectories.csv and summary.json here "
+                        "(a new or writable folder)")
+    args = p.parse_args(argv)
+    if args.clock != "lockstep":
+        p.error("--clock realtime: the simulator runs the lockstep clock only (use python -m swarm.run)")
+    try:
+        cfg = config_from_args(args)
+        maze = load_config_maze(cfg)
+    except ConfigError as e:
+        p.error(str(e))
+    t0 = time.perf_counter()
+    try:
+        res = run_config(cfg, maze)
+    except RuntimeError as e:  # the agent loop's verdict on a move through a known wall or a bad message
+        print(f"python -m swarm.sim: run failed: {e}", file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - t0
+    summary = run_summary(cfg, res, f"sim-{uuid.uuid4().hex[:8]}", wall)
+    if args.out is not None:
+        write_artifacts(Path(args.out), cfg, res, summary)
+    from swarm.launch.cli import format_summary  # the launcher's wording (imported late: it pulls in zenoh)
+
+    print(format_summary(summary))
+    if args.out is not None:
+        print(f"wrote {args.out}/ (config.json, metrics.csv, trajectories.csv, summary.json)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -6,11 +6,13 @@ from __future__ import annotations
 import math
 import os
 
+import numpy as np
 import pytest
 
 from experiments.bench_tick import main as bench_tick
 from experiments.floor.driver import measure_runtime, run_floor
 from experiments.floor.roles import flush_shape
+from netem.core import Radio, RadioProfile
 from swarm import protocol as P
 from swarm.transport import probe
 from tests.conftest import children_of
@@ -50,6 +52,7 @@ def test_the_floors_flush_has_the_runtimes_shape():
     assert len(links) == n * n and all(links[k * n + k] == P.LINK_NONE for k in range(n))
     assert stats["msgs_sent"] == n * (n - 1) == stats["msgs_delivered"] + stats["msgs_dropped_loss"]
     assert stats["msgs_delivered"] == n * heard
+    assert set(stats) == set(Radio(n, RadioProfile(), np.random.default_rng(0)).totals)  # the radio's keys
     P.decode_flush(P.encode_flush(7, stats, dict.fromkeys(range(n), 0), blobs, links))  # a valid flush
 
 

@@ -3,9 +3,10 @@
 Each case plays the simulator (the same pure cores and message bytes as the processes) and digests everything
 a run produces: metrics rows, trajectories, the radio's link table and totals, every delivery, and the wire
 bytes of every message a tick sends (observations, batches, pos, flush, deliveries). The digests were recorded
-with the code before the optimisations of experiments.bench_tick's account (README "Performance"); a change
-that alters any of it, in any case, fails here. The sim-equality tests (tests/test_runtime.py,
-tests/test_netem.py) then tie the processes to the same bits.
+with the code before the optimisations of experiments.bench_tick's account (README "Performance"), and again
+with main's code of the team features (delivery counted on hand-over, sightings, periods, ranges) before the
+two were merged; a change that alters any of it, in any case, fails here. The sim-equality tests
+(tests/test_runtime.py, tests/test_netem.py) then tie the processes to the same bits.
 """
 
 from __future__ import annotations
@@ -19,30 +20,34 @@ from netem.core import Radio, RadioProfile
 from swarm import protocol as P
 from swarm import seeding
 from swarm.config import load_config_maze, resolve_run
-from swarm.robot.agent import Agent
+from swarm.robot.agent import agent_from_setup
 from swarm.robot.strategies import load
+from tests.conftest import REPO
 from world.core import World
 from world.metrics import metrics_row
 
 # name -> (settings, digest recorded before the optimisations); TICKS ticks each, 64 robots fewer
 CASES = {
     "dfs-4": (dict(maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=1),
-              "fd14baef47437a69"),
+              "16916b15e506d10b"),
     "dfs-16-gilbert": (dict(maze="2015apec", strategy="dfs", robots=16, loss=0.2, loss_model="gilbert",
-                            burst_len=3.0, seed=5), "5b8ce39ef86fc34f"),
+                            burst_len=3.0, seed=5), "7685339ae9c523a1"),
     "frontier-9-walls": (dict(maze="2011minos", strategy="frontier", robots=9, loss=0.1, loss_model="walls",
-                              seed=3), "0f673d07ecd5d238"),
+                              seed=3), "a7e7a9066fd75c4c"),
     "commrl-6-slow-radio": (dict(maze="2013japan", strategy="commrl", robots=6, loss=0.0, range_px=400.0,
                                  bandwidth_bps=2_000.0, jitter_us=300_000.0, delay_us=100_000.0, seed=2),
-                            "d7da90eee2269c74"),
+                            "8c13dbe2dce79b92"),
     "memory-greedy-33-wireless": (dict(maze="2016apec", strategy="memory-greedy", robots=33, loss=0.05,
-                                       loss_model="wireless", range_px=700.0, seed=9), "38d7fc46bbdf7281"),
-    "dfs-64": (dict(maze="2013japan", strategy="dfs", robots=64, loss=0.05, seed=1), "612b6de9780f2059"),
+                                       loss_model="wireless", range_px=700.0, seed=9), "041e58a7c02577f9"),
+    "dfs-64": (dict(maze="2013japan", strategy="dfs", robots=64, loss=0.05, seed=1), "c7eb83789e135fb1"),
+    # a mixed team: speed periods, corridor sensing (sightings in the observations), per-robot ranges
+    "frontier-4-mixed-team": (dict(maze="2013japan", strategy="frontier", robots=4, loss=0.05, seed=4,
+                                   team=str(REPO / "examples" / "teams" / "mixed.toml")), "8a041eecffa0c822"),
 }
 TICKS = 120
 # Radio alone: senders with several messages a tick (unicast and broadcast), jitter and a slow link (each
 # sender's FIFO carries over ticks), robots that die, a receiver list that changes.
-RADIO_DIGEST = "6c55aa5a5cd208d4"
+RADIO_DIGEST = "520103d2266c769e"
 
 
 def play(settings: dict, ticks: int = TICKS) -> str:
@@ -50,12 +55,14 @@ def play(settings: dict, ticks: int = TICKS) -> str:
     cfg = resolve_run(**settings, max_ticks=ticks, stop_on_coverage=False)
     maze = load_config_maze(cfg)
     n = cfg.robots
-    world = World(maze, list(cfg.starts))
+    world = World(maze, list(cfg.starts), periods=cfg.periods)
     net = Radio(n, cfg.radio, seeding.stream(cfg.seed, seeding.NETEM),
-                maze.walls if cfg.radio.loss_model == "walls" else None)
+                maze.walls if cfg.radio.loss_model == "walls" else None, cfg.ranges)
     H, W = maze.walls.shape
     cls = load(cfg.strategy_spec)
-    agents = [Agent(k, n, W, H, cls, cfg.seed, dict(cfg.strategy_params)) for k in range(n)]
+    setups = [P.RobotSetup(**setup) for setup in cfg.robot_setups()]
+    agents = [agent_from_setup(k, n, W, H, cls, setup) for k, setup in enumerate(setups)]
+    depths = cfg.depths
     h = hashlib.sha256()
 
     def eat(obj) -> None:
@@ -63,15 +70,15 @@ def play(settings: dict, ticks: int = TICKS) -> str:
 
     blobs: dict[int, bytes] = {}
     eat(metrics_row(world, None, {}))
-    setup = P.RobotSetup(**cfg.robot_setup())
     while world.t < ticks:
         t = world.t
         cells = world.live_cells()
         eat(P.encode_pos(t, cells, P.NetemSetup(**cfg.netem_setup()) if t == 0 else None))
         intents, batches = {}, {}
         for k, (x, y) in cells.items():
+            seen = world.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
             obs = P.Observation(t=t, robot=k, x=x, y=y, walls=int(maze.walls[y, x]), width=W, height=H,
-                                n_robots=n, setup=setup if t == 0 else None)
+                                n_robots=n, setup=setups[k] if t == 0 else None, sightings=seen)
             wire = P.encode_obs(obs, blobs.get(k, P.EMPTY_DELIVERIES))
             eat(wire)
             got, inbox = P.decode_obs(wire)

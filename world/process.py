@@ -35,7 +35,7 @@ from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publi
 from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
 from world.core import World
 from world.maze import Maze
-from world.metrics import metrics_row
+from world.metrics import metric_columns, metrics_row
 
 ROLE = "world"
 LINK_VIEW_MAX = 16  # draw radio links for teams up to this size (64 robots would be 2016 segments a tick)
@@ -145,7 +145,8 @@ class WorldLoop:
         self.maze = maze
         self.n = cfg.robots
         self.max_ticks = cfg.max_ticks
-        self.world = World(maze, list(cfg.starts))
+        self.world = World(maze, list(cfg.starts), periods=cfg.periods)
+        self.depths = cfg.depths  # corridor sensing depth per robot (0: its cell), None: all sense their cell
         self.walls_rows = maze.walls.tolist()  # each observation reads its cell's walls: Python ints, not numpy
         self.finished = threading.Event()
         self.error: str | None = None
@@ -222,10 +223,12 @@ class WorldLoop:
         node.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None, e=e))
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
-        setup = P.RobotSetup(**self.cfg.robot_setup()) if first else None
-        walls, t, n, encode = self.walls_rows, w.t, self.n, P.encode_obs_fields
+        setups = [P.RobotSetup(**s) for s in self.cfg.robot_setups()] if first else None
+        depths, walls, t, n, encode = self.depths, self.walls_rows, w.t, self.n, P.encode_obs_fields
         for k, (x, y) in cells.items():
-            node.pub_obs[k].put(encode(t, k, x, y, walls[y][x], W, H, n, e, deliveries.get(k, empty), setup))
+            seen = w.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
+            node.pub_obs[k].put(encode(t, k, x, y, walls[y][x], W, H, n, e, deliveries.get(k, empty),
+                                       setups[k] if first else None, seen))
         self.deliveries = {}
         self.cut_sent = False
         self.obs_sent_at = self.last_progress = time.monotonic()
@@ -461,7 +464,7 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
          more: bool, stop: threading.Event) -> tuple[dict, str | None]:
     """Play one episode through the node; returns (its summary, the error that ended it or None). Its files
     are complete on return, the summary included."""
-    files = RunFiles(order.out)
+    files = RunFiles(order.out, metric_columns(cfg.periods))
     recorder = None
     try:
         files.config(record_config(cfg, args.run_id, order.record))
@@ -550,6 +553,8 @@ def build_summary(loop: WorldLoop, cfg: RunConfig, run_id: str, wall: float) -> 
     s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
               "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range, "seed": cfg.seed,
               "max_ticks": cfg.max_ticks, "profile": cfg.profile})
+    if cfg.team_id is not None:  # only with a team: a default run's summary keeps today's keys
+        s["team_id"] = cfg.team_id
     s["end"] = loop.reason or "error"
     s["wall_s"] = round(wall, 3)
     s["ticks_per_s"] = round(w.t / wall, 1) if wall > 0 else None

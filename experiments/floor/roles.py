@@ -112,13 +112,12 @@ class FloorWorld(Lockstep):
         first = t == 0  # tick 0 carries the setups, as the runtime's does (its decoders insist)
         netem_setup = P.NetemSetup(**self.cfg.netem_setup()) if first else None
         self.pub_pos.put(P.encode_pos(t, self.cells, netem_setup))
-        setup = P.RobotSetup(**self.cfg.robot_setup()) if first else None
+        setups = [P.RobotSetup(**s) for s in self.cfg.robot_setups()] if first else None
         W, H = self.size
-        empty = P.EMPTY_DELIVERIES
+        empty, n, encode = P.EMPTY_DELIVERIES, self.n, P.encode_obs_fields  # the runtime world's encoder
         for k, (x, y) in self.cells.items():
-            obs = P.Observation(t=t, robot=k, x=x, y=y, walls=self.walls[k], width=W, height=H,
-                                n_robots=self.n, setup=setup)
-            self.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
+            self.pub_obs[k].put(encode(t, k, x, y, self.walls[k], W, H, n, 0, deliveries.get(k, empty),
+                                       setups[k] if first else None))
 
     def start(self) -> None:
         with self.lock:
@@ -227,7 +226,8 @@ def flush_shape(ids: list[int], batches: dict[int, list[tuple[int, bytes]]], los
     stats = {"msgs_sent": sent, "msgs_delivered": delivered, "msgs_dropped_range": 0,
              "msgs_dropped_loss": sent - delivered, "bytes_sent": bytes_tx * (n - 1),
              "bytes_delivered": bytes_delivered, "bytes_dropped_range": 0,
-             "bytes_dropped_loss": bytes_tx * (n - 1) - bytes_delivered, "msgs_tx": tx, "bytes_tx": bytes_tx}
+             "bytes_dropped_loss": bytes_tx * (n - 1) - bytes_delivered, "msgs_tx": tx, "bytes_tx": bytes_tx,
+             "msgs_in_flight": 0, "bytes_in_flight": 0}  # steady state: as many arrive as leave
     return stats, blobs, bytes(links)
 
 

@@ -12,7 +12,7 @@ import sys
 import zenoh
 
 from swarm import protocol as P
-from swarm.cli import Parser, int_range
+from swarm.cli import Parser, PathError, check_input_dir, int_range
 from swarm.transport import access
 from swarm.transport.runtime import install_sigterm, log
 from swarm.transport.session import DEFAULT_LEASE_MS, router_config, secure, set_lease
@@ -26,10 +26,16 @@ def main(argv: list[str] | None = None) -> int:
                         "access control (swarm.transport.access) on the keys mazeswarm/*/...")
     p.add_argument("--robots", type=int_range(1, 4096), default=None,
                    help="with --auth: robot ids 0..N-1 get rights (required with --auth)")
-    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS)
+    p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS,
+                   help=f"Zenoh link lease: a silent process counts as gone after this long (default {DEFAULT_LEASE_MS})")
     args = p.parse_args(argv)
     if args.auth is not None and args.robots is None:
         p.error("--auth needs --robots N")
+    if args.auth is not None and not args.auth.startswith("fd:"):
+        try:
+            check_input_dir(args.auth)
+        except PathError as e:
+            p.error(f"--auth: {e}")
     conf = set_lease(router_config(args.listen[0], extra_listen=args.listen[1:]), args.lease_ms)
     if args.auth is not None:
         try:
