@@ -27,6 +27,7 @@ import sys
 
 from experiments.floor.driver import Measured, measure_runtime, run_floor
 from swarm.cli import Parser, add_list, add_record, int_range, probability
+from swarm.launch import RunFailed
 
 PROG = "python -m experiments.bench_tick"
 #: issue 12: runtime / same-topology floor, by team size; and the rate 64 robots must reach.
@@ -104,15 +105,24 @@ def main(argv: list[str] | None = None) -> int:
         ticks = args.ticks or default_ticks(n)
         for loss in args.losses:
             got: dict[str, list[Measured]] = {"runtime": [], "direct": [], "relay": []}
+            runs = {"direct": lambda: run_floor("direct", n, warmup=args.warmup, ticks=ticks, maze=args.maze,
+                                                loss=loss, auth=args.auth),
+                    "relay": lambda: run_floor("relay", n, warmup=args.warmup, ticks=ticks),
+                    "runtime": lambda: measure_runtime(n, warmup=args.warmup, ticks=ticks, maze=args.maze,
+                                                       strategy=args.strategy, loss=loss, record=args.record,
+                                                       auth=args.auth, tls=args.tls)[0]}
+            if not args.relay:
+                del runs["relay"]
             for _ in range(args.repeat):
-                got["direct"].append(run_floor("direct", n, warmup=args.warmup, ticks=ticks, maze=args.maze,
-                                               loss=loss, auth=args.auth))
-                if args.relay:
-                    got["relay"].append(run_floor("relay", n, warmup=args.warmup, ticks=ticks))
-                rt, _summary = measure_runtime(n, warmup=args.warmup, ticks=ticks, maze=args.maze,
-                                               strategy=args.strategy, loss=loss, record=args.record,
-                                               auth=args.auth, tls=args.tls)
-                got["runtime"].append(rt)
+                for kind, measure in runs.items():
+                    try:
+                        got[kind].append(measure())
+                    except (RunFailed, RuntimeError) as e:  # one failed run is reported, the others go on
+                        print(f"  {n} robots, {LABELS[kind]}: failed: {' '.join(str(e).split())}", flush=True)
+            if not got["runtime"] or not got["direct"]:
+                ok = False
+                print(f"{n:>6} {loss:>5.0%} {ticks:>6}  no measurement (see the failures above)", flush=True)
+                continue
             rate = {k: statistics.median(m.ticks_per_s for m in v) if v else float("nan")
                     for k, v in got.items()}
             ratio = rate["runtime"] / rate["direct"]
