@@ -343,15 +343,23 @@ class Radio:
         """
         pending = self._pending.pop(t, [])
         index: dict[int, list[int]] = defaultdict(list)
-        msgs = nbytes = 0
+        pair_src: list[int] = []  # one entry per (message, receiver) handed over
+        pair_dst: list[int] = []
+        pair_size: list[int] = []
         for i, (ks, src, payload) in enumerate(pending):
-            got = [k for k in ks.tolist() if live is None or k in live]
+            got = ks.tolist() if live is None else [k for k in ks.tolist() if k in live]
             for k in got:
                 index[k].append(i)
-            if got:
-                self._counts[src, _DELIVERED, got] += 1
-                self._bytes[src, _DELIVERED, got] += len(payload)
-                msgs, nbytes = msgs + len(got), nbytes + len(got) * len(payload)
+            pair_src += [src] * len(got)
+            pair_dst += got
+            pair_size += [len(payload)] * len(got)
+        msgs, nbytes = len(pair_dst), sum(pair_size)
+        if msgs:  # the link table's delivered counts, all pairs at once (a pair may repeat: bincount adds)
+            n = self.n
+            flat = np.array(pair_src, dtype=np.int64) * n + np.array(pair_dst, dtype=np.int64)
+            self._counts[:, _DELIVERED, :] += np.bincount(flat, minlength=n * n).reshape(n, n)
+            self._bytes[:, _DELIVERED, :] += np.bincount(flat, weights=pair_size, minlength=n * n).reshape(
+                n, n).astype(np.int64)  # float sums of integers below 2**53: exact
         for counts in (self.totals, self.tick_counts):
             counts["msgs_delivered"] += msgs
             counts["bytes_delivered"] += nbytes

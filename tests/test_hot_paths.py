@@ -12,6 +12,7 @@ two were merged; a change that alters any of it, in any case, fails here. The si
 from __future__ import annotations
 
 import hashlib
+from collections import defaultdict
 
 import numpy as np
 import pytest
@@ -143,7 +144,29 @@ def test_joined_deliveries_are_the_encoded_list_byte_for_byte(count):
     assert P.join_deliveries([P.pack_delivery(s, p) for s, p in msgs]) == P.encode_deliveries(msgs)
 
 
-def test_due_gives_what_deliveries_gives_without_repeating_messages():
+def _reference_deliveries(radio: Radio, t: int, live):
+    """Radio.deliveries as it was written before Radio.due: one message and one count at a time."""
+    from netem.core import _DELIVERED
+
+    out = defaultdict(list)
+    msgs = nbytes = 0
+    for ks, src, payload in radio._pending.pop(t, []):
+        got = [k for k in ks.tolist() if live is None or k in live]
+        for k in got:
+            out[k].append((src, payload))
+        if got:
+            radio._counts[src, _DELIVERED, got] += 1
+            radio._bytes[src, _DELIVERED, got] += len(payload)
+            msgs, nbytes = msgs + len(got), nbytes + len(got) * len(payload)
+    for counts in (radio.totals, radio.tick_counts):
+        counts["msgs_delivered"] += msgs
+        counts["bytes_delivered"] += nbytes
+        counts["msgs_in_flight"] -= msgs
+        counts["bytes_in_flight"] -= nbytes
+    return out
+
+
+def test_due_hands_over_and_counts_what_one_message_at_a_time_did():
     def radios():
         return [Radio(10, RadioProfile(loss=0.3, range_px=500.0, jitter_us=400_000.0, bandwidth_bps=5_000.0),
                       np.random.default_rng(6)) for _ in range(2)]
@@ -152,13 +175,15 @@ def test_due_gives_what_deliveries_gives_without_repeating_messages():
     for t in range(80):
         live = {k for k in range(10) if rng.random() > 0.2}
         cells = {k: (int(rng.integers(0, 16)), int(rng.integers(0, 16))) for k in sorted(live)}
-        batches = {k: [(-1 if rng.random() < 0.6 else int(rng.integers(0, 10)), bytes([k, t % 256]))
-                       for _ in range(int(rng.integers(0, 3)))] for k in cells}
-        a.submit(t, cells, batches)
-        b.submit(t, cells, batches)
-        want = a.deliveries(t + 1, live if t % 3 else None)
+        batches = {k: [(-1 if rng.random() < 0.6 else int(rng.integers(0, 10)),
+                        bytes([k, t % 256]) * (t % 3 + 1)) for _ in range(int(rng.integers(0, 3)))]
+                   for k in cells}
+        assert a.submit(t, cells, batches) == b.submit(t, cells, batches)
+        want = _reference_deliveries(a, t + 1, live if t % 3 else None)
         items, index = b.due(t + 1, live if t % 3 else None)
         assert {k: [items[i] for i in got] for k, got in index.items()} == dict(want)
+        assert a.tick_counts == b.tick_counts and a.totals == b.totals
+    assert a.link_table() == b.link_table()
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 16])
