@@ -19,7 +19,7 @@ since its results would carry the built-in's name.
 The built-ins register through the same door: :data:`BUILTIN` maps their ids to ``module:Class`` strings, loaded
 on first use, so importing this module loads no strategy. Every strategy class has a versioned ``id``
 (``name-vN``) and declares its parameters (``Strategy.PARAMS``); :func:`label` names a strategy with the
-parameters that differ from their defaults, e.g. ``commrl-v1[share_q=false]``, the name results carry.
+parameters that differ from their defaults, e.g. ``commrl-v2[share_q=false]``, the name results carry.
 """
 
 from __future__ import annotations
@@ -39,11 +39,14 @@ from swarm.robot.strategy import Strategy, StrategyError, check_params
 ENTRY_POINT_GROUP = "mazeswarm.strategies"
 #: Built-in strategies: versioned id -> "module:Class".
 BUILTIN: dict[str, str] = {
-    "commrl-v1": "swarm.robot.strategies.commrl:CommRL",
-    "dfs-v1": "swarm.robot.strategies.dfs:DFS",
+    "commrl-v1": "swarm.robot.strategies.commrl_v1:CommRL",
+    "commrl-v2": "swarm.robot.strategies.commrl:CommRL",
+    "dfs-v1": "swarm.robot.strategies.dfs:DFSv1",
+    "dfs-v2": "swarm.robot.strategies.dfs:DFS",
     "frontier-v1": "swarm.robot.strategies.frontier:Frontier",
     "idle-v1": "swarm.robot.strategy:Idle",
-    "memory-greedy-v1": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
+    "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
+    "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
 }
 _ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
 class StrategyWarning(UserWarning):
@@ -66,7 +69,7 @@ def register(cls: type[Strategy]) -> type[Strategy]:
 
 
 def aliases() -> dict[str, str]:
-    """Short name -> newest versioned id of the built-ins, e.g. {"dfs": "dfs-v1"}."""
+    """Short name -> newest versioned id of the built-ins, e.g. {"dfs": "dfs-v2"}."""
     out: dict[str, str] = {}
     for sid in sorted([*BUILTIN, *_REGISTERED], key=lambda s: (s.rsplit("-v", 1)[0], int(s.rsplit("-v", 1)[1]))):
         out[sid.rsplit("-v", 1)[0]] = sid
