@@ -4,9 +4,10 @@ Each case plays the simulator (the same pure cores and message bytes as the proc
 a run produces: metrics rows, trajectories, the radio's link table and totals, every delivery, and the wire
 bytes of every message a tick sends (observations, batches, pos, flush, deliveries). The digests were recorded
 with the code before the optimisations of experiments.bench_tick's account (README "Performance"), and again
-with main's code of the team features (delivery counted on hand-over, sightings, periods, ranges) before the
-two were merged; a change that alters any of it, in any case, fails here. The sim-equality tests
-(tests/test_runtime.py, tests/test_netem.py) then tie the processes to the same bits.
+with main's code at each merge (the team features: delivery counted on hand-over, sightings, periods, ranges;
+then its revised strategies) before it was merged with these; a change that alters any of it, in any case,
+fails here. The sim-equality tests (tests/test_runtime.py, tests/test_netem.py) then tie the processes to the
+same bits.
 """
 
 from __future__ import annotations
@@ -30,20 +31,20 @@ from world.metrics import metrics_row
 # name -> (settings, digest recorded before the optimisations); TICKS ticks each, 64 robots fewer
 CASES = {
     "dfs-4": (dict(maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=1),
-              "16916b15e506d10b"),
+              "a168fd76cbb7fc53"),
     "dfs-16-gilbert": (dict(maze="2015apec", strategy="dfs", robots=16, loss=0.2, loss_model="gilbert",
-                            burst_len=3.0, seed=5), "7685339ae9c523a1"),
+                            burst_len=3.0, seed=5), "2b8ba5bb023db9f2"),
     "frontier-9-walls": (dict(maze="2011minos", strategy="frontier", robots=9, loss=0.1, loss_model="walls",
-                              seed=3), "a7e7a9066fd75c4c"),
+                              seed=3), "c0d6e2047e8ec233"),
     "commrl-6-slow-radio": (dict(maze="2013japan", strategy="commrl", robots=6, loss=0.0, range_px=400.0,
                                  bandwidth_bps=2_000.0, jitter_us=300_000.0, delay_us=100_000.0, seed=2),
-                            "8c13dbe2dce79b92"),
+                            "6eee0add43531dc3"),
     "memory-greedy-33-wireless": (dict(maze="2016apec", strategy="memory-greedy", robots=33, loss=0.05,
-                                       loss_model="wireless", range_px=700.0, seed=9), "041e58a7c02577f9"),
-    "dfs-64": (dict(maze="2013japan", strategy="dfs", robots=64, loss=0.05, seed=1), "c7eb83789e135fb1"),
+                                       loss_model="wireless", range_px=700.0, seed=9), "1d34e02a85a85c84"),
+    "dfs-64": (dict(maze="2013japan", strategy="dfs", robots=64, loss=0.05, seed=1), "e4868fad21109859"),
     # a mixed team: speed periods, corridor sensing (sightings in the observations), per-robot ranges
     "frontier-4-mixed-team": (dict(maze="2013japan", strategy="frontier", robots=4, loss=0.05, seed=4,
-                                   team=str(REPO / "examples" / "teams" / "mixed.toml")), "8a041eecffa0c822"),
+                                   team=str(REPO / "examples" / "teams" / "mixed.toml")), "cda45294134a5f25"),
 }
 TICKS = 120
 # Radio alone: senders with several messages a tick (unicast and broadcast), jitter and a slow link (each
