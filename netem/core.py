@@ -217,10 +217,13 @@ class Radio:
         p = self.profile
         m = len(src)
         now = t * p.tick_s
-        rank = np.arange(m) - np.repeat(first, np.diff(np.r_[first, m]))
+        if len(first) == m:  # one packet per sender (the usual tick): one round, every row
+            rounds = [np.arange(m)]
+        else:
+            rank = np.arange(m) - np.repeat(first, np.diff(np.append(first, m)))
+            rounds = [np.flatnonzero(rank == j) for j in range(int(rank.max()) + 1)]
         due = np.empty(m, dtype=np.int64)
-        for j in range(int(rank.max()) + 1):
-            rows = np.flatnonzero(rank == j)
+        for rows in rounds:
             s = src[rows]
             start = np.maximum(now, self._busy_until[s])
             done = start + size[rows] * 8.0 / p.bandwidth_bps
@@ -253,16 +256,15 @@ class Radio:
         self.last_links = np.zeros((n, n), dtype=np.uint8)
         if m == 0:
             return tick
-        src = np.fromiter((s for s, _, _ in msgs), dtype=np.int64, count=m)
-        dst = np.fromiter((d for _, d, _ in msgs), dtype=np.int64, count=m)
-        size = np.fromiter((len(b) for _, _, b in msgs), dtype=np.int64, count=m)
+        src = np.array([s for s, _, _ in msgs], dtype=np.int64)
+        dst = np.array([d for _, d, _ in msgs], dtype=np.int64)
+        size = np.array([len(b) for _, _, b in msgs], dtype=np.int64)
         jitter = self.rng.uniform(-p.jitter_us, p.jitter_us, m) * 1e-6 if p.jitter_us else np.zeros(m)
         # One draw per potential receiver of the whole team, whatever the range or who is alive: the loss
         # stream then does not shift when range or liveness change.
         draws = self.rng.random((m, n))
-        ks = np.fromiter(cells, dtype=np.int64, count=len(cells))
-        cx = np.fromiter((c[0] for c in cells.values()), dtype=np.int64, count=len(cells))
-        cy = np.fromiter((c[1] for c in cells.values()), dtype=np.int64, count=len(cells))
+        ks = np.array(list(cells), dtype=np.int64)
+        cx, cy = np.array(list(cells.values()), dtype=np.int64).reshape(len(cells), 2).T
         live = np.zeros(n, dtype=bool)
         live[ks] = True
         px, py = np.zeros(n), np.zeros(n)
@@ -294,7 +296,7 @@ class Radio:
         nbytes = counts * size[:, None, None]
         # Messages come grouped by sender. One message per sender (the usual tick) adds its rows as they are;
         # otherwise sum each sender's rows first (np.add.at would be several times slower).
-        first = np.flatnonzero(np.r_[True, src[1:] != src[:-1]])
+        first = np.flatnonzero(np.concatenate(([True], src[1:] != src[:-1])))
         senders = src[first]
         if len(first) == m:
             self._counts[senders] += counts
@@ -309,10 +311,10 @@ class Radio:
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
         due = self._due_ticks(t, src, first, size, jitter).tolist()
         rows, cols = np.nonzero(delivered)
-        cuts = np.searchsorted(rows, np.arange(1, m))
-        for i, got in enumerate(np.split(cols, cuts)):
-            if len(got):
-                self._pending[due[i]].append((got, msgs[i][0], msgs[i][2]))
+        bounds = np.searchsorted(rows, np.arange(m + 1)).tolist()  # message i's receivers: cols[a:b]
+        for i, (a, b) in enumerate(zip(bounds, bounds[1:])):
+            if b > a:
+                self._pending[due[i]].append((cols[a:b], msgs[i][0], msgs[i][2]))
         for key, v in tick.items():
             self.totals[key] += v
         return tick
@@ -323,23 +325,47 @@ class Radio:
         Each one handed over counts as delivered now (in :attr:`totals`, the link table and the open
         :attr:`tick_counts`); one whose receiver is not in ``live`` is not handed over and stays in flight.
         """
+        items, index = self.due(t, live)
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
-        msgs = nbytes = 0
-        for ks, src, payload in self._pending.pop(t, []):
-            item = (src, payload)
-            got = [k for k in ks.tolist() if live is None or k in live]
+        for k, got in index.items():
+            out[k] = [items[i] for i in got]
+        return out
+
+    def due(self, t: int, live: set[int] | None = None
+            ) -> tuple[list[tuple[int, bytes]], dict[int, list[int]]]:
+        """Pop the messages due at tick t, as :meth:`deliveries` does (and counted as it counts them), without
+        a copy per receiver.
+
+        Returns:
+            The messages [(source, payload)] in delivery order, and receiver -> the indices of its messages
+            in that order: ``deliveries(t, live)[k] == [items[i] for i in index[k]]`` (a receiver that gets
+            nothing has no entry).
+        """
+        pending = self._pending.pop(t, [])
+        index: dict[int, list[int]] = defaultdict(list)
+        pair_src: list[int] = []  # one entry per (message, receiver) handed over
+        pair_dst: list[int] = []
+        pair_size: list[int] = []
+        for i, (ks, src, payload) in enumerate(pending):
+            got = ks.tolist() if live is None else [k for k in ks.tolist() if k in live]
             for k in got:
-                out[k].append(item)
-            if got:
-                self._counts[src, _DELIVERED, got] += 1
-                self._bytes[src, _DELIVERED, got] += len(payload)
-                msgs, nbytes = msgs + len(got), nbytes + len(got) * len(payload)
+                index[k].append(i)
+            pair_src += [src] * len(got)
+            pair_dst += got
+            pair_size += [len(payload)] * len(got)
+        msgs, nbytes = len(pair_dst), sum(pair_size)
+        if msgs:  # the link table's delivered counts, all pairs at once (a pair may repeat: bincount adds)
+            n = self.n
+            flat = np.array(pair_src, dtype=np.int64) * n + np.array(pair_dst, dtype=np.int64)
+            self._counts[:, _DELIVERED, :] += np.bincount(flat, minlength=n * n).reshape(n, n)
+            self._bytes[:, _DELIVERED, :] += np.bincount(flat, weights=pair_size, minlength=n * n).reshape(
+                n, n).astype(np.int64)  # float sums of integers below 2**53: exact
         for counts in (self.totals, self.tick_counts):
             counts["msgs_delivered"] += msgs
             counts["bytes_delivered"] += nbytes
             counts["msgs_in_flight"] -= msgs
             counts["bytes_in_flight"] -= nbytes
-        return out
+        return [(src, payload) for _, src, payload in pending], index
 
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything: the COUNTERS and

@@ -13,6 +13,7 @@ tick.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
 import queue
@@ -28,6 +29,7 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, radio_from_given
+from swarm.transport import probe
 from swarm.transport.access import open_secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
@@ -69,6 +71,7 @@ class WorldNode:
         self.subs = [session.declare_subscriber(keys.flush, self._on_flush)]
         self.claimed: dict[str, int] = {}  # Zenoh session id -> robot id handed out (robots started with --id auto)
         self.queryable = session.declare_queryable(keys.claim, self._on_claim)
+        self.probe = probe.from_env(ROLE)  # benchmarks: this process's CPU over a window of ticks
 
     @property
     def publishers(self) -> list[zenoh.Publisher]:
@@ -144,6 +147,7 @@ class WorldLoop:
         self.max_ticks = cfg.max_ticks
         self.world = World(maze, list(cfg.starts), periods=cfg.periods)
         self.depths = cfg.depths  # corridor sensing depth per robot (0: its cell), None: all sense their cell
+        self.walls_rows = maze.walls.tolist()  # each observation reads its cell's walls: Python ints, not numpy
         self.finished = threading.Event()
         self.error: str | None = None
         self.intents: dict[int, int] = {}
@@ -213,19 +217,18 @@ class WorldLoop:
 
     def _publish_tick(self) -> None:
         w, node, e = self.world, self.node, self.e
+        node.probe.tick(w.t)
         cells = w.live_cells()
         first = w.t == 0  # the episode's first tick carries each process's part of the configuration
         node.pub_pos.put(P.encode_pos(w.t, cells, self.netem_setup() if first else None, e=e))
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
         setups = [P.RobotSetup(**s) for s in self.cfg.robot_setups()] if first else None
-        depths = self.depths
+        depths, walls, t, n, encode = self.depths, self.walls_rows, w.t, self.n, P.encode_obs_fields
         for k, (x, y) in cells.items():
             seen = w.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
-            obs = P.Observation(t=w.t, robot=k, x=x, y=y, walls=int(w.maze.walls[y, x]), width=W, height=H,
-                                n_robots=self.n, setup=setups[k] if first else None, episode=e,
-                                sightings=seen)
-            node.pub_obs[k].put(P.encode_obs(obs, deliveries.get(k, empty)))
+            node.pub_obs[k].put(encode(t, k, x, y, walls[y][x], W, H, n, e, deliveries.get(k, empty),
+                                       setups[k] if first else None, seen))
         self.deliveries = {}
         self.cut_sent = False
         self.obs_sent_at = self.last_progress = time.monotonic()
@@ -324,11 +327,18 @@ def link_segments(positions: np.ndarray, links: bytes, n: int) -> tuple[np.ndarr
     if len(links) != n * n:
         return np.zeros((0, 2, 2)), np.zeros(0, dtype=bool)
     code = np.frombuffer(links, dtype=np.uint8).reshape(n, n)
-    both = np.maximum(code, code.T)  # one segment per pair: delivered in either direction wins
-    i, j = np.nonzero(np.triu(both >= P.LINK_LOST, 1))
+    iu, ju = _pairs(n)  # the pairs i < j, row by row (as np.nonzero of the upper triangle lists them)
+    both = np.maximum(code[iu, ju], code[ju, iu])  # one segment per pair: delivered in either direction wins
+    keep = both >= P.LINK_LOST
+    i, j = iu[keep], ju[keep]
     centres = positions.astype(float) + 0.5
     segments = np.stack([centres[i], centres[j]], axis=1)
-    return segments, both[i, j] == P.LINK_DELIVERED
+    return segments, both[keep] == P.LINK_DELIVERED
+
+
+@functools.lru_cache(maxsize=8)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.triu_indices(n, 1)
 
 
 def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, e: int = 0, timeout: float = 5.0) -> dict | None:
