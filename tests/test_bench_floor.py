@@ -17,6 +17,8 @@ from swarm import protocol as P
 from swarm.transport import probe
 from tests.conftest import children_of
 
+pytestmark = pytest.mark.e2e  # every test here starts real processes
+
 
 def test_probe_measures_only_its_window_and_logs_one_parsable_line():
     lines: list[str] = []

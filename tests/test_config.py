@@ -135,6 +135,7 @@ def test_netem_started_for_another_team_size_fails_the_run(tmp_path):
     assert "netem was started for 5 robots (--robots), the run has 3" in errs[0], errs[0]
 
 
+@pytest.mark.e2e
 def test_the_launcher_gives_world_the_configuration_it_resolved(tmp_path):
     """swarm.run resolves the configuration before anything starts and records it; world runs by exactly it."""
     p = subprocess.run([sys.executable, "-m", "swarm.run", "--maze", "2013japan", "--strategy", "dfs", "--robots",

@@ -26,7 +26,7 @@ from swarm.transport.session import free_port
 from tests.conftest import REPO, read_csv
 from world.rrd import read_scalar_series
 
-pytestmark = [pytest.mark.docker, pytest.mark.slow]
+pytestmark = [pytest.mark.docker, pytest.mark.slow, pytest.mark.e2e]
 
 SETUP_SCRIPT = Path(__file__).resolve().parents[2] / "shared" / "tools" / "docker-sandbox.sh"
 UP_TIMEOUT_S = 600.0  # build (from scratch: a few minutes) + run (~10-20 s at 100 ms a tick)

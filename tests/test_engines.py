@@ -225,6 +225,7 @@ def sparse_grid(tmp_path: Path) -> list[str]:
             "--losses", "0.05", "--max-ticks", "200"]
 
 
+@pytest.mark.e2e
 def test_a_param_reaches_only_the_strategies_that_declare_it(tmp_path):
     out = tmp_path / "sim"
     sweep(*sparse_grid(tmp_path), "--engine", "sim", "--out", str(out))
@@ -252,6 +253,7 @@ def test_a_plugin_with_a_param_gives_the_same_table_on_the_runtime(tmp_path):
     assert len(sim) == 2 and untimed(sim) == untimed(runtime)
 
 
+@pytest.mark.e2e
 def test_a_bad_param_value_is_one_line_exit_2(tmp_path):
     args = sparse_grid(tmp_path)
     args[args.index("every=3")] = "every=0"
@@ -261,6 +263,7 @@ def test_a_bad_param_value_is_one_line_exit_2(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.e2e
 def test_fixed_horizon_runs_every_episode_to_max_ticks(tmp_path):
     out = tmp_path / "fixed"
     args = ["--mazes", "2013japan", "--strategies", "frontier,dfs", "--losses", "0", "--max-ticks", "400",

@@ -73,6 +73,7 @@ def full(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.e2e
 def test_table_figures_and_report(full):
     keys = {e.key for e in tiny_plan().episodes()}
     parquet = read_table(full / "table.parquet")
@@ -124,6 +125,7 @@ def sim_curve(ep: Episode, rows: list[dict], where: Path) -> list[dict]:
     return curve_rows(ep.key, ep.config.strategy, path)
 
 
+@pytest.mark.e2e
 def test_table_equals_the_simulator(full, tmp_path):
     """An independent check of the numbers: the simulator's summary, put through table_row, gives the
     runtime's rows bit for bit."""
@@ -142,6 +144,7 @@ def test_table_equals_the_simulator(full, tmp_path):
             assert mine["bytes_to_99"] is None and mine["msgs_to_99"] is None
 
 
+@pytest.mark.e2e
 def test_resume_runs_nothing_again(full):
     before = summaries(full)
     table = (full / "table.parquet").read_bytes()
@@ -161,6 +164,7 @@ def read_table_bytes(data: bytes, where: Path) -> list[dict]:
         tmp.unlink()
 
 
+@pytest.mark.e2e
 def test_interrupted_episode_is_rerun_alone(full):
     before = summaries(full)
     rows_before = read_table(full / "table.parquet")
@@ -175,6 +179,7 @@ def test_interrupted_episode_is_rerun_alone(full):
     assert untimed(read_table(full / "table.parquet")) == untimed(rows_before)  # same result, deterministic
 
 
+@pytest.mark.e2e
 def test_report_regenerates_from_the_csv(full, tmp_path):
     shutil.copy(full / "table.csv", tmp_path / "table.csv")
     for f in ("curves.parquet", "sweep.json"):
@@ -184,6 +189,7 @@ def test_report_regenerates_from_the_csv(full, tmp_path):
     assert (tmp_path / "figures" / "loss_results.png").read_bytes()[:8] == PNG
 
 
+@pytest.mark.e2e
 def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_path):
     plan = tiny_plan()
     a, b = shard_of(plan.episodes(), 0, 2), shard_of(plan.episodes(), 1, 2)
@@ -218,6 +224,7 @@ def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_pat
     assert "Incomplete" in (tmp_path / "half" / "report.md").read_text()
 
 
+@pytest.mark.e2e
 def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     out = tmp_path / "sigint"
     args = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0,0.05,0.1", "--seeds", "1-3",
@@ -252,6 +259,7 @@ def assert_usage_error(p: subprocess.CompletedProcess, needle: str) -> None:
     assert needle in lines[0], (needle, lines[0])
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("module,args,needle", [
     ("experiments.loss_sweep", ["--mazes", "no-such-maze"], "no-such-maze"),
     ("experiments.loss_sweep", ["--mazes", "2013japan,nope"], "nope"),
@@ -290,11 +298,13 @@ def test_bad_flags_exit_2_with_one_line(module, args, needle, tmp_path):
     assert not out.exists()  # nothing was started
 
 
+@pytest.mark.e2e
 def test_an_out_that_is_a_file_is_one_line_exit_2(tmp_path):
     (tmp_path / "file").write_text("x")
     assert_usage_error(cli("experiments.coverage", "--out", str(tmp_path / "file")), "--out")
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("module,args,needle", [
     ("experiments.merge", ["OUT"], "shards"),
     ("experiments.merge", ["OUT", "/nonexistent"], "/nonexistent"),
@@ -349,6 +359,7 @@ def test_episode_key_names_label_and_horizon():
     assert "/" not in odd and " " not in odd and odd != folder_name("a-v1[name=x_y_z]")
 
 
+@pytest.mark.e2e
 def test_lists_are_comma_or_space_separated_and_seeds_are_seeds(tmp_path):
     def keys(*args: str) -> list[str]:
         p = ok(cli("experiments.coverage", *args, "--list", "--out", str(tmp_path / "o")))
@@ -462,6 +473,7 @@ def test_the_report_says_how_the_runtime_served_the_episodes(fresh, needle):
     assert ("`--fresh-processes`" in setup) == (fresh is True)
 
 
+@pytest.mark.e2e
 def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path):
     out = tmp_path / "sizes"
     p = ok(cli("experiments.loss_sweep", "--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses",
@@ -474,3 +486,18 @@ def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path)
     assert "**One team size:** the table holds team sizes 2, 4" in report
     assert "the 4-robot episodes (2 of 4; the paper's team)" in report and "Incomplete" not in report
     assert "4 robots at the corners" in report and "| dfs-v2 | 0% | 1x1 |" in report
+
+
+@pytest.mark.e2e
+def test_bench_sweep_times_every_engine_on_one_grid_and_finds_the_same_table(capsys):
+    from experiments import bench_sweep
+
+    code = bench_sweep.main(["--mazes", "2013japan", "--variants", "persistent,fresh,sim"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    lines = [ln for ln in out.splitlines() if ln.startswith("bench_sweep ")]
+    assert [ln.split(":")[0] for ln in lines] == ["bench_sweep persistent", "bench_sweep fresh", "bench_sweep sim"]
+    assert all("30 of 30 episodes" in ln for ln in lines), lines
+    overheads = [float(ln.split("overhead beyond the ticks ")[1].split(" s")[0]) for ln in lines[:2]]
+    assert 0 <= overheads[0] < overheads[1]  # a reused swarm costs less per episode than starting one
+    assert "identical in every deterministic column" in out

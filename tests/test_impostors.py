@@ -27,6 +27,8 @@ from swarm.transport.session import client_config, endpoint, free_port, peer_con
 from tests.conftest import REPO, children_of, cmdline, read_csv, run_auto_id_swarm, wait_until
 from world.maze import load_maze
 
+pytestmark = pytest.mark.e2e  # every test here starts real processes
+
 WAIT = 20.0  # bound on every wait below, seconds
 
 

@@ -307,6 +307,7 @@ def test_a_team_the_machine_cannot_hold_is_refused_before_anything_starts(tmp_pa
 
 # -- tcp4me files with marks ---------------------------------------------------------------------------------
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("name", ["2012japan-ef", "2013apec", "95japx"])
 @pytest.mark.parametrize("centre", [" ", "G", "A"])
 def test_tcp4me_goal_centre_and_start_marks_read_as_the_plain_maze(tmp_path, name, centre):

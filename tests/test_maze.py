@@ -517,6 +517,7 @@ def _run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.e2e
 def test_cli_bad_file(tmp_path: Path) -> None:
     bad = tmp_path / "bad.txt"
     bad.write_text(_lines_with(TINY, 1, "+-+x+"))
@@ -532,6 +533,7 @@ def parse_error_reason(path: Path) -> str:
     return info.value.reason
 
 
+@pytest.mark.e2e
 def test_cli_unknown_maze(tmp_path: Path) -> None:
     result = _run_cli("no-such-maze", cwd=tmp_path)
     assert result.returncode == 2
@@ -540,6 +542,7 @@ def test_cli_unknown_maze(tmp_path: Path) -> None:
     assert len(lines) == 1 and lines[0].startswith("python -m world.maze: error: no-such-maze:0: unknown maze 'no-such-maze'")
 
 
+@pytest.mark.e2e
 def test_cli_describes_and_lists(tmp_path: Path) -> None:
     result = _run_cli("2011minos", str(PAPER / "2013apec.txt"), cwd=tmp_path)
     assert result.returncode == 0, result.stderr

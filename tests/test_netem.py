@@ -563,6 +563,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", *args], cwd=REPO, capture_output=True, text=True, timeout=60)
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("content,extra,needle", [
     ('{"loss": 0.1, "colour": "blue"}', [], "colour"),
     ('{"loss": 0.1', [], "malformed JSON"),
@@ -583,6 +584,7 @@ def test_swarm_run_rejects_bad_radio_settings_with_one_line_and_exit_2(tmp_path,
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("args,needle", [
     (["--radio", "/no/such/radio.xml"], "/no/such/radio.xml"),
     (["--loss", "1.5"], "--loss"),
@@ -782,6 +784,7 @@ def test_simulate_defaults_unchanged_and_takes_every_model(maze_xml):
     assert xml.radio.profile.delay_us == 20000.0 and xml.radio.profile.range_px == 1500.0
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("model", ["walls", "gilbert"])
 def test_distributed_run_equals_in_process_simulation_for_other_loss_models(tmp_path, model):
     radio = tmp_path / "radio.toml"

@@ -9,6 +9,7 @@ import threading
 import time
 
 import msgpack
+import pytest
 import zenoh
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -65,6 +66,7 @@ def test_wrong_version_and_oversized_messages_are_rejected():
         raise AssertionError("accepted")
 
 
+@pytest.mark.e2e
 def test_garbage_on_every_key_during_a_run_is_dropped_and_counted(tmp_path):
     """A hostile client of the run's router floods every key with garbage from before the run starts to its end
     (puts on every subscribed key, queries on both queryables, liveliness tokens on malformed keys):

@@ -7,7 +7,11 @@ import os
 import signal
 import time
 
+import pytest
+
 from tests.conftest import children_of, cmdline, read_csv, run_swarm, wait_until
+
+pytestmark = pytest.mark.e2e  # every test here starts real processes
 
 
 def test_realtime_run_ticks_on_the_wall_clock(tmp_path):

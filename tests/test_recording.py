@@ -279,6 +279,7 @@ def test_links(recorded: tuple[Path, list[dict[str, object]]]) -> None:
     assert r1 > g1  # dropped: red
 
 
+@pytest.mark.e2e
 def test_rrd_verify(recorded: tuple[Path, list[dict[str, object]]], tmp_path: Path) -> None:
     cli = _rerun_cli()
     if not cli.exists():
@@ -349,6 +350,7 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+@pytest.mark.e2e
 def test_grpc_server_sink_still_writes_complete_file(tmp_path: Path) -> None:
     frames = _run()
     path = tmp_path / "grpc.rrd"

@@ -31,6 +31,8 @@ from world.maze import load_maze
 from world.metrics import METRIC_COLUMNS
 from world.rrd import entity_paths, read_component_rows, read_points, read_scalar_series, read_segmentation
 
+pytestmark = pytest.mark.e2e  # every test here starts real processes
+
 
 def sim_rows(maze: str, **kw) -> list[dict[str, str]]:
     """The in-process simulator's metrics rows, formatted as metrics.csv formats them."""
