@@ -63,11 +63,12 @@ def _variant(name: str) -> str:
     return name
 
 
-def run_variant(name: str, out: Path, jobs: int, mazes: list[str] | None = None) -> dict:
+def run_variant(name: str, out: Path, jobs: int, mazes: list[str] | None = None,
+                strategies: str = STRATEGIES) -> dict:
     """One timed sweep; what it measured."""
     flags, target = VARIANTS[name]
     grid = ["--mazes", ",".join(mazes)] if mazes else []
-    sweep = ["--strategies", STRATEGIES, *grid, "--seeds", "1", "--jobs", str(jobs), *flags, "--out", str(out)]
+    sweep = ["--strategies", strategies, *grid, "--seeds", "1", "--jobs", str(jobs), *flags, "--out", str(out)]
     load0, cpu0, t0 = _load(), _cpu(), time.monotonic()
     status = loss_sweep.main(sweep)
     total, cpu, load1 = time.monotonic() - t0, _cpu() - cpu0, _load()
@@ -95,6 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     add_list(p, "--mazes", default=None,
              help="a smaller grid for a quick look (default: the 17 paper mazes, 510 episodes; targets apply "
                   "to those only)")
+    p.add_argument("--strategies", default=STRATEGIES,
+                   help=f"the grid's strategies (default {STRATEGIES}, the newest versions; the targets were set "
+                        f"when those names meant dfs-v1,memory-greedy-v1,commrl-v1)")
     p.add_argument("--out", default=None,
                    help="keep each variant's sweep in OUT/VARIANT (default: temporary folders, removed); they "
                         "must not hold finished episodes, or those are skipped and the time means nothing")
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     try:
         for v in args.variants:
-            results.append(run_variant(v, base / v, args.jobs, args.mazes))
+            results.append(run_variant(v, base / v, args.jobs, args.mazes, args.strategies))
             r = results[-1]
             met = "" if r["target_s"] is None or args.mazes else \
                 f"; target < {r['target_s']:g} s: {'met' if r['total_s'] < r['target_s'] else 'NOT met'}"

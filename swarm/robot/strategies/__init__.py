@@ -128,16 +128,30 @@ def _from_file(path: str, attr: str, spec: str) -> type[Strategy]:
     return _check_class(getattr(mod, attr), spec)
 
 
+_ENTRY_POINTS: dict[tuple[str, ...], dict[str, str]] = {}
+
+
+def _entry_points() -> dict[str, str]:
+    """name -> "module:Class" of the group, read once per import path: scanning every installed
+    distribution's metadata costs milliseconds, and robots load their strategy at every episode."""
+    key = tuple(sys.path)
+    found = _ENTRY_POINTS.get(key)
+    if found is None:
+        found = {}
+        for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+            found.setdefault(ep.name, ep.value)  # the first distribution on the path wins, as importlib's
+        _ENTRY_POINTS.clear()
+        _ENTRY_POINTS[key] = found
+    return found
+
+
 def _entry_point(name: str) -> str | None:
-    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name == name:
-            return ep.value
-    return None
+    return _entry_points().get(name)
 
 
 def entry_point_names() -> list[str]:
     """Names installed packages register under ``mazeswarm.strategies``."""
-    return sorted({ep.name for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)})
+    return sorted(_entry_points())
 
 
 def _builtin(sid: str, spec: str) -> type[Strategy]:
