@@ -48,7 +48,6 @@ logged. Columns carry only the ``tick`` timeline (no ``log_time`` / ``log_tick``
 
 from __future__ import annotations
 
-import colorsys
 import os
 import threading
 import time
@@ -62,12 +61,55 @@ from typing import Final
 os.environ.setdefault("RUST_LOG", "warn,re_sdk::log_sink=error")
 
 import numpy as np  # noqa: E402
-import pyarrow as pa  # noqa: E402
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 import rerun_bindings  # noqa: E402
 from rerun.encodings import ChannelDatatype  # noqa: E402
 from rerun.recording_stream import RecordingStream  # noqa: E402
+
+from world.rerun_columns import Column, FastComponents  # noqa: E402
+from world.scene import (  # noqa: E402
+    COMM_COLORS,
+    COMM_PREFIX,
+    COVERAGE_OPACITY,
+    COVERAGE_SERIES_COLOR,
+    DEAD_COLOR,
+    DRAW_COVERAGE,
+    DRAW_LINKS,
+    DRAW_ROBOTS,
+    DRAW_TRAILS,
+    DRAW_WALLS,
+    ENT_COVERAGE,
+    ENT_COVERAGE_SERIES,
+    ENT_LINKS,
+    ENT_MAZE,
+    ENT_OVERLAP_SERIES,
+    ENT_ROBOTS,
+    ENT_TRAILS,
+    ENT_WALLS,
+    LINK_DROP_COLOR,
+    LINK_OK_COLOR,
+    LINK_RADIUS,
+    OVERLAP_COLOR,
+    OVERLAP_SERIES_COLOR,
+    ROBOT_RADIUS,
+    TIMELINE,
+    TRAIL_RADIUS,
+    UNVISITED_COLOR,
+    WALL_COLOR,
+    WALL_RADIUS,
+    coverage_classes,
+    merged_wall_segments,
+    robot_color,
+    robot_palette,
+)
+
+_CLOSE_TIMEOUT_S: Final = 3.0
+# Default longest time between emissions: short with a gRPC server sink (a live viewer may watch),
+# longer for a file alone (every emission costs ~1-2 ms of CPU on a cold core, whatever its size).
+LIVE_FLUSH_INTERVAL_S: Final = 0.2
+# 0.25 s, not longer: a world killed with SIGKILL loses what is still buffered (metrics.csv keeps every tick).
+FILE_FLUSH_INTERVAL_S: Final = 0.25
 
 __all__ = [
     "COMM_COLORS",
@@ -81,329 +123,6 @@ __all__ = [
     "robot_color",
     "robot_palette",
 ]
-
-# Wall bits of a cell.
-WALL_N: Final = 1
-WALL_E: Final = 2
-WALL_S: Final = 4
-WALL_W: Final = 8
-
-# Entity paths.
-ENT_MAZE: Final = "maze"
-ENT_WALLS: Final = "maze/walls"
-ENT_COVERAGE: Final = "maze/coverage"
-ENT_ROBOTS: Final = "maze/robots"
-ENT_TRAILS: Final = "maze/trails"
-ENT_LINKS: Final = "maze/links"
-ENT_COVERAGE_SERIES: Final = "metrics/coverage"
-ENT_OVERLAP_SERIES: Final = "metrics/overlap"
-COMM_PREFIX: Final = "comm"
-TIMELINE: Final = "tick"
-
-# A fixed palette of well-separated colours (Kelly / Tableau inspired), readable on Rerun's dark
-# background. Robots beyond its length get golden-angle hues.
-_BASE_PALETTE: Final[tuple[tuple[int, int, int], ...]] = (
-    (31, 119, 255),  # blue
-    (255, 127, 14),  # orange
-    (44, 200, 44),  # green
-    (235, 40, 40),  # red
-    (170, 110, 230),  # purple
-    (0, 210, 210),  # cyan
-    (255, 215, 0),  # yellow
-    (240, 100, 200),  # pink
-    (140, 86, 75),  # brown
-    (188, 220, 34),  # lime
-    (0, 128, 128),  # teal
-    (255, 170, 120),  # peach
-    (100, 100, 255),  # indigo
-    (128, 0, 64),  # maroon
-    (150, 255, 180),  # mint
-    (200, 150, 0),  # ochre
-)
-OVERLAP_COLOR: Final[tuple[int, int, int, int]] = (245, 245, 245, 255)
-UNVISITED_COLOR: Final[tuple[int, int, int, int]] = (0, 0, 0, 0)
-DEAD_COLOR: Final[tuple[int, int, int, int]] = (120, 120, 120, 255)
-WALL_COLOR: Final[tuple[int, int, int, int]] = (200, 205, 215, 255)
-LINK_OK_COLOR: Final[tuple[int, int, int, int]] = (60, 230, 90, 220)
-LINK_DROP_COLOR: Final[tuple[int, int, int, int]] = (240, 50, 50, 220)
-COVERAGE_SERIES_COLOR: Final[tuple[int, int, int]] = (60, 200, 90)
-OVERLAP_SERIES_COLOR: Final[tuple[int, int, int]] = (255, 140, 30)
-COMM_COLORS: Final[Mapping[str, tuple[int, int, int]]] = {
-    "sent": (90, 160, 255),
-    "delivered": (60, 210, 90),
-    "dropped_range": (255, 170, 40),
-    "dropped_loss": (235, 60, 60),
-}
-
-# 2D draw order: higher is drawn on top.
-_DRAW_COVERAGE: Final = 0.0
-_DRAW_WALLS: Final = 10.0
-_DRAW_TRAILS: Final = 20.0
-_DRAW_LINKS: Final = 25.0
-_DRAW_ROBOTS: Final = 30.0
-
-_COVERAGE_OPACITY: Final = 0.55
-_WALL_RADIUS: Final = 0.05
-_TRAIL_RADIUS: Final = 0.06
-_LINK_RADIUS: Final = 0.035
-_ROBOT_RADIUS: Final = 0.3
-_CLOSE_TIMEOUT_S: Final = 3.0
-# Default longest time between emissions: short with a gRPC server sink (a live viewer may watch),
-# longer for a file alone (every emission costs ~1-2 ms of CPU on a cold core, whatever its size).
-LIVE_FLUSH_INTERVAL_S: Final = 0.2
-# 0.25 s, not longer: a world killed with SIGKILL loses what is still buffered (metrics.csv keeps every tick).
-FILE_FLUSH_INTERVAL_S: Final = 0.25
-
-
-def robot_color(k: int) -> tuple[int, int, int]:
-    """Returns the fixed display colour of robot ``k``.
-
-    Args:
-        k: Robot index, ``k >= 0``.
-
-    Returns:
-        An ``(r, g, b)`` triple of 0..255 ints; the first 16 robots get hand-picked distinct
-        colours, later ones golden-angle hues.
-    """
-    if k < 0:
-        raise ValueError(f"robot index must be >= 0, got {k}")
-    if k < len(_BASE_PALETTE):
-        return _BASE_PALETTE[k]
-    j = k - len(_BASE_PALETTE)
-    hue = (0.137 + j * 0.618033988749895) % 1.0
-    sat = (0.55, 0.8, 0.95)[j % 3]
-    val = (0.95, 0.75, 0.88)[(j // 3) % 3]
-    r, g, b = colorsys.hsv_to_rgb(hue, sat, val)
-    return (round(r * 255), round(g * 255), round(b * 255))
-
-
-def robot_palette(n: int) -> np.ndarray:
-    """Returns the colours of robots ``0..n-1``.
-
-    Args:
-        n: Number of robots.
-
-    Returns:
-        ``uint8`` array of shape ``(n, 4)`` (RGBA, opaque).
-    """
-    out = np.full((n, 4), 255, dtype=np.uint8)
-    for k in range(n):
-        out[k, :3] = robot_color(k)
-    return out
-
-
-def coverage_classes(visited: np.ndarray) -> np.ndarray:
-    """Maps per-robot visit masks to coverage class ids.
-
-    Args:
-        visited: Boolean array of shape ``(N, H, W)``; ``visited[k, y, x]`` is true when robot
-            ``k`` has visited cell ``(x, y)``.
-
-    Returns:
-        Array of shape ``(H, W)`` (``uint8``, or ``uint16`` when ``N + 1 > 255``) with ``0`` for
-        unvisited cells, ``1 + k`` for cells visited by robot ``k`` only and ``N + 1`` for cells
-        visited by two or more robots.
-
-    Raises:
-        ValueError: If ``visited`` is not three-dimensional.
-    """
-    v = np.asarray(visited)
-    if v.ndim != 3:
-        raise ValueError(f"visited must have shape (N, H, W), got {v.shape}")
-    n, h, w = v.shape
-    dtype = np.uint8 if n + 1 <= np.iinfo(np.uint8).max else np.uint16
-    if n == 0:
-        return np.zeros((h, w), dtype=dtype)
-    # One float32 matrix product gives, per cell, the visit count and the sum of 1 + k over
-    # visitors (= the owner's class id when the count is 1); exact for n < 2**24 and much faster
-    # than argmax over the robot axis for many robots.
-    flat = v.reshape(n, h * w).astype(bool, copy=False).astype(np.float32)
-    weights = np.ones((2, n), dtype=np.float32)
-    weights[1] = np.arange(1, n + 1, dtype=np.float32)
-    count, owner = weights @ flat
-    out = np.where(count >= 2, np.float32(n + 1), owner)
-    return out.reshape(h, w).astype(dtype)
-
-
-def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Finds runs of ``True`` along the last axis of a 2D mask.
-
-    Args:
-        mask: Boolean array of shape ``(R, L)``.
-
-    Returns:
-        ``(row, start, stop)`` arrays: row ``row[i]`` is true on ``[start[i], stop[i])``.
-    """
-    r, length = mask.shape
-    padded = np.zeros((r, length + 2), dtype=np.int8)
-    padded[:, 1:-1] = mask
-    d = np.diff(padded, axis=1)
-    rows_s, starts = np.nonzero(d == 1)
-    rows_e, stops = np.nonzero(d == -1)
-    # np.nonzero is row-major, so starts and stops pair up in order.
-    assert np.array_equal(rows_s, rows_e)
-    return rows_s, starts, stops
-
-
-def merged_wall_segments(walls: np.ndarray) -> np.ndarray:
-    """Turns a wall bitmask grid into merged straight wall segments in cell units.
-
-    A wall between two cells counts when either side reports it. Collinear adjacent wall pieces
-    are merged into one segment.
-
-    Args:
-        walls: ``uint8`` array of shape ``(H, W)``; bits N=1, E=2, S=4, W=8 per cell.
-
-    Returns:
-        ``float32`` array of shape ``(M, 2, 2)``: segment ``i`` runs from ``out[i, 0]`` to
-        ``out[i, 1]``, points as ``(x, y)``.
-
-    Raises:
-        ValueError: If ``walls`` is not two-dimensional.
-    """
-    w = np.asarray(walls)
-    if w.ndim != 2:
-        raise ValueError(f"walls must have shape (H, W), got {w.shape}")
-    h, wd = w.shape
-    w = w.astype(np.uint8, copy=False)
-    # Horizontal grid lines y = 0..H, pieces [x, x+1].
-    horiz = np.zeros((h + 1, wd), dtype=bool)
-    horiz[:h] |= (w & WALL_N) != 0
-    horiz[1:] |= (w & WALL_S) != 0
-    # Vertical grid lines x = 0..W, pieces [y, y+1]; transpose so runs go along the last axis.
-    vert = np.zeros((h, wd + 1), dtype=bool)
-    vert[:, :wd] |= (w & WALL_W) != 0
-    vert[:, 1:] |= (w & WALL_E) != 0
-    hy, hx0, hx1 = _runs(horiz)
-    vx, vy0, vy1 = _runs(vert.T)
-    segs = np.empty((hy.size + vx.size, 2, 2), dtype=np.float32)
-    nh = hy.size
-    segs[:nh, 0, 0] = hx0
-    segs[:nh, 0, 1] = hy
-    segs[:nh, 1, 0] = hx1
-    segs[:nh, 1, 1] = hy
-    segs[nh:, 0, 0] = vx
-    segs[nh:, 0, 1] = vy0
-    segs[nh:, 1, 0] = vx
-    segs[nh:, 1, 1] = vy1
-    return segs
-
-
-class _Column:
-    """A ready-made Arrow list array exposed as a column for ``RecordingStream.send_columns``.
-
-    Row ``i`` of ``array`` holds the component instances of the ``i``-th time value. Building the
-    arrays directly (with the SDK's own descriptors and Arrow types) skips the SDK's generic
-    conversion, which costs more than the data itself for small per-tick values.
-    """
-
-    __slots__ = ("_array", "_descriptor")
-
-    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
-        self._descriptor = descriptor
-        self._array = array
-
-    def component_descriptor(self) -> rr.ComponentDescriptor:
-        """Returns the component descriptor."""
-        return self._descriptor
-
-    def as_arrow_array(self) -> pa.Array:
-        """Returns the column (a list array, one row per time value)."""
-        return self._array
-
-
-def _unit_offsets(rows: int, per_row: int) -> pa.Array:
-    """Returns ``int32`` list offsets ``0, per_row, 2 * per_row, ...`` for ``rows`` rows."""
-    return pa.array(np.arange(rows + 1, dtype=np.int32) * np.int32(per_row))
-
-
-class _FastComponents:
-    """Descriptors and Arrow types of the components logged per tick, and columns built from numpy."""
-
-    def __init__(self) -> None:
-        probe_strips = np.zeros((1, 2, 2), dtype=np.float32)
-        self.positions = rr.Points2D.descriptor_positions()
-        self.positions_type: pa.DataType = _arrow_type(
-            rr.Points2D.from_fields(positions=probe_strips[0]), self.positions
-        )
-        self.point_colors = rr.Points2D.descriptor_colors()
-        self.strips = rr.LineStrips2D.descriptor_strips()
-        self.strips_type: pa.DataType = _arrow_type(
-            rr.LineStrips2D.from_fields(strips=probe_strips), self.strips
-        )
-        self.strip_colors = rr.LineStrips2D.descriptor_colors()
-        self.buffer = rr.SegmentationImage.descriptor_buffer()
-        self.buffer_type: pa.DataType = _arrow_type(
-            rr.SegmentationImage.from_fields(buffer=b"\x00"), self.buffer
-        )
-        self.scalars = rr.Scalars.descriptor_scalars()
-        self.color_type: pa.DataType = _arrow_type(
-            rr.Points2D.from_fields(colors=np.zeros((1, 4), dtype=np.uint8)), self.point_colors
-        )
-        self.scalar_type: pa.DataType = _arrow_type(rr.Scalars(0.0), self.scalars)
-
-    def points_column(self, xy: np.ndarray) -> _Column:
-        """``float32`` ``(T, N, 2)`` points, one row of ``N`` points per time value."""
-        rows, n = xy.shape[:2]
-        values = pa.array(np.ascontiguousarray(xy, dtype=np.float32).reshape(-1))
-        points = pa.FixedSizeListArray.from_arrays(values, type=self.positions_type)
-        return _Column(self.positions, pa.ListArray.from_arrays(_unit_offsets(rows, n), points))
-
-    def colors_column(
-        self, descriptor: rr.ComponentDescriptor, rgba: np.ndarray, counts: np.ndarray | None = None
-    ) -> _Column:
-        """RGBA colours: ``uint8`` ``(T, N, 4)``, one row of ``N`` colours per time value, or
-        ``(K, 4)`` with ``counts[i]`` colours in row ``i``."""
-        c = np.ascontiguousarray(rgba, dtype=np.uint8).reshape(-1, 4).astype(np.uint32)
-        packed = (c[:, 0] << 24) | (c[:, 1] << 16) | (c[:, 2] << 8) | c[:, 3]
-        values = pa.array(packed, type=self.color_type)
-        if counts is None:
-            offsets = _unit_offsets(rgba.shape[0], rgba.shape[1])
-        else:
-            row_offsets = np.zeros(len(counts) + 1, dtype=np.int32)
-            np.cumsum(counts, out=row_offsets[1:])
-            offsets = pa.array(row_offsets)
-        return _Column(descriptor, pa.ListArray.from_arrays(offsets, values))
-
-    def strips_column(
-        self, flat: np.ndarray, strip_lengths: np.ndarray, strips_per_row: np.ndarray
-    ) -> _Column:
-        """Line strips, ``strips_per_row[i]`` strips in row ``i``.
-
-        ``flat`` holds the ``float32`` ``(P, 2)`` points of all strips of all rows in order;
-        strip ``j`` has ``strip_lengths[j]`` of them.
-        """
-        values = pa.array(np.ascontiguousarray(flat, dtype=np.float32).reshape(-1))
-        points = pa.FixedSizeListArray.from_arrays(values, type=self.strips_type.value_type)
-        strip_offsets = np.zeros(len(strip_lengths) + 1, dtype=np.int32)
-        np.cumsum(strip_lengths, out=strip_offsets[1:])
-        strips = pa.ListArray.from_arrays(pa.array(strip_offsets), points, type=self.strips_type)
-        row_offsets = np.zeros(len(strips_per_row) + 1, dtype=np.int32)
-        np.cumsum(strips_per_row, out=row_offsets[1:])
-        return _Column(self.strips, pa.ListArray.from_arrays(pa.array(row_offsets), strips))
-
-    def buffer_column(self, images: list[np.ndarray]) -> _Column:
-        """Image pixel buffers, one blob per time value (all images of the same byte size)."""
-        raw = np.concatenate([np.ascontiguousarray(im).reshape(-1).view(np.uint8) for im in images])
-        size = raw.size // max(len(images), 1)
-        blobs = pa.ListArray.from_arrays(
-            _unit_offsets(len(images), size), pa.array(raw), type=self.buffer_type
-        )
-        return _Column(self.buffer, pa.ListArray.from_arrays(_unit_offsets(len(images), 1), blobs))
-
-    def scalars_column(self, values: list[float] | np.ndarray) -> _Column:
-        """One scalar per time value."""
-        arr = pa.array(np.asarray(values, dtype=np.float64), type=self.scalar_type)
-        return _Column(self.scalars, pa.ListArray.from_arrays(_unit_offsets(len(arr), 1), arr))
-
-
-def _arrow_type(archetype: rr.AsComponents, descriptor: rr.ComponentDescriptor) -> pa.DataType:
-    """Returns the Arrow type the SDK uses for ``descriptor`` in ``archetype``."""
-    for batch in archetype.as_component_batches():
-        if batch.component_descriptor() == descriptor:
-            return batch.as_arrow_array().type
-    raise RuntimeError(f"rerun SDK did not produce component {descriptor}")
-
 
 def _disconnect(rec: rr.RecordingStream) -> None:
     rec.disconnect()
@@ -515,7 +234,7 @@ class Recorder:
         # coverage_classes with its weights cached: row 0 counts visitors, row 1 sums 1 + k.
         self._coverage_weights = np.ones((2, n), dtype=np.float32)
         self._coverage_weights[1] = np.arange(1, n + 1, dtype=np.float32)
-        self._fast = _FastComponents()
+        self._fast = FastComponents()
         self.batch_ticks: int = int(batch_ticks)
         self.flush_interval_s: float = float(flush_interval_s)
         # Ticks buffered since the last emission: log_tick only validates and copies its inputs,
@@ -601,7 +320,7 @@ class Recorder:
         segs = merged_wall_segments(self.walls)
         rec.log(
             ENT_WALLS,
-            rr.LineStrips2D(segs, radii=_WALL_RADIUS, colors=WALL_COLOR, draw_order=_DRAW_WALLS),
+            rr.LineStrips2D(segs, radii=WALL_RADIUS, colors=WALL_COLOR, draw_order=DRAW_WALLS),
             static=True,
         )
         # The image format never changes: log it once, then only the pixel buffer per tick.
@@ -613,7 +332,7 @@ class Recorder:
         rec.log(
             ENT_COVERAGE,
             rr.SegmentationImage.from_fields(
-                format=coverage_format, opacity=_COVERAGE_OPACITY, draw_order=_DRAW_COVERAGE
+                format=coverage_format, opacity=COVERAGE_OPACITY, draw_order=DRAW_COVERAGE
             ),
             static=True,
         )
@@ -621,7 +340,7 @@ class Recorder:
             rec.log(
                 ENT_ROBOTS,
                 rr.Points2D.from_fields(
-                    labels=self._labels, radii=_ROBOT_RADIUS, show_labels=True, draw_order=_DRAW_ROBOTS
+                    labels=self._labels, radii=ROBOT_RADIUS, show_labels=True, draw_order=DRAW_ROBOTS
                 ),
                 static=True,
             )
@@ -631,13 +350,13 @@ class Recorder:
             rec.log(
                 ENT_TRAILS,
                 rr.LineStrips2D.from_fields(
-                    radii=_TRAIL_RADIUS, colors=trail_colors, show_labels=False, draw_order=_DRAW_TRAILS
+                    radii=TRAIL_RADIUS, colors=trail_colors, show_labels=False, draw_order=DRAW_TRAILS
                 ),
                 static=True,
             )
         rec.log(
             ENT_LINKS,
-            rr.LineStrips2D.from_fields(radii=_LINK_RADIUS, draw_order=_DRAW_LINKS),
+            rr.LineStrips2D.from_fields(radii=LINK_RADIUS, draw_order=DRAW_LINKS),
             static=True,
         )
         rec.log(
@@ -732,7 +451,7 @@ class Recorder:
             if len(self._pending_ticks) >= self.batch_ticks or now - self._last_emit >= self.flush_interval_s:
                 self._emit(now)
 
-    def _send(self, entity: str, ticks: list[int] | np.ndarray, *columns: _Column) -> None:
+    def _send(self, entity: str, ticks: list[int] | np.ndarray, *columns: Column) -> None:
         """Sends one chunk: ``columns`` (one row per tick) on the ``tick`` timeline."""
         index = rr.TimeColumn(TIMELINE, sequence=np.asarray(ticks, dtype=np.int64))
         self.stream.send_columns(entity, indexes=[index], columns=columns)
@@ -810,7 +529,7 @@ class Recorder:
                 self._style_comm(name)
             self._send(f"{COMM_PREFIX}/{name}", comm_ticks, fast.scalars_column(values))
 
-    def _fold_trails(self, centres: np.ndarray) -> _Column | None:
+    def _fold_trails(self, centres: np.ndarray) -> Column | None:
         """Appends the pending positions to the trails and builds their ``maze/trails`` column.
 
         Args:
