@@ -15,6 +15,9 @@ import pytest
 from swarm.launch import run, spec_of
 
 REPO = Path(__file__).resolve().parents[1]
+#: The shared data beside the checkout (../shared: the paper, the maze collections); MAZESWARM_SHARED names
+#: another place (a git worktree's ../shared is not the main checkout's). Tests that need it skip without it.
+SHARED = Path(os.environ.get("MAZESWARM_SHARED") or REPO.parent / "shared")
 
 
 def run_swarm(out: Path, **kw) -> dict:

@@ -14,7 +14,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -234,8 +233,11 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     try:
         # Ctrl-C in a terminal reaches the whole foreground process group: do the same once the persistent
         # swarms play episodes (one has finished, others are running).
-        assert wait_until(lambda: len(list(out.glob("episodes/*/episode.json"))) >= 1, 120)
-        time.sleep(0.3)
+        def one_done_one_running():
+            done = {p.parent for p in out.glob("episodes/*/episode.json")}
+            return done and any(p.parent not in done for p in out.glob("episodes/*/metrics.csv"))
+
+        assert wait_until(one_done_one_running, 120)
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:

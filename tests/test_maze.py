@@ -53,7 +53,9 @@ def _shared_mazes() -> Path:
     env = os.environ.get("MAZESWARM_SHARED_MAZES")
     if env:
         return Path(env)
-    return REPO.parent / "shared" / "mazes"
+    from tests.conftest import SHARED as shared
+
+    return shared / "mazes"
 
 
 SHARED = _shared_mazes()

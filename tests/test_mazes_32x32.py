@@ -19,7 +19,9 @@ REACHABLE = {"japan2013hef": 895, "japan2016hef": 968, "japan2019hef": 867, "jap
 
 def _shared_halfsize() -> Path:
     env = os.environ.get("MAZESWARM_SHARED_MAZES")
-    return (Path(env) if env else Path("/work/shared/mazes")) / "mazefiles" / "halfsize"
+    from tests.conftest import SHARED
+
+    return (Path(env) if env else SHARED / "mazes") / "mazefiles" / "halfsize"
 
 
 def test_the_constant_names_the_folder_and_stays_out_of_the_16x16_listing():

@@ -553,17 +553,21 @@ def test_emission_triggers(tmp_path: Path) -> None:
     assert sent.entities.count("metrics/coverage") == 2
     rec.close()
 
-    # By time: a tick logged flush_interval_s after the last emission sends everything pending.
+    # By time: a tick logged flush_interval_s after the last emission sends everything pending (on the
+    # recorder's clock, which the test drives: no sleeping against the interval).
+    now = [100.0]
     rec = Recorder(
-        _walls(), N, path=tmp_path / "time.rrd", recording_id="t", batch_ticks=1000, flush_interval_s=0.05
+        _walls(), N, path=tmp_path / "time.rrd", recording_id="t", batch_ticks=1000, flush_interval_s=0.05,
+        clock=lambda: now[0],
     )
     sent = _SendCounter(rec)
-    time.sleep(0.06)
-    _log_frame(rec, frames[0])  # the recorder was created > 0.05 s ago
+    now[0] += 0.049
+    _log_frame(rec, frames[0])  # not yet 0.05 s since the recorder was created: buffered
+    assert sent.entities.count("metrics/coverage") == 0
+    now[0] += 0.002
+    _log_frame(rec, frames[1])  # now it is: both ticks go
     assert sent.entities.count("metrics/coverage") == 1
-    _log_frame(rec, frames[1])
-    assert sent.entities.count("metrics/coverage") == 1
-    time.sleep(0.06)
+    now[0] += 0.06
     _log_frame(rec, frames[2])
     assert sent.entities.count("metrics/coverage") == 2
     rec.close()

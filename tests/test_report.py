@@ -10,7 +10,6 @@ import math
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -37,9 +36,9 @@ from experiments.episodes import Episode
 from experiments.figures import FIGURES, make_figures
 from experiments.report import build_report, main
 from experiments.tables import TABLE_COLUMNS, read_table, table_row, write_csv, write_parquet
-from tests.conftest import REPO
+from tests.conftest import REPO, SHARED
 
-PAPER_TEXT = Path("/work/shared/paper/000_f2f8325c86849ad2.txt")
+PAPER_TEXT = SHARED / "paper" / "000_f2f8325c86849ad2.txt"
 PNG = b"\x89PNG\r\n\x1a\n"
 IDS = {"dfs": "dfs-v1", "memory-greedy": "memory-greedy-v1", "commrl": "commrl-v1", "frontier": "frontier-v1"}
 NEW_COLUMNS = ("horizon", "bytes_to_99", "msgs_to_99", "strategy_id", "params")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import struct
-from pathlib import Path
 
 import msgpack
 import numpy as np
@@ -16,12 +15,13 @@ from swarm.protocol import Observation
 from swarm.robot.agent import Agent
 from swarm.robot.strategies import BUILTIN, commrl, names
 from swarm.sim import simulate
+from tests.conftest import SHARED  # noqa: E402
 from world.maze import EAST, E, Maze, N, S, W, load_maze, read_maze
 
 STRATEGIES = [s for s in names() if s != "idle-v1"]
 # 2011minos: the north-west start is walled in, so robot 0 can never move.
 MAZES = ["2011minos", "2013japan", "2015apec", "2012japan-ef"]
-HALFSIZE = Path("/work/shared/mazes/mazefiles/halfsize/japan2015hef.txt")
+HALFSIZE = SHARED / "mazes" / "mazefiles" / "halfsize" / "japan2015hef.txt"
 
 
 @pytest.mark.parametrize("loss", [0.0, 0.1])

@@ -51,7 +51,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import Final
@@ -173,6 +173,7 @@ class Recorder:
         maze_name: str = "",
         batch_ticks: int = 32,
         flush_interval_s: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         """Creates the recording stream, attaches sinks and logs the static scene.
 
@@ -196,6 +197,7 @@ class Recorder:
                 this long after the previous emission, which bounds what a live viewer lags behind
                 (``0`` sends every tick at once). ``None``: :data:`LIVE_FLUSH_INTERVAL_S` (0.2 s)
                 with a gRPC server sink, :data:`FILE_FLUSH_INTERVAL_S` (0.25 s) for a file alone.
+            clock: Seconds, monotonic: what ``flush_interval_s`` is measured on (tests pass their own).
 
         Raises:
             ValueError: On bad shapes or arguments.
@@ -242,7 +244,8 @@ class Recorder:
         # per batch in _emit, where the code and data stay hot. log_tick runs on the world's writer
         # thread while flush / close may come from another one: the lock guards the buffers.
         self._lock = threading.Lock()
-        self._last_emit = time.monotonic()
+        self._clock = clock
+        self._last_emit = clock()
         self._pending_ticks: list[int] = []
         self._pending_pos: list[np.ndarray] = []
         self._pending_alive: list[np.ndarray] = []
@@ -447,7 +450,7 @@ class Recorder:
                             series = self._pending_comm[name] = ([], [])
                         series[0].append(t)
                         series[1].append(float(value))
-            now = time.monotonic()
+            now = self._clock()
             if len(self._pending_ticks) >= self.batch_ticks or now - self._last_emit >= self.flush_interval_s:
                 self._emit(now)
 
@@ -470,7 +473,7 @@ class Recorder:
 
         Inactive recorders only fold the buffered positions into the trails.
         """
-        self._last_emit = time.monotonic() if now is None else now
+        self._last_emit = self._clock() if now is None else now
         if self._pending_links:
             links, self._pending_links = self._pending_links, []
             self._send_links(links)
@@ -603,7 +606,7 @@ class Recorder:
         with self._lock:
             self._check_open()
             self._pending_links.append((int(t), seg.copy(), ok.copy()))
-            now = time.monotonic()
+            now = self._clock()
             if len(self._pending_links) >= self.batch_ticks or now - self._last_emit >= self.flush_interval_s:
                 self._emit(now)
 
