@@ -337,12 +337,18 @@ def _failed_robots(summary: Path) -> set[str]:
 
 
 def _reap_after_world(others: list[Child], grace: float = 15.0) -> None:
-    """After world finished cleanly, the others exit on 'done'; a failure among them still fails the run."""
+    """After world finished cleanly, the others exit on 'done'; a failure among them still fails the run,
+    except one that only saw world go (its liveliness token can overtake 'done' on a loaded machine: world
+    had finished and written everything, so the episode is complete)."""
     end = time.monotonic() + grace
     for c in others:
         try:
             code = c.proc.wait(timeout=max(0.0, end - time.monotonic()))
         except subprocess.TimeoutExpired:
             continue  # stop_children ends it; the episode itself completed
-        if code != 0:
-            raise RunFailed(f"{c.name} (pid {c.proc.pid}) exited with status {code}: {c.last_line() or 'no output'}")
+        if code != 0 and not (code == 1 and c.last_line().endswith(LOST_WORLD_TAIL)):
+            raise RunFailed(describe(c))
+
+
+#: How a robot's or netem's last log line ends when it saw world's token vanish (swarm.robot.process).
+LOST_WORLD_TAIL = "longer than the link lease)"
