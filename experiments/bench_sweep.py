@@ -128,11 +128,14 @@ def main(argv: list[str] | None = None) -> int:
         if not args.out:
             shutil.rmtree(base, ignore_errors=True)
     ok = all(r["status"] == 0 and r["ran"] == r["episodes"] for r in results)
-    if args.check and len(results) > 1:
-        first = _untimed(results[0]["rows"])
-        same = all(_untimed(r["rows"]) == first for r in results[1:])
+    # A variant cut short (Ctrl-C, a failure) has a partial table: comparing it would only say "different".
+    complete = [r for r in results if r["ran"] == r["episodes"]]
+    left_out = [v for v, r in zip(args.variants, results) if r["ran"] != r["episodes"]]
+    if args.check and len(complete) > 1:
+        first = _untimed(complete[0]["rows"])
+        same = all(_untimed(r["rows"]) == first for r in complete[1:])
         print(f"bench_sweep: the variants' tables are {'identical' if same else 'DIFFERENT'} in every "
-              f"deterministic column")
+              f"deterministic column" + (f" (not compared, incomplete: {', '.join(left_out)})" if left_out else ""))
         ok = ok and same
     return 0 if ok else 1
 

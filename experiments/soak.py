@@ -7,10 +7,11 @@
 The soak samples, after every episode, each process of the swarm (world, netem, the robots) and the launcher
 itself: resident memory, open file descriptors, threads and sockets (each Zenoh link is one TCP socket, so a
 leaked session or link shows here). It prints a line every ``--every`` episodes and, at the end, each
-measure's growth from the first tenth of the episodes to the last tenth (warm-up excluded: the first episode
-imports and allocates what every later one reuses). It exits 1 if any count grew (descriptors, threads,
-sockets: they must return to exactly their level), if resident memory grew by more than ``--rss-slack`` MiB in
-any process, or if the swarm had to restart.
+measure's growth from the first tenth of the episodes (the very first left out: it imports and allocates what
+every later one reuses) and from the middle tenth to the last tenth. It exits 1 if any count grew over the
+whole soak (descriptors, threads, sockets: they must return to exactly their level), if resident memory grew by
+more than ``--rss-slack`` MiB in any process over the second half (a leak grows to the end; a warm-up
+levels off, and the first-tenth figure shows it), or if the swarm had to restart.
 """
 
 from __future__ import annotations
@@ -97,18 +98,28 @@ def soak(episodes: int, maze: str, strategy: str, record: bool, every: int, rss_
 
 
 def report_growth(samples: list[dict[str, dict[str, float]]], rss_slack: float, restarts: int) -> int:
-    """Print each process's growth, first tenth -> last tenth of the episodes; 1 if anything grew."""
+    """Print each process's growth, first tenth -> last tenth of the episodes and middle tenth -> last tenth;
+    1 if anything grew. Descriptors, threads and sockets are judged over the whole soak; resident memory over
+    its second half, because an allocator warms up over the first dozens of episodes (world's arenas and
+    Rerun's buffers reach their size and stay there) while a leak keeps growing to the end."""
     tenth = max(1, len(samples) // 10)
     first, last = samples[1:1 + tenth] or samples[:1], samples[-tenth:]
+    mid_at = max(1, len(samples) // 2 - tenth // 2)
+    middle = samples[mid_at:mid_at + tenth]
     bad = []
-    print(f"growth, episodes 2..{1 + len(first)} -> the last {len(last)} (mean RSS, max counts):")
+    print(f"growth, episodes 2..{1 + len(first)} (first) and {mid_at + 1}..{mid_at + len(middle)} (middle) -> "
+          f"the last {len(last)} (mean RSS, max counts):")
+
+    def mean_rss(rows: list[dict[str, dict[str, float]]], name: str) -> float:
+        return sum(r[name]["rss"] for r in rows) / len(rows)
+
     for name in samples[-1]:
-        rss0 = sum(r[name]["rss"] for r in first) / len(first)
-        rss1 = sum(r[name]["rss"] for r in last) / len(last)
+        rss1 = mean_rss(last, name)
+        whole, second_half = rss1 - mean_rss(first, name), rss1 - mean_rss(middle, name)
         counts = {m: max(r[name][m] for r in last) - max(r[name][m] for r in first) for m in MEASURES[1:]}
-        print(f"  {name:9s} RSS {rss1 - rss0:+6.1f} MiB ({rss1:.0f} MiB)  " +
-              "  ".join(f"{m} {counts[m]:+.0f}" for m in MEASURES[1:]))
-        if rss1 - rss0 > rss_slack or any(v > 0 for v in counts.values()):
+        print(f"  {name:9s} RSS {whole:+6.1f} MiB from the first, {second_half:+6.1f} from the middle "
+              f"({rss1:.0f} MiB)  " + "  ".join(f"{m} {counts[m]:+.0f}" for m in MEASURES[1:]))
+        if second_half > rss_slack or any(v > 0 for v in counts.values()):
             bad.append(name)
     if restarts:
         print(f"the swarm restarted {restarts} times")
