@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--py-spy", dest="spy", action="store_true", help="also sample world, netem and robot 0")
     p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")
     p.add_argument("--strategy", default="dfs", help="strategy (default dfs)")
-    p.add_argument("--timeout", type=positive, default=600.0, help="bound on the whole run, seconds")
+    p.add_argument("--run-timeout", type=positive, default=600.0, help="bound on the whole run, seconds")
     p.add_argument("--save", default=None, metavar="DIR",
                    help="keep py-spy's raw profiles (flamegraph.pl input) in DIR")
     add_record(p, True)
@@ -205,13 +205,13 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result["summary"] = run(spec_of(out, maze=args.maze, strategy=args.strategy, robots=args.robots,
                                             loss=0.05, seed=1, max_ticks=total, stop_on_coverage=False,
-                                            record=args.record, timeout=args.timeout))
+                                            record=args.record, timeout=args.run_timeout))
         except Exception as e:  # reported below; the run's own processes are reaped by run()
             result["error"] = f"{type(e).__name__}: {e}"
 
     runner = threading.Thread(target=play, name="run", daemon=True)
     runner.start()
-    deadline = time.monotonic() + args.timeout
+    deadline = time.monotonic() + args.run_timeout
     metrics = out / "metrics.csv"
 
     def wait_rows(n: int) -> bool:
