@@ -8,8 +8,10 @@ condition; its outcome is one of
 * ``yes``: the paper's direction is supported (the 95% CI of the paired difference lies wholly on its side of
   zero, beyond the margin) and, where the paper gives a number, the mean is within the tolerance of it;
 * ``direction``: the direction is supported, the magnitude is not;
-* ``unclear``: the CI straddles zero (or there are too few pairs for an interval);
-* ``no``: the CI lies wholly on the other side (or within the margin);
+* ``unclear``: the CI straddles zero (or there are too few pairs for an interval) and, where the paper gives a
+  number, reaches the tolerance band around it;
+* ``no``: the CI lies wholly on the other side (or within the margin), or straddles zero far from the paper's
+  number (the whole CI outside its tolerance band);
 * ``untestable``: the table cannot answer (reason given).
 
 A level ("covers 83%") is ``yes`` when the mean is within the tolerance, ``no`` when the whole CI is outside
@@ -400,6 +402,10 @@ def _direction(e: Estimate, margin: float = 0.0, target: float | None = None,
         return NO
     if e.lo > 0 and e.mean > margin:
         return YES if target is None or abs(e.mean - target) <= tol else DIRECTION
+    # No sign shown, but the paper's number is: an interval that excludes the whole tolerance band refutes the
+    # claim ("300 more iterations" against a rise of +0.4 [-1.1, +2.0]) rather than leaving it unclear.
+    if target is not None and tol is not None and (e.hi < target - tol or e.lo > target + tol):
+        return NO
     return UNCLEAR
 
 

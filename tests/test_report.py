@@ -305,7 +305,9 @@ def test_ablation_change_claims_pair_each_maze_and_seed_across_the_ends():
     assert (f"ticks to 99% of dfs, loss 1% -> loss 10%: rise {rise.fmt(1, signed=True)} (paper: +300 +- 75)"
             in j.text)
     assert verdict("loss-dfs-300", rows_at(80)).verdict == PARTLY  # rises, not by 300 +- 75
-    assert verdict("loss-dfs-300", rows_at(0)).verdict == INCONCLUSIVE  # a wobble around no change
+    # A wobble around no change: no sign shown, but "300 more" is excluded (the whole CI is far below 225).
+    j = verdict("loss-dfs-300", rows_at(0))
+    assert j.verdict == NOT and [p.outcome for p in j.parts] == [C.NO]
     assert verdict("loss-dfs-300", rows_at(-50)).verdict == NOT  # faster at high loss
     j = verdict("loss-time-impact", rows_at(300))  # commrl 0, memory-greedy 0, dfs +300: a tie counts
     assert j.verdict == HOLDS and "loss 1% -> loss 10%" in j.text
