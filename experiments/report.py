@@ -280,7 +280,7 @@ def method_lines(frame: Frame) -> list[str]:
         "- Verdicts, per check of a claim: *yes* = the CI of the paired difference lies on the paper's side "
         "of zero (beyond a stated margin) and, where the paper gives a number, the mean is within the stated "
         "tolerance of it; *direction* = only the direction; *unclear* = the CI straddles zero; *no* = the CI "
-        "lies on the other side. A level (\"covers 83%\") is *yes* within the tolerance and *no* when the "
+        "lies on the other side, or straddles zero wholly outside the tolerance of the paper's number. A level (\"covers 83%\") is *yes* within the tolerance and *no* when the "
         "whole CI is outside it; \"comparable\" is *yes* when the CI of the difference lies within the "
         "tolerance (an equivalence test); \"the least impact\" and \"at least as much\" are "
         "non-inferiority checks (*yes* unless the CI reaches beyond the margin on the wrong side; a tie "
