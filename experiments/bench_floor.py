@@ -13,22 +13,16 @@ from __future__ import annotations
 import statistics
 import sys
 
-from experiments.bench_tick import cpu_table, default_ticks
+from experiments.bench_tick import add_window_flags, cpu_table, default_ticks
 from experiments.floor.driver import Measured, run_floor
-from swarm.cli import Parser, add_list, int_range
+from swarm.cli import Parser
 
 PROG = "python -m experiments.bench_floor"
 
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description=__doc__.split("\n")[0])
-    add_list(p, "--robots", int_range(1, 256), default=[4, 16, 64], help="team sizes (default 4,16,64)")
-    p.add_argument("--ticks", type=int_range(10, 10_000_000), default=None,
-                   help="measured ticks per run (default: max(300, 8000 / robots))")
-    p.add_argument("--warmup", type=int_range(1, 100_000), default=100,
-                   help="ticks before the window (default 100)")
-    p.add_argument("--repeat", type=int_range(1, 100), default=1,
-                   help="measure each floor this many times, interleaved; medians are shown (default 1)")
+    add_window_flags(p, "measure each floor this many times, interleaved; medians are shown (default 1)")
     p.add_argument("--no-auth", dest="auth", action="store_false",
                    help="the same-topology floor without Zenoh authentication and access control")
     args = p.parse_args(argv)

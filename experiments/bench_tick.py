@@ -72,15 +72,19 @@ def cpu_table(rows: list[tuple[int, Measured]]) -> list[str]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = Parser(prog=PROG, description=__doc__.split("\n")[0])
+def add_window_flags(p: Parser, repeat_help: str) -> None:
+    """The flags every tick benchmark shares: team sizes, the measured window, repetitions."""
     add_list(p, "--robots", int_range(1, 256), default=[4, 16, 64], help="team sizes (default 4,16,64)")
     p.add_argument("--ticks", type=int_range(10, 10_000_000), default=None,
                    help="measured ticks per run (default: max(300, 8000 / robots))")
     p.add_argument("--warmup", type=int_range(1, 100_000), default=100,
                    help="ticks before the window (default 100)")
-    p.add_argument("--repeat", type=int_range(1, 100), default=1,
-                   help="measure each run this many times, interleaved; medians are compared (default 1)")
+    p.add_argument("--repeat", type=int_range(1, 100), default=1, help=repeat_help)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog=PROG, description=__doc__.split("\n")[0])
+    add_window_flags(p, "measure each run this many times, interleaved; medians are compared (default 1)")
     p.add_argument("--maze", default="2013japan", help="maze of the runtime (and of the floor's messages)")
     p.add_argument("--strategy", default="dfs", help="strategy of the runtime (default dfs)")
     add_list(p, "--losses", probability, default=[0.05],
