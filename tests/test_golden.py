@@ -1,0 +1,55 @@
+"""Golden digests of every built-in strategy id: the trajectories, metrics, radio and message bytes of each id
+on three mazes and losses, recorded before any strategy was refactored or made faster.
+
+A new version of a strategy gets a new id (and new entries here); an existing id's entry never changes. The
+digest is tests.test_hot_paths.play's: every metrics row, observation, batch, pos, flush and delivery byte.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from swarm.robot.strategies import names
+from tests.test_hot_paths import play
+
+TICKS = 150
+#: (strategy id, maze, loss, seed, robots) -> digest of TICKS ticks without stopping at coverage.
+GOLDEN = {
+    ("commrl-v1", "2013japan", 0.0, 1, 4): "4b0d3543a357eb93",
+    ("commrl-v1", "2015apec", 0.1, 7, 4): "ca46a5a2acfbc3f7",
+    ("commrl-v1", "japan2016hef", 0.05, 3, 16): "48513afe0b5dcbbe",
+    ("commrl-v2", "2013japan", 0.0, 1, 4): "e37b86b7b86d4fa2",
+    ("commrl-v2", "2015apec", 0.1, 7, 4): "a2acf51af777bf4b",
+    ("commrl-v2", "japan2016hef", 0.05, 3, 16): "bde305493d2bbaae",
+    ("dfs-v1", "2013japan", 0.0, 1, 4): "55176a695200fe3d",
+    ("dfs-v1", "2015apec", 0.1, 7, 4): "a69f0cbb93ad59ce",
+    ("dfs-v1", "japan2016hef", 0.05, 3, 16): "ec0cde8d05680a70",
+    ("dfs-v2", "2013japan", 0.0, 1, 4): "119b761f35d085b7",
+    ("dfs-v2", "2015apec", 0.1, 7, 4): "002f0e9ffbce7c0c",
+    ("dfs-v2", "japan2016hef", 0.05, 3, 16): "7c6ea050240fa07d",
+    ("frontier-v1", "2013japan", 0.0, 1, 4): "4255db94f50fc2a8",
+    ("frontier-v1", "2015apec", 0.1, 7, 4): "17d31766e2bdd0f9",
+    ("frontier-v1", "japan2016hef", 0.05, 3, 16): "ef1f4e45b9b98b93",
+    ("idle-v1", "2013japan", 0.0, 1, 4): "9a460fc37afb3e45",
+    ("idle-v1", "2015apec", 0.1, 7, 4): "5cc32ea8d34a0cc3",
+    ("idle-v1", "japan2016hef", 0.05, 3, 16): "c8b67ae70bcbba06",
+    ("memory-greedy-v1", "2013japan", 0.0, 1, 4): "ed64805aa2937b3f",
+    ("memory-greedy-v1", "2015apec", 0.1, 7, 4): "1378fb5c3cb4acc5",
+    ("memory-greedy-v1", "japan2016hef", 0.05, 3, 16): "8588b845f0bc5e8d",
+    ("memory-greedy-v2", "2013japan", 0.0, 1, 4): "2b8acc3738a5933c",
+    ("memory-greedy-v2", "2015apec", 0.1, 7, 4): "2116e5af9a84c548",
+    ("memory-greedy-v2", "japan2016hef", 0.05, 3, 16): "f5d05de101a92390",
+}
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN), ids=lambda c: "-".join(map(str, c)))
+def test_every_builtin_id_keeps_its_recorded_bits(case):
+    sid, maze, loss, seed, robots = case
+    assert play(dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed), TICKS) == GOLDEN[case]
+
+
+def test_every_builtin_id_has_golden_digests():
+    """A new built-in id must be pinned here when it lands."""
+    pinned = {sid for sid, *_ in GOLDEN}
+    missing = sorted(set(names()) - pinned)
+    assert not missing, f"built-in ids without golden digests: {missing}"
