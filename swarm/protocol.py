@@ -145,7 +145,7 @@ class Keys:
 
 
 def key_index(key: str) -> int | None:
-    """The trailing robot id of a key such as ``.../intent/3``, or None."""
+    """The trailing robot id of a key such as ``.../out/3``, or None."""
     tail = key.rsplit("/", 1)[-1]
     return int(tail) if tail.isdigit() and len(tail) < 6 else None
 

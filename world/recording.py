@@ -31,7 +31,7 @@ and ``comm`` on the right. Read a file back with :mod:`world.rrd`.
 
 Batching: :meth:`Recorder.log_tick` only buffers the tick (a few numpy copies). Every ``batch_ticks``
 ticks (default 32), or on the first tick after ``flush_interval_s`` has passed since the last
-emission (default 0.2 s with a gRPC server sink, 1 s for a file alone), and always on
+emission (default 0.2 s with a gRPC server sink, 0.25 s for a file alone), and always on
 :meth:`Recorder.flush` / :meth:`Recorder.close`, the buffered ticks are sent with
 :meth:`rerun.RecordingStream.send_columns`: one chunk per entity and batch instead of one row per
 entity and tick. Rerun's per-row costs (row ids, the batcher's chunk building, compaction, encoding,

@@ -162,7 +162,7 @@ def _builtin(sid: str, spec: str) -> type[Strategy]:
 def builtin_id(cls: type[Strategy]) -> str | None:
     """The built-in id of ``cls`` if it is a built-in strategy class itself (not a copy), else None.
 
-    ``swarm.robot.strategies.dfs:DFS`` loads the very class ``dfs`` names, so it is the built-in ``dfs-v1``.
+    ``swarm.robot.strategies.dfs:DFS`` loads the very class ``dfs`` names, so it is the built-in ``dfs-v2``.
     """
     sid = getattr(cls, "id", None)
     if sid not in BUILTIN or sid in _REGISTERED:
