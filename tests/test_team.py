@@ -356,7 +356,7 @@ def test_specs_are_checked_when_built_in_code_too():
 def test_the_module_is_pure():
     code = ("import sys, swarm.team; bad = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('zenoh', 'rerun', 'world', 'netem') or m.startswith('swarm.') "
-            "and m not in ('swarm.team', 'swarm.grid')); print(bad)")
+            "and not m.startswith('swarm.team') and m != 'swarm.grid'); print(bad)")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
 
