@@ -37,6 +37,9 @@ MOVE_NAMES = {STAY: "stay", NORTH: "N", EAST: "E", SOUTH: "S", WEST: "W"}
 #: Destination of a radio message addressed to every other robot.
 BROADCAST = -1
 
+#: Largest team: robot ids are 0..MAX_ROBOTS-1. The one bound that flags, team files and message decoders use.
+MAX_ROBOTS = 4096
+
 #: CORE canvas geometry of the reference code: origin of cell (0, 0) and the size of one cell, pixels.
 CANVAS_ORIGIN_PX = (42.0, 25.0)
 CELL_PX = (72.0, 48.0)

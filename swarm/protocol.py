@@ -30,6 +30,39 @@ key                    publisher        subscriber         payload
 ``alive/ROLE/K``       liveliness       world, netem       a process is up and its publishers matched
 =====================  ===============  =================  ==============================================
 
+Message fields (msgpack map keys; every message also has ``v``, the schema version, and every tick message
+``e``, its episode, and ``t``, its tick). Keys are one or two letters because they travel in every message of
+every tick; a letter names a field only within its message (``s`` is the strategy in a robot's setup, the
+sightings in an observation and the radio totals in a flush): renaming them would change every message's
+bytes, which the golden digests pin, so the table says which is which.
+
+==========  =====  ==================================================================================
+message     key    field
+==========  =====  ==================================================================================
+obs/K       ``r``  robot id K
+            ``x``  ``y``: its cell; ``w``: that cell's wall bits; ``W``, ``H``: maze width and height
+            ``n``  team size
+            ``d``  deliveries due at t (netem's opaque blob: ``[[src, payload], ...]``)
+            ``s``  sightings (corridor sensing): flat ``[x, y, walls, ...]``; absent without
+            ``c``  tick 0 only: the robot's setup, a map of ``s`` strategy spec, ``id`` strategy id,
+                   ``p`` parameters, ``seed``, and with a team ``me`` its own capabilities
+                   (``[speed, depth, range]``), ``tm`` every robot's (a known team), ``st`` every start
+out/K       ``r``  robot id K
+            ``m``  radio messages ``[[dst, payload], ...]`` (dst -1: broadcast)
+            ``i``  intent: the move (0 stay, 1 N, 2 E, 3 S, 4 W)
+pos         ``p``  live robots ``[[k, x, y], ...]``
+            ``c``  tick 0 only: netem's setup: ``radio`` (the profile), ``seed``, ``n`` team size,
+                   ``clock``, with the walls loss model ``walls`` and ``size``, with ranges ``rg``
+flush       ``s``  stats: the tick's radio counters ``{name: int}``
+            ``i``  intents ``[[k, move], ...]`` as received
+            ``d``  deliveries for t + 1 ``[[k, blob], ...]``
+            ``l``  link states, N x N ``LINK_*`` codes, row-major bytes
+hello       ``radio``, ``n``: netem's radio flags and ``--robots``
+claim       ``r``  the robot id handed out; ``pw`` its password; ``key``, ``crt`` its TLS key and cert
+cut         (``e``, ``t`` only)
+done        ``why`` the reason; ``more``: whether another episode follows
+==========  =====  ==================================================================================
+
 Episodes: one set of processes may play many episodes in a row (a persistent swarm, swarm.launch.Swarm). Every
 tick message carries the episode number ``e`` (0, 1, ...) beside its tick ``t``, and a receiver drops (and
 counts) a message of another episode. An episode starts with its tick-0 ``pos`` and ``obs`` (which carry the
@@ -45,7 +78,7 @@ Here each robot receives one and sends one, which the tick benchmark shows is mu
 a wake-up in two processes): the intent rides in the robot's ``out/K`` message and netem passes it to world in
 its ``flush``; netem's decided deliveries for tick t + 1 ride in that flush as one opaque msgpack blob per
 robot, which world copies unopened into the robot's next ``obs/K``. netem still decides every delivery and is
-still the only path between robots; world never reads or alters a blob (README "Deviations from DESIGN").
+still the only path between robots; world never reads or alters a blob (docs/deviations.md).
 """
 
 from __future__ import annotations
@@ -56,7 +89,7 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from swarm.grid import BROADCAST
+from swarm.grid import BROADCAST, MAX_ROBOTS
 from swarm.team import MAX_DEPTH, RobotSpec, TeamError, spec_from_wire, spec_to_wire
 
 VERSION = 1
@@ -66,8 +99,8 @@ MAX_MESSAGE_BYTES = 1 << 20
 #: Upper bound on one robot-to-robot payload (a radio message), and on messages per batch.
 MAX_RADIO_PAYLOAD = 64 * 1024
 MAX_BATCH = 256
-#: Largest team any message may name (robot ids are 0..MAX_TEAM-1).
-MAX_TEAM = 4096
+#: Largest team any message may name (robot ids are 0..MAX_TEAM-1): the one team-size bound.
+MAX_TEAM = MAX_ROBOTS
 #: Codes of a flush's link states (``l``): what happened on each directed link (src, dst) in the tick.
 LINK_NONE, LINK_OUT_OF_RANGE, LINK_LOST, LINK_DELIVERED = 0, 1, 2, 3
 
@@ -413,10 +446,10 @@ def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     W = _int(m, "W", "obs", 1, 4096)
     H = _int(m, "H", "obs", 1, 4096)
     setup = _decode_robot_setup(m["c"]) if "c" in m else None
-    obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, 1 << 16),
+    obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, MAX_TEAM),
                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
-                      n_robots=_int(m, "n", "obs", 1, 1 << 16), setup=setup, episode=_episode(m, "obs"),
+                      n_robots=_int(m, "n", "obs", 1, MAX_TEAM + 1), setup=setup, episode=_episode(m, "obs"),
                       sightings=_decode_sightings(m, W, H))
     if (setup is None) != (obs.t != 0):
         raise ProtocolError("obs: a setup comes with tick 0, and only then")
@@ -434,7 +467,7 @@ def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]], move: int, e
 def decode_batch(data: bytes) -> Batch:
     """Raises ProtocolError on any malformed entry."""
     m = unpack_map(data, "batch")
-    t, r = _int(m, "t", "batch"), _int(m, "r", "batch", 0, 1 << 16)
+    t, r = _int(m, "t", "batch"), _int(m, "r", "batch", 0, MAX_TEAM)
     move = _int(m, "i", "batch", 0, 5)
     raw = m.get("m")
     if not isinstance(raw, list) or len(raw) > MAX_BATCH:
@@ -509,7 +542,7 @@ def _decode_netem_setup(m: Any) -> NetemSetup:
                 or not all(type(v) is int and 0 < v <= 4096 for v in size) or len(walls) != size[0] * size[1]):
             raise ProtocolError("pos: bad walls")
         size = (size[0], size[1])
-    robots = _int(m, "n", "pos", 1, 1 << 16)
+    robots = _int(m, "n", "pos", 1, MAX_TEAM + 1)
     ranges = m.get("rg")
     if ranges is not None:
         if (not isinstance(ranges, list) or len(ranges) != robots
@@ -552,7 +585,7 @@ def decode_hello(data: bytes) -> tuple[dict[str, Any], int | None]:
     if not isinstance(radio, dict) or len(radio) > 64 or not all(
             isinstance(k, str) and (v is None or type(v) in _PARAM_TYPES) for k, v in radio.items()):
         raise ProtocolError("hello: bad radio")
-    return radio, (_int(m, "n", "hello", 1, 1 << 16) if "n" in m else None)
+    return radio, (_int(m, "n", "hello", 1, MAX_TEAM + 1) if "n" in m else None)
 
 
 def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliveries: dict[int, bytes],
@@ -573,7 +606,7 @@ def decode_flush(data: bytes) -> Flush:
     raw = m.get("i")
     if not isinstance(raw, list) or not all(
             isinstance(e, list) and len(e) == 2 and type(e[0]) is int and type(e[1]) is int and 0 <= e[1] < 5
-            and 0 <= e[0] < 1 << 16 for e in raw):
+            and 0 <= e[0] < MAX_TEAM for e in raw):
         raise ProtocolError("flush: bad intents")
     dl = m.get("d")
     if not isinstance(dl, list) or not all(
@@ -614,7 +647,7 @@ def decode_claim(data: bytes) -> Claim:
     if (key is None) != (cert is None) or any(v is not None and (not isinstance(v, bytes) or len(v) > 16384)
                                               for v in (key, cert)):
         raise ProtocolError("claim: bad key pair")
-    return Claim(_int(m, "r", "claim", 0, 1 << 16), pw, key, cert)
+    return Claim(_int(m, "r", "claim", 0, MAX_TEAM), pw, key, cert)
 
 
 def encode_cut(t: int, e: int = 0) -> bytes:

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from swarm.grid import MAX_ROBOTS
+
 SENSING = ("cell", "corridor")
 #: Corridor sensing's default depth: cells seen beyond the robot's own along each straight line. Three cells
 #: is what a micromouse's forward distance sensors resolve reliably (about 50 cm at 18 cm per cell).
@@ -19,8 +21,6 @@ DEFAULT_DEPTH = 3
 MAX_DEPTH = 64
 #: Largest speed period: a robot that may move once every 10,000 ticks already never moves in a default run.
 MAX_SPEED = 10_000
-#: Largest team (swarm.config's ``--robots`` bound).
-MAX_ROBOTS = 4096
 ROBOT_KEYS = ("start", "speed", "sensing", "depth", "range")
 TOP_KEYS = ("known", "robot")
 
