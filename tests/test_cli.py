@@ -129,6 +129,6 @@ def test_access_cli_writes_private_credentials(tmp_path):
 
 
 def test_world_maze_checker_lists_and_rejects(bad_maze):
-    ok = run_cli("world.maze", "--list")
+    ok = run_cli("world.maze_cli", "--list")
     assert ok.returncode == 0 and "2012japan-ef" in ok.stdout
-    assert_usage_error(run_cli("world.maze", str(bad_maze)), f"{bad_maze}:2:3")
+    assert_usage_error(run_cli("world.maze_cli", str(bad_maze)), f"{bad_maze}:2:3")

@@ -36,7 +36,6 @@ from world.maze import (
     S,
     W,
     load_maze,
-    main,
     parse_maze,
     reachable,
     read_maze,
@@ -44,6 +43,7 @@ from world.maze import (
     shipped_mazes,
     start_cells,
 )
+from world.maze_cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED_DIR = REPO / "world" / "mazes"
@@ -515,7 +515,7 @@ def test_maze_error_one_line_and_picklable() -> None:
 
 def _run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "world.maze", *args], capture_output=True, text=True, cwd=cwd, timeout=60
+        [sys.executable, "-m", "world.maze_cli", *args], capture_output=True, text=True, cwd=cwd, timeout=60
     )
 
 
@@ -526,7 +526,7 @@ def test_cli_bad_file(tmp_path: Path) -> None:
     result = _run_cli(str(bad), cwd=tmp_path)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
-    assert result.stderr.splitlines() == [f"python -m world.maze: error: {bad}:1:4: {parse_error_reason(bad)}"]
+    assert result.stderr.splitlines() == [f"python -m world.maze_cli: error: {bad}:1:4: {parse_error_reason(bad)}"]
 
 
 def parse_error_reason(path: Path) -> str:
@@ -541,7 +541,7 @@ def test_cli_unknown_maze(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     lines = result.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("python -m world.maze: error: no-such-maze:0: unknown maze 'no-such-maze'")
+    assert len(lines) == 1 and lines[0].startswith("python -m world.maze_cli: error: no-such-maze:0: unknown maze 'no-such-maze'")
 
 
 @pytest.mark.e2e
@@ -561,7 +561,7 @@ def test_main_in_process(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> 
     bad.write_text("")
     assert main([str(bad)]) == 2
     captured = capsys.readouterr()
-    assert captured.err == f"python -m world.maze: error: {bad}:1: empty file: no maze lines\n"
+    assert captured.err == f"python -m world.maze_cli: error: {bad}:1: empty file: no maze lines\n"
     assert main(["2012japan-ef"]) == 0
     assert "reachable 255/256" in capsys.readouterr().out
 

@@ -30,7 +30,7 @@ def readme_modules() -> list[str]:
 
 
 def test_readme_shows_the_main_commands():
-    assert {"swarm.run", "experiments.loss_sweep", "world.maze"} <= set(readme_modules())
+    assert {"swarm.run", "experiments.loss_sweep", "world.maze_cli"} <= set(readme_modules())
 
 
 @pytest.mark.parametrize("module", readme_modules())

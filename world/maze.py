@@ -32,17 +32,16 @@ Two text formats are read by the same code, which takes the cell width from line
       | S |   |
       o---o---o
 
-Everything here is pure except ``read_maze``, ``load_maze``, ``shipped_mazes`` and ``main``, which
-touch files; the rest can be unit-tested on strings.
+Everything here is pure except ``read_maze``, ``load_maze``, and ``shipped_mazes``, which
+touch files (the command line is world.maze_cli); the rest can be unit-tested on strings.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.resources
-import sys
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,7 +69,6 @@ __all__ = [
     "Maze",
     "MazeError",
     "load_maze",
-    "main",
     "parse_maze",
     "reachable",
     "read_maze",
@@ -127,7 +125,7 @@ _LINE_STARTS = _POSTS | {"|"}
 _NOT_A_POST = "does not start with a post ('+', 'o' or '.')"
 _PACKAGE = "world"
 _PACKAGE_DIR = "mazes"
-_LIST_HINT = "see python -m world.maze --list"
+_LIST_HINT = "see python -m world.maze_cli --list"
 
 
 class MazeError(ValueError):
@@ -601,42 +599,3 @@ def render_ascii(maze: Maze) -> str:
             right = "|" if walls[y, maze.width - 1] & E else " "
             out.append("".join(f"{w} " for w in left) + right)
     return "\n".join(out) + "\n"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: describe maze files, or list the shipped mazes.
-
-    ``python -m world.maze FILE_OR_NAME...`` prints, per maze, its name, size, sha256[:12] and the
-    number of cells reachable from the first four start cells; ``--list`` prints the shipped names.
-
-    Returns:
-        0 on success, 2 on a bad maze or flag (one line ``python -m world.maze: error: ...`` on stderr).
-    """
-    from swarm.cli import Parser
-
-    parser = Parser(prog="python -m world.maze", description="Describe maze files, or list the shipped mazes.")
-    parser.add_argument("mazes", nargs="*", metavar="FILE", help="maze file path or shipped maze name")
-    parser.add_argument("--list", action="store_true", help="print the names of the shipped mazes")
-    args = parser.parse_args(argv)
-    if not args.mazes and not args.list:
-        parser.error("give at least one FILE, or --list")
-    if args.list:
-        for name in shipped_mazes():
-            print(name)
-    for arg in args.mazes:
-        try:
-            maze = load_maze(arg)
-        except MazeError as exc:
-            print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-            return 2
-        starts = start_cells(maze, min(4, maze.width * maze.height))
-        count = int(reachable(maze, starts).sum())
-        print(
-            f"{maze.name}\t{maze.width}x{maze.height}\t{maze.sha256[:12]}\t"
-            f"reachable {count}/{maze.width * maze.height}"
-        )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
