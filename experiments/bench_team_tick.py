@@ -1,4 +1,4 @@
-"""Benchmark: lockstep ticks per second of the real runtime, a uniform team against a mixed team (issue 15).
+"""Benchmark: lockstep ticks per second of the real runtime, a uniform team against a mixed team.
 
     python -m experiments.bench_team_tick                       # 4 robots, dfs, 2013japan, 600 ticks x 5
     python -m experiments.bench_team_tick --robots 16 --ticks 1000 --rounds 3 --strategy frontier

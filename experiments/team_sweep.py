@@ -1,4 +1,4 @@
-"""Team size sweep (issue 15): ticks to 99% coverage against team size per strategy, 16x16 and 32x32 mazes.
+"""Team size sweep: ticks to 99% coverage against team size per strategy, 16x16 and 32x32 mazes.
 
     python -m experiments.team_sweep                                    # robots 2,4,8,16; 17 + 4 mazes
     python -m experiments.team_sweep --robots 2,4,8 --mazes 2013japan,japan2019hef --seeds 1-3 --jobs 2

@@ -181,7 +181,7 @@ class Radio:
             rng: netem's own stream (swarm.seeding.NETEM).
             walls: The maze's uint8 (H, W) wall bitmask; needed by the ``walls`` loss model only.
             ranges: Each robot's transmit range in px (heterogeneous teams, swarm.team), or None: every robot
-                has the profile's range, CORE's one symmetric range (today's behaviour and code path).
+                has the profile's range, CORE's one symmetric range (the default behaviour and code path).
 
         Raises:
             ValueError: The ``walls`` model without walls; ``ranges`` of the wrong length, negative or not

@@ -231,7 +231,7 @@ class RobotSetup:
     With a heterogeneous team (swarm.team) it also carries the robot's own capabilities (``me``), every
     robot's when the team is known in advance (``team``), and every start cell when they are not the default
     ones (``starts``); capabilities travel without their starts (swarm.team.spec_to_wire). Without a team the
-    three are None and the message is today's, byte for byte.
+    three are None and the message is the one without a team, byte for byte.
     """
 
     strategy: str  # the spec the robot loads (swarm.robot.strategies.load)
@@ -282,7 +282,7 @@ class Observation:
     """What world tells robot ``robot`` at tick ``t``: its cell and that cell's walls (N=1 E=2 S=4 W=8); at
     tick 0 also the robot's setup. A robot with corridor sensing (swarm.team) also gets ``sightings``, the
     other cells it sees this tick as ``(x, y, walls)`` (world.core.corridor_view without its own cell); the
-    key is absent when there are none, so a cell-sensing robot's message is today's byte for byte."""
+    key is absent when there are none, so a cell-sensing robot's message is the one without a team, byte for byte."""
 
     t: int
     robot: int

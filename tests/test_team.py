@@ -221,7 +221,7 @@ def test_validation_fills_in_each_missing_start_with_that_robots_default():
                          load_maze("2013japan").walls, 4, "team.toml")
     assert team.starts == ((0, 0), (5, 5), (0, 15), (15, 15))
     assert team.robots[3].speed == 2
-    # A default team validates to today's starts.
+    # A default team validates to the default starts.
     default = validate_team(Team.default(6), load_maze("2013japan").walls)
     assert default.starts == tuple(grid.start_cells(16, 16, 6))
 

@@ -1,5 +1,5 @@
 """Teams in the run configuration and on the wire: RunConfig.team, --team/--starts, each process's part of it,
-and that a run without a team is today's byte for byte (config.json keys, observations, setups, metrics.csv
+and that a run without a team is the default one byte for byte (config.json keys, observations, setups, metrics.csv
 columns)."""
 
 from __future__ import annotations

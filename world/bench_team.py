@@ -3,12 +3,12 @@
     python -m world.bench_team                          # 4 robots on 2013japan, 20000 ticks, 5 rounds
     python -m world.bench_team --robots 16 --maze japan2019hef --depth 8
 
-The target of issue 15: a mixed team must not slow the tick rate of a uniform team by more than 5%. This
+The target: a mixed team must not slow the tick rate of a uniform team by more than 5%. This
 measures the pure cores the world runs every tick, ``World.step`` (arbitration, visits, metrics bookkeeping)
 and every live robot's sensing, with no Zenoh and no recording, for three teams on the same maze, starts and
 intents:
 
-* ``uniform``: today's team (``Team.default``): ``periods`` None (arbitration's old path), cell sensing
+* ``uniform``: the default team (``Team.default``): ``periods`` None (arbitration's old path), cell sensing
   (``World.observation``, what the world sends today);
 * ``uniform-generic``: the same team with every period 1, so the speed test runs for every move; it decides
   exactly what ``uniform`` decides (checked) and shows what the generic arbitration path costs;

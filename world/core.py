@@ -18,7 +18,7 @@ on the next tick: the turn is spent. Without periods (the default) every robot m
 
 Failed robots leave the grid: their cell no longer blocks anyone; the cells they visited stay covered.
 
-Sensing: ``World.observation`` is today's micromouse rule, the four walls of the robot's own cell;
+Sensing: ``World.observation`` is the micromouse rule, the four walls of the robot's own cell;
 :func:`corridor_view` (and ``World.sense``) adds what a robot sees along its four straight lines of sight.
 """
 
@@ -57,7 +57,7 @@ def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, inten
         alive: bool (N); dead robots neither move nor block.
         intents: robot id -> move (STAY, NORTH, EAST, SOUTH, WEST); missing ids stay.
         periods: Each robot's speed period k >= 1 (robot k may move only when ``t % k == 0``), or None: every
-            robot may move every tick (today's rule, and its code path).
+            robot may move every tick (the default rule, and its code path).
         t: The tick the intents were made at (only read with ``periods``).
 
     Returns:

@@ -16,7 +16,7 @@ only its own capabilities (:meth:`Team.visible_to`). docs/teams.md is the user's
       depth = 4
       range = 600.0           # transmit range, CORE canvas pixels
 
-      [[robot]]               # robot 1: every key optional (today's robot)
+      [[robot]]               # robot 1: every key optional (the default robot)
 
   or JSON, either ``{"known": true, "robot": [{...}, ...]}`` (what :meth:`Team.to_json` writes; a JSON
   ``null`` means "not given") or a bare list ``[{...}, ...]`` (``known`` false). A ``.toml`` file is TOML, a
@@ -24,7 +24,7 @@ only its own capabilities (:meth:`Team.visible_to`). docs/teams.md is the user's
   and values of the wrong type are errors.
 * **Keys** (all optional): ``start = [x, y]`` (default: the start robot i would have in a default team,
   ``swarm.grid.start_cells(W, H, n)[i]``); ``speed = k``, an integer period 1..:data:`MAX_SPEED` (1, every
-  tick, is today's robot); ``sensing = "cell"`` (the four walls of its own cell, today's micromouse rule) or
+  tick, is the default robot); ``sensing = "cell"`` (the four walls of its own cell, the micromouse rule) or
   ``"corridor"`` (also the cells along its four straight lines of sight, ``world.core.corridor_view``);
   ``depth``, corridor only, 1..:data:`MAX_DEPTH` cells beyond its own along each line (default
   :data:`DEFAULT_DEPTH`); ``range``, the transmit range in px, finite and >= 0 (default: the run's range).
@@ -37,7 +37,7 @@ only its own capabilities (:meth:`Team.visible_to`). docs/teams.md is the user's
   the team explores one region together. A robot in a pocket its teammates can never reach runs a separate
   exploration whose cells still enter the coverage denominator R; the team's coverage and overlap then mix
   two unrelated explorations, robots can never meet, and such a start is almost always a typo. Default starts
-  are never rejected (today's rule, which ignores walls: the paper's 2011minos has a walled-in north-west
+  are never rejected (the default rule, which ignores walls: the paper's 2011minos has a walled-in north-west
   corner, and 59 classic mazes have a corner the start corner cannot reach): a walled-in default start takes
   no part in the test, and a default start outside the team region is left where it is.
 

@@ -83,7 +83,7 @@ def validate_team(team: Team, maze_walls: np.ndarray, n_robots: int | None = Non
                 raise TeamError(source, f"robot[{i}].start",
                                 f"cell {starts[i]} is walled in (no move leads out of it)")
         # The team region: the region holding the most starts, a tie going to the lowest robot id's. A
-        # walled-in default start (2011minos' corner) is today's rule and no part of the test.
+        # walled-in default start (2011minos' corner) is the default rule and no part of the test.
         counts: dict[int, int] = {}
         for i in range(n):
             if not walled[i]:

@@ -56,7 +56,7 @@ def _is_number(v: Any) -> bool:
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """One robot's capabilities. The defaults are today's robot.
+    """One robot's capabilities. The defaults are the default robot.
 
     Attributes:
         start: Start cell (x, y); None = the default start of its id.
@@ -169,7 +169,7 @@ class Team:
     # -- construction --------------------------------------------------------------------------------------
     @classmethod
     def default(cls, n: int) -> Team:
-        """Today's team of ``n`` robots: default starts, every robot moving every tick, cell sensing."""
+        """The default team of ``n`` robots: default starts, every robot moving every tick, cell sensing."""
         return cls((RobotSpec(),) * n)
 
     @classmethod
@@ -189,20 +189,20 @@ class Team:
     @property
     def periods(self) -> tuple[int, ...] | None:
         """Each robot's speed period for ``world.core.arbitrate``, or None when every robot moves every tick
-        (arbitration then takes today's path)."""
+        (arbitration then takes the default path)."""
         p = tuple(r.speed for r in self.robots)
         return None if all(k == 1 for k in p) else p
 
     def ranges(self, default_px: float) -> tuple[float, ...] | None:
         """Each robot's transmit range for ``netem.core.Radio``, ``default_px`` where the file gives none;
-        None when no robot sets one (the radio then takes today's path)."""
+        None when no robot sets one (the radio then takes the default path)."""
         if all(r.range_px is None for r in self.robots):
             return None
         return tuple(default_px if r.range_px is None else r.range_px for r in self.robots)
 
     @property
     def is_default(self) -> bool:
-        """No robot sets anything: the run is today's, bit for bit."""
+        """No robot sets anything: the run is the default run, bit for bit."""
         return all(r == RobotSpec() for r in self.robots)
 
     def visible_to(self, k: int) -> tuple[RobotSpec | None, ...]:

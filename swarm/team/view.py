@@ -22,7 +22,7 @@ class TeamView:
         me: Its own capabilities, start included: always known.
         team: Every robot's capabilities as far as this robot knows them, ``team[robot] == me``: a teammate's
             spec when the team is ``known`` (starts included), None otherwise (it may learn it from
-            messages). None when the run has no team file: every robot is today's robot.
+            messages). None when the run has no team file: every robot is the default robot.
         starts: Every robot's start cell, always known. The paper's problem statement: "initial positions,
             motion constraints, communication channels, and maze dimensions are known"; without a team
             file or ``--starts`` they are the default ones (``swarm.grid.start_cells``), which every robot
