@@ -40,7 +40,7 @@ def _main_of(name: str):
 
 def test_the_walk_finds_the_documented_commands():
     names = entry_points()
-    for expected in ("swarm.run", "swarm.robot", "world", "netem", "world.maze", "swarm.conformance", "swarm.sim",
+    for expected in ("swarm.run", "swarm.robot", "world", "netem", "world.maze_cli", "swarm.conformance", "swarm.sim",
                      "experiments.loss_sweep", "experiments.report", "experiments.soak", "world.export_ns2"):
         assert expected in names, names
 
