@@ -320,7 +320,7 @@ def test_tcp4me_goal_centre_and_start_marks_read_as_the_plain_maze(tmp_path, nam
     f = tmp_path / f"{name}-marked.txt"
     f.write_text("\r\n".join(lines) + "\r\n")  # and CRLF, as some collections ship
     assert np.array_equal(read_maze(f).walls, load_maze(name).walls)
-    p = run_cli("world.maze", str(f))
+    p = run_cli("world.maze_cli", str(f))
     assert p.returncode == 0 and p.stdout.split("\t")[1] == "16x16", p.stderr
 
 
