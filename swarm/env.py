@@ -46,14 +46,12 @@ import numpy as np
 from netem.core import Radio
 from swarm import seeding
 from swarm.config import ConfigError, RunConfig, load_config_maze, resolve_run
-from swarm.grid import STAY, start_cells
-from swarm.protocol import Observation
-from swarm.robot.agent import Agent
+from swarm.grid import STAY
+from swarm.lockstep import Lockstep, begin, play_tick
 from swarm.robot.policy import FEATURES, N_MOVES, PolicyStrategy
 from swarm.robot.strategies import load
-from world.core import World
+from swarm.sim import Robots
 from world.maze import Maze, render_ascii
-from world.metrics import metrics_row
 
 #: The strategy whose features, memory and messages the env runs by default.
 DEFAULT_STRATEGY = "swarm.robot.policy:PolicyStrategy"
@@ -69,6 +67,7 @@ def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEG
                  max_ticks: int = 1000, loss: float | None = 0.0, range_px: float | None = None,
                  config: RunConfig | None = None, new_cell_reward: float = 1.0, step_cost: float = 0.01,
                  team_reward: bool = False, record: bool = False, render_mode: str | None = None,
+                 team: Any = None, starts: list[tuple[int, int]] | None = None, stop_on_coverage: bool = True,
                  **radio: Any):
     """A :class:`MazeSwarmEnv` (see the module docstring).
 
@@ -89,6 +88,10 @@ def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEG
         team_reward: Give every agent the team's summed reward.
         record: Keep ``rows`` and ``trajectories`` of the episode.
         render_mode: None or ``"ansi"`` (``render()`` returns the maze with the robots as text).
+        team: A team file or swarm.team.Team (speed periods, corridor sensing, transmit ranges, starts),
+            played as swarm.sim and the processes play it.
+        starts: Start cells (without a team).
+        stop_on_coverage: End at 99% coverage (False: always ``max_ticks`` ticks).
         **radio: Further radio settings of swarm.config.resolve_run (``profile``, ``radio_file``,
             ``loss_model``, ``delay_us``, ...).
 
@@ -98,7 +101,8 @@ def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEG
     """
     if config is None:
         config = resolve_run(maze, strategy, params=params, robots=robots, seed=seed, max_ticks=max_ticks,
-                             loss=loss, range_px=range_px, **radio)
+                             stop_on_coverage=stop_on_coverage, starts=starts, team=team, loss=loss,
+                             range_px=range_px, **radio)
     return _env_class()(config, maze if isinstance(maze, Maze) else None, new_cell_reward=new_cell_reward,
                         step_cost=step_cost, team_reward=team_reward, record=record, render_mode=render_mode)
 
@@ -116,9 +120,8 @@ class _Episodes:
         if not issubclass(cls, PolicyStrategy):
             raise ConfigError(f"swarm.env drives PolicyStrategy subclasses (swarm.robot.policy); "
                               f"{config.strategy_spec!r} is {cls.__module__}.{cls.__name__}")
-        if config.team is not None or config.starts != tuple(start_cells(*config.maze_size, config.robots)):
-            # Periods, sightings, ranges and the robots' views are the runtime's (swarm.sim); not played here.
-            raise ConfigError("swarm.env plays today's team only: no --team, no --starts (docs/teams.md)")
+        if config.clock != "lockstep":
+            raise ConfigError("swarm.env plays the lockstep clock only")
         if render_mode not in (None, "ansi"):
             raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
         self.config = config
@@ -135,7 +138,8 @@ class _Episodes:
         self._obs_spaces = {a: obs_space for a in self.possible_agents}
         self._act_spaces = {a: spaces.Discrete(N_MOVES) for a in self.possible_agents}
         self._next_seed = config.seed
-        self.world: World | None = None
+        self.world = None  # world.core.World of the episode (after reset)
+        self.lockstep: Lockstep | None = None
 
     # -- PettingZoo API ----------------------------------------------------------------------------------
     def observation_space(self, agent: str):
@@ -147,47 +151,57 @@ class _Episodes:
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start the episode of run seed ``seed`` (None: the next seed); returns (observations, infos)."""
         if seed is not None:
-            if not 0 <= int(seed) < _MAX_SEED:
-                raise ValueError(f"seed must be in [0, 2^63), got {seed}")
+            if (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+                    or not 0 <= seed < _MAX_SEED):
+                raise ValueError(f"seed must be an integer in [0, 2^63), got {seed!r}")
             self._next_seed = int(seed)
         cfg = self.config = replace(self.config, seed=self._next_seed)
         self._next_seed = (self._next_seed + 1) % _MAX_SEED
-        n = cfg.robots
         maze = self.maze
         H, W = maze.walls.shape
-        self.world = World(maze, list(cfg.starts))
-        self.radio = Radio(n, cfg.radio, seeding.stream(cfg.seed, seeding.NETEM),
-                           maze.walls if cfg.radio.loss_model == "walls" else None)
-        self.robots = [Agent(k, n, W, H, self.strategy_class, cfg.seed, dict(cfg.strategy_params))
-                       for k in range(n)]
+        self.lockstep = Lockstep(cfg, maze, keep=self.record)
+        self.world = self.lockstep.world
+        self.radio = Radio(cfg.robots, cfg.radio, seeding.stream(cfg.seed, seeding.NETEM),
+                           maze.walls if cfg.radio.loss_model == "walls" else None, cfg.ranges)
+        self._minds = _Steered(Robots.of(cfg, maze, self.strategy_class).agents)
+        self.robots = self._minds.agents
         self.covered = np.zeros((H, W), dtype=bool)
         for x, y in cfg.starts:
             self.covered[y, x] = True
-        self.rows = [metrics_row(self.world, None, {})] if self.record else []
-        self.trajectories = ([(0, k, x, y) for k, (x, y) in self.world.live_cells().items()]
-                             if self.record else [])
         self.agents = list(self.possible_agents)
-        obs = self._sense({}, self.world.live_cells())
-        return obs, {a: {} for a in self.agents}
+        begin(self.lockstep, self._minds)
+        return self._observations(), {a: {} for a in self.agents}
+
+    @property
+    def rows(self) -> list[dict]:
+        """The episode's metrics rows (with ``record``; world.metrics), tick 0 first."""
+        return self.lockstep.rows if self.lockstep is not None else []
+
+    @property
+    def trajectories(self) -> list[tuple[int, int, int, int]]:
+        """The episode's ``(tick, robot, x, y)`` (with ``record``), as swarm.sim.SimResult's."""
+        return self.lockstep.trajectories if self.lockstep is not None else []
 
     def step(self, actions: Mapping[str, Any]):
-        """One tick of every live agent: (observations, rewards, terminations, truncations, infos)."""
+        """One tick of every live agent: (observations, rewards, terminations, truncations, infos).
+
+        Raises:
+            ValueError: An action outside the action space (``Discrete(5)``: an integer 0..4), naming the agent.
+            swarm.robot.agent.StrategyFailure: The strategy failed (as it fails a run).
+        """
         if not self.agents:
             raise RuntimeError("step() after the episode ended: call reset()")
-        world, radio = self.world, self.radio
-        t = world.t
-        cells = self._cells
-        intents, batches = {}, {}
-        for k in cells:
-            move = actions.get(self.possible_agents[k], STAY)
-            if not 0 <= move < N_MOVES:
-                raise ValueError(f"{self.possible_agents[k]}: action {move!r} is not a move 0..{N_MOVES - 1}")
-            robot = self.robots[k]
-            robot.strategy.steer(int(move))
-            intents[k], batches[k] = robot.act(self._obs[k])
-        comm = radio.submit(t, cells, batches)
-        inbox = radio.deliveries(t + 1, set(cells))
-        res = world.step(intents)
+        world = self.world
+        moves = {}
+        for k in world.live_cells():
+            name = self.possible_agents[k]
+            move = actions.get(name, STAY)
+            if isinstance(move, (bool, np.bool_)) or not self._act_spaces[name].contains(move):
+                raise ValueError(f"{name}: action {move!r} is not in the action space, an integer "
+                                 f"0..{N_MOVES - 1} (STAY, NORTH, EAST, SOUTH, WEST)")
+            moves[k] = int(move)
+        self._minds.moves = moves
+        end = play_tick(self.lockstep, self._minds, self.radio)
         live = world.live_cells()
         rewards = {}
         for k, (x, y) in live.items():
@@ -197,13 +211,9 @@ class _Episodes:
         if self.team_reward:
             total = sum(rewards.values())
             rewards = dict.fromkeys(rewards, total)
-        if self.record:
-            self.rows.append(metrics_row(world, res, comm))
-            self.trajectories.extend((world.t, k, x, y) for k, (x, y) in live.items())
-        done = world.complete and self.config.stop_on_coverage
-        cut = not done and world.t >= self.config.max_ticks
+        done, cut = end == "coverage", end == "max-ticks"
         names = list(self.agents)
-        obs = self._sense(inbox, live)
+        obs = self._observations()
         terminations = dict.fromkeys(names, done)
         truncations = dict.fromkeys(names, cut)
         if done or cut:
@@ -228,24 +238,27 @@ class _Episodes:
         pass
 
     # -- the robots' side ------------------------------------------------------------------------------
-    def _sense(self, inbox: dict[int, list[tuple[int, bytes]]], cells: dict[int, tuple[int, int]]
-               ) -> dict[str, dict[str, np.ndarray]]:
-        """Every live robot (``cells``: world.live_cells()) senses its cell and merges its deliveries; their
-        observations."""
-        world = self.world
-        H, W = self.maze.walls.shape
-        n, t = self.config.robots, world.t
-        self._cells = cells
-        self._obs: dict[int, Observation] = {}
-        out = {}
+    def _observations(self) -> dict[str, dict[str, np.ndarray]]:
+        """Every live robot's observation: the features of what it knows (it sensed its cell and merged its
+        deliveries in the tick's last step)."""
+        return {self.possible_agents[k]: self.robots[k].strategy.observation() for k in self._minds.obs}
+
+
+class _Steered(Robots):
+    """The env's robots: each decides the move its agent's action gave it (PolicyStrategy.steer), and senses
+    after the last tick too (the final observations the env returns)."""
+
+    def __init__(self, agents) -> None:
+        super().__init__(agents)
+        self.moves: dict[int, int] = {}  # robot -> the move its action asks for this tick
+
+    def sense(self, observations, inbox, final: bool) -> None:
+        super().sense(observations, inbox, False)
+
+    def decide(self, t, cells):
         for k in cells:
-            x, y, walls = world.observation(k)
-            obs = self._obs[k] = Observation(t=t, robot=k, x=x, y=y, walls=walls, width=W, height=H,
-                                             n_robots=n)
-            robot = self.robots[k]
-            robot.sense(obs, inbox.get(k, []))
-            out[self.possible_agents[k]] = robot.strategy.observation()
-        return out
+            self.agents[k].strategy.steer(self.moves.get(k, STAY))
+        return super().decide(t, cells)
 
 
 @functools.cache

@@ -31,12 +31,12 @@ from swarm.config import (
     load_config_maze,
     resolve_run,
 )
+from swarm.lockstep import Lockstep, play, run_summary as common_summary
 from swarm.protocol import Observation, RobotSetup
-from swarm.robot.agent import Agent, agent_from_setup
+from swarm.robot.agent import Agent, StrategyFailure, agent_from_setup
 from swarm.robot.strategies import load
 from world.core import World
 from world.maze import Maze
-from world.metrics import metrics_row
 
 
 @dataclass
@@ -46,6 +46,8 @@ class SimResult:
     trajectories: list[tuple[int, int, int, int]]
     radio: Radio = field(repr=False)
     agents: list[Agent] = field(repr=False)
+    end: str = "max-ticks"  # why the episode ended (swarm.lockstep.Lockstep.end)
+    world: World | None = field(default=None, repr=False)
 
 
 def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: float | None = 0.0,
@@ -86,59 +88,66 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
 
     ``maze``: the configuration's maze if already loaded (else read and checked against its hash). A team's
     speed periods, corridor sensing, transmit ranges and starts are applied as world, netem and the robots
-    apply them (each robot's setup built by the same RunConfig.robot_setups and swarm.robot.agent code).
+    apply them (each robot's setup built by the same RunConfig.robot_setups and swarm.robot.agent code); the
+    tick is swarm.lockstep's, which world's process plays too.
+
+    Raises:
+        swarm.robot.agent.StrategyFailure: A robot's strategy failed (raised, or broke the contract).
     """
     maze = maze if maze is not None else load_config_maze(cfg)
-    robots = cfg.robots
-    world = World(maze, list(cfg.starts), periods=cfg.periods)
+    lock = Lockstep(cfg, maze)
     prof = cfg.radio
-    net = Radio(robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
+    net = Radio(cfg.robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
                 maze.walls if prof.loss_model == "walls" else None, cfg.ranges)
-    H, W = maze.walls.shape
-    cls = load(cfg.strategy_spec)
-    agents = [agent_from_setup(k, robots, W, H, cls, RobotSetup(**setup))
-              for k, setup in enumerate(cfg.robot_setups())]
-    depths = cfg.depths
-    rows = [metrics_row(world, None, {})]
-    traj = [(0, k, x, y) for k, (x, y) in world.live_cells().items()]
-    inbox: dict[int, list[tuple[int, bytes]]] = {}
-    while not (world.complete and cfg.stop_on_coverage) and world.t < cfg.max_ticks:
-        t = world.t
-        cells = world.live_cells()
+    minds = Robots.of(cfg, maze)
+    end = play(lock, minds, net)
+    summary = lock.world.summary() | {"comm": dict(net.totals)}
+    return SimResult(summary=summary, rows=lock.rows, trajectories=lock.trajectories, radio=net,
+                     agents=minds.agents, end=end, world=lock.world)
+
+
+class Robots:
+    """The robots of an in-process run (swarm.lockstep.Minds): one Agent each, fed the bytes a robot process
+    is fed."""
+
+    def __init__(self, agents: list[Agent]) -> None:
+        self.agents = agents
+        self.obs: dict[int, Observation] = {}
+
+    @classmethod
+    def of(cls, cfg: RunConfig, maze: Maze, strategy: type | None = None) -> Robots:
+        """The agents of ``cfg`` (its strategy, or the class ``strategy``), built from the robots' setups as
+        the robot processes build theirs."""
+        H, W = maze.walls.shape
+        strat = strategy if strategy is not None else load(cfg.strategy_spec)
+        return cls([agent_from_setup(k, cfg.robots, W, H, strat, RobotSetup(**setup))
+                    for k, setup in enumerate(cfg.robot_setups())])
+
+    def sense(self, observations, inbox, final: bool) -> None:
+        self.obs = observations
+        if final:  # no robot process is sent an observation after the last tick
+            return
+        agents = self.agents
+        for k, obs in observations.items():
+            agents[k].sense(obs, inbox.get(k, []))
+
+    def decide(self, t, cells):
         intents, batches = {}, {}
+        agents, obs = self.agents, self.obs
         for k in cells:
-            x, y, w = world.observation(k)
-            seen = world.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
-            obs = Observation(t=t, robot=k, x=x, y=y, walls=w, width=W, height=H, n_robots=robots,
-                              sightings=seen)
-            intents[k], batches[k] = agents[k].step(obs, inbox.get(k, []))
-        comm = net.submit(t, cells, batches)
-        inbox = net.deliveries(t + 1, set(cells))
-        res = world.step(intents)
-        rows.append(metrics_row(world, res, comm))
-        traj.extend((world.t, k, x, y) for k, (x, y) in world.live_cells().items())
-    summary = world.summary() | {"comm": dict(net.totals)}
-    return SimResult(summary=summary, rows=rows, trajectories=traj, radio=net, agents=agents)
+            intents[k], batches[k] = agents[k].act(obs[k])
+        return intents, batches
 
 
 # ----------------------------------------------------------------------------------------------- command line
 
 def run_summary(cfg: RunConfig, res: SimResult, run_id: str, wall: float) -> dict:
-    """summary.json of a simulated episode: the keys world writes for a real run
-    (world.process.build_summary), without the ones only processes have (tick latencies, missed deadlines,
-    per-link radio statistics)."""
-    s = dict(res.summary)
-    ticks = s["ticks"]
-    complete = s["covered"] * 100 >= 99 * s["reachable"]  # World.complete, the loop's stopping rule
-    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
-              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
-              "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile,
-              "end": "coverage" if complete and cfg.stop_on_coverage else "max-ticks",
-              "wall_s": round(wall, 3), "ticks_per_s": round(ticks / wall, 1) if wall > 0 else None,
-              "clock": cfg.clock, "tick_ms": cfg.tick_ms, "deterministic": cfg.deterministic,
-              "engine": "sim"})
-    if cfg.team_id is not None:  # as world: only with a team
-        s["team_id"] = cfg.team_id
+    """summary.json of a simulated episode: the keys every engine writes (swarm.lockstep.run_summary, as
+    world's process does), plus the radio's totals, without the ones only processes have (tick latencies,
+    missed deadlines, per-link radio statistics)."""
+    s = common_summary(cfg, res.world, run_id, wall, res.end)
+    s["comm"] = res.summary["comm"]
+    s["engine"] = "sim"
     return s
 
 

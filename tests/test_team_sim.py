@@ -186,14 +186,3 @@ def test_frontier_announces_its_commitment_in_ticks():
         costs[speed] = msg[5]
         assert msg[3:5] != [-1, -1]
     assert costs[3] == 3 * costs[1] > 0
-
-
-def test_the_pettingzoo_env_refuses_a_team_rather_than_play_it_as_todays():
-    pytest.importorskip("pettingzoo")
-    from swarm.config import ConfigError
-    from swarm.env import parallel_env
-
-    cfg = resolve_run("2013japan", "swarm.robot.policy:PolicyStrategy",
-                      team=Team((RobotSpec(speed=2),) + (RobotSpec(),) * 3))
-    with pytest.raises(ConfigError, match="today's team only"):
-        parallel_env(config=cfg)

@@ -1,6 +1,7 @@
 """The world process: the true maze, the lockstep clock, move arbitration, metrics, Rerun, artifacts.
 
-A thin Zenoh shell around :class:`world.core.World`. world is the authority of the run's configuration
+A thin Zenoh shell around the tick every engine plays (:class:`swarm.lockstep.Lockstep` over
+:class:`world.core.World`). world is the authority of the run's configuration
 (swarm.config): once everyone has joined it merges the radio settings netem was given by hand, writes
 ``config.json`` and sends each process its part with tick 0 (netem's in ``pos``, each robot's in its ``obs``).
 
@@ -29,13 +30,13 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, radio_from_given
+from swarm.lockstep import Lockstep, run_summary
 from swarm.transport import probe
 from swarm.transport.access import open_secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
 from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
-from world.core import World
 from world.maze import Maze
-from world.metrics import metric_columns, metrics_row
+from world.metrics import metric_columns
 
 ROLE = "world"
 LINK_VIEW_MAX = 16  # draw radio links for teams up to this size (64 robots would be 2016 segments a tick)
@@ -145,8 +146,10 @@ class WorldLoop:
         self.maze = maze
         self.n = cfg.robots
         self.max_ticks = cfg.max_ticks
-        self.world = World(maze, list(cfg.starts), periods=cfg.periods)
-        self.depths = cfg.depths  # corridor sensing depth per robot (0: its cell), None: all sense their cell
+        # The tick itself (what each robot senses, arbitration, metrics rows, the end) is swarm.lockstep's, as
+        # in the simulator and the env; this class plays it through Zenoh.
+        self.lockstep = Lockstep(cfg, maze, keep=False)
+        self.world = self.lockstep.world
         self.walls_rows = maze.walls.tolist()  # each observation reads its cell's walls: Python ints, not numpy
         self.finished = threading.Event()
         self.error: str | None = None
@@ -212,7 +215,7 @@ class WorldLoop:
         with self.lock:
             self.started = True
             self.t_start = time.monotonic()
-            self._record(None, {})
+            self._record(self.lockstep.first_row)
             self._publish_tick()
 
     def _publish_tick(self) -> None:
@@ -224,9 +227,9 @@ class WorldLoop:
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
         setups = [P.RobotSetup(**s) for s in self.cfg.robot_setups()] if first else None
-        depths, walls, t, n, encode = self.depths, self.walls_rows, w.t, self.n, P.encode_obs_fields
+        sightings, walls, t, n, encode = self.lockstep.sightings, self.walls_rows, w.t, self.n, P.encode_obs_fields
         for k, (x, y) in cells.items():
-            seen = w.sense(k, depths[k])[1:] if depths is not None and depths[k] else ()
+            seen = sightings(k)
             node.pub_obs[k].put(encode(t, k, x, y, walls[y][x], W, H, n, e, deliveries.get(k, empty),
                                        setups[k] if first else None, seen))
         self.deliveries = {}
@@ -247,21 +250,22 @@ class WorldLoop:
         sent_from = w.positions.copy() if self.recorder is not None and self.n <= LINK_VIEW_MAX else None
         for k in missed:  # only on the real-time clock: a late robot stays in place
             self.missed_by_robot[k] = self.missed_by_robot.get(k, 0) + 1
-        res = w.step(intents)
-        if w.complete and self.cfg.stop_on_coverage:
-            self._finish("coverage")
-        elif w.t >= self.max_ticks:
-            self._finish("max-ticks")
+        res = self.lockstep.arbitrate(intents)
+        end = self.lockstep.end()
+        if end is not None:
+            self._finish(end)
         elif self.realtime:
             self.pending_publish = True
         else:
             self._publish_tick()
-        self._record(res, comm, len(missed), (sent_from, self.links) if sent_from is not None else None)
+        self._record(self.lockstep.row(res, comm, len(missed)), comm,
+                     (sent_from, self.links) if sent_from is not None else None)
 
-    def _record(self, res, comm: dict[str, int], missed: int = 0, links=None) -> None:
+    def _record(self, row: dict, comm: dict[str, int] | None = None, links=None) -> None:
         """Hand the tick to the writer thread: files and Rerun are written while robots compute the next."""
         w = self.world
-        self.writer.put((metrics_row(w, res, comm, missed), w.live_cells(), w.positions.copy(), w.alive.copy(),
+        comm = {} if comm is None else comm
+        self.writer.put((row, w.live_cells(), w.positions.copy(), w.alive.copy(),
                          w.visited.copy() if self.recorder is not None else None, w.coverage, w.overlap, comm,
                          links))
 
@@ -548,19 +552,10 @@ def suspect(summary: dict, cfg: RunConfig) -> str | None:
 
 
 def build_summary(loop: WorldLoop, cfg: RunConfig, run_id: str, wall: float) -> dict:
-    w = loop.world
-    s = w.summary()
-    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
-              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range, "seed": cfg.seed,
-              "max_ticks": cfg.max_ticks, "profile": cfg.profile})
-    if cfg.team_id is not None:  # only with a team: a default run's summary keeps today's keys
-        s["team_id"] = cfg.team_id
-    s["end"] = loop.reason or "error"
-    s["wall_s"] = round(wall, 3)
-    s["ticks_per_s"] = round(w.t / wall, 1) if wall > 0 else None
+    """summary.json of an episode: every engine's part (swarm.lockstep.run_summary) and what only the
+    processes have (messages world dropped, tick latencies, missed deadlines, overruns)."""
+    s = run_summary(cfg, loop.world, run_id, wall, loop.reason or "error")
     s["world_dropped"] = dict(loop.dropped)
-    s["clock"], s["tick_ms"] = cfg.clock, cfg.tick_ms
-    s["deterministic"] = cfg.deterministic
     lat = np.array(loop.latencies_ms) if loop.latencies_ms else np.zeros(1)
     # Measured per-tick latency: observation published -> netem's flush received (both clocks).
     s["tick_latency_ms"] = {"p50": round(float(np.percentile(lat, 50)), 3),

@@ -200,7 +200,8 @@ def run(spec: RunSpec) -> dict:
         if not spec.router:
             _wait_listening(children[1], spec.host, netem_port)
         for k in range(cfg.robots):
-            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"]],
+            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
+                                                  "--step-timeout", repr(spec.tick_timeout)],
                                    log_dir, env, credentials=credentials_for(secrets, f"robot {k}")))
         _supervise(children, spec.timeout, spec.tolerate_robot_failures)
     finally:
@@ -291,12 +292,35 @@ def _world_failure(children: list[Child]) -> str:
         return describe(world)  # killed: whatever it last logged says nothing about why
     if "netem left the run" in last and len(children) > 1:
         return f"{describe(children[1])}; world: {last}"
+    if _STALLED in last:
+        # Stalled waiting for a robot's batch: a robot whose strategy hangs fails itself as world gives up
+        # (swarm.robot's --step-timeout is the run's tick timeout); name it rather than world, if it does.
+        robot = _first_failed_robot(children, time.monotonic() + STALL_GRACE)
+        if robot is not None:
+            return f"{describe(robot)}; world: {last}"
     m = _ROBOT_GONE.search(last)
     if m:
         robot = next((c for c in children if c.name == f"robot {m.group(1)}"), None)
         if robot is not None:
             return f"{describe(robot)}; world: {world.last_line()}"
     return describe(world)
+
+
+_STALLED = "stalled for"  # world's words for a tick that timed out (world.process.play)
+STALL_GRACE = 5.0  # seconds to wait, after world gave up on a tick, for the robot that hung to say so
+
+
+def _first_failed_robot(children: list[Child], deadline: float) -> Child | None:
+    """The first robot that exits with an error before ``deadline`` (None if none does)."""
+    robots = [c for c in children if c.name.startswith("robot")]
+    while True:
+        for c in robots:
+            code = c.proc.poll()
+            if code is not None and code != 0:
+                return c
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(0.02)
 
 
 def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = False) -> None:

@@ -11,19 +11,41 @@ move asks the strategy to ``hold`` instead of ``decide``. A robot of today's tea
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import msgpack
 
 from swarm import seeding
-from swarm.grid import BROADCAST, STAY
+from swarm.grid import BROADCAST, STAY, WEST
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, RobotSetup, pack
 from swarm.robot.strategies import load
-from swarm.robot.strategy import Strategy
+from swarm.robot.strategy import Strategy, StrategyError
 from swarm.team import TeamView, make_view
 
-# What a strategy's receive() may raise on a malformed (but valid msgpack) message from a teammate.
+N_MOVES = WEST + 1  # STAY, NORTH, EAST, SOUTH, WEST (swarm.grid)
+
+# What a strategy's receive() may raise on a malformed (but valid msgpack) message from a teammate: its own
+# decoding of the message's content (swarm.robot.strategy). Anything else it raises is a bug in the strategy.
 _BAD_MESSAGE = (ValueError, TypeError, KeyError, IndexError, OverflowError)
+# A strategy's code must not end the robot's process or the simulator by raising SystemExit: that is a failure
+# of the strategy like any other. (KeyboardInterrupt stays the user's.)
+_STRATEGY_ERRORS = (Exception, SystemExit)
+
+
+class StrategyFailure(RuntimeError):
+    """A robot's strategy failed: it raised, or broke the contract (a move that is not one, through a known
+    wall, a message that cannot be encoded or sent). ``str(e)`` is one line naming the strategy, the robot,
+    the tick and the error; every engine fails the run with it."""
+
+    def __init__(self, strategy: str, robot: int, t: int | None, what: str) -> None:
+        at = "" if t is None else f" at tick {t}:"
+        super().__init__(" ".join(f"strategy {strategy} of robot {robot} failed{at} {what}".split()))
+        self.strategy, self.robot, self.t = strategy, robot, t
+
+
+def _error(e: BaseException) -> str:
+    return f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
 
 
 class Agent:
@@ -37,11 +59,16 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
-        self.strategy = cls(robot_id, n_robots, width, height, rng, params)
-        self.period = 1  # its speed period: it may move on ticks t with t % period == 0
-        if view is not None:
-            self.strategy.join_team(view)
-            self.period = view.me.speed
+        try:
+            self.strategy = cls(robot_id, n_robots, width, height, rng, params)
+            self.period = 1  # its speed period: it may move on ticks t with t % period == 0
+            if view is not None:
+                self.strategy.join_team(view)
+                self.period = view.me.speed
+        except StrategyError:  # parameters it does not accept: a configuration error, said as such
+            raise
+        except _STRATEGY_ERRORS as e:
+            raise StrategyFailure(self.strategy_id, robot_id, None, f"while starting: {_error(e)}") from e
         self.n_robots = n_robots
         self.received = 0
         self.rejected = 0  # undecodable or malformed radio messages, dropped
@@ -53,40 +80,81 @@ class Agent:
 
     def sense(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> None:
         """The first half of a tick: sense the cell, merge the received messages (swarm.env looks at the
-        robot's knowledge between the halves)."""
+        robot's knowledge between the halves).
+
+        A message that is not msgpack, or that the strategy's ``receive`` rejects as malformed (ValueError,
+        TypeError, KeyError, IndexError, OverflowError: swarm.robot.strategy), is dropped and counted in
+        ``rejected``; anything else ``receive`` raises is a failure of the strategy.
+
+        Raises:
+            StrategyFailure: The strategy's code failed.
+        """
         s = self.strategy
-        s.observe(obs.t, obs.x, obs.y, obs.walls)
-        if obs.sightings:
-            s.see(obs.sightings)
+        try:
+            s.observe(obs.t, obs.x, obs.y, obs.walls)
+            if obs.sightings:
+                s.see(obs.sightings)
+        except _STRATEGY_ERRORS as e:
+            raise StrategyFailure(self.strategy_id, self.robot_id, obs.t, f"while sensing: {_error(e)}") from e
         for src, payload in inbox:
             if src == self.robot_id or not 0 <= src < self.n_robots:
                 self.rejected += 1
                 continue
             try:
-                s.receive(src, msgpack.unpackb(payload, raw=False))
+                msg = msgpack.unpackb(payload, raw=False)
+            except Exception:  # msgpack's own errors for garbage bytes (several classes, not all ValueError)
+                self.rejected += 1
+                continue
+            try:
+                s.receive(src, msg)
                 self.received += 1
             except _BAD_MESSAGE:
                 self.rejected += 1
-            except Exception:  # msgpack's own errors for garbage bytes
-                self.rejected += 1
+            except _STRATEGY_ERRORS as e:
+                raise StrategyFailure(self.strategy_id, self.robot_id, obs.t,
+                                      f"in receive: {_error(e)}") from e
 
     def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:
         """The second half of a tick: decide (or hold, on a tick its speed period does not let it move), check
-        the move and the messages, encode them."""
+        the move and the messages, encode them.
+
+        Raises:
+            StrategyFailure: The strategy raised, or returned something that is not a move and messages.
+        """
         s = self.strategy
-        if self.period == 1 or obs.t % self.period == 0:
-            move, out = s.decide(obs.t, obs.x, obs.y)
-        else:
-            move, out = s.hold(obs.t, obs.x, obs.y)  # a move here is refused and counted (blocked_speed)
+        try:
+            if self.period == 1 or obs.t % self.period == 0:
+                move, out = s.decide(obs.t, obs.x, obs.y)
+            else:
+                move, out = s.hold(obs.t, obs.x, obs.y)  # a move here is refused and counted (blocked_speed)
+        except _STRATEGY_ERRORS as e:
+            raise self._failure(obs.t, f"in decide: {_error(e)}") from e
+        if type(move) is not int:
+            if not isinstance(move, numbers.Integral) or isinstance(move, bool):
+                raise self._failure(obs.t, f"decide returned move {move!r}, not one of {STAY}..{N_MOVES - 1}")
+            move = int(move)
+        if not 0 <= move < N_MOVES:
+            raise self._failure(obs.t, f"decide returned move {move!r}, not one of {STAY}..{N_MOVES - 1}")
         if move != STAY and not s.map.can_move(obs.x, obs.y, move):
-            raise RuntimeError(f"{self.strategy_id} asked to move through a known wall at t={obs.t}")
+            raise self._failure(obs.t, "asked to move through a known wall")
         encoded = []
-        for dst, msg in out:
-            payload = pack(msg)
-            if len(payload) > MAX_RADIO_PAYLOAD or not (dst == BROADCAST or 0 <= dst < self.n_robots):
-                raise RuntimeError(f"{self.strategy_id} produced an invalid message at t={obs.t}")
-            encoded.append((dst, payload))
+        try:
+            for dst, msg in out:
+                try:
+                    payload = pack(msg)
+                except Exception as e:
+                    raise self._failure(obs.t, f"sent a message msgpack cannot encode ({_error(e)})") from e
+                if len(payload) > MAX_RADIO_PAYLOAD or not (type(dst) is int and (dst == BROADCAST
+                                                                                   or 0 <= dst < self.n_robots)):
+                    raise self._failure(obs.t, "produced an invalid message (too large, or to no robot)")
+                encoded.append((dst, payload))
+        except (TypeError, ValueError) as e:  # messages that are not (destination, message) pairs
+            raise self._failure(obs.t, f"decide returned messages that are not (destination, message) "
+                                       f"pairs: {_error(e)}") from e
         return move, encoded
+
+    def _failure(self, t: int, what: str) -> StrategyFailure:
+        return StrategyFailure(self.strategy_id, self.robot_id, t, what)
 
 
 def agent_from_setup(robot_id: int, n_robots: int, width: int, height: int, strategy: str | type[Strategy],

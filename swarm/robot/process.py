@@ -11,6 +11,7 @@ against them.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import time
@@ -19,7 +20,7 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.cli import Parser, int_range, non_negative
-from swarm.robot.agent import Agent, agent_from_setup
+from swarm.robot.agent import Agent, StrategyFailure, agent_from_setup
 from swarm.robot.strategies import StrategyError, load, resolve
 from swarm.transport import access, probe
 from swarm.transport.flags import add_run_identity, zenoh_config
@@ -51,6 +52,7 @@ class RobotLoop:
         self.finished = threading.Event()  # no more episodes (or an error): the process exits
         self.error: str | None = None
         self.last_progress = time.monotonic()
+        self.busy_since: float | None = None  # when the tick being computed arrived (None: not computing)
         self.pub_out = publisher(session, keys.out(robot_id))
         self.probe = probe.from_env(f"robot {robot_id}")  # benchmarks: CPU over a window of ticks
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
@@ -99,18 +101,29 @@ class RobotLoop:
         self.e, self.over, self.t, self.agent = obs.episode, False, 0, None
         try:
             self.agent = self._agent(obs)
-        except (StrategyError, ValueError, TypeError) as e:
+        except (StrategyError, StrategyFailure, ValueError, TypeError) as e:
             self.error = " ".join(str(e).split())
+            self.finished.set()
+        except (Exception, SystemExit) as e:  # the plug-in's own code, e.g. at import: a failure, never a hang
+            self.error = " ".join(f"strategy {obs.setup.strategy} failed while starting: "
+                                  f"{type(e).__name__}: {e}".split())
             self.finished.set()
 
     def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
         self.probe.tick(obs.t)
+        self.busy_since = time.monotonic()
         try:
             move, out = self.agent.step(obs, inbox)
-        except Exception as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread
-            self.error = f"strategy failed at tick {obs.t}: {type(e).__name__}: {e}"
+        except StrategyFailure as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread
+            self.error = str(e)
             self.finished.set()
             return
+        except (Exception, SystemExit) as e:
+            self.error = " ".join(f"robot loop failed at tick {obs.t}: {type(e).__name__}: {e}".split())
+            self.finished.set()
+            return
+        finally:
+            self.busy_since = None
         self.pub_out.put(P.encode_batch(obs.t, self.id, out, move, e=self.e))
         self.t = obs.t + 1
         self.last_progress = time.monotonic()
@@ -167,8 +180,12 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
         while not loop.finished.wait(0.05):
             if stop.is_set():
                 raise Fatal("interrupted")
+            busy = loop.busy_since
+            if busy is not None and time.monotonic() - busy > args.step_timeout:
+                stuck(args, loop, busy)
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
-            if world_gone.is_set() and not loop.finished.wait(3.0):
+            # (While the strategy computes, 'done' waits for the loop's lock: the step ends, or times out, first.)
+            if world_gone.is_set() and loop.busy_since is None and not loop.finished.wait(3.0):
                 raise Fatal("lost world: its liveliness token vanished (world ended, or this process's own links "
                             "closed because it was stopped or hung longer than the link lease)")
             if loop.waiting_for_ticks and time.monotonic() - loop.last_progress > args.idle_timeout:
@@ -180,6 +197,20 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
     log(f"robot {args.id}", f"done at tick {loop.t}, cpu {time.process_time():.2f} s, dropped {loop.dropped}, "
                             f"rejected radio messages {rejected}")
     return 0
+
+
+def stuck(args: argparse.Namespace, loop: RobotLoop, since: float) -> None:
+    """The strategy has been computing one tick longer than world waits for a tick (``--step-timeout``, the
+    run's ``--tick-timeout``). Say so and end the process at once: the
+    strategy's code holds a Zenoh callback thread that nothing can interrupt, and closing the session would wait
+    for it."""
+    strategy = loop.agent.strategy_id if loop.agent is not None else "?"
+    log(f"robot {args.id}", f"error: strategy {strategy} of robot {args.id} is stuck: still computing tick "
+                            f"{loop.t} after {time.monotonic() - since:.1f} s (--step-timeout "
+                            f"{args.step_timeout:g} s)")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(1)
 
 
 def robot_id(text: str) -> int | str:
@@ -195,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
                         "decides, this only checks it (default: accept the run's)")
     p.add_argument("--idle-timeout", type=non_negative, default=60.0,
                    help="seconds without a tick from world and netem before giving up (default 60)")
+    p.add_argument("--step-timeout", type=non_negative, default=30.0,
+                   help="seconds the strategy may spend on one tick before this robot fails (default 30, "
+                        "world's --tick-timeout; the launcher passes the run's)")
     args = p.parse_args(argv)
     user = access.CLAIMANT if args.id == "auto" else access.robot_user(args.id)
     conf = zenoh_config(p, args, user=user)
