@@ -178,19 +178,10 @@ def sim_summary(cfg, res, run_id: str, wall: float) -> dict:
     ``tick_latency_ms`` (observation published to netem's flush received) has no meaning in one process and is
     left out.
     """
-    s = {k: v for k, v in res.summary.items() if k != "comm"}
-    s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
-              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
-              "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile})
-    if cfg.team_id is not None:  # as world: only with a team, so a default run's summary keeps its keys
-        s["team_id"] = cfg.team_id
-    # world's stopping rule: 99% coverage (with stop_on_coverage) before max_ticks; the sim stops likewise
-    s["end"] = "coverage" if cfg.stop_on_coverage and s.get("ticks_to_99") is not None else "max-ticks"
-    s["wall_s"] = round(wall, 3)
-    s["ticks_per_s"] = round(s["ticks"] / wall, 1) if wall > 0 else None
+    from swarm.lockstep import run_summary
+
+    s = run_summary(cfg, res.world, run_id, wall, res.end)  # every engine's part, as world's build_summary
     s["world_dropped"] = {"bad": 0, "stale": 0, "impostor": 0}
-    s["clock"], s["tick_ms"] = cfg.clock, cfg.tick_ms
-    s["deterministic"] = cfg.deterministic
     s["missed_deadlines"] = 0
     s["missed_by_robot"] = {}
     s["tick_overruns"] = 0

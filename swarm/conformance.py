@@ -3,8 +3,10 @@
 :func:`check_strategy` runs one strategy twice on one maze with the in-process simulator (the same cores and
 bytes as the distributed runtime) and checks the contract every strategy promises (DESIGN section 5):
 
-* **walls**: it never asks to move through a wall its own map knows (the agent loop raises RuntimeError if it
-  does, and also if it produces an invalid message);
+* **walls**: it never asks to move through a wall its own map knows;
+* **no failures**: its code raises nothing (``receive`` included: only a malformed message may be rejected),
+  returns only moves 0..4 and messages msgpack encodes (the agent loop raises
+  :class:`~swarm.robot.agent.StrategyFailure` otherwise, which fails a run on every engine);
 * **determinism**: two runs with the same configuration give identical metrics rows and trajectories;
 * **completion**: it reaches 99% coverage of the cells reachable from the start cells within ``max_ticks``.
 
@@ -32,6 +34,7 @@ from typing import Any
 from swarm.cli import Parser, int_range, probability
 from swarm.config import ConfigError, resolve_run
 from swarm.grid import start_cells
+from swarm.robot.agent import StrategyFailure
 from swarm.robot.strategy import StrategyError, parse_param_args
 from swarm.sim import SimResult, run_config
 from swarm.team import RobotSpec, Team, TeamError, validate_team
@@ -87,7 +90,7 @@ class ConformanceReport:
 def _run(cfg, maze: Maze) -> tuple[SimResult | None, str | None]:
     try:
         return run_config(cfg, maze), None
-    except RuntimeError as e:  # the agent loop's verdict on a move through a known wall or a bad message
+    except StrategyFailure as e:  # the agent loop's verdict: the strategy raised or broke the contract
         return None, str(e)
 
 

@@ -1,8 +1,8 @@
 """A PettingZoo ``ParallelEnv`` over the runtime's cores and bytes (``from swarm.env import parallel_env``).
 
-One agent per robot (``robot_0`` ... ``robot_{N-1}``). Each step does what one lockstep tick of the
-distributed runtime does, in the same order and with the same pure code (``swarm.sim`` does the same, and a
-test checks the three agree): every robot's :class:`~swarm.robot.agent.Agent` decides and encodes its
+One agent per robot (``robot_0`` ... ``robot_{N-1}``). Each step is one lockstep tick, the very function
+the simulator plays and world's process plays through Zenoh (:func:`swarm.lockstep.play_tick`; tests check
+the three agree): every robot's :class:`~swarm.robot.agent.Agent` decides and encodes its
 messages (msgpack bytes), the radio (:class:`netem.core.Radio`, the run's profile: range, loss, delay,
 bandwidth) decides who receives what and when, the world (:class:`world.core.World`) arbitrates the moves,
 and every robot senses its new cell and merges the messages delivered to it.
@@ -22,7 +22,12 @@ and every robot senses its new cell and merges the messages delivered to it.
   beyond its start cells minus ``step_cost`` x robots x ticks: a policy that covers the maze in fewer ticks
   earns more.
 * **Episodes** end as runs do: every agent is terminated at 99% coverage of the reachable cells
-  (``World.complete``) and truncated at ``max_ticks``; agents never leave earlier.
+  (``World.complete``) and truncated at ``max_ticks`` (or at ``max_ticks`` only, ``stop_on_coverage=False``);
+  agents never leave earlier. An episode plays at least one step.
+* **Run options**: every setting of a run (swarm.config.resolve_run) is the env's too: a team
+  (``team=``: speed periods, corridor sensing, transmit ranges, starts), ``starts``, the radio's profile, file
+  and settings; the env plays them as swarm.sim and the processes do. A strategy that fails (raises, or
+  breaks the contract) raises :class:`swarm.robot.agent.StrategyFailure` from ``reset`` or ``step``.
 * **Seeding**: ``reset(seed=s)`` runs the episode of run seed ``s``, with the runtime's swarm.seeding streams
   (netem's loss draws, each robot's own stream): with the same actions it is the episode ``python -m
   swarm.run --seed s`` runs. ``reset()`` without a seed takes the next seed (the first: the configuration's,

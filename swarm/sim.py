@@ -189,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         res = run_config(cfg, maze)
-    except RuntimeError as e:  # the agent loop's verdict on a move through a known wall or a bad message
+    except StrategyFailure as e:  # one line: the strategy, the robot, the tick, the error
         print(f"python -m swarm.sim: run failed: {e}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - t0

@@ -145,7 +145,6 @@ class WorldLoop:
         self.lock = node.lock
         self.maze = maze
         self.n = cfg.robots
-        self.max_ticks = cfg.max_ticks
         # The tick itself (what each robot senses, arbitration, metrics rows, the end) is swarm.lockstep's, as
         # in the simulator and the env; this class plays it through Zenoh.
         self.lockstep = Lockstep(cfg, maze, keep=False)

@@ -4,7 +4,7 @@ A strategy sees only what its robot knows: the observation of its own cell each 
 received (already decoded from msgpack). Each tick the agent loop calls, in order:
 
 1. :meth:`Strategy.receive` once per delivered message (a malformed message may raise ValueError, TypeError,
-   KeyError or IndexError: the agent drops and counts it);
+   KeyError or IndexError: the agent drops and counts it; any other exception is a bug that fails the run);
 2. :meth:`Strategy.decide` with the robot's sensed cell, returning the move and the outgoing messages.
 
 Messages are (destination robot or BROADCAST, msgpack-able object); their encoded size is what netem counts.
