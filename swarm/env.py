@@ -191,7 +191,8 @@ class _Episodes:
         """One tick of every live agent: (observations, rewards, terminations, truncations, infos).
 
         Raises:
-            ValueError: An action outside the action space (``Discrete(5)``: an integer 0..4), naming the agent.
+            ValueError: An action outside the action space (``Discrete(5)``: an integer 0..4), naming the
+                agent.
             swarm.robot.agent.StrategyFailure: The strategy failed (as it fails a run).
         """
         if not self.agents:

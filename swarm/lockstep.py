@@ -2,22 +2,23 @@
 
 A tick, in the contract's order:
 
-1. **decide and encode**: every live robot, having sensed tick t's cell and merged tick t's deliveries, chooses
-   its move and its radio batch (msgpack bytes);
+1. **decide and encode**: every live robot, having sensed tick t's cell and merged tick t's deliveries,
+   chooses its move and its radio batch (msgpack bytes);
 2. **radio**: the batches of tick t go to the radio, which decides every delivery (due at t + 1 and later) and
    counts the tick's messages;
 3. **arbitration**: the world applies the intents (walls, no shared cells, no swaps) and advances to t + 1;
 4. **sense and merge**: every live robot senses its new cell and merges the messages delivered at t + 1 (only
    while the episode goes on: a robot gets no observation after the last tick);
-5. **metrics row**: the tick's row (world.metrics) and the robots' cells.
+5. **metrics row**: the tick's row (world.metrics) and the robots' cells (it depends on the world alone, so
+   engines take it before the robots sense: world writes it while they compute the next tick).
 
-:class:`Lockstep` is the world's side of it (steps 3 and 5, what each robot senses, and when the episode ends);
+:class:`Lockstep` is the world's side of it (steps 3 and 5, what each robot senses, when the episode ends);
 :func:`play_tick` is the whole tick for an engine that has its robots and its radio in process (swarm.sim,
 swarm.env). world's process plays the same :class:`Lockstep` with Zenoh in between: it publishes what each
-robot senses (:meth:`Lockstep.sightings` beside its cell) to the robots, the robots' replies over Zenoh are "decide", netem's ``flush`` is
-"radio", and on the flush it calls :meth:`Lockstep.arbitrate`, publishes the next tick (so the robots work
-while it writes) and then takes the tick's :meth:`Lockstep.row`. :func:`run_summary` is summary.json's
-deterministic part, which every engine writes the same way.
+robot senses (its cell, and :meth:`Lockstep.sightings`) to the robots, the robots' replies over Zenoh are
+"decide", netem's ``flush`` is "radio", and on the flush it calls :meth:`Lockstep.arbitrate`, publishes the
+next tick (so the robots work while it writes) and then takes the tick's :meth:`Lockstep.row`.
+:func:`run_summary` is summary.json's deterministic part, which every engine writes the same way.
 
 An episode plays at least one tick: tick 0 hands every process its part of the configuration, so the stopping
 rule (99% coverage, the horizon) is checked after each tick's arbitration, never before the first.
@@ -154,8 +155,8 @@ def run_summary(cfg: RunConfig, world: World, run_id: str, wall: float, end: str
     Each engine adds what only it has (world: latencies, missed deadlines, netem's statistics)."""
     s = world.summary()
     s.update({"run_id": run_id, "strategy": cfg.strategy, "strategy_id": cfg.strategy_id, "maze": cfg.maze,
-              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range, "seed": cfg.seed,
-              "max_ticks": cfg.max_ticks, "profile": cfg.profile})
+              "maze_id": cfg.maze_id, "robots": cfg.robots, "loss": cfg.loss, "range": cfg.range,
+              "seed": cfg.seed, "max_ticks": cfg.max_ticks, "profile": cfg.profile})
     if cfg.team_id is not None:  # only with a team: a default run's summary keeps the keys it always had
         s["team_id"] = cfg.team_id
     s["end"] = end

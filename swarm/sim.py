@@ -31,7 +31,8 @@ from swarm.config import (
     load_config_maze,
     resolve_run,
 )
-from swarm.lockstep import Lockstep, play, run_summary as common_summary
+from swarm.lockstep import Lockstep, play
+from swarm.lockstep import run_summary as common_summary
 from swarm.protocol import Observation, RobotSetup
 from swarm.robot.agent import Agent, StrategyFailure, agent_from_setup
 from swarm.robot.strategies import load

@@ -1,5 +1,5 @@
-"""Plug-in strategies with bugs, loaded by spec (``tests/faulty_strategies.py:Class``) by the simulator, the env's
-tests and the robot processes: each is DFS until its fault, which comes at tick ``AT`` (or at once)."""
+"""Plug-in strategies with bugs, loaded by spec (``tests/faulty_strategies.py:Class``) by the simulator and
+the robot processes: each is DFS until its fault, which comes at tick ``AT`` (or at once)."""
 
 from __future__ import annotations
 

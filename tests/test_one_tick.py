@@ -1,10 +1,10 @@
 """One tick, defined once (swarm.lockstep), and a strategy's errors surfaced the same way by every engine.
 
-* The env plays every run option the simulator plays (teams, starts, the fixed horizon, radio settings): driven
-  by PolicyStrategy's own policy it is the simulator's episode, row for row.
-* A strategy's bug (``receive`` or ``decide`` raising, a move that is not one, a message msgpack cannot encode,
-  SystemExit, an ``__init__`` that raises, a step that never ends) fails the run on both engines with one line
-  naming the strategy, the robot and the error; only malformed messages are dropped and counted.
+* The env plays every run option the simulator plays (teams, starts, the fixed horizon, radio settings):
+  driven by PolicyStrategy's own policy it is the simulator's episode, row for row.
+* A strategy's bug (``receive`` or ``decide`` raising, a move that is not one, a message msgpack cannot
+  encode, SystemExit, an ``__init__`` that raises, a step that never ends) fails the run on both engines with
+  one line naming the strategy, the robot and the error; only malformed messages are dropped and counted.
 * The env refuses actions outside its action space and seeds that are not run seeds.
 * The same configuration gives the same files on both engines, an episode complete at tick 0 included.
 
@@ -52,9 +52,10 @@ def _env_episode(env, seed: int):
 
 
 @pytest.mark.parametrize("settings", [
-    dict(maze="2013japan", loss=0.05, team=MIXED),  # speed periods, corridor sensing, per-robot ranges
-    dict(maze="2011minos", loss=0.1, starts=[(7, 7), (8, 7), (7, 8), (8, 8)]),
-    dict(maze="2015apec", loss=0.2, loss_model="gilbert", burst_len=3.0, max_ticks=150, stop_on_coverage=False),
+    {"maze": "2013japan", "loss": 0.05, "team": MIXED},  # speed periods, corridor sensing, per-robot ranges
+    {"maze": "2011minos", "loss": 0.1, "starts": [(7, 7), (8, 7), (7, 8), (8, 8)]},
+    {"maze": "2015apec", "loss": 0.2, "loss_model": "gilbert", "burst_len": 3.0, "max_ticks": 150,
+     "stop_on_coverage": False},
 ], ids=["team", "starts", "fixed-horizon-gilbert"])
 def test_the_env_plays_every_run_option_as_the_simulator(settings):
     pytest.importorskip("pettingzoo")
@@ -113,7 +114,7 @@ ONE_LINE = {
 def test_swarm_sim_says_which_strategy_failed_and_how_in_one_line_exit_1(name, tmp_path):
     p = subprocess.run([sys.executable, "-m", "swarm.sim", "--maze", "2013japan", "--strategy", faulty(name),
                         "--max-ticks", "20", "--out", str(tmp_path / "o")], cwd=REPO, capture_output=True,
-                       text=True, timeout=120)
+                       text=True, timeout=120, check=False)
     assert p.returncode == 1, (p.returncode, p.stdout, p.stderr)
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
@@ -154,7 +155,7 @@ def test_reset_takes_only_run_seeds(seed):
 @pytest.mark.xfail(reason="RunConfig's own range checks of seed and max_ticks (swarm/config.py) are another "
                           "branch's (failures-inputs); the env builds its configuration through resolve_run",
                    strict=False)
-@pytest.mark.parametrize("settings", [dict(max_ticks=0), dict(seed=-1), dict(seed=2**63)], ids=repr)
+@pytest.mark.parametrize("settings", [{"max_ticks": 0}, {"seed": -1}, {"seed": 2**63}], ids=repr)
 def test_the_env_refuses_what_a_run_refuses_up_front(settings):
     pytest.importorskip("pettingzoo")
     from swarm.env import parallel_env
@@ -177,7 +178,8 @@ def _sim_files(cfg, out: Path) -> dict:
 
     res = run_config(cfg)
     write_artifacts(out, cfg, res, run_summary(cfg, res, "sim", 1.0))
-    return json.loads((out / "summary.json").read_text()) | {"links": json.loads(json.dumps(res.radio.link_table()))}
+    links = json.loads(json.dumps(res.radio.link_table()))  # as netem's table reaches summary.json
+    return json.loads((out / "summary.json").read_text()) | {"links": links}
 
 
 @pytest.mark.e2e
@@ -190,7 +192,7 @@ def test_the_same_configuration_gives_the_same_files_on_both_engines(maze, tmp_p
         path.write_text(TINY)
         maze = str(path)
         assert Lockstep(resolve_run(maze), parse_maze(TINY)).world.complete  # complete at tick 0
-    settings = dict(maze=maze, strategy="dfs", loss=0.05, seed=3, max_ticks=60)
+    settings = {"maze": maze, "strategy": "dfs", "loss": 0.05, "seed": 3, "max_ticks": 60}
     runtime = run(spec_of(tmp_path / "runtime", record=False, timeout=180, **settings))
     sim = _sim_files(resolve_run(**{("range_px" if k == "range" else k): v for k, v in settings.items()}),
                      tmp_path / "sim")

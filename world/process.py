@@ -226,7 +226,8 @@ class WorldLoop:
         H, W = w.maze.walls.shape
         empty, deliveries = P.EMPTY_DELIVERIES, self.deliveries
         setups = [P.RobotSetup(**s) for s in self.cfg.robot_setups()] if first else None
-        sightings, walls, t, n, encode = self.lockstep.sightings, self.walls_rows, w.t, self.n, P.encode_obs_fields
+        sightings, walls, encode = self.lockstep.sightings, self.walls_rows, P.encode_obs_fields
+        t, n = w.t, self.n
         for k, (x, y) in cells.items():
             seen = sightings(k)
             node.pub_obs[k].put(encode(t, k, x, y, walls[y][x], W, H, n, e, deliveries.get(k, empty),

@@ -200,8 +200,9 @@ def run(spec: RunSpec) -> dict:
         if not spec.router:
             _wait_listening(children[1], spec.host, netem_port)
         for k in range(cfg.robots):
-            children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
-                                                  "--step-timeout", repr(spec.tick_timeout)],
+            robot_args = ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
+                          "--step-timeout", repr(spec.tick_timeout)]  # a hung strategy names itself
+            children.append(_spawn(f"robot {k}", robot_args,
                                    log_dir, env, credentials=credentials_for(secrets, f"robot {k}")))
         _supervise(children, spec.timeout, spec.tolerate_robot_failures)
     finally:

@@ -95,7 +95,7 @@ class Agent:
             if obs.sightings:
                 s.see(obs.sightings)
         except _STRATEGY_ERRORS as e:
-            raise StrategyFailure(self.strategy_id, self.robot_id, obs.t, f"while sensing: {_error(e)}") from e
+            raise self._failure(obs.t, f"while sensing: {_error(e)}") from e
         for src, payload in inbox:
             if src == self.robot_id or not 0 <= src < self.n_robots:
                 self.rejected += 1
@@ -144,8 +144,8 @@ class Agent:
                     payload = pack(msg)
                 except Exception as e:
                     raise self._failure(obs.t, f"sent a message msgpack cannot encode ({_error(e)})") from e
-                if len(payload) > MAX_RADIO_PAYLOAD or not (type(dst) is int and (dst == BROADCAST
-                                                                                   or 0 <= dst < self.n_robots)):
+                to_robot = type(dst) is int and (dst == BROADCAST or 0 <= dst < self.n_robots)
+                if len(payload) > MAX_RADIO_PAYLOAD or not to_robot:
                     raise self._failure(obs.t, "produced an invalid message (too large, or to no robot)")
                 encoded.append((dst, payload))
         except (TypeError, ValueError) as e:  # messages that are not (destination, message) pairs

@@ -104,7 +104,7 @@ class RobotLoop:
         except (StrategyError, StrategyFailure, ValueError, TypeError) as e:
             self.error = " ".join(str(e).split())
             self.finished.set()
-        except (Exception, SystemExit) as e:  # the plug-in's own code, e.g. at import: a failure, never a hang
+        except (Exception, SystemExit) as e:  # noqa: BLE001 (the plug-in's own code: a failure, never a hang)
             self.error = " ".join(f"strategy {obs.setup.strategy} failed while starting: "
                                   f"{type(e).__name__}: {e}".split())
             self.finished.set()
@@ -114,11 +114,11 @@ class RobotLoop:
         self.busy_since = time.monotonic()
         try:
             move, out = self.agent.step(obs, inbox)
-        except StrategyFailure as e:  # a strategy bug must end this robot loudly, not vanish in a Zenoh thread
+        except StrategyFailure as e:  # a strategy bug ends this robot loudly, not lost in a Zenoh thread
             self.error = str(e)
             self.finished.set()
             return
-        except (Exception, SystemExit) as e:
+        except (Exception, SystemExit) as e:  # noqa: BLE001 (a bug of the loop itself: ends the robot, named)
             self.error = " ".join(f"robot loop failed at tick {obs.t}: {type(e).__name__}: {e}".split())
             self.finished.set()
             return
@@ -184,7 +184,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
             if busy is not None and time.monotonic() - busy > args.step_timeout:
                 stuck(args, loop, busy)
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
-            # (While the strategy computes, 'done' waits for the loop's lock: the step ends, or times out, first.)
+            # (While the strategy computes, 'done' waits for the loop's lock: its step ends or times out first.)
             if world_gone.is_set() and loop.busy_since is None and not loop.finished.wait(3.0):
                 raise Fatal("lost world: its liveliness token vanished (world ended, or this process's own links "
                             "closed because it was stopped or hung longer than the link lease)")
@@ -201,9 +201,8 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
 
 def stuck(args: argparse.Namespace, loop: RobotLoop, since: float) -> None:
     """The strategy has been computing one tick longer than world waits for a tick (``--step-timeout``, the
-    run's ``--tick-timeout``). Say so and end the process at once: the
-    strategy's code holds a Zenoh callback thread that nothing can interrupt, and closing the session would wait
-    for it."""
+    run's ``--tick-timeout``). Say so and end the process at once: the strategy's code holds a Zenoh callback
+    thread that nothing can interrupt, and closing the session would wait for it."""
     strategy = loop.agent.strategy_id if loop.agent is not None else "?"
     log(f"robot {args.id}", f"error: strategy {strategy} of robot {args.id} is stuck: still computing tick "
                             f"{loop.t} after {time.monotonic() - since:.1f} s (--step-timeout "
