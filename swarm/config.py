@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -45,6 +46,7 @@ from swarm.cli import (
     read_bounded,
 )
 from swarm.robot.strategies import StrategyError, builtin_id, load, strategy_label
+from swarm.robot.strategies import label as label_of
 from swarm.robot.strategy import check_params, parse_param_args
 from swarm.team import (
     Team,
@@ -60,6 +62,16 @@ from world.maze import Maze, MazeError, load_maze
 
 SCHEMA = 1
 CLOCKS = ("lockstep", "realtime")
+#: The largest seed both engines take: numpy's SeedSequence takes any integer >= 0, but the wire format
+#: (swarm.protocol) carries seeds below 2^63, so a larger one would be refused by netem and every robot and
+#: stall the runtime's first tick while the simulator ran it.
+MAX_SEED = (1 << 63) - 1
+#: The largest team (the access lists and the per-robot processes of one run are sized for it).
+MAX_ROBOTS = 4096
+#: The longest horizon, in ticks.
+MAX_TICKS = 10**7
+#: Tick lengths the clock and netem take (netem.core's bounds), in ms.
+MIN_TICK_MS, MAX_TICK_MS = MIN_TICK_S * 1e3, MAX_TICK_S * 1e3
 #: RadioProfile fields a process can be given (flags or a file); tick_s belongs to the clock (tick_ms).
 RADIO_FIELDS = tuple(f.name for f in fields(RadioProfile) if f.name != "tick_s")
 
@@ -117,13 +129,46 @@ class RunConfig:
     schema: int = field(default=SCHEMA)
 
     def __post_init__(self) -> None:
-        if self.clock not in CLOCKS:
-            raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
-        if len(self.starts) != self.robots:
-            raise ConfigError(f"{self.robots} robots but {len(self.starts)} start cells")
+        # Every check the command line makes is made here as well, so a config.json (world --config, a
+        # persistent swarm's orders), compose's flags, swarm.env and Python callers are refused in the same
+        # words as the flags, before any process starts. Values are checked by type, not coerced: True is
+        # no seed, 1.9 no tick count, "false" no boolean.
+        put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen: normalise)
+        for name in ("maze", "maze_id", "maze_source", "strategy", "strategy_id", "strategy_spec"):
+            value = getattr(self, name)
+            if not isinstance(value, str) or not value.strip():
+                raise ConfigError(f"{name} must be a non-empty string, got {value!r}")
+        settings = check_settings(seed=self.seed, max_ticks=self.max_ticks, robots=self.robots,
+                                  stop_on_coverage=self.stop_on_coverage, clock=self.clock,
+                                  tick_ms=self.tick_ms)
+        for name, value in settings.items():
+            put(name, value)
+        W, H = _cell_pair("maze_size", self.maze_size, 1)
+        put("maze_size", (W, H))
+        if self.robots > W * H:
+            raise ConfigError(f"{self.robots} robots do not fit in a {W}x{H} maze")
+        if not isinstance(self.starts, (tuple, list)):
+            raise ConfigError(f"starts must be a list of [x, y] cells, got {self.starts!r}")
+        starts = tuple(_cell_pair(f"start of robot {i}", s, 0) for i, s in enumerate(self.starts))
+        put("starts", starts)
+        if len(starts) != self.robots:
+            raise ConfigError(f"{self.robots} robots but {len(starts)} start cells")
+        first: dict[tuple[int, int], int] = {}
+        for i, (x, y) in enumerate(starts):
+            if not (x < W and y < H):
+                raise ConfigError(f"start of robot {i}: cell ({x}, {y}) is outside the {W}x{H} maze")
+            j = first.setdefault((x, y), i)
+            if j != i:
+                raise ConfigError(f"start of robot {i}: two robots on ({x}, {y}) (robots {j} and {i})")
+        if not isinstance(self.radio, RadioProfile):
+            raise ConfigError(f"radio must be a netem.core.RadioProfile, got {type(self.radio).__name__}")
         if abs(self.radio.tick_s * 1000.0 - self.tick_ms) > 1e-9 * self.tick_ms:
             raise ConfigError(f"the radio's tick ({self.radio.tick_s * 1000.0:g} ms) is not the clock's "
                               f"({self.tick_ms:g} ms)")
+        for name in ("team_id", "team_file"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, str):
+                raise ConfigError(f"{name} must be a string, got {value!r}")
         if self.team is None:
             if self.team_id is not None or self.team_file is not None:
                 raise ConfigError("a team id or team file without a team")
@@ -133,6 +178,27 @@ class RunConfig:
             if len(self.team) != self.robots or self.team.starts != self.starts:
                 raise ConfigError(f"the team's {len(self.team)} robots and starts are not the run's "
                                   f"({self.robots} robots)")
+        put("strategy_params", self._checked_strategy())
+
+    def _checked_strategy(self) -> dict[str, Any]:
+        """The strategy parameters, checked against the strategy the spec loads (every declared one, typed,
+        defaults filled in), which must be the configuration's id and label: a robot process loads exactly
+        this, so a spec it cannot load or a parameter it refuses is refused here, not at tick 0."""
+        if not isinstance(self.strategy_params, Mapping):
+            raise ConfigError(f"strategy_params must be an object, got {self.strategy_params!r}")
+        try:
+            cls = load(self.strategy_spec)
+            checked = check_params(cls, self.strategy_params)
+            label = label_of(cls.id, checked, check_params(cls, {}))
+        except StrategyError as e:
+            raise ConfigError(str(e)) from None
+        if cls.id != self.strategy_id:
+            raise ConfigError(f"strategy {self.strategy_spec} is {cls.id}, not the configuration's "
+                              f"strategy_id {self.strategy_id}")
+        if label != self.strategy:
+            raise ConfigError(f"strategy label {self.strategy} is not {self.strategy_spec}'s with these "
+                              f"parameters ({label})")
+        return checked
 
     # -- what the old flat names said -------------------------------------------------------------------
     @property
@@ -194,19 +260,17 @@ class RunConfig:
         try:
             radio = RadioProfile(**dict(d["radio"]))
             team = None if d.get("team") is None else Team.from_json(d["team"], source="team")
-            tid, tfile = d.get("team_id"), d.get("team_file")
-            return cls(maze=str(d["maze"]), maze_id=str(d["maze_id"]), maze_source=str(d["maze_source"]),
-                       maze_size=(int(d["maze_size"][0]), int(d["maze_size"][1])), strategy=str(d["strategy"]),
-                       strategy_id=str(d["strategy_id"]), strategy_spec=str(d["strategy_spec"]),
-                       strategy_params=dict(d["strategy_params"]), robots=int(d["robots"]),
-                       starts=tuple((int(x), int(y)) for x, y in d["starts"]), radio=radio, seed=int(d["seed"]),
-                       max_ticks=int(d["max_ticks"]), stop_on_coverage=bool(d["stop_on_coverage"]),
-                       clock=str(d["clock"]), tick_ms=float(d["tick_ms"]), team=team,
-                       team_id=None if tid is None else str(tid),
-                       team_file=None if tfile is None else str(tfile))
-        except ConfigError:
-            raise
-        except (TypeError, ValueError, KeyError, IndexError) as e:
+            # Shapes only (JSON lists as tuples); every value's type and range is RunConfig's own check.
+            return cls(maze=d["maze"], maze_id=d["maze_id"], maze_source=d["maze_source"],
+                       maze_size=_pair(d["maze_size"]), strategy=d["strategy"], strategy_id=d["strategy_id"],
+                       strategy_spec=d["strategy_spec"], strategy_params=d["strategy_params"],
+                       robots=d["robots"], starts=tuple(_pair(s) for s in d["starts"]), radio=radio,
+                       seed=d["seed"], max_ticks=d["max_ticks"], stop_on_coverage=d["stop_on_coverage"],
+                       clock=d["clock"], tick_ms=d["tick_ms"], team=team, team_id=d.get("team_id"),
+                       team_file=d.get("team_file"))
+        except ConfigError as e:
+            raise ConfigError(f"{where}: {e}") from None
+        except (TypeError, ValueError, KeyError, IndexError, OverflowError) as e:
             raise ConfigError(f"{where}: {' '.join(str(e).split())}") from None
 
     # -- the parts the other processes get --------------------------------------------------------------
@@ -273,6 +337,58 @@ def _wireless_ranges(team: Team, source: str) -> str:
     first = next(i for i, r in enumerate(team.robots) if r.range_px is not None)
     why = "per-robot ranges are defined for the range, gilbert and walls loss models, not wireless"
     return str(TeamError(source, f"robot[{first}].range", why))
+
+
+# ------------------------------------------------------------------------------------------------- checks
+
+def _pair(value: Any) -> Any:
+    """A JSON [a, b] as a tuple (anything else as it is, for the checks to name)."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _integer(name: str, value: Any, lo: int, hi: int) -> int:
+    """``value`` if it is an integer in [lo, hi] (a bool or a float is no integer)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= int(value) <= hi:
+        raise ConfigError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return int(value)
+
+
+def _cell_pair(name: str, value: Any, lo: int) -> tuple[int, int]:
+    """``value`` as (a, b) if it is a pair of integers >= ``lo``."""
+    if (not isinstance(value, (tuple, list)) or len(value) != 2
+            or any(isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < lo for v in value)):
+        raise ConfigError(f"{name} must be two integers >= {lo}, got {value!r}")
+    return int(value[0]), int(value[1])
+
+
+def check_settings(*, seed: Any, max_ticks: Any, robots: Any, stop_on_coverage: Any, clock: Any,
+                   tick_ms: Any) -> dict[str, Any]:
+    """The run's scalar settings, checked as the command line checks them (RunConfig's and resolve_run's
+    check, one place): integers that are integers (not bools, not floats), a boolean that is a boolean, seeds
+    in [0, MAX_SEED] (what both engines take), at least one tick, a tick length netem takes.
+
+    Raises:
+        ConfigError: The first setting that does not fit, named, one line.
+    """
+    out = {"seed": _integer("seed", seed, 0, MAX_SEED),
+           "max_ticks": _integer("max_ticks", max_ticks, 1, MAX_TICKS),
+           "robots": _integer("robots", robots, 1, MAX_ROBOTS)}
+    if not isinstance(stop_on_coverage, bool):
+        raise ConfigError(f"stop_on_coverage must be true or false, got {stop_on_coverage!r}")
+    out["stop_on_coverage"] = stop_on_coverage
+    if not isinstance(clock, str) or clock not in CLOCKS:
+        raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
+    out["clock"] = clock
+    ok = not isinstance(tick_ms, bool) and isinstance(tick_ms, numbers.Real)
+    try:
+        ok = ok and MIN_TICK_MS <= float(tick_ms) <= MAX_TICK_MS  # also refuses nan
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise ConfigError(f"tick_ms must be a number in [{MIN_TICK_MS:g}, {MAX_TICK_MS:g}] ms, "
+                          f"got {tick_ms!r}")
+    out["tick_ms"] = float(tick_ms)
+    return out
 
 
 # ------------------------------------------------------------------------------------------------- resolution
@@ -362,18 +478,22 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
     Raises:
         ConfigError: Anything that does not make a run (one line).
     """
+    # The settings first (RunConfig checks them again): a bad one is named before a maze or strategy loads.
+    settings = check_settings(seed=seed, max_ticks=max_ticks, robots=robots,
+                              stop_on_coverage=stop_on_coverage, clock=clock, tick_ms=tick_ms)
+    seed, max_ticks, robots, tick_ms = (settings[k] for k in ("seed", "max_ticks", "robots", "tick_ms"))
     try:
         mz = maze if isinstance(maze, Maze) else load_maze(maze)
     except MazeError as e:
         raise ConfigError(str(e)) from None
+    if params is not None and not isinstance(params, Mapping):
+        raise ConfigError(f"strategy parameters must be a mapping of names to values, got {params!r}")
     try:
         cls = load(strategy)
         checked = check_params(cls, params or {})
     except StrategyError as e:
         raise ConfigError(str(e)) from None
-    if clock not in CLOCKS:
-        raise ConfigError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
-    if not 1 <= robots <= mz.width * mz.height:
+    if not robots <= mz.width * mz.height:
         raise ConfigError(f"{robots} robots do not fit in a {mz.width}x{mz.height} maze")
     the_team, tid, tfile = _resolve_team(team, starts, mz, robots, team_name)
     if the_team is not None:
@@ -448,9 +568,10 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
                         "path/to/file.py:Class or an entry point of mazeswarm.strategies (default dfs)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="a strategy parameter (repeatable); see docs/strategies.md for each strategy's")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
-    p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1, help="run seed (default 1)")
-    p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
+    p.add_argument("--robots", type=int_range(1, MAX_ROBOTS), default=4, help="team size (default 4)")
+    p.add_argument("--seed", type=int_range(0, MAX_SEED), default=1, help="run seed (default 1)")
+    p.add_argument("--max-ticks", type=int_range(1, MAX_TICKS), default=1000,
+                   help="horizon in ticks (default 1000)")
     p.add_argument("--fixed-horizon", action="store_true",
                    help="run all --max-ticks ticks even after 99%% coverage (coverage at 400 ticks, tick rates)")
     p.add_argument("--team", default=None, metavar="FILE",
