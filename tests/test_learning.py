@@ -195,7 +195,8 @@ def test_training_is_deterministic(trained: Path) -> None:
 def test_policy_round_trip(trained: Path) -> None:
     w = json.loads(trained.read_text())["weights"]
     cfg = resolve_run("2013japan", "commrl", params={"policy": str(trained)})
-    assert cfg.strategy_params["policy"] == str(trained.resolve())
+    digest = json.loads(trained.read_text())["sha256"][:12]  # bound to its content (policy.BIND)
+    assert cfg.strategy_params["policy"] == f"{trained.resolve()}#sha256={digest}"
     assert cfg.strategy.startswith("commrl-v2[policy=")
     s = commrl.CommRL(0, 4, 16, 16, np.random.default_rng(0), {"policy": str(trained)})
     assert {k: s.params[k] for k in w} == w
@@ -245,7 +246,8 @@ def test_trained_policy_through_the_runtime_equals_the_simulator(trained: Path, 
         assert s[k] == sim[k], k
     assert s["comm"]["bytes_tx"] == sim["comm"]["bytes_tx"]
     cfg = json.loads((tmp_path / "config.json").read_text())
-    assert cfg["strategy_params"]["policy"] == str(trained.resolve())
+    digest = json.loads(trained.read_text())["sha256"][:12]  # bound to its content (policy.BIND)
+    assert cfg["strategy_params"]["policy"] == f"{trained.resolve()}#sha256={digest}"
 
 
 def test_commrl_v2_without_intent_is_v1() -> None:
