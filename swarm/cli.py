@@ -229,6 +229,12 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
+def file_kind(mode: int) -> str:
+    """What a file of this ``st_mode`` is, in words (``a file``, ``a directory``, ``a FIFO (named pipe)``,
+    ``a character device`` ...), for errors about a path."""
+    return _what(mode)
+
+
 def _what(mode: int) -> str:
     return "a file" if stat.S_ISREG(mode) else _kind(mode)
 

@@ -198,7 +198,7 @@ def test_a_tiny_run_gives_the_hand_written_script():
 
 @pytest.mark.parametrize("rows, message", [
     ([], "t: no rows: the run recorded no tick"),
-    ([(1, 0, 0, 0)], "t:1: tick 1 follows tick -1"),
+    ([(1, 0, 0, 0)], "t:1: the first row is at tick 1; ticks run 0, 1, 2"),
     ([(0, 0, 0, 0), (0, 1, 1, 0), (2, 0, 0, 0)], "t:3: tick 2 follows tick 0"),
     ([(0, 1, 0, 0), (0, 0, 1, 0)], "t:2: robot 0 after robot 1 at tick 0"),
     ([(0, 0, 0, 0), (0, 0, 1, 0)], "t:2: robot 0 after robot 0 at tick 0"),
@@ -237,8 +237,10 @@ def test_missing_files_are_one_line_and_exit_2(tmp_path, capsys):
 @pytest.mark.parametrize("config, message", [
     ("{", "not JSON: "),
     ("[]", "not a JSON object"),
-    ('{"tick_ms": 0, "maze_size": [16, 16], "robots": 4}', "tick_ms must be a number > 0, got 0"),
-    ('{"tick_ms": true, "maze_size": [16, 16], "robots": 4}', "tick_ms must be a number > 0, got True"),
+    ('{"tick_ms": 0, "maze_size": [16, 16], "robots": 4}',
+     "tick_ms must be a number in [0.1, 3.6e+06], got 0"),
+    ('{"tick_ms": true, "maze_size": [16, 16], "robots": 4}',
+     "tick_ms must be a number in [0.1, 3.6e+06], got True"),
     ('{"tick_ms": 500, "maze_size": [16], "robots": 4}',
      "maze_size must be [W, H], two integers > 0, got [16]"),
     ('{"tick_ms": 500, "maze_size": [16, 16]}', "robots must be an integer > 0, got None"),
@@ -267,7 +269,7 @@ def test_a_malformed_csv_is_one_line_naming_the_line(tmp_path, capsys, text, mes
         traj.write_text(text)
     err = cli_error(capsys, [str(run)])
     assert err.startswith(f"{traj}:{message}"), err
-    assert not (run / DEFAULT_NAME).exists() and not (run / f"{DEFAULT_NAME}.tmp").exists()
+    assert not (run / DEFAULT_NAME).exists() and not list(run.glob(f"*{DEFAULT_NAME}*tmp"))
 
 
 def test_a_failed_export_leaves_no_half_file_and_keeps_an_older_script(tmp_path, capsys):
@@ -277,7 +279,7 @@ def test_a_failed_export_leaves_no_half_file_and_keeps_an_older_script(tmp_path,
         f.write("31,0,15,15\n")  # robot 0 teleports at the end: refused after most of the file was written
     assert "jumps" in cli_error(capsys, [str(run)])
     assert (run / DEFAULT_NAME).read_text() == good
-    assert not (run / f"{DEFAULT_NAME}.tmp").exists()
+    assert not list(run.glob(f"*{DEFAULT_NAME}*tmp"))
 
 
 def test_a_fifo_for_trajectories_is_refused_without_blocking(tmp_path, capsys):

@@ -30,8 +30,14 @@ Input, checked (one line naming the file and line, exit status 2 on any problem)
 (``tick_ms``, ``maze_size``, ``robots``) and ``trajectories.csv`` (header ``tick,robot,x,y``; one row per
 live robot per tick, ticks from 0 without gaps, robots in id order within a tick, each step at most one
 cell, a robot that is gone never comes back). Both are read streaming, so memory stays proportional to the
-team, not the run; the script is written to a temporary name and renamed, so a failed export leaves no half
-file.
+team, not the run; the script is written to a new temporary file beside it and renamed, so a failed export
+leaves no half file.
+
+Output, checked before anything is written (one line, exit status 2): ``--out`` must not be one of the run's
+recorded files (``config.json``, ``trajectories.csv``, ``metrics.csv``, ``summary.json``, the recording: an
+export never replaces what it reads or what the run recorded, whatever path names them), must not be an
+existing directory, FIFO, device or socket (renaming over ``/dev/null`` would replace the device with a
+regular file), and must be in an existing folder.
 """
 
 from __future__ import annotations
@@ -41,18 +47,23 @@ import json
 import math
 import os
 import stat
+import tempfile
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
-from swarm.cli import Parser, fail_usage, int_range
+from swarm.cli import Parser, fail_usage, file_kind, int_range
+from swarm.config import MAX_TICK_MS, MIN_TICK_MS
 from swarm.grid import cell_to_px
+from world.artifacts import PARTIAL_RECORDING, RECORDING
 
 PROG = "python -m world.export_ns2"
 COLUMNS = ["tick", "robot", "x", "y"]
 MAX_CONFIG_BYTES = 1 << 20
 DEFAULT_NAME = "mobility.scen"
+#: A run folder's recorded files, which an export never writes over.
+RUN_FILES = ("config.json", "trajectories.csv", "metrics.csv", "summary.json", RECORDING, PARTIAL_RECORDING)
 
 
 class ExportError(ValueError):
@@ -108,6 +119,9 @@ def ns2_lines(motion: RunMotion, rows: Iterable[tuple[int, int, int, int]], firs
                 yield f"# robot {j} ($node_({j + first_node})) left the run at tick {done}"
 
     for i, (t, k, x, y) in enumerate(rows, start=first_line):
+        if tick < 0 and t != 0:
+            raise ExportError(f"{where}:{i}: the first row is at tick {t}; ticks run 0, 1, 2 ... "
+                              f"without gaps")
         if t != tick:
             if t != tick + 1:
                 raise ExportError(f"{where}:{i}: tick {t} follows tick {tick}; ticks run 0, 1, 2 ... "
@@ -184,8 +198,12 @@ def read_motion(config_path: Path) -> RunMotion:
     if not isinstance(cfg, dict):
         raise ExportError(f"{config_path}: not a JSON object")
     tick_ms, size, robots = cfg.get("tick_ms"), cfg.get("maze_size"), cfg.get("robots")
-    if isinstance(tick_ms, bool) or not isinstance(tick_ms, int | float) or not 0 < tick_ms < math.inf:
-        raise ExportError(f"{config_path}: tick_ms must be a number > 0, got {tick_ms!r}")
+    # The run configuration's bounds (swarm.config): a tick too short for a float (5e-324 ms) would make
+    # every speed infinite.
+    if (isinstance(tick_ms, bool) or not isinstance(tick_ms, int | float)
+            or not MIN_TICK_MS <= tick_ms <= MAX_TICK_MS):
+        raise ExportError(f"{config_path}: tick_ms must be a number in [{MIN_TICK_MS:g}, {MAX_TICK_MS:g}], "
+                          f"got {tick_ms!r}")
     if not (isinstance(size, list) and len(size) == 2 and all(_positive_int(v) for v in size)):
         raise ExportError(f"{config_path}: maze_size must be [W, H], two integers > 0, got {size!r}")
     if not _positive_int(robots):
@@ -238,20 +256,71 @@ def export_run(run_dir: str | Path, out: str | Path | None = None, first_node: i
     run = Path(run_dir)
     if not run.is_dir():
         raise ExportError(f"{run}: not a run folder (no such directory)")
-    motion = read_motion(run / "config.json")
     target = Path(out) if out is not None else run / DEFAULT_NAME
-    tmp = target.with_name(target.name + ".tmp")
+    check_target(run, target)
+    motion = read_motion(run / "config.json")
     traj = run / "trajectories.csv"
+    tmp: Path | None = None
     try:
-        with _open_regular(traj) as f, open(tmp, "w", encoding="utf-8") as w:
+        # A new file of its own (O_EXCL), never an existing name: a FIFO or device called "<out>.tmp" is
+        # neither opened nor renamed.
+        fd, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+        tmp = Path(name)
+        os.fchmod(fd, 0o666 & ~_umask())  # what open() would have made, not mkstemp's 0600
+        with _open_regular(traj) as f, os.fdopen(fd, "w", encoding="utf-8") as w:
             for line in ns2_lines(motion, read_rows(f, str(traj)), first_node, str(traj), first_line=2):
                 w.write(line + "\n")
+        check_target(run, target)  # again: the path may have become something else meanwhile
         os.replace(tmp, target)
+        tmp = None
     except OSError as e:
-        raise ExportError(f"{target}: cannot write: {e.strerror or e}") from None
+        raise ExportError(f"{target}: cannot write: {(e.strerror or str(e)).lower()}") from None
     finally:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
     return target
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def check_target(run: Path, target: Path) -> None:
+    """Refuse a script path that would replace a run's recorded file or anything but a regular file.
+
+    Raises:
+        ExportError: ``target`` is one of the run's files (by identity: any path to them), an existing
+            directory, FIFO, device or socket, or not in an existing folder.
+    """
+    parent = target.parent
+    try:
+        pst = os.stat(parent)
+    except OSError as e:
+        why = "a part of it is not a directory" if isinstance(e, NotADirectoryError) else \
+            (e.strerror or str(e)).lower()
+        raise ExportError(f"{target}: cannot write there: {parent}: {why}") from None
+    if not stat.S_ISDIR(pst.st_mode):
+        raise ExportError(f"{target}: cannot write there: {parent} is {file_kind(pst.st_mode)}, "
+                          f"not a directory")
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        return
+    except OSError as e:
+        raise ExportError(f"{target}: cannot write: {(e.strerror or str(e)).lower()}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ExportError(f"{target}: exists and is {file_kind(st.st_mode)}, not a regular file; the export "
+                          f"writes only new or regular files")
+    for name in RUN_FILES:
+        try:
+            own = os.stat(run / name)
+        except OSError:
+            continue
+        if (own.st_dev, own.st_ino) == (st.st_dev, st.st_ino):
+            raise ExportError(f"{target}: is the run's {name}; the export never writes over a run's recorded "
+                              f"files (give --out another file)")
 
 
 def main(argv: list[str] | None = None) -> int:
