@@ -169,7 +169,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, type=output_dir,
                    help="also write config.json, metrics.csv, trajectories.csv and summary.json here "
                         "(a new or writable folder)")
+    # swarm.run's --record/--no-record, so one command line runs on either engine: the simulator records no
+    # Rerun recording, so --no-record is what it always does and --record is refused with the reason.
+    from argparse import BooleanOptionalAction
+
+    p.add_argument("--record", action=BooleanOptionalAction, default=False,
+                   help="--no-record (the default) is accepted as swarm.run's flag; the simulator writes no "
+                        "Rerun recording, so --record is refused (use python -m swarm.run)")
     args = p.parse_args(argv)
+    if args.record:
+        p.error("--record: the simulator writes no Rerun recording (recording.rrd); use python -m swarm.run, "
+                "or --no-record")
     if args.clock != "lockstep":
         p.error("--clock realtime: the simulator runs the lockstep clock only (use python -m swarm.run)")
     try:
