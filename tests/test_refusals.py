@@ -23,9 +23,9 @@ from pathlib import Path
 import pytest
 
 from experiments.episodes import Episode
-from swarm.config import MAX_SEED, ConfigError, RunConfig, read_config, resolve_run
+from swarm.config import ConfigError, RunConfig, read_config, resolve_run
 from swarm.robot.strategies import load
-from swarm.robot.strategies.policy import BIND, make, read, save
+from swarm.robot.strategies.policy import make, read, save
 from swarm.robot.strategy import StrategyError
 from swarm.sim import run_config
 from tests.conftest import REPO
@@ -34,6 +34,8 @@ from world.export_ns2 import DEFAULT_NAME, PROG, ExportError, export_run, main
 TIMEOUT = 120  # seconds: every subprocess here answers within it (a read of a FIFO would block for ever)
 ROOT = os.geteuid() == 0
 SHIPPED_POLICY = REPO / "experiments" / "policies" / "commrl-v2.json"
+MAX_SEED = 2**63 - 1  # the wire format carries seeds below 2^63 (swarm.protocol), numpy any seed >= 0
+BIND = "#sha256="  # a checked policy value: the absolute path, this, the policy's sha256[:12]
 
 
 def limit_memory() -> None:
@@ -226,14 +228,26 @@ def test_a_resumed_sweep_does_not_mix_two_policies_at_one_path(tmp_path):
 # -- a policy file is read as every input file is: bounded, regular files only -------------------------------
 
 def test_a_policy_that_is_a_fifo_or_a_device_is_refused_without_reading(tmp_path):
+    # In a child with a timeout and a memory limit: a reader that opens the FIFO blocks, one that reads
+    # /dev/zero reads until memory runs out.
     fifo = tmp_path / "policy.json"
     os.mkfifo(fifo)
-    cls = load("commrl-v2")
-    declared = {n: cls.PARAMS[n] for n in cls.POLICY_WEIGHTS}
-    with pytest.raises(StrategyError, match="a FIFO \\(named pipe\\), not a regular file"):
-        read(fifo, "commrl-v2", declared)
-    with pytest.raises(StrategyError, match="a character device, not a regular file"):
-        read("/dev/zero", "commrl-v2", declared)
+    code = (
+        "import sys\n"
+        "from swarm.robot.strategies import load\n"
+        "from swarm.robot.strategies.policy import read\n"
+        "from swarm.robot.strategy import StrategyError\n"
+        "cls = load('commrl-v2')\n"
+        "declared = {n: cls.PARAMS[n] for n in cls.POLICY_WEIGHTS}\n"
+        "try:\n"
+        "    read(sys.argv[1], 'commrl-v2', declared)\n"
+        "except StrategyError as e:\n"
+        "    print(e)\n")
+    for path, kind in ((fifo, "a FIFO (named pipe)"), ("/dev/zero", "a character device")):
+        p = subprocess.run([sys.executable, "-c", code, str(path)], cwd=REPO, capture_output=True, text=True,
+                           timeout=TIMEOUT, preexec_fn=limit_memory)
+        assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr[-2000:]
+        assert p.stdout == f"cannot read policy file {path}: {kind}, not a regular file\n"
 
 
 @pytest.mark.e2e
