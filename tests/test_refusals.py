@@ -221,8 +221,9 @@ def test_a_resumed_sweep_does_not_mix_two_policies_at_one_path(tmp_path):
     new_hash = other_policy(path)[:12]
     assert loss_sweep.main(argv) == 0
     second = {r["strategy"] for r in read_table(out / "table.parquet")}
-    assert second == {f"commrl-v2[policy={path.resolve()}{BIND}{new_hash}]"} and not first & second
-    assert len(list((out / "episodes").iterdir())) == 2  # the old policy's episode was not taken as the new's
+    # The old policy's episode is neither taken for the new one's (two episode folders) nor in the table.
+    assert not first & second and len(list((out / "episodes").iterdir())) == 2
+    assert second == {f"commrl-v2[policy={path.resolve()}{BIND}{new_hash}]"}
 
 
 # -- a policy file is read as every input file is: bounded, regular files only -------------------------------
