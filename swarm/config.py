@@ -13,6 +13,14 @@ parameters), and then every process runs by it:
   the radio, the seed and the team size, each robot its strategy, parameters and seed (swarm.protocol);
 * netem and the robots hold no run settings of their own, so nothing they run by can differ from the record.
 
+A RunConfig checks itself when it is made (``__post_init__``, so also ``from_json`` and
+``dataclasses.replace``) with the command line's rules and words: seeds are integers in [0, ``MAX_SEED``]
+(what the wire format and numpy both take), ``max_ticks`` and ``robots`` integers in their flags' ranges,
+``stop_on_coverage`` a boolean, ``tick_ms`` a number in netem's range (a bool, a float for an integer or a
+string for a boolean is refused, never coerced), start cells inside the maze and distinct, and the strategy
+spec loadable with parameters it declares, its id and label the configuration's. So a config.json, compose,
+swarm.env and Python callers are refused in one line before any process starts, as a flag is.
+
 ``strategy`` is the strategy's label, its versioned id plus the parameters that differ from their defaults
 (``commrl-v1[share_q=false]``), the name results carry; ``strategy_spec`` is how robot processes load it.
 
