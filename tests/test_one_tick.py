@@ -152,9 +152,6 @@ def test_reset_takes_only_run_seeds(seed):
     assert env.config.seed == 3
 
 
-@pytest.mark.xfail(reason="RunConfig's own range checks of seed and max_ticks (swarm/config.py) are another "
-                          "branch's (failures-inputs); the env builds its configuration through resolve_run",
-                   strict=False)
 @pytest.mark.parametrize("settings", [{"max_ticks": 0}, {"seed": -1}, {"seed": 2**63}], ids=repr)
 def test_the_env_refuses_what_a_run_refuses_up_front(settings):
     pytest.importorskip("pettingzoo")
