@@ -39,6 +39,7 @@ from swarm.robot.strategy import Strategy, StrategyError, check_params
 ENTRY_POINT_GROUP = "mazeswarm.strategies"
 #: Built-in strategies: versioned id -> "module:Class".
 BUILTIN: dict[str, str] = {
+    "auction-v1": "swarm.robot.strategies.auction:Auction",
     "commrl-v1": "swarm.robot.strategies.commrl_v1:CommRL",
     "commrl-v2": "swarm.robot.strategies.commrl:CommRL",
     "dfs-v1": "swarm.robot.strategies.dfs:DFSv1",
@@ -47,6 +48,9 @@ BUILTIN: dict[str, str] = {
     "idle-v1": "swarm.robot.strategy:Idle",
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
     "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
+    "minpos-v1": "swarm.robot.strategies.minpos:MinPos",
+    "nearest-v1": "swarm.robot.strategies.nearest:Nearest",
+    "utility-v1": "swarm.robot.strategies.utility:Utility",
 }
 _ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
 class StrategyWarning(UserWarning):

@@ -1,0 +1,65 @@
+"""``minpos-v1``: MinPos, each robot to the frontier for which it ranks best among its teammates.
+
+After Bautin, Simonin, Charpillet 2012, "MinPos: a novel frontier allocation algorithm for multi-robot
+exploration" (ICIRA 2012, LNCS 7507): the rank of robot i for frontier f is the number of robots closer to f
+than i (path distances, computed by a wavefront from each frontier); each robot goes to the frontier where its
+rank is lowest, among those the closest. No negotiation: every robot computes the ranks from the shared map and
+the teammates' positions, so a robot is not drawn to a frontier a teammate is closer to while another
+frontier has it first (with the same knowledge, at most one robot ranks first for a frontier).
+
+What a robot does every tick, on its own known map:
+
+1. **Frontier cells**: unexplored cells (by itself or a teammate it heard) reachable over known-open edges.
+2. **Distances**: ``d_i(f)``, its BFS distance; ``d_j(f)`` for every teammate j heard within ``recent_ticks``
+   ticks, the BFS distance on this robot's map from the cell j was last heard in (a teammate whose distance is
+   unknown, no known path, is not closer). A BFS from each robot over the known map gives the same distances
+   as Bautin's wavefront from each frontier, at the cost of one search per teammate instead of one per
+   frontier.
+3. **Rank** ``r_i(f) = |{j : d_j(f) < d_i(f)}|``, a teammate at the same distance counting as closer when its
+   id is lower, so of two robots at equal distance exactly one ranks first.
+4. **Target**: the frontier of least ``(r_i(f), d_i(f), y * W + x)``, recomputed every tick as in MinPos
+   (ranks change as robots move).
+
+**Message** (one broadcast per tick): ``[x, y, walls of the current cell]``, 4 bytes of msgpack on 16x16 mazes
+(3 bytes, ``[x, y]``, without ``share_walls``): MinPos needs the shared map and the robots' positions and
+nothing else.
+
+**Deviations from Bautin et al. 2012**: frontier cells of one-cell micromouse sensing, not frontier segments
+of a laser's occupancy grid (their targets are cluster centres); each robot computes from its own map and the
+positions it last heard, which may be a few ticks old or, under loss, disagree with its teammates' (then two
+robots can pick the same frontier); the tie rule by id (Bautin does not say); distances in moves (teammates'
+speed periods are not known without a team file); the traffic rules of swarm.robot.strategies.frontier_walker.
+
+Parameters (``PARAMS``): ``share_walls`` true, ``recent_ticks`` 10 (frontier-v1's sub-team window), and the
+walker's ``near`` 1, ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8; none tuned for this strategy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
+from swarm.robot.strategy import Param
+
+PARAMS = {
+    **TRAFFIC,
+    "recent_ticks": Param(int, 10, "teammates heard within this many ticks are ranked against",
+                          lo=0, hi=100000),
+}
+
+
+class MinPos(FrontierWalker):
+    """Bautin et al. 2012: the frontier with the lowest rank (teammates closer to it), then the closest."""
+
+    id = "minpos-v1"
+    PARAMS = PARAMS
+
+    def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        mine = dist[frontier]
+        rank = np.zeros(frontier.size, dtype=np.int64)
+        for j, cell in self.recent_teammates(self.params["recent_ticks"]).items():
+            d = self.distances_from(cell)[frontier]
+            closer = (d >= 0) & ((d < mine) | ((d == mine) & (j < self.robot_id)))
+            rank += closer
+        order = np.lexsort((frontier, mine, rank))  # by rank, then own distance, then flat index
+        return int(frontier[order[0]])

@@ -1,0 +1,53 @@
+"""``nearest-v1``: frontier-based exploration, each robot to its nearest frontier, no coordination.
+
+After Yamauchi 1998, "Frontier-based exploration using multiple robots" (Proc. Autonomous Agents '98; the
+single-robot method: Yamauchi 1997, CIRA): robots share one map, and each one independently drives to the
+nearest frontier of it, with no attempt to keep robots apart ("each robot ... moves to the closest frontier";
+robots may pick the same one). The walk and its traffic rules are those of
+swarm.robot.strategies.frontier_walker.
+
+What a robot does, on its own known map:
+
+1. **Frontier cells**: unexplored cells (by itself or a teammate it heard) reachable over known-open edges.
+2. **Target**: the frontier cell of least geodesic distance (BFS moves); ties broken at random from the robot's
+   own seeded stream. It keeps the target until the target is explored (by anyone it heard) or unreachable,
+   as Yamauchi's robot drives to its frontier and only then picks the next.
+3. **Move**: the first move of a shortest known path to it.
+
+**Message** (one broadcast per tick): ``[x, y, walls of the current cell]``, 4 bytes of msgpack on 16x16
+mazes (1 byte list header, 1 per number below 128), what Yamauchi's robots share of their map: the cell it
+senses. With ``share_walls`` false ``[x, y]``, 3 bytes.
+
+**Deviations from Yamauchi 1998**: a grid of one-cell micromouse sensing instead of sonar and laser evidence
+grids, so a frontier is a single unexplored cell next to an explored one, not a region of a minimum size; the
+"shared global map" is each robot's own map built from the broadcasts it received (lost messages leave it
+incomplete: a lost explored mark is a frontier that is not one); path costs are BFS moves over known-open
+edges, not a path planner on an occupancy grid; ties at random (Yamauchi does not say); and the traffic rules
+of the walker (the world refuses a move into an occupied cell; Yamauchi's robots avoid each other with a
+reactive obstacle avoider).
+
+Parameters (``PARAMS``): ``share_walls`` true and the walker's traffic parameters ``near`` 1,
+``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8 (frontier-v1's values, not tuned for this strategy).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
+
+
+class Nearest(FrontierWalker):
+    """Yamauchi 1998: every robot to its own nearest frontier cell, no coordination."""
+
+    id = "nearest-v1"
+    PARAMS = {**TRAFFIC}
+
+    def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        if current is not None:
+            return current
+        d = dist[frontier]
+        nearest = frontier[d == d.min()]
+        if nearest.size == 1:
+            return int(nearest[0])
+        return int(nearest[int(self.rng.integers(nearest.size))])

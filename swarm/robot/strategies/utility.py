@@ -1,0 +1,110 @@
+"""``utility-v1``: coordinated multi-robot exploration by utility minus cost (Burgard et al. 2005).
+
+After Burgard, Moors, Stachniss, Schneider 2005, "Coordinated multi-robot exploration" (IEEE Transactions on
+Robotics 21(3)), its Table I: every frontier cell starts with utility ``U = 1``; while a robot is left without
+a target, the pair (robot i, frontier t) maximising ``U(t) - beta * V_i(t)`` is assigned (``V_i``: robot i's
+path cost) and the utility of the cells around ``t`` is lowered, ``U(t') <- U(t') - P(|t - t'|)`` with ``P``
+the probability that ``t'`` is seen from ``t``; targets are recomputed when a robot reaches its target.
+
+Burgard's loop runs on one computer that knows every robot. Here every robot runs it itself, on its own known
+map, for the teammates it heard within ``recent_ticks`` ticks (its connected sub-team, as Burgard's robots
+coordinate only within the team they can reach):
+
+1. **Already assigned**: a teammate whose announced target (last message) is still an unexplored cell on this
+   robot's map keeps it; the utility around each such target is lowered first.
+2. **Sequential assignment**: the teammates without a live target and the robot itself enter Burgard's greedy
+   loop with their path costs ``V_j`` (BFS moves from the cell they were last heard in, on this robot's map);
+   each step assigns the best remaining (robot, frontier) pair and lowers the utility around its frontier,
+   until this robot is assigned. Ties: the lower robot id, then the lower flat index ``y * W + x``.
+3. **Keeping the target**: as Burgard's robots, a robot keeps its target until it is explored (by anyone it
+   heard) or unreachable; then it runs the assignment again.
+
+``P(d) = max(0, 1 - d / discount_radius)`` with ``d`` the Manhattan distance: with one-cell micromouse sensing a
+cell is "seen" only when entered, so the probability that a robot sent to ``t`` explores ``t'`` is taken as
+falling linearly with the distance (Manhattan, because beyond walls not yet seen nobody knows geodesic
+distances); this is frontier-v1's discount. ``U`` may go negative.
+
+**Message** (one broadcast per tick): ``[x, y, walls, target x, target y, path cost in ticks]`` (``-1, -1, -1``
+without a target), 7 bytes of msgpack on 16x16 mazes while the cost stays below 128 (1 byte of list header,
+1 byte per number below 128, 2 below 256); without ``share_walls`` ``[x, y, target x, target y, cost]``, 6 bytes.
+Burgard's robots exchange their maps and the central assignment; here the cell and the own target is what the
+others need to run the assignment.
+
+**Deviations from Burgard et al. 2005**: decentralised (each robot runs the assignment on what it heard, so two
+robots with different knowledge can pick overlapping targets; lost or stale messages make the assignment
+disagree); frontier cells, not frontier regions of a laser's evidence grid; ``V`` is the BFS distance over
+known-open edges, not the value iteration over occupancy probabilities; ``P`` as above rather than from a
+sensor model; costs of teammates from the cell they were last heard in, possibly a few ticks old; the traffic
+rules of swarm.robot.strategies.frontier_walker. It differs from ``frontier-v1`` (also after Burgard) in
+running the sequential assignment for teammates without a target instead of yielding to a teammate with
+priority near its own target, and in re-assigning only when its target is explored.
+
+Parameters (``PARAMS``): ``share_walls`` true, ``beta`` 0.1, ``discount_radius`` 4, ``recent_ticks`` 10 (the
+values of frontier-v1, not tuned for this strategy), and the walker's ``near`` 1, ``avoid_ticks`` 3,
+``escape_after`` 3, ``patience`` 8.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm.robot.strategies.frontier_walker import TRAFFIC, TargetAnnouncer
+from swarm.robot.strategy import Param
+
+PARAMS = {
+    **TRAFFIC,
+    "beta": Param(float, 0.1, "cost weight: one move of path length is worth beta of utility", lo=0.0, hi=100),
+    "discount_radius": Param(float, 4.0, "utility discount radius around an assigned target, cells "
+                                         "(Manhattan)", lo=0.5, hi=1000),
+    "recent_ticks": Param(int, 10, "a teammate heard within this many ticks takes part in the assignment",
+                          lo=0, hi=100000),
+}
+
+
+class Utility(TargetAnnouncer):
+    """Burgard et al. 2005: greedy sequential assignment by utility minus cost, run by every robot."""
+
+    id = "utility-v1"
+    PARAMS = PARAMS
+
+    def _discount(self, utility: np.ndarray, fx: np.ndarray, fy: np.ndarray, tx: int, ty: int) -> None:
+        manhattan = np.abs(fx - tx) + np.abs(fy - ty)
+        utility -= np.maximum(0.0, 1.0 - manhattan / self.params["discount_radius"])
+
+    def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        if current is not None:
+            return current
+        W = self.map.width
+        visited = self.map.visited
+        recent = self.params["recent_ticks"]
+        fx, fy = frontier % W, frontier // W
+        utility = np.ones(frontier.size)
+        free: list[tuple[int, np.ndarray]] = []  # (robot, its path cost to each frontier cell, in ticks)
+        for j, cell in self.recent_teammates(recent).items():
+            if j == self.robot_id:
+                continue
+            announced = self.targets.get(j)
+            if announced is not None and self.t - announced[3] <= recent and not visited[announced[1],
+                                                                                          announced[0]]:
+                self._discount(utility, fx, fy, announced[0], announced[1])
+                continue
+            d = self.distances_from(cell)[frontier]
+            if (d >= 0).any():
+                free.append((j, np.where(d >= 0, d, np.iinfo(np.int64).max // 4)))
+        # Costs in moves for every robot (teammates' speed periods are unknown without a team file).
+        free.append((self.robot_id, dist[frontier]))
+        free.sort(key=lambda r: r[0])
+        beta = self.params["beta"]
+        while free:
+            best = None
+            for k, (j, cost) in enumerate(free):
+                score = utility - beta * cost
+                i = int(np.argmax(score))  # first maximum: the lowest flat index
+                if best is None or score[i] > best[0]:  # strict: ties go to the lower robot id
+                    best = (score[i], k, i)
+            _, k, i = best
+            j, _ = free.pop(k)
+            if j == self.robot_id:
+                return int(frontier[i])
+            self._discount(utility, fx, fy, int(fx[i]), int(fy[i]))
+        return None  # not reached: the robot itself is always in the loop
