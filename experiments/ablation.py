@@ -41,6 +41,8 @@ DEFAULT_VARIANTS = (
     "memory-greedy", "memory-greedy:learn=false", "memory-greedy:share_walls=false",
     "commrl", "commrl:share_q=false", "commrl:share_walls=false", "commrl:share_walls=false,share_q=false",
     "frontier", "frontier:share_walls=false",
+    "nearest", "nearest:share_walls=false", "utility", "utility:share_walls=false",
+    "minpos", "minpos:share_walls=false", "auction", "auction:share_walls=false",
 )
 
 

@@ -5,10 +5,11 @@ Only names and numbers, so the command (``experiments.sweep``), the report and t
 
 from __future__ import annotations
 
-# The paper's three strategies, then the extra baseline it does not compare with (marked in figures, report).
+# The paper's three strategies, then the extra baselines it does not compare with (marked in figures, report):
+# frontier and the literature baselines (docs/strategies.md, "Literature baselines").
 PAPER_STRATEGIES = ("dfs-v1", "memory-greedy-v1", "commrl-v1")
-EXTRA_STRATEGIES = ("frontier-v1",)
-DEFAULT_STRATEGIES = ("dfs", "memory-greedy", "commrl", "frontier")
+EXTRA_STRATEGIES = ("frontier-v1", "nearest-v1", "utility-v1", "minpos-v1", "auction-v1")
+DEFAULT_STRATEGIES = ("dfs", "memory-greedy", "commrl", "frontier", "nearest", "utility", "minpos", "auction")
 
 # The paper's grids (Experimental Evaluation): loss "from 1 to 10%" at 1500 px; range "from 1500 to 500".
 DEFAULT_LOSSES = tuple(k / 100 for k in range(1, 11))

@@ -44,6 +44,7 @@ BUILTIN: dict[str, str] = {
     "commrl-v2": "swarm.robot.strategies.commrl:CommRL",
     "dfs-v1": "swarm.robot.strategies.dfs:DFSv1",
     "dfs-v2": "swarm.robot.strategies.dfs:DFS",
+    "dfs-v3": "swarm.robot.strategies.dfs_v3:DFSv3",
     "frontier-v1": "swarm.robot.strategies.frontier:Frontier",
     "idle-v1": "swarm.robot.strategy:Idle",
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",

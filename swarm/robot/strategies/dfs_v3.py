@@ -1,0 +1,147 @@
+"""``dfs-v3``: the reference code's multi-robot DFS, with backtracking that cannot get stuck.
+
+``dfs-v2`` (swarm.robot.strategies.dfs) can stop before the maze is covered, seen on generated mazes at 5%
+loss and more (tests/test_finishes.py): two robots backtracking towards each other in a one-cell-wide
+corridor refuse each other's move every tick (the world allows no swaps, and in a dead end the random side step
+finds no other open cell), and a robot whose stack is empty stays where it is although it knows unvisited
+cells (under loss, cells whose explored marks it never received, or cells reached only through a teammate's
+broadcast walls). ``dfs-v3`` keeps the depth-first rule and replaces only the backtracking:
+
+1. **Forward** (as dfs-v2): the first open, unexplored neighbour in the order left, up, right, down (west,
+   north, east, south); a forward move refused ``skip_after`` times in a row skips that neighbour for now.
+2. **Backtrack**: with no such neighbour, walk the first move of a shortest known path (breadth-first search
+   over known-open edges, swarm.robot.search.bfs_flat) to the nearest unexplored cell it knows, ties to the
+   lower flat index ``y * W + x``; that goal is kept while it is unexplored and reachable (re-choosing every
+   tick lets two neighbours swing back and forth together), and dropped for one random open move after
+   ``patience`` ticks without getting closer to it. Alone in a perfect maze this is the walk back along the DFS stack to the
+   deepest branching cell with an unexplored neighbour; it also leaves a start whose stack is empty, and it
+   takes a shorter way back when the maze has loops.
+3. **Traffic**: the search keeps out of the cells of teammates heard this tick next to it (Manhattan 1) and of
+   a cell a move into was refused in the last ``avoid_ticks`` ticks; if the nearest unexplored cell lies only
+   behind them, it waits; after ``escape_after`` refused or waiting ticks in a row, one random open move from its
+   own seeded stream (the side step of dfs-v2; the search then finds the way round or back). A robot with
+   nothing left to explore and a teammate next to it steps aside the same way, so it never plugs a corridor.
+
+No stack is kept: the nearest unexplored cell is what the stack's top was a stand-in for.
+
+**Message** (as dfs-v2): ``[x, y, walls]`` each tick, 4 bytes of msgpack (``[x, y]``, 3 bytes, with
+``share_walls`` false). The walls now matter: the backtracking search plans through cells teammates
+explored.
+
+Parameters (``PARAMS``): ``share_walls`` true, ``skip_after`` 2, ``escape_after`` 3 (dfs-v2's values),
+``avoid_ticks`` 3, ``patience`` 8 (frontier-v1's).
+"""
+
+from __future__ import annotations
+
+from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot.knowledge import ORDER_WNES
+from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.strategies.dfs import DFS
+from swarm.robot.strategy import Outgoing, Param
+
+
+class DFSv3(DFS):
+    """Depth-first forward moves; backtracking by shortest path to the nearest unexplored cell."""
+
+    id = "dfs-v3"
+    PARAMS = {
+        **DFS.PARAMS,
+        "avoid_ticks": Param(int, 3, "a cell a move into was refused is avoided for this many ticks",
+                             lo=1, hi=1000),
+        "patience": Param(int, 8, "ticks without getting closer to the backtracking goal before it is dropped",
+                          lo=1, hi=100000),
+    }
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._move: tuple[tuple[int, int], tuple[int, int], bool] | None = None  # (from, to, forward)
+        self._blocked = 0  # ticks in a row it wanted to move and did not (refused or waiting)
+        self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
+        self._goal: int | None = None  # the unexplored cell it backtracks to (flat index)
+        self._progress = (0, 0)  # (least distance to the goal seen, tick it was seen)
+
+    def _settle3(self, here: tuple[int, int]) -> None:
+        if self._move is None:
+            return
+        src, dst, forward = self._move
+        self._move = None
+        if here == dst:
+            self._blocked = 0
+            self._refused = 0
+            self._avoid.clear()
+            return
+        self._blocked += 1
+        if here == src:
+            W = self.map.width
+            self._refused_until[dst[1] * W + dst[0]] = self.t + self.params["avoid_ticks"] - 1
+            if forward:
+                self._refused += 1
+                if self._refused >= self.params["skip_after"]:
+                    self._avoid.add(dst)
+
+    def _go(self, here: tuple[int, int], move: int, forward: bool = False) -> int:
+        if move != STAY:
+            self._move = (here, move_target(here[0], here[1], move), forward)
+        return move
+
+    def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        here = (x, y)
+        self._settle3(here)
+        out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
+        m = self.map
+        if self._blocked > self.params["escape_after"]:
+            self._blocked = 0
+            return self._go(here, random_open_move(self, x, y)), out
+        for move, nx, ny in m.open_moves(x, y, ORDER_WNES):
+            if not m.visited[ny, nx] and (nx, ny) not in self._avoid:
+                self._goal = None
+                return self._go(here, move, forward=True), out
+        W, H = m.width, m.height
+        walls, sensed = flat_map(m)
+        src = y * W + x
+        near = {ty * W + tx for tx, ty, heard in self.teammates.values()
+                if heard == t and abs(tx - x) + abs(ty - y) == 1}
+        self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
+        avoid = (near | set(self._refused_until)) - {src}
+        visited = m.visited.ravel().tolist()
+        dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
+        goal = self._goal
+        if goal is None or visited[goal] or dist[goal] <= 0:
+            goal = _nearest_unexplored(dist, visited)
+        if goal is not None:
+            best, since = self._progress if self._goal == goal else (dist[goal], t)
+            if dist[goal] < best:
+                best, since = dist[goal], t
+            if t - since >= self.params["patience"]:
+                # No step closer for `patience` ticks (two robots taking turns to block each other): drop the
+                # goal and step aside.
+                self._goal = None
+                return self._go(here, random_open_move(self, x, y)), out
+            self._goal, self._progress = goal, (best, since)
+            return self._go(here, first[goal]), out
+        self._goal = None
+        if avoid:
+            dist, _ = bfs_flat(walls, sensed, W, H, src)
+            if _nearest_unexplored(dist, visited) is not None:
+                self._blocked += 1  # the way is behind a teammate or a refused cell: wait, count it
+                return STAY, out
+        self._blocked = 0
+        self._avoid.clear()
+        if near:  # nothing left to explore: get out of a teammate's way
+            return self._go(here, random_open_move(self, x, y)), out
+        return STAY, out
+
+    def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """A tick its speed period does not let it move: settle last tick's move, say where it is, stay."""
+        self._settle3((x, y))
+        return STAY, [(BROADCAST, self.cell_message(x, y))]
+
+
+def _nearest_unexplored(dist: list[int], visited: list[bool]) -> int | None:
+    """The flat index of the nearest reached unexplored cell (ties: lowest index), or None."""
+    best, where = None, None
+    for c, d in enumerate(dist):
+        if d > 0 and not visited[c] and (best is None or d < best):
+            best, where = d, c
+    return where
