@@ -15,6 +15,9 @@ from tests.test_hot_paths import play
 TICKS = 150
 #: (strategy id, maze, loss, seed, robots) -> digest of TICKS ticks without stopping at coverage.
 GOLDEN = {
+    ("auction-v1", "2013japan", 0.0, 1, 4): "ef4beee2e541f938",
+    ("auction-v1", "2015apec", 0.1, 7, 4): "65f6debc07ec15ea",
+    ("auction-v1", "japan2016hef", 0.05, 3, 16): "45cfc9ba7dfd528e",
     ("commrl-v1", "2013japan", 0.0, 1, 4): "4b0d3543a357eb93",
     ("commrl-v1", "2015apec", 0.1, 7, 4): "ca46a5a2acfbc3f7",
     ("commrl-v1", "japan2016hef", 0.05, 3, 16): "48513afe0b5dcbbe",
@@ -27,6 +30,9 @@ GOLDEN = {
     ("dfs-v2", "2013japan", 0.0, 1, 4): "119b761f35d085b7",
     ("dfs-v2", "2015apec", 0.1, 7, 4): "002f0e9ffbce7c0c",
     ("dfs-v2", "japan2016hef", 0.05, 3, 16): "7c6ea050240fa07d",
+    ("dfs-v3", "2013japan", 0.0, 1, 4): "7fcc4c464d05822b",
+    ("dfs-v3", "2015apec", 0.1, 7, 4): "fd742849d85943cf",
+    ("dfs-v3", "japan2016hef", 0.05, 3, 16): "e15a8d6d83eb6760",
     ("frontier-v1", "2013japan", 0.0, 1, 4): "4255db94f50fc2a8",
     ("frontier-v1", "2015apec", 0.1, 7, 4): "17d31766e2bdd0f9",
     ("frontier-v1", "japan2016hef", 0.05, 3, 16): "ef1f4e45b9b98b93",
@@ -39,6 +45,15 @@ GOLDEN = {
     ("memory-greedy-v2", "2013japan", 0.0, 1, 4): "2b8acc3738a5933c",
     ("memory-greedy-v2", "2015apec", 0.1, 7, 4): "2116e5af9a84c548",
     ("memory-greedy-v2", "japan2016hef", 0.05, 3, 16): "f5d05de101a92390",
+    ("minpos-v1", "2013japan", 0.0, 1, 4): "7f6e859a111d13b8",
+    ("minpos-v1", "2015apec", 0.1, 7, 4): "63edd6a1ff184df7",
+    ("minpos-v1", "japan2016hef", 0.05, 3, 16): "bdaa54af8dae0324",
+    ("nearest-v1", "2013japan", 0.0, 1, 4): "28212de17feaeed7",
+    ("nearest-v1", "2015apec", 0.1, 7, 4): "45adb22ad10f6489",
+    ("nearest-v1", "japan2016hef", 0.05, 3, 16): "368ffbee82669bbb",
+    ("utility-v1", "2013japan", 0.0, 1, 4): "f576488385f399a7",
+    ("utility-v1", "2015apec", 0.1, 7, 4): "83673f87c845aa76",
+    ("utility-v1", "japan2016hef", 0.05, 3, 16): "30854a4379e1de49",
 }
 
 
