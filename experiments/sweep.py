@@ -81,9 +81,9 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
     p.set_defaults(maze_sets=tuple(mazes))
     add_list(p, "--strategies", metavar="STRATEGY",
              help="comma- or space-separated, each in any --strategy form: a built-in name (dfs, "
-                  "memory-greedy, commrl, frontier, nearest, utility, minpos, auction), package.module:Class, "
-                  "path/to/file.py:Class or an entry point (default: dfs,memory-greedy,commrl, then the extra "
-                  "baselines frontier,nearest,utility,minpos,auction)")
+                  "memory-greedy, commrl, frontier, nearest, utility, minpos, auction), "
+                  "package.module:Class, path/to/file.py:Class or an entry point (default: dfs,"
+                  "memory-greedy,commrl, then the extra baselines frontier,nearest,utility,minpos,auction)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="a strategy parameter (repeatable), applied to every strategy of the sweep that "
                         "declares it; a KEY no strategy declares is an error (docs/strategies.md lists them)")

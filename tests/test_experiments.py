@@ -29,7 +29,7 @@ from world.metrics import METRIC_COLUMNS
 
 PNG = b"\x89PNG\r\n\x1a\n"
 # 1 maze x 2 strategies x 2 loss levels; at 200 ticks dfs never reaches 99% on 2013japan, frontier does.
-TINY = ["--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses", "0,0.1", "--max-ticks", "200",
+TINY = ["--mazes", "2013japan", "--strategies", "dfs-v2,frontier", "--losses", "0,0.1", "--max-ticks", "200",
         "--jobs", "2"]
 COLUMNS = [c for c, _ in TABLE_COLUMNS]
 
@@ -335,7 +335,7 @@ def test_time_average_carries_the_final_state():
 
 
 def test_episode_matches_only_its_own_completed_summary_and_configuration():
-    ep = Episode(resolve_run("2013japan", "dfs", loss=0.05, max_ticks=1000))
+    ep = Episode(resolve_run("2013japan", "dfs-v2", loss=0.05, max_ticks=1000))
     s = {"maze_id": ep.config.maze_id, "strategy": "dfs-v2", "strategy_id": "dfs-v2", "loss": 0.05,
          "range": 1500.0, "seed": 1, "robots": 4, "max_ticks": 1000, "profile": "paper", "end": "coverage"}
     assert ep.summary_matches(s)
@@ -351,7 +351,7 @@ def test_episode_matches_only_its_own_completed_summary_and_configuration():
 
 
 def test_episode_key_names_label_and_horizon():
-    ep = Episode(resolve_run("2013japan", "dfs", loss=0.05, max_ticks=300, stop_on_coverage=False))
+    ep = Episode(resolve_run("2013japan", "dfs-v2", loss=0.05, max_ticks=300, stop_on_coverage=False))
     assert ep.key == "2013japan-dcaafb9a683d__dfs-v2__loss0.05__range1500.0__seed1__n4__t300__fixed"
     from experiments.episodes import folder_name
 
@@ -399,8 +399,8 @@ def test_every_sweep_flag_has_help(module):
 def test_a_team_shows_in_the_key_and_the_resume_check_only_when_there_is_one():
     from experiments.episodes import episode_key
 
-    plain = Episode(resolve_run("2013japan", "dfs", max_ticks=300))
-    team = Episode(resolve_run("2013japan", "dfs", max_ticks=300, team=REPO / "examples/teams/mixed.toml"))
+    plain = Episode(resolve_run("2013japan", "dfs-v2", max_ticks=300))
+    team = Episode(resolve_run("2013japan", "dfs-v2", max_ticks=300, team=REPO / "examples/teams/mixed.toml"))
     assert plain.key == "2013japan-dcaafb9a683d__dfs-v2__loss0.0__range1500.0__seed1__n4__t300__coverage"
     assert team.key == f"{plain.key}__team-{team.config.team_id}" and team.config.team_id.startswith("mixed-")
     assert episode_key("m", "dfs-v1", 0, 1500, 1, 4, 300, "coverage", None) == \
@@ -478,8 +478,8 @@ def test_the_report_says_how_the_runtime_served_the_episodes(fresh, needle):
 @pytest.mark.e2e
 def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path):
     out = tmp_path / "sizes"
-    p = ok(cli("experiments.loss_sweep", "--mazes", "2013japan", "--strategies", "dfs,frontier", "--losses",
-               "0", "--robots", "2,4", "--max-ticks", "200", "--engine", "sim", "--out", str(out)))
+    p = ok(cli("experiments.loss_sweep", "--mazes", "2013japan", "--strategies", "dfs-v2,frontier",
+               "--losses", "0", "--robots", "2,4", "--max-ticks", "200", "--engine", "sim", "--out", str(out)))
     assert "4 episodes (1 maze x 2 strategies x 1 loss level x 2 team sizes x 1 seed)" in p.stdout
     rows = read_table(out / "table.parquet")
     assert sorted(r["robots"] for r in rows) == [2, 2, 4, 4]

@@ -30,9 +30,9 @@ from world.metrics import metrics_row
 
 # name -> (settings, digest recorded before the optimisations); TICKS ticks each, 64 robots fewer
 CASES = {
-    "dfs-4": (dict(maze="2013japan", strategy="dfs", robots=4, loss=0.05, seed=1),
+    "dfs-4": (dict(maze="2013japan", strategy="dfs-v2", robots=4, loss=0.05, seed=1),
               "a168fd76cbb7fc53"),
-    "dfs-16-gilbert": (dict(maze="2015apec", strategy="dfs", robots=16, loss=0.2, loss_model="gilbert",
+    "dfs-16-gilbert": (dict(maze="2015apec", strategy="dfs-v2", robots=16, loss=0.2, loss_model="gilbert",
                             burst_len=3.0, seed=5), "2b8ba5bb023db9f2"),
     "frontier-9-walls": (dict(maze="2011minos", strategy="frontier", robots=9, loss=0.1, loss_model="walls",
                               seed=3), "c0d6e2047e8ec233"),
@@ -41,7 +41,7 @@ CASES = {
                             "6eee0add43531dc3"),
     "memory-greedy-33-wireless": (dict(maze="2016apec", strategy="memory-greedy", robots=33, loss=0.05,
                                        loss_model="wireless", range_px=700.0, seed=9), "1d34e02a85a85c84"),
-    "dfs-64": (dict(maze="2013japan", strategy="dfs", robots=64, loss=0.05, seed=1), "e4868fad21109859"),
+    "dfs-64": (dict(maze="2013japan", strategy="dfs-v2", robots=64, loss=0.05, seed=1), "e4868fad21109859"),
     # a mixed team: speed periods, corridor sensing (sightings in the observations), per-robot ranges
     "frontier-4-mixed-team": (dict(maze="2013japan", strategy="frontier", robots=4, loss=0.05, seed=4,
                                    team=str(REPO / "examples" / "teams" / "mixed.toml")), "cda45294134a5f25"),

@@ -258,7 +258,7 @@ def test_commrl_v2_without_intent_is_v1() -> None:
 
 def test_dfs_v2_moves_as_v1() -> None:
     a = simulate(load_maze("2015apec"), "dfs-v1", loss=0.1, seed=3)
-    b = simulate(load_maze("2015apec"), "dfs", loss=0.1, seed=3)
+    b = simulate(load_maze("2015apec"), "dfs-v2", loss=0.1, seed=3)
     assert a.trajectories == b.trajectories
     assert b.summary["comm"]["bytes_tx"] == a.summary["comm"]["bytes_tx"] * 4 // 3  # 4 bytes instead of 3
 
@@ -278,14 +278,15 @@ def test_training_mazes_are_shipped_and_disjoint_from_the_paper_mazes() -> None:
 def test_ablation_table_pairs_variants_with_the_full_strategy() -> None:
     from experiments import ablation
 
-    names = ("dfs", "dfs:share_walls=false", "commrl", "commrl:sweeps=1")
+    names = ("dfs-v2", "dfs-v2:share_walls=false", "commrl", "commrl:sweeps=1")
     variants = [ablation.Variant.parse(v) for v in names]
     grid = ablation.run_grid(variants, ["2013japan", "2015apec"], [1, 2], [0.0], robots=4, max_ticks=1000,
                              jobs=1)
     text = ablation.table(grid, 1000)
     rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines()[2:]}
-    assert set(rows) == {"dfs", "dfs:share_walls=false", "commrl", "commrl:sweeps=1"}
-    assert "| 0/4 |" in rows["dfs:share_walls=false"] and "+0.0 [+0.0, +0.0]" in rows["dfs:share_walls=false"]
+    assert set(rows) == {"dfs-v2", "dfs-v2:share_walls=false", "commrl", "commrl:sweeps=1"}
+    no_walls = rows["dfs-v2:share_walls=false"]
+    assert "| 0/4 |" in no_walls and "+0.0 [+0.0, +0.0]" in no_walls
     full = [o.t99 for o in grid[(variants[2], 0.0)]]
     one = [o.t99 for o in grid[(variants[3], 0.0)]]
     m, lo, hi, p = ablation.paired(one, full)

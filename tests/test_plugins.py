@@ -29,7 +29,7 @@ from world.metrics import METRIC_COLUMNS
 
 EXAMPLE = REPO / "examples" / "mazeswarm-wallfollower"
 WALLFOLLOWER_FILE = f"{EXAMPLE}/mazeswarm_wallfollower/__init__.py:WallFollower"
-DFS_MODULE = "swarm.robot.strategies.dfs:DFS"
+DFS_MODULE = "swarm.robot.strategies.dfs_v3:DFSv3"
 
 
 def run_cli(*args: str, env: dict[str, str] | None = None, timeout: float = 120
@@ -45,7 +45,7 @@ def files_of(out: Path) -> tuple[bytes, bytes]:
 # -- a built-in named by its module is the built-in ------------------------------------------------------
 
 def test_a_builtin_named_by_its_module_is_the_builtin_class_and_configuration():
-    """``swarm.robot.strategies.dfs:DFS`` imports the very module ``dfs`` names: the same class, so the run's
+    """``swarm.robot.strategies.dfs_v3:DFSv3`` imports the very module ``dfs`` names: the same class, so the run's
     configuration records the built-in's versioned id as the spec robots load (one run, one config.json)."""
     newest = aliases()["dfs"]
     assert load(DFS_MODULE) is load("dfs") is load(newest)
@@ -119,7 +119,7 @@ def test_the_example_of_docs_strategies_md_passes_conformance(tmp_path):
     code = section[section.index("```python\n") + 10:]
     (tmp_path / "mine.py").write_text(code[:code.index("```")])
     rep = check_strategy(f"{tmp_path}/mine.py:Nearest", "2015apec", loss=0.1, seed=3, params={"jam": "3"})
-    assert rep.ok and rep.strategy == "nearest-v1[jam=3]", str(rep)
+    assert rep.ok and rep.strategy == "mynearest-v1[jam=3]", str(rep)
 
 
 # -- conformance --------------------------------------------------------------------------------------------
@@ -215,7 +215,7 @@ def test_robot_process_checks_its_strategy_in_any_form():
 
 @pytest.mark.e2e
 def test_a_builtin_by_module_spec_gives_the_files_of_the_builtin_by_name(tmp_path):
-    """``--strategy swarm.robot.strategies.dfs:DFS`` and ``--strategy dfs``: the same metrics.csv and
+    """``--strategy swarm.robot.strategies.dfs_v3:DFSv3`` and ``--strategy dfs``: the same metrics.csv and
     trajectories.csv bytes from the real runtime and from the simulator, and the same recorded spec."""
     flags = ["--maze", "2011minos", "--loss", "0.08", "--seed", "11"]
     outputs = {}

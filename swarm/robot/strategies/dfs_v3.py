@@ -13,9 +13,9 @@ broadcast walls). ``dfs-v3`` keeps the depth-first rule and replaces only the ba
    over known-open edges, swarm.robot.search.bfs_flat) to the nearest unexplored cell it knows, ties to the
    lower flat index ``y * W + x``; that goal is kept while it is unexplored and reachable (re-choosing every
    tick lets two neighbours swing back and forth together), and dropped for one random open move after
-   ``patience`` ticks without getting closer to it. Alone in a perfect maze this is the walk back along the DFS stack to the
-   deepest branching cell with an unexplored neighbour; it also leaves a start whose stack is empty, and it
-   takes a shorter way back when the maze has loops.
+   ``patience`` ticks without getting closer to it. Alone in a perfect maze this is the walk back along the
+   DFS stack to the deepest branching cell with an unexplored neighbour; it also leaves a start whose stack
+   is empty, and it takes a shorter way back when the maze has loops.
 3. **Traffic**: the search keeps out of the cells of teammates heard this tick next to it (Manhattan 1) and of
    a cell a move into was refused in the last ``avoid_ticks`` ticks; if the nearest unexplored cell lies only
    behind them, it waits; after ``escape_after`` refused or waiting ticks in a row, one random open move from its
