@@ -302,10 +302,10 @@ BAD_FIELDS = [
     ("starts", [[0, -1], [15, 0], [0, 15], [15, 15]],
      "start of robot 0 must be two integers >= 0, got (0, -1)"),
     ("maze_size", [16, 0], "maze_size must be two integers >= 1, got (16, 0)"),
-    ("strategy_params", {"nope": 1}, "dfs-v2: unknown parameter nope"),
+    ("strategy_params", {"nope": 1}, "dfs-v3: unknown parameter nope"),
     ("strategy_spec", "no-such-strategy", "unknown strategy 'no-such-strategy'"),
-    ("strategy_id", "dfs-v1", "strategy dfs-v2 is dfs-v2, not the configuration's strategy_id dfs-v1"),
-    ("strategy", "dfs-v2[x=1]", "strategy label dfs-v2[x=1] is not dfs-v2's with these parameters (dfs-v2)"),
+    ("strategy_id", "dfs-v1", "strategy dfs-v3 is dfs-v3, not the configuration's strategy_id dfs-v1"),
+    ("strategy", "dfs-v3[x=1]", "strategy label dfs-v3[x=1] is not dfs-v3's with these parameters (dfs-v3)"),
 ]
 
 
@@ -332,7 +332,7 @@ def test_a_good_configuration_reads_back_equal_and_typed():
     ({"robots": 2.0}, "robots must be an integer in [1, 4096], got 2.0"),
     ({"stop_on_coverage": "false"}, "stop_on_coverage must be true or false, got 'false'"),
     ({"tick_ms": 5e-324}, "tick_ms must be a number in [0.1, 3.6e+06] ms, got 5e-324"),
-    ({"params": {"nope": "1"}}, "dfs-v2: unknown parameter nope"),
+    ({"params": {"nope": "1"}}, "dfs-v3: unknown parameter nope"),
     ({"params": ["nope"]}, "strategy parameters must be a mapping"),
 ])
 def test_python_callers_and_the_env_get_the_same_refusals(kw, message):
@@ -359,7 +359,7 @@ def test_the_simulator_takes_every_seed_the_configuration_takes():
     ("seed", 1.9, "seed must be an integer in [0, 9223372036854775807], got 1.9"),
     ("starts", [[99, 99], [15, 0], [0, 15], [15, 15]],
      "start of robot 0: cell (99, 99) is outside the 16x16 maze"),
-    ("strategy_params", {"nope": 1}, "dfs-v2: unknown parameter nope"),
+    ("strategy_params", {"nope": 1}, "dfs-v3: unknown parameter nope"),
     ("strategy_spec", "missing_module:Nope", "strategy 'missing_module:Nope'"),
 ])
 def test_world_refuses_a_bad_config_before_anything_starts(tmp_path, key, value, message):
@@ -379,7 +379,7 @@ def test_world_refuses_a_bad_config_before_anything_starts(tmp_path, key, value,
     (["--max-ticks", "0"], "argument --max-ticks: 0 is outside [1, 10000000]"),
     (["--starts", "0,0;0,0;15,0;15,15"], "two robots on (0, 0)"),
     (["--starts", "99,99;15,0;0,15;15,15"], "cell (99, 99) is outside the 16x16 maze"),
-    (["--param", "nope=1"], "dfs-v2: unknown parameter nope"),
+    (["--param", "nope=1"], "dfs-v3: unknown parameter nope"),
     (["--strategy", "missing_module:Nope"], "strategy 'missing_module:Nope'"),
 ])
 def test_both_engines_refuse_a_bad_setting_with_the_same_line(tmp_path, flags, message):
