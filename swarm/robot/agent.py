@@ -58,16 +58,25 @@ class Agent:
         s.observe(obs.t, obs.x, obs.y, obs.walls)
         if obs.sightings:
             s.see(obs.sightings)
+        decoded = []
         for src, payload in inbox:
             if src == self.robot_id or not 0 <= src < self.n_robots:
                 self.rejected += 1
                 continue
             try:
-                s.receive(src, msgpack.unpackb(payload, raw=False))
+                decoded.append((src, msgpack.unpackb(payload, raw=False)))
+            except Exception:  # msgpack's own errors for garbage bytes
+                self.rejected += 1
+        if s.receive_all(decoded):  # one vectorised merge, the same as one by one
+            self.received += len(decoded)
+            return
+        for src, msg in decoded:
+            try:
+                s.receive(src, msg)
                 self.received += 1
             except _BAD_MESSAGE:
                 self.rejected += 1
-            except Exception:  # msgpack's own errors for garbage bytes
+            except Exception:
                 self.rejected += 1
 
     def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:

@@ -79,3 +79,57 @@ class KnownMap:
                     first[ny, nx] = move if (cx, cy) == (x, y) else first[cy, cx]
                     q.append((nx, ny))
         return dist, first
+
+    def merge_marks(self, cells: np.ndarray, walls: np.ndarray) -> bool:
+        """Teammates' explored marks of one tick in one vectorised step: flat cells (``y * W + x``, inside the
+        map) and the walls each message gives (0..15, or -1: the mark carries no walls).
+
+        Exactly what :meth:`sense` and :meth:`mark`, message by message in order, would leave, when the batch
+        is consistent: no mark's walls differ from a cell this robot already sensed, two marks of one new cell
+        agree, and every wall a new cell's mark gives is the one its sensed or newly marked neighbour shows.
+        Otherwise (only garbage or impostors' messages do that) it changes nothing and returns False: the
+        caller merges one by one, where the order decides which message is rejected.
+        """
+        if not cells.size:
+            return True
+        given = walls >= 0
+        c, w = cells[given], walls[given].astype(np.uint8)
+        flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
+        if c.size:
+            before = flat_sensed[c]
+            if (flat_walls[c[before]] != w[before]).any():
+                return False  # contradicts what it sensed: one message of these is rejected
+            u, first = np.unique(c[~before], return_index=True)
+            wu = w[~before][first]
+            if u.size:
+                if u.size != int((~before).sum()):
+                    wn = w[~before]
+                    if (wn != wu[np.searchsorted(u, c[~before])]).any():
+                        return False  # two marks of one new cell disagree
+                # The walls the map holds once the new cells are sensed, for the check of facing walls.
+                after = flat_walls.copy()
+                after[u] = wu
+                known = flat_sensed.copy()
+                known[u] = True
+                W, n = self.width, flat_walls.size
+                x = u % W
+                for bit, opp, off, ok in ((1, 4, -W, u >= W), (2, 8, 1, x < W - 1), (4, 1, W, u < n - W),
+                                          (8, 2, -1, x > 0)):
+                    has = ok & ((wu & bit) != 0)
+                    nb = u[has] + off
+                    if (known[nb] & ((after[nb] & opp) == 0)).any():
+                        return False  # a new mark's wall its (sensed or marked) neighbour does not show
+                    # An open side facing a newly marked neighbour's wall is the same contradiction.
+                    free = ok & ((wu & bit) == 0)
+                    nb2 = u[free] + off
+                    mine = known[nb2] & ((after[nb2] & opp) != 0)
+                    if mine.any():
+                        return False
+                for bit, opp, off, ok in ((1, 4, -W, u >= W), (2, 8, 1, x < W - 1), (4, 1, W, u < n - W),
+                                          (8, 2, -1, x > 0)):
+                    nb = u[ok & ((wu & bit) != 0)] + off
+                    flat_walls[nb] |= opp
+                flat_walls[u] = wu
+                flat_sensed[u] = True
+        self.visited.reshape(-1)[cells] = True
+        return True

@@ -180,6 +180,29 @@ class Strategy(ABC):
             raise ValueError("not an [x, y] or [x, y, walls] mark")
         self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
+    def receive_all(self, msgs: list[tuple[int, Any]]) -> bool:
+        """Merge a tick's decoded messages ``(src, msg)`` in one vectorised step, exactly as :meth:`receive`
+        one by one would; False (nothing changed) when it cannot vouch for that: a strategy that overrides
+        ``receive`` without this, a malformed message, or marks that contradict each other or the map. The
+        agent then calls :meth:`receive` once per message, where each bad one is rejected and counted."""
+        if type(self).receive is not Strategy.receive:
+            return False
+        cells = marks_array(msgs, (2, 3))
+        return cells is not None and self.merge_cells([src for src, _ in msgs], cells)
+
+    def merge_cells(self, srcs: list[int], marks: np.ndarray) -> bool:
+        """:meth:`merge_cell` of every message at once, or nothing and False (see :meth:`receive_all`);
+        ``marks`` is ``(k, 3)``: x, y, walls (-1: none) of the mark ``srcs[i]`` sent."""
+        m = self.map
+        xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
+        if ((xs < 0) | (xs >= m.width) | (ys < 0) | (ys >= m.height) | (walls > 15)).any():
+            return False
+        if not m.merge_marks(ys * m.width + xs, walls):
+            return False
+        t = self.t
+        self.teammates.update((src, (x, y, t)) for src, x, y in zip(srcs, xs.tolist(), ys.tolist()))
+        return True
+
     def cell_message(self, x: int, y: int) -> list[int]:
         """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else
         ``[x, y]``."""
@@ -255,3 +278,25 @@ def parse_param_args(items: list[str]) -> dict[str, str]:
             raise StrategyError(f"--param {key} given twice")
         out[key] = value.strip()
     return out
+
+
+def marks_array(msgs: list[tuple[int, Any]], lengths: tuple[int, ...]) -> np.ndarray | None:
+    """The lists of ints ``msgs`` carry as a ``(k, max(lengths))`` int64 array, a missing last column (walls)
+    as -1; None unless every message is a list of ints of one of ``lengths`` (all of one length)."""
+    if not msgs:
+        return np.zeros((0, max(lengths)), dtype=np.int64)
+    first = msgs[0][1]
+    if type(first) is not list or len(first) not in lengths:
+        return None
+    k = len(first)
+    if any(type(msg) is not list or len(msg) != k for _, msg in msgs):
+        return None
+    if {type(v) for _, msg in msgs for v in msg} != {int}:
+        return None
+    try:
+        arr = np.array([msg for _, msg in msgs], dtype=np.int64)
+    except OverflowError:
+        return None
+    if k < max(lengths):
+        arr = np.concatenate([arr, np.full((arr.shape[0], max(lengths) - k), -1, dtype=np.int64)], axis=1)
+    return arr

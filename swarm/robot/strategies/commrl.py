@@ -142,7 +142,7 @@ paper mazes; intent was checked on the training mazes (docs/strategies.md, "Hone
 from __future__ import annotations
 
 import struct
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -226,6 +226,10 @@ def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray
     return np.argmin(d2, axis=0)
 
 
+#: The same record as a numpy dtype, to decode a tick's messages at once.
+WIRE = np.dtype([("x", "<u2"), ("y", "<u2"), ("mark", "u1"), ("q", "<f2", (4,))])
+
+
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
     """The 13-byte message: position, explored mark, Q-values.
 
@@ -259,6 +263,8 @@ class CommRL(Strategy):
     id = "commrl-v2"
     PARAMS = PARAMS
     POLICY_WEIGHTS = POLICY_WEIGHTS
+    #: Whether a teammate's Q-values say which cell it enters next (item 6).
+    _INTENT: ClassVar[bool] = True
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -349,6 +355,55 @@ class CommRL(Strategy):
             if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
                 continue
             self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
+
+    def receive_all(self, msgs: list[tuple[int, Any]]) -> bool:
+        """The tick's messages in one vectorised step, as :meth:`receive` one by one (Strategy.receive_all);
+        a batch with two Q-vectors of one cell (their average depends on the order) goes one by one."""
+        if type(self).receive is not CommRL.receive:
+            return False
+        if not msgs:
+            return True
+        payloads = [msg for _, msg in msgs]
+        if any(type(b) is not bytes or len(b) != MESSAGE.size for b in payloads):
+            return False
+        rec = np.frombuffer(b"".join(payloads), dtype=WIRE)
+        x, y, mark = rec["x"].astype(np.int64), rec["y"].astype(np.int64), rec["mark"]
+        q = rec["q"].astype(np.float64)
+        W, H = self.map.width, self.map.height
+        if not (((mark == EXPLORED) | (mark == EXPLORED_NO_WALLS)) & (x < W) & (y < H)).all():
+            return False
+        if np.isnan(q).any() or (q == np.inf).any():
+            return False
+        s = y * W + x
+        inside = self._inside[s]
+        wall = q == -np.inf
+        if (wall & inside & (mark == EXPLORED_NO_WALLS)[:, None]).any() or (~wall & ~inside).any():
+            return False
+        walls = wall @ np.array(BITS, dtype=np.int64)
+        share_q = self.params["share_q"]
+        if share_q and np.unique(s).size != s.size:
+            return False
+        srcs = [src for src, _ in msgs]
+        marks = np.stack([x, y, np.where(mark == EXPLORED, walls, -1)], axis=1)
+        if not self.merge_cells(srcs, marks):
+            return False
+        if not share_q:
+            return True
+        if self._INTENT:
+            best = q.max(axis=1)
+            ahead = (best != -np.inf) & ((q == best[:, None]).sum(axis=1) == 1)
+            a = np.argmax(q == best[:, None], axis=1)
+            dx, dy = np.array([0, 1, 0, -1])[a], np.array([-1, 0, 1, 0])[a]
+            t, intents = self.t, self._intents
+            for src, h, nx, ny in zip(srcs, ahead.tolist(), (x + dx).tolist(), (y + dy).tolist()):
+                if h:
+                    intents[src] = (nx, ny, t)
+                else:
+                    intents.pop(src, None)
+        take = ~wall & ~(self._known[s][:, None] & ~self._legal[s])
+        cur = self.Q[s]
+        self.Q[s] = np.where(take, np.where(self.mine[s][:, None], 0.5 * (cur + q), q), cur)
+        return True
 
     # -- one tick --------------------------------------------------------------------------------------------
     def _goal_distances(self, src: int) -> list[int]:

@@ -60,7 +60,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy, marks_array
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
 PARAMS = {
@@ -123,6 +123,35 @@ class Frontier(Strategy):
             self.targets[src] = (tx, ty, cost, self.t)
         else:
             self.targets.pop(src, None)
+
+    def receive_all(self, msgs: list[tuple[int, Any]]) -> bool:
+        """The tick's messages in one vectorised step, as :meth:`receive` one by one (Strategy.receive_all)."""
+        if type(self).receive is not Frontier.receive:
+            return False
+        arr = marks_array(msgs, (5, 6))
+        if arr is None:
+            return False
+        if arr.shape[1] == 6:
+            marks, tx, ty, cost = arr[:, :3], arr[:, 3], arr[:, 4], arr[:, 5]
+            if (marks[:, 2] < 0).any():
+                return False
+        else:
+            marks = np.concatenate([arr[:, :2], np.full((arr.shape[0], 1), -1, dtype=np.int64)], axis=1)
+            tx, ty, cost = arr[:, 2], arr[:, 3], arr[:, 4]
+        W, H = self.map.width, self.map.height
+        has = (tx != -1) | (ty != -1)
+        if (has & ((tx < 0) | (tx >= W) | (ty < 0) | (ty >= H) | (cost < 0))).any():
+            return False
+        if not self.merge_cells([src for src, _ in msgs], marks):
+            return False
+        t, targets = self.t, self.targets
+        k = arr.shape[1]
+        for (src, msg), h in zip(msgs, has.tolist()):
+            if h:
+                targets[src] = (msg[k - 3], msg[k - 2], msg[k - 1], t)
+            else:
+                targets.pop(src, None)
+        return True
 
     def _settle(self, here: tuple[int, int]) -> None:
         if self._pending is None:

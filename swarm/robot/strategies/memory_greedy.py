@@ -46,8 +46,6 @@ strategy of the paper's comparison sends the observed cell: docs/strategies.md, 
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
@@ -103,11 +101,6 @@ class MemoryGreedy(Strategy):
         self._blocked_until = np.zeros((4, n), dtype=np.int64)
         self._last: tuple[int, int, int, bool] | None = None  # (s, a, s' expected, entered new ground)
         self._refused = 0
-
-    def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list) or len(msg) not in (2, 3) or not all(type(v) is int for v in msg):
-            raise ValueError("memory-greedy message must be [x, y] or [x, y, walls]")
-        self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
     def _refresh(self) -> None:
         new, rows = self.model.refresh(self.map)

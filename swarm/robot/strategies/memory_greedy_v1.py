@@ -46,8 +46,6 @@ Parameters: ALPHA 0.5, GAMMA 0.9, NEW 1.0, REVISIT -0.1, REFUSED -0.5, ESCAPE_AF
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
@@ -83,11 +81,6 @@ class MemoryGreedy(Strategy):
         self.path: list[tuple[int, int]] = []  # stored path, newest last
         self._pending: tuple[int, int, tuple[int, int], bool, str] | None = None  # (s, a, dst, new, kind)
         self._refused = 0
-
-    def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list) or len(msg) not in (2, 3) or not all(type(v) is int for v in msg):
-            raise ValueError("memory-greedy message must be [x, y] or [x, y, walls]")
-        self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
     def _learn(self, here: tuple[int, int]) -> None:
         """Eq. 1 on last tick's transition, and the bookkeeping of the stored path if the move was refused."""
