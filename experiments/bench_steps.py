@@ -2,6 +2,12 @@
 
     python -m experiments.bench_steps                  # 4, 16 and 64 robots, recording on
     python -m experiments.bench_steps --robots 64 --no-record
+    python -m experiments.bench_steps --planners      # median Agent.step, 64 robots, japan2016hef, 5% loss
+
+``--planners`` times each robot's ``Agent.step`` (sense, the merge of every received message, decide) alone,
+one robot-tick at a time, for every built-in strategy (or ``--strategy``), and prints the median and the 90th
+percentile per robot-tick beside the target of docs/performance.md: the thread's CPU time (what the step costs,
+whatever else runs on the machine; the target is checked on it) and the wall clock.
 
 One episode (dfs, 5% loss, the coverage stop off) is played as the simulator plays it, but step by step as the
 processes split the work, each step timed with the wall clock (no Zenoh, no other thread: the cost of the
@@ -44,8 +50,9 @@ PROG = "python -m experiments.bench_steps"
 
 
 def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strategy: str = "dfs",
-           loss: float = 0.05) -> dict[str, float]:
-    """Seconds per tick of each step, keyed ``process: step``."""
+           loss: float = 0.05, step_times: list[tuple[float, float]] | None = None) -> dict[str, float]:
+    """Seconds per tick of each step, keyed ``process: step`` (and each robot-tick's Agent.step appended to
+    ``step_times``, as wall-clock and thread CPU seconds)."""
     cfg = resolve_run(maze, strategy, robots=robots, loss=loss, max_ticks=ticks + 1, stop_on_coverage=False)
     mz = load_config_maze(cfg)
     world = World(mz, list(cfg.starts))
@@ -56,12 +63,19 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
     robot_setups = [P.RobotSetup(**s) for s in cfg.robot_setups()]
     agents = [agent_from_setup(k, robots, W, H, cls, s) for k, s in enumerate(robot_setups)]
     cost: dict[str, float] = defaultdict(float)
+    steps: list[tuple[float, float]] = []  # (wall, CPU) seconds of each robot-tick's Agent.step
 
     def timed(key: str, fn, *args):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         out = fn(*args)
-        cost[key] += time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        cost[key] += took
+        if fn is step_of:
+            steps.append((took, time.thread_time() - c0))
         return out
+
+    def step_of(agent, obs, inbox):
+        return agent.step(obs, inbox)
 
     with tempfile.TemporaryDirectory(prefix="mazeswarm-steps-") as tmp:
         files = RunFiles(Path(tmp))
@@ -99,7 +113,7 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
             batches_b = {}
             for k in range(robots):
                 obs, inbox = timed("robots: decode_obs", P.decode_obs, obs_b[k])
-                move, out = timed("robots: Agent.step (strategy)", agents[k].step, obs, inbox)
+                move, out = timed("robots: Agent.step (strategy)", step_of, agents[k], obs, inbox)
                 batches_b[k] = timed("robots: encode_batch", P.encode_batch, obs.t, k, out, move)
             cells = timed("netem: decode_pos", P.decode_pos, pos_b).cells
             batches, intents = {}, {}
@@ -127,20 +141,54 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
         files.close()
         if recorder is not None:
             recorder.close()
+    if step_times is not None:
+        step_times.extend(steps)
     return {k: v / ticks for k, v in cost.items()}
+
+
+#: Median Agent.step per robot-tick the planners are built for (64 robots, 32x32, 5% loss), microseconds.
+TARGET_US = {"dfs": 100, "frontier": 300, "commrl": 300, "memory-greedy": 300}
+
+
+def planners(strategies: list[str], robots: int, ticks: int, maze: str) -> None:
+    """Median and 90th percentile of Agent.step per robot-tick, one strategy after the other."""
+    import numpy as np
+
+    print(f"Agent.step per robot-tick (sense + merge + decide), {robots} robots, {maze}, 5% loss, {ticks} "
+          f"ticks, coverage stop off; load average {open('/proc/loadavg').read().split()[0]}")
+    for name in strategies:
+        times: list[tuple[float, float]] = []
+        replay(robots, ticks, False, maze=maze, strategy=name, step_times=times)
+        wall, cpu = (np.asarray(times) * 1e6).T
+        target = TARGET_US.get(name.split("-v")[0])
+        verdict = "" if target is None else f"  target <= {target}: {'met' if np.median(cpu) <= target else 'MISSED'}"
+        print(f"  {name:<18} median CPU {np.median(cpu):7.1f} us  p90 {np.percentile(cpu, 90):7.1f}  "
+              f"(wall clock: median {np.median(wall):7.1f}, p90 {np.percentile(wall, 90):7.1f}){verdict}",
+              flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description=__doc__.split("\n")[0])
-    add_list(p, "--robots", int_range(1, 256), default=[4, 16, 64], help="team sizes (default 4,16,64)")
+    add_list(p, "--robots", int_range(1, 256), default=None, help="team sizes (default 4,16,64; --planners: 64)")
     p.add_argument("--ticks", type=int_range(10, 1_000_000), default=None,
                    help="ticks per team size (default: max(150, 4000 / robots))")
-    p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")
+    p.add_argument("--maze", default=None, help="maze (default 2013japan; --planners: japan2016hef)")
     p.add_argument("--repeat", type=int_range(1, 100), default=3,
                    help="play each team size this many times and keep each step's least cost (default 3: "
                         "on a shared machine the least is the step's own cost, the rest is others' load)")
     add_record(p, True)
+    p.add_argument("--planners", action="store_true",
+                   help="time Agent.step alone per robot-tick for each strategy (default 64 robots on "
+                        "japan2016hef, 300 ticks)")
+    add_list(p, "--strategy", default=None, help="strategies for --planners (default: every built-in but idle)")
     args = p.parse_args(argv)
+    if args.planners:
+        from swarm.robot.strategies import names
+
+        chosen = args.strategy or [n for n in names() if not n.startswith("idle")]
+        planners(chosen, (args.robots or [64])[0], args.ticks or 300, args.maze or "japan2016hef")
+        return 0
+    args.robots, args.maze = args.robots or [4, 16, 64], args.maze or "2013japan"
     print(f"per-tick cost of each step, replayed in one process (wall clock, no Zenoh), maze {args.maze}, "
           f"dfs, 5% loss, recording {'on' if args.record else 'off'}")
     for n in args.robots:

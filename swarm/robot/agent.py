@@ -58,25 +58,18 @@ class Agent:
         s.observe(obs.t, obs.x, obs.y, obs.walls)
         if obs.sightings:
             s.see(obs.sightings)
-        decoded = []
-        for src, payload in inbox:
-            if src == self.robot_id or not 0 <= src < self.n_robots:
-                self.rejected += 1
-                continue
-            try:
-                decoded.append((src, msgpack.unpackb(payload, raw=False)))
-            except Exception:  # msgpack's own errors for garbage bytes
-                self.rejected += 1
-        if s.receive_all(decoded):  # one vectorised merge, the same as one by one
-            self.received += len(decoded)
+        valid = [(src, payload) for src, payload in inbox if src != self.robot_id and 0 <= src < self.n_robots]
+        self.rejected += len(inbox) - len(valid)
+        if s.receive_packed(valid):  # one vectorised merge, the same as the loop below
+            self.received += len(valid)
             return
-        for src, msg in decoded:
+        for src, payload in valid:
             try:
-                s.receive(src, msg)
+                s.receive(src, msgpack.unpackb(payload, raw=False))
                 self.received += 1
             except _BAD_MESSAGE:
                 self.rejected += 1
-            except Exception:
+            except Exception:  # msgpack's own errors for garbage bytes
                 self.rejected += 1
 
     def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:

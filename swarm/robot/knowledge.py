@@ -25,6 +25,7 @@ class KnownMap:
         self.sensed = np.zeros((height, width), dtype=bool)
         self.visited = np.zeros((height, width), dtype=bool)  # explored by this robot or a teammate it heard
         self.own = np.zeros((height, width), dtype=bool)  # explored by this robot itself
+        self._nb: tuple[np.ndarray, np.ndarray] | None = None
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height
@@ -86,50 +87,55 @@ class KnownMap:
 
         Exactly what :meth:`sense` and :meth:`mark`, message by message in order, would leave, when the batch
         is consistent: no mark's walls differ from a cell this robot already sensed, two marks of one new cell
-        agree, and every wall a new cell's mark gives is the one its sensed or newly marked neighbour shows.
+        agree, and every side a new cell's mark gives agrees with its sensed or newly marked neighbour's.
         Otherwise (only garbage or impostors' messages do that) it changes nothing and returns False: the
         caller merges one by one, where the order decides which message is rejected.
         """
-        if not cells.size:
-            return True
-        given = walls >= 0
-        c, w = cells[given], walls[given].astype(np.uint8)
         flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
-        if c.size:
-            before = flat_sensed[c]
-            if (flat_walls[c[before]] != w[before]).any():
+        given = walls >= 0
+        if given.all():
+            c, w = cells, walls
+        else:
+            c, w = cells[given], walls[given]
+        before = flat_sensed[c]
+        if before.all():
+            if (flat_walls[c] != w).any():
                 return False  # contradicts what it sensed: one message of these is rejected
-            u, first = np.unique(c[~before], return_index=True)
-            wu = w[~before][first]
-            if u.size:
-                if u.size != int((~before).sum()):
-                    wn = w[~before]
-                    if (wn != wu[np.searchsorted(u, c[~before])]).any():
-                        return False  # two marks of one new cell disagree
-                # The walls the map holds once the new cells are sensed, for the check of facing walls.
-                after = flat_walls.copy()
-                after[u] = wu
-                known = flat_sensed.copy()
-                known[u] = True
-                W, n = self.width, flat_walls.size
-                x = u % W
-                for bit, opp, off, ok in ((1, 4, -W, u >= W), (2, 8, 1, x < W - 1), (4, 1, W, u < n - W),
-                                          (8, 2, -1, x > 0)):
-                    has = ok & ((wu & bit) != 0)
-                    nb = u[has] + off
-                    if (known[nb] & ((after[nb] & opp) == 0)).any():
-                        return False  # a new mark's wall its (sensed or marked) neighbour does not show
-                    # An open side facing a newly marked neighbour's wall is the same contradiction.
-                    free = ok & ((wu & bit) == 0)
-                    nb2 = u[free] + off
-                    mine = known[nb2] & ((after[nb2] & opp) != 0)
-                    if mine.any():
-                        return False
-                for bit, opp, off, ok in ((1, 4, -W, u >= W), (2, 8, 1, x < W - 1), (4, 1, W, u < n - W),
-                                          (8, 2, -1, x > 0)):
-                    nb = u[ok & ((wu & bit) != 0)] + off
-                    flat_walls[nb] |= opp
-                flat_walls[u] = wu
-                flat_sensed[u] = True
+        else:
+            if (flat_walls[c[before]] != w[before]).any():
+                return False
+            u, wu = c[~before], w[~before].astype(np.uint8)
+            after = flat_walls.copy()
+            after[u] = wu
+            if (after[u] != wu).any():
+                return False  # two marks of one new cell disagree (the last one written shows it)
+            known = flat_sensed.copy()
+            known[u] = True
+            nb, ins = self._neighbours()
+            nb, ins = nb[u], ins[u]
+            side = (wu[:, None] & _BITS) != 0  # a wall towards each neighbour
+            facing = (after[nb] & _OPPOSITE) != 0  # the neighbour's wall towards the cell
+            if (ins & known[nb] & (side != facing)).any():
+                return False  # a side the neighbour's walls (sensed or newly marked) contradict
+            # What sense() does: the walls, then the facing walls of the neighbours not sensed (an OR: its
+            # order does not matter; known neighbours already show them, checked above).
+            out = ins & side & ~known[nb]
+            np.bitwise_or.at(flat_walls, nb[out], np.broadcast_to(_OPPOSITE, out.shape)[out])
+            flat_walls[u] = wu
+            flat_sensed[u] = True
         self.visited.reshape(-1)[cells] = True
         return True
+
+    def _neighbours(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached)."""
+        if self._nb is None:
+            W, H = self.width, self.height
+            idx = np.arange(W * H)
+            ys, xs = np.divmod(idx, W)
+            ins = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
+            self._nb = (np.where(ins, idx[:, None] + np.array([-W, 1, W, -1]), idx[:, None]), ins)
+        return self._nb
+
+
+_BITS = np.array([1, 2, 4, 8], dtype=np.uint8)  # N, E, S, W
+_OPPOSITE = np.array([4, 8, 1, 2], dtype=np.uint8)  # the neighbour's wall facing back

@@ -28,8 +28,10 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from itertools import chain, repeat
 from typing import Any, ClassVar
 
+import msgpack
 import numpy as np
 
 from swarm.grid import STAY, start_cells
@@ -180,27 +182,31 @@ class Strategy(ABC):
             raise ValueError("not an [x, y] or [x, y, walls] mark")
         self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
-    def receive_all(self, msgs: list[tuple[int, Any]]) -> bool:
-        """Merge a tick's decoded messages ``(src, msg)`` in one vectorised step, exactly as :meth:`receive`
-        one by one would; False (nothing changed) when it cannot vouch for that: a strategy that overrides
-        ``receive`` without this, a malformed message, or marks that contradict each other or the map. The
-        agent then calls :meth:`receive` once per message, where each bad one is rejected and counted."""
+    def receive_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
+        """Merge a tick's messages ``(src, msgpack payload)`` in one vectorised step, exactly as decoding each
+        and calling :meth:`receive` in order would; or change nothing and return False when it cannot vouch
+        for that (a strategy that overrides ``receive`` without this, a malformed message, marks that
+        contradict each other or the map): the agent then goes message by message, rejecting and counting
+        each bad one."""
         if type(self).receive is not Strategy.receive:
             return False
-        cells = marks_array(msgs, (2, 3))
-        return cells is not None and self.merge_cells([src for src, _ in msgs], cells)
+        cells = int_lists(msgs, (2, 3))
+        if cells is None or (msgs and cells.shape[1] == 3 and (cells[:, 2] < 0).any()):
+            return False
+        if cells.shape[1] == 2:
+            cells = np.concatenate([cells, np.full((cells.shape[0], 1), -1, dtype=np.int64)], axis=1)
+        return self.merge_cells([src for src, _ in msgs], cells)
 
     def merge_cells(self, srcs: list[int], marks: np.ndarray) -> bool:
         """:meth:`merge_cell` of every message at once, or nothing and False (see :meth:`receive_all`);
         ``marks`` is ``(k, 3)``: x, y, walls (-1: none) of the mark ``srcs[i]`` sent."""
         m = self.map
         xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
-        if ((xs < 0) | (xs >= m.width) | (ys < 0) | (ys >= m.height) | (walls > 15)).any():
+        if ((xs < 0) | (xs >= m.width) | (ys < 0) | (ys >= m.height) | (walls > 15) | (walls < -1)).any():
             return False
         if not m.merge_marks(ys * m.width + xs, walls):
             return False
-        t = self.t
-        self.teammates.update((src, (x, y, t)) for src, x, y in zip(srcs, xs.tolist(), ys.tolist()))
+        self.teammates.update(zip(srcs, zip(xs.tolist(), ys.tolist(), repeat(self.t))))
         return True
 
     def cell_message(self, x: int, y: int) -> list[int]:
@@ -280,23 +286,35 @@ def parse_param_args(items: list[str]) -> dict[str, str]:
     return out
 
 
-def marks_array(msgs: list[tuple[int, Any]], lengths: tuple[int, ...]) -> np.ndarray | None:
-    """The lists of ints ``msgs`` carry as a ``(k, max(lengths))`` int64 array, a missing last column (walls)
-    as -1; None unless every message is a list of ints of one of ``lengths`` (all of one length)."""
+def int_lists(msgs: list[tuple[int, bytes]], lengths: tuple[int, ...]) -> np.ndarray | None:
+    """The msgpack lists of ints ``msgs`` carry, as a ``(k, L)`` int64 array; None unless every payload is a
+    list of ``L`` ints (bools are not ints here, as in ``type(v) is int``), one ``L`` of ``lengths`` for all.
+
+    Payloads of small ints only (msgpack's fixints, -32..127: cells and walls of mazes up to 128 x 128) are
+    read straight from the bytes, in one step; anything else is decoded one by one and checked.
+    """
     if not msgs:
-        return np.zeros((0, max(lengths)), dtype=np.int64)
-    first = msgs[0][1]
-    if type(first) is not list or len(first) not in lengths:
+        return np.zeros((0, lengths[0]), dtype=np.int64)
+    payloads = [p for _, p in msgs]
+    sizes = set(map(len, payloads))
+    if len(sizes) == 1 and (size := sizes.pop()) - 1 in lengths and set(map(type, payloads)) == {bytes}:
+        raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(-1, size)
+        body = raw[:, 1:]
+        # 0x90 | L: a fixarray of L items; items 0x00-0x7f and 0xe0-0xff: one-byte ints.
+        if (raw[:, 0] == 0x90 | (size - 1)).all() and not ((body >= 0x80) & (body < 0xE0)).any():
+            return body.astype(np.int8).astype(np.int64) if (body >= 0xE0).any() else body.astype(np.int64)
+    try:
+        lists = [msgpack.unpackb(p, raw=False) for p in payloads]
+    except Exception:
         return None
-    k = len(first)
-    if any(type(msg) is not list or len(msg) != k for _, msg in msgs):
+    if set(map(type, lists)) != {list}:
         return None
-    if {type(v) for _, msg in msgs for v in msg} != {int}:
+    sizes = set(map(len, lists))
+    if len(sizes) != 1 or sizes.pop() not in lengths:
+        return None
+    if set(map(type, chain.from_iterable(lists))) != {int}:
         return None
     try:
-        arr = np.array([msg for _, msg in msgs], dtype=np.int64)
+        return np.array(lists, dtype=np.int64)
     except OverflowError:
         return None
-    if k < max(lengths):
-        arr = np.concatenate([arr, np.full((arr.shape[0], max(lengths) - k), -1, dtype=np.int64)], axis=1)
-    return arr

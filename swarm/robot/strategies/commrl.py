@@ -356,17 +356,22 @@ class CommRL(Strategy):
                 continue
             self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
 
-    def receive_all(self, msgs: list[tuple[int, Any]]) -> bool:
-        """The tick's messages in one vectorised step, as :meth:`receive` one by one (Strategy.receive_all);
-        a batch with two Q-vectors of one cell (their average depends on the order) goes one by one."""
+    def receive_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
+        """The tick's messages in one vectorised step, as :meth:`receive` one by one (see
+        Strategy.receive_packed); a batch with two Q-vectors of one cell (their average depends on the order)
+        goes one by one."""
         if type(self).receive is not CommRL.receive:
             return False
         if not msgs:
             return True
-        payloads = [msg for _, msg in msgs]
-        if any(type(b) is not bytes or len(b) != MESSAGE.size for b in payloads):
+        payloads = [p for _, p in msgs]
+        # msgpack bin 8 of MESSAGE.size bytes: 0xc4, the size, the record.
+        if set(map(len, payloads)) != {MESSAGE.size + 2} or set(map(type, payloads)) != {bytes}:
             return False
-        rec = np.frombuffer(b"".join(payloads), dtype=WIRE)
+        raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), MESSAGE.size + 2)
+        if not ((raw[:, 0] == 0xC4) & (raw[:, 1] == MESSAGE.size)).all():
+            return False
+        rec = np.ascontiguousarray(raw[:, 2:]).view(WIRE).reshape(-1)
         x, y, mark = rec["x"].astype(np.int64), rec["y"].astype(np.int64), rec["mark"]
         q = rec["q"].astype(np.float64)
         W, H = self.map.width, self.map.height

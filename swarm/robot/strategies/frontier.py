@@ -60,7 +60,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy, marks_array
+from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy, int_lists
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
 PARAMS = {
@@ -124,11 +124,12 @@ class Frontier(Strategy):
         else:
             self.targets.pop(src, None)
 
-    def receive_all(self, msgs: list[tuple[int, Any]]) -> bool:
-        """The tick's messages in one vectorised step, as :meth:`receive` one by one (Strategy.receive_all)."""
+    def receive_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
+        """The tick's messages in one vectorised step, as :meth:`receive` one by one (see
+        Strategy.receive_packed)."""
         if type(self).receive is not Frontier.receive:
             return False
-        arr = marks_array(msgs, (5, 6))
+        arr = int_lists(msgs, (5, 6))
         if arr is None:
             return False
         if arr.shape[1] == 6:
@@ -145,10 +146,9 @@ class Frontier(Strategy):
         if not self.merge_cells([src for src, _ in msgs], marks):
             return False
         t, targets = self.t, self.targets
-        k = arr.shape[1]
-        for (src, msg), h in zip(msgs, has.tolist()):
+        for (src, _), h, x, y, c in zip(msgs, has.tolist(), tx.tolist(), ty.tolist(), cost.tolist()):
             if h:
-                targets[src] = (msg[k - 3], msg[k - 2], msg[k - 1], t)
+                targets[src] = (x, y, c, t)
             else:
                 targets.pop(src, None)
         return True
