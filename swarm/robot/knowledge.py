@@ -26,6 +26,7 @@ class KnownMap:
         self.visited = np.zeros((height, width), dtype=bool)  # explored by this robot or a teammate it heard
         self.own = np.zeros((height, width), dtype=bool)  # explored by this robot itself
         self._nb: tuple[np.ndarray, np.ndarray] | None = None
+        self.shape_xy = np.array([width, height], dtype=np.uint64)  # bounds of x, y (vectorised checks)
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height

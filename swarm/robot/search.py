@@ -1,12 +1,22 @@
-"""Grid searches on a robot's own map, shared by the strategies (pure Python over flat lists: one BFS over a
-32x32 map costs a fraction of a millisecond, less than numpy's per-call overhead would)."""
+"""Grid searches on a robot's own map, shared by the strategies.
+
+The searches run in compiled code: scipy.sparse.csgraph's breadth-first traversal over the map's known-open
+edges (a CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal order is the
+plain FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few numpy passes,
+as many as the bits of the longest distance). ``*_reference`` are the plain pure-Python searches they replace,
+kept as the specification the tests compare them with (exact equality, tie orders included); docs/performance.md
+gives the measurements behind the choice (a numpy wavefront costs one pass per distance, hundreds in a maze).
+"""
 
 from __future__ import annotations
 
+from bisect import bisect_left
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 from swarm.grid import EAST, NORTH, SOUTH, STAY, WEST
 from swarm.grid import E as _E
@@ -24,8 +34,8 @@ def flat_map(m: KnownMap) -> tuple[list[int], list[bool]]:
     return m.walls.ravel().tolist(), m.sensed.ravel().tolist()
 
 
-def bfs_flat(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, src: int,
-             blocked: Iterable[int] = ()) -> tuple[list[int], list[int]]:
+def bfs_flat_reference(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, src: int,
+                       blocked: Iterable[int] = ()) -> tuple[list[int], list[int]]:
     """Geodesic distances from flat cell ``src`` and the first move of a shortest path (as KnownMap.bfs).
 
     Edges leave only sensed cells and never cross a known wall or the border; ``blocked`` cells are never
@@ -77,13 +87,13 @@ def bfs_flat(walls: Sequence[int], sensed: Sequence[bool], width: int, height: i
     return dist, first
 
 
-def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int,
-                   sources: Iterable[int]) -> list[int]:
+def bfs_to_sources_reference(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int,
+                             sources: Iterable[int]) -> list[int]:
     """Geodesic distance from every cell to the nearest of ``sources`` (multi-source BFS on reversed edges).
 
     The edge p -> c exists when p is sensed and no known wall of p faces c, the same edges :func:`bfs_flat`
     walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1.
-    """
+    """  # noqa: D401 (the pure-Python specification of distances_to_sources)
     n = width * height
     dist = [-1] * n
     queue = []
@@ -116,6 +126,195 @@ def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, hei
                 dist[p] = d
                 queue.append(p)
     return dist
+
+
+def flat_arrays(m: KnownMap) -> tuple[np.ndarray, np.ndarray]:
+    """The map's walls and sensed flags as flat arrays (views, index ``y * W + x``), for the fast searches."""
+    return m.walls.reshape(-1), m.sensed.reshape(-1)
+
+
+def bfs_flat(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, src: int,
+             blocked: Iterable[int] = ()) -> tuple[list[int], list[int]]:
+    """Geodesic distances from flat cell ``src`` and the first move of a shortest path (as KnownMap.bfs).
+
+    Edges leave only sensed cells and never cross a known wall or the border; ``blocked`` cells are never
+    entered. Unreached cells have distance -1 (first move 0). Of several shortest paths the first move is the
+    one a FIFO search expanding neighbours in the order N, E, S, W finds: the first move of the
+    lexicographically least path. Lists, as :func:`bfs_flat_reference`; :func:`bfs` gives arrays.
+    """
+    dist, first = bfs(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width, height, src,
+                      blocked)
+    return dist.tolist(), first.tolist()
+
+
+def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int,
+                   sources: Iterable[int]) -> list[int]:
+    """Geodesic distance from every cell to the nearest of ``sources`` (multi-source BFS on reversed edges).
+
+    The edge p -> c exists when p is sensed and no known wall of p faces c, the same edges :func:`bfs_flat`
+    walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1. A list,
+    as :func:`bfs_to_sources_reference`; :func:`distances_to_sources` gives an array.
+    """
+    return distances_to_sources(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width,
+                                height, sources).tolist()
+
+
+_BITS = np.array([_N, _E, _S, _W], dtype=np.uint8)  # the wall that blocks N, E, S, W
+_FACING = np.array([_S, _W, _N, _E], dtype=np.uint8)  # the neighbour's wall on the same side
+_MOVES = np.array([NORTH, EAST, SOUTH, WEST], dtype=np.int64)
+_GRIDS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+try:  # csgraph's traversal loop itself, without the validation that re-sorts each node's edges
+    from scipy.sparse.csgraph._traversal import _breadth_first_directed as _fifo
+except ImportError:  # pragma: no cover - another scipy: the public traversal below gives the same bits
+    _fifo = None
+#: Whether the searches call csgraph's traversal loop directly (False: the public function, with each move a
+#: node of its own so that its re-sorting keeps the N, E, S, W order); tests run both.
+USE_FIFO = _fifo is not None
+
+
+def _grid(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """(neighbour, on the grid) per cell and direction N, E, S, W, ``(n, 4)`` each (cached per size)."""
+    key = (width, height)
+    if key not in _GRIDS:
+        idx = np.arange(width * height)
+        ys, xs = np.divmod(idx, width)
+        ins = np.stack([ys > 0, xs < width - 1, ys < height - 1, xs > 0], axis=1)
+        nb = np.where(ins, idx[:, None] + np.array([-width, 1, width, -1]), idx[:, None]).astype(np.int32)
+        _GRIDS[key] = nb, ins
+    return _GRIDS[key]
+
+
+def _traverse(edge: np.ndarray, nb: np.ndarray, root: int, extra: np.ndarray | None = None) -> np.ndarray:
+    """Breadth-first search over the cells' edges ``edge[c, a]`` (to ``nb[c, a]``, expanded in the order a = N,
+    E, S, W), from ``root`` (or, with ``extra``, from a virtual node ``n`` whose edges lead to ``extra``).
+
+    Returns the nodes reached, in the FIFO's order (the root first), and every node's parent in the search
+    tree as the plain FIFO finds it (-1: the root, unreached).
+    """
+    n = edge.shape[0]
+    flat = edge.reshape(-1)
+    counts = np.cumsum(flat, dtype=np.int32)
+    if USE_FIFO:
+        size = n + (extra is not None)
+        indptr = np.zeros(size + 1, dtype=np.int32)
+        indptr[1:n + 1] = counts[3::4]
+        indices = nb.reshape(-1)[flat]
+        if extra is not None:
+            indices = np.concatenate([indices, extra.astype(np.int32)])
+            indptr[-1] = indices.size
+        order = np.full(size, -9999, dtype=np.int32)
+        parent = np.full(size, -9999, dtype=np.int32)
+        reached = _fifo(root, indices, indptr, order, parent)
+        parent[parent < 0] = -1
+        return order[:reached], parent
+    # Each move (c, a) a node of its own, n' + 4 c + a: the traversal sorts each node's edges by node number,
+    # which then is the order N, E, S, W. A cell's parent is its parent move's cell.
+    base = n + (extra is not None)
+    moves = np.flatnonzero(flat)
+    indptr = np.zeros(base + 4 * n + 1, dtype=np.int32)
+    indptr[1:n + 1] = counts[3::4]
+    cols = [moves + base]
+    if extra is not None:
+        cols.append(np.asarray(extra, dtype=np.int64))
+    indptr[n + 1] = indptr[n] + (0 if extra is None else len(extra))
+    indptr[base + 1:] = indptr[base] + counts
+    cols.append(nb.reshape(-1)[moves])
+    indices = np.concatenate(cols).astype(np.int32)
+    size = base + 4 * n
+    graph = csr_matrix((np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(size, size))
+    order, pred = breadth_first_order(graph, root, directed=True, return_predecessors=True)
+    parent = np.full(base, -1, dtype=np.int32)
+    cell = pred[:base] >= base  # cells reached through a move node (the virtual source's edges lead straight)
+    parent[:base][cell] = (pred[:base][cell] - base) >> 2
+    direct = pred[:base] >= 0
+    parent[:base][direct & ~cell] = pred[:base][direct & ~cell]
+    return order[order < base], parent
+
+
+def _depths(order: np.ndarray, parent: np.ndarray) -> np.ndarray:
+    """Every node's depth in the breadth-first tree (-1: unreached). In the FIFO's order depths never fall and
+    parents' positions never fall, so each layer ends where the next one's parents begin: one bisection per
+    layer (a Python loop as long as the greatest depth, each step a bisection of a list)."""
+    m = order.size
+    pos = np.empty(parent.size, dtype=np.int64)
+    pos[order] = np.arange(m)
+    parents = pos[parent[order[1:]]].tolist()  # non-decreasing
+    ends = [1]
+    while ends[-1] < m:
+        ends.append(1 + bisect_left(parents, ends[-1]))
+    depth = np.full(parent.size, -1, dtype=np.int64)
+    depth[order] = np.repeat(np.arange(len(ends)), np.diff(ends, prepend=0))
+    return depth
+
+
+def _branches(parent: np.ndarray, root: int) -> np.ndarray:
+    """Each node's ancestor just below the root (the root's and unreached nodes': themselves), by pointer
+    doubling: as many numpy passes as the bits of the greatest depth."""
+    top = np.where(parent == root, np.arange(parent.size), np.where(parent < 0, np.arange(parent.size), parent))
+    while True:
+        nxt = top[top]
+        if np.array_equal(nxt, top):
+            return top
+        top = nxt
+
+
+def first_move(parent: np.ndarray, src: int, cell: int, width: int) -> int:
+    """The first move of the search tree's path from ``src`` to ``cell`` (0 if it is ``src`` or unreached):
+    the move :func:`bfs` gives ``cell``, walked up the tree in Python, for a strategy that needs one cell's."""
+    if cell == src or parent[cell] < 0:
+        return 0
+    up = parent.tolist()
+    while up[cell] != src:
+        cell = up[cell]
+    step = cell - src
+    return NORTH if step == -width else SOUTH if step == width else EAST if step == 1 else WEST
+
+
+def bfs_tree(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src: int,
+             blocked: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`bfs`'s distances, and the search tree itself (each cell's parent, -1 for ``src`` and unreached
+    cells) instead of every first move: :func:`first_move` then gives the one a strategy needs."""
+    n = width * height
+    nb, ins = _grid(width, height)
+    edge = ins & ((walls[:, None] & _BITS) == 0) & sensed[:, None]
+    blocked = list(blocked)
+    if blocked:
+        stop = np.zeros(n, dtype=bool)
+        stop[blocked] = True
+        stop[src] = False  # the reference enters the source before it looks at what is blocked
+        edge &= ~stop[nb]
+    order, parent = _traverse(edge, nb, src)
+    return _depths(order, parent), parent
+
+
+def bfs(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src: int,
+        blocked: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`bfs_flat` on flat arrays (``walls`` uint8, ``sensed`` bool), returning int64 arrays."""
+    dist, parent = bfs_tree(walls, sensed, width, height, src, blocked)
+    nb, ins = _grid(width, height)
+    top = _branches(parent, src)
+    move = np.zeros(width * height, dtype=np.int64)
+    own = nb[src][ins[src]]
+    move[own] = _MOVES[ins[src]]
+    first = np.where((dist > 0) & (parent >= 0), move[top], 0)
+    return dist, first
+
+
+def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
+                         sources: Iterable[int]) -> np.ndarray:
+    """:func:`bfs_to_sources` on flat arrays (``walls`` uint8, ``sensed`` bool), returning an int64 array: a
+    breadth-first search from a virtual cell whose edges lead to every source, over the reversed edges."""
+    n = width * height
+    nb, ins = _grid(width, height)
+    src = np.asarray(list(sources) if not isinstance(sources, np.ndarray) else sources, dtype=np.int64)
+    if not src.size:
+        return np.full(n, -1, dtype=np.int64)
+    # Row c of the reversed graph: the neighbours p that may move into c (p sensed, no wall of p towards c).
+    edge = ins & sensed[nb] & ((walls[nb] & _FACING) == 0)
+    order, parent = _traverse(edge, nb, n, src)
+    depth = _depths(order, parent)[:n]
+    return np.where(depth > 0, depth - 1, -1)
 
 
 def random_open_move(strategy: Strategy, x: int, y: int, avoid: tuple[int, int] | None = None) -> int:

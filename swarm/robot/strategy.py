@@ -202,7 +202,9 @@ class Strategy(ABC):
         ``marks`` is ``(k, 3)``: x, y, walls (-1: none) of the mark ``srcs[i]`` sent."""
         m = self.map
         xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
-        if ((xs < 0) | (xs >= m.width) | (ys < 0) | (ys >= m.height) | (walls > 15) | (walls < -1)).any():
+        # Unsigned views: a negative coordinate is out of range too; walls -1 (none) .. 15.
+        if not ((marks[:, :2].view(np.uint64) < m.shape_xy).all()
+                and ((walls + 1).view(np.uint64) <= 16).all()):
             return False
         if not m.merge_marks(ys * m.width + xs, walls):
             return False
@@ -286,6 +288,11 @@ def parse_param_args(items: list[str]) -> dict[str, str]:
     return out
 
 
+#: Bytes that are not a one-byte msgpack int (the header column, xor-ed with the expected header, must be 0).
+_NOT_FIXINT = np.zeros(256, dtype=bool)
+_NOT_FIXINT[0x80:0xE0] = True
+
+
 def int_lists(msgs: list[tuple[int, bytes]], lengths: tuple[int, ...]) -> np.ndarray | None:
     """The msgpack lists of ints ``msgs`` carry, as a ``(k, L)`` int64 array; None unless every payload is a
     list of ``L`` ints (bools are not ints here, as in ``type(v) is int``), one ``L`` of ``lengths`` for all.
@@ -298,11 +305,11 @@ def int_lists(msgs: list[tuple[int, bytes]], lengths: tuple[int, ...]) -> np.nda
     payloads = [p for _, p in msgs]
     sizes = set(map(len, payloads))
     if len(sizes) == 1 and (size := sizes.pop()) - 1 in lengths and set(map(type, payloads)) == {bytes}:
-        raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(-1, size)
-        body = raw[:, 1:]
+        raw = np.frombuffer(bytearray(b"".join(payloads)), dtype=np.uint8).reshape(-1, size)
         # 0x90 | L: a fixarray of L items; items 0x00-0x7f and 0xe0-0xff: one-byte ints.
-        if (raw[:, 0] == 0x90 | (size - 1)).all() and not ((body >= 0x80) & (body < 0xE0)).any():
-            return body.astype(np.int8).astype(np.int64) if (body >= 0xE0).any() else body.astype(np.int64)
+        raw[:, 0] ^= 0x90 | (size - 1)  # (a copy: the joined bytes are this function's own)
+        if not _NOT_FIXINT[raw].any():
+            return raw[:, 1:].view(np.int8).astype(np.int64)
     try:
         lists = [msgpack.unpackb(p, raw=False) for p in payloads]
     except Exception:

@@ -147,7 +147,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
 from swarm.robot.strategies.policy import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -416,24 +416,24 @@ class CommRL(Strategy):
 
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
-        walls, sensed = flat_map(self.map)
+        walls, sensed = flat_arrays(self.map)
         W, H = self.map.width, self.map.height
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
         frontier[nl[~self.map.visited.ravel()[nl]]] = True
         if self.phase == 1:
-            dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine).tolist())
+            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine))
             if dist[src] >= 0:
                 return dist
             self.phase = 2
-        dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier))
         if dist[src] < 0:
             # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
             # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
             unseen = np.zeros(W * H, dtype=bool)
             unseen[nl[~self.map.sensed.ravel()[nl]]] = True
             if unseen.any():
-                return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(unseen).tolist())
+                return distances_to_sources(walls, sensed, W, H, np.flatnonzero(unseen))
         return dist
 
     def _repel(self) -> np.ndarray:

@@ -115,7 +115,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import owner_of_starts
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -291,17 +291,17 @@ class CommRL(Strategy):
 
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
-        walls, sensed = flat_map(self.map)
+        walls, sensed = flat_arrays(self.map)
         W, H = self.map.width, self.map.height
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
         frontier[nl[~self.map.visited.ravel()[nl]]] = True
         if self.phase == 1:
-            dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine).tolist())
+            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine))
             if dist[src] >= 0:
                 return dist
             self.phase = 2
-        return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
+        return distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier))
 
     def _repel(self) -> np.ndarray:
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""

@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.search import bfs_tree, first_move, flat_arrays, random_open_move
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy, int_lists
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
@@ -179,7 +179,7 @@ class Frontier(Strategy):
                 return True
         return False
 
-    def _choose(self, dist: list[int]) -> int | None:
+    def _choose(self, dist: np.ndarray) -> int | None:
         """The flat index of the target frontier cell, or None.
 
         The current target is kept while it is still an unexplored, reachable cell and no teammate with
@@ -191,9 +191,9 @@ class Frontier(Strategy):
         visited = m.visited.ravel()
         if self.target is not None:
             cur = self.target[1] * W + self.target[0]
-            if dist[cur] > 0 and not visited[cur] and not self._yields(cur, dist[cur]):
+            if dist[cur] > 0 and not visited[cur] and not self._yields(cur, int(dist[cur])):
                 return cur
-        d = np.asarray(dist, dtype=np.int64)
+        d = dist
         frontier = np.flatnonzero((d > 0) & ~visited)
         if frontier.size == 0:
             return None
@@ -211,7 +211,7 @@ class Frontier(Strategy):
         W, H = m.width, m.height
         here = (x, y)
         self._settle(here)
-        walls, sensed = flat_map(m)
+        walls, sensed = flat_arrays(m)
         src = y * W + x
         # Cells to keep out of this tick: the one just refused and teammates heard this tick close by (their
         # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
@@ -221,22 +221,23 @@ class Frontier(Strategy):
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
-        dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
+        dist, tree = bfs_tree(walls, sensed, W, H, src, avoid)
         choice = self._choose(dist)
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            dist, first = bfs_flat(walls, sensed, W, H, src)
+            dist, tree = bfs_tree(walls, sensed, W, H, src)
             choice = self._choose(dist)
             if choice is not None:
-                nx, ny = move_target(x, y, first[choice])
+                step = first_move(tree, src, choice, W)
+                nx, ny = move_target(x, y, step)
                 if ny * W + nx not in avoid:
-                    move = first[choice]
+                    move = step
         elif choice is not None:
-            move = first[choice]
+            move = first_move(tree, src, choice, W)
         if choice is not None:
             self.target = (choice % W, choice // W)
-            cost = dist[choice]
+            cost = int(dist[choice])
             self._stuck += 1  # reset by _settle next tick if the move happens
             target, best, since = self._best
             if target != choice or cost < best:
@@ -280,9 +281,9 @@ class Frontier(Strategy):
         if self.target is not None:
             m = self.map
             W = m.width
-            walls, sensed = flat_map(m)
-            dist, _ = bfs_flat(walls, sensed, W, m.height, y * W + x)
+            walls, sensed = flat_arrays(m)
+            dist, _ = bfs_tree(walls, sensed, W, m.height, y * W + x)
             c = self.target[1] * W + self.target[0]
             if dist[c] > 0 and not m.visited[self.target[1], self.target[0]]:
-                cost = dist[c]
+                cost = int(dist[c])
         return STAY, [(BROADCAST, self._message(x, y, cost))]

@@ -49,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
-from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.search import bfs_tree, first_move, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl_v1 import q_update
 from swarm.robot.strategy import Outgoing, Param, Strategy
 
@@ -145,10 +145,9 @@ class MemoryGreedy(Strategy):
             else:
                 return self._go(s, move, here, "back"), out
         # 3. greedy path to the nearest unexplored cell, else to the nearest unsensed one.
-        walls, sensed = flat_map(m)
+        walls, sensed = flat_arrays(m)
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values() if t - heard <= 1} - {s}
-        dist, first = bfs_flat(walls, sensed, W, m.height, s, occupied)
-        d = np.asarray(dist)
+        d, tree = bfs_tree(walls, sensed, W, m.height, s, occupied)
         for goal in (~m.visited.ravel(), ~m.sensed.ravel()):
             cells = np.flatnonzero((d > 0) & goal)
             if cells.size:
@@ -157,7 +156,7 @@ class MemoryGreedy(Strategy):
                     self._refused = 0
                     move = random_open_move(self, x, y)
                 else:
-                    move = first[c]
+                    move = first_move(tree, s, c, W)
                 return (self._go(s, move, here, "greedy") if move != STAY else STAY), out
         mates = self.teammates.values()
         if any(t - heard <= 1 and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in mates):
