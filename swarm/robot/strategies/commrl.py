@@ -207,6 +207,40 @@ def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: f
     return (1.0 - alpha) * q + alpha * (r + gamma * next_max)
 
 
+def sweep(Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
+          sweeps: int, cont: np.ndarray | None = None) -> None:
+    """``sweeps`` synchronous sweeps of Eq. 1 over the legal pairs, in place on the action-major table ``Qa``
+    (pair k: flat index ``li[k] = a * n + cell``, leading to cell ``nl[k]``, reward ``R[k]``)::
+
+        Q[li] = (1 - alpha) Q[li] + alpha (R + gamma V[nl]),  V = max(max(Q_N, Q_E), max(Q_S, Q_W))
+
+    with ``V`` taken as 0 where ``cont`` is False (a terminal next cell). The same operations in the same
+    order as that line, into buffers allocated once (the bits do not change); V has one extra cell, always 0,
+    that terminal pairs read.
+    """
+    n = Qa.shape[1]
+    Qf = Qa.reshape(-1)
+    V = np.zeros(n + 1)
+    Vn = V[:n]
+    side = np.empty(n)
+    nxt = nl if cont is None else np.where(cont, nl, n)
+    k = li.size
+    keep, new = np.empty(k), np.empty(k)
+    stay = 1.0 - alpha
+    for _ in range(sweeps):
+        np.maximum(Qa[0], Qa[1], out=Vn)
+        np.maximum(Qa[2], Qa[3], out=side)
+        np.maximum(Vn, side, out=Vn)
+        np.take(V, nxt, out=new)
+        np.multiply(gamma, new, out=new)
+        np.add(R, new, out=new)
+        np.multiply(alpha, new, out=new)
+        np.take(Qf, li, out=keep)
+        np.multiply(stay, keep, out=keep)
+        np.add(keep, new, out=keep)
+        Qf[li] = keep
+
+
 def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
     """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes)."""
     starts = start_cells(width, height, n_robots)
@@ -501,12 +535,8 @@ class CommRL(Strategy):
             # Unexplored cells one known-open step beyond the cell entered (what entering it may reveal next).
             fresh = np.bincount(self._src_l[~visited[nl]], minlength=visited.size)
             R += p["gain"] * 0.25 * fresh[nl]
-        Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
         # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
-        alpha, gamma = self._alpha, self._gamma
-        for _ in range(self._sweeps):
-            V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
-            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * V[nl])
+        sweep(self._Qa, li, nl, R, self._alpha, self._gamma, self._sweeps)
 
         hide = None if p["share_walls"] else self._inside[s]
         if self._holding:  # a tick it may not move (hold): it learned above, broadcasts, commits nothing

@@ -50,7 +50,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.search import TransitionModel, random_open_move
-from swarm.robot.strategies.commrl import stencil
+from swarm.robot.strategies.commrl import stencil, sweep
 from swarm.robot.strategies.policy import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -152,10 +152,7 @@ class MemoryGreedy(Strategy):
                 R = R - pen[nl]
         # Terminal (value 0) where the robot knows nothing beyond the mark: unexplored or unsensed cells.
         cont = (visited & model.known)[nl]
-        Qa, Qf = self._Qa, self._Qa.reshape(-1)
-        for _ in range(p["replay"]):
-            V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
-            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * np.where(cont, V[nl], 0.0))
+        sweep(self._Qa, li, nl, R, alpha, gamma, p["replay"], cont)
 
     def _greedy(self, s: int, actions: list[int]) -> int:
         q = self.Q[s, actions]
