@@ -347,7 +347,9 @@ class TransitionModel:
         self.inside = np.stack([ys > 0, xs < width - 1, ys < height - 1, xs > 0], axis=1)
         #: The cell each action leads to (the cell itself off the grid).
         self.nxt_all = np.where(self.inside, idx[:, None] + np.array([-width, 1, width, -1]), idx[:, None])
-        self.legal = np.zeros((n, 4), dtype=bool)
+        self._legal_a = np.zeros((4, n), dtype=bool)  # action-major: the legal pairs' list needs no copy
+        self.legal = self._legal_a.T
+        self._nxt_a = self.nxt_all.T.ravel()
         self.known = np.zeros(n, dtype=bool)  # cells whose legal actions are in `legal`
         self._walls_seen = np.zeros(n, dtype=np.uint8)
         self.li = np.zeros(0, dtype=np.int64)  # flat index (action * n + cell) of every legal pair
@@ -366,10 +368,10 @@ class TransitionModel:
         rows = np.stack([(walls & b) == 0 for b in (_N, _E, _S, _W)], axis=1) & self.inside[new]
         self.legal[new] = rows
         self.known[new] = True
-        li = np.flatnonzero(self.legal.T.ravel())
+        li = np.flatnonzero(self._legal_a)
         self.li = li
         self.src_l = li % self.n
-        self.nxt_l = self.nxt_all.T.ravel()[li]
+        self.nxt_l = self._nxt_a[li]
         return new, rows
 
     def pair(self, cell: int, action: int) -> int:

@@ -320,7 +320,9 @@ class CommRL(Strategy):
         self._inside = inside
         self._nxt_all = np.where(inside, self._idx[:, None] + np.array([-W, 1, W, -1]), self._idx[:, None])
         self._blocked_until = np.zeros((n, 4), dtype=np.int64)
-        self._legal = np.zeros((n, 4), dtype=bool)
+        self._legal_a = np.zeros((4, n), dtype=bool)  # action-major, so the legal pairs' list needs no copy
+        self._legal = self._legal_a.T
+        self._nxt_a = self._nxt_all.T.ravel()  # the cell pair a * n + c leads to
         self._known = np.zeros(n, dtype=bool)  # cells whose legal actions are in _legal
         self._walls_seen = np.zeros(n, dtype=np.uint8)  # the walls _legal was computed from
         self._li = np.zeros(0, dtype=np.int64)  # flat index (action * n + cell) of every legal pair
@@ -352,10 +354,10 @@ class CommRL(Strategy):
             q[rows & (q <= -BIG)] = 0.0
             self.Q[new] = q
             self._known[new] = True
-            li = np.flatnonzero(self._legal.T.ravel())
+            li = np.flatnonzero(self._legal_a)
             self._li = li
             self._src_l = li % self.Q.shape[0]
-            self._nxt_l = self._nxt_all.T.ravel()[li]
+            self._nxt_l = self._nxt_a[li]
 
     # -- radio -----------------------------------------------------------------------------------------------
     def receive(self, src: int, msg: Any) -> None:
@@ -472,20 +474,23 @@ class CommRL(Strategy):
 
     def _repel(self) -> np.ndarray:
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
-        pen = np.zeros(self.Q.shape[0])
         recent = self.t - self.params["repel_ticks"]
         near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
         w = self.params["intent"]
         ahead = [(tx, ty) for tx, ty, heard in self._intents.values() if heard >= recent] if w else []
+        n = self.Q.shape[0]
         if not near and not ahead:
-            return pen
-        self._stamp(pen, near, 1.0)
-        self._stamp(pen, ahead, w)
-        return pen
+            return np.zeros(n)
+        # One bincount: the same additions, in the same order, as stamping near, then ahead, onto zeros.
+        parts = [self._stamp(near, 1.0), self._stamp(ahead, w)]
+        cells = np.concatenate([c for c, _ in parts])
+        values = np.concatenate([v for _, v in parts])
+        return np.bincount(cells, weights=values, minlength=n).astype(np.float64, copy=False)
 
-    def _stamp(self, pen: np.ndarray, cells: list[tuple[int, int]], weight: float) -> None:
+    def _stamp(self, cells: list[tuple[int, int]], weight: float) -> tuple[np.ndarray, np.ndarray]:
+        """The cells the stencils around ``cells`` cover, and their costs times ``weight``."""
         if not cells:
-            return
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
         W, H = self.map.width, self.map.height
         dx, dy, val = self._stencil
         T = np.asarray(cells)
@@ -493,7 +498,7 @@ class CommRL(Strategy):
         cy = T[:, 1:2] + dy
         ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
         v = val if weight == 1.0 else weight * val
-        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok])
+        return (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok]
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         p = self.params
