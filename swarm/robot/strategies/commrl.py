@@ -299,10 +299,13 @@ class CommRL(Strategy):
     POLICY_WEIGHTS = POLICY_WEIGHTS
     #: Whether a teammate's Q-values say which cell it enters next (item 6).
     _INTENT: ClassVar[bool] = True
+    #: Whether, with nothing unexplored reachable, the cells teammates explored but whose walls it was not
+    #: sent become the goals (item 4).
+    _SEE_UNSEEN: ClassVar[bool] = True
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if self.params["policy"]:
+        if self.params.get("policy"):
             self.params.update(weights(self.params["policy"], self.id, POLICY_WEIGHTS, PARAMS))
         p = self.params
         self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
@@ -380,13 +383,14 @@ class CommRL(Strategy):
         self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
         if not self.params["share_q"]:
             return
-        # The sender's greedy action (a unique maximum, else no intent): the cell it is about to enter.
-        best = max(q)
-        if best != float("-inf") and q.count(best) == 1:
-            nx, ny = move_target(x, y, MOVES[q.index(best)])
-            self._intents[src] = (nx, ny, self.t)
-        else:
-            self._intents.pop(src, None)
+        if self._INTENT:
+            # The sender's greedy action (a unique maximum, else no intent): the cell it is about to enter.
+            best = max(q)
+            if best != float("-inf") and q.count(best) == 1:
+                nx, ny = move_target(x, y, MOVES[q.index(best)])
+                self._intents[src] = (nx, ny, self.t)
+            else:
+                self._intents.pop(src, None)
         for a in range(4):
             if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
                 continue
@@ -463,7 +467,7 @@ class CommRL(Strategy):
                 return dist
             self.phase = 2
         dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier))
-        if dist[src] < 0:
+        if dist[src] < 0 and self._SEE_UNSEEN:
             # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
             # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
             unseen = np.zeros(W * H, dtype=bool)
@@ -476,7 +480,7 @@ class CommRL(Strategy):
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
         recent = self.t - self.params["repel_ticks"]
         near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
-        w = self.params["intent"]
+        w = self.params.get("intent", 0.0)
         ahead = [(tx, ty) for tx, ty, heard in self._intents.values() if heard >= recent] if w else []
         n = self.Q.shape[0]
         if not near and not ahead:
@@ -532,11 +536,11 @@ class CommRL(Strategy):
         R -= self._repel()[nl]
         R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
         visited = self.map.visited.ravel()
-        if p["own_bonus"]:
+        if p.get("own_bonus"):
             R += p["own_bonus"] * self.mine[nl]
-        if p["mate_land"]:
+        if p.get("mate_land"):
             R -= p["mate_land"] * (visited & ~self.map.own.ravel())[nl]
-        if p["gain"]:
+        if p.get("gain"):
             # Unexplored cells one known-open step beyond the cell entered (what entering it may reveal next).
             fresh = np.bincount(self._src_l[~visited[nl]], minlength=visited.size)
             R += p["gain"] * 0.25 * fresh[nl]

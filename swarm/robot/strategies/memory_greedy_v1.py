@@ -50,7 +50,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.search import bfs_tree, first_move, flat_arrays, random_open_move
-from swarm.robot.strategies.commrl_v1 import q_update
+from swarm.robot.strategies.commrl import q_update
 from swarm.robot.strategy import Outgoing, Param, Strategy
 
 PARAMS = {
