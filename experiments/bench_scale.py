@@ -1,0 +1,278 @@
+"""Benchmark: how the three engines scale with the team size: ticks/s, CPU per tick per process kind, RSS.
+
+    python -m experiments.bench_scale                          # N = 4..128, every engine, short windows
+    python -m experiments.bench_scale --sizes 4,16,64 --engines sim,floor --ticks 200
+    python -m experiments.bench_scale --large                  # 256 robots on a 64x64 maze, every built-in
+
+For each N on a 32x32 maze (``japan2016hef``, dfs, 5% loss, the coverage stop off):
+
+* **runtime**: a real run (experiments.floor.driver.measure_runtime: world + netem + N robot processes, no
+  recording unless ``--record``), ``--warmup`` ticks, then a window of ``--ticks``;
+* **floor**: the same-topology floor (experiments.floor, ``direct``: the runtime's processes, links and
+  messages with no work) over the same window;
+* **sim**: the in-process simulator (swarm.sim), all N robots in this process.
+
+Each process measures its own CPU over the window (swarm.transport.probe); RSS is sampled from ``/proc``
+while the run lasts (the peak per process). A team the machine cannot hold (swarm.launch.capacity) is refused
+with the reason, unless ``--oversubscribe``. The figure (``--plot``) is seconds per tick against N, log-log,
+with ideal O(N) and O(N^2) lines through the smallest N; the fitted exponent of each engine (the slope of
+log seconds-per-tick on log N) is printed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from swarm.cli import Parser, add_list, int_range
+
+PROG = "python -m experiments.bench_scale"
+ENGINES = ("runtime", "floor", "sim")
+KINDS = ("world", "netem", "robot")
+
+
+@dataclass
+class Point:
+    """One engine at one team size."""
+
+    engine: str
+    robots: int
+    ticks_per_s: float
+    cpu_ms: dict[str, float] = field(default_factory=dict)  # per tick, by process kind (robots summed)
+    rss_mb: dict[str, float] = field(default_factory=dict)  # peak, by kind (robots: the largest one)
+
+
+class RssSampler:
+    """Peak RSS of this process's children, by kind, sampled from /proc every ``period`` s in a thread."""
+
+    def __init__(self, period: float = 0.5) -> None:
+        self.period = period
+        self.peak: dict[int, tuple[str, int]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> RssSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def _run(self) -> None:
+        me = str(os.getpid())
+        while not self._stop.is_set():
+            for pid in os.listdir("/proc"):
+                if not pid.isdigit():
+                    continue
+                try:
+                    with open(f"/proc/{pid}/stat", "rb") as f:
+                        ppid = f.read().rsplit(b")", 1)[1].split()[1].decode()
+                    if ppid != me:
+                        continue
+                    with open(f"/proc/{pid}/cmdline", "rb") as f:
+                        args = f.read().decode(errors="replace").split("\0")
+                    with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as f:
+                        rss = next((int(line.split()[1]) for line in f if line.startswith("VmRSS:")), 0)
+                except (OSError, IndexError, ValueError):
+                    continue
+                kind = _kind(args)
+                old = self.peak.get(int(pid), (kind, 0))[1]
+                self.peak[int(pid)] = (kind, max(old, rss << 10))
+            self._stop.wait(self.period)
+
+    def by_kind(self) -> dict[str, float]:
+        """MB: world's and netem's peak, and the largest robot's."""
+        out: dict[str, float] = {}
+        for kind, rss in self.peak.values():
+            out[kind] = max(out.get(kind, 0.0), rss / 1e6)
+        return out
+
+
+def _kind(args: list[str]) -> str:
+    """world, netem or robot, from a child's command line (``-m MODULE`` or the floor's ``-m roles ROLE``)."""
+    if "-m" not in args:
+        return "other"
+    i = args.index("-m")
+    name = args[i + 2] if args[i + 1] == "experiments.floor.roles" and len(args) > i + 2 else args[i + 1]
+    return "robot" if "robot" in name else "world" if "world" in name else "netem"
+
+
+def _capacity(n: int, oversubscribe: bool) -> str | None:
+    """The reason this machine cannot hold n robots (None: it can, or --oversubscribe)."""
+    if oversubscribe:
+        return None
+    from swarm.launch.capacity import CapacityError, check_team
+
+    try:
+        check_team(n)
+    except CapacityError as e:
+        return str(e)
+    return None
+
+
+def measure_process_engine(engine: str, n: int, warmup: int, ticks: int, maze: str, strategy: str,
+                           record: bool) -> Point:
+    from experiments.floor.driver import measure_runtime, run_floor
+
+    with RssSampler() as rss:
+        if engine == "runtime":
+            m, _ = measure_runtime(n, warmup=warmup, ticks=ticks, maze=maze, strategy=strategy, loss=0.05,
+                                   record=record)
+        else:
+            m = run_floor("direct", n, warmup=warmup, ticks=ticks, maze=maze, loss=0.05,
+                          timeout=max(120.0, 2.0 * (warmup + ticks)))
+    return Point(engine, n, m.ticks_per_s, {k: m.cpu(k)[0] * 1e3 for k in KINDS}, rss.by_kind())
+
+
+def measure_sim(n: int, warmup: int, ticks: int, maze, strategy: str) -> Point:
+    """The simulator: ``warmup + ticks`` ticks, the rate over the whole episode less a ``warmup``-tick one."""
+    from swarm.sim import simulate
+
+    def play(k: int) -> tuple[float, float]:
+        w0, c0 = time.perf_counter(), time.process_time()
+        simulate(maze, strategy, robots=n, loss=0.05, max_ticks=k, stop_on_coverage=False)
+        return time.perf_counter() - w0, time.process_time() - c0
+
+    w_short, c_short = play(warmup)
+    w_long, c_long = play(warmup + ticks)
+    wall, cpu = max(w_long - w_short, 1e-9), max(c_long - c_short, 0.0)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3  # kB -> MB: this process's peak so far
+    return Point("sim", n, ticks / wall, {"robot": cpu / ticks * 1e3}, {"sim": peak})
+
+
+def exponent(points: list[Point]) -> float:
+    """Slope of log(seconds per tick) on log(N)."""
+    xs = np.log([p.robots for p in points])
+    ys = np.log([1.0 / p.ticks_per_s for p in points])
+    return float(np.polyfit(xs, ys, 1)[0]) if len(points) > 1 else math.nan
+
+
+def plot(results: dict[str, list[Point]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for engine, pts in results.items():
+        if not pts:
+            continue
+        ns = np.array([p.robots for p in pts], dtype=float)
+        ax.loglog(ns, [1e3 / p.ticks_per_s for p in pts], "o-", label=f"{engine} (exponent {exponent(pts):.2f})")
+    every = sorted({p.robots for pts in results.values() for p in pts})
+    first = [min(pts, key=lambda p: p.robots) for pts in results.values() if pts]
+    if every and first:
+        base = min(first, key=lambda p: 1.0 / p.ticks_per_s)
+        ns = np.array(every, dtype=float)
+        t0 = 1e3 / base.ticks_per_s
+        ax.loglog(ns, t0 * ns / base.robots, "k--", lw=0.8, label="ideal O(N)")
+        ax.loglog(ns, t0 * (ns / base.robots) ** 2, "k:", lw=0.8, label="ideal O(N^2)")
+    ax.set_xlabel("robots N")
+    ax.set_ylabel("ms per tick")
+    ax.set_title("mazeswarm: time per tick against team size (32x32, dfs, 5% loss)")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", lw=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def large(ticks: int) -> None:
+    """256 robots on a generated 64x64 maze in the simulator, every built-in: ticks/s against the targets."""
+    from swarm.robot.strategies import names
+    from swarm.sim import simulate
+    from world.generate import generate_maze
+
+    maze = generate_maze(64, seed=1, loops=0.1)
+    print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks after 10, coverage stop off; load "
+          f"average {os.getloadavg()[0]:.2f}")
+    for sid in names():
+        if sid.startswith("idle"):
+            continue
+        target = 20.0 if sid.startswith(("dfs", "nearest")) else 5.0
+        t0 = time.perf_counter()
+        simulate(maze, sid, robots=256, loss=0.05, max_ticks=10, stop_on_coverage=False)
+        t1 = time.perf_counter()
+        simulate(maze, sid, robots=256, loss=0.05, max_ticks=10 + ticks, stop_on_coverage=False)
+        t2 = time.perf_counter()
+        rate = ticks / max((t2 - t1) - (t1 - t0), 1e-9)
+        print(f"  {sid:<18} {rate:8.1f} ticks/s  target >= {target:g}: {'met' if rate >= target else 'MISSED'}",
+              flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog=PROG, description=__doc__.split("\n")[0])
+    add_list(p, "--sizes", int_range(1, 1024), default=[4, 8, 16, 32, 64, 128],
+             help="team sizes (default 4,8,16,32,64,128; 256 where memory allows)")
+    add_list(p, "--engines", str, default=list(ENGINES), help="runtime, floor, sim (default all)")
+    p.add_argument("--ticks", type=int_range(10, 1_000_000), default=None,
+                   help="measured ticks per run (default max(60, 3000 / N))")
+    p.add_argument("--warmup", type=int_range(1, 100_000), default=30, help="ticks before the window (30)")
+    p.add_argument("--maze", default="japan2016hef", help="maze (default japan2016hef, 32x32)")
+    p.add_argument("--strategy", default="dfs", help="strategy (default dfs)")
+    p.add_argument("--record", action="store_true", help="the runtime records its Rerun file too")
+    p.add_argument("--oversubscribe", action="store_true",
+                   help="start teams swarm.launch.capacity would refuse on this machine")
+    p.add_argument("--plot", type=Path, default=Path("bench_scale.png"), help="figure (default bench_scale.png)")
+    p.add_argument("--large", action="store_true",
+                   help="also the simulator with 256 robots on a 64x64 maze, every built-in")
+    p.add_argument("--large-ticks", type=int_range(5, 100_000), default=30, help="ticks of --large (30)")
+    args = p.parse_args(argv)
+    bad = sorted(set(args.engines) - set(ENGINES))
+    if bad:
+        p.error(f"--engines: unknown {', '.join(bad)} (known: {', '.join(ENGINES)})")
+    print(f"{PROG}: {args.maze}, {args.strategy}, 5% loss; {args.warmup} warm-up ticks, then the window; "
+          f"load average {os.getloadavg()[0]:.2f} (2 shared cores: figures vary between runs)")
+    print(f"{'engine':<8} {'N':>4} {'ticks':>6} {'ticks/s':>9} {'ms/tick':>8}  CPU ms per tick "
+          f"(world / netem / robots summed)   peak RSS MB (world / netem / largest robot)")
+    results: dict[str, list[Point]] = {e: [] for e in args.engines}
+    from swarm.launch import RunFailed
+
+    for n in args.sizes:
+        ticks = args.ticks or max(60, 3000 // n)
+        for engine in args.engines:
+            if engine != "sim":
+                why = _capacity(n, args.oversubscribe)
+                if why:
+                    print(f"{engine:<8} {n:>4}  refused: {why}", flush=True)
+                    continue
+            try:
+                if engine == "sim":
+                    pt = measure_sim(n, args.warmup, ticks, args.maze, args.strategy)
+                else:
+                    pt = measure_process_engine(engine, n, args.warmup, ticks, args.maze, args.strategy,
+                                                args.record)
+            except (RunFailed, RuntimeError) as e:
+                print(f"{engine:<8} {n:>4}  failed: {' '.join(str(e).split())[:300]}", flush=True)
+                continue
+            results[engine].append(pt)
+            cpu = " / ".join(f"{pt.cpu_ms.get(k, 0.0):.2f}" for k in KINDS) if engine != "sim" else \
+                f"{pt.cpu_ms['robot']:.2f} (one process)"
+            rss = " / ".join(f"{pt.rss_mb.get(k, 0.0):.0f}" for k in KINDS) if engine != "sim" else \
+                f"{pt.rss_mb['sim']:.0f} (this process)"
+            print(f"{engine:<8} {n:>4} {ticks:>6} {pt.ticks_per_s:>9,.1f} {1e3 / pt.ticks_per_s:>8.2f}  "
+                  f"{cpu:<34} {rss}", flush=True)
+    print("\nfitted exponent of seconds per tick against N (1: linear, 2: quadratic):")
+    for engine, pts in results.items():
+        if pts:
+            print(f"  {engine:<8} {exponent(pts):.2f}  over N = {', '.join(str(q.robots) for q in pts)}")
+    if any(results.values()):
+        plot(results, args.plot)
+        print(f"figure: {args.plot}")
+    if args.large:
+        large(args.large_ticks)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
