@@ -46,11 +46,13 @@ strategy of the paper's comparison sends the observed cell: docs/strategies.md, 
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
-from swarm.robot.search import TransitionModel, random_open_move
-from swarm.robot.strategies.commrl import stencil, sweep
+from swarm.robot.search import TransitionModel, bfs_tree, first_move, flat_arrays, random_open_move
+from swarm.robot.strategies.commrl import q_update, stencil, sweep
 from swarm.robot.strategies.policy import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -87,12 +89,14 @@ class MemoryGreedy(Strategy):
     id = "memory-greedy-v2"
     PARAMS = PARAMS
     POLICY_WEIGHTS = POLICY_WEIGHTS
+    #: The first version's policy (memory-greedy-v1): no replay; the stored path, then BFS (see below).
+    _PATH: ClassVar[bool] = False
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if self.params["policy"]:
+        if self.params.get("policy"):
             self.params.update(weights(self.params["policy"], self.id, POLICY_WEIGHTS, PARAMS))
-        self._stencil = stencil(self.params["repel"], 3)
+        self._stencil = stencil(self.params.get("repel", 0.0), 3)
         n = self.map.width * self.map.height
         self.model = TransitionModel(self.map.width, self.map.height)
         self._Qa = np.zeros((4, n))  # action-major; Q[s, a] is the view below
@@ -101,6 +105,9 @@ class MemoryGreedy(Strategy):
         self._blocked_until = np.zeros((4, n), dtype=np.int64)
         self._last: tuple[int, int, int, bool] | None = None  # (s, a, s' expected, entered new ground)
         self._refused = 0
+        # The first version's stored path (newest last) and last move (s, a, dst, new ground, kind).
+        self.path: list[tuple[int, int]] = []
+        self._pending: tuple[int, int, tuple[int, int], bool, str] | None = None
 
     def _refresh(self) -> None:
         new, rows = self.model.refresh(self.map)
@@ -160,6 +167,8 @@ class MemoryGreedy(Strategy):
         return actions[int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])]
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        if self._PATH:
+            return self._path_decide(t, x, y)
         m = self.map
         W = m.width
         s = y * W + x
@@ -196,6 +205,99 @@ class MemoryGreedy(Strategy):
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         """A tick its speed period does not let it move: learn last tick's transition and replay, say where it
         is, stay (no action is tried, so the memory sees only the ticks it may move on)."""
+        if self._PATH:
+            self._path_learn((x, y))
+            return STAY, [(BROADCAST, self.cell_message(x, y))]
         self._refresh()
         self._learn(t, y * self.map.width + x)
         return STAY, [(BROADCAST, self.cell_message(x, y))]
+
+    # -- memory-greedy-v1's policy (the stored path; Q learned only on real transitions) -----------------
+    def _path_learn(self, here: tuple[int, int]) -> None:
+        """Eq. 1 on last tick's transition, and the bookkeeping of the stored path if the move was refused."""
+        if self._pending is None:
+            return
+        s, a, dst, new, kind = self._pending
+        self._pending = None
+        p = self.params
+        W = self.map.width
+        if here == dst:
+            self._refused = 0
+            r, s2 = (p["new"] if new else p["revisit"]), here[1] * W + here[0]
+        else:
+            self._refused += 1
+            r, s2 = p["refused"], s
+            if kind == "forward":
+                self.path.pop()
+            elif kind == "back":
+                self.path.append(dst)
+            elif kind == "side":
+                self.path.pop()
+        legal = [self.map.can_move(s2 % W, s2 // W, m) for m in MOVES]
+        nxt = max((self.Q[s2, i] for i in range(4) if legal[i]), default=0.0)
+        if p["learn"]:
+            self.Q[s, a] = q_update(self.Q[s, a], r, nxt, p["alpha"], p["gamma"])
+
+    def _path_go(self, s: int, move: int, here: tuple[int, int], kind: str) -> int:
+        a = MOVES.index(move)
+        dst = move_target(here[0], here[1], move)
+        self.tried[s, a] = True
+        self._pending = (s, a, dst, not bool(self.map.visited[dst[1], dst[0]]), kind)
+        return move
+
+    def _path_decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        """memory-greedy-v1's decide: untried actions towards unexplored cells, greedy on Q; else the stored
+        path backwards; else a shortest known path to the nearest unexplored (else unsensed) cell."""
+        m = self.map
+        W = m.width
+        here = (x, y)
+        s = y * W + x
+        self._path_learn(here)
+        out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
+        # 1. untried actions towards cells not known to be explored, greedy on Q, ties by the own stream.
+        cand = [(mv, nx, ny) for mv, nx, ny in m.open_moves(x, y)
+                if not m.visited[ny, nx] and not self.tried[s, MOVES.index(mv)]]
+        if cand:
+            q = np.array([self.Q[s, MOVES.index(mv)] for mv, _, _ in cand])
+            best = np.flatnonzero(q == q.max())
+            pick = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
+            self.path.append(here)
+            return self._path_go(s, cand[pick][0], here, "forward"), out
+        # 2. replay the stored path backwards.
+        if self.path:
+            if self._refused >= self.params["escape_after"]:
+                self._refused = 0
+                move = random_open_move(self, x, y)
+                if move != STAY:
+                    self.path.append(here)
+                    return self._path_go(s, move, here, "side"), out
+            px, py = self.path.pop()
+            move = _towards(here, (px, py))
+            if move is None or not m.can_move(x, y, move):  # not adjacent (cannot happen): drop the path
+                self.path.clear()
+            else:
+                return self._path_go(s, move, here, "back"), out
+        # 3. greedy path to the nearest unexplored cell, else to the nearest unsensed one.
+        walls, sensed = flat_arrays(m)
+        occupied = {ty * W + tx for tx, ty, heard in self.teammates.values() if t - heard <= 1} - {s}
+        d, tree = bfs_tree(walls, sensed, W, m.height, s, occupied)
+        for goal in (~m.visited.ravel(), ~m.sensed.ravel()):
+            cells = np.flatnonzero((d > 0) & goal)
+            if cells.size:
+                c = int(cells[int(np.argmin(d[cells]))])
+                if self._refused >= self.params["escape_after"]:
+                    self._refused = 0
+                    move = random_open_move(self, x, y)
+                else:
+                    move = first_move(tree, s, c, W)
+                return (self._path_go(s, move, here, "greedy") if move != STAY else STAY), out
+        mates = self.teammates.values()
+        if any(t - heard <= 1 and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in mates):
+            move = random_open_move(self, x, y)  # nothing to do: step out of a teammate's way
+            if move != STAY:
+                return self._path_go(s, move, here, "greedy"), out
+        return STAY, out
+
+
+def _towards(a: tuple[int, int], b: tuple[int, int]) -> int | None:
+    return {(0, -1): NORTH, (1, 0): EAST, (0, 1): SOUTH, (-1, 0): WEST}.get((b[0] - a[0], b[1] - a[1]))
