@@ -167,7 +167,8 @@ def plot(results: dict[str, list[Point]], path: Path) -> None:
         if not pts:
             continue
         ns = np.array([p.robots for p in pts], dtype=float)
-        ax.loglog(ns, [1e3 / p.ticks_per_s for p in pts], "o-", label=f"{engine} (exponent {exponent(pts):.2f})")
+        label = f"{engine} (exponent {exponent(pts):.2f})"
+        ax.loglog(ns, [1e3 / p.ticks_per_s for p in pts], "o-", label=label)
     every = sorted({p.robots for pts in results.values() for p in pts})
     first = [min(pts, key=lambda p: p.robots) for pts in results.values() if pts]
     if every and first:
@@ -206,8 +207,8 @@ def large(ticks: int) -> None:
         simulate(maze, sid, robots=256, loss=0.05, max_ticks=10 + ticks, stop_on_coverage=False)
         t2 = time.perf_counter()
         rate = ticks / max((t2 - t1) - (t1 - t0), 1e-9)
-        print(f"  {sid:<18} {rate:8.1f} ticks/s  target >= {target:g}: {'met' if rate >= target else 'MISSED'}",
-              flush=True)
+        verdict = "met" if rate >= target else "MISSED"
+        print(f"  {sid:<18} {rate:8.1f} ticks/s  target >= {target:g}: {verdict}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -223,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--record", action="store_true", help="the runtime records its Rerun file too")
     p.add_argument("--oversubscribe", action="store_true",
                    help="start teams swarm.launch.capacity would refuse on this machine")
-    p.add_argument("--plot", type=Path, default=Path("bench_scale.png"), help="figure (default bench_scale.png)")
+    p.add_argument("--plot", type=Path, default=Path("bench_scale.png"),
+                   help="figure (default bench_scale.png)")
     p.add_argument("--large", action="store_true",
                    help="also the simulator with 256 robots on a 64x64 maze, every built-in")
     p.add_argument("--large-ticks", type=int_range(5, 100_000), default=30, help="ticks of --large (30)")

@@ -6,8 +6,8 @@
 
 ``--planners`` times each robot's ``Agent.step`` (sense, the merge of every received message, decide) alone,
 one robot-tick at a time, for every built-in strategy (or ``--strategy``), and prints the median and the 90th
-percentile per robot-tick beside the target of docs/performance.md: the thread's CPU time (what the step costs,
-whatever else runs on the machine; the target is checked on it) and the wall clock.
+percentile per robot-tick beside the target of docs/performance.md: the thread's CPU time (what the step
+costs, whatever else runs on the machine; the target is checked on it) and the wall clock.
 
 One episode (dfs, 5% loss, the coverage stop off) is played as the simulator plays it, but step by step as the
 processes split the work, each step timed with the wall clock (no Zenoh, no other thread: the cost of the
@@ -161,7 +161,8 @@ def planners(strategies: list[str], robots: int, ticks: int, maze: str) -> None:
         replay(robots, ticks, False, maze=maze, strategy=name, step_times=times)
         wall, cpu = (np.asarray(times) * 1e6).T
         target = TARGET_US.get(name.split("-v")[0])
-        verdict = "" if target is None else f"  target <= {target}: {'met' if np.median(cpu) <= target else 'MISSED'}"
+        verdict = "" if target is None else \
+            f"  target <= {target}: {'met' if np.median(cpu) <= target else 'MISSED'}"
         print(f"  {name:<18} median CPU {np.median(cpu):7.1f} us  p90 {np.percentile(cpu, 90):7.1f}  "
               f"(wall clock: median {np.median(wall):7.1f}, p90 {np.percentile(wall, 90):7.1f}){verdict}",
               flush=True)
@@ -169,7 +170,8 @@ def planners(strategies: list[str], robots: int, ticks: int, maze: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description=__doc__.split("\n")[0])
-    add_list(p, "--robots", int_range(1, 256), default=None, help="team sizes (default 4,16,64; --planners: 64)")
+    add_list(p, "--robots", int_range(1, 256), default=None,
+             help="team sizes (default 4,16,64; --planners: 64)")
     p.add_argument("--ticks", type=int_range(10, 1_000_000), default=None,
                    help="ticks per team size (default: max(150, 4000 / robots))")
     p.add_argument("--maze", default=None, help="maze (default 2013japan; --planners: japan2016hef)")
@@ -180,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--planners", action="store_true",
                    help="time Agent.step alone per robot-tick for each strategy (default 64 robots on "
                         "japan2016hef, 300 ticks)")
-    add_list(p, "--strategy", default=None, help="strategies for --planners (default: every built-in but idle)")
+    add_list(p, "--strategy", default=None,
+             help="strategies for --planners (default: every built-in but idle)")
     args = p.parse_args(argv)
     if args.planners:
         from swarm.robot.strategies import names

@@ -1,6 +1,7 @@
 """The compiled searches and the vectorised merge against their plain references: exact equality, tie orders
-included, on random known-maps (random walls, sensed flags, blocked cells and sources) and maze-like ones, with
-csgraph's traversal loop called directly and through its public function (the fallback for another scipy)."""
+included, on random known-maps (random walls, sensed flags, blocked cells and sources) and maze-like ones,
+with csgraph's traversal loop called directly and through its public function (the fallback for another
+scipy)."""
 
 from __future__ import annotations
 
@@ -107,7 +108,8 @@ def _batches(rng, W, H, kind):
         msgs = []
         for _ in range(int(rng.integers(0, 8))):
             src = int(rng.integers(1, 8))
-            x, y = int(rng.integers(-1, W + 1)) if rng.random() < 0.05 else int(rng.integers(W)), int(rng.integers(H))
+            x = int(rng.integers(-1, W + 1)) if rng.random() < 0.05 else int(rng.integers(W))
+            y = int(rng.integers(H))
             w = int(maze[y % H, x % W]) if rng.random() < 0.8 else int(rng.integers(-2, 18))
             if kind == "dfs":
                 body = [x, y, w] if rng.random() < 0.9 else [x, y]

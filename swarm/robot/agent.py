@@ -58,7 +58,8 @@ class Agent:
         s.observe(obs.t, obs.x, obs.y, obs.walls)
         if obs.sightings:
             s.see(obs.sightings)
-        valid = [(src, payload) for src, payload in inbox if src != self.robot_id and 0 <= src < self.n_robots]
+        me, n = self.robot_id, self.n_robots
+        valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
         self.rejected += len(inbox) - len(valid)
         if s.receive_packed(valid):  # one vectorised merge, the same as the loop below
             self.received += len(valid)

@@ -4,8 +4,9 @@ The searches run in compiled code: scipy.sparse.csgraph's breadth-first traversa
 edges (a CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal order is the
 plain FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few numpy passes,
 as many as the bits of the longest distance). ``*_reference`` are the plain pure-Python searches they replace,
-kept as the specification the tests compare them with (exact equality, tie orders included); docs/performance.md
-gives the measurements behind the choice (a numpy wavefront costs one pass per distance, hundreds in a maze).
+kept as the specification the tests compare them with (exact equality, tie orders included);
+docs/performance.md gives the measurements behind the choice (a numpy wavefront costs one pass per distance,
+hundreds in a maze).
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def bfs_to_sources_reference(walls: Sequence[int], sensed: Sequence[bool], width
 
     The edge p -> c exists when p is sensed and no known wall of p faces c, the same edges :func:`bfs_flat`
     walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1.
-    """  # noqa: D401 (the pure-Python specification of distances_to_sources)
+    """
     n = width * height
     dist = [-1] * n
     queue = []
@@ -152,8 +153,8 @@ def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, hei
     """Geodesic distance from every cell to the nearest of ``sources`` (multi-source BFS on reversed edges).
 
     The edge p -> c exists when p is sensed and no known wall of p faces c, the same edges :func:`bfs_flat`
-    walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1. A list,
-    as :func:`bfs_to_sources_reference`; :func:`distances_to_sources` gives an array.
+    walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1.
+    A list, as :func:`bfs_to_sources_reference`; :func:`distances_to_sources` gives an array.
     """
     return distances_to_sources(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width,
                                 height, sources).tolist()
@@ -186,8 +187,9 @@ def _grid(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _traverse(edge: np.ndarray, nb: np.ndarray, root: int, extra: np.ndarray | None = None) -> np.ndarray:
-    """Breadth-first search over the cells' edges ``edge[c, a]`` (to ``nb[c, a]``, expanded in the order a = N,
-    E, S, W), from ``root`` (or, with ``extra``, from a virtual node ``n`` whose edges lead to ``extra``).
+    """Breadth-first search over the cells' edges ``edge[c, a]`` (to ``nb[c, a]``, expanded in the order
+    a = N, E, S, W), from ``root`` (or, with ``extra``, from a virtual node ``n`` whose edges lead to
+    ``extra``).
 
     Returns the nodes reached, in the FIFO's order (the root first), and every node's parent in the search
     tree as the plain FIFO finds it (-1: the root, unreached).
@@ -251,7 +253,8 @@ def _depths(order: np.ndarray, parent: np.ndarray) -> np.ndarray:
 def _branches(parent: np.ndarray, root: int) -> np.ndarray:
     """Each node's ancestor just below the root (the root's and unreached nodes': themselves), by pointer
     doubling: as many numpy passes as the bits of the greatest depth."""
-    top = np.where(parent == root, np.arange(parent.size), np.where(parent < 0, np.arange(parent.size), parent))
+    own = np.arange(parent.size)
+    top = np.where((parent == root) | (parent < 0), own, parent)
     while True:
         nxt = top[top]
         if np.array_equal(nxt, top):
@@ -261,7 +264,7 @@ def _branches(parent: np.ndarray, root: int) -> np.ndarray:
 
 def first_move(parent: np.ndarray, src: int, cell: int, width: int) -> int:
     """The first move of the search tree's path from ``src`` to ``cell`` (0 if it is ``src`` or unreached):
-    the move :func:`bfs` gives ``cell``, walked up the tree in Python, for a strategy that needs one cell's."""
+    the move :func:`bfs` gives ``cell``, walked up the tree in Python (for a strategy that needs one)."""
     if cell == src or parent[cell] < 0:
         return 0
     up = parent.tolist()
