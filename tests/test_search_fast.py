@@ -19,11 +19,13 @@ from swarm.robot.strategies.frontier import Frontier
 from world.maze import load_maze
 
 
-@pytest.fixture(params=[True, False], ids=["fifo", "public"])
+@pytest.fixture(params=["fifo", "public", "python"])
 def path(request, monkeypatch):
-    if request.param and search._fifo is None:
+    """csgraph's loop called directly, its public function, or the pure-Python path small maps take."""
+    if request.param == "fifo" and search._fifo is None:
         pytest.skip("this scipy has no csgraph traversal loop to call directly")
-    monkeypatch.setattr(search, "USE_FIFO", request.param)
+    monkeypatch.setattr(search, "USE_FIFO", request.param == "fifo")
+    monkeypatch.setattr(search, "PYTHON_BELOW", 10**9 if request.param == "python" else 0)
     return request.param
 
 

@@ -143,6 +143,8 @@ def bfs_flat(walls: Sequence[int], sensed: Sequence[bool], width: int, height: i
     one a FIFO search expanding neighbours in the order N, E, S, W finds: the first move of the
     lexicographically least path. Lists, as :func:`bfs_flat_reference`; :func:`bfs` gives arrays.
     """
+    if sum(map(bool, sensed)) < PYTHON_BELOW:
+        return bfs_flat_reference(walls, sensed, width, height, src, blocked)
     dist, first = bfs(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width, height, src,
                       blocked)
     return dist.tolist(), first.tolist()
@@ -156,6 +158,8 @@ def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, hei
     walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1.
     A list, as :func:`bfs_to_sources_reference`; :func:`distances_to_sources` gives an array.
     """
+    if sum(map(bool, sensed)) < PYTHON_BELOW:
+        return bfs_to_sources_reference(walls, sensed, width, height, sources)
     return distances_to_sources(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width,
                                 height, sources).tolist()
 
@@ -169,6 +173,11 @@ try:  # csgraph's traversal loop itself, without the validation that re-sorts ea
     from scipy.sparse.csgraph._traversal import _breadth_first_directed as _fifo
 except ImportError:  # pragma: no cover - another scipy: the public traversal below gives the same bits
     _fifo = None
+#: Known maps with fewer sensed cells than this are searched by the pure-Python references, which cost what
+#: they reach: on 32x32 maps in real runs (frontier's searches keep out of teammates' cells) they were
+#: faster up to about 1,000 sensed cells; csgraph's fixed cost (about 190 us under load) wins beyond, 2.7
+#: times on a known 64x64 maze (docs/performance.md). Both give the same bits.
+PYTHON_BELOW = 1000
 #: Whether the searches call csgraph's traversal loop directly (False: the public function, with each move a
 #: node of its own so that its re-sorting keeps the N, E, S, W order); tests run both.
 USE_FIFO = _fifo is not None
@@ -294,6 +303,9 @@ def bfs_tree(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src
 def bfs(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src: int,
         blocked: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray]:
     """:func:`bfs_flat` on flat arrays (``walls`` uint8, ``sensed`` bool), returning int64 arrays."""
+    if np.count_nonzero(sensed) < PYTHON_BELOW:
+        dist, first = bfs_flat_reference(walls.tolist(), sensed.tolist(), width, height, src, blocked)
+        return np.array(dist, dtype=np.int64), np.array(first, dtype=np.int64)
     dist, parent = bfs_tree(walls, sensed, width, height, src, blocked)
     nb, ins = _grid(width, height)
     top = _branches(parent, src)
@@ -309,6 +321,10 @@ def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, heig
     """:func:`bfs_to_sources` on flat arrays (``walls`` uint8, ``sensed`` bool), returning an int64 array: a
     breadth-first search from a virtual cell whose edges lead to every source, over the reversed edges."""
     n = width * height
+    if np.count_nonzero(sensed) < PYTHON_BELOW:
+        got = bfs_to_sources_reference(walls.tolist(), sensed.tolist(), width, height, np.asarray(
+            list(sources) if not isinstance(sources, np.ndarray) else sources, dtype=np.int64).tolist())
+        return np.array(got, dtype=np.int64)
     nb, ins = _grid(width, height)
     src = np.asarray(list(sources) if not isinstance(sources, np.ndarray) else sources, dtype=np.int64)
     if not src.size:

@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot.search import bfs_tree, first_move, flat_arrays, random_open_move
+from swarm.robot.search import bfs, flat_arrays, random_open_move
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy, int_lists
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
@@ -221,20 +221,19 @@ class Frontier(Strategy):
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
-        dist, tree = bfs_tree(walls, sensed, W, H, src, avoid)
+        dist, first = bfs(walls, sensed, W, H, src, avoid)
         choice = self._choose(dist)
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            dist, tree = bfs_tree(walls, sensed, W, H, src)
+            dist, first = bfs(walls, sensed, W, H, src)
             choice = self._choose(dist)
             if choice is not None:
-                step = first_move(tree, src, choice, W)
-                nx, ny = move_target(x, y, step)
+                nx, ny = move_target(x, y, int(first[choice]))
                 if ny * W + nx not in avoid:
-                    move = step
+                    move = int(first[choice])
         elif choice is not None:
-            move = first_move(tree, src, choice, W)
+            move = int(first[choice])
         if choice is not None:
             self.target = (choice % W, choice // W)
             cost = int(dist[choice])
@@ -282,7 +281,7 @@ class Frontier(Strategy):
             m = self.map
             W = m.width
             walls, sensed = flat_arrays(m)
-            dist, _ = bfs_tree(walls, sensed, W, m.height, y * W + x)
+            dist, _ = bfs(walls, sensed, W, m.height, y * W + x)
             c = self.target[1] * W + self.target[0]
             if dist[c] > 0 and not m.visited[self.target[1], self.target[0]]:
                 cost = int(dist[c])

@@ -51,7 +51,7 @@ from typing import ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
-from swarm.robot.search import TransitionModel, bfs_tree, first_move, flat_arrays, random_open_move
+from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import q_update, stencil, sweep
 from swarm.robot.strategies.policy import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
@@ -280,7 +280,7 @@ class MemoryGreedy(Strategy):
         # 3. greedy path to the nearest unexplored cell, else to the nearest unsensed one.
         walls, sensed = flat_arrays(m)
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values() if t - heard <= 1} - {s}
-        d, tree = bfs_tree(walls, sensed, W, m.height, s, occupied)
+        d, first = bfs(walls, sensed, W, m.height, s, occupied)
         for goal in (~m.visited.ravel(), ~m.sensed.ravel()):
             cells = np.flatnonzero((d > 0) & goal)
             if cells.size:
@@ -289,7 +289,7 @@ class MemoryGreedy(Strategy):
                     self._refused = 0
                     move = random_open_move(self, x, y)
                 else:
-                    move = first_move(tree, s, c, W)
+                    move = int(first[c])
                 return (self._path_go(s, move, here, "greedy") if move != STAY else STAY), out
         mates = self.teammates.values()
         if any(t - heard <= 1 and abs(tx - x) + abs(ty - y) == 1 for tx, ty, heard in mates):
