@@ -134,19 +134,15 @@ def measure_process_engine(engine: str, n: int, warmup: int, ticks: int, maze: s
 
 
 def measure_sim(n: int, warmup: int, ticks: int, maze, strategy: str) -> Point:
-    """The simulator: ``warmup + ticks`` ticks, the rate over the whole episode less a ``warmup``-tick one."""
+    """The simulator: one episode of ``warmup + ticks`` ticks; its rate over the whole episode, setup included
+    (a lower bound: the difference of two episodes is too noisy on a shared machine)."""
     from swarm.sim import simulate
 
-    def play(k: int) -> tuple[float, float]:
-        w0, c0 = time.perf_counter(), time.process_time()
-        simulate(maze, strategy, robots=n, loss=0.05, max_ticks=k, stop_on_coverage=False)
-        return time.perf_counter() - w0, time.process_time() - c0
-
-    w_short, c_short = play(warmup)
-    w_long, c_long = play(warmup + ticks)
-    wall, cpu = max(w_long - w_short, 1e-9), max(c_long - c_short, 0.0)
+    w0, c0 = time.perf_counter(), time.process_time()
+    simulate(maze, strategy, robots=n, loss=0.05, max_ticks=warmup + ticks, stop_on_coverage=False)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3  # kB -> MB: this process's peak so far
-    return Point("sim", n, ticks / wall, {"robot": cpu / ticks * 1e3}, {"sim": peak})
+    return Point("sim", n, (warmup + ticks) / wall, {"robot": cpu / (warmup + ticks) * 1e3}, {"sim": peak})
 
 
 def exponent(points: list[Point]) -> float:
@@ -195,18 +191,15 @@ def large(ticks: int) -> None:
     from world.generate import generate_maze
 
     maze = generate_maze(64, seed=1, loops=0.1)
-    print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks after 10, coverage stop off; load "
-          f"average {os.getloadavg()[0]:.2f}")
+    print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks (setup included), coverage stop off; "
+          f"load average {os.getloadavg()[0]:.2f}")
     for sid in names():
         if sid.startswith("idle"):
             continue
         target = 20.0 if sid.startswith(("dfs", "nearest")) else 5.0
         t0 = time.perf_counter()
-        simulate(maze, sid, robots=256, loss=0.05, max_ticks=10, stop_on_coverage=False)
-        t1 = time.perf_counter()
-        simulate(maze, sid, robots=256, loss=0.05, max_ticks=10 + ticks, stop_on_coverage=False)
-        t2 = time.perf_counter()
-        rate = ticks / max((t2 - t1) - (t1 - t0), 1e-9)
+        simulate(maze, sid, robots=256, loss=0.05, max_ticks=ticks, stop_on_coverage=False)
+        rate = ticks / (time.perf_counter() - t0)  # setup included: a lower bound
         verdict = "met" if rate >= target else "MISSED"
         print(f"  {sid:<18} {rate:8.1f} ticks/s  target >= {target:g}: {verdict}", flush=True)
 
