@@ -191,7 +191,7 @@ def large(ticks: int) -> None:
     from world.generate import generate_maze
 
     maze = generate_maze(64, seed=1, loops=0.1)
-    print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks (setup included), coverage stop off; "
+    print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage stop; "
           f"load average {os.getloadavg()[0]:.2f}")
     for sid in names():
         if sid.startswith("idle"):
