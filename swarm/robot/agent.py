@@ -96,10 +96,17 @@ class Agent:
                 s.see(obs.sightings)
         except _STRATEGY_ERRORS as e:
             raise self._failure(obs.t, f"while sensing: {_error(e)}") from e
-        for src, payload in inbox:
-            if src == self.robot_id or not 0 <= src < self.n_robots:
-                self.rejected += 1
-                continue
+        me, n = self.robot_id, self.n_robots
+        valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
+        self.rejected += len(inbox) - len(valid)
+        try:
+            merged = s.receive_packed(valid)  # one vectorised merge, the same as the loop below
+        except _STRATEGY_ERRORS as e:
+            raise StrategyFailure(self.strategy_id, self.robot_id, obs.t, f"in receive_packed: {_error(e)}") from e
+        if merged:
+            self.received += len(valid)
+            return
+        for src, payload in valid:
             try:
                 msg = msgpack.unpackb(payload, raw=False)
             except Exception:  # msgpack's own errors for garbage bytes (several classes, not all ValueError)

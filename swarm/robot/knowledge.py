@@ -25,6 +25,8 @@ class KnownMap:
         self.sensed = np.zeros((height, width), dtype=bool)
         self.visited = np.zeros((height, width), dtype=bool)  # explored by this robot or a teammate it heard
         self.own = np.zeros((height, width), dtype=bool)  # explored by this robot itself
+        self._nb: tuple[np.ndarray, np.ndarray] | None = None
+        self.shape_xy = np.array([width, height], dtype=np.uint64)  # bounds of x, y (vectorised checks)
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height
@@ -79,3 +81,62 @@ class KnownMap:
                     first[ny, nx] = move if (cx, cy) == (x, y) else first[cy, cx]
                     q.append((nx, ny))
         return dist, first
+
+    def merge_marks(self, cells: np.ndarray, walls: np.ndarray) -> bool:
+        """Teammates' explored marks of one tick in one vectorised step: flat cells (``y * W + x``, inside the
+        map) and the walls each message gives (0..15, or -1: the mark carries no walls).
+
+        Exactly what :meth:`sense` and :meth:`mark`, message by message in order, would leave, when the batch
+        is consistent: no mark's walls differ from a cell this robot already sensed, two marks of one new cell
+        agree, and every side a new cell's mark gives agrees with its sensed or newly marked neighbour's.
+        Otherwise (only garbage or impostors' messages do that) it changes nothing and returns False: the
+        caller merges one by one, where the order decides which message is rejected.
+        """
+        flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
+        given = walls >= 0
+        if given.all():
+            c, w = cells, walls
+        else:
+            c, w = cells[given], walls[given]
+        before = flat_sensed[c]
+        if before.all():
+            if (flat_walls[c] != w).any():
+                return False  # contradicts what it sensed: one message of these is rejected
+        else:
+            if (flat_walls[c[before]] != w[before]).any():
+                return False
+            u, wu = c[~before], w[~before].astype(np.uint8)
+            after = flat_walls.copy()
+            after[u] = wu
+            if (after[u] != wu).any():
+                return False  # two marks of one new cell disagree (the last one written shows it)
+            known = flat_sensed.copy()
+            known[u] = True
+            nb, ins = self._neighbours()
+            nb, ins = nb[u], ins[u]
+            side = (wu[:, None] & _BITS) != 0  # a wall towards each neighbour
+            facing = (after[nb] & _OPPOSITE) != 0  # the neighbour's wall towards the cell
+            if (ins & known[nb] & (side != facing)).any():
+                return False  # a side the neighbour's walls (sensed or newly marked) contradict
+            # What sense() does: the walls, then the facing walls of the neighbours not sensed (an OR: its
+            # order does not matter; known neighbours already show them, checked above).
+            out = ins & side & ~known[nb]
+            np.bitwise_or.at(flat_walls, nb[out], np.broadcast_to(_OPPOSITE, out.shape)[out])
+            flat_walls[u] = wu
+            flat_sensed[u] = True
+        self.visited.reshape(-1)[cells] = True
+        return True
+
+    def _neighbours(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached)."""
+        if self._nb is None:
+            W, H = self.width, self.height
+            idx = np.arange(W * H)
+            ys, xs = np.divmod(idx, W)
+            ins = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
+            self._nb = (np.where(ins, idx[:, None] + np.array([-W, 1, W, -1]), idx[:, None]), ins)
+        return self._nb
+
+
+_BITS = np.array([1, 2, 4, 8], dtype=np.uint8)  # N, E, S, W
+_OPPOSITE = np.array([4, 8, 1, 2], dtype=np.uint8)  # the neighbour's wall facing back

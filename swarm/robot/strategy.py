@@ -28,8 +28,10 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from itertools import chain, repeat
 from typing import Any, ClassVar
 
+import msgpack
 import numpy as np
 
 from swarm.grid import STAY, start_cells
@@ -180,6 +182,35 @@ class Strategy(ABC):
             raise ValueError("not an [x, y] or [x, y, walls] mark")
         self.merge_cell(src, msg[0], msg[1], msg[2] if len(msg) == 3 else None)
 
+    def receive_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
+        """Merge a tick's messages ``(src, msgpack payload)`` in one vectorised step, exactly as decoding each
+        and calling :meth:`receive` in order would; or change nothing and return False when it cannot vouch
+        for that (a strategy that overrides ``receive`` without this, a malformed message, marks that
+        contradict each other or the map): the agent then goes message by message, rejecting and counting
+        each bad one."""
+        if type(self).receive is not Strategy.receive:
+            return False
+        cells = int_lists(msgs, (2, 3))
+        if cells is None or (msgs and cells.shape[1] == 3 and (cells[:, 2] < 0).any()):
+            return False
+        if cells.shape[1] == 2:
+            cells = np.concatenate([cells, np.full((cells.shape[0], 1), -1, dtype=np.int64)], axis=1)
+        return self.merge_cells([src for src, _ in msgs], cells)
+
+    def merge_cells(self, srcs: list[int], marks: np.ndarray) -> bool:
+        """:meth:`merge_cell` of every message at once, or nothing and False (see :meth:`receive_all`);
+        ``marks`` is ``(k, 3)``: x, y, walls (-1: none) of the mark ``srcs[i]`` sent."""
+        m = self.map
+        xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
+        # Unsigned views: a negative coordinate is out of range too; walls -1 (none) .. 15.
+        if not ((marks[:, :2].view(np.uint64) < m.shape_xy).all()
+                and ((walls + 1).view(np.uint64) <= 16).all()):
+            return False
+        if not m.merge_marks(ys * m.width + xs, walls):
+            return False
+        self.teammates.update(zip(srcs, zip(xs.tolist(), ys.tolist(), repeat(self.t))))
+        return True
+
     def cell_message(self, x: int, y: int) -> list[int]:
         """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else
         ``[x, y]``."""
@@ -255,3 +286,42 @@ def parse_param_args(items: list[str]) -> dict[str, str]:
             raise StrategyError(f"--param {key} given twice")
         out[key] = value.strip()
     return out
+
+
+#: Bytes that are not a one-byte msgpack int (the header column, xor-ed with the expected header, must be 0).
+_NOT_FIXINT = np.zeros(256, dtype=bool)
+_NOT_FIXINT[0x80:0xE0] = True
+
+
+def int_lists(msgs: list[tuple[int, bytes]], lengths: tuple[int, ...]) -> np.ndarray | None:
+    """The msgpack lists of ints ``msgs`` carry, as a ``(k, L)`` int64 array; None unless every payload is a
+    list of ``L`` ints (bools are not ints here, as in ``type(v) is int``), one ``L`` of ``lengths`` for all.
+
+    Payloads of small ints only (msgpack's fixints, -32..127: cells and walls of mazes up to 128 x 128) are
+    read straight from the bytes, in one step; anything else is decoded one by one and checked.
+    """
+    if not msgs:
+        return np.zeros((0, lengths[0]), dtype=np.int64)
+    payloads = [p for _, p in msgs]
+    sizes = set(map(len, payloads))
+    if len(sizes) == 1 and (size := sizes.pop()) - 1 in lengths and set(map(type, payloads)) == {bytes}:
+        raw = np.frombuffer(bytearray(b"".join(payloads)), dtype=np.uint8).reshape(-1, size)
+        # 0x90 | L: a fixarray of L items; items 0x00-0x7f and 0xe0-0xff: one-byte ints.
+        raw[:, 0] ^= 0x90 | (size - 1)  # (a copy: the joined bytes are this function's own)
+        if not _NOT_FIXINT[raw].any():
+            return raw[:, 1:].view(np.int8).astype(np.int64)
+    try:
+        lists = [msgpack.unpackb(p, raw=False) for p in payloads]
+    except Exception:
+        return None
+    if set(map(type, lists)) != {list}:
+        return None
+    sizes = set(map(len, lists))
+    if len(sizes) != 1 or sizes.pop() not in lengths:
+        return None
+    if set(map(type, chain.from_iterable(lists))) != {int}:
+        return None
+    try:
+        return np.array(lists, dtype=np.int64)
+    except OverflowError:
+        return None

@@ -142,12 +142,12 @@ paper mazes; intent was checked on the training mazes (docs/strategies.md, "Hone
 from __future__ import annotations
 
 import struct
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot.search import bfs_to_sources, flat_map, random_open_move
+from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
 from swarm.robot.strategies.policy import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -207,6 +207,40 @@ def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: f
     return (1.0 - alpha) * q + alpha * (r + gamma * next_max)
 
 
+def sweep(Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
+          sweeps: int, cont: np.ndarray | None = None) -> None:
+    """``sweeps`` synchronous sweeps of Eq. 1 over the legal pairs, in place on the action-major table ``Qa``
+    (pair k: flat index ``li[k] = a * n + cell``, leading to cell ``nl[k]``, reward ``R[k]``)::
+
+        Q[li] = (1 - alpha) Q[li] + alpha (R + gamma V[nl]),  V = max(max(Q_N, Q_E), max(Q_S, Q_W))
+
+    with ``V`` taken as 0 where ``cont`` is False (a terminal next cell). The same operations in the same
+    order as that line, into buffers allocated once (the bits do not change); V has one extra cell, always 0,
+    that terminal pairs read.
+    """
+    n = Qa.shape[1]
+    Qf = Qa.reshape(-1)
+    V = np.zeros(n + 1)
+    Vn = V[:n]
+    side = np.empty(n)
+    nxt = nl if cont is None else np.where(cont, nl, n)
+    k = li.size
+    keep, new = np.empty(k), np.empty(k)
+    stay = 1.0 - alpha
+    for _ in range(sweeps):
+        np.maximum(Qa[0], Qa[1], out=Vn)
+        np.maximum(Qa[2], Qa[3], out=side)
+        np.maximum(Vn, side, out=Vn)
+        np.take(V, nxt, out=new)
+        np.multiply(gamma, new, out=new)
+        np.add(R, new, out=new)
+        np.multiply(alpha, new, out=new)
+        np.take(Qf, li, out=keep)
+        np.multiply(stay, keep, out=keep)
+        np.add(keep, new, out=keep)
+        Qf[li] = keep
+
+
 def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
     """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes)."""
     starts = start_cells(width, height, n_robots)
@@ -224,6 +258,10 @@ def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray
     k2 = [1] * len(starts) if periods is None else [int(k) ** 2 for k in periods]
     d2 = np.stack([((xs - sx) ** 2 + (ys - sy) ** 2) * w for (sx, sy), w in zip(starts, k2)])
     return np.argmin(d2, axis=0)
+
+
+#: The same record as a numpy dtype, to decode a tick's messages at once.
+WIRE = np.dtype([("x", "<u2"), ("y", "<u2"), ("mark", "u1"), ("q", "<f2", (4,))])
 
 
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
@@ -259,10 +297,15 @@ class CommRL(Strategy):
     id = "commrl-v2"
     PARAMS = PARAMS
     POLICY_WEIGHTS = POLICY_WEIGHTS
+    #: Whether a teammate's Q-values say which cell it enters next (item 6).
+    _INTENT: ClassVar[bool] = True
+    #: Whether, with nothing unexplored reachable, the cells teammates explored but whose walls it was not
+    #: sent become the goals (item 4).
+    _SEE_UNSEEN: ClassVar[bool] = True
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if self.params["policy"]:
+        if self.params.get("policy"):
             self.params.update(weights(self.params["policy"], self.id, POLICY_WEIGHTS, PARAMS))
         p = self.params
         self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
@@ -280,7 +323,9 @@ class CommRL(Strategy):
         self._inside = inside
         self._nxt_all = np.where(inside, self._idx[:, None] + np.array([-W, 1, W, -1]), self._idx[:, None])
         self._blocked_until = np.zeros((n, 4), dtype=np.int64)
-        self._legal = np.zeros((n, 4), dtype=bool)
+        self._legal_a = np.zeros((4, n), dtype=bool)  # action-major, so the legal pairs' list needs no copy
+        self._legal = self._legal_a.T
+        self._nxt_a = self._nxt_all.T.ravel()  # the cell pair a * n + c leads to
         self._known = np.zeros(n, dtype=bool)  # cells whose legal actions are in _legal
         self._walls_seen = np.zeros(n, dtype=np.uint8)  # the walls _legal was computed from
         self._li = np.zeros(0, dtype=np.int64)  # flat index (action * n + cell) of every legal pair
@@ -312,10 +357,10 @@ class CommRL(Strategy):
             q[rows & (q <= -BIG)] = 0.0
             self.Q[new] = q
             self._known[new] = True
-            li = np.flatnonzero(self._legal.T.ravel())
+            li = np.flatnonzero(self._legal_a)
             self._li = li
             self._src_l = li % self.Q.shape[0]
-            self._nxt_l = self._nxt_all.T.ravel()[li]
+            self._nxt_l = self._nxt_a[li]
 
     # -- radio -----------------------------------------------------------------------------------------------
     def receive(self, src: int, msg: Any) -> None:
@@ -338,17 +383,72 @@ class CommRL(Strategy):
         self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
         if not self.params["share_q"]:
             return
-        # The sender's greedy action (a unique maximum, else no intent): the cell it is about to enter.
-        best = max(q)
-        if best != float("-inf") and q.count(best) == 1:
-            nx, ny = move_target(x, y, MOVES[q.index(best)])
-            self._intents[src] = (nx, ny, self.t)
-        else:
-            self._intents.pop(src, None)
+        if self._INTENT:
+            # The sender's greedy action (a unique maximum, else no intent): the cell it is about to enter.
+            best = max(q)
+            if best != float("-inf") and q.count(best) == 1:
+                nx, ny = move_target(x, y, MOVES[q.index(best)])
+                self._intents[src] = (nx, ny, self.t)
+            else:
+                self._intents.pop(src, None)
         for a in range(4):
             if walls & BITS[a] or (self._known[s] and not self._legal[s, a]):
                 continue
             self.Q[s, a] = 0.5 * (self.Q[s, a] + q[a]) if self.mine[s] else q[a]
+
+    def receive_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
+        """The tick's messages in one vectorised step, as :meth:`receive` one by one (see
+        Strategy.receive_packed); a batch with two Q-vectors of one cell (their average depends on the order)
+        goes one by one."""
+        if type(self).receive is not CommRL.receive:
+            return False
+        if not msgs:
+            return True
+        payloads = [p for _, p in msgs]
+        # msgpack bin 8 of MESSAGE.size bytes: 0xc4, the size, the record.
+        if set(map(len, payloads)) != {MESSAGE.size + 2} or set(map(type, payloads)) != {bytes}:
+            return False
+        raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), MESSAGE.size + 2)
+        if not ((raw[:, 0] == 0xC4) & (raw[:, 1] == MESSAGE.size)).all():
+            return False
+        rec = np.ascontiguousarray(raw[:, 2:]).view(WIRE).reshape(-1)
+        x, y, mark = rec["x"].astype(np.int64), rec["y"].astype(np.int64), rec["mark"]
+        q = rec["q"].astype(np.float64)
+        W, H = self.map.width, self.map.height
+        if not (((mark == EXPLORED) | (mark == EXPLORED_NO_WALLS)) & (x < W) & (y < H)).all():
+            return False
+        if np.isnan(q).any() or (q == np.inf).any():
+            return False
+        s = y * W + x
+        inside = self._inside[s]
+        wall = q == -np.inf
+        if (wall & inside & (mark == EXPLORED_NO_WALLS)[:, None]).any() or (~wall & ~inside).any():
+            return False
+        walls = wall @ np.array(BITS, dtype=np.int64)
+        share_q = self.params["share_q"]
+        if share_q and np.unique(s).size != s.size:
+            return False
+        srcs = [src for src, _ in msgs]
+        marks = np.stack([x, y, np.where(mark == EXPLORED, walls, -1)], axis=1)
+        if not self.merge_cells(srcs, marks):
+            return False
+        if not share_q:
+            return True
+        if self._INTENT:
+            best = q.max(axis=1)
+            ahead = (best != -np.inf) & ((q == best[:, None]).sum(axis=1) == 1)
+            a = np.argmax(q == best[:, None], axis=1)
+            dx, dy = np.array([0, 1, 0, -1])[a], np.array([-1, 0, 1, 0])[a]
+            t, intents = self.t, self._intents
+            for src, h, nx, ny in zip(srcs, ahead.tolist(), (x + dx).tolist(), (y + dy).tolist()):
+                if h:
+                    intents[src] = (nx, ny, t)
+                else:
+                    intents.pop(src, None)
+        take = ~wall & ~(self._known[s][:, None] & ~self._legal[s])
+        cur = self.Q[s]
+        self.Q[s] = np.where(take, np.where(self.mine[s][:, None], 0.5 * (cur + q), q), cur)
+        return True
 
     # -- one tick --------------------------------------------------------------------------------------------
     def _goal_distances(self, src: int) -> list[int]:
@@ -356,42 +456,45 @@ class CommRL(Strategy):
 
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
-        walls, sensed = flat_map(self.map)
+        walls, sensed = flat_arrays(self.map)
         W, H = self.map.width, self.map.height
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
         frontier[nl[~self.map.visited.ravel()[nl]]] = True
         if self.phase == 1:
-            dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine).tolist())
+            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine))
             if dist[src] >= 0:
                 return dist
             self.phase = 2
-        dist = bfs_to_sources(walls, sensed, W, H, np.flatnonzero(frontier).tolist())
-        if dist[src] < 0:
+        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier))
+        if dist[src] < 0 and self._SEE_UNSEEN:
             # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
             # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
             unseen = np.zeros(W * H, dtype=bool)
             unseen[nl[~self.map.sensed.ravel()[nl]]] = True
             if unseen.any():
-                return bfs_to_sources(walls, sensed, W, H, np.flatnonzero(unseen).tolist())
+                return distances_to_sources(walls, sensed, W, H, np.flatnonzero(unseen))
         return dist
 
     def _repel(self) -> np.ndarray:
         """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
-        pen = np.zeros(self.Q.shape[0])
         recent = self.t - self.params["repel_ticks"]
         near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
-        w = self.params["intent"]
+        w = self.params.get("intent", 0.0)
         ahead = [(tx, ty) for tx, ty, heard in self._intents.values() if heard >= recent] if w else []
+        n = self.Q.shape[0]
         if not near and not ahead:
-            return pen
-        self._stamp(pen, near, 1.0)
-        self._stamp(pen, ahead, w)
-        return pen
+            return np.zeros(n)
+        # One bincount: the same additions, in the same order, as stamping near, then ahead, onto zeros.
+        parts = [self._stamp(near, 1.0), self._stamp(ahead, w)]
+        cells = np.concatenate([c for c, _ in parts])
+        values = np.concatenate([v for _, v in parts])
+        return np.bincount(cells, weights=values, minlength=n).astype(np.float64, copy=False)
 
-    def _stamp(self, pen: np.ndarray, cells: list[tuple[int, int]], weight: float) -> None:
+    def _stamp(self, cells: list[tuple[int, int]], weight: float) -> tuple[np.ndarray, np.ndarray]:
+        """The cells the stencils around ``cells`` cover, and their costs times ``weight``."""
         if not cells:
-            return
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
         W, H = self.map.width, self.map.height
         dx, dy, val = self._stencil
         T = np.asarray(cells)
@@ -399,7 +502,7 @@ class CommRL(Strategy):
         cy = T[:, 1:2] + dy
         ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
         v = val if weight == 1.0 else weight * val
-        np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok])
+        return (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok]
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         p = self.params
@@ -433,20 +536,16 @@ class CommRL(Strategy):
         R -= self._repel()[nl]
         R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
         visited = self.map.visited.ravel()
-        if p["own_bonus"]:
+        if p.get("own_bonus"):
             R += p["own_bonus"] * self.mine[nl]
-        if p["mate_land"]:
+        if p.get("mate_land"):
             R -= p["mate_land"] * (visited & ~self.map.own.ravel())[nl]
-        if p["gain"]:
+        if p.get("gain"):
             # Unexplored cells one known-open step beyond the cell entered (what entering it may reveal next).
             fresh = np.bincount(self._src_l[~visited[nl]], minlength=visited.size)
             R += p["gain"] * 0.25 * fresh[nl]
-        Qa, Qf = self._Qa, self._Qa.reshape(-1)  # Qf: a flat view, index action * n + cell
         # Cells not sensed yet have no legal pair, so their row stays 0: V = 0 there (terminal) for free.
-        alpha, gamma = self._alpha, self._gamma
-        for _ in range(self._sweeps):
-            V = np.maximum(np.maximum(Qa[0], Qa[1]), np.maximum(Qa[2], Qa[3]))
-            Qf[li] = (1.0 - alpha) * Qf[li] + alpha * (R + gamma * V[nl])
+        sweep(self._Qa, li, nl, R, self._alpha, self._gamma, self._sweeps)
 
         hide = None if p["share_walls"] else self._inside[s]
         if self._holding:  # a tick it may not move (hold): it learned above, broadcasts, commits nothing
