@@ -178,9 +178,10 @@ except ImportError:  # pragma: no cover - another scipy: the public traversal be
 #: faster up to about 1,000 sensed cells; csgraph's fixed cost (about 190 us under load) wins beyond, 2.7
 #: times on a known 64x64 maze (docs/performance.md). Both give the same bits.
 PYTHON_BELOW = 1000
-#: Whether the searches call csgraph's traversal loop directly (False: the public function, with each move a
-#: node of its own so that its re-sorting keeps the N, E, S, W order); tests run both.
-USE_FIFO = _fifo is not None
+#: Whether the searches call csgraph's private traversal loop directly. Off: the public function (each move a
+#: node of its own so that its re-sorting keeps the N, E, S, W order) gives the same bits through scipy's
+#: supported API, and a private function's signature may change in any scipy release; tests run both.
+USE_FIFO = False
 
 
 def _grid(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
