@@ -1,0 +1,152 @@
+"""Lower bounds on the ticks a team needs to cover 99% of the reachable cells, each proven below.
+
+The setting is the world's (world.core): robots start in their cells at tick 0 (which count as covered), each
+tick every robot stays or moves to an adjacent cell (no wall between), and the episode is complete at the
+first tick t when the covered count c satisfies ``c * 100 >= 99 * reachable`` (graph.cells_needed: K cells).
+Every bound below ignores collisions and refusals: relaxing a rule can only make a team faster, so a bound of
+the relaxed problem bounds the real one. Write n for the robots, R for the reachable cells, K for the cells
+needed and m = R - K for the cells the team may leave uncovered.
+
+* :func:`workload_bound`, :func:`distance_bound`: the two simple bounds.
+* :func:`branch_bound`: the workload bound charged for walking back out of dead-end branches (the simple
+  bounds ignore that covering a dead end means walking back out of it, so they are loose on tree-like mazes).
+* :func:`lower_bound`: the largest of the three.
+"""
+
+from __future__ import annotations
+
+import heapq
+import numpy as np
+
+from experiments.optimum.graph import CellGraph
+
+
+def workload_bound(g: CellGraph) -> int:
+    """ceil((K - S) / M), S the distinct start cells, M the robots that can move at all.
+
+    Proof: at tick 0 exactly S cells are covered. In one tick a robot enters at most one cell, so at most M
+    new cells are covered per tick (a robot whose start has no open neighbour never moves). After t ticks at
+    most S + M t cells are covered, and K are needed: t >= (K - S) / M.
+    """
+    starts = set(g.starts)
+    movers = sum(1 for s in g.starts if g.adj[s])
+    left = g.needed - len(starts)
+    if left <= 0:
+        return 0
+    return -(-left // movers)
+
+
+def distance_bound(g: CellGraph) -> int:
+    """The (m + 1)-th largest distance from a cell to its nearest start.
+
+    Proof: at most m cells may stay uncovered, so at least one of the m + 1 cells farthest from every start
+    is covered, and a robot needs at least its distance from its start (one move per tick, along open cells)
+    to stand there; every one of those m + 1 cells is at least the (m + 1)-th largest distance away.
+    """
+    d = np.sort(g.nearest_start_dist())[::-1]
+    m = g.n - g.needed
+    return int(d[m])
+
+
+def dead_end_branches(g: CellGraph) -> list[tuple[int, list[int], int]]:
+    """The maximal dead-end branches: (junction, cells, height) for each bridge (J, v) whose far side (the
+    cells reachable from v without crossing the bridge) holds no start and no cycle, that side not inside a
+    larger such side. ``height`` is the largest distance from J to a cell of the branch."""
+    n = g.n
+    # bridges by Tarjan's low-link (iterative: 16x16 mazes have long corridors)
+    disc, low = [-1] * n, [0] * n
+    bridges: list[tuple[int, int]] = []
+    timer = 0
+    for root in range(n):
+        if disc[root] >= 0:
+            continue
+        disc[root] = low[root] = timer
+        timer += 1
+        stack = [(root, -1, iter(g.adj[root]))]
+        while stack:
+            u, parent, it = stack[-1]
+            for v in it:
+                if v == parent:
+                    continue
+                if disc[v] < 0:
+                    disc[v] = low[v] = timer
+                    timer += 1
+                    stack.append((v, u, iter(g.adj[v])))
+                    break
+                low[u] = min(low[u], disc[v])
+            else:
+                stack.pop()
+                if parent >= 0:
+                    low[parent] = min(low[parent], low[u])
+                    if low[u] > disc[parent]:
+                        bridges.append((parent, u))
+    starts = set(g.starts)
+    sides: list[tuple[int, frozenset[int]]] = []
+    for a, b in bridges:
+        for j, v in ((a, b), (b, a)):
+            seen, todo, edges2 = {v}, [v], 0
+            while todo:
+                u = todo.pop()
+                for w in g.adj[u]:
+                    if (u, w) in ((v, j), (j, v)) and {u, w} == {v, j}:
+                        continue
+                    edges2 += 1
+                    if w not in seen:
+                        seen.add(w)
+                        todo.append(w)
+            if not seen & starts and edges2 // 2 == len(seen) - 1:
+                sides.append((j, frozenset(seen)))
+    out = []
+    for j, side in sides:
+        if any(side < other for _, other in sides):
+            continue
+        dj = g.dist(j)
+        out.append((j, sorted(side), int(max(dj[c] for c in side))))
+    return out
+
+
+def branch_bound(g: CellGraph) -> int:
+    """ceil((K - S + B - m - E) / M), B the cells of the dead-end branches, E the most that the robots'
+    final cells can save (below); S, M as in :func:`workload_bound`.
+
+    A dead-end branch is a set of cells with no start and no cycle joined to the rest by one bridge, at its
+    junction J (:func:`dead_end_branches`; the maximal ones are disjoint). Count the moves of all robots up
+    to the tick the team completes, T ticks: at most M T. Each move enters a cell; at least K - S of them
+    enter a cell for the first time. The others, re-entries, are counted per branch: a robot's excursion
+    from J that covers the cells V of a branch (a tree, with J) and comes back to J walks every edge of the
+    tree spanning V and J twice, 2 |V| moves of which at most |V| enter new cells, so at least |V| re-enter;
+    if its walk ends inside the branch, at a distance d <= height from J, it saves at most d of them. So the
+    re-entries in a branch are at least its covered cells minus what the robots ending in it save, and
+    summed over the branches at least B - m - E: at most m cells are left uncovered anywhere, and the M
+    robots end at most once each, robot by robot saving at most the height of its branch and, all together,
+    at most a branch's cells in one branch. E is the largest such total, which a greedy allocation of the
+    robots' ends finds (the saving of another end in a branch, min(height, cells left), only shrinks).
+    Hence M T >= K - S + B - m - E. Collisions are ignored (they only slow a team).
+    """
+    branches = dead_end_branches(g)
+    movers = sum(1 for s in g.starts if g.adj[s])
+    if movers == 0:
+        return 0
+    m = g.n - g.needed
+    b = sum(len(cells) for _, cells, _ in branches)
+    # greedy ends: each end takes the largest marginal saving
+    heap = [(-min(h, len(cells)), h, len(cells)) for _, cells, h in branches]
+    heapq.heapify(heap)
+    saved = 0
+    for _ in range(movers):
+        if not heap:
+            break
+        gain, h, left = heapq.heappop(heap)
+        saved += -gain
+        left += gain
+        if left > 0:
+            heapq.heappush(heap, (-min(h, left), h, left))
+    work = g.needed - len(set(g.starts)) + max(0, b - m - saved)
+    return max(0, -(-work // movers))
+
+
+def lower_bound(g: CellGraph) -> dict[str, int]:
+    """Every bound and the best (``"best"``), the largest."""
+    out = {"workload": workload_bound(g), "distance": distance_bound(g), "branch": branch_bound(g)}
+    out["best"] = max(out.values())
+    return out
