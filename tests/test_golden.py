@@ -48,8 +48,12 @@ def test_every_builtin_id_keeps_its_recorded_bits(case):
     assert play(dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed), TICKS) == GOLDEN[case]
 
 
+#: Built-in ids pinned elsewhere, with why: they need a file that the test must make first.
+EXEMPT = {"reference-v1": "replays a plan file; tests/test_reference.py makes one and pins its digest"}
+
+
 def test_every_builtin_id_has_golden_digests():
     """A new built-in id must be pinned here when it lands."""
-    pinned = {sid for sid, *_ in GOLDEN}
+    pinned = {sid for sid, *_ in GOLDEN} | set(EXEMPT)
     missing = sorted(set(names()) - pinned)
     assert not missing, f"built-in ids without golden digests: {missing}"

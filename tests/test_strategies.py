@@ -18,7 +18,7 @@ from swarm.sim import simulate
 from tests.conftest import SHARED  # noqa: E402
 from world.maze import EAST, E, Maze, N, S, W, load_maze, read_maze
 
-STRATEGIES = [s for s in names() if s != "idle-v1"]
+STRATEGIES = [s for s in names() if s not in ("idle-v1", "reference-v1")]  # reference: a plan file
 # 2011minos: the north-west start is walled in, so robot 0 can never move.
 MAZES = ["2011minos", "2013japan", "2015apec", "2012japan-ef"]
 HALFSIZE = SHARED / "mazes" / "mazefiles" / "halfsize" / "japan2015hef.txt"

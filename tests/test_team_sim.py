@@ -22,7 +22,7 @@ from swarm.team import RobotSpec, Team, validate_team
 from world.core import World, corridor_view
 from world.maze import load_maze
 
-BUILTINS = [s for s in names() if s != "idle-v1"]  # idle stays put: it explores nothing
+BUILTINS = [s for s in names() if s not in ("idle-v1", "reference-v1")]  # idle explores nothing; reference replays a plan file
 FOUR_TODAYS = "[[robot]]\n" * 4
 
 

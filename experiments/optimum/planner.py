@@ -122,7 +122,7 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     best = seed
     hi = max(_route_length(g, s, r) for s, r in zip(g.starts, seed))
     lo = max(0, min(lo, hi) - 1)  # lo: a cap known (or assumed) infeasible
-    steps = max(1, int(np.ceil(np.log2(max(2, hi - lo)))))
+    steps = 1 + max(1, int(np.ceil(np.log2(max(2, lo // 2)))))
     per = seconds / steps
 
     def attempt(cap: int) -> list[list[int]] | None:
@@ -158,6 +158,13 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
                 here = c
         return routes if n - len(seen) <= skip else None
 
+    guess = int(1.5 * lo) + 1  # plans land near 1.5 x the bound: halve the first interval there
+    if lo < guess < hi:
+        got = attempt(guess)
+        if got is None:
+            lo = guess
+        else:
+            best, hi = got, guess
     while hi - lo > 1:
         mid = (lo + hi) // 2
         got = attempt(mid)

@@ -47,6 +47,7 @@ BUILTIN: dict[str, str] = {
     "idle-v1": "swarm.robot.strategy:Idle",
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
     "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
+    "reference-v1": "swarm.robot.strategies.reference:Reference",
 }
 _ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
 class StrategyWarning(UserWarning):

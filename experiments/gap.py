@@ -1,0 +1,121 @@
+"""``python -m experiments.gap``: each strategy's optimality gap, its ticks to 99% over the reference plan's
+and over the lower bound (experiments.optimum.gap), per maze and averaged with maze-bootstrap intervals.
+
+Episodes run on the in-process simulator (``--engine sim``, the runtime's bits) at each strategy, loss and
+seed on the plans' mazes (their default starts). An episode that does not reach 99% within ``--max-ticks`` is
+reported as not reaching it, never averaged. Writes ``DIR/gap_mazes.csv`` (per maze), ``DIR/gap.md`` (the
+table, printed too) and ``DIR/gap.png`` (the figure). docs/optimum.md.
+
+Usage::
+
+    python -m experiments.gap --plans runs/reference/plans.json --strategies dfs,frontier,commrl,memory-greedy \\
+        --losses 0,0.1 --seeds 1-5 --engine sim --out runs/gap
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+from experiments.optimum import gap
+from swarm.cli import Parser, PathError, add_list, int_range, output_dir, probability, read_bounded, seed_list
+from swarm.config import ConfigError
+
+PROG = "python -m experiments.gap"
+
+
+def run_episodes(mazes, strategies, losses, seeds, max_ticks: int) -> list[dict]:
+    from swarm.sim import simulate
+
+    out = []
+    for s in strategies:
+        for loss in losses:
+            for maze in mazes:
+                for seed in seeds:
+                    res = simulate(maze, s, loss=loss, seed=seed, max_ticks=max_ticks)
+                    out.append({"strategy": s, "loss": loss, "maze": maze, "seed": seed,
+                                "ticks_to_99": res.summary["ticks_to_99"]})
+    return out
+
+
+def figure(summary: list[gap.Gap], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    strategies = sorted({g.strategy for g in summary})
+    losses = sorted({g.loss for g in summary})
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=False)
+    width = 0.8 / max(1, len(losses))
+    for ax, key, title in ((axes[0], "plan", "ticks to 99% / plan's ticks"),
+                           (axes[1], "bound", "ticks to 99% / lower bound")):
+        for i, loss in enumerate(losses):
+            xs, ys, errs = [], [], [[], []]
+            for j, s in enumerate(strategies):
+                g = next((g for g in summary if g.strategy == s and g.loss == loss), None)
+                v = None if g is None else (g.over_plan if key == "plan" else g.over_bound)
+                ci = None if g is None else (g.over_plan_ci if key == "plan" else g.over_bound_ci)
+                if v is None:
+                    continue
+                xs.append(j + (i - (len(losses) - 1) / 2) * width)
+                ys.append(v)
+                errs[0].append(v - ci[0] if ci else 0)
+                errs[1].append(ci[1] - v if ci else 0)
+            ax.bar(xs, ys, width, yerr=errs, capsize=3, label=f"loss {loss:g}")
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xticks(range(len(strategies)), strategies, rotation=20)
+        ax.set_title(title + " (mean over mazes, 95% CI)")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog=PROG, description="Strategies' ticks to 99% over the reference plan's and the bound.")
+    p.add_argument("--plans", required=True, help="plans.json of python -m experiments.reference")
+    add_list(p, "--strategies", default=["dfs", "frontier", "commrl", "memory-greedy"], help="strategies")
+    add_list(p, "--losses", probability, default=[0.0, 0.1], metavar="LOSS", help="message loss rates")
+    p.add_argument("--seeds", type=seed_list, default=[1, 2, 3, 4, 5], help="seeds, e.g. 1-5")
+    p.add_argument("--engine", choices=["sim"], default="sim", help="the in-process simulator (runtime's bits)")
+    p.add_argument("--max-ticks", type=int_range(1, 1_000_000), default=1000, help="episode horizon")
+    p.add_argument("--out", type=output_dir, required=True, help="folder for gap_mazes.csv, gap.md, gap.png")
+    args = p.parse_args(argv)
+    try:
+        plans = json.loads(read_bounded(args.plans, 64 << 20))
+        if not isinstance(plans, dict) or not all(
+                isinstance(v, dict) and type(v.get("ticks")) is int and type(v.get("lower_bound")) is int
+                for v in plans.values()):
+            raise ValueError("not a plans.json (maze -> {lower_bound, ticks, paths})")
+    except PathError as e:
+        p.error(str(e))
+    except (ValueError, UnicodeDecodeError) as e:
+        p.error(f"{args.plans}: {e}")
+    try:
+        episodes = run_episodes(list(plans), args.strategies, args.losses, args.seeds, args.max_ticks)
+    except ConfigError as e:
+        p.error(str(e))
+    per_maze = gap.maze_gaps(episodes, plans)
+    summary = gap.summarise(per_maze)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "gap_mazes.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["strategy", "loss", "maze", "episodes", "not_99", "mean_ticks_to_99", "plan_ticks",
+                    "lower_bound", "over_plan", "over_bound"])
+        for g in per_maze:
+            w.writerow([g.strategy, g.loss, g.maze, g.episodes, g.not_99, g.mean_ticks, g.plan_ticks,
+                        g.lower_bound, g.over_plan, g.over_bound])
+    table = gap.markdown(summary)
+    (out / "gap.md").write_text(table + "\n")
+    figure(summary, out / "gap.png")
+    print(table)
+    print(f"wrote {out}/ (gap_mazes.csv, gap.md, gap.png)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""``python -m experiments.reference``: the reference optimum of each maze, bounds and offline plans.
+
+Per maze and start set (the run's default starts for ``--robots``: the four corners for 4), a lower bound on
+the ticks to 99% of the reachable cells (experiments.optimum.bounds: the best of the workload, distance and
+dead-end-branch bounds) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools'
+routing solver, min-max by bisection on a route cap, replayed through the world's rules), written as
+``DIR/plans.json``::
+
+    {MAZE: {"lower_bound": int, "ticks": int, "paths": [[[x, y], ...], ...],
+            "bounds": {"workload": int, "distance": int, "branch": int, "best": int}, "robots": int,
+            "starts": [[x, y], ...], "solver_s": float, "wall_s": float}}
+
+The plan replays as a strategy: ``python -m swarm.sim --maze MAZE --strategy reference --param plan=DIR/plans.json
+--param maze=MAZE`` (or ``swarm.run``) reaches 99% at exactly ``ticks``. Needs OR-Tools
+(``pip install 'mazeswarm[reference]'``). docs/optimum.md.
+
+Usage::
+
+    python -m experiments.reference --robots 4 --out runs/reference          # the 17 paper mazes
+    python -m experiments.reference --mazes 2013japan,2015apec --seconds 10 --out o
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from experiments.optimum import bounds, planner
+from experiments.optimum.graph import CellGraph
+from swarm.cli import Parser, add_list, int_range, output_dir, positive
+from swarm.grid import start_cells
+from world.maze import PAPER_MAZES, MazeError, load_maze
+
+PROG = "python -m experiments.reference"
+
+
+def reference(maze, robots: int, seconds: float) -> dict:
+    """The plans.json entry of one maze (see the module docstring)."""
+    starts = start_cells(maze.width, maze.height, robots)
+    t0 = time.perf_counter()
+    g = CellGraph.of(maze, starts)
+    lb = bounds.lower_bound(g)
+    t1 = time.perf_counter()
+    plan = planner.plan(maze, starts, seconds, lo=lb["best"])
+    t2 = time.perf_counter()
+    return {"lower_bound": lb["best"], "ticks": plan.ticks, "paths": [[list(c) for c in p] for p in plan.paths],
+            "bounds": lb, "robots": robots, "starts": [list(s) for s in starts],
+            "solver_s": round(t2 - t1, 2), "wall_s": round(t2 - t0, 2)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = Parser(prog=PROG, description="Lower bounds and offline plans of the reference optimum (plans.json).")
+    add_list(p, "--mazes", default=list(PAPER_MAZES), help="maze names or files (default: the 17 paper mazes)")
+    p.add_argument("--robots", type=int_range(1, 64), default=4, help="robots, at the run's default starts")
+    p.add_argument("--seconds", type=positive, default=20.0, help="the routing solver's time per maze")
+    p.add_argument("--out", type=output_dir, required=True, help="folder for plans.json")
+    args = p.parse_args(argv)
+    try:
+        mazes = {name: load_maze(name) for name in args.mazes}
+    except MazeError as e:
+        p.error(str(e))
+    out: dict = {}
+    for name, maze in mazes.items():
+        try:
+            out[name] = entry = reference(maze, args.robots, args.seconds)
+        except planner.MissingSolver as e:
+            p.error(str(e))
+        print(f"{name}: lower bound {entry['lower_bound']} ({entry['bounds']}), plan {entry['ticks']} ticks, "
+              f"ratio {entry['ticks'] / max(1, entry['lower_bound']):.3f}, {entry['wall_s']} s", flush=True)
+    folder = Path(args.out)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "plans.json").write_text(json.dumps(out, separators=(",", ":")) + "\n")
+    ratios = [e["ticks"] / max(1, e["lower_bound"]) for e in out.values()]
+    print(f"mean plan / lower bound {sum(ratios) / len(ratios):.3f} over {len(ratios)} mazes; "
+          f"wrote {folder / 'plans.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
