@@ -3,7 +3,8 @@ and over the lower bound (experiments.optimum.gap), per maze and averaged with m
 
 Episodes run on the in-process simulator (``--engine sim``, the runtime's bits) at each strategy, loss and
 seed on the plans' mazes (their default starts). An episode that does not reach 99% within ``--max-ticks`` is
-reported as not reaching it, never averaged. Writes ``DIR/gap_mazes.csv`` (per maze), ``DIR/gap.md`` (the
+reported as not reaching it, never averaged. Episodes are kept in ``DIR/episodes.jsonl`` and
+reused by a rerun (against new plans, say). Writes ``DIR/gap_mazes.csv`` (per maze), ``DIR/gap.md`` (the
 table, printed too) and ``DIR/gap.png`` (the figure). docs/optimum.md.
 
 Usage::
@@ -26,17 +27,30 @@ from swarm.config import ConfigError
 PROG = "python -m experiments.gap"
 
 
-def run_episodes(mazes, strategies, losses, seeds, max_ticks: int) -> list[dict]:
+def run_episodes(mazes, strategies, losses, seeds, max_ticks: int, cache: Path | None = None) -> list[dict]:
+    """Every episode's record, simulated, or taken from ``cache`` (episodes.jsonl of an earlier run with the
+    same horizon: a rerun against new plans simulates nothing again); new records are appended there."""
     from swarm.sim import simulate
 
+    done: dict[tuple, dict] = {}
+    if cache is not None and cache.is_file():
+        for line in cache.read_text().splitlines():
+            e = json.loads(line)
+            done[(e["strategy"], e["loss"], e["maze"], e["seed"], e["max_ticks"])] = e
     out = []
-    for s in strategies:
-        for loss in losses:
-            for maze in mazes:
-                for seed in seeds:
-                    res = simulate(maze, s, loss=loss, seed=seed, max_ticks=max_ticks)
-                    out.append({"strategy": s, "loss": loss, "maze": maze, "seed": seed,
-                                "ticks_to_99": res.summary["ticks_to_99"]})
+    with open(cache, "a") if cache is not None else open("/dev/null", "w") as log:
+        for s in strategies:
+            for loss in losses:
+                for maze in mazes:
+                    for seed in seeds:
+                        e = done.get((s, loss, maze, seed, max_ticks))
+                        if e is None:
+                            res = simulate(maze, s, loss=loss, seed=seed, max_ticks=max_ticks)
+                            e = {"strategy": s, "loss": loss, "maze": maze, "seed": seed,
+                                 "max_ticks": max_ticks, "ticks_to_99": res.summary["ticks_to_99"]}
+                            log.write(json.dumps(e) + "\n")
+                            log.flush()
+                        out.append(e)
     return out
 
 
@@ -94,14 +108,15 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(e))
     except (ValueError, UnicodeDecodeError) as e:
         p.error(f"{args.plans}: {e}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     try:
-        episodes = run_episodes(list(plans), args.strategies, args.losses, args.seeds, args.max_ticks)
+        episodes = run_episodes(list(plans), args.strategies, args.losses, args.seeds, args.max_ticks,
+                                out / "episodes.jsonl")
     except ConfigError as e:
         p.error(str(e))
     per_maze = gap.maze_gaps(episodes, plans)
     summary = gap.summarise(per_maze)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     with open(out / "gap_mazes.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["strategy", "loss", "maze", "episodes", "not_99", "mean_ticks_to_99", "plan_ticks",

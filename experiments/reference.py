@@ -2,13 +2,13 @@
 
 Per maze and start set (the run's default starts for ``--robots``: the four corners for 4), a lower bound on
 the ticks to 99% of the reachable cells (experiments.optimum.bounds: the best of the workload, distance and
-dead-end-branch bounds) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools'
+dead-end-branch bounds and the time-expanded LP relaxation) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools'
 routing solver, min-max by bisection on a route cap, replayed through the world's rules), written as
 ``DIR/plans.json``::
 
     {MAZE: {"lower_bound": int, "ticks": int, "paths": [[[x, y], ...], ...],
-            "bounds": {"workload": int, "distance": int, "branch": int, "best": int}, "robots": int,
-            "starts": [[x, y], ...], "solver_s": float, "wall_s": float}}
+            "bounds": {"workload": int, "distance": int, "branch": int, "flow": int, "best": int},
+            "robots": int, "starts": [[x, y], ...], "bound_s": float, "solver_s": float, "wall_s": float}}
 
 The plan replays as a strategy: ``python -m swarm.sim --maze MAZE --strategy reference --param plan=DIR/plans.json
 --param maze=MAZE`` (or ``swarm.run``) reaches 99% at exactly ``ticks``. Needs OR-Tools
@@ -36,18 +36,18 @@ from world.maze import PAPER_MAZES, MazeError, load_maze
 PROG = "python -m experiments.reference"
 
 
-def reference(maze, robots: int, seconds: float) -> dict:
+def reference(maze, robots: int, seconds: float, lp_solves: int = 4) -> dict:
     """The plans.json entry of one maze (see the module docstring)."""
     starts = start_cells(maze.width, maze.height, robots)
     t0 = time.perf_counter()
     g = CellGraph.of(maze, starts)
-    lb = bounds.lower_bound(g)
+    lb = bounds.lower_bound(g, lp_solves)
     t1 = time.perf_counter()
     plan = planner.plan(maze, starts, seconds, lo=lb["best"])
     t2 = time.perf_counter()
     return {"lower_bound": lb["best"], "ticks": plan.ticks, "paths": [[list(c) for c in p] for p in plan.paths],
             "bounds": lb, "robots": robots, "starts": [list(s) for s in starts],
-            "solver_s": round(t2 - t1, 2), "wall_s": round(t2 - t0, 2)}
+            "bound_s": round(t1 - t0, 2), "solver_s": round(t2 - t1, 2), "wall_s": round(t2 - t0, 2)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     add_list(p, "--mazes", default=list(PAPER_MAZES), help="maze names or files (default: the 17 paper mazes)")
     p.add_argument("--robots", type=int_range(1, 64), default=4, help="robots, at the run's default starts")
     p.add_argument("--seconds", type=positive, default=20.0, help="the routing solver's time per maze")
+    p.add_argument("--lp-solves", type=int_range(0, 100), default=4,
+                   help="LP solves of the flow bound (0: the combinatorial bounds only)")
     p.add_argument("--out", type=output_dir, required=True, help="folder for plans.json")
     args = p.parse_args(argv)
     try:
@@ -64,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {}
     for name, maze in mazes.items():
         try:
-            out[name] = entry = reference(maze, args.robots, args.seconds)
+            out[name] = entry = reference(maze, args.robots, args.seconds, args.lp_solves)
         except planner.MissingSolver as e:
             p.error(str(e))
         print(f"{name}: lower bound {entry['lower_bound']} ({entry['bounds']}), plan {entry['ticks']} ticks, "

@@ -59,8 +59,8 @@ def test_every_bound_is_at_most_the_brute_force_optimum(w, h, seed, loops, robot
     maze = generate_maze(w, h, seed=seed, loops=loops)
     g = CellGraph.of(maze, start_cells(w, h, robots))
     opt = brute_force(g)
-    lb = bounds.lower_bound(g)
-    assert lb["best"] <= opt, (lb, opt)
+    lb = bounds.lower_bound(g, lp_solves=3)
+    assert lb["flow"] <= opt and lb["best"] <= opt, (lb, opt)
     # a plan replayed under the world's rules is never below the optimum either
     plan = planner.replay(maze, planner.expand(g, planner.tree_partition(g)))
     assert plan.ticks >= opt

@@ -10,7 +10,9 @@ needed and m = R - K for the cells the team may leave uncovered.
 * :func:`workload_bound`, :func:`distance_bound`: the two simple bounds.
 * :func:`branch_bound`: the workload bound charged for walking back out of dead-end branches (the simple
   bounds ignore that covering a dead end means walking back out of it, so they are loose on tree-like mazes).
-* :func:`lower_bound`: the largest of the three.
+* :func:`flow_bound`: a linear-programming relaxation of the time-expanded cell graph, which charges for
+  distance, workload and walking back out of dead ends together.
+* :func:`lower_bound`: the largest of them.
 """
 
 from __future__ import annotations
@@ -145,8 +147,108 @@ def branch_bound(g: CellGraph) -> int:
     return max(0, -(-work // movers))
 
 
-def lower_bound(g: CellGraph) -> dict[str, int]:
-    """Every bound and the best (``"best"``), the largest."""
+def lower_bound(g: CellGraph, lp_solves: int = 0) -> dict[str, int]:
+    """Every bound and the best (``"best"``), the largest; with ``lp_solves`` > 0 also :func:`flow_bound`,
+    searched from the best of the others with at most that many LP solves."""
     out = {"workload": workload_bound(g), "distance": distance_bound(g), "branch": branch_bound(g)}
+    if lp_solves > 0:
+        out["flow"] = flow_bound(g, max(out.values()), lp_solves)
     out["best"] = max(out.values())
     return out
+
+
+def lp_coverage(g: CellGraph, T: int) -> float:
+    """The largest fractional coverage sum(y) of the time-expanded relaxation with horizon T (see
+    :func:`flow_bound`), solved by HiGHS's interior-point method (scipy.optimize.linprog)."""
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix
+
+    d0 = g.nearest_start_dist()
+    n = g.n
+    supply = np.zeros(n)
+    for s in g.starts:
+        supply[s] += 1
+    node_id: dict[tuple[int, int], int] = {}  # (cell, tick) -> node, for cells some start reaches by then
+    for t in range(T + 1):
+        for c in range(n):
+            if d0[c] <= t:
+                node_id[(c, t)] = len(node_id)
+    src_l, dst_l, into_l = [], [], []  # into: the cell a move arc enters, -1 for a wait arc
+    for t in range(T):
+        for c in range(n):
+            if d0[c] > t:
+                continue
+            u = node_id[(c, t)]
+            src_l.append(u)
+            dst_l.append(node_id[(c, t + 1)])
+            into_l.append(-1)
+            for j in g.adj[c]:
+                src_l.append(u)
+                dst_l.append(node_id[(j, t + 1)])
+                into_l.append(j)
+    A = len(src_l)
+    src, dst, into = np.array(src_l), np.array(dst_l), np.array(into_l)
+    last = np.zeros(len(node_id), dtype=bool)  # the last layer: flow may end there
+    for c in range(n):
+        if (c, T) in node_id:
+            last[node_id[(c, T)]] = True
+    rows = int((~last).sum())
+    row_of = -np.ones(len(node_id), dtype=np.int64)
+    row_of[~last] = np.arange(rows)
+    ar = np.arange(A)
+    r_out, r_in = row_of[src], row_of[dst]
+    has_in = r_in >= 0
+    eq = coo_matrix((np.concatenate([np.ones(A), -np.ones(int(has_in.sum()))]),
+                     (np.concatenate([r_out, r_in[has_in]]), np.concatenate([ar, ar[has_in]]))),
+                    shape=(rows, A + n)).tocsr()
+    b_eq = np.zeros(rows)
+    for c in range(n):
+        if supply[c]:
+            b_eq[row_of[node_id[(c, 0)]]] = supply[c]
+    mv = into >= 0
+    ub = coo_matrix((np.concatenate([np.ones(n), -np.ones(int(mv.sum()))]),
+                     (np.concatenate([np.arange(n), into[mv]]), np.concatenate([A + np.arange(n), ar[mv]]))),
+                    shape=(n, A + n)).tocsr()
+    cost = np.concatenate([np.zeros(A), -np.ones(n)])
+    res = linprog(cost, A_ub=ub, b_ub=(supply > 0).astype(float), A_eq=eq, b_eq=b_eq,
+                  bounds=[(0, None)] * A + [(0, 1)] * n, method="highs-ipm")
+    if res.status != 0:
+        raise RuntimeError(f"the flow relaxation did not solve at T={T}: {res.message}")
+    return float(-res.fun)
+
+
+def flow_bound(g: CellGraph, start: int, max_solves: int = 4) -> int:
+    """A lower bound from the time-expanded LP relaxation, found from ``start`` (a valid lower bound).
+
+    The relaxation with horizon T: a node (c, t) per cell c and tick 0 <= t <= T; from (c, t) an arc to
+    (c, t + 1) (a wait) and one to (c', t + 1) per cell c' adjacent to c (a move). A flow x >= 0 leaves each
+    start's node (c, 0) with as many units as robots start there and is conserved at every node with t < T;
+    per cell 0 <= y_c <= 1 with y_c <= [c is a start] + (flow on the move arcs into c). cov(T) is the largest
+    sum(y).
+
+    Proof that cov(T) < K means no team completes within T ticks: route one unit along each robot's
+    trajectory of a team that covers K cells by tick T (a wait arc when it stays; collisions ignored): the
+    flow is conserved and leaves each start with its robots, and y_c = 1 for each covered cell is allowed,
+    since a covered cell is a start or was entered by a move, which puts a unit on a move arc into it. So
+    cov(T) >= K.
+
+    The search: cov(T + 1) <= cov(T) + M (M the robots that can move): cut a solution at T + 1 back to
+    horizon T; only the move arcs of its last step are lost, carrying at most M units, and sum(y) drops by at
+    most that. So if cov(T) < K, cov stays below K up to T + ceil((K - cov(T)) / M) - 1, and the bound jumps
+    there: each solve raises a proven bound, and after ``max_solves`` (or once cov(T) >= K) the bound is the
+    last T reached. Why it is tighter than the simple bounds: a unit of flow makes at most one move per tick,
+    every covered cell needs a unit of moves into it, flow that goes into a dead end and does not end its
+    walk there must also pay the moves back out, and no flow reaches a cell before its distance from the
+    starts; it implies the workload and distance bounds.
+    """
+    movers = sum(1 for s in g.starts if g.adj[s])
+    T = start
+    if movers == 0:
+        return T
+    K = g.needed - 1e-6  # a near-feasible horizon counts as feasible: the bound errs low, never high
+    for _ in range(max_solves):
+        cov = lp_coverage(g, T)
+        if cov >= K:
+            break
+        T += max(1, int(np.ceil((K - cov) / movers - 1e-9)))
+    return T
