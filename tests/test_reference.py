@@ -174,3 +174,39 @@ def test_gap_reports_censored_episodes_and_averages_only_those_that_reached():
     assert (s.over_plan, s.over_bound, s.not_99, s.episodes) == (1.75, 3.5, 1, 4)
     assert s.over_plan_ci[0] >= 1.5 and s.over_plan_ci[1] <= 2.0
     assert "1 of 4" in gap.markdown([s])
+
+
+def test_the_gap_command_writes_its_table_and_figure(tmp_path, capsys):
+    from experiments.gap import main as gap_main
+
+    path, entry = write_plan(tmp_path, "2013japan")
+    out = tmp_path / "gap"
+    assert gap_main(["--plans", str(path), "--strategies", "dfs", "--losses", "0", "--seeds", "1",
+                     "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| dfs | 0 |" in text and (out / "gap.png").stat().st_size > 0
+    (line,) = [json.loads(s) for s in (out / "episodes.jsonl").read_text().splitlines()]
+    ticks = simulate("2013japan", "dfs", seed=1).summary["ticks_to_99"]
+    assert line["ticks_to_99"] == ticks
+    assert f"{ticks / entry['ticks']:.2f}" in (out / "gap.md").read_text()
+
+
+@pytest.mark.parametrize("content", ["{", '{"m": {"ticks": "x"}}'])
+def test_the_gap_command_refuses_a_bad_plans_file_in_one_line(tmp_path, capsys, content):
+    from experiments.gap import main as gap_main
+
+    path = tmp_path / "plans.json"
+    path.write_text(content)
+    with pytest.raises(SystemExit) as e:
+        gap_main(["--plans", str(path), "--out", str(tmp_path / "o")])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("python -m experiments.gap: error:")
+
+
+def test_the_reference_command_refuses_an_unknown_maze(tmp_path, capsys):
+    from experiments.reference import main as ref_main
+
+    with pytest.raises(SystemExit) as e:
+        ref_main(["--mazes", "no-such-maze", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    assert "error:" in capsys.readouterr().err.strip().splitlines()[-1]
