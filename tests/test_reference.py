@@ -210,3 +210,19 @@ def test_the_reference_command_refuses_an_unknown_maze(tmp_path, capsys):
         ref_main(["--mazes", "no-such-maze", "--out", str(tmp_path)])
     assert e.value.code == 2
     assert "error:" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+@pytest.mark.e2e
+def test_the_plan_replays_exactly_on_the_multi_process_runtime(tmp_path):
+    """swarm.run (world, netem and robot processes over Zenoh) reaches 99% at the plan's ticks, cell by cell."""
+    from tests.conftest import read_csv, run_swarm
+
+    path, entry = write_plan(tmp_path, "2011minos")
+    summary = run_swarm(tmp_path / "run", maze="2011minos", strategy="reference",
+                        params={"plan": str(path), "maze": "2011minos"}, record=False)
+    assert summary["ticks_to_99"] == entry["ticks"]
+    rows = read_csv(tmp_path / "run" / "trajectories.csv")
+    got: dict[int, list] = {}
+    for r in rows:
+        got.setdefault(int(r["robot"]), []).append([int(r["x"]), int(r["y"])])
+    assert [got[k] for k in range(4)] == entry["paths"]
