@@ -6,7 +6,7 @@ dead-end-branch bounds and the time-expanded LP relaxation) and an offline plan 
 routing solver, min-max by bisection on a route cap, replayed through the world's rules), written as
 ``DIR/plans.json``::
 
-    {MAZE: {"lower_bound": int, "ticks": int, "paths": [[[x, y], ...], ...],
+    {MAZE: {"lower_bound": int, "ticks": int, "source": str, "paths": [[[x, y], ...], ...],
             "bounds": {"workload": int, "distance": int, "branch": int, "flow": int, "best": int},
             "robots": int, "starts": [[x, y], ...], "bound_s": float, "solver_s": float, "wall_s": float}}
 
@@ -18,6 +18,7 @@ Usage::
 
     python -m experiments.reference --robots 4 --out runs/reference          # the 17 paper mazes
     python -m experiments.reference --mazes 2013japan,2015apec --seconds 10 --out o
+    python -m experiments.reference --candidates dfs,frontier,commrl,memory-greedy --out o   # keep the best
 """
 
 from __future__ import annotations
@@ -36,16 +37,25 @@ from world.maze import PAPER_MAZES, MazeError, load_maze
 PROG = "python -m experiments.reference"
 
 
-def reference(maze, robots: int, seconds: float, lp_solves: int = 4) -> dict:
-    """The plans.json entry of one maze (see the module docstring)."""
+def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates: tuple[str, ...] = ()) -> dict:
+    """The plans.json entry of one maze (see the module docstring); ``candidates``: strategies whose episode
+    at loss 0, seed 1 (on the simulator) is also replayed as a plan, the shortest plan kept (``"source"``)."""
     starts = start_cells(maze.width, maze.height, robots)
     t0 = time.perf_counter()
     g = CellGraph.of(maze, starts)
     lb = bounds.lower_bound(g, lp_solves)
     t1 = time.perf_counter()
-    plan = planner.plan(maze, starts, seconds, lo=lb["best"])
+    plan, source = planner.plan(maze, starts, seconds, lo=lb["best"]), "routing"
     t2 = time.perf_counter()
-    return {"lower_bound": lb["best"], "ticks": plan.ticks, "paths": [[list(c) for c in p] for p in plan.paths],
+    for strategy in candidates:
+        from swarm.sim import simulate
+
+        res = simulate(maze, strategy, robots=robots, loss=0.0, seed=1, max_ticks=5000, starts=list(starts))
+        if res.summary["ticks_to_99"] is not None:
+            other = planner.replay(maze, planner.from_trajectories(res.trajectories, robots))
+            if other.ticks < plan.ticks:
+                plan, source = other, f"{strategy} (loss 0, seed 1)"
+    return {"lower_bound": lb["best"], "ticks": plan.ticks, "source": source, "paths": [[list(c) for c in p] for p in plan.paths],
             "bounds": lb, "robots": robots, "starts": [list(s) for s in starts],
             "bound_s": round(t1 - t0, 2), "solver_s": round(t2 - t1, 2), "wall_s": round(t2 - t0, 2)}
 
@@ -57,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=positive, default=20.0, help="the routing solver's time per maze")
     p.add_argument("--lp-solves", type=int_range(0, 100), default=4,
                    help="LP solves of the flow bound (0: the combinatorial bounds only)")
+    add_list(p, "--candidates", default=[], help="strategies whose loss-0 seed-1 episode is also a candidate "
+             "plan (the shortest is kept: an offline plan may do what an online strategy did)")
     p.add_argument("--out", type=output_dir, required=True, help="folder for plans.json")
     args = p.parse_args(argv)
     try:
@@ -66,11 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {}
     for name, maze in mazes.items():
         try:
-            out[name] = entry = reference(maze, args.robots, args.seconds, args.lp_solves)
+            out[name] = entry = reference(maze, args.robots, args.seconds, args.lp_solves, tuple(args.candidates))
         except planner.MissingSolver as e:
             p.error(str(e))
         print(f"{name}: lower bound {entry['lower_bound']} ({entry['bounds']}), plan {entry['ticks']} ticks, "
-              f"ratio {entry['ticks'] / max(1, entry['lower_bound']):.3f}, {entry['wall_s']} s", flush=True)
+              f"ratio {entry['ticks'] / max(1, entry['lower_bound']):.3f}, from {entry['source']}, {entry['wall_s']} s", flush=True)
     folder = Path(args.out)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "plans.json").write_text(json.dumps(out, separators=(",", ":")) + "\n")

@@ -226,3 +226,11 @@ def test_the_plan_replays_exactly_on_the_multi_process_runtime(tmp_path):
     for r in rows:
         got.setdefault(int(r["robot"]), []).append([int(r["x"]), int(r["y"])])
     assert [got[k] for k in range(4)] == entry["paths"]
+
+
+def test_a_strategys_episode_is_a_candidate_plan_that_replays_exactly():
+    """What frontier did at loss 0 is achievable: replayed as a plan it completes at the same tick."""
+    maze = load_maze("2015apec")
+    res = simulate(maze, "frontier", seed=1)
+    plan = planner.replay(maze, planner.from_trajectories(res.trajectories, 4))
+    assert plan.ticks == res.summary["ticks_to_99"]

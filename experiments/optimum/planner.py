@@ -238,6 +238,18 @@ def replay(maze: Maze, paths: Sequence[Sequence[Cell]], max_ticks: int = 100_000
     return Plan(out, world.t)
 
 
+def from_trajectories(trajectories: Sequence[tuple[int, int, int, int]], robots: int) -> list[list[Cell]]:
+    """An episode's trajectories ``(t, robot, x, y)`` (swarm.sim's) as paths, one cell per tick per robot:
+    a candidate plan (what a strategy did is achievable). A robot that left the run stays in its last cell."""
+    paths: list[list[Cell]] = [[] for _ in range(robots)]
+    for t, k, x, y in sorted(trajectories):
+        p = paths[k]
+        while len(p) < t:  # a tick without a row (a failed robot): it held its cell
+            p.append(p[-1])
+        p.append((x, y))
+    return paths
+
+
 def plan(maze: Maze, starts: Sequence[Cell], seconds: float = 20.0, lo: int = 0) -> Plan:
     """The offline plan for a team at ``starts`` on ``maze`` (see the module docstring); ``lo`` a lower bound
     on the longest route, where the search starts."""
