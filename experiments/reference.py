@@ -50,7 +50,7 @@ def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates:
     for strategy in candidates:
         from swarm.sim import simulate
 
-        res = simulate(maze, strategy, robots=robots, loss=0.0, seed=1, max_ticks=5000, starts=list(starts))
+        res = simulate(maze, strategy, robots=robots, loss=0.0, seed=1, max_ticks=5000)  # the default starts
         if res.summary["ticks_to_99"] is not None:
             other = planner.replay(maze, planner.from_trajectories(res.trajectories, robots))
             if other.ticks < plan.ticks:
