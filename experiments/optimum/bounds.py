@@ -18,6 +18,7 @@ needed and m = R - K for the cells the team may leave uncovered.
 from __future__ import annotations
 
 import heapq
+
 import numpy as np
 
 from experiments.optimum.graph import CellGraph

@@ -90,7 +90,7 @@ class CellGraph:
         out = [a]
         while out[-1] != b:
             i = out[-1]
-            out.append(min((j for j in self.adj[i] if db[j] == db[i] - 1)))
+            out.append(min(j for j in self.adj[i] if db[j] == db[i] - 1))
         return out
 
     def nearest_start_dist(self) -> np.ndarray:
