@@ -51,6 +51,7 @@ BUILTIN: dict[str, str] = {
     "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
     "minpos-v1": "swarm.robot.strategies.minpos:MinPos",
     "nearest-v1": "swarm.robot.strategies.nearest:Nearest",
+    "reference-v1": "swarm.robot.strategies.reference:Reference",
     "utility-v1": "swarm.robot.strategies.utility:Utility",
 }
 _ID = re.compile(r"[a-z0-9][a-z0-9_.-]*-v[0-9]+")
