@@ -70,6 +70,10 @@ class Engine(ABC):
             Exception: The episode did not complete (the message, one line, says why).
         """
 
+    def interrupt(self) -> None:
+        """From another thread (the sweep got SIGTERM): end the episode running now at once, by pid; it fails
+        and the engine can still be closed. Nothing to do for an engine without processes of its own."""
+
     def close(self) -> None:
         """Release what the engine holds (processes, sessions); it is not used again."""
 
@@ -117,6 +121,11 @@ class RuntimeEngine(Engine):
             self._swarm = Swarm(episode.config.robots, logs)
         return self._swarm.run(episode.config, Path(out_dir), record=self.spec.record,
                                timeout=self.spec.episode_timeout)
+
+    def interrupt(self) -> None:
+        swarm = self._swarm
+        if swarm is not None:
+            swarm.interrupt()
 
     def close(self) -> None:
         if self._swarm is not None:

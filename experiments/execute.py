@@ -19,12 +19,18 @@ from experiments.episodes import EPISODE_JSON, FAILED_TXT, RUN_FILES, Episode, e
 from experiments.workers import Attempt, Pool, one_line
 
 
+class Terminated(KeyboardInterrupt):
+    """The sweep got SIGTERM: stopped as Ctrl-C stops it (a KeyboardInterrupt, so every path that ends a
+    sweep cleanly on Ctrl-C ends it on SIGTERM too), and told apart in what it prints and its exit status."""
+
+
 @dataclass
 class Outcome:
     ran: int = 0
     skipped: int = 0
     failed: list[tuple[str, str]] = field(default_factory=list)  # (episode key, one-line reason)
     interrupted: bool = False
+    terminated: bool = False  # the interrupt was SIGTERM
     wall_s: float = 0.0
 
 
@@ -155,8 +161,9 @@ def execute(out: Path, todo: list[Episode], pool: Pool, engine: str, desc: str,
                 done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
                 collect(done)
                 pool.check()
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as e:
             stopping = res.interrupted = True
+            res.terminated = isinstance(e, Terminated)
             pool.interrupt()
             while running:  # bounded: each engine bounds its episode, a cancelled future resolves at once
                 try:

@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Callable
 
 from experiments.engines import DEFAULT_EPISODE_TIMEOUT, ENGINES, EngineSpec
 from experiments.episodes import Episode, Plan, is_finished, read_json, shard_of, write_json
-from experiments.execute import Outcome, execute, fmt_duration
+from experiments.execute import Outcome, Terminated, execute, fmt_duration
 from experiments.grids import (
     DEFAULT_OUT,
     DEFAULT_STRATEGIES,
@@ -38,8 +39,8 @@ from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
 from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
 
-#: Exit statuses: a sweep with failed episodes or a lost cluster, and Ctrl-C.
-EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
+#: Exit statuses: a sweep with failed episodes or a lost cluster, Ctrl-C, and SIGTERM.
+EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 130, 143
 
 
 class UsageError(Exception):
@@ -323,19 +324,31 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
             print(f"{'done' if is_finished(out, ep, args.engine) else 'todo'} {ep.key}")
         return 0
     command = f"{p.prog} " + " ".join(sys.argv[1:] if argv is None else argv)
+    # SIGTERM stops the sweep as Ctrl-C does: every process it started ends by pid, nothing is left behind.
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         status, rows, curves, meta = run_sweep(p.prog, args, plan, mine, out, command)
         if status in (0, EXIT_FAILED) and meta is not None:
             write_outputs(out, rows, curves, meta)
             print(f"wrote {out}/table.parquet, table.csv, report.md, figures/ ({len(rows)} rows)")
         return status
-    except KeyboardInterrupt:  # outside the episode loop (which handles its own): nothing is half-written
+    except KeyboardInterrupt as e:  # outside the episode loop (which handles its own): nothing is half-written
+        if isinstance(e, Terminated):
+            print(f"{p.prog}: terminated (SIGTERM); processes stopped; run the same command again to resume",
+                  file=sys.stderr)
+            return EXIT_TERMINATED
         print(f"{p.prog}: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # stdout closed (e.g. piped into head): what finished is on disk
         sys.stdout = open(os.devnull, "w")
         print(f"{p.prog}: stdout was closed; run the same command again to resume", file=sys.stderr)
         return EXIT_FAILED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum, frame) -> None:  # noqa: ARG001
+    raise Terminated()
 
 
 def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episode], out: Path,
@@ -408,9 +421,10 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
         return EXIT_FAILED, [], [], None
     if res.interrupted:
         done = sum(is_finished(out, ep, args.engine) for ep in mine)
-        print(f"{prog}: interrupted: {done} of {len(mine)} episodes finished; run the same command again to "
-              f"resume", file=sys.stderr)
-        return EXIT_INTERRUPTED, [], [], None
+        how = "terminated (SIGTERM)" if res.terminated else "interrupted"
+        print(f"{prog}: {how}: {done} of {len(mine)} episodes finished, every process stopped; run the same "
+              f"command again to resume", file=sys.stderr)
+        return (EXIT_TERMINATED if res.terminated else EXIT_INTERRUPTED), [], [], None
     rows, curves = gather(out, plan.sweep, mine, args.engine)
     rate = f" ({60 * res.ran / res.wall_s:.1f} episodes/min)" if res.ran and res.wall_s > 0 else ""
     print(f"ran {res.ran} episodes in {fmt_duration(res.wall_s)}{rate}")

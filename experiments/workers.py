@@ -98,6 +98,13 @@ class EngineCache:
                 self._all.append(engine)
         return engine
 
+    def interrupt_all(self) -> None:
+        """Interrupt every engine made so far (any thread may call it): their running episodes end now."""
+        with self._lock:
+            engines = list(self._all)
+        for e in engines:
+            e.interrupt()
+
     def close_all(self) -> int:
         """Close every engine made so far (call when none is in use); returns how many."""
         with self._lock:
@@ -172,6 +179,11 @@ class ThreadPool(Pool):
 
     def submit(self, ep: Episode, out_dir: Path) -> Future:
         return self.ex.submit(lambda: attempt(self.cache.get(self.spec), ep, out_dir))
+
+    def interrupt(self) -> None:
+        # Ctrl-C in a terminal reaches the engines' processes too; SIGTERM reaches only the sweep, which
+        # passes it on to them so the running episodes end now rather than at their timeout.
+        self.cache.interrupt_all()
 
     def close(self) -> None:
         self.ex.shutdown(wait=True)

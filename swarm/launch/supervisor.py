@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm.config import RunConfig, resolve_run
+from swarm.transport.runtime import LAUNCHER_PID
 from swarm.transport.session import endpoint, free_port
 from world.artifacts import PARTIAL_RECORDING, RECORDING, write_json
 
@@ -92,6 +93,7 @@ def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str], contr
     the files of its Zenoh credentials, handed over on an inherited anonymous memory file (``--auth fd:N``), so
     that no secret touches the disk (swarm.transport.access.handover)."""
     log_path = log_dir / f"{name.replace(' ', '-')}.log"
+    env = {**env, LAUNCHER_PID: str(os.getpid())}  # a child that outlives us while starting exits at once
     fds: tuple[int, ...] = ()
     if credentials is not None:
         from swarm.transport.access import handover

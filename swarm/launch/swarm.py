@@ -22,16 +22,22 @@ from __future__ import annotations
 import json
 import os
 import queue
-import shutil
 import subprocess
-import tempfile
 import threading
 import time
 import uuid
 from pathlib import Path
 
 from swarm.config import RunConfig
-from swarm.launch.supervisor import Child, RunFailed, _spawn, _wait_listening, describe, stop_children
+from swarm.launch.supervisor import (
+    Child,
+    RunFailed,
+    _spawn,
+    _wait_listening,
+    credentials_for,
+    describe,
+    stop_children,
+)
 from swarm.transport.session import endpoint, free_port
 from world.artifacts import PARTIAL_RECORDING, RECORDING
 
@@ -66,7 +72,6 @@ class Swarm:
         self.starts = 0  # how many times the processes were started (1 + restarts)
         self.episodes = 0  # episodes played by the current processes
         self._lines: queue.SimpleQueue[str | None] = queue.SimpleQueue()
-        self._secrets: Path | None = None
 
     # -- life ------------------------------------------------------------------------------------------
     @property
@@ -92,27 +97,32 @@ class Swarm:
         common = ["--run-id", self.run_id, "--join-timeout", repr(self.join_timeout)]
         if self.lease_ms is not None:
             common += ["--lease-ms", str(self.lease_ms)]
+        # Fresh credentials for every start, in memory only, each process handed its own on an inherited
+        # memfd (as swarm.run does). A restart starts every process again, so nothing need outlive a start:
+        # the launcher drops them once handed over, and no secret is ever on disk.
+        secrets = None
         if self.auth:
-            from swarm.transport.access import write_secrets
+            from swarm.transport.access import make_secrets
 
-            self._secrets = Path(tempfile.mkdtemp(prefix="mazeswarm-auth-"))
-            write_secrets(self._secrets, self.robots, tls=self.tls)
-            common += ["--auth", str(self._secrets)]
+            secrets = make_secrets(self.robots, tls=self.tls)
         try:
             world = _spawn("world", ["-m", "world", *common, "--listen", wep, "--serve", "--robots",
                                      str(self.robots), "--tick-timeout", repr(self.tick_timeout)],
-                           self.log_dir, env, control=True)
+                           self.log_dir, env, control=True, credentials=credentials_for(secrets, "world"))
             self.children = [world]
             self._lines = queue.SimpleQueue()
             threading.Thread(target=self._read_world, args=(world, self._lines), name="world-stdout",
                              daemon=True).start()
             _wait_listening(world, self.host, wport)
             self.children.append(_spawn("netem", ["-m", "netem", *common, "--listen", nep, "--connect", wep,
-                                                  "--robots", str(self.robots)], self.log_dir, env))
+                                                  "--robots", str(self.robots)], self.log_dir, env,
+                                        credentials=credentials_for(secrets, "netem")))
             _wait_listening(self.children[1], self.host, nport)
             for k in range(self.robots):
                 self.children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k),
-                                                           "--connect", wep, "--connect", nep], self.log_dir, env))
+                                                           "--connect", wep, "--connect", nep], self.log_dir, env,
+                                            credentials=credentials_for(secrets, f"robot {k}")))
+            secrets = None  # every process holds its own now
             reply = self._answer(time.monotonic() + self.join_timeout + 10.0, "joining")
             if not reply.get("ready"):
                 raise RunFailed(f"world answered {reply!r} instead of ready")
@@ -127,7 +137,7 @@ class Swarm:
         lines.put(None)  # world closed its stdout: it exited
 
     def stop(self) -> None:
-        """End every process this swarm started (by pid) and remove its credentials."""
+        """End every process this swarm started (by pid); their credentials, only ever in memory, go with them."""
         if self.children:
             world = self.children[0]
             try:
@@ -145,9 +155,13 @@ class Swarm:
             if world.proc.stdout is not None:
                 world.proc.stdout.close()
         self.children = []
-        if self._secrets is not None:
-            shutil.rmtree(self._secrets, ignore_errors=True)
-            self._secrets = None
+
+    def interrupt(self) -> None:
+        """End the running processes now (SIGTERM by pid; safe from another thread): world fails the episode
+        being played ("interrupted"), :meth:`run` raises :class:`RunFailed` and stops the rest."""
+        for c in list(self.children):
+            if c.proc.poll() is None:
+                c.proc.terminate()
 
     close = stop
 

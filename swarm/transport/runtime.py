@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import os
 import signal
 import sys
 import threading
@@ -87,13 +88,24 @@ class Presence:
         self._sub.undeclare()
 
 
+#: Set by the launcher for its children (swarm.launch.supervisor._spawn): its pid.
+LAUNCHER_PID = "MAZESWARM_LAUNCHER_PID"
+
+
 def die_with_parent() -> None:
-    """Linux: have the kernel SIGKILL this process when its parent (the launcher) dies: no orphans."""
+    """Linux: have the kernel SIGKILL this process when its parent (the launcher) dies: no orphans.
+
+    A launcher killed while this process was still starting (before the prctl) would never signal it, so a
+    process whose launcher named itself exits here if it was already reparented.
+    """
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+    launcher = os.environ.get(LAUNCHER_PID, "")
+    if launcher.isdigit() and os.getppid() != int(launcher):
+        raise SystemExit(f"the launcher (pid {launcher}) ended before this process started")
 
 
 def install_sigterm() -> threading.Event:
