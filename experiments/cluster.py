@@ -17,6 +17,7 @@ Dask is an optional extra, imported only here and only when ``--scheduler`` is g
 
 from __future__ import annotations
 
+import logging
 import time
 import uuid
 from concurrent.futures import CancelledError, Future, InvalidStateError
@@ -60,6 +61,39 @@ def require_dask() -> None:
     _client_class()
 
 
+def greet(address: str, timeout: float) -> None:
+    """Check (bounded by ``timeout``) that a Dask scheduler answers at a ``tcp://`` address.
+
+    Dask's client waits for the scheduler's handshake without a bound of its own: something else listening
+    on the port (an HTTP server, which waits for a request) hangs it for ever. A Dask server sends its
+    handshake first, as soon as it accepts, so a listener that sends nothing within the timeout is not one.
+    ``tls://`` addresses are left to the client (their handshake is TLS's, and a wrong server fails it).
+
+    Raises:
+        ClusterUnavailable: Nothing accepts at the address, or what accepts is silent or closes at once.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme != "tcp":
+        return
+    where = f"the Dask scheduler at {address}"
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((parts.hostname, parts.port), timeout=timeout) as s:
+            s.settimeout(max(0.05, deadline - time.monotonic()))
+            first = s.recv(8)
+    except socket.timeout:
+        raise ClusterUnavailable(f"cannot reach {where} within {timeout:g} s: something accepts the connection "
+                                 f"but sends no Dask handshake (not a Dask scheduler?)") from None
+    except OSError as e:
+        raise ClusterUnavailable(f"cannot reach {where} within {timeout:g} s: {one_line(e)}") from None
+    if not first or first.startswith(b"HTTP"):
+        raise ClusterUnavailable(f"cannot reach {where}: what listens there is not a Dask scheduler (it "
+                                 f"{'closed the connection' if not first else 'answered in HTTP'})")
+
+
 class ClusterPool(Pool):
     """Episodes as tasks of a Dask cluster; twice as many submitted as the cluster has worker threads."""
 
@@ -67,6 +101,9 @@ class ClusterPool(Pool):
                  worker_timeout: float = WORKER_TIMEOUT) -> None:
         Client = _client_class()
         self.spec, self.address, self.worker_timeout = spec, address, worker_timeout
+        greet(address, connect_timeout)
+        # The client logs its failed reconnects as errors on stderr; the sweep says it in its own one line.
+        logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
         try:
             self.client = Client(address, timeout=connect_timeout, set_as_default=False)
         except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, a wrong protocol: all "cannot reach"
@@ -120,6 +157,8 @@ class ClusterPool(Pool):
         if now - self.last_check < CHECK_EVERY:
             return
         self.last_check = now
+        if self.client.status in ("closing", "closed"):  # the client gave up reconnecting: nothing will run
+            raise PoolFailed(f"the cluster at {self.address} lost its scheduler")
         if self.client.status == "running":
             self.threads = self._threads()
         lost = self.client.status != "running" or self.threads == 0

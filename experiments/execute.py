@@ -137,7 +137,10 @@ def execute(out: Path, todo: list[Episode], pool: Pool, engine: str, desc: str,
             try:
                 a = f.result()
             except CancelledError:
-                continue
+                if stopping:
+                    continue
+                # Not by us: the pool dropped it (a cluster that lost its scheduler cancels every task).
+                a = Attempt(None, "cancelled by the pool before it finished (a lost Dask scheduler?)", 0.0, "?")
             except Exception as e:  # noqa: BLE001 - the pool lost the attempt (a dead worker process)
                 a = Attempt(None, f"the worker running it failed: {one_line(e)}", 0.0, "?")
             settle(out, ep, a, engine)

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from experiments.cluster import CONNECT_TIMEOUT
 from experiments.engines import DEFAULT_EPISODE_TIMEOUT, ENGINES, EngineSpec
 from experiments.episodes import Episode, Plan, is_finished, read_json, shard_of, write_json
 from experiments.execute import Outcome, Terminated, execute, fmt_duration
@@ -127,7 +128,8 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
                         "--oversubscribe)")
     p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="tcp://HOST:PORT",
                    help="run the episodes on this Dask scheduler's workers "
-                        "(pip install 'mazeswarm[cluster]'; docs/experiments.md)")
+                        f"(pip install 'mazeswarm[cluster]'; docs/experiments.md); one that does not answer "
+                        f"within {CONNECT_TIMEOUT:g} s fails the sweep (one line, exit 1)")
     return p
 
 
@@ -417,7 +419,9 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
                          "load_after": _load()})
     write_json(meta_path, meta)
     if lost is not None:
-        print(f"{prog}: {lost}; run the same command again to resume", file=sys.stderr)
+        unfinished = [ep.key for ep in mine if not is_finished(out, ep, args.engine)]
+        print(f"{prog}: {lost}; {not_run_line(unfinished, len(mine), 0)}; run the same command again to resume",
+              file=sys.stderr)
         return EXIT_FAILED, [], [], None
     if res.interrupted:
         done = sum(is_finished(out, ep, args.engine) for ep in mine)
@@ -428,8 +432,18 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
     rows, curves = gather(out, plan.sweep, mine, args.engine)
     rate = f" ({60 * res.ran / res.wall_s:.1f} episodes/min)" if res.ran and res.wall_s > 0 else ""
     print(f"ran {res.ran} episodes in {fmt_duration(res.wall_s)}{rate}")
-    if res.failed:
-        print(f"{prog}: {len(res.failed)} episodes failed (see failed.txt in their folders); run the same "
-              f"command again to retry them", file=sys.stderr)
+    # Counted from the folders, not from what the pool reported: an attempt a lost cluster never resolved
+    # (or resolved as cancelled) is not run, and the sweep must not end as if it were.
+    unfinished = [ep.key for ep in mine if not is_finished(out, ep, args.engine)]
+    if res.failed or unfinished:
+        print(f"{prog}: {not_run_line(unfinished, len(mine), len(res.failed))}; run the same command again "
+              f"to run them", file=sys.stderr)
         return EXIT_FAILED, rows, curves, meta
     return 0, rows, curves, meta
+
+
+def not_run_line(unfinished: list[str], total: int, failed: int, show: int = 5) -> str:
+    """``N of M episodes not run (K failed, see failed.txt in their folders): key, key, ... and J more``."""
+    keys = ", ".join(unfinished[:show]) + (f" and {len(unfinished) - show} more" if len(unfinished) > show else "")
+    why = f" ({failed} failed, see failed.txt in their folders)" if failed else ""
+    return f"{max(len(unfinished), failed)} of {total} episodes not run{why}: {keys or '-'}"
