@@ -17,11 +17,17 @@ from typing import Iterable
 
 from experiments.episodes import EPISODE_JSON, FAILED_TXT, RUN_FILES, Episode, episode_dir, write_json
 from experiments.workers import Attempt, Pool, one_line
+from world.artifacts import disk_error, write_file
 
 
 class Terminated(KeyboardInterrupt):
     """The sweep got SIGTERM: stopped as Ctrl-C stops it (a KeyboardInterrupt, so every path that ends a
     sweep cleanly on Ctrl-C ends it on SIGTERM too), and told apart in what it prints and its exit status."""
+
+
+class DiskFailed(RuntimeError):
+    """The sweep cannot write (its disk is full, read-only, ...): ``str(e)`` names the file and the error.
+    Raised out of :func:`execute` after the running episodes are stopped."""
 
 
 @dataclass
@@ -104,9 +110,9 @@ def settle(out: Path, ep: Episode, res: Attempt, engine: str) -> None:
             if d.resolve() not in path.parents:  # a file name from a worker must stay inside the folder
                 continue
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
+            write_file(path, data)
     if res.error is not None:
-        (d / FAILED_TXT).write_text(res.error + "\n")
+        write_file(d / FAILED_TXT, (res.error + "\n").encode())  # whole or not at all: never an empty record
         return
     write_json(d / EPISODE_JSON, {"episode": ep.key, "engine": engine, "host": res.host, "pid": res.pid,
                                   "episode_s": res.episode_s, "run_id": (res.summary or {}).get("run_id"),
@@ -143,7 +149,14 @@ def execute(out: Path, todo: list[Episode], pool: Pool, engine: str, desc: str,
                 a = Attempt(None, "cancelled by the pool before it finished (a lost Dask scheduler?)", 0.0, "?")
             except Exception as e:  # noqa: BLE001 - the pool lost the attempt (a dead worker process)
                 a = Attempt(None, f"the worker running it failed: {one_line(e)}", 0.0, "?")
-            settle(out, ep, a, engine)
+            try:
+                settle(out, ep, a, engine)
+            except OSError as e:
+                if disk_error(e) is None:
+                    raise
+                raise DiskFailed(disk_error(e)) from None
+            if a.disk:  # a full disk fails every later episode too: stop here, saying so once
+                raise DiskFailed(a.error)
             if a.error is None:
                 res.ran += 1
             elif not stopping:
@@ -164,6 +177,10 @@ def execute(out: Path, todo: list[Episode], pool: Pool, engine: str, desc: str,
                 done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
                 collect(done)
                 pool.check()
+        except DiskFailed:
+            stopping = True
+            pool.interrupt()  # the running episodes cannot be written either
+            raise
         except KeyboardInterrupt as e:
             stopping = res.interrupted = True
             res.terminated = isinstance(e, Terminated)

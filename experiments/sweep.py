@@ -25,7 +25,7 @@ from typing import Callable
 from experiments.cluster import CONNECT_TIMEOUT
 from experiments.engines import DEFAULT_EPISODE_TIMEOUT, ENGINES, EngineSpec
 from experiments.episodes import Episode, Plan, is_finished, read_json, shard_of, write_json
-from experiments.execute import Outcome, Terminated, execute, fmt_duration
+from experiments.execute import DiskFailed, Outcome, Terminated, execute, fmt_duration
 from experiments.grids import (
     DEFAULT_OUT,
     DEFAULT_STRATEGIES,
@@ -39,6 +39,7 @@ from experiments.grids import (
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
 from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
+from world.artifacts import disk_error
 
 #: Exit statuses: a sweep with failed episodes or a lost cluster, Ctrl-C, and SIGTERM.
 EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 130, 143
@@ -345,6 +346,11 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
         sys.stdout = open(os.devnull, "w")
         print(f"{p.prog}: stdout was closed; run the same command again to resume", file=sys.stderr)
         return EXIT_FAILED
+    except OSError as e:  # the disk (full, read-only) while writing sweep.json, the table or the report
+        if (why := disk_error(e, out)) is None:
+            raise
+        print(f"{p.prog}: {why}; make room and run the same command again to resume", file=sys.stderr)
+        return EXIT_FAILED
     finally:
         signal.signal(signal.SIGTERM, previous)
 
@@ -409,6 +415,11 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
         res = execute(out, todo, pool, args.engine, desc=plan.sweep) if todo else Outcome()
     except PoolFailed as e:
         res, lost = Outcome(), str(e)
+    except DiskFailed as e:  # sweep.json cannot be written either: one line, what finished stays finished
+        done = sum(is_finished(out, ep, args.engine) for ep in mine)
+        print(f"{prog}: {e}; {done} of {len(mine)} episodes finished; make room and run the same command "
+              f"again to resume", file=sys.stderr)
+        return EXIT_FAILED, [], [], None
     res.skipped = len(mine) - len(todo)
     started = time.localtime(time.time() - res.wall_s)
     meta["runs"].append({"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", started), "engine": args.engine,

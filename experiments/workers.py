@@ -26,6 +26,7 @@ from pathlib import Path
 
 from experiments.engines import ENGINES, Engine, EngineSpec, make_engine
 from experiments.episodes import Episode
+from world.artifacts import disk_error
 
 
 def one_line(e: BaseException) -> str:
@@ -44,6 +45,7 @@ class Attempt:
         pid: The worker process that ran it (its engine served every episode that process ran).
         files: Only when run away from the sweep's folder (a cluster worker): the episode folder's files,
             path relative to the folder -> content, for the sweep to write.
+        disk: The error is the disk's (full, read-only, ...), not the episode's: the sweep stops.
     """
 
     summary: dict | None
@@ -52,21 +54,23 @@ class Attempt:
     host: str
     pid: int = 0
     files: dict[str, bytes] | None = None
+    disk: bool = False  # the error was the disk's (world.artifacts.disk_error): every later episode would fail
 
 
 def attempt(engine: Engine, ep: Episode, out_dir: Path) -> Attempt:
     """Run ``ep`` into ``out_dir`` with ``engine``; a failure is reported, not raised."""
     t0 = time.monotonic()
-    summary, error = None, None
+    summary, error, disk = None, None, None
     try:
         summary = engine.run(ep, Path(out_dir))
         if not ep.summary_matches(summary):
             why = (summary or {}).get("error") or "config differs"
             error = f"summary.json does not match the episode ({why})"
     except Exception as e:  # noqa: BLE001 - any failure of one episode is recorded and the sweep goes on
-        error = one_line(e)
+        disk = disk_error(e, out_dir)
+        error = disk or one_line(e)
     return Attempt(summary if error is None else None, error, round(time.monotonic() - t0, 3),
-                   socket.gethostname(), os.getpid())
+                   socket.gethostname(), os.getpid(), disk=disk is not None)
 
 
 def shipped_attempt(engine: Engine, ep: Episode) -> Attempt:

@@ -7,6 +7,7 @@ written to a temporary name and renamed, so a reader never sees half a file.
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import os
 from pathlib import Path
@@ -20,10 +21,32 @@ RECORDING = "recording.rrd"
 PARTIAL_RECORDING = "recording.partial.rrd"
 
 
-def write_json(path: Path, obj: Any) -> None:
+#: The errors that mean the disk, not the run, failed: full, over quota, file too large, read-only, broken.
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO})
+
+
+def disk_error(e: BaseException, where: Path | str | None = None) -> str | None:
+    """``cannot write PATH: No space left on device`` for an error of the disk (:data:`DISK_ERRNOS`), naming
+    the file the error names or else ``where``; None for any other error."""
+    if not isinstance(e, OSError) or e.errno not in DISK_ERRNOS:
+        return None
+    return f"cannot write {e.filename or where or 'a file'}: {e.strerror or os.strerror(e.errno)}"
+
+
+def write_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` whole or not at all: a temporary name, then a rename. A failed write (a full
+    disk) leaves neither the temporary file nor a truncated ``path``, and its error names ``path``."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise OSError(e.errno, e.strerror, str(path)) from None
+
+
+def write_json(path: Path, obj: Any) -> None:
+    write_file(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
 
 
 class RowWriter:
