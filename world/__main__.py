@@ -38,6 +38,7 @@ from swarm.config import (
 )
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import Fatal, die_with_parent, log
+from world.artifacts import disk_error
 from world.process import Order, run
 
 PROG = "python -m world"
@@ -107,6 +108,14 @@ def main(argv: list[str] | None = None) -> int:
         return run(args, orders, robots, conf, report_line if args.serve else None)
     except Fatal as e:
         log("world", f"error: {e}")
+        return 1
+    except OSError as e:  # the disk (full, read-only) under the run's files: one line, not a traceback
+        if (why := disk_error(e, args.out)) is None:
+            raise
+        try:
+            log("world", f"error: {why}")
+        except OSError:  # the log is on the same full disk: the launcher checks the disk itself
+            pass
         return 1
 
 

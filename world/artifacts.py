@@ -33,6 +33,13 @@ def disk_error(e: BaseException, where: Path | str | None = None) -> str | None:
     return f"cannot write {e.filename or where or 'a file'}: {e.strerror or os.strerror(e.errno)}"
 
 
+def write_failure(e: BaseException, out: Path | str) -> str:
+    """One line on a failed write of a run's files into ``out``: the disk's error and the file (a full disk),
+    or the error of the writer itself."""
+    return disk_error(e, out) or f"writing the run's files in {out} failed: {type(e).__name__}: " + " ".join(
+        str(e).split())
+
+
 def write_file(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` whole or not at all: a temporary name, then a rename. A failed write (a full
     disk) leaves neither the temporary file nor a truncated ``path``, and its error names ``path``."""
@@ -53,6 +60,7 @@ class RowWriter:
     """A CSV file written row by row and flushed after each row."""
 
     def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
+        self.path = Path(path)
         self._f: IO[str] = open(path, "w", newline="")
         self._w = csv.writer(self._f, lineterminator="\n")
         self.columns = columns
@@ -60,15 +68,24 @@ class RowWriter:
 
     def write(self, row: dict[str, Any]) -> None:
         self._w.writerow([_fmt(row.get(c, 0)) for c in self.columns])
-        self._f.flush()
+        self._flush()
 
     def write_many(self, rows: list[list[Any]]) -> None:
         self._w.writerows(rows)
-        self._f.flush()
+        self._flush()
+
+    def _flush(self) -> None:
+        try:
+            self._f.flush()
+        except OSError as e:  # a full disk fails the flush, whose error names no file: name ours
+            raise OSError(e.errno, e.strerror, str(self.path)) from None
 
     def close(self) -> None:
         if not self._f.closed:
-            self._f.close()
+            try:
+                self._f.close()
+            except OSError as e:
+                raise OSError(e.errno, e.strerror, str(self.path)) from None
 
 
 def _fmt(v: Any) -> str:

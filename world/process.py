@@ -32,7 +32,7 @@ from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, 
 from swarm.transport import probe
 from swarm.transport.access import open_secrets, robot_user
 from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
-from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles
+from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles, write_failure
 from world.core import World
 from world.maze import Maze
 from world.metrics import metric_columns, metrics_row
@@ -170,7 +170,7 @@ class WorldLoop:
         self.overruns = 0
         self.t_start = 0.0
         self.writer: queue.SimpleQueue = queue.SimpleQueue()
-        self.writer_thread = threading.Thread(target=self._write_loop, name="writer", daemon=True)
+        self.writer_thread = threading.Thread(target=self._write_guarded, name="writer", daemon=True)
         self.writer_thread.start()
 
     @property
@@ -276,6 +276,16 @@ class WorldLoop:
             if self.recorder is not None:
                 self.recorder.log_tick(row["tick"], positions, alive, visited, coverage, overlap,
                                        {k: comm.get(f"msgs_{k}", 0) for k in RECORDED_COMM})
+
+    def _write_guarded(self) -> None:
+        """The writer thread: a write that fails (a full disk, a broken recorder) fails the episode at once,
+        naming the file and the error, and the thread keeps taking ticks so :meth:`drain` still returns."""
+        try:
+            self._write_loop()
+        except Exception as e:  # noqa: BLE001 - any writer error fails the run; none may pass silently
+            self.fail(write_failure(e, self.files.out))
+            while self.writer.get() is not None:
+                pass
 
     def drain(self) -> None:
         """Wait until every recorded tick is on disk (call after the run finished, so no tick follows)."""

@@ -79,11 +79,18 @@ class Child:
     log_path: Path
 
     def last_line(self) -> str:
+        """The last line the process itself wrote: lines of the Rust libraries' logging (Rerun, Zenoh: an
+        ISO timestamp first) that follow it on the way out say nothing about why it ended."""
         try:
             lines = [ln for ln in self.log_path.read_text(errors="replace").splitlines() if ln.strip()]
         except OSError:
             return ""
-        return lines[-1].strip() if lines else ""
+        own = [ln for ln in lines if not _LIBRARY_LOG.match(ln)]
+        return (own or lines)[-1].strip() if lines else ""
+
+
+#: A line of tracing output from a Rust library (optionally ANSI-coloured): ``2026-12-20T16:57:41.09Z ERROR ...``.
+_LIBRARY_LOG = re.compile(r"^(?:\x1b\[[0-9;]*m)?\d{4}-\d\d-\d\dT\d\d:\d\d")
 
 
 def _spawn(name: str, args: list[str], log_dir: Path, env: dict[str, str], control: bool = False,
@@ -266,11 +273,23 @@ def describe(c: Child) -> str:
             sig = f"signal {-code}"
         return f"{c.name} (pid {c.proc.pid}) was killed by {sig} (log: {c.log_path})"
     if code is not None:
-        return f"{c.name} (pid {c.proc.pid}) exited with status {code}: {c.last_line() or 'no output'} (log: {c.log_path})"
+        said = c.last_line() or "no output" + _full_disk(c.log_path)
+        return f"{c.name} (pid {c.proc.pid}) exited with status {code}: {said} (log: {c.log_path})"
     state = process_state(c.proc.pid)
     what = {"T": "stopped by a signal (SIGSTOP?)", "t": "stopped by a debugger", "D": "stuck in the kernel",
             "Z": "a zombie"}.get(state, "running but silent")
     return f"{c.name} (pid {c.proc.pid}) is hung: {what} (log: {c.log_path})"
+
+
+def _full_disk(log_path: Path) -> str:
+    """Why a process may have said nothing: its log's disk is full (so was what it tried to write)."""
+    try:
+        st = os.statvfs(log_path.parent)
+    except OSError:
+        return ""
+    if st.f_bavail == 0:
+        return f" (its log could not be written: no space left on device holding {log_path.parent})"
+    return ""
 
 
 def process_state(pid: int) -> str:
@@ -322,13 +341,24 @@ def _supervise(children: list[Child], timeout: float, tolerate_robots: bool = Fa
                 tolerated.add(c.name)
                 continue
             if code != 0:
-                # Name the cause, not a victim: robots exit because netem went first.
+                # Name the cause, not a victim: robots exit because netem or world went first (a world that
+                # failed, e.g. on a full disk, may still be closing its sessions when its robots have gone).
+                try:
+                    world_code = world.proc.wait(timeout=WORLD_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    world_code = None
+                if world_code not in (None, 0):  # world names netem itself when netem left first
+                    raise RunFailed(_world_failure(children))
                 netem = children[1]
                 raise RunFailed(describe(netem if netem.proc.poll() not in (None, 0) else c))
             # A robot or netem ended cleanly while world still runs: world saw 'done' first or will fail.
         if time.monotonic() > deadline:
             raise RunFailed(f"run exceeded {timeout:g} s; world log: {world.log_path}")
         time.sleep(0.02)
+
+
+#: How long a robot or netem that failed waits for world to be found the cause (world exiting too).
+WORLD_GRACE_S = 2.0
 
 
 def _failed_robots(summary: Path) -> set[str]:
