@@ -50,6 +50,26 @@ def test_a_tick_the_disk_refuses_fails_the_episode_naming_the_file_and_drain_ret
     assert not done.is_alive()
 
 
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full")
+def test_the_last_ticks_the_disk_refuses_after_the_episode_ended_still_fail_it(tmp_path):
+    from swarm.config import resolve_run
+    from world.artifacts import RowWriter, RunFiles
+    from world.maze import load_maze
+    from world.process import WorldLoop
+
+    cfg = resolve_run("2013japan", "dfs", robots=2, max_ticks=10)
+    node = SimpleNamespace(lock=threading.Lock(), dropped={}, pub_done=_Publisher())
+    files = RunFiles(tmp_path)
+    files.metrics.close()
+    files.metrics = RowWriter(Path("/dev/full"), ("tick",))
+    loop = WorldLoop(node, 0, load_maze("2013japan"), cfg, files, None)
+    with loop.lock:
+        loop._finish("max-ticks")  # the episode is over; its last tick is still queued for the writer
+        loop._record(None, {})
+    loop.drain()
+    assert loop.error == "cannot write /dev/full: No space left on device", loop.error
+
+
 def _tmpfs_works() -> bool:
     if shutil.which("unshare") is None:
         return False

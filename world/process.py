@@ -283,7 +283,10 @@ class WorldLoop:
         try:
             self._write_loop()
         except Exception as e:  # noqa: BLE001 - any writer error fails the run; none may pass silently
-            self.fail(write_failure(e, self.files.out))
+            message = write_failure(e, self.files.out)
+            self.fail(message)
+            with self.lock:  # also when the episode had just finished: its last ticks are not on disk
+                self.error = self.error or message
             while self.writer.get() is not None:
                 pass
 
