@@ -67,10 +67,20 @@ def attempt(engine: Engine, ep: Episode, out_dir: Path) -> Attempt:
             why = (summary or {}).get("error") or "config differs"
             error = f"summary.json does not match the episode ({why})"
     except Exception as e:  # noqa: BLE001 - any failure of one episode is recorded and the sweep goes on
-        disk = disk_error(e, out_dir)
+        disk = disk_error(e, out_dir) or _full_disk(Path(out_dir), e)
         error = disk or one_line(e)
     return Attempt(summary if error is None else None, error, round(time.monotonic() - t0, 3),
                    socket.gethostname(), os.getpid(), disk=disk is not None)
+
+
+def _full_disk(out_dir: Path, e: BaseException) -> str | None:
+    """An episode whose processes failed (their error is a line of text, not an OSError) on a disk with no
+    room left: the disk's failure, not the episode's."""
+    try:
+        full = os.statvfs(out_dir).f_bavail == 0
+    except OSError:
+        return None
+    return f"no space left on device holding {out_dir} ({one_line(e)})" if full else None
 
 
 def shipped_attempt(engine: Engine, ep: Episode) -> Attempt:

@@ -17,7 +17,8 @@ import pytest
 
 from tests.conftest import REPO
 
-GRID = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0", "--engine", "sim"]
+BASE = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0"]
+GRID = [*BASE, "--engine", "sim"]
 
 
 def _sweep(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -64,13 +65,15 @@ def _tmpfs_works() -> bool:
         return False
 
 
+@pytest.mark.e2e
 @pytest.mark.skipif(not _tmpfs_works(), reason="no unprivileged user namespace to mount a small tmpfs in")
-def test_a_sweep_into_a_disk_that_fills_up_stops_with_one_line(tmp_path):
+@pytest.mark.parametrize("engine", ["sim", "runtime"])
+def test_a_sweep_into_a_disk_that_fills_up_stops_with_one_line(tmp_path, engine):
     disk = tmp_path / "disk"
     disk.mkdir()
     out = disk / "sweep"
-    command = [sys.executable, "-m", "experiments.loss_sweep", *GRID, "--seeds", "1-8", "--max-ticks", "1000",
-               "--out", str(out)]
+    command = [sys.executable, "-m", "experiments.loss_sweep", *BASE, "--engine", engine, "--jobs", "1",
+               "--seeds", "1-8", "--max-ticks", "1000", "--out", str(out)]
     # A private mount namespace: the 300 KiB tmpfs exists for this command alone, and goes with it.
     script = (f"mount -t tmpfs -o size=300k tmpfs {disk} && "
               f"{' '.join(command)}; echo status=$?; ls -lR {disk} > {tmp_path / 'files.txt'}")
