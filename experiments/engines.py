@@ -98,13 +98,15 @@ class RuntimeEngine(Engine):
     def __init__(self, spec: EngineSpec) -> None:
         super().__init__(spec)
         self._swarm = None
+        self._started: list = []  # --fresh-processes: the processes of the episode being run
 
     def run(self, episode: Episode, out_dir: Path) -> dict:
         if self.spec.fresh_processes:
             from swarm.launch import RunSpec, run
 
+            self._started = []
             return run(RunSpec(config=episode.config, out=str(out_dir), record=self.spec.record,
-                               timeout=self.spec.episode_timeout))
+                               timeout=self.spec.episode_timeout), started=self._started)
         if self._swarm is None:
             import os
             import socket
@@ -126,6 +128,9 @@ class RuntimeEngine(Engine):
         swarm = self._swarm
         if swarm is not None:
             swarm.interrupt()
+        for c in list(self._started):  # by pid: world fails the run ("interrupted"), the launcher stops the rest
+            if c.proc.poll() is None:
+                c.proc.terminate()
 
     def close(self) -> None:
         if self._swarm is not None:

@@ -19,19 +19,19 @@ pytestmark = pytest.mark.e2e
 ROBOTS = 2
 
 
-def _start_sweep(tmp_path: Path) -> subprocess.Popen:
+def _start_sweep(tmp_path: Path, *extra: str) -> subprocess.Popen:
     """A runtime sweep (a persistent swarm) far longer than the test, with a TMPDIR of the test's own."""
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     env = dict(os.environ, TMPDIR=str(tmp), HOME=str(tmp_path))
     return subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", "--mazes", "2013japan",
                              "--strategies", "dfs", "--losses", "0", "--seeds", "1-500", "--robots", str(ROBOTS),
-                             "--max-ticks", "5000", "--fixed-horizon", "--jobs", "1", "--out", str(tmp_path / "sweep")],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             "--max-ticks", "5000", "--fixed-horizon", "--jobs", "1", "--out", str(tmp_path / "sweep"),
+                             *extra], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
 def _world(kids: list[int]) -> int | None:
-    return next((k for k in kids if "world" in cmdline(k) and "--serve" in cmdline(k)), None)
+    return next((k for k in kids if cmdline(k)[1:3] == ["-m", "world"]), None)
 
 
 def _passwords(world: int) -> set[str]:
@@ -81,9 +81,11 @@ def _running(p: subprocess.Popen) -> tuple[list[int], set[str]]:
     return got
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
-def test_no_file_holds_a_secret_while_a_persistent_sweep_runs_or_after_it_is_killed(tmp_path, sig):
-    p = _start_sweep(tmp_path)
+@pytest.mark.parametrize("sig, extra", [(signal.SIGTERM, ()), (signal.SIGKILL, ()),
+                                        (signal.SIGTERM, ("--fresh-processes",))],
+                         ids=["SIGTERM", "SIGKILL", "fresh-processes-SIGTERM"])
+def test_no_file_holds_a_secret_while_a_persistent_sweep_runs_or_after_it_is_killed(tmp_path, sig, extra):
+    p = _start_sweep(tmp_path, *extra)
     try:
         kids, passwords = _running(p)
         roots = [tmp_path / "tmp", tmp_path / "sweep"]

@@ -154,11 +154,12 @@ def stop_children(children: list[Child], grace: float = 3.0) -> None:
             c.proc.wait(timeout=5)
 
 
-def run(spec: RunSpec) -> dict:
+def run(spec: RunSpec, started: list[Child] | None = None) -> dict:
     """Run one episode as real processes; return its summary (also in ``spec.out``/summary.json).
 
     The configuration goes to world as ``OUT/config.json``; netem and the robots get only where to connect
-    (world sends them their parts with tick 0).
+    (world sends them their parts with tick 0). ``started``: a list this fills with the processes as they
+    start, so another thread can end the run by their pids (a sweep that got SIGTERM).
 
     Raises:
         RunFailed: a process failed or the run exceeded ``spec.timeout``.
@@ -193,7 +194,7 @@ def run(spec: RunSpec) -> dict:
         from swarm.transport.access import make_secrets
 
         secrets = make_secrets(cfg.robots, tls=spec.tls)
-    children: list[Child] = []
+    children: list[Child] = started if started is not None else []
     try:
         world_args = ["-m", "world", *common, *where["world"], "--config", str(out / "config.json"),
                       "--out", str(out), "--tick-timeout", repr(spec.tick_timeout)]
