@@ -18,6 +18,7 @@ import os
 import re
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable
@@ -328,7 +329,9 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
         return 0
     command = f"{p.prog} " + " ".join(sys.argv[1:] if argv is None else argv)
     # SIGTERM stops the sweep as Ctrl-C does: every process it started ends by pid, nothing is left behind.
-    previous = signal.signal(signal.SIGTERM, _terminated)
+    # (Only the main thread may set a handler; a sweep run from another thread keeps the process's own.)
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main else None
     try:
         status, rows, curves, meta = run_sweep(p.prog, args, plan, mine, out, command)
         if status in (0, EXIT_FAILED) and meta is not None:
@@ -352,7 +355,8 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
         print(f"{p.prog}: {why}; make room and run the same command again to resume", file=sys.stderr)
         return EXIT_FAILED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _terminated(signum, frame) -> None:  # noqa: ARG001
