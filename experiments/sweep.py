@@ -16,14 +16,17 @@ import argparse
 import json
 import os
 import re
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable
 
+from experiments.cluster import CONNECT_TIMEOUT
 from experiments.engines import DEFAULT_EPISODE_TIMEOUT, ENGINES, EngineSpec
 from experiments.episodes import Episode, Plan, is_finished, read_json, shard_of, write_json
-from experiments.execute import Outcome, execute, fmt_duration
+from experiments.execute import DiskFailed, Outcome, Terminated, execute, fmt_duration
 from experiments.grids import (
     DEFAULT_OUT,
     DEFAULT_STRATEGIES,
@@ -37,9 +40,10 @@ from experiments.grids import (
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
 from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
+from world.artifacts import disk_error
 
-#: Exit statuses: a sweep with failed episodes or a lost cluster, and Ctrl-C.
-EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
+#: Exit statuses: a sweep with failed episodes or a lost cluster, Ctrl-C, and SIGTERM.
+EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 1, 130, 143
 
 
 class UsageError(Exception):
@@ -127,7 +131,8 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
                         "--oversubscribe)")
     p.add_argument("--scheduler", type=scheduler_address, default=None, metavar="tcp://HOST:PORT",
                    help="run the episodes on this Dask scheduler's workers "
-                        "(pip install 'mazeswarm[cluster]'; docs/experiments.md)")
+                        f"(pip install 'mazeswarm[cluster]'; docs/experiments.md); one that does not answer "
+                        f"within {CONNECT_TIMEOUT:g} s fails the sweep (one line, exit 1)")
     return p
 
 
@@ -324,19 +329,39 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
             print(f"{'done' if is_finished(out, ep, args.engine) else 'todo'} {ep.key}")
         return 0
     command = f"{p.prog} " + " ".join(sys.argv[1:] if argv is None else argv)
+    # SIGTERM stops the sweep as Ctrl-C does: every process it started ends by pid, nothing is left behind.
+    # (Only the main thread may set a handler; a sweep run from another thread keeps the process's own.)
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main else None
     try:
         status, rows, curves, meta = run_sweep(p.prog, args, plan, mine, out, command)
         if status in (0, EXIT_FAILED) and meta is not None:
             write_outputs(out, rows, curves, meta)
             print(f"wrote {out}/table.parquet, table.csv, report.md, figures/ ({len(rows)} rows)")
         return status
-    except KeyboardInterrupt:  # outside the episode loop (which handles its own): nothing is half-written
+    except KeyboardInterrupt as e:  # outside the episode loop (which handles its own): nothing is half-written
+        if isinstance(e, Terminated):
+            print(f"{p.prog}: terminated (SIGTERM); processes stopped; run the same command again to resume",
+                  file=sys.stderr)
+            return EXIT_TERMINATED
         print(f"{p.prog}: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # stdout closed (e.g. piped into head): what finished is on disk
         sys.stdout = open(os.devnull, "w")
         print(f"{p.prog}: stdout was closed; run the same command again to resume", file=sys.stderr)
         return EXIT_FAILED
+    except OSError as e:  # the disk (full, read-only) while writing sweep.json, the table or the report
+        if (why := disk_error(e, out)) is None:
+            raise
+        print(f"{p.prog}: {why}; make room and run the same command again to resume", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum, frame) -> None:  # noqa: ARG001
+    raise Terminated()
 
 
 def run_sweep(prog: str, args: argparse.Namespace, plan: Plan, mine: list[Episode], out: Path,
@@ -395,6 +420,11 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
         res = execute(out, todo, pool, args.engine, desc=plan.sweep) if todo else Outcome()
     except PoolFailed as e:
         res, lost = Outcome(), str(e)
+    except DiskFailed as e:  # sweep.json cannot be written either: one line, what finished stays finished
+        done = sum(is_finished(out, ep, args.engine) for ep in mine)
+        print(f"{prog}: {e}; {done} of {len(mine)} episodes finished; make room and run the same command "
+              f"again to resume", file=sys.stderr)
+        return EXIT_FAILED, [], [], None
     res.skipped = len(mine) - len(todo)
     started = time.localtime(time.time() - res.wall_s)
     meta["runs"].append({"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", started), "engine": args.engine,
@@ -405,18 +435,31 @@ def _run(prog, args, plan: Plan, mine: list[Episode], todo: list[Episode], out: 
                          "load_after": _load()})
     write_json(meta_path, meta)
     if lost is not None:
-        print(f"{prog}: {lost}; run the same command again to resume", file=sys.stderr)
+        unfinished = [ep.key for ep in mine if not is_finished(out, ep, args.engine)]
+        print(f"{prog}: {lost}; {not_run_line(unfinished, len(mine), 0)}; run the same command again to resume",
+              file=sys.stderr)
         return EXIT_FAILED, [], [], None
     if res.interrupted:
         done = sum(is_finished(out, ep, args.engine) for ep in mine)
-        print(f"{prog}: interrupted: {done} of {len(mine)} episodes finished; run the same command again to "
-              f"resume", file=sys.stderr)
-        return EXIT_INTERRUPTED, [], [], None
+        how = "terminated (SIGTERM)" if res.terminated else "interrupted"
+        print(f"{prog}: {how}: {done} of {len(mine)} episodes finished, every process stopped; run the same "
+              f"command again to resume", file=sys.stderr)
+        return (EXIT_TERMINATED if res.terminated else EXIT_INTERRUPTED), [], [], None
     rows, curves = gather(out, plan.sweep, mine, args.engine)
     rate = f" ({60 * res.ran / res.wall_s:.1f} episodes/min)" if res.ran and res.wall_s > 0 else ""
     print(f"ran {res.ran} episodes in {fmt_duration(res.wall_s)}{rate}")
-    if res.failed:
-        print(f"{prog}: {len(res.failed)} episodes failed (see failed.txt in their folders); run the same "
-              f"command again to retry them", file=sys.stderr)
+    # Counted from the folders, not from what the pool reported: an attempt a lost cluster never resolved
+    # (or resolved as cancelled) is not run, and the sweep must not end as if it were.
+    unfinished = [ep.key for ep in mine if not is_finished(out, ep, args.engine)]
+    if res.failed or unfinished:
+        print(f"{prog}: {not_run_line(unfinished, len(mine), len(res.failed))}; run the same command again "
+              f"to run them", file=sys.stderr)
         return EXIT_FAILED, rows, curves, meta
     return 0, rows, curves, meta
+
+
+def not_run_line(unfinished: list[str], total: int, failed: int, show: int = 5) -> str:
+    """``N of M episodes not run (K failed, see failed.txt in their folders): key, key, ... and J more``."""
+    keys = ", ".join(unfinished[:show]) + (f" and {len(unfinished) - show} more" if len(unfinished) > show else "")
+    why = f" ({failed} failed, see failed.txt in their folders)" if failed else ""
+    return f"{max(len(unfinished), failed)} of {total} episodes not run{why}: {keys or '-'}"
