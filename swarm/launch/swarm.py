@@ -120,7 +120,10 @@ class Swarm:
             _wait_listening(self.children[1], self.host, nport)
             for k in range(self.robots):
                 self.children.append(_spawn(f"robot {k}", ["-m", "swarm.robot", *common, "--id", str(k),
-                                                           "--connect", wep, "--connect", nep], self.log_dir, env,
+                                                           "--connect", wep, "--connect", nep,
+                                                           # a strategy stuck on one tick names itself
+                                                           "--step-timeout", repr(self.tick_timeout)],
+                                            self.log_dir, env,
                                             credentials=credentials_for(secrets, f"robot {k}")))
             secrets = None  # every process holds its own now
             reply = self._answer(time.monotonic() + self.join_timeout + 10.0, "joining")
