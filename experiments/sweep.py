@@ -37,6 +37,8 @@ from experiments.grids import (
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
 from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
+from world.mazesets import SET_TEXT as MAZE_SET_TEXT
+from world.mazesets import expand
 
 #: Exit statuses: a sweep with failed episodes or a lost cluster, and Ctrl-C.
 EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
@@ -65,9 +67,6 @@ def scheduler_address(text: str) -> str:
     return t if m.group(1) else f"tcp://{t}"
 
 
-MAZE_SET_TEXT = {"paper": "the 17 paper mazes (16x16)", "32x32": "the 4 shipped 32x32 mazes"}
-
-
 def make_parser(prog: str, description: str, default_out: str, *, default_engine: str = "runtime",
                 robots: tuple[int, ...] = (4,), max_ticks: int = 1000,
                 mazes: tuple[str, ...] = ("paper",), teams: str = "file") -> Parser:
@@ -76,7 +75,8 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
     (experiments.teams)."""
     p = Parser(prog=prog, description=description)
     add_list(p, "--mazes", metavar="MAZE",
-             help="maze names or files, comma- or space-separated (default: "
+             help="maze names, files or sets (paper, train, eval, 32x32: world.mazesets), comma- or "
+                  "space-separated (default: "
                   f"{' and '.join(MAZE_SET_TEXT[m] for m in mazes)})")
     p.set_defaults(maze_sets=tuple(mazes))
     add_list(p, "--strategies", metavar="STRATEGY",
@@ -137,11 +137,8 @@ def sweep_parser(sweep: str, doc: str) -> Parser:
 
 
 def default_mazes(sets: tuple[str, ...]) -> list[str]:
-    """The maze names of maze sets: ``paper`` (world.maze.PAPER_MAZES), ``32x32`` (MAZES_32X32)."""
-    from world.maze import MAZES_32X32, PAPER_MAZES
-
-    named = {"paper": PAPER_MAZES, "32x32": MAZES_32X32}
-    return [m for s in sets for m in named[s]]
+    """The maze names of maze sets (world.mazesets: ``paper``, ``train``, ``eval``, ``32x32``)."""
+    return expand(sets)
 
 
 def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges: list[float]) -> Plan:
@@ -187,7 +184,7 @@ def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges
         except TeamError as e:
             raise UsageError(f"--team: {e}") from None
     mazes, ids, loaded = [], [], []
-    for m in args.mazes or default_mazes(args.maze_sets):
+    for m in default_mazes(tuple(args.mazes or args.maze_sets)):
         try:
             maze = load_maze(m)
         except MazeError as e:

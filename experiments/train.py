@@ -41,6 +41,7 @@ from swarm.config import ConfigError, resolve_run
 from swarm.robot.strategies import StrategyError, load, policy
 from swarm.sim import run_config
 from world.maze import MazeError, load_maze, training_mazes
+from world.mazesets import expand
 
 SMOOTH = 20
 
@@ -153,7 +154,8 @@ def write_outputs(out: Path, doc: dict, rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.train", description=__doc__.splitlines()[0])
     p.add_argument("--strategy", required=True, help="a trainable strategy (commrl, memory-greedy)")
-    add_list(p, "--mazes", default=None, help="training mazes (default: every shipped train/NAME)")
+    add_list(p, "--mazes", default=None, help="training mazes: names, files or sets (world.mazesets; default: "
+                                               "train, every shipped train/NAME)")
     p.add_argument("--episodes", type=int_range(2, 10**6), default=200, help="training episodes (default 200)")
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1,
                    help="training seed: episode seeds and perturbations derive from it (default 1)")
@@ -167,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
     p.add_argument("--jobs", type=int_range(1, 256), default=2, help="worker processes (default 2)")
     a = p.parse_args(argv)
-    mazes = a.mazes or training_mazes()
+    mazes = expand(a.mazes) if a.mazes else training_mazes()
     try:
         if a.batch < 2 or a.batch % 2:
             raise ValueError(f"--batch must be an even number >= 2, got {a.batch}")

@@ -62,6 +62,7 @@ __all__ = [
     "NORTH",
     "PAPER_MAZES",
     "training_mazes",
+    "eval_mazes",
     "S",
     "SOUTH",
     "STAY",
@@ -495,6 +496,17 @@ def training_mazes() -> list[str]:
     return sorted(f"{_TRAIN}/{n}" for n in names)
 
 
+_EVAL = "eval"
+
+
+def eval_mazes() -> list[str]:
+    """Sorted names (``eval/NAME``) of the shipped evaluation mazes (``world/mazes/eval/``: contest mazes that
+    are neither paper nor training mazes, world.maze_split)."""
+    folder = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, _EVAL)
+    names = (e.name.removesuffix(".txt") for e in folder.iterdir() if e.name.endswith(".txt"))
+    return sorted(f"{_EVAL}/{n}" for n in names)
+
+
 def load_maze(name_or_path: str) -> Maze:
     """Load a maze by file path, or by the name of a shipped maze.
 
@@ -502,7 +514,8 @@ def load_maze(name_or_path: str) -> Maze:
 
     Args:
         name_or_path: A path to a maze file, or a shipped name with or without ``.txt``
-            (e.g. ``"2012japan-ef"``, or ``"train/13ye"`` for a training maze, see :func:`training_mazes`).
+            (e.g. ``"2012japan-ef"``, or ``"train/13ye"`` for a training maze, see :func:`training_mazes`,
+            ``"eval/NAME"`` for an evaluation maze, :func:`eval_mazes`).
 
     Returns:
         The maze. A shipped maze's source is ``"package:world/mazes/NAME.txt"``.
@@ -515,7 +528,8 @@ def load_maze(name_or_path: str) -> Maze:
         return read_maze(path)
     name = str(name_or_path).removesuffix(".txt")
     # Membership in the listing (not a path join) keeps names like "../x" from reaching outside.
-    if name in shipped_mazes() or name.startswith(f"{_TRAIN}/") and name in training_mazes():
+    if (name in shipped_mazes() or name.startswith(f"{_TRAIN}/") and name in training_mazes()
+            or name.startswith(f"{_EVAL}/") and name in eval_mazes()):
         resource = importlib.resources.files(_PACKAGE).joinpath(_PACKAGE_DIR, f"{name}.txt")
         source = f"package:{_PACKAGE}/{_PACKAGE_DIR}/{name}.txt"
         return _parse_bytes(resource.read_bytes(), source=source, name=name)
