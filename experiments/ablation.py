@@ -1,40 +1,45 @@
-"""Ablations: each strategy switch on the 17 paper mazes x seeds, paired against the full strategy.
+"""Ablations: each strategy switch on a maze set x seeds, paired against the full strategy.
 
 Every episode runs in-process (``swarm.sim``: the same cores and bytes as the multi-process runtime, so the
 numbers are those of a real run) in a process pool. For each variant (a strategy with some parameters changed)
-and loss rate the table gives the mean ticks to 99% coverage with a 95% confidence interval, and the paired
-comparison with the full strategy (same strategy, default parameters) on the same mazes and seeds: the mean
-difference with its 95% confidence interval (Student t on the paired differences) and the two-sided p-value of
-the Wilcoxon signed-rank test, plus how many episodes' trajectories differ from the full strategy's.
-
-An episode that does not reach 99% within ``--max-ticks`` counts as ``--max-ticks`` (column "not 99%").
+and loss rate the table gives, for ticks to 99% coverage (censored at ``--max-ticks``: an episode that never
+gets there is counted in "not 99%", never averaged as if it took ``--max-ticks``), the Kaplan-Meier median and
+the restricted mean time to the horizon (RMST: mean of min(T, horizon), the area under the survival curve) with
+its 95% cluster-bootstrap interval over mazes; and the paired comparison with the full strategy (same strategy,
+default parameters) on the same mazes and seeds: the RMST difference with its 95% interval over mazes, the
+two-sided Wilcoxon signed-rank p (Pratt's treatment of zero differences, as experiments/stats.py) on the
+per-maze mean differences, the same p Holm-adjusted across every row of the table, plus how many episodes'
+trajectories differ from the full strategy's. experiments/stats.py has the methods.
 
 Usage::
 
-    python -m experiments.ablation                 # the default switches, 17 mazes x seeds 1..10, loss 0
-    python -m experiments.ablation --losses 0 0.1 --seeds 1-10 --jobs 2
+    python -m experiments.ablation                 # the default switches, the 17 paper mazes x seeds 1..10
+    python -m experiments.ablation --mazes eval --seeds 1-3 --jobs 2
     python -m experiments.ablation --variants commrl commrl:share_q=false commrl:policy=runs/t/policy.json
+    python -m experiments.ablation --variants path/to/mine.py:Mine path/to/mine.py:Mine:k=v
 
-A variant is ``STRATEGY`` or ``STRATEGY:KEY=VALUE,KEY=VALUE``; the first variant of each strategy with no
-parameters is the reference of its rows (added if missing).
+A variant is ``STRATEGY`` or ``STRATEGY:KEY=VALUE,KEY=VALUE``, STRATEGY in any strategy spec form (a built-in
+name, ``package.module:Class``, ``path/to/file.py:Class``, an entry point): the parameters are the part after
+the last ``:`` when it holds ``=``. The first variant of each strategy with no parameters is the reference of
+its rows (added if missing).
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
-import numpy as np
-from scipy import stats
-
+from experiments.stats import ALPHA, censored_times, holm, paired
 from swarm.cli import Parser, add_list, int_range, non_negative, probability, seed_list
 from swarm.config import ConfigError, resolve_run
 from swarm.robot.strategy import StrategyError, parse_param_args
 from swarm.sim import run_config
-from world.maze import PAPER_MAZES, MazeError, load_maze
+from world.maze import MazeError, load_maze
+from world.mazesets import expand
 
 DEFAULT_VARIANTS = (
     "dfs", "dfs:share_walls=false",
@@ -53,9 +58,15 @@ class Variant:
 
     @classmethod
     def parse(cls, text: str) -> Variant:
-        strategy, _, rest = text.partition(":")
-        items = [p for p in rest.split(",") if p.strip()] if rest else []
-        return cls(strategy.strip(), tuple(sorted(parse_param_args(items).items())))
+        """``SPEC`` or ``SPEC:KEY=VALUE,...``; a SPEC may hold colons (``module:Class``, ``file.py:Class``), a
+        class name never holds ``=``, so the parameters are the last ``:``-part when it has one."""
+        spec, colon, rest = text.rpartition(":")
+        if not colon or "=" not in rest:
+            spec, rest = text, ""
+        if not spec.strip():
+            raise ValueError(f"variant {text!r}: no strategy before the parameters")
+        items = [p for p in rest.split(",") if p.strip()]
+        return cls(spec.strip(), tuple(sorted(parse_param_args(items).items())))
 
     @property
     def reference(self) -> Variant:
@@ -83,23 +94,8 @@ def run_episode(task: tuple[Variant, str, int, float, float, int, int]) -> Outco
     return Outcome(s["ticks_to_99"], s["ticks"], s["comm"]["bytes_tx"], robot_ticks, digest)
 
 
-def mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
-    """Mean and its Student-t confidence interval."""
-    a = np.asarray(values, dtype=float)
-    m = float(a.mean())
-    if a.size < 2 or float(a.std()) == 0.0:
-        return m, m, m
-    lo, hi = stats.t.interval(level, a.size - 1, loc=m, scale=stats.sem(a))
-    return m, float(lo), float(hi)
-
-
-def paired(values: Sequence[float], reference: Sequence[float]) -> tuple[float, float, float, float]:
-    """Mean difference values - reference with its t confidence interval, and the Wilcoxon signed-rank p."""
-    d = np.asarray(values, dtype=float) - np.asarray(reference, dtype=float)
-    m, lo, hi = mean_ci(d)
-    if not np.any(d):
-        return m, lo, hi, 1.0
-    return m, lo, hi, float(stats.wilcoxon(d).pvalue)
+def t99s(outs: Sequence[Outcome]) -> list[int | None]:
+    return [o.t99 for o in outs]
 
 
 def run_grid(variants: list[Variant], mazes: list[str], seeds: list[int], losses: list[float], robots: int,
@@ -121,28 +117,46 @@ def label(v: Variant) -> str:
     return v.strategy + (":" + ",".join(f"{k}={val}" for k, val in v.params) if v.params else "")
 
 
-def table(grid: dict[tuple[Variant, float], list[Outcome]], max_ticks: int) -> str:
-    """The Markdown table of a :func:`run_grid` result."""
-    head = ("| variant | loss | episodes | t99 mean [95% CI] | not 99% | vs full: diff [95% CI] | Wilcoxon p "
-            "| trajectories differ | bytes/robot/tick |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+def table(grid: dict[tuple[Variant, float], list[Outcome]], max_ticks: int, mazes: Sequence[str]) -> str:
+    """The Markdown table of a :func:`run_grid` result (outcomes in the order maze, seed: ``mazes`` names the
+    maze of each)."""
+    head = ("| variant | loss | episodes | not 99% | t99 KM median | t99 RMST [95% CI over mazes] "
+            "| vs full: RMST diff [95% CI over mazes] | Wilcoxon p (maze means) | Holm p | trajectories differ "
+            "| bytes/robot/tick |")
+    rows, pvals = [], []
     for (v, loss), outs in grid.items():
-        t = [o.t99 if o.t99 is not None else max_ticks for o in outs]
-        m, lo, hi = mean_ci(t)
-        cells = [label(v), f"{loss:g}", str(len(outs)), f"{m:.1f} [{lo:.1f}, {hi:.1f}]",
-                 str(sum(o.t99 is None for o in outs))]
+        strata = list(mazes)
+        c = censored_times(t99s(outs), max_ticks, strata)
+        cells = [label(v), f"{loss:g}", str(len(outs)), str(c.never), c.fmt_median(), c.rmst.fmt(1)]
         ref = grid.get((v.reference, loss))
+        p = float("nan")
         if ref is None or v == v.reference:
-            cells += ["-", "-", "-"]
+            cells += ["-", "-", None, "-"]
         else:
-            rt = [o.t99 if o.t99 is not None else max_ticks for o in ref]
-            dm, dlo, dhi, p = paired(t, rt)
+            capped = [min(t, max_ticks) if t is not None else max_ticks for t in t99s(outs)]
+            ref_capped = [min(t, max_ticks) if t is not None else max_ticks for t in t99s(ref)]
+            d = paired(capped, ref_capped, strata)
+            p = d.p
             differ = sum(a.trajectory != b.trajectory for a, b in zip(outs, ref))
-            cells += [f"{dm:+.1f} [{dlo:+.1f}, {dhi:+.1f}]", f"{p:.2g}", f"{differ}/{len(outs)}"]
+            cells += [d.diff.fmt(1, signed=True), d.fmt_p(), None, f"{differ}/{len(outs)}"]
         bpt = sum(o.bytes_tx for o in outs) / max(1, sum(o.robot_ticks for o in outs))
         cells.append(f"{bpt:.2f}")
+        rows.append(cells)
+        pvals.append(p)
+    adjusted = holm(pvals)
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for cells, q in zip(rows, adjusted):
+        i = cells.index(None)
+        cells[i] = "-" if math.isnan(q) else (f"{q:.2g}" if q >= 0.001 else "< 0.001") + (
+            " *" if q < ALPHA else "")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+NOTE = ("RMST: restricted mean ticks to 99% within the horizon (mean of min(T, horizon)); an episode that never "
+        "reaches 99% is censored at the horizon and counted in `not 99%`; KM median `> H`: fewer than half reach "
+        "99%. Intervals: cluster bootstrap over mazes (experiments/stats.py). Holm p: the Wilcoxon p adjusted "
+        "(Holm) across every row of this table; `*`: below 0.05 after the adjustment.")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--variants", nargs="+", default=list(DEFAULT_VARIANTS),
                    help="STRATEGY or STRATEGY:KEY=VALUE,... , space-separated (default: every switch of the "
                         "built-ins)")
-    add_list(p, "--mazes", default=list(PAPER_MAZES), help="maze names or files (default: the 17 paper mazes)")
+    add_list(p, "--mazes", default=["paper"],
+             help="maze names, files or sets (paper, train, eval, 32x32: world.mazesets; default paper)")
     add_list(p, "--seeds", parse=seed_list, default=list(range(1, 11)),
              help="seeds: S, A-B or A,B,C (default 1-10)")
     add_list(p, "--losses", probability, default=[0.0], help="loss probabilities in [0, 1] (default 0)")
@@ -163,28 +178,33 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     try:
         seeds = a.seeds
+        mazes = expand(a.mazes)
         variants: list[Variant] = []
         for text in a.variants:
             v = Variant.parse(text)
             for w in (v.reference, v):
                 if w not in variants:
                     variants.append(w)
-        for m in a.mazes:
+        for m in mazes:
             load_maze(m)
         for v in variants:  # every parameter checked (and a policy file read) before anything runs
-            resolve_run(a.mazes[0], v.strategy, params=dict(v.params), robots=a.robots, max_ticks=a.max_ticks)
+            resolve_run(mazes[0], v.strategy, params=dict(v.params), robots=a.robots, max_ticks=a.max_ticks)
     except (ConfigError, MazeError, StrategyError, ValueError) as e:
         p.error(str(e))
     # Each strategy's reference first, then its variants, in the order given.
     first = {v.strategy: i for i, v in reversed(list(enumerate(variants)))}
     variants.sort(key=lambda v: first[v.strategy])
-    grid = run_grid(variants, list(a.mazes), seeds, list(a.losses), a.robots, a.max_ticks, a.jobs, a.range_px)
+    grid = run_grid(variants, mazes, seeds, list(a.losses), a.robots, a.max_ticks, a.jobs, a.range_px)
     losses = " ".join(f"{v:g}" for v in a.losses)
     seed_text = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else \
         ",".join(map(str, seeds))
-    print(f"<!-- python -m experiments.ablation --seeds {seed_text} --losses {losses} --robots {a.robots} "
-          f"--range {a.range_px:g} --max-ticks {a.max_ticks}; {len(a.mazes)} mazes x {len(seeds)} seeds -->")
-    print(table(grid, a.max_ticks))
+    maze_text = " ".join(a.mazes)
+    print(f"<!-- python -m experiments.ablation --mazes {maze_text} --seeds {seed_text} --losses {losses} "
+          f"--robots {a.robots} --range {a.range_px:g} --max-ticks {a.max_ticks}; {len(mazes)} mazes x "
+          f"{len(seeds)} seeds -->")
+    print(table(grid, a.max_ticks, [m for m in mazes for _ in seeds]))
+    print()
+    print(NOTE)
     return 0
 
 

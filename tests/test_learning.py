@@ -282,15 +282,16 @@ def test_ablation_table_pairs_variants_with_the_full_strategy() -> None:
     variants = [ablation.Variant.parse(v) for v in names]
     grid = ablation.run_grid(variants, ["2013japan", "2015apec"], [1, 2], [0.0], robots=4, max_ticks=1000,
                              jobs=1)
-    text = ablation.table(grid, 1000)
+    strata = ["2013japan", "2013japan", "2015apec", "2015apec"]  # the outcomes' order: maze, then seed
+    text = ablation.table(grid, 1000, strata)
     rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines()[2:]}
     assert set(rows) == {"dfs", "dfs:share_walls=false", "commrl", "commrl:sweeps=1"}
     assert "| 0/4 |" in rows["dfs:share_walls=false"] and "+0.0 [+0.0, +0.0]" in rows["dfs:share_walls=false"]
     full = [o.t99 for o in grid[(variants[2], 0.0)]]
     one = [o.t99 for o in grid[(variants[3], 0.0)]]
-    m, lo, hi, p = ablation.paired(one, full)
-    assert m == pytest.approx(np.mean(np.subtract(one, full))) and lo <= m <= hi and 0 <= p <= 1
-    assert f"{m:+.1f} [{lo:+.1f}, {hi:+.1f}]" in rows["commrl:sweeps=1"]
+    d = ablation.paired(one, full, strata)  # experiments.stats.paired: intervals over mazes
+    assert d.diff.mean == pytest.approx(np.mean(np.subtract(one, full))) and d.diff.lo <= d.diff.mean <= d.diff.hi
+    assert 0 <= d.p <= 1 and d.diff.fmt(1, signed=True) in rows["commrl:sweeps=1"]
 
 
 @pytest.mark.parametrize("argv, why", [
