@@ -1,27 +1,22 @@
-"""The paper's claims as data (``claims.toml``), the metrics they name, and :func:`judge`, which evaluates and
-renders one claim on a table of episodes.
+"""The paper's claims as data (``claims.toml``), the metrics they name, and their evaluation on a table of
+episodes: :func:`judge_all` (and :func:`judge`, one claim) gives what the report prints.
 
 A claim is a verbatim quote, the sentence it comes from, the sweeps it applies to, the horizon it needs and
 one or more *checks*. A check compares one metric between strategies (or against the paper's number) under a
-condition; its outcome is one of
+condition. The decision rules (a check's outcome from its interval, Holm's correction across the checks of a
+report, a claim's verdict from its checks) are experiments/verdicts.py; this module computes the numbers they
+decide on and the text beside them. The claims file is read on first use (:func:`claims`), not at import.
 
-* ``yes``: the paper's direction is supported (the 95% CI of the paired difference lies wholly on its side of
-  zero, beyond the margin) and, where the paper gives a number, the mean is within the tolerance of it;
-* ``direction``: the direction is supported, the magnitude is not;
-* ``unclear``: the CI straddles zero (or there are too few pairs for an interval) and, where the paper gives a
-  number, reaches the tolerance band around it;
-* ``no``: the CI lies wholly on the other side (or within the margin), or straddles zero far from the paper's
-  number (the whole CI outside its tolerance band);
-* ``untestable``: the table cannot answer (reason given).
+A level ("covers 83%") is ``yes`` when its interval lies within the tolerance, ``no`` when the whole interval
+is outside it. "Comparable" is ``yes`` when the interval of the difference, as a percentage of the two means'
+average, lies within the tolerance (an equivalence test), ``no`` when it lies wholly outside. "The least
+impact" and "at least as much" are non-inferiority checks: ``yes`` when the interval does not reach beyond the
+margin on the wrong side (a tie counts), ``no`` when it lies wholly beyond it. "Within 400 iterations for all
+mazes" needs every maze and seed.
 
-A level ("covers 83%") is ``yes`` when the mean is within the tolerance, ``no`` when the whole CI is outside
-it. "Comparable" is ``yes`` when the CI of the difference, as a percentage of the two means' average, lies
-within the tolerance (an equivalence test), ``no`` when it lies wholly outside. "The least impact" and "at
-least as much" are non-inferiority checks: ``yes`` when the CI does not reach beyond the margin on the wrong
-side (a tie counts), ``no`` when it lies wholly beyond it. "Within 400 iterations for all mazes" needs every
-maze and seed. A claim *holds* when every check is ``yes``, *partly holds* when some check
-is ``yes`` or ``direction``, *does not hold* when none is and one is ``no``, is *inconclusive* when all are
-``unclear`` and *not testable* when one is ``untestable``.
+Times to a coverage level are censored at the horizon: an episode that never reaches the level counts as
+``max_ticks`` in the restricted mean time to the horizon (RMST, experiments/stats.py) and is counted beside
+every number ("k never reached": censored).
 
 Pairs: two strategies are compared on the episodes they share (the same maze, seed and level of the swept
 parameter); the change between two levels (``rises``, ``falls``, ``least_impact``) pairs a strategy's episodes
@@ -30,23 +25,40 @@ at the two levels by maze and seed.
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
 from experiments.grids import PAPER_STRATEGIES
-from experiments.stats import Estimate, Paired, estimate, paired
+from experiments.stats import DEFAULT_METHOD, Estimate, Paired, estimate, paired, test_p
+from experiments.verdicts import (  # noqa: F401 - re-exported: the report and the tests name them from here
+    DIRECTION,
+    DIRECTION_ONLY,
+    HOLDS,
+    INCONCLUSIVE,
+    NA,
+    NO,
+    NOT,
+    PARTLY,
+    UNCLEAR,
+    UNTESTABLE,
+    VERDICTS,
+    YES,
+    combine,
+    correct,
+    equivalent,
+    non_inferior,
+)
+from experiments.verdicts import direction as _direction
+from experiments.verdicts import level as _level
 
 CLAIMS_FILE = Path(__file__).with_name("claims.toml")
 PAPER = ("dfs", "memory-greedy", "commrl")
 TESTS = ("less", "more", "comparable", "level", "at_least", "rises", "falls", "least_impact", "within")
 HORIZONS = ("any", "fixed")
-HOLDS, PARTLY, NOT, INCONCLUSIVE, UNTESTABLE = ("holds", "partly holds", "does not hold", "inconclusive",
-                                                "not testable")
-VERDICTS = (HOLDS, PARTLY, NOT, INCONCLUSIVE, UNTESTABLE)
-YES, DIRECTION, UNCLEAR, NO, NA = "yes", "direction", "unclear", "no", "untestable"
 RERUN_FIXED = "not testable with this table: rerun with --fixed-horizon"
 
 
@@ -66,7 +78,8 @@ class Metric:
 
 
 def level_tick(r: dict, key: str) -> int | None:
-    """A coverage level's tick; ``max_ticks`` if never reached (censored at the horizon, and counted)."""
+    """A coverage level's tick, restricted to the horizon: ``max_ticks`` if never reached (censored there; the
+    mean of these is the restricted mean time to the horizon, and the censored are counted beside it)."""
     return r[key] if r.get(key) is not None else r.get("max_ticks")
 
 
@@ -94,9 +107,9 @@ def _plain(key: str) -> Callable[[dict], float | None]:
 
 
 METRICS: dict[str, Metric] = {
-    "t33": Metric("ticks to 33%", 1, "lower", lambda r: level_tick(r, "ticks_to_33"), ("ticks_to_33",)),
-    "t66": Metric("ticks to 66%", 1, "lower", lambda r: level_tick(r, "ticks_to_66"), ("ticks_to_66",)),
-    "t99": Metric("ticks to 99%", 1, "lower", lambda r: level_tick(r, "ticks_to_99"), ("ticks_to_99",)),
+    "t33": Metric("ticks to 33% (RMST)", 1, "lower", lambda r: level_tick(r, "ticks_to_33"), ("ticks_to_33",)),
+    "t66": Metric("ticks to 66% (RMST)", 1, "lower", lambda r: level_tick(r, "ticks_to_66"), ("ticks_to_66",)),
+    "t99": Metric("ticks to 99% (RMST)", 1, "lower", lambda r: level_tick(r, "ticks_to_99"), ("ticks_to_99",)),
     "t50_to_99": Metric("ticks from 50% to 99%", 1, "lower", _plain("t50_to_99"), curves=True),
     "coverage_at_10": Metric("coverage at tick 10 (%)", 1, "higher", _pct("coverage_at_10"), curves=True),
     "coverage_at_20": Metric("coverage at tick 20 (%)", 1, "higher", _pct("coverage_at_20"), curves=True),
@@ -225,11 +238,21 @@ def load_claims(path: Path = CLAIMS_FILE) -> tuple[Claim, ...]:
     return tuple(out)
 
 
-CLAIMS = load_claims()
+@functools.cache
+def claims() -> tuple[Claim, ...]:
+    """The claims of claims.toml, read and checked on first use."""
+    return load_claims()
+
+
+def __getattr__(name: str):
+    # ``CLAIMS`` reads the file when first asked for, so importing this module does no I/O.
+    if name == "CLAIMS":
+        return claims()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def claims_for(sweep: str) -> list[Claim]:
-    return [c for c in CLAIMS if sweep in c.sweeps]
+    return [c for c in claims() if sweep in c.sweeps]
 
 
 def normalise(text: str) -> str:
@@ -302,7 +325,7 @@ class Frame:
     """The episodes of one sweep's table, ready for claims: rows with the curve metrics added, the labels of
     the paper's strategies, the swept parameter's levels, the interval method."""
 
-    def __init__(self, rows: list[dict], curves: list[dict] | None = None, ci: str = "t") -> None:
+    def __init__(self, rows: list[dict], curves: list[dict] | None = None, ci: str = DEFAULT_METHOD) -> None:
         derived = curve_metrics(curves, rows)
         self.rows = [r | derived.get(r["episode"], {}) for r in rows]
         self.has_curves = bool(derived)
@@ -365,10 +388,15 @@ class Frame:
 
 # ---------------------------------------------------------------------------------------------- evaluation
 
-@dataclass
+@dataclass(frozen=True)
 class Part:
+    """One check's outcome on one pair of strategies (or one strategy), the p-value of the test behind a
+    finding (nan: no test), after the correction its Holm-adjusted p, and the numbers as text."""
+
     outcome: str
     text: str
+    p: float = float("nan")
+    q: float = float("nan")
 
 
 @dataclass
@@ -393,28 +421,10 @@ def n_note(keys) -> str:
     return text + (f" x {len(levels)} levels" if len(levels) > 1 else "")
 
 
-def _direction(e: Estimate, margin: float = 0.0, target: float | None = None,
-               tol: float | None = None) -> str:
-    """The outcome of "the difference is positive (by more than ``margin``)" from its interval."""
-    if not e.has_ci:
-        return UNCLEAR
-    if e.hi <= margin:
-        return NO
-    if e.lo > 0 and e.mean > margin:
-        return YES if target is None or abs(e.mean - target) <= tol else DIRECTION
-    # No sign shown, but the paper's number is: an interval that excludes the whole tolerance band refutes the
-    # claim ("300 more iterations" against a rise of +0.4 [-1.1, +2.0]) rather than leaving it unclear.
-    if target is not None and tol is not None and (e.hi < target - tol or e.lo > target + tol):
-        return NO
-    return UNCLEAR
-
-
-def _level(e: Estimate, target: float, tol: float) -> str:
-    if abs(e.mean - target) <= tol:
-        return YES
-    if e.has_ci and (e.hi < target - tol or e.lo > target + tol):
-        return NO
-    return UNCLEAR
+def exact(e: Estimate, p: float) -> float:
+    """The p of a finding; 0 when every pair has the same difference (a point interval from n >= 2 values:
+    nothing varies, so the finding is exact rather than tested)."""
+    return 0.0 if e.has_ci and e.n >= 2 and e.lo == e.hi else p
 
 
 class _Eval:
@@ -450,6 +460,19 @@ class _Eval:
     def pair(self, a: dict, b: dict, keys) -> Paired:
         return paired([a[k] for k in keys], [b[k] for k in keys], [k[0] for k in keys], self.f.ci)
 
+    def p(self, d: dict, keys, shift: float = 0.0, alternative: str = "two-sided") -> float:
+        """Wilcoxon p (Pratt; over maze means with the cluster method) of ``d[k] - shift``."""
+        return test_p([d[k] - shift for k in keys], [k[0] for k in keys], self.f.ci, alternative)
+
+    def band_p(self, d: dict, keys, lo: float, hi: float, outcome: str, e: Estimate) -> float:
+        """The p of a band finding: inside [lo, hi] (yes: the larger of the two one-sided tests, TOST), or
+        wholly above / below it (no: the one-sided test against the bound it clears)."""
+        if outcome == YES:
+            return max(self.p(d, keys, lo, "greater"), self.p(d, keys, hi, "less"))
+        if outcome == NO:
+            return self.p(d, keys, hi, "greater") if e.lo > hi else self.p(d, keys, lo, "less")
+        return float("nan")
+
     def run(self, chk: Check) -> list[Part]:
         metric = self.metric(chk)
         if (why := self.f.missing(metric)) is not None:
@@ -482,34 +505,43 @@ class _Eval:
             return Part(NA, f"{m.label}{' ' + where if where else ''}: {why}")
         p = self.pair(va, vb, keys)
         d = p.diff
-        unit = ""
+        diffs = {k: va[k] - vb[k] for k in keys}
+        unit, scale = "", 1.0
         if chk.relative:  # the difference as a percentage of a's mean (the denominator taken as known)
             mean_a = self.est(va, keys).mean
             if not mean_a:
                 return Part(NA, f"{m.label}: {a}'s mean is 0, no relative difference")
-            d = d.scaled(100.0 / mean_a)
+            scale = 100.0 / mean_a
+            d = d.scaled(scale)
             unit = "%"
-        if chk.test == "less":
-            outcome = _direction(d.scaled(-1.0), chk.margin, chk.target, chk.tol)
-        elif chk.test == "more":
-            outcome = _direction(d, chk.margin, chk.target, chk.tol)
+        if chk.test in ("less", "more"):
+            sign = -1.0 if chk.test == "less" else 1.0
+            e = d.scaled(sign)
+            outcome = _direction(e, chk.margin, chk.target, chk.tol)
+            if outcome == NO and e.hi > chk.margin:  # refuted by the paper's number, not by the sign
+                band = chk.target - chk.tol if e.hi < chk.target - chk.tol else chk.target + chk.tol
+                alt = "less" if e.hi < chk.target - chk.tol else "greater"
+                pv = self.p({k: sign * v * scale for k, v in diffs.items()}, keys, band, alt)
+            else:
+                pv = exact(e, p.p)
         elif chk.test == "at_least":
-            outcome = (YES if d.has_ci and d.lo >= -chk.margin else
-                       NO if d.has_ci and d.hi < -chk.margin else UNCLEAR)
+            outcome = non_inferior(d, chk.margin)
+            pv = exact(d, self.p(diffs, keys, -chk.margin / scale, "greater" if outcome == YES else "less"))
         else:  # comparable: the CI of the difference within +-tol of the two means' average
             avg = (self.est(va, keys).mean + self.est(vb, keys).mean) / 2
             d = d.scaled(100.0 / avg) if avg else d
             unit, tol = "% of their average", 100 * (chk.tol_rel or 0.0)
-            outcome = (YES if d.has_ci and -tol <= d.lo and d.hi <= tol else
-                       NO if d.has_ci and (d.lo > tol or d.hi < -tol) else UNCLEAR)
+            outcome = equivalent(d, tol)
+            band = tol * avg / 100.0 if avg else tol
+            pv = exact(d, self.band_p(diffs, keys, -band, band, outcome, d.scaled(avg / 100.0) if avg else d))
         paper = chk.paper(unit if chk.relative else "")
         if chk.test == "comparable":
             paper = f"comparable: within +-{100 * (chk.tol_rel or 0):g}%"
         text = (f"{m.label}{' ' + where if where else ''}: {a} {self.est(va, keys).fmt(m.digits)}, "
                 f"{b} {self.est(vb, keys).fmt(m.digits)}; {a} - {b} {d.fmt(m.digits, signed=True)}{unit}"
                 + (f" ({paper})" if paper else "") + f", Wilcoxon {p.fmt_p()}; {n_note(keys)}"
-                + self.dropped(rows, (a, b), metric))
-        return Part(outcome, text)
+                + self.dropped(rows, (a, b), metric) + self.censored(rows, (a, b), metric))
+        return Part(outcome, text, pv)
 
     def level(self, chk: Check, metric: str, a: str, rows: list[dict], where: str) -> Part:
         m = METRICS[metric]
@@ -519,8 +551,11 @@ class _Eval:
         keys = sorted(va)
         e = self.est(va, keys)
         text = (f"{m.label} of {a}{' ' + where if where else ''}: {e.fmt(m.digits)} "
-                f"(paper: {chk.target:g} +- {chk.tol:g}); {n_note(keys)}" + self.dropped(rows, (a,), metric))
-        return Part(_level(e, chk.target, chk.tol), text)
+                f"(paper: {chk.target:g} +- {chk.tol:g}); {n_note(keys)}" + self.dropped(rows, (a,), metric)
+                + self.censored(rows, (a,), metric))
+        outcome = _level(e, chk.target, chk.tol)
+        return Part(outcome, text, exact(e, self.band_p(va, keys, chk.target - chk.tol, chk.target + chk.tol,
+                                                        outcome, e)))
 
     def within(self, chk: Check, metric: str, a: str, rows: list[dict]) -> Part:
         m = METRICS[metric]
@@ -574,7 +609,13 @@ class _Eval:
                         + (f" ({chk.paper()})" if chk.target is not None else
                            f" (must exceed {chk.margin:g})" if chk.margin else "")
                         + f", Wilcoxon {self.pair(d, dict.fromkeys(d, 0.0), keys).fmt_p()}; {n_note(keys)}")
-                parts.append(Part(_direction(e, chk.margin, chk.target, chk.tol), text))
+                outcome = _direction(e, chk.margin, chk.target, chk.tol)
+                pv = exact(e, self.p(d, keys))
+                if outcome == NO and e.hi > chk.margin:
+                    lo_band = e.hi < chk.target - chk.tol
+                    pv = self.p(d, keys, chk.target - chk.tol if lo_band else chk.target + chk.tol,
+                                "less" if lo_band else "greater")
+                parts.append(Part(outcome, text, pv))
             return parts
         sign = 1.0 if m.better == "lower" else -1.0  # harm: ticks up, coverage down
         word = "rise" if sign > 0 else "drop"
@@ -587,12 +628,13 @@ class _Eval:
                 continue
             p = self.pair(hb, ha, keys)
             d = p.diff
-            outcome = (YES if d.has_ci and d.lo >= -chk.margin else
-                       NO if d.has_ci and d.hi < -chk.margin else UNCLEAR)
+            outcome = non_inferior(d, chk.margin)
+            dd = {k: hb[k] - ha[k] for k in keys}
+            pv = exact(d, self.p(dd, keys, -chk.margin, "greater" if outcome == YES else "less"))
             text = (f"{word} in {m.label}, {span}: {chk.a[0]} {self.est(ha, keys).fmt(m.digits, True)}, "
                     f"{b} {self.est(hb, keys).fmt(m.digits, True)}; {b} - {chk.a[0]} "
                     f"{p.diff.fmt(m.digits, signed=True)}, Wilcoxon {p.fmt_p()}; {n_note(keys)}")
-            parts.append(Part(outcome, text))
+            parts.append(Part(outcome, text, pv))
         return parts
 
     def dropped(self, rows: list[dict], names, metric: str) -> str:
@@ -605,18 +647,18 @@ class _Eval:
                 counts.append(f"{k} of {n}")
         return f" ({', '.join(counts)} left out: never reached 99%)" if counts else ""
 
-
-def combine(outcomes: list[str]) -> str:
-    """A claim's verdict from its checks' outcomes."""
-    if not outcomes or NA in outcomes:
-        return UNTESTABLE
-    if all(o == YES for o in outcomes):
-        return HOLDS
-    if any(o in (YES, DIRECTION) for o in outcomes):
-        return PARTLY
-    if NO in outcomes:
-        return NOT
-    return INCONCLUSIVE
+    def censored(self, rows: list[dict], names, metric: str) -> str:
+        """How many episodes of a time metric never reached the level (censored at the horizon)."""
+        raw = {"t33": "ticks_to_33", "t66": "ticks_to_66", "t99": "ticks_to_99"}.get(metric)
+        if raw is None:
+            return ""
+        counts = []
+        for n in names:
+            sid = self.f.ids[n]
+            k = sum(r.get(raw) is None for r in rows if r["strategy"] == sid)
+            if k:
+                counts.append(f"{k} of {n}")
+        return f" ({', '.join(counts)} never reached it: censored at max_ticks)" if counts else ""
 
 
 def _shown(frame: Frame, claim: Claim, rows: list[dict]) -> str:
@@ -657,35 +699,74 @@ def condition(claim: Claim, frame: Frame) -> str:
     return "; ".join(out)
 
 
-def judge(claim: Claim, frame: Frame) -> Judgement:
-    """Evaluate ``claim`` on ``frame`` and render what the report prints: verdict, numbers, condition.
+@dataclass(frozen=True)
+class Evaluation:
+    """The numbers of one claim before the correction: its parts per reading (``final``, and
+    ``time-averaged`` for ``readings = true``), or the reason it cannot be evaluated."""
 
-    The time-averaged reading (``readings = true``) evaluates the same checks with coverage and overlap
-    averaged over ticks; its verdict is reported beside the primary one when it differs."""
+    claim: Claim
+    condition: str
+    readings: tuple[tuple[str, tuple[Part, ...]], ...] = ()
+    reason: str | None = None
+    shown: str = ""
+
+
+def evaluate(claim: Claim, frame: Frame) -> Evaluation:
+    """Compute every check of ``claim`` on ``frame`` (outcomes before the multiplicity correction)."""
     cond = condition(claim, frame)
     if claim.horizon == "fixed":
         rows = [r for r in frame.rows if horizon_of(r) == "fixed"]
         if not rows:
-            return Judgement(claim, UNTESTABLE, RERUN_FIXED, cond)
+            return Evaluation(claim, cond, reason=RERUN_FIXED)
     else:
         rows = [r for r in frame.rows if horizon_of(r) == frame.primary_horizon()]
     readings = [("final", {})] + ([("time-averaged", TIME_AVERAGED)] if claim.readings else [])
-    results = []
+    out = []
     for name, swap in readings:
         ev = _Eval(frame, rows, swap)
-        parts = [p for chk in claim.checks for p in ev.run(chk)]
-        results.append((name, parts, combine([p.outcome for p in parts])))
+        out.append((name, tuple(p for chk in claim.checks for p in ev.run(chk))))
+    return Evaluation(claim, cond, tuple(out), shown=_shown(frame, claim, rows) if claim.show else "")
 
-    def render(parts: list[Part]) -> str:
-        return "; ".join(f"{p.text} [{p.outcome}]" for p in parts)
 
-    verdict, parts = results[0][2], results[0][1]
-    if len(results) == 1:
-        texts = [render(parts)]
-        alt = None
-    else:
-        texts = [f"{name}: {render(ps)}" for name, ps, _ in results]
-        alt = results[1][2] if results[1][2] != verdict else None
-    if claim.show:
-        texts.append(_shown(frame, claim, rows))
-    return Judgement(claim, verdict, "<br>".join(texts), cond, parts, alt)
+def corrected(evaluations: list[Evaluation]) -> list[Evaluation]:
+    """Holm's correction (experiments/verdicts.py) across every finding of every claim and reading."""
+    flat = [p for e in evaluations for _, parts in e.readings for p in parts]
+    outcomes, adjusted = correct([p.outcome for p in flat], [p.p for p in flat])
+    fixed = iter([replace(p, outcome=o, q=q) for p, o, q in zip(flat, outcomes, adjusted)])
+    return [replace(e, readings=tuple((name, tuple(next(fixed) for _ in parts)) for name, parts in e.readings))
+            for e in evaluations]
+
+
+def render_part(part: Part, before: str) -> str:
+    """A part's text with its Holm-adjusted p and outcome (and the outcome the correction took back)."""
+    holm = "" if math.isnan(part.q) else f", Holm p = {part.q:.2g}" if part.q >= 0.001 else ", Holm p < 0.001"
+    was = f" after Holm; {before} before" if before != part.outcome else ""
+    return f"{part.text}{holm} [{part.outcome}{was}]"
+
+
+def judge_all(claims_: list[Claim], frame: Frame, raw: list[Evaluation] | None = None) -> list[Judgement]:
+    """Evaluate ``claims_`` on ``frame`` as one family: Holm across all their findings, then each claim's
+    verdict (experiments/verdicts.py) and the text the report prints. The time-averaged reading's verdict is
+    reported beside the primary one when it differs."""
+    raw = raw if raw is not None else [evaluate(c, frame) for c in claims_]
+    out = []
+    for before, ev in zip(raw, corrected(raw)):
+        if ev.reason is not None:
+            out.append(Judgement(ev.claim, UNTESTABLE, ev.reason, ev.condition))
+            continue
+        results = [(name, parts, combine([p.outcome for p in parts])) for name, parts in ev.readings]
+        texts = []
+        for (name, parts, _), (_, old) in zip(results, before.readings):
+            body = "; ".join(render_part(p, o.outcome) for p, o in zip(parts, old))
+            texts.append(body if len(results) == 1 else f"{name}: {body}")
+        verdict, parts = results[0][2], list(results[0][1])
+        alt = results[1][2] if len(results) > 1 and results[1][2] != verdict else None
+        if ev.shown:
+            texts.append(ev.shown)
+        out.append(Judgement(ev.claim, verdict, "<br>".join(texts), ev.condition, parts, alt))
+    return out
+
+
+def judge(claim: Claim, frame: Frame) -> Judgement:
+    """:func:`judge_all` of one claim (its checks are the family of the correction)."""
+    return judge_all([claim], frame)[0]

@@ -9,10 +9,12 @@
 * the paper's sweeps: ``communication.png`` (bytes and messages per robot per tick, bytes and messages until
   99%).
 
-Points and error bars use the report's interval method (``t`` or the stratified ``bootstrap``,
-experiments/stats.py); the per-tick bands of the curves are always t intervals (a bootstrap per tick would
-cost 1000 times as much), and their titles say so. Each dot is one episode; a level never reached counts as
-``max_ticks`` and the count is written beside it.
+Points and error bars use the report's interval method (``cluster``, over mazes, by default; ``t`` or the
+stratified ``bootstrap`` for these mazes only: experiments/stats.py); the per-tick bands of the curves are
+always t intervals (a bootstrap per tick would cost 1000 times as much), and their titles say so. Each dot is
+one episode. Times to a level are censored at the horizon: a censored episode is drawn as a dark red ``x`` at
+``max_ticks``, the mean is the restricted mean to the horizon (RMST), and every point or cell with censored
+episodes is marked (hollow marker, "k never" beside it).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.claims import METRICS, base, horizon_of, is_extra, ordered
-from experiments.stats import METHOD_NAMES, band, estimate
+from experiments.stats import DEFAULT_METHOD, METHOD_NAMES, band, estimate
 
 STYLE = {"dfs": ("tab:blue", "-", "o"), "memory-greedy": ("tab:orange", "-", "s"),
          "commrl": ("tab:green", "-", "^"), "frontier": ("tab:gray", "--", "D")}
@@ -85,12 +87,17 @@ def _points(ax, groups: list[tuple[str, str | None, list[list[dict]]]], strategi
             if not vals:
                 continue
             x = g + (k - (n - 1) / 2) * width
-            ax.scatter(x + rng.uniform(-width / 4, width / 4, len(vals)), vals, s=9, color=colour, alpha=0.35,
-                       lw=0)
+            cens = np.array([bool(never_key) and r.get(never_key) is None for r in rows
+                             if METRICS[metric].value(r) is not None])
+            jitter = x + rng.uniform(-width / 4, width / 4, len(vals))
+            v = np.asarray(vals, dtype=float)
+            ax.scatter(jitter[~cens], v[~cens], s=9, color=colour, alpha=0.35, lw=0)
+            if cens.any():  # censored at the horizon: not a time, marked as such
+                ax.scatter(jitter[cens], v[cens], s=14, color="darkred", marker="x", lw=0.8, alpha=0.6)
             yerr = [[e.mean - e.lo], [e.hi - e.mean]] if e.has_ci else None
             ax.errorbar([x], [e.mean], yerr=yerr, fmt=marker, color=colour, mfc="white", mec=colour, ms=7,
                         capsize=4, lw=1.8, zorder=3)
-            c = sum(r.get(never_key) is None for r in rows) if never_key else 0
+            c = int(cens.sum())
             if c:
                 ax.annotate(f"{c} never", (x, max(vals)), textcoords="offset points", xytext=(0, 5),
                             ha="center", fontsize=7, color="darkred")
@@ -120,7 +127,7 @@ def fig_time_per_coverage(rows: list[dict], path: Path, ci: str) -> None:
     by = _by_strategy(rows, strategies)
     _points(ax, [(f"t{c}", f"ticks_to_{c}", by) for c in (33, 66, 99)], strategies, ci)
     ax.set_xticks(range(3), ["one-third (33%)", "two-thirds (66%)", "full (99%)"])
-    ax.set_ylabel("ticks (iterations); never reached = max_ticks")
+    ax.set_ylabel("ticks (iterations); restricted mean to max_ticks;\nx = never reached (censored at max_ticks)")
     ax.set_title(f"Time to three levels of coverage\n{spread_note(rows, ci)}", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     ax.set_ylim(bottom=0)
@@ -211,6 +218,14 @@ def _lines(ax, rows: list[dict], param: str, metric: str, strategies: list[str],
                 lw=1.5 if is_extra(sid) else 2)
         ax.fill_between(xv, [e.lo if e.has_ci else e.mean for _, e in keep],
                         [e.hi if e.has_ci else e.mean for _, e in keep], color=colour, alpha=0.15, lw=0)
+        if metric in ("t33", "t66", "t99"):  # mark the points whose episodes are partly censored
+            key = f"ticks_to_{metric[1:]}"
+            for x, e in zip(xs, ests):
+                never = sum(r.get(key) is None for r in mine if r[param] == x)
+                if never and e.n:
+                    ax.plot([x * scale], [e.mean], "o", ms=10, mfc="none", mec="darkred", mew=1.2, zorder=4)
+                    ax.annotate(f"{never} never", (x * scale, e.mean), textcoords="offset points",
+                                xytext=(5, 5), fontsize=7, color="darkred")
     return drew
 
 
@@ -222,7 +237,7 @@ def fig_against(rows: list[dict], param: str, path: Path, ci: str) -> None:
     fig, grid = plt.subplots(2, 3, figsize=(16, 9.5))
     axes = list(grid.flat)
     strategies = ordered(r["strategy"] for r in rows)
-    panels = (("t99", "ticks to 99% coverage (never reached = max_ticks)"),
+    panels = (("t99", "ticks to 99% coverage: restricted mean to max_ticks\n(red ring: some censored)"),
               ("coverage", "average coverage (%): final"), ("overlap", "average overlap (%): final"),
               ("dropped_pct", "messages dropped by range or loss (%)"),
               ("coverage_avg", "coverage (%) averaged over ticks 0..max_ticks"),
@@ -307,8 +322,8 @@ def team_name(tid: str | None) -> str:
 
 def fig_team(rows: list[dict], path: Path, ci: str) -> None:
     """Ticks to 99% against team size: one panel per maze size, one line per strategy, mean and 95% CI over
-    the mazes and seeds of each point; a hollow marker where some episodes never reached 99% (counted as
-    max_ticks: the mean is then a lower bound), the count written beside it."""
+    the mazes and seeds of each point (restricted mean to max_ticks); a hollow marker where some episodes
+    never reached 99% (censored at max_ticks), the count written beside it."""
     plt = _plt()
     sizes = sorted({r.get("maze_size") or "?" for r in rows}, key=side)
     strategies = ordered(r["strategy"] for r in rows)
@@ -344,7 +359,7 @@ def fig_team(rows: list[dict], path: Path, ci: str) -> None:
         ax.minorticks_off()
         ax.set_ylim(bottom=0)
         ax.set_xlabel("robots in the team")
-        ax.set_ylabel("ticks to 99% coverage (never reached = max_ticks)")
+        ax.set_ylabel("ticks to 99% coverage (restricted mean to max_ticks)")
         mazes, seeds = len({r["maze_id"] for r in at}), len({r["seed"] for r in at})
         ax.set_title(f"{size} mazes: {mazes} maze{'s' if mazes != 1 else ''} x {seeds} "
                      f"seed{'s' if seeds != 1 else ''} per point", fontsize=10)
@@ -354,12 +369,13 @@ def fig_team(rows: list[dict], path: Path, ci: str) -> None:
     teams = sorted({team_name(r.get("team")) for r in rows})
     fig.suptitle(f"Ticks to 99% coverage against team size; mean and 95% CI ({METHOD_NAMES[ci]}) over mazes "
                  f"and seeds\nteam: {', '.join(teams) if len(teams) <= 2 else f'{len(teams)} teams'}; hollow "
-                 f"marker: some episodes never reached 99% (the mean is then a lower bound)", fontsize=10)
+                 f"marker: some episodes never reached 99% (censored at max_ticks)", fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 0.9))
     _save(fig, path)
 
 
-def make_figures(rows: list[dict], curves: list[dict] | None, fig_dir: Path, ci: str = "t") -> list[Path]:
+def make_figures(rows: list[dict], curves: list[dict] | None, fig_dir: Path, ci: str = DEFAULT_METHOD
+                 ) -> list[Path]:
     """Every figure of the table's sweep into ``fig_dir``; returns their paths.
 
     A table with both horizons draws its checkpoint figures from the fixed-horizon episodes and the others

@@ -19,24 +19,20 @@ import sys
 from pathlib import Path
 
 from experiments.claims import (
-    HOLDS,
-    INCONCLUSIVE,
     METRICS,
-    NOT,
-    PARTLY,
-    UNTESTABLE,
     Frame,
     claims_for,
     horizon_of,
     is_extra,
-    judge,
+    judge_all,
     ordered,
 )
 from experiments.episodes import read_json
 from experiments.execute import fmt_duration
 from experiments.figures import FIGURES, make_figures, side
 from experiments.grids import SWEEP_TITLES
-from experiments.stats import METHOD_NAMES, METHODS, estimate, paired
+from experiments.stats import DEFAULT_METHOD, MAZES_FIXED, METHOD_NAMES, METHODS, censored_times, estimate, paired
+from experiments.verdicts import DIRECTION_ONLY, HOLDS, INCONCLUSIVE, NOT, PARTLY, UNTESTABLE
 from experiments.tables import read_curves, read_table
 from swarm.cli import Parser
 
@@ -78,10 +74,25 @@ def groups(frame: Frame, rows: list[dict]) -> list[tuple[str, float | None, str 
     return out
 
 
+RAW_TIMES = {"t33": "ticks_to_33", "t66": "ticks_to_66", "t99": "ticks_to_99"}
+
+
+def time_cell(frame: Frame, rows: list[dict], metric: str) -> str:
+    """A time to a coverage level, censored at the horizon: restricted mean [CI], Kaplan-Meier median, and how
+    many never reached it."""
+    horizon = max(r["max_ticks"] for r in rows)
+    c = censored_times([r.get(RAW_TIMES[metric]) for r in rows], horizon, [r["maze_id"] for r in rows],
+                       frame.ci)
+    return f"{c.rmst.fmt(METRICS[metric].digits)}; med {c.fmt_median()}" + (f"; {c.never} never" if c.never
+                                                                             else "")
+
+
 def metric_cell(frame: Frame, rows: list[dict], metric: str) -> str:
     m = METRICS[metric]
     if frame.missing(metric):
         return "n/s"
+    if metric in RAW_TIMES:
+        return time_cell(frame, rows, metric)
     vals = [(m.value(r), r["maze_id"]) for r in rows]
     vals = [(v, s) for v, s in vals if v is not None]
     if not vals:
@@ -137,7 +148,8 @@ def paired_table(frame: Frame, rows: list[dict], metric: str) -> list[str]:
 
 
 def per_maze_table(frame: Frame, rows: list[dict]) -> list[str]:
-    """Ticks to 99% per maze and strategy: mean over seeds [95% CI] (t over the seeds)."""
+    """Ticks to 99% per maze and strategy: restricted mean over seeds [95% CI] (t over the seeds: one maze, so
+    mazes fixed by construction) and how many never reached it (censored)."""
     strategies = ordered(r["strategy"] for r in rows)
     m = METRICS["t99"]
     lines = ["| maze | " + " | ".join(strategies) + " |", "|---|" + "---|" * len(strategies)]
@@ -262,41 +274,57 @@ def method_lines(frame: Frame) -> list[str]:
     how = (
         "- How to read: the paper's numbers are averages over its 17 mazes (one CORE run each). Ours are "
         "means over every (maze, seed) pair of a strategy (and level); `n` gives mazes x seeds beside every "
-        "mean. A level never reached counts as max_ticks (and is counted); bytes and messages to 99% leave "
-        "such episodes out (and say so). The paper does not say what its \"average coverage / overlap "
+        "mean. Times to a coverage level are censored at the horizon: an episode that never reaches the level "
+        "is counted (`never`) and enters the restricted mean time to the horizon (RMST, the area under the "
+        "Kaplan-Meier survival curve up to max_ticks: expected ticks spent below the level within the horizon, "
+        "not a mean time to the level) and the Kaplan-Meier median (`> H` when fewer than half reach it); "
+        "bytes and messages to 99% leave such episodes out (and say so). The paper does not say what its \"average coverage / overlap "
         "percentage\" averages over: we read it as each episode's final value and, second, as the value "
         "averaged over ticks 0..max_ticks (`coverage_avg`, `overlap_avg`), and give the second verdict where "
         "it differs.")
-    interval = ("(Student's t over the (maze, seed) values: mean +- t(0.975, n-1) sd / sqrt(n))"
-                if frame.ci == "t" else
-                "(within each maze its seeds are resampled with replacement, 10 000 resamples, fixed seed: "
-                "the interval is for these mazes and other seeds; one seed per maze gives a point)")
+    interval = {
+        "cluster": "(mazes resampled with replacement, every episode of a drawn maze kept, 10 000 resamples, "
+                   "fixed seed: the interval is for other mazes like these and other seeds)",
+        "t": "(Student's t over the (maze, seed) values as if independent: mean +- t(0.975, n-1) sd / "
+             "sqrt(n). **Mazes fixed**: the interval is for these mazes and other seeds only)",
+        "bootstrap": "(within each maze its seeds are resampled with replacement, 10 000 resamples, fixed "
+                     "seed. **Mazes fixed**: the interval is for these mazes and other seeds only; one seed "
+                     "per maze gives a point)"}[frame.ci]
+    over = ("on the per-maze mean differences (the unit that generalises)" if frame.ci not in MAZES_FIXED
+            else "on the (maze, seed) pairs")
     statistics = (
         f"- Statistics: 95% confidence intervals, {METHOD_NAMES[frame.ci]} {interval}. Strategies are "
         "compared on the same mazes and seeds (and level): the paired difference's mean with its CI, and a "
-        "two-sided Wilcoxon signed-rank test (scipy, Pratt's treatment of zero differences). The verdicts "
-        "use the CIs; the p-values are a distribution-free second look.")
+        f"two-sided Wilcoxon signed-rank test (scipy, Pratt's treatment of zero differences) {over}. "
+        "Multiplicity: every finding of the claims table (a check that says yes, direction or no) carries the "
+        "p-value of its test (the Wilcoxon test; for levels, equivalence and non-inferiority the one-sided "
+        "tests against the tolerance bounds), Holm-adjusted across all the report's checks; a finding whose "
+        "adjusted p is not below 0.05 counts as unclear (the text says what it was before).")
     verdicts = (
-        "- Verdicts, per check of a claim: *yes* = the CI of the paired difference lies on the paper's side "
-        "of zero (beyond a stated margin) and, where the paper gives a number, the mean is within the stated "
-        "tolerance of it; *direction* = only the direction; *unclear* = the CI straddles zero; *no* = the CI "
-        "lies on the other side, or straddles zero wholly outside the tolerance of the paper's number. A level (\"covers 83%\") is *yes* within the tolerance and *no* when the "
-        "whole CI is outside it; \"comparable\" is *yes* when the CI of the difference lies within the "
-        "tolerance (an equivalence test); \"the least impact\" and \"at least as much\" are "
-        "non-inferiority checks (*yes* unless the CI reaches beyond the margin on the wrong side; a tie "
-        "counts). A claim **holds** when every check is yes, *partly holds* when some check is yes or "
-        "direction, **does not hold** when none is and one is no, is *inconclusive* when all are unclear, "
-        "*not testable* when the table cannot answer (the reason is given). The claims, tolerances and "
-        "conditions are data: experiments/claims.toml.")
+        "- Verdicts, per check of a claim (experiments/verdicts.py): *yes* = the CI of the paired difference "
+        "lies on the paper's side of zero (beyond a stated margin) and, where the paper gives a number, the "
+        "mean is within the stated tolerance of it; *direction* = only the direction; *unclear* = the CI "
+        "straddles zero, or the finding does not survive Holm; *no* = the CI lies on the other side, or "
+        "excludes the whole tolerance band of the paper's number. A level (\"covers 83%\") is *yes* when its "
+        "CI lies within the tolerance and *no* when the whole CI is outside it; \"comparable\" is *yes* when "
+        "the CI of the difference lies within the tolerance (an equivalence test); \"the least impact\" and "
+        "\"at least as much\" are non-inferiority checks (*yes* unless the CI reaches beyond the margin on the "
+        "wrong side; a tie counts). A claim **holds** when every check is yes after the correction; *partly "
+        "holds* when some check is yes and none is no; *direction only* when none is yes or no and some are "
+        "direction (the sign agrees, the size does not); **does not hold** when any check is no; "
+        "*inconclusive* when all are unclear; *not testable* when the table cannot answer (the reason is "
+        "given). The claims, tolerances and conditions are data: experiments/claims.toml.")
     return [how, statistics, verdicts]
 
 
 def claim_lines(frame: Frame, sweep: str) -> list[str]:
-    judged = [judge(c, frame) for c in claims_for(sweep)]
-    counts = {v: sum(j.verdict == v for j in judged) for v in (HOLDS, PARTLY, NOT, INCONCLUSIVE, UNTESTABLE)}
+    judged = judge_all(claims_for(sweep), frame)
+    kinds = (HOLDS, PARTLY, DIRECTION_ONLY, NOT, INCONCLUSIVE, UNTESTABLE)
+    counts = {v: sum(j.verdict == v for j in judged) for v in kinds}
     summary = ", ".join(f"{counts[v]} {label}" for v, label in (
-        (HOLDS, "hold"), (PARTLY, "partly hold"), (NOT, "do not hold"), (INCONCLUSIVE, "inconclusive"),
-        (UNTESTABLE, "not testable")) if counts[v] or v in (HOLDS, PARTLY, NOT))
+        (HOLDS, "hold"), (PARTLY, "partly hold"), (DIRECTION_ONLY, "agree in direction only"),
+        (NOT, "do not hold"), (INCONCLUSIVE, "inconclusive"), (UNTESTABLE, "not testable"))
+        if counts[v] or v in (HOLDS, PARTLY, NOT))
     lines = [f"{len(judged)} claims: {summary}.", "",
              "| # | the paper says | condition | our numbers | verdict |", "|---|---|---|---|---|"]
     for i, j in enumerate(judged, 1):
@@ -384,7 +412,7 @@ def render_team_report(frame: Frame, rows: list[dict], meta: dict | None, figure
         merged = " (merged from shards)" if meta.get("shards") else ""
         lines += [f"Sweep command: `{meta['command']}`{merged}", ""]
     lines += ["Regenerate figures and this report: `python -m experiments.report --table TABLE` "
-              "(`table.parquet` or `table.csv`; `--ci bootstrap` for the stratified bootstrap).", ""]
+              "(`table.parquet` or `table.csv`; `--ci t` or `--ci bootstrap` for the mazes-fixed intervals).", ""]
     mazes = {(r["maze_id"], r.get("maze_size") or "?") for r in rows}
     per_size = ", ".join(f"{sum(z == size for _, z in mazes)} {size}" for size, _ in by_maze_size(rows))
     strategies = ordered(r["strategy"] for r in rows)
@@ -412,20 +440,21 @@ def render_team_report(frame: Frame, rows: list[dict], meta: dict | None, figure
               "states numbers only, without verdicts.",
               f"- Statistics: mean over the (maze, seed) pairs of each maze size, strategy and team size, "
               f"with its 95% confidence interval ({METHOD_NAMES[frame.ci]}); `n` = mazes x seeds. An episode "
-              f"that never reaches a level within max_ticks counts as max_ticks (the mean is then a lower "
-              f"bound) and is counted (`not 99%`).", ""]
+              f"that never reaches a level within max_ticks is censored there: times are restricted means to "
+              f"max_ticks (RMST) with the Kaplan-Meier median, and the censored are counted (`never`, "
+              f"`not 99%`).", ""]
     never = [r for r in primary if r.get("ticks_to_99") is None]
     where = [f"{len(rs)} on {z} mazes" for z, rs in by_maze_size(never)]
     lines += ["## Ticks to 99% against team size", "",
               f"{len(never)} of {len(primary)} episodes never reached 99% coverage within max_ticks "
-              f"({rows[0]['max_ticks']}) and count as max_ticks" + (f": {', '.join(where)}" if never else "")
+              f"({rows[0]['max_ticks']}) and are censored there" + (f": {', '.join(where)}" if never else "")
               + ".", ""]
     for f in figures:
         lines += [f"![{f.stem}](figures/{f.name})", ""]
     for size, at in by_maze_size(primary):
         lines += [f"### {size} mazes", "",
-                  "Mean [95% CI] ticks to 33, 66 and 99% coverage; `not 99%` = episodes that never reached "
-                  "99% (counted as max_ticks).", ""]
+                  "Ticks to 33, 66 and 99% coverage: restricted mean to max_ticks [95% CI]; `med` the "
+                  "Kaplan-Meier median; `never` / `not 99%` = episodes that never reached it (censored).", ""]
         lines += table(frame, at, TIME_COLUMNS,
                        ("not 99%", lambda rs: str(sum(r.get("ticks_to_99") is None for r in rs)))) + [""]
     lines += ["## Communication", "",
@@ -446,7 +475,7 @@ def render_team_report(frame: Frame, rows: list[dict], meta: dict | None, figure
 
 
 def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None, figures: list[Path],
-                  ci: str = "t", note: str | None = None) -> str:
+                  ci: str = DEFAULT_METHOD, note: str | None = None) -> str:
     """report.md's text. ``note``: a setup line on the rows left out (:func:`one_team_size`)."""
     frame = Frame(rows, curves, ci)
     sweep = frame.sweep
@@ -459,7 +488,7 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
         merged = " (merged from shards)" if meta.get("shards") else ""
         lines += [f"Sweep command: `{meta['command']}`{merged}", ""]
     lines += ["Regenerate figures and this report: `python -m experiments.report --table TABLE` "
-              "(`table.parquet` or `table.csv`; `--ci bootstrap` for the stratified bootstrap).", ""]
+              "(`table.parquet` or `table.csv`; `--ci t` or `--ci bootstrap` for the mazes-fixed intervals).", ""]
     setup = setup_lines(frame, rows, meta, complete_check=note is None) + ([note] if note else [])
     lines += ["## Setup", ""] + setup + method_lines(frame) + [""]
     lines += [f"## Claims of the paper's {SECTIONS[sweep]}", ""] + claim_lines(frame, sweep) + [""]
@@ -472,8 +501,10 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
     lines += table(frame, primary, COMM_COLUMNS) + [""]
     lines += paired_table(frame, primary, "bytes_to_99")
     lines += ["## Numbers", "",
-              "Mean [95% CI] over the (maze, seed) pairs; `n` = mazes x seeds. `tNN` = ticks to NN% coverage "
-              "(never reached = max_ticks); `not 99%` = episodes that never reached 99%.", ""]
+              "Mean [95% CI] over the (maze, seed) pairs; `n` = mazes x seeds. `tNN` = ticks to NN% coverage, "
+              "censored at the horizon: the restricted mean to max_ticks (RMST) [95% CI]; `med` the "
+              "Kaplan-Meier median (`> H`: fewer than half reached it); `never` episodes that never reached "
+              "it; `not 99%` = episodes that never reached 99%.", ""]
     lines += table(frame, frame.rows, TIME_COLUMNS,
                    ("not 99%", lambda rs: str(sum(r.get("ticks_to_99") is None for r in rs)))) + [""]
     lines += ["Coverage and overlap (%): final values (at 99% coverage or max_ticks); `cov avg` / `ovl avg` "
@@ -493,7 +524,8 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
             continue
         lines += paired_table(frame, rows_m, metric)
     lines += ["## Per maze", "",
-              "Ticks to 99% per maze: mean over the seeds [95% t-CI]"
+              "Ticks to 99% per maze: restricted mean to max_ticks over the seeds [95% t-CI over the seeds: "
+              "one maze, so mazes fixed], `never` = seeds that never reached 99% (censored)"
               + (f", at {frame.level_text(frame.end('weak'))}" if frame.param else "") + ".", ""]
     weak_end = frame.end("weak") if frame.param else None
     weak = [r for r in primary if not frame.param or r[frame.param] == weak_end]
@@ -508,7 +540,7 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
 
 
 def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: dict | None,
-                 ci: str = "t") -> Path:
+                 ci: str = DEFAULT_METHOD) -> Path:
     """Figures into ``out``/figures and ``out``/report.md; returns the report's path.
 
     Args:
@@ -517,7 +549,7 @@ def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: d
         curves: coverage and overlap per episode per tick (curves.parquet), or None.
         out: the folder.
         meta: sweep.json (command, plan, engine, runs, shards), or None.
-        ci: ``t`` or ``bootstrap`` (experiments/stats.py).
+        ci: ``cluster`` (over mazes, the default), ``t`` or ``bootstrap`` (mazes fixed; experiments/stats.py).
     """
     if ci not in METHODS:
         raise ValueError(f"ci = {ci!r} (expected one of {', '.join(METHODS)})")
@@ -558,8 +590,10 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.report", description=__doc__.strip().splitlines()[0])
     p.add_argument("--table", required=True, help="table.parquet or table.csv of a sweep or merge")
     p.add_argument("--out", default=None, help="where figures/ and report.md go (default: beside the table)")
-    p.add_argument("--ci", choices=METHODS, default="t",
-                   help="confidence intervals: t (Student t, default) or bootstrap (stratified by maze)")
+    p.add_argument("--ci", choices=METHODS, default=DEFAULT_METHOD,
+                   help="confidence intervals: cluster (bootstrap over mazes: generalises over mazes; default), "
+                        "t (Student t over episodes) or bootstrap (stratified by maze); t and bootstrap are for "
+                        "these mazes only")
     args = p.parse_args(argv)
     table_path = Path(args.table)
     if not table_path.is_file():

@@ -64,7 +64,7 @@ def row(strategy: str, maze: str = "m1", seed: int = 1, sweep: str = "coverage",
     return r | values
 
 
-def grid(values, mazes=("m1", "m2", "m3"), seeds=(1, 2), **common) -> list[dict]:
+def grid(values, mazes=("m1", "m2", "m3", "m4", "m5", "m6"), seeds=(1, 2), **common) -> list[dict]:
     """Rows for every strategy x maze x seed; ``values(strategy, i)`` gives the i-th pair's columns."""
     out = []
     for s in ("dfs", "memory-greedy", "commrl"):
@@ -81,7 +81,9 @@ def verdict(cid: str, rows, curves=None, ci="t"):
     return judge(claim(cid), Frame(rows, curves, ci))
 
 
-NOISE = (-2, 1, 0, 2, -1, 0)  # a small, mean-zero wobble per (maze, seed) pair
+# A small, mean-zero wobble per (maze, seed) pair. Six mazes x two seeds: enough pairs that a consistent
+# difference survives Holm's correction over a claim's checks (six same-signed pairs give p = 1/32 at best).
+NOISE = (-2, 1, 0, 2, -1, 0) * 2
 
 
 # ------------------------------------------------------------------------------------------------- stats
@@ -109,7 +111,7 @@ def test_t_interval_edge_cases():
 def test_paired_difference_matches_ttest_rel_and_wilcoxon():
     a = np.array([10.0, 12.0, 9.0, 14.0, 11.0, 13.0, 10.0])
     b = np.array([8.0, 11.0, 9.5, 10.0, 10.0, 9.0, 7.0])
-    p = S.paired(a, b)
+    p = S.paired(a, b, method="t")
     ref = sps.ttest_rel(a, b).confidence_interval(0.95)
     assert p.diff.mean == pytest.approx(np.mean(a - b))
     assert (p.diff.lo, p.diff.hi) == (pytest.approx(ref.low), pytest.approx(ref.high))
@@ -122,14 +124,14 @@ def test_wilcoxon_by_hand_and_its_edge_cases():
     assert S.wilcoxon_p([1, 2, 3, 4, 5, 6]) == pytest.approx(2 / 64)
     assert S.wilcoxon_p([0.0, 0.0, 0.0]) == 1.0  # nothing differs
     assert math.isnan(S.wilcoxon_p([1.0]))
-    assert S.paired([1.0, 2.0], [1.0, 2.0]).fmt_p() == "p = 1"
+    assert S.paired([1.0, 2.0], [1.0, 2.0], method="t").fmt_p() == "p = 1"
 
 
 def test_paired_leaves_out_incomplete_pairs_and_rejects_misaligned_samples():
-    p = S.paired([1.0, None, 3.0, 5.0], [0.0, 1.0, float("nan"), 4.0])
+    p = S.paired([1.0, None, 3.0, 5.0], [0.0, 1.0, float("nan"), 4.0], method="t")
     assert p.n == 2 and p.diff.mean == 1.0
     with pytest.raises(ValueError, match="length"):
-        S.paired([1.0, 2.0], [1.0])
+        S.paired([1.0, 2.0], [1.0], method="t")
 
 
 def test_stratified_bootstrap_by_hand():
@@ -147,7 +149,7 @@ def test_stratified_bootstrap_by_hand():
 
 
 def test_estimate_dispatches_and_rejects_unknown_methods():
-    assert S.estimate([1.0, 2.0, 3.0]) == S.t_interval([1.0, 2.0, 3.0])
+    assert S.estimate([1.0, 2.0, 3.0], method="t") == S.t_interval([1.0, 2.0, 3.0])
     assert S.estimate([1.0, 3.0], ["a", "a"], "bootstrap") == S.stratified_bootstrap([1.0, 3.0], ["a", "a"])
     with pytest.raises(ValueError, match="strata"):
         S.estimate([1.0, 2.0], None, "bootstrap")
@@ -221,7 +223,10 @@ def test_pick_takes_the_papers_strategy_not_a_variant():
 def test_combine_truth_table():
     y, d, u, n, na = C.YES, C.DIRECTION, C.UNCLEAR, C.NO, C.NA
     assert C.combine([y, y]) == HOLDS
-    assert C.combine([y, n]) == PARTLY and C.combine([d, d]) == PARTLY and C.combine([u, d]) == PARTLY
+    assert C.combine([y, u]) == PARTLY and C.combine([y, d]) == PARTLY
+    # direction-only agreement is its own verdict; one contradicting check and the claim does not hold
+    assert C.combine([d, d]) == C.DIRECTION_ONLY and C.combine([u, d]) == C.DIRECTION_ONLY
+    assert C.combine([y, n]) == NOT and C.combine([d, n]) == NOT
     assert C.combine([n, u]) == NOT and C.combine([n, n]) == NOT
     assert C.combine([u, u]) == INCONCLUSIVE
     assert C.combine([y, na]) == UNTESTABLE and C.combine([]) == UNTESTABLE
@@ -237,22 +242,22 @@ def test_a_direction_claim_holds_fails_or_is_inconclusive():
     j = verdict("first-third", grid(t33(lambda i: 20)))
     assert j.verdict == HOLDS
     e = S.t_interval([20 - (40 + x) for x in NOISE])
-    assert f"dfs - commrl {e.fmt(1, signed=True)}" in j.text and "n = 6: 3 mazes x 2 seeds" in j.text
+    assert f"dfs - commrl {e.fmt(1, signed=True)}" in j.text and "n = 12: 6 mazes x 2 seeds" in j.text
     assert verdict("first-third", grid(t33(lambda i: 60))).verdict == NOT
-    swing = (-15, 15, -12, 12, -9, 9)
+    swing = (-15, 15, -12, 12, -9, 9) * 2
     assert verdict("first-third", grid(t33(lambda i: 40 + swing[i]))).verdict == INCONCLUSIVE
 
 
 def test_a_magnitude_claim_holds_only_within_its_tolerance():
     """"DFS takes approx. 100, and 25 more iterations": +100 and +25 hold; +200 and +50 have only the
-    direction (partly holds)."""
+    direction (its own verdict, not "partly holds")."""
     def t99(d_c, d_m):
         less = {"dfs": 0, "commrl": d_c, "memory-greedy": d_m}
         return lambda s, i: {"ticks_to_99": 300 + NOISE[i] - less[s]}
 
     assert verdict("full-coverage-100-25", grid(t99(100, 25))).verdict == HOLDS
     j = verdict("full-coverage-100-25", grid(t99(200, 50)))
-    assert j.verdict == PARTLY and [p.outcome for p in j.parts] == [C.DIRECTION, C.DIRECTION]
+    assert j.verdict == C.DIRECTION_ONLY and [p.outcome for p in j.parts] == [C.DIRECTION, C.DIRECTION]
     assert "dfs - commrl +200.0 [+200.0, +200.0] (paper: +100 +- 25)" in j.text
 
 
@@ -272,7 +277,7 @@ def test_within_400_for_all_mazes_counts_mazes_and_never_reached():
     assert verdict("within-400", rows).verdict == HOLDS
     rows[1]["ticks_to_99"] = None  # dfs, maze m1, seed 2 never got to 99%
     j = verdict("within-400", rows)
-    assert j.verdict == PARTLY and "dfs: 2 of 3 mazes (every seed; 5 of 6 episodes)" in j.text
+    assert j.verdict == NOT and "dfs: 5 of 6 mazes (every seed; 11 of 12 episodes)" in j.text
     assert "worst m1 seed 2: 1000 (never reached)" in j.text
 
 
@@ -302,16 +307,16 @@ def test_ablation_change_claims_pair_each_maze_and_seed_across_the_ends():
     j = verdict("loss-dfs-300", rows_at(300))
     rise = S.t_interval([300 + x for x in NOISE])
     assert j.verdict == HOLDS
-    assert (f"ticks to 99% of dfs, loss 1% -> loss 10%: rise {rise.fmt(1, signed=True)} (paper: +300 +- 75)"
+    assert (f"ticks to 99% (RMST) of dfs, loss 1% -> loss 10%: rise {rise.fmt(1, signed=True)} (paper: +300 +- 75)"
             in j.text)
-    assert verdict("loss-dfs-300", rows_at(80)).verdict == PARTLY  # rises, not by 300 +- 75
+    assert verdict("loss-dfs-300", rows_at(80)).verdict == C.DIRECTION_ONLY  # rises, not by 300 +- 75
     # A wobble around no change: no sign shown, but "300 more" is excluded (the whole CI is far below 225).
     j = verdict("loss-dfs-300", rows_at(0))
     assert j.verdict == NOT and [p.outcome for p in j.parts] == [C.NO]
     assert verdict("loss-dfs-300", rows_at(-50)).verdict == NOT  # faster at high loss
     j = verdict("loss-time-impact", rows_at(300))  # commrl 0, memory-greedy 0, dfs +300: a tie counts
     assert j.verdict == HOLDS and "loss 1% -> loss 10%" in j.text
-    assert verdict("loss-memory-greedy-753", rows_at(300)).verdict == PARTLY  # minor yes, 753 no
+    assert verdict("loss-memory-greedy-753", rows_at(300)).verdict == NOT  # minor yes, 753 no: contradicted
     # "coverage decreases as loss rises": fixed horizon only; the two readings may disagree
     assert verdict("loss-coverage-falls", rows_at(0)).verdict == UNTESTABLE
     falls = rows_at(0, "fixed", lambda s, hi, i: 0.95 - (0.05 + NOISE[i] / 1000 if hi else 0))
@@ -337,7 +342,7 @@ def test_a_level_claim_is_judged_against_the_papers_number_at_its_level():
     assert j.verdict == HOLDS
     assert f"final coverage (%) of dfs at range 500 px: {e.fmt(1)} (paper: 82 +- 5)" in j.text
     assert verdict("range-dfs-82", table(0.99)).verdict == NOT
-    assert verdict("range-dfs-82", table(0.88, 0.01)).verdict == INCONCLUSIVE
+    assert verdict("range-dfs-82", table(0.88, 0.02)).verdict == INCONCLUSIVE
     # "can cover the maximum region even with a range of 500": equal coverage is at least as much (a tie)
     j = verdict("range-proposed-max", table(0.99))
     assert [p.outcome for p in j.parts] == [C.YES] * 4 and j.verdict == HOLDS
@@ -363,7 +368,7 @@ def test_communication_is_scored_per_robot_tick_and_to_99():
     assert "bytes per robot per tick: commrl 1.00 [1.00, 1.00], dfs 3.00 [3.00, 3.00]" in j.text
     assert "messages per robot per tick: dfs 1.000 [1.000, 1.000]" in j.text  # shown beside the claim
     worse = grid(lambda s, i: comm(s, i) | ({"bytes_to_99": 9000} if s == "commrl" else {}))
-    assert verdict("update-cost", worse).verdict == PARTLY
+    assert verdict("update-cost", worse).verdict == NOT  # one check contradicts it: not "partly"
     # An episode that never reached 99% has no bytes to 99%: left out and said so
     rows = grid(comm)
     rows[0] |= {"ticks_to_99": None, "bytes_to_99": None}
@@ -399,7 +404,7 @@ def test_curve_claims_read_the_per_tick_coverage():
         for t, v in ((0, 0.02), (5, 0.08 + lead), (15, 0.15 + lead), (25, 0.5), (40, 0.7)):
             curves.append({"episode": r["episode"], "strategy": r["strategy"], "tick": t, "coverage": v,
                            "overlap": 0.0})
-    frame = Frame(rows, curves)
+    frame = Frame(rows, curves, "t")
     # coverage at tick 10 is the value of tick 5 (the last at or before it); at 20 that of tick 15
     assert frame.rows[0]["coverage_at_10"] == pytest.approx(0.12) and frame.rows[0]["coverage_at_20"] == 0.19
     assert frame.rows[0]["t50_to_99"] == 300 - 25
@@ -418,8 +423,8 @@ def test_the_bootstrap_changes_the_intervals_not_the_means():
 
 def coverage_table(horizon="coverage") -> list[dict]:
     return grid(lambda s, i: {"ticks_to_99": {"dfs": 300, "memory-greedy": 250, "commrl": 200}[s] + NOISE[i]},
-                horizon=horizon) + [row("frontier", m, seed, horizon=horizon) for m in ("m1", "m2", "m3")
-                                    for seed in (1, 2)]
+                horizon=horizon) + [row("frontier", m, seed, horizon=horizon)
+                                    for m in ("m1", "m2", "m3", "m4", "m5", "m6") for seed in (1, 2)]
 
 
 @pytest.mark.parametrize("engine,needle", [
@@ -437,12 +442,13 @@ def test_the_header_names_the_engine(tmp_path, engine, needle):
 def test_report_numbers_have_intervals_and_n(tmp_path):
     rows = coverage_table()
     text = build_report(rows, None, tmp_path, None).read_text()
-    dfs_t99 = S.t_interval([300 + x for x in NOISE]).fmt(1)
-    assert re.search(rf"\| dfs-v1 \| 3x2 \| [^|]+ \| [^|]+ \| {re.escape(dfs_t99)} \| 0 \|", text)
-    diff = S.paired([300 + x for x in NOISE], [200 + x for x in NOISE])
-    assert f"{diff.diff.fmt(1, signed=True)}, {diff.fmt_p()}, n=6" in text  # dfs - commrl, paired
-    assert "| frontier-v1 (extra) | 3x2 |" in text and "frontier-v1 (extra baseline" not in text
-    assert "Student t interval" in text and "Wilcoxon signed-rank" in text
+    mazes = [f"m{k}-0123" for k in range(1, 7) for _ in (1, 2)]
+    dfs_t99 = S.cluster_bootstrap([300 + x for x in NOISE], mazes).fmt(1)  # the default: over mazes
+    assert re.search(rf"\| dfs-v1 \| 6x2 \| [^|]+ \| [^|]+ \| {re.escape(dfs_t99)}; med 300 \| 0 \|", text)
+    diff = S.paired([300 + x for x in NOISE], [200 + x for x in NOISE], mazes)
+    assert f"{diff.diff.fmt(1, signed=True)}, {diff.fmt_p()}, n=12" in text  # dfs - commrl, paired
+    assert "| frontier-v1 (extra) | 6x2 |" in text and "frontier-v1 (extra baseline" not in text
+    assert "cluster (maze-level) percentile bootstrap" in text and "Wilcoxon signed-rank" in text
     assert "not testable with this table: rerun with --fixed-horizon" in text
     assert "## Communication" in text and "bytes to 99%" in text
     for name in FIGURES["coverage"]:
