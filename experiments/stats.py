@@ -71,7 +71,10 @@ class Estimate:
             return "-"
         f = f"{{:{'+' if signed else ''}.{digits}f}}"
         text = f.format(self.mean)
-        return text + (f" [{f.format(self.lo)}, {f.format(self.hi)}]" if self.has_ci else " [n=1: no CI]")
+        if self.has_ci:
+            return text + f" [{f.format(self.lo)}, {f.format(self.hi)}]"
+        # n = 1, or one maze under the cluster bootstrap: nothing to generalise from
+        return text + (" [n=1: no CI]" if self.n == 1 else " [1 maze: no CI]")
 
     def scaled(self, k: float) -> "Estimate":
         lo, hi = sorted((self.lo * k, self.hi * k)) if self.has_ci else (self.lo, self.hi)

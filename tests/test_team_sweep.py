@@ -14,7 +14,7 @@ import pytest
 from experiments import team_sweep as ts
 from experiments.episodes import Plan
 from experiments.figures import FIGURES
-from experiments.stats import t_interval
+from experiments.stats import censored_times
 from experiments.sweep import check_capacity
 from experiments.tables import TIMING_COLUMNS, read_table
 from experiments.teams import TeamSource, cycled_team
@@ -36,9 +36,11 @@ def untimed(rows: list[dict]) -> list[dict]:
 
 
 def t99_cell(rows: list[dict]) -> str:
-    """What the report prints for ticks to 99% of these episodes: never reached counts as max_ticks."""
-    return t_interval([r["ticks_to_99"] if r["ticks_to_99"] is not None else r["max_ticks"]
-                       for r in rows]).fmt(1)
+    """What the report prints for ticks to 99% of these episodes: censored at max_ticks (restricted mean over
+    mazes, Kaplan-Meier median, the count never reached)."""
+    c = censored_times([r["ticks_to_99"] for r in rows], max(r["max_ticks"] for r in rows),
+                       [r["maze_id"] for r in rows])
+    return f"{c.rmst.fmt(1)}; med {c.fmt_median()}" + (f"; {c.never} never" if c.never else "")
 
 
 def test_a_cycled_team_takes_the_files_capabilities_in_turn_and_default_starts():

@@ -53,22 +53,23 @@ def test_verdicts_are_strict():
 
 
 def test_a_report_corrects_across_all_its_claims():
-    """One seed per maze on 6 mazes: each direction check alone has p = 1/32 (six same-signed pairs) and
-    holds; judged together with a second claim of two more such checks (three findings: Holm multiplies
-    the smallest by 3), none survives."""
-    rows = grid(lambda s, i: {"ticks_to_33": (20 if s == "dfs" else 40) + NOISE[i],
-                              "ticks_to_99": {"dfs": 300, "memory-greedy": 250, "commrl": 200}[s] + NOISE[i]},
-                seeds=(1,))
+    """One seed per maze on 6 mazes: dfs is faster on every one, but six same-signed pairs give p >= 1/32 and
+    the claim has two such checks: after Holm neither survives (inconclusive, the text says what they were).
+    With 12 pairs both survive, also when judged in one family with another claim's checks."""
+    rows = grid(lambda s, i: {"ticks_to_33": 20 + NOISE[i] if s == "dfs" else 40 - NOISE[i]}, seeds=(1,))
     frame = Frame(rows, None, "t")
     one = claim("first-third")
     assert len(evaluate(one, frame).readings[0][1]) == 2
     alone = judge(one, frame)
-    assert alone.verdict == V.INCONCLUSIVE  # two checks at p = 1/32: Holm gives 1/16 each
-    assert "yes before" in alone.text and "Holm p = 0.062" in alone.text
-    rows12 = grid(lambda s, i: {"ticks_to_33": (20 if s == "dfs" else 40) + NOISE[i]})
+    assert alone.verdict == V.INCONCLUSIVE
+    assert [p.outcome for p in alone.parts] == [V.UNCLEAR] * 2 and all(p.q >= 0.05 > p.p for p in alone.parts)
+    assert alone.text.count("[unclear after Holm; yes before]") == 2
+    rows12 = grid(lambda s, i: {"ticks_to_33": 20 + NOISE[i] if s == "dfs" else 40 - NOISE[i],
+                                "ticks_to_99": {"dfs": 300, "memory-greedy": 275, "commrl": 200}[s] + NOISE[i]})
     assert judge(one, Frame(rows12, None, "t")).verdict == V.HOLDS  # 12 pairs: p = 1/2048 survives
     family = judge_all([one, claim("full-coverage-100-25")], Frame(rows12, None, "t"))
-    assert [j.verdict for j in family][0] == V.HOLDS
+    assert family[0].verdict == V.HOLDS and family[1].verdict == V.HOLDS
+    assert all(p.q <= 4 * p.p + 1e-12 for j in family for p in j.parts)  # a family of four findings
 
 
 def test_claims_are_read_on_first_use_not_at_import():
