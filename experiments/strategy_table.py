@@ -4,12 +4,14 @@ It is a front end of the sweep machinery (``experiments.sweep``: the same flags,
 with the in-process simulator as its default engine (``--engine sim``: the same numbers as real runs in
 every deterministic column) and loss 0 and 0.1 as its default grid. Episodes go to ``--out`` (default
 ``runs/strategy_table``; rerunning skips finished ones) with ``table.parquet`` and ``table.csv``; stdout gets
-one Markdown row per strategy and loss: mean and max ticks to 33/66/99% coverage, mean coverage and overlap at
-100 and 400 ticks, and bytes sent per robot per tick (all transmissions / robot-ticks, pooled over mazes and
-seeds). The sweep's own lines go to stderr.
+one Markdown row per strategy and loss: ticks to 33/66/99% coverage, mean coverage and overlap at 100 and 400
+ticks, and bytes sent per robot per tick (all transmissions / robot-ticks, pooled over mazes and seeds). The
+sweep's own lines go to stderr.
 
-An episode that never reaches a level within ``--max-ticks`` counts as ``--max-ticks`` for that level, and the
-table says how many did (column "not 99%").
+Ticks to a level are censored at ``--max-ticks``: an episode that never reaches it is counted (column "not
+99%") and never averaged as a time; each level gets the restricted mean time to the horizon (RMST, the mean of
+min(T, max_ticks)) with its 95% cluster-bootstrap interval over mazes, and ticks to 99% also the Kaplan-Meier
+median (experiments/stats.py).
 
 Usage::
 
@@ -25,6 +27,7 @@ import sys
 from pathlib import Path
 from statistics import mean
 
+from experiments.stats import censored_times
 from experiments.episodes import Episode, episode_dir
 from experiments.sweep import make_parser, plan_from_args, run_sweep
 from experiments.tables import write_csv, write_parquet
@@ -52,18 +55,17 @@ def robot_ticks(out: Path, ep: Episode, ticks: int) -> int:
 
 def markdown(rows: list[dict], sent_by: dict[str, int], max_ticks: int) -> str:
     """One Markdown row per strategy label and loss, in the order of ``rows``."""
-    head = ("| strategy | loss | t33 mean | t33 max | t66 mean | t66 max | t99 mean | t99 max | not 99% "
-            "| cov@100 | cov@400 | ovl@100 | ovl@400 | bytes/robot/tick |")
+    head = ("| strategy | loss | t33 RMST [95% CI] | t66 RMST [95% CI] | t99 RMST [95% CI] | t99 KM median "
+            "| not 99% | cov@100 | cov@400 | ovl@100 | ovl@400 | bytes/robot/tick |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     groups: dict[tuple[str, float], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["strategy"], r["loss"]), []).append(r)
     for (label, loss), rs in groups.items():
         cells = [label, f"{loss:g}"]
-        for k in LEVELS:
-            vals = [r[k] if r[k] is not None else max_ticks for r in rs]
-            cells += [f"{mean(vals):.1f}", f"{max(vals)}"]
-        cells.append(str(sum(r["ticks_to_99"] is None for r in rs)))
+        mazes = [r["maze_id"] for r in rs]
+        cens = [censored_times([r[k] for r in rs], max_ticks, mazes) for k in LEVELS]
+        cells += [c.rmst.fmt(1) for c in cens] + [cens[-1].fmt_median(), str(cens[-1].never)]
         cells += [f"{mean(r[k] for r in rs):.3f}" for k in CHECKPOINTS]
         bpt = sum(r["bytes_tx"] for r in rs) / max(1, sum(sent_by[r["episode"]] for r in rs))
         cells.append(f"{bpt:.2f}")
@@ -89,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     losses = ",".join(f"{v:g}" for v in plan.losses)
     seeds = ",".join(map(str, plan.seeds))
     robots = ",".join(map(str, plan.robots))
-    print(f"<!-- {PROG} --seeds {seeds} --robots {robots} --range {plan.ranges[0]:g} --max-ticks "
+    maze_flag = f"--mazes {','.join(args.mazes)} " if args.mazes else ""
+    print(f"<!-- {PROG} {maze_flag}--seeds {seeds} --robots {robots} --range {plan.ranges[0]:g} --max-ticks "
           f"{plan.max_ticks} --losses {losses} --engine {args.engine}; {len(plan.mazes)} mazes -->")
     print(markdown(rows, sent_by, plan.max_ticks))
     return status
