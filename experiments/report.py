@@ -3,6 +3,7 @@ each claim of the paper.
 
     python -m experiments.report --table runs/loss_sweep/table.parquet        # or table.csv
     python -m experiments.report --table runs/coverage/table.parquet --out somewhere/ --ci bootstrap
+    python -m experiments.report --table runs/coverage/table.parquet --mazes eval --out runs/coverage/eval
 
 The parts: experiments/claims.py (the paper's claims as data, claims.toml, and ``judge``),
 experiments/stats.py (intervals and paired tests), experiments/figures.py (the figures); this module
@@ -34,7 +35,8 @@ from experiments.grids import SWEEP_TITLES
 from experiments.stats import DEFAULT_METHOD, MAZES_FIXED, METHOD_NAMES, METHODS, censored_times, estimate, paired
 from experiments.verdicts import DIRECTION_ONLY, HOLDS, INCONCLUSIVE, NOT, PARTLY, UNTESTABLE
 from experiments.tables import read_curves, read_table
-from swarm.cli import Parser
+from swarm.cli import Parser, add_list
+from world.mazesets import expand
 
 SECTIONS = {"coverage": "Results (and the Conclusion's summary)",
             "loss": "Ablation studies on communication efficiency: Packet Loss",
@@ -594,6 +596,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="confidence intervals: cluster (bootstrap over mazes: generalises over mazes; default), "
                         "t (Student t over episodes) or bootstrap (stratified by maze); t and bootstrap are for "
                         "these mazes only")
+    add_list(p, "--mazes", metavar="MAZE",
+             help="report only these mazes: names or sets (paper, train, eval, 32x32: world.mazesets), comma- "
+                  "or space-separated (default: every maze of the table)")
     args = p.parse_args(argv)
     table_path = Path(args.table)
     if not table_path.is_file():
@@ -609,7 +614,17 @@ def main(argv: list[str] | None = None) -> int:
         curves = read_curves(table_path.with_name("curves.parquet"))
     except Exception:  # noqa: BLE001 - curves are optional
         curves = None
+    if args.mazes:
+        try:
+            keep = set(expand(args.mazes))
+        except ValueError as e:
+            p.error(f"--mazes: {e}")
+        rows = [r for r in rows if r["maze"] in keep]
+        if not rows:
+            p.error(f"--mazes: no episode of {table_path} is on those mazes")
     meta = read_json(table_path.with_name("sweep.json"))
+    if args.mazes and meta:  # a chosen part of the grid is not an incomplete grid
+        meta = {k: v for k, v in meta.items() if k != "episodes"}
     out = Path(args.out) if args.out else table_path.parent
     path = build_report(rows, curves, out, meta, args.ci)
     print(f"wrote {path} and {out / 'figures'}/ from {len(rows)} episodes")

@@ -154,3 +154,18 @@ def test_evaluation_mazes_load_by_name_and_names_cannot_escape():
     with pytest.raises(MazeError, match="unknown maze"):
         load_maze("eval/../2013japan")
     assert Path(build.OUT / f"{name.split('/', 1)[1]}.txt").is_file()
+
+
+def test_the_report_takes_maze_names_or_sets(tmp_path, capsys):
+    from experiments.report import main
+    from experiments.tables import write_csv
+    from tests.test_report import coverage_table
+
+    table = tmp_path / "table.csv"
+    write_csv(table, coverage_table())
+    assert main(["--table", str(table), "--mazes", "m1,m2", "--out", str(tmp_path / "two")]) == 0
+    text = (tmp_path / "two" / "report.md").read_text()
+    assert "2 mazes x 4 strategies" in text and "Incomplete" not in text
+    with pytest.raises(SystemExit) as e:
+        main(["--table", str(table), "--mazes", "eval", "--out", str(tmp_path / "none")])
+    assert e.value.code == 2 and "no episode" in capsys.readouterr().err
