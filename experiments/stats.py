@@ -165,8 +165,11 @@ def cluster_bootstrap(values: Sequence[float], clusters: Sequence, level: float 
 
     ``values[i]`` belongs to cluster ``clusters[i]``; None/nan values are left out. Each resample draws as many
     clusters as there are, with replacement, and its statistic is sum(values) / count over the drawn clusters
-    (the pooled mean, so unequal cluster sizes weigh as in the point estimate). ``scipy.stats.bootstrap`` does
-    the resampling, on the per-cluster (sum, count) pairs (``paired=True``). Fewer than 2 clusters: no interval.
+    (the pooled mean, so unequal cluster sizes weigh as in the point estimate). This is
+    ``scipy.stats.bootstrap((sums, counts), ratio, paired=True, method="percentile")`` on the per-cluster
+    (sum, count) pairs (tests/test_stats.py checks the two agree), done here in one numpy draw because a report
+    computes about a thousand intervals and scipy's general machinery costs 10-30x as much per call. Fewer
+    than 2 clusters: no interval.
     """
     pairs = [(v, c) for v, c in zip(values, clusters, strict=True) if v is not None and not math.isnan(v)]
     n = len(pairs)
@@ -174,24 +177,27 @@ def cluster_bootstrap(values: Sequence[float], clusters: Sequence, level: float 
         return Estimate(float("nan"), float("nan"), float("nan"), 0)
     x = np.array([v for v, _ in pairs], dtype=float)
     m = float(x.mean())
-    groups: dict = {}
-    for v, c in pairs:
-        groups.setdefault(c, []).append(v)
-    if len(groups) < 2:
+    sums, counts = _cluster_sums(pairs)
+    if len(sums) < 2:
         return Estimate(m, float("nan"), float("nan"), n)
     if float(x.min()) == float(x.max()):  # every resample gives the same mean
         return Estimate(m, m, m, n)
-    keys = sorted(groups, key=str)  # a fixed order: the same data gives the same draws
-    sums = np.array([math.fsum(groups[k]) for k in keys])
-    counts = np.array([len(groups[k]) for k in keys], dtype=float)
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(sums), size=(resamples, len(sums)))
+    means = sums[draws].sum(axis=1) / counts[draws].sum(axis=1)
+    lo, hi = np.percentile(means, [50 * (1 - level), 50 * (1 + level)])
+    return Estimate(m, min(float(lo), m), max(float(hi), m), n)
 
-    def pooled(s, c, axis=-1):
-        return s.sum(axis=axis) / c.sum(axis=axis)
 
-    res = sps.bootstrap((sums, counts), pooled, paired=True, vectorized=True, n_resamples=resamples,
-                        confidence_level=level, method="percentile", rng=np.random.default_rng(seed))
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return Estimate(m, min(lo, m), max(hi, m), n)
+def _cluster_sums(pairs: list[tuple[float, object]]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-cluster sums and counts of (value, cluster) pairs, clusters in a fixed order (the same data gives
+    the same draws whatever its order)."""
+    groups: dict = {}
+    for v, c in pairs:
+        groups.setdefault(c, []).append(v)
+    keys = sorted(groups, key=str)
+    return (np.array([math.fsum(groups[k]) for k in keys]),
+            np.array([len(groups[k]) for k in keys], dtype=float))
 
 
 def estimate(values: Sequence[float], strata: Sequence | None = None, method: str = DEFAULT_METHOD) -> Estimate:

@@ -124,3 +124,19 @@ def test_one_wilcoxon_convention_pratt_keeps_zero_differences():
     assert S.wilcoxon_p(d) != pytest.approx(sps.wilcoxon(d).pvalue)  # scipy's default (wilcox) drops zeros
     assert S.wilcoxon_p([0.0, 0.0, 0.0]) == 1.0 and math.isnan(S.wilcoxon_p([1.0]))
     assert S.wilcoxon_p([1.0, 2.0, 3.0, 4.0, 5.0], "greater") < S.wilcoxon_p([1.0, 2.0, 3.0, 4.0, 5.0])
+
+
+def test_the_cluster_bootstrap_is_scipys_percentile_bootstrap_of_the_per_maze_ratio():
+    rng = np.random.default_rng(5)
+    v, s = dataset(rng, 12, 3, 5.0, 2.0)
+    v, s = v[:-2], s[:-2]  # unequal cluster sizes: the ratio, not the mean of maze means
+    mine = S.cluster_bootstrap(v, s, resamples=20000)
+    keys = sorted(set(s))
+    sums = np.array([sum(x for x, c in zip(v, s) if c == k) for k in keys])
+    counts = np.array([float(s.count(k)) for k in keys])
+    ref = sps.bootstrap((sums, counts), lambda a, b, axis=-1: a.sum(axis=axis) / b.sum(axis=axis),
+                        paired=True, vectorized=True, n_resamples=20000, method="percentile",
+                        rng=np.random.default_rng(0)).confidence_interval
+    assert mine.mean == pytest.approx(sums.sum() / counts.sum())
+    width = ref.high - ref.low
+    assert abs(mine.lo - ref.low) < 0.05 * width and abs(mine.hi - ref.high) < 0.05 * width
