@@ -27,7 +27,7 @@ MIXED = REPO / "examples" / "teams" / "mixed.toml"
 FIGURE = FIGURES["team"][0]
 PNG = b"\x89PNG\r\n\x1a\n"
 # 2 mazes (one 16x16, one 32x32) x 2 strategies x 2 team sizes x 2 seeds = 16 episodes.
-GRID = ["--robots", "2,3", "--mazes", "2013japan,japan2019hef", "--strategies", "dfs,frontier", "--seeds",
+GRID = ["--robots", "2,3", "--mazes", "2013japan,japan2019hef", "--strategies", "dfs-v2,frontier", "--seeds",
         "1-2", "--loss", "0.05", "--max-ticks", "3000"]
 
 
@@ -145,7 +145,7 @@ def read_table_bytes(data: bytes, where):
 def test_episodes_that_never_reach_99_percent_count_as_the_horizon_and_are_counted(tmp_path):
     out = tmp_path / "short"
     # dfs with 2 robots needs about 400 ticks on 2013japan and 1200 on japan2019hef: 300 ticks stops most
-    assert ts.main(["--robots", "2,4", "--mazes", "2013japan,japan2019hef", "--strategies", "dfs,frontier",
+    assert ts.main(["--robots", "2,4", "--mazes", "2013japan,japan2019hef", "--strategies", "dfs-v2,frontier",
                     "--max-ticks", "300", "--engine", "sim", "--out", str(out)]) == 0
     rows = read_table(out / "table.parquet")
     never = [r for r in rows if r["ticks_to_99"] is None]
