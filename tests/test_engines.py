@@ -21,7 +21,7 @@ from swarm.config import resolve_run
 from tests.conftest import REPO
 
 # The grid of the engine-equality test: 2 mazes x 4 strategies x 3 losses x 2 seeds = 48 episodes per engine.
-GRID = ["--mazes", "2013japan,2015apec", "--strategies", "dfs,memory-greedy,commrl,frontier",
+GRID = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,memory-greedy,commrl,frontier",
         "--losses", "0,0.05,0.1", "--seeds", "1,2", "--max-ticks", "300"]
 # The same equality for a heterogeneous team (speeds 2 and 3, corridor sensing, per-robot ranges, a moved
 # start: examples/teams/mixed.toml as it is): 1 maze x 2 strategies x 2 losses = 4 episodes per engine.
@@ -221,7 +221,7 @@ def test_a_failing_episode_is_recorded_and_the_others_run(tmp_path, monkeypatch)
 def sparse_grid(tmp_path: Path) -> list[str]:
     plugin = tmp_path / "sparse.py"
     plugin.write_text(SPARSE)
-    return ["--mazes", "2013japan", "--strategies", f"dfs,{plugin}:SparseDFS", "--param", "every=3",
+    return ["--mazes", "2013japan", "--strategies", f"dfs-v2,{plugin}:SparseDFS", "--param", "every=3",
             "--losses", "0.05", "--max-ticks", "200"]
 
 
@@ -266,7 +266,7 @@ def test_a_bad_param_value_is_one_line_exit_2(tmp_path):
 @pytest.mark.e2e
 def test_fixed_horizon_runs_every_episode_to_max_ticks(tmp_path):
     out = tmp_path / "fixed"
-    args = ["--mazes", "2013japan", "--strategies", "frontier,dfs", "--losses", "0", "--max-ticks", "400",
+    args = ["--mazes", "2013japan", "--strategies", "frontier,dfs-v2", "--losses", "0", "--max-ticks", "400",
             "--engine", "sim"]
     sweep(*args, "--fixed-horizon", "--out", str(out))
     sweep(*args, "--out", str(tmp_path / "coverage"))
@@ -292,7 +292,7 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     from tests.conftest import session_members, wait_until
 
     out = tmp_path / "sigint"
-    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs,commrl", "--seeds", "1-3", "--max-ticks",
+    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,commrl", "--seeds", "1-3", "--max-ticks",
             "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 120 episodes
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)

@@ -372,7 +372,9 @@ def test_lists_are_comma_or_space_separated_and_seeds_are_seeds(tmp_path):
     assert comma == space and len(comma) == 2 * 2 * 4
     assert {k.split("__seed")[1].split("__")[0] for k in comma} == {"1", "2", "3", "7"}
     assert all("__seed5__" in k for k in keys("--mazes", "2013japan", "--seeds", "5"))  # 5 = seed 5
-    assert len(keys("--mazes", "2013japan", "--seeds", "5")) == 4
+    from experiments.grids import DEFAULT_STRATEGIES
+
+    assert len(keys("--mazes", "2013japan", "--seeds", "5")) == len(DEFAULT_STRATEGIES)  # the default strategies
     # package.module:Class names a strategy as well; the same class twice is one strategy
     mod = keys("--mazes", "2013japan", "--strategies", "swarm.robot.strategies.frontier:Frontier,frontier-v1")
     assert len(mod) == 1 and "__frontier-v1__" in mod[0]

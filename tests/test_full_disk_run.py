@@ -39,11 +39,11 @@ def test_a_tick_the_disk_refuses_fails_the_episode_naming_the_file_and_drain_ret
     files.trajectories.close()
     files.trajectories = RowWriter(Path("/dev/full"), ("tick", "robot", "x", "y"))  # every flush: ENOSPC
     loop = WorldLoop(node, 0, load_maze("2013japan"), cfg, files, None)
-    loop._record(None, {})  # tick 0's row, as start() hands it to the writer thread
+    loop._record(loop.lockstep.first_row)  # tick 0's row, as start() hands it to the writer thread
     assert loop.finished.wait(10), "the writer's failure did not end the episode"
     assert loop.error == "cannot write /dev/full: No space left on device", loop.error
     assert node.pub_done.sent, "netem and the robots were not told the episode ended"
-    loop._record(None, {})  # a tick queued after the failure is taken and dropped: drain still returns
+    loop._record(loop.lockstep.first_row)  # a tick queued after the failure is taken and dropped: drain still returns
     done = threading.Thread(target=loop.drain, daemon=True)
     done.start()
     done.join(10)
@@ -65,7 +65,7 @@ def test_the_last_ticks_the_disk_refuses_after_the_episode_ended_still_fail_it(t
     loop = WorldLoop(node, 0, load_maze("2013japan"), cfg, files, None)
     with loop.lock:
         loop._finish("max-ticks")  # the episode is over; its last tick is still queued for the writer
-        loop._record(None, {})
+        loop._record(loop.lockstep.first_row)
     loop.drain()
     assert loop.error == "cannot write /dev/full: No space left on device", loop.error
 

@@ -325,12 +325,19 @@ def _world_failure(children: list[Child]) -> str:
     if m:
         robot = next((c for c in children if c.name == f"robot {m.group(1)}"), None)
         if robot is not None:
+            # Its link closes as it exits: a robot that failed (its strategy raised, say) may still be ending
+            # when world reports it, so give it a moment to exit and say why before calling it hung.
+            try:
+                robot.proc.wait(timeout=EXIT_GRACE)
+            except subprocess.TimeoutExpired:
+                pass
             return f"{describe(robot)}; world: {world.last_line()}"
     return describe(world)
 
 
 _STALLED = "stalled for"  # world's words for a tick that timed out (world.process.play)
 STALL_GRACE = 5.0  # seconds to wait, after world gave up on a tick, for the robot that hung to say so
+EXIT_GRACE = 5.0  # seconds to wait for a robot whose link closed to exit, before it is called hung
 
 
 def _first_failed_robot(children: list[Child], deadline: float) -> Child | None:
