@@ -191,7 +191,7 @@ def _describe(ticks: list, horizon: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from swarm.cli import Parser, int_range, non_negative, probability
+    from swarm.flag_types import Parser, int_range, non_negative, probability
 
     p = Parser(prog="python examples/train_with_pettingzoo.py", description=__doc__.splitlines()[0])
     p.add_argument("--out", default="policy.json",

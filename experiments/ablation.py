@@ -34,8 +34,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 from experiments.stats import ALPHA, censored_times, holm, paired
-from swarm.cli import Parser, add_list, int_range, non_negative, probability, seed_list
 from swarm.config import ConfigError, resolve_run
+from swarm.flag_types import Parser, add_list, int_range, non_negative, probability, seed_list, team_size
 from swarm.robot.strategy import StrategyError, parse_param_args
 from swarm.sim import run_config
 from world.maze import MazeError, load_maze
@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     add_list(p, "--seeds", parse=seed_list, default=list(range(1, 11)),
              help="seeds: S, A-B or A,B,C (default 1-10)")
     add_list(p, "--losses", probability, default=[0.0], help="loss probabilities in [0, 1] (default 0)")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--robots", type=team_size, default=4, help="team size (default 4)")
     p.add_argument("--range", dest="range_px", type=non_negative, default=1500.0,
                    help="radio range, px (default 1500)")
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")

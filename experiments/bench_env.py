@@ -29,8 +29,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from swarm.cli import Parser, int_range, probability
 from swarm.config import ConfigError, RunConfig, resolve_run
+from swarm.flag_types import Parser, int_range, probability, team_size
 from swarm.robot.policy import PolicyStrategy, linear_choice
 from swarm.sim import run_config
 
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.bench_env", description=__doc__.splitlines()[0])
     p.add_argument("--maze", default="2013japan",
                    help="a shipped maze name or a maze file (default 2013japan)")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--robots", type=team_size, default=4, help="team size (default 4)")
     p.add_argument("--loss", type=probability, default=0.05, help="radio loss probability (default 0.05)")
     p.add_argument("--ticks", type=int_range(1, 10**6), default=1000, help="ticks per repeat (default 1000)")
     p.add_argument("--repeats", type=int_range(1, 100), default=5,

@@ -15,7 +15,7 @@ import sys
 
 from experiments.bench_tick import add_window_flags, cpu_table, default_ticks
 from experiments.floor.driver import Measured, run_floor
-from swarm.cli import Parser
+from swarm.flag_types import Parser
 
 PROG = "python -m experiments.bench_floor"
 

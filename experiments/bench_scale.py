@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.cli import Parser, add_list, int_range
+from swarm.flag_types import Parser, add_list, int_range
 
 PROG = "python -m experiments.bench_scale"
 ENGINES = ("runtime", "floor", "sim")

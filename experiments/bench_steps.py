@@ -37,8 +37,8 @@ from pathlib import Path
 from netem.core import Radio
 from swarm import protocol as P
 from swarm import seeding
-from swarm.cli import Parser, add_list, add_record, int_range
 from swarm.config import load_config_maze, resolve_run
+from swarm.flag_types import Parser, add_list, add_record, int_range
 from swarm.robot.agent import agent_from_setup
 from swarm.robot.strategies import load
 from world.artifacts import RunFiles

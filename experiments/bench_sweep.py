@@ -34,7 +34,7 @@ from pathlib import Path
 from experiments import loss_sweep
 from experiments.episodes import read_json
 from experiments.tables import TIMING_COLUMNS, read_table
-from swarm.cli import Parser, add_list, int_range
+from swarm.flag_types import Parser, add_list, int_range
 
 STRATEGIES = "dfs,memory-greedy,commrl"
 #: variant -> (extra loss_sweep flags, target seconds for the whole command or None)

@@ -26,8 +26,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from swarm.cli import Parser, add_record, int_range, probability
 from swarm.config import ConfigError, resolve_run
+from swarm.flag_types import Parser, add_record, int_range, probability, team_size
 from swarm.team import RobotSpec, Team
 from world.bench_team import mixed_team
 
@@ -44,7 +44,7 @@ def bench_team(n: int, depth: int) -> Team:
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--robots", type=team_size, default=4, help="team size (default 4)")
     p.add_argument("--ticks", type=int_range(1, 10**6), default=600, help="ticks per round (default 600)")
     p.add_argument("--rounds", type=int_range(1, 100), default=5, help="rounds per team (default 5)")
     p.add_argument("--maze", default="2013japan", help="maze (default 2013japan)")

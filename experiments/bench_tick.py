@@ -14,7 +14,7 @@ then ``--ticks`` measured; every process reports its own CPU over the window, sw
 * **relay floor**: a bare barrier through a Zenoh router and a relay hop (experiments.floor, ``relay``), the
   floor of earlier versions: another topology, shown for comparison.
 
-Targets (issue 12): runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16 and 64, and 64 robots
+Targets: runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16 and 64, and 64 robots
 >= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
 on 2 shared cores (shared/ZENOH_RERUN_NOTES.md): compare within one run, and use ``--repeat`` (each
 measurement repeated, interleaved; the medians are compared).
@@ -26,11 +26,11 @@ import statistics
 import sys
 
 from experiments.floor.driver import Measured, measure_runtime, run_floor
-from swarm.cli import Parser, add_list, add_record, int_range, probability
+from swarm.flag_types import Parser, add_list, add_record, int_range, probability
 from swarm.launch import RunFailed
 
 PROG = "python -m experiments.bench_tick"
-#: issue 12: runtime / same-topology floor, by team size; and the rate 64 robots must reach.
+#: The targets: runtime / same-topology floor, by team size; and the rate 64 robots must reach.
 TARGETS = {4: 0.5, 16: 0.4, 64: 0.4}
 DEFAULT_TARGET = 0.4
 MIN_RATE_64 = 60.0

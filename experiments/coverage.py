@@ -16,7 +16,7 @@ import sys
 
 from experiments.grids import DEFAULT_LOSS, DEFAULT_RANGE
 from experiments.sweep import sweep_main
-from swarm.cli import non_negative, probability
+from swarm.flag_types import non_negative, probability
 
 
 def grid(p):

@@ -17,7 +17,7 @@ import hashlib
 import sys
 from pathlib import Path
 
-from swarm.cli import Parser
+from swarm.flag_types import Parser
 from world.maze import MazeError, load_maze, read_maze, shipped_mazes, training_mazes
 from world.maze_split import MIN_WALLS, Selection, select
 

@@ -316,8 +316,8 @@ def side(size: str) -> tuple[int, str]:
 
 def team_name(tid: str | None) -> str:
     """A team id without its hash (``mixed-cycled-3fa0b1c2d3e4`` -> ``mixed-cycled``; one name for the
-    cycled teams of every size), or "today's uniform team"."""
-    return tid.rsplit("-", 1)[0] if tid else "today's uniform team"
+    cycled teams of every size), or "the default uniform team"."""
+    return tid.rsplit("-", 1)[0] if tid else "the default uniform team"
 
 
 def fig_team(rows: list[dict], path: Path, ci: str) -> None:

@@ -21,8 +21,9 @@ import sys
 from pathlib import Path
 
 from experiments.optimum import gap
-from swarm.cli import Parser, PathError, add_list, int_range, output_dir, probability, read_bounded, seed_list
 from swarm.config import ConfigError
+from swarm.flag_types import Parser, add_list, int_range, output_dir, probability, seed_list
+from swarm.paths import PathError, read_bounded
 
 PROG = "python -m experiments.gap"
 

@@ -15,7 +15,7 @@ import sys
 
 from experiments.grids import DEFAULT_LOSSES, DEFAULT_RANGE
 from experiments.sweep import sweep_main
-from swarm.cli import add_list, non_negative, probability
+from swarm.flag_types import add_list, non_negative, probability
 
 
 def grid(p):

@@ -18,7 +18,7 @@ from pathlib import Path
 from experiments.episodes import Plan, read_json, write_json
 from experiments.sweep import normalised_plan, write_outputs
 from experiments.tables import TIMING_COLUMNS, read_curves, read_table
-from swarm.cli import Parser
+from swarm.flag_types import Parser
 
 PROG = "python -m experiments.merge"
 

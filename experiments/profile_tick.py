@@ -38,7 +38,7 @@ from collections import Counter, defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm.cli import Parser, add_record, int_range, positive
+from swarm.flag_types import Parser, add_record, int_range, positive
 from swarm.launch import run, spec_of
 
 PROG = "python -m experiments.profile_tick"

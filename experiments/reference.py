@@ -30,7 +30,7 @@ from pathlib import Path
 
 from experiments.optimum import bounds, planner
 from experiments.optimum.graph import CellGraph
-from swarm.cli import Parser, add_list, int_range, output_dir, positive
+from swarm.flag_types import Parser, add_list, int_range, output_dir, positive
 from swarm.grid import start_cells
 from world.maze import PAPER_MAZES, MazeError, load_maze
 

@@ -32,10 +32,18 @@ from experiments.episodes import read_json
 from experiments.execute import fmt_duration
 from experiments.figures import FIGURES, make_figures, side
 from experiments.grids import SWEEP_TITLES
-from experiments.stats import DEFAULT_METHOD, MAZES_FIXED, METHOD_NAMES, METHODS, censored_times, estimate, paired
-from experiments.verdicts import DIRECTION_ONLY, HOLDS, INCONCLUSIVE, NOT, PARTLY, UNTESTABLE
+from experiments.stats import (
+    DEFAULT_METHOD,
+    MAZES_FIXED,
+    METHOD_NAMES,
+    METHODS,
+    censored_times,
+    estimate,
+    paired,
+)
 from experiments.tables import read_curves, read_table
-from swarm.cli import Parser, add_list
+from experiments.verdicts import DIRECTION_ONLY, HOLDS, INCONCLUSIVE, NOT, PARTLY, UNTESTABLE
+from swarm.flag_types import Parser, add_list
 from world.mazesets import expand
 
 SECTIONS = {"coverage": "Results (and the Conclusion's summary)",
@@ -383,10 +391,10 @@ def by_maze_size(rows: list[dict]) -> list[tuple[str, list[dict]]]:
 
 
 def team_lines(rows: list[dict], meta: dict | None) -> list[str]:
-    """What the team was: today's uniform team, or a file's (its rule and each size's team id)."""
+    """What the team was: the default uniform team, or a file's (its rule and each size's team id)."""
     plan = (meta or {}).get("plan") or {}
     if not any(r.get("team") for r in rows):
-        return ["- Team: today's uniform team (every robot moves every tick, senses its own cell and has the "
+        return ["- Team: the default uniform team (every robot moves every tick, senses its own cell and has the "
                 "run's range), robots 0..3 at the corners, more at farthest points (swarm.grid.start_cells)."]
     ids = sorted({r["team"] for r in rows if r.get("team")})
     where = f"`{plan['team_file']}`" if plan.get("team_file") else "a team file (sweep.json not found)"

@@ -21,8 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from swarm.cli import Parser, add_record, int_range, non_negative
 from swarm.config import ConfigError, resolve_run
+from swarm.flag_types import Parser, add_record, int_range, non_negative, team_size
 from swarm.launch import RunFailed, Swarm, run, spec_of
 
 
@@ -130,7 +130,7 @@ def report_growth(samples: list[dict[str, dict[str, float]]], rss_slack: float, 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog="python -m experiments.soak", description=__doc__.split("\n")[0])
     p.add_argument("--load", action="store_true", help="one big run instead of a soak")
-    p.add_argument("--robots", type=int_range(1, 4096), default=64, help="team size of --load (default 64)")
+    p.add_argument("--robots", type=team_size, default=64, help="team size of --load (default 64)")
     p.add_argument("--maze", default=None,
                    help="maze name or file (default: japan2019hef, 32x32, for --load; 2013japan for the soak)")
     p.add_argument("--strategy", default="dfs", help="strategy, any --strategy form (default dfs)")

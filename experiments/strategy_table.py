@@ -27,11 +27,11 @@ import sys
 from pathlib import Path
 from statistics import mean
 
-from experiments.stats import censored_times
 from experiments.episodes import Episode, episode_dir
+from experiments.stats import censored_times
 from experiments.sweep import make_parser, plan_from_args, run_sweep
 from experiments.tables import write_csv, write_parquet
-from swarm.cli import add_list, non_negative, probability
+from swarm.flag_types import add_list, non_negative, probability
 
 PROG = "python -m experiments.strategy_table"
 DEFAULT_LOSSES = (0.0, 0.1)

@@ -39,7 +39,16 @@ from experiments.grids import (
 )
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
-from swarm.cli import Parser, add_list, add_record, int_range, non_negative, output_dir, seed_list
+from swarm.flag_types import (
+    Parser,
+    add_list,
+    add_record,
+    int_range,
+    non_negative,
+    output_dir,
+    seed_list,
+    team_size,
+)
 from world.artifacts import disk_error
 from world.mazesets import SET_TEXT as MAZE_SET_TEXT
 from world.mazesets import expand
@@ -94,14 +103,14 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
     add_list(p, "--seeds", int, parse=seed_list, default=[1], metavar="SEEDS",
              help="seeds: S (that seed), A-B (a range) or A,B,C, comma- or space-separated (default 1)")
     sizes = ",".join(map(str, robots))
-    add_list(p, "--robots", int_range(1, 4096), default=list(robots), metavar="N",
+    add_list(p, "--robots", team_size, default=list(robots), metavar="N",
              help=f"team sizes, comma- or space-separated: an axis of the grid (default {sizes})")
     p.add_argument("--team", default=None, metavar="FILE",
                    help="a heterogeneous team for every episode (TOML or JSON, docs/teams.md): "
                         + ("robot i of a team of n takes the capabilities of the file's robot i mod m and "
                            "its default start" if teams == "cycle" else
                            "used as it is, so it must hold --robots robots")
-                        + "; default: today's uniform team")
+                        + "; default: the default uniform team")
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=max_ticks,
                    help=f"horizon in ticks: an episode ends at 99%% coverage or here (default {max_ticks})")
     p.add_argument("--fixed-horizon", action="store_true",

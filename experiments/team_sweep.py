@@ -11,7 +11,7 @@ loss ``--loss`` (default 0) and range ``--range`` (default 1500 px); every other
 (docs/experiments.md). ``--team FILE`` makes every team heterogeneous: robot i of a team of n gets the
 capabilities of the file's robot ``i mod m`` (speed, sensing, depth, range; ``known`` as the file says) and
 its default start for n robots, since the file's starts are for its own size (experiments.teams); without it
-every team is today's uniform team.
+every team is the default uniform team.
 
 Writes ``--out``/table.parquet, table.csv, curves.parquet, figures/ticks_to_99_vs_robots.png and report.md
 (ticks to 99% per maze size, strategy and team size: the mean over mazes and seeds with its 95% confidence
@@ -25,7 +25,7 @@ import sys
 
 from experiments.grids import DEFAULT_LOSS, DEFAULT_RANGE
 from experiments.sweep import sweep_main
-from swarm.cli import non_negative, probability
+from swarm.flag_types import non_negative, probability
 
 
 def grid(p):

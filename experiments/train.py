@@ -3,7 +3,7 @@
 Algorithm 1 of the paper loops "for each episode": run the episode with the current policy, add up its reward,
 "update agent's policy pi using gradient ascent on R". Here the policy is the vector of weights a strategy
 gives the terms of its reward (``POLICY_WEIGHTS``, e.g. commrl's Eq. 2 weights, revisit cost, repelling and
-intent weights, sub-maze bonus; swarm.robot.strategies.policy), the episode's return is ``R = -ticks to 99%
+intent weights, sub-maze bonus; swarm.robot.strategies.policy_file), the episode's return is ``R = -ticks to 99%
 coverage`` (an episode that never gets there counts as ``--max-ticks``), and the gradient of R is estimated
 from the episodes themselves by antithetic evolution strategies (Salimans et al. 2017, "Evolution strategies
 as a scalable alternative to reinforcement learning"; a parameter-exploring policy gradient): each iteration
@@ -36,9 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.cli import Parser, add_list, int_range, output_dir, positive, probability
 from swarm.config import ConfigError, resolve_run
-from swarm.robot.strategies import StrategyError, load, policy
+from swarm.flag_types import Parser, add_list, int_range, output_dir, positive, probability, team_size
+from swarm.robot.strategies import StrategyError, load
+from swarm.robot.strategies import policy_file as policy
 from swarm.sim import run_config
 from world.maze import MazeError, load_maze, training_mazes
 from world.mazesets import expand
@@ -165,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="perturbation size, in units of each weight's scale")
     p.add_argument("--lr", type=positive, default=0.05, help="step size, in units of each weight's scale")
     p.add_argument("--loss", type=probability, default=0.0, help="packet loss during training (default 0)")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--robots", type=team_size, default=4, help="team size (default 4)")
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
     p.add_argument("--jobs", type=int_range(1, 256), default=2, help="worker processes (default 2)")
     a = p.parse_args(argv)

@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-from swarm.cli import Parser, int_range, non_negative, positive, probability
+from swarm.flag_types import Parser, int_range, non_negative, positive, probability
 from swarm.transport.session import endpoint, free_port
 
 REPO = Path(__file__).resolve().parents[1]

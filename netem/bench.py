@@ -20,7 +20,7 @@ import numpy as np
 
 from netem.core import Radio, RadioProfile
 from netem.models import LOSS_MODELS
-from swarm.cli import Parser, int_range
+from swarm.flag_types import Parser, int_range
 from swarm.grid import BROADCAST
 from world.maze import MazeError, load_maze
 

@@ -37,7 +37,7 @@ File formats (chosen by extension: ``.json``, ``.toml``, ``.xml``; otherwise by 
 
 Radio times are bounded where they are parsed (netem.core.RadioProfile): delay and jitter at most one day,
 the tick between 0.1 ms and one hour, bandwidth at least 1 bit/s; so a packet's due tick always fits the
-int64 tick counter. Files are read with swarm.cli.read_bounded (a regular file of at most 8 MiB).
+int64 tick counter. Files are read with swarm.paths.read_bounded (a regular file of at most 8 MiB).
 
 Every error is a :class:`RadioConfigError` whose ``str`` is one line naming the file (and line and column where
 the parser knows them), for the command line's exit-status-2 contract.
@@ -57,7 +57,8 @@ from typing import Any
 
 from netem.core import PROFILES, RadioProfile
 from netem.models import LOSS_MODELS
-from swarm.cli import MAX_RADIO_BYTES, PathError, input_file, non_negative, probability, read_bounded
+from swarm.flag_types import input_file, non_negative, probability
+from swarm.paths import MAX_RADIO_BYTES, PathError, read_bounded
 
 # CORE's basic_range parameters and their defaults (core/location/mobility.py, BasicRangeModel.options).
 CORE_BASIC_RANGE_DEFAULTS = {"range": 275.0, "bandwidth": 54_000_000.0, "jitter": 0.0, "delay": 5000.0,

@@ -23,12 +23,20 @@ from swarm import protocol as P
 from swarm import seeding
 from swarm.protocol import MAX_TEAM
 from swarm.transport import probe
-from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
+from swarm.transport.runtime import (
+    EpisodeEnd,
+    Fatal,
+    Presence,
+    install_sigterm,
+    log,
+    publisher,
+    wait_matching,
+)
 
 ROLE = "netem"
 
 
-class NetemLoop:
+class NetemLoop(EpisodeEnd):
     """netem's state machine, driven from Zenoh callbacks under one lock. It lives as long as the process and
     plays episode after episode (a persistent swarm): each tick-0 ``pos`` of a newer episode carries that
     episode's setup and starts it afresh (new radio, counters, tick 0)."""
@@ -143,19 +151,6 @@ class NetemLoop:
             else:
                 self.dropped["stale"] += 1
 
-    def _on_done(self, sample: zenoh.Sample) -> None:
-        try:
-            d = P.decode_done(sample.payload.to_bytes())
-        except P.ProtocolError:
-            with self.lock:
-                self.dropped["bad"] += 1
-            return
-        with self.lock:
-            if d.e == self.e:
-                self.over = True
-            if not d.more:
-                self.finished.set()
-
     def _on_cut(self, sample: zenoh.Sample) -> None:
         """Real-time clock: world says tick t's deadline passed; flush with the batches that made it."""
         try:
@@ -199,7 +194,7 @@ class NetemLoop:
 
 
 def run(args: argparse.Namespace, conf: zenoh.Config, given: dict, robot_conf: zenoh.Config | None = None) -> int:
-    """Serve one run (one episode, or many for a persistent swarm). ``given``: the radio settings netem was given by hand (swarm.config.radio_given).
+    """Serve one run (one episode, or many for a persistent swarm). ``given``: the radio settings netem was given by hand (swarm.run_flags.radio_given).
     ``robot_conf``: a second session that listens for robots under access control (netem.__main__)."""
     keys = P.Keys(args.run_id)
     stop = install_sigterm()

@@ -33,7 +33,6 @@ for byte what it was before teams existed; ``--starts`` alone sets only ``starts
 
 from __future__ import annotations
 
-import argparse
 import json
 import numbers
 from collections.abc import Mapping
@@ -41,25 +40,16 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from netem.config import FLAG_FIELDS, RadioConfigError, add_radio_flags, read_radio_file, resolve_profile
-from netem.core import MAX_TICK_S, MIN_TICK_S, PROFILES, RadioProfile
+from netem.config import RadioConfigError, resolve_profile
+from netem.core import MAX_TICK_S, MIN_TICK_S, RadioProfile
 from swarm import grid
-from swarm.cli import (
-    MAX_CONFIG_BYTES,
-    PathError,
-    float_range,
-    int_range,
-    non_negative,
-    probability,
-    read_bounded,
-)
+from swarm.paths import MAX_CONFIG_BYTES, PathError, read_bounded
 from swarm.robot.strategies import StrategyError, builtin_id, load, strategy_label
 from swarm.robot.strategies import label as label_of
-from swarm.robot.strategy import check_params, parse_param_args
+from swarm.robot.strategy import check_params
 from swarm.team import (
     Team,
     TeamError,
-    parse_starts,
     read_team_file,
     spec_to_wire,
     team_digest,
@@ -74,8 +64,8 @@ CLOCKS = ("lockstep", "realtime")
 #: (swarm.protocol) carries seeds below 2^63, so a larger one would be refused by netem and every robot and
 #: stall the runtime's first tick while the simulator ran it.
 MAX_SEED = (1 << 63) - 1
-#: The largest team (the access lists and the per-robot processes of one run are sized for it).
-MAX_ROBOTS = 4096
+#: The largest team: the one bound of flags, team files and message decoders (swarm.grid).
+MAX_ROBOTS = grid.MAX_ROBOTS
 #: The longest horizon, in ticks.
 MAX_TICKS = 10**7
 #: Tick lengths the clock and netem take (netem.core's bounds), in ms.
@@ -110,7 +100,7 @@ class RunConfig:
         clock: ``lockstep`` (deterministic) or ``realtime`` (a tick every ``tick_ms``).
         tick_ms: Tick length: the real-time clock's period and netem's unit of delay.
         team: The heterogeneous team (swarm.team.Team, validated, starts filled in and equal to ``starts``),
-            or None: today's team, every robot moving every tick with cell sensing at the run's range.
+            or None: the default team, every robot moving every tick with cell sensing at the run's range.
         team_id: The team's content, ``name-sha256[:12]`` (swarm.team.team_id); None without a team.
         team_file: Where the team was read (as given), None without a team file.
     """
@@ -292,7 +282,7 @@ class RunConfig:
         plus with a team its own capabilities (``me``) and, when the team is ``known``, every robot's
         (``team``), and every robot's start when they are not the default ones (``starts``). Capabilities
         travel without their starts (swarm.team.spec_to_wire), which ``starts`` (or the default rule) gives.
-        Starts are always known to the robots (swarm.team.TeamView); a default run's setups are today's."""
+        Starts are always known to the robots (swarm.team.TeamView); a default run's setups are the plain ones."""
         common = self.robot_setup()
         extra: dict[str, Any] = {}
         W, H = self.maze_size
@@ -311,7 +301,7 @@ class RunConfig:
         out: dict[str, Any] = {"radio": self.radio.to_dict(), "seed": self.seed, "robots": self.robots,
                                "clock": self.clock}
         ranges = self.ranges
-        if ranges is not None:  # a team with transmit ranges (netem.core.Radio's ranges); else today's path
+        if ranges is not None:  # a team with transmit ranges (netem.core.Radio's ranges); else the default path
             out["ranges"] = ranges
         if walls is not None:
             out["walls"] = walls
@@ -478,7 +468,7 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
         radio: A resolved RadioProfile to use as is (its tick set to ``tick_ms``); else the radio comes from
             ``profile``, ``radio_file`` and ``radio_overrides`` (RadioProfile fields; None = not given).
         team: A team file (path) or a swarm.team.Team, checked against the maze and ``robots``; its starts
-            become the run's. None: today's team. Pass a Team as a file gives it, not one validate_team
+            become the run's. None: the default team. Pass a Team as a file gives it, not one validate_team
             returned: there every start counts as given, and a walled-in default corner is then refused.
         team_name: The name in the ``team_id`` of a Team passed in code (``team_name-sha256[:12]`` of its
             canonical JSON); a file's team is named by the file's stem.
@@ -563,111 +553,3 @@ def _portable_spec(spec: str) -> str:
     if sep and (where.endswith(".py") or "/" in where):
         return f"{Path(where).resolve()}:{attr}"
     return spec
-
-
-# ----------------------------------------------------------------------------------------------- command line
-
-def add_run_flags(p: argparse.ArgumentParser) -> None:
-    """The flags that make a run's configuration, shared by ``swarm.run`` and ``world`` (and the sim)."""
-    p.add_argument("--maze", required=True,
-                   help="a maze file path or a shipped maze name (python -m world.maze --list)")
-    p.add_argument("--strategy", default="dfs",
-                   help="built-in name (dfs, memory-greedy, commrl, frontier), package.module:Class, "
-                        "path/to/file.py:Class or an entry point of mazeswarm.strategies (default dfs)")
-    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                   help="a strategy parameter (repeatable); see docs/strategies.md for each strategy's")
-    p.add_argument("--robots", type=int_range(1, MAX_ROBOTS), default=4, help="team size (default 4)")
-    p.add_argument("--seed", type=int_range(0, MAX_SEED), default=1, help="run seed (default 1)")
-    p.add_argument("--max-ticks", type=int_range(1, MAX_TICKS), default=1000,
-                   help="horizon in ticks (default 1000)")
-    p.add_argument("--fixed-horizon", action="store_true",
-                   help="run all --max-ticks ticks even after 99%% coverage (coverage at 400 ticks, tick rates)")
-    p.add_argument("--team", default=None, metavar="FILE",
-                   help="a heterogeneous team: TOML or JSON, each robot's start, speed, sensing and radio "
-                        "range (docs/teams.md); its robots must be --robots; empty means none (compose)")
-    p.add_argument("--starts", default=None, metavar="X,Y;X,Y;...",
-                   help="start cells, one per robot in id order (not with --team, whose robots carry theirs)")
-    add_radio_source_flags(p)
-    p.add_argument("--clock", choices=CLOCKS, default="lockstep",
-                   help="lockstep (deterministic, as fast as possible) or realtime (a tick every --tick-ms)")
-    p.add_argument("--tick-ms", type=float_range(MIN_TICK_S * 1e3, MAX_TICK_S * 1e3, "ms"), default=500.0,
-                   help="tick length in ms, 0.1 to 3600000 (one hour): the real-time clock's period and "
-                        "netem's delay unit (default 500)")
-
-
-def add_radio_source_flags(p: argparse.ArgumentParser) -> None:
-    """``--loss``, ``--range``, ``--profile`` and the radio-file and loss-model flags, all defaulting to "not
-    given" (None), so that a file's value stands and a process can tell what it was told (world and netem)."""
-    p.add_argument("--loss", type=probability, default=None,
-                   help="per-receiver packet loss probability, [0, 1] (default 0)")
-    p.add_argument("--range", type=non_negative, default=None,
-                   help="radio range in CORE canvas pixels (default 1500)")
-    p.add_argument("--profile", choices=sorted(PROFILES), default=None,
-                   help="shipped radio profile: paper (0.2 us, 54 Mbps) or maze-xml (20000 us) (default paper)")
-    add_radio_flags(p)
-
-
-def radio_given(args: argparse.Namespace) -> dict[str, Any]:
-    """The radio settings a process was explicitly given: the file's fields, then the flags over them, plus
-    ``profile`` when named. What world merges with netem's (see the module docstring).
-
-    Raises:
-        ConfigError: A bad radio file.
-    """
-    out: dict[str, Any] = {}
-    if getattr(args, "radio", None) is not None:
-        try:
-            out.update(read_radio_file(args.radio))
-        except RadioConfigError as e:
-            raise ConfigError(str(e)) from None
-    for dest, fld in FLAG_FIELDS.items():
-        v = getattr(args, dest, None)
-        if v is not None:
-            out[fld] = v
-    if getattr(args, "profile", None) is not None:
-        out["profile"] = args.profile
-    return out
-
-
-def radio_from_given(given: Mapping[str, Any], tick_ms: float) -> RadioProfile:
-    """The radio that a set of given settings (:func:`radio_given`) resolves to."""
-    settings = dict(given)
-    profile = settings.pop("profile", None)
-    return resolve_radio(profile, None, tick_ms, **settings)
-
-
-def merge_radio(world: Mapping[str, Any], netem: Mapping[str, Any]) -> dict[str, Any]:
-    """World's and netem's given radio settings as one; a setting both were given differently is an error.
-
-    Raises:
-        ConfigError: Naming every disagreement.
-    """
-    clash = [f"{k} {world[k]!r} (world) vs {netem[k]!r} (netem)" for k in sorted(set(world) & set(netem))
-             if k != "name" and world[k] != netem[k]]
-    if clash:
-        raise ConfigError("world and netem were given different radio settings: " + "; ".join(clash))
-    return {**netem, **world}
-
-
-def config_from_args(args: argparse.Namespace) -> RunConfig:
-    """:func:`resolve_run` from the flags of :func:`add_run_flags`.
-
-    Raises:
-        ConfigError: One line.
-    """
-    try:
-        params = parse_param_args(args.param)
-    except StrategyError as e:
-        raise ConfigError(str(e)) from None
-    given = radio_given(args)
-    team = getattr(args, "team", None) or None  # an empty --team (compose without TEAM) is no team
-    starts = getattr(args, "starts", None)
-    if starts is not None:
-        try:
-            starts = list(parse_starts(starts))
-        except TeamError as e:
-            raise ConfigError(str(e)) from None
-    return resolve_run(args.maze, args.strategy, params=params, robots=args.robots, seed=args.seed,
-                       max_ticks=args.max_ticks, stop_on_coverage=not args.fixed_horizon, clock=args.clock,
-                       tick_ms=args.tick_ms, radio=radio_from_given(given, args.tick_ms), team=team,
-                       starts=starts)

@@ -31,8 +31,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from swarm.cli import Parser, int_range, probability
 from swarm.config import ConfigError, resolve_run
+from swarm.flag_types import Parser, int_range, probability, team_size
 from swarm.grid import start_cells
 from swarm.robot.agent import StrategyFailure
 from swarm.robot.strategy import StrategyError, parse_param_args
@@ -63,7 +63,7 @@ class ConformanceReport:
     ticks_to_99: int | None = None
     bytes_per_robot_tick: float | None = None
     problems: list[str] = field(default_factory=list)
-    team: str | None = None  # the team's id (check_mixed_team), None for today's team
+    team: str | None = None  # the team's id (check_mixed_team), None for the default team
     no_speed_violations: bool = True  # never asked to move on a tick its speed period does not allow
 
     @property
@@ -225,11 +225,11 @@ def parser() -> Parser:
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="a strategy parameter (repeatable); undeclared names and bad values are errors")
     p.add_argument("--maze", required=True,
-                   help="a maze file path or a shipped maze name (python -m world.maze --list)")
+                   help="a maze file path or a shipped maze name (python -m world.maze_cli --list)")
     p.add_argument("--loss", type=probability, default=0.0,
                    help="per-receiver packet loss probability, [0, 1] (default 0)")
     p.add_argument("--seed", type=int_range(0, 2**63 - 1), default=1, help="run seed (default 1)")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--robots", type=team_size, default=4, help="team size (default 4)")
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000,
                    help="tick budget for reaching 99%% coverage (default 1000)")
     return p

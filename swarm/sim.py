@@ -4,7 +4,7 @@ It performs the steps of DESIGN section 3 in exactly the order the processes do,
 msgpack bytes, so its metrics equal a real multi-process run's bit for bit (a test checks this). Use it to
 develop strategies and for the strategy conformance check; experiments run the real runtime.
 
-From the command line, one episode with the run flags of ``python -m swarm.run`` (swarm.config.add_run_flags),
+From the command line, one episode with the run flags of ``python -m swarm.run`` (swarm.run_flags.add_run_flags),
 printing the same summary and, with ``--out DIR``, writing the same config.json, metrics.csv, trajectories.csv
 and summary.json (no recording)::
 
@@ -22,15 +22,9 @@ from pathlib import Path
 from netem.config import resolve_profile
 from netem.core import Radio, RadioProfile
 from swarm import seeding
-from swarm.cli import Parser, output_dir
-from swarm.config import (
-    ConfigError,
-    RunConfig,
-    add_run_flags,
-    config_from_args,
-    load_config_maze,
-    resolve_run,
-)
+from swarm.config import ConfigError, RunConfig, load_config_maze, resolve_run
+from swarm.run_flags import add_run_flags, config_from_args
+from swarm.flag_types import Parser, output_dir
 from swarm.lockstep import Lockstep, play
 from swarm.lockstep import run_summary as common_summary
 from swarm.protocol import Observation, RobotSetup

@@ -5,7 +5,6 @@ everything, and never hangs. Every process is started here on 127.0.0.1 and ende
 from __future__ import annotations
 
 import http.server
-import signal
 import subprocess
 import sys
 import threading

@@ -1,4 +1,4 @@
-"""One command language (swarm/cli.py): every ``python -m`` entry point of the project, found by walking the
+"""One command language (swarm/flag_types.py): every ``python -m`` entry point of the project, found by walking the
 sources, answers a bad flag with one line ``python -m MODULE: error: ...`` and exit status 2, and has help text
 on every flag."""
 

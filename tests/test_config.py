@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from netem.core import RadioProfile
-from swarm.config import ConfigError, RunConfig, merge_radio, read_config, resolve_run
+from swarm.config import ConfigError, RunConfig, read_config, resolve_run
+from swarm.run_flags import merge_radio
 from swarm.sim import run_config
 from swarm.transport.session import endpoint, free_port
 from tests.conftest import REPO, read_csv

@@ -1,4 +1,4 @@
-"""What a hostile tester broke in the runtime (issue 14's runtime rows): how a run ends when its launcher is
+"""What a hostile tester broke in the runtime: how a run ends when its launcher is
 killed or terminated, and what a run that someone else spoke in says about its results."""
 
 from __future__ import annotations

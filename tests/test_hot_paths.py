@@ -1,4 +1,4 @@
-"""The per-tick hot paths stay bit for bit what they were before they were made faster (issue 12).
+"""The per-tick hot paths stay bit for bit what they were before they were made faster.
 
 Each case plays the simulator (the same pure cores and message bytes as the processes) and digests everything
 a run produces: metrics rows, trajectories, the radio's link table and totals, every delivery, and the wire

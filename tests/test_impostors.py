@@ -1,4 +1,4 @@
-"""Impostors (issue 7, item 4): Zenoh authentication and the run's access-control list, enforced by Zenoh.
+"""Impostors: Zenoh authentication and the run's access-control list, enforced by Zenoh.
 
 Negative checks never sleep and hope: on one Zenoh link messages arrive in the order they were sent, so an
 impostor sends its forbidden messages first and then one it may send (a marker); when the marker arrives, the

@@ -1,4 +1,4 @@
-"""Hostile inputs (issue 14): paths that are not what a command needs, endless or blocking files, radio times
+"""Hostile inputs: paths that are not what a command needs, endless or blocking files, radio times
 that overflow, CORE scenarios as CORE writes them, teams the machine cannot hold, tcp4me files with marks.
 
 Every bad input is one line on stderr and exit status 2 before anything starts (no output folder, no child
@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm.cli import (
+from swarm.run_flags import add_run_flags, config_from_args
+from swarm.launch.capacity import CapacityError, Machine, check_team, machine, need
+from swarm.paths import (
     MAX_MAZE_BYTES,
     MAX_RADIO_BYTES,
     PathError,
@@ -26,8 +28,6 @@ from swarm.cli import (
     check_output_dir,
     read_bounded,
 )
-from swarm.config import add_run_flags, config_from_args
-from swarm.launch.capacity import CapacityError, Machine, check_team, machine, need
 from tests.conftest import REPO
 from world.maze import load_maze, read_maze
 
@@ -63,7 +63,7 @@ def a_file(tmp_path) -> Path:
     return path
 
 
-# -- the helpers in swarm.cli --------------------------------------------------------------------------------
+# -- the helpers in swarm.flag_types --------------------------------------------------------------------------------
 
 def test_read_bounded_refuses_what_is_not_a_regular_file_without_opening_it(tmp_path, fifo):
     # A FIFO with no writer: opening it for reading would block; the reader must refuse it before (bounded
@@ -198,7 +198,7 @@ def test_a_fifo_in_the_credentials_folder_does_not_hang_a_process(tmp_path):
 # -- CORE scenarios as CORE writes them ----------------------------------------------------------------------
 
 def _cfg(*args: str):
-    from swarm.cli import Parser
+    from swarm.flag_types import Parser
 
     p = Parser(prog="t")
     add_run_flags(p)

@@ -17,7 +17,8 @@ import pytest
 
 from swarm import conformance
 from swarm.config import ConfigError, resolve_run
-from swarm.robot.strategies import commrl, load, policy, strategy_label
+from swarm.robot.strategies import commrl, load, strategy_label
+from swarm.robot.strategies import policy_file as policy
 from swarm.robot.strategy import StrategyError, check_params
 from swarm.sim import simulate
 from tests.conftest import REPO, run_swarm

@@ -1,4 +1,4 @@
-"""Golden tests that pin what the metrics mean (issue 11): tiny mazes from strings, scripted intents into
+"""Golden tests that pin what the metrics mean: tiny mazes from strings, scripted intents into
 world.core.World, and the expected numbers worked out by hand in the comments.
 
 The definitions pinned here (DESIGN section 6, world/core.py):

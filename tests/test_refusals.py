@@ -25,7 +25,7 @@ import pytest
 from experiments.episodes import Episode
 from swarm.config import ConfigError, RunConfig, read_config, resolve_run
 from swarm.robot.strategies import load
-from swarm.robot.strategies.policy import make, read, save
+from swarm.robot.strategies.policy_file import make, save
 from swarm.robot.strategy import StrategyError
 from swarm.sim import run_config
 from tests.conftest import REPO
@@ -236,7 +236,7 @@ def test_a_policy_that_is_a_fifo_or_a_device_is_refused_without_reading(tmp_path
     code = (
         "import sys\n"
         "from swarm.robot.strategies import load\n"
-        "from swarm.robot.strategies.policy import read\n"
+        "from swarm.robot.strategies.policy_file import read\n"
         "from swarm.robot.strategy import StrategyError\n"
         "cls = load('commrl-v2')\n"
         "declared = {n: cls.PARAMS[n] for n in cls.POLICY_WEIGHTS}\n"
@@ -267,7 +267,7 @@ def test_policy_fifo_and_dev_zero_are_one_line_on_both_engines(tmp_path, engine)
 def test_a_policy_weight_too_large_for_a_float_is_one_line(tmp_path):
     doc = json.loads(SHIPPED_POLICY.read_text())
     doc["weights"]["revisit"] = 2**1100  # an integer JSON reads, which no float holds (was an OverflowError)
-    from swarm.robot.strategies.policy import digest
+    from swarm.robot.strategies.policy_file import digest
 
     doc["sha256"] = digest(doc)
     path = tmp_path / "huge.json"
@@ -405,3 +405,18 @@ def test_the_simulator_accepts_no_record_and_explains_record(tmp_path, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the simulator writes no Rerun recording" in err, err
+
+
+def test_a_persistent_swarm_order_whose_record_is_not_a_boolean_is_refused(tmp_path):
+    """An episode order on world's stdin takes ``record`` as a JSON boolean only: ``"false"`` is not false."""
+    import json
+
+    from swarm.transport.runtime import Fatal
+    from world.__main__ import episodes_from
+
+    cfg = resolve_run("2013japan", "dfs", robots=2, max_ticks=5)
+    good = json.dumps({"config": cfg.to_json(), "out": str(tmp_path / "a"), "record": False})
+    assert next(episodes_from([good])).record is False
+    bad = json.dumps({"config": cfg.to_json(), "out": str(tmp_path / "b"), "record": "false"})
+    with pytest.raises(Fatal, match="record must be true or false"):
+        next(episodes_from([bad]))

@@ -501,7 +501,7 @@ def test_the_command_regenerates_the_report_from_csv_and_parquet(tmp_path, capsy
     for name, write in (("csv", write_csv), ("parquet", write_parquet)):
         d = tmp_path / name
         d.mkdir()
-        write(d / f"table.{name}", rows)  # common's writers: today's columns (the new ones come with them)
+        write(d / f"table.{name}", rows)  # common's writers: the earlier columns (the new ones come with them)
         (d / "sweep.json").write_text(json.dumps({"engine": "sim", "command": "x"}))
         assert main(["--table", str(d / f"table.{name}")]) == 0
         assert "wrote" in capsys.readouterr().out

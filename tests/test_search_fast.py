@@ -11,8 +11,16 @@ import pytest
 
 from swarm.robot import search
 from swarm.robot.knowledge import KnownMap
-from swarm.robot.search import (bfs, bfs_flat, bfs_flat_reference, bfs_to_sources, bfs_to_sources_reference,
-                                bfs_tree, distances_to_sources, first_move)
+from swarm.robot.search import (
+    bfs,
+    bfs_flat,
+    bfs_flat_reference,
+    bfs_to_sources,
+    bfs_to_sources_reference,
+    bfs_tree,
+    distances_to_sources,
+    first_move,
+)
 from swarm.robot.strategies.commrl import CommRL, encode
 from swarm.robot.strategies.dfs import DFS
 from swarm.robot.strategies.frontier import Frontier

@@ -165,14 +165,15 @@ def test_a_team_file_that_is_not_utf8_or_too_large_is_refused(tmp_path):
     path.write_bytes(b"[[robot]]\n# \xff\n")
     assert error(read_team, path) == f"{path}: not UTF-8 text: byte 12 is 0xff"
     path.write_bytes(b"#" * (MAX_TEAM_BYTES + 1))
-    assert error(read_team, path) == f"{path}: larger than 1 MiB, not a team file"
+    assert error(read_team, path) == (f"{path}: cannot read team file: {MAX_TEAM_BYTES + 1} bytes, larger than the "
+                                      "1 MiB such a file may have")
     path.write_bytes(b"[[robot]]\n" + b"#" * (MAX_TEAM_BYTES - 10))
     assert read_team(path) == Team.default(1)  # exactly at the bound: read
 
 
 def test_a_missing_file_a_directory_and_a_fifo_are_refused_without_opening(tmp_path):
     missing = tmp_path / "nope.toml"
-    assert error(read_team, missing) == f"{missing}: cannot read team file: No such file or directory"
+    assert error(read_team, missing) == f"{missing}: cannot read team file: no such file or directory"
     assert "not a regular file" in error(read_team, tmp_path)
     fifo = tmp_path / "team.toml"
     os.mkfifo(fifo)
@@ -185,7 +186,7 @@ def test_a_missing_file_a_directory_and_a_fifo_are_refused_without_opening(tmp_p
         with open(fifo, "w"):
             pass
         pytest.fail("read_team opened the FIFO and blocked")
-    assert result == [f"{fifo}: not a regular file (a directory, FIFO or device); a team is a file"]
+    assert result == [f"{fifo}: cannot read team file: a FIFO (named pipe), not a regular file"]
     assert "not a regular file" in error(read_team, "/dev/null")
 
 
@@ -356,7 +357,7 @@ def test_specs_are_checked_when_built_in_code_too():
 def test_the_module_is_pure():
     code = ("import sys, swarm.team; bad = sorted(m for m in sys.modules if m.split('.')[0] in "
             "('zenoh', 'rerun', 'world', 'netem') or m.startswith('swarm.') "
-            "and not m.startswith('swarm.team') and m != 'swarm.grid'); print(bad)")
+            "and not m.startswith('swarm.team') and m not in ('swarm.grid', 'swarm.paths')); print(bad)")
     out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
 

@@ -11,8 +11,9 @@ import msgpack
 import pytest
 
 from swarm import protocol as P
-from swarm.cli import Parser
-from swarm.config import ConfigError, RunConfig, add_run_flags, config_from_args, resolve_run
+from swarm.config import ConfigError, RunConfig, resolve_run
+from swarm.run_flags import add_run_flags, config_from_args
+from swarm.flag_types import Parser
 from swarm.team import (
     RobotSpec,
     Team,

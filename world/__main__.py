@@ -16,26 +16,10 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from swarm.cli import (
-    MAX_CONFIG_BYTES,
-    Parser,
-    add_record,
-    check_output_dir,
-    input_file,
-    int_range,
-    non_negative,
-    output_dir,
-)
-from swarm.config import (
-    RADIO_FIELDS,
-    ConfigError,
-    RunConfig,
-    add_run_flags,
-    config_from_args,
-    load_config_maze,
-    radio_given,
-    read_config,
-)
+from swarm.config import RADIO_FIELDS, ConfigError, RunConfig, load_config_maze, read_config
+from swarm.run_flags import add_run_flags, config_from_args, radio_given
+from swarm.flag_types import Parser, add_record, input_file, int_range, non_negative, output_dir
+from swarm.paths import MAX_CONFIG_BYTES, check_output_dir
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import Fatal, die_with_parent, log
 from world.artifacts import disk_error
@@ -134,7 +118,9 @@ def episodes_from(lines) -> Iterator[Order]:
             msg = json.loads(line)
             cfg = RunConfig.from_json(msg["config"], where=f"stdin line {n}")
             out = Path(check_output_dir(str(msg["out"])))
-            record = bool(msg.get("record", False))
+            record = msg.get("record", False)
+            if not isinstance(record, bool):  # "false" is a string, and a string is not a boolean
+                raise ValueError(f"record must be true or false, got {record!r}")
         except (ValueError, KeyError, TypeError) as e:
             raise Fatal(f"stdin line {n}: not an episode order: {' '.join(str(e).split())}") from None
         yield Order(cfg, {k: v for k, v in cfg.radio.to_dict().items() if k in RADIO_FIELDS}, out, record)

@@ -180,7 +180,7 @@ def run_case(n: int, size: int, ticks: int, *, grpc: bool = False, seed: int = 1
 
 
 def main(argv: list[str] | None = None) -> int:
-    from swarm.cli import Parser, int_range
+    from swarm.flag_types import Parser, int_range
 
     p = Parser(prog="python -m world.bench_recording", description=__doc__.split("\n")[0])
     p.add_argument("--ticks", type=int_range(1, 10**7), default=2000, help="ticks recorded per case (default 2000)")

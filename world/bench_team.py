@@ -36,7 +36,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from swarm.cli import Parser, fail_usage, int_range
+from swarm.flag_types import Parser, fail_usage, int_range, team_size
 from swarm.grid import start_cells
 from swarm.team import MAX_DEPTH, RobotSpec, Team
 from world.core import World
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG,
                description="Per-tick cost of the world's arbitration and sensing: uniform vs mixed team.")
     p.add_argument("--maze", default="2013japan", help="a shipped maze name or a file (default 2013japan)")
-    p.add_argument("--robots", type=int_range(1, 4096), default=4, help="team size (default 4)")
+    p.add_argument("--robots", type=team_size, default=4, help="team size (default 4)")
     p.add_argument("--ticks", type=int_range(1, 10**7), default=20000, help="ticks per round (default 20000)")
     p.add_argument("--rounds", type=int_range(1, 1000), default=5, help="rounds per team (default 5)")
     p.add_argument("--depth", type=int_range(1, MAX_DEPTH), default=3,

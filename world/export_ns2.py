@@ -53,9 +53,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
-from swarm.cli import Parser, fail_usage, file_kind, int_range
 from swarm.config import MAX_TICK_MS, MIN_TICK_MS
+from swarm.flag_types import Parser, fail_usage, int_range
 from swarm.grid import cell_to_px
+from swarm.paths import file_kind
 from world.artifacts import PARTIAL_RECORDING, RECORDING
 
 PROG = "python -m world.export_ns2"

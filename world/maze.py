@@ -49,8 +49,8 @@ from typing import Any
 import numpy as np
 
 from swarm import grid
-from swarm.cli import MAX_MAZE_BYTES, PathError, read_bounded
 from swarm.grid import DIRS, EAST, NORTH, SOUTH, STAY, WEST, E, N, S, W
+from swarm.paths import MAX_MAZE_BYTES, PathError, read_bounded
 
 __all__ = [
     "DIRS",
@@ -467,7 +467,7 @@ def read_maze(path: str | Path) -> Maze:
 
     Raises:
         MazeError: If the file cannot be read (line 0: missing, not a regular file, e.g. a FIFO or a
-            device, or larger than swarm.cli.MAX_MAZE_BYTES, 1 MiB), is not UTF-8 (line 0), or is malformed.
+            device, or larger than swarm.flag_types.MAX_MAZE_BYTES, 1 MiB), is not UTF-8 (line 0), or is malformed.
     """
     source = str(path)
     try:

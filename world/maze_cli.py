@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from swarm.cli import Parser
+from swarm.flag_types import Parser
 from world.maze import MazeError, load_maze, reachable, shipped_mazes, start_cells
 
 

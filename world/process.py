@@ -29,7 +29,8 @@ import numpy as np
 import zenoh
 
 from swarm import protocol as P
-from swarm.config import ConfigError, RunConfig, load_config_maze, merge_radio, radio_from_given
+from swarm.config import ConfigError, RunConfig, load_config_maze
+from swarm.run_flags import merge_radio, radio_from_given
 from swarm.lockstep import Lockstep, run_summary
 from swarm.transport import probe
 from swarm.transport.access import open_secrets, robot_user
@@ -385,7 +386,7 @@ def netem_given_radio(session: zenoh.Session, keys: P.Keys, deadline: float) -> 
 
 
 def settle_config(cfg: RunConfig, world_radio: dict, netem_radio: dict, netem_robots: int | None) -> RunConfig:
-    """The configuration with netem's radio settings merged in (swarm.config.merge_radio).
+    """The configuration with netem's radio settings merged in (swarm.run_flags.merge_radio).
 
     Raises:
         Fatal: netem was given a setting world was given differently, or another team size.

@@ -12,7 +12,7 @@ experiments.bench_tick`` prints them beside the runtime.
   swarm.protocol, of the runtime's sizes (each robot broadcasts its cell as dfs does; each observation carries
   the deliveries of (1 - loss) (N - 1) teammates, as a run at the default range does). No strategy, no radio
   decisions, no arbitration, no files, no recording.
-* **relay** (today's floor until issue 12): world hosts a Zenoh router; the N robots and a relay (standing in
+* **relay** (the floor of earlier versions): world hosts a Zenoh router; the N robots and a relay (standing in
   for netem) are its clients, without authentication. world publishes one tick message that every robot
   subscribes to, each robot replies with a small intent, the relay publishes ``flush`` once it holds all N.
   N + 2 messages a tick, every one through the router: another topology, kept for comparison.

@@ -16,13 +16,13 @@ import time
 
 import zenoh
 
-from netem.__main__ import zenoh_configs as netem_configs
 from swarm import protocol as P
-from swarm.cli import Parser, int_range, non_negative, probability
 from swarm.config import ConfigError, load_config_maze, resolve_run
+from swarm.flag_types import Parser, int_range, non_negative, probability
 from swarm.grid import BROADCAST, STAY
 from swarm.transport import access, probe, session
 from swarm.transport.flags import add_run_identity, zenoh_config
+from swarm.transport.flags import netem_zenoh_configs as netem_configs
 from swarm.transport.runtime import (
     Fatal,
     Presence,

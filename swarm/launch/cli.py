@@ -13,19 +13,12 @@ import signal
 import sys
 import time
 
-from swarm.cli import (
-    Parser,
-    PathError,
-    add_record,
-    check_output_dir,
-    int_range,
-    non_negative,
-    output_dir,
-    positive,
-)
-from swarm.config import ConfigError, add_run_flags, config_from_args
+from swarm.config import ConfigError
+from swarm.run_flags import add_run_flags, config_from_args
+from swarm.flag_types import Parser, add_record, int_range, non_negative, output_dir, positive
 from swarm.launch.capacity import CapacityError, check_team
 from swarm.launch.supervisor import RunFailed, RunSpec, run
+from swarm.paths import PathError, check_output_dir
 
 PROG = "python -m swarm.run"
 

@@ -53,7 +53,7 @@ class RunSpec:
     lease_ms: int | None = None  # Zenoh link lease (swarm.transport.session.DEFAULT_LEASE_MS when None)
 
 
-#: RunSpec.of's names for the run's settings, as resolve_run spells them (the old flat names of RunSpec).
+#: spec_of's names for the run's settings, as resolve_run spells them (the old flat names of RunSpec).
 _SETTINGS = {"maze": "maze", "strategy": "strategy", "params": "params", "robots": "robots", "seed": "seed",
              "max_ticks": "max_ticks", "stop_on_coverage": "stop_on_coverage", "clock": "clock",
              "tick_ms": "tick_ms", "starts": "starts", "profile": "profile", "radio": "radio_file",

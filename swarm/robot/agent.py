@@ -6,7 +6,7 @@ so a simulated run and a distributed run agree bit for bit.
 Heterogeneous teams (swarm.team): the agent hands the strategy what its robot knows of the team
 (``Strategy.join_team``, from the robot's setup), feeds the extra cells a corridor-sensing robot sees into its
 map (``Strategy.see``: walls sensed, nothing marked visited), and on a tick its speed period does not let it
-move asks the strategy to ``hold`` instead of ``decide``. A robot of today's team takes none of these paths.
+move asks the strategy to ``hold`` instead of ``decide``. A robot of the default team takes none of these paths.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ class Agent:
     def __init__(self, robot_id: int, n_robots: int, width: int, height: int, strategy: str | type[Strategy],
                  seed: int, params: dict[str, Any] | None = None, view: TeamView | None = None) -> None:
         """``strategy`` is a spec (swarm.robot.strategies.load) or a class; ``params`` its parameters;
-        ``view`` what the robot knows of its team (None: today's team, default starts)."""
+        ``view`` what the robot knows of its team (None: the default team, default starts)."""
         self.robot_id = robot_id
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id

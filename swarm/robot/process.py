@@ -19,12 +19,13 @@ import time
 import zenoh
 
 from swarm import protocol as P
-from swarm.cli import Parser, int_range, non_negative
+from swarm.flag_types import Parser, int_range, non_negative
 from swarm.robot.agent import Agent, StrategyFailure, agent_from_setup
 from swarm.robot.strategies import StrategyError, load, resolve
 from swarm.transport import access, probe
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import (
+    EpisodeEnd,
     Fatal,
     Presence,
     die_with_parent,
@@ -35,7 +36,7 @@ from swarm.transport.runtime import (
 )
 
 
-class RobotLoop:
+class RobotLoop(EpisodeEnd):
     """One robot's state machine, driven from Zenoh callbacks under one lock. It lives as long as the process and
     plays episode after episode (a persistent swarm): the tick-0 observation of a newer episode carries that
     episode's setup, and the robot starts afresh with a new agent (nothing carries over)."""
@@ -62,19 +63,6 @@ class RobotLoop:
     def waiting_for_ticks(self) -> bool:
         """Inside an episode, or before the first: the idle timeout applies (not between episodes)."""
         return self.e < 0 or not self.over
-
-    def _on_done(self, sample: zenoh.Sample) -> None:
-        try:
-            d = P.decode_done(sample.payload.to_bytes())
-        except P.ProtocolError:
-            with self.lock:
-                self.dropped["bad"] += 1
-            return
-        with self.lock:
-            if d.e == self.e:
-                self.over = True
-            if not d.more:
-                self.finished.set()
 
     def _on_obs(self, sample: zenoh.Sample) -> None:
         try:

@@ -11,7 +11,7 @@ Messages are (destination robot or BROADCAST, msgpack-able object); their encode
 
 Heterogeneous teams (swarm.team, docs/teams.md): a strategy knows its own capabilities (``self.me``: start,
 speed period, sensing, range), every robot's start (``self.starts``) and its teammates' capabilities only when
-the team is known in advance (``self.team``; None in a run without a team file, where every robot is today's
+the team is known in advance (``self.team``; None in a run without a team file, where every robot is the default
 robot). The agent calls :meth:`Strategy.join_team` once, before the first tick, in a run with a team or custom
 starts; :meth:`Strategy.see` with the extra cells a corridor-sensing robot sees; and on a tick the robot's
 speed period does not let it move (``t % self.me.speed != 0``), :meth:`Strategy.hold` instead of ``decide``.
@@ -133,7 +133,7 @@ class Strategy(ABC):
         self.rng = rng
         self.teammates: dict[int, tuple[int, int, int]] = {}  # robot -> (x, y, tick heard)
         self.t = 0
-        #: Its own capabilities (swarm.team.RobotSpec); today's robot unless join_team says otherwise.
+        #: Its own capabilities (swarm.team.RobotSpec); the default robot unless join_team says otherwise.
         self.me = RobotSpec()
         #: Each robot's capabilities as far as it knows them (None entries: unknown), or None: no team file.
         self.team: tuple[RobotSpec | None, ...] | None = None

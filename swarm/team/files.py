@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import stat
 import tomllib
 from pathlib import Path
 from typing import Any
 
+from swarm.paths import PathError, read_bounded
 from swarm.team.model import MAX_ROBOTS, Team, TeamError
 
 #: Largest team file: room for the largest team of MAX_ROBOTS robots with every key set.
@@ -74,41 +73,13 @@ def _parse_team(data: bytes, source: str) -> Team:
     return Team.from_json(parsed, source)
 
 
-_NOT_REGULAR = "not a regular file (a directory, FIFO or device); a team is a file"
-
-
 def _read_regular_file(source: str) -> bytes:
+    """The team file's bytes through the project's bounded reader (swarm.paths.read_bounded: a regular file,
+    checked before and after it is opened, never more than its bound read), its complaint as a TeamError."""
     try:
-        st = os.stat(source)
-    except OSError as e:
-        raise TeamError(source, None, f"cannot read team file: {e.strerror or e}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise TeamError(source, None, _NOT_REGULAR)
-    if st.st_size > MAX_TEAM_BYTES:
-        raise TeamError(source, None, f"larger than {MAX_TEAM_BYTES >> 20} MiB, not a team file")
-    # The path may have been swapped for a FIFO since the stat: O_NONBLOCK keeps the open from waiting for a
-    # writer, and fstat checks what was actually opened.
-    try:
-        fd = os.open(source, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
-    except OSError as e:
-        raise TeamError(source, None, f"cannot read team file: {e.strerror or e}") from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise TeamError(source, None, _NOT_REGULAR)
-        chunks, size = [], 0
-        while size <= MAX_TEAM_BYTES:  # bounded: stops one byte past the limit
-            chunk = os.read(fd, MAX_TEAM_BYTES + 1 - size)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as e:
-        raise TeamError(source, None, f"cannot read team file: {e.strerror or e}") from None
-    finally:
-        os.close(fd)
-    if size > MAX_TEAM_BYTES:
-        raise TeamError(source, None, f"larger than {MAX_TEAM_BYTES >> 20} MiB, not a team file")
-    return b"".join(chunks)
+        return read_bounded(source, MAX_TEAM_BYTES)
+    except PathError as e:
+        raise TeamError(source, None, f"cannot read team file: {e.reason}") from None
 
 
 def _parse_toml(text: str, source: str) -> Any:

@@ -35,7 +35,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from swarm.cli import MAX_SECRET_BYTES, PathError, read_bounded
+from swarm.paths import MAX_SECRET_BYTES, PathError, read_bounded
 
 USERS_FILE = "users.txt"
 CA_FILE = "ca.pem"
@@ -330,13 +330,13 @@ def usrpwd(user: str, password: str, dictionary: Path | None = None) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m swarm.transport.access DIR --robots N [--claimant-dir DIR2]``: fresh credentials for a run."""
-    from swarm.cli import Parser, int_range, output_dir
+    from swarm.flag_types import Parser, output_dir, team_size
 
     p = Parser(prog="python -m swarm.transport.access",
                description="Write fresh Zenoh credentials for a run (world, netem, robot-K, claimant).")
     p.add_argument("dir", type=output_dir,
                    help="directory for every password file and users.txt (world, netem, a router)")
-    p.add_argument("--robots", type=int_range(1, 4096), required=True, help="team size: robot-0 .. robot-N-1")
+    p.add_argument("--robots", type=team_size, required=True, help="team size: robot-0 .. robot-N-1")
     p.add_argument("--claimant-dir", default=None, type=output_dir,
                    help="also write only the claimant's credentials here: all that robots started with --id auto need")
     p.add_argument("--tls", action="store_true",

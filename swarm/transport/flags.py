@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from swarm.cli import input_dir, int_range, non_negative
+from swarm.flag_types import input_dir, int_range, non_negative
 from swarm.protocol import Keys
 from swarm.transport import access
 from swarm.transport.session import DEFAULT_LEASE_MS, secure, session_config, set_lease
@@ -65,3 +65,23 @@ def zenoh_config(p: argparse.ArgumentParser, args: argparse.Namespace, user: str
         except ValueError as e:
             p.error(f"--auth: {e}")
     return conf
+
+
+def netem_zenoh_configs(p: argparse.ArgumentParser, args: argparse.Namespace):
+    """netem's Zenoh config (used by the netem process and the benchmark floor's netem), and the config of its robot-facing session (None when it has one session).
+
+    ``args``: the run identity flags (swarm.transport.flags.add_run_identity) and ``robots``.
+    """
+    listens = args.mode == "peer" and bool(args.listen)
+    if args.auth is not None and listens and args.robots is None:
+        p.error("--auth with --listen needs --robots N (the robots the access list admits)")
+    if args.auth is not None and listens and args.connect:
+        # Zenoh authenticates the process that opens a link, not the one that accepts it, so netem's link to
+        # world (which netem opens) carries no user name on netem's side and a default-deny access list there
+        # would shut world out. netem therefore uses two sessions: one that connects to world (trusted by
+        # address), one that listens for robots and enforces the run's access control on every robot link.
+        conf = zenoh_config(p, argparse.Namespace(**{**vars(args), "listen": []}), user="netem")
+        robot_conf = zenoh_config(p, argparse.Namespace(**{**vars(args), "connect": []}), user="netem",
+                                  listener="netem", robots=args.robots)
+        return conf, robot_conf
+    return zenoh_config(p, args, user="netem", listener="netem", robots=args.robots or 0), None

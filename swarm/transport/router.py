@@ -12,7 +12,8 @@ import sys
 import zenoh
 
 from swarm import protocol as P
-from swarm.cli import Parser, PathError, check_input_dir, int_range
+from swarm.flag_types import Parser, int_range, team_size
+from swarm.paths import PathError, check_input_dir
 from swarm.transport import access
 from swarm.transport.runtime import install_sigterm, log
 from swarm.transport.session import DEFAULT_LEASE_MS, router_config, secure, set_lease
@@ -24,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--auth", metavar="DIR", default=None,
                    help="accept only the users in DIR/users.txt (python -m swarm.transport.access) and enforce every run's "
                         "access control (swarm.transport.access) on the keys mazeswarm/*/...")
-    p.add_argument("--robots", type=int_range(1, 4096), default=None,
+    p.add_argument("--robots", type=team_size, default=None,
                    help="with --auth: robot ids 0..N-1 get rights (required with --auth)")
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=DEFAULT_LEASE_MS,
                    help=f"Zenoh link lease: a silent process counts as gone after this long (default {DEFAULT_LEASE_MS})")

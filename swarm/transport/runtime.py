@@ -12,6 +12,7 @@ from collections.abc import Callable, Iterable
 
 import zenoh
 
+from swarm import protocol as P
 from swarm.protocol import Keys
 
 BLOCK = zenoh.CongestionControl.BLOCK
@@ -118,3 +119,28 @@ def install_sigterm() -> threading.Event:
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
     return stop
+
+
+class EpisodeEnd:
+    """World's ``done`` as netem and every robot take it: the episode ``e`` is over, and without ``more`` the
+    process's last episode is (a garbled message is dropped and counted). The subclass holds ``lock``,
+    ``dropped``, ``e``, ``over`` and ``finished``."""
+
+    lock: threading.Lock
+    dropped: dict[str, int]
+    e: int
+    over: bool
+    finished: threading.Event
+
+    def _on_done(self, sample: zenoh.Sample) -> None:
+        try:
+            d = P.decode_done(sample.payload.to_bytes())
+        except P.ProtocolError:
+            with self.lock:
+                self.dropped["bad"] += 1
+            return
+        with self.lock:
+            if d.e == self.e:
+                self.over = True
+            if not d.more:
+                self.finished.set()

@@ -84,6 +84,29 @@ PARAMS = {
 }
 
 
+def read_target_message(m, msg: Any) -> tuple[int, int, int | None, int, int, int]:
+    """A teammate's ``[x, y, (walls,) tx, ty, cost]`` (its cell, the walls it saw there if it shares them, its
+    target or (-1, -1), the target's cost), checked against the map ``m``; the walls are None when not sent.
+    The message frontier-v1 and the frontier walkers (nearest, utility, minpos, auction) share.
+
+    Raises:
+        ValueError: Not that message (the agent counts it as rejected).
+    """
+    if not isinstance(msg, list) or len(msg) not in (5, 6) or not all(type(v) is int for v in msg):
+        raise ValueError("frontier message must be a list of 5 or 6 ints")
+    if len(msg) == 6:
+        x, y, walls, tx, ty, cost = msg
+        if not 0 <= walls <= 15:
+            raise ValueError("bad walls")
+    else:
+        (x, y, tx, ty, cost), walls = msg, None
+    if not m.inside(x, y):
+        raise ValueError("bad cell")
+    if (tx, ty) != (-1, -1) and (not m.inside(tx, ty) or cost < 0):
+        raise ValueError("bad target")
+    return x, y, walls, tx, ty, cost
+
+
 class Frontier(Strategy):
     """Coordinated frontier exploration (Burgard et al. 2005) on the robot's own known map."""
 
@@ -105,19 +128,8 @@ class Frontier(Strategy):
         self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
 
     def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list) or len(msg) not in (5, 6) or not all(type(v) is int for v in msg):
-            raise ValueError("frontier message must be a list of 5 or 6 ints")
-        if len(msg) == 6:
-            x, y, walls, tx, ty, cost = msg
-            if not 0 <= walls <= 15:
-                raise ValueError("bad walls")
-        else:
-            (x, y, tx, ty, cost), walls = msg, None
-        if not self.map.inside(x, y):
-            raise ValueError("bad cell")
+        x, y, walls, tx, ty, cost = read_target_message(self.map, msg)
         has_target = (tx, ty) != (-1, -1)
-        if has_target and (not self.map.inside(tx, ty) or cost < 0):
-            raise ValueError("bad target")
         self.merge_cell(src, x, y, walls)
         if has_target:
             self.targets[src] = (tx, ty, cost, self.t)
@@ -268,7 +280,7 @@ class Frontier(Strategy):
 
     # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
     def _eta(self, cost: int) -> int:
-        """Ticks to walk ``cost`` moves at its speed period (the cost itself for today's robot)."""
+        """Ticks to walk ``cost`` moves at its speed period (the cost itself for the default robot)."""
         return cost * self.me.speed
 
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:

@@ -35,6 +35,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.strategies.frontier import read_target_message
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
 #: The traffic parameters every baseline declares (frontier-v1's names, bounds and defaults).
@@ -106,7 +107,7 @@ class FrontierWalker(Strategy):
 
     # -- the shared walk --------------------------------------------------------------------------------------
     def eta(self, cost: int) -> int:
-        """Ticks to walk ``cost`` moves at its speed period (the cost itself for today's robot)."""
+        """Ticks to walk ``cost`` moves at its speed period (the cost itself for the default robot)."""
         return cost * self.me.speed
 
     def _settle(self, here: tuple[int, int]) -> None:
@@ -208,19 +209,8 @@ class TargetAnnouncer(FrontierWalker):
         self.targets: dict[int, tuple[int, int, int, int]] = {}  # robot -> (tx, ty, cost in ticks, tick heard)
 
     def receive(self, src: int, msg: Any) -> None:
-        if not isinstance(msg, list) or len(msg) not in (5, 6) or not all(type(v) is int for v in msg):
-            raise ValueError("message must be a list of 5 or 6 ints")
-        if len(msg) == 6:
-            x, y, walls, tx, ty, cost = msg
-            if not 0 <= walls <= 15:
-                raise ValueError("bad walls")
-        else:
-            (x, y, tx, ty, cost), walls = msg, None
-        if not self.map.inside(x, y):
-            raise ValueError("bad cell")
+        x, y, walls, tx, ty, cost = read_target_message(self.map, msg)
         has_target = (tx, ty) != (-1, -1)
-        if has_target and (not self.map.inside(tx, ty) or cost < 0):
-            raise ValueError("bad target")
         self.merge_cell(src, x, y, walls)
         if has_target:
             self.targets[src] = (tx, ty, cost, self.t)

@@ -53,7 +53,7 @@ import numpy as np
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import q_update, stencil, sweep
-from swarm.robot.strategies.policy import policy_param, weights
+from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
 MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
@@ -78,7 +78,7 @@ PARAMS = {
     "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
                        lo=-100, hi=100),
 }
-#: The parameters a trained policy sets (swarm.robot.strategies.policy): the weights of the reward's terms.
+#: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("new", "revisit", "refused", "repel", "mate_land")
 PARAMS["policy"] = policy_param("memory-greedy-v2", POLICY_WEIGHTS, PARAMS)
 

@@ -7,7 +7,7 @@ maze=NAME`` the entry to replay (may be left out when the file holds one maze). 
 each tick it moves towards its next cell (a repeated cell is a planned wait); a move the world refused (another
 robot held or won the cell) is retried the next tick; after its last cell it stays. It sends nothing.
 
-The file is read with the project's bounded regular-file reader (swarm.cli.read_bounded) and checked when the
+The file is read with the project's bounded regular-file reader (swarm.paths.read_bounded) and checked when the
 run's configuration is resolved: a missing, oversized or malformed file is one line and exit status 2. A plan
 for another team (robot count, grid size, start cells) is refused when the robot starts.
 """
@@ -18,8 +18,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from swarm.cli import PathError, read_bounded
 from swarm.grid import EAST, NORTH, SOUTH, STAY, WEST
+from swarm.paths import PathError, read_bounded
 from swarm.robot.strategy import Outgoing, Param, Strategy, StrategyError
 
 MAX_BYTES = 16 << 20

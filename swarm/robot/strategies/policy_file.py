@@ -35,7 +35,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from swarm.cli import PathError, read_bounded
+from swarm.paths import PathError, read_bounded
 from swarm.robot.strategy import Param, StrategyError
 
 FORMAT = "mazeswarm-policy-1"
