@@ -19,6 +19,7 @@ import msgpack
 from swarm import seeding
 from swarm.grid import BROADCAST, STAY, WEST
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, RobotSetup, pack
+from swarm.robot.comm import unwrap_payloads
 from swarm.robot.strategies import load
 from swarm.robot.strategy import Strategy, StrategyError
 from swarm.team import TeamView, make_view
@@ -84,7 +85,10 @@ class Agent:
 
         A message that is not msgpack, or that the strategy's ``receive`` rejects as malformed (ValueError,
         TypeError, KeyError, IndexError, OverflowError: swarm.robot.strategy), is dropped and counted in
-        ``rejected``; anything else ``receive`` raises is a failure of the strategy.
+        ``rejected``; anything else ``receive`` raises is a failure of the strategy. A message with repeated
+        marks (swarm.robot.comm) is taken apart first: its base goes the same way, and the repeated marks of
+        every accepted message are merged after all of the tick's messages, in order, on either path (a
+        malformed repeat part drops the message, counted).
 
         Raises:
             StrategyFailure: The strategy's code failed.
@@ -99,14 +103,19 @@ class Agent:
         me, n = self.robot_id, self.n_robots
         valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
         self.rejected += len(inbox) - len(valid)
+        valid, repeats, bad = unwrap_payloads(valid)
+        self.rejected += bad
         try:
             merged = s.receive_packed(valid)  # one vectorised merge, the same as the loop below
         except _STRATEGY_ERRORS as e:
             raise StrategyFailure(self.strategy_id, self.robot_id, obs.t, f"in receive_packed: {_error(e)}") from e
         if merged:
             self.received += len(valid)
+            if repeats:
+                self._merge_repeats(obs.t, [marks for _, marks in sorted(repeats.items())])
             return
-        for src, payload in valid:
+        accepted = []
+        for i, (src, payload) in enumerate(valid):
             try:
                 msg = msgpack.unpackb(payload, raw=False)
             except Exception:  # msgpack's own errors for garbage bytes (several classes, not all ValueError)
@@ -115,11 +124,22 @@ class Agent:
             try:
                 s.receive(src, msg)
                 self.received += 1
+                if i in repeats:
+                    accepted.append(repeats[i])
             except _BAD_MESSAGE:
                 self.rejected += 1
             except _STRATEGY_ERRORS as e:
                 raise StrategyFailure(self.strategy_id, self.robot_id, obs.t,
                                       f"in receive: {_error(e)}") from e
+        if accepted:
+            self._merge_repeats(obs.t, accepted)
+
+    def _merge_repeats(self, t: int, batches: list[list[tuple[int, int, int]]]) -> None:
+        try:
+            for marks in batches:
+                self.strategy.merge_repeats(marks)
+        except _STRATEGY_ERRORS as e:
+            raise StrategyFailure(self.strategy_id, self.robot_id, t, f"in merge_repeats: {_error(e)}") from e
 
     def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:
         """The second half of a tick: decide (or hold, on a tick its speed period does not let it move), check
@@ -134,6 +154,8 @@ class Agent:
                 move, out = s.decide(obs.t, obs.x, obs.y)
             else:
                 move, out = s.hold(obs.t, obs.x, obs.y)  # a move here is refused and counted (blocked_speed)
+            if getattr(s, "comm_gate", None) is not None:  # the communication family (swarm.robot.comm): talk less
+                out = s.talk(obs.t, obs.x, obs.y, out)
         except _STRATEGY_ERRORS as e:
             raise self._failure(obs.t, f"in decide: {_error(e)}") from e
         if type(move) is not int:

@@ -34,7 +34,8 @@ from typing import Any, ClassVar
 import msgpack
 import numpy as np
 
-from swarm.grid import STAY, start_cells
+from swarm.grid import BROADCAST, STAY, start_cells
+from swarm.robot import comm
 from swarm.robot.knowledge import KnownMap
 from swarm.team import RobotSpec, TeamView
 
@@ -64,6 +65,9 @@ class Param:
             StrategyError or ValueError, with a one-line reason, if the value is unusable. A ``str`` parameter
             naming a file is checked here, when the run's configuration is resolved, so a bad file is one line
             and exit status 2 before anything starts.
+        omit_default: Recorded (in a run's configuration and the robots' setup) only when it differs from
+            its default, so declaring it changes no record of a run that leaves it alone (the communication
+            family, :data:`COMM`, added to strategies whose runs were recorded before).
     """
 
     type: type
@@ -73,6 +77,7 @@ class Param:
     hi: float | None = None
     choices: tuple[str, ...] | None = None
     check: Callable[[Any], Any] | None = None
+    omit_default: bool = False
 
     def parse(self, name: str, value: Any) -> Any:
         """``value`` (a command-line string, or a JSON value from a configuration) as this parameter's type.
@@ -114,6 +119,20 @@ class Param:
 SHARE_WALLS = Param(bool, True, "the broadcast carries the walls of the sender's cell (receivers can plan "
                                 "through cells teammates explored); false: the position only")
 
+#: The communication family every built-in that talks declares (swarm.robot.comm): when its broadcast goes
+#: out and which repeated marks it carries. At their defaults nothing changes and nothing more is recorded.
+COMM = {
+    "comm": Param(str, "every", "when to broadcast: every tick; event: only on news (a cell not announced, a "
+                                "changed intent) and heartbeats; voi: when the expected ticks saved exceed "
+                                "price x bytes, and heartbeats", choices=comm.MODES, omit_default=True),
+    "heartbeat": Param(int, 10, "event, voi: a message at least every this many ticks (teammates keep its "
+                                "position)", lo=1, hi=100000, omit_default=True),
+    "repeat": Param(int, 0, "each message repeats the last this many new cells it announced (a lost mark "
+                            "is repaired)", lo=0, hi=comm.MAX_REPEATS, omit_default=True),
+    "price": Param(float, 0.1, "voi: ticks of teammates' time one byte is worth", lo=0.0, hi=1e6,
+                   omit_default=True),
+}
+
 
 class Strategy(ABC):
     """Base class: keeps the robot's :class:`KnownMap` and the last known cells of teammates."""
@@ -126,7 +145,7 @@ class Strategy(ABC):
     def __init__(self, robot_id: int, n_robots: int, width: int, height: int, rng: np.random.Generator,
                  params: Mapping[str, Any] | None = None) -> None:
         #: Every declared parameter's value, checked, defaults filled in.
-        self.params: dict[str, Any] = check_params(type(self), params or {})
+        self.params: dict[str, Any] = check_params(type(self), params or {}, recorded=False)
         self.robot_id = robot_id
         self.n_robots = n_robots
         self.map = KnownMap(width, height)
@@ -138,6 +157,11 @@ class Strategy(ABC):
         #: Each robot's capabilities as far as it knows them (None entries: unknown), or None: no team file.
         self.team: tuple[RobotSpec | None, ...] | None = None
         self._starts: tuple[tuple[int, int], ...] | None = None
+        p = self.params
+        #: The sending side of the communication family (swarm.robot.comm), or None: a broadcast every tick.
+        self.comm_gate: comm.Gate | None = None
+        if "comm" in p and (p["comm"] != "every" or p["repeat"] > 0):
+            self.comm_gate = comm.Gate(p["comm"], p["heartbeat"], p["repeat"], p["price"], BROADCAST)
 
     # -- what the robot knows of its team (heterogeneous teams, swarm.team) ---------------------------------
     @property
@@ -218,6 +242,41 @@ class Strategy(ABC):
             return [x, y, int(self.map.walls[y, x])]
         return [x, y]
 
+    # -- the communication family (swarm.robot.comm) -----------------------------------------------------
+    def intent(self, out: Outgoing) -> Any:
+        """What this tick's messages announce of its plans, compared tick to tick by ``comm=event``: a change
+        is news. None (the default): nothing but its cell."""
+        return None
+
+    def own_mark(self, x: int, y: int) -> tuple[int, int, int]:
+        """Its cell as a repeated mark: ``(x, y, walls)``, walls -1 without ``share_walls``."""
+        return (x, y, int(self.map.walls[y, x]) if self.params.get("share_walls", False) else -1)
+
+    def talk(self, t: int, x: int, y: int, out: Outgoing) -> Outgoing:
+        """The messages that go out this tick: ``out`` itself without a gate, else the gate's choice."""
+        gate = self.comm_gate
+        if gate is None:
+            return out
+        return gate.outgoing(t, self.own_mark(x, y), self.intent(out), out, self.teammates)
+
+    def merge_repeats(self, marks: list[tuple[int, int, int]]) -> None:
+        """Repeated explored marks a teammate's message carried (swarm.robot.comm): each cell is marked explored
+        and its walls learnt, as :meth:`merge_cell` does, but the sender's position is left alone (it was not
+        there this tick). A repeat is old news: one whose walls contradict what this robot knows is ignored,
+        and one outside the map is ignored; the agent merges them after every message of the tick on either
+        receive path, so both agree."""
+        m = self.map
+        for x, y, walls in marks:
+            if not m.inside(x, y):
+                continue
+            if walls >= 0:
+                if m.sensed[y, x]:
+                    if int(m.walls[y, x]) != walls:
+                        continue
+                else:
+                    m.sense(x, y, walls)
+            m.mark(x, y)
+
     def merge_cell(self, src: int, x: int, y: int, walls: int | None = None) -> None:
         """A teammate stood in (x, y) (and saw ``walls`` there): mark it explored, learn its walls.
 
@@ -254,8 +313,9 @@ class Idle(Strategy):
         return STAY, []
 
 
-def check_params(cls: type[Strategy], given: Mapping[str, Any]) -> dict[str, Any]:
-    """Every parameter ``cls`` declares, typed: ``given`` (strings or JSON values) over the defaults.
+def check_params(cls: type[Strategy], given: Mapping[str, Any], recorded: bool = True) -> dict[str, Any]:
+    """Every parameter ``cls`` declares, typed: ``given`` (strings or JSON values) over the defaults; with
+    ``recorded`` (what a run's configuration records) less the ``omit_default`` ones left at their default.
 
     Raises:
         StrategyError: An undeclared name or a value that does not fit.
@@ -266,8 +326,12 @@ def check_params(cls: type[Strategy], given: Mapping[str, Any]) -> dict[str, Any
         known = ", ".join(sorted(declared)) or "none"
         raise StrategyError(f"{cls.id}: unknown parameter{'s' if len(unknown) > 1 else ''} "
                             f"{', '.join(unknown)} (declared: {known})")
-    return {name: (p.parse(name, given[name]) if name in given else p.default)
-            for name, p in declared.items()}
+    out = {name: (p.parse(name, given[name]) if name in given else p.default) for name, p in declared.items()}
+    if recorded:
+        for name, p in declared.items():
+            if p.omit_default and out[name] == p.default:
+                del out[name]
+    return out
 
 
 def parse_param_args(items: list[str]) -> dict[str, str]:

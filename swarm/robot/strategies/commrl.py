@@ -149,7 +149,7 @@ import numpy as np
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
 from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``).
 PARAMS = {
@@ -176,6 +176,7 @@ PARAMS = {
                               "weight)", lo=-100, hi=100),
     "epsilon": Param(float, 0.0, "probability of a random open move (epsilon-greedy)", lo=0.0, hi=1.0),
     "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
+    **COMM,
 }
 #: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("alpha_r", "beta_r", "revisit", "kappa", "intent", "own_bonus", "mate_land", "gain")

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST
 from swarm.robot.knowledge import ORDER_WNES
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 
 class DFS(Strategy):
@@ -34,6 +34,7 @@ class DFS(Strategy):
                             lo=1, hi=1000),
         "escape_after": Param(int, 3, "refused backtracks in a row before a random open side step",
                               lo=1, hi=1000),
+        **COMM,
     }
 
     def __init__(self, *args, **kwargs) -> None:

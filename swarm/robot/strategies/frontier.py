@@ -60,7 +60,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.search import bfs, flat_arrays, random_open_move
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy, int_lists
+from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy, int_lists
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
 PARAMS = {
@@ -81,6 +81,7 @@ PARAMS = {
                          lo=1, hi=1000),
     "patience": Param(int, 8, "ticks without getting closer to the target after which it is dropped",
                       lo=1, hi=100000),
+    **COMM,
 }
 
 
@@ -105,6 +106,15 @@ def read_target_message(m, msg: Any) -> tuple[int, int, int | None, int, int, in
     if (tx, ty) != (-1, -1) and (not m.inside(tx, ty) or cost < 0):
         raise ValueError("bad target")
     return x, y, walls, tx, ty, cost
+
+
+def target_of(out: Outgoing) -> tuple[int, int] | None:
+    """The target a tick's ``[x, y, (walls,) tx, ty, cost]`` broadcast announces (None: none), the intent
+    ``comm=event`` compares tick to tick."""
+    for _, msg in out:
+        if type(msg) is list and len(msg) in (5, 6):
+            return None if (msg[-3], msg[-2]) == (-1, -1) else (msg[-3], msg[-2])
+    return None
 
 
 class Frontier(Strategy):
@@ -164,6 +174,10 @@ class Frontier(Strategy):
             else:
                 targets.pop(src, None)
         return True
+
+    def intent(self, out: Outgoing) -> tuple[int, int] | None:
+        """The announced target (``comm=event``: a new target is news; its cost is not)."""
+        return target_of(out)
 
     def _settle(self, here: tuple[int, int]) -> None:
         if self._pending is None:

@@ -35,8 +35,8 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
-from swarm.robot.strategies.frontier import read_target_message
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+from swarm.robot.strategies.frontier import read_target_message, target_of
+from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: The traffic parameters every baseline declares (frontier-v1's names, bounds and defaults).
 TRAFFIC = {
@@ -49,6 +49,7 @@ TRAFFIC = {
                           lo=1, hi=1000),
     "patience": Param(int, 8, "ticks without getting closer to the target after which it is dropped",
                       lo=1, hi=100000),
+    **COMM,
 }
 
 
@@ -216,6 +217,11 @@ class TargetAnnouncer(FrontierWalker):
             self.targets[src] = (tx, ty, cost, self.t)
         else:
             self.targets.pop(src, None)
+
+    def intent(self, out: Outgoing) -> tuple[int, int] | None:
+        """The announced target (``comm=event``: a new target is news; its cost, which falls every step, is
+        not)."""
+        return target_of(out)
 
     def message(self, x: int, y: int, cost: int) -> list[int]:
         if self.target is None or cost < 0:

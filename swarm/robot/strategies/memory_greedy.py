@@ -54,7 +54,7 @@ from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import q_update, stencil, sweep
 from swarm.robot.strategies.policy_file import policy_param, weights
-from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
+from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 MOVES = (NORTH, EAST, SOUTH, WEST)  # action index a <-> move MOVES[a]
 #: Q of an action a wall blocks (kept in the table so the max over a row needs no mask).
@@ -77,6 +77,7 @@ PARAMS = {
                    lo=0.0, hi=100),
     "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
                        lo=-100, hi=100),
+    **COMM,
 }
 #: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("new", "revisit", "refused", "repel", "mate_land")

@@ -17,7 +17,7 @@ of had explored, ``revisit`` for an explored one, ``refused`` for a refused move
 from __future__ import annotations
 
 from swarm.robot.strategies import memory_greedy
-from swarm.robot.strategy import Param
+from swarm.robot.strategy import COMM, Param
 
 PARAMS = {
     "share_walls": Param(bool, False, "the broadcast carries the walls of the sender's cell"),
@@ -28,6 +28,7 @@ PARAMS = {
     "revisit": Param(float, -0.1, "reward for entering an explored cell", lo=-100, hi=100),
     "refused": Param(float, -0.5, "reward of a refused move", lo=-100, hi=100),
     "escape_after": Param(int, 3, "refusals in a row before a random open move", lo=1, hi=1000),
+    **COMM,
 }
 
 
