@@ -5,7 +5,7 @@ A front end of the sweep machinery (``experiments.sweep``: the same flags, plan,
 once per communication setting (``--settings``; each setting's episodes go to ``--out``/SETTING, so a rerun
 skips finished ones), on the simulator by default. A setting is the communication family's parameters
 (swarm.robot.comm) joined by ``+``: ``every`` (the default: a broadcast every tick), ``comm=event+repeat=2``,
-``comm=voi+price=1.5+heartbeat=30``; a parameter a strategy does not declare is not given to it.
+``comm=voi+price=2.5+heartbeat=30``; a parameter a strategy does not declare is not given to it.
 
 Writes ``pareto.csv`` and ``pareto.md`` (one row per strategy, setting and loss) and ``pareto.png`` (one panel
 per loss) into ``--out``, and prints the Markdown. Ticks to 99% are censored at ``--max-ticks``: an episode that
@@ -38,7 +38,7 @@ PROG = "python -m experiments.pareto"
 DEFAULT_LOSSES = (0.0, 0.1)
 DEFAULT_STRATEGIES = ("nearest", "frontier", "commrl", "memory-greedy", "dfs")
 DEFAULT_SETTINGS = ("every", "comm=event", "comm=event+repeat=2", "comm=voi+price=1.5",
-                    "comm=voi+price=1.5+heartbeat=30")
+                    "comm=voi+price=2.5+heartbeat=30")
 #: The goal: at most this many bytes per robot per tick, within this fraction of the fastest point's ticks.
 GOAL_BYTES, GOAL_SLOWER = 1.0, 0.05
 COLUMNS = ("strategy", "setting", "loss", "episodes", "t99_rmst", "t99_lo", "t99_hi", "not_99", "bytes",

@@ -69,17 +69,25 @@ def test_repeat_carries_the_last_new_cells_and_unwraps_to_the_exact_base_bytes()
     g = gate(mode="every", repeat=2)
     msgs = [g.outgoing(t, (t, 0, 1), None, [(BROADCAST, [t, 0, 1])], {}) for t in range(4)]
     assert msgs[0] == [(BROADCAST, [0, 0, 1])]  # nothing to repeat yet: the plain message
-    assert msgs[3] == [(BROADCAST, [[3, 0, 1], [1, 0, 1, 2, 0, 1]])]
+    # packed marks, 2 bytes each: (y * 16 + x) * 16 + walls
+    assert msgs[3] == [(BROADCAST, [[3, 0, 1], bytes([0, 0x11, 0, 0x21])])]
     payload = msgpack.packb(msgs[3][0][1])
-    kept, reps, bad = comm.unwrap_payloads([(2, payload)])
+    kept, reps, bad = comm.unwrap_payloads([(2, payload)], 16)
     assert kept == [(2, msgpack.packb([3, 0, 1]))] and reps == {0: [(1, 0, 1), (2, 0, 1)]} and bad == 0
+    # without walls (share_walls false) the marks are int triples, walls -1
+    g = gate(mode="every", repeat=1)
+    g.outgoing(0, (0, 0, -1), None, [(BROADCAST, [0, 0])], {})
+    assert g.outgoing(1, (1, 0, -1), None, [(BROADCAST, [1, 0])], {}) == [(BROADCAST, [[1, 0], [0, 0, -1]])]
+    kept, reps, bad = comm.unwrap_payloads([(2, msgpack.packb([[1, 0], [0, 0, -1]]))], 16)
+    assert kept == [(2, msgpack.packb([1, 0]))] and reps == {0: [(0, 0, -1)]}
     # a malformed repeat part drops the message, counted
-    for junk in ([[3, 0, 1], [1, 0]], [[3, 0, 1], [1, 0, 99]], [[3, 0, 1], [1, 0, True]]):
-        kept, reps, bad = comm.unwrap_payloads([(2, msgpack.packb(junk))])
+    for junk in ([[3, 0, 1], [1, 0]], [[3, 0, 1], [1, 0, 99]], [[3, 0, 1], [1, 0, True]], [[3, 0, 1], b"abc"],
+                 [[3, 0, 1], bytes(66)]):
+        kept, reps, bad = comm.unwrap_payloads([(2, msgpack.packb(junk))], 16)
         assert (kept, reps, bad) == ([], {}, 1), junk
     # [x, y] of fixints is never taken for a wrapped message
     plain = [(1, msgpack.packb([3, 4]))]
-    assert comm.unwrap_payloads(plain) == (plain, {}, 0)
+    assert comm.unwrap_payloads(plain, 16) == (plain, {}, 0)
 
 
 def test_voi_sends_when_the_saving_beats_price_times_bytes():
@@ -92,7 +100,7 @@ def test_voi_sends_when_the_saving_beats_price_times_bytes():
     assert cheap.outgoing(1, (1, 0, 9), None, out, far)
     assert not dear.outgoing(1, (1, 0, 9), None, out, far)  # 5.6 ticks < 10 x 4 bytes: held back
     late = dear.outgoing(100, (2, 0, 9), None, [(BROADCAST, [2, 0, 9])], far)  # heartbeat: the pending cell rides
-    assert late == [(BROADCAST, [[2, 0, 9], [1, 0, 9]])]
+    assert late == [(BROADCAST, [[2, 0, 9], bytes([0, 0x19])])]
 
 
 def agent(sid="nearest", **params):
@@ -113,7 +121,7 @@ def test_repeat_repairs_a_lost_mark_on_both_receive_paths(sid):
     _, lost = sender.act(Observation(t=0, robot=1, x=5, y=5, walls=3, width=16, height=16, n_robots=4))
     s.observe(1, 5, 6, 2)
     _, second = sender.act(Observation(t=1, robot=1, x=5, y=6, walls=2, width=16, height=16, n_robots=4))
-    assert msgpack.unpackb(second[0][1])[1][:3] == [5, 5, 3]
+    assert comm.split(msgpack.unpackb(second[0][1]), 16)[1][0] == (5, 5, 3)
     for packed in (True, False):
         r = agent(sid)
         if not packed:

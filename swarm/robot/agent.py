@@ -103,7 +103,7 @@ class Agent:
         me, n = self.robot_id, self.n_robots
         valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
         self.rejected += len(inbox) - len(valid)
-        valid, repeats, bad = unwrap_payloads(valid)
+        valid, repeats, bad = unwrap_payloads(valid, s.map.width)
         self.rejected += bad
         try:
             merged = s.receive_packed(valid)  # one vectorised merge, the same as the loop below

@@ -4,7 +4,7 @@ Every built-in declares one family of parameters (``swarm.robot.strategy.COMM``)
 
 * ``comm=every`` (the default): a broadcast every tick, exactly as without this module;
 * ``comm=event``: the robot sends only on news a teammate may lack: a cell it has not announced before (its
-  walls with it), or a change of its intent (the target it announces, :meth:`Strategy.intent`), plus a
+  walls with it) and that no teammate announced before it entered it, or a change of its intent (the target it announces, :meth:`Strategy.intent`), plus a
   heartbeat: a message at least every ``heartbeat`` ticks, so teammates keep its position;
 * ``comm=voi``: a value-of-information gate (:class:`Gate`, :func:`expected_saving`): it sends when the
   expected ticks its unsent new cells save its teammates exceed ``price`` x the bytes of the message, and on the
@@ -13,10 +13,12 @@ Every built-in declares one family of parameters (``swarm.robot.strategy.COMM``)
   one lost message does not lose an explored mark (without it, a lost mark is never repaired and teammates
   chase a frontier that is not one). With ``voi`` a message also carries every new cell not sent yet.
 
-The wire form of a message with repeated marks is ``[base, [x1, y1, w1, x2, y2, w2, ...]]``: the strategy's own
-message and a flat list of (x, y, walls) triples (walls -1: not shared). No strategy's own message is a list of
-two items whose second is a list, so the form is unambiguous. :func:`split` takes such a payload apart;
-receivers merge the base as before and the repeated marks after it (``Strategy.merge_repeats``).
+The wire form of a message with repeated marks is ``[base, marks]``: the strategy's own message, then the
+marks, either packed, a msgpack bin of 2 bytes per mark (big-endian ``(y * width + x) * 16 + walls``: marks
+with walls on maps of up to 4096 cells), or a flat list of (x, y, walls) int triples (walls -1: not shared;
+bigger maps). No strategy's own message is a list of two items whose second is a list or bytes, so the form is
+unambiguous. :func:`split` takes such a payload apart; receivers merge the base as before and the repeated
+marks after it (``Strategy.merge_repeats``).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ import msgpack
 MODES = ("every", "event", "voi")
 #: The most repeated marks one message carries (a radio payload is small: swarm.protocol.MAX_RADIO_PAYLOAD).
 MAX_REPEATS = 32
+#: Maps up to this many cells send packed marks (a flat index and the walls in 16 bits).
+PACKED_CELLS = 4096
 
 
 def expected_saving(cell: tuple[int, int], teammates: Mapping[int, tuple[int, int, int]]) -> float:
@@ -54,17 +58,21 @@ def expected_saving(cell: tuple[int, int], teammates: Mapping[int, tuple[int, in
 class Gate:
     """One robot's sending side: decides each tick whether its broadcasts go out, and adds repeated marks.
 
-    ``outgoing(t, mark, intent, out, teammates)``: ``mark`` is this tick's own cell ``(x, y, walls)`` (walls
-    -1 when the strategy shares none), ``intent`` what the strategy announces of its plans (any comparable
-    value, None for none), ``out`` the strategy's messages. Returns the messages to send: ``out`` unchanged
+    ``outgoing(t, mark, intent, out, teammates, known)``: ``mark`` is this tick's own cell ``(x, y, walls)``
+    (walls -1 when the strategy shares none), ``intent`` what the strategy announces of its plans (any
+    comparable value, None for none), ``out`` the strategy's messages, ``teammates`` where it last heard each
+    (robot -> (x, y, tick)), ``known`` whether a teammate had announced the cell before this robot entered it
+    (then the cell is not news: its explorer told the team, and with ``repeat`` repeats it). Returns the messages to send: ``out`` unchanged
     (``every`` without repeats), ``[]`` (nothing new, no heartbeat due), or ``out`` with each broadcast
     wrapped with its repeated marks.
     """
 
-    def __init__(self, mode: str, heartbeat: int, repeat: int, price: float, broadcast: int) -> None:
+    def __init__(self, mode: str, heartbeat: int, repeat: int, price: float, broadcast: int,
+                 width: int = 16, height: int = 16) -> None:
         if mode not in MODES:
             raise ValueError(f"comm mode {mode!r} is not one of {', '.join(MODES)}")
         self.mode, self.heartbeat, self.repeat, self.price = mode, heartbeat, repeat, price
+        self.width, self._packable = width, width * height <= PACKED_CELLS
         self._broadcast = broadcast
         self.announced: set[tuple[int, int]] = set()  # cells that were news once (sent or pending)
         self._sent_new: deque[tuple[int, int, int]] = deque(maxlen=max(repeat, 1))  # last new cells sent
@@ -73,12 +81,13 @@ class Gate:
         self._last_sent: int | None = None
 
     def outgoing(self, t: int, mark: tuple[int, int, int], intent: Any, out: list[tuple[int, Any]],
-                 teammates: Mapping[int, tuple[int, int, int]]) -> list[tuple[int, Any]]:
+                 teammates: Mapping[int, tuple[int, int, int]], known: bool = False) -> list[tuple[int, Any]]:
         cell = (mark[0], mark[1])
-        news = cell not in self.announced
-        if news:
+        news = cell not in self.announced and not known
+        if cell not in self.announced:
             self.announced.add(cell)
-            self._pending[cell] = mark
+            if news:
+                self._pending[cell] = mark
         changed = intent != self._intent
         due = self._last_sent is None or t - self._last_sent >= self.heartbeat
         if self.mode == "every":
@@ -96,14 +105,19 @@ class Gate:
         self._pending.clear()
         return sent
 
-    def _repeats(self, own: tuple[int, int]) -> list[int]:
-        """The flat (x, y, walls) triples a message carries: the new cells not sent yet (other than its own
-        cell, which the base message gives), then the last ``repeat`` new cells sent before."""
+    def _repeats(self, own: tuple[int, int]) -> bytes | list[int]:
+        """The marks a message carries (packed, or flat (x, y, walls) triples): the new cells not sent yet
+        (other than its own cell, which the base message gives), then the last ``repeat`` new cells sent
+        before."""
         cells: list[tuple[int, int, int]] = [m for c, m in self._pending.items() if c != own]
         if self.repeat:
             cells += [m for m in list(self._sent_new)[-self.repeat:] if (m[0], m[1]) != own]
+        cells = cells[-MAX_REPEATS:]
+        if self._packable and all(w >= 0 for _, _, w in cells):
+            W = self.width
+            return b"".join(((y * W + x) * 16 + w).to_bytes(2, "big") for x, y, w in cells)
         flat: list[int] = []
-        for m in cells[-MAX_REPEATS:]:
+        for m in cells:
             flat += m
         return flat
 
@@ -124,20 +138,26 @@ class Gate:
 
 
 def is_wrapped(msg: Any) -> bool:
-    """Whether a decoded message is the ``[base, [repeated marks]]`` form."""
-    return type(msg) is list and len(msg) == 2 and type(msg[1]) is list
+    """Whether a decoded message is the ``[base, marks]`` form."""
+    return type(msg) is list and len(msg) == 2 and type(msg[1]) in (list, bytes)
 
 
-def split(msg: Any) -> tuple[Any, list[tuple[int, int, int]]]:
-    """``[base, [x, y, w, ...]]`` -> (base, [(x, y, w), ...]), structure checked (coordinates are checked
-    against the map by the receiver).
+def split(msg: Any, width: int) -> tuple[Any, list[tuple[int, int, int]]]:
+    """``[base, marks]`` -> (base, [(x, y, w), ...]), structure checked (coordinates are checked against the
+    map by the receiver); ``width`` is the map's, for packed marks.
 
     Raises:
-        ValueError: Not that form, or repeated marks that are not int triples with walls -1..15.
+        ValueError: Not that form, or marks that are neither whole 2-byte marks nor int triples with walls
+            -1..15, or more than MAX_REPEATS of them.
     """
     if not is_wrapped(msg):
-        raise ValueError("not a [message, [repeated marks]] form")
+        raise ValueError("not a [message, marks] form")
     base, flat = msg
+    if type(flat) is bytes:
+        if len(flat) % 2 or len(flat) > 2 * MAX_REPEATS:
+            raise ValueError("packed marks must be up to 32 marks of 2 bytes")
+        vals = [int.from_bytes(flat[i:i + 2], "big") for i in range(0, len(flat), 2)]
+        return base, [((v >> 4) % width, (v >> 4) // width, v & 15) for v in vals]
     if len(flat) % 3 or len(flat) > 3 * MAX_REPEATS or any(type(v) is not int for v in flat):
         raise ValueError("repeated marks must be up to 32 (x, y, walls) int triples")
     reps = [(flat[i], flat[i + 1], flat[i + 2]) for i in range(0, len(flat), 3)]
@@ -152,11 +172,12 @@ def maybe_wrapped(payload: bytes) -> bool:
     return len(payload) > 2 and payload[0] == 0x92 and 0x80 <= payload[1] < 0xE0
 
 
-def unwrap_payloads(msgs: list[tuple[int, bytes]]
+def unwrap_payloads(msgs: list[tuple[int, bytes]], width: int
                     ) -> tuple[list[tuple[int, bytes]], dict[int, list[tuple[int, int, int]]], int]:
     """A tick's ``(src, payload)`` messages with the wrapped ones taken apart: (the messages with each wrapped
     payload replaced by its base's exact bytes, {index in that list: repeated marks}, how many wrapped
-    payloads were malformed and left out). Payloads that are not the wrapped form pass through unchanged."""
+    payloads were malformed and left out). Payloads that are not the wrapped form pass through unchanged;
+    ``width`` is the receiver's map's (packed marks)."""
     if not any(maybe_wrapped(p) for _, p in msgs if type(p) is bytes):
         return msgs, {}, 0
     kept: list[tuple[int, bytes]] = []
@@ -175,7 +196,7 @@ def unwrap_payloads(msgs: list[tuple[int, bytes]]
             kept.append((src, payload))
             continue
         try:
-            base, marks = split(msg)
+            base, marks = split(msg, width)
         except ValueError:
             bad += 1
             continue

@@ -161,7 +161,8 @@ class Strategy(ABC):
         #: The sending side of the communication family (swarm.robot.comm), or None: a broadcast every tick.
         self.comm_gate: comm.Gate | None = None
         if "comm" in p and (p["comm"] != "every" or p["repeat"] > 0):
-            self.comm_gate = comm.Gate(p["comm"], p["heartbeat"], p["repeat"], p["price"], BROADCAST)
+            self.comm_gate = comm.Gate(p["comm"], p["heartbeat"], p["repeat"], p["price"], BROADCAST, width,
+                                       height)
 
     # -- what the robot knows of its team (heterogeneous teams, swarm.team) ---------------------------------
     @property
@@ -257,7 +258,8 @@ class Strategy(ABC):
         gate = self.comm_gate
         if gate is None:
             return out
-        return gate.outgoing(t, self.own_mark(x, y), self.intent(out), out, self.teammates)
+        return gate.outgoing(t, self.own_mark(x, y), self.intent(out), out, self.teammates,
+                             getattr(self, "known_before", False))
 
     def merge_repeats(self, marks: list[tuple[int, int, int]]) -> None:
         """Repeated explored marks a teammate's message carried (swarm.robot.comm): each cell is marked explored
@@ -296,6 +298,9 @@ class Strategy(ABC):
     def observe(self, t: int, x: int, y: int, walls: int) -> None:
         """Sense the current cell (called by the agent before decide)."""
         self.t = t
+        #: Whether the cell was already explored as far as it heard (a teammate announced it): then it is not
+        #: news for ``comm=event`` (swarm.robot.comm).
+        self.known_before = bool(self.map.visited[y, x])
         self.map.sense(x, y, walls)
         self.map.mark(x, y, own=True)
 
