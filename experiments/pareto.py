@@ -7,8 +7,8 @@ skips finished ones), on the simulator by default. A setting is the communicatio
 (swarm.robot.comm) joined by ``+``: ``every`` (the default: a broadcast every tick), ``comm=event+repeat=2``,
 ``comm=voi+price=2.5+heartbeat=30``; a parameter a strategy does not declare is not given to it.
 
-Writes ``pareto.csv`` and ``pareto.md`` (one row per strategy, setting and loss) and ``pareto.png`` (one panel
-per loss) into ``--out``, and prints the Markdown. Ticks to 99% are censored at ``--max-ticks``: an episode that
+Writes ``pareto.csv`` and ``pareto.md`` (one row per strategy, setting and loss), ``episodes.csv`` (one row
+per episode, with its ``setting``) and ``pareto.png`` (one panel per loss) into ``--out``, and prints the Markdown. Ticks to 99% are censored at ``--max-ticks``: an episode that
 never reaches 99% is counted (column "not 99%") and never averaged as a time; the point is the restricted
 mean time to the horizon (RMST, the mean of min(T, max_ticks)) with its 95% cluster-bootstrap interval over
 mazes (experiments/stats.py); bytes per robot per tick is the mean over episodes of bytes_tx / (ticks x
@@ -30,8 +30,9 @@ import re
 import sys
 from pathlib import Path
 
-from experiments.stats import censored_times, cluster_bootstrap
+from experiments.stats import censored_times, cluster_bootstrap, holm, paired
 from experiments.sweep import make_parser, plan_from_args, run_sweep
+from experiments.tables import TABLE_COLUMNS, write_csv
 from swarm.flag_types import add_list, non_negative, probability
 
 PROG = "python -m experiments.pareto"
@@ -118,6 +119,40 @@ def goal_lines(points: list[dict]) -> list[str]:
     return out
 
 
+def paired_against_every(rows: list[dict], max_ticks: int) -> list[dict]:
+    """Each strategy's setting against its own ``every`` at the same loss, paired by maze and seed: the mean
+    difference of min(ticks to 99%, horizon) (negative: faster than ``every``) with its cluster-bootstrap
+    interval over mazes, the Wilcoxon p over per-maze means, and Holm's adjustment across all of them."""
+    capped = {}
+    for r in rows:
+        t = r["ticks_to_99"]
+        capped[(r["strategy_id"], r["setting"], r["loss"], r["maze_id"], r["seed"])] = \
+            min(float(t), max_ticks) if t is not None else float(max_ticks)
+    out = []
+    for sid, where, loss in sorted({(k[0], k[1], k[2]) for k in capped if k[1] != "every"}):
+        keys = sorted((k[3], k[4]) for k in capped if k[:3] == (sid, where, loss)
+                      and (sid, "every", loss, k[3], k[4]) in capped)
+        if not keys:
+            continue
+        a = [capped[(sid, where, loss, m, sd)] for m, sd in keys]
+        b = [capped[(sid, "every", loss, m, sd)] for m, sd in keys]
+        pr = paired(a, b, [m for m, _ in keys])
+        out.append({"strategy": sid, "setting": where, "loss": loss, "pairs": len(keys), "diff": pr.diff.mean,
+                    "lo": pr.diff.lo, "hi": pr.diff.hi, "p": pr.p})
+    for d, h in zip(out, holm([d["p"] for d in out])):
+        d["p_holm"] = h
+    return out
+
+
+def paired_markdown(diffs: list[dict]) -> str:
+    head = "| strategy | setting vs every | loss | pairs | t99 difference [95% CI] | p | p (Holm) |"
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for d in diffs:
+        lines.append(f"| {d['strategy']} | {d['setting']} | {d['loss']:g} | {d['pairs']} | {d['diff']:+.1f} "
+                     f"[{d['lo']:+.1f}, {d['hi']:+.1f}] | {d['p']:.2g} | {d['p_holm']:.2g} |")
+    return "\n".join(lines)
+
+
 def markdown(points: list[dict]) -> str:
     head = ("| strategy | setting | loss | t99 RMST [95% CI] | not 99% | bytes/robot/tick [95% CI] | "
             "msgs/robot/tick | on front |")
@@ -197,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     if not rows:
         return status or 1
     points = summarise(rows, max_ticks)
+    write_csv(out / "episodes.csv", rows, (*TABLE_COLUMNS, ("setting", "s")))  # paired comparisons of settings
     with open(out / "pareto.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()
@@ -204,8 +240,12 @@ def main(argv: list[str] | None = None) -> int:
     command = f"{PROG} " + " ".join(argv)
     mazes = len({r["maze_id"] for r in rows})
     seeds = sorted({r["seed"] for r in rows})
+    diffs = paired_against_every(rows, max_ticks)
     md = "\n".join([f"<!-- {command}; {mazes} mazes, seeds {','.join(map(str, seeds))} -->", markdown(points),
-                    "", *[f"- {g}" for g in goal_lines(points)]])
+                    "", *[f"- {g}" for g in goal_lines(points)], "",
+                    "Each setting against the same strategy's `every` (t99 capped at the horizon, paired by maze "
+                    "and seed; cluster bootstrap over mazes; Wilcoxon over per-maze means; Holm across the rows):",
+                    "", paired_markdown(diffs)])
     (out / "pareto.md").write_text(md + "\n")
     figure(points, out / "pareto.png", f"{command}  ({mazes} mazes, seeds {','.join(map(str, seeds))})")
     print(md)

@@ -10,7 +10,8 @@ from experiments import pareto
 
 
 def row(strategy, setting, loss, maze, t99, bytes_tx, ticks=100, robots=4, msgs_tx=400, seed=1):
-    return {"strategy": strategy, "setting": setting, "loss": loss, "maze_id": maze, "ticks_to_99": t99,
+    return {"strategy": strategy, "strategy_id": strategy.split("[")[0], "setting": setting, "loss": loss,
+            "maze_id": maze, "ticks_to_99": t99,
             "bytes_tx": bytes_tx, "msgs_tx": msgs_tx, "ticks": ticks, "robots": robots, "seed": seed}
 
 
@@ -32,6 +33,19 @@ def test_front_censoring_and_goal():
     assert "goal not reached" in line
 
 
+def test_paired_against_every_pairs_by_maze_and_caps_at_the_horizon():
+    rows = []
+    for i, maze in enumerate("abcdefgh"):
+        rows.append(row("s", "every", 0.1, maze, 140 + i, 1600))
+        rows.append(row("s", "comm=event", 0.1, maze, 130 + i, 800))  # 10 faster on every maze
+        rows.append(row("s", "comm=voi", 0.1, maze, None if i == 0 else 140 + i, 100))  # one censored at 1000
+    diffs = {d["setting"]: d for d in pareto.paired_against_every(rows, max_ticks=1000)}
+    assert diffs["comm=event"]["diff"] == pytest.approx(-10) and diffs["comm=event"]["pairs"] == 8
+    assert diffs["comm=event"]["lo"] == diffs["comm=event"]["hi"] == pytest.approx(-10)
+    assert diffs["comm=voi"]["diff"] == pytest.approx((1000 - 140) / 8)
+    assert diffs["comm=event"]["p_holm"] >= diffs["comm=event"]["p"]
+
+
 def test_setting_text():
     assert pareto.setting("every") == ()
     assert pareto.setting("comm=voi+price=1.5") == ("comm=voi", "price=1.5")
@@ -50,5 +64,7 @@ def test_a_small_sweep_writes_table_and_figure(tmp_path, capsys):
     by = {p["setting"]: p for p in points}
     assert float(by["comm=event"]["msgs"]) < float(by["every"]["msgs"]) == 1.0
     assert (tmp_path / "pareto.png").stat().st_size > 1000
+    with open(tmp_path / "episodes.csv", newline="") as f:
+        assert sorted(r["setting"] for r in csv.DictReader(f)) == ["comm=event", "every"]
     assert "nearest-v1[comm=event]" in (tmp_path / "pareto.md").read_text()
     assert "goal" in capsys.readouterr().out
