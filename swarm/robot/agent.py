@@ -103,8 +103,11 @@ class Agent:
         me, n = self.robot_id, self.n_robots
         valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
         self.rejected += len(inbox) - len(valid)
-        valid, repeats, bad = unwrap_payloads(valid, s.map.width)
-        self.rejected += bad
+        repeats: dict[int, list[tuple[int, int, int]]] = {}
+        if "comm" in s.params:  # only a strategy that declares the family (swarm.robot.comm) reads its wrapper:
+            # a plug-in's own messages of the same shape stay its own
+            valid, repeats, bad = unwrap_payloads(valid, s.map.width)
+            self.rejected += bad
         try:
             merged = s.receive_packed(valid)  # one vectorised merge, the same as the loop below
         except _STRATEGY_ERRORS as e:

@@ -17,7 +17,8 @@ The wire form of a message with repeated marks is ``[base, marks]``: the strateg
 marks, either packed, a msgpack bin of 2 bytes per mark (big-endian ``(y * width + x) * 16 + walls``: marks
 with walls on maps of up to 4096 cells), or a flat list of (x, y, walls) int triples (walls -1: not shared;
 bigger maps). No strategy's own message is a list of two items whose second is a list or bytes, so the form is
-unambiguous. :func:`split` takes such a payload apart; receivers merge the base as before and the repeated
+unambiguous. Only a receiver that declares the family (``"comm"`` among its parameters) takes wrapped payloads
+apart, so a plug-in without it keeps every message form of its own. :func:`split` takes such a payload apart; receivers merge the base as before and the repeated
 marks after it (``Strategy.merge_repeats``).
 """
 
