@@ -489,6 +489,7 @@ def resolve_run(maze: str | Maze, strategy: str = "dfs", *, params: Mapping[str,
     try:
         cls = load(strategy)
         checked = check_params(cls, params or {})
+        cls.check_maze(checked, mz.width, mz.height)
     except StrategyError as e:
         raise ConfigError(str(e)) from None
     if not robots <= mz.width * mz.height:

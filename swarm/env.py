@@ -11,6 +11,9 @@ and every robot senses its new cell and merges the messages delivered to it.
   fed by its sensing and the messages it received; never the true maze): the features of
   :class:`swarm.robot.policy.PolicyStrategy` (or of the subclass given as ``strategy``), a dict
   ``{"observation": float32 (5, F), "action_mask": int8 (5,)}``; see swarm.robot.policy for the columns.
+  With ``obs="window"`` the observation is swarm.robot.window's instead (a flat float32 vector: those
+  features, frontier features per move and a local window of the robot's known map and teammates), the very
+  function the marl-v1 strategy applies when it deploys a policy trained on it.
 * **Actions** are moves, ``Discrete(5)``: STAY, NORTH, EAST, SOUTH, WEST (swarm.grid). A move into a wall
   (``action_mask`` 0) is a stay; a live agent missing from the actions stays.
 * **Messages** are not part of the action: the env runs the strategy's own protocol for every robot
@@ -53,6 +56,7 @@ from swarm import seeding
 from swarm.config import ConfigError, RunConfig, load_config_maze, resolve_run
 from swarm.grid import STAY
 from swarm.lockstep import Lockstep, begin, play_tick
+from swarm.robot import window
 from swarm.robot.policy import FEATURES, N_MOVES, PolicyStrategy
 from swarm.robot.strategies import load
 from swarm.sim import Robots
@@ -60,6 +64,8 @@ from world.maze import Maze, render_ascii
 
 #: The strategy whose features, memory and messages the env runs by default.
 DEFAULT_STRATEGY = "swarm.robot.policy:PolicyStrategy"
+#: What ``obs=`` may name: the strategy's move features, or swarm.robot.window's observation.
+OBSERVATIONS = ("features", "window")
 _MAX_SEED = 2**63
 
 
@@ -73,7 +79,7 @@ def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEG
                  config: RunConfig | None = None, new_cell_reward: float = 1.0, step_cost: float = 0.01,
                  team_reward: bool = False, record: bool = False, render_mode: str | None = None,
                  team: Any = None, starts: list[tuple[int, int]] | None = None, stop_on_coverage: bool = True,
-                 **radio: Any):
+                 obs: str = "features", **radio: Any):
     """A :class:`MazeSwarmEnv` (see the module docstring).
 
     Args:
@@ -97,6 +103,7 @@ def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEG
             played as swarm.sim and the processes play it.
         starts: Start cells (without a team).
         stop_on_coverage: End at 99% coverage (False: always ``max_ticks`` ticks).
+        obs: ``"features"`` (the strategy's 5 x 8 move features) or ``"window"`` (swarm.robot.window).
         **radio: Further radio settings of swarm.config.resolve_run (``profile``, ``radio_file``,
             ``loss_model``, ``delay_us``, ...).
 
@@ -109,7 +116,8 @@ def parallel_env(maze: str | Maze = "2013japan", strategy: str = DEFAULT_STRATEG
                              stop_on_coverage=stop_on_coverage, starts=starts, team=team, loss=loss,
                              range_px=range_px, **radio)
     return _env_class()(config, maze if isinstance(maze, Maze) else None, new_cell_reward=new_cell_reward,
-                        step_cost=step_cost, team_reward=team_reward, record=record, render_mode=render_mode)
+                        step_cost=step_cost, team_reward=team_reward, record=record, render_mode=render_mode,
+                        obs=obs)
 
 
 class _Episodes:
@@ -118,7 +126,7 @@ class _Episodes:
     metadata = {"name": "mazeswarm_v1", "render_modes": ["ansi"], "is_parallelizable": True}
 
     def __init__(self, config: RunConfig, maze: Maze | None, *, new_cell_reward: float, step_cost: float,
-                 team_reward: bool, record: bool, render_mode: str | None) -> None:
+                 team_reward: bool, record: bool, render_mode: str | None, obs: str = "features") -> None:
         from gymnasium import spaces
 
         cls = load(config.strategy_spec)
@@ -129,6 +137,9 @@ class _Episodes:
             raise ConfigError("swarm.env plays the lockstep clock only")
         if render_mode not in (None, "ansi"):
             raise ValueError(f"render_mode must be None or 'ansi', got {render_mode!r}")
+        if obs not in OBSERVATIONS:
+            raise ValueError(f"obs must be one of {', '.join(OBSERVATIONS)}, got {obs!r}")
+        self.obs = obs
         self.config = config
         self.maze = maze if maze is not None else load_config_maze(config)
         self.strategy_class = cls
@@ -138,7 +149,8 @@ class _Episodes:
         self.render_mode = render_mode
         self.possible_agents = [agent_name(k) for k in range(config.robots)]
         self.agents: list[str] = []
-        obs_space = spaces.Dict({"observation": spaces.Box(0.0, 1.0, (N_MOVES, len(FEATURES)), np.float32),
+        shape = (N_MOVES, len(FEATURES)) if obs == "features" else (window.OBS_SIZE,)
+        obs_space = spaces.Dict({"observation": spaces.Box(0.0, 1.0, shape, np.float32),
                                  "action_mask": spaces.MultiBinary(N_MOVES)})
         self._obs_spaces = {a: obs_space for a in self.possible_agents}
         self._act_spaces = {a: spaces.Discrete(N_MOVES) for a in self.possible_agents}
@@ -247,6 +259,9 @@ class _Episodes:
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         """Every live robot's observation: the features of what it knows (it sensed its cell and merged its
         deliveries in the tick's last step)."""
+        if self.obs == "window":
+            return {self.possible_agents[k]: window.window_observation(self.robots[k].strategy)
+                    for k in self._minds.obs}
         return {self.possible_agents[k]: self.robots[k].strategy.observation() for k in self._minds.obs}
 
 

@@ -139,6 +139,11 @@ class Strategy(ABC):
         self.team: tuple[RobotSpec | None, ...] | None = None
         self._starts: tuple[tuple[int, int], ...] | None = None
 
+    @classmethod
+    def check_maze(cls, params: dict[str, Any], width: int, height: int) -> None:
+        """Refuse, with a one-line StrategyError, a maze size these checked parameters cannot run on (a policy
+        trained for another size); called when a run's configuration is resolved. Default: any size."""
+
     # -- what the robot knows of its team (heterogeneous teams, swarm.team) ---------------------------------
     @property
     def starts(self) -> tuple[tuple[int, int], ...]:

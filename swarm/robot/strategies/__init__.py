@@ -47,6 +47,7 @@ BUILTIN: dict[str, str] = {
     "dfs-v3": "swarm.robot.strategies.dfs_v3:DFSv3",
     "frontier-v1": "swarm.robot.strategies.frontier:Frontier",
     "idle-v1": "swarm.robot.strategy:Idle",
+    "marl-v1": "swarm.robot.strategies.marl:Marl",
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
     "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
     "minpos-v1": "swarm.robot.strategies.minpos:MinPos",
