@@ -7,6 +7,11 @@ digest is tests.test_hot_paths.play's: every metrics row, observation, batch, po
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
 import pytest
 
 from swarm.robot.strategies import names
@@ -66,9 +71,34 @@ def test_every_builtin_id_keeps_its_recorded_bits(case):
 #: Built-in ids pinned elsewhere, with why: they need a file that the test must make first.
 EXEMPT = {"reference-v1": "replays a plan file; tests/test_reference.py makes one and pins its digest"}
 
+#: marl-v1 with the shipped policy (it needs PyTorch, the [marl] extra), as GOLDEN. The policy's path travels
+#: in every robot's setup (and so in the digest): the file is copied to a fixed folder under the system's
+#: temporary directory first.
+MARL_POLICY = Path(__file__).resolve().parents[1] / "experiments" / "policies" / "marl-v1.npz"
+GOLDEN_MARL = {
+    ("marl-v1", "2013japan", 0.0, 1, 4): "6c09876b63ef3ee7",
+    ("marl-v1", "2015apec", 0.1, 7, 4): "255878fd69de87b4",
+    ("marl-v1", "2011minos", 0.05, 3, 8): "5b1d1e7dfe9be2e5",  # a 16x16 maze: the policy is for 16x16 mazes
+}
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN_MARL), ids=lambda c: "-".join(map(str, c)))
+def test_marl_v1_with_the_shipped_policy_keeps_its_recorded_bits(case):
+    pytest.importorskip("torch", reason="marl-v1 needs PyTorch (pip install torch==2.13.0, then -e '.[marl]')")
+    sid, maze, loss, seed, robots = case
+    folder = Path(tempfile.gettempdir()) / "mazeswarm-test-marl-golden"
+    folder.mkdir(exist_ok=True)
+    policy = folder / MARL_POLICY.name
+    if not policy.is_file() or policy.read_bytes() != MARL_POLICY.read_bytes():
+        part = folder / f".{policy.name}.{os.getpid()}"  # whole or not at all, for a concurrent reader
+        shutil.copyfile(MARL_POLICY, part)
+        os.replace(part, policy)
+    settings = dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed, params={"policy": str(policy)})
+    assert play(settings, TICKS) == GOLDEN_MARL[case]
+
 
 def test_every_builtin_id_has_golden_digests():
     """A new built-in id must be pinned here when it lands."""
-    pinned = {sid for sid, *_ in GOLDEN} | set(EXEMPT)
+    pinned = {sid for sid, *_ in GOLDEN} | {sid for sid, *_ in GOLDEN_MARL} | set(EXEMPT)
     missing = sorted(set(names()) - pinned)
     assert not missing, f"built-in ids without golden digests: {missing}"

@@ -104,6 +104,15 @@ def test_env_window_observation_is_the_strategys(trained, monkeypatch) -> None:
     assert len(seen) == 4 * ticks
 
 
+def test_both_ways_of_acting_are_reproducible_and_sampling_follows_the_policy(trained) -> None:
+    path, _ = trained
+    runs = {act: [simulate(load_maze("2013japan"), "marl", seed=2, max_ticks=30, stop_on_coverage=False,
+                           params={"policy": str(path), "act": act}).trajectories for _ in range(2)]
+            for act in ("sample", "greedy")}
+    assert all(a == b for a, b in runs.values())
+    assert runs["sample"][0] != runs["greedy"][0]
+
+
 def test_policy_is_bound_to_its_content(trained, tmp_path) -> None:
     path, _ = trained
     sha = marl.read(path)["sha256"][:12]
@@ -159,6 +168,8 @@ def test_bad_policy_files_are_one_line_errors(trained, tmp_path) -> None:
         assert "\n" not in str(e.value), name
     with pytest.raises(ConfigError, match="needs --param policy=FILE"):
         resolve_run("2013japan", "marl")
+    with pytest.raises(ConfigError, match="trained on 16x16 mazes, not 32x32"):
+        resolve_run("japan2016hef", "marl", params={"policy": str(path)})
 
 
 def test_a_bad_policy_stops_the_run_before_it_starts(tmp_path) -> None:

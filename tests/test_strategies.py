@@ -18,7 +18,8 @@ from swarm.sim import simulate
 from tests.conftest import SHARED  # noqa: E402
 from world.maze import EAST, E, Maze, N, S, W, load_maze, read_maze
 
-STRATEGIES = [s for s in names() if s not in ("idle-v1", "reference-v1")]  # reference: a plan file
+# reference: a plan file; marl-v1: a policy file and PyTorch (tests/test_marl.py checks it with the shipped one)
+STRATEGIES = [s for s in names() if s not in ("idle-v1", "reference-v1", "marl-v1")]
 # 2011minos: the north-west start is walled in, so robot 0 can never move.
 MAZES = ["2011minos", "2013japan", "2015apec", "2012japan-ef"]
 HALFSIZE = SHARED / "mazes" / "mazefiles" / "halfsize" / "japan2015hef.txt"

@@ -22,7 +22,8 @@ from swarm.team import RobotSpec, Team, validate_team
 from world.core import World, corridor_view
 from world.maze import load_maze
 
-BUILTINS = [s for s in names() if s not in ("idle-v1", "reference-v1")]  # idle explores nothing; reference replays a plan file
+# idle explores nothing; reference replays a plan file; marl-v1 needs a policy file and PyTorch (tests/test_marl.py)
+BUILTINS = [s for s in names() if s not in ("idle-v1", "reference-v1", "marl-v1")]
 FOUR_TODAYS = "[[robot]]\n" * 4
 
 

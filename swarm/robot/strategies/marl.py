@@ -4,7 +4,9 @@ The robot's side is :class:`~swarm.robot.policy.PolicyStrategy`'s (its memory, i
 broadcast per tick, 4 bytes), so a policy trained in ``swarm.env`` sends the same bytes here. Each tick it
 computes the window observation of its own knowledge (swarm.robot.window, the function the env's
 ``obs="window"`` applies), runs the policy network on it on the CPU and takes the allowed move of highest
-logit (greedy; ties to the lowest move number). PyTorch is imported by this strategy only, when a robot builds
+logit (``act=greedy``; ties to the lowest move number) or, by default (``act=sample``), draws it from the
+policy's distribution with a uniform from the robot's own seeded stream (the greedy policy gets trapped in
+loops a sampled one walks out of; docs/marl.md). PyTorch is imported by this strategy only, when a robot builds
 its network; checking a policy file needs numpy alone.
 
 **Policy file** (``--param policy=FILE``, ``.npz``, written by :func:`save`): numpy arrays only, read with
@@ -190,7 +192,10 @@ class Marl(PolicyStrategy):
 
     id = STRATEGY_ID
     PARAMS = {"policy": Param(str, "", "a policy file of python -m experiments.train_marl (.npz); required",
-                              check=_check_policy)}
+                              check=_check_policy),
+              "act": Param(str, "sample", "sample: draw the move from the policy's distribution with the "
+                                          "robot's own seeded uniform (the STAY row's dice); greedy: the "
+                                          "allowed move of highest logit", choices=("sample", "greedy"))}
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -212,8 +217,15 @@ class Marl(PolicyStrategy):
         seen = window_observation(self, obs)
         logits = self.net.logits(seen["action_mask"], seen["observation"]).astype(np.float64)
         logits[seen["action_mask"] == 0] = -np.inf
-        move = int(np.argmax(logits))
-        return move if np.isfinite(logits[move]) else STAY
+        if self.params["act"] == "greedy":
+            move = int(np.argmax(logits))
+            return move if np.isfinite(logits[move]) else STAY
+        # Inverse-CDF sampling with a uniform the robot drew from its own seeded stream this tick (the dice of
+        # PolicyStrategy.observe): reproducible, the same in every engine, and no extra draw that would shift
+        # the stream the window observation's dice come from. Masked moves have probability 0 exactly.
+        p = np.exp(logits - logits.max())
+        cdf = np.cumsum(p)
+        return min(int(np.searchsorted(cdf, float(self.dice[STAY]) * cdf[-1], side="right")), N_MOVES - 1)
 
 
 _NEEDS_POLICY = f"{STRATEGY_ID} needs --param policy=FILE (a policy of python -m experiments.train_marl)"
