@@ -194,7 +194,7 @@ def large(ticks: int) -> None:
     print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage stop; "
           f"load average {os.getloadavg()[0]:.2f}")
     for sid in names():
-        if sid.startswith("idle"):
+        if sid.startswith(("idle", "marl")):  # marl-v1 needs a policy file (and is for 16x16 mazes)
             continue
         target = 20.0 if sid.startswith(("dfs", "nearest")) else 5.0
         t0 = time.perf_counter()

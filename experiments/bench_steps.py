@@ -188,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.planners:
         from swarm.robot.strategies import names
 
-        chosen = args.strategy or [n for n in names() if not n.startswith("idle")]
+        # marl-v1 needs a policy file (and is for 16x16 mazes)
+        chosen = args.strategy or [n for n in names() if not n.startswith(("idle", "marl"))]
         planners(chosen, (args.robots or [64])[0], args.ticks or 300, args.maze or "japan2016hef")
         return 0
     args.robots, args.maze = args.robots or [4, 16, 64], args.maze or "2013japan"
