@@ -18,6 +18,8 @@ from swarm.robot.strategy import check_params
 from swarm.sim import simulate
 
 TALKERS = [s for s in names() if "comm" in load(s).PARAMS]
+#: What a built-in needs besides the family to run at all (marl-v1: its policy file).
+NEEDS = {"marl-v1": {"policy": "experiments/policies/marl-v1.npz"}}
 
 
 def test_every_builtin_that_talks_declares_the_family():
@@ -32,9 +34,13 @@ def test_defaults_are_not_recorded_and_explicit_defaults_change_nothing(sid):
     recorded = check_params(cls, {"comm": "every", "repeat": 0, "heartbeat": 10, "price": 0.1})
     assert not {"comm", "repeat", "heartbeat", "price"} & set(recorded)
     assert recorded == check_params(cls, {})
-    cfg = resolve_run("2013japan", sid, params={"comm": "every"})
-    assert cfg.strategy == sid and "comm" not in cfg.strategy_params
-    assert resolve_run("2013japan", sid, params={"comm": "event"}).strategy == f"{sid}[comm=event]"
+    need = NEEDS.get(sid, {})
+    cfg = resolve_run("2013japan", sid, params={**need, "comm": "every"})
+    assert "comm" not in cfg.strategy_params
+    base = resolve_run("2013japan", sid, params=need).strategy
+    assert cfg.strategy == base and (sid not in NEEDS or base != sid)
+    event = resolve_run("2013japan", sid, params={**need, "comm": "event"}).strategy
+    assert event != base and "comm=event" in event
 
 
 @pytest.mark.parametrize("sid", ["dfs", "frontier", "commrl", "nearest"])
@@ -170,6 +176,14 @@ def test_event_sends_fewer_messages_and_still_covers(sid):
 @pytest.mark.parametrize("sid", ["frontier", "commrl"])
 def test_conformance_with_the_family(sid, params):
     rep = conformance.check_strategy(sid, "2013japan", loss=0.1, seed=1, max_ticks=1000, params=params)
+    assert rep.ok, str(rep)
+
+
+def test_a_policy_strategy_talks_less_too():
+    """marl-v1 keeps an attribute of its own named like nothing in the family: the gate runs on it."""
+    pytest.importorskip("torch")
+    rep = conformance.check_strategy("marl-v1", "2011minos", loss=0.1, seed=1, max_ticks=1000,
+                                     params={**NEEDS["marl-v1"], "comm": "event"})
     assert rep.ok, str(rep)
 
 

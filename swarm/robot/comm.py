@@ -4,7 +4,7 @@ Every built-in declares one family of parameters (``swarm.robot.strategy.COMM``)
 
 * ``comm=every`` (the default): a broadcast every tick, exactly as without this module;
 * ``comm=event``: the robot sends only on news a teammate may lack: a cell it has not announced before (its
-  walls with it) and that no teammate announced before it entered it, or a change of its intent (the target it announces, :meth:`Strategy.intent`), plus a
+  walls with it) and that no teammate announced before it entered it, or a change of its intent (the target it announces, :meth:`Strategy.comm_intent`), plus a
   heartbeat: a message at least every ``heartbeat`` ticks, so teammates keep its position;
 * ``comm=voi``: a value-of-information gate (:class:`Gate`, :func:`expected_saving`): it sends when the
   expected ticks its unsent new cells save its teammates exceed ``price`` x the bytes of the message, and on the

@@ -249,7 +249,7 @@ class Strategy(ABC):
         return [x, y]
 
     # -- the communication family (swarm.robot.comm) -----------------------------------------------------
-    def intent(self, out: Outgoing) -> Any:
+    def comm_intent(self, out: Outgoing) -> Any:
         """What this tick's messages announce of its plans, compared tick to tick by ``comm=event``: a change
         is news. None (the default): nothing but its cell."""
         return None
@@ -263,7 +263,7 @@ class Strategy(ABC):
         gate = self.comm_gate
         if gate is None:
             return out
-        return gate.outgoing(t, self.own_mark(x, y), self.intent(out), out, self.teammates,
+        return gate.outgoing(t, self.own_mark(x, y), self.comm_intent(out), out, self.teammates,
                              getattr(self, "known_before", False))
 
     def merge_repeats(self, marks: list[tuple[int, int, int]]) -> None:

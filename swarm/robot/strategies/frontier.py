@@ -175,7 +175,7 @@ class Frontier(Strategy):
                 targets.pop(src, None)
         return True
 
-    def intent(self, out: Outgoing) -> tuple[int, int] | None:
+    def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
         """The announced target (``comm=event``: a new target is news; its cost is not)."""
         return target_of(out)
 

@@ -218,7 +218,7 @@ class TargetAnnouncer(FrontierWalker):
         else:
             self.targets.pop(src, None)
 
-    def intent(self, out: Outgoing) -> tuple[int, int] | None:
+    def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
         """The announced target (``comm=event``: a new target is news; its cost, which falls every step, is
         not)."""
         return target_of(out)

@@ -36,7 +36,7 @@ import numpy as np
 from swarm.grid import STAY
 from swarm.paths import PathError, read_bounded
 from swarm.robot.policy import N_MOVES, PolicyStrategy
-from swarm.robot.strategy import Param, StrategyError
+from swarm.robot.strategy import COMM, Param, StrategyError
 from swarm.robot.window import LAYOUT, OBS_SIZE, window_observation
 
 FORMAT = "mazeswarm-marl-policy-1"
@@ -195,7 +195,8 @@ class Marl(PolicyStrategy):
                               check=_check_policy),
               "act": Param(str, "sample", "sample: draw the move from the policy's distribution with the "
                                           "robot's own seeded uniform (the STAY row's dice); greedy: the "
-                                          "allowed move of highest logit", choices=("sample", "greedy"))}
+                                          "allowed move of highest logit", choices=("sample", "greedy")),
+              **COMM}
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
