@@ -2,13 +2,14 @@
 
 Per maze and start set (the run's default starts for ``--robots``: the four corners for 4), a lower bound on
 the ticks to 99% of the reachable cells (experiments.optimum.bounds: the best of the workload, distance and
-dead-end-branch bounds and the time-expanded LP relaxation) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools'
+dead-end-branch and bridge bounds and the time-expanded LP relaxation) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools'
 routing solver, min-max by bisection on a route cap, replayed through the world's rules), written as
 ``DIR/plans.json``::
 
     {MAZE: {"lower_bound": int, "ticks": int, "source": str, "paths": [[[x, y], ...], ...],
-            "bounds": {"workload": int, "distance": int, "branch": int, "flow": int, "best": int},
-            "robots": int, "starts": [[x, y], ...], "bound_s": float, "solver_s": float, "wall_s": float}}
+            "bounds": {"workload": int, "distance": int, "branch": int, "bridge": int, "flow": int, "best": int},
+            "robots": int, "starts": [[x, y], ...], "bound_s": float, "solver_s": float, "candidates_s": float,
+            "wall_s": float}}
 
 The plan replays as a strategy: ``python -m swarm.sim --maze MAZE --strategy reference --param plan=DIR/plans.json
 --param maze=MAZE`` (or ``swarm.run``) reaches 99% at exactly ``ticks``. Needs OR-Tools
@@ -30,34 +31,39 @@ from pathlib import Path
 
 from experiments.optimum import bounds, planner
 from experiments.optimum.graph import CellGraph
-from swarm.flag_types import Parser, add_list, int_range, output_dir, positive
+from swarm.flag_types import Parser, add_list, int_range, non_negative, output_dir, positive, seed_list
 from swarm.grid import start_cells
 from world.maze import PAPER_MAZES, MazeError, load_maze
 
 PROG = "python -m experiments.reference"
 
 
-def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates: tuple[str, ...] = ()) -> dict:
-    """The plans.json entry of one maze (see the module docstring); ``candidates``: strategies whose episode
-    at loss 0, seed 1 (on the simulator) is also replayed as a plan, the shortest plan kept (``"source"``)."""
+def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates: tuple[str, ...] = (),
+              polish: float = 0.0, candidate_seeds: tuple[int, ...] = (1,)) -> dict:
+    """The plans.json entry of one maze (see the module docstring); ``candidates``: strategies whose episodes
+    at loss 0 and ``candidate_seeds`` (on the simulator) are also replayed as plans, the shortest plan kept
+    (``"source"``); ``polish``: seconds of planner.polish_routes after the bisection."""
     starts = start_cells(maze.width, maze.height, robots)
     t0 = time.perf_counter()
     g = CellGraph.of(maze, starts)
     lb = bounds.lower_bound(g, lp_solves)
     t1 = time.perf_counter()
-    plan, source = planner.plan(maze, starts, seconds, lo=lb["best"]), "routing"
+    plan, source = planner.plan(maze, starts, seconds, lo=lb["best"], polish=polish), "routing"
     t2 = time.perf_counter()
     for strategy in candidates:
         from swarm.sim import simulate
 
-        res = simulate(maze, strategy, robots=robots, loss=0.0, seed=1, max_ticks=5000)  # the default starts
-        if res.summary["ticks_to_99"] is not None:
-            other = planner.replay(maze, planner.from_trajectories(res.trajectories, robots))
-            if other.ticks < plan.ticks:
-                plan, source = other, f"{strategy} (loss 0, seed 1)"
+        for seed in candidate_seeds:
+            res = simulate(maze, strategy, robots=robots, loss=0.0, seed=seed, max_ticks=5000)  # default starts
+            if res.summary["ticks_to_99"] is not None:
+                other = planner.replay(maze, planner.from_trajectories(res.trajectories, robots))
+                if other.ticks < plan.ticks:
+                    plan, source = other, f"{strategy} (loss 0, seed {seed})"
+    t3 = time.perf_counter()
     return {"lower_bound": lb["best"], "ticks": plan.ticks, "source": source, "paths": [[list(c) for c in p] for p in plan.paths],
             "bounds": lb, "robots": robots, "starts": [list(s) for s in starts],
-            "bound_s": round(t1 - t0, 2), "solver_s": round(t2 - t1, 2), "wall_s": round(t2 - t0, 2)}
+            "bound_s": round(t1 - t0, 2), "solver_s": round(t2 - t1, 2), "candidates_s": round(t3 - t2, 2),
+            "wall_s": round(t3 - t0, 2)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
     add_list(p, "--mazes", default=list(PAPER_MAZES), help="maze names or files (default: the 17 paper mazes)")
     p.add_argument("--robots", type=int_range(1, 64), default=4, help="robots, at the run's default starts")
     p.add_argument("--seconds", type=positive, default=20.0, help="the routing solver's time per maze")
+    p.add_argument("--polish-seconds", type=non_negative, default=10.0,
+                   help="seconds of guided local search on the longest route after the bisection (0: none)")
+    add_list(p, "--candidate-seeds", parse=seed_list, default=[1],
+             help="seeds of the candidates' loss-0 episodes (default 1)")
     p.add_argument("--lp-solves", type=int_range(0, 100), default=4,
                    help="LP solves of the flow bound (0: the combinatorial bounds only)")
     add_list(p, "--candidates", default=[], help="strategies whose loss-0 seed-1 episode is also a candidate "
@@ -78,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {}
     for name, maze in mazes.items():
         try:
-            out[name] = entry = reference(maze, args.robots, args.seconds, args.lp_solves, tuple(args.candidates))
+            out[name] = entry = reference(maze, args.robots, args.seconds, args.lp_solves, tuple(args.candidates),
+                                          args.polish_seconds, tuple(args.candidate_seeds))
         except planner.MissingSolver as e:
             p.error(str(e))
         print(f"{name}: lower bound {entry['lower_bound']} ({entry['bounds']}), plan {entry['ticks']} ticks, "

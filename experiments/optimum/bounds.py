@@ -51,12 +51,10 @@ def distance_bound(g: CellGraph) -> int:
     return int(d[m])
 
 
-def dead_end_branches(g: CellGraph) -> list[tuple[int, list[int], int]]:
-    """The maximal dead-end branches: (junction, cells, height) for each bridge (J, v) whose far side (the
-    cells reachable from v without crossing the bridge) holds no start and no cycle, that side not inside a
-    larger such side. ``height`` is the largest distance from J to a cell of the branch."""
+def bridges(g: CellGraph) -> list[tuple[int, int]]:
+    """Every bridge (an edge on no cycle) of the cell graph, by Tarjan's low-link (iterative: 16x16 mazes
+    have long corridors), as (parent, child) of the DFS tree."""
     n = g.n
-    # bridges by Tarjan's low-link (iterative: 16x16 mazes have long corridors)
     disc, low = [-1] * n, [0] * n
     bridges: list[tuple[int, int]] = []
     timer = 0
@@ -83,9 +81,17 @@ def dead_end_branches(g: CellGraph) -> list[tuple[int, list[int], int]]:
                     low[parent] = min(low[parent], low[u])
                     if low[u] > disc[parent]:
                         bridges.append((parent, u))
+    return bridges
+
+
+def dead_end_branches(g: CellGraph) -> list[tuple[int, list[int], int]]:
+    """The maximal dead-end branches: (junction, cells, height) for each bridge (J, v) whose far side (the
+    cells reachable from v without crossing the bridge) holds no start and no cycle, that side not inside a
+    larger such side. ``height`` is the largest distance from J to a cell of the branch."""
+    bridges_ = bridges(g)
     starts = set(g.starts)
     sides: list[tuple[int, frozenset[int]]] = []
-    for a, b in bridges:
+    for a, b in bridges_:
         for j, v in ((a, b), (b, a)):
             seen, todo, edges2 = {v}, [v], 0
             while todo:
@@ -148,10 +154,97 @@ def branch_bound(g: CellGraph) -> int:
     return max(0, -(-work // movers))
 
 
+def start_free_bridges(g: CellGraph) -> list[tuple[int, int, frozenset[int]]]:
+    """Each bridge with a side that holds no start: (near, far, side), ``side`` the cells reachable from
+    ``far`` without crossing the bridge (no start among them), ``near`` the bridge's other cell."""
+    starts = set(g.starts)
+    out = []
+    for a, b in bridges(g):
+        for near, far in ((a, b), (b, a)):
+            seen, todo = {far}, [far]
+            while todo:
+                u = todo.pop()
+                for w in g.adj[u]:
+                    if w not in seen and not (u == far and w == near):
+                        seen.add(w)
+                        todo.append(w)
+            if not seen & starts:
+                out.append((near, far, frozenset(seen)))
+    return out
+
+
+def max_chain_union(sides: list[frozenset[int]], ends: int) -> int:
+    """The most bridges whose sides hold at least one of ``ends`` cells: the largest union, over ``ends``
+    cells x, of the chains {e : x in side(e)}.
+
+    The sides form a laminar family (two of them are nested or disjoint: they are the far sides of bridges,
+    none holding a start), so the chains are root paths of the forest in which a side's parent is the
+    smallest side strictly containing it, and a cell's chain is the root path of the smallest side holding
+    it. The largest union of k root paths of a forest is taken greedily (each pick the node whose root path
+    adds the most uncovered nodes: the long-path decomposition, optimal for root paths)."""
+    order = sorted(range(len(sides)), key=lambda i: len(sides[i]))
+    parent = [-1] * len(sides)
+    for pos, i in enumerate(order):
+        for j in order[pos + 1:]:
+            if len(sides[j]) > len(sides[i]) and sides[i] < sides[j]:
+                parent[i] = j
+                break
+    covered: set[int] = set()
+    total = 0
+    for _ in range(ends):
+        best, gain = -1, 0
+        for i in range(len(sides)):
+            k, g_ = i, 0
+            while k >= 0 and k not in covered:
+                g_ += 1
+                k = parent[k]
+            if g_ > gain:
+                best, gain = i, g_
+        if best < 0:
+            break
+        k = best
+        while k >= 0 and k not in covered:
+            covered.add(k)
+            k = parent[k]
+        total += gain
+    return total
+
+
+def bridge_bound(g: CellGraph) -> int:
+    """ceil((K - S + Q - m - E) / M), Q the bridges with a start-free side (:func:`start_free_bridges`), E the
+    most of them whose sides the M movers' final cells can lie in (:func:`max_chain_union`); S, M, m as in
+    :func:`workload_bound` and :func:`branch_bound`.
+
+    Proof. Count the moves of all robots up to the tick T the team completes: at most M T. At least K - S of
+    them enter a cell for the first time. Take a bridge e = (u, v) whose side B (the cells reachable from v
+    without e) holds no start. If a cell of B is covered by T, a robot crossed e from u into B (nobody starts
+    in B and e is B's only way in), so u was covered by then; if moreover no robot stands in B at T, every
+    robot that entered B left it again, and its crossing from v back to u enters the covered cell u: a move
+    that is not a first entry. A move crosses one edge, so these moves differ from bridge to bridge, and
+    there are at least Q minus (a) the bridges with no covered cell in B, at most m of them (their near-side
+    cells v lie in the at most m uncovered cells, and two start-free sides' cells v differ: if the bridges
+    (u1, v) and (u2, v) both had start-free sides holding v, each side would hold the other's u and together
+    all cells, starts included), and minus (b) the bridges with a robot standing in B at T, at most E: the
+    bridges whose side holds a cell x form x's chain, and the robots stand at M cells at most (a robot that
+    cannot move stands at its start, in no start-free side). Hence M T >= K - S + Q - m - E. It generalises
+    the dead-end branches (every edge of a branch is such a bridge) to sides with cycles in them, and charges
+    a robot's final cell only along its own chain. Collisions are ignored (they only slow a team).
+    """
+    movers = sum(1 for s in g.starts if g.adj[s])
+    if movers == 0:
+        return 0
+    sides = [side for _, _, side in start_free_bridges(g)]
+    m = g.n - g.needed
+    saved = max_chain_union(sides, movers)
+    work = g.needed - len(set(g.starts)) + max(0, len(sides) - m - saved)
+    return max(0, -(-work // movers))
+
+
 def lower_bound(g: CellGraph, lp_solves: int = 0) -> dict[str, int]:
     """Every bound and the best (``"best"``), the largest; with ``lp_solves`` > 0 also :func:`flow_bound`,
     searched from the best of the others with at most that many LP solves."""
-    out = {"workload": workload_bound(g), "distance": distance_bound(g), "branch": branch_bound(g)}
+    out = {"workload": workload_bound(g), "distance": distance_bound(g), "branch": branch_bound(g),
+           "bridge": bridge_bound(g)}
     if lp_solves > 0:
         out["flow"] = flow_bound(g, max(out.values()), lp_solves)
     out["best"] = max(out.values())

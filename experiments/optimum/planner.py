@@ -5,7 +5,8 @@ from its start cell, ending anywhere (a dummy end node at distance 0), arcs cost
 (so visiting every cell in some order is a covering walk, the cells passed on the way included), and a global
 span cost on the travelled distance (the longest robot's ticks) over the total. The solver starts from a tree
 partition (each cell to its nearest start, each robot's cells in depth-first order of its BFS tree) and improves
-it with guided local search for a fixed time.
+it with guided local search for a fixed time; :func:`polish_routes` then searches on from its routes with the
+longest route itself as the objective (a global span cost), for a fixed time.
 
 The routes become one cell per tick per robot; :func:`replay` then plays them through the world's own rules
 (world.core.World: refusals, no swaps, the lowest id wins a cell; a refused robot retries its move next tick,
@@ -175,6 +176,74 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     return best
 
 
+def polish_routes(g: CellGraph, routes: Sequence[Sequence[int]], seconds: float) -> list[list[int]]:
+    """``routes`` improved by OR-Tools' guided local search on the min-max objective itself: every cell
+    visited by some robot, a global span cost on the travelled distance (the longest route) far above the
+    total distance, starting from ``routes`` (cells a route passes on the way are visited at no cost, so a
+    route is a covering walk). Returns ``routes`` unchanged when the search finds nothing longer-lived
+    (no solution within the time) and the better of the two by their longest route otherwise.
+
+    Raises:
+        MissingSolver: OR-Tools is not installed.
+    """
+    try:
+        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+    except ImportError:
+        raise MissingSolver("the reference planner needs OR-Tools: pip install 'mazeswarm[reference]'") from None
+    n, robots = g.n, len(g.starts)
+    end = n
+    D = np.stack([g.dist(i) for i in range(n)])
+    D = np.where(D < 0, _FAR, D)
+    D = np.vstack([np.hstack([D, np.zeros((n, 1), dtype=D.dtype)]), np.zeros((1, n + 1), dtype=D.dtype)])
+    dist = D.astype(int).tolist()
+    starts = set(g.starts)
+    manager = pywrapcp.RoutingIndexManager(n + 1, robots, list(g.starts), [end] * robots)
+    routing = pywrapcp.RoutingModel(manager)
+
+    def transit(i: int, j: int) -> int:
+        return dist[manager.IndexToNode(i)][manager.IndexToNode(j)]
+
+    cb = routing.RegisterTransitCallback(transit)
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    routing.AddDimension(cb, 0, 10 * n, True, "ticks")
+    routing.GetDimensionOrDie("ticks").SetGlobalSpanCostCoefficient(1000)
+    seen: set[int] = set(starts)
+    for order in routes:
+        seen.update(order)
+    for c in range(n):  # a cell the routes leave out (the 99% rule) may stay out, at a price
+        if c not in starts:
+            routing.AddDisjunction([manager.NodeToIndex(c)], 10**6 if c in seen else 10**4)
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    params.time_limit.FromMilliseconds(max(100, int(seconds * 1000)))
+    routing.CloseModelWithParameters(params)
+    first = routing.ReadAssignmentFromRoutes([[c for c in r if c not in starts] for r in routes], True)
+    if first is None:
+        return [list(r) for r in routes]
+    sol = routing.SolveFromAssignmentWithParameters(first, params)
+    if sol is None:
+        return [list(r) for r in routes]
+    out = []
+    for k in range(robots):
+        i, order = sol.Value(routing.NextVar(routing.Start(k))), []
+        while not routing.IsEnd(i):
+            order.append(manager.IndexToNode(i))
+            i = sol.Value(routing.NextVar(i))
+        out.append(order)
+    covered = set(starts)
+    for s, order in zip(g.starts, out):
+        here = s
+        for c in order:
+            covered.update(g.path(here, c))
+            here = c
+    if g.n - len(covered) > g.n - g.needed:
+        return [list(r) for r in routes]
+    longest = max(_route_length(g, s, r) for s, r in zip(g.starts, out))
+    if longest <= max(_route_length(g, s, r) for s, r in zip(g.starts, routes)):
+        return out
+    return [list(r) for r in routes]
+
+
 def expand(g: CellGraph, routes: Sequence[Sequence[int]]) -> list[list[Cell]]:
     """Routes (cell orders) as one cell per tick per robot, along shortest paths, from each start."""
     paths = []
@@ -250,8 +319,15 @@ def from_trajectories(trajectories: Sequence[tuple[int, int, int, int]], robots:
     return paths
 
 
-def plan(maze: Maze, starts: Sequence[Cell], seconds: float = 20.0, lo: int = 0) -> Plan:
+def plan(maze: Maze, starts: Sequence[Cell], seconds: float = 20.0, lo: int = 0, polish: float = 0.0) -> Plan:
     """The offline plan for a team at ``starts`` on ``maze`` (see the module docstring); ``lo`` a lower bound
-    on the longest route, where the search starts."""
+    on the longest route, where the search starts; ``polish`` > 0: that many more seconds of
+    :func:`polish_routes` on the bisection's routes, the replay with fewer ticks kept."""
     g = CellGraph.of(maze, starts)
-    return replay(maze, expand(g, solve_routes(g, seconds, lo)))
+    routes = solve_routes(g, seconds, lo)
+    best = replay(maze, expand(g, routes))
+    if polish > 0:
+        other = replay(maze, expand(g, polish_routes(g, routes, polish)))
+        if other.ticks < best.ticks:
+            best = other
+    return best
