@@ -33,6 +33,8 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
+from experiments.optimum.gap import GAP_NOTE, gap_table
+from experiments.optimum.plans import add_plans_flag
 from experiments.stats import ALPHA, censored_times, holm, paired
 from swarm.config import ConfigError, resolve_run
 from swarm.flag_types import Parser, add_list, int_range, non_negative, probability, seed_list, team_size
@@ -177,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
     p.add_argument("--jobs", type=int_range(1, 256), default=2,
                    help="worker processes (results do not depend on it; default 2)")
+    add_plans_flag(p)
     a = p.parse_args(argv)
     try:
         seeds = a.seeds
@@ -207,7 +210,18 @@ def main(argv: list[str] | None = None) -> int:
     print(table(grid, a.max_ticks, [m for m in mazes for _ in seeds]))
     print()
     print(NOTE)
+    if a.plans is not None:
+        print()
+        print("\n".join(gap_lines(grid, a.max_ticks, [m for m in mazes for _ in seeds], a.plans, a.robots)))
     return 0
+
+
+def gap_lines(grid: dict[tuple[Variant, float], list[Outcome]], max_ticks: int, mazes: Sequence[str],
+              plans: dict, robots: int) -> list[str]:
+    """Each variant's optimality gap (experiments.optimum.gap: ticks to 99% over the plan's and the bound,
+    censoring-aware, cluster bootstrap over mazes), one row per variant and loss, and its note."""
+    groups = [(label(v), loss, t99s(outs), list(mazes), [max_ticks] * len(outs)) for (v, loss), outs in grid.items()]
+    return gap_table(groups, plans, robots) + ["", GAP_NOTE]
 
 
 if __name__ == "__main__":

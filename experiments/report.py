@@ -41,6 +41,9 @@ from experiments.stats import (
     estimate,
     paired,
 )
+from experiments.optimum.gap import GAP_NOTE, gap_table
+from experiments.optimum.gap import per_maze_table as gap_per_maze_table
+from experiments.optimum.plans import add_plans_flag
 from experiments.tables import read_curves, read_table
 from experiments.verdicts import DIRECTION_ONLY, HOLDS, INCONCLUSIVE, NOT, PARTLY, UNTESTABLE
 from swarm.flag_types import Parser, add_list
@@ -484,9 +487,29 @@ def render_team_report(frame: Frame, rows: list[dict], meta: dict | None, figure
     return "\n".join(lines)
 
 
+def gap_lines(frame: Frame, rows: list[dict], plans: dict) -> list[str]:
+    """The section "Optimality gap": each strategy's ticks to 99% over the plan's and over the bound
+    (experiments.optimum.gap, censoring-aware, the report's interval method), per level, and per maze at the
+    weak end of the sweep (or the one level)."""
+    robots = rows[0]["robots"] if rows else None
+    rows = [r for r in rows if not r.get("team")]
+    level = frame.param or "loss"
+    groups_ = [(sid, rs[0][level], [r.get("ticks_to_99") for r in rs], [r["maze"] for r in rs],
+                [r["max_ticks"] for r in rs]) for sid, _, _, rs in groups(frame, rows)]
+    lines = ["## Optimality gap", "", GAP_NOTE + f" Plans for {robots} robots at the default starts.", ""]
+    lines += gap_table(groups_, plans, robots, frame.ci, level) + [""]
+    weak_end = frame.end("weak") if frame.param else None
+    weak = [g for g in groups_ if not frame.param or g[1] == weak_end]
+    lines += ["Per maze: t99 RMST / plan over the seeds" + (
+        f", at {frame.level_text(weak_end)}" if frame.param else "") + ".", ""]
+    lines += gap_per_maze_table([(sid, t, m, h) for sid, _, t, m, h in weak], plans, robots) + [""]
+    return lines
+
+
 def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None, figures: list[Path],
-                  ci: str = DEFAULT_METHOD, note: str | None = None) -> str:
-    """report.md's text. ``note``: a setup line on the rows left out (:func:`one_team_size`)."""
+                  ci: str = DEFAULT_METHOD, note: str | None = None, plans: dict | None = None) -> str:
+    """report.md's text. ``note``: a setup line on the rows left out (:func:`one_team_size`); ``plans``: a
+    checked plans.json (experiments.optimum.plans), for the section "Optimality gap"."""
     frame = Frame(rows, curves, ci)
     sweep = frame.sweep
     if sweep == "team":
@@ -540,6 +563,8 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
     weak_end = frame.end("weak") if frame.param else None
     weak = [r for r in primary if not frame.param or r[frame.param] == weak_end]
     lines += per_maze_table(frame, weak) + [""]
+    if plans is not None:
+        lines += gap_lines(frame, primary, plans)
     lines += ["## Figures", ""]
     for f in figures:
         lines += [f"![{f.stem}](figures/{f.name})", ""]
@@ -550,7 +575,7 @@ def render_report(rows: list[dict], curves: list[dict] | None, meta: dict | None
 
 
 def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: dict | None,
-                 ci: str = DEFAULT_METHOD) -> Path:
+                 ci: str = DEFAULT_METHOD, plans: dict | None = None) -> Path:
     """Figures into ``out``/figures and ``out``/report.md; returns the report's path.
 
     Args:
@@ -560,6 +585,7 @@ def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: d
         out: the folder.
         meta: sweep.json (command, plan, engine, runs, shards), or None.
         ci: ``cluster`` (over mazes, the default), ``t`` or ``bootstrap`` (mazes fixed; experiments/stats.py).
+        plans: a checked plans.json (experiments.optimum.plans.read_plans) for the optimality gap, or None.
     """
     if ci not in METHODS:
         raise ValueError(f"ci = {ci!r} (expected one of {', '.join(METHODS)})")
@@ -574,7 +600,7 @@ def build_report(rows: list[dict], curves: list[dict] | None, out: Path, meta: d
         raise ValueError(f"the table mixes sweeps {', '.join(sorted(sweeps))}")
     rows, note = one_team_size(rows)
     figures = make_figures(rows, curves, out / "figures", ci)
-    path.write_text(render_report(rows, curves, meta, figures, ci, note) + "\n")
+    path.write_text(render_report(rows, curves, meta, figures, ci, note, plans) + "\n")
     return path
 
 
@@ -607,6 +633,7 @@ def main(argv: list[str] | None = None) -> int:
     add_list(p, "--mazes", metavar="MAZE",
              help="report only these mazes: names or sets (paper, train, eval, 32x32: world.mazesets), comma- "
                   "or space-separated (default: every maze of the table)")
+    add_plans_flag(p)
     args = p.parse_args(argv)
     table_path = Path(args.table)
     if not table_path.is_file():
@@ -634,7 +661,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.mazes and meta:  # a chosen part of the grid is not an incomplete grid
         meta = {k: v for k, v in meta.items() if k != "episodes"}
     out = Path(args.out) if args.out else table_path.parent
-    path = build_report(rows, curves, out, meta, args.ci)
+    path = build_report(rows, curves, out, meta, args.ci, args.plans)
     print(f"wrote {path} and {out / 'figures'}/ from {len(rows)} episodes")
     return 0
 

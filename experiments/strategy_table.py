@@ -28,6 +28,7 @@ from pathlib import Path
 from statistics import mean
 
 from experiments.episodes import Episode, episode_dir
+from experiments.optimum.gap import GAP_NOTE, gap_table, per_maze_gaps
 from experiments.stats import censored_times
 from experiments.sweep import make_parser, plan_from_args, run_sweep
 from experiments.tables import write_csv, write_parquet
@@ -95,7 +96,46 @@ def main(argv: list[str] | None = None) -> int:
     print(f"<!-- {PROG} {maze_flag}--seeds {seeds} --robots {robots} --range {plan.ranges[0]:g} --max-ticks "
           f"{plan.max_ticks} --losses {losses} --engine {args.engine}; {len(plan.mazes)} mazes -->")
     print(markdown(rows, sent_by, plan.max_ticks))
+    if args.plans is not None:
+        print()
+        print("\n".join(gap_lines(rows, args.plans, out)))
     return status
+
+
+def gap_groups(rows: list[dict]) -> dict[tuple[str, float], list[dict]]:
+    groups: dict[tuple[str, float], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["strategy"], r["loss"]), []).append(r)
+    return groups
+
+
+def gap_lines(rows: list[dict], plans: dict, out: Path | None = None) -> list[str]:
+    """The optimality-gap table (experiments.optimum.gap: ticks to 99% over the plan's and the bound, per
+    strategy and loss, censoring-aware) and its note; with ``out``, ``gap_mazes.csv`` there (per maze)."""
+    groups = gap_groups([r for r in rows if not r.get("team")])
+    robots = sorted({r["robots"] for r in rows})
+    lines = []
+    for n in robots:
+        sel = [(label, loss, [r["ticks_to_99"] for r in rs if r["robots"] == n],
+                [r["maze"] for r in rs if r["robots"] == n], [r["max_ticks"] for r in rs if r["robots"] == n])
+               for (label, loss), rs in groups.items()]
+        sel = [s for s in sel if s[2]]
+        lines += ([f"Optimality gap, {n} robots:", ""] if len(robots) > 1 else []) + gap_table(sel, plans, n) + [""]
+    lines.append(GAP_NOTE)
+    if out is not None:
+        with open(out / "gap_mazes.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["strategy", "loss", "robots", "maze", "episodes", "never", "rmst_99", "plan_ticks",
+                        "lower_bound", "over_plan", "over_bound"])
+            for (label, loss), rs in groups.items():
+                for n in robots:
+                    mine = [r for r in rs if r["robots"] == n]
+                    for m in per_maze_gaps([r["ticks_to_99"] for r in mine], [r["maze"] for r in mine],
+                                           [r["max_ticks"] for r in mine], plans, n):
+                        w.writerow([label, loss, n, m["maze"], m["episodes"], m["never"], f"{m['rmst_99']:.3f}",
+                                    m["plan_ticks"], m["lower_bound"], f"{m['over_plan']:.4f}",
+                                    f"{m['over_bound']:.4f}"])
+    return lines
 
 
 if __name__ == "__main__":

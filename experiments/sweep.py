@@ -37,6 +37,7 @@ from experiments.grids import (
     maze_sets,
     team_rule,
 )
+from experiments.optimum.plans import add_plans_flag
 from experiments.tables import CURVE_COLUMNS, gather, write_csv, write_parquet
 from experiments.workers import Pool, PoolFailed
 from swarm.flag_types import (
@@ -97,6 +98,7 @@ def make_parser(prog: str, description: str, default_out: str, *, default_engine
                   "memory-greedy, commrl, frontier, nearest, utility, minpos, auction), "
                   "package.module:Class, path/to/file.py:Class or an entry point (default: dfs,"
                   "memory-greedy,commrl, then the extra baselines frontier,nearest,utility,minpos,auction)")
+    add_plans_flag(p)
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="a strategy parameter (repeatable), applied to every strategy of the sweep that "
                         "declares it; a KEY no strategy declares is an error (docs/strategies.md lists them)")
@@ -241,8 +243,10 @@ def build_plan(sweep: str, args: argparse.Namespace, losses: list[float], ranges
                 team_ids=tuple(source.planned_id(n) for n in robots) if source else ())
 
 
-def write_outputs(out: Path, rows: list[dict], curves: list[dict] | None, meta: dict) -> None:
-    """Table (Parquet + CSV), curves, figures and report into ``out``."""
+def write_outputs(out: Path, rows: list[dict], curves: list[dict] | None, meta: dict,
+                  plans: dict | None = None) -> None:
+    """Table (Parquet + CSV), curves, figures and report into ``out``; ``plans`` (a checked plans.json,
+    ``--plans``): the report gets the optimality gap."""
     from experiments.report import build_report
 
     out.mkdir(parents=True, exist_ok=True)
@@ -250,7 +254,7 @@ def write_outputs(out: Path, rows: list[dict], curves: list[dict] | None, meta: 
     write_csv(out / "table.csv", rows)
     if curves is not None:
         write_parquet(out / "curves.parquet", curves, CURVE_COLUMNS)
-    build_report(rows, curves, out, meta)
+    build_report(rows, curves, out, meta, plans=plans)
 
 
 def open_pool(args: argparse.Namespace) -> Pool:
@@ -342,7 +346,7 @@ def sweep_main(sweep: str, doc: str, argv: list[str] | None, grid: Callable) -> 
     try:
         status, rows, curves, meta = run_sweep(p.prog, args, plan, mine, out, command)
         if status in (0, EXIT_FAILED) and meta is not None:
-            write_outputs(out, rows, curves, meta)
+            write_outputs(out, rows, curves, meta, args.plans)
             print(f"wrote {out}/table.parquet, table.csv, report.md, figures/ ({len(rows)} rows)")
         return status
     except KeyboardInterrupt as e:  # outside the episode loop (which handles its own): nothing is half-written
