@@ -2,8 +2,10 @@
 and over the lower bound (experiments.optimum.gap), per maze and averaged with maze-bootstrap intervals.
 
 Episodes run on the in-process simulator (``--engine sim``, the runtime's bits) at each strategy, loss and
-seed on the plans' mazes (their default starts). An episode that does not reach 99% within ``--max-ticks`` is
-reported as not reaching it, never averaged. Episodes are kept in ``DIR/episodes.jsonl`` and
+seed on the plans' mazes (their default starts). The ratios are the reports' (experiments.optimum.gap):
+per episode min(ticks to 99%, horizon) over the plan's ticks (and over the bound), pooled, with a cluster
+bootstrap over mazes; an episode that does not reach 99% within ``--max-ticks`` is counted and enters at
+the horizon (so the ratio is then a lower bound), never averaged as a time. Episodes are kept in ``DIR/episodes.jsonl`` and
 reused by a rerun (against new plans, say). Writes ``DIR/gap_mazes.csv`` (per maze), ``DIR/gap.md`` (the
 table, printed too) and ``DIR/gap.png`` (the figure). docs/optimum.md.
 
@@ -55,35 +57,36 @@ def run_episodes(mazes, strategies, losses, seeds, max_ticks: int, cache: Path |
     return out
 
 
-def figure(summary: list[gap.Gap], path: Path) -> None:
+def restricted_figure(summary: list[tuple[str, float, gap.RestrictedGap]], path: Path) -> None:
+    """The reports' gap as bars (the strategy table's ``gap.png``): per strategy and loss the restricted
+    ratio over the plan (left) and over the bound (right) with its 95% interval over mazes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    strategies = sorted({g.strategy for g in summary})
-    losses = sorted({g.loss for g in summary})
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=False)
+    strategies = list(dict.fromkeys(s for s, _, _ in summary))
+    losses = sorted({loss for _, loss, _ in summary})
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     width = 0.8 / max(1, len(losses))
-    for ax, key, title in ((axes[0], "plan", "ticks to 99% / plan's ticks"),
-                           (axes[1], "bound", "ticks to 99% / lower bound")):
+    for ax, key, title in ((axes[0], "over_plan", "t99 / offline plan's ticks"),
+                           (axes[1], "over_bound", "t99 / lower bound")):
         for i, loss in enumerate(losses):
             xs, ys, errs = [], [], [[], []]
             for j, s in enumerate(strategies):
-                g = next((g for g in summary if g.strategy == s and g.loss == loss), None)
-                v = None if g is None else (g.over_plan if key == "plan" else g.over_bound)
-                ci = None if g is None else (g.over_plan_ci if key == "plan" else g.over_bound_ci)
-                if v is None:
+                g = next((g for name, lv, g in summary if name == s and lv == loss), None)
+                e = None if g is None else getattr(g, key)
+                if e is None or e.n == 0:
                     continue
                 xs.append(j + (i - (len(losses) - 1) / 2) * width)
-                ys.append(v)
-                errs[0].append(v - ci[0] if ci else 0)
-                errs[1].append(ci[1] - v if ci else 0)
+                ys.append(e.mean)
+                errs[0].append(e.mean - e.lo if e.has_ci else 0)
+                errs[1].append(e.hi - e.mean if e.has_ci else 0)
             ax.bar(xs, ys, width, yerr=errs, capsize=3, label=f"loss {loss:g}")
         ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_xticks(range(len(strategies)), strategies, rotation=20)
-        ax.set_title(title + " (mean over mazes, 95% CI)")
-        ax.legend()
+        ax.set_xticks(range(len(strategies)), strategies, rotation=30, ha="right")
+        ax.set_title(title + " (mean, 95% CI over mazes)", fontsize=10)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -116,18 +119,23 @@ def main(argv: list[str] | None = None) -> int:
                                 out / "episodes.jsonl")
     except ConfigError as e:
         p.error(str(e))
-    per_maze = gap.maze_gaps(episodes, plans)
-    summary = gap.summarise(per_maze)
+    groups: dict[tuple[str, float], list[dict]] = {}
+    for e in episodes:
+        groups.setdefault((e["strategy"], float(e["loss"])), []).append(e)
     with open(out / "gap_mazes.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["strategy", "loss", "maze", "episodes", "not_99", "mean_ticks_to_99", "plan_ticks",
-                    "lower_bound", "over_plan", "over_bound"])
-        for g in per_maze:
-            w.writerow([g.strategy, g.loss, g.maze, g.episodes, g.not_99, g.mean_ticks, g.plan_ticks,
-                        g.lower_bound, g.over_plan, g.over_bound])
-    table = gap.markdown(summary)
+        w.writerow(["strategy", "loss", "maze", "episodes", "never", "rmst_99", "plan_ticks", "lower_bound",
+                    "over_plan", "over_bound"])
+        for (s, loss), es in groups.items():
+            for m in gap.per_maze_gaps([e["ticks_to_99"] for e in es], [e["maze"] for e in es],
+                                       [e["max_ticks"] for e in es], plans):
+                w.writerow([s, loss, m["maze"], m["episodes"], m["never"], m["rmst_99"], m["plan_ticks"],
+                            m["lower_bound"], m["over_plan"], m["over_bound"]])
+    cols = [(s, loss, [e["ticks_to_99"] for e in es], [e["maze"] for e in es], [e["max_ticks"] for e in es])
+            for (s, loss), es in groups.items()]
+    table = "\n".join(gap.gap_table(cols, plans) + ["", gap.GAP_NOTE])
     (out / "gap.md").write_text(table + "\n")
-    figure(summary, out / "gap.png")
+    restricted_figure([(s, loss, gap.restricted_gap(t, m, h, plans)) for s, loss, t, m, h in cols], out / "gap.png")
     print(table)
     print(f"wrote {out}/ (gap_mazes.csv, gap.md, gap.png)")
     return 0

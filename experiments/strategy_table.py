@@ -28,7 +28,7 @@ from pathlib import Path
 from statistics import mean
 
 from experiments.episodes import Episode, episode_dir
-from experiments.optimum.gap import GAP_NOTE, gap_table, per_maze_gaps
+from experiments.optimum.gap import GAP_NOTE, gap_table, per_maze_gaps, restricted_gap
 from experiments.stats import censored_times
 from experiments.sweep import make_parser, plan_from_args, run_sweep
 from experiments.tables import write_csv, write_parquet
@@ -111,7 +111,8 @@ def gap_groups(rows: list[dict]) -> dict[tuple[str, float], list[dict]]:
 
 def gap_lines(rows: list[dict], plans: dict, out: Path | None = None) -> list[str]:
     """The optimality-gap table (experiments.optimum.gap: ticks to 99% over the plan's and the bound, per
-    strategy and loss, censoring-aware) and its note; with ``out``, ``gap_mazes.csv`` there (per maze)."""
+    strategy and loss, censoring-aware) and its note; with ``out``, ``gap_mazes.csv`` (per maze) and
+    ``gap.png`` (the figure, at 4 robots or the smallest team) there."""
     groups = gap_groups([r for r in rows if not r.get("team")])
     robots = sorted({r["robots"] for r in rows})
     lines = []
@@ -123,6 +124,14 @@ def gap_lines(rows: list[dict], plans: dict, out: Path | None = None) -> list[st
         lines += ([f"Optimality gap, {n} robots:", ""] if len(robots) > 1 else []) + gap_table(sel, plans, n) + [""]
     lines.append(GAP_NOTE)
     if out is not None:
+        from experiments.gap import restricted_figure
+
+        n = 4 if 4 in robots else robots[0]
+        restricted_figure([(label, loss, restricted_gap([r["ticks_to_99"] for r in rs if r["robots"] == n],
+                                                         [r["maze"] for r in rs if r["robots"] == n],
+                                                         [r["max_ticks"] for r in rs if r["robots"] == n], plans,
+                                                         [n] * sum(r["robots"] == n for r in rs)))
+                           for (label, loss), rs in groups.items()], out / "gap.png")
         with open(out / "gap_mazes.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["strategy", "loss", "robots", "maze", "episodes", "never", "rmst_99", "plan_ticks",

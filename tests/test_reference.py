@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.optimum import bounds, gap, planner
+from experiments.optimum import bounds, planner
 from experiments.optimum.graph import CellGraph, cells_needed
 from swarm.grid import start_cells
 from swarm.sim import main as sim_main
@@ -158,22 +158,6 @@ def test_reference_keeps_its_recorded_bits(case):
     settings = dict(maze=name, strategy="reference-v1", robots=robots, loss=loss, seed=seed,
                     params={"plan": str(path), "maze": name})
     assert play(settings, 150) == GOLDEN[case]
-
-
-def test_gap_reports_censored_episodes_and_averages_only_those_that_reached():
-    plans = {"a": {"ticks": 100, "lower_bound": 50}, "b": {"ticks": 200, "lower_bound": 100}}
-    eps = [{"strategy": "s", "loss": 0.0, "maze": "a", "seed": 1, "ticks_to_99": 150},
-           {"strategy": "s", "loss": 0.0, "maze": "a", "seed": 2, "ticks_to_99": None},
-           {"strategy": "s", "loss": 0.0, "maze": "b", "seed": 1, "ticks_to_99": 300},
-           {"strategy": "s", "loss": 0.0, "maze": "b", "seed": 2, "ticks_to_99": 500},
-           {"strategy": "s", "loss": 0.0, "maze": "c", "seed": 1, "ticks_to_99": 1}]  # no plan: ignored
-    per = gap.maze_gaps(eps, plans)
-    assert [(g.maze, g.episodes, g.not_99, g.over_plan, g.over_bound) for g in per] == [
-        ("a", 2, 1, 1.5, 3.0), ("b", 2, 0, 2.0, 4.0)]
-    (s,) = gap.summarise(per)
-    assert (s.over_plan, s.over_bound, s.not_99, s.episodes) == (1.75, 3.5, 1, 4)
-    assert s.over_plan_ci[0] >= 1.5 and s.over_plan_ci[1] <= 2.0
-    assert "1 of 4" in gap.markdown([s])
 
 
 def test_the_gap_command_writes_its_table_and_figure(tmp_path, capsys):
