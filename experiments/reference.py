@@ -31,6 +31,7 @@ from pathlib import Path
 
 from experiments.optimum import bounds, planner
 from experiments.optimum.graph import CellGraph
+from experiments.optimum.plans import PlansError, read_plans
 from swarm.flag_types import Parser, add_list, int_range, non_negative, output_dir, positive, seed_list
 from swarm.grid import start_cells
 from world.maze import PAPER_MAZES, MazeError, load_maze
@@ -38,15 +39,48 @@ from world.maze import PAPER_MAZES, MazeError, load_maze
 PROG = "python -m experiments.reference"
 
 
+def recorded_candidates(folder: Path, maze, starts) -> list[tuple[str, list]]:
+    """(label, paths) of every finished episode under ``folder`` (a sweep's ``--out``: its ``episodes/*/``
+    with config.json and trajectories.csv) on this maze (its maze id) with these starts: what a strategy did
+    is achievable whatever the radio did, since a plan replays without messages."""
+    import csv
+
+    out = []
+    for conf_path in sorted(folder.glob("episodes/*/config.json")):
+        traj = conf_path.with_name("trajectories.csv")
+        try:
+            conf = json.loads(conf_path.read_text())
+            if conf.get("maze_id") != maze.maze_id or [list(c) for c in conf.get("starts", [])] != \
+                    [list(c) for c in starts] or not traj.is_file():
+                continue
+            with open(traj, newline="") as f:
+                rows = [(int(r["tick"]), int(r["robot"]), int(r["x"]), int(r["y"])) for r in csv.DictReader(f)]
+        except (OSError, ValueError, KeyError, TypeError):  # a half-written or foreign folder: not a candidate
+            continue
+        label = f"{conf.get('strategy_id', '?')} (loss {conf.get('loss', 0):g}, seed {conf.get('seed')}, recorded)"
+        out.append((label, planner.from_trajectories(rows, len(starts))))
+    return out
+
+
 def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates: tuple[str, ...] = (),
-              polish: float = 0.0, candidate_seeds: tuple[int, ...] = (1,)) -> dict:
+              polish: float = 0.0, candidate_seeds: tuple[int, ...] = (1,),
+              recorded: tuple[Path, ...] = (), earlier: tuple[dict, ...] = ()) -> dict:
     """The plans.json entry of one maze (see the module docstring); ``candidates``: strategies whose episodes
-    at loss 0 and ``candidate_seeds`` (on the simulator) are also replayed as plans, the shortest plan kept
-    (``"source"``); ``polish``: seconds of planner.polish_routes after the bisection."""
+    at loss 0 and ``candidate_seeds`` (on the simulator) are also replayed as plans, and so is every episode
+    recorded in the ``recorded`` sweep folders (:func:`recorded_candidates`), the shortest plan kept
+    (``"source"``); ``polish``: seconds of planner.polish_routes after the bisection; ``earlier``: entries of
+    earlier plans.json files for this maze: their plans are candidates and their bounds are kept (a bound is
+    a proof, whenever it was found) when their starts are these."""
     starts = start_cells(maze.width, maze.height, robots)
     t0 = time.perf_counter()
     g = CellGraph.of(maze, starts)
     lb = bounds.lower_bound(g, lp_solves)
+    earlier = tuple(e for e in earlier if [list(c) for c in e.get("starts", [])] == [list(c) for c in starts])
+    for e in earlier:
+        for k, v in e.get("bounds", {}).items():
+            if k != "best" and type(v) is int and v > lb.get(k, -1):
+                lb[k] = v
+    lb["best"] = max(v for k, v in lb.items() if k != "best")
     t1 = time.perf_counter()
     plan, source = planner.plan(maze, starts, seconds, lo=lb["best"], polish=polish), "routing"
     t2 = time.perf_counter()
@@ -59,6 +93,21 @@ def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates:
                 other = planner.replay(maze, planner.from_trajectories(res.trajectories, robots))
                 if other.ticks < plan.ticks:
                     plan, source = other, f"{strategy} (loss 0, seed {seed})"
+    for e in earlier:
+        try:
+            other = planner.replay(maze, e["paths"])
+        except (ValueError, KeyError, TypeError):
+            continue
+        if other.ticks < plan.ticks:
+            plan, source = other, e.get("source", "an earlier plan") + " (earlier plans.json)"
+    for folder in recorded:
+        for label, paths in recorded_candidates(folder, maze, starts):
+            try:
+                other = planner.replay(maze, paths)
+            except ValueError:  # an episode that never reached 99% (or a robot that left): not a plan
+                continue
+            if other.ticks < plan.ticks:
+                plan, source = other, label
     t3 = time.perf_counter()
     return {"lower_bound": lb["best"], "ticks": plan.ticks, "source": source, "paths": [[list(c) for c in p] for p in plan.paths],
             "bounds": lb, "robots": robots, "starts": [list(s) for s in starts],
@@ -75,6 +124,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="seconds of guided local search on the longest route after the bisection (0: none)")
     add_list(p, "--candidate-seeds", parse=seed_list, default=[1],
              help="seeds of the candidates' loss-0 episodes (default 1)")
+    add_list(p, "--candidates-from", default=[], metavar="DIR",
+             help="sweep folders (their --out) whose recorded episodes on the maze, at any loss, are "
+                  "candidate plans too")
+    add_list(p, "--earlier", default=[], metavar="FILE",
+             help="earlier plans.json files: their plans are candidates, their bounds kept (same starts)")
     p.add_argument("--lp-solves", type=int_range(0, 100), default=4,
                    help="LP solves of the flow bound (0: the combinatorial bounds only)")
     add_list(p, "--candidates", default=[], help="strategies whose loss-0 seed-1 episode is also a candidate "
@@ -85,11 +139,19 @@ def main(argv: list[str] | None = None) -> int:
         mazes = {name: load_maze(name) for name in args.mazes}
     except MazeError as e:
         p.error(str(e))
+    earlier = []
+    for path in args.earlier:
+        try:
+            earlier.append(read_plans(path))
+        except PlansError as e:
+            p.error(f"--earlier: {e}")
     out: dict = {}
     for name, maze in mazes.items():
         try:
             out[name] = entry = reference(maze, args.robots, args.seconds, args.lp_solves, tuple(args.candidates),
-                                          args.polish_seconds, tuple(args.candidate_seeds))
+                                          args.polish_seconds, tuple(args.candidate_seeds),
+                                          tuple(Path(d) for d in args.candidates_from),
+                                          tuple(e[name] for e in earlier if name in e))
         except planner.MissingSolver as e:
             p.error(str(e))
         print(f"{name}: lower bound {entry['lower_bound']} ({entry['bounds']}), plan {entry['ticks']} ticks, "

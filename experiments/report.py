@@ -496,7 +496,8 @@ def gap_lines(frame: Frame, rows: list[dict], plans: dict) -> list[str]:
     level = frame.param or "loss"
     groups_ = [(sid, rs[0][level], [r.get("ticks_to_99") for r in rs], [r["maze"] for r in rs],
                 [r["max_ticks"] for r in rs]) for sid, _, _, rs in groups(frame, rows)]
-    lines = ["## Optimality gap", "", GAP_NOTE + f" Plans for {robots} robots at the default starts.", ""]
+    method = "" if frame.ci == "cluster" else f" This report's intervals: {METHOD_NAMES[frame.ci]}."
+    lines = ["## Optimality gap", "", GAP_NOTE + method + f" Plans for {robots} robots at the default starts.", ""]
     lines += gap_table(groups_, plans, robots, frame.ci, level) + [""]
     weak_end = frame.end("weak") if frame.param else None
     weak = [g for g in groups_ if not frame.param or g[1] == weak_end]
