@@ -180,8 +180,9 @@ def polish_routes(g: CellGraph, routes: Sequence[Sequence[int]], seconds: float)
     """``routes`` improved by OR-Tools' guided local search on the min-max objective itself: every cell
     visited by some robot, a global span cost on the travelled distance (the longest route) far above the
     total distance, starting from ``routes`` (cells a route passes on the way are visited at no cost, so a
-    route is a covering walk). Returns ``routes`` unchanged when the search finds nothing longer-lived
-    (no solution within the time) and the better of the two by their longest route otherwise.
+    route is a covering walk). Returns the new routes when they cover enough cells (the 99% rule) and their
+    longest route is no longer than that of ``routes``; ``routes`` otherwise (also when no solution is
+    found in the time).
 
     Raises:
         MissingSolver: OR-Tools is not installed.
