@@ -43,8 +43,10 @@ from world.mazesets import expand
 
 DEFAULT_VARIANTS = (
     "dfs", "dfs:share_walls=false",
-    "memory-greedy", "memory-greedy:learn=false", "memory-greedy:share_walls=false",
-    "commrl", "commrl:share_q=false", "commrl:share_walls=false", "commrl:share_walls=false,share_q=false",
+    "memory-greedy", "memory-greedy:planner=bfs", "memory-greedy:share_walls=false",
+    "commrl", "commrl:planner=bfs", "commrl:share_q=false", "commrl:share_walls=false",
+    "commrl:share_walls=false,share_q=false", "memory-greedy-v1", "memory-greedy-v1:planner=bfs",
+    "commrl-v1", "commrl-v1:planner=bfs",
     "frontier", "frontier:share_walls=false",
     "nearest", "nearest:share_walls=false", "utility", "utility:share_walls=false",
     "minpos", "minpos:share_walls=false", "auction", "auction:share_walls=false",

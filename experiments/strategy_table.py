@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from statistics import mean
 
-from experiments.episodes import Episode, episode_dir
+from experiments.episodes import Episode, episode_dir, is_finished
 from experiments.stats import censored_times
 from experiments.sweep import make_parser, plan_from_args, run_sweep
 from experiments.tables import write_csv, write_parquet
@@ -77,6 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     p = make_parser(PROG, __doc__.splitlines()[0], "runs/strategy_table", default_engine="sim")
     args, plan, mine = plan_from_args(p, "loss", argv, grid)
     out = Path(args.out)
+    if args.list:  # list the episodes (done/todo), as every sweep does; run nothing
+        for ep in mine:
+            print(f"{'done' if is_finished(out, ep, args.engine) else 'todo'} {ep.key}")
+        return 0
     command = f"{PROG} " + " ".join(sys.argv[1:] if argv is None else argv)
     with contextlib.redirect_stdout(sys.stderr):
         status, rows, _, meta = run_sweep(PROG, args, plan, mine, out, command)

@@ -46,7 +46,7 @@ from swarm import grid
 from swarm.paths import MAX_CONFIG_BYTES, PathError, read_bounded
 from swarm.robot.strategies import StrategyError, builtin_id, load, strategy_label
 from swarm.robot.strategies import label as label_of
-from swarm.robot.strategy import check_params
+from swarm.robot.strategy import check_params, setup_params
 from swarm.team import (
     Team,
     TeamError,
@@ -275,7 +275,7 @@ class RunConfig:
     def robot_setup(self) -> dict[str, Any]:
         """What every robot needs to build its agent (its own id comes with its observation)."""
         return {"strategy": self.strategy_spec, "strategy_id": self.strategy_id,
-                "params": dict(self.strategy_params), "seed": self.seed}
+                "params": setup_params(load(self.strategy_spec), self.strategy_params), "seed": self.seed}
 
     def robot_setups(self) -> list[dict[str, Any]]:
         """Each robot's setup (swarm.protocol.RobotSetup fields), robot k's at index k: :meth:`robot_setup`,

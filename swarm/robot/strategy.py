@@ -64,6 +64,9 @@ class Param:
             StrategyError or ValueError, with a one-line reason, if the value is unusable. A ``str`` parameter
             naming a file is checked here, when the run's configuration is resolved, so a bad file is one line
             and exit status 2 before anything starts.
+        sent_at_default: False for a parameter added to an existing id after that id's bytes were pinned
+            (tests/test_golden.py): while it has its default it is left out of the robots' setup
+            (:func:`setup_params`), whose bytes so stay those recorded; the robot fills the default back in.
     """
 
     type: type
@@ -73,6 +76,7 @@ class Param:
     hi: float | None = None
     choices: tuple[str, ...] | None = None
     check: Callable[[Any], Any] | None = None
+    sent_at_default: bool = True
 
     def parse(self, name: str, value: Any) -> Any:
         """``value`` (a command-line string, or a JSON value from a configuration) as this parameter's type.
@@ -268,6 +272,14 @@ def check_params(cls: type[Strategy], given: Mapping[str, Any]) -> dict[str, Any
                             f"{', '.join(unknown)} (declared: {known})")
     return {name: (p.parse(name, given[name]) if name in given else p.default)
             for name, p in declared.items()}
+
+
+def setup_params(cls: type[Strategy], params: Mapping[str, Any]) -> dict[str, Any]:
+    """Checked parameters as a robot's setup carries them: all, less those declared with
+    ``sent_at_default=False`` that have their default (check_params on the robot gives them back)."""
+    declared = cls.PARAMS
+    return {k: v for k, v in params.items()
+            if k not in declared or declared[k].sent_at_default or v != declared[k].default}
 
 
 def parse_param_args(items: list[str]) -> dict[str, str]:

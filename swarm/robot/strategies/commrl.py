@@ -135,8 +135,9 @@ What is not followed
 Parameters (``PARAMS``; defaults): share_walls true, share_q true, alpha 0.5, gamma 0.95, sweeps 12,
 alpha_r 1.0, beta_r -0.5, revisit 0.2, collision 1.0 (the collision memory lasts block_ticks = 3 ticks in
 the model), kappa 0.5, rho 3, repel_ticks 2, intent 1.0, own_bonus 0, mate_land 0, gain 0, epsilon 0,
-escape_after 3, policy "" (none). The v1 constants were chosen by the previous version's author on the 17
-paper mazes; intent was checked on the training mazes (docs/strategies.md, "Honest tuning").
+escape_after 3, policy "" (none), planner learned (``bfs``: no learning, the moves and the sent
+values come from plain BFS distances over the known map, ``CommRL._bfs_decide``). The v1 constants were
+chosen by the previous version's author on the 17 paper mazes; intent was checked on the training mazes (docs/strategies.md, "Honest tuning").
 """
 
 from __future__ import annotations
@@ -151,6 +152,11 @@ from swarm.robot.search import distances_to_sources, flat_arrays, random_open_mo
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
+#: How a learner picks its move: its learned values, or plain BFS distances over the known map (the ablation of
+#: learning that keeps the planning; shared with memory_greedy.py).
+PLANNER = Param(str, "learned", "learned: greedy on the learned Q-values; bfs: no learning, greedy on minus the "
+                                "BFS distance (known map) from the cell entered to the nearest goal",
+                choices=("learned", "bfs"), sent_at_default=False)
 #: Declared parameters (``--param NAME=VALUE``).
 PARAMS = {
     "share_walls": SHARE_WALLS,
@@ -176,6 +182,7 @@ PARAMS = {
                               "weight)", lo=-100, hi=100),
     "epsilon": Param(float, 0.0, "probability of a random open move (epsilon-greedy)", lo=0.0, hi=1.0),
     "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
+    "planner": PLANNER,
 }
 #: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("alpha_r", "beta_r", "revisit", "kappa", "intent", "own_bonus", "mate_land", "gain")
@@ -511,6 +518,7 @@ class CommRL(Strategy):
         self._refresh_model()
         legal = self._legal
         Q = self.Q
+        learned = p.get("planner", "learned") == "learned"
 
         # 1. Eq. 1 on the real transition of last tick (the terminal value of an unexplored cell is 0).
         if self._last is not None:
@@ -522,12 +530,15 @@ class CommRL(Strategy):
             else:
                 self._refused = 0
                 s2 = s
-            nxt = float(Q[s2].max()) if self._known[s2] else 0.0
-            Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
+            if learned:
+                nxt = float(Q[s2].max()) if self._known[s2] else 0.0
+                Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
             self._last = None
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
+        if not learned:
+            return self._bfs_decide(t, x, y, s, dist)
         inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
         li, nl = self._li, self._nxt_l
         inv_n = inv[nl]
@@ -574,6 +585,46 @@ class CommRL(Strategy):
             k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
         return move, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
+
+    def _bfs_decide(self, t: int, x: int, y: int, s: int, dist: np.ndarray) -> tuple[int, Outgoing]:
+        """``planner=bfs``: decide's policy with the learned values replaced by plain BFS distances.
+
+        The value of open action a is ``-dist(cell a enters)``, the BFS distance over the known map from that
+        cell to the nearest goal of the current phase (the same goals and distance field the reward of Eq. 2
+        uses; -1e9 if no goal is reachable from it). No Eq. 1, no sweeps, no reward: no repelling, revisit or
+        collision cost either. The same policy otherwise (greedy, ties by the own stream, the escape after
+        refusals, stepping out of a teammate's way), and the message carries these values in place of
+        Q(s, .), so a teammate reads the same intent from it (its unique maximum is the cell entered next).
+        """
+        p = self.params
+        legal = self._legal
+        nxt = self._nxt_all[s]
+        d = dist[nxt]
+        vals = np.where(legal[s], np.where(d >= 0, -d, -BIG), -BIG)
+        hide = None if p["share_walls"] else self._inside[s]
+        out = [(BROADCAST, encode(x, y, vals, legal[s], hide))]
+        if self._holding:
+            return STAY, out
+        actions = np.flatnonzero(legal[s])
+        move = STAY
+        if dist[s] >= 0 and actions.size:
+            if self._refused >= p["escape_after"]:
+                self._refused = 0
+                move = random_open_move(self, x, y)
+            elif p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
+                move = MOVES[int(actions[int(self.rng.integers(actions.size))])]
+            else:
+                q = vals[actions]
+                best = actions[np.flatnonzero(q == q.max())]
+                a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
+                move = MOVES[a]
+        elif actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
+                                  for tx, ty, heard in self.teammates.values()):
+            move = random_open_move(self, x, y)
+        if move != STAY:
+            nx, ny = move_target(x, y, move)
+            self._last = (s, MOVES.index(move), ny * self.map.width + nx, 0.0)
+        return move, out
 
     # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
     def join_team(self, view) -> None:

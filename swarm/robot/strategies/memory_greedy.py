@@ -36,7 +36,11 @@ Policy (the memory is ``tried[s, a]``, the actions already taken in each state):
    ``escape_after`` refused moves in a row it makes one random open move (deadlock breaker).
 
 With ``learn`` false Q stays 0: step 1 still walks into new cells (a randomised depth-first descent), but
-step 2 is a random walk over tried moves. The ablation (docs/strategies.md) measures what learning is worth.
+step 2 is a random walk over tried moves. With ``planner=bfs`` nothing is learned either (no Eq. 1, no
+replay), and Q in steps 1 and 2 is replaced by minus the BFS distance over the known map from the cell an action
+enters to the nearest unexplored cell, else to the nearest cell not yet sensed (the replay's terminal cells):
+the same policy planning without learning, which is the ablation that asks whether learning matters
+(docs/strategies.md); ``learn=false`` removes the planning too.
 
 Message (one broadcast per tick, as dfs): ``[x, y, walls]`` with ``share_walls`` (default, so that every
 strategy of the paper's comparison sends the observed cell: docs/strategies.md, "Fair messages"), else
@@ -51,8 +55,8 @@ from typing import ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
-from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
-from swarm.robot.strategies.commrl import q_update, stencil, sweep
+from swarm.robot.search import TransitionModel, bfs, distances_to_sources, flat_arrays, random_open_move
+from swarm.robot.strategies.commrl import PLANNER, q_update, stencil, sweep
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -77,6 +81,7 @@ PARAMS = {
                    lo=0.0, hi=100),
     "mate_land": Param(float, 0.0, "cost of entering a cell only teammates explored (a policy weight)",
                        lo=-100, hi=100),
+    "planner": PLANNER,
 }
 #: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("new", "revisit", "refused", "repel", "mate_land")
@@ -108,6 +113,9 @@ class MemoryGreedy(Strategy):
         # The first version's stored path (newest last) and last move (s, a, dst, new ground, kind).
         self.path: list[tuple[int, int]] = []
         self._pending: tuple[int, int, tuple[int, int], bool, str] | None = None
+        #: planner=bfs: nothing is learned, and this tick's BFS values of the current cell's actions replace Q.
+        self._plain = self.params.get("planner", "learned") == "bfs"
+        self._bfs: np.ndarray | None = None
 
     def _refresh(self) -> None:
         new, rows = self.model.refresh(self.map)
@@ -131,11 +139,11 @@ class MemoryGreedy(Strategy):
             else:
                 self._refused = 0
                 r, s2 = (p["new"] if new else p["revisit"]), s
-            if p["learn"]:
+            if p["learn"] and not self._plain:
                 nxt = float(self.Q[s2].max()) if model.known[s2] and m.visited.ravel()[s2] else 0.0
                 self.Q[ps, pa] = (1.0 - alpha) * self.Q[ps, pa] + alpha * (r + gamma * nxt)
             self._last = None
-        if not p["learn"] or not p["replay"]:
+        if not p["learn"] or not p["replay"] or self._plain:
             return
         li, nl = model.li, model.nxt_l
         visited = m.visited.ravel()
@@ -161,8 +169,21 @@ class MemoryGreedy(Strategy):
         cont = (visited & model.known)[nl]
         sweep(self._Qa, li, nl, R, alpha, gamma, p["replay"], cont)
 
+    def _bfs_values(self, s: int) -> np.ndarray:
+        """``planner=bfs``: the value of each action of ``s`` is minus the BFS distance over the known map from
+        the cell it enters to the nearest unexplored cell, else (none reachable) to the nearest cell not yet
+        sensed: the cells the replay treats as terminal (-1e9 where none is reachable or a wall blocks)."""
+        m = self.map
+        walls, sensed = flat_arrays(m)
+        W, H = m.width, m.height
+        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~m.visited.ravel()))
+        if dist[s] < 0:
+            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~sensed))
+        d = dist[self.model.nxt_all[s]]
+        return np.where(self.model.legal[s] & (d >= 0), -d.astype(np.float64), -BIG)
+
     def _greedy(self, s: int, actions: list[int]) -> int:
-        q = self.Q[s, actions]
+        q = self._bfs[actions] if self._plain else self.Q[s, actions]
         best = np.flatnonzero(q == q.max())
         return actions[int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])]
 
@@ -173,6 +194,8 @@ class MemoryGreedy(Strategy):
         W = m.width
         s = y * W + x
         self._refresh()
+        if self._plain:
+            self._bfs = self._bfs_values(s)
         self._learn(t, s)
         out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
         legal = np.flatnonzero(self.model.legal[s]).tolist()
@@ -235,7 +258,7 @@ class MemoryGreedy(Strategy):
                 self.path.pop()
         legal = [self.map.can_move(s2 % W, s2 // W, m) for m in MOVES]
         nxt = max((self.Q[s2, i] for i in range(4) if legal[i]), default=0.0)
-        if p["learn"]:
+        if p["learn"] and p.get("planner", "learned") == "learned":
             self.Q[s, a] = q_update(self.Q[s, a], r, nxt, p["alpha"], p["gamma"])
 
     def _path_go(self, s: int, move: int, here: tuple[int, int], kind: str) -> int:

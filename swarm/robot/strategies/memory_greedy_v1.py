@@ -12,11 +12,16 @@ needed (here the learned values never change a decision) and holds this version'
 Q learns by Eq. 1 on the real transitions only (no replay): reward ``new`` for entering a cell nobody it heard
 of had explored, ``revisit`` for an explored one, ``refused`` for a refused move. Message: ``[x, y]``, or
 ``[x, y, walls]`` with ``share_walls``.
+
+``planner=bfs``: Q is not learned. Step 1's candidates all enter cells not known to be explored, whose BFS
+distance to the nearest unexplored cell is 0, so BFS values tie there and the tie-break decides; steps 2 and 3
+already use the stored path and BFS. So with bfs this version is its ``learn=false``.
 """
 
 from __future__ import annotations
 
 from swarm.robot.strategies import memory_greedy
+from swarm.robot.strategies.commrl import PLANNER
 from swarm.robot.strategy import Param
 
 PARAMS = {
@@ -28,6 +33,7 @@ PARAMS = {
     "revisit": Param(float, -0.1, "reward for entering an explored cell", lo=-100, hi=100),
     "refused": Param(float, -0.5, "reward of a refused move", lo=-100, hi=100),
     "escape_after": Param(int, 3, "refusals in a row before a random open move", lo=1, hi=1000),
+    "planner": PLANNER,
 }
 
 
