@@ -99,3 +99,18 @@ def test_record_names_what_it_saw_and_does_not_depend_on_jobs(tmp_path) -> None:
     assert rec["command"] in text and all(m in text for m in rec["mazes"])
     again = tune.tune("dfs-v3", 6, 5, episodes=2, max_ticks=400, jobs=1)
     assert again["rows"] == rec["rows"] and again["winner"] == rec["winner"]
+
+
+@pytest.mark.parametrize("sid", sorted(n for n, spec in __import__("swarm.robot.strategies", fromlist=["BUILTIN"])
+                                       .BUILTIN.items() if spec.startswith("swarm.robot.strategies.tuned:")))
+def test_each_tuned_preset_is_its_records_winner_on_its_base(sid: str) -> None:
+    """A tuned id is its base with the defaults of its committed tuning record's winner, and nothing else."""
+    cls, base = load(sid), load(load(sid).BASE)
+    assert issubclass(cls, base) and cls.id != base.id
+    rec = json.loads((REPO / "experiments" / "tuning" / f"{base.id}.json").read_text())
+    assert rec["strategy"] == base.id and rec["winner"]["changed"]
+    assert rec["winner"]["rmst_99"] < rec["defaults_rmst_99"]  # better on its training episodes
+    defaults = {n: p.default for n, p in cls.PARAMS.items()}
+    assert {n: defaults[n] for n in rec["winner"]["params"]} == rec["winner"]["params"]
+    assert {n: p.default for n, p in base.PARAMS.items() if n not in rec["winner"]["params"]} == \
+        {n: v for n, v in defaults.items() if n not in rec["winner"]["params"]}
