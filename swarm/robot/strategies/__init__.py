@@ -40,6 +40,7 @@ ENTRY_POINT_GROUP = "mazeswarm.strategies"
 #: Built-in strategies: versioned id -> "module:Class".
 BUILTIN: dict[str, str] = {
     "auction-v1": "swarm.robot.strategies.auction:Auction",
+    "auction-tuned-v1": "swarm.robot.strategies.tuned:AuctionTuned",
     "commrl-v1": "swarm.robot.strategies.commrl_v1:CommRL",
     "commrl-v2": "swarm.robot.strategies.commrl:CommRL",
     "dfs-v1": "swarm.robot.strategies.dfs:DFSv1",

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
+from swarm.robot.strategies.auction import Auction
 from swarm.robot.strategies.dfs_v3 import DFSv3
 from swarm.robot.strategies.frontier import Frontier
 from swarm.robot.strategies.nearest import Nearest
@@ -53,3 +54,11 @@ class FrontierTuned(Frontier):
     BASE = "frontier-v1"
     PARAMS = preset(Frontier, {"discount_radius": 4.5543, "beta": 0.1937, "conflict_radius": 6,
                                "escape_after": 1, "near": 2, "avoid_ticks": 2, "patience": 7})
+
+
+class AuctionTuned(Auction):
+    """auction-v1 with the constants tuning chose (experiments/tuning/auction-v1.md)."""
+
+    id = "auction-tuned-v1"
+    BASE = "auction-v1"
+    PARAMS = preset(Auction, {"near": 3, "escape_after": 2, "patience": 3, "claim_radius": 3, "bid_ticks": 4})
