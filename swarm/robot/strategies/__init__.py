@@ -53,6 +53,7 @@ BUILTIN: dict[str, str] = {
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
     "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
     "minpos-v1": "swarm.robot.strategies.minpos:MinPos",
+    "minpos-tuned-v1": "swarm.robot.strategies.tuned:MinPosTuned",
     "nearest-v1": "swarm.robot.strategies.nearest:Nearest",
     "nearest-tuned-v1": "swarm.robot.strategies.tuned:NearestTuned",
     "reference-v1": "swarm.robot.strategies.reference:Reference",

@@ -17,6 +17,7 @@ from typing import Any
 from swarm.robot.strategies.auction import Auction
 from swarm.robot.strategies.dfs_v3 import DFSv3
 from swarm.robot.strategies.frontier import Frontier
+from swarm.robot.strategies.minpos import MinPos
 from swarm.robot.strategies.nearest import Nearest
 from swarm.robot.strategy import Param, Strategy
 
@@ -62,3 +63,11 @@ class AuctionTuned(Auction):
     id = "auction-tuned-v1"
     BASE = "auction-v1"
     PARAMS = preset(Auction, {"near": 3, "escape_after": 2, "patience": 3, "claim_radius": 3, "bid_ticks": 4})
+
+
+class MinPosTuned(MinPos):
+    """minpos-v1 with the constants tuning chose (experiments/tuning/minpos-v1.md)."""
+
+    id = "minpos-tuned-v1"
+    BASE = "minpos-v1"
+    PARAMS = preset(MinPos, {"near": 4, "avoid_ticks": 6, "escape_after": 5, "recent_ticks": 3})
