@@ -33,10 +33,18 @@ Writes ``DIR/record.json`` (the strategy, the tuned parameters and their ranges,
 horizon, the optimiser and its seed, every trial's parameters, ticks per episode and score, the winner) and
 ``DIR/tuning.md`` (the same, readable).
 
+``--compare TABLE`` (a strategy table's ``table.parquet`` or ``table.csv``, from ``python -m
+experiments.strategy_table`` on mazes and seeds never used in tuning) prints, for every tuned id of
+swarm/robot/strategies/tuned.py whose base is in the table too, the paired difference tuned - base of the
+censored ticks to 99% (min(T, horizon), the RMST difference) on the same mazes and seeds, with its 95%
+cluster-bootstrap interval over mazes, the Wilcoxon p on the per-maze mean differences and that p
+Holm-adjusted across the rows (experiments/stats.py).
+
 Usage::
 
     python -m experiments.tune --strategy frontier-v1 --budget 160 --out runs/tune/frontier-v1
     python -m experiments.tune --strategy commrl-v2 --list
+    python -m experiments.tune --compare runs/strategy_table/table.parquet
 """
 
 from __future__ import annotations
@@ -198,9 +206,38 @@ def markdown(rec: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def compare(rows: list[dict], max_ticks: int) -> str:
+    """The ``--compare`` table (see the module docstring) of a strategy table's rows."""
+    from experiments.stats import holm, paired
+    from swarm.robot.strategies import BUILTIN
+
+    tuned = {sid: load(sid).BASE for sid, spec in BUILTIN.items() if spec.startswith("swarm.robot.strategies.tuned:")}
+    by: dict[str, dict] = {}
+    for r in rows:
+        by.setdefault(r["strategy"], {})[(r["maze_id"], r["seed"], r["loss"])] = r["ticks_to_99"]
+    cells, ps = [], []
+    for sid, base in sorted(tuned.items()):
+        if sid not in by or base not in by:
+            continue
+        keys = sorted(set(by[sid]) & set(by[base]))
+        cap = [(max_ticks if by[x][k] is None else min(by[x][k], max_ticks)) for x in (sid, base) for k in keys]
+        a, b = cap[:len(keys)], cap[len(keys):]
+        d = paired(a, b, [k[0] for k in keys])
+        never = sum(by[sid][k] is None for k in keys), sum(by[base][k] is None for k in keys)
+        cells.append([sid, base, str(len(keys)), str(len({k[0] for k in keys})), f"{never[0]} / {never[1]}",
+                      d.diff.fmt(1, signed=True), d.fmt_p()])
+        ps.append(d.p)
+    head = ["| tuned | base | episodes | mazes | not 99% (tuned / base) | RMST t99 diff, tuned - base [95% CI "
+            "over mazes] | Wilcoxon p (maze means) | Holm p |", "|---|---|---|---|---|---|---|---|"]
+    for c, q in zip(cells, holm(ps)):
+        head.append("| " + " | ".join(c + ["-" if math.isnan(q) else f"{q:.2g}"]) + " |")
+    return "\n".join(head)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--strategy", required=True, help="a strategy spec (built-in id, module:Class, file.py:Class)")
+    p.add_argument("--strategy", help="a strategy spec (built-in id, module:Class, file.py:Class)")
+    p.add_argument("--compare", metavar="TABLE", help="a strategy table: tuned ids against their bases (above)")
     p.add_argument("--budget", type=int_range(2, 10**7), help="episodes in all, the same for every strategy")
     p.add_argument("--out", type=output_dir, help="folder for record.json and tuning.md")
     p.add_argument("--list", action="store_true", help="print the tunable constants and their ranges, run nothing")
@@ -213,6 +250,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-ticks", type=int_range(1, 10**7), default=1000, help="horizon in ticks (default 1000)")
     p.add_argument("--jobs", type=int_range(1, 256), default=2, help="worker processes (default 2)")
     a = p.parse_args(argv)
+    if a.compare:
+        from experiments.tables import read_table
+
+        try:
+            rows = read_table(a.compare)
+        except (OSError, ValueError) as e:
+            p.error(f"cannot read {a.compare}: {e}")
+        print(f"<!-- {PROG} --compare {a.compare}; horizon {a.max_ticks} -->")
+        print(compare(rows, a.max_ticks))
+        return 0
+    if a.strategy is None:
+        p.error("--strategy is required (unless --compare)")
     try:
         cls = load(a.strategy)
     except StrategyError as e:

@@ -114,3 +114,19 @@ def test_each_tuned_preset_is_its_records_winner_on_its_base(sid: str) -> None:
     assert {n: defaults[n] for n in rec["winner"]["params"]} == rec["winner"]["params"]
     assert {n: p.default for n, p in base.PARAMS.items() if n not in rec["winner"]["params"]} == \
         {n: v for n, v in defaults.items() if n not in rec["winner"]["params"]}
+
+
+def test_compare_pairs_tuned_ids_with_their_bases_on_censored_times() -> None:
+    rows = []
+    for maze in ("m1", "m2", "m3"):
+        for seed in (1, 2):
+            rows.append({"strategy": "dfs-v3", "maze_id": maze, "seed": seed, "loss": 0.0, "ticks_to_99": 100})
+            t = None if (maze, seed) == ("m1", 1) else 90  # never reached: 1000 (the horizon), not left out
+            rows.append({"strategy": "dfs-tuned-v1", "maze_id": maze, "seed": seed, "loss": 0.0, "ticks_to_99": t})
+    rows.append({"strategy": "frontier-tuned-v1", "maze_id": "m1", "seed": 1, "loss": 0.0, "ticks_to_99": 5})
+    text = tune.compare(rows, 1000)
+    lines = text.splitlines()
+    assert len(lines) == 3  # frontier-tuned-v1's base is not in the table: no row
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells[:5] == ["dfs-tuned-v1", "dfs-v3", "6", "3", "1 / 0"]
+    assert cells[5].startswith(f"+{(900 - 10 * 5) / 6:.1f} [")  # mean of +900 and five -10s
