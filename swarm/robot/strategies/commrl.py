@@ -594,7 +594,8 @@ class CommRL(Strategy):
         uses; -1e9 if no goal is reachable from it). No Eq. 1, no sweeps, no reward: no repelling, revisit or
         collision cost either. The same policy otherwise (greedy, ties by the own stream, the escape after
         refusals, stepping out of a teammate's way), and the message carries these values in place of
-        Q(s, .), so a teammate reads the same intent from it (its unique maximum is the cell entered next).
+        Q(s, .) (same format; their unique maximum is the cell entered next). A receiver still records that
+        intent, but on bfs it only ever acted through the reward's repelling term, so it changes nothing.
         """
         p = self.params
         legal = self._legal
