@@ -52,6 +52,7 @@ BUILTIN: dict[str, str] = {
     "idle-v1": "swarm.robot.strategy:Idle",
     "memory-greedy-v1": "swarm.robot.strategies.memory_greedy_v1:MemoryGreedy",
     "memory-greedy-v2": "swarm.robot.strategies.memory_greedy:MemoryGreedy",
+    "memory-greedy-tuned-v1": "swarm.robot.strategies.tuned:MemoryGreedyTuned",
     "minpos-v1": "swarm.robot.strategies.minpos:MinPos",
     "minpos-tuned-v1": "swarm.robot.strategies.tuned:MinPosTuned",
     "nearest-v1": "swarm.robot.strategies.nearest:Nearest",

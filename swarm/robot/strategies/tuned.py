@@ -17,6 +17,7 @@ from typing import Any
 from swarm.robot.strategies.auction import Auction
 from swarm.robot.strategies.dfs_v3 import DFSv3
 from swarm.robot.strategies.frontier import Frontier
+from swarm.robot.strategies.memory_greedy import MemoryGreedy
 from swarm.robot.strategies.minpos import MinPos
 from swarm.robot.strategies.nearest import Nearest
 from swarm.robot.strategy import Param, Strategy
@@ -71,3 +72,13 @@ class MinPosTuned(MinPos):
     id = "minpos-tuned-v1"
     BASE = "minpos-v1"
     PARAMS = preset(MinPos, {"near": 4, "avoid_ticks": 6, "escape_after": 5, "recent_ticks": 3})
+
+
+class MemoryGreedyTuned(MemoryGreedy):
+    """memory-greedy-v2 with the constants tuning chose (experiments/tuning/memory-greedy-v2.md)."""
+
+    id = "memory-greedy-tuned-v1"
+    BASE = "memory-greedy-v2"
+    PARAMS = preset(MemoryGreedy, {"alpha": 0.5196, "gamma": 0.8036, "new": 3.4129, "revisit": -0.1368,
+                                   "refused": -1.4369, "replay": 66, "block_ticks": 10, "escape_after": 4,
+                                   "repel": 0.3735, "mate_land": 0.0635})
