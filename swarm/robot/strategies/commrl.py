@@ -137,7 +137,8 @@ alpha_r 1.0, beta_r -0.5, revisit 0.2, collision 1.0 (the collision memory lasts
 the model), kappa 0.5, rho 3, repel_ticks 2, intent 1.0, own_bonus 0, mate_land 0, gain 0, epsilon 0,
 escape_after 3, policy "" (none), planner learned (``bfs``: no learning, the moves and the sent
 values come from plain BFS distances over the known map, ``CommRL._bfs_decide``). The v1 constants were
-chosen by the previous version's author on the 17 paper mazes; intent was checked on the training mazes (docs/strategies.md, "Honest tuning").
+chosen by the previous version's author on the 17 paper mazes; tuning them with the same budget as every
+other strategy's, on training mazes only, kept them (docs/strategies.md, "Equal tuning").
 """
 
 from __future__ import annotations
