@@ -62,7 +62,7 @@ from experiments.stats import censored_times
 from swarm.config import ConfigError, resolve_run
 from swarm.flag_types import Parser, add_list, int_range, output_dir, probability, team_size
 from swarm.robot.strategies import StrategyError, load
-from swarm.robot.strategy import Param
+from swarm.robot.strategy import COMM, Param
 from swarm.sim import run_config
 from world.maze import MazeError, training_mazes
 from world.mazesets import expand, set_of
@@ -74,9 +74,11 @@ FACTOR = 4.0
 
 
 def tunable(cls) -> dict[str, Param]:
-    """The free numeric constants of a strategy class: int/float parameters with both bounds declared."""
+    """The free numeric constants of a strategy class: int/float parameters with both bounds declared, less the
+    communication family (swarm.robot.strategy.COMM: how much a strategy talks is the other axis of the
+    ticks-vs-bytes trade-off, swept by experiments.pareto, not a constant to tune for ticks alone)."""
     return {n: p for n, p in cls.PARAMS.items()
-            if p.type in (int, float) and p.lo is not None and p.hi is not None}
+            if n not in COMM and p.type in (int, float) and p.lo is not None and p.hi is not None}
 
 
 def search_range(p: Param) -> tuple[float, float]:
