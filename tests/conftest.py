@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import csv
+import fcntl
 import os
 import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -117,3 +119,59 @@ def launcher():
         if p.poll() is None:
             p.send_signal(signal.SIGKILL)
             p.wait(timeout=10)
+
+
+# -- running the suite on several workers (pytest-xdist: ``-n 2 --dist loadgroup``) ---------------------------
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "exclusive: asserts on wall-clock timing; while it runs, no other "
+                                       "worker runs a test (a lock shared by the workers)")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Keep each module-scoped fixture's tests on one worker, so the fixture (a sweep, a cluster, a trained
+    policy) is built once, not once per worker; and keep the Docker and browser tests on one worker each."""
+    for item in items:
+        infos = getattr(item, "_fixtureinfo", None)
+        defs = infos.name2fixturedefs.values() if infos else ()
+        if any(d and d[-1].scope == "module" for d in defs) or item.get_closest_marker("docker") \
+                or item.path.name == "test_viewer.py":
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))
+
+
+def _lock_dir(config) -> Path | None:
+    """The folder all workers of one run share (the run's base temporary folder); None without workers."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return None
+    return config._tmp_path_factory.getbasetemp().parent
+
+
+@contextmanager
+def _flock(path: Path, mode: int):
+    with open(path, "a") as f:
+        fcntl.flock(f, mode)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """A readers-writer lock across the workers: every test holds ``run.lock`` shared from its setup to its
+    teardown; an ``exclusive`` test holds it alone. The writer takes ``gate.lock`` first, which every reader
+    passes through (shared, briefly) before it starts, so a waiting writer is not overtaken by new tests."""
+    where = _lock_dir(item.config)
+    if where is None:
+        yield
+        return
+    gate, run_lock = where / "gate.lock", where / "run.lock"
+    if item.get_closest_marker("exclusive"):
+        with _flock(gate, fcntl.LOCK_EX), _flock(run_lock, fcntl.LOCK_EX):
+            yield
+    else:
+        with _flock(gate, fcntl.LOCK_SH):
+            pass
+        with _flock(run_lock, fcntl.LOCK_SH):
+            yield

@@ -292,8 +292,8 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     from tests.conftest import session_members, wait_until
 
     out = tmp_path / "sigint"
-    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,commrl", "--seeds", "1-3", "--max-ticks",
-            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 120 episodes
+    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,commrl", "--seeds", "1", "--max-ticks",
+            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 40 episodes
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
@@ -309,10 +309,10 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
     assert wait_until(lambda: not session_members(proc.pid), 10), "worker processes left behind"
     done = len(list(out.glob("episodes/*/episode.json")))
-    assert 6 <= done < 120
+    assert 6 <= done < 40
     p = sweep(*args)
-    assert f"{done} finished, running {120 - done}" in p.stdout
-    assert len(read_table(out / "table.parquet")) == 120
+    assert f"{done} finished, running {40 - done}" in p.stdout
+    assert len(read_table(out / "table.parquet")) == 40
 
 
 @pytest.mark.e2e

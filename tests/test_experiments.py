@@ -496,12 +496,13 @@ def test_a_paper_sweep_with_a_robots_axis_reports_the_papers_team_size(tmp_path)
 def test_bench_sweep_times_every_engine_on_one_grid_and_finds_the_same_table(capsys):
     from experiments import bench_sweep
 
-    code = bench_sweep.main(["--mazes", "2013japan", "--variants", "persistent,fresh,sim"])
+    # One strategy (10 loss levels): the engines' equality on every strategy is tests/test_engines.py's.
+    code = bench_sweep.main(["--mazes", "2013japan", "--strategies", "dfs", "--variants", "persistent,fresh,sim"])
     out = capsys.readouterr().out
     assert code == 0, out
     lines = [ln for ln in out.splitlines() if ln.startswith("bench_sweep ")]
     assert [ln.split(":")[0] for ln in lines] == ["bench_sweep persistent", "bench_sweep fresh", "bench_sweep sim"]
-    assert all("30 of 30 episodes" in ln for ln in lines), lines
+    assert all("10 of 10 episodes" in ln for ln in lines), lines
     overheads = [float(ln.split("overhead beyond the ticks ")[1].split(" s")[0]) for ln in lines[:2]]
     assert 0 <= overheads[0] < overheads[1]  # a reused swarm costs less per episode than starting one
     assert "identical in every deterministic column" in out

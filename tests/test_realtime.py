@@ -11,7 +11,8 @@ import pytest
 
 from tests.conftest import children_of, cmdline, read_csv, run_swarm, wait_until
 
-pytestmark = pytest.mark.e2e  # every test here starts real processes
+# every test here starts real processes; ticks on the wall clock need the machine to themselves
+pytestmark = [pytest.mark.e2e, pytest.mark.exclusive]
 
 
 def test_realtime_run_ticks_on_the_wall_clock(tmp_path):

@@ -245,6 +245,7 @@ def test_a_killed_world_leaves_a_readable_recording(launcher, tmp_path):
     assert coverage and max(coverage) >= rows_at_kill - 40  # 0.25 s of 20 ms ticks, plus generous slack
 
 
+@pytest.mark.exclusive  # the 8 s bound on detection is a wall-clock assertion
 @pytest.mark.parametrize("tolerate", [True, False])
 def test_a_hung_robot_is_detected_within_the_link_lease(tmp_path, tolerate):
     """SIGSTOP a robot in lockstep: Zenoh's lease (2 s here; its default is 10 s) ends its link and its
