@@ -317,14 +317,16 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
 
 @pytest.mark.e2e
 def test_the_runtime_engine_reuses_its_processes_and_gives_the_table_of_fresh_processes(tmp_path):
-    grid = ["--mazes", "2013japan", "--strategies", "dfs,commrl", "--losses", "0,0.1", "--seeds", "1,2",
+    # 4 episodes on 2 workers: at most 2 sets of processes shows the reuse (the 48-episode grid above
+    # compares the engines' tables).
+    grid = ["--mazes", "2013japan", "--strategies", "dfs,commrl", "--losses", "0,0.1", "--seeds", "1",
             "--max-ticks", "300"]
     out = tmp_path / "swarm"
     p = sweep(*grid, "--engine", "runtime", "--jobs", "2", "--out", str(out))
-    assert "running 8 with 2 jobs (engine runtime)" in p.stdout
+    assert "running 4 with 2 jobs (engine runtime)" in p.stdout
     sweep(*grid, "--engine", "sim", "--out", str(tmp_path / "sim"))
     swarm, sim = (read_table(d / "table.parquet") for d in (out, tmp_path / "sim"))
-    assert len(swarm) == 8 and untimed(swarm) == untimed(sim)
+    assert len(swarm) == 4 and untimed(swarm) == untimed(sim)
     run_ids = {json.loads(f.read_text())["run_id"] for f in out.glob("episodes/*/summary.json")}
     assert 1 <= len(run_ids) <= 2  # two workers, each one set of processes for its episodes
     workers = list((out / "swarm-logs").iterdir())
@@ -332,7 +334,7 @@ def test_the_runtime_engine_reuses_its_processes_and_gives_the_table_of_fresh_pr
     fresh = tmp_path / "fresh"
     sweep(*grid, "--fresh-processes", "--jobs", "2", "--out", str(fresh))
     assert untimed(read_table(fresh / "table.parquet")) == untimed(swarm)
-    assert len({json.loads(f.read_text())["run_id"] for f in fresh.glob("episodes/*/summary.json")}) == 8
+    assert len({json.loads(f.read_text())["run_id"] for f in fresh.glob("episodes/*/summary.json")}) == 4
 
 
 class Dying(Engine):
