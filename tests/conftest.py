@@ -121,7 +121,7 @@ def launcher():
             p.wait(timeout=10)
 
 
-# -- running the suite on several workers (pytest-xdist: ``-n 2 --dist loadgroup``) ---------------------------
+# -- running the suite on several workers (pytest-xdist: ``-n 2 --dist loadgroup``) -------------------------
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "exclusive: asserts on wall-clock timing; while it runs, no other "

@@ -497,7 +497,8 @@ def test_bench_sweep_times_every_engine_on_one_grid_and_finds_the_same_table(cap
     from experiments import bench_sweep
 
     # One strategy (10 loss levels): the engines' equality on every strategy is tests/test_engines.py's.
-    code = bench_sweep.main(["--mazes", "2013japan", "--strategies", "dfs", "--variants", "persistent,fresh,sim"])
+    code = bench_sweep.main(["--mazes", "2013japan", "--strategies", "dfs",
+                             "--variants", "persistent,fresh,sim"])
     out = capsys.readouterr().out
     assert code == 0, out
     lines = [ln for ln in out.splitlines() if ln.startswith("bench_sweep ")]
