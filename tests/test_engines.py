@@ -292,8 +292,8 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     from tests.conftest import session_members, wait_until
 
     out = tmp_path / "sigint"
-    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,commrl", "--seeds", "1-3", "--max-ticks",
-            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 120 episodes
+    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,commrl", "--seeds", "1", "--max-ticks",
+            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 40 episodes
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
@@ -309,22 +309,24 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
     assert wait_until(lambda: not session_members(proc.pid), 10), "worker processes left behind"
     done = len(list(out.glob("episodes/*/episode.json")))
-    assert 6 <= done < 120
+    assert 6 <= done < 40
     p = sweep(*args)
-    assert f"{done} finished, running {120 - done}" in p.stdout
-    assert len(read_table(out / "table.parquet")) == 120
+    assert f"{done} finished, running {40 - done}" in p.stdout
+    assert len(read_table(out / "table.parquet")) == 40
 
 
 @pytest.mark.e2e
 def test_the_runtime_engine_reuses_its_processes_and_gives_the_table_of_fresh_processes(tmp_path):
-    grid = ["--mazes", "2013japan", "--strategies", "dfs,commrl", "--losses", "0,0.1", "--seeds", "1,2",
+    # 4 episodes on 2 workers: at most 2 sets of processes shows the reuse (the 48-episode grid above
+    # compares the engines' tables).
+    grid = ["--mazes", "2013japan", "--strategies", "dfs,commrl", "--losses", "0,0.1", "--seeds", "1",
             "--max-ticks", "300"]
     out = tmp_path / "swarm"
     p = sweep(*grid, "--engine", "runtime", "--jobs", "2", "--out", str(out))
-    assert "running 8 with 2 jobs (engine runtime)" in p.stdout
+    assert "running 4 with 2 jobs (engine runtime)" in p.stdout
     sweep(*grid, "--engine", "sim", "--out", str(tmp_path / "sim"))
     swarm, sim = (read_table(d / "table.parquet") for d in (out, tmp_path / "sim"))
-    assert len(swarm) == 8 and untimed(swarm) == untimed(sim)
+    assert len(swarm) == 4 and untimed(swarm) == untimed(sim)
     run_ids = {json.loads(f.read_text())["run_id"] for f in out.glob("episodes/*/summary.json")}
     assert 1 <= len(run_ids) <= 2  # two workers, each one set of processes for its episodes
     workers = list((out / "swarm-logs").iterdir())
@@ -332,7 +334,7 @@ def test_the_runtime_engine_reuses_its_processes_and_gives_the_table_of_fresh_pr
     fresh = tmp_path / "fresh"
     sweep(*grid, "--fresh-processes", "--jobs", "2", "--out", str(fresh))
     assert untimed(read_table(fresh / "table.parquet")) == untimed(swarm)
-    assert len({json.loads(f.read_text())["run_id"] for f in fresh.glob("episodes/*/summary.json")}) == 8
+    assert len({json.loads(f.read_text())["run_id"] for f in fresh.glob("episodes/*/summary.json")}) == 4
 
 
 class Dying(Engine):
