@@ -94,6 +94,29 @@ def _route_length(g: CellGraph, s: int, order: Sequence[int]) -> int:
     return total
 
 
+def _ortools():
+    """OR-Tools' routing modules (pywrapcp, routing_enums_pb2).
+
+    Raises:
+        MissingSolver: OR-Tools is not installed.
+    """
+    try:
+        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+    except ImportError:
+        raise MissingSolver("the reference planner needs OR-Tools: pip install 'mazeswarm[reference]'") from None
+    return pywrapcp, routing_enums_pb2
+
+
+def _routing_distances(g: CellGraph) -> list[list[int]]:
+    """The routing solver's distance matrix: moves between cells (``_FAR`` where no path joins them), plus a
+    dummy end node (index ``g.n``) at distance 0 from and to everything, so routes end anywhere."""
+    n = g.n
+    D = np.stack([g.dist(i) for i in range(n)])
+    D = np.where(D < 0, _FAR, D)
+    D = np.vstack([np.hstack([D, np.zeros((n, 1), dtype=D.dtype)]), np.zeros((1, n + 1), dtype=D.dtype)])
+    return D.astype(int).tolist()
+
+
 def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[int]]:
     """The order in which each robot visits its cells (cell indices, its start excluded), by OR-Tools.
 
@@ -105,18 +128,12 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     Raises:
         MissingSolver: OR-Tools is not installed.
     """
-    try:
-        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
-    except ImportError:
-        raise MissingSolver("the reference planner needs OR-Tools: pip install 'mazeswarm[reference]'") from None
+    pywrapcp, routing_enums_pb2 = _ortools()
     n, robots = g.n, len(g.starts)
     if len(set(g.starts)) != robots:
         raise ValueError("the planner needs distinct start cells")
     end = n  # the dummy end node
-    D = np.stack([g.dist(i) for i in range(n)])
-    D = np.where(D < 0, _FAR, D)
-    D = np.vstack([np.hstack([D, np.zeros((n, 1), dtype=D.dtype)]), np.zeros((1, n + 1), dtype=D.dtype)])
-    dist = D.astype(int).tolist()
+    dist = _routing_distances(g)
     skip = n - g.needed
     starts = set(g.starts)
     seed = tree_partition(g)
@@ -187,16 +204,10 @@ def polish_routes(g: CellGraph, routes: Sequence[Sequence[int]], seconds: float)
     Raises:
         MissingSolver: OR-Tools is not installed.
     """
-    try:
-        from ortools.constraint_solver import pywrapcp, routing_enums_pb2
-    except ImportError:
-        raise MissingSolver("the reference planner needs OR-Tools: pip install 'mazeswarm[reference]'") from None
+    pywrapcp, routing_enums_pb2 = _ortools()
     n, robots = g.n, len(g.starts)
     end = n
-    D = np.stack([g.dist(i) for i in range(n)])
-    D = np.where(D < 0, _FAR, D)
-    D = np.vstack([np.hstack([D, np.zeros((n, 1), dtype=D.dtype)]), np.zeros((1, n + 1), dtype=D.dtype)])
-    dist = D.astype(int).tolist()
+    dist = _routing_distances(g)
     starts = set(g.starts)
     manager = pywrapcp.RoutingIndexManager(n + 1, robots, list(g.starts), [end] * robots)
     routing = pywrapcp.RoutingModel(manager)

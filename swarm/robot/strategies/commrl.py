@@ -565,22 +565,7 @@ class CommRL(Strategy):
             return STAY, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
 
         # 3. Policy.
-        actions = np.flatnonzero(legal[s])
-        move = STAY
-        if dist[s] >= 0 and actions.size:
-            if self._refused >= p["escape_after"]:
-                self._refused = 0
-                move = random_open_move(self, x, y)
-            elif p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
-                move = MOVES[int(actions[int(self.rng.integers(actions.size))])]
-            else:
-                q = Q[s, actions]
-                best = actions[np.flatnonzero(q == q.max())]
-                a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
-                move = MOVES[a]
-        elif actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
-                                  for tx, ty, heard in self.teammates.values()):
-            move = random_open_move(self, x, y)  # nothing left to learn here: step out of a teammate's way
+        move = self._policy(t, x, y, legal[s], Q[s], dist[s] >= 0)
         if move != STAY:
             a = MOVES.index(move)
             nx, ny = move_target(x, y, move)
@@ -608,26 +593,34 @@ class CommRL(Strategy):
         out = [(BROADCAST, encode(x, y, vals, legal[s], hide))]
         if self._holding:
             return STAY, out
-        actions = np.flatnonzero(legal[s])
-        move = STAY
-        if dist[s] >= 0 and actions.size:
-            if self._refused >= p["escape_after"]:
-                self._refused = 0
-                move = random_open_move(self, x, y)
-            elif p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
-                move = MOVES[int(actions[int(self.rng.integers(actions.size))])]
-            else:
-                q = vals[actions]
-                best = actions[np.flatnonzero(q == q.max())]
-                a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
-                move = MOVES[a]
-        elif actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
-                                  for tx, ty, heard in self.teammates.values()):
-            move = random_open_move(self, x, y)
+        move = self._policy(t, x, y, legal[s], vals, dist[s] >= 0)
         if move != STAY:
             nx, ny = move_target(x, y, move)
             self._last = (s, MOVES.index(move), ny * self.map.width + nx, 0.0)
         return move, out
+
+    def _policy(self, t: int, x: int, y: int, legal: np.ndarray, values: np.ndarray,
+                goal_reachable: bool) -> int:
+        """The move from the current cell's action values (Q(s, .) or, with ``planner=bfs``, minus BFS
+        distances): greedy with ties by the robot's own stream, epsilon-greedy, one random open move after
+        ``escape_after`` refusals in a row; with no reachable goal, a step out of the way of a teammate heard
+        next to it this tick, else STAY."""
+        p = self.params
+        actions = np.flatnonzero(legal)
+        if goal_reachable and actions.size:
+            if self._refused >= p["escape_after"]:
+                self._refused = 0
+                return random_open_move(self, x, y)
+            if p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
+                return MOVES[int(actions[int(self.rng.integers(actions.size))])]
+            q = values[actions]
+            best = actions[np.flatnonzero(q == q.max())]
+            a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
+            return MOVES[a]
+        if actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
+                                for tx, ty, heard in self.teammates.values()):
+            return random_open_move(self, x, y)  # nothing left to learn here: step out of a teammate's way
+        return STAY
 
     # -- heterogeneous teams (swarm.team) -------------------------------------------------------------------
     def join_team(self, view) -> None:
