@@ -10,7 +10,8 @@ needed and m = R - K for the cells the team may leave uncovered.
 * :func:`workload_bound`, :func:`distance_bound`: the two simple bounds.
 * :func:`branch_bound`: the workload bound charged for walking back out of dead-end branches (the simple
   bounds ignore that covering a dead end means walking back out of it, so they are loose on tree-like mazes).
-* :func:`flow_bound`: a linear-programming relaxation of the time-expanded cell graph, which charges for
+* :func:`flow_bound`: a linear-programming relaxation of the time-expanded cell graph in which a cell is
+  covered only by a move that can be its first entry (:func:`first_entry_sources`), which charges for
   distance, workload and walking back out of dead ends together.
 * :func:`lower_bound`: the largest of them.
 """
@@ -240,34 +241,60 @@ def bridge_bound(g: CellGraph) -> int:
     return max(0, -(-work // movers))
 
 
-def lower_bound(g: CellGraph, lp_solves: int = 0) -> dict[str, int]:
-    """Every bound and the best (``"best"``), the largest; with ``lp_solves`` > 0 also :func:`flow_bound`,
-    searched from the best of the others with at most that many LP solves."""
+def lower_bound(g: CellGraph, lp_solves: int = 0, hi: int | None = None, seconds: float | None = None,
+                method: str = "lagrangian") -> dict[str, int]:
+    """Every bound and the best (``"best"``), the largest; with ``lp_solves`` > 0 also :func:`flow_bound`
+    (by ``method``), searched from the best of the others with at most that many probes and ``seconds``
+    (below ``hi``, a horizon some team is known to complete in, when given)."""
     out = {"workload": workload_bound(g), "distance": distance_bound(g), "branch": branch_bound(g),
            "bridge": bridge_bound(g)}
     if lp_solves > 0:
-        out["flow"] = flow_bound(g, max(out.values()), lp_solves)
+        out["flow"] = flow_bound(g, max(out.values()), lp_solves, hi, seconds, method=method)
     out["best"] = max(out.values())
     return out
 
 
-def lp_coverage(g: CellGraph, T: int) -> float:
+def first_entry_sources(g: CellGraph) -> list[list[int]]:
+    """For each cell c, the neighbours u from which a robot can enter c for the first time: those reachable
+    from some start without passing through c (all of c's neighbours unless c is a cut vertex between them and
+    every start). A robot's walk up to its first entry into c avoids c, so the cell it comes from is one."""
+    out = []
+    for c in range(g.n):
+        seen = {s for s in g.starts if s != c}
+        todo = list(seen)
+        while todo:
+            u = todo.pop()
+            for w in g.adj[u]:
+                if w != c and w not in seen:
+                    seen.add(w)
+                    todo.append(w)
+        out.append([u for u in g.adj[c] if u in seen])
+    return out
+
+
+def lp_coverage(g: CellGraph, T: int, first_entry: bool = True, time_limit: float | None = None) -> float | None:
     """The largest fractional coverage sum(y) of the time-expanded relaxation with horizon T (see
-    :func:`flow_bound`), solved by HiGHS's interior-point method (scipy.optimize.linprog)."""
+    :func:`flow_bound`; ``first_entry``: y_c charged only to moves from :func:`first_entry_sources`), solved by
+    HiGHS's dual simplex (scipy.optimize.linprog); None when it did not solve to optimality within
+    ``time_limit`` seconds (an unfinished solve proves nothing)."""
     from scipy.optimize import linprog
     from scipy.sparse import coo_matrix
 
+    if T <= 0:  # nobody has moved: the starts
+        return float(len(set(g.starts)))
     d0 = g.nearest_start_dist()
     n = g.n
     supply = np.zeros(n)
     for s in g.starts:
         supply[s] += 1
+    sources = first_entry_sources(g) if first_entry else g.adj
+    may_enter = [set(src) for src in sources]  # may_enter[j]: cells a move into j may cover it from
     node_id: dict[tuple[int, int], int] = {}  # (cell, tick) -> node, for cells some start reaches by then
     for t in range(T + 1):
         for c in range(n):
             if d0[c] <= t:
                 node_id[(c, t)] = len(node_id)
-    src_l, dst_l, into_l = [], [], []  # into: the cell a move arc enters, -1 for a wait arc
+    src_l, dst_l, into_l = [], [], []  # into: the cell a move arc may cover, -1 for a wait or other arc
     for t in range(T):
         for c in range(n):
             if d0[c] > t:
@@ -279,9 +306,9 @@ def lp_coverage(g: CellGraph, T: int) -> float:
             for j in g.adj[c]:
                 src_l.append(u)
                 dst_l.append(node_id[(j, t + 1)])
-                into_l.append(j)
+                into_l.append(j if c in may_enter[j] else -1)
     A = len(src_l)
-    src, dst, into = np.array(src_l), np.array(dst_l), np.array(into_l)
+    src, dst, into = (np.array(v, dtype=np.int64) for v in (src_l, dst_l, into_l))
     last = np.zeros(len(node_id), dtype=bool)  # the last layer: flow may end there
     for c in range(n):
         if (c, T) in node_id:
@@ -304,45 +331,174 @@ def lp_coverage(g: CellGraph, T: int) -> float:
                      (np.concatenate([np.arange(n), into[mv]]), np.concatenate([A + np.arange(n), ar[mv]]))),
                     shape=(n, A + n)).tocsr()
     cost = np.concatenate([np.zeros(A), -np.ones(n)])
+    options = {} if time_limit is None else {"time_limit": max(0.1, float(time_limit))}
     res = linprog(cost, A_ub=ub, b_ub=(supply > 0).astype(float), A_eq=eq, b_eq=b_eq,
-                  bounds=[(0, None)] * A + [(0, 1)] * n, method="highs-ipm")
+                  bounds=[(0, None)] * A + [(0, 1)] * n, method="highs-ds", options=options)
+    if res.status == 1:  # the time limit
+        return None
     if res.status != 0:
         raise RuntimeError(f"the flow relaxation did not solve at T={T}: {res.message}")
     return float(-res.fun)
 
 
-def flow_bound(g: CellGraph, start: int, max_solves: int = 4) -> int:
+_TOL = 1e-3  # the LP's coverage is a float: a horizon within this of K counts as feasible (the bound errs low)
+
+
+def flow_bound(g: CellGraph, start: int, max_solves: int = 4, hi: int | None = None,
+               seconds: float | None = None, first_entry: bool = True, method: str = "lagrangian",
+               iterations: int = 150) -> int:
     """A lower bound from the time-expanded LP relaxation, found from ``start`` (a valid lower bound).
 
     The relaxation with horizon T: a node (c, t) per cell c and tick 0 <= t <= T; from (c, t) an arc to
     (c, t + 1) (a wait) and one to (c', t + 1) per cell c' adjacent to c (a move). A flow x >= 0 leaves each
     start's node (c, 0) with as many units as robots start there and is conserved at every node with t < T;
-    per cell 0 <= y_c <= 1 with y_c <= [c is a start] + (flow on the move arcs into c). cov(T) is the largest
+    per cell 0 <= y_c <= 1 with y_c <= [c is a start] + (flow on the move arcs into c from the cells of
+    :func:`first_entry_sources`; with ``first_entry`` False, from every neighbour). cov(T) is the largest
     sum(y).
 
     Proof that cov(T) < K means no team completes within T ticks: route one unit along each robot's
     trajectory of a team that covers K cells by tick T (a wait arc when it stays; collisions ignored): the
-    flow is conserved and leaves each start with its robots, and y_c = 1 for each covered cell is allowed,
-    since a covered cell is a start or was entered by a move, which puts a unit on a move arc into it. So
-    cov(T) >= K.
+    flow is conserved and leaves each start with its robots, and y_c = 1 for each covered cell is allowed:
+    a covered cell is a start or was first entered by some robot's move from a cell u at some tick, and u is
+    reachable from that robot's start without passing through c (its walk so far avoided c), so u is one of
+    c's first-entry sources and that move puts a unit on an arc the constraint counts. So cov(T) >= K.
+
+    The first-entry rule is what charges the walk back out of a dead end: a move from a cell deeper in a
+    start-free branch back towards the junction never covers anything, so a unit of flow that goes in and
+    comes back pays both ways, and fractions of units cannot cover the branch's cells with their moves out.
+
+    ``method``: ``"lagrangian"`` bounds cov(T) from above by :func:`lagrangian_coverage` (``iterations`` of
+    it per horizon, no LP solver: any multipliers give a valid upper bound, so the bound is proven however
+    far the search got); ``"lp"`` solves the LP (:func:`lp_coverage`, HiGHS). Either gives an upper bound
+    U(T) >= cov(T).
 
     The search: cov(T + 1) <= cov(T) + M (M the robots that can move): cut a solution at T + 1 back to
     horizon T; only the move arcs of its last step are lost, carrying at most M units, and sum(y) drops by at
-    most that. So if cov(T) < K, cov stays below K up to T + ceil((K - cov(T)) / M) - 1, and the bound jumps
-    there: each solve raises a proven bound, and after ``max_solves`` (or once cov(T) >= K) the bound is the
-    last T reached. Why it is tighter than the simple bounds: a unit of flow makes at most one move per tick,
-    every covered cell needs a unit of moves into it, flow that goes into a dead end and does not end its
-    walk there must also pay the moves back out, and no flow reaches a cell before its distance from the
-    starts; it implies the workload and distance bounds.
+    most that. So if U(T) < K, no team completes before T + ceil((K - U(T)) / M). With ``hi`` (a horizon
+    known feasible: a plan's ticks, since any team's trajectories are a feasible point) and the LP it bisects:
+    a probe T between the proven bound ``lo`` and ``hi`` either proves lo = T + ceil((K - cov(T)) / M) or,
+    with cov(T) >= K, moves hi down to T; otherwise each probe is at ``lo`` (each one that proves raises the
+    bound). It stops after ``max_solves`` probes, once ``seconds`` are spent (an LP solve cut short by the
+    time limit proves nothing and is discarded), when a probe proves nothing, or when lo reaches hi.
     """
+    import time
+
     movers = sum(1 for s in g.starts if g.adj[s])
-    T = start
+    lo = start
     if movers == 0:
-        return T
-    K = g.needed - 1e-6  # a near-feasible horizon counts as feasible: the bound errs low, never high
+        return lo
+    K = g.needed
+    deadline = None if seconds is None else time.perf_counter() + seconds
+    dp, lam = (_WalkDP(g), None) if method == "lagrangian" else (None, None)
     for _ in range(max_solves):
-        cov = lp_coverage(g, T)
-        if cov >= K:
+        if hi is not None and lo >= hi:
             break
-        T += max(1, int(np.ceil((K - cov) / movers - 1e-9)))
-    return T
+        T = lo if hi is None or method == "lagrangian" else (lo + hi) // 2
+        left = None if deadline is None else deadline - time.perf_counter()
+        if left is not None and left <= 0.1:
+            break
+        if method == "lagrangian":
+            cov, lam = lagrangian_coverage(g, T, iterations, lam, dp, deadline=deadline)
+        elif method == "lp":
+            cov = lp_coverage(g, T, first_entry, left)
+        else:
+            raise ValueError(f"unknown flow-bound method {method!r} (lagrangian or lp)")
+        if cov is None:
+            break
+        if cov >= K - _TOL:
+            if hi is None or method == "lagrangian":
+                break
+            hi = T
+        else:
+            lo = max(lo, T + max(1, int(np.ceil((K - cov - _TOL) / movers))))
+    return lo
+
+
+class _WalkDP:
+    """The best walks of the Lagrangian of the flow relaxation (see :func:`lagrangian_coverage`): per robot
+    the walk of T steps from its start that collects the most weight, a move into cell j from a first-entry
+    source of j collecting ``lam[j]``, every other step nothing."""
+
+    def __init__(self, g: CellGraph):
+        fe = first_entry_sources(g)
+        src, dst, cov = [], [], []
+        for j in range(g.n):  # grouped by destination, a stay first: every group is non-empty
+            src.append(j), dst.append(j), cov.append(False)
+            for i in g.adj[j]:
+                src.append(i), dst.append(j), cov.append(i in fe[j])
+        self.src, self.dst, self.cov = np.array(src), np.array(dst), np.array(cov)
+        self.group = np.flatnonzero(np.r_[True, self.dst[1:] != self.dst[:-1]])
+        self.g = g
+
+    def best(self, lam: np.ndarray, T: int) -> tuple[float, np.ndarray]:
+        """(the robots' summed best weights, how often each cell is entered from a first-entry source by
+        those walks)."""
+        g, n = self.g, self.g.n
+        w = np.where(self.cov, lam[self.dst], 0.0)
+        starts = np.array(g.starts)
+        f = np.full((len(starts), n), -np.inf)
+        f[np.arange(len(starts)), starts] = 0.0
+        back = np.empty((T, len(starts), n), dtype=np.int64)  # the arc each (step, robot, cell) came by
+        for t in range(T):
+            cand = f[:, self.src] + w
+            best_arc = np.empty((len(starts), n), dtype=np.int64)
+            for r in range(len(starts)):  # argmax per destination group
+                seg = np.maximum.reduceat(cand[r], self.group)
+                hit = cand[r] >= np.repeat(seg, np.diff(np.r_[self.group, len(cand[r])]))
+                first = np.flatnonzero(hit)
+                dst_of = self.dst[first]
+                keep = np.r_[True, dst_of[1:] != dst_of[:-1]]
+                best_arc[r, dst_of[keep]] = first[keep]
+                f[r] = seg
+            back[t] = best_arc
+        counts = np.zeros(n)
+        total = 0.0
+        for r in range(len(starts)):
+            c = int(np.argmax(f[r]))
+            total += float(f[r, c])
+            for t in range(T - 1, -1, -1):
+                a = back[t, r, c]
+                if self.cov[a]:
+                    counts[c] += 1
+                c = int(self.src[a])
+        return total, counts
+
+
+def lagrangian_coverage(g: CellGraph, T: int, iterations: int = 60, lam: np.ndarray | None = None,
+                        dp: _WalkDP | None = None, step: float = 0.1,
+                        deadline: float | None = None) -> tuple[float, np.ndarray]:
+    """An upper bound on cov(T) of :func:`flow_bound`'s relaxation (first-entry rule), without an LP solver:
+    (the least Lagrangian value found, its multipliers).
+
+    Proof: relax each constraint y_c <= [c is a start] + (first-entry inflow of c) with a multiplier
+    0 <= lam_c <= 1 (lam_c = 0 at a start, whose constraint never binds since y_c <= 1). For every feasible
+    (x, y), sum(y) <= sum_c y_c (1 - lam_c) + lam_c ([start] + inflow_c(x)) <= sum_c max(0, 1 - lam_c)
+    + sum_{c start} lam_c + sum_c lam_c inflow_c(x), and the last sum, over a flow that is a sum of unit
+    walks from the starts with no capacities, is at most the sum over robots of the heaviest walk of T steps
+    from its start, each first-entry move into c weighing lam_c (:class:`_WalkDP`, exact by dynamic
+    programming over the ticks). So every lam gives L(lam) >= cov(T) (weak duality; at the best lam it is
+    the LP's value, by LP duality), and the least L found is a valid bound whatever the search. The search
+    is projected subgradient descent (the subgradient of L at lam is the walks' entry counts minus 1 per
+    non-start cell) from ``lam`` (all 1 by default) with steps ``step / sqrt(k)``, for ``iterations`` or
+    until ``deadline`` (time.perf_counter()).
+    """
+    import time
+
+    dp = dp or _WalkDP(g)
+    n = g.n
+    is_start = np.zeros(n, dtype=bool)
+    is_start[g.starts] = True
+    lam = np.full(n, 1.0) if lam is None else lam.copy()
+    lam[is_start] = 0.0
+    best_val, best_lam = np.inf, lam.copy()
+    for k in range(iterations):
+        walks, counts = dp.best(lam, T)
+        val = float(np.maximum(0.0, 1.0 - lam)[~is_start].sum()) + int(is_start.sum()) + walks
+        if val < best_val:
+            best_val, best_lam = val, lam.copy()
+        grad = counts - 1.0
+        grad[is_start] = 0.0
+        if not grad.any() or (deadline is not None and time.perf_counter() > deadline):
+            break
+        lam = np.clip(lam - grad * (step / np.sqrt(k + 1)), 0.0, 1.0)
+    return best_val, best_lam
