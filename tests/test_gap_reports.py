@@ -42,9 +42,9 @@ def test_a_plan_for_another_team_is_not_used():
 def test_the_table_row_says_what_it_averaged():
     lines = gap.gap_table([("dfs-v3", 0.1, [150, None], ["a", "b"], [1000, 1000])], PLANS, 4)
     assert lines[0].startswith("| strategy | loss | episodes | not 99% |")
-    assert lines[2].startswith("| dfs-v3 | 0.1 | 2 | 1 | 3.25 [") and lines[2].endswith("| 2 |")
+    assert lines[2].startswith("| dfs-v3 | 0.1 | 2 | 1 | 3.25 [") and "| 2 | 3.25 [" in lines[2]
     lines = gap.gap_table([("x", 0.0, [150, 150], ["a", "zzz"], [1000, 1000])], PLANS, 4)
-    assert lines[2].endswith("| 1 (+1 without a plan) |") and "1.50 [n=1: no CI]" in lines[2]
+    assert "| 1 (+1 without a plan) |" in lines[2] and "1.50 [n=1: no CI]" in lines[2]
 
 
 @pytest.mark.parametrize("content,needle", [
