@@ -37,6 +37,7 @@ from experiments.optimum.plans import PlansError, read_plans
 from swarm.flag_types import Parser, add_list, int_range, non_negative, output_dir, positive, seed_list
 from swarm.grid import start_cells
 from world.maze import PAPER_MAZES, MazeError, load_maze
+from world.mazesets import expand
 
 PROG = "python -m experiments.reference"
 
@@ -127,7 +128,9 @@ def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates:
 
 def main(argv: list[str] | None = None) -> int:
     p = Parser(prog=PROG, description="Lower bounds and offline plans of the reference optimum (plans.json).")
-    add_list(p, "--mazes", default=list(PAPER_MAZES), help="maze names or files (default: the 17 paper mazes)")
+    add_list(p, "--mazes", default=list(PAPER_MAZES),
+             help="maze names, files or sets (paper, train, eval, 32x32: world.mazesets; default: the 17 paper "
+                  "mazes)")
     p.add_argument("--robots", type=int_range(1, 64), default=4, help="robots, at the run's default starts")
     p.add_argument("--time-limit", type=positive, default=60.0, metavar="SECONDS",
                    help="seconds per maze for the flow bound, the routing and the polish together (a quarter, "
@@ -155,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=output_dir, required=True, help="folder for plans.json")
     args = p.parse_args(argv)
     try:
-        mazes = {name: load_maze(name) for name in args.mazes}
+        mazes = {name: load_maze(name) for name in expand(args.mazes)}
     except MazeError as e:
         p.error(str(e))
     earlier = []
