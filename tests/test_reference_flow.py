@@ -72,3 +72,19 @@ def test_a_spent_time_limit_proves_nothing_more():
     start = bounds.lower_bound(g)["best"]
     assert bounds.flow_bound(g, start, max_solves=10, seconds=0.0) == start
     assert bounds.flow_bound(g, start, max_solves=0) == start
+
+
+def test_the_reference_command_splits_its_time_limit_and_writes_the_flow_bound(tmp_path):
+    import json
+
+    from experiments.optimum import planner
+    from experiments.reference import main as ref_main
+    from experiments.reference import split_time
+    from world.maze import load_maze
+
+    parts = split_time(60)
+    assert sum(parts) <= 60 and min(parts) > 0
+    assert ref_main(["--mazes", "2013japan", "--time-limit", "3", "--lp-solves", "2", "--out", str(tmp_path)]) == 0
+    entry = json.loads((tmp_path / "plans.json").read_text())["2013japan"]
+    assert entry["bounds"]["flow"] >= entry["bounds"]["bridge"] and entry["lower_bound"] == entry["bounds"]["best"]
+    assert entry["lower_bound"] <= entry["ticks"] == planner.replay(load_maze("2013japan"), entry["paths"]).ticks
