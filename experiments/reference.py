@@ -2,14 +2,15 @@
 
 Per maze and start set (the run's default starts for ``--robots``: the four corners for 4), a lower bound on
 the ticks to 99% of the reachable cells (experiments.optimum.bounds: the best of the workload, distance and
-dead-end-branch and bridge bounds and the time-expanded flow relaxation with the first-entry rule, bounded by
-its Lagrangian) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools' routing
+dead-end-branch and bridge bounds, the cut relaxation of covering walks and the time-expanded flow relaxation
+with the first-entry rule, bounded by its Lagrangian) and an offline plan that knows the maze (experiments.optimum.planner: OR-Tools' routing
 solver, min-max by bisection on a route cap, then guided local search on the longest route, replayed through
 the world's rules), written as ``DIR/plans.json``, each maze within ``--time-limit`` seconds (candidate
 episodes on top)::
 
     {MAZE: {"lower_bound": int, "ticks": int, "source": str, "paths": [[[x, y], ...], ...],
-            "bounds": {"workload": int, "distance": int, "branch": int, "bridge": int, "flow": int, "best": int},
+            "bounds": {"workload": int, "distance": int, "branch": int, "bridge": int, "cut": int, "flow": int,
+                       "best": int},
             "robots": int, "starts": [[x, y], ...], "bound_s": float, "solver_s": float, "candidates_s": float,
             "wall_s": float}}
 
@@ -65,27 +66,29 @@ def recorded_candidates(folder: Path, maze, starts) -> list[tuple[str, list]]:
     return out
 
 
-def split_time(limit: float) -> tuple[float, float, float]:
-    """A maze's ``--time-limit`` as (the flow bound's seconds, the routing bisection's, the polish's): a
-    quarter, 40% and the rest less a 5% margin for the replays and the combinatorial bounds."""
-    return 0.25 * limit, 0.40 * limit, 0.30 * limit
+def split_time(limit: float) -> tuple[float, float, float, float]:
+    """A maze's ``--time-limit`` as (the flow bound's seconds, the cut bound's, the routing bisection's, the
+    polish's): 15%, 15%, 35% and 30%, a 5% margin left for the replays and the combinatorial bounds."""
+    return 0.15 * limit, 0.15 * limit, 0.35 * limit, 0.30 * limit
 
 
 def reference(maze, robots: int, seconds: float, lp_solves: int = 4, candidates: tuple[str, ...] = (),
               polish: float = 0.0, candidate_seeds: tuple[int, ...] = (1,),
               recorded: tuple[Path, ...] = (), earlier: tuple[dict, ...] = (), bound_seconds: float | None = None,
-              flow_method: str = "lagrangian") -> dict:
+              flow_method: str = "lagrangian", cut_rounds: int = 0, cut_seconds: float | None = None) -> dict:
     """The plans.json entry of one maze (see the module docstring); ``candidates``: strategies whose episodes
     at loss 0 and ``candidate_seeds`` (on the simulator) are also replayed as plans, and so is every episode
     recorded in the ``recorded`` sweep folders (:func:`recorded_candidates`), the shortest plan kept
     (``"source"``); ``polish``: seconds of planner.polish_routes after the bisection; ``bound_seconds``: the
-    most the flow bound's search (``flow_method``, at most ``lp_solves`` probes) may take; ``earlier``: entries of
+    most the flow bound's search (``flow_method``, at most ``lp_solves`` probes) may take, ``cut_seconds`` the cut
+    bound's (at most ``cut_rounds`` rounds); ``earlier``: entries of
     earlier plans.json files for this maze: their plans are candidates and their bounds are kept (a bound is
     a proof, whenever it was found) when their starts are these."""
     starts = start_cells(maze.width, maze.height, robots)
     t0 = time.perf_counter()
     g = CellGraph.of(maze, starts)
-    lb = bounds.lower_bound(g, lp_solves, seconds=bound_seconds, method=flow_method)
+    lb = bounds.lower_bound(g, lp_solves, seconds=bound_seconds, method=flow_method, cut_rounds=cut_rounds,
+                            cut_seconds=cut_seconds)
     earlier = tuple(e for e in earlier if [list(c) for c in e.get("starts", [])] == [list(c) for c in starts])
     for e in earlier:
         for k, v in e.get("bounds", {}).items():
@@ -133,10 +136,10 @@ def main(argv: list[str] | None = None) -> int:
                   "mazes)")
     p.add_argument("--robots", type=int_range(1, 64), default=4, help="robots, at the run's default starts")
     p.add_argument("--time-limit", type=positive, default=60.0, metavar="SECONDS",
-                   help="seconds per maze for the flow bound, the routing and the polish together (a quarter, "
-                        "40%% and 30%%; candidate episodes come on top; default 60)")
+                   help="seconds per maze for the flow bound, the cut bound, the routing and the polish "
+                        "together (15%%, 15%%, 35%% and 30%%; candidate episodes come on top; default 60)")
     p.add_argument("--seconds", type=positive, default=None,
-                   help="the routing solver's time per maze (default: 40%% of --time-limit)")
+                   help="the routing solver's time per maze (default: 35%% of --time-limit)")
     p.add_argument("--polish-seconds", type=non_negative, default=None,
                    help="seconds of guided local search on the longest route after the bisection (0: none; "
                         "default: 30%% of --time-limit)")
@@ -150,6 +153,8 @@ def main(argv: list[str] | None = None) -> int:
                   "candidate plans too")
     add_list(p, "--earlier", default=[], metavar="FILE",
              help="earlier plans.json files: their plans are candidates, their bounds kept (same starts)")
+    p.add_argument("--cut-rounds", type=int_range(0, 1000), default=40,
+                   help="separation rounds of the cut bound, each within the time limit (0: none)")
     p.add_argument("--lp-solves", type=int_range(0, 100), default=20,
                    help="probes of the flow bound's search, each within the time limit (0: the combinatorial "
                         "bounds only)")
@@ -168,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         except PlansError as e:
             p.error(f"--earlier: {e}")
     out: dict = {}
-    bound_s, route_s, polish_s = split_time(args.time_limit)
+    bound_s, cut_s, route_s, polish_s = split_time(args.time_limit)
     route_s = route_s if args.seconds is None else args.seconds
     polish_s = polish_s if args.polish_seconds is None else args.polish_seconds
     for name, maze in mazes.items():
@@ -177,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                                           polish_s, tuple(args.candidate_seeds),
                                           tuple(Path(d) for d in args.candidates_from),
                                           tuple(e[name] for e in earlier if name in e), bound_s,
-                                          args.flow_method)
+                                          args.flow_method, args.cut_rounds, cut_s)
         except planner.MissingSolver as e:
             p.error(str(e))
         print(f"{name}: lower bound {entry['lower_bound']} ({entry['bounds']}), plan {entry['ticks']} ticks, "

@@ -86,5 +86,21 @@ def test_the_reference_command_splits_its_time_limit_and_writes_the_flow_bound(t
     assert sum(parts) <= 60 and min(parts) > 0
     assert ref_main(["--mazes", "2013japan", "--time-limit", "3", "--lp-solves", "2", "--out", str(tmp_path)]) == 0
     entry = json.loads((tmp_path / "plans.json").read_text())["2013japan"]
-    assert entry["bounds"]["flow"] >= entry["bounds"]["bridge"] and entry["lower_bound"] == entry["bounds"]["best"]
+    got = entry["bounds"]
+    assert got["flow"] >= max(got["bridge"], got["cut"]) and entry["lower_bound"] == got["best"] == got["flow"]
     assert entry["lower_bound"] <= entry["ticks"] == planner.replay(load_maze("2013japan"), entry["paths"]).ticks
+
+
+@pytest.mark.parametrize("w,h,seed,loops,robots", CASES)
+def test_the_cut_bound_is_at_most_the_brute_force_optimum(w, h, seed, loops, robots):
+    g = graph(w, h, seed, loops, robots)
+    assert bounds.cut_bound(g) <= brute_force(g)
+
+
+def test_the_cut_bound_charges_a_walk_back_the_bridge_bound_misses():
+    """Two loops joined by a corridor, the robot in the middle (tests/test_gap_bounds.two_loops): one loop is
+    covered first and the corridor walked back; the cut bound sees it as the bridge bound does."""
+    from tests.test_gap_bounds import two_loops
+
+    g = CellGraph.of(two_loops(), [(3, 0)])
+    assert bounds.cut_bound(g) >= bounds.bridge_bound(g) == 12 and bounds.cut_bound(g) <= brute_force(g) == 13

@@ -13,6 +13,8 @@ needed and m = R - K for the cells the team may leave uncovered.
 * :func:`flow_bound`: a linear-programming relaxation of the time-expanded cell graph in which a cell is
   covered only by a move that can be its first entry (:func:`first_entry_sources`), which charges for
   distance, workload and walking back out of dead ends together.
+* :func:`cut_bound`: a cut relaxation of the covering walks (every region without a start costs two crossings
+  of its boundary unless a robot ends in it), solved by cutting planes: the team's total moves over M.
 * :func:`lower_bound`: the largest of them.
 """
 
@@ -242,12 +244,15 @@ def bridge_bound(g: CellGraph) -> int:
 
 
 def lower_bound(g: CellGraph, lp_solves: int = 0, hi: int | None = None, seconds: float | None = None,
-                method: str = "lagrangian") -> dict[str, int]:
-    """Every bound and the best (``"best"``), the largest; with ``lp_solves`` > 0 also :func:`flow_bound`
-    (by ``method``), searched from the best of the others with at most that many probes and ``seconds``
-    (below ``hi``, a horizon some team is known to complete in, when given)."""
+                method: str = "lagrangian", cut_rounds: int = 0, cut_seconds: float | None = None) -> dict[str, int]:
+    """Every bound and the best (``"best"``), the largest; with ``cut_rounds`` > 0 also :func:`cut_bound`
+    (at most that many separation rounds and ``cut_seconds``); with ``lp_solves`` > 0 also
+    :func:`flow_bound` (by ``method``), searched from the best of the others with at most that many probes
+    and ``seconds`` (below ``hi``, a horizon some team is known to complete in, when given)."""
     out = {"workload": workload_bound(g), "distance": distance_bound(g), "branch": branch_bound(g),
            "bridge": bridge_bound(g)}
+    if cut_rounds > 0:
+        out["cut"] = cut_bound(g, cut_rounds, cut_seconds)
     if lp_solves > 0:
         out["flow"] = flow_bound(g, max(out.values()), lp_solves, hi, seconds, method=method)
     out["best"] = max(out.values())
@@ -502,3 +507,143 @@ def lagrangian_coverage(g: CellGraph, T: int, iterations: int = 60, lam: np.ndar
             break
         lam = np.clip(lam - grad * (step / np.sqrt(k + 1)), 0.0, 1.0)
     return best_val, best_lam
+
+
+def _min_cuts(nodes: int, cap: dict[tuple[int, int], int], sources: list[int],
+              sink: int) -> dict[int, tuple[int, np.ndarray]]:
+    """Per source v: (the minimum cut's value between v and ``sink``, its source side as a mask), by
+    OR-Tools' max flow when installed (fast), else scipy's."""
+    try:
+        from ortools.graph.python import max_flow
+    except ImportError:
+        max_flow = None
+    out = {}
+    if max_flow is not None:
+        solver = max_flow.SimpleMaxFlow()
+        for (u, w), c in cap.items():
+            solver.add_arc_with_capacity(u, w, c)
+        for v in sources:
+            if solver.solve(v, sink) != solver.OPTIMAL:
+                raise RuntimeError("the cut separation's max flow failed")
+            side = np.zeros(nodes, dtype=bool)
+            side[solver.get_source_side_min_cut()] = True
+            out[v] = (solver.optimal_flow(), side)
+        return out
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_flow
+
+    dense = np.zeros((nodes, nodes), dtype=np.int64)
+    for (u, w), c in cap.items():
+        dense[u, w] += c
+    graph = csr_matrix(dense)
+    for v in sources:
+        f = maximum_flow(graph, v, sink)
+        resid = dense - f.flow.toarray()
+        side = np.zeros(nodes, dtype=bool)
+        side[v] = True
+        todo = [v]
+        while todo:
+            u = todo.pop()
+            for w in np.flatnonzero(resid[u] > 0):
+                if not side[w]:
+                    side[w] = True
+                    todo.append(int(w))
+        out[v] = (f.flow_value, side)
+    return out
+
+
+def cut_bound(g: CellGraph, rounds: int = 60, seconds: float | None = None) -> int:
+    """ceil(LP / M): LP a lower bound on the team's total moves from a cut relaxation of covering walks.
+
+    Variables: x_e >= 0 per edge (how often the robots cross it, both ways together), 0 <= y_v <= 1 per cell
+    (covered; 1 at a start), z_v >= 0 per cell that is no start (robots ending there), with sum(y) >= K and
+    sum(z) <= M. For every set X of cells holding no start and every v in X:
+    (a) x(d(X)) >= y_v and (b) x(d(X)) + z(X) >= 2 y_v, d(X) the edges with one end in X. LP = min sum(x).
+
+    Proof: take a team that covers K cells by tick T, x_e its crossings of e, y the covered cells and z_v the
+    robots that stand on v at T. If a cell v of X is covered, some robot entered X (nobody starts in it): a
+    crossing of d(X), so (a); if no robot ends in X, each one that entered also left, two crossings, and if
+    one does, z(X) >= 1 and one crossing is enough, so (b). The team makes sum(x) moves, at most M T (M the
+    robots that can move; a robot that cannot move stands at its start, in no X). So M T >= sum(x) >= LP.
+    The LP with any subset of the constraints is smaller, so the bound holds whichever cuts were added: they
+    are added by separation (a minimum cut between v and the starts in the graph with capacities x, and with
+    z as capacities from each cell to the starts' side, by scipy's maximum flow on capacities scaled to
+    integers and rounded down: OR-Tools' max flow, or scipy's without it), for ``rounds`` rounds or
+    ``seconds``. It is the walk-back charge of the
+    bridge bound on every set of cells, cycles or not: a region reached through one corridor costs two
+    crossings of every cut around it unless a robot ends there, and a region with two ways in costs two too.
+    """
+    import time
+
+    from scipy.optimize import linprog
+    from scipy.sparse import csr_matrix
+
+    movers = sum(1 for s in g.starts if g.adj[s])
+    if movers == 0 or g.needed <= len(set(g.starts)):
+        return 0
+    n = g.n
+    edges = sorted({(min(u, w), max(u, w)) for u in range(n) for w in g.adj[u]})
+    E = len(edges)
+    is_start = np.zeros(n, dtype=bool)
+    is_start[g.starts] = True
+    # variables: x (E), y (n), z (n)
+    cost = np.concatenate([np.ones(E), np.zeros(2 * n)])
+    bounds_ = [(0, None)] * E + [(1, 1) if is_start[v] else (0, 1) for v in range(n)] + \
+              [(0, 0) if is_start[v] else (0, None) for v in range(n)]
+    rows: list[np.ndarray] = []
+    rhs: list[float] = []
+    cover = np.zeros(E + 2 * n)
+    cover[E:E + n] = -1.0  # -sum(y) <= -K
+    ends = np.zeros(E + 2 * n)
+    ends[E + n:] = 1.0  # sum(z) <= M
+    rows += [cover, ends]
+    rhs += [-g.needed, movers]
+    seen_cuts: set[tuple] = set()
+    deadline = None if seconds is None else time.perf_counter() + seconds
+    SCALE = 10**6
+    best = 0.0
+    for _ in range(max(1, rounds)):
+        res = linprog(cost, A_ub=csr_matrix(np.array(rows)), b_ub=np.array(rhs), bounds=bounds_, method="highs")
+        if res.status != 0:
+            raise RuntimeError(f"the cut relaxation did not solve: {res.message}")
+        best = max(best, float(res.fun))
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        x, y, z = res.x[:E], res.x[E:E + n], res.x[E + n:]
+        sink = n
+        added = 0
+        for with_z in (False, True):
+            cap: dict[tuple[int, int], int] = {}
+            for (u, w), xe in zip(edges, x):
+                c = int(xe * SCALE)
+                cap[(u, w)] = cap.get((u, w), 0) + c
+                cap[(w, u)] = cap.get((w, u), 0) + c
+            for st in set(g.starts):
+                cap[(st, sink)] = 4 * SCALE * (E + n)
+            if with_z:
+                for v in range(n):
+                    if not is_start[v]:
+                        cap[(v, sink)] = cap.get((v, sink), 0) + int(z[v] * SCALE)
+            cuts = _min_cuts(n + 1, cap, [v for v in range(n) if not is_start[v]], sink)
+            for v, (value, inX) in cuts.items():
+                need = (2.0 if with_z else 1.0) * y[v]
+                if need < 1e-6 or value >= (need - 1e-3) * SCALE:
+                    continue
+                X = np.flatnonzero(inX[:n])
+                key = (with_z, v, tuple(X))
+                if key in seen_cuts:
+                    continue
+                seen_cuts.add(key)
+                row = np.zeros(E + 2 * n)
+                for i, (u, w) in enumerate(edges):
+                    if inX[u] != inX[w]:
+                        row[i] = -1.0
+                if with_z:
+                    row[E + n + X] = -1.0
+                row[E + v] = 2.0 if with_z else 1.0
+                rows.append(row)
+                rhs.append(0.0)
+                added += 1
+        if added == 0:
+            break
+    return max(0, int(np.ceil(best / movers - 1e-6)))
