@@ -17,13 +17,13 @@ def test_an_earlier_plan_and_its_bounds_are_kept_when_better(tmp_path):
     starts = [list(c) for c in start_cells(16, 16, 4)]
     earlier = tmp_path / "earlier.json"
     first = tmp_path / "first"
-    assert ref_main(["--mazes", "2013japan", "--seconds", "0.5", "--polish-seconds", "0", "--lp-solves", "0",
+    assert ref_main(["--mazes", "2013japan", "--seconds", "0.5", "--polish-seconds", "0", "--lp-solves", "0", "--cut-rounds", "0",
                      "--out", str(first)]) == 0
     entry = json.loads((first / "plans.json").read_text())["2013japan"]
     entry["bounds"]["flow"] = entry["lower_bound"] + 3  # as if an LP solve had proven more
     earlier.write_text(json.dumps({"2013japan": entry}))
     out = tmp_path / "second"
-    assert ref_main(["--mazes", "2013japan", "--seconds", "0.1", "--polish-seconds", "0", "--lp-solves", "0",
+    assert ref_main(["--mazes", "2013japan", "--seconds", "0.1", "--polish-seconds", "0", "--lp-solves", "0", "--cut-rounds", "0",
                      "--earlier", str(earlier), "--out", str(out)]) == 0
     got = json.loads((out / "plans.json").read_text())["2013japan"]
     assert got["lower_bound"] == entry["lower_bound"] + 3 and got["bounds"]["flow"] == got["lower_bound"]

@@ -16,6 +16,7 @@ is what really happened, tick by tick, so its ticks are an achievable upper boun
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -123,7 +124,8 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     Min-max by bisection on a cap: with every robot's route at most ``cap`` moves, the solver minimises the
     total moves plus a large penalty per cell left out (a disjunction per cell); a cap is feasible when at
     most m cells are left out (the 99% rule). The cap starts between ``lo`` (a lower bound) and the seed's
-    longest route, each solve getting an equal share of ``seconds``.
+    longest route, each solve getting an equal share of ``seconds`` and none starting after them (the best
+    feasible routes so far are returned).
 
     Raises:
         MissingSolver: OR-Tools is not installed.
@@ -140,8 +142,10 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     best = seed
     hi = max(_route_length(g, s, r) for s, r in zip(g.starts, seed))
     lo = max(0, min(lo, hi) - 1)  # lo: a cap known (or assumed) infeasible
-    steps = 1 + max(1, int(np.ceil(np.log2(max(2, lo // 2)))))
+    # the probes: the first at 1.5 x lo, then a bisection of what is left (at most half the interval)
+    steps = 1 + max(1, int(np.ceil(np.log2(max(2, (hi - lo) // 2)))))
     per = seconds / steps
+    deadline = time.perf_counter() + seconds
 
     def attempt(cap: int) -> list[list[int]] | None:
         manager = pywrapcp.RoutingIndexManager(n + 1, robots, list(g.starts), [end] * robots)
@@ -159,7 +163,8 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
         params = pywrapcp.DefaultRoutingSearchParameters()
         params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
         params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
-        params.time_limit.FromMilliseconds(max(100, int(per * 1000)))
+        left = deadline - time.perf_counter()
+        params.time_limit.FromMilliseconds(max(100, int(min(per, left) * 1000)))
         sol = routing.SolveWithParameters(params)
         if sol is None:
             return None
@@ -183,7 +188,7 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
             lo = guess
         else:
             best, hi = got, guess
-    while hi - lo > 1:
+    while hi - lo > 1 and time.perf_counter() < deadline:
         mid = (lo + hi) // 2
         got = attempt(mid)
         if got is None:
