@@ -128,8 +128,7 @@ def measure_process_engine(engine: str, n: int, warmup: int, ticks: int, maze: s
             m, _ = measure_runtime(n, warmup=warmup, ticks=ticks, maze=maze, strategy=strategy, loss=0.05,
                                    record=record)
         else:
-            m = run_floor("direct", n, warmup=warmup, ticks=ticks, maze=maze, loss=0.05,
-                          timeout=max(120.0, 2.0 * (warmup + ticks)))
+            m = run_floor("direct", n, warmup=warmup, ticks=ticks, maze=maze, loss=0.05)
     return Point(engine, n, m.ticks_per_s, {k: m.cpu(k)[0] * 1e3 for k in KINDS}, rss.by_kind())
 
 

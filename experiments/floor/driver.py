@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm.launch import run, spec_of
+from swarm.launch import run, spec_of, timeouts
 from swarm.launch.supervisor import (
     Child,
     RunFailed,
@@ -83,7 +83,7 @@ def _env(warmup: int, ticks: int) -> dict[str, str]:
     return dict(os.environ, PYTHONUNBUFFERED="1", **probe.window_env(warmup, warmup + ticks))
 
 
-def run_floor(kind: str, robots: int, *, warmup: int = 100, ticks: int = 1000, timeout: float = 120.0,
+def run_floor(kind: str, robots: int, *, warmup: int = 100, ticks: int = 1000, timeout: float | None = None,
               maze: str = "2013japan", loss: float = 0.05, auth: bool = True) -> Measured:
     """Play one floor for ticks 0..warmup + ticks and measure the last ``ticks``; every process reaped.
 
@@ -92,7 +92,8 @@ def run_floor(kind: str, robots: int, *, warmup: int = 100, ticks: int = 1000, t
         robots: Team size.
         warmup: Ticks before the window.
         ticks: Ticks measured.
-        timeout: Bound on the whole floor, start-up included (seconds).
+        timeout: Bound on the whole floor, start-up included (seconds; None: the team's join timeout,
+            swarm.launch.timeouts, plus 120 s and 0.1 s a tick).
         maze, loss: What the same-topology floor's messages are shaped after.
         auth: The same-topology floor with the runtime's authentication and access control (the relay floor
             never has them).
@@ -105,6 +106,8 @@ def run_floor(kind: str, robots: int, *, warmup: int = 100, ticks: int = 1000, t
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     if robots < 1 or warmup < 1 or ticks < 1:
         raise ValueError("robots, warmup and ticks must be >= 1")
+    if timeout is None:
+        timeout = timeouts.join_timeout(robots) + 120.0 + 0.1 * (warmup + ticks)
     run_id = uuid.uuid4().hex[:12]
     tmp = Path(tempfile.mkdtemp(prefix=f"floor-{kind}-"))
     logs = tmp / "logs"  # as a run's: the supervisor looks for a summary.json beside it (there is none)
@@ -112,7 +115,9 @@ def run_floor(kind: str, robots: int, *, warmup: int = 100, ticks: int = 1000, t
     env = _env(warmup, ticks)
     last = ["--last-tick", str(warmup + ticks), "--robots", str(robots)]
     common = ["-m", ROLES_MODULE]
-    ident = ["--run-id", run_id]
+    # The runtime's bounds for this team (swarm.launch.timeouts): the same config, and large floors start too.
+    ident = ["--run-id", run_id, "--lease-ms", str(timeouts.lease_ms(robots)),
+             "--join-timeout", repr(timeouts.join_timeout(robots))]
     children: list[Child] = []
     try:
         if kind == "direct":

@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tick-timeout", type=positive, default=30.0,
                    help="lockstep: fail the run when a tick waits this long (seconds) for a live robot")
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
-                   help="Zenoh link lease: a hung process counts as gone after this long (default 2000)")
+                   help="Zenoh link lease: a hung process counts as gone after this long (default: 2000, "
+                        "more for large teams, swarm.launch.timeouts)")
     p.add_argument("--no-auth", dest="auth", action="store_false",
                    help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
     p.add_argument("--tls", action="store_true",

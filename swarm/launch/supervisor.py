@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm.config import RunConfig, resolve_run
+from swarm.launch import timeouts
 from swarm.transport.runtime import LAUNCHER_PID
 from swarm.transport.session import endpoint, free_port
 from world.artifacts import PARTIAL_RECORDING, RECORDING, write_json
@@ -50,7 +51,8 @@ class RunSpec:
     auth: bool = True
     auth_dir: str | None = None
     tls: bool = False  # direct links over mutual TLS (swarm.transport.certs; needs auth)
-    lease_ms: int | None = None  # Zenoh link lease (swarm.transport.session.DEFAULT_LEASE_MS when None)
+    lease_ms: int | None = None  # Zenoh link lease (None: swarm.launch.timeouts.lease_ms of the team)
+    join_timeout: float | None = None  # processes finding each other (None: swarm.launch.timeouts.join_timeout)
 
 
 #: spec_of's names for the run's settings, as resolve_run spells them (the old flat names of RunSpec).
@@ -184,9 +186,11 @@ def run(spec: RunSpec, started: list[Child] | None = None) -> dict:
     env.pop("RERUN_RECORDING_ID", None)
     if spec.tls and not (spec.auth or spec.auth_dir):
         raise ValueError("tls needs authentication: its certificates live with the run's credentials")
-    common = ["--run-id", spec.run_id]
-    if spec.lease_ms is not None:
-        common += ["--lease-ms", str(spec.lease_ms)]
+    # Large teams start and run slower (more processes per CPU): bounds that grow with the team.
+    lease = spec.lease_ms if spec.lease_ms is not None else timeouts.lease_ms(cfg.robots,
+                                                                              tick_timeout=spec.tick_timeout)
+    join = spec.join_timeout if spec.join_timeout is not None else timeouts.join_timeout(cfg.robots)
+    common = ["--run-id", spec.run_id, "--lease-ms", str(lease), "--join-timeout", repr(join)]
     secrets = None  # fresh credentials, in memory only: each child gets its own on a descriptor
     if spec.auth_dir is not None:
         common += ["--auth", spec.auth_dir]

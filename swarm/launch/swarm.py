@@ -29,6 +29,7 @@ import uuid
 from pathlib import Path
 
 from swarm.config import RunConfig
+from swarm.launch import timeouts
 from swarm.launch.supervisor import (
     Child,
     RunFailed,
@@ -54,19 +55,22 @@ class Swarm:
         host: Loopback address the processes listen on.
         auth: Zenoh authentication and access control with fresh credentials for each start.
         tls: Mutual TLS on every link (needs ``auth``).
-        lease_ms: Zenoh link lease (a hung process counts as gone after this long).
+        lease_ms: Zenoh link lease (a hung process counts as gone after this long; None: grows with the team,
+            swarm.launch.timeouts).
         tick_timeout: Fail an episode whose lockstep tick waits this long for a live robot.
-        join_timeout: Bound on the processes finding each other at start.
+        join_timeout: Bound on the processes finding each other at start (None: grows with the team).
     """
 
     def __init__(self, robots: int, log_dir: Path, *, host: str = "127.0.0.1", auth: bool = True,
                  tls: bool = False, lease_ms: int | None = None, tick_timeout: float = 30.0,
-                 join_timeout: float = 60.0) -> None:
+                 join_timeout: float | None = None) -> None:
         if tls and not auth:
             raise ValueError("tls needs authentication: its certificates live with the run's credentials")
         self.robots, self.log_dir, self.host = robots, Path(log_dir), host
-        self.auth, self.tls, self.lease_ms = auth, tls, lease_ms
-        self.tick_timeout, self.join_timeout = tick_timeout, join_timeout
+        self.auth, self.tls = auth, tls
+        self.lease_ms = lease_ms if lease_ms is not None else timeouts.lease_ms(robots, tick_timeout=tick_timeout)
+        self.tick_timeout = tick_timeout
+        self.join_timeout = join_timeout if join_timeout is not None else timeouts.join_timeout(robots)
         self.children: list[Child] = []
         self.run_id = ""
         self.starts = 0  # how many times the processes were started (1 + restarts)
@@ -94,9 +98,8 @@ class Swarm:
         wep, nep = endpoint(self.host, wport, proto), endpoint(self.host, nport, proto)
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         env.pop("RERUN_RECORDING_ID", None)
-        common = ["--run-id", self.run_id, "--join-timeout", repr(self.join_timeout)]
-        if self.lease_ms is not None:
-            common += ["--lease-ms", str(self.lease_ms)]
+        common = ["--run-id", self.run_id, "--join-timeout", repr(self.join_timeout), "--lease-ms",
+                  str(self.lease_ms)]
         # Fresh credentials for every start, in memory only, each process handed its own on an inherited
         # memfd (as swarm.run does). A restart starts every process again, so nothing need outlive a start:
         # the launcher drops them once handed over, and no secret is ever on disk.

@@ -176,8 +176,10 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
             if world_gone.is_set() and loop.busy_since is None and not loop.finished.wait(3.0):
                 raise Fatal("lost world: its liveliness token vanished (world ended, or this process's own links "
                             "closed because it was stopped or hung longer than the link lease)")
-            if loop.waiting_for_ticks and time.monotonic() - loop.last_progress > args.idle_timeout:
-                raise Fatal(f"no tick {loop.t} from world and netem for {args.idle_timeout:g} s")
+            # Before the first tick world waits up to its join timeout for everyone: wait that much longer.
+            idle = args.idle_timeout + (args.join_timeout if loop.e < 0 else 0.0)
+            if loop.waiting_for_ticks and time.monotonic() - loop.last_progress > idle:
+                raise Fatal(f"no tick {loop.t} from world and netem for {idle:g} s")
         if loop.error:
             raise Fatal(loop.error)
         token.undeclare()
