@@ -14,8 +14,8 @@ then ``--ticks`` measured; every process reports its own CPU over the window, sw
 * **relay floor**: a bare barrier through a Zenoh router and a relay hop (experiments.floor, ``relay``), the
   floor of earlier versions: another topology, shown for comparison.
 
-Targets: runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16 and 64, and 64 robots
->= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
+Targets: runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16, and at 64 robots >= 60% of
+the floor and >= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
 on 2 shared cores (shared/ZENOH_RERUN_NOTES.md): compare within one run, and use ``--repeat`` (each
 measurement repeated, interleaved; the medians are compared).
 """
@@ -31,7 +31,7 @@ from swarm.launch import RunFailed
 
 PROG = "python -m experiments.bench_tick"
 #: The targets: runtime / same-topology floor, by team size; and the rate 64 robots must reach.
-TARGETS = {4: 0.5, 16: 0.4, 64: 0.4}
+TARGETS = {4: 0.5, 16: 0.4, 64: 0.6}
 DEFAULT_TARGET = 0.4
 MIN_RATE_64 = 60.0
 ROLES = ("world", "netem", "robot")

@@ -44,6 +44,10 @@ from swarm.protocol import LINK_DELIVERED, LINK_LOST, LINK_NONE, LINK_OUT_OF_RAN
 # What is counted per (src, dst) link, in this order in Radio's arrays. ``in_flight`` is not stored: it is
 # sent - delivered - dropped_range - dropped_loss (see the module docstring).
 COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
+#: From this many (message, receiver) pairs a tick, :meth:`Radio.due` hands them over with array operations
+#: instead of one by one: the same result; with every robot broadcasting, the loop was faster at 16 robots
+#: (240 pairs) and 1.5x / 4x slower at 32 / 64 robots (992 / 4,032 pairs).
+VECTOR_DUE_PAIRS = 512
 #: The per-link and total counts reported (COUNTERS plus the packets not yet delivered).
 REPORTED = (*COUNTERS, "in_flight")
 _SENT, _DELIVERED = COUNTERS.index("sent"), COUNTERS.index("delivered")
@@ -342,6 +346,28 @@ class Radio:
             nothing has no entry).
         """
         pending = self._pending.pop(t, [])
+        pairs = sum(len(ks) for ks, _, _ in pending)
+        if pairs >= VECTOR_DUE_PAIRS:
+            index, msgs, nbytes = self._hand_over_vectorised(pending, live)
+        else:
+            index, msgs, nbytes = self._hand_over_loop(pending, live)
+        for counts in (self.totals, self.tick_counts):
+            counts["msgs_delivered"] += msgs
+            counts["bytes_delivered"] += nbytes
+            counts["msgs_in_flight"] -= msgs
+            counts["bytes_in_flight"] -= nbytes
+        return [(src, payload) for _, src, payload in pending], index
+
+    def _count_delivered(self, pair_src, pair_dst, pair_size) -> None:
+        """The link table's delivered counts, all pairs at once (a pair may repeat: bincount adds)."""
+        n = self.n
+        flat = np.asarray(pair_src, dtype=np.int64) * n + np.asarray(pair_dst, dtype=np.int64)
+        self._counts[:, _DELIVERED, :] += np.bincount(flat, minlength=n * n).reshape(n, n)
+        self._bytes[:, _DELIVERED, :] += np.bincount(flat, weights=pair_size, minlength=n * n).reshape(
+            n, n).astype(np.int64)  # float sums of integers below 2**53: exact
+
+    def _hand_over_loop(self, pending, live: set[int] | None) -> tuple[dict[int, list[int]], int, int]:
+        """:meth:`due`'s hand-over one pair at a time: cheapest for a few pairs (a small team)."""
         index: dict[int, list[int]] = defaultdict(list)
         pair_src: list[int] = []  # one entry per (message, receiver) handed over
         pair_dst: list[int] = []
@@ -354,18 +380,41 @@ class Radio:
             pair_dst += got
             pair_size += [len(payload)] * len(got)
         msgs, nbytes = len(pair_dst), sum(pair_size)
-        if msgs:  # the link table's delivered counts, all pairs at once (a pair may repeat: bincount adds)
-            n = self.n
-            flat = np.array(pair_src, dtype=np.int64) * n + np.array(pair_dst, dtype=np.int64)
-            self._counts[:, _DELIVERED, :] += np.bincount(flat, minlength=n * n).reshape(n, n)
-            self._bytes[:, _DELIVERED, :] += np.bincount(flat, weights=pair_size, minlength=n * n).reshape(
-                n, n).astype(np.int64)  # float sums of integers below 2**53: exact
-        for counts in (self.totals, self.tick_counts):
-            counts["msgs_delivered"] += msgs
-            counts["bytes_delivered"] += nbytes
-            counts["msgs_in_flight"] -= msgs
-            counts["bytes_in_flight"] -= nbytes
-        return [(src, payload) for _, src, payload in pending], index
+        if msgs:
+            self._count_delivered(pair_src, pair_dst, pair_size)
+        return index, msgs, nbytes
+
+    def _hand_over_vectorised(self, pending, live: set[int] | None) -> tuple[dict[int, list[int]], int, int]:
+        """:meth:`_hand_over_loop`'s result, to the bit and with the receivers in the same (first-seen) order,
+        from a few array operations over all (message, receiver) pairs: a large team's thousands of pairs a
+        tick cost milliseconds one by one."""
+        n = self.n
+        index: dict[int, list[int]] = defaultdict(list)
+        if not pending:
+            return index, 0, 0
+        rcv = np.concatenate([ks for ks, _, _ in pending]).astype(np.int64, copy=False)
+        msg = np.repeat(np.arange(len(pending)), [len(ks) for ks, _, _ in pending])
+        if live is not None:
+            alive = np.zeros(n, dtype=bool)
+            alive[[k for k in live if 0 <= k < n]] = True
+            keep = alive[rcv]
+            rcv, msg = rcv[keep], msg[keep]
+        if len(rcv) == 0:
+            return index, 0, 0
+        pair_size = np.array([len(payload) for _, _, payload in pending], dtype=np.int64)[msg]
+        self._count_delivered(np.array([src for _, src, _ in pending], dtype=np.int64)[msg], rcv, pair_size)
+        # Group the pairs by receiver, each group in message order (a stable sort), and list the receivers in
+        # the order the loop meets them: by where each first appears.
+        order = np.argsort(rcv, kind="stable")
+        by_receiver = rcv[order]
+        starts = np.flatnonzero(np.concatenate(([True], by_receiver[1:] != by_receiver[:-1])))
+        ends = np.append(starts[1:], len(order)).tolist()
+        msgs_sorted = msg[order].tolist()
+        receivers = by_receiver[starts].tolist()
+        for g in np.argsort(order[starts], kind="stable").tolist():
+            a = starts[g]
+            index[receivers[g]] = msgs_sorted[a:ends[g]]
+        return index, len(rcv), int(pair_size.sum())
 
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything: the COUNTERS and
