@@ -227,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--engines: unknown {', '.join(bad)} (known: {', '.join(ENGINES)})")
     print(f"{PROG}: {args.maze}, {args.strategy}, 5% loss; {args.warmup} warm-up ticks, then the window; "
           f"load average {os.getloadavg()[0]:.2f} (2 shared cores: figures vary between runs)")
-    print(f"{'engine':<8} {'N':>4} {'ticks':>6} {'ticks/s':>9} {'ms/tick':>8}  CPU ms per tick "
+    print(f"{'engine':<8} {'N':>4} {'load':>5} {'ticks':>6} {'ticks/s':>9} {'ms/tick':>8}  CPU ms per tick "
           f"(world / netem / robots summed)   peak RSS MB (world / netem / largest robot)")
     results: dict[str, list[Point]] = {e: [] for e in args.engines}
     from swarm.launch import RunFailed
@@ -240,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
                 if why:
                     print(f"{engine:<8} {n:>4}  refused: {why}", flush=True)
                     continue
+            load = os.getloadavg()[0]  # before this measurement: the machine is shared
             try:
                 if engine == "sim":
                     pt = measure_sim(n, args.warmup, ticks, args.maze, args.strategy)
@@ -247,14 +248,14 @@ def main(argv: list[str] | None = None) -> int:
                     pt = measure_process_engine(engine, n, args.warmup, ticks, args.maze, args.strategy,
                                                 args.record)
             except (RunFailed, RuntimeError) as e:
-                print(f"{engine:<8} {n:>4}  failed: {' '.join(str(e).split())[:300]}", flush=True)
+                print(f"{engine:<8} {n:>4} {load:>5.1f}  failed: {' '.join(str(e).split())[:300]}", flush=True)
                 continue
             results[engine].append(pt)
             cpu = " / ".join(f"{pt.cpu_ms.get(k, 0.0):.2f}" for k in KINDS) if engine != "sim" else \
                 f"{pt.cpu_ms['robot']:.2f} (one process)"
             rss = " / ".join(f"{pt.rss_mb.get(k, 0.0):.0f}" for k in KINDS) if engine != "sim" else \
                 f"{pt.rss_mb['sim']:.0f} (this process)"
-            print(f"{engine:<8} {n:>4} {ticks:>6} {pt.ticks_per_s:>9,.1f} {1e3 / pt.ticks_per_s:>8.2f}  "
+            print(f"{engine:<8} {n:>4} {load:>5.1f} {ticks:>6} {pt.ticks_per_s:>9,.1f} {1e3 / pt.ticks_per_s:>8.2f}  "
                   f"{cpu:<34} {rss}", flush=True)
     print("\nfitted exponent of seconds per tick against N (1: linear, 2: quadratic):")
     for engine, pts in results.items():

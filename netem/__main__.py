@@ -26,8 +26,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="team size: the robots the access list admits (needed with --auth); checked against "
                         "the run's")
     add_radio_source_flags(p)
-    p.add_argument("--linger", type=non_negative, default=10.0,
-                   help="seconds to keep serving radio statistics to world after the end (default 10)")
+    p.add_argument("--linger", type=non_negative, default=None,
+                   help="seconds to keep serving radio statistics to world after the end (default 10, and 1 "
+                        "more per 1,000 robot pairs: world's wait for them)")
     args = p.parse_args(argv)
     try:
         given = radio_given(args)

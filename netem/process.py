@@ -223,7 +223,9 @@ def run(args: argparse.Namespace, conf: zenoh.Config, given: dict, robot_conf: z
         if loop.error is not None:
             raise Fatal(loop.error)
         # world queries our statistics after 'done': keep serving until it has gone (bounded).
-        end = time.monotonic() + args.linger
+        team = loop.n if loop.radio is not None else 0
+        linger = args.linger if args.linger is not None else 10.0 + team * team / 1000  # world.process waits as long
+        end = time.monotonic() + linger
         while ("world", None) in presence.present and time.monotonic() < end and not stop.is_set():
             time.sleep(0.02)
         token.undeclare()

@@ -96,6 +96,15 @@ VERSION = 1
 ROOT = "mazeswarm"
 #: Upper bound on any message we accept; bigger payloads are dropped before decoding.
 MAX_MESSAGE_BYTES = 1 << 20
+#: Per (sender, receiver) pair of a team: what netem's ``flush`` (each robot's deliveries) and its statistics
+#: (one link-table row per pair, ~155 bytes) may add beyond MAX_MESSAGE_BYTES. Both grow with the team's
+#: square: at 128 robots the statistics are 2.5 MB.
+PAIR_MESSAGE_BYTES = 1024
+
+
+def team_message_limit(robots: int) -> int:
+    """The bound on a message that grows with the square of the team (``flush``, netem's statistics)."""
+    return MAX_MESSAGE_BYTES + PAIR_MESSAGE_BYTES * max(0, robots) ** 2
 #: Upper bound on one robot-to-robot payload (a radio message), and on messages per batch.
 MAX_RADIO_PAYLOAD = 64 * 1024
 MAX_BATCH = 256
@@ -200,9 +209,9 @@ def pack(obj: Any) -> bytes:
     return packer.pack(obj)
 
 
-def unpack_map(data: bytes, kind: str) -> dict:
-    """Decode a versioned msgpack map, or raise ProtocolError."""
-    if len(data) > MAX_MESSAGE_BYTES:
+def unpack_map(data: bytes, kind: str, limit: int = MAX_MESSAGE_BYTES) -> dict:
+    """Decode a versioned msgpack map of at most ``limit`` bytes, or raise ProtocolError."""
+    if len(data) > limit:
         raise ProtocolError(f"{kind}: oversized message ({len(data)} bytes)")
     try:
         obj = msgpack.unpackb(data, raw=False, strict_map_key=True)
@@ -597,8 +606,9 @@ def encode_flush(t: int, stats: dict[str, int], intents: dict[int, int], deliver
                  "d": [[k, b] for k, b in sorted(deliveries.items())], "l": links})
 
 
-def decode_flush(data: bytes) -> Flush:
-    m = unpack_map(data, "flush")
+def decode_flush(data: bytes, limit: int = MAX_MESSAGE_BYTES) -> Flush:
+    """``limit``: the bound on its size (a large team's flush needs :func:`team_message_limit`)."""
+    m = unpack_map(data, "flush", limit)
     t = _int(m, "t", "flush")
     s = m.get("s")
     if not isinstance(s, dict) or not all(isinstance(k, str) and type(v) is int for k, v in s.items()):

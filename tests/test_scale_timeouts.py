@@ -18,17 +18,18 @@ from tests.conftest import REPO
 
 
 def test_small_teams_keep_the_old_bounds():
-    for n in (1, 4, 16):
+    for n in (1, 4, 8):
         assert timeouts.join_timeout(n, cpus=2) == timeouts.MIN_JOIN_S == 60.0
         assert timeouts.lease_ms(n, cpus=2) == DEFAULT_LEASE_MS == 2000
 
 
 def test_the_bounds_grow_with_processes_per_cpu():
-    # (N + 2) / CPUs processes per CPU: 3 s of join and 200 ms of lease each, above the floors.
+    # (N + 2) / CPUs processes per CPU: 3 s of join and 400 ms of lease each, above the floors.
     assert timeouts.join_timeout(64, cpus=2) == 99.0
     assert timeouts.join_timeout(128, cpus=2) == 195.0
-    assert timeouts.lease_ms(64, cpus=2) == 6600
-    assert timeouts.lease_ms(128, cpus=2) == 13000
+    assert timeouts.lease_ms(32, cpus=2) == 6800
+    assert timeouts.lease_ms(64, cpus=2) == 13200
+    assert timeouts.lease_ms(128, cpus=2) == 15000  # half the default tick timeout
     assert timeouts.join_timeout(128, cpus=8) == 60.0  # more CPUs: the same team starts faster
     joins = [timeouts.join_timeout(n, cpus=2) for n in range(1, 300)]
     leases = [timeouts.lease_ms(n, cpus=2) for n in range(1, 300)]
@@ -38,6 +39,7 @@ def test_the_bounds_grow_with_processes_per_cpu():
 def test_the_lease_stays_under_half_the_tick_timeout():
     # A hung robot's link must close (and the robot leave) before world gives up on the tick.
     assert timeouts.lease_ms(128, cpus=2, tick_timeout=10.0) == 5000
+    assert timeouts.lease_ms(128, cpus=2, tick_timeout=100.0) == 26000
     assert timeouts.lease_ms(1000, cpus=1) == 15000
     assert timeouts.lease_ms(128, cpus=2, tick_timeout=1.0) == DEFAULT_LEASE_MS  # never below the default
 

@@ -61,6 +61,7 @@ class WorldNode:
 
     def __init__(self, session: zenoh.Session, keys: P.Keys, robots: int, secrets=None) -> None:
         self.session, self.keys, self.n = session, keys, robots
+        self.flush_limit = P.team_message_limit(robots)  # a flush carries every robot's deliveries
         self.secrets = secrets  # swarm.transport.access.Secrets with --auth: a claimed id comes with its credentials
         self.lock = threading.Lock()
         self.episode: WorldLoop | None = None  # the episode being played, if any
@@ -81,7 +82,7 @@ class WorldNode:
 
     def _on_flush(self, sample: zenoh.Sample) -> None:
         try:
-            f = P.decode_flush(sample.payload.to_bytes())
+            f = P.decode_flush(sample.payload.to_bytes(), self.flush_limit)
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
@@ -359,11 +360,17 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(n, 1)
 
 
-def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, e: int = 0, timeout: float = 5.0) -> dict | None:
-    """netem's final statistics of episode ``e`` (None if it does not answer for that episode)."""
+def fetch_netem_stats(session: zenoh.Session, keys: P.Keys, e: int = 0, timeout: float | None = None,
+                      robots: int = 0) -> dict | None:
+    """netem's final statistics of episode ``e`` (None if it does not answer for that episode). Its link
+    table has a row per pair of the ``robots``: the reply's size bound, and by default the wait (5 s, and 1 s
+    per 1,000 pairs: at 64 robots netem builds the table in ~50 ms of CPU, many times that on a loaded
+    machine), grow with it."""
+    if timeout is None:
+        timeout = 5.0 + robots * robots / 1000
     for reply in session.get(keys.netem_stats, timeout=timeout):
         try:
-            body = P.unpack_map(reply.ok.payload.to_bytes(), "netem stats")
+            body = P.unpack_map(reply.ok.payload.to_bytes(), "netem stats", P.team_message_limit(robots))
         except Exception:  # an error reply or garbage: the summary says the stats are missing
             continue
         if body.get("e", 0) == e:
@@ -508,7 +515,7 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
             summary = build_summary(loop, cfg, args.run_id, wall)
             node.episode = None
         loop.drain()
-        netem = fetch_netem_stats(node.session, node.keys, e) if loop.error is None else None
+        netem = fetch_netem_stats(node.session, node.keys, e, robots=cfg.robots) if loop.error is None else None
         if netem is not None:
             summary["comm"] = netem.get("totals", {})
             summary["links"] = netem.get("links", [])

@@ -125,7 +125,7 @@ class FloorWorld(Lockstep):
 
     def _on_flush(self, sample: zenoh.Sample) -> None:
         try:
-            f = P.decode_flush(sample.payload.to_bytes())
+            f = P.decode_flush(sample.payload.to_bytes(), P.team_message_limit(self.n))
         except P.ProtocolError:
             self.dropped += 1
             return

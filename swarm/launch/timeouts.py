@@ -10,9 +10,10 @@ keep-alives and a healthy process counts as gone (netem "lost world's liveliness
 scale with the processes per CPU, from fixed floors that keep small runs as they were:
 
 * **join**: ``max(60 s, 3 s x processes per CPU)``: 60 s up to 38 robots on 2 CPUs, 99 s at 64, 195 s at 128;
-* **lease**: ``max(2 s, 0.2 s x processes per CPU)``: 2 s up to 18 robots on 2 CPUs, 6.6 s at 64, 13 s at
-  128, but at most half the run's tick timeout, so that a hung robot's link still closes (and the robot
-  leaves, with ``--tolerate-robot-failures``) before world gives up on the tick.
+* **lease**: ``max(2 s, 0.4 s x processes per CPU)``: 2 s up to 8 robots on 2 CPUs, 6.8 s at 32, 13.2 s at
+  64, but at most half the run's tick timeout (15 s of the default 30), so that a hung robot's link still
+  closes (and the robot leaves, with ``--tolerate-robot-failures``) before world gives up on the tick. (6.6 s
+  at 64 robots was not enough at a load average of 60: netem lost world's link in the floor.)
 
 The launcher (``swarm.run``, ``swarm.launch.Swarm``) and the benchmark floor (experiments.floor) set them from
 the team size unless told otherwise (``--lease-ms``; ``join_timeout``).
@@ -26,7 +27,7 @@ from swarm.transport.session import DEFAULT_LEASE_MS
 
 MIN_JOIN_S = 60.0
 JOIN_S_PER_PROCESS_PER_CPU = 3.0
-LEASE_MS_PER_PROCESS_PER_CPU = 200.0
+LEASE_MS_PER_PROCESS_PER_CPU = 400.0
 SERVICES = 2  # world and netem
 
 

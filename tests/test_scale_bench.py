@@ -1,0 +1,35 @@
+"""The scaling benchmark: every engine measured for real at a tiny size (rows with the load before each,
+CPU per process kind, RSS, the fitted exponent, the figure), and a team the machine cannot hold refused up
+front with the reason."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments.bench_scale import main as bench_scale
+from swarm.launch import capacity
+
+
+@pytest.mark.e2e
+def test_every_engine_is_measured_and_drawn(tmp_path, capsys):
+    fig = tmp_path / "scale.png"
+    assert bench_scale(["--sizes", "2,3", "--ticks", "10", "--warmup", "3", "--maze", "2013japan",
+                        "--plot", str(fig)]) == 0
+    out = capsys.readouterr().out
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] in (["runtime"], ["floor"], ["sim"])
+            and len(line.split()) > 2 and line.split()[1].isdigit()]
+    assert sorted((r[0], int(r[1])) for r in rows) == sorted(
+        (e, n) for e in ("runtime", "floor", "sim") for n in (2, 3)), out
+    for r in rows:
+        load, ticks, rate = float(r[2]), int(r[3]), float(r[4].replace(",", ""))
+        assert load >= 0 and ticks == 10 and rate > 0
+    assert "fitted exponent" in out and fig.stat().st_size > 0
+
+
+def test_a_team_the_machine_cannot_hold_is_refused_with_the_reason(monkeypatch, capsys, tmp_path):
+    monkeypatch.setattr(capacity, "machine", lambda: capacity.Machine(cpus=2, mem_available=None,
+                                                                       nproc_limit=None))
+    assert bench_scale(["--sizes", "128", "--engines", "runtime,floor", "--plot", str(tmp_path / "x.png")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("refused: 128 robots need 130 processes on 2 CPUs") == 2
+    assert "--oversubscribe" in out
