@@ -420,12 +420,17 @@ class Radio:
         """Per-link statistics, one dict per (src, dst) pair that carried anything: the COUNTERS and
         ``in_flight``, in messages and in bytes (sent = delivered + dropped_range + dropped_loss
         + in_flight)."""
+        # Read out with one fancy index per table, not 8 scalar reads per pair: a large team has N (N - 1)
+        # pairs (16,256 at 128 robots), and world waits for this table at the end of every episode.
+        src, dst = np.nonzero(self._counts[:, _SENT])
+        msgs, nbytes = self._counts[src, :, dst], self._bytes[src, :, dst]  # (pairs, counter)
+        in_flight = (msgs[:, 0] - msgs[:, 1:].sum(axis=1)).tolist()
+        bytes_in_flight = (nbytes[:, 0] - nbytes[:, 1:].sum(axis=1)).tolist()
+        byte_names = [f"bytes_{c}" for c in COUNTERS]
         rows = []
-        for s, d in zip(*np.nonzero(self._counts[:, _SENT])):
-            row = {"src": int(s), "dst": int(d)}
-            row |= {c: int(self._counts[s, i, d]) for i, c in enumerate(COUNTERS)}
-            row |= {f"bytes_{c}": int(self._bytes[s, i, d]) for i, c in enumerate(COUNTERS)}
-            for unit in ("", "bytes_"):
-                row[f"{unit}in_flight"] = row[f"{unit}sent"] - sum(row[f"{unit}{c}"] for c in COUNTERS[1:])
+        for s, d, m, b, f, fb in zip(src.tolist(), dst.tolist(), msgs.tolist(), nbytes.tolist(), in_flight,
+                                     bytes_in_flight):
+            row = {"src": s, "dst": d, **dict(zip(COUNTERS, m)), **dict(zip(byte_names, b))}
+            row["in_flight"], row["bytes_in_flight"] = f, fb
             rows.append(row)
         return rows

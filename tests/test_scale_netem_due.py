@@ -54,3 +54,31 @@ def test_nothing_due_and_nobody_live_hand_over_nothing(monkeypatch):
     items, index = radio.due(1, set())  # every receiver gone: the message stays in flight
     assert items == [(0, b"x")] and dict(index) == {}
     assert radio.totals["msgs_delivered"] == 0 and radio.totals["msgs_in_flight"] == 3
+
+
+def _link_table_one_pair_at_a_time(radio: Radio) -> list[dict]:
+    """The link table as netem built it before (8 scalar reads per pair): the reference."""
+    rows = []
+    for s, d in zip(*np.nonzero(radio._counts[:, 0])):
+        row = {"src": int(s), "dst": int(d)}
+        row |= {c: int(radio._counts[s, i, d]) for i, c in enumerate(core.COUNTERS)}
+        row |= {f"bytes_{c}": int(radio._bytes[s, i, d]) for i, c in enumerate(core.COUNTERS)}
+        for unit in ("", "bytes_"):
+            row[f"{unit}in_flight"] = row[f"{unit}sent"] - sum(row[f"{unit}{c}"] for c in core.COUNTERS[1:])
+        rows.append(row)
+    return rows
+
+
+@pytest.mark.parametrize("n", [1, 3, 40])
+def test_the_link_table_is_the_per_pair_reference_keys_order_and_types_included(n):
+    radio = Radio(n, RadioProfile(loss=0.2, range_px=700.0, bandwidth_bps=20_000.0), np.random.default_rng(1))
+    traffic = np.random.default_rng(2)
+    for t in range(15):
+        cells = {k: (int(traffic.integers(32)), int(traffic.integers(32))) for k in range(n) if traffic.random() < 0.9}
+        radio.submit(t, cells, {k: [(BROADCAST if traffic.random() < 0.8 else int(traffic.integers(n)),
+                                     b"m" * int(traffic.integers(1, 200)))] for k in cells})
+        radio.due(t + 1, set(cells))
+    got, want = radio.link_table(), _link_table_one_pair_at_a_time(radio)
+    assert [list(r.items()) for r in got] == [list(r.items()) for r in want]
+    assert all(type(v) is int for r in got for v in r.values())
+    assert n == 1 or any(r["in_flight"] or r["dropped_loss"] for r in got)  # the counters were exercised
