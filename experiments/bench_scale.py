@@ -21,13 +21,14 @@ log seconds-per-tick on log N) is printed.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import resource
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,7 @@ class Point:
     ticks_per_s: float
     cpu_ms: dict[str, float] = field(default_factory=dict)  # per tick, by process kind (robots summed)
     rss_mb: dict[str, float] = field(default_factory=dict)  # peak, by kind (robots: the largest one)
+    load: float | None = None  # 1-minute load average just before the measurement
 
 
 class RssSampler:
@@ -144,6 +146,27 @@ def measure_sim(n: int, warmup: int, ticks: int, maze, strategy: str) -> Point:
     return Point("sim", n, (warmup + ticks) / wall, {"robot": cpu / (warmup + ticks) * 1e3}, {"sim": peak})
 
 
+def save_points(points: list[Point], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps([asdict(q) for q in points], indent=1) + "\n")
+
+
+def load_points(path: Path) -> list[Point]:
+    """Points a run saved with ``--save``.
+
+    Raises:
+        ValueError: The file is missing or not such a list (one line naming it).
+    """
+    try:
+        raw = json.loads(path.read_text())
+        points = [Point(**q) for q in raw]
+    except (OSError, ValueError, TypeError) as e:
+        raise ValueError(f"--add {path}: not points saved by --save ({type(e).__name__}: {e})") from None
+    if not all(q.engine in ENGINES and isinstance(q.robots, int) and q.ticks_per_s > 0 for q in points):
+        raise ValueError(f"--add {path}: not points saved by --save (bad engine, N or rate)")
+    return points
+
+
 def exponent(points: list[Point]) -> float:
     """Slope of log(seconds per tick) on log(N)."""
     xs = np.log([p.robots for p in points])
@@ -218,6 +241,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="start teams swarm.launch.capacity would refuse on this machine")
     p.add_argument("--plot", type=Path, default=Path("bench_scale.png"),
                    help="figure (default bench_scale.png)")
+    p.add_argument("--save", type=Path, default=None,
+                   help="also write the points measured to this JSON file (for --add)")
+    p.add_argument("--add", type=Path, action="append", default=[],
+                   help="points an earlier run saved (--save): kept where this run did not measure the same "
+                        "engine and N, and drawn and fitted with this run's (re-measure one size on a shared "
+                        "machine); repeatable")
     p.add_argument("--large", action="store_true",
                    help="also the simulator with 256 robots on a 64x64 maze, every built-in")
     p.add_argument("--large-ticks", type=int_range(5, 100_000), default=30, help="ticks of --large (30)")
@@ -229,6 +258,10 @@ def main(argv: list[str] | None = None) -> int:
           f"load average {os.getloadavg()[0]:.2f} (2 shared cores: figures vary between runs)")
     print(f"{'engine':<8} {'N':>4} {'load':>5} {'ticks':>6} {'ticks/s':>9} {'ms/tick':>8}  CPU ms per tick "
           f"(world / netem / robots summed)   peak RSS MB (world / netem / largest robot)")
+    try:
+        earlier = [pt for path in args.add for pt in load_points(path)]
+    except ValueError as e:
+        p.error(str(e))
     results: dict[str, list[Point]] = {e: [] for e in args.engines}
     from swarm.launch import RunFailed
 
@@ -250,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
             except (RunFailed, RuntimeError) as e:
                 print(f"{engine:<8} {n:>4} {load:>5.1f}  failed: {' '.join(str(e).split())[:300]}", flush=True)
                 continue
+            pt.load = load
             results[engine].append(pt)
             cpu = " / ".join(f"{pt.cpu_ms.get(k, 0.0):.2f}" for k in KINDS) if engine != "sim" else \
                 f"{pt.cpu_ms['robot']:.2f} (one process)"
@@ -257,6 +291,16 @@ def main(argv: list[str] | None = None) -> int:
                 f"{pt.rss_mb['sim']:.0f} (this process)"
             print(f"{engine:<8} {n:>4} {load:>5.1f} {ticks:>6} {pt.ticks_per_s:>9,.1f} {1e3 / pt.ticks_per_s:>8.2f}  "
                   f"{cpu:<34} {rss}", flush=True)
+    if args.save is not None:
+        save_points([q for pts in results.values() for q in pts], args.save)
+    measured = {(q.engine, q.robots) for pts in results.values() for q in pts}
+    for q in earlier:
+        if (q.engine, q.robots) not in measured:
+            print(f"{q.engine:<8} {q.robots:>4}  from {', '.join(map(str, args.add))}: {q.ticks_per_s:,.1f} "
+                  f"ticks/s (load {q.load if q.load is not None else '?'} before it)")
+            results.setdefault(q.engine, []).append(q)
+    for pts in results.values():
+        pts.sort(key=lambda q: q.robots)
     print("\nfitted exponent of seconds per tick against N (1: linear, 2: quadratic):")
     for engine, pts in results.items():
         if pts:

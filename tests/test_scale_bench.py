@@ -33,3 +33,25 @@ def test_a_team_the_machine_cannot_hold_is_refused_with_the_reason(monkeypatch, 
     out = capsys.readouterr().out
     assert out.count("refused: 128 robots need 130 processes on 2 CPUs") == 2
     assert "--oversubscribe" in out
+
+
+def test_points_saved_by_one_run_join_another_runs_fit_and_figure(tmp_path, capsys):
+    saved = tmp_path / "first.json"
+    assert bench_scale(["--sizes", "2", "--engines", "sim", "--ticks", "10", "--warmup", "2", "--maze",
+                        "2013japan", "--save", str(saved), "--plot", str(tmp_path / "a.png")]) == 0
+    capsys.readouterr()
+    assert bench_scale(["--sizes", "3", "--engines", "sim", "--ticks", "10", "--warmup", "2", "--maze",
+                        "2013japan", "--add", str(saved), "--plot", str(tmp_path / "b.png")]) == 0
+    out = capsys.readouterr().out
+    assert f"sim         2  from {saved}" in out
+    assert "sim      " in out and "over N = 2, 3" in out and (tmp_path / "b.png").stat().st_size > 0
+
+
+def test_a_file_that_is_not_saved_points_is_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"not": "points"}')
+    with pytest.raises(SystemExit) as e:
+        bench_scale(["--engines", "sim", "--add", str(bad)])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"--add {bad}: not points saved by --save" in err

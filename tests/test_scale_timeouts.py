@@ -96,3 +96,14 @@ def test_a_robot_waits_for_its_first_tick_as_long_as_world_waits_for_the_team():
             sub.undeclare()
     assert robot.returncode == 1
     assert "error: no tick 0 from world and netem for 2.5 s" in robot.stderr
+
+
+def test_world_waits_for_tick_0_as_long_as_for_the_join_too():
+    """Tick 0 is when every robot builds its agent (imports included): 128 robots on 2 cores take longer."""
+    from argparse import Namespace
+
+    from world.process import tick_limit
+
+    args = Namespace(tick_timeout=30.0, join_timeout=timeouts.join_timeout(128, cpus=2))
+    assert tick_limit(args, 0) == 30.0 + 195.0
+    assert tick_limit(args, 1) == tick_limit(args, 500) == 30.0

@@ -508,8 +508,8 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
                 loop.clock_step()
             if stop.is_set():
                 loop.fail("interrupted")
-            elif time.monotonic() - loop.last_progress > args.tick_timeout:
-                loop.fail(f"tick {loop.world.t} stalled for {args.tick_timeout:g} s waiting for {loop.missing()}")
+            elif time.monotonic() - loop.last_progress > (limit := tick_limit(args, loop.world.t)):
+                loop.fail(f"tick {loop.world.t} stalled for {limit:g} s waiting for {loop.missing()}")
         wall = time.monotonic() - loop.t_start
         with loop.lock:  # the callback that finished the run still holds it while it queues the last tick
             summary = build_summary(loop, cfg, args.run_id, wall)
@@ -543,6 +543,13 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
             recorder.close()
             # Complete now (footer written): only a complete recording carries the final name.
             os.replace(order.out / PARTIAL_RECORDING, order.out / RECORDING)
+
+
+def tick_limit(args: argparse.Namespace, t: int) -> float:
+    """How long world waits for tick ``t``. Tick 0 also waits the join timeout: every robot builds its agent
+    then (its strategy's imports included, about half a second of CPU each), so 128 robots on 2 loaded cores
+    take longer than any one later tick."""
+    return args.tick_timeout + (args.join_timeout if t == 0 else 0.0)
 
 
 def serve_web_viewer(args: argparse.Namespace) -> None:
