@@ -107,3 +107,14 @@ def test_world_waits_for_tick_0_as_long_as_for_the_join_too():
     args = Namespace(tick_timeout=30.0, join_timeout=timeouts.join_timeout(128, cpus=2))
     assert tick_limit(args, 0) == 30.0 + 195.0
     assert tick_limit(args, 1) == tick_limit(args, 500) == 30.0
+
+
+@pytest.mark.e2e
+def test_each_robot_is_told_its_strategy_so_it_imports_it_before_joining(tmp_path):
+    started = []
+    spec = spec_of(tmp_path / "run", maze="2013japan", strategy="frontier", robots=2, max_ticks=3, record=False,
+                   timeout=120.0)
+    run(spec, started=started)
+    robots = [c for c in started if c.name.startswith("robot ")]
+    assert spec.config.strategy_spec == "frontier-v1"
+    assert len(robots) == 2 and {_flag(c.proc.args, "--strategy") for c in robots} == {"frontier-v1"}

@@ -214,8 +214,11 @@ def run(spec: RunSpec, started: list[Child] | None = None) -> dict:
         if not spec.router:
             _wait_listening(children[1], spec.host, netem_port)
         for k in range(cfg.robots):
+            # --strategy: each robot imports its strategy as it starts, before it joins, not inside tick 0
+            # (with 128 robots on 2 cores those imports kept tick 0's callbacks busy past the link lease).
             robot_args = ["-m", "swarm.robot", *common, "--id", str(k), *where["robot"],
-                          "--step-timeout", repr(spec.tick_timeout)]  # a hung strategy names itself
+                          "--step-timeout", repr(spec.tick_timeout),  # a hung strategy names itself
+                          "--strategy", cfg.strategy_spec]
             children.append(_spawn(f"robot {k}", robot_args,
                                    log_dir, env, credentials=credentials_for(secrets, f"robot {k}")))
         _supervise(children, spec.timeout, spec.tolerate_robot_failures)
