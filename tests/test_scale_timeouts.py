@@ -20,17 +20,18 @@ from tests.conftest import REPO
 def test_small_teams_keep_the_old_bounds():
     for n in (1, 4, 8):
         assert timeouts.join_timeout(n, cpus=2) == timeouts.MIN_JOIN_S == 60.0
+        assert timeouts.join_timeout(18, cpus=2) == 60.0
         assert timeouts.lease_ms(n, cpus=2) == DEFAULT_LEASE_MS == 2000
 
 
 def test_the_bounds_grow_with_processes_per_cpu():
-    # (N + 2) / CPUs processes per CPU: 3 s of join and 400 ms of lease each, above the floors.
-    assert timeouts.join_timeout(64, cpus=2) == 99.0
-    assert timeouts.join_timeout(128, cpus=2) == 195.0
+    # (N + 2) / CPUs processes per CPU: 6 s of join and 400 ms of lease each, above the floors.
+    assert timeouts.join_timeout(64, cpus=2) == 198.0
+    assert timeouts.join_timeout(128, cpus=2) == 390.0
     assert timeouts.lease_ms(32, cpus=2) == 6800
     assert timeouts.lease_ms(64, cpus=2) == 13200
     assert timeouts.lease_ms(128, cpus=2) == 15000  # half the default tick timeout
-    assert timeouts.join_timeout(128, cpus=8) == 60.0  # more CPUs: the same team starts faster
+    assert timeouts.join_timeout(128, cpus=16) == 60.0  # more CPUs: the same team starts faster
     joins = [timeouts.join_timeout(n, cpus=2) for n in range(1, 300)]
     leases = [timeouts.lease_ms(n, cpus=2) for n in range(1, 300)]
     assert joins == sorted(joins) and leases == sorted(leases)
@@ -105,7 +106,7 @@ def test_world_waits_for_tick_0_as_long_as_for_the_join_too():
     from world.process import tick_limit
 
     args = Namespace(tick_timeout=30.0, join_timeout=timeouts.join_timeout(128, cpus=2))
-    assert tick_limit(args, 0) == 30.0 + 195.0
+    assert tick_limit(args, 0) == 30.0 + 390.0
     assert tick_limit(args, 1) == tick_limit(args, 500) == 30.0
 
 

@@ -68,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lease-ms", type=int_range(500, 600_000), default=None,
                    help="Zenoh link lease: a hung process counts as gone after this long (default: 2000, "
                         "more for large teams, swarm.launch.timeouts)")
+    p.add_argument("--join-timeout", type=positive, default=None,
+                   help="seconds the processes may take to find each other (default: 60, more for large "
+                        "teams, swarm.launch.timeouts)")
     p.add_argument("--no-auth", dest="auth", action="store_false",
                    help="skip Zenoh authentication and access control (on by default: fresh credentials per run)")
     p.add_argument("--tls", action="store_true",
@@ -97,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--out: {e}")
     spec = RunSpec(config=cfg, out=out, record=args.record, timeout=args.run_timeout,
                    tolerate_robot_failures=args.tolerate_robot_failures, tick_timeout=args.tick_timeout,
-                   lease_ms=args.lease_ms, auth=args.auth, tls=args.tls)
+                   lease_ms=args.lease_ms, join_timeout=args.join_timeout, auth=args.auth, tls=args.tls)
     # SIGTERM ends the run like Ctrl-C: every child is stopped by pid and a cut recording repaired (finally).
     signal.signal(signal.SIGTERM, _terminated)
     try:

@@ -9,7 +9,10 @@ wait long for a core: a link lease fixed at 2 s, fine for a handful of processes
 keep-alives and a healthy process counts as gone (netem "lost world's liveliness token"). So both bounds
 scale with the processes per CPU, from fixed floors that keep small runs as they were:
 
-* **join**: ``max(60 s, 3 s x processes per CPU)``: 60 s up to 38 robots on 2 CPUs, 99 s at 64, 195 s at 128;
+* **join**: ``max(60 s, 6 s x processes per CPU)``: 60 s up to 18 robots on 2 CPUs, 198 s at 64, 390 s at
+  128. A process that fails at start exits and ends the run at once; this bounds only a process that never
+  comes, so it can be generous. (3 s a process was not enough at a load average of 55-77: 64 floor robots,
+  all starting at once on the two loaded cores, all joined too late.)
 * **lease**: ``max(2 s, 0.4 s x processes per CPU)``: 2 s up to 8 robots on 2 CPUs, 6.8 s at 32, 13.2 s at
   64, but at most half the run's tick timeout (15 s of the default 30), so that a hung robot's link still
   closes (and the robot leaves, with ``--tolerate-robot-failures``) before world gives up on the tick. (6.6 s
@@ -26,7 +29,7 @@ import os
 from swarm.transport.session import DEFAULT_LEASE_MS
 
 MIN_JOIN_S = 60.0
-JOIN_S_PER_PROCESS_PER_CPU = 3.0
+JOIN_S_PER_PROCESS_PER_CPU = 6.0
 LEASE_MS_PER_PROCESS_PER_CPU = 400.0
 SERVICES = 2  # world and netem
 
