@@ -125,7 +125,14 @@ def main(argv: list[str] | None = None) -> int:
                         print(f"  {n} robots, {LABELS[kind]}: failed: {' '.join(str(e).split())}", flush=True)
             if not got["runtime"] or not got["direct"]:
                 ok = False
-                print(f"{n:>6} {loss:>5.0%} {ticks:>6}  no measurement (see the failures above)", flush=True)
+                alone = ""
+                if got["runtime"] or got["direct"]:  # what was measured still counts (and shows its CPU)
+                    kind = "runtime" if got["runtime"] else "direct"
+                    m = sorted(got[kind], key=lambda q: q.ticks_per_s)[len(got[kind]) // 2]
+                    cpu_rows.append((n, m))
+                    alone = f": {LABELS[kind]} alone {m.ticks_per_s:,.0f} ticks/s, no ratio"
+                print(f"{n:>6} {loss:>5.0%} {ticks:>6}  no comparison (see the failures above){alone}",
+                      flush=True)
                 continue
             rate = {k: statistics.median(m.ticks_per_s for m in v) if v else float("nan")
                     for k, v in got.items()}

@@ -55,3 +55,23 @@ def test_a_file_that_is_not_saved_points_is_one_line_exit_2(tmp_path, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and f"--add {bad}: not points saved by --save" in err
+
+
+def test_bench_tick_still_reports_the_runtime_when_the_floor_fails(monkeypatch, capsys):
+    """A floor that cannot start on a loaded machine costs the comparison, not the runtime's own figures."""
+    import experiments.bench_tick as bt
+    from experiments.floor.driver import Measured
+    from swarm.launch import RunFailed
+    from swarm.transport.probe import Sample
+
+    def floor(*a, **k):
+        raise RunFailed("direct floor, 2 robots: world timed out waiting for robot 0 to join the run")
+
+    samples = tuple(Sample(role, 10, 110, 2.0, 0.2, 0.1) for role in ("world", "netem", "robot 0", "robot 1"))
+    monkeypatch.setattr(bt, "run_floor", floor)
+    monkeypatch.setattr(bt, "measure_runtime", lambda *a, **k: (Measured("runtime", 2, samples), {}))
+    assert bt.main(["--robots", "2", "--no-relay", "--ticks", "100"]) == 1
+    out = capsys.readouterr().out
+    assert "2 robots, floor: failed: direct floor" in out
+    assert "no comparison (see the failures above): runtime alone 50 ticks/s, no ratio" in out
+    assert any(line.split()[:2] == ["2", "runtime"] for line in out.splitlines())  # its CPU row
