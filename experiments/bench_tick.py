@@ -14,8 +14,8 @@ then ``--ticks`` measured; every process reports its own CPU over the window, sw
 * **relay floor**: a bare barrier through a Zenoh router and a relay hop (experiments.floor, ``relay``), the
   floor of earlier versions: another topology, shown for comparison.
 
-Targets: runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16 and 64, and 64 robots
->= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
+Targets: runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16, and at 64 robots >= 60% of
+the floor and >= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
 on 2 shared cores (shared/ZENOH_RERUN_NOTES.md): compare within one run, and use ``--repeat`` (each
 measurement repeated, interleaved; the medians are compared).
 """
@@ -31,7 +31,7 @@ from swarm.launch import RunFailed
 
 PROG = "python -m experiments.bench_tick"
 #: The targets: runtime / same-topology floor, by team size; and the rate 64 robots must reach.
-TARGETS = {4: 0.5, 16: 0.4, 64: 0.4}
+TARGETS = {4: 0.5, 16: 0.4, 64: 0.6}
 DEFAULT_TARGET = 0.4
 MIN_RATE_64 = 60.0
 ROLES = ("world", "netem", "robot")
@@ -125,7 +125,14 @@ def main(argv: list[str] | None = None) -> int:
                         print(f"  {n} robots, {LABELS[kind]}: failed: {' '.join(str(e).split())}", flush=True)
             if not got["runtime"] or not got["direct"]:
                 ok = False
-                print(f"{n:>6} {loss:>5.0%} {ticks:>6}  no measurement (see the failures above)", flush=True)
+                alone = ""
+                if got["runtime"] or got["direct"]:  # what was measured still counts (and shows its CPU)
+                    kind = "runtime" if got["runtime"] else "direct"
+                    m = sorted(got[kind], key=lambda q: q.ticks_per_s)[len(got[kind]) // 2]
+                    cpu_rows.append((n, m))
+                    alone = f": {LABELS[kind]} alone {m.ticks_per_s:,.0f} ticks/s, no ratio"
+                print(f"{n:>6} {loss:>5.0%} {ticks:>6}  no comparison (see the failures above){alone}",
+                      flush=True)
                 continue
             rate = {k: statistics.median(m.ticks_per_s for m in v) if v else float("nan")
                     for k, v in got.items()}
