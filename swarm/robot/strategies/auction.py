@@ -45,11 +45,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm.robot.strategies.frontier_walker import TRAFFIC, TargetAnnouncer
+from swarm.robot.strategies.frontier_walker import TargetAnnouncer
 from swarm.robot.strategy import Param
 
 PARAMS = {
-    **TRAFFIC,
+    **TargetAnnouncer.PARAMS,
     "claim_radius": Param(int, 1, "a standing bid claims the frontier cells within this Manhattan distance of "
                                   "its target", lo=0, hi=1000),
     "bid_ticks": Param(int, 3, "a teammate's bid not heard again for this many ticks lapses",

@@ -149,6 +149,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
+from swarm.robot import intent
 from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
@@ -185,6 +186,7 @@ PARAMS = {
     "escape_after": Param(int, 3, "refused moves in a row before one random open move", lo=1, hi=1000),
     **COMM,
     "planner": PLANNER,
+    "share_intent": intent.share_intent_param(False),
 }
 #: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("alpha_r", "beta_r", "revisit", "kappa", "intent", "own_bonus", "mate_land", "gain")
@@ -271,6 +273,9 @@ def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray
 
 #: The same record as a numpy dtype, to decode a tick's messages at once.
 WIRE = np.dtype([("x", "<u2"), ("y", "<u2"), ("mark", "u1"), ("q", "<f2", (4,))])
+#: With share_intent the record ends with the target cell (swarm.robot.intent): x, y (uint16); NO_CELL: none.
+TARGET = struct.Struct("<HH")
+NO_CELL = 0xFFFF
 
 
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
@@ -288,6 +293,24 @@ def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray 
     vals = [float("-inf") if not inside[a] else float(np.clip(q[a] if legal[a] else best, -F16_MAX, F16_MAX))
             for a in range(4)]
     return MESSAGE.pack(x, y, EXPLORED_NO_WALLS, *vals)
+
+
+def encode_target(record: bytes, target: tuple[int, int] | None) -> bytes:
+    """``record`` (:func:`encode`) followed by the target cell (share_intent): 17 bytes."""
+    return record + (TARGET.pack(NO_CELL, NO_CELL) if target is None else TARGET.pack(*target))
+
+
+def decode_target(payload: Any) -> tuple[int, int, int, list[float], tuple[int, int] | None]:
+    """(x, y, mark, [qN, qE, qS, qW], target or None) of a 17-byte record with a target; ValueError/TypeError
+    on anything else."""
+    if not isinstance(payload, bytes):
+        raise TypeError("commrl message must be bytes")
+    if len(payload) != MESSAGE.size + TARGET.size:
+        raise ValueError(f"commrl message with intent must be {MESSAGE.size + TARGET.size} bytes, got "
+                         f"{len(payload)}")
+    x, y, mark, q = decode(payload[:MESSAGE.size])
+    tx, ty = TARGET.unpack(payload[MESSAGE.size:])
+    return x, y, mark, q, (None if (tx, ty) == (NO_CELL, NO_CELL) else (tx, ty))
 
 
 def decode(payload: Any) -> tuple[int, int, int, list[float]]:
@@ -344,6 +367,11 @@ class CommRL(Strategy):
         self._refused = 0
         self._intents: dict[int, tuple[int, int, int]] = {}  # robot -> (cell it heads for, tick heard)
         self._holding = False  # inside hold(): a tick its speed period does not let it move
+        #: share_intent (swarm.robot.intent): teammates' announced targets, robot -> (tx, ty, 0, tick heard),
+        #: and the target it announces itself.
+        self.share_intent = bool(p.get("share_intent", False))
+        self.targets: dict[int, tuple[int, int, int, int]] = {}
+        self.heading: tuple[int, int] | None = None
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -373,7 +401,12 @@ class CommRL(Strategy):
 
     # -- radio -----------------------------------------------------------------------------------------------
     def receive(self, src: int, msg: Any) -> None:
-        x, y, mark, q = decode(msg)
+        if self.share_intent:
+            x, y, mark, q, target = decode_target(msg)
+            if target is not None and not self.map.inside(*target):
+                raise ValueError("target outside the maze")
+        else:
+            x, y, mark, q = decode(msg)
         if mark not in (EXPLORED, EXPLORED_NO_WALLS):
             raise ValueError("bad explored mark")
         if not self.map.inside(x, y):
@@ -390,6 +423,11 @@ class CommRL(Strategy):
             elif not self._inside[s, a]:
                 raise ValueError("Q-value for a move off the grid")
         self.merge_cell(src, x, y, walls if mark == EXPLORED else None)
+        if self.share_intent:
+            if target is not None:
+                self.targets[src] = (target[0], target[1], 0, self.t)
+            else:
+                self.targets.pop(src, None)
         if not self.params["share_q"]:
             return
         if self._INTENT:
@@ -414,13 +452,14 @@ class CommRL(Strategy):
         if not msgs:
             return True
         payloads = [p for _, p in msgs]
-        # msgpack bin 8 of MESSAGE.size bytes: 0xc4, the size, the record.
-        if set(map(len, payloads)) != {MESSAGE.size + 2} or set(map(type, payloads)) != {bytes}:
+        # msgpack bin 8 of the record's size: 0xc4, the size, the record (and the target with share_intent).
+        size = MESSAGE.size + (TARGET.size if self.share_intent else 0)
+        if set(map(len, payloads)) != {size + 2} or set(map(type, payloads)) != {bytes}:
             return False
-        raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), MESSAGE.size + 2)
-        if not ((raw[:, 0] == 0xC4) & (raw[:, 1] == MESSAGE.size)).all():
+        raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
+        if not ((raw[:, 0] == 0xC4) & (raw[:, 1] == size)).all():
             return False
-        rec = np.ascontiguousarray(raw[:, 2:]).view(WIRE).reshape(-1)
+        rec = np.ascontiguousarray(raw[:, 2:2 + MESSAGE.size]).view(WIRE).reshape(-1)
         x, y, mark = rec["x"].astype(np.int64), rec["y"].astype(np.int64), rec["mark"]
         q = rec["q"].astype(np.float64)
         W, H = self.map.width, self.map.height
@@ -438,9 +477,20 @@ class CommRL(Strategy):
         if share_q and np.unique(s).size != s.size:
             return False
         srcs = [src for src, _ in msgs]
+        if self.share_intent:
+            tgt = np.ascontiguousarray(raw[:, 2 + MESSAGE.size:]).view("<u2").astype(np.int64)
+            has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
+            if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
+                return False
         marks = np.stack([x, y, np.where(mark == EXPLORED, walls, -1)], axis=1)
         if not self.merge_cells(srcs, marks):
             return False
+        if self.share_intent:
+            for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
+                if h:
+                    self.targets[src] = (tx, ty, 0, self.t)
+                else:
+                    self.targets.pop(src, None)
         if not share_q:
             return True
         if self._INTENT:
@@ -470,6 +520,12 @@ class CommRL(Strategy):
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
         frontier[nl[~self.map.visited.ravel()[nl]]] = True
+        claims = intent.claimed(self, self.targets) if self.share_intent else {}
+        if claims:  # share_intent: goals no teammate claims, if any is reachable (swarm.robot.intent)
+            free = intent.prefer_unclaimed_mask(frontier & (self.mine if self.phase == 1 else True), claims)
+            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(free))
+            if dist[src] >= 0:
+                return dist
         if self.phase == 1:
             dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine))
             if dist[src] >= 0:
@@ -562,7 +618,7 @@ class CommRL(Strategy):
 
         hide = None if p["share_walls"] else self._inside[s]
         if self._holding:  # a tick it may not move (hold): it learned above, broadcasts, commits nothing
-            return STAY, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
+            return STAY, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
 
         # 3. Policy.
         move = self._policy(t, x, y, legal[s], Q[s], dist[s] >= 0)
@@ -571,7 +627,38 @@ class CommRL(Strategy):
             nx, ny = move_target(x, y, move)
             k = int(np.searchsorted(li, a * Q.shape[0] + s))
             self._last = (s, a, ny * W + nx, float(R[k]))
-        return move, [(BROADCAST, encode(x, y, Q[s], legal[s], hide))]
+        self._head(move, x, y, dist)
+        return move, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
+
+    def _head(self, move: int, x: int, y: int, dist: np.ndarray) -> None:
+        """share_intent: the target it announces, the goal its distance field leads to from the cell it
+        enters (down the field, first open side in the order N, E, S, W); None when it stays."""
+        if not self.share_intent:
+            return
+        self.heading = None
+        if move == STAY:
+            return
+        W = self.map.width
+        nx, ny = move_target(x, y, move)
+        c = ny * W + nx
+        for _ in range(dist.size):
+            if dist[c] <= 0:
+                break
+            step = [n for a, n in enumerate(self._nxt_all[c]) if self._legal[c, a] and dist[n] == dist[c] - 1]
+            if not step:
+                break
+            c = int(step[0])
+        if dist[c] == 0:
+            self.heading = (c % W, c // W)
+
+    def _encode(self, x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None) -> bytes:
+        """The broadcast: :func:`encode`'s record, with the target (:func:`encode_target`) under share_intent."""
+        record = encode(x, y, q, legal, inside)
+        return encode_target(record, self.heading) if self.share_intent else record
+
+    def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
+        """The announced target with share_intent (``comm=event``: a new target is news), else None."""
+        return self.heading if self.share_intent else None
 
     def _bfs_decide(self, t: int, x: int, y: int, s: int, dist: np.ndarray) -> tuple[int, Outgoing]:
         """``planner=bfs``: decide's policy with the learned values replaced by plain BFS distances.
@@ -590,14 +677,14 @@ class CommRL(Strategy):
         d = dist[nxt]
         vals = np.where(legal[s], np.where(d >= 0, -d, -BIG), -BIG)
         hide = None if p["share_walls"] else self._inside[s]
-        out = [(BROADCAST, encode(x, y, vals, legal[s], hide))]
         if self._holding:
-            return STAY, out
+            return STAY, [(BROADCAST, self._encode(x, y, vals, legal[s], hide))]
         move = self._policy(t, x, y, legal[s], vals, dist[s] >= 0)
         if move != STAY:
             nx, ny = move_target(x, y, move)
             self._last = (s, MOVES.index(move), ny * self.map.width + nx, 0.0)
-        return move, out
+        self._head(move, x, y, dist)
+        return move, [(BROADCAST, self._encode(x, y, vals, legal[s], hide))]
 
     def _policy(self, t: int, x: int, y: int, legal: np.ndarray, values: np.ndarray,
                 goal_reachable: bool) -> int:

@@ -22,11 +22,12 @@ docs/strategies.md, "Fair messages").
 from __future__ import annotations
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST
+from swarm.robot.intent import IntentMixin, share_intent_param
 from swarm.robot.knowledge import ORDER_WNES
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 
-class DFS(Strategy):
+class DFS(IntentMixin, Strategy):
     id = "dfs-v2"
     PARAMS = {
         "share_walls": SHARE_WALLS,
@@ -35,6 +36,7 @@ class DFS(Strategy):
         "escape_after": Param(int, 3, "refused backtracks in a row before a random open side step",
                               lo=1, hi=1000),
         **COMM,
+        "share_intent": share_intent_param(False),
     }
 
     def __init__(self, *args, **kwargs) -> None:
@@ -43,6 +45,8 @@ class DFS(Strategy):
         self._pending: tuple[tuple[int, int], tuple[int, int], str] | None = None  # (from, to, kind)
         self._refused = 0
         self._avoid: set[tuple[int, int]] = set()
+        #: The target it announces with share_intent: (cell, path cost in ticks), or (None, -1).
+        self.heading: tuple[tuple[int, int] | None, int] = (None, -1)
 
     def _settle(self, here: tuple[int, int]) -> None:
         """Reconcile the stack with whether last tick's move happened."""
@@ -69,14 +73,25 @@ class DFS(Strategy):
             self.stack.pop()
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        self.heading = (None, -1)
+        move, out = self._decide(t, x, y)
+        if self.share_intent:
+            out = [(BROADCAST, self.announce(x, y, *self.heading))]
+        return move, out
+
+    def _decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         here = (x, y)
         self._settle(here)
         out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
-        for move, nx, ny in self.map.open_moves(x, y, ORDER_WNES):
-            if not self.map.visited[ny, nx] and (nx, ny) not in self._avoid:
-                self.stack.append(here)
-                self._pending = (here, (nx, ny), "forward")
-                return move, out
+        forward = [(move, nx, ny) for move, nx, ny in self.map.open_moves(x, y, ORDER_WNES)
+                   if not self.map.visited[ny, nx] and (nx, ny) not in self._avoid]
+        if forward:
+            # share_intent: the first neighbour no teammate claims (the first in the order without it).
+            move, nx, ny = self.first_unclaimed(forward)
+            self.stack.append(here)
+            self._pending = (here, (nx, ny), "forward")
+            self.heading = ((nx, ny), self.me.speed)
+            return move, out
         if self.stack:
             if self._refused >= self.params["escape_after"]:
                 options = self.map.open_moves(x, y, ORDER_WNES)
@@ -97,7 +112,7 @@ class DFS(Strategy):
         """A tick its speed period does not let it move: settle last tick's move, say where it is, stay.
         Nothing is pushed or popped, so the stack and the refusal counts see only the ticks it may move on."""
         self._settle((x, y))
-        return STAY, [(BROADCAST, self.cell_message(x, y))]
+        return STAY, [(BROADCAST, self.announce(x, y, *self.heading))]
 
 
 def _move_towards(a: tuple[int, int], b: tuple[int, int]) -> int:

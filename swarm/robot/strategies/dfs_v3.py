@@ -35,6 +35,7 @@ Parameters (``PARAMS``): ``share_walls`` true, ``skip_after`` 2, ``escape_after`
 from __future__ import annotations
 
 from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot.intent import yields_to
 from swarm.robot.knowledge import ORDER_WNES
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
 from swarm.robot.strategies.dfs import DFS
@@ -85,7 +86,7 @@ class DFSv3(DFS):
             self._move = (here, move_target(here[0], here[1], move), forward)
         return move
 
-    def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+    def _decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         here = (x, y)
         self._settle3(here)
         out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
@@ -93,10 +94,14 @@ class DFSv3(DFS):
         if self._blocked > self.params["escape_after"]:
             self._blocked = 0
             return self._go(here, random_open_move(self, x, y)), out
-        for move, nx, ny in m.open_moves(x, y, ORDER_WNES):
-            if not m.visited[ny, nx] and (nx, ny) not in self._avoid:
-                self._goal = None
-                return self._go(here, move, forward=True), out
+        forward = [(move, nx, ny) for move, nx, ny in m.open_moves(x, y, ORDER_WNES)
+                   if not m.visited[ny, nx] and (nx, ny) not in self._avoid]
+        if forward:
+            # share_intent: the first neighbour no teammate claims (the first in the order without it).
+            move, nx, ny = self.first_unclaimed(forward)
+            self._goal = None
+            self.heading = ((nx, ny), self.me.speed)
+            return self._go(here, move, forward=True), out
         W, H = m.width, m.height
         walls, sensed = flat_map(m)
         src = y * W + x
@@ -107,8 +112,9 @@ class DFSv3(DFS):
         visited = m.visited.ravel().tolist()
         dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
         goal = self._goal
-        if goal is None or visited[goal] or dist[goal] <= 0:
-            goal = _nearest_unexplored(dist, visited)
+        claims = self.claims()  # share_intent: teammates' targets (empty without it)
+        if goal is None or visited[goal] or dist[goal] <= 0 or yields_to(self, claims, goal):
+            goal = _nearest_unexplored(dist, visited, claims)
         if goal is not None:
             best, since = self._progress if self._goal == goal else (dist[goal], t)
             if dist[goal] < best:
@@ -119,6 +125,7 @@ class DFSv3(DFS):
                 self._goal = None
                 return self._go(here, random_open_move(self, x, y)), out
             self._goal, self._progress = goal, (best, since)
+            self.heading = ((goal % W, goal // W), dist[goal] * self.me.speed)
             return self._go(here, first[goal]), out
         self._goal = None
         if avoid:
@@ -135,13 +142,16 @@ class DFSv3(DFS):
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         """A tick its speed period does not let it move: settle last tick's move, say where it is, stay."""
         self._settle3((x, y))
-        return STAY, [(BROADCAST, self.cell_message(x, y))]
+        return STAY, [(BROADCAST, self.announce(x, y, *self.heading))]
 
 
-def _nearest_unexplored(dist: list[int], visited: list[bool]) -> int | None:
-    """The flat index of the nearest reached unexplored cell (ties: lowest index), or None."""
+def _nearest_unexplored(dist: list[int], visited: list[bool], claims: dict[int, int] | None = None) -> int | None:
+    """The flat index of the nearest reached unexplored cell (ties: lowest index), or None; with ``claims``
+    (share_intent) the nearest no teammate claims, if there is one."""
     best, where = None, None
     for c, d in enumerate(dist):
-        if d > 0 and not visited[c] and (best is None or d < best):
+        if d > 0 and not visited[c] and (best is None or d < best) and not (claims and c in claims):
             best, where = d, c
+    if where is None and claims:
+        return _nearest_unexplored(dist, visited)
     return where

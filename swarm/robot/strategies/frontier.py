@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot import intent
 from swarm.robot.search import bfs, flat_arrays, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy, int_lists
 
@@ -82,39 +83,14 @@ PARAMS = {
     "patience": Param(int, 8, "ticks without getting closer to the target after which it is dropped",
                       lo=1, hi=100000),
     **COMM,
+    # Burgard's robots announce their targets: on by default, false is the ablation (the mark only).
+    "share_intent": intent.share_intent_param(True),
 }
 
 
-def read_target_message(m, msg: Any) -> tuple[int, int, int | None, int, int, int]:
-    """A teammate's ``[x, y, (walls,) tx, ty, cost]`` (its cell, the walls it saw there if it shares them, its
-    target or (-1, -1), the target's cost), checked against the map ``m``; the walls are None when not sent.
-    The message frontier-v1 and the frontier walkers (nearest, utility, minpos, auction) share.
-
-    Raises:
-        ValueError: Not that message (the agent counts it as rejected).
-    """
-    if not isinstance(msg, list) or len(msg) not in (5, 6) or not all(type(v) is int for v in msg):
-        raise ValueError("frontier message must be a list of 5 or 6 ints")
-    if len(msg) == 6:
-        x, y, walls, tx, ty, cost = msg
-        if not 0 <= walls <= 15:
-            raise ValueError("bad walls")
-    else:
-        (x, y, tx, ty, cost), walls = msg, None
-    if not m.inside(x, y):
-        raise ValueError("bad cell")
-    if (tx, ty) != (-1, -1) and (not m.inside(tx, ty) or cost < 0):
-        raise ValueError("bad target")
-    return x, y, walls, tx, ty, cost
-
-
-def target_of(out: Outgoing) -> tuple[int, int] | None:
-    """The target a tick's ``[x, y, (walls,) tx, ty, cost]`` broadcast announces (None: none), the intent
-    ``comm=event`` compares tick to tick."""
-    for _, msg in out:
-        if type(msg) is list and len(msg) in (5, 6):
-            return None if (msg[-3], msg[-2]) == (-1, -1) else (msg[-3], msg[-2])
-    return None
+#: The message frontier-v1 and the frontier walkers share, read and written by swarm.robot.intent.
+read_target_message = intent.read
+target_of = intent.target_of
 
 
 class Frontier(Strategy):
@@ -136,8 +112,12 @@ class Frontier(Strategy):
         self._stuck = 0  # consecutive ticks with a target but no successful move
         self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
         self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
+        self.share_intent = bool(p["share_intent"])
 
     def receive(self, src: int, msg: Any) -> None:
+        if not self.share_intent:  # the marks only: no teammate's target is ever known
+            Strategy.receive(self, src, msg)
+            return
         x, y, walls, tx, ty, cost = read_target_message(self.map, msg)
         has_target = (tx, ty) != (-1, -1)
         self.merge_cell(src, x, y, walls)
@@ -151,6 +131,8 @@ class Frontier(Strategy):
         Strategy.receive_packed)."""
         if type(self).receive is not Frontier.receive:
             return False
+        if not self.share_intent:
+            return intent.merge_marks_packed(self, msgs)
         arr = int_lists(msgs, (5, 6))
         if arr is None:
             return False
@@ -286,6 +268,8 @@ class Frontier(Strategy):
         return move, [(BROADCAST, self._message(x, y, cost))]
 
     def _message(self, x: int, y: int, cost: int) -> list[int]:
+        if not self.share_intent:
+            return self.cell_message(x, y)
         if self.target is None or cost < 0:
             target = [-1, -1, -1]
         else:

@@ -34,8 +34,8 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot.intent import IntentMixin, share_intent_param
 from swarm.robot.search import bfs_flat, flat_map, random_open_move
-from swarm.robot.strategies.frontier import read_target_message, target_of
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: The traffic parameters every baseline declares (frontier-v1's names, bounds and defaults).
@@ -50,10 +50,12 @@ TRAFFIC = {
     "patience": Param(int, 8, "ticks without getting closer to the target after which it is dropped",
                       lo=1, hi=100000),
     **COMM,
+    # Off for the walkers whose papers send no target (nearest, minpos); utility and auction turn it on.
+    "share_intent": share_intent_param(False),
 }
 
 
-class FrontierWalker(Strategy):
+class FrontierWalker(IntentMixin, Strategy):
     """Walks to the frontier cell :meth:`choose` picks; not a built-in by itself (no id of its own)."""
 
     def __init__(self, *args, **kwargs) -> None:
@@ -82,8 +84,9 @@ class FrontierWalker(Strategy):
         raise NotImplementedError
 
     def message(self, x: int, y: int, cost: int) -> Any:
-        """The broadcast of this tick; ``cost`` is the path cost in moves to ``self.target`` (-1: none)."""
-        return self.cell_message(x, y)
+        """The broadcast of this tick; ``cost`` is the path cost in moves to ``self.target`` (-1: none). The
+        mark, with ``share_intent`` the target and its cost in ticks too (swarm.robot.intent)."""
+        return self.announce(x, y, self.target, self.eta(cost) if cost >= 0 else -1)
 
     # -- helpers for subclasses ------------------------------------------------------------------------------
     def recent_teammates(self, ticks: int) -> dict[int, int]:
@@ -201,31 +204,9 @@ class FrontierWalker(Strategy):
 
 
 class TargetAnnouncer(FrontierWalker):
-    """A walker whose broadcast also announces its target and the target's path cost in ticks:
-    ``[x, y, walls, target x, target y, cost]`` (``-1, -1, -1`` without a target; no walls with
-    ``share_walls`` false), the message of frontier-v1. Teammates' announcements land in ``self.targets``."""
+    """A walker whose method announces its target (utility, auction): ``share_intent`` on by default, so the
+    broadcast is ``[x, y, walls, target x, target y, cost]`` (``-1, -1, -1`` without a target; no walls with
+    ``share_walls`` false), the message of frontier-v1, and teammates' announcements land in ``self.targets``
+    (swarm.robot.intent). ``share_intent=false`` is the ablation: the mark only, no teammate's target known."""
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.targets: dict[int, tuple[int, int, int, int]] = {}  # robot -> (tx, ty, cost in ticks, tick heard)
-
-    def receive(self, src: int, msg: Any) -> None:
-        x, y, walls, tx, ty, cost = read_target_message(self.map, msg)
-        has_target = (tx, ty) != (-1, -1)
-        self.merge_cell(src, x, y, walls)
-        if has_target:
-            self.targets[src] = (tx, ty, cost, self.t)
-        else:
-            self.targets.pop(src, None)
-
-    def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
-        """The announced target (``comm=event``: a new target is news; its cost, which falls every step, is
-        not)."""
-        return target_of(out)
-
-    def message(self, x: int, y: int, cost: int) -> list[int]:
-        if self.target is None or cost < 0:
-            target = [-1, -1, -1]
-        else:
-            target = [self.target[0], self.target[1], int(self.eta(cost))]
-        return [*self.cell_message(x, y), *target]
+    PARAMS = {**TRAFFIC, "share_intent": share_intent_param(True)}

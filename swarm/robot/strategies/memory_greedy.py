@@ -55,6 +55,7 @@ from typing import ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
+from swarm.robot.intent import IntentMixin, nearest_unexplored, prefer_unclaimed_mask, share_intent_param
 from swarm.robot.search import TransitionModel, bfs, distances_to_sources, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import PLANNER, q_update, stencil, sweep
 from swarm.robot.strategies.policy_file import policy_param, weights
@@ -83,13 +84,14 @@ PARAMS = {
                        lo=-100, hi=100),
     **COMM,
     "planner": PLANNER,
+    "share_intent": share_intent_param(False),
 }
 #: The parameters a trained policy sets (swarm.robot.strategies.policy_file): the weights of the reward's terms.
 POLICY_WEIGHTS = ("new", "revisit", "refused", "repel", "mate_land")
 PARAMS["policy"] = policy_param("memory-greedy-v2", POLICY_WEIGHTS, PARAMS)
 
 
-class MemoryGreedy(Strategy):
+class MemoryGreedy(IntentMixin, Strategy):
     """Q-learning with replay of the known transitions, exploration driven by a memory of tried actions."""
 
     id = "memory-greedy-v2"
@@ -117,6 +119,8 @@ class MemoryGreedy(Strategy):
         #: planner=bfs: nothing is learned, and this tick's BFS values of the current cell's actions replace Q.
         self._plain = self.params.get("planner", "learned") == "bfs"
         self._bfs: np.ndarray | None = None
+        #: The target it announces with share_intent: (cell, path cost in ticks), or (None, -1).
+        self.heading: tuple[tuple[int, int] | None, int] = (None, -1)
 
     def _refresh(self) -> None:
         new, rows = self.model.refresh(self.map)
@@ -149,7 +153,7 @@ class MemoryGreedy(Strategy):
         li, nl = model.li, model.nxt_l
         visited = m.visited.ravel()
         W = m.width
-        R = np.where(visited[nl], p["revisit"], p["new"])
+        R = np.where(self._taken(visited)[nl], p["revisit"], p["new"])
         occupied = [ty * W + tx for tx, ty, heard in self.teammates.values() if heard == t]
         if occupied:
             R = np.where(np.isin(nl, occupied), p["refused"], R)
@@ -177,11 +181,19 @@ class MemoryGreedy(Strategy):
         m = self.map
         walls, sensed = flat_arrays(m)
         W, H = m.width, m.height
-        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~m.visited.ravel()))
+        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~self._taken(m.visited.ravel())))
         if dist[s] < 0:
             dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~sensed))
         d = dist[self.model.nxt_all[s]]
         return np.where(self.model.legal[s] & (d >= 0), -d.astype(np.float64), -BIG)
+
+    def _taken(self, visited: np.ndarray) -> np.ndarray:
+        """The cells that are no new ground to head for: the explored ones and, with share_intent, those a
+        teammate claims, unless every unexplored cell is claimed (swarm.robot.intent)."""
+        claims = self.claims()
+        if not claims:
+            return visited
+        return ~prefer_unclaimed_mask(~visited, claims)
 
     def _greedy(self, s: int, actions: list[int]) -> int:
         q = self._bfs[actions] if self._plain else self.Q[s, actions]
@@ -205,6 +217,9 @@ class MemoryGreedy(Strategy):
             visited = m.visited.ravel()
             nxt = self.model.nxt_all[s]
             fresh = [a for a in legal if not visited[nxt[a]] and not self.tried[s, a]]
+            if self.share_intent and len(fresh) > 1:  # the untried moves into cells no teammate claims
+                taken = self._taken(visited)
+                fresh = [a for a in fresh if not taken[nxt[a]]] or fresh
             # Anything left to find: a cell not known explored, or explored but not yet seen by this robot.
             todo = bool(np.any(~visited | ~m.sensed.ravel()))
             if self._refused >= self.params["escape_after"]:
@@ -222,6 +237,13 @@ class MemoryGreedy(Strategy):
             self.tried[s, a] = True
             nx, ny = move_target(x, y, move)
             self._last = (s, a, ny * W + nx, not bool(m.visited[ny, nx]))
+        if self.share_intent:
+            # The target: the unexplored cell nearest to the cell it enters (where its greedy values lead).
+            self.heading = (None, -1)
+            if move != STAY:
+                target, d = nearest_unexplored(self, ny * W + nx, self.claims())
+                self.heading = (target, (d + 1) * self.me.speed) if target is not None else (None, -1)
+            out = [(BROADCAST, self.announce(x, y, *self.heading))]
         return move, out
 
 
@@ -234,7 +256,7 @@ class MemoryGreedy(Strategy):
             return STAY, [(BROADCAST, self.cell_message(x, y))]
         self._refresh()
         self._learn(t, y * self.map.width + x)
-        return STAY, [(BROADCAST, self.cell_message(x, y))]
+        return STAY, [(BROADCAST, self.announce(x, y, *self.heading))]
 
     # -- memory-greedy-v1's policy (the stored path; Q learned only on real transitions) -----------------
     def _path_learn(self, here: tuple[int, int]) -> None:

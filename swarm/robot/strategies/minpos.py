@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.intent import prefer_unclaimed
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
 from swarm.robot.strategy import Param
 
@@ -55,6 +56,7 @@ class MinPos(FrontierWalker):
     PARAMS = PARAMS
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        frontier = prefer_unclaimed(frontier, self.claims())  # share_intent: unclaimed cells first
         mine = dist[frontier]
         rank = np.zeros(frontier.size, dtype=np.int64)
         for j, cell in self.recent_teammates(self.params["recent_ticks"]).items():

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.intent import prefer_unclaimed, yields_to
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
 
 
@@ -44,8 +45,10 @@ class Nearest(FrontierWalker):
     PARAMS = {**TRAFFIC}
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
-        if current is not None:
+        claims = self.claims()  # share_intent: teammates' announced targets (empty without it)
+        if current is not None and not yields_to(self, claims, current):
             return current
+        frontier = prefer_unclaimed(frontier, claims)
         d = dist[frontier]
         nearest = frontier[d == d.min()]
         if nearest.size == 1:

@@ -48,11 +48,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm.robot.strategies.frontier_walker import TRAFFIC, TargetAnnouncer
+from swarm.robot.strategies.frontier_walker import TargetAnnouncer
 from swarm.robot.strategy import Param
 
 PARAMS = {
-    **TRAFFIC,
+    **TargetAnnouncer.PARAMS,
     "beta": Param(float, 0.1, "cost weight: one move of path length is worth beta of utility", lo=0.0, hi=100),
     "discount_radius": Param(float, 4.0, "utility discount radius around an assigned target, cells "
                                          "(Manhattan)", lo=0.5, hi=1000),
