@@ -4,13 +4,17 @@ Every built-in that plans declares ``share_intent`` (:func:`share_intent_param`)
 broadcast carries its **target**: the unexplored cell its planner is heading for (each strategy's module says
 which cell that is), and a receiver **prefers unclaimed targets**, by one rule for all:
 
-* **claimed**: a cell announced as a target by a teammate heard within :data:`CLAIM_TICKS` ticks, that is still
-  unexplored on the receiver's map (:func:`claimed`);
+* **claimed**: a cell announced as a target by a teammate of **lower id** heard within :data:`CLAIM_TICKS`
+  ticks, that is still unexplored on the receiver's map (:func:`claimed`). Claims bind in the order of the
+  ids, as a sequential assignment in that order would: robot 0 plans as without them, robot 1 around robot
+  0's target, and so on. (With claims binding both ways, robots that re-plan every tick, memory-greedy and
+  commrl, swap targets back and forth for ever: each sees the others' last targets and moves off them; seen
+  on 2013japan with three cells left. An order cannot cycle.);
 * **choosing**: of the cells a planner would choose among, the unclaimed ones, unless every one is claimed,
   then all of them (:func:`prefer_unclaimed`, :func:`prefer_unclaimed_mask`); the planner's own order (nearest,
   first in its neighbour order, rank, ...) then decides among what is left;
-* **keeping**: a target a robot already holds is given up when a teammate of lower id claims it
-  (:func:`yields_to`), so of two robots that chose one cell in the same tick exactly one gives way.
+* **keeping**: a target a robot already holds is given up when it is claimed (:func:`yields_to`), so of two
+  robots that chose one cell in the same tick exactly one, the higher id, gives way.
 
 The wire form is frontier-v1's message, ``[x, y, walls, target x, target y, cost]`` (``-1, -1, -1``: no target;
 without ``share_walls`` ``[x, y, target x, target y, cost]``), ``cost`` the path cost to the target in ticks:
@@ -134,12 +138,12 @@ def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> b
 
 
 def claimed(s: Strategy, targets: Mapping[int, tuple[int, int, int, int]]) -> dict[int, int]:
-    """Claimed cells: flat cell -> the lowest id of a teammate claiming it (heard within CLAIM_TICKS, the cell
-    still unexplored on ``s``'s map)."""
-    W, visited, t = s.map.width, s.map.visited, s.t
+    """The cells claimed against ``s``: flat cell -> the lowest id of a teammate claiming it (an id below
+    ``s``'s, heard within CLAIM_TICKS, the cell still unexplored on ``s``'s map)."""
+    W, visited, t, me = s.map.width, s.map.visited, s.t, s.robot_id
     out: dict[int, int] = {}
     for j, (tx, ty, _, heard) in targets.items():
-        if j != s.robot_id and t - heard <= CLAIM_TICKS and not visited[ty, tx]:
+        if j < me and t - heard <= CLAIM_TICKS and not visited[ty, tx]:
             c = ty * W + tx
             out[c] = min(j, out.get(c, j))
     return out
@@ -163,9 +167,8 @@ def prefer_unclaimed_mask(goals: np.ndarray, claims: Mapping[int, int]) -> np.nd
 
 
 def yields_to(s: Strategy, claims: Mapping[int, int], cell: int) -> bool:
-    """Whether ``s`` gives up the target ``cell`` it holds: a teammate of lower id claims it."""
-    j = claims.get(cell)
-    return j is not None and j < s.robot_id
+    """Whether ``s`` gives up the target ``cell`` it holds: it is claimed (by a teammate of lower id)."""
+    return cell in claims
 
 
 def nearest_unexplored(s: Strategy, cell: int, claims: Mapping[int, int] | None = None
