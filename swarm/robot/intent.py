@@ -161,8 +161,11 @@ def prefer_unclaimed_mask(goals: np.ndarray, claims: Mapping[int, int]) -> np.nd
     """A flat boolean goal mask without the claimed cells, unless that leaves none: then ``goals``."""
     if not claims:
         return goals
+    cells = np.fromiter(claims, dtype=np.int64, count=len(claims))
+    if not goals[cells].any():  # no goal is claimed: the very mask (callers skip a second search)
+        return goals
     free = goals.copy()
-    free[np.fromiter(claims, dtype=np.int64, count=len(claims))] = False
+    free[cells] = False
     return free if free.any() else goals
 
 

@@ -521,17 +521,22 @@ class CommRL(Strategy):
         nl = self._nxt_l
         frontier[nl[~self.map.visited.ravel()[nl]]] = True
         claims = intent.claimed(self, self.targets) if self.share_intent else {}
-        if claims:  # share_intent: goals no teammate claims, if any is reachable (swarm.robot.intent)
-            free = intent.prefer_unclaimed_mask(frontier & (self.mine if self.phase == 1 else True), claims)
-            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(free))
-            if dist[src] >= 0:
-                return dist
+
+        def to(goals: np.ndarray) -> np.ndarray:
+            # share_intent: the goals no teammate claims, if one is reachable (swarm.robot.intent)
+            free = intent.prefer_unclaimed_mask(goals, claims)
+            if free is not goals:
+                dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(free))
+                if dist[src] >= 0:
+                    return dist
+            return distances_to_sources(walls, sensed, W, H, np.flatnonzero(goals))
+
         if self.phase == 1:
-            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier & self.mine))
+            dist = to(frontier & self.mine)
             if dist[src] >= 0:
                 return dist
             self.phase = 2
-        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(frontier))
+        dist = to(frontier)
         if dist[src] < 0 and self._SEE_UNSEEN:
             # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
             # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
