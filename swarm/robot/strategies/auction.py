@@ -36,6 +36,9 @@ regions or goal points of a laser map; a bid on one cell is compared with a bid 
 same item; bids are path costs only (Simmons' bids also weigh the expected information gain; Zlot's revenue is
 information minus cost); the traffic rules of swarm.robot.strategies.frontier_walker.
 
+``share_intent`` (default true, recorded only when false): false is the ablation, the mark ``[x, y, walls]``
+only (4 bytes), so no teammate's target is known.
+
 Parameters (``PARAMS``): ``share_walls`` true, ``claim_radius`` 1, ``bid_ticks`` 3 (a bid not re-heard for 3
 ticks lapses; one tick of radio latency plus two lost re-broadcasts), and the walker's ``near`` 1,
 ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8; none tuned for this strategy.

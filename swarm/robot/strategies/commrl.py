@@ -115,6 +115,11 @@ With ``share_walls`` false the record is the same size but carries no walls: the
 not given), -inf appears only for moves off the grid (which every robot knows), and an action a wall blocks
 is sent with the value of the cell's best open action, so neither the values nor their pattern tell a wall.
 
+With ``share_intent`` (default false; swarm.robot.intent) the record is 17 bytes (19 on the wire): it ends with
+the target cell, x, y as uint16 (0xFFFF, 0xFFFF: none), the goal its distance field leads to from the cell it
+enters; a receiver's goals (item 3) leave out the cells teammates of lower id claim, as long as an unclaimed
+goal is reachable. (The intent of item 6, read from the Q-values, is the next cell; this is the goal.)
+
 What is not followed
 ====================
 

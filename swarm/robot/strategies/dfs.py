@@ -17,6 +17,11 @@ nothing beyond its own cell's open moves, so the walls it receives never change 
 ``dfs-v1`` (``share_walls`` false by default) make identical trajectories and differ only in bytes sent. The
 walls are sent so that every strategy of the paper's comparison sends the same information (see
 docs/strategies.md, "Fair messages").
+
+``share_intent`` (default false; swarm.robot.intent): the message becomes ``[x, y, walls, target x, target y,
+cost]``, 7 bytes, the target being the unexplored neighbour its forward move enters (cost 1 move), none while
+it backtracks; a receiver's forward move takes the first open unexplored neighbour, in its order, that no
+teammate of lower id claims, else the first as before.
 """
 
 from __future__ import annotations

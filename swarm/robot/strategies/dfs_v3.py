@@ -30,6 +30,11 @@ explored.
 
 Parameters (``PARAMS``): ``share_walls`` true, ``skip_after`` 2, ``escape_after`` 3 (dfs-v2's values),
 ``avoid_ticks`` 3, ``patience`` 8 (frontier-v1's).
+
+``share_intent`` (default false; swarm.robot.intent): the message carries the target, the neighbour a forward
+move enters or the backtracking goal (its path cost in ticks), 7 bytes; a receiver's forward move prefers an
+unclaimed neighbour, and its backtracking goal is the nearest unexplored cell no teammate of lower id claims
+(a held goal so claimed is given up).
 """
 
 from __future__ import annotations

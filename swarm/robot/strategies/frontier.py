@@ -47,6 +47,10 @@ in ticks, the path cost times the robot's speed period (``_eta``), so a slow rob
 aiming at the same area; teammates need not know its speed, the message says it. On a tick its period does
 not let it move it only settles and broadcasts (:meth:`Frontier.hold`). With every period 1 nothing changes.
 
+``share_intent`` (default true, recorded only when false): false is the ablation of the announced targets,
+the message is the mark ``[x, y, walls]`` (4 bytes) and no teammate's target is known, so no utility is
+discounted and no robot yields.
+
 Parameters (``PARAMS``, defaults as in the first version, so the id stays ``frontier-v1``): ``share_walls``
 true, ``discount_radius`` 4, ``beta`` 0.1, ``conflict_radius`` 2, ``recent_ticks`` 10, ``near`` 1,
 ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8.

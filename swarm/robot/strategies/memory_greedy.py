@@ -46,6 +46,13 @@ Message (one broadcast per tick, as dfs): ``[x, y, walls]`` with ``share_walls``
 strategy of the paper's comparison sends the observed cell: docs/strategies.md, "Fair messages"), else
 ``[x, y]``; the receiver marks the cell explored (and learns its walls). 4 (3) bytes of msgpack on mazes up to
 128 x 128, whatever the team size.
+
+``share_intent`` (default false; swarm.robot.intent): the message is ``[x, y, walls, target x, target y,
+cost]``, 7 bytes; memory-greedy has no goal cell of its own, so its target is the unexplored cell nearest (BFS
+over the known map) to the cell its move enters, where its greedy values lead once they have converged. A
+receiver treats the cells teammates of lower id claim as no new ground: the replay rewards entering them as a
+revisit (``planner=bfs``: they are not goals), and its memory step prefers untried moves into unclaimed cells;
+unless every unexplored cell is claimed.
 """
 
 from __future__ import annotations

@@ -30,6 +30,9 @@ positions it last heard, which may be a few ticks old or, under loss, disagree w
 robots can pick the same frontier); the tie rule by id (Bautin does not say); distances in moves (teammates'
 speed periods are not known without a team file); the traffic rules of swarm.robot.strategies.frontier_walker.
 
+``share_intent`` (default false; swarm.robot.intent): the message carries its target (7 bytes); the ranks are
+computed over the frontier cells no teammate of lower id claims (all of them if every one is).
+
 Parameters (``PARAMS``): ``share_walls`` true, ``recent_ticks`` 10 (frontier-v1's sub-team window), and the
 walker's ``near`` 1, ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8; none tuned for this strategy.
 """

@@ -26,6 +26,10 @@ edges, not a path planner on an occupancy grid; ties at random (Yamauchi does no
 of the walker (the world refuses a move into an occupied cell; Yamauchi's robots avoid each other with a
 reactive obstacle avoider).
 
+``share_intent`` (default false; swarm.robot.intent): the message carries its target (7 bytes); a receiver
+picks its nearest frontier among the cells no teammate of lower id claims (all of them if every one is), and
+gives up a held target once it is claimed.
+
 Parameters (``PARAMS``): ``share_walls`` true and the walker's traffic parameters ``near`` 1,
 ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8 (frontier-v1's values, not tuned for this strategy).
 """

@@ -39,6 +39,9 @@ rules of swarm.robot.strategies.frontier_walker. It differs from ``frontier-v1``
 running the sequential assignment for teammates without a target instead of yielding to a teammate with
 priority near its own target, and in re-assigning only when its target is explored.
 
+``share_intent`` (default true, recorded only when false): false is the ablation, the mark ``[x, y, walls]``
+only (4 bytes), so no teammate's target is known.
+
 Parameters (``PARAMS``): ``share_walls`` true, ``beta`` 0.1, ``discount_radius`` 4, ``recent_ticks`` 10 (the
 values of frontier-v1, not tuned for this strategy), and the walker's ``near`` 1, ``avoid_ticks`` 3,
 ``escape_after`` 3, ``patience`` 8.
