@@ -26,6 +26,10 @@ edges, not a path planner on an occupancy grid; ties at random (Yamauchi does no
 of the walker (the world refuses a move into an occupied cell; Yamauchi's robots avoid each other with a
 reactive obstacle avoider).
 
+``share_intent`` (default false; swarm.robot.intent): the message carries its target (7 bytes); a receiver
+picks its nearest frontier among the cells no teammate of lower id claims (all of them if every one is), and
+gives up a held target once it is claimed.
+
 Parameters (``PARAMS``): ``share_walls`` true and the walker's traffic parameters ``near`` 1,
 ``avoid_ticks`` 3, ``escape_after`` 3, ``patience`` 8 (frontier-v1's values, not tuned for this strategy).
 """
@@ -34,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.intent import prefer_unclaimed, yields_to
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
 
 
@@ -44,8 +49,10 @@ class Nearest(FrontierWalker):
     PARAMS = {**TRAFFIC}
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
-        if current is not None:
+        claims = self.claims()  # share_intent: teammates' announced targets (empty without it)
+        if current is not None and not yields_to(self, claims, current):
             return current
+        frontier = prefer_unclaimed(frontier, claims)
         d = dist[frontier]
         nearest = frontier[d == d.min()]
         if nearest.size == 1:
