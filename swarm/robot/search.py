@@ -129,6 +129,155 @@ def bfs_to_sources_reference(walls: Sequence[int], sensed: Sequence[bool], width
     return dist
 
 
+def nearest_unvisited(walls: Sequence[int], sensed: Sequence[bool], visited: Sequence[bool], width: int,
+                      height: int, src: int, blocked: Iterable[int] = (), keep: int | None = None,
+                      ) -> tuple[int | None, int, int]:
+    """What a :func:`bfs_flat_reference` search from ``src`` says about one unvisited goal, without searching
+    further than that goal needs (the FIFO stops early, so the cells it reaches get the same distances and
+    first moves as in the full search).
+
+    Returns ``(goal, distance, first move)``: ``keep`` if it is unvisited and reached at a distance above 0,
+    else the nearest reached unvisited cell at a distance above 0 (ties: the lowest flat index), else
+    ``(None, -1, 0)``. The search ends once ``keep`` is reached or, without ``keep``, once the layer of the
+    nearest unvisited cell is complete: its cost is the ball it explores, not the map.
+    """
+    if all(visited):  # nothing to find (a robot that has explored its whole map): no search
+        return None, -1, 0
+    n = width * height
+    dist = [-1] * n
+    first = [0] * n
+    for b in blocked:
+        dist[b] = -2  # never entered
+    want = keep is not None and keep != src and not visited[keep] and dist[keep] != -2
+    dist[src] = 0
+    queue = [src]
+    found = -1  # depth of the first unvisited cell reached
+    candidates: list[int] = []  # the unvisited cells reached at that depth
+    last_row = n - width
+    for c in queue:  # N, E, S, W, as the reference (unrolled: this loop is the hot path of dfs-v3)
+        d = dist[c] + 1
+        if found >= 0 and d > found and not want:
+            break  # every cell at depth `found` is reached: they are all children of earlier cells
+        if not sensed[c]:
+            continue
+        w = walls[c]
+        f = first[c]
+        x = c % width
+        root = c == src
+        if not w & _N and c >= width:
+            nb = c - width
+            if dist[nb] == -1:
+                dist[nb] = d
+                first[nb] = mv = NORTH if root else f
+                queue.append(nb)
+                if not visited[nb]:
+                    if want and nb == keep:
+                        return keep, d, mv
+                    if found < 0:
+                        found = d
+                    if d == found:
+                        candidates.append(nb)
+        if not w & _E and x < width - 1:
+            nb = c + 1
+            if dist[nb] == -1:
+                dist[nb] = d
+                first[nb] = mv = EAST if root else f
+                queue.append(nb)
+                if not visited[nb]:
+                    if want and nb == keep:
+                        return keep, d, mv
+                    if found < 0:
+                        found = d
+                    if d == found:
+                        candidates.append(nb)
+        if not w & _S and c < last_row:
+            nb = c + width
+            if dist[nb] == -1:
+                dist[nb] = d
+                first[nb] = mv = SOUTH if root else f
+                queue.append(nb)
+                if not visited[nb]:
+                    if want and nb == keep:
+                        return keep, d, mv
+                    if found < 0:
+                        found = d
+                    if d == found:
+                        candidates.append(nb)
+        if not w & _W and x > 0:
+            nb = c - 1
+            if dist[nb] == -1:
+                dist[nb] = d
+                first[nb] = mv = WEST if root else f
+                queue.append(nb)
+                if not visited[nb]:
+                    if want and nb == keep:
+                        return keep, d, mv
+                    if found < 0:
+                        found = d
+                    if d == found:
+                        candidates.append(nb)
+    if candidates:
+        goal = min(candidates)
+        return goal, found, first[goal]
+    return None, -1, 0
+
+
+def closer_count(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, target: int,
+                 depth: int, before: Sequence[int], at: Sequence[int], limit: int,
+                 seen: list[int], stamp: int) -> int:
+    """``sum(before[p] for cells p whose distance to target is below depth) + sum(at[p] at distance
+    depth)``, distances as :func:`bfs_flat_reference` measures them from p (one search backwards from
+    ``target``, over the same edges reversed, as :func:`bfs_to_sources_reference`), no deeper than ``depth``.
+
+    Stops as soon as the sum reaches ``limit`` (it then returns a value of at least ``limit``). ``seen`` is a
+    scratch list of ``width * height`` ints that never holds ``stamp`` on entry (a caller counting many
+    targets passes a fresh stamp each time instead of a fresh list).
+    """
+    if depth <= 0:
+        return at[target] if depth == 0 else 0
+    count = before[target]
+    if count >= limit:
+        return count
+    seen[target] = stamp
+    layer = [target]
+    last_row = width * height - width
+    d = 0
+    while layer and d < depth:
+        d += 1
+        add = before if d < depth else at
+        nxt: list[int] = []
+        for c in layer:
+            x = c % width
+            if c >= width:  # p north of c moves SOUTH into c
+                p = c - width
+                if seen[p] != stamp and sensed[p] and not walls[p] & _S:
+                    seen[p] = stamp
+                    nxt.append(p)
+                    count += add[p]
+            if x < width - 1:  # p east of c moves WEST
+                p = c + 1
+                if seen[p] != stamp and sensed[p] and not walls[p] & _W:
+                    seen[p] = stamp
+                    nxt.append(p)
+                    count += add[p]
+            if c < last_row:  # p south of c moves NORTH
+                p = c + width
+                if seen[p] != stamp and sensed[p] and not walls[p] & _N:
+                    seen[p] = stamp
+                    nxt.append(p)
+                    count += add[p]
+            if x > 0:  # p west of c moves EAST
+                p = c - 1
+                if seen[p] != stamp and sensed[p] and not walls[p] & _E:
+                    seen[p] = stamp
+                    nxt.append(p)
+                    count += add[p]
+        if count >= limit:
+            return count
+        layer = nxt
+    return count
+
+
 def flat_arrays(m: KnownMap) -> tuple[np.ndarray, np.ndarray]:
     """The map's walls and sensed flags as flat arrays (views, index ``y * W + x``), for the fast searches."""
     return m.walls.reshape(-1), m.sensed.reshape(-1)

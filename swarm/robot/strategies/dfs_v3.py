@@ -36,7 +36,7 @@ from __future__ import annotations
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.knowledge import ORDER_WNES
-from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.search import flat_map, nearest_unvisited, random_open_move
 from swarm.robot.strategies.dfs import DFS
 from swarm.robot.strategy import Outgoing, Param
 
@@ -105,25 +105,23 @@ class DFSv3(DFS):
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = (near | set(self._refused_until)) - {src}
         visited = m.visited.ravel().tolist()
-        dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
-        goal = self._goal
-        if goal is None or visited[goal] or dist[goal] <= 0:
-            goal = _nearest_unexplored(dist, visited)
+        # The goal kept if it is still unexplored and reachable, else the nearest unexplored cell: a search
+        # that stops there (the same distances and first moves as the full bfs_flat of the rule above).
+        goal, to_goal, move = nearest_unvisited(walls, sensed, visited, W, H, src, avoid, keep=self._goal)
         if goal is not None:
-            best, since = self._progress if self._goal == goal else (dist[goal], t)
-            if dist[goal] < best:
-                best, since = dist[goal], t
+            best, since = self._progress if self._goal == goal else (to_goal, t)
+            if to_goal < best:
+                best, since = to_goal, t
             if t - since >= self.params["patience"]:
                 # No step closer for `patience` ticks (two robots taking turns to block each other): drop the
                 # goal and step aside.
                 self._goal = None
                 return self._go(here, random_open_move(self, x, y)), out
             self._goal, self._progress = goal, (best, since)
-            return self._go(here, first[goal]), out
+            return self._go(here, move), out
         self._goal = None
         if avoid:
-            dist, _ = bfs_flat(walls, sensed, W, H, src)
-            if _nearest_unexplored(dist, visited) is not None:
+            if nearest_unvisited(walls, sensed, visited, W, H, src)[0] is not None:
                 self._blocked += 1  # the way is behind a teammate or a refused cell: wait, count it
                 return STAY, out
         self._blocked = 0
@@ -137,11 +135,3 @@ class DFSv3(DFS):
         self._settle3((x, y))
         return STAY, [(BROADCAST, self.cell_message(x, y))]
 
-
-def _nearest_unexplored(dist: list[int], visited: list[bool]) -> int | None:
-    """The flat index of the nearest reached unexplored cell (ties: lowest index), or None."""
-    best, where = None, None
-    for c, d in enumerate(dist):
-        if d > 0 and not visited[c] and (best is None or d < best):
-            best, where = d, c
-    return where

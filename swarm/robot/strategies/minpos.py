@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.search import closer_count
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
 from swarm.robot.strategy import Param
 
@@ -55,11 +56,33 @@ class MinPos(FrontierWalker):
     PARAMS = PARAMS
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        # The frontier of least (rank, own distance, flat index). Frontiers are taken in the order (own
+        # distance, flat index), so one only wins with a lower rank than the best so far, and the first one of
+        # rank 0 is the answer. A frontier's rank is counted by one search backwards from it, no deeper than
+        # the robot's own distance, that stops once the count reaches the best rank so far: the teammates
+        # closer to it than the robot are the ones that search meets (the distances are the same as a search
+        # from each teammate's cell, so the ranks are too).
+        teammates = self.recent_teammates(self.params["recent_ticks"])
         mine = dist[frontier]
-        rank = np.zeros(frontier.size, dtype=np.int64)
-        for j, cell in self.recent_teammates(self.params["recent_ticks"]).items():
-            d = self.distances_from(cell)[frontier]
-            closer = (d >= 0) & ((d < mine) | ((d == mine) & (j < self.robot_id)))
-            rank += closer
-        order = np.lexsort((frontier, mine, rank))  # by rank, then own distance, then flat index
-        return int(frontier[order[0]])
+        order = np.lexsort((frontier, mine))
+        if not teammates:
+            return int(frontier[order[0]])
+        walls, sensed = self.flat
+        W, H = self.map.width, self.map.height
+        n = W * H
+        before = [0] * n  # teammates per cell: closer at a smaller distance
+        at = [0] * n  # teammates per cell with a lower id: closer at the same distance
+        me = self.robot_id
+        for j, cell in teammates.items():
+            before[cell] += 1
+            if j < me:
+                at[cell] += 1
+        seen = [0] * n
+        best_rank, best = len(teammates) + 1, -1
+        for stamp, (f, d) in enumerate(zip(frontier[order].tolist(), mine[order].tolist()), start=1):
+            rank = closer_count(walls, sensed, W, H, f, d, before, at, best_rank, seen, stamp)
+            if rank < best_rank:
+                best_rank, best = rank, f
+                if rank == 0:
+                    break
+        return best

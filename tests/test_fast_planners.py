@@ -1,0 +1,124 @@
+"""The planners' early-stopping and backward searches against the full searches they replace: exact equality
+(ties included) on random known-maps, and whole episodes played with the new code and with the old rule
+patched back in (every robot-tick's move and message, digested as tests.test_hot_paths.play does)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarm.robot.search import bfs_flat_reference, closer_count, nearest_unvisited
+from swarm.robot.strategies import dfs_v3
+from swarm.robot.strategies.minpos import MinPos
+from tests.test_hot_paths import play
+from tests.test_search_fast import _random_map
+
+
+def nearest_reference(walls, sensed, visited, width, height, src, blocked=(), keep=None):
+    """dfs-v3's rule on one full search: the kept goal if unvisited and reached, else the nearest reached
+    unvisited cell (distance above 0, ties to the lowest flat index)."""
+    dist, first = bfs_flat_reference(walls, sensed, width, height, src, blocked)
+    goal = keep
+    if goal is None or visited[goal] or dist[goal] <= 0:
+        reached = [c for c, d in enumerate(dist) if d > 0 and not visited[c]]
+        goal = min(reached, key=lambda c: (dist[c], c), default=None)
+    return (None, -1, 0) if goal is None else (goal, dist[goal], first[goal])
+
+
+@pytest.mark.parametrize("maze_like", [False, True])
+def test_the_early_stopping_search_finds_what_the_full_search_finds(maze_like):
+    rng = np.random.default_rng(5 + maze_like)
+    for _ in range(300 if not maze_like else 60):
+        W, H, walls, sensed = _random_map(rng, maze_like)
+        n = W * H
+        walls, sensed = walls.tolist(), sensed.tolist()
+        visited = (rng.random(n) < rng.random()).tolist()
+        src = int(rng.integers(n))
+        blocked = rng.choice(n, int(rng.integers(0, 9)), replace=True).tolist()
+        # a kept goal that is valid, visited, blocked, the source itself, or none
+        keeps = [None, src, int(rng.integers(n))] + blocked[:1]
+        unvisited = [c for c in range(n) if not visited[c]]
+        if unvisited:
+            keeps.append(int(rng.choice(unvisited)))
+        for keep in keeps:
+            for blk in (blocked, ()):
+                want = nearest_reference(walls, sensed, visited, W, H, src, blk, keep)
+                assert nearest_unvisited(walls, sensed, visited, W, H, src, blk, keep) == want
+
+
+def test_the_early_stopping_search_on_a_fully_explored_map_finds_nothing():
+    W, H, walls, sensed = _random_map(np.random.default_rng(2), True)
+    n = W * H
+    assert nearest_unvisited(walls.tolist(), [True] * n, [True] * n, W, H, 0) == (None, -1, 0)
+
+
+def _closer_reference(walls, sensed, W, H, target, depth, before, at):
+    total = 0
+    for p in range(W * H):
+        if before[p] or at[p]:
+            d = bfs_flat_reference(walls, sensed, W, H, p)[0][target]
+            if 0 <= d < depth:
+                total += before[p]
+            elif d == depth:
+                total += at[p]
+    return total
+
+
+@pytest.mark.parametrize("maze_like", [False, True])
+def test_the_backward_count_equals_a_search_from_every_teammate(maze_like):
+    rng = np.random.default_rng(9 + maze_like)
+    for _ in range(200 if not maze_like else 40):
+        W, H, walls, sensed = _random_map(rng, maze_like)
+        n = W * H
+        walls, sensed = walls.tolist(), sensed.tolist()
+        before, at = [0] * n, [0] * n
+        for cell in rng.integers(0, n, int(rng.integers(0, 12))).tolist():
+            before[cell] += 1
+            at[cell] += int(rng.random() < 0.5)
+        target = int(rng.integers(n))
+        depth = int(rng.integers(0, W + H + 2))
+        want = _closer_reference(walls, sensed, W, H, target, depth, before, at)
+        seen = [0] * n
+        assert closer_count(walls, sensed, W, H, target, depth, before, at, 10**6, seen, 1) == want
+        for limit in range(0, want + 2):  # a capped count is at least the cap, an uncapped one exact
+            got = closer_count(walls, sensed, W, H, target, depth, before, at, limit, seen, limit + 2)
+            assert got >= limit if want >= limit else got == want
+
+
+def _old_minpos_choose(self, dist, frontier, current):
+    """minpos-v1's rule as first written: one search from every teammate."""
+    mine = dist[frontier]
+    rank = np.zeros(frontier.size, dtype=np.int64)
+    for j, cell in self.recent_teammates(self.params["recent_ticks"]).items():
+        d = self.distances_from(cell)[frontier]
+        closer = (d >= 0) & ((d < mine) | ((d == mine) & (j < self.robot_id)))
+        rank += closer
+    order = np.lexsort((frontier, mine, rank))
+    return int(frontier[order[0]])
+
+
+#: (maze, robots, loss, seed, ticks, params): crowded 32x32 runs where ranks are high, a 16x16 one, and the
+#: communication family's variants (fewer, older positions; repeated marks), with and without walls.
+EPISODES = [
+    ("japan2016hef", 24, 0.05, 2, 60, {}),
+    ("japan2016hef", 16, 0.1, 5, 80, {"comm": "event"}),
+    ("japan2016hef", 16, 0.05, 3, 80, {"comm": "voi", "repeat": "2"}),
+    ("2013japan", 8, 0.1, 4, 120, {"repeat": "3", "share_walls": "false"}),
+    ("2013japan", 4, 0.0, 1, 150, {"recent_ticks": "0"}),
+]
+
+
+@pytest.mark.parametrize("episode", EPISODES, ids=lambda e: "-".join(str(v) for v in e[:4]) + (
+    "-" + ",".join(f"{k}={v}" for k, v in e[5].items()) if e[5] else ""))
+@pytest.mark.parametrize("sid", ["minpos-v1", "dfs-v3"])
+def test_an_episode_plays_the_same_as_with_the_full_searches(sid, episode, monkeypatch):
+    maze, robots, loss, seed, ticks, params = episode
+    if sid == "dfs-v3":
+        params = {k: v for k, v in params.items() if k != "recent_ticks"}
+    settings = dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed, params=params)
+    fast = play(settings, ticks)
+    if sid == "minpos-v1":
+        monkeypatch.setattr(MinPos, "choose", _old_minpos_choose)
+    else:
+        monkeypatch.setattr(dfs_v3, "nearest_unvisited", nearest_reference)
+    assert play(settings, ticks) == fast
