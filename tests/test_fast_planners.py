@@ -7,9 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm.robot.search import bfs_flat_reference, closer_count, nearest_unvisited
-from swarm.robot.strategies import dfs_v3
+from swarm.robot.search import FifoSearch, bfs_flat_reference, closer_count, nearest_unvisited
+from swarm.robot.search import bfs
+from swarm.robot.strategies import dfs_v3, frontier_walker
+from swarm.robot.strategies.frontier import Frontier
+from swarm.robot.strategies.frontier_walker import FrontierWalker
 from swarm.robot.strategies.minpos import MinPos
+from swarm.robot.strategies.nearest import Nearest
+from swarm.robot.strategies.utility import Utility
+from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
 from tests.test_search_fast import _random_map
 
@@ -97,28 +103,82 @@ def _old_minpos_choose(self, dist, frontier, current):
     return int(frontier[order[0]])
 
 
-#: (maze, robots, loss, seed, ticks, params): crowded 32x32 runs where ranks are high, a 16x16 one, and the
-#: communication family's variants (fewer, older positions; repeated marks), with and without walls.
+class _FullSearch(FifoSearch):
+    """A FifoSearch that always searches the whole map (the code before searches stopped early)."""
+
+    def reach(self, cell):
+        dist, _ = self.complete()
+        return max(dist[cell], -1)
+
+
+def _old_frontier_search(self, walls, sensed, src, avoid):
+    dist, first = bfs(walls, sensed, self.map.width, self.map.height, src, avoid)
+    return self._choose(dist), dist, first
+
+
+def _full_searches(monkeypatch, sid):
+    """Patch the full searches back in for ``sid``."""
+    if sid == "minpos-v1":
+        monkeypatch.setattr(MinPos, "choose", _old_minpos_choose)
+    elif sid == "dfs-v3":
+        monkeypatch.setattr(dfs_v3, "nearest_unvisited", nearest_reference)
+    elif sid == "frontier-v1":
+        monkeypatch.setattr(Frontier, "_search", _old_frontier_search)
+    else:
+        monkeypatch.setattr(FrontierWalker, "keeps_current", False)
+        monkeypatch.setattr(Nearest, "keeps_current", False)
+        monkeypatch.setattr(Utility, "keeps_current", False)
+        monkeypatch.setattr(frontier_walker, "FifoSearch", _FullSearch)
+
+
+#: (maze, robots, loss, seed, ticks, params): crowded 32x32 runs where ranks are high, a 16x16 one, the
+#: communication family's variants (fewer, older positions; repeated marks), with and without walls, and a
+#: mixed team (speed periods: the ticks a robot only holds).
 EPISODES = [
     ("japan2016hef", 24, 0.05, 2, 60, {}),
     ("japan2016hef", 16, 0.1, 5, 80, {"comm": "event"}),
     ("japan2016hef", 16, 0.05, 3, 80, {"comm": "voi", "repeat": "2"}),
     ("2013japan", 8, 0.1, 4, 120, {"repeat": "3", "share_walls": "false"}),
-    ("2013japan", 4, 0.0, 1, 150, {"recent_ticks": "0"}),
+    ("2013japan", 4, 0.0, 1, 150, {}),
+    ("2013japan", 4, 0.05, 4, 150, "team"),
 ]
 
 
-@pytest.mark.parametrize("episode", EPISODES, ids=lambda e: "-".join(str(v) for v in e[:4]) + (
-    "-" + ",".join(f"{k}={v}" for k, v in e[5].items()) if e[5] else ""))
-@pytest.mark.parametrize("sid", ["minpos-v1", "dfs-v3"])
+def _episode_id(e):
+    extra = e[5] if isinstance(e[5], str) else ",".join(f"{k}={v}" for k, v in e[5].items())
+    return "-".join(str(v) for v in e[:4]) + ("-" + extra if extra else "")
+
+
+@pytest.mark.parametrize("episode", EPISODES, ids=_episode_id)
+@pytest.mark.parametrize("sid", ["minpos-v1", "dfs-v3", "frontier-v1", "nearest-v1", "utility-v1"])
 def test_an_episode_plays_the_same_as_with_the_full_searches(sid, episode, monkeypatch):
     maze, robots, loss, seed, ticks, params = episode
-    if sid == "dfs-v3":
-        params = {k: v for k, v in params.items() if k != "recent_ticks"}
-    settings = dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed, params=params)
-    fast = play(settings, ticks)
-    if sid == "minpos-v1":
-        monkeypatch.setattr(MinPos, "choose", _old_minpos_choose)
+    settings = dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed)
+    if params == "team":
+        settings["team"] = MIXED
     else:
-        monkeypatch.setattr(dfs_v3, "nearest_unvisited", nearest_reference)
+        settings["params"] = params
+    fast = play(settings, ticks)
+    _full_searches(monkeypatch, sid)
     assert play(settings, ticks) == fast
+
+
+@pytest.mark.parametrize("maze_like", [False, True])
+def test_a_search_stopped_at_a_cell_agrees_with_the_full_search(maze_like):
+    rng = np.random.default_rng(21 + maze_like)
+    for _ in range(200 if not maze_like else 40):
+        W, H, walls, sensed = _random_map(rng, maze_like)
+        n = W * H
+        walls, sensed = walls.tolist(), sensed.tolist()
+        src = int(rng.integers(n))
+        blocked = rng.choice(n, int(rng.integers(0, 9)), replace=True).tolist()
+        dist, first = bfs_flat_reference(walls, sensed, W, H, src, blocked)
+        fifo = FifoSearch(walls, sensed, W, H, src, blocked)
+        for cell in rng.integers(0, n, 4).tolist():  # several stops, then the rest
+            d = fifo.reach(cell)
+            assert d == dist[cell]
+            if d > 0:
+                assert fifo.first[cell] == first[cell]
+            reached = [c for c in range(n) if fifo.dist[c] >= 0]  # partial: the same where reached
+            assert all(fifo.dist[c] == dist[c] and fifo.first[c] == first[c] for c in reached)
+        assert fifo.complete() == (dist, first)

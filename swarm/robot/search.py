@@ -222,6 +222,89 @@ def nearest_unvisited(walls: Sequence[int], sensed: Sequence[bool], visited: Seq
     return None, -1, 0
 
 
+class FifoSearch:
+    """:func:`bfs_flat_reference` one step at a time: a planner asks for one cell's distance (:meth:`reach`),
+    and the search goes only as far as that cell; :meth:`complete` then finishes it when the planner needs
+    every distance after all. The FIFO is the reference's, so every cell gets the same distance and first
+    move whenever the search stops (a cell's are fixed when it is first reached).
+    """
+
+    def __init__(self, walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, src: int,
+                 blocked: Iterable[int] = ()) -> None:
+        self.walls, self.sensed, self.width, self.src = walls, sensed, width, src
+        n = width * height
+        self.dist = [-1] * n
+        self.first = [0] * n
+        self.blocked = list(blocked)
+        for b in self.blocked:
+            self.dist[b] = -2  # never entered
+        self.dist[src] = 0
+        self._queue = [src]
+        self._next = 0  # position in the queue of the next cell to expand
+        self._done = False
+
+    def reach(self, cell: int) -> int:
+        """The distance of ``cell`` (-1: not reached), searching only until it is reached."""
+        dist = self.dist
+        if dist[cell] == -1 and not self._done:
+            self._expand(cell)
+        return dist[cell] if dist[cell] >= 0 else -1
+
+    def complete(self) -> tuple[list[int], list[int]]:
+        """Every distance and first move, as :func:`bfs_flat_reference` returns them."""
+        if not self._done:
+            self._expand(-1)
+        for b in self.blocked:
+            if self.dist[b] == -2:
+                self.dist[b] = -1
+        self.blocked = []
+        return self.dist, self.first
+
+    def _expand(self, stop: int) -> None:
+        walls, sensed, width, src = self.walls, self.sensed, self.width, self.src
+        dist, first, queue = self.dist, self.first, self._queue
+        last_row = len(dist) - width
+        i = self._next
+        while i < len(queue):
+            c = queue[i]
+            i += 1
+            if not sensed[c]:
+                continue
+            w = walls[c]
+            d = dist[c] + 1
+            f = first[c]
+            x = c % width
+            root = c == src
+            if not w & _N and c >= width:
+                nb = c - width
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = NORTH if root else f
+                    queue.append(nb)
+            if not w & _E and x < width - 1:
+                nb = c + 1
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = EAST if root else f
+                    queue.append(nb)
+            if not w & _S and c < last_row:
+                nb = c + width
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = SOUTH if root else f
+                    queue.append(nb)
+            if not w & _W and x > 0:
+                nb = c - 1
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = WEST if root else f
+                    queue.append(nb)
+            if stop >= 0 and dist[stop] != -1:
+                break
+        self._next = i
+        self._done = i >= len(queue)
+
+
 def closer_count(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, target: int,
                  depth: int, before: Sequence[int], at: Sequence[int], limit: int,
                  seen: list[int], stamp: int) -> int:

@@ -59,7 +59,8 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot.search import bfs, flat_arrays, random_open_move
+from swarm.robot import search
+from swarm.robot.search import FifoSearch, bfs, flat_arrays, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy, int_lists
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
@@ -232,6 +233,25 @@ class Frontier(Strategy):
         score = utility - self._beta * d[frontier]
         return int(frontier[int(np.argmax(score))])  # argmax: first maximum, i.e. lowest flat index
 
+    def _search(self, walls: np.ndarray, sensed: np.ndarray, src: int, avoid: set[int]) -> tuple[
+            int | None, np.ndarray | list[int], np.ndarray | list[int]]:
+        """:meth:`_choose` on this tick's search from ``src`` around ``avoid``, with its distances and first
+        moves. While the current target is kept (:meth:`_choose`'s first rule) only its distance matters: the
+        search stops there (the same values as the full search, on the small maps the Python search runs)."""
+        m = self.map
+        W, H = m.width, m.height
+        if self.target is not None and not m.visited[self.target[1], self.target[0]] and \
+                np.count_nonzero(sensed) < search.PYTHON_BELOW:
+            cur = self.target[1] * W + self.target[0]
+            fifo = FifoSearch(walls.tolist(), sensed.tolist(), W, H, src, avoid)
+            d = fifo.reach(cur)
+            if d > 0 and not self._yields(cur, d):
+                return cur, fifo.dist, fifo.first
+            dist, first = (np.array(v, dtype=np.int64) for v in fifo.complete())
+        else:
+            dist, first = bfs(walls, sensed, W, H, src, avoid)
+        return self._choose(dist), dist, first
+
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         m = self.map
         W, H = m.width, m.height
@@ -247,8 +267,7 @@ class Frontier(Strategy):
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
-        dist, first = bfs(walls, sensed, W, H, src, avoid)
-        choice = self._choose(dist)
+        choice, dist, first = self._search(walls, sensed, src, avoid)
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.

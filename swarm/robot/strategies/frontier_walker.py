@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot.search import bfs_flat, flat_map, random_open_move
+from swarm.robot.search import FifoSearch, bfs_flat, flat_map, random_open_move
 from swarm.robot.strategies.frontier import read_target_message, target_of
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -55,6 +55,9 @@ TRAFFIC = {
 
 class FrontierWalker(Strategy):
     """Walks to the frontier cell :meth:`choose` picks; not a built-in by itself (no id of its own)."""
+
+    #: Whether :meth:`choose` returns ``current`` whenever it is given one (the search then stops at it).
+    keeps_current = False
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -133,6 +136,23 @@ class FrontierWalker(Strategy):
                 current = c
         return self.choose(d, frontier, current)
 
+    def _search(self, walls: list[int], sensed: list[bool], src: int, avoid: set[int],
+                ) -> tuple[int | None, list[int], list[int]]:
+        """The choice, the distances and the first moves of this tick's search from ``src`` around
+        ``avoid``. A strategy that keeps a reachable unexplored target (``keeps_current``) needs only that
+        target's distance and first move: the search stops there (the same values as the full search)."""
+        m = self.map
+        W, H = m.width, m.height
+        if self.keeps_current and self.target is not None and not m.visited[self.target[1], self.target[0]]:
+            c = self.target[1] * W + self.target[0]
+            search = FifoSearch(walls, sensed, W, H, src, avoid)
+            if search.reach(c) > 0:
+                return c, search.dist, search.first
+            dist, first = search.complete()
+        else:
+            dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
+        return self._pick(dist), dist, first
+
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         m = self.map
         W, H = m.width, m.height
@@ -145,8 +165,7 @@ class FrontierWalker(Strategy):
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
-        dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
-        choice = self._pick(dist)
+        choice, dist, first = self._search(walls, sensed, src, avoid)
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
@@ -193,10 +212,11 @@ class FrontierWalker(Strategy):
             m = self.map
             W = m.width
             walls, sensed = self.flat = flat_map(m)
-            dist, _ = bfs_flat(walls, sensed, W, m.height, y * W + x)
             c = self.target[1] * W + self.target[0]
-            if dist[c] > 0 and not m.visited[self.target[1], self.target[0]]:
-                cost = dist[c]
+            if not m.visited[self.target[1], self.target[0]]:
+                d = FifoSearch(walls, sensed, W, m.height, y * W + x).reach(c)  # only as far as the target
+                if d > 0:
+                    cost = d
         return STAY, [(BROADCAST, self.message(x, y, cost))]
 
 

@@ -42,6 +42,7 @@ class Nearest(FrontierWalker):
 
     id = "nearest-v1"
     PARAMS = {**TRAFFIC}
+    keeps_current = True
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
         if current is not None:

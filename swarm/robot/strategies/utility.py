@@ -66,6 +66,7 @@ class Utility(TargetAnnouncer):
 
     id = "utility-v1"
     PARAMS = PARAMS
+    keeps_current = True
 
     def _discount(self, utility: np.ndarray, fx: np.ndarray, fy: np.ndarray, tx: int, ty: int) -> None:
         manhattan = np.abs(fx - tx) + np.abs(fy - ty)
