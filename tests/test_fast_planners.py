@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from swarm.robot.search import FifoSearch, bfs_flat_reference, closer_count, nearest_unvisited
+from swarm.robot import knowledge
+from swarm.robot.knowledge import KnownMap
 from swarm.robot.search import bfs
 from swarm.robot.strategies import dfs_v3, frontier_walker
 from swarm.robot.strategies.frontier import Frontier
@@ -17,7 +19,9 @@ from swarm.robot.strategies.nearest import Nearest
 from swarm.robot.strategies.utility import Utility
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
+from tests import test_search_fast
 from tests.test_search_fast import _random_map
+from world.maze import load_maze
 
 
 def nearest_reference(walls, sensed, visited, width, height, src, blocked=(), keep=None):
@@ -182,3 +186,42 @@ def test_a_search_stopped_at_a_cell_agrees_with_the_full_search(maze_like):
             reached = [c for c in range(n) if fifo.dist[c] >= 0]  # partial: the same where reached
             assert all(fifo.dist[c] == dist[c] and fifo.first[c] == first[c] for c in reached)
         assert fifo.complete() == (dist, first)
+
+
+@pytest.mark.parametrize("few", [0, 10**9], ids=["numpy", "python"])
+@pytest.mark.parametrize("kind", ["dfs", "frontier", "commrl"])
+def test_both_merges_are_the_one_by_one_merge(kind, few, monkeypatch):
+    monkeypatch.setattr(knowledge, "FEW_NEW", few)
+    test_search_fast.test_the_vectorised_merge_is_the_one_by_one_merge(kind)
+
+
+def test_the_python_merge_equals_the_numpy_one_on_real_mazes():
+    rng = np.random.default_rng(31)
+    taken = 0
+    for trial in range(300):
+        walls2d = load_maze(str(rng.choice(["2013japan", "japan2016hef"]))).walls
+        H, W = walls2d.shape
+        n = W * H
+        maps = [KnownMap(W, H) for _ in range(2)]
+        for c in rng.choice(n, int(rng.integers(0, n // 2)), replace=False).tolist():
+            for m in maps:
+                m.sense(c % W, c // W, int(walls2d[c // W, c % W]))
+        cells = rng.integers(0, n, int(rng.integers(1, 40)))
+        walls = walls2d.ravel()[cells].astype(np.int64)
+        noise = rng.random(cells.size)
+        walls[noise < 0.1] = -1  # marks without walls
+        if rng.random() < 0.3:  # a contradiction somewhere
+            k = int(rng.integers(cells.size))
+            walls[k] = int(rng.integers(0, 16))
+        results = []
+        for m, few in zip(maps, (0, 10**9)):
+            knowledge.FEW_NEW = few
+            try:
+                results.append(m.merge_marks(cells, walls))
+            finally:
+                knowledge.FEW_NEW = 16
+        assert results[0] == results[1]
+        taken += results[0]
+        a, b = maps
+        assert (a.walls == b.walls).all() and (a.sensed == b.sensed).all() and (a.visited == b.visited).all()
+    assert taken > 100

@@ -26,6 +26,7 @@ class KnownMap:
         self.visited = np.zeros((height, width), dtype=bool)  # explored by this robot or a teammate it heard
         self.own = np.zeros((height, width), dtype=bool)  # explored by this robot itself
         self._nb: tuple[np.ndarray, np.ndarray] | None = None
+        self._side_list: list[list[tuple[int, int, int]]] | None = None
         self.shape_xy = np.array([width, height], dtype=np.uint64)  # bounds of x, y (vectorised checks)
 
     def inside(self, x: int, y: int) -> bool:
@@ -106,6 +107,11 @@ class KnownMap:
             if (flat_walls[c[before]] != w[before]).any():
                 return False
             u, wu = c[~before], w[~before].astype(np.uint8)
+            if u.size <= FEW_NEW:  # the usual tick: a few new cells, cheaper one by one than in numpy
+                if not self._merge_few_new(u.tolist(), wu.tolist()):
+                    return False
+                self.visited.reshape(-1)[cells] = True
+                return True
             after = flat_walls.copy()
             after[u] = wu
             if (after[u] != wu).any():
@@ -127,6 +133,46 @@ class KnownMap:
         self.visited.reshape(-1)[cells] = True
         return True
 
+    def _merge_few_new(self, cells: list[int], walls: list[int]) -> bool:
+        """:meth:`merge_marks`' step for the marks of cells not sensed yet, one cell at a time in Python. The
+        same checks, all made before anything changes, and the same changes: marks of one new cell agree,
+        every side of a new cell agrees with a sensed or newly marked neighbour; then the walls, and the
+        facing walls of the neighbours not known."""
+        new: dict[int, int] = {}
+        for c, w in zip(cells, walls):
+            if new.setdefault(c, w) != w:
+                return False  # two marks of one new cell disagree
+        flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
+        sides = self._sides()
+        out: list[tuple[int, int]] = []  # (neighbour not known, its wall facing a new cell's wall)
+        for c, w in new.items():
+            for p, bit, back in sides[c]:
+                side = w & bit
+                if p in new:
+                    if (new[p] & back != 0) != (side != 0):
+                        return False
+                elif flat_sensed.item(p):
+                    if (flat_walls.item(p) & back != 0) != (side != 0):
+                        return False
+                elif side:
+                    out.append((p, back))
+        for p, back in out:
+            flat_walls[p] = flat_walls.item(p) | back
+        for c, w in new.items():
+            flat_walls[c] = w
+            flat_sensed[c] = True
+        return True
+
+    def _sides(self) -> list[list[tuple[int, int, int]]]:
+        """Per flat cell, (neighbour, the wall bit towards it, the neighbour's bit facing back) for each
+        neighbour on the map, N, E, S, W (cached)."""
+        if self._side_list is None:
+            nb, ins = self._neighbours()
+            bits, back = _BITS.tolist(), _OPPOSITE.tolist()
+            self._side_list = [[(p, bits[a], back[a]) for a, (p, i) in enumerate(zip(row, inside)) if i]
+                               for row, inside in zip(nb.tolist(), ins.tolist())]
+        return self._side_list
+
     def _neighbours(self) -> tuple[np.ndarray, np.ndarray]:
         """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached)."""
         if self._nb is None:
@@ -138,5 +184,8 @@ class KnownMap:
         return self._nb
 
 
+#: Up to this many marks of new cells in one tick are merged one by one in Python (KnownMap._merge_few_new):
+#: 63 marks of which 3 are new took 69 us in numpy and 35 one by one; 10 new, 73 and 49 (docs/performance.md).
+FEW_NEW = 16
 _BITS = np.array([1, 2, 4, 8], dtype=np.uint8)  # N, E, S, W
 _OPPOSITE = np.array([4, 8, 1, 2], dtype=np.uint8)  # the neighbour's wall facing back

@@ -12,9 +12,10 @@ What a robot does every tick, on its own known map:
 1. **Frontier cells**: unexplored cells (by itself or a teammate it heard) reachable over known-open edges.
 2. **Distances**: ``d_i(f)``, its BFS distance; ``d_j(f)`` for every teammate j heard within ``recent_ticks``
    ticks, the BFS distance on this robot's map from the cell j was last heard in (a teammate whose distance is
-   unknown, no known path, is not closer). A BFS from each robot over the known map gives the same distances
-   as Bautin's wavefront from each frontier, at the cost of one search per teammate instead of one per
-   frontier.
+   unknown, no known path, is not closer). As in Bautin's wavefront, a search backwards from each frontier
+   finds the teammates closer to it than the robot (at the distances a search from their cells gives); each
+   search goes no deeper than the robot's own distance and stops once the frontier cannot beat the best one
+   so far, and the first frontier of rank 0 ends the computation (point 4's order).
 3. **Rank** ``r_i(f) = |{j : d_j(f) < d_i(f)}|``, a teammate at the same distance counting as closer when its
    id is lower, so of two robots at equal distance exactly one ranks first.
 4. **Target**: the frontier of least ``(r_i(f), d_i(f), y * W + x)``, recomputed every tick as in MinPos
