@@ -147,7 +147,8 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
 
 
 #: Median Agent.step per robot-tick the planners are built for (64 robots, 32x32, 5% loss), microseconds.
-TARGET_US = {"dfs": 100, "frontier": 300, "commrl": 300, "memory-greedy": 300}
+TARGET_US = {"dfs": 100, "frontier": 300, "commrl": 300, "memory-greedy": 300, "nearest": 300, "utility": 300,
+             "minpos": 300, "auction": 300}
 
 
 def planners(strategies: list[str], robots: int, ticks: int, maze: str) -> None:
