@@ -28,18 +28,27 @@ class KnownMap:
         self._nb: tuple[np.ndarray, np.ndarray] | None = None
         self._side_list: list[list[tuple[int, int, int]]] | None = None
         self.shape_xy = np.array([width, height], dtype=np.uint64)  # bounds of x, y (vectorised checks)
+        #: How many times :meth:`sense` changed the walls of a cell already sensed (only a false mark, or the
+        #: robot's own sensing correcting one, does that): whoever remembers marks as merged starts again.
+        self.resensed = 0
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height
 
     def sense(self, x: int, y: int, walls: int) -> None:
         """Record the four walls of (x, y); the neighbours' facing walls follow."""
-        self.walls[y, x] = walls
-        self.sensed[y, x] = True
+        known, sensed = self.walls, self.sensed
+        if sensed[y, x] and known[y, x] != walls:
+            self.resensed += 1
+        known[y, x] = walls
+        sensed[y, x] = True
         for move, (dx, dy, bit) in DIRS.items():
             nx, ny = x + dx, y + dy
             if walls & bit and self.inside(nx, ny):
-                self.walls[ny, nx] |= OPPOSITE_BIT[bit]
+                back = OPPOSITE_BIT[bit]
+                if not known[ny, nx] & back and sensed[ny, nx]:
+                    self.resensed += 1
+                known[ny, nx] |= back
 
     def mark(self, x: int, y: int, own: bool = False) -> None:
         if self.inside(x, y):
@@ -131,6 +140,29 @@ class KnownMap:
             flat_walls[u] = wu
             flat_sensed[u] = True
         self.visited.reshape(-1)[cells] = True
+        return True
+
+    def merge_mark_list(self, cells: list[int], walls: list[int]) -> bool:
+        """:meth:`merge_marks` of marks given as lists (a tick's few marks of cells not merged before): the
+        same checks and changes, in Python unless more than ``FEW_NEW`` are of cells not sensed yet."""
+        flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
+        new_c: list[int] = []
+        new_w: list[int] = []
+        for c, w in zip(cells, walls):
+            if w >= 0:
+                if flat_sensed.item(c):
+                    if flat_walls.item(c) != w:
+                        return False  # contradicts what it sensed: one message of these is rejected
+                else:
+                    new_c.append(c)
+                    new_w.append(w)
+        if len(new_c) > FEW_NEW:
+            return self.merge_marks(np.array(cells, dtype=np.int64), np.array(walls, dtype=np.int64))
+        if new_c and not self._merge_few_new(new_c, new_w):
+            return False
+        flat_visited = self.visited.reshape(-1)
+        for c in cells:
+            flat_visited[c] = True
         return True
 
     def _merge_few_new(self, cells: list[int], walls: list[int]) -> bool:

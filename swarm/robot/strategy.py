@@ -157,6 +157,10 @@ class Strategy(ABC):
         #: Each robot's capabilities as far as it knows them (None entries: unknown), or None: no team file.
         self.team: tuple[RobotSpec | None, ...] | None = None
         self._starts: tuple[tuple[int, int], ...] | None = None
+        #: Payloads :meth:`receive_packed` merged, -> (x, y): while no sensed cell's walls change (the map's
+        #: ``resensed`` count), such a mark again changes nothing on the map.
+        self._merged_marks: dict[bytes, tuple[int, int]] = {}
+        self._merged_for: tuple[KnownMap, int] | None = None
         p = self.params
         #: The sending side of the communication family (swarm.robot.comm), or None: a broadcast every tick.
         self.comm_gate: comm.Gate | None = None
@@ -220,26 +224,64 @@ class Strategy(ABC):
         each bad one."""
         if type(self).receive is not Strategy.receive:
             return False
-        cells = int_lists(msgs, (2, 3))
-        if cells is None or (msgs and cells.shape[1] == 3 and (cells[:, 2] < 0).any()):
-            return False
-        if cells.shape[1] == 2:
-            cells = np.concatenate([cells, np.full((cells.shape[0], 1), -1, dtype=np.int64)], axis=1)
-        return self.merge_cells([src for src, _ in msgs], cells)
+        m = self.map
+        merged = self._merged_marks
+        if self._merged_for != (m, m.resensed) or len(merged) > 4 * m.width * m.height:
+            merged.clear()
+            self._merged_for = (m, m.resensed)
+        try:
+            # Most of a tick's marks repeat payloads merged before (a teammate in a cell this robot heard of
+            # or sensed): the map already holds them, and only the sender's position changes.
+            fresh = [msg for msg in msgs if msg[1] not in merged]
+        except TypeError:  # an unhashable payload (a bytearray): the vectorised step below takes them all
+            fresh, merged = msgs, {}
+        xs: list[int] = []
+        ys: list[int] = []
+        small = _small_marks(fresh, m.width, m.height) if fresh is not msgs else None
+        if small is not None:  # a few fresh marks of small ints: merged in Python, without numpy's overhead
+            xs, ys, walls = small
+            if not m.merge_mark_list([y * m.width + x for x, y in zip(xs, ys)], walls):
+                return False
+        elif fresh:
+            cells = int_lists(fresh, (2, 3))
+            if cells is None or (cells.shape[1] == 3 and (cells[:, 2] < 0).any()):
+                return False
+            if cells.shape[1] == 2:
+                cells = np.concatenate([cells, np.full((cells.shape[0], 1), -1, dtype=np.int64)], axis=1)
+            if not self._merge_map(cells):
+                return False
+            xs, ys = cells[:, 0].tolist(), cells[:, 1].tolist()
+        t, teammates, new = self.t, self.teammates, iter(zip(xs, ys))
+        if fresh is msgs:
+            teammates.update(zip((src for src, _ in msgs), zip(xs, ys, repeat(t))))
+        else:
+            for src, payload in msgs:  # in order, as merge_cell would (the last message of a sender wins)
+                x, y = merged.get(payload) or next(new)
+                teammates[src] = (x, y, t)
+        if merged is self._merged_marks:
+            for (_, payload), x, y in zip(fresh, xs, ys):
+                if type(payload) is bytes:
+                    merged[payload] = (x, y)
+        return True
 
     def merge_cells(self, srcs: list[int], marks: np.ndarray) -> bool:
         """:meth:`merge_cell` of every message at once, or nothing and False (see :meth:`receive_all`);
         ``marks`` is ``(k, 3)``: x, y, walls (-1: none) of the mark ``srcs[i]`` sent."""
+        if not self._merge_map(marks):
+            return False
+        self.teammates.update(zip(srcs, zip(marks[:, 0].tolist(), marks[:, 1].tolist(), repeat(self.t))))
+        return True
+
+    def _merge_map(self, marks: np.ndarray) -> bool:
+        """The map's part of :meth:`merge_cells`: every mark in bounds and consistent, then merged; or
+        nothing and False."""
         m = self.map
         xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
         # Unsigned views: a negative coordinate is out of range too; walls -1 (none) .. 15.
         if not ((marks[:, :2].view(np.uint64) < m.shape_xy).all()
                 and ((walls + 1).view(np.uint64) <= 16).all()):
             return False
-        if not m.merge_marks(ys * m.width + xs, walls):
-            return False
-        self.teammates.update(zip(srcs, zip(xs.tolist(), ys.tolist(), repeat(self.t))))
-        return True
+        return m.merge_marks(ys * m.width + xs, walls)
 
     def cell_message(self, x: int, y: int) -> list[int]:
         """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else
@@ -362,9 +404,42 @@ def parse_param_args(items: list[str]) -> dict[str, str]:
     return out
 
 
-#: Bytes that are not a one-byte msgpack int (the header column, xor-ed with the expected header, must be 0).
-_NOT_FIXINT = np.zeros(256, dtype=bool)
-_NOT_FIXINT[0x80:0xE0] = True
+#: At most this many fresh marks are decoded in Python by :func:`_small_marks` (more: one numpy step).
+_FEW_MARKS = 32
+
+
+def _small_marks(msgs: list[tuple[int, bytes]], width: int, height: int
+                 ) -> tuple[list[int], list[int], list[int]] | None:
+    """The x, y and walls (-1: none) of ``[x, y]`` and ``[x, y, walls]`` marks of one-byte ints ``0..127``
+    inside a ``width x height`` map, walls ``0..15``, read from the bytes; None for anything else (or
+    more than ``_FEW_MARKS``): the caller's general path decides."""
+    if len(msgs) > _FEW_MARKS:
+        return None
+    xs: list[int] = []
+    ys: list[int] = []
+    walls: list[int] = []
+    for _, p in msgs:
+        if type(p) is not bytes:
+            return None
+        n = len(p)
+        if n == 4 and p[0] == 0x93:
+            x, y, w = p[1], p[2], p[3]
+            if w > 15:
+                return None
+        elif n == 3 and p[0] == 0x92:
+            x, y, w = p[1], p[2], -1
+        else:
+            return None
+        if not (x < width and y < height and x < 0x80 and y < 0x80):  # 0x80..: not a positive fixint
+            return None
+        xs.append(x)
+        ys.append(y)
+        walls.append(w)
+    return xs, ys, walls
+
+
+#: The bytes that are a one-byte msgpack int (a positive or a negative fixint: -32..127).
+_FIXINTS = bytes(range(0x80)) + bytes(range(0xE0, 0x100))
 
 
 def int_lists(msgs: list[tuple[int, bytes]], lengths: tuple[int, ...]) -> np.ndarray | None:
@@ -378,12 +453,15 @@ def int_lists(msgs: list[tuple[int, bytes]], lengths: tuple[int, ...]) -> np.nda
         return np.zeros((0, lengths[0]), dtype=np.int64)
     payloads = [p for _, p in msgs]
     sizes = set(map(len, payloads))
-    if len(sizes) == 1 and (size := sizes.pop()) - 1 in lengths and set(map(type, payloads)) == {bytes}:
-        raw = np.frombuffer(bytearray(b"".join(payloads)), dtype=np.uint8).reshape(-1, size)
-        # 0x90 | L: a fixarray of L items; items 0x00-0x7f and 0xe0-0xff: one-byte ints.
-        raw[:, 0] ^= 0x90 | (size - 1)  # (a copy: the joined bytes are this function's own)
-        if not _NOT_FIXINT[raw].any():
-            return raw[:, 1:].view(np.int8).astype(np.int64)
+    if (len(sizes) == 1 and (size := sizes.pop()) - 1 in lengths and size <= 16
+            and set(map(type, payloads)) == {bytes}):
+        joined = b"".join(payloads)
+        # Every payload a fixarray of L items (0x90 | L), and nothing else in them but one-byte ints: deleting
+        # the fixints leaves exactly the headers.
+        header = bytes((0x90 | (size - 1),))
+        k = len(payloads)
+        if joined[::size] == header * k and len(joined.translate(None, _FIXINTS)) == k:
+            return np.frombuffer(joined, dtype=np.int8).reshape(-1, size)[:, 1:].astype(np.int64)
     try:
         lists = [msgpack.unpackb(p, raw=False) for p in payloads]
     except Exception:
