@@ -26,19 +26,29 @@ class KnownMap:
         self.visited = np.zeros((height, width), dtype=bool)  # explored by this robot or a teammate it heard
         self.own = np.zeros((height, width), dtype=bool)  # explored by this robot itself
         self._nb: tuple[np.ndarray, np.ndarray] | None = None
+        self._side_list: list[list[tuple[int, int, int]]] | None = None
         self.shape_xy = np.array([width, height], dtype=np.uint64)  # bounds of x, y (vectorised checks)
+        #: How many times :meth:`sense` changed the walls of a cell already sensed (only a false mark, or the
+        #: robot's own sensing correcting one, does that): whoever remembers marks as merged starts again.
+        self.resensed = 0
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height
 
     def sense(self, x: int, y: int, walls: int) -> None:
         """Record the four walls of (x, y); the neighbours' facing walls follow."""
-        self.walls[y, x] = walls
-        self.sensed[y, x] = True
+        known, sensed = self.walls, self.sensed
+        if sensed[y, x] and known[y, x] != walls:
+            self.resensed += 1
+        known[y, x] = walls
+        sensed[y, x] = True
         for move, (dx, dy, bit) in DIRS.items():
             nx, ny = x + dx, y + dy
             if walls & bit and self.inside(nx, ny):
-                self.walls[ny, nx] |= OPPOSITE_BIT[bit]
+                back = OPPOSITE_BIT[bit]
+                if not known[ny, nx] & back and sensed[ny, nx]:
+                    self.resensed += 1
+                known[ny, nx] |= back
 
     def mark(self, x: int, y: int, own: bool = False) -> None:
         if self.inside(x, y):
@@ -106,6 +116,11 @@ class KnownMap:
             if (flat_walls[c[before]] != w[before]).any():
                 return False
             u, wu = c[~before], w[~before].astype(np.uint8)
+            if u.size <= FEW_NEW:  # the usual tick: a few new cells, cheaper one by one than in numpy
+                if not self._merge_few_new(u.tolist(), wu.tolist()):
+                    return False
+                self.visited.reshape(-1)[cells] = True
+                return True
             after = flat_walls.copy()
             after[u] = wu
             if (after[u] != wu).any():
@@ -127,6 +142,69 @@ class KnownMap:
         self.visited.reshape(-1)[cells] = True
         return True
 
+    def merge_mark_list(self, cells: list[int], walls: list[int]) -> bool:
+        """:meth:`merge_marks` of marks given as lists (a tick's few marks of cells not merged before): the
+        same checks and changes, in Python unless more than ``FEW_NEW`` are of cells not sensed yet."""
+        flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
+        new_c: list[int] = []
+        new_w: list[int] = []
+        for c, w in zip(cells, walls):
+            if w >= 0:
+                if flat_sensed.item(c):
+                    if flat_walls.item(c) != w:
+                        return False  # contradicts what it sensed: one message of these is rejected
+                else:
+                    new_c.append(c)
+                    new_w.append(w)
+        if len(new_c) > FEW_NEW:
+            return self.merge_marks(np.array(cells, dtype=np.int64), np.array(walls, dtype=np.int64))
+        if new_c and not self._merge_few_new(new_c, new_w):
+            return False
+        flat_visited = self.visited.reshape(-1)
+        for c in cells:
+            flat_visited[c] = True
+        return True
+
+    def _merge_few_new(self, cells: list[int], walls: list[int]) -> bool:
+        """:meth:`merge_marks`' step for the marks of cells not sensed yet, one cell at a time in Python. The
+        same checks, all made before anything changes, and the same changes: marks of one new cell agree,
+        every side of a new cell agrees with a sensed or newly marked neighbour; then the walls, and the
+        facing walls of the neighbours not known."""
+        new: dict[int, int] = {}
+        for c, w in zip(cells, walls):
+            if new.setdefault(c, w) != w:
+                return False  # two marks of one new cell disagree
+        flat_walls, flat_sensed = self.walls.reshape(-1), self.sensed.reshape(-1)
+        sides = self._sides()
+        out: list[tuple[int, int]] = []  # (neighbour not known, its wall facing a new cell's wall)
+        for c, w in new.items():
+            for p, bit, back in sides[c]:
+                side = w & bit
+                if p in new:
+                    if (new[p] & back != 0) != (side != 0):
+                        return False
+                elif flat_sensed.item(p):
+                    if (flat_walls.item(p) & back != 0) != (side != 0):
+                        return False
+                elif side:
+                    out.append((p, back))
+        for p, back in out:
+            flat_walls[p] = flat_walls.item(p) | back
+        for c, w in new.items():
+            flat_walls[c] = w
+            flat_sensed[c] = True
+        return True
+
+    def _sides(self) -> list[list[tuple[int, int, int]]]:
+        """Per flat cell, (neighbour, the wall bit towards it, the neighbour's bit facing back) for each
+        neighbour on the map, N, E, S, W (cached)."""
+        if self._side_list is None:
+            nb, ins = self._neighbours()
+            bits, back = _BITS.tolist(), _OPPOSITE.tolist()
+            self._side_list = [[(p, bits[a], back[a]) for a, (p, i) in enumerate(zip(row, inside)) if i]
+                               for row, inside in zip(nb.tolist(), ins.tolist())]
+        return self._side_list
+
     def _neighbours(self) -> tuple[np.ndarray, np.ndarray]:
         """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached)."""
         if self._nb is None:
@@ -138,5 +216,8 @@ class KnownMap:
         return self._nb
 
 
+#: Up to this many marks of new cells in one tick are merged one by one in Python (KnownMap._merge_few_new):
+#: 63 marks of which 3 are new took 69 us in numpy and 35 one by one; 10 new, 73 and 49 (docs/performance.md).
+FEW_NEW = 16
 _BITS = np.array([1, 2, 4, 8], dtype=np.uint8)  # N, E, S, W
 _OPPOSITE = np.array([4, 8, 1, 2], dtype=np.uint8)  # the neighbour's wall facing back

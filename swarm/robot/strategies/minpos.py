@@ -12,9 +12,10 @@ What a robot does every tick, on its own known map:
 1. **Frontier cells**: unexplored cells (by itself or a teammate it heard) reachable over known-open edges.
 2. **Distances**: ``d_i(f)``, its BFS distance; ``d_j(f)`` for every teammate j heard within ``recent_ticks``
    ticks, the BFS distance on this robot's map from the cell j was last heard in (a teammate whose distance is
-   unknown, no known path, is not closer). A BFS from each robot over the known map gives the same distances
-   as Bautin's wavefront from each frontier, at the cost of one search per teammate instead of one per
-   frontier.
+   unknown, no known path, is not closer). As in Bautin's wavefront, a search backwards from each frontier
+   finds the teammates closer to it than the robot (at the distances a search from their cells gives); each
+   search goes no deeper than the robot's own distance and stops once the frontier cannot beat the best one
+   so far, and the first frontier of rank 0 ends the computation (point 4's order).
 3. **Rank** ``r_i(f) = |{j : d_j(f) < d_i(f)}|``, a teammate at the same distance counting as closer when its
    id is lower, so of two robots at equal distance exactly one ranks first.
 4. **Target**: the frontier of least ``(r_i(f), d_i(f), y * W + x)``, recomputed every tick as in MinPos
@@ -42,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from swarm.robot.intent import prefer_unclaimed
+from swarm.robot.search import closer_count
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
 from swarm.robot.strategy import Param
 
@@ -60,11 +62,33 @@ class MinPos(FrontierWalker):
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
         frontier = prefer_unclaimed(frontier, self.claims())  # share_intent: unclaimed cells first
+        # The frontier of least (rank, own distance, flat index). Frontiers are taken in the order (own
+        # distance, flat index), so one only wins with a lower rank than the best so far, and the first one of
+        # rank 0 is the answer. A frontier's rank is counted by one search backwards from it, no deeper than
+        # the robot's own distance, that stops once the count reaches the best rank so far: the teammates
+        # closer to it than the robot are the ones that search meets (the distances are the same as a search
+        # from each teammate's cell, so the ranks are too).
+        teammates = self.recent_teammates(self.params["recent_ticks"])
         mine = dist[frontier]
-        rank = np.zeros(frontier.size, dtype=np.int64)
-        for j, cell in self.recent_teammates(self.params["recent_ticks"]).items():
-            d = self.distances_from(cell)[frontier]
-            closer = (d >= 0) & ((d < mine) | ((d == mine) & (j < self.robot_id)))
-            rank += closer
-        order = np.lexsort((frontier, mine, rank))  # by rank, then own distance, then flat index
-        return int(frontier[order[0]])
+        order = np.lexsort((frontier, mine))
+        if not teammates:
+            return int(frontier[order[0]])
+        walls, sensed = self.flat
+        W, H = self.map.width, self.map.height
+        n = W * H
+        before = [0] * n  # teammates per cell: closer at a smaller distance
+        at = [0] * n  # teammates per cell with a lower id: closer at the same distance
+        me = self.robot_id
+        for j, cell in teammates.items():
+            before[cell] += 1
+            if j < me:
+                at[cell] += 1
+        seen = [0] * n
+        best_rank, best = len(teammates) + 1, -1
+        for stamp, (f, d) in enumerate(zip(frontier[order].tolist(), mine[order].tolist()), start=1):
+            rank = closer_count(walls, sensed, W, H, f, d, before, at, best_rank, seen, stamp)
+            if rank < best_rank:
+                best_rank, best = rank, f
+                if rank == 0:
+                    break
+        return best

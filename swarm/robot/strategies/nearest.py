@@ -47,6 +47,7 @@ class Nearest(FrontierWalker):
 
     id = "nearest-v1"
     PARAMS = {**TRAFFIC}
+    keeps_current = True
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
         claims = self.claims()  # share_intent: teammates' announced targets (empty without it)
