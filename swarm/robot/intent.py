@@ -102,12 +102,7 @@ def receive(s: Strategy, targets: dict, src: int, msg: Any) -> None:
 def merge_marks_packed(s: Strategy, msgs: list[tuple[int, bytes]]) -> bool:
     """The tick's ``[x, y(, walls)]`` marks in one vectorised step (what Strategy.receive_packed does for a
     strategy that keeps the default receive), or nothing and False."""
-    cells = int_lists(msgs, (2, 3))
-    if cells is None or (msgs and cells.shape[1] == 3 and (cells[:, 2] < 0).any()):
-        return False
-    if cells.shape[1] == 2:
-        cells = np.concatenate([cells, np.full((cells.shape[0], 1), -1, dtype=np.int64)], axis=1)
-    return s.merge_cells([src for src, _ in msgs], cells)
+    return s.receive_marks_packed(msgs)
 
 
 def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> bool:

@@ -224,6 +224,12 @@ class Strategy(ABC):
         each bad one."""
         if type(self).receive is not Strategy.receive:
             return False
+        return self.receive_marks_packed(msgs)
+
+    def receive_marks_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
+        """:meth:`receive_packed` for messages that are ``[x, y]`` / ``[x, y, walls]`` marks, whatever the
+        subclass's ``receive`` (a strategy whose own messages reduce to marks in some mode, e.g. without
+        ``share_intent``, calls it directly)."""
         m = self.map
         merged = self._merged_marks
         if self._merged_for != (m, m.resensed) or len(merged) > 4 * m.width * m.height:
