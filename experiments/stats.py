@@ -32,6 +32,7 @@ rate); the report applies it across the checks of its claims, the ablation acros
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -231,8 +232,16 @@ def wilcoxon_p(d: Sequence[float], alternative: str = "two-sided") -> float:
         return float("nan")
     if not np.any(x):
         return 1.0
+    return _wilcoxon_p(tuple(x.tolist()), alternative)
+
+
+@functools.lru_cache(maxsize=4096)
+def _wilcoxon_p(x: tuple[float, ...], alternative: str) -> float:
+    """scipy's p for the exact values ``x``, remembered: a report tests the same pairs under several claims,
+    and with ties or zeros among at most 13 values scipy enumerates all 2**n sign flips one call at a time
+    (seconds per test). The values round-trip exactly (float64 to Python float and back): the same p."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        return float(sps.wilcoxon(x, zero_method="pratt", alternative=alternative).pvalue)
+        return float(sps.wilcoxon(np.asarray(x, dtype=float), zero_method="pratt", alternative=alternative).pvalue)
 
 
 def paired(a: Sequence[float], b: Sequence[float], strata: Sequence | None = None,
