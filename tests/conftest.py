@@ -5,9 +5,11 @@ from __future__ import annotations
 import csv
 import fcntl
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -126,6 +128,29 @@ def launcher():
 def pytest_configure(config):
     config.addinivalue_line("markers", "exclusive: asserts on wall-clock timing; while it runs, no other "
                                        "worker runs a test (a lock shared by the workers)")
+    _share_bytecode(config)
+
+
+def _share_bytecode(config) -> None:
+    """One bytecode folder for the run, outside the checkout, for the workers and every process the tests
+    start (a few thousand robots, worlds, netems and sweeps, each importing the project afresh).
+
+    Where ``PYTHONDONTWRITEBYTECODE`` is set (as on the shared machine), each of them would otherwise compile
+    every project module it imports from source: about 0.1 s of CPU per process. The first process to import a
+    module writes its bytecode here; the checkout stays free of ``__pycache__``. The workers inherit the
+    controller's folder (they start after this hook), and the process that made it removes it."""
+    if os.environ.get("PYTEST_XDIST_WORKER") or os.environ.get("PYTHONPYCACHEPREFIX"):
+        return
+    where = tempfile.mkdtemp(prefix="mazeswarm-test-bytecode-")
+    config._bytecode_dir = where
+    os.environ["PYTHONPYCACHEPREFIX"] = where
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
+
+def pytest_unconfigure(config):
+    where = getattr(config, "_bytecode_dir", None)
+    if where:
+        shutil.rmtree(where, ignore_errors=True)
 
 
 @pytest.hookimpl(tryfirst=True)
