@@ -20,9 +20,12 @@ from experiments.workers import ThreadPool
 from swarm.config import resolve_run
 from tests.conftest import REPO
 
-# The grid of the engine-equality test: 2 mazes x 4 strategies x 3 losses x 2 seeds = 48 episodes per engine.
+# The grid of the engine-equality test: 2 mazes x 4 strategies x 3 losses, one seed = 24 episodes per engine:
+# every strategy at every loss on both mazes, both ends (dfs-v2 runs to max-ticks, the others to coverage) and
+# loss drops in 16 of them. A second seed ran the same code paths with other draws (the seed's effect on the
+# draws is the golden digests' business, tests/test_golden.py), at twice the cost.
 GRID = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,memory-greedy,commrl,frontier",
-        "--losses", "0,0.05,0.1", "--seeds", "1,2", "--max-ticks", "300"]
+        "--losses", "0,0.05,0.1", "--seeds", "1", "--max-ticks", "300"]
 # The same equality for a heterogeneous team (speeds 2 and 3, corridor sensing, per-robot ranges, a moved
 # start: examples/teams/mixed.toml as it is): 1 maze x 2 strategies x 2 losses = 4 episodes per engine.
 TEAM_GRID = ["--mazes", "2013japan", "--strategies", "commrl,frontier", "--losses", "0,0.1", "--max-ticks",
@@ -58,20 +61,20 @@ def untimed(rows: list[dict]) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def both(tmp_path_factory) -> dict[str, Path]:
-    """The same 48-episode grid run by each engine."""
+    """The same 24-episode grid run by each engine."""
     root = tmp_path_factory.mktemp("engines")
     outs = {}
     for engine in ("runtime", "sim"):
         outs[engine] = root / engine
         p = sweep(*GRID, "--engine", engine, "--jobs", "2", "--out", str(outs[engine]))
-        assert "running 48 with 2 " in p.stdout and f"(engine {engine})" in p.stdout
+        assert "running 24 with 2 " in p.stdout and f"(engine {engine})" in p.stdout
     return outs
 
 
 @pytest.mark.e2e
 def test_the_simulator_engine_gives_the_runtimes_table_in_every_deterministic_column(both):
     runtime, sim = (read_table(both[e] / "table.parquet") for e in ("runtime", "sim"))
-    assert len(runtime) == len(sim) == 48
+    assert len(runtime) == len(sim) == 24
     assert [r["episode"] for r in runtime] == [r["episode"] for r in sim]
     assert untimed(runtime) == untimed(sim)
     assert set(TIMING_COLUMNS) < {c for c, _ in TABLE_COLUMNS}
@@ -153,7 +156,7 @@ def test_sweep_json_names_the_engine_and_episodes_count_as_finished_only_for_the
 @pytest.mark.e2e
 def test_sim_worker_processes_each_keep_one_engine(both):
     pids = {json.loads(p.read_text())["pid"] for p in (both["sim"] / "episodes").glob("*/episode.json")}
-    assert 1 <= len(pids) <= 2  # --jobs 2: two worker processes served all 48 episodes
+    assert 1 <= len(pids) <= 2  # --jobs 2: two worker processes served all 24 episodes
 
 
 class Counting(Engine):
@@ -292,8 +295,9 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     from tests.conftest import session_members, wait_until
 
     out = tmp_path / "sigint"
-    args = ["--mazes", "2013japan,2015apec", "--strategies", "dfs-v2,commrl", "--seeds", "1", "--max-ticks",
-            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]  # 40 episodes
+    # 20 episodes (10 loss levels x 2 strategies): the interrupt lands after 6, with the rest still to run
+    args = ["--mazes", "2013japan", "--strategies", "dfs-v2,commrl", "--seeds", "1", "--max-ticks",
+            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
@@ -309,15 +313,15 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
     assert wait_until(lambda: not session_members(proc.pid), 10), "worker processes left behind"
     done = len(list(out.glob("episodes/*/episode.json")))
-    assert 6 <= done < 40
+    assert 6 <= done < 20
     p = sweep(*args)
-    assert f"{done} finished, running {40 - done}" in p.stdout
-    assert len(read_table(out / "table.parquet")) == 40
+    assert f"{done} finished, running {20 - done}" in p.stdout
+    assert len(read_table(out / "table.parquet")) == 20
 
 
 @pytest.mark.e2e
 def test_the_runtime_engine_reuses_its_processes_and_gives_the_table_of_fresh_processes(tmp_path):
-    # 4 episodes on 2 workers: at most 2 sets of processes shows the reuse (the 48-episode grid above
+    # 4 episodes on 2 workers: at most 2 sets of processes shows the reuse (the 24-episode grid above
     # compares the engines' tables).
     grid = ["--mazes", "2013japan", "--strategies", "dfs,commrl", "--losses", "0,0.1", "--seeds", "1",
             "--max-ticks", "300"]
