@@ -1,9 +1,11 @@
 """The sweeps (experiments.loss_sweep, range_sweep, coverage), report and merge, on tiny real sweeps; the
 episode keys, plans and sweep.json of older versions, teams in the keys and the resume check.
 
-Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh); the
-in-process simulator is used only to check the table against an independent computation. The report's parts
-on constructed tables (and on simulator rows of all strategies) are in tests/test_report.py.
+Every sweep here runs real multi-process episodes (world + netem + 4 robot processes over Zenoh) but the two
+shards, which test splitting and merging rather than the transport: they run on the simulator engine (whose
+tables equal the runtime's, tests/test_engines.py), and their merge must give the runtime sweep's table. The
+in-process simulator also checks the table against an independent computation. The report's parts on
+constructed tables (and on simulator rows of all strategies) are in tests/test_report.py.
 """
 
 from __future__ import annotations
@@ -197,7 +199,7 @@ def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_pat
     dirs = []
     for i in (0, 1):
         d = tmp_path / f"shard{i}"
-        ok(cli("experiments.loss_sweep", *TINY, "--shard", f"{i}/2", "--out", str(d)))
+        ok(cli("experiments.loss_sweep", *TINY, "--shard", f"{i}/2", "--engine", "sim", "--out", str(d)))
         assert len(read_table(d / "table.parquet")) == 2
         dirs.append(d)
     s0, s1 = ({p.name for p in (d / "episodes").iterdir()} for d in dirs)
