@@ -16,8 +16,6 @@ from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
 
 from swarm.grid import EAST, NORTH, SOUTH, STAY, WEST
 from swarm.grid import E as _E
@@ -401,10 +399,25 @@ _FACING = np.array([_S, _W, _N, _E], dtype=np.uint8)  # the neighbour's wall on 
 _MOVES = np.array([NORTH, EAST, SOUTH, WEST], dtype=np.int64)
 _GRIDS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
-try:  # csgraph's traversal loop itself, without the validation that re-sorts each node's edges
-    from scipy.sparse.csgraph._traversal import _breadth_first_directed as _fifo
-except ImportError:  # pragma: no cover - another scipy: the public traversal below gives the same bits
-    _fifo = None
+_SCIPY: tuple | None = None
+
+
+def _csgraph() -> tuple:
+    """``(csr_matrix, breadth_first_order, the private traversal loop or None)``, imported on first use: most
+    robots on maps under PYTHON_BELOW never need scipy, and importing it costs each robot process about 24 MB
+    of RSS (docs/performance.md, capacity and memory)."""
+    global _SCIPY
+    if _SCIPY is None:
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import breadth_first_order
+        try:  # csgraph's traversal loop itself, without the validation that re-sorts each node's edges
+            from scipy.sparse.csgraph._traversal import _breadth_first_directed as fifo
+        except ImportError:  # pragma: no cover - another scipy: the public traversal gives the same bits
+            fifo = None
+        _SCIPY = (csr_matrix, breadth_first_order, fifo)
+    return _SCIPY
+
+
 #: Known maps with fewer sensed cells than this are searched by the pure-Python references, which cost what
 #: they reach: on 32x32 maps in real runs (frontier's searches keep out of teammates' cells) they were
 #: faster up to about 1,000 sensed cells; csgraph's fixed cost (about 190 us under load) wins beyond, 2.7
@@ -436,6 +449,7 @@ def _traverse(edge: np.ndarray, nb: np.ndarray, root: int, extra: np.ndarray | N
     Returns the nodes reached, in the FIFO's order (the root first), and every node's parent in the search
     tree as the plain FIFO finds it (-1: the root, unreached).
     """
+    csr_matrix, breadth_first_order, _fifo = _csgraph()
     n = edge.shape[0]
     flat = edge.reshape(-1)
     counts = np.cumsum(flat, dtype=np.int32)
