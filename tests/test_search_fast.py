@@ -30,7 +30,7 @@ from world.maze import load_maze
 @pytest.fixture(params=["fifo", "public", "python"])
 def path(request, monkeypatch):
     """csgraph's loop called directly, its public function, or the pure-Python path small maps take."""
-    if request.param == "fifo" and search._csgraph()[2] is None:
+    if request.param == "fifo" and search.load_csgraph()[2] is None:
         pytest.skip("this scipy has no csgraph traversal loop to call directly")
     monkeypatch.setattr(search, "USE_FIFO", request.param == "fifo")
     monkeypatch.setattr(search, "PYTHON_BELOW", 10**9 if request.param == "python" else 0)

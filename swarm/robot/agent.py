@@ -19,6 +19,7 @@ import msgpack
 from swarm import seeding
 from swarm.grid import BROADCAST, STAY, WEST
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, RobotSetup, pack
+from swarm.robot import search
 from swarm.robot.comm import unwrap_payloads
 from swarm.robot.strategies import load
 from swarm.robot.strategy import Strategy, StrategyError
@@ -60,6 +61,10 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
+        if width * height >= search.PYTHON_BELOW:
+            # Maps this large reach csgraph's searches: scipy is imported here, at setup, not inside a later
+            # tick in which a whole team crosses the threshold at once (~0.3 s of CPU a robot).
+            search.load_csgraph()
         try:
             self.strategy = cls(robot_id, n_robots, width, height, rng, params)
             self.period = 1  # its speed period: it may move on ticks t with t % period == 0

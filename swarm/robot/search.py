@@ -402,7 +402,7 @@ _GRIDS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 _SCIPY: tuple | None = None
 
 
-def _csgraph() -> tuple:
+def load_csgraph() -> tuple:
     """``(csr_matrix, breadth_first_order, the private traversal loop or None)``, imported on first use: most
     robots on maps under PYTHON_BELOW never need scipy, and importing it costs each robot process about 24 MB
     of RSS (docs/performance.md, capacity and memory)."""
@@ -449,7 +449,7 @@ def _traverse(edge: np.ndarray, nb: np.ndarray, root: int, extra: np.ndarray | N
     Returns the nodes reached, in the FIFO's order (the root first), and every node's parent in the search
     tree as the plain FIFO finds it (-1: the root, unreached).
     """
-    csr_matrix, breadth_first_order, _fifo = _csgraph()
+    csr_matrix, breadth_first_order, _fifo = load_csgraph()
     n = edge.shape[0]
     flat = edge.reshape(-1)
     counts = np.cumsum(flat, dtype=np.int32)
