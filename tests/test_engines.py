@@ -295,9 +295,10 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     from tests.conftest import session_members, wait_until
 
     out = tmp_path / "sigint"
-    # 20 episodes (10 loss levels x 2 strategies): the interrupt lands after 6, with the rest still to run
+    # 20 episodes (10 loss levels x 2 strategies) of 1500 ticks each (the fixed horizon: a fast planner
+    # must not finish the sweep before the interrupt lands): the interrupt lands after 6, the rest still to run
     args = ["--mazes", "2013japan", "--strategies", "dfs-v2,commrl", "--seeds", "1", "--max-ticks",
-            "300", "--engine", "sim", "--jobs", "2", "--out", str(out)]
+            "1500", "--fixed-horizon", "--engine", "sim", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:

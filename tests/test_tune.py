@@ -76,7 +76,7 @@ def test_list_names_the_constants_and_runs_nothing() -> None:
     p = _cli("--strategy", "frontier-v1", "--list")
     assert p.returncode == 0
     assert "beta\tfloat\tdefault 0.1\trange [0.025, 0.4]" in p.stdout
-    assert p.stdout.strip().splitlines()[-1] == "not tuned: comm, heartbeat, price, repeat, share_walls"
+    assert p.stdout.strip().splitlines()[-1] == "not tuned: comm, heartbeat, price, repeat, share_intent, share_walls"
 
 
 def test_record_names_what_it_saw_and_does_not_depend_on_jobs(tmp_path) -> None:
