@@ -125,6 +125,13 @@ def launcher():
 
 # -- running the suite on several workers (pytest-xdist: ``-n 2 --dist loadgroup``) -------------------------
 
+def sigint_default() -> None:
+    """A ``preexec_fn``: the child starts with Ctrl-C's default disposition, as a terminal's foreground job
+    does. An ignored SIGINT survives exec, and a process a test worker starts must not depend on what
+    the worker's earlier tests (or the libraries they loaded) did to its own disposition."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def pytest_configure(config):
     config.addinivalue_line("markers", "exclusive: asserts on wall-clock timing; while it runs, no other "
                                        "worker runs a test (a lock shared by the workers)")

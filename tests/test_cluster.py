@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from experiments.tables import TIMING_COLUMNS, read_table
-from tests.conftest import REPO, wait_until
+from tests.conftest import REPO, sigint_default, wait_until
 
 pytest.importorskip("distributed", reason="the [cluster] extra is not installed: pip install -e '.[cluster]'")
 pytestmark = pytest.mark.e2e
@@ -148,7 +148,7 @@ def test_ctrl_c_stops_a_cluster_sweep_and_the_rerun_finishes(cluster, local, tmp
     out = tmp_path / "sigint"
     args = [*GRID, "--seeds", "1-6", "--engine", "sim", "--scheduler", cluster[0], "--out", str(out)]  # 48
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=sigint_default)
     try:
         assert wait_until(lambda: len(list(out.glob("episodes/*/episode.json"))) >= 4, 120)
         os.kill(proc.pid, signal.SIGINT)

@@ -18,7 +18,7 @@ from experiments.execute import execute
 from experiments.tables import CURVE_COLUMNS, TABLE_COLUMNS, TIMING_COLUMNS, read_curves, read_table
 from experiments.workers import ThreadPool
 from swarm.config import resolve_run
-from tests.conftest import REPO
+from tests.conftest import REPO, sigint_default
 
 # The grid of the engine-equality test: 2 mazes x 4 strategies x 3 losses, one seed = 24 episodes per engine:
 # every strategy at every loss on both mazes, both ends (dfs-v2 runs to max-ticks, the others to coverage) and
@@ -300,7 +300,8 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     args = ["--mazes", "2013japan", "--strategies", "dfs-v2,commrl", "--seeds", "1", "--max-ticks",
             "1500", "--fixed-horizon", "--engine", "sim", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=sigint_default)
     try:
         assert wait_until(lambda: len(list(out.glob("episodes/*/episode.json"))) >= 6, 120)
         os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the sweep and its worker processes

@@ -24,7 +24,7 @@ from experiments.episodes import Episode, Plan, shard_of
 from experiments.tables import TABLE_COLUMNS, TIMING_COLUMNS, curve_rows, read_table, table_row, time_average
 from swarm.config import resolve_run
 from swarm.sim import run_config
-from tests.conftest import REPO, session_members, wait_until
+from tests.conftest import REPO, session_members, sigint_default, wait_until
 from world.artifacts import RowWriter
 from world.maze import load_maze
 from world.metrics import METRIC_COLUMNS
@@ -231,7 +231,8 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     args = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0,0.05,0.1", "--seeds", "1-3",
             "--max-ticks", "300", "--jobs", "2", "--out", str(out)]  # 9 episodes
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=sigint_default)
     try:
         # Ctrl-C in a terminal reaches the whole foreground process group: do the same once the persistent
         # swarms play episodes (one has finished, others are running).

@@ -65,7 +65,7 @@ import numpy as np
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot import intent, search
 from swarm.robot.search import FifoSearch, bfs, flat_arrays, random_open_move
-from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy, int_lists
+from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
 PARAMS = {
@@ -137,29 +137,7 @@ class Frontier(Strategy):
             return False
         if not self.share_intent:
             return intent.merge_marks_packed(self, msgs)
-        arr = int_lists(msgs, (5, 6))
-        if arr is None:
-            return False
-        if arr.shape[1] == 6:
-            marks, tx, ty, cost = arr[:, :3], arr[:, 3], arr[:, 4], arr[:, 5]
-            if (marks[:, 2] < 0).any():
-                return False
-        else:
-            marks = np.concatenate([arr[:, :2], np.full((arr.shape[0], 1), -1, dtype=np.int64)], axis=1)
-            tx, ty, cost = arr[:, 2], arr[:, 3], arr[:, 4]
-        W, H = self.map.width, self.map.height
-        has = (tx != -1) | (ty != -1)
-        if (has & ((tx < 0) | (tx >= W) | (ty < 0) | (ty >= H) | (cost < 0))).any():
-            return False
-        if not self.merge_cells([src for src, _ in msgs], marks):
-            return False
-        t, targets = self.t, self.targets
-        for (src, _), h, x, y, c in zip(msgs, has.tolist(), tx.tolist(), ty.tolist(), cost.tolist()):
-            if h:
-                targets[src] = (x, y, c, t)
-            else:
-                targets.pop(src, None)
-        return True
+        return intent.merge_packed(self, self.targets, msgs)
 
     def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
         """The announced target (``comm=event``: a new target is news; its cost is not)."""
