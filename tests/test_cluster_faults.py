@@ -36,6 +36,15 @@ def test_a_scheduler_killed_mid_sweep_fails_the_sweep_naming_the_episodes_not_ru
                               stderr=subprocess.STDOUT)
     for f in logs:
         f.close()
+    from distributed import Client
+
+    # The sweep must meet a scheduler with its worker (it refuses one it cannot reach: another test).
+    try:
+        with Client(address, timeout=60) as c:
+            c.wait_for_workers(1, timeout=120)
+    except BaseException:
+        stop([worker, scheduler])
+        raise
     out = tmp_path / "sweep"
     # 12 episodes of a fixed 3000-tick horizon on one worker thread: far longer than the kill takes.
     proc = subprocess.Popen(_sweep("--seeds", "1-12", "--max-ticks", "3000", "--fixed-horizon", "--scheduler",
