@@ -10,16 +10,7 @@ import pytest
 from swarm.grid import E, W
 from swarm.robot.strategies.dfs import DFS
 from swarm.robot.strategy import int_lists
-
-
-def _one_by_one(strategy, msgs):
-    rejected = 0
-    for src, payload in msgs:
-        try:
-            strategy.receive(src, msgpack.unpackb(payload, raw=False))
-        except (ValueError, TypeError, KeyError, IndexError, OverflowError):
-            rejected += 1
-    return rejected
+from tests.test_search_fast import _one_by_one
 
 
 def _state(s):
