@@ -108,6 +108,23 @@ def _ortools():
     return pywrapcp, routing_enums_pb2
 
 
+def _routing_model(pywrapcp, g, dist, cap: int):
+    """The routing model both passes share: a vehicle per robot from its start to the free end node ``g.n``,
+    arc costs ``dist`` and a "ticks" dimension capped at ``cap``. Returns the manager, the model and the
+    transit callback (the caller keeps it alive while the model solves)."""
+    robots = len(g.starts)
+    manager = pywrapcp.RoutingIndexManager(g.n + 1, robots, list(g.starts), [g.n] * robots)
+    routing = pywrapcp.RoutingModel(manager)
+
+    def transit(i: int, j: int) -> int:
+        return dist[manager.IndexToNode(i)][manager.IndexToNode(j)]
+
+    cb = routing.RegisterTransitCallback(transit)
+    routing.SetArcCostEvaluatorOfAllVehicles(cb)
+    routing.AddDimension(cb, 0, cap, True, "ticks")
+    return manager, routing, transit
+
+
 def _routing_distances(g: CellGraph) -> list[list[int]]:
     """The routing solver's distance matrix: moves between cells (``_FAR`` where no path joins them), plus a
     dummy end node (index ``g.n``) at distance 0 from and to everything, so routes end anywhere."""
@@ -134,7 +151,6 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     n, robots = g.n, len(g.starts)
     if len(set(g.starts)) != robots:
         raise ValueError("the planner needs distinct start cells")
-    end = n  # the dummy end node
     dist = _routing_distances(g)
     skip = n - g.needed
     starts = set(g.starts)
@@ -148,15 +164,7 @@ def solve_routes(g: CellGraph, seconds: float = 20.0, lo: int = 0) -> list[list[
     deadline = time.perf_counter() + seconds
 
     def attempt(cap: int) -> list[list[int]] | None:
-        manager = pywrapcp.RoutingIndexManager(n + 1, robots, list(g.starts), [end] * robots)
-        routing = pywrapcp.RoutingModel(manager)
-
-        def transit(i: int, j: int) -> int:
-            return dist[manager.IndexToNode(i)][manager.IndexToNode(j)]
-
-        cb = routing.RegisterTransitCallback(transit)
-        routing.SetArcCostEvaluatorOfAllVehicles(cb)
-        routing.AddDimension(cb, 0, cap, True, "ticks")
+        manager, routing, _transit = _routing_model(pywrapcp, g, dist, cap)
         for c in range(n):
             if c not in starts:
                 routing.AddDisjunction([manager.NodeToIndex(c)], 10_000)
@@ -211,18 +219,9 @@ def polish_routes(g: CellGraph, routes: Sequence[Sequence[int]], seconds: float)
     """
     pywrapcp, routing_enums_pb2 = _ortools()
     n, robots = g.n, len(g.starts)
-    end = n
     dist = _routing_distances(g)
     starts = set(g.starts)
-    manager = pywrapcp.RoutingIndexManager(n + 1, robots, list(g.starts), [end] * robots)
-    routing = pywrapcp.RoutingModel(manager)
-
-    def transit(i: int, j: int) -> int:
-        return dist[manager.IndexToNode(i)][manager.IndexToNode(j)]
-
-    cb = routing.RegisterTransitCallback(transit)
-    routing.SetArcCostEvaluatorOfAllVehicles(cb)
-    routing.AddDimension(cb, 0, 10 * n, True, "ticks")
+    manager, routing, _transit = _routing_model(pywrapcp, g, dist, 10 * n)
     routing.GetDimensionOrDie("ticks").SetGlobalSpanCostCoefficient(1000)
     seen: set[int] = set(starts)
     for order in routes:
