@@ -12,6 +12,7 @@ hundreds in a maze).
 from __future__ import annotations
 
 from bisect import bisect_left
+from heapq import heappop, heappush
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
@@ -139,7 +140,7 @@ def nearest_unvisited(walls: Sequence[int], sensed: Sequence[bool], visited: Seq
     ``(None, -1, 0)``. The search ends once ``keep`` is reached or, without ``keep``, once the layer of the
     nearest unvisited cell is complete: its cost is the ball it explores, not the map.
     """
-    if all(visited):  # nothing to find (a robot that has explored its whole map): no search
+    if (0 not in visited) if type(visited) is bytes else all(visited):  # nothing to find: no search
         return None, -1, 0
     n = width * height
     dist = [-1] * n
@@ -301,6 +302,168 @@ class FifoSearch:
                 break
         self._next = i
         self._done = i >= len(queue)
+
+
+class GoalField:
+    """Every cell's distance to one goal cell, as far as a robot walking to that goal needs them, kept from
+    tick to tick while the robot's map grows: :func:`nearest_unvisited`'s answer for a kept goal (``keep``)
+    without a search on most ticks.
+
+    The distances come from a breadth-first search backwards from the goal over the known-open edges (the
+    edges :func:`bfs_flat_reference` walks forwards, reversed, as in :func:`bfs_to_sources_reference`), as far
+    as the source's layer when it is built (``limit``); farther cells are not stored (-1). The first move
+    follows from them: the reference's FIFO gives a cell the first move of the lexicographically least
+    shortest path to it (moves ordered N, E, S, W), which is the first move, in that order, to a neighbour one
+    step nearer the goal. A growing map only adds edges (edges leave sensed cells, and a sensed cell's walls
+    never change in an honest run), which only shortens distances: :meth:`update` takes newly sensed cells in
+    with a few relaxations, and refuses any other change (the caller builds a new field).
+
+    Blocked cells (teammates next to the robot, refused moves) change tick by tick and are not in the field.
+    :meth:`answer` gives the blocked search's answer only when no blocked cell can lie on a shortest path to
+    the goal (its distance to the goal plus its Manhattan distance from the source, a lower bound of the way
+    to it, exceeds the source's distance): the shortest paths, and so the answer, are then the unblocked
+    ones. Otherwise it returns None and the caller searches.
+
+    ``walls`` and ``sensed`` are the map's flat bytes (:func:`flat_bytes`).
+    """
+
+    def __init__(self, walls: bytes, sensed: bytes, width: int, height: int, goal: int, src: int) -> None:
+        self.goal, self.width = goal, width
+        self.walls, self.sensed = walls, sensed  # the map the distances are for
+        n = width * height
+        dist = self.dist = [-1] * n
+        dist[goal] = 0
+        layer = [goal]
+        last_row = n - width
+        d = 0
+        while layer and dist[src] < 0:  # whole layers: every cell as near as the source is stored
+            d += 1
+            nxt: list[int] = []
+            for c in layer:
+                x = c % width
+                if c >= width:  # p north of c moves SOUTH into c
+                    p = c - width
+                    if dist[p] < 0 and sensed[p] and not walls[p] & _S:
+                        dist[p] = d
+                        nxt.append(p)
+                if x < width - 1:  # p east of c moves WEST
+                    p = c + 1
+                    if dist[p] < 0 and sensed[p] and not walls[p] & _W:
+                        dist[p] = d
+                        nxt.append(p)
+                if c < last_row:  # p south of c moves NORTH
+                    p = c + width
+                    if dist[p] < 0 and sensed[p] and not walls[p] & _N:
+                        dist[p] = d
+                        nxt.append(p)
+                if x > 0:  # p west of c moves EAST
+                    p = c - 1
+                    if dist[p] < 0 and sensed[p] and not walls[p] & _E:
+                        dist[p] = d
+                        nxt.append(p)
+            layer = nxt
+        #: The greatest distance stored: every cell at most this far from the goal has its distance.
+        self.limit = d
+
+    def update(self, walls: bytes, sensed: bytes) -> bool:
+        """Bring the distances up to date with the map now (``walls``, ``sensed``); False if it changed in
+        another way than newly sensed cells (the field is then stale: build a new one)."""
+        if walls == self.walls and sensed == self.sensed:
+            return True
+        old_sensed = self.sensed
+        u8 = np.uint8
+        changed = np.flatnonzero((np.frombuffer(walls, dtype=u8) != np.frombuffer(self.walls, dtype=u8))
+                                 | (np.frombuffer(sensed, dtype=u8) != np.frombuffer(old_sensed, dtype=u8)))
+        new = []
+        for c in changed.tolist():
+            if old_sensed[c]:
+                return False  # a sensed cell's walls changed: edges may have gone
+            if sensed[c]:
+                new.append(c)
+            # (the walls of a cell still not sensed: no edge leaves it, nothing changes)
+        self.walls, self.sensed = walls, sensed
+        if new:
+            self._relax(new)
+        return True
+
+    def _relax(self, new: list[int]) -> None:
+        """Shorten the distances through the edges leaving the newly sensed cells ``new`` (in order of
+        distance, as Dijkstra: every stored distance is then the new map's, up to ``limit``)."""
+        dist, walls, sensed, width = self.dist, self.walls, self.sensed, self.width
+        limit, goal = self.limit, self.goal
+        last_row = len(dist) - width
+        heap: list[tuple[int, int]] = []
+        for u in new:
+            if u == goal:
+                continue
+            w, x, best = walls[u], u % width, -1
+            for ok, nb in ((not w & _N and u >= width, u - width), (not w & _E and x < width - 1, u + 1),
+                           (not w & _S and u < last_row, u + width), (not w & _W and x > 0, u - 1)):
+                if ok and dist[nb] >= 0 and (best < 0 or dist[nb] < best):
+                    best = dist[nb]
+            if 0 <= best < limit and (dist[u] < 0 or best + 1 < dist[u]):
+                dist[u] = best + 1
+                heappush(heap, (best + 1, u))
+        while heap:
+            d, c = heappop(heap)
+            if d != dist[c] or d >= limit:
+                continue
+            d += 1
+            x = c % width
+            if c >= width:
+                p = c - width
+                if sensed[p] and not walls[p] & _S and not 0 <= dist[p] <= d:
+                    dist[p] = d
+                    heappush(heap, (d, p))
+            if x < width - 1:
+                p = c + 1
+                if sensed[p] and not walls[p] & _W and not 0 <= dist[p] <= d:
+                    dist[p] = d
+                    heappush(heap, (d, p))
+            if c < last_row:
+                p = c + width
+                if sensed[p] and not walls[p] & _N and not 0 <= dist[p] <= d:
+                    dist[p] = d
+                    heappush(heap, (d, p))
+            if x > 0:
+                p = c - 1
+                if sensed[p] and not walls[p] & _E and not 0 <= dist[p] <= d:
+                    dist[p] = d
+                    heappush(heap, (d, p))
+
+    def answer(self, src: int, blocked: Iterable[int] = ()) -> tuple[int, int] | None:
+        """``(distance, first move)`` of the goal from ``src``, as :func:`nearest_unvisited` with ``keep`` the
+        goal finds them (the field must be up to date: :meth:`update`), or None where the field cannot vouch
+        for them (``src`` farther than ``limit``, unreached, the goal itself; a blocked cell on a possible
+        shortest path, or the goal blocked): the caller then searches."""
+        dist = self.dist
+        D = dist[src]
+        if D <= 0 or not self.sensed[src]:
+            return None
+        width = self.width
+        sx, sy = src % width, src // width
+        for b in blocked:
+            if b == self.goal:
+                return None
+            db = dist[b]
+            if db >= 0 and db + abs(b % width - sx) + abs(b // width - sy) <= D:
+                return None
+        w, d1 = self.walls[src], D - 1
+        if not w & _N and src >= width and dist[src - width] == d1:
+            return D, NORTH
+        if not w & _E and sx < width - 1 and dist[src + 1] == d1:
+            return D, EAST
+        if not w & _S and src < len(dist) - width and dist[src + width] == d1:
+            return D, SOUTH
+        if not w & _W and sx > 0 and dist[src - 1] == d1:
+            return D, WEST
+        return None  # pragma: no cover - a stored distance always has a neighbour one step nearer
+
+
+def flat_bytes(m: KnownMap) -> tuple[bytes, bytes]:
+    """The map's walls and sensed flags as flat bytes (index ``y * W + x``; a byte is an int, as in
+    :func:`flat_map`'s lists, and taking them costs a copy, not a list of a thousand ints)."""
+    return m.walls.tobytes(), m.sensed.tobytes()
 
 
 def closer_count(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int, target: int,

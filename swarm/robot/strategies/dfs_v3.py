@@ -42,7 +42,7 @@ from __future__ import annotations
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.intent import yields_to
 from swarm.robot.knowledge import ORDER_WNES
-from swarm.robot.search import bfs_flat, flat_map, nearest_unvisited, random_open_move
+from swarm.robot.search import GoalField, bfs_flat, flat_bytes, flat_map, nearest_unvisited, random_open_move
 from swarm.robot.strategies.dfs import DFS
 from swarm.robot.strategy import Outgoing, Param
 
@@ -66,6 +66,7 @@ class DFSv3(DFS):
         self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
         self._goal: int | None = None  # the unexplored cell it backtracks to (flat index)
         self._progress = (0, 0)  # (least distance to the goal seen, tick it was seen)
+        self._field: GoalField | None = None  # distances to the kept goal, kept while the map grows
 
     def _settle3(self, here: tuple[int, int]) -> None:
         if self._move is None:
@@ -108,16 +109,16 @@ class DFSv3(DFS):
             self.heading = ((nx, ny), self.me.speed)
             return self._go(here, move, forward=True), out
         W, H = m.width, m.height
-        walls, sensed = flat_map(m)
+        walls, sensed = flat_bytes(m)
         src = y * W + x
         near = {ty * W + tx for tx, ty, heard in self.teammates.values()
                 if heard == t and abs(tx - x) + abs(ty - y) == 1}
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = (near | set(self._refused_until)) - {src}
-        visited = m.visited.ravel().tolist()
+        visited = m.visited.tobytes()
         claims = self.claims()  # share_intent: teammates' targets (empty without it)
         if claims:
-            dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
+            dist, first = bfs_flat(*flat_map(m), W, H, src, avoid)
             goal = self._goal
             if goal is None or visited[goal] or dist[goal] <= 0 or yields_to(self, claims, goal):
                 goal = _nearest_unexplored(dist, visited, claims)
@@ -125,7 +126,7 @@ class DFSv3(DFS):
         else:
             # The goal kept if it is still unexplored and reachable, else the nearest unexplored cell: a search
             # that stops there (the same distances and first moves as the full bfs_flat of the rule above).
-            goal, to_goal, move = nearest_unvisited(walls, sensed, visited, W, H, src, avoid, keep=self._goal)
+            goal, to_goal, move = self._backtrack(walls, sensed, visited, src, avoid)
         if goal is not None:
             best, since = self._progress if self._goal == goal else (to_goal, t)
             if to_goal < best:
@@ -148,6 +149,26 @@ class DFSv3(DFS):
         if near:  # nothing left to explore: get out of a teammate's way
             return self._go(here, random_open_move(self, x, y)), out
         return STAY, out
+
+    #: Whether a kept goal's distances are kept from tick to tick (search.GoalField) instead of searched
+    #: every tick; the same answers either way (tests/test_fast_walk.py plays episodes both ways).
+    goal_fields = True
+
+    def _backtrack(self, walls: bytes, sensed: bytes, visited: bytes, src: int, avoid: set[int]
+                   ) -> tuple[int | None, int, int]:
+        """``nearest_unvisited(..., keep=self._goal)``: the kept goal's distance and first move from its
+        GoalField while it is unexplored and the field can vouch for them, else the search."""
+        m, keep = self.map, self._goal
+        if keep is None or keep == src or visited[keep] or keep in avoid or not self.goal_fields:
+            self._field = None  # a goal to choose (or none to keep): the search does it
+        else:
+            field = self._field
+            if field is None or field.goal != keep or not field.update(walls, sensed) or field.dist[src] < 0:
+                field = self._field = GoalField(walls, sensed, m.width, m.height, keep, src)
+            got = field.answer(src, avoid)
+            if got is not None:
+                return keep, got[0], got[1]
+        return nearest_unvisited(walls, sensed, visited, m.width, m.height, src, avoid, keep=keep)
 
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         """A tick its speed period does not let it move: settle last tick's move, say where it is, stay."""
