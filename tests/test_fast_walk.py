@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm.grid import DIRS, OPPOSITE_BIT
+from swarm.grid import DIRS, EAST, OPPOSITE_BIT, SOUTH, E, N, S
+from swarm.grid import W as W_
 from swarm.robot.search import GoalField, bfs_flat_reference, nearest_unvisited
 from swarm.robot.strategies.dfs_v3 import DFSv3
 from tests.test_fast_planners import EPISODES, _episode_id, nearest_reference
@@ -90,12 +91,16 @@ def test_a_kept_goal_field_answers_what_the_search_answers_while_the_map_grows(m
             if field.dist[src] < 0:  # farther than the field reaches: dfs-v3 builds a new one
                 field = GoalField(wb, sb, W, H, goal, src)
             got = field.answer(src, blocked)
-            move = None if got is None else got[1]
+            move = None if got is None or got[0] < 0 else got[1]
             if got is None:
                 fell_back += 1
             else:
                 answered += 1
-                assert want == (goal, *got), (x, y)
+                if got[0] > 0:
+                    assert want == (goal, *got), (x, y)
+                else:  # not reached: the search without the goal finds what the search with it finds
+                    assert want[0] != goal
+                    assert want == nearest_unvisited(wb, sb, visited, W, H, src, blocked)
             # a field built now stores the same distances as the one kept up to date, up to its limit
             fresh = GoalField(wb, sb, W, H, goal, src)
             lim = min(field.limit, fresh.limit)
@@ -112,16 +117,29 @@ def test_a_field_refuses_a_map_whose_sensed_walls_changed():
     assert not field.update(walls.tobytes(), sensed.tobytes())
 
 
-def test_a_field_gives_nothing_for_a_blocked_goal_or_the_goal_itself():
-    W, H = 5, 1
-    walls = bytes([8, 0, 0, 0, 2])  # an open corridor: the border's walls only
-    walls = bytes([w | 1 | 4 for w in walls])
-    sensed = bytes([1] * 5)
+def test_a_field_answers_for_blocked_cells_and_detours():
+    # 5 x 2, open inside but for a wall between (2, 0) and (2, 1); the goal is (4, 0), the robot at (0, 0)
+    W, H = 5, 2
+    truth = np.zeros(W * H, dtype=np.uint8)
+    for c in range(W * H):
+        x, y = c % W, c // W
+        truth[c] |= (N if y == 0 else 0) | (S if y == H - 1 else 0) | (W_ if x == 0 else 0) | (E if x == W - 1 else 0)
+    truth[2] |= S
+    truth[7] |= N
+    walls, sensed = truth.tobytes(), bytes([1] * W * H)
     field = GoalField(walls, sensed, W, H, 4, 0)
-    assert field.answer(0) == (4, 2)  # EAST
-    assert field.answer(0, [4]) is None  # the goal blocked: the search falls back to the nearest
-    assert field.answer(0, [2]) is None  # a blocked cell on the only way
-    assert field.answer(4) is None
+    visited = [False] * (W * H)
+    assert field.answer(0) == (4, EAST)
+    assert field.answer(4) is None  # at the goal: nothing to say
+    for blocked in ([4], [1], [1, 5], [2], [3, 8], [9, 3], [6]):
+        got = field.answer(0, blocked)
+        want = nearest_unvisited(walls, sensed, visited, W, H, 0, blocked, keep=4)
+        if got[0] < 0:  # not reached: the nearest unvisited cell instead, as the search says
+            assert want[0] != 4 and want == nearest_unvisited(walls, sensed, visited, W, H, 0, blocked)
+        else:
+            assert want == (4, *got)
+    assert field.answer(0, [1]) == (6, SOUTH)  # round by the lower row
+    assert field.answer(0, [4]) == (-1, 0) and field.answer(0, [1, 5]) == (-1, 0)
 
 
 @pytest.mark.parametrize("share_intent", [False, True])

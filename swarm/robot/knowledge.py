@@ -11,6 +11,8 @@ import numpy as np
 
 from swarm.grid import DIRS, EAST, NORTH, OPPOSITE_BIT, SOUTH, WEST
 
+_STEPS = tuple(DIRS.values())  # (dx, dy, wall bit) of each move
+
 #: Neighbour orders strategies use; the reference DFS order is left, up, right, down.
 ORDER_WNES = (WEST, NORTH, EAST, SOUTH)
 ORDER_NESW = (NORTH, EAST, SOUTH, WEST)
@@ -38,17 +40,21 @@ class KnownMap:
     def sense(self, x: int, y: int, walls: int) -> None:
         """Record the four walls of (x, y); the neighbours' facing walls follow."""
         known, sensed = self.walls, self.sensed
-        if sensed[y, x] and known[y, x] != walls:
+        if sensed.item(y, x) and known.item(y, x) != walls:
             self.resensed += 1
         known[y, x] = walls
         sensed[y, x] = True
-        for move, (dx, dy, bit) in DIRS.items():
-            nx, ny = x + dx, y + dy
-            if walls & bit and self.inside(nx, ny):
-                back = OPPOSITE_BIT[bit]
-                if not known[ny, nx] & back and sensed[ny, nx]:
-                    self.resensed += 1
-                known[ny, nx] |= back
+        width, height = self.width, self.height
+        for dx, dy, bit in _STEPS:
+            if walls & bit:
+                nx, ny = x + dx, y + dy
+                if 0 <= nx < width and 0 <= ny < height:
+                    back = OPPOSITE_BIT[bit]
+                    facing = known.item(ny, nx)
+                    if not facing & back:  # (already there: nothing changes)
+                        if sensed.item(ny, nx):
+                            self.resensed += 1
+                        known[ny, nx] = facing | back
 
     def mark(self, x: int, y: int, own: bool = False) -> None:
         if self.inside(x, y):
@@ -62,12 +68,15 @@ class KnownMap:
         return self.inside(x + dx, y + dy) and not self.walls[y, x] & bit
 
     def open_moves(self, x: int, y: int, order=ORDER_NESW) -> list[tuple[int, int, int]]:
-        """(move, nx, ny) for every move not blocked by a known wall, in ``order``."""
+        """(move, nx, ny) for every move not blocked by a known wall, in ``order`` (:meth:`can_move` of
+        each, with the cell's walls read once)."""
         out = []
+        walls, width, height = self.walls.item(y, x), self.width, self.height
         for move in order:
-            if self.can_move(x, y, move):
-                dx, dy, _ = DIRS[move]
-                out.append((move, x + dx, y + dy))
+            dx, dy, bit = DIRS[move]
+            nx, ny = x + dx, y + dy
+            if 0 <= nx < width and 0 <= ny < height and not walls & bit:
+                out.append((move, nx, ny))
         return out
 
     def bfs(self, x: int, y: int, order=ORDER_NESW) -> tuple[np.ndarray, np.ndarray]:

@@ -432,22 +432,24 @@ class GoalField:
                     heappush(heap, (d, p))
 
     def answer(self, src: int, blocked: Iterable[int] = ()) -> tuple[int, int] | None:
-        """``(distance, first move)`` of the goal from ``src``, as :func:`nearest_unvisited` with ``keep`` the
-        goal finds them (the field must be up to date: :meth:`update`), or None where the field cannot vouch
-        for them (``src`` farther than ``limit``, unreached, the goal itself; a blocked cell on a possible
-        shortest path, or the goal blocked): the caller then searches."""
+        """``(distance, first move)`` of the goal from ``src`` as :func:`nearest_unvisited` with ``keep`` the
+        goal finds them (the field must be up to date: :meth:`update`); ``(-1, 0)`` if that search does not
+        reach the goal (blocked, or only behind blocked cells: it then answers for the nearest unvisited cell,
+        which a search without ``keep`` finds as well); None where the field cannot say (``src`` farther than
+        ``limit`` or unreached, or the goal itself, or not sensed): the caller then searches."""
         dist = self.dist
         D = dist[src]
         if D <= 0 or not self.sensed[src]:
             return None
         width = self.width
         sx, sy = src % width, src // width
+        blocked = list(blocked)
         for b in blocked:
             if b == self.goal:
-                return None
+                return -1, 0
             db = dist[b]
             if db >= 0 and db + abs(b % width - sx) + abs(b // width - sy) <= D:
-                return None
+                return self._detour(src, blocked)
         w, d1 = self.walls[src], D - 1
         if not w & _N and src >= width and dist[src - width] == d1:
             return D, NORTH
@@ -458,6 +460,51 @@ class GoalField:
         if not w & _W and sx > 0 and dist[src - 1] == d1:
             return D, WEST
         return None  # pragma: no cover - a stored distance always has a neighbour one step nearer
+
+    def _detour(self, src: int, blocked: list[int]) -> tuple[int, int]:
+        """:meth:`answer` when a blocked cell may lie on a shortest path: an A* search from ``src`` to the goal
+        that enters no blocked cell, guided by the field (its distances are exact where stored, and every
+        cell not stored is farther than ``limit``: a consistent lower bound). Each cell collects the first
+        moves of all its shortest paths (a bit per move); with the heap ordered by (estimate, distance), a
+        cell's shortest-path parents are all expanded before it, so the goal's bits are complete when it is
+        taken, and the least of them (N, E, S, W) is the first move of the lexicographically least shortest
+        path: the reference FIFO's. ``(-1, 0)`` when the goal is not reached."""
+        dist, walls, sensed, width, goal = self.dist, self.walls, self.sensed, self.width, self.goal
+        far = self.limit + 1
+        n = len(dist)
+        last_row = n - width
+        g = [-1] * n
+        for b in blocked:
+            g[b] = -2  # never entered
+        bits = [0] * n
+        g[src] = 0
+        closed = bytearray(n)
+        heap = [(0, 0, src)]
+        while heap:
+            _, d, c = heappop(heap)
+            if closed[c]:
+                continue
+            closed[c] = 1
+            if c == goal:
+                b = bits[c]
+                return d, NORTH if b & 1 else EAST if b & 2 else SOUTH if b & 4 else WEST
+            if not sensed[c]:
+                continue
+            w, x, d1 = walls[c], c % width, d + 1
+            root = c == src
+            for ok, nb, bit in ((not w & _N and c >= width, c - width, 1), (not w & _E and x < width - 1, c + 1, 2),
+                                (not w & _S and c < last_row, c + width, 4), (not w & _W and x > 0, c - 1, 8)):
+                if not ok:
+                    continue
+                gn = g[nb]
+                if gn == -1 or d1 < gn:
+                    g[nb] = d1
+                    bits[nb] = bit if root else bits[c]
+                    h = dist[nb]
+                    heappush(heap, (d1 + (h if h >= 0 else far), d1, nb))
+                elif gn == d1:
+                    bits[nb] |= bit if root else bits[c]
+        return -1, 0
 
 
 def flat_bytes(m: KnownMap) -> tuple[bytes, bytes]:

@@ -29,6 +29,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from itertools import chain, repeat
+from operator import add, itemgetter
 from typing import Any, ClassVar
 
 import msgpack
@@ -238,9 +239,16 @@ class Strategy(ABC):
         try:
             # Most of a tick's marks repeat payloads merged before (a teammate in a cell this robot heard of
             # or sensed): the map already holds them, and only the sender's position changes.
-            fresh = [msg for msg in msgs if msg[1] not in merged]
+            payloads = list(map(_PAYLOAD, msgs))
+            known = list(map(merged.get, payloads))
         except TypeError:  # an unhashable payload (a bytearray): the vectorised step below takes them all
             fresh, merged = msgs, {}
+        else:
+            if None not in known:  # nothing fresh (every message at once, without a Python loop)
+                self.teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((self.t,)))))
+                return True
+            idx = [i for i, k in enumerate(known) if k is None]
+            fresh = [msgs[i] for i in idx]
         xs: list[int] = []
         ys: list[int] = []
         small = _small_marks(fresh, m.width, m.height) if fresh is not msgs else None
@@ -257,13 +265,14 @@ class Strategy(ABC):
             if not self._merge_map(cells):
                 return False
             xs, ys = cells[:, 0].tolist(), cells[:, 1].tolist()
-        t, teammates, new = self.t, self.teammates, iter(zip(xs, ys))
+        t, teammates = self.t, self.teammates
+        # In order, as merge_cell would: the last message of a sender wins.
         if fresh is msgs:
-            teammates.update(zip((src for src, _ in msgs), zip(xs, ys, repeat(t))))
+            teammates.update(zip(map(_SRC, msgs), zip(xs, ys, repeat(t))))
         else:
-            for src, payload in msgs:  # in order, as merge_cell would (the last message of a sender wins)
-                x, y = merged.get(payload) or next(new)
-                teammates[src] = (x, y, t)
+            for i, xy in zip(idx, zip(xs, ys)):
+                known[i] = xy
+            teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((t,)))))
         if merged is self._merged_marks:
             for (_, payload), x, y in zip(fresh, xs, ys):
                 if type(payload) is bytes:
@@ -293,7 +302,7 @@ class Strategy(ABC):
         """The explored mark of (x, y): ``[x, y, walls]`` if ``share_walls`` is declared and on, else
         ``[x, y]``."""
         if self.params.get("share_walls", False):
-            return [x, y, int(self.map.walls[y, x])]
+            return [x, y, self.map.walls.item(y, x)]
         return [x, y]
 
     # -- the communication family (swarm.robot.comm) -----------------------------------------------------
@@ -353,7 +362,7 @@ class Strategy(ABC):
         self.t = t
         #: Whether the cell was already explored as far as it heard (a teammate announced it): then it is not
         #: news for ``comm=event`` (swarm.robot.comm).
-        self.known_before = bool(self.map.visited[y, x])
+        self.known_before = bool(self.map.visited.item(y, x))
         self.map.sense(x, y, walls)
         self.map.mark(x, y, own=True)
 
@@ -409,6 +418,8 @@ def parse_param_args(items: list[str]) -> dict[str, str]:
         out[key] = value.strip()
     return out
 
+
+_SRC, _PAYLOAD = itemgetter(0), itemgetter(1)
 
 #: At most this many fresh marks are decoded in Python by :func:`_small_marks` (more: one numpy step).
 _FEW_MARKS = 32

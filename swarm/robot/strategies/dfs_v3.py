@@ -100,22 +100,25 @@ class DFSv3(DFS):
         if self._blocked > self.params["escape_after"]:
             self._blocked = 0
             return self._go(here, random_open_move(self, x, y)), out
+        W, H = m.width, m.height
+        visited = m.visited.tobytes()
         forward = [(move, nx, ny) for move, nx, ny in m.open_moves(x, y, ORDER_WNES)
-                   if not m.visited[ny, nx] and (nx, ny) not in self._avoid]
+                   if not visited[ny * W + nx] and (nx, ny) not in self._avoid]
         if forward:
             # share_intent: the first neighbour no teammate claims (the first in the order without it).
             move, nx, ny = self.first_unclaimed(forward)
             self._goal = None
             self.heading = ((nx, ny), self.me.speed)
             return self._go(here, move, forward=True), out
-        W, H = m.width, m.height
         walls, sensed = flat_bytes(m)
         src = y * W + x
-        near = {ty * W + tx for tx, ty, heard in self.teammates.values()
-                if heard == t and abs(tx - x) + abs(ty - y) == 1}
-        self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
+        # Teammates heard this tick next to it: a value (x, y, tick heard) of one of the four neighbours.
+        heard = set(self.teammates.values())
+        near = {ny * W + nx for nx, ny in ((x, y - 1), (x + 1, y), (x, y + 1), (x - 1, y))
+                if (nx, ny, t) in heard}
+        if self._refused_until:
+            self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = (near | set(self._refused_until)) - {src}
-        visited = m.visited.tobytes()
         claims = self.claims()  # share_intent: teammates' targets (empty without it)
         if claims:
             dist, first = bfs_flat(*flat_map(m), W, H, src, avoid)
@@ -167,7 +170,9 @@ class DFSv3(DFS):
                 field = self._field = GoalField(walls, sensed, m.width, m.height, keep, src)
             got = field.answer(src, avoid)
             if got is not None:
-                return keep, got[0], got[1]
+                if got[0] > 0:
+                    return keep, got[0], got[1]
+                keep = None  # not reached while avoiding `avoid`: the search's nearest unexplored cell
         return nearest_unvisited(walls, sensed, visited, m.width, m.height, src, avoid, keep=keep)
 
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
