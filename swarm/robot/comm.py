@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Mapping
+from operator import itemgetter
 from typing import Any
 
 import msgpack
@@ -173,13 +174,20 @@ def maybe_wrapped(payload: bytes) -> bool:
     return len(payload) > 2 and payload[0] == 0x92 and 0x80 <= payload[1] < 0xE0
 
 
+_payload = itemgetter(1)
+
+
 def unwrap_payloads(msgs: list[tuple[int, bytes]], width: int
                     ) -> tuple[list[tuple[int, bytes]], dict[int, list[tuple[int, int, int]]], int]:
     """A tick's ``(src, payload)`` messages with the wrapped ones taken apart: (the messages with each wrapped
     payload replaced by its base's exact bytes, {index in that list: repeated marks}, how many wrapped
     payloads were malformed and left out). Payloads that are not the wrapped form pass through unchanged;
     ``width`` is the receiver's map's (packed marks)."""
-    if not any(maybe_wrapped(p) for _, p in msgs if type(p) is bytes):
+    try:  # a wrapped payload starts with 0x92: bytes without one anywhere hold none (one C-level look)
+        none = 0x92 not in b"".join(map(_payload, msgs))
+    except TypeError:  # a payload that is not bytes-like: the look below skips it
+        none = False
+    if none or not any(maybe_wrapped(p) for _, p in msgs if type(p) is bytes):
         return msgs, {}, 0
     kept: list[tuple[int, bytes]] = []
     reps: dict[int, list[tuple[int, int, int]]] = {}

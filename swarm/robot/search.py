@@ -304,6 +304,10 @@ class FifoSearch:
         self._done = i >= len(queue)
 
 
+#: Cells GoalField's search round blocked cells takes before it leaves the question to the plain search.
+DETOUR_BUDGET = 24
+
+
 class GoalField:
     """Every cell's distance to one goal cell, as far as a robot walking to that goal needs them, kept from
     tick to tick while the robot's map grows: :func:`nearest_unvisited`'s answer for a kept goal (``keep``)
@@ -461,14 +465,15 @@ class GoalField:
             return D, WEST
         return None  # pragma: no cover - a stored distance always has a neighbour one step nearer
 
-    def _detour(self, src: int, blocked: list[int]) -> tuple[int, int]:
+    def _detour(self, src: int, blocked: list[int]) -> tuple[int, int] | None:
         """:meth:`answer` when a blocked cell may lie on a shortest path: an A* search from ``src`` to the goal
         that enters no blocked cell, guided by the field (its distances are exact where stored, and every
         cell not stored is farther than ``limit``: a consistent lower bound). Each cell collects the first
         moves of all its shortest paths (a bit per move); with the heap ordered by (estimate, distance), a
         cell's shortest-path parents are all expanded before it, so the goal's bits are complete when it is
         taken, and the least of them (N, E, S, W) is the first move of the lexicographically least shortest
-        path: the reference FIFO's. ``(-1, 0)`` when the goal is not reached."""
+        path: the reference FIFO's. ``(-1, 0)`` when the goal is not reached; None after ``DETOUR_BUDGET``
+        cells (a search per cell costs some four times the FIFO's: the caller's FIFO is cheaper then)."""
         dist, walls, sensed, width, goal = self.dist, self.walls, self.sensed, self.width, self.goal
         far = self.limit + 1
         n = len(dist)
@@ -480,11 +485,15 @@ class GoalField:
         g[src] = 0
         closed = bytearray(n)
         heap = [(0, 0, src)]
+        budget = DETOUR_BUDGET
         while heap:
             _, d, c = heappop(heap)
             if closed[c]:
                 continue
             closed[c] = 1
+            budget -= 1
+            if budget < 0:
+                return None  # a long way round: the plain search costs less than this one's heap
             if c == goal:
                 b = bits[c]
                 return d, NORTH if b & 1 else EAST if b & 2 else SOUTH if b & 4 else WEST

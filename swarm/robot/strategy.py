@@ -28,8 +28,8 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from itertools import chain, repeat
-from operator import add, itemgetter
+from itertools import chain, compress, repeat
+from operator import add, is_, itemgetter
 from typing import Any, ClassVar
 
 import msgpack
@@ -247,7 +247,7 @@ class Strategy(ABC):
             if None not in known:  # nothing fresh (every message at once, without a Python loop)
                 self.teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((self.t,)))))
                 return True
-            idx = [i for i, k in enumerate(known) if k is None]
+            idx = list(compress(range(len(known)), map(is_, known, repeat(None))))
             fresh = [msgs[i] for i in idx]
         xs: list[int] = []
         ys: list[int] = []
