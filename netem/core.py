@@ -332,7 +332,7 @@ class Radio:
         items, index = self.due(t, live)
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
         for k, got in index.items():
-            out[k] = [items[i] for i in got]
+            out[k] = list(map(items.__getitem__, got))
         return out
 
     def due(self, t: int, live: set[int] | None = None

@@ -24,6 +24,7 @@ marks after it (``Strategy.merge_repeats``).
 
 from __future__ import annotations
 
+import re
 from collections import deque
 from collections.abc import Mapping
 from operator import itemgetter
@@ -175,6 +176,7 @@ def maybe_wrapped(payload: bytes) -> bool:
 
 
 _payload = itemgetter(1)
+_WRAPPED_START = re.compile(rb"\x92[\x80-\xdf]")
 
 
 def unwrap_payloads(msgs: list[tuple[int, bytes]], width: int
@@ -183,8 +185,8 @@ def unwrap_payloads(msgs: list[tuple[int, bytes]], width: int
     payload replaced by its base's exact bytes, {index in that list: repeated marks}, how many wrapped
     payloads were malformed and left out). Payloads that are not the wrapped form pass through unchanged;
     ``width`` is the receiver's map's (packed marks)."""
-    try:  # a wrapped payload starts with 0x92: bytes without one anywhere hold none (one C-level look)
-        none = 0x92 not in b"".join(map(_payload, msgs))
+    try:  # a wrapped payload starts with 0x92 and a byte 0x80..0xDF: bytes without that pair hold none
+        none = _WRAPPED_START.search(b"".join(map(_payload, msgs))) is None
     except TypeError:  # a payload that is not bytes-like: the look below skips it
         none = False
     if none or not any(maybe_wrapped(p) for _, p in msgs if type(p) is bytes):

@@ -206,23 +206,36 @@ class KnownMap:
 
     def _sides(self) -> list[list[tuple[int, int, int]]]:
         """Per flat cell, (neighbour, the wall bit towards it, the neighbour's bit facing back) for each
-        neighbour on the map, N, E, S, W (cached)."""
+        neighbour on the map, N, E, S, W (cached per map size and shared, read only: the simulator's robots
+        would each spend tens of ms building the same lists on a 64 x 64 map)."""
         if self._side_list is None:
-            nb, ins = self._neighbours()
-            bits, back = _BITS.tolist(), _OPPOSITE.tolist()
-            self._side_list = [[(p, bits[a], back[a]) for a, (p, i) in enumerate(zip(row, inside)) if i]
+            key = (self.width, self.height)
+            if key not in _SIDES:
+                nb, ins = self._neighbours()
+                bits, back = _BITS.tolist(), _OPPOSITE.tolist()
+                _SIDES[key] = [[(p, bits[a], back[a]) for a, (p, i) in enumerate(zip(row, inside)) if i]
                                for row, inside in zip(nb.tolist(), ins.tolist())]
+            self._side_list = _SIDES[key]
         return self._side_list
 
     def _neighbours(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached)."""
+        """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached per map
+        size and shared: read-only arrays)."""
         if self._nb is None:
             W, H = self.width, self.height
-            idx = np.arange(W * H)
-            ys, xs = np.divmod(idx, W)
-            ins = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
-            self._nb = (np.where(ins, idx[:, None] + np.array([-W, 1, W, -1]), idx[:, None]), ins)
+            if (W, H) not in _NEIGHBOURS:
+                idx = np.arange(W * H)
+                ys, xs = np.divmod(idx, W)
+                ins = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
+                nb = np.where(ins, idx[:, None] + np.array([-W, 1, W, -1]), idx[:, None])
+                nb.flags.writeable = ins.flags.writeable = False
+                _NEIGHBOURS[(W, H)] = (nb, ins)
+            self._nb = _NEIGHBOURS[(W, H)]
         return self._nb
+
+
+_SIDES: dict[tuple[int, int], list[list[tuple[int, int, int]]]] = {}
+_NEIGHBOURS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
 #: Up to this many marks of new cells in one tick are merged one by one in Python (KnownMap._merge_few_new):

@@ -120,12 +120,23 @@ class DFSv3(DFS):
             self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = (near | set(self._refused_until)) - {src}
         claims = self.claims()  # share_intent: teammates' targets (empty without it)
-        if claims:
+        if claims and not self.goal_fields:  # the rule as first written: one full search
             dist, first = bfs_flat(*flat_map(m), W, H, src, avoid)
             goal = self._goal
             if goal is None or visited[goal] or dist[goal] <= 0 or yields_to(self, claims, goal):
                 goal = _nearest_unexplored(dist, visited, claims)
             to_goal, move = (dist[goal], first[goal]) if goal is not None else (-1, 0)
+        elif claims:
+            # The same rule without the full search: claimed cells count as explored (a claimed kept goal is
+            # given up, and the nearest unexplored cell is the nearest unclaimed one), and with no unclaimed
+            # one reachable, the nearest unexplored cell.
+            free = bytearray(visited)
+            for c in claims:
+                if 0 <= c < len(free):
+                    free[c] = 1
+            goal, to_goal, move = self._backtrack(walls, sensed, bytes(free), src, avoid)
+            if goal is None:
+                goal, to_goal, move = nearest_unvisited(walls, sensed, visited, W, H, src, avoid)
         else:
             # The goal kept if it is still unexplored and reachable, else the nearest unexplored cell: a search
             # that stops there (the same distances and first moves as the full bfs_flat of the rule above).
