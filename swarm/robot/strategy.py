@@ -267,16 +267,18 @@ class Strategy(ABC):
             xs, ys = cells[:, 0].tolist(), cells[:, 1].tolist()
         t, teammates = self.t, self.teammates
         # In order, as merge_cell would: the last message of a sender wins.
-        if fresh is msgs:
+        if fresh is msgs:  # (an unhashable payload: nothing is remembered)
             teammates.update(zip(map(_SRC, msgs), zip(xs, ys, repeat(t))))
+            return True
+        fresh_payloads = list(map(_PAYLOAD, fresh))
+        if set(map(type, fresh_payloads)) == {bytes}:  # remembered now, so every payload has its cell
+            merged.update(zip(fresh_payloads, zip(xs, ys)))
+            known = list(map(merged.__getitem__, payloads))
         else:
             for i, xy in zip(idx, zip(xs, ys)):
                 known[i] = xy
-            teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((t,)))))
-        if merged is self._merged_marks:
-            for (_, payload), x, y in zip(fresh, xs, ys):
-                if type(payload) is bytes:
-                    merged[payload] = (x, y)
+            merged.update((p, xy) for p, xy in zip(fresh_payloads, zip(xs, ys)) if type(p) is bytes)
+        teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((t,)))))
         return True
 
     def merge_cells(self, srcs: list[int], marks: np.ndarray) -> bool:
