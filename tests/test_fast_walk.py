@@ -155,3 +155,21 @@ def test_dfs_v3_plays_the_same_with_and_without_its_goal_fields(episode, share_i
     monkeypatch.setattr(DFSv3, "goal_fields", False)
     monkeypatch.setattr("swarm.robot.strategies.dfs_v3.nearest_unvisited", nearest_reference)
     assert play(settings, ticks) == fast
+
+
+def test_open_moves_are_the_moves_can_move_allows():
+    from swarm.robot.knowledge import ORDER_NESW, ORDER_WNES, KnownMap
+
+    rng = np.random.default_rng(8)
+    m = KnownMap(5, 4)
+    m.walls[:] = rng.integers(0, 16, (4, 5))
+    for x in range(-1, 6):
+        for y in range(-1, 5):
+            for order in (ORDER_NESW, ORDER_WNES):
+                try:
+                    want = [(mv, x + DIRS[mv][0], y + DIRS[mv][1]) for mv in order if m.can_move(x, y, mv)]
+                except IndexError:  # off the map, next to it: can_move reads past the array, as before
+                    with pytest.raises(IndexError):
+                        m.open_moves(x, y, order)
+                    continue
+                assert m.open_moves(x, y, order) == want

@@ -70,8 +70,11 @@ class KnownMap:
     def open_moves(self, x: int, y: int, order=ORDER_NESW) -> list[tuple[int, int, int]]:
         """(move, nx, ny) for every move not blocked by a known wall, in ``order`` (:meth:`can_move` of
         each, with the cell's walls read once)."""
+        width, height = self.width, self.height
+        if not (0 <= x < width and 0 <= y < height):  # (no caller asks; kept as can_move answers it)
+            return [(m, x + DIRS[m][0], y + DIRS[m][1]) for m in order if self.can_move(x, y, m)]
         out = []
-        walls, width, height = self.walls.item(y, x), self.width, self.height
+        walls = self.walls.item(y, x)
         for move in order:
             dx, dy, bit = DIRS[move]
             nx, ny = x + dx, y + dy
