@@ -11,6 +11,8 @@ import numpy as np
 
 from swarm.grid import DIRS, EAST, NORTH, OPPOSITE_BIT, SOUTH, WEST
 
+_STEPS = tuple(DIRS.values())  # (dx, dy, wall bit) of each move
+
 #: Neighbour orders strategies use; the reference DFS order is left, up, right, down.
 ORDER_WNES = (WEST, NORTH, EAST, SOUTH)
 ORDER_NESW = (NORTH, EAST, SOUTH, WEST)
@@ -38,17 +40,21 @@ class KnownMap:
     def sense(self, x: int, y: int, walls: int) -> None:
         """Record the four walls of (x, y); the neighbours' facing walls follow."""
         known, sensed = self.walls, self.sensed
-        if sensed[y, x] and known[y, x] != walls:
+        if sensed.item(y, x) and known.item(y, x) != walls:
             self.resensed += 1
         known[y, x] = walls
         sensed[y, x] = True
-        for move, (dx, dy, bit) in DIRS.items():
-            nx, ny = x + dx, y + dy
-            if walls & bit and self.inside(nx, ny):
-                back = OPPOSITE_BIT[bit]
-                if not known[ny, nx] & back and sensed[ny, nx]:
-                    self.resensed += 1
-                known[ny, nx] |= back
+        width, height = self.width, self.height
+        for dx, dy, bit in _STEPS:
+            if walls & bit:
+                nx, ny = x + dx, y + dy
+                if 0 <= nx < width and 0 <= ny < height:
+                    back = OPPOSITE_BIT[bit]
+                    facing = known.item(ny, nx)
+                    if not facing & back:  # (already there: nothing changes)
+                        if sensed.item(ny, nx):
+                            self.resensed += 1
+                        known[ny, nx] = facing | back
 
     def mark(self, x: int, y: int, own: bool = False) -> None:
         if self.inside(x, y):
@@ -62,12 +68,18 @@ class KnownMap:
         return self.inside(x + dx, y + dy) and not self.walls[y, x] & bit
 
     def open_moves(self, x: int, y: int, order=ORDER_NESW) -> list[tuple[int, int, int]]:
-        """(move, nx, ny) for every move not blocked by a known wall, in ``order``."""
+        """(move, nx, ny) for every move not blocked by a known wall, in ``order`` (:meth:`can_move` of
+        each, with the cell's walls read once)."""
+        width, height = self.width, self.height
+        if not (0 <= x < width and 0 <= y < height):  # (no caller asks; kept as can_move answers it)
+            return [(m, x + DIRS[m][0], y + DIRS[m][1]) for m in order if self.can_move(x, y, m)]
         out = []
+        walls = self.walls.item(y, x)
         for move in order:
-            if self.can_move(x, y, move):
-                dx, dy, _ = DIRS[move]
-                out.append((move, x + dx, y + dy))
+            dx, dy, bit = DIRS[move]
+            nx, ny = x + dx, y + dy
+            if 0 <= nx < width and 0 <= ny < height and not walls & bit:
+                out.append((move, nx, ny))
         return out
 
     def bfs(self, x: int, y: int, order=ORDER_NESW) -> tuple[np.ndarray, np.ndarray]:
@@ -197,23 +209,36 @@ class KnownMap:
 
     def _sides(self) -> list[list[tuple[int, int, int]]]:
         """Per flat cell, (neighbour, the wall bit towards it, the neighbour's bit facing back) for each
-        neighbour on the map, N, E, S, W (cached)."""
+        neighbour on the map, N, E, S, W (cached per map size and shared, read only: the simulator's robots
+        would each spend tens of ms building the same lists on a 64 x 64 map)."""
         if self._side_list is None:
-            nb, ins = self._neighbours()
-            bits, back = _BITS.tolist(), _OPPOSITE.tolist()
-            self._side_list = [[(p, bits[a], back[a]) for a, (p, i) in enumerate(zip(row, inside)) if i]
+            key = (self.width, self.height)
+            if key not in _SIDES:
+                nb, ins = self._neighbours()
+                bits, back = _BITS.tolist(), _OPPOSITE.tolist()
+                _SIDES[key] = [[(p, bits[a], back[a]) for a, (p, i) in enumerate(zip(row, inside)) if i]
                                for row, inside in zip(nb.tolist(), ins.tolist())]
+            self._side_list = _SIDES[key]
         return self._side_list
 
     def _neighbours(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached)."""
+        """Per flat cell, the flat cell to its N, E, S, W and whether that one is on the map (cached per map
+        size and shared: read-only arrays)."""
         if self._nb is None:
             W, H = self.width, self.height
-            idx = np.arange(W * H)
-            ys, xs = np.divmod(idx, W)
-            ins = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
-            self._nb = (np.where(ins, idx[:, None] + np.array([-W, 1, W, -1]), idx[:, None]), ins)
+            if (W, H) not in _NEIGHBOURS:
+                idx = np.arange(W * H)
+                ys, xs = np.divmod(idx, W)
+                ins = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
+                nb = np.where(ins, idx[:, None] + np.array([-W, 1, W, -1]), idx[:, None])
+                nb.flags.writeable = ins.flags.writeable = False
+                _NEIGHBOURS[(W, H)] = (nb, ins)
+            self._nb = _NEIGHBOURS[(W, H)]
         return self._nb
+
+
+_SIDES: dict[tuple[int, int], list[list[tuple[int, int, int]]]] = {}
+_NEIGHBOURS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
 #: Up to this many marks of new cells in one tick are merged one by one in Python (KnownMap._merge_few_new):
