@@ -449,17 +449,26 @@ def _decode_sightings(m: dict, W: int, H: int) -> tuple[tuple[int, int, int], ..
     return cells
 
 
+def _observation(**fields: Any) -> Observation:
+    """``Observation(**fields)`` for fields the caller checked, every one given: the same object (fields,
+    equality, repr) without the frozen dataclass's ``__init__``, which sets each field through
+    ``object.__setattr__`` (5 us of a robot's ~20 us decode, every tick)."""
+    obs = object.__new__(Observation)
+    obs.__dict__.update(fields)
+    return obs
+
+
 def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     """-> (observation, [(source robot, payload)] delivered at the observation's tick)."""
     m = unpack_map(data, "obs")
     W = _int(m, "W", "obs", 1, 4096)
     H = _int(m, "H", "obs", 1, 4096)
     setup = _decode_robot_setup(m["c"]) if "c" in m else None
-    obs = Observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, MAX_TEAM),
-                      x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
-                      walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
-                      n_robots=_int(m, "n", "obs", 1, MAX_TEAM + 1), setup=setup, episode=_episode(m, "obs"),
-                      sightings=_decode_sightings(m, W, H))
+    obs = _observation(t=_int(m, "t", "obs"), robot=_int(m, "r", "obs", 0, MAX_TEAM),
+                       x=_int(m, "x", "obs", 0, W), y=_int(m, "y", "obs", 0, H),
+                       walls=_int(m, "w", "obs", 0, 16), width=W, height=H,
+                       n_robots=_int(m, "n", "obs", 1, MAX_TEAM + 1), setup=setup, episode=_episode(m, "obs"),
+                       sightings=_decode_sightings(m, W, H))
     if (setup is None) != (obs.t != 0):
         raise ProtocolError("obs: a setup comes with tick 0, and only then")
     blob = m.get("d")
@@ -509,16 +518,28 @@ def join_deliveries(packed: list[bytes]) -> bytes:
     return head + b"".join(packed)
 
 
+def _no_ext(code: int, data: bytes) -> None:
+    raise ValueError("an ext type")
+
+
 def decode_deliveries(blob: bytes) -> list[tuple[int, bytes]]:
     try:
-        raw = msgpack.unpackb(blob, raw=False, use_list=False)  # arrays as tuples: the entries as they are
+        # Arrays as tuples: the entries as they are. No ext types (an ExtType is a tuple-like (int, bytes)).
+        raw = msgpack.unpackb(blob, raw=False, use_list=False, ext_hook=_no_ext)
     except Exception as e:  # msgpack raises several unrelated types for garbage
         raise ProtocolError(f"deliveries: not msgpack ({type(e).__name__})") from None
     if type(raw) is not tuple:
         raise ProtocolError("deliveries: not a list")
-    for item in raw:
-        if type(item) is not tuple or len(item) != 2 or type(item[0]) is not int or type(item[1]) is not bytes:
-            raise ProtocolError("deliveries: bad entry")
+    # Every entry must be a 2-array (src int, payload bytes). Unpacking each into two names checks that in
+    # fewer steps than testing its type and length (a robot decodes ~60 a tick at 64 robots): of what
+    # msgpack decodes, only a 2-tuple yields an int and then bytes (a str yields strs, bytes yields ints, a
+    # map's keys are str or bytes, scalars are not iterable, ext types are refused above).
+    try:
+        for src, payload in raw:
+            if type(src) is not int or type(payload) is not bytes:
+                raise ProtocolError("deliveries: bad entry")
+    except (TypeError, ValueError):  # not iterable, or not two items
+        raise ProtocolError("deliveries: bad entry") from None
     return list(raw)
 
 

@@ -24,6 +24,7 @@ from swarm.transport import access, probe, session
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.flags import netem_zenoh_configs as netem_configs
 from swarm.transport.runtime import (
+    WATCH_S,
     Fatal,
     Presence,
     die_with_parent,
@@ -77,7 +78,7 @@ class Lockstep:
         """Wait (bounded) for the end: ``done``, an error, SIGTERM, world's token gone (see :meth:`watch`; its
         ``done`` may trail it by a moment) or no progress for ``--idle-timeout`` s (before tick 0: world waits
         up to ``--join-timeout`` for everyone, so that much longer)."""
-        while not self.finished.wait(0.05):
+        while not self.finished.wait(WATCH_S):  # the runtime robot's main thread's rhythm
             idle_timeout = args.idle_timeout + (0.0 if self.t > 0 else args.join_timeout)
             if stop.is_set():
                 raise Fatal("interrupted")

@@ -25,6 +25,7 @@ from swarm.robot.strategies import StrategyError, load, resolve
 from swarm.transport import access, probe
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.runtime import (
+    WATCH_S,
     EpisodeEnd,
     Fatal,
     Presence,
@@ -165,7 +166,7 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
         Presence(session, keys, lambda role, k, alive: world_gone.set() if role == "world" and not alive else None)
         wait_matching([loop.pub_out], time.monotonic() + args.join_timeout, f"robot {args.id}", stop)
         token = session.liveliness().declare_token(keys.alive("robot", args.id))
-        while not loop.finished.wait(0.05):
+        while not loop.finished.wait(WATCH_S):
             if stop.is_set():
                 raise Fatal("interrupted")
             busy = loop.busy_since

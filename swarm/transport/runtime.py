@@ -16,6 +16,11 @@ from swarm import protocol as P
 from swarm.protocol import Keys
 
 BLOCK = zenoh.CongestionControl.BLOCK
+#: How often a robot's main thread wakes to check its bounds (SIGTERM, a stuck step, world gone, the idle
+#: timeout) while Zenoh's callback thread plays the ticks. Every wake-up costs its process CPU (about 50 us on
+#: 2 loaded cores, for the thread switch and the GIL): at 0.05 s that was ~25 us per tick of each of 64
+#: robots at 40 ticks/s, 1.6 ms of CPU a tick for the team. Every bound it checks is seconds long.
+WATCH_S = 0.25
 
 
 class Fatal(RuntimeError):
