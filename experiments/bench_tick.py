@@ -72,6 +72,26 @@ def cpu_table(rows: list[tuple[int, Measured]]) -> list[str]:
     return out
 
 
+PHASES = ("payload", "decode", "step", "encode", "put")
+
+
+def phase_table(rows: list[tuple[int, Measured]]) -> list[str]:
+    """A robot's callback thread split into its steps (swarm.robot.process, experiments.floor.roles: each
+    robot times them over the window with its thread's CPU clock): us per tick, the mean robot. ``rest`` is
+    the callback's CPU outside those steps (lock, checks, the probe); Zenoh's own threads are not in it."""
+    out = [f"{'run':<8} {'robots':>6} " + " ".join(f"{k:>8}" for k in (*PHASES, "rest", "callback"))]
+    for n, m in rows:
+        robots = [s for s in m.role("robot") if s.phases]
+        if not robots:
+            continue
+        mean = {k: sum(s.phases.get(k, 0.0) for s in robots) / len(robots) * 1e6 for k in (*PHASES, "callback")}
+        rest = mean["callback"] - sum(mean[k] for k in PHASES)
+        cells = [f"{mean[k]:>8.1f}" if any(k in s.phases for s in robots) else f"{'-':>8}" for k in PHASES]
+        out.append(f"{LABELS.get(m.what, m.what):<8} {n:>6} " + " ".join(cells)
+                   + f" {rest:>8.1f} {mean['callback']:>8.1f}")
+    return out
+
+
 def add_window_flags(p: Parser, repeat_help: str) -> None:
     """The flags every tick benchmark shares: team sizes, the measured window, repetitions."""
     add_list(p, "--robots", int_range(1, 256), default=[4, 16, 64], help="team sizes (default 4,16,64)")
@@ -157,6 +177,13 @@ def main(argv: list[str] | None = None) -> int:
     print("CPU of each process over the window, measured by the process itself (getrusage: user + system, "
           "all its threads): ms per tick (share of wall time; 1.00 = one core busy, this machine has 2)")
     print("\n".join(cpu_table(cpu_rows)))
+    split = phase_table(cpu_rows)
+    if len(split) > 1:
+        print()
+        print("One robot's callback thread (decode its observation, step its strategy, encode and put its batch), "
+              "thread CPU us per tick, the mean robot; Zenoh's own threads (rx, tx, net) and the main thread "
+              "are the rest of 'robot (mean)' above")
+        print("\n".join(split))
     return 0 if ok else 1
 
 

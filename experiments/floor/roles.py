@@ -245,8 +245,16 @@ class FloorRobot(Lockstep):
                      s.declare_subscriber(keys.done, self.on_done)]
 
     def _on_obs(self, sample: zenoh.Sample) -> None:
+        timing = self.probe.measuring  # the runtime robot's split of its tick (swarm.robot.process), no step
+        c0 = time.thread_time() if timing else 0.0
         try:
-            obs, _inbox = P.decode_obs(sample.payload.to_bytes())  # the inbox too: the runtime decodes it
+            data = sample.payload.to_bytes()
+            if timing:
+                c1 = time.thread_time()
+                self.probe.phase("payload", c1 - c0)
+            obs, _inbox = P.decode_obs(data)  # the inbox too: the runtime decodes it
+            if timing:
+                self.probe.phase("decode", time.thread_time() - c1)
         except P.ProtocolError:
             self.dropped += 1
             return
@@ -257,9 +265,19 @@ class FloorRobot(Lockstep):
             self.probe.tick(obs.t)
             if self.payload is None:
                 self.payload = P.pack([obs.x, obs.y])  # what dfs broadcasts (its cell)
-            self.pub_out.put(P.encode_batch(obs.t, self.id, [(BROADCAST, self.payload)], STAY, e=obs.episode))
+            timing = self.probe.measuring
+            c1 = time.thread_time() if timing else 0.0
+            batch = P.encode_batch(obs.t, self.id, [(BROADCAST, self.payload)], STAY, e=obs.episode)
+            if timing:
+                c2 = time.thread_time()
+                self.probe.phase("encode", c2 - c1)
+            self.pub_out.put(batch)
+            if timing:
+                self.probe.phase("put", time.thread_time() - c2)
             self.t = obs.t + 1
             self.progressed()
+        if timing:
+            self.probe.phase("callback", time.thread_time() - c0)
 
 
 def _world(p: Parser, args: argparse.Namespace, stop: threading.Event) -> int:

@@ -66,8 +66,16 @@ class RobotLoop(EpisodeEnd):
         return self.e < 0 or not self.over
 
     def _on_obs(self, sample: zenoh.Sample) -> None:
+        timing = self.probe.measuring  # a benchmark's window: split this thread's tick (swarm.transport.probe)
+        c0 = time.thread_time() if timing else 0.0
         try:
-            obs, inbox = P.decode_obs(sample.payload.to_bytes())
+            data = sample.payload.to_bytes()
+            if timing:
+                c1 = time.thread_time()
+                self.probe.phase("payload", c1 - c0)
+            obs, inbox = P.decode_obs(data)
+            if timing:
+                self.probe.phase("decode", time.thread_time() - c1)
         except P.ProtocolError:
             with self.lock:
                 self.dropped["bad"] += 1
@@ -84,6 +92,8 @@ class RobotLoop(EpisodeEnd):
                 self.dropped["stale"] += 1
             else:
                 self._step(obs, inbox)
+        if timing:
+            self.probe.phase("callback", time.thread_time() - c0)
 
     def _begin(self, obs: P.Observation) -> None:
         """Start the observation's episode with a new agent built from its setup."""
@@ -101,6 +111,8 @@ class RobotLoop(EpisodeEnd):
     def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
         self.probe.tick(obs.t)
         self.busy_since = time.monotonic()
+        timing = self.probe.measuring
+        c0 = time.thread_time() if timing else 0.0
         try:
             move, out = self.agent.step(obs, inbox)
         except StrategyFailure as e:  # a strategy bug ends this robot loudly, not lost in a Zenoh thread
@@ -113,7 +125,16 @@ class RobotLoop(EpisodeEnd):
             return
         finally:
             self.busy_since = None
-        self.pub_out.put(P.encode_batch(obs.t, self.id, out, move, e=self.e))
+        if timing:
+            c1 = time.thread_time()
+            self.probe.phase("step", c1 - c0)
+        batch = P.encode_batch(obs.t, self.id, out, move, e=self.e)
+        if timing:
+            c2 = time.thread_time()
+            self.probe.phase("encode", c2 - c1)
+        self.pub_out.put(batch)
+        if timing:
+            self.probe.phase("put", time.thread_time() - c2)
         self.t = obs.t + 1
         self.last_progress = time.monotonic()
 

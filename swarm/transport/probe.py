@@ -21,7 +21,7 @@ import re
 import resource
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm.transport.runtime import Fatal
@@ -58,26 +58,42 @@ def window_env(t0: int, t1: int) -> dict[str, str]:
 class Probe:
     """Measures this process between two ticks (disabled: ``window`` None)."""
 
-    __slots__ = ("role", "t0", "t1", "_start", "_log")
+    __slots__ = ("role", "t0", "t1", "_start", "_log", "measuring", "_phases")
 
     def __init__(self, role: str, window: tuple[int, int] | None, log=None) -> None:
         self.role = role
         self.t0, self.t1 = window if window is not None else (-1, -1)
         self._start: tuple[float, resource.struct_rusage] | None = None
         self._log = log or _stderr
+        #: Inside the window: a process that splits its tick (:meth:`phase`) times its steps now.
+        self.measuring = False
+        self._phases: dict[str, list] = {}  # step -> [CPU seconds, times timed]
 
     def tick(self, t: int) -> None:
         """The process handles tick ``t`` now (call it once per tick, on the tick's path)."""
         if t == self.t0:
             self._start = (time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF))
+            self.measuring, self._phases = True, {}
         elif t == self.t1 and self._start is not None:
             wall0, cpu0 = self._start
             wall1, cpu1 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
-            self._start = None
+            self._start, self.measuring = None, False
             body = {"role": self.role, "t0": self.t0, "t1": self.t1, "wall_s": round(wall1 - wall0, 6),
                     "user_s": round(cpu1.ru_utime - cpu0.ru_utime, 6),
                     "system_s": round(cpu1.ru_stime - cpu0.ru_stime, 6)}
+            if self._phases:
+                body["phases"] = {k: [round(v, 6), n] for k, (v, n) in self._phases.items()}
             self._log(f"[{self.role}] probe {json.dumps(body)}")
+
+    def phase(self, name: str, seconds: float) -> None:
+        """Add ``seconds`` (a thread's CPU time, ``time.thread_time``) to step ``name`` of the window's ticks,
+        and count it (a step timed on the window's first or last tick may fall outside it: the report is
+        CPU per time timed). Callers time their steps only while :attr:`measuring`, so an unmeasured run
+        pays one attribute read."""
+        if self.measuring:
+            got = self._phases.setdefault(name, [0.0, 0])
+            got[0] += seconds
+            got[1] += 1
 
 
 def _stderr(line: str) -> None:
@@ -102,6 +118,8 @@ class Sample:
     wall_s: float
     user_s: float
     system_s: float
+    #: CPU seconds per time of each step the process timed over the window (``Probe.phase``; {} when none).
+    phases: dict[str, float] = field(default_factory=dict)
 
     @property
     def ticks(self) -> int:
@@ -119,8 +137,10 @@ def parse_lines(lines: Iterable[str]) -> list[Sample]:
         m = _LINE.search(line)
         if m:
             b = json.loads(m.group(1))
+            phases = b.get("phases") or {}
             out.append(Sample(str(b["role"]), int(b["t0"]), int(b["t1"]), float(b["wall_s"]),
-                              float(b["user_s"]), float(b["system_s"])))
+                              float(b["user_s"]), float(b["system_s"]),
+                              {str(k): float(v) / max(1, int(n)) for k, (v, n) in phases.items()}))
     return out
 
 
