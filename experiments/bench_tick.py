@@ -14,6 +14,10 @@ then ``--ticks`` measured; every process reports its own CPU over the window, sw
 * **relay floor**: a bare barrier through a Zenoh router and a relay hop (experiments.floor, ``relay``), the
   floor of earlier versions: another topology, shown for comparison.
 
+Below the CPU table, the mean robot's callback thread split into its steps (copying the payload out of Zenoh,
+``decode_obs``, the strategy's ``Agent.step``, ``encode_batch``, the ``put``), each robot timing them with its
+thread's CPU clock over the window, for the runtime and the floor.
+
 Targets: runtime >= 50% of the same-topology floor at 4 robots, >= 40% at 16, and at 64 robots >= 60% of
 the floor and >= 60 ticks/s. Exit status 0 when every target is met, 1 otherwise. Round trips vary several-fold between runs
 on 2 shared cores (shared/ZENOH_RERUN_NOTES.md): compare within one run, and use ``--repeat`` (each
