@@ -65,5 +65,7 @@ def test_runtime_and_floor_robots_report_their_split():
         for s in robots:
             assert set(s.phases) == steps, s
             assert all(v > 0 for v in s.phases.values()), s
-            assert sum(v for k, v in s.phases.items() if k != "callback") <= s.phases["callback"] * 1.2 + 1e-4
+            parts = sum(v for k, v in s.phases.items() if k != "callback")
+            # The callback holds its steps (what each one costs is its mean over the times timed)
+            assert parts * 0.8 - 1e-4 <= s.phases["callback"] <= parts * 1.5 + 5e-4, s
         assert all(s.phases == {} for s in got.samples if not s.role.startswith("robot "))

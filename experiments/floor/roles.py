@@ -265,14 +265,14 @@ class FloorRobot(Lockstep):
             self.probe.tick(obs.t)
             if self.payload is None:
                 self.payload = P.pack([obs.x, obs.y])  # what dfs broadcasts (its cell)
-            timing = self.probe.measuring
-            c1 = time.thread_time() if timing else 0.0
+            sending = self.probe.measuring  # (the window may have begun at this tick: not the callback's)
+            c1 = time.thread_time() if sending else 0.0
             batch = P.encode_batch(obs.t, self.id, [(BROADCAST, self.payload)], STAY, e=obs.episode)
-            if timing:
+            if sending:
                 c2 = time.thread_time()
                 self.probe.phase("encode", c2 - c1)
             self.pub_out.put(batch)
-            if timing:
+            if sending:
                 self.probe.phase("put", time.thread_time() - c2)
             self.t = obs.t + 1
             self.progressed()
