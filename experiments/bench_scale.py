@@ -207,7 +207,7 @@ def plot(results: dict[str, list[Point]], path: Path) -> None:
 
 
 def large(ticks: int) -> None:
-    """256 robots on a generated 64x64 maze in the simulator, every built-in: ticks/s against the targets."""
+    """256 robots on a generated 64x64 maze in the simulator, every built-in but idle, marl and reference: ticks/s against the targets."""
     from swarm.robot.strategies import names
     from swarm.sim import simulate
     from world.generate import generate_maze
@@ -216,7 +216,9 @@ def large(ticks: int) -> None:
     print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage stop; "
           f"load average {os.getloadavg()[0]:.2f}")
     for sid in names():
-        if sid.startswith(("idle", "marl")):  # marl-v1 needs a policy file (and is for 16x16 mazes)
+        # marl-v1 needs a policy file (and is for 16x16 mazes); reference-v1 replays a plan that
+        # experiments.reference computes for a given maze and team (a proof device, not a planner)
+        if sid.startswith(("idle", "marl", "reference")):
             continue
         target = 20.0 if sid.startswith(("dfs", "nearest")) else 5.0
         t0 = time.perf_counter()
