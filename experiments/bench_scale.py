@@ -207,7 +207,8 @@ def plot(results: dict[str, list[Point]], path: Path) -> None:
 
 
 def large(ticks: int) -> None:
-    """256 robots on a generated 64x64 maze in the simulator, every built-in but idle, marl and reference: ticks/s against the targets."""
+    """256 robots on a generated 64x64 maze in the simulator, every built-in but idle, marl and reference:
+    ticks/s against the targets."""
     from swarm.robot.strategies import names
     from swarm.sim import simulate
     from world.generate import generate_maze
