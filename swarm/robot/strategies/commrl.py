@@ -154,8 +154,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot import intent
-from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
+from swarm.robot import intent, kernels
+from swarm.robot.kernels import distances_to_sources
+from swarm.robot.search import flat_arrays, random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -230,16 +231,25 @@ def sweep(Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, R: np.ndarray, alpha: 
 
         Q[li] = (1 - alpha) Q[li] + alpha (R + gamma V[nl]),  V = max(max(Q_N, Q_E), max(Q_S, Q_W))
 
-    with ``V`` taken as 0 where ``cont`` is False (a terminal next cell). The same operations in the same
-    order as that line, into buffers allocated once (the bits do not change); V has one extra cell, always 0,
-    that terminal pairs read.
+    with ``V`` taken as 0 where ``cont`` is False (a terminal next cell). In C when the compiled kernels are
+    on (swarm.robot.kernels says why the bits are the same), else :func:`sweep_numpy`.
     """
+    n = Qa.shape[1]
+    nxt = nl if cont is None else np.where(cont, nl, n)
+    if not kernels.sweep(Qa, nxt, li, R, alpha, gamma, 1.0 - alpha, sweeps, np.empty(n + 1)):
+        sweep_numpy(Qa, li, nxt, R, alpha, gamma, sweeps)
+
+
+def sweep_numpy(Qa: np.ndarray, li: np.ndarray, nxt: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
+                sweeps: int) -> None:
+    """:func:`sweep` in numpy (``nxt``: the cell each pair leads to, ``n`` for a terminal one): the same
+    operations in the same order as the line above, into buffers allocated once (the bits do not change); V
+    has one extra cell, always 0, that terminal pairs read."""
     n = Qa.shape[1]
     Qf = Qa.reshape(-1)
     V = np.zeros(n + 1)
     Vn = V[:n]
     side = np.empty(n)
-    nxt = nl if cont is None else np.where(cont, nl, n)
     k = li.size
     keep, new = np.empty(k), np.empty(k)
     stay = 1.0 - alpha
@@ -281,6 +291,19 @@ WIRE = np.dtype([("x", "<u2"), ("y", "<u2"), ("mark", "u1"), ("q", "<f2", (4,))]
 #: With share_intent the record ends with the target cell (swarm.robot.intent): x, y (uint16); NO_CELL: none.
 TARGET = struct.Struct("<HH")
 NO_CELL = 0xFFFF
+
+
+_NO_CELLS = np.zeros((0, 2), dtype=np.int64)
+#: The largest table of stencil cells (offsets x cells) _repel keeps; a wider cut-off stamps one by one.
+STENCIL_TABLE_MAX = 1 << 20
+
+
+def _recent(heard: dict[int, tuple[int, int, int]], since: int) -> np.ndarray:
+    """``(k, 2)``: x, y of the entries (x, y, tick heard) heard at ``since`` or later, in the dict's order."""
+    if not heard:
+        return _NO_CELLS
+    a = np.array(list(heard.values()), dtype=np.int64).reshape(-1, 3)
+    return a[a[:, 2] >= since, :2]
 
 
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
@@ -347,6 +370,7 @@ class CommRL(Strategy):
         p = self.params
         self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
         self._stencil = stencil(p["kappa"], p["rho"])
+        self._stencil_cells: np.ndarray | None = None  # per cell, its stencil's cells (n: off the map)
         W, H = self.map.width, self.map.height
         n = W * H
         # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
@@ -552,7 +576,37 @@ class CommRL(Strategy):
         return dist
 
     def _repel(self) -> np.ndarray:
-        """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
+        """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate).
+
+        One bincount over each centre's row of a table of its stencil's cells (the cells off the map go to an
+        extra bin that is dropped): every cell gets the same additions in the same order as
+        :meth:`_repel_reference`, which stamps the clipped stencils one after the other."""
+        recent = self.t - self.params["repel_ticks"]
+        w = self.params.get("intent", 0.0)
+        near = _recent(self.teammates, recent)
+        ahead = _recent(self._intents, recent) if w else _NO_CELLS
+        n = self.Q.shape[0]
+        if not near.size and not ahead.size:
+            return np.zeros(n)
+        W, H = self.map.width, self.map.height
+        both = np.concatenate([near, ahead])
+        if (self._stencil[2].size * n > STENCIL_TABLE_MAX
+                or ((both[:, 0] >= W) | (both[:, 1] >= H) | (both < 0).any(axis=1)).any()):
+            return self._repel_reference()
+        if self._stencil_cells is None:
+            dx, dy, _ = self._stencil
+            ys, xs = np.divmod(np.arange(n), W)
+            cx, cy = xs[:, None] + dx, ys[:, None] + dy
+            ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
+            self._stencil_cells = np.where(ok, cy * W + cx, n)
+        val = self._stencil[2]
+        cells = self._stencil_cells[both[:, 1] * W + both[:, 0]].reshape(-1)
+        values = np.concatenate([np.tile(val, near.shape[0]),
+                                 np.tile(val if w == 1.0 else w * val, ahead.shape[0])])
+        return np.bincount(cells, weights=values, minlength=n + 1)[:n]
+
+    def _repel_reference(self) -> np.ndarray:
+        """:meth:`_repel` by stamping the clipped stencils one teammate after the other."""
         recent = self.t - self.params["repel_ticks"]
         near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
         w = self.params.get("intent", 0.0)

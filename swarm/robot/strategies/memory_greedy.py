@@ -63,7 +63,8 @@ import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.intent import IntentMixin, nearest_unexplored, prefer_unclaimed_mask, share_intent_param
-from swarm.robot.search import TransitionModel, bfs, distances_to_sources, flat_arrays, random_open_move
+from swarm.robot.kernels import distances_to_sources
+from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import PLANNER, q_update, stencil, sweep
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy

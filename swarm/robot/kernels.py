@@ -1,0 +1,210 @@
+"""Optional compiled kernels for the learners' per-tick planning: the value sweeps and the goal distances.
+
+commrl's 12 and memory-greedy's 24 value sweeps a tick, and commrl's multi-source search for its reward's
+distance field, are loops over every known cell that numpy runs as a dozen calls a sweep (each ~1-3 us at
+this size) and Python as an interpreted FIFO. Here they are a few lines of C, built once per machine with
+the system C compiler (``cc``) into a shared library in a cache directory and loaded with ctypes: no new
+dependency, about 1 MB of RSS per process (numba cost 36-99 MB, docs/performance.md), and a start-up of a
+``dlopen`` once the library is built (the first process builds it in ~0.3 s under a file lock; the others
+wait for it and load it).
+
+Every kernel has a pure fallback that gives the same bits: the numpy sweep (``commrl.sweep_numpy``) and the
+Python / csgraph searches (``swarm.robot.search``). The fallback runs when no compiler is found, the build
+fails, ``MAZESWARM_KERNELS=0`` is set, or a kernel declines its input (see :func:`sweep`); the tests compare
+both on the same inputs.
+
+Why the bits are the same:
+
+* **Sweeps.** Per legal pair ``k`` the kernel computes ``stay * Q + alpha * (R + gamma * V[next])`` with the
+  same IEEE double operations as numpy's elementwise calls (built with ``-ffp-contract=off`` and without
+  fast-math, so nothing is fused or reassociated), all of ``V`` before any ``Q`` is written, as numpy's
+  whole-array steps do. ``V`` is a max, which selects, never rounds; the only way two max implementations
+  can differ is the sign of a zero (or which NaN) when the operands tie. A tie's zero sign only reaches the
+  result through ``R + gamma * V``, where it changes nothing unless ``R`` is -0.0 itself; so the kernel
+  declines (and numpy runs) when any ``R`` is -0.0 or any input is not finite.
+* **Distances.** A breadth-first distance is unique: any correct search gives the same integers.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import fcntl
+import hashlib
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from swarm.robot import search
+
+_SOURCE = r"""
+#include <stdint.h>
+#include <math.h>
+
+/* numpy's maximum for doubles: NaN propagates; on a tie, the first operand. */
+static inline double npmax(double a, double b) { return (a >= b || a != a) ? a : b; }
+
+/* `sweeps` synchronous sweeps of Eq. 1 over the legal pairs of the action-major table Qa (4 x n):
+   Qa[li[k]] = stay * Qa[li[k]] + alpha * (R[k] + gamma * V[nxt[k]]), V = max over the four actions, V[n] = 0.
+   Returns 1 without changing anything if an input is not finite or an R is -0.0 (see kernels.py). */
+int q_sweep(double *Qa, int64_t n, const int64_t *li, const int64_t *nxt, const double *R, int64_t k,
+            double alpha, double gamma, double stay, int64_t sweeps, double *V)
+{
+    for (int64_t j = 0; j < k; j++) {
+        double r = R[j];
+        if (!isfinite(r) || (r == 0.0 && signbit(r))) return 1;
+        if (li[j] < 0 || li[j] >= 4 * n || nxt[j] < 0 || nxt[j] > n) return 1;
+    }
+    for (int64_t c = 0; c < 4 * n; c++)
+        if (!isfinite(Qa[c])) return 1;
+    const double *q0 = Qa, *q1 = Qa + n, *q2 = Qa + 2 * n, *q3 = Qa + 3 * n;
+    V[n] = 0.0;
+    for (int64_t s = 0; s < sweeps; s++) {
+        for (int64_t c = 0; c < n; c++)
+            V[c] = npmax(npmax(q0[c], q1[c]), npmax(q2[c], q3[c]));
+        for (int64_t j = 0; j < k; j++) {
+            double add = alpha * (R[j] + gamma * V[nxt[j]]);
+            Qa[li[j]] = stay * Qa[li[j]] + add;
+        }
+    }
+    return 0;
+}
+
+/* Multi-source BFS on the reversed known-open edges (search.bfs_to_sources_reference): dist[c] = moves
+   from c to the nearest source, -1 if none is reachable. queue needs n entries. Returns 1 on a source out
+   of range (nothing useful written). */
+int to_sources(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height,
+               const int64_t *src, int64_t k, int64_t *dist, int64_t *queue)
+{
+    int64_t n = width * height, head = 0, tail = 0, last_row = n - width;
+    for (int64_t c = 0; c < n; c++) dist[c] = -1;
+    for (int64_t j = 0; j < k; j++) {
+        int64_t s = src[j];
+        if (s < 0 || s >= n) return 1;
+        if (dist[s] < 0) { dist[s] = 0; queue[tail++] = s; }
+    }
+    while (head < tail) {
+        int64_t c = queue[head++], d = dist[c] + 1, x = c % width, p;
+        if (c >= width) { p = c - width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 4)) { dist[p] = d; queue[tail++] = p; } }
+        if (x < width - 1) { p = c + 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 8)) { dist[p] = d; queue[tail++] = p; } }
+        if (c < last_row) { p = c + width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 1)) { dist[p] = d; queue[tail++] = p; } }
+        if (x > 0) { p = c - 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 2)) { dist[p] = d; queue[tail++] = p; } }
+    }
+    return 0;
+}
+"""
+
+_FLAGS = ["-O2", "-std=c99", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math"]
+
+_lib: ctypes.CDLL | None = None
+_tried = False
+#: Why the kernels are off (None while they are on or not tried yet).
+reason: str | None = None
+
+
+def _cache_dir() -> Path:
+    env = os.environ.get("MAZESWARM_KERNEL_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or (Path.home() / ".cache" if Path.home().is_dir() else None)
+    return Path(base or tempfile.gettempdir()) / "mazeswarm"
+
+
+def _build(target: Path) -> None:
+    """Compile the source into ``target`` (atomically: a half-written library is never loaded)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    src = target.with_suffix(f".{os.getpid()}.c")
+    tmp = target.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        src.write_text(_SOURCE)
+        cc = os.environ.get("CC", "cc")
+        subprocess.run([cc, *_FLAGS, "-o", str(tmp), str(src), "-lm"], check=True, timeout=120,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        os.replace(tmp, target)
+    finally:
+        for f in (src, tmp):
+            f.unlink(missing_ok=True)
+
+
+def load() -> ctypes.CDLL | None:
+    """The compiled kernels (built on first use), or None when they are off (``reason`` says why)."""
+    global _lib, _tried, reason
+    if _tried:
+        return _lib
+    _tried = True
+    if os.environ.get("MAZESWARM_KERNELS", "1") == "0":
+        reason = "MAZESWARM_KERNELS=0"
+        return None
+    key = hashlib.sha256((_SOURCE + " ".join(_FLAGS) + sys.platform).encode()).hexdigest()[:16]
+    target = _cache_dir() / f"kernels-{key}.so"
+    try:
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(target.with_suffix(".lock"), "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # bounded: the holder's compiler has a timeout
+                if not target.exists():
+                    _build(target)
+        lib = ctypes.CDLL(str(target))
+    except (OSError, subprocess.SubprocessError) as e:
+        reason = f"no compiled kernels ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
+        return None
+    p, i64, dbl = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+    lib.q_sweep.argtypes = [p, i64, p, p, p, i64, dbl, dbl, dbl, i64, p]
+    lib.q_sweep.restype = ctypes.c_int
+    lib.to_sources.argtypes = [p, p, i64, i64, p, i64, p, p]
+    lib.to_sources.restype = ctypes.c_int
+    _lib = lib
+    return lib
+
+
+def set_enabled(on: bool) -> None:
+    """Switch the kernels on (loading them if needed) or off in this process (tests compare both paths)."""
+    global _lib, _tried, reason
+    if on:
+        _lib, _tried, reason = None, False, None
+        load()
+    else:
+        _lib, _tried, reason = None, True, "switched off"
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.__array_interface__["data"][0]
+
+
+def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
+          stay: float, sweeps: int, V: np.ndarray) -> bool:
+    """The value sweeps of ``commrl.sweep`` in C, in place on ``Qa`` (``nxt``: the cell each pair leads to,
+    ``n`` for a terminal one; ``V``: ``n + 1`` doubles of scratch). False (nothing changed) when the kernels
+    are off or decline the input; then the caller runs numpy."""
+    lib = _lib if _tried else load()
+    if lib is None:
+        return False
+    for a, t in ((Qa, np.float64), (nxt, np.int64), (li, np.int64), (R, np.float64), (V, np.float64)):
+        if a.dtype != t or not a.flags.c_contiguous:
+            return False
+    n = Qa.shape[1]
+    if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
+        return False
+    return lib.q_sweep(_ptr(Qa), n, _ptr(li), _ptr(nxt), _ptr(R), li.size, alpha, gamma, stay, sweeps,
+                       _ptr(V)) == 0
+
+
+def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
+                         sources: np.ndarray) -> np.ndarray:
+    """:func:`swarm.robot.search.distances_to_sources` (the same integers), in C when the kernels are on."""
+    lib = _lib if _tried else load()
+    n = width * height
+    if (lib is None or walls.dtype != np.uint8 or sensed.dtype != np.bool_ or walls.size != n
+            or sensed.size != n or not isinstance(sources, np.ndarray)):
+        return search.distances_to_sources(walls, sensed, width, height, sources)
+    walls, sensed = np.ascontiguousarray(walls), np.ascontiguousarray(sensed)
+    src = np.ascontiguousarray(sources, dtype=np.int64)
+    dist = np.empty(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    if lib.to_sources(_ptr(walls), _ptr(sensed), width, height, _ptr(src), src.size, _ptr(dist),
+                      _ptr(queue)) != 0:
+        return search.distances_to_sources(walls, sensed, width, height, sources)
+    return dist
