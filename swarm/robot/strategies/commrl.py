@@ -294,6 +294,10 @@ NO_CELL = 0xFFFF
 
 
 _NO_CELLS = np.zeros((0, 2), dtype=np.int64)
+_BITS_I64 = np.array(BITS, dtype=np.int64)
+_DX, _DY = np.array([0, 1, 0, -1]), np.array([-1, 0, 1, 0])  # the move of action a
+#: Per walls byte, which of N, E, S, W it leaves open.
+_OPEN = (np.arange(256)[:, None] & np.array(BITS)) == 0
 #: The largest table of stencil cells (offsets x cells) _repel keeps; a wider cut-off stamps one by one.
 STENCIL_TABLE_MAX = 1 << 20
 
@@ -314,13 +318,19 @@ def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray 
     action a wall blocks is sent with the best open action's value, so the record says nothing about walls;
     mark EXPLORED_NO_WALLS.
     """
+    ql, lg = q.tolist(), legal.tolist()
     if inside is None:
-        vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
+        vals = [_clip16(ql[a]) if lg[a] else float("-inf") for a in range(4)]
         return MESSAGE.pack(x, y, EXPLORED, *vals)
-    best = max((float(q[a]) for a in range(4) if legal[a]), default=0.0)
-    vals = [float("-inf") if not inside[a] else float(np.clip(q[a] if legal[a] else best, -F16_MAX, F16_MAX))
-            for a in range(4)]
+    best = max((ql[a] for a in range(4) if lg[a]), default=0.0)
+    ins = inside.tolist()
+    vals = [float("-inf") if not ins[a] else _clip16(ql[a] if lg[a] else best) for a in range(4)]
     return MESSAGE.pack(x, y, EXPLORED_NO_WALLS, *vals)
+
+
+def _clip16(v: float) -> float:
+    """``np.clip(v, -F16_MAX, F16_MAX)`` of a Python float (the same value, NaN and the sign of zero kept)."""
+    return -F16_MAX if v < -F16_MAX else F16_MAX if v > F16_MAX else v
 
 
 def encode_target(record: bytes, target: tuple[int, int] | None) -> bytes:
@@ -383,7 +393,8 @@ class CommRL(Strategy):
         inside = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
         self._inside = inside
         self._nxt_all = np.where(inside, self._idx[:, None] + np.array([-W, 1, W, -1]), self._idx[:, None])
-        self._blocked_until = np.zeros((n, 4), dtype=np.int64)
+        self._blocked_until = np.zeros((4, n), dtype=np.int64).T  # action-major, as the pairs' list
+        self._blocked_latest = 0  # the latest tick any pair stays blocked until
         self._legal_a = np.zeros((4, n), dtype=bool)  # action-major, so the legal pairs' list needs no copy
         self._legal = self._legal_a.T
         self._nxt_a = self._nxt_all.T.ravel()  # the cell pair a * n + c leads to
@@ -416,7 +427,7 @@ class CommRL(Strategy):
         if new.size:
             walls = all_walls[new]
             self._walls_seen[new] = walls
-            rows = np.stack([(walls & b) == 0 for b in BITS], axis=1) & self._inside[new]
+            rows = _OPEN[walls] & self._inside[new]
             self._legal[new] = rows
             q = self.Q[new]
             q[~rows] = -BIG  # a blocked action is never the max
@@ -494,16 +505,18 @@ class CommRL(Strategy):
         W, H = self.map.width, self.map.height
         if not (((mark == EXPLORED) | (mark == EXPLORED_NO_WALLS)) & (x < W) & (y < H)).all():
             return False
-        if np.isnan(q).any() or (q == np.inf).any():
-            return False
+        if not (q < np.inf).all():
+            return False  # NaN or +inf
         s = y * W + x
         inside = self._inside[s]
         wall = q == -np.inf
-        if (wall & inside & (mark == EXPLORED_NO_WALLS)[:, None]).any() or (~wall & ~inside).any():
+        explored = mark == EXPLORED
+        # -inf only for walls or the border (EXPLORED), only for the border (EXPLORED_NO_WALLS)
+        if ((wall & inside & ~explored[:, None]) | (~wall & ~inside)).any():
             return False
-        walls = wall @ np.array(BITS, dtype=np.int64)
+        walls = wall @ _BITS_I64
         share_q = self.params["share_q"]
-        if share_q and np.unique(s).size != s.size:
+        if share_q and np.bincount(s).max() > 1:
             return False
         srcs = [src for src, _ in msgs]
         if self.share_intent:
@@ -511,7 +524,7 @@ class CommRL(Strategy):
             has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
             if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
                 return False
-        marks = np.stack([x, y, np.where(mark == EXPLORED, walls, -1)], axis=1)
+        marks = np.stack([x, y, np.where(explored, walls, -1)], axis=1)
         if not self.merge_cells(srcs, marks):
             return False
         if self.share_intent:
@@ -526,13 +539,21 @@ class CommRL(Strategy):
             best = q.max(axis=1)
             ahead = (best != -np.inf) & ((q == best[:, None]).sum(axis=1) == 1)
             a = np.argmax(q == best[:, None], axis=1)
-            dx, dy = np.array([0, 1, 0, -1])[a], np.array([-1, 0, 1, 0])[a]
             t, intents = self.t, self._intents
-            for src, h, nx, ny in zip(srcs, ahead.tolist(), (x + dx).tolist(), (y + dy).tolist()):
-                if h:
-                    intents[src] = (nx, ny, t)
-                else:
-                    intents.pop(src, None)
+            nxs, nys, heads = (x + _DX[a]).tolist(), (y + _DY[a]).tolist(), ahead.tolist()
+            if len(set(srcs)) == len(srcs):
+                # One message per sender: dropping the ones without an intent first, then setting the others
+                # in order, leaves the dict (and its order) as the loop below does.
+                for src, h in zip(srcs, heads):
+                    if not h:
+                        intents.pop(src, None)
+                intents.update((src, (nx, ny, t)) for src, h, nx, ny in zip(srcs, heads, nxs, nys) if h)
+            else:
+                for src, h, nx, ny in zip(srcs, heads, nxs, nys):
+                    if h:
+                        intents[src] = (nx, ny, t)
+                    else:
+                        intents.pop(src, None)
         take = ~wall & ~(self._known[s][:, None] & ~self._legal[s])
         cur = self.Q[s]
         self.Q[s] = np.where(take, np.where(self.mine[s][:, None], 0.5 * (cur + q), q), cur)
@@ -648,6 +669,7 @@ class CommRL(Strategy):
             if s != expected:
                 self._refused += 1
                 self._blocked_until[ps, pa] = t + p["block_ticks"]
+                self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
                 r, s2 = -p["collision"], ps
             else:
                 self._refused = 0
@@ -667,7 +689,8 @@ class CommRL(Strategy):
         R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
         R -= p["revisit"] * self.map.visited.ravel()[nl]
         R -= self._repel()[nl]
-        R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
+        if self._blocked_latest > t:  # else it would subtract collision * 0 = +0.0 from each R: no change
+            R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
         visited = self.map.visited.ravel()
         if p.get("own_bonus"):
             R += p["own_bonus"] * self.mine[nl]
@@ -757,18 +780,20 @@ class CommRL(Strategy):
         ``escape_after`` refusals in a row; with no reachable goal, a step out of the way of a teammate heard
         next to it this tick, else STAY."""
         p = self.params
-        actions = np.flatnonzero(legal)
-        if goal_reachable and actions.size:
+        lg = legal.tolist()
+        actions = [a for a in range(4) if lg[a]]
+        if goal_reachable and actions:
             if self._refused >= p["escape_after"]:
                 self._refused = 0
                 return random_open_move(self, x, y)
             if p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
-                return MOVES[int(actions[int(self.rng.integers(actions.size))])]
-            q = values[actions]
-            best = actions[np.flatnonzero(q == q.max())]
-            a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
+                return MOVES[actions[int(self.rng.integers(len(actions)))]]
+            vals = values.tolist()
+            top = max(vals[a] for a in actions)
+            best = [a for a in actions if vals[a] == top]
+            a = best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]
             return MOVES[a]
-        if actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
+        if actions and any(heard == t and abs(tx - x) + abs(ty - y) == 1
                                 for tx, ty, heard in self.teammates.values()):
             return random_open_move(self, x, y)  # nothing left to learn here: step out of a teammate's way
         return STAY

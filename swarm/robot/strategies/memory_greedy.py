@@ -119,6 +119,7 @@ class MemoryGreedy(IntentMixin, Strategy):
         self.Q = self._Qa.T
         self.tried = np.zeros((n, 4), dtype=bool)
         self._blocked_until = np.zeros((4, n), dtype=np.int64)
+        self._blocked_latest = 0  # the latest tick any pair stays blocked until
         self._last: tuple[int, int, int, bool] | None = None  # (s, a, s' expected, entered new ground)
         self._refused = 0
         # The first version's stored path (newest last) and last move (s, a, dst, new ground, kind).
@@ -148,6 +149,7 @@ class MemoryGreedy(IntentMixin, Strategy):
             if s != expected:
                 self._refused += 1
                 self._blocked_until[pa, ps] = t + p["block_ticks"]
+                self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
                 r, s2 = p["refused"], ps
             else:
                 self._refused = 0
@@ -164,8 +166,11 @@ class MemoryGreedy(IntentMixin, Strategy):
         R = np.where(self._taken(visited)[nl], p["revisit"], p["new"])
         occupied = [ty * W + tx for tx, ty, heard in self.teammates.values() if heard == t]
         if occupied:
-            R = np.where(np.isin(nl, occupied), p["refused"], R)
-        R = np.where(self._blocked_until.ravel()[li] > t, p["refused"], R)
+            occ = np.zeros(visited.size, dtype=bool)
+            occ[occupied] = True
+            R = np.where(occ[nl], p["refused"], R)
+        if self._blocked_latest > t:  # else no pair is blocked and this would leave R as it is
+            R = np.where(self._blocked_until.ravel()[li] > t, p["refused"], R)
         if p["mate_land"]:
             R = R - p["mate_land"] * (visited & ~m.own.ravel())[nl]
         if p["repel"]:
@@ -229,7 +234,7 @@ class MemoryGreedy(IntentMixin, Strategy):
                 taken = self._taken(visited)
                 fresh = [a for a in fresh if not taken[nxt[a]]] or fresh
             # Anything left to find: a cell not known explored, or explored but not yet seen by this robot.
-            todo = bool(np.any(~visited | ~m.sensed.ravel()))
+            todo = not (visited.all() and m.sensed.all())
             if self._refused >= self.params["escape_after"]:
                 self._refused = 0
                 move = random_open_move(self, x, y)
