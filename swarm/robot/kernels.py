@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from swarm.robot import search
+from swarm.robot.knowledge import KnownMap
 
 _SOURCE = r"""
 #include <stdint.h>
@@ -170,41 +171,77 @@ def set_enabled(on: bool) -> None:
         _lib, _tried, reason = None, True, "switched off"
 
 
-def _ptr(a: np.ndarray) -> int:
-    return a.__array_interface__["data"][0]
+#: slot -> (array, its address): an array passed again (a strategy's table, its map's arrays) is looked up by
+#: identity; holding it keeps its address valid.
+_addresses: dict[str, tuple[np.ndarray, int]] = {}
+
+
+def _ptr(a: np.ndarray, slot: str | None = None) -> int:
+    if slot is not None:
+        got = _addresses.get(slot)
+        if got is not None and got[0] is a:
+            return got[1]
+    address = a.__array_interface__["data"][0]
+    if slot is not None:
+        _addresses[slot] = (a, address)
+    return address
+
+
+_queues: dict[int, np.ndarray] = {}  # per map size: the search's FIFO
+_scratch: dict[int, np.ndarray] = {}  # per map size: the sweeps' V
 
 
 def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
-          stay: float, sweeps: int, V: np.ndarray) -> bool:
+          stay: float, sweeps: int) -> bool:
     """The value sweeps of ``commrl.sweep`` in C, in place on ``Qa`` (``nxt``: the cell each pair leads to,
-    ``n`` for a terminal one; ``V``: ``n + 1`` doubles of scratch). False (nothing changed) when the kernels
-    are off or decline the input; then the caller runs numpy."""
+    ``n`` for a terminal one). False (nothing changed) when the kernels are off or decline the input; then
+    the caller runs numpy."""
     lib = _lib if _tried else load()
     if lib is None:
         return False
+    n = Qa.shape[-1]
+    V = _scratch.get(n)
+    if V is None:
+        V = _scratch[n] = np.empty(n + 1)
     for a, t in ((Qa, np.float64), (nxt, np.int64), (li, np.int64), (R, np.float64), (V, np.float64)):
         if a.dtype != t or not a.flags.c_contiguous:
             return False
     n = Qa.shape[1]
     if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
         return False
-    return lib.q_sweep(_ptr(Qa), n, _ptr(li), _ptr(nxt), _ptr(R), li.size, alpha, gamma, stay, sweeps,
-                       _ptr(V)) == 0
+    return lib.q_sweep(_ptr(Qa, "Q"), n, _ptr(li, "li"), _ptr(nxt, "nxt"), _ptr(R), li.size, alpha, gamma, stay,
+                       sweeps, _ptr(V, "V")) == 0
 
 
 def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
                          sources: np.ndarray) -> np.ndarray:
     """:func:`swarm.robot.search.distances_to_sources` (the same integers), in C when the kernels are on."""
+    return _distances(walls, sensed, width, height, sources, None)
+
+
+def map_distances(m: KnownMap, sources: np.ndarray) -> np.ndarray:
+    """:func:`distances_to_sources` on a robot's map (whose arrays are passed to C without a look-up)."""
+    return _distances(m.walls, m.sensed, m.width, m.height, sources, m)
+
+
+def _distances(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, sources: np.ndarray,
+               m: KnownMap | None) -> np.ndarray:
     lib = _lib if _tried else load()
     n = width * height
     if (lib is None or walls.dtype != np.uint8 or sensed.dtype != np.bool_ or walls.size != n
             or sensed.size != n or not isinstance(sources, np.ndarray)):
-        return search.distances_to_sources(walls, sensed, width, height, sources)
-    walls, sensed = np.ascontiguousarray(walls), np.ascontiguousarray(sensed)
-    src = np.ascontiguousarray(sources, dtype=np.int64)
+        return search.distances_to_sources(walls.reshape(-1), sensed.reshape(-1), width, height, sources)
+    if m is None or not (walls.flags.c_contiguous and sensed.flags.c_contiguous):
+        walls, sensed = np.ascontiguousarray(walls), np.ascontiguousarray(sensed)
+        w_ptr, s_ptr = _ptr(walls), _ptr(sensed)
+    else:
+        w_ptr, s_ptr = _ptr(walls, "walls"), _ptr(sensed, "sensed")
+    src = sources if sources.dtype == np.int64 and sources.flags.c_contiguous else \
+        np.ascontiguousarray(sources, dtype=np.int64)
     dist = np.empty(n, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int64)
-    if lib.to_sources(_ptr(walls), _ptr(sensed), width, height, _ptr(src), src.size, _ptr(dist),
-                      _ptr(queue)) != 0:
-        return search.distances_to_sources(walls, sensed, width, height, sources)
+    queue = _queues.get(n)
+    if queue is None:
+        queue = _queues[n] = np.empty(n, dtype=np.int64)
+    if lib.to_sources(w_ptr, s_ptr, width, height, _ptr(src), src.size, _ptr(dist), _ptr(queue, "queue")) != 0:
+        return search.distances_to_sources(walls.reshape(-1), sensed.reshape(-1), width, height, sources)
     return dist

@@ -155,8 +155,8 @@ import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
 from swarm.robot import intent, kernels
-from swarm.robot.kernels import distances_to_sources
-from swarm.robot.search import flat_arrays, random_open_move
+from swarm.robot.kernels import map_distances
+from swarm.robot.search import random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -236,7 +236,7 @@ def sweep(Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, R: np.ndarray, alpha: 
     """
     n = Qa.shape[1]
     nxt = nl if cont is None else np.where(cont, nl, n)
-    if not kernels.sweep(Qa, nxt, li, R, alpha, gamma, 1.0 - alpha, sweeps, np.empty(n + 1)):
+    if not kernels.sweep(Qa, nxt, li, R, alpha, gamma, 1.0 - alpha, sweeps):
         sweep_numpy(Qa, li, nxt, R, alpha, gamma, sweeps)
 
 
@@ -291,23 +291,12 @@ WIRE = np.dtype([("x", "<u2"), ("y", "<u2"), ("mark", "u1"), ("q", "<f2", (4,))]
 #: With share_intent the record ends with the target cell (swarm.robot.intent): x, y (uint16); NO_CELL: none.
 TARGET = struct.Struct("<HH")
 NO_CELL = 0xFFFF
-
-
-_NO_CELLS = np.zeros((0, 2), dtype=np.int64)
 _BITS_I64 = np.array(BITS, dtype=np.int64)
 _DX, _DY = np.array([0, 1, 0, -1]), np.array([-1, 0, 1, 0])  # the move of action a
 #: Per walls byte, which of N, E, S, W it leaves open.
 _OPEN = (np.arange(256)[:, None] & np.array(BITS)) == 0
 #: The largest table of stencil cells (offsets x cells) _repel keeps; a wider cut-off stamps one by one.
 STENCIL_TABLE_MAX = 1 << 20
-
-
-def _recent(heard: dict[int, tuple[int, int, int]], since: int) -> np.ndarray:
-    """``(k, 2)``: x, y of the entries (x, y, tick heard) heard at ``since`` or later, in the dict's order."""
-    if not heard:
-        return _NO_CELLS
-    a = np.array(list(heard.values()), dtype=np.int64).reshape(-1, 3)
-    return a[a[:, 2] >= since, :2]
 
 
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
@@ -381,6 +370,7 @@ class CommRL(Strategy):
         self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
         self._stencil = stencil(p["kappa"], p["rho"])
         self._stencil_cells: np.ndarray | None = None  # per cell, its stencil's cells (n: off the map)
+        self._stencil_values: dict[tuple[int, int, float], np.ndarray] = {}  # the stencils' costs, by count
         W, H = self.map.width, self.map.height
         n = W * H
         # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
@@ -565,7 +555,6 @@ class CommRL(Strategy):
 
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
-        walls, sensed = flat_arrays(self.map)
         W, H = self.map.width, self.map.height
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
@@ -576,10 +565,10 @@ class CommRL(Strategy):
             # share_intent: the goals no teammate claims, if one is reachable (swarm.robot.intent)
             free = intent.prefer_unclaimed_mask(goals, claims)
             if free is not goals:
-                dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(free))
+                dist = map_distances(self.map, np.flatnonzero(free))
                 if dist[src] >= 0:
                     return dist
-            return distances_to_sources(walls, sensed, W, H, np.flatnonzero(goals))
+            return map_distances(self.map, np.flatnonzero(goals))
 
         if self.phase == 1:
             dist = to(frontier & self.mine)
@@ -593,7 +582,7 @@ class CommRL(Strategy):
             unseen = np.zeros(W * H, dtype=bool)
             unseen[nl[~self.map.sensed.ravel()[nl]]] = True
             if unseen.any():
-                return distances_to_sources(walls, sensed, W, H, np.flatnonzero(unseen))
+                return map_distances(self.map, np.flatnonzero(unseen))
         return dist
 
     def _repel(self) -> np.ndarray:
@@ -604,15 +593,18 @@ class CommRL(Strategy):
         :meth:`_repel_reference`, which stamps the clipped stencils one after the other."""
         recent = self.t - self.params["repel_ticks"]
         w = self.params.get("intent", 0.0)
-        near = _recent(self.teammates, recent)
-        ahead = _recent(self._intents, recent) if w else _NO_CELLS
-        n = self.Q.shape[0]
-        if not near.size and not ahead.size:
-            return np.zeros(n)
         W, H = self.map.width, self.map.height
-        both = np.concatenate([near, ahead])
-        if (self._stencil[2].size * n > STENCIL_TABLE_MAX
-                or ((both[:, 0] >= W) | (both[:, 1] >= H) | (both < 0).any(axis=1)).any()):
+        # Flat cells of the centres, -1 for one off the map (none is: messages are checked, but the table
+        # only knows cells on it).
+        near = [y * W + x if 0 <= x < W and 0 <= y < H else -1
+                for x, y, heard in self.teammates.values() if heard >= recent]
+        ahead = [y * W + x if 0 <= x < W and 0 <= y < H else -1
+                 for x, y, heard in self._intents.values() if heard >= recent] if w else []
+        n = self.Q.shape[0]
+        if not near and not ahead:
+            return np.zeros(n)
+        val = self._stencil[2]
+        if val.size * n > STENCIL_TABLE_MAX or -1 in near or -1 in ahead:
             return self._repel_reference()
         if self._stencil_cells is None:
             dx, dy, _ = self._stencil
@@ -620,10 +612,14 @@ class CommRL(Strategy):
             cx, cy = xs[:, None] + dx, ys[:, None] + dy
             ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
             self._stencil_cells = np.where(ok, cy * W + cx, n)
-        val = self._stencil[2]
-        cells = self._stencil_cells[both[:, 1] * W + both[:, 0]].reshape(-1)
-        values = np.concatenate([np.tile(val, near.shape[0]),
-                                 np.tile(val if w == 1.0 else w * val, ahead.shape[0])])
+        cells = self._stencil_cells[near + ahead].reshape(-1)
+        key = (len(near), len(ahead), w)
+        values = self._stencil_values.get(key)
+        if values is None:
+            if len(self._stencil_values) > 256:
+                self._stencil_values.clear()
+            values = self._stencil_values[key] = np.concatenate(
+                [np.tile(val, len(near)), np.tile(val if w == 1.0 else w * val, len(ahead))])
         return np.bincount(cells, weights=values, minlength=n + 1)[:n]
 
     def _repel_reference(self) -> np.ndarray:

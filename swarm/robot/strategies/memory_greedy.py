@@ -63,7 +63,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
 from swarm.robot.intent import IntentMixin, nearest_unexplored, prefer_unclaimed_mask, share_intent_param
-from swarm.robot.kernels import distances_to_sources
+from swarm.robot.kernels import map_distances
 from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import PLANNER, q_update, stencil, sweep
 from swarm.robot.strategies.policy_file import policy_param, weights
@@ -194,9 +194,9 @@ class MemoryGreedy(IntentMixin, Strategy):
         m = self.map
         walls, sensed = flat_arrays(m)
         W, H = m.width, m.height
-        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~self._taken(m.visited.ravel())))
+        dist = map_distances(m, np.flatnonzero(~self._taken(m.visited.ravel())))
         if dist[s] < 0:
-            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~sensed))
+            dist = map_distances(m, np.flatnonzero(~sensed))
         d = dist[self.model.nxt_all[s]]
         return np.where(self.model.legal[s] & (d >= 0), -d.astype(np.float64), -BIG)
 
