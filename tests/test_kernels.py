@@ -1,0 +1,184 @@
+"""The compiled kernels (swarm.robot.kernels) give the bits of their pure fallbacks, and the learners' other
+fast paths give the bits of the code they replace: the value sweeps against the numpy sweep, the goal
+distances against the Python FIFO, commrl's repelling field against stamping one stencil after the other,
+its message's clipping against numpy's, and whole episodes with the kernels off against the golden digests
+(which the default path, kernels on, is held to by tests/test_golden.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarm.robot import kernels, search
+from swarm.robot.knowledge import KnownMap
+from swarm.robot.strategies import commrl
+from swarm.robot.strategies.commrl import CommRL, sweep, sweep_numpy
+from tests.test_golden import GOLDEN, TICKS
+from tests.test_hot_paths import play
+from world.maze import load_maze
+
+
+@pytest.fixture
+def compiled():
+    """The kernels on (skipped where this machine cannot build them); off again afterwards."""
+    kernels.set_enabled(True)
+    if kernels.load() is None:
+        pytest.skip(f"no compiled kernels here: {kernels.reason}")
+    yield
+    kernels.set_enabled(True)
+
+
+def _table(rng, n, received=True):
+    """An action-major Q table as the learners keep it: -1e9 for blocked actions, values elsewhere."""
+    Qa = rng.normal(0, 3, (4, n))
+    Qa[rng.random((4, n)) < 0.3] = -commrl.BIG
+    if received:
+        Qa[:, rng.random(n) < 0.1] = rng.choice([0.0, -0.0, 1.5, -65504.0], 4)[:, None]
+    return Qa
+
+
+def _pairs(rng, n):
+    li = np.sort(rng.choice(4 * n, int(rng.integers(1, 3 * n)), replace=False))
+    nl = rng.integers(0, n, li.size)
+    return li, nl
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_compiled_sweep_is_the_numpy_sweep_bit_for_bit(compiled, seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 300))
+    Qa = _table(rng, n)
+    li, nl = _pairs(rng, n)
+    R = rng.normal(0, 1, li.size)
+    R[rng.random(li.size) < 0.2] = 0.0  # +0.0 rewards tie V's zeros: the sum must not care
+    cont = rng.random(li.size) < 0.7 if seed % 2 else None
+    alpha, gamma = (0.5, 0.95) if seed < 6 else (float(rng.random()), float(rng.random()))
+    sweeps = int(rng.integers(0, 30))
+    nxt = nl if cont is None else np.where(cont, nl, n)
+    ref, fast = Qa.copy(), Qa.copy()
+    sweep_numpy(ref, li, nxt, R, alpha, gamma, sweeps)
+    assert kernels.sweep(fast, nxt, li, R, alpha, gamma, 1.0 - alpha, sweeps)
+    assert fast.tobytes() == ref.tobytes()
+    both = Qa.copy()
+    sweep(both, li, nl, R, alpha, gamma, sweeps, cont)  # the dispatcher the learners call
+    assert both.tobytes() == ref.tobytes()
+
+
+def test_the_compiled_sweep_declines_what_could_change_a_bit_and_numpy_runs(compiled):
+    rng = np.random.default_rng(3)
+    n = 50
+    li, nl = _pairs(rng, n)
+    for bad in ("negative zero reward", "nan reward", "inf in the table"):
+        Qa = _table(rng, n, received=False)
+        R = rng.normal(0, 1, li.size)
+        if bad == "negative zero reward":
+            R[0] = -0.0
+        elif bad == "nan reward":
+            R[1] = np.nan
+        else:
+            Qa[2, 3] = np.inf
+        before = Qa.copy()
+        assert not kernels.sweep(Qa, nl, li, R, 0.5, 0.95, 0.5, 12), bad
+        assert Qa.tobytes() == before.tobytes(), "a declined sweep changes nothing"
+        ref = Qa.copy()
+        sweep_numpy(ref, li, nl, R, 0.5, 0.95, 12)
+        sweep(Qa, li, nl, R, 0.5, 0.95, 12)
+        assert Qa.tobytes() == ref.tobytes(), bad
+
+
+def test_with_the_kernels_off_the_sweep_is_numpy():
+    kernels.set_enabled(False)
+    try:
+        assert kernels.load() is None and kernels.reason
+        rng = np.random.default_rng(5)
+        Qa = _table(rng, 40)
+        li, nl = _pairs(rng, 40)
+        R = rng.normal(0, 1, li.size)
+        assert not kernels.sweep(Qa.copy(), nl, li, R, 0.5, 0.95, 0.5, 3)
+        ref, got = Qa.copy(), Qa.copy()
+        sweep_numpy(ref, li, nl, R, 0.5, 0.95, 3)
+        sweep(got, li, nl, R, 0.5, 0.95, 3)
+        assert got.tobytes() == ref.tobytes()
+    finally:
+        kernels.set_enabled(True)
+
+
+def _random_map(rng, maze_like):
+    if maze_like:
+        walls2d = load_maze(str(rng.choice(["2013japan", "japan2016hef"]))).walls
+        H, W = walls2d.shape
+        walls = walls2d.ravel().astype(np.uint8)
+    else:
+        W, H = (int(v) for v in rng.integers(1, 40, 2))
+        walls = rng.integers(0, 16, W * H).astype(np.uint8)
+    sensed = rng.random(W * H) < rng.random()
+    return W, H, walls, sensed
+
+
+@pytest.mark.parametrize("maze_like", [False, True])
+def test_compiled_goal_distances_equal_the_fifo_reference(compiled, maze_like):
+    rng = np.random.default_rng(11 + maze_like)
+    for _ in range(40):
+        W, H, walls, sensed = _random_map(rng, maze_like)
+        sources = rng.choice(W * H, int(rng.integers(0, 12)), replace=True).astype(np.int64)
+        want = search.bfs_to_sources_reference(walls.tolist(), sensed.tolist(), W, H, sources.tolist())
+        assert kernels.distances_to_sources(walls, sensed, W, H, sources).tolist() == want
+        m = KnownMap(W, H)
+        m.walls[:] = walls.reshape(H, W)
+        m.sensed[:] = sensed.reshape(H, W)
+        assert kernels.map_distances(m, sources).tolist() == want
+        m.sensed[:] = ~m.sensed  # the same map object, changed in place: the new contents count
+        want2 = search.bfs_to_sources_reference(walls.tolist(), (~sensed).tolist(), W, H, sources.tolist())
+        assert kernels.map_distances(m, sources).tolist() == want2
+
+
+def test_a_source_off_the_map_goes_to_the_reference(compiled):
+    W, H = 4, 3
+    walls, sensed = np.zeros(W * H, dtype=np.uint8), np.ones(W * H, dtype=bool)
+    with pytest.raises(IndexError):
+        search.distances_to_sources(walls, sensed, W, H, np.array([W * H + 5]))
+    with pytest.raises(IndexError):
+        kernels.distances_to_sources(walls, sensed, W, H, np.array([W * H + 5]))
+
+
+def _commrl(W=12, H=9, n_robots=8, **params):
+    return CommRL(0, n_robots, W, H, np.random.default_rng(1), params)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_repelling_field_is_the_stencils_stamped_one_by_one(seed):
+    rng = np.random.default_rng(seed)
+    s = _commrl(**({"intent": float(rng.choice([0.0, 1.0, 0.37]))} if seed else {}))
+    W, H = s.map.width, s.map.height
+    for t in range(8):
+        s.t = t
+        for k in range(int(rng.integers(0, 12))):
+            s.teammates[int(rng.integers(1, 20))] = (int(rng.integers(0, W)), int(rng.integers(0, H)),
+                                                     int(rng.integers(max(0, t - 4), t + 1)))
+            s._intents[int(rng.integers(1, 20))] = (int(rng.integers(0, W)), int(rng.integers(0, H)),
+                                                    int(rng.integers(max(0, t - 4), t + 1)))
+            if rng.random() < 0.2:
+                s.teammates.pop(int(rng.integers(1, 20)), None)
+        assert s._repel().tobytes() == s._repel_reference().tobytes()
+    s.teammates[99] = (W + 1, -1, s.t)  # a centre off the map (no message puts one there): stamped one by one
+    assert s._repel().tobytes() == s._repel_reference().tobytes()
+
+
+def test_the_message_clips_as_numpy_does():
+    for v in (0.0, -0.0, 1.25, -70000.0, 70000.0, 65504.0, -65504.0, float("nan"), 1e-300):
+        assert np.array(commrl._clip16(v)).tobytes() == np.array(np.clip(v, -commrl.F16_MAX,
+                                                                         commrl.F16_MAX)).tobytes()
+
+
+LEARNERS = sorted(c for c in GOLDEN if c[0].startswith(("commrl", "memory-greedy")))
+
+
+@pytest.mark.parametrize("case", LEARNERS, ids=lambda c: "-".join(map(str, c)))
+def test_with_the_kernels_off_every_learner_keeps_its_recorded_bits(case):
+    """The fallback is pinned too: where no compiler is found, the same trajectories."""
+    sid, maze, loss, seed, robots = case
+    kernels.set_enabled(False)
+    try:
+        assert play(dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed), TICKS) == GOLDEN[case]
+    finally:
+        kernels.set_enabled(True)
