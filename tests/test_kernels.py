@@ -6,6 +6,7 @@ its message's clipping against numpy's, and whole episodes with the kernels off 
 
 from __future__ import annotations
 
+import msgpack
 import numpy as np
 import pytest
 
@@ -15,6 +16,7 @@ from swarm.robot.strategies import commrl
 from swarm.robot.strategies.commrl import CommRL, sweep, sweep_numpy
 from tests.test_golden import GOLDEN, TICKS
 from tests.test_hot_paths import play
+from tests.test_search_fast import _one_by_one, _state
 from world.maze import load_maze
 
 
@@ -182,3 +184,69 @@ def test_with_the_kernels_off_every_learner_keeps_its_recorded_bits(case):
         assert play(dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed), TICKS) == GOLDEN[case]
     finally:
         kernels.set_enabled(True)
+
+
+def _commrl_batches(rng, W, H, share_intent):
+    """commrl records as receive_packed sees them (msgpack bin), some malformed: bad marks, cells off the
+    map, NaN or +inf values, -inf on the grid without walls, a value off the grid, two records of one cell."""
+    maze = rng.integers(0, 16, (H, W))
+    for _ in range(150):
+        msgs = []
+        for _ in range(int(rng.integers(0, 9))):
+            src = int(rng.integers(1, 8))
+            x, y = int(rng.integers(W)), int(rng.integers(H))
+            w = int(maze[y, x])
+            legal = np.array([not w & b for b in commrl.BITS]) & s_inside(W, H, x, y)
+            q = rng.choice([0.0, -0.0, 1.5, -2.25, 70000.0, 3.0], 4)
+            inside = None if rng.random() < 0.8 else s_inside(W, H, x, y)
+            record = bytearray(commrl.encode(x, y, q, legal, inside))
+            r = rng.random()
+            if r < 0.03:
+                record[4] = 3  # no such mark
+            elif r < 0.06:
+                record[0:2] = (W + 2).to_bytes(2, "little")
+            elif r < 0.09:
+                record[5:7] = np.array([np.nan], dtype="<f2").tobytes()
+            elif r < 0.12:
+                record[7:9] = np.array([np.inf], dtype="<f2").tobytes()
+            elif r < 0.15:
+                i = 5 + 2 * int(rng.integers(4))
+                record[i:i + 2] = np.array([-np.inf], dtype="<f2").tobytes()
+            record = bytes(record)
+            if share_intent:
+                record = commrl.encode_target(record, None if rng.random() < 0.3 else
+                                              (int(rng.integers(W + 1)), int(rng.integers(H))))
+            payload = msgpack.packb(record, use_bin_type=True)
+            msgs.append((src, payload))
+        yield msgs
+
+
+def s_inside(W, H, x, y):
+    return np.array([y > 0, x < W - 1, y < H - 1, x > 0])
+
+
+@pytest.mark.parametrize("params", [{}, {"share_intent": True}, {"share_q": False}, {"share_walls": False}])
+def test_the_compiled_commrl_merge_is_the_numpy_merge(compiled, params):
+    rng = np.random.default_rng(len(str(params)))
+    W, H = 6, 5
+    fast, slow, one = (CommRL(0, 8, W, H, np.random.default_rng(0), params) for _ in range(3))
+    for s in (fast, slow, one):
+        s.observe(0, 2, 2, 0b0101)
+        s._refresh_model()
+    taken = 0
+    for t, msgs in enumerate(_commrl_batches(rng, W, H, bool(params.get("share_intent")))):
+        fast.t = slow.t = one.t = t
+        kernels.set_enabled(True)
+        got = fast.receive_packed(msgs)
+        kernels.set_enabled(False)
+        want = slow.receive_packed(msgs)
+        kernels.set_enabled(True)
+        assert got == want
+        rejected = _one_by_one(one, msgs)
+        if got:
+            taken += 1
+            assert rejected == 0
+        else:
+            assert _one_by_one(fast, msgs) == _one_by_one(slow, msgs) == rejected
+        assert _state(fast) == _state(slow) == _state(one)
+    assert taken > 20

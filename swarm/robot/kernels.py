@@ -96,6 +96,80 @@ int to_sources(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64
     }
     return 0;
 }
+
+/* An IEEE half as a double (exact). */
+static double half(const uint8_t *p)
+{
+    unsigned h = p[0] | (p[1] << 8), e = (h >> 10) & 31, m = h & 1023;
+    double v = e == 0 ? ldexp((double)m, -24) : e == 31 ? (m ? NAN : INFINITY) : ldexp((double)(m | 1024), (int)e - 25);
+    return (h & 0x8000) ? -v : v;
+}
+
+/* commrl's records (msgpack bin 8: 0xc4, size, then x, y uint16, mark uint8, 4 halves), `stride` bytes
+   apart: checked as CommRL.receive_packed checks them, then decoded. Returns 1 (nothing useful written) if
+   any record is malformed, or (unique) two records give one cell. inside: n x 4, seen: n bytes of zeros
+   (left zeroed). marks: k x 3 (x, y, walls or -1), q: k x 4, wall: k x 4, cell: k; ahead/nx/ny: the
+   sender's next cell when its Q maximum is unique. */
+int commrl_decode(const uint8_t *raw, int64_t k, int64_t stride, int64_t size, int64_t width, int64_t height,
+                  const uint8_t *inside, int64_t unique, uint8_t *seen, int64_t *marks, double *q,
+                  uint8_t *wall, int64_t *cell, uint8_t *ahead, int64_t *nx, int64_t *ny)
+{
+    static const int bits[4] = {1, 2, 4, 8}, dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
+    int bad = 0;
+    for (int64_t i = 0; i < k && !bad; i++) {
+        const uint8_t *r = raw + i * stride;
+        if (r[0] != 0xC4 || r[1] != size) { bad = 1; break; }
+        int64_t x = r[2] | (r[3] << 8), y = r[4] | (r[5] << 8), mark = r[6];
+        if ((mark != 1 && mark != 2) || x >= width || y >= height) { bad = 1; break; }
+        int64_t c = y * width + x, walls = 0;
+        double best = -INFINITY;
+        for (int a = 0; a < 4; a++) {
+            double v = half(r + 7 + 2 * a);
+            if (!(v < INFINITY)) { bad = 1; break; }
+            int w = v == -INFINITY, in = inside[4 * c + a] != 0;
+            if ((w && in && mark != 1) || (!w && !in)) { bad = 1; break; }
+            q[4 * i + a] = v;
+            wall[4 * i + a] = (uint8_t)w;
+            if (w) walls += bits[a];
+            if (a == 0 || v > best) best = v;
+        }
+        if (bad) break;
+        int count = 0, first = -1;
+        for (int a = 0; a < 4; a++)
+            if (q[4 * i + a] == best) { count++; if (first < 0) first = a; }
+        ahead[i] = best != -INFINITY && count == 1;
+        nx[i] = x + dx[first];
+        ny[i] = y + dy[first];
+        marks[3 * i] = x;
+        marks[3 * i + 1] = y;
+        marks[3 * i + 2] = mark == 1 ? walls : -1;
+        cell[i] = c;
+    }
+    if (!bad && unique) {
+        for (int64_t i = 0; i < k; i++) {
+            if (seen[cell[i]]) { bad = 1; break; }
+            seen[cell[i]] = 1;
+        }
+        for (int64_t i = 0; i < k; i++) seen[cell[i]] = 0;
+    }
+    return bad;
+}
+
+/* commrl's merge of received Q-vectors into the action-major table Qa (4 x n): where the record gives no
+   wall and the robot does not know the action blocked, its own sub-maze averages (0.5 * (own + received)),
+   elsewhere the received value replaces it. Cells are distinct. */
+void commrl_merge_q(double *Qa, int64_t n, const int64_t *cell, const double *q, const uint8_t *wall,
+                    const uint8_t *known, const uint8_t *legal, const uint8_t *mine, int64_t k)
+{
+    for (int64_t i = 0; i < k; i++) {
+        int64_t c = cell[i];
+        for (int a = 0; a < 4; a++) {
+            if (wall[4 * i + a] || (known[c] && !legal[a * n + c])) continue;
+            double cur = Qa[a * n + c], v = q[4 * i + a];
+            Qa[a * n + c] = mine[c] ? 0.5 * (cur + v) : v;
+        }
+    }
+}
 """
 
 _FLAGS = ["-O2", "-std=c99", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math"]
@@ -157,6 +231,10 @@ def load() -> ctypes.CDLL | None:
     lib.q_sweep.restype = ctypes.c_int
     lib.to_sources.argtypes = [p, p, i64, i64, p, i64, p, p]
     lib.to_sources.restype = ctypes.c_int
+    lib.commrl_decode.argtypes = [p, i64, i64, i64, i64, i64, p, i64, p, p, p, p, p, p, p, p]
+    lib.commrl_decode.restype = ctypes.c_int
+    lib.commrl_merge_q.argtypes = [p, i64, p, p, p, p, p, p, i64]
+    lib.commrl_merge_q.restype = None
     _lib = lib
     return lib
 
@@ -189,6 +267,7 @@ def _ptr(a: np.ndarray, slot: str | None = None) -> int:
 
 _queues: dict[int, np.ndarray] = {}  # per map size: the search's FIFO
 _scratch: dict[int, np.ndarray] = {}  # per map size: the sweeps' V
+_seen: dict[int, np.ndarray] = {}  # per map size: zeros, the duplicate-cell check's marks
 
 
 def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
@@ -245,3 +324,37 @@ def _distances(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, s
     if lib.to_sources(w_ptr, s_ptr, width, height, _ptr(src), src.size, _ptr(dist), _ptr(queue, "queue")) != 0:
         return search.distances_to_sources(walls.reshape(-1), sensed.reshape(-1), width, height, sources)
     return dist
+
+
+def commrl_decode(raw: np.ndarray, size: int, width: int, height: int, inside: np.ndarray, unique: bool):
+    """commrl's records checked and decoded in C (``raw``: ``(k, size + 2)`` bytes, msgpack bin headers
+    included): None when the kernels are off, False when a record is malformed (or, ``unique``, two give one
+    cell), else ``(marks, q, wall, cell, ahead, nx, ny)`` as CommRL.receive_packed computes them."""
+    lib = _lib if _tried else load()
+    if lib is None:
+        return None
+    k, n = raw.shape[0], width * height
+    if not raw.flags.c_contiguous or inside.shape != (n, 4) or inside.dtype != np.bool_ \
+            or not inside.flags.c_contiguous:
+        return None
+    seen = _seen.get(n)
+    if seen is None:
+        seen = _seen[n] = np.zeros(n, dtype=np.uint8)
+    marks = np.empty((k, 3), dtype=np.int64)
+    q = np.empty((k, 4))
+    wall = np.empty((k, 4), dtype=np.bool_)
+    cell, nx, ny = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
+    ahead = np.empty(k, dtype=np.bool_)
+    if lib.commrl_decode(_ptr(raw), k, raw.shape[1], size, width, height, _ptr(inside, "inside"), int(unique),
+                         _ptr(seen, "seen"), _ptr(marks), _ptr(q), _ptr(wall), _ptr(cell), _ptr(ahead),
+                         _ptr(nx), _ptr(ny)) != 0:
+        return False
+    return marks, q, wall, cell, ahead, nx, ny
+
+
+def commrl_merge_q(Qa: np.ndarray, cell: np.ndarray, q: np.ndarray, wall: np.ndarray, known: np.ndarray,
+                   legal_a: np.ndarray, mine: np.ndarray) -> None:
+    """The Q-vector merge of CommRL.receive_packed in C (the kernels must be on; cells distinct)."""
+    n = Qa.shape[1]
+    _lib.commrl_merge_q(_ptr(Qa, "Q"), n, _ptr(cell), _ptr(q), _ptr(wall), _ptr(known, "known"),
+                        _ptr(legal_a, "legal"), _ptr(mine, "mine"), cell.size)

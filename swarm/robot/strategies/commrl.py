@@ -487,6 +487,10 @@ class CommRL(Strategy):
         if set(map(len, payloads)) != {size + 2} or set(map(type, payloads)) != {bytes}:
             return False
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
+        fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
+                                     self.params["share_q"])
+        if fast is not None:
+            return fast is not False and self._merge_decoded(msgs, raw, size, *fast)
         if not ((raw[:, 0] == 0xC4) & (raw[:, 1] == size)).all():
             return False
         rec = np.ascontiguousarray(raw[:, 2:2 + MESSAGE.size]).view(WIRE).reshape(-1)
@@ -529,25 +533,55 @@ class CommRL(Strategy):
             best = q.max(axis=1)
             ahead = (best != -np.inf) & ((q == best[:, None]).sum(axis=1) == 1)
             a = np.argmax(q == best[:, None], axis=1)
-            t, intents = self.t, self._intents
-            nxs, nys, heads = (x + _DX[a]).tolist(), (y + _DY[a]).tolist(), ahead.tolist()
-            if len(set(srcs)) == len(srcs):
-                # One message per sender: dropping the ones without an intent first, then setting the others
-                # in order, leaves the dict (and its order) as the loop below does.
-                for src, h in zip(srcs, heads):
-                    if not h:
-                        intents.pop(src, None)
-                intents.update((src, (nx, ny, t)) for src, h, nx, ny in zip(srcs, heads, nxs, nys) if h)
-            else:
-                for src, h, nx, ny in zip(srcs, heads, nxs, nys):
-                    if h:
-                        intents[src] = (nx, ny, t)
-                    else:
-                        intents.pop(src, None)
+            self._set_intents(srcs, ahead.tolist(), (x + _DX[a]).tolist(), (y + _DY[a]).tolist())
         take = ~wall & ~(self._known[s][:, None] & ~self._legal[s])
         cur = self.Q[s]
         self.Q[s] = np.where(take, np.where(self.mine[s][:, None], 0.5 * (cur + q), q), cur)
         return True
+
+    def _merge_decoded(self, msgs: list[tuple[int, bytes]], raw: np.ndarray, size: int, marks: np.ndarray,
+                       q: np.ndarray, wall: np.ndarray, s: np.ndarray, ahead: np.ndarray, nx: np.ndarray,
+                       ny: np.ndarray) -> bool:
+        """The rest of :meth:`receive_packed` once the compiled kernel checked and decoded the records: the
+        same steps as the numpy path below its checks."""
+        W, H = self.map.width, self.map.height
+        srcs = [src for src, _ in msgs]
+        if self.share_intent:
+            tgt = np.ascontiguousarray(raw[:, 2 + MESSAGE.size:]).view("<u2").astype(np.int64)
+            has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
+            if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
+                return False
+        if not self.merge_cells(srcs, marks):
+            return False
+        if self.share_intent:
+            for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
+                if h:
+                    self.targets[src] = (tx, ty, 0, self.t)
+                else:
+                    self.targets.pop(src, None)
+        if not self.params["share_q"]:
+            return True
+        if self._INTENT:
+            self._set_intents(srcs, ahead.tolist(), nx.tolist(), ny.tolist())
+        kernels.commrl_merge_q(self._Qa, s, q, wall, self._known, self._legal_a, self.mine)
+        return True
+
+    def _set_intents(self, srcs: list[int], heads: list[bool], nxs: list[int], nys: list[int]) -> None:
+        """Each sender's next cell (``heads[i]``: its Q maximum is unique), or none, in the messages' order."""
+        t, intents = self.t, self._intents
+        if len(set(srcs)) == len(srcs):
+            # One message per sender: dropping the ones without an intent first, then setting the others in
+            # order, leaves the dict (and its order) as the loop below does.
+            for src, h in zip(srcs, heads):
+                if not h:
+                    intents.pop(src, None)
+            intents.update((src, (x, y, t)) for src, h, x, y in zip(srcs, heads, nxs, nys) if h)
+        else:
+            for src, h, x, y in zip(srcs, heads, nxs, nys):
+                if h:
+                    intents[src] = (x, y, t)
+                else:
+                    intents.pop(src, None)
 
     # -- one tick --------------------------------------------------------------------------------------------
     def _goal_distances(self, src: int) -> list[int]:
