@@ -250,3 +250,22 @@ def test_the_compiled_commrl_merge_is_the_numpy_merge(compiled, params):
             assert _one_by_one(fast, msgs) == _one_by_one(slow, msgs) == rejected
         assert _state(fast) == _state(slow) == _state(one)
     assert taken > 20
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_compiled_rewards_are_decides_numpy_lines(compiled, seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 400))
+    dist = rng.integers(-1, 60, n).astype(np.float64)
+    nl, src = rng.integers(0, n, 3 * n), rng.integers(0, n, 3 * n)
+    visited = rng.random(n) < 0.5
+    repel = np.where(rng.random(n) < 0.3, rng.random(n), 0.0)
+    alpha_r, beta_r, revisit = ((1.0, -0.5, 0.2) if seed == 0 else
+                                tuple(float(v) for v in rng.choice([-1.5, -0.0, 0.0, 0.3, 7.0], 3)))
+    inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
+    inv_n = inv[nl]
+    want = alpha_r * (inv_n - inv[src]) + beta_r * (1.0 - inv_n)
+    want -= revisit * visited[nl]
+    want -= repel[nl]
+    got = kernels.commrl_rewards(dist, nl, src, visited, repel, alpha_r, beta_r, revisit)
+    assert got.tobytes() == want.tobytes()

@@ -97,6 +97,23 @@ int to_sources(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64
     return 0;
 }
 
+/* commrl's reward of every legal pair (CommRL.decide, the same operations in the same order): inv = 1/(d+1)
+   of the goal distance (0 where none), then alpha_r (inv' - inv) + beta_r (1 - inv') - revisit visited'
+   - repel' of the cell entered ('). inv: n doubles of scratch. */
+void commrl_rewards(const double *dist, int64_t n, const int64_t *nl, const int64_t *src, const uint8_t *visited,
+                    const double *repel, int64_t k, double alpha_r, double beta_r, double revisit, double *inv,
+                    double *R)
+{
+    for (int64_t c = 0; c < n; c++)
+        inv[c] = dist[c] >= 0 ? 1.0 / npmax(dist[c] + 1.0, 1.0) : 0.0;
+    for (int64_t j = 0; j < k; j++) {
+        int64_t e = nl[j];
+        double in = inv[e], r = alpha_r * (in - inv[src[j]]) + beta_r * (1.0 - in);
+        r = r - revisit * (double)(visited[e] != 0);
+        R[j] = r - repel[e];
+    }
+}
+
 /* An IEEE half as a double (exact). */
 static double half(const uint8_t *p)
 {
@@ -235,6 +252,8 @@ def load() -> ctypes.CDLL | None:
     lib.commrl_decode.restype = ctypes.c_int
     lib.commrl_merge_q.argtypes = [p, i64, p, p, p, p, p, p, i64]
     lib.commrl_merge_q.restype = None
+    lib.commrl_rewards.argtypes = [p, i64, p, p, p, p, i64, dbl, dbl, dbl, p, p]
+    lib.commrl_rewards.restype = None
     _lib = lib
     return lib
 
@@ -268,6 +287,8 @@ def _ptr(a: np.ndarray, slot: str | None = None) -> int:
 _queues: dict[int, np.ndarray] = {}  # per map size: the search's FIFO
 _scratch: dict[int, np.ndarray] = {}  # per map size: the sweeps' V
 _seen: dict[int, np.ndarray] = {}  # per map size: zeros, the duplicate-cell check's marks
+_inv: dict[int, np.ndarray] = {}  # per map size: commrl_rewards' scratch
+_decoded: dict[int, tuple] = {}  # per batch size: commrl_decode's output buffers and their addresses
 
 
 def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
@@ -329,7 +350,8 @@ def _distances(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, s
 def commrl_decode(raw: np.ndarray, size: int, width: int, height: int, inside: np.ndarray, unique: bool):
     """commrl's records checked and decoded in C (``raw``: ``(k, size + 2)`` bytes, msgpack bin headers
     included): None when the kernels are off, False when a record is malformed (or, ``unique``, two give one
-    cell), else ``(marks, q, wall, cell, ahead, nx, ny)`` as CommRL.receive_packed computes them."""
+    cell), else ``(marks, q, wall, cell, ahead, nx, ny)`` as CommRL.receive_packed computes them, in buffers
+    the next call of the same size overwrites."""
     lib = _lib if _tried else load()
     if lib is None:
         return None
@@ -340,16 +362,21 @@ def commrl_decode(raw: np.ndarray, size: int, width: int, height: int, inside: n
     seen = _seen.get(n)
     if seen is None:
         seen = _seen[n] = np.zeros(n, dtype=np.uint8)
-    marks = np.empty((k, 3), dtype=np.int64)
-    q = np.empty((k, 4))
-    wall = np.empty((k, 4), dtype=np.bool_)
-    cell, nx, ny = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
-    ahead = np.empty(k, dtype=np.bool_)
+    # Output buffers reused per batch size (the caller reads them before the next batch): their addresses
+    # are taken once.
+    got = _decoded.get(k)
+    if got is None:
+        if len(_decoded) > 512:
+            _decoded.clear()
+        bufs = (np.empty((k, 3), dtype=np.int64), np.empty((k, 4)), np.empty((k, 4), dtype=np.bool_),
+                np.empty(k, dtype=np.int64), np.empty(k, dtype=np.bool_), np.empty(k, dtype=np.int64),
+                np.empty(k, dtype=np.int64))
+        got = _decoded[k] = (bufs, [_ptr(b) for b in bufs])
+    bufs, ptrs = got
     if lib.commrl_decode(_ptr(raw), k, raw.shape[1], size, width, height, _ptr(inside, "inside"), int(unique),
-                         _ptr(seen, "seen"), _ptr(marks), _ptr(q), _ptr(wall), _ptr(cell), _ptr(ahead),
-                         _ptr(nx), _ptr(ny)) != 0:
+                         _ptr(seen, "seen"), *ptrs) != 0:
         return False
-    return marks, q, wall, cell, ahead, nx, ny
+    return bufs
 
 
 def commrl_merge_q(Qa: np.ndarray, cell: np.ndarray, q: np.ndarray, wall: np.ndarray, known: np.ndarray,
@@ -358,3 +385,24 @@ def commrl_merge_q(Qa: np.ndarray, cell: np.ndarray, q: np.ndarray, wall: np.nda
     n = Qa.shape[1]
     _lib.commrl_merge_q(_ptr(Qa, "Q"), n, _ptr(cell), _ptr(q), _ptr(wall), _ptr(known, "known"),
                         _ptr(legal_a, "legal"), _ptr(mine, "mine"), cell.size)
+
+
+def commrl_rewards(dist: np.ndarray, nl: np.ndarray, src: np.ndarray, visited: np.ndarray, repel: np.ndarray,
+                   alpha_r: float, beta_r: float, revisit: float) -> np.ndarray | None:
+    """commrl's rewards of the legal pairs in C (see CommRL.decide for the numpy lines), or None when the
+    kernels are off or an array is not as expected."""
+    lib = _lib if _tried else load()
+    n = dist.size
+    if (lib is None or dist.dtype != np.float64 or visited.dtype != np.bool_ or repel.dtype != np.float64
+            or nl.dtype != np.int64 or src.dtype != np.int64 or visited.size != n or repel.size != n
+            or src.size != nl.size or not (dist.flags.c_contiguous and visited.flags.c_contiguous
+                                           and repel.flags.c_contiguous and nl.flags.c_contiguous
+                                           and src.flags.c_contiguous)):
+        return None
+    inv = _inv.get(n)
+    if inv is None:
+        inv = _inv[n] = np.empty(n)
+    R = np.empty(nl.size)
+    lib.commrl_rewards(_ptr(dist), n, _ptr(nl, "nl"), _ptr(src, "src"), _ptr(visited), _ptr(repel), nl.size,
+                       alpha_r, beta_r, revisit, _ptr(inv, "inv"), _ptr(R))
+    return R

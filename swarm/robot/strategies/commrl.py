@@ -551,7 +551,7 @@ class CommRL(Strategy):
             has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
             if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
                 return False
-        if not self.merge_cells(srcs, marks):
+        if not self.merge_cells(srcs, marks.copy()):  # a copy: the kernel's buffers are reused
             return False
         if self.share_intent:
             for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
@@ -713,12 +713,15 @@ class CommRL(Strategy):
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
         if not learned:
             return self._bfs_decide(t, x, y, s, dist)
-        inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
         li, nl = self._li, self._nxt_l
-        inv_n = inv[nl]
-        R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
-        R -= p["revisit"] * self.map.visited.ravel()[nl]
-        R -= self._repel()[nl]
+        R = kernels.commrl_rewards(dist, nl, self._src_l, self.map.visited.ravel(), self._repel(),
+                                   p["alpha_r"], p["beta_r"], p["revisit"])
+        if R is None:
+            inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
+            inv_n = inv[nl]
+            R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
+            R -= p["revisit"] * self.map.visited.ravel()[nl]
+            R -= self._repel()[nl]
         if self._blocked_latest > t:  # else it would subtract collision * 0 = +0.0 from each R: no change
             R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
         visited = self.map.visited.ravel()
