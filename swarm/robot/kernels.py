@@ -189,7 +189,7 @@ void commrl_merge_q(double *Qa, int64_t n, const int64_t *cell, const double *q,
 }
 """
 
-_FLAGS = ["-O2", "-std=c99", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math"]
+_FLAGS = ["-O3", "-std=c99", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math"]
 
 _lib: ctypes.CDLL | None = None
 _tried = False

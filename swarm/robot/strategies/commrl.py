@@ -420,9 +420,8 @@ class CommRL(Strategy):
             rows = _OPEN[walls] & self._inside[new]
             self._legal[new] = rows
             q = self.Q[new]
-            q[~rows] = -BIG  # a blocked action is never the max
-            q[rows & (q <= -BIG)] = 0.0
-            self.Q[new] = q
+            # a blocked action is never the max; an open one that was blocked starts at 0
+            self.Q[new] = np.where(rows, np.where(q <= -BIG, 0.0, q), -BIG)
             self._known[new] = True
             li = np.flatnonzero(self._legal_a)
             self._li = li

@@ -135,9 +135,7 @@ class MemoryGreedy(IntentMixin, Strategy):
         new, rows = self.model.refresh(self.map)
         if new.size:
             q = self.Q[new]
-            q[~rows] = -BIG
-            q[rows & (q <= -BIG)] = 0.0
-            self.Q[new] = q
+            self.Q[new] = np.where(rows, np.where(q <= -BIG, 0.0, q), -BIG)
 
     def _learn(self, t: int, s: int) -> None:
         """Eq. 1 on last tick's transition, then the replay sweeps over the known transitions."""
