@@ -147,8 +147,18 @@ def _commrl(W=12, H=9, n_robots=8, **params):
     return CommRL(0, n_robots, W, H, np.random.default_rng(1), params)
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def either(request):
+    """The kernels on (where they build), then off."""
+    kernels.set_enabled(request.param == "compiled")
+    if request.param == "compiled" and kernels.load() is None:
+        pytest.skip(f"no compiled kernels here: {kernels.reason}")
+    yield request.param
+    kernels.set_enabled(True)
+
+
 @pytest.mark.parametrize("seed", range(6))
-def test_the_repelling_field_is_the_stencils_stamped_one_by_one(seed):
+def test_the_repelling_field_is_the_stencils_stamped_one_by_one(either, seed):
     rng = np.random.default_rng(seed)
     s = _commrl(**({"intent": float(rng.choice([0.0, 1.0, 0.37]))} if seed else {}))
     W, H = s.map.width, s.map.height

@@ -114,6 +114,20 @@ void commrl_rewards(const double *dist, int64_t n, const int64_t *nl, const int6
     }
 }
 
+/* commrl's repelling field: out (n + 1 doubles, the last one the bin of cells off the map) = the sum, in
+   order, of each centre's row of the stencil table (m cells) with its costs: val for the first kn centres,
+   wval for the others; the same additions in the same order as numpy's bincount over the same lists. */
+void stamp(const int64_t *table, int64_t m, const int64_t *centres, int64_t kn, int64_t ka, const double *val,
+           const double *wval, double *out, int64_t n1)
+{
+    for (int64_t c = 0; c < n1; c++) out[c] = 0.0;
+    for (int64_t i = 0; i < kn + ka; i++) {
+        const double *v = i < kn ? val : wval;
+        const int64_t *row = table + centres[i] * m;
+        for (int64_t j = 0; j < m; j++) out[row[j]] += v[j];
+    }
+}
+
 /* An IEEE half as a double (exact). */
 static double half(const uint8_t *p)
 {
@@ -254,6 +268,8 @@ def load() -> ctypes.CDLL | None:
     lib.commrl_merge_q.restype = None
     lib.commrl_rewards.argtypes = [p, i64, p, p, p, p, i64, dbl, dbl, dbl, p, p]
     lib.commrl_rewards.restype = None
+    lib.stamp.argtypes = [p, i64, p, i64, i64, p, p, p, i64]
+    lib.stamp.restype = None
     _lib = lib
     return lib
 
@@ -406,3 +422,18 @@ def commrl_rewards(dist: np.ndarray, nl: np.ndarray, src: np.ndarray, visited: n
     lib.commrl_rewards(_ptr(dist), n, _ptr(nl, "nl"), _ptr(src, "src"), _ptr(visited), _ptr(repel), nl.size,
                        alpha_r, beta_r, revisit, _ptr(inv, "inv"), _ptr(R))
     return R
+
+
+def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray, wval: np.ndarray) -> np.ndarray | None:
+    """commrl's repelling field in C: ``np.bincount(table[centres].ravel(), weights)[:n]`` with weights ``val``
+    per stencil for the first ``kn`` centres and ``wval`` for the rest (``table``: ``(n, m)``, off-map cells
+    ``n``); None when the kernels are off."""
+    lib = _lib if _tried else load()
+    if lib is None or table.dtype != np.int64 or not table.flags.c_contiguous:
+        return None
+    n, m = table.shape
+    cells = np.array(centres, dtype=np.int64)
+    out = np.empty(n + 1)
+    lib.stamp(_ptr(table, "stencil"), m, _ptr(cells), kn, cells.size - kn, _ptr(val), _ptr(wval), _ptr(out),
+              n + 1)
+    return out[:n]

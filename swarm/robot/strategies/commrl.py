@@ -371,6 +371,7 @@ class CommRL(Strategy):
         self._stencil = stencil(p["kappa"], p["rho"])
         self._stencil_cells: np.ndarray | None = None  # per cell, its stencil's cells (n: off the map)
         self._stencil_values: dict[tuple[int, int, float], np.ndarray] = {}  # the stencils' costs, by count
+        self._stencil_w: dict[float, np.ndarray] = {}  # the stencil's costs times the intent weight
         W, H = self.map.width, self.map.height
         n = W * H
         # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
@@ -645,6 +646,12 @@ class CommRL(Strategy):
             cx, cy = xs[:, None] + dx, ys[:, None] + dy
             ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
             self._stencil_cells = np.where(ok, cy * W + cx, n)
+        wval = self._stencil_w.get(w)
+        if wval is None:
+            wval = self._stencil_w[w] = val if w == 1.0 else w * val
+        fast = kernels.stamp(self._stencil_cells, near + ahead, len(near), val, wval)
+        if fast is not None:
+            return fast
         cells = self._stencil_cells[near + ahead].reshape(-1)
         key = (len(near), len(ahead), w)
         values = self._stencil_values.get(key)
