@@ -128,6 +128,36 @@ void stamp(const int64_t *table, int64_t m, const int64_t *centres, int64_t kn, 
     }
 }
 
+static void bfs_from(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t n, int64_t *dist,
+                     int64_t *queue, int64_t tail)
+{
+    int64_t head = 0, last_row = n - width;
+    while (head < tail) {
+        int64_t c = queue[head++], d = dist[c] + 1, x = c % width, p;
+        if (c >= width) { p = c - width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 4)) { dist[p] = d; queue[tail++] = p; } }
+        if (x < width - 1) { p = c + 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 8)) { dist[p] = d; queue[tail++] = p; } }
+        if (c < last_row) { p = c + width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 1)) { dist[p] = d; queue[tail++] = p; } }
+        if (x > 0) { p = c - 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 2)) { dist[p] = d; queue[tail++] = p; } }
+    }
+}
+
+/* Goal distances from the frontier (CommRL._goal_distances): the sources are the cells the legal pairs lead
+   to (nl) that are not visited and, with mine (else NULL), in the own sub-maze; then to_sources' search.
+   Returns 1 on an index off the map. */
+int frontier_distances(const uint8_t *walls, const uint8_t *sensed, const uint8_t *visited, const uint8_t *mine,
+                       const int64_t *nl, int64_t k, int64_t width, int64_t height, int64_t *dist, int64_t *queue)
+{
+    int64_t n = width * height, tail = 0;
+    for (int64_t c = 0; c < n; c++) dist[c] = -1;
+    for (int64_t j = 0; j < k; j++) {
+        int64_t c = nl[j];
+        if (c < 0 || c >= n) return 1;
+        if (!visited[c] && (!mine || mine[c]) && dist[c] < 0) { dist[c] = 0; queue[tail++] = c; }
+    }
+    bfs_from(walls, sensed, width, n, dist, queue, tail);
+    return 0;
+}
+
 /* An IEEE half as a double (exact). */
 static double half(const uint8_t *p)
 {
@@ -270,6 +300,8 @@ def load() -> ctypes.CDLL | None:
     lib.commrl_rewards.restype = None
     lib.stamp.argtypes = [p, i64, p, i64, i64, p, p, p, i64]
     lib.stamp.restype = None
+    lib.frontier_distances.argtypes = [p, p, p, p, p, i64, i64, i64, p, p]
+    lib.frontier_distances.restype = ctypes.c_int
     _lib = lib
     return lib
 
@@ -437,3 +469,22 @@ def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray, wval:
     lib.stamp(_ptr(table, "stencil"), m, _ptr(cells), kn, cells.size - kn, _ptr(val), _ptr(wval), _ptr(out),
               n + 1)
     return out[:n]
+
+
+def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None) -> np.ndarray | None:
+    """Distances to the unvisited cells among ``nl`` (and in ``mine``), as
+    ``map_distances(m, np.flatnonzero(goals))`` gives them; None when the kernels are off."""
+    lib = _lib if _tried else load()
+    n = m.width * m.height
+    if lib is None or nl.dtype != np.int64 or not nl.flags.c_contiguous or not m.walls.flags.c_contiguous \
+            or not m.sensed.flags.c_contiguous or not m.visited.flags.c_contiguous:
+        return None
+    dist = np.empty(n, dtype=np.int64)
+    queue = _queues.get(n)
+    if queue is None:
+        queue = _queues[n] = np.empty(n, dtype=np.int64)
+    mp = 0 if mine is None else _ptr(mine, "mine")
+    if lib.frontier_distances(_ptr(m.walls, "walls"), _ptr(m.sensed, "sensed"), _ptr(m.visited, "visited"), mp,
+                              _ptr(nl, "nl"), nl.size, m.width, m.height, _ptr(dist), _ptr(queue, "queue")) != 0:
+        return None
+    return dist

@@ -589,6 +589,18 @@ class CommRL(Strategy):
 
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
+        if not self.share_intent and self.mine.dtype == np.bool_ and self.mine.flags.c_contiguous:
+            # In C: the frontier and the search in one call (the same distances); None when the kernels are off.
+            nl = self._nxt_l
+            dist = kernels.frontier_distances(self.map, nl, self.mine) if self.phase == 1 else None
+            if dist is not None and dist[src] >= 0:
+                return dist
+            full = kernels.frontier_distances(self.map, nl, None) if dist is not None or self.phase == 2 else None
+            if full is not None:
+                self.phase = 2
+                if full[src] < 0 and self._SEE_UNSEEN:
+                    return self._unseen_distances(full)
+                return full
         W, H = self.map.width, self.map.height
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
@@ -611,12 +623,18 @@ class CommRL(Strategy):
             self.phase = 2
         dist = to(frontier)
         if dist[src] < 0 and self._SEE_UNSEEN:
-            # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
-            # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
-            unseen = np.zeros(W * H, dtype=bool)
-            unseen[nl[~self.map.sensed.ravel()[nl]]] = True
-            if unseen.any():
-                return map_distances(self.map, np.flatnonzero(unseen))
+            return self._unseen_distances(dist)
+        return dist
+
+    def _unseen_distances(self, dist: np.ndarray) -> np.ndarray:
+        """Nothing unexplored reachable on this map: the distances to the cells teammates explored whose walls
+        this robot was not sent (only without share_walls), as the unexplored ground may lie beyond; ``dist``
+        if there are none."""
+        nl = self._nxt_l
+        unseen = np.zeros(self.map.width * self.map.height, dtype=bool)
+        unseen[nl[~self.map.sensed.ravel()[nl]]] = True
+        if unseen.any():
+            return map_distances(self.map, np.flatnonzero(unseen))
         return dist
 
     def _repel(self) -> np.ndarray:
