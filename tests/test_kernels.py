@@ -279,3 +279,24 @@ def test_the_compiled_rewards_are_decides_numpy_lines(compiled, seed):
     want -= repel[nl]
     got = kernels.commrl_rewards(dist, nl, src, visited, repel, alpha_r, beta_r, revisit)
     assert got.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("maze_like", [False, True])
+def test_compiled_frontier_distances_are_the_search_from_the_frontier(compiled, maze_like):
+    rng = np.random.default_rng(21 + maze_like)
+    for _ in range(30):
+        W, H, walls, sensed = _random_map(rng, maze_like)
+        m = KnownMap(W, H)
+        m.walls[:] = walls.reshape(H, W)
+        m.sensed[:] = sensed.reshape(H, W)
+        m.visited[:] = (rng.random(W * H) < 0.6).reshape(H, W)
+        nl = rng.integers(0, W * H, int(rng.integers(0, 3 * W * H)))
+        mine = rng.random(W * H) < 0.4
+        for own in (mine, None):
+            goals = np.zeros(W * H, dtype=bool)
+            goals[nl[~m.visited.ravel()[nl]]] = True
+            if own is not None:
+                goals &= own
+            want = search.bfs_to_sources_reference(walls.tolist(), sensed.tolist(), W, H,
+                                                   np.flatnonzero(goals).tolist())
+            assert kernels.frontier_distances(m, nl, own).tolist() == want
