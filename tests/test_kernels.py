@@ -300,3 +300,23 @@ def test_compiled_frontier_distances_are_the_search_from_the_frontier(compiled, 
             want = search.bfs_to_sources_reference(walls.tolist(), sensed.tolist(), W, H,
                                                    np.flatnonzero(goals).tolist())
             assert kernels.frontier_distances(m, nl, own).tolist() == want
+
+
+def _split_reference(width, height, starts, periods=None):
+    """The sub-maze split as first written: one row of squared distances per robot, the first minimum."""
+    ys, xs = np.divmod(np.arange(width * height), width)
+    k2 = [1] * len(starts) if periods is None else [int(k) ** 2 for k in periods]
+    d2 = np.stack([((xs - sx) ** 2 + (ys - sy) ** 2) * w for (sx, sy), w in zip(starts, k2)])
+    return np.argmin(d2, axis=0)
+
+
+@pytest.mark.parametrize("W, H, n", [(16, 16, 4), (32, 32, 64), (7, 5, 3), (1, 9, 5), (64, 64, 256)])
+def test_the_shared_sub_maze_split_is_the_split_each_robot_computed(W, H, n):
+    from swarm.grid import start_cells
+
+    starts = start_cells(W, H, n)
+    assert (commrl.sub_maze_owner(W, H, n) == _split_reference(W, H, starts)).all()
+    periods = [1 + i % 3 for i in range(n)]
+    assert (commrl.owner_of_starts(W, H, starts, periods) == _split_reference(W, H, starts, periods)).all()
+    assert (commrl.owner_of_starts(W, H, starts[::-1]) == _split_reference(W, H, starts[::-1])).all()
+    assert not commrl.sub_maze_owner(W, H, n).flags.writeable  # shared by the robots: nobody may change it

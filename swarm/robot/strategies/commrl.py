@@ -148,6 +148,7 @@ other strategy's, on training mazes only, kept them (docs/strategies.md, "Equal 
 
 from __future__ import annotations
 
+import functools
 import struct
 from typing import Any, ClassVar
 
@@ -268,11 +269,9 @@ def sweep_numpy(Qa: np.ndarray, li: np.ndarray, nxt: np.ndarray, R: np.ndarray, 
 
 
 def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
-    """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes)."""
-    starts = start_cells(width, height, n_robots)
-    ys, xs = np.divmod(np.arange(width * height), width)
-    d2 = np.stack([(xs - sx) ** 2 + (ys - sy) ** 2 for sx, sy in starts])
-    return np.argmin(d2, axis=0)  # first minimum: ties to the lower robot id
+    """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes); read-only,
+    shared by every robot of a process that asks for the same split."""
+    return _split(width, height, n_robots, None, None)
 
 
 def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray:
@@ -280,10 +279,25 @@ def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray
     nearest to it, in ticks when ``periods`` (speed periods) are given: a robot with period k counts distances
     k times, so a slow robot gets a smaller sub-maze (a multiplicatively weighted Voronoi split). Integer
     arithmetic, ties to the lower robot id; the default starts without periods give sub_maze_owner's split."""
+    return _split(width, height, len(starts), tuple((int(x), int(y)) for x, y in starts),
+                  None if periods is None else tuple(int(k) for k in periods))
+
+
+@functools.lru_cache(maxsize=16)
+def _split(width: int, height: int, n: int, starts: tuple | None, periods: tuple | None) -> np.ndarray:
+    """The split, computed once per process and team (a simulator's 256 robots all need the same one; each
+    robot computing it took 0.1 s of a 256-robot episode's set-up, per robot). Cells in rows and robots in
+    columns, so the first minimum along a row (ties to the lower robot id) reads contiguous memory."""
+    if starts is None:
+        starts = tuple(start_cells(width, height, n))
     ys, xs = np.divmod(np.arange(width * height), width)
-    k2 = [1] * len(starts) if periods is None else [int(k) ** 2 for k in periods]
-    d2 = np.stack([((xs - sx) ** 2 + (ys - sy) ** 2) * w for (sx, sy), w in zip(starts, k2)])
-    return np.argmin(d2, axis=0)
+    sx = np.array([x for x, _ in starts], dtype=np.int64)
+    sy = np.array([y for _, y in starts], dtype=np.int64)
+    k2 = np.ones(len(starts), dtype=np.int64) if periods is None else np.array(periods, dtype=np.int64) ** 2
+    d2 = ((xs[:, None] - sx) ** 2 + (ys[:, None] - sy) ** 2) * k2
+    owner = np.argmin(d2, axis=1)
+    owner.setflags(write=False)
+    return owner
 
 
 #: The same record as a numpy dtype, to decode a tick's messages at once.
