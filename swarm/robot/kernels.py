@@ -49,7 +49,8 @@ _SOURCE = r"""
 static inline double npmax(double a, double b) { return (a >= b || a != a) ? a : b; }
 
 /* `sweeps` synchronous sweeps of Eq. 1 over the legal pairs of the action-major table Qa (4 x n):
-   Qa[li[k]] = stay * Qa[li[k]] + alpha * (R[k] + gamma * V[nxt[k]]), V = max over the four actions, V[n] = 0.
+   Qa[li[k]] = stay * Qa[li[k]] + alpha * (R[k] + gamma * V[nxt[k]]), V = max over the four actions,
+   V[n] = 0.
    Returns 1 without changing anything if an input is not finite or an R is -0.0 (see kernels.py). */
 int q_sweep(double *Qa, int64_t n, const int64_t *li, const int64_t *nxt, const double *R, int64_t k,
             double alpha, double gamma, double stay, int64_t sweeps, double *V)
@@ -74,35 +75,47 @@ int q_sweep(double *Qa, int64_t n, const int64_t *li, const int64_t *nxt, const 
     return 0;
 }
 
+/* The FIFO of search.bfs_to_sources_reference from the `tail` sources already in queue (with distance 0):
+   a cell p gets d + 1 when it is sensed and no known wall of p faces the cell c it moves into. */
+#define STEP(cond, nb, facing) \
+    if (cond) { p = (nb); if (dist[p] < 0 && sensed[p] && !(walls[p] & (facing))) { dist[p] = d; \
+                                                                                 queue[tail++] = p; } }
+static void bfs_from(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t n, int64_t *dist,
+                     int64_t *queue, int64_t tail)
+{
+    int64_t head = 0, last_row = n - width;
+    while (head < tail) {
+        int64_t c = queue[head++], d = dist[c] + 1, x = c % width, p;
+        STEP(c >= width, c - width, 4)    /* p north of c moves south into c */
+        STEP(x < width - 1, c + 1, 8)     /* p east of c moves west */
+        STEP(c < last_row, c + width, 1)  /* p south of c moves north */
+        STEP(x > 0, c - 1, 2)             /* p west of c moves east */
+    }
+}
+
 /* Multi-source BFS on the reversed known-open edges (search.bfs_to_sources_reference): dist[c] = moves
    from c to the nearest source, -1 if none is reachable. queue needs n entries. Returns 1 on a source out
    of range (nothing useful written). */
 int to_sources(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height,
                const int64_t *src, int64_t k, int64_t *dist, int64_t *queue)
 {
-    int64_t n = width * height, head = 0, tail = 0, last_row = n - width;
+    int64_t n = width * height, tail = 0;
     for (int64_t c = 0; c < n; c++) dist[c] = -1;
     for (int64_t j = 0; j < k; j++) {
         int64_t s = src[j];
         if (s < 0 || s >= n) return 1;
         if (dist[s] < 0) { dist[s] = 0; queue[tail++] = s; }
     }
-    while (head < tail) {
-        int64_t c = queue[head++], d = dist[c] + 1, x = c % width, p;
-        if (c >= width) { p = c - width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 4)) { dist[p] = d; queue[tail++] = p; } }
-        if (x < width - 1) { p = c + 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 8)) { dist[p] = d; queue[tail++] = p; } }
-        if (c < last_row) { p = c + width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 1)) { dist[p] = d; queue[tail++] = p; } }
-        if (x > 0) { p = c - 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 2)) { dist[p] = d; queue[tail++] = p; } }
-    }
+    bfs_from(walls, sensed, width, n, dist, queue, tail);
     return 0;
 }
 
 /* commrl's reward of every legal pair (CommRL.decide, the same operations in the same order): inv = 1/(d+1)
    of the goal distance (0 where none), then alpha_r (inv' - inv) + beta_r (1 - inv') - revisit visited'
    - repel' of the cell entered ('). inv: n doubles of scratch. */
-void commrl_rewards(const double *dist, int64_t n, const int64_t *nl, const int64_t *src, const uint8_t *visited,
-                    const double *repel, int64_t k, double alpha_r, double beta_r, double revisit, double *inv,
-                    double *R)
+void commrl_rewards(const double *dist, int64_t n, const int64_t *nl, const int64_t *src,
+                    const uint8_t *visited, const double *repel, int64_t k, double alpha_r, double beta_r,
+                    double revisit, double *inv, double *R)
 {
     for (int64_t c = 0; c < n; c++)
         inv[c] = dist[c] >= 0 ? 1.0 / npmax(dist[c] + 1.0, 1.0) : 0.0;
@@ -117,8 +130,8 @@ void commrl_rewards(const double *dist, int64_t n, const int64_t *nl, const int6
 /* commrl's repelling field: out (n + 1 doubles, the last one the bin of cells off the map) = the sum, in
    order, of each centre's row of the stencil table (m cells) with its costs: val for the first kn centres,
    wval for the others; the same additions in the same order as numpy's bincount over the same lists. */
-void stamp(const int64_t *table, int64_t m, const int64_t *centres, int64_t kn, int64_t ka, const double *val,
-           const double *wval, double *out, int64_t n1)
+void stamp(const int64_t *table, int64_t m, const int64_t *centres, int64_t kn, int64_t ka,
+           const double *val, const double *wval, double *out, int64_t n1)
 {
     for (int64_t c = 0; c < n1; c++) out[c] = 0.0;
     for (int64_t i = 0; i < kn + ka; i++) {
@@ -128,24 +141,12 @@ void stamp(const int64_t *table, int64_t m, const int64_t *centres, int64_t kn, 
     }
 }
 
-static void bfs_from(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t n, int64_t *dist,
-                     int64_t *queue, int64_t tail)
-{
-    int64_t head = 0, last_row = n - width;
-    while (head < tail) {
-        int64_t c = queue[head++], d = dist[c] + 1, x = c % width, p;
-        if (c >= width) { p = c - width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 4)) { dist[p] = d; queue[tail++] = p; } }
-        if (x < width - 1) { p = c + 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 8)) { dist[p] = d; queue[tail++] = p; } }
-        if (c < last_row) { p = c + width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 1)) { dist[p] = d; queue[tail++] = p; } }
-        if (x > 0) { p = c - 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 2)) { dist[p] = d; queue[tail++] = p; } }
-    }
-}
-
 /* Goal distances from the frontier (CommRL._goal_distances): the sources are the cells the legal pairs lead
    to (nl) that are not visited and, with mine (else NULL), in the own sub-maze; then to_sources' search.
    Returns 1 on an index off the map. */
-int frontier_distances(const uint8_t *walls, const uint8_t *sensed, const uint8_t *visited, const uint8_t *mine,
-                       const int64_t *nl, int64_t k, int64_t width, int64_t height, int64_t *dist, int64_t *queue)
+int frontier_distances(const uint8_t *walls, const uint8_t *sensed, const uint8_t *visited,
+                       const uint8_t *mine, const int64_t *nl, int64_t k, int64_t width, int64_t height,
+                       int64_t *dist, int64_t *queue)
 {
     int64_t n = width * height, tail = 0;
     for (int64_t c = 0; c < n; c++) dist[c] = -1;
@@ -162,7 +163,9 @@ int frontier_distances(const uint8_t *walls, const uint8_t *sensed, const uint8_
 static double half(const uint8_t *p)
 {
     unsigned h = p[0] | (p[1] << 8), e = (h >> 10) & 31, m = h & 1023;
-    double v = e == 0 ? ldexp((double)m, -24) : e == 31 ? (m ? NAN : INFINITY) : ldexp((double)(m | 1024), (int)e - 25);
+    double v = e == 0 ? ldexp((double)m, -24)
+             : e == 31 ? (m ? NAN : INFINITY)
+             : ldexp((double)(m | 1024), (int)e - 25);
     return (h & 0x8000) ? -v : v;
 }
 
@@ -171,9 +174,9 @@ static double half(const uint8_t *p)
    any record is malformed, or (unique) two records give one cell. inside: n x 4, seen: n bytes of zeros
    (left zeroed). marks: k x 3 (x, y, walls or -1), q: k x 4, wall: k x 4, cell: k; ahead/nx/ny: the
    sender's next cell when its Q maximum is unique. */
-int commrl_decode(const uint8_t *raw, int64_t k, int64_t stride, int64_t size, int64_t width, int64_t height,
-                  const uint8_t *inside, int64_t unique, uint8_t *seen, int64_t *marks, double *q,
-                  uint8_t *wall, int64_t *cell, uint8_t *ahead, int64_t *nx, int64_t *ny)
+int commrl_decode(const uint8_t *raw, int64_t k, int64_t stride, int64_t size, int64_t width,
+                  int64_t height, const uint8_t *inside, int64_t unique, uint8_t *seen, int64_t *marks,
+                  double *q, uint8_t *wall, int64_t *cell, uint8_t *ahead, int64_t *nx, int64_t *ny)
 {
     static const int bits[4] = {1, 2, 4, 8}, dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
     int bad = 0;
@@ -357,8 +360,8 @@ def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha:
     n = Qa.shape[1]
     if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
         return False
-    return lib.q_sweep(_ptr(Qa, "Q"), n, _ptr(li, "li"), _ptr(nxt, "nxt"), _ptr(R), li.size, alpha, gamma, stay,
-                       sweeps, _ptr(V, "V")) == 0
+    return lib.q_sweep(_ptr(Qa, "Q"), n, _ptr(li, "li"), _ptr(nxt, "nxt"), _ptr(R), li.size, alpha, gamma,
+                       stay, sweeps, _ptr(V, "V")) == 0
 
 
 def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
@@ -390,7 +393,8 @@ def _distances(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, s
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
-    if lib.to_sources(w_ptr, s_ptr, width, height, _ptr(src), src.size, _ptr(dist), _ptr(queue, "queue")) != 0:
+    if lib.to_sources(w_ptr, s_ptr, width, height, _ptr(src), src.size, _ptr(dist),
+                      _ptr(queue, "queue")) != 0:
         return search.distances_to_sources(walls.reshape(-1), sensed.reshape(-1), width, height, sources)
     return dist
 
@@ -456,10 +460,11 @@ def commrl_rewards(dist: np.ndarray, nl: np.ndarray, src: np.ndarray, visited: n
     return R
 
 
-def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray, wval: np.ndarray) -> np.ndarray | None:
-    """commrl's repelling field in C: ``np.bincount(table[centres].ravel(), weights)[:n]`` with weights ``val``
-    per stencil for the first ``kn`` centres and ``wval`` for the rest (``table``: ``(n, m)``, off-map cells
-    ``n``); None when the kernels are off."""
+def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray,
+          wval: np.ndarray) -> np.ndarray | None:
+    """commrl's repelling field in C: ``np.bincount(table[centres].ravel(), weights)[:n]`` with weights
+    ``val`` per stencil for the first ``kn`` centres and ``wval`` for the rest (``table``: ``(n, m)``, off-map
+    cells ``n``); None when the kernels are off."""
     lib = _lib if _tried else load()
     if lib is None or table.dtype != np.int64 or not table.flags.c_contiguous:
         return None
@@ -484,7 +489,8 @@ def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None) -> 
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
     mp = 0 if mine is None else _ptr(mine, "mine")
-    if lib.frontier_distances(_ptr(m.walls, "walls"), _ptr(m.sensed, "sensed"), _ptr(m.visited, "visited"), mp,
-                              _ptr(nl, "nl"), nl.size, m.width, m.height, _ptr(dist), _ptr(queue, "queue")) != 0:
+    if lib.frontier_distances(_ptr(m.walls, "walls"), _ptr(m.sensed, "sensed"), _ptr(m.visited, "visited"),
+                              mp, _ptr(nl, "nl"), nl.size, m.width, m.height, _ptr(dist),
+                              _ptr(queue, "queue")) != 0:
         return None
     return dist

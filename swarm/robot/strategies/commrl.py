@@ -581,7 +581,7 @@ class CommRL(Strategy):
         return True
 
     def _set_intents(self, srcs: list[int], heads: list[bool], nxs: list[int], nys: list[int]) -> None:
-        """Each sender's next cell (``heads[i]``: its Q maximum is unique), or none, in the messages' order."""
+        """Each sender's next cell (``heads[i]``: its Q maximum is unique) or none, in the messages' order."""
         t, intents = self.t, self._intents
         if len(set(srcs)) == len(srcs):
             # One message per sender: dropping the ones without an intent first, then setting the others in
@@ -604,12 +604,13 @@ class CommRL(Strategy):
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
         if not self.share_intent and self.mine.dtype == np.bool_ and self.mine.flags.c_contiguous:
-            # In C: the frontier and the search in one call (the same distances); None when the kernels are off.
+            # In C: the frontier and the search in one call (the same distances); None: the kernels are off.
             nl = self._nxt_l
             dist = kernels.frontier_distances(self.map, nl, self.mine) if self.phase == 1 else None
             if dist is not None and dist[src] >= 0:
                 return dist
-            full = kernels.frontier_distances(self.map, nl, None) if dist is not None or self.phase == 2 else None
+            both = dist is not None or self.phase == 2
+            full = kernels.frontier_distances(self.map, nl, None) if both else None
             if full is not None:
                 self.phase = 2
                 if full[src] < 0 and self._SEE_UNSEEN:
