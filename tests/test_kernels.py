@@ -6,6 +6,8 @@ its message's clipping against numpy's, and whole episodes with the kernels off 
 
 from __future__ import annotations
 
+import os
+
 import msgpack
 import numpy as np
 import pytest
@@ -320,3 +322,34 @@ def test_the_shared_sub_maze_split_is_the_split_each_robot_computed(W, H, n):
     assert (commrl.owner_of_starts(W, H, starts, periods) == _split_reference(W, H, starts, periods)).all()
     assert (commrl.owner_of_starts(W, H, starts[::-1]) == _split_reference(W, H, starts[::-1])).all()
     assert not commrl.sub_maze_owner(W, H, n).flags.writeable  # shared by the robots: nobody may change it
+
+
+_LOAD = "from swarm.robot import kernels; print(kernels.load() is not None, kernels.reason)"
+
+
+def test_processes_starting_together_build_one_library(tmp_path):
+    """Robots start at once: one builds the library under the lock, the others wait for it and load it."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MAZESWARM_KERNEL_CACHE": str(tmp_path), "MAZESWARM_KERNELS": "1"}
+    procs = [subprocess.Popen([sys.executable, "-c", _LOAD], env=env, stdout=subprocess.PIPE, text=True)
+             for _ in range(4)]
+    outs = [p.communicate(timeout=120)[0].split() for p in procs]
+    if outs[0][0] == "False":
+        pytest.skip(f"no compiled kernels here: {' '.join(outs[0][1:])}")
+    assert all(o == ["True", "None"] for o in outs), outs
+    assert len(list(tmp_path.glob("kernels-*.so"))) == 1
+    assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob("*.c"))
+
+
+def test_without_a_compiler_the_kernels_are_off_and_say_why(tmp_path):
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MAZESWARM_KERNEL_CACHE": str(tmp_path), "CC": str(tmp_path / "no-such-cc"),
+           "MAZESWARM_KERNELS": "1"}
+    out = subprocess.run([sys.executable, "-c", _LOAD], env=env, stdout=subprocess.PIPE, text=True,
+                         timeout=120).stdout
+    assert out.startswith("False no compiled kernels (FileNotFoundError"), out
+    assert not list(tmp_path.glob("kernels-*.so"))
