@@ -34,6 +34,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -319,19 +320,24 @@ def set_enabled(on: bool) -> None:
         _lib, _tried, reason = None, True, "switched off"
 
 
-#: slot -> (array, its address): an array passed again (a strategy's table, its map's arrays) is looked up by
-#: identity; holding it keeps its address valid.
-_addresses: dict[str, tuple[np.ndarray, int]] = {}
+def _ptr(a: np.ndarray) -> int:
+    """The address of an array made for this call."""
+    return a.__array_interface__["data"][0]
 
 
-def _ptr(a: np.ndarray, slot: str | None = None) -> int:
-    if slot is not None:
-        got = _addresses.get(slot)
-        if got is not None and got[0] is a:
-            return got[1]
+#: id -> (weak reference, address) of the arrays a strategy keeps for its life (its table, its map's arrays):
+#: each keeps its address, so it is taken once (a simulator's robots each have their own). An entry goes when
+#: its array does, before its id can be reused.
+_held: dict[int, tuple[weakref.ref, int]] = {}
+
+
+def _addr(a: np.ndarray) -> int:
+    key = id(a)
+    got = _held.get(key)
+    if got is not None and got[0]() is a:
+        return got[1]
     address = a.__array_interface__["data"][0]
-    if slot is not None:
-        _addresses[slot] = (a, address)
+    _held[key] = (weakref.ref(a, lambda _, key=key: _held.pop(key, None)), address)
     return address
 
 
@@ -360,8 +366,8 @@ def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha:
     n = Qa.shape[1]
     if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
         return False
-    return lib.q_sweep(_ptr(Qa, "Q"), n, _ptr(li, "li"), _ptr(nxt, "nxt"), _ptr(R), li.size, alpha, gamma,
-                       stay, sweeps, _ptr(V, "V")) == 0
+    return lib.q_sweep(_addr(Qa), n, _addr(li), _addr(nxt), _ptr(R), li.size, alpha, gamma,
+                       stay, sweeps, _addr(V)) == 0
 
 
 def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
@@ -386,7 +392,7 @@ def _distances(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, s
         walls, sensed = np.ascontiguousarray(walls), np.ascontiguousarray(sensed)
         w_ptr, s_ptr = _ptr(walls), _ptr(sensed)
     else:
-        w_ptr, s_ptr = _ptr(walls, "walls"), _ptr(sensed, "sensed")
+        w_ptr, s_ptr = _addr(walls), _addr(sensed)
     src = sources if sources.dtype == np.int64 and sources.flags.c_contiguous else \
         np.ascontiguousarray(sources, dtype=np.int64)
     dist = np.empty(n, dtype=np.int64)
@@ -394,7 +400,7 @@ def _distances(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, s
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
     if lib.to_sources(w_ptr, s_ptr, width, height, _ptr(src), src.size, _ptr(dist),
-                      _ptr(queue, "queue")) != 0:
+                      _addr(queue)) != 0:
         return search.distances_to_sources(walls.reshape(-1), sensed.reshape(-1), width, height, sources)
     return dist
 
@@ -425,8 +431,8 @@ def commrl_decode(raw: np.ndarray, size: int, width: int, height: int, inside: n
                 np.empty(k, dtype=np.int64))
         got = _decoded[k] = (bufs, [_ptr(b) for b in bufs])
     bufs, ptrs = got
-    if lib.commrl_decode(_ptr(raw), k, raw.shape[1], size, width, height, _ptr(inside, "inside"), int(unique),
-                         _ptr(seen, "seen"), *ptrs) != 0:
+    if lib.commrl_decode(_ptr(raw), k, raw.shape[1], size, width, height, _addr(inside), int(unique),
+                         _addr(seen), *ptrs) != 0:
         return False
     return bufs
 
@@ -435,8 +441,8 @@ def commrl_merge_q(Qa: np.ndarray, cell: np.ndarray, q: np.ndarray, wall: np.nda
                    legal_a: np.ndarray, mine: np.ndarray) -> None:
     """The Q-vector merge of CommRL.receive_packed in C (the kernels must be on; cells distinct)."""
     n = Qa.shape[1]
-    _lib.commrl_merge_q(_ptr(Qa, "Q"), n, _ptr(cell), _ptr(q), _ptr(wall), _ptr(known, "known"),
-                        _ptr(legal_a, "legal"), _ptr(mine, "mine"), cell.size)
+    _lib.commrl_merge_q(_addr(Qa), n, _addr(cell), _addr(q), _addr(wall), _addr(known),
+                        _addr(legal_a), _addr(mine), cell.size)
 
 
 def commrl_rewards(dist: np.ndarray, nl: np.ndarray, src: np.ndarray, visited: np.ndarray, repel: np.ndarray,
@@ -455,8 +461,8 @@ def commrl_rewards(dist: np.ndarray, nl: np.ndarray, src: np.ndarray, visited: n
     if inv is None:
         inv = _inv[n] = np.empty(n)
     R = np.empty(nl.size)
-    lib.commrl_rewards(_ptr(dist), n, _ptr(nl, "nl"), _ptr(src, "src"), _ptr(visited), _ptr(repel), nl.size,
-                       alpha_r, beta_r, revisit, _ptr(inv, "inv"), _ptr(R))
+    lib.commrl_rewards(_ptr(dist), n, _addr(nl), _addr(src), _ptr(visited), _ptr(repel), nl.size,
+                       alpha_r, beta_r, revisit, _addr(inv), _ptr(R))
     return R
 
 
@@ -471,7 +477,7 @@ def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray,
     n, m = table.shape
     cells = np.array(centres, dtype=np.int64)
     out = np.empty(n + 1)
-    lib.stamp(_ptr(table, "stencil"), m, _ptr(cells), kn, cells.size - kn, _ptr(val), _ptr(wval), _ptr(out),
+    lib.stamp(_addr(table), m, _ptr(cells), kn, cells.size - kn, _addr(val), _addr(wval), _ptr(out),
               n + 1)
     return out[:n]
 
@@ -488,9 +494,9 @@ def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None) -> 
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
-    mp = 0 if mine is None else _ptr(mine, "mine")
-    if lib.frontier_distances(_ptr(m.walls, "walls"), _ptr(m.sensed, "sensed"), _ptr(m.visited, "visited"),
-                              mp, _ptr(nl, "nl"), nl.size, m.width, m.height, _ptr(dist),
-                              _ptr(queue, "queue")) != 0:
+    mp = 0 if mine is None else _addr(mine)
+    if lib.frontier_distances(_addr(m.walls), _addr(m.sensed), _addr(m.visited),
+                              mp, _addr(nl), nl.size, m.width, m.height, _ptr(dist),
+                              _addr(queue)) != 0:
         return None
     return dist
