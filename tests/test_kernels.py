@@ -353,3 +353,29 @@ def test_without_a_compiler_the_kernels_are_off_and_say_why(tmp_path):
                          timeout=120).stdout
     assert out.startswith("False no compiled kernels (FileNotFoundError"), out
     assert not list(tmp_path.glob("kernels-*.so"))
+
+
+def test_the_compiled_model_refresh_is_the_numpy_refresh(compiled):
+    rng = np.random.default_rng(8)
+    W, H = 9, 7
+    fast, slow = (_commrl(W, H) for _ in range(2))
+    fast.Q[:] = rng.normal(0, 2, (W * H, 4)).round(1)
+    slow.Q[:] = fast.Q
+    for step in range(40):
+        cells = rng.choice(W * H, int(rng.integers(0, 6)), replace=False)
+        walls = rng.integers(0, 16, cells.size).astype(np.uint8)
+        pushed = int(rng.integers(W * H))
+        for s in (fast, slow):
+            for c, w in zip(cells.tolist(), walls.tolist()):
+                s.map.walls.reshape(-1)[c] = w  # as a merge (or a contradicting mark) leaves them
+                s.map.sensed.reshape(-1)[c] = True
+            if step % 7 == 3:
+                s.Q[pushed] = -commrl.BIG  # a row some update pushed to the blocked value
+        kernels.set_enabled(True)
+        fast._refresh_model()
+        kernels.set_enabled(False)
+        slow._refresh_model()
+        kernels.set_enabled(True)
+        for name in ("_Qa", "_legal_a", "_known", "_walls_seen", "_li", "_src_l", "_nxt_l"):
+            a, b = getattr(fast, name), getattr(slow, name)
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (step, name)

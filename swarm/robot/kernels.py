@@ -160,6 +160,35 @@ int frontier_distances(const uint8_t *walls, const uint8_t *sensed, const uint8_
     return 0;
 }
 
+/* commrl's model refresh (CommRL._refresh_model): the cells newly sensed, or known with changed walls, get
+   their legal actions from their walls and the border (a blocked action -1e9 in Qa, an open one that was
+   blocked 0); then, if any cell was new, every legal pair's flat index, cell and next cell, in order, into
+   li, src, nxt (4 n entries each). Returns the number of pairs, or -1 if no cell was new. */
+int64_t commrl_refresh(const uint8_t *sensed, const uint8_t *walls, uint8_t *known, uint8_t *seen_walls,
+                       const uint8_t *inside, uint8_t *legal, double *Qa, const int64_t *nxt_a, int64_t n,
+                       int64_t *li, int64_t *src, int64_t *nxt)
+{
+    static const int bits[4] = {1, 2, 4, 8};
+    int64_t changed = 0;
+    for (int64_t c = 0; c < n; c++) {
+        if (!((sensed[c] && !known[c]) || (known[c] && walls[c] != seen_walls[c]))) continue;
+        changed++;
+        seen_walls[c] = walls[c];
+        for (int a = 0; a < 4; a++) {
+            int open = !(walls[c] & bits[a]) && inside[4 * c + a];
+            legal[a * n + c] = (uint8_t)open;
+            double *q = Qa + a * n + c;
+            *q = open ? (*q <= -1e9 ? 0.0 : *q) : -1e9;
+        }
+        known[c] = 1;
+    }
+    if (!changed) return -1;
+    int64_t k = 0;
+    for (int64_t i = 0; i < 4 * n; i++)
+        if (legal[i]) { li[k] = i; src[k] = i % n; nxt[k] = nxt_a[i]; k++; }
+    return k;
+}
+
 /* An IEEE half as a double (exact). */
 static double half(const uint8_t *p)
 {
@@ -237,6 +266,9 @@ void commrl_merge_q(double *Qa, int64_t n, const int64_t *cell, const double *q,
 }
 """
 
+#: commrl's and memory-greedy's Q of a blocked action (the refresh kernel writes it).
+BIG = 1e9
+
 _FLAGS = ["-O3", "-std=c99", "-shared", "-fPIC", "-ffp-contract=off", "-fno-fast-math"]
 
 _lib: ctypes.CDLL | None = None
@@ -306,6 +338,8 @@ def load() -> ctypes.CDLL | None:
     lib.stamp.restype = None
     lib.frontier_distances.argtypes = [p, p, p, p, p, i64, i64, i64, p, p]
     lib.frontier_distances.restype = ctypes.c_int
+    lib.commrl_refresh.argtypes = [p, p, p, p, p, p, p, p, i64, p, p, p]
+    lib.commrl_refresh.restype = i64
     _lib = lib
     return lib
 
@@ -500,3 +534,19 @@ def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None) -> 
                               _addr(queue)) != 0:
         return None
     return dist
+
+
+def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, inside: np.ndarray,
+                   legal_a: np.ndarray, Qa: np.ndarray, nxt_a: np.ndarray):
+    """CommRL._refresh_model in C, in place: None when the kernels are off (nothing changed), False when no
+    cell was new, else the new ``(li, src, nxt)``."""
+    lib = _lib if _tried else load()
+    n = m.width * m.height
+    if lib is None or BIG != 1e9 or not (m.sensed.flags.c_contiguous and m.walls.flags.c_contiguous):
+        return None
+    out = np.empty((3, 4 * n), dtype=np.int64)
+    k = lib.commrl_refresh(_addr(m.sensed), _addr(m.walls), _addr(known), _addr(seen_walls), _addr(inside),
+                           _addr(legal_a), _addr(Qa), _addr(nxt_a), n, _ptr(out), _ptr(out[1]), _ptr(out[2]))
+    if k < 0:
+        return False
+    return out[0, :k], out[1, :k], out[2, :k]

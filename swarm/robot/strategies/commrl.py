@@ -426,6 +426,12 @@ class CommRL(Strategy):
         known cell change (a teammate's message contradicting what is known), so the table never holds a move
         through a known wall.
         """
+        fast = kernels.commrl_refresh(self.map, self._known, self._walls_seen, self._inside, self._legal_a,
+                                      self._Qa, self._nxt_a) if BIG == kernels.BIG else None
+        if fast is not None:
+            if fast is not False:
+                self._li, self._src_l, self._nxt_l = fast
+            return
         sensed = self.map.sensed.ravel()
         all_walls = self.map.walls.ravel()
         new = np.flatnonzero((sensed & ~self._known) | (self._known & (all_walls != self._walls_seen)))
