@@ -379,3 +379,28 @@ def test_the_compiled_model_refresh_is_the_numpy_refresh(compiled):
         for name in ("_Qa", "_legal_a", "_known", "_walls_seen", "_li", "_src_l", "_nxt_l"):
             a, b = getattr(fast, name), getattr(slow, name)
             assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (step, name)
+
+
+def test_memory_greedys_refresh_in_c_is_its_models_refresh(compiled):
+    from swarm.robot.strategies.memory_greedy import MemoryGreedy
+
+    rng = np.random.default_rng(9)
+    W, H = 8, 6
+    fast, slow = (MemoryGreedy(0, 4, W, H, np.random.default_rng(0), {}) for _ in range(2))
+    fast.Q[:] = rng.normal(0, 2, (W * H, 4)).round(1)
+    slow.Q[:] = fast.Q
+    for step in range(30):
+        cells = rng.choice(W * H, int(rng.integers(0, 5)), replace=False)
+        walls = rng.integers(0, 16, cells.size).astype(np.uint8)
+        for s in (fast, slow):
+            s.map.walls.reshape(-1)[cells] = walls
+            s.map.sensed.reshape(-1)[cells] = True
+        kernels.set_enabled(True)
+        fast._refresh()
+        kernels.set_enabled(False)
+        slow._refresh()
+        kernels.set_enabled(True)
+        assert fast._Qa.tobytes() == slow._Qa.tobytes(), step
+        for name in ("known", "_legal_a", "_walls_seen", "li", "src_l", "nxt_l"):
+            a, b = getattr(fast.model, name), getattr(slow.model, name)
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (step, name)

@@ -542,7 +542,11 @@ def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, insid
     cell was new, else the new ``(li, src, nxt)``."""
     lib = _lib if _tried else load()
     n = m.width * m.height
-    if lib is None or BIG != 1e9 or not (m.sensed.flags.c_contiguous and m.walls.flags.c_contiguous):
+    arrays = ((m.sensed, np.bool_, (m.height, m.width)), (m.walls, np.uint8, (m.height, m.width)),
+              (known, np.bool_, (n,)), (seen_walls, np.uint8, (n,)), (inside, np.bool_, (n, 4)),
+              (legal_a, np.bool_, (4, n)), (Qa, np.float64, (4, n)), (nxt_a, np.int64, (4 * n,)))
+    if lib is None or not all(a.dtype == t and a.shape == shape and a.flags.c_contiguous
+                              for a, t, shape in arrays):
         return None
     out = np.empty((3, 4 * n), dtype=np.int64)
     k = lib.commrl_refresh(_addr(m.sensed), _addr(m.walls), _addr(known), _addr(seen_walls), _addr(inside),

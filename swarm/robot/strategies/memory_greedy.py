@@ -62,6 +62,7 @@ from typing import ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
+from swarm.robot import kernels
 from swarm.robot.intent import IntentMixin, nearest_unexplored, prefer_unclaimed_mask, share_intent_param
 from swarm.robot.kernels import map_distances
 from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
@@ -132,6 +133,17 @@ class MemoryGreedy(IntentMixin, Strategy):
         self.heading: tuple[tuple[int, int] | None, int] = (None, -1)
 
     def _refresh(self) -> None:
+        model = self.model
+        parts = [getattr(model, a, None) for a in ("known", "_walls_seen", "inside", "_legal_a", "_nxt_a")]
+        if type(model) is TransitionModel and all(isinstance(a, np.ndarray) for a in parts) \
+                and BIG == kernels.BIG:
+            # In C, the model's refresh and the Q rows of its new cells at once (the same writes); None: the
+            # kernels are off, and the model refreshes itself.
+            fast = kernels.commrl_refresh(self.map, *parts[:4], self._Qa, parts[4])
+            if fast is not None:
+                if fast is not False:
+                    model.li, model.src_l, model.nxt_l = fast
+                return
         new, rows = self.model.refresh(self.map)
         if new.size:
             q = self.Q[new]
