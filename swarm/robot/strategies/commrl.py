@@ -148,14 +148,16 @@ other strategy's, on training mazes only, kept them (docs/strategies.md, "Equal 
 
 from __future__ import annotations
 
+import functools
 import struct
 from typing import Any, ClassVar
 
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot import intent
-from swarm.robot.search import distances_to_sources, flat_arrays, random_open_move
+from swarm.robot import intent, kernels
+from swarm.robot.kernels import map_distances
+from swarm.robot.search import random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
@@ -230,16 +232,25 @@ def sweep(Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, R: np.ndarray, alpha: 
 
         Q[li] = (1 - alpha) Q[li] + alpha (R + gamma V[nl]),  V = max(max(Q_N, Q_E), max(Q_S, Q_W))
 
-    with ``V`` taken as 0 where ``cont`` is False (a terminal next cell). The same operations in the same
-    order as that line, into buffers allocated once (the bits do not change); V has one extra cell, always 0,
-    that terminal pairs read.
+    with ``V`` taken as 0 where ``cont`` is False (a terminal next cell). In C when the compiled kernels are
+    on (swarm.robot.kernels says why the bits are the same), else :func:`sweep_numpy`.
     """
+    n = Qa.shape[1]
+    nxt = nl if cont is None else np.where(cont, nl, n)
+    if not kernels.sweep(Qa, nxt, li, R, alpha, gamma, 1.0 - alpha, sweeps):
+        sweep_numpy(Qa, li, nxt, R, alpha, gamma, sweeps)
+
+
+def sweep_numpy(Qa: np.ndarray, li: np.ndarray, nxt: np.ndarray, R: np.ndarray, alpha: float, gamma: float,
+                sweeps: int) -> None:
+    """:func:`sweep` in numpy (``nxt``: the cell each pair leads to, ``n`` for a terminal one): the same
+    operations in the same order as the line above, into buffers allocated once (the bits do not change); V
+    has one extra cell, always 0, that terminal pairs read."""
     n = Qa.shape[1]
     Qf = Qa.reshape(-1)
     V = np.zeros(n + 1)
     Vn = V[:n]
     side = np.empty(n)
-    nxt = nl if cont is None else np.where(cont, nl, n)
     k = li.size
     keep, new = np.empty(k), np.empty(k)
     stay = 1.0 - alpha
@@ -258,11 +269,9 @@ def sweep(Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, R: np.ndarray, alpha: 
 
 
 def sub_maze_owner(width: int, height: int, n_robots: int) -> np.ndarray:
-    """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes)."""
-    starts = start_cells(width, height, n_robots)
-    ys, xs = np.divmod(np.arange(width * height), width)
-    d2 = np.stack([(xs - sx) ** 2 + (ys - sy) ** 2 for sx, sy in starts])
-    return np.argmin(d2, axis=0)  # first minimum: ties to the lower robot id
+    """Flat array: the robot whose start cell is nearest to each cell (the Voronoi sub-mazes); read-only,
+    shared by every robot of a process that asks for the same split."""
+    return _split(width, height, n_robots, None, None)
 
 
 def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray:
@@ -270,10 +279,25 @@ def owner_of_starts(width: int, height: int, starts, periods=None) -> np.ndarray
     nearest to it, in ticks when ``periods`` (speed periods) are given: a robot with period k counts distances
     k times, so a slow robot gets a smaller sub-maze (a multiplicatively weighted Voronoi split). Integer
     arithmetic, ties to the lower robot id; the default starts without periods give sub_maze_owner's split."""
+    return _split(width, height, len(starts), tuple((int(x), int(y)) for x, y in starts),
+                  None if periods is None else tuple(int(k) for k in periods))
+
+
+@functools.lru_cache(maxsize=16)
+def _split(width: int, height: int, n: int, starts: tuple | None, periods: tuple | None) -> np.ndarray:
+    """The split, computed once per process and team (a simulator's 256 robots all need the same one; each
+    robot computing it took 0.1 s of a 256-robot episode's set-up, per robot). Cells in rows and robots in
+    columns, so the first minimum along a row (ties to the lower robot id) reads contiguous memory."""
+    if starts is None:
+        starts = tuple(start_cells(width, height, n))
     ys, xs = np.divmod(np.arange(width * height), width)
-    k2 = [1] * len(starts) if periods is None else [int(k) ** 2 for k in periods]
-    d2 = np.stack([((xs - sx) ** 2 + (ys - sy) ** 2) * w for (sx, sy), w in zip(starts, k2)])
-    return np.argmin(d2, axis=0)
+    sx = np.array([x for x, _ in starts], dtype=np.int64)
+    sy = np.array([y for _, y in starts], dtype=np.int64)
+    k2 = np.ones(len(starts), dtype=np.int64) if periods is None else np.array(periods, dtype=np.int64) ** 2
+    d2 = ((xs[:, None] - sx) ** 2 + (ys[:, None] - sy) ** 2) * k2
+    owner = np.argmin(d2, axis=1)
+    owner.setflags(write=False)
+    return owner
 
 
 #: The same record as a numpy dtype, to decode a tick's messages at once.
@@ -281,6 +305,12 @@ WIRE = np.dtype([("x", "<u2"), ("y", "<u2"), ("mark", "u1"), ("q", "<f2", (4,))]
 #: With share_intent the record ends with the target cell (swarm.robot.intent): x, y (uint16); NO_CELL: none.
 TARGET = struct.Struct("<HH")
 NO_CELL = 0xFFFF
+_BITS_I64 = np.array(BITS, dtype=np.int64)
+_DX, _DY = np.array([0, 1, 0, -1]), np.array([-1, 0, 1, 0])  # the move of action a
+#: Per walls byte, which of N, E, S, W it leaves open.
+_OPEN = (np.arange(256)[:, None] & np.array(BITS)) == 0
+#: The largest table of stencil cells (offsets x cells) _repel keeps; a wider cut-off stamps one by one.
+STENCIL_TABLE_MAX = 1 << 20
 
 
 def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray | None = None) -> bytes:
@@ -291,13 +321,19 @@ def encode(x: int, y: int, q: np.ndarray, legal: np.ndarray, inside: np.ndarray 
     action a wall blocks is sent with the best open action's value, so the record says nothing about walls;
     mark EXPLORED_NO_WALLS.
     """
+    ql, lg = q.tolist(), legal.tolist()
     if inside is None:
-        vals = [float(np.clip(q[a], -F16_MAX, F16_MAX)) if legal[a] else float("-inf") for a in range(4)]
+        vals = [_clip16(ql[a]) if lg[a] else float("-inf") for a in range(4)]
         return MESSAGE.pack(x, y, EXPLORED, *vals)
-    best = max((float(q[a]) for a in range(4) if legal[a]), default=0.0)
-    vals = [float("-inf") if not inside[a] else float(np.clip(q[a] if legal[a] else best, -F16_MAX, F16_MAX))
-            for a in range(4)]
+    best = max((ql[a] for a in range(4) if lg[a]), default=0.0)
+    ins = inside.tolist()
+    vals = [float("-inf") if not ins[a] else _clip16(ql[a] if lg[a] else best) for a in range(4)]
     return MESSAGE.pack(x, y, EXPLORED_NO_WALLS, *vals)
+
+
+def _clip16(v: float) -> float:
+    """``np.clip(v, -F16_MAX, F16_MAX)`` of a Python float (the same value, NaN and the sign of zero kept)."""
+    return -F16_MAX if v < -F16_MAX else F16_MAX if v > F16_MAX else v
 
 
 def encode_target(record: bytes, target: tuple[int, int] | None) -> bytes:
@@ -347,6 +383,9 @@ class CommRL(Strategy):
         p = self.params
         self._alpha, self._gamma, self._sweeps = p["alpha"], p["gamma"], p["sweeps"]
         self._stencil = stencil(p["kappa"], p["rho"])
+        self._stencil_cells: np.ndarray | None = None  # per cell, its stencil's cells (n: off the map)
+        self._stencil_values: dict[tuple[int, int, float], np.ndarray] = {}  # the stencils' costs, by count
+        self._stencil_w: dict[float, np.ndarray] = {}  # the stencil's costs times the intent weight
         W, H = self.map.width, self.map.height
         n = W * H
         # Q[s, a] is a view of an action-major array, so the sweeps' max over actions reads contiguous rows.
@@ -359,7 +398,8 @@ class CommRL(Strategy):
         inside = np.stack([ys > 0, xs < W - 1, ys < H - 1, xs > 0], axis=1)
         self._inside = inside
         self._nxt_all = np.where(inside, self._idx[:, None] + np.array([-W, 1, W, -1]), self._idx[:, None])
-        self._blocked_until = np.zeros((n, 4), dtype=np.int64)
+        self._blocked_until = np.zeros((4, n), dtype=np.int64).T  # action-major, as the pairs' list
+        self._blocked_latest = 0  # the latest tick any pair stays blocked until
         self._legal_a = np.zeros((4, n), dtype=bool)  # action-major, so the legal pairs' list needs no copy
         self._legal = self._legal_a.T
         self._nxt_a = self._nxt_all.T.ravel()  # the cell pair a * n + c leads to
@@ -386,18 +426,23 @@ class CommRL(Strategy):
         known cell change (a teammate's message contradicting what is known), so the table never holds a move
         through a known wall.
         """
+        fast = kernels.commrl_refresh(self.map, self._known, self._walls_seen, self._inside, self._legal_a,
+                                      self._Qa, self._nxt_a) if BIG == kernels.BIG else None
+        if fast is not None:
+            if fast is not False:
+                self._li, self._src_l, self._nxt_l = fast
+            return
         sensed = self.map.sensed.ravel()
         all_walls = self.map.walls.ravel()
         new = np.flatnonzero((sensed & ~self._known) | (self._known & (all_walls != self._walls_seen)))
         if new.size:
             walls = all_walls[new]
             self._walls_seen[new] = walls
-            rows = np.stack([(walls & b) == 0 for b in BITS], axis=1) & self._inside[new]
+            rows = _OPEN[walls] & self._inside[new]
             self._legal[new] = rows
             q = self.Q[new]
-            q[~rows] = -BIG  # a blocked action is never the max
-            q[rows & (q <= -BIG)] = 0.0
-            self.Q[new] = q
+            # a blocked action is never the max; an open one that was blocked starts at 0
+            self.Q[new] = np.where(rows, np.where(q <= -BIG, 0.0, q), -BIG)
             self._known[new] = True
             li = np.flatnonzero(self._legal_a)
             self._li = li
@@ -462,6 +507,10 @@ class CommRL(Strategy):
         if set(map(len, payloads)) != {size + 2} or set(map(type, payloads)) != {bytes}:
             return False
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
+        fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
+                                     self.params["share_q"])
+        if fast is not None:
+            return fast is not False and self._merge_decoded(msgs, raw, size, *fast)
         if not ((raw[:, 0] == 0xC4) & (raw[:, 1] == size)).all():
             return False
         rec = np.ascontiguousarray(raw[:, 2:2 + MESSAGE.size]).view(WIRE).reshape(-1)
@@ -470,16 +519,18 @@ class CommRL(Strategy):
         W, H = self.map.width, self.map.height
         if not (((mark == EXPLORED) | (mark == EXPLORED_NO_WALLS)) & (x < W) & (y < H)).all():
             return False
-        if np.isnan(q).any() or (q == np.inf).any():
-            return False
+        if not (q < np.inf).all():
+            return False  # NaN or +inf
         s = y * W + x
         inside = self._inside[s]
         wall = q == -np.inf
-        if (wall & inside & (mark == EXPLORED_NO_WALLS)[:, None]).any() or (~wall & ~inside).any():
+        explored = mark == EXPLORED
+        # -inf only for walls or the border (EXPLORED), only for the border (EXPLORED_NO_WALLS)
+        if ((wall & inside & ~explored[:, None]) | (~wall & ~inside)).any():
             return False
-        walls = wall @ np.array(BITS, dtype=np.int64)
+        walls = wall @ _BITS_I64
         share_q = self.params["share_q"]
-        if share_q and np.unique(s).size != s.size:
+        if share_q and np.bincount(s).max() > 1:
             return False
         srcs = [src for src, _ in msgs]
         if self.share_intent:
@@ -487,7 +538,7 @@ class CommRL(Strategy):
             has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
             if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
                 return False
-        marks = np.stack([x, y, np.where(mark == EXPLORED, walls, -1)], axis=1)
+        marks = np.stack([x, y, np.where(explored, walls, -1)], axis=1)
         if not self.merge_cells(srcs, marks):
             return False
         if self.share_intent:
@@ -502,17 +553,55 @@ class CommRL(Strategy):
             best = q.max(axis=1)
             ahead = (best != -np.inf) & ((q == best[:, None]).sum(axis=1) == 1)
             a = np.argmax(q == best[:, None], axis=1)
-            dx, dy = np.array([0, 1, 0, -1])[a], np.array([-1, 0, 1, 0])[a]
-            t, intents = self.t, self._intents
-            for src, h, nx, ny in zip(srcs, ahead.tolist(), (x + dx).tolist(), (y + dy).tolist()):
-                if h:
-                    intents[src] = (nx, ny, t)
-                else:
-                    intents.pop(src, None)
+            self._set_intents(srcs, ahead.tolist(), (x + _DX[a]).tolist(), (y + _DY[a]).tolist())
         take = ~wall & ~(self._known[s][:, None] & ~self._legal[s])
         cur = self.Q[s]
         self.Q[s] = np.where(take, np.where(self.mine[s][:, None], 0.5 * (cur + q), q), cur)
         return True
+
+    def _merge_decoded(self, msgs: list[tuple[int, bytes]], raw: np.ndarray, size: int, marks: np.ndarray,
+                       q: np.ndarray, wall: np.ndarray, s: np.ndarray, ahead: np.ndarray, nx: np.ndarray,
+                       ny: np.ndarray) -> bool:
+        """The rest of :meth:`receive_packed` once the compiled kernel checked and decoded the records: the
+        same steps as the numpy path below its checks."""
+        W, H = self.map.width, self.map.height
+        srcs = [src for src, _ in msgs]
+        if self.share_intent:
+            tgt = np.ascontiguousarray(raw[:, 2 + MESSAGE.size:]).view("<u2").astype(np.int64)
+            has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
+            if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
+                return False
+        if not self.merge_cells(srcs, marks.copy()):  # a copy: the kernel's buffers are reused
+            return False
+        if self.share_intent:
+            for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
+                if h:
+                    self.targets[src] = (tx, ty, 0, self.t)
+                else:
+                    self.targets.pop(src, None)
+        if not self.params["share_q"]:
+            return True
+        if self._INTENT:
+            self._set_intents(srcs, ahead.tolist(), nx.tolist(), ny.tolist())
+        kernels.commrl_merge_q(self._Qa, s, q, wall, self._known, self._legal_a, self.mine)
+        return True
+
+    def _set_intents(self, srcs: list[int], heads: list[bool], nxs: list[int], nys: list[int]) -> None:
+        """Each sender's next cell (``heads[i]``: its Q maximum is unique) or none, in the messages' order."""
+        t, intents = self.t, self._intents
+        if len(set(srcs)) == len(srcs):
+            # One message per sender: dropping the ones without an intent first, then setting the others in
+            # order, leaves the dict (and its order) as the loop below does.
+            for src, h in zip(srcs, heads):
+                if not h:
+                    intents.pop(src, None)
+            intents.update((src, (x, y, t)) for src, h, x, y in zip(srcs, heads, nxs, nys) if h)
+        else:
+            for src, h, x, y in zip(srcs, heads, nxs, nys):
+                if h:
+                    intents[src] = (x, y, t)
+                else:
+                    intents.pop(src, None)
 
     # -- one tick --------------------------------------------------------------------------------------------
     def _goal_distances(self, src: int) -> list[int]:
@@ -520,7 +609,19 @@ class CommRL(Strategy):
 
         Only unexplored cells next to a known-open edge can be reached first, so only they seed the search.
         """
-        walls, sensed = flat_arrays(self.map)
+        if not self.share_intent and self.mine.dtype == np.bool_ and self.mine.flags.c_contiguous:
+            # In C: the frontier and the search in one call (the same distances); None: the kernels are off.
+            nl = self._nxt_l
+            dist = kernels.frontier_distances(self.map, nl, self.mine) if self.phase == 1 else None
+            if dist is not None and dist[src] >= 0:
+                return dist
+            both = dist is not None or self.phase == 2
+            full = kernels.frontier_distances(self.map, nl, None) if both else None
+            if full is not None:
+                self.phase = 2
+                if full[src] < 0 and self._SEE_UNSEEN:
+                    return self._unseen_distances(full)
+                return full
         W, H = self.map.width, self.map.height
         frontier = np.zeros(W * H, dtype=bool)
         nl = self._nxt_l
@@ -531,10 +632,10 @@ class CommRL(Strategy):
             # share_intent: the goals no teammate claims, if one is reachable (swarm.robot.intent)
             free = intent.prefer_unclaimed_mask(goals, claims)
             if free is not goals:
-                dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(free))
+                dist = map_distances(self.map, np.flatnonzero(free))
                 if dist[src] >= 0:
                     return dist
-            return distances_to_sources(walls, sensed, W, H, np.flatnonzero(goals))
+            return map_distances(self.map, np.flatnonzero(goals))
 
         if self.phase == 1:
             dist = to(frontier & self.mine)
@@ -543,16 +644,65 @@ class CommRL(Strategy):
             self.phase = 2
         dist = to(frontier)
         if dist[src] < 0 and self._SEE_UNSEEN:
-            # Nothing unexplored reachable on this map: go and see the cells teammates explored whose walls
-            # this robot was not sent (only without share_walls), as the unexplored ground may lie beyond.
-            unseen = np.zeros(W * H, dtype=bool)
-            unseen[nl[~self.map.sensed.ravel()[nl]]] = True
-            if unseen.any():
-                return distances_to_sources(walls, sensed, W, H, np.flatnonzero(unseen))
+            return self._unseen_distances(dist)
+        return dist
+
+    def _unseen_distances(self, dist: np.ndarray) -> np.ndarray:
+        """Nothing unexplored reachable on this map: the distances to the cells teammates explored whose walls
+        this robot was not sent (only without share_walls), as the unexplored ground may lie beyond; ``dist``
+        if there are none."""
+        nl = self._nxt_l
+        unseen = np.zeros(self.map.width * self.map.height, dtype=bool)
+        unseen[nl[~self.map.sensed.ravel()[nl]]] = True
+        if unseen.any():
+            return map_distances(self.map, np.flatnonzero(unseen))
         return dist
 
     def _repel(self) -> np.ndarray:
-        """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate)."""
+        """Per-cell repelling cost from the teammates heard within REPEL_TICKS (a stencil per teammate).
+
+        One bincount over each centre's row of a table of its stencil's cells (the cells off the map go to an
+        extra bin that is dropped): every cell gets the same additions in the same order as
+        :meth:`_repel_reference`, which stamps the clipped stencils one after the other."""
+        recent = self.t - self.params["repel_ticks"]
+        w = self.params.get("intent", 0.0)
+        W, H = self.map.width, self.map.height
+        # Flat cells of the centres, -1 for one off the map (none is: messages are checked, but the table
+        # only knows cells on it).
+        near = [y * W + x if 0 <= x < W and 0 <= y < H else -1
+                for x, y, heard in self.teammates.values() if heard >= recent]
+        ahead = [y * W + x if 0 <= x < W and 0 <= y < H else -1
+                 for x, y, heard in self._intents.values() if heard >= recent] if w else []
+        n = self.Q.shape[0]
+        if not near and not ahead:
+            return np.zeros(n)
+        val = self._stencil[2]
+        if val.size * n > STENCIL_TABLE_MAX or -1 in near or -1 in ahead:
+            return self._repel_reference()
+        if self._stencil_cells is None:
+            dx, dy, _ = self._stencil
+            ys, xs = np.divmod(np.arange(n), W)
+            cx, cy = xs[:, None] + dx, ys[:, None] + dy
+            ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
+            self._stencil_cells = np.where(ok, cy * W + cx, n)
+        wval = self._stencil_w.get(w)
+        if wval is None:
+            wval = self._stencil_w[w] = val if w == 1.0 else w * val
+        fast = kernels.stamp(self._stencil_cells, near + ahead, len(near), val, wval)
+        if fast is not None:
+            return fast
+        cells = self._stencil_cells[near + ahead].reshape(-1)
+        key = (len(near), len(ahead), w)
+        values = self._stencil_values.get(key)
+        if values is None:
+            if len(self._stencil_values) > 256:
+                self._stencil_values.clear()
+            values = self._stencil_values[key] = np.concatenate(
+                [np.tile(val, len(near)), np.tile(val if w == 1.0 else w * val, len(ahead))])
+        return np.bincount(cells, weights=values, minlength=n + 1)[:n]
+
+    def _repel_reference(self) -> np.ndarray:
+        """:meth:`_repel` by stamping the clipped stencils one teammate after the other."""
         recent = self.t - self.params["repel_ticks"]
         near = [(tx, ty) for tx, ty, heard in self.teammates.values() if heard >= recent]
         w = self.params.get("intent", 0.0)
@@ -594,6 +744,7 @@ class CommRL(Strategy):
             if s != expected:
                 self._refused += 1
                 self._blocked_until[ps, pa] = t + p["block_ticks"]
+                self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
                 r, s2 = -p["collision"], ps
             else:
                 self._refused = 0
@@ -607,13 +758,17 @@ class CommRL(Strategy):
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
         if not learned:
             return self._bfs_decide(t, x, y, s, dist)
-        inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
         li, nl = self._li, self._nxt_l
-        inv_n = inv[nl]
-        R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
-        R -= p["revisit"] * self.map.visited.ravel()[nl]
-        R -= self._repel()[nl]
-        R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
+        R = kernels.commrl_rewards(dist, nl, self._src_l, self.map.visited.ravel(), self._repel(),
+                                   p["alpha_r"], p["beta_r"], p["revisit"])
+        if R is None:
+            inv = np.where(dist >= 0, 1.0 / np.maximum(dist + 1.0, 1.0), 0.0)
+            inv_n = inv[nl]
+            R = p["alpha_r"] * (inv_n - inv[self._src_l]) + p["beta_r"] * (1.0 - inv_n)
+            R -= p["revisit"] * self.map.visited.ravel()[nl]
+            R -= self._repel()[nl]
+        if self._blocked_latest > t:  # else it would subtract collision * 0 = +0.0 from each R: no change
+            R -= p["collision"] * (self._blocked_until.T.ravel()[li] > t)
         visited = self.map.visited.ravel()
         if p.get("own_bonus"):
             R += p["own_bonus"] * self.mine[nl]
@@ -703,18 +858,20 @@ class CommRL(Strategy):
         ``escape_after`` refusals in a row; with no reachable goal, a step out of the way of a teammate heard
         next to it this tick, else STAY."""
         p = self.params
-        actions = np.flatnonzero(legal)
-        if goal_reachable and actions.size:
+        lg = legal.tolist()
+        actions = [a for a in range(4) if lg[a]]
+        if goal_reachable and actions:
             if self._refused >= p["escape_after"]:
                 self._refused = 0
                 return random_open_move(self, x, y)
             if p["epsilon"] > 0 and self.rng.random() < p["epsilon"]:
-                return MOVES[int(actions[int(self.rng.integers(actions.size))])]
-            q = values[actions]
-            best = actions[np.flatnonzero(q == q.max())]
-            a = int(best[0]) if best.size == 1 else int(best[int(self.rng.integers(best.size))])
+                return MOVES[actions[int(self.rng.integers(len(actions)))]]
+            vals = values.tolist()
+            top = max(vals[a] for a in actions)
+            best = [a for a in actions if vals[a] == top]
+            a = best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]
             return MOVES[a]
-        if actions.size and any(heard == t and abs(tx - x) + abs(ty - y) == 1
+        if actions and any(heard == t and abs(tx - x) + abs(ty - y) == 1
                                 for tx, ty, heard in self.teammates.values()):
             return random_open_move(self, x, y)  # nothing left to learn here: step out of a teammate's way
         return STAY

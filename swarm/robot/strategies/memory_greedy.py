@@ -62,8 +62,10 @@ from typing import ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, EAST, NORTH, SOUTH, STAY, WEST, move_target
+from swarm.robot import kernels
 from swarm.robot.intent import IntentMixin, nearest_unexplored, prefer_unclaimed_mask, share_intent_param
-from swarm.robot.search import TransitionModel, bfs, distances_to_sources, flat_arrays, random_open_move
+from swarm.robot.kernels import map_distances
+from swarm.robot.search import TransitionModel, bfs, flat_arrays, random_open_move
 from swarm.robot.strategies.commrl import PLANNER, q_update, stencil, sweep
 from swarm.robot.strategies.policy_file import policy_param, weights
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
@@ -118,6 +120,7 @@ class MemoryGreedy(IntentMixin, Strategy):
         self.Q = self._Qa.T
         self.tried = np.zeros((n, 4), dtype=bool)
         self._blocked_until = np.zeros((4, n), dtype=np.int64)
+        self._blocked_latest = 0  # the latest tick any pair stays blocked until
         self._last: tuple[int, int, int, bool] | None = None  # (s, a, s' expected, entered new ground)
         self._refused = 0
         # The first version's stored path (newest last) and last move (s, a, dst, new ground, kind).
@@ -130,12 +133,21 @@ class MemoryGreedy(IntentMixin, Strategy):
         self.heading: tuple[tuple[int, int] | None, int] = (None, -1)
 
     def _refresh(self) -> None:
+        model = self.model
+        parts = [getattr(model, a, None) for a in ("known", "_walls_seen", "inside", "_legal_a", "_nxt_a")]
+        if type(model) is TransitionModel and all(isinstance(a, np.ndarray) for a in parts) \
+                and BIG == kernels.BIG:
+            # In C, the model's refresh and the Q rows of its new cells at once (the same writes); None: the
+            # kernels are off, and the model refreshes itself.
+            fast = kernels.commrl_refresh(self.map, *parts[:4], self._Qa, parts[4])
+            if fast is not None:
+                if fast is not False:
+                    model.li, model.src_l, model.nxt_l = fast
+                return
         new, rows = self.model.refresh(self.map)
         if new.size:
             q = self.Q[new]
-            q[~rows] = -BIG
-            q[rows & (q <= -BIG)] = 0.0
-            self.Q[new] = q
+            self.Q[new] = np.where(rows, np.where(q <= -BIG, 0.0, q), -BIG)
 
     def _learn(self, t: int, s: int) -> None:
         """Eq. 1 on last tick's transition, then the replay sweeps over the known transitions."""
@@ -147,6 +159,7 @@ class MemoryGreedy(IntentMixin, Strategy):
             if s != expected:
                 self._refused += 1
                 self._blocked_until[pa, ps] = t + p["block_ticks"]
+                self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
                 r, s2 = p["refused"], ps
             else:
                 self._refused = 0
@@ -163,8 +176,11 @@ class MemoryGreedy(IntentMixin, Strategy):
         R = np.where(self._taken(visited)[nl], p["revisit"], p["new"])
         occupied = [ty * W + tx for tx, ty, heard in self.teammates.values() if heard == t]
         if occupied:
-            R = np.where(np.isin(nl, occupied), p["refused"], R)
-        R = np.where(self._blocked_until.ravel()[li] > t, p["refused"], R)
+            occ = np.zeros(visited.size, dtype=bool)
+            occ[occupied] = True
+            R = np.where(occ[nl], p["refused"], R)
+        if self._blocked_latest > t:  # else no pair is blocked and this would leave R as it is
+            R = np.where(self._blocked_until.ravel()[li] > t, p["refused"], R)
         if p["mate_land"]:
             R = R - p["mate_land"] * (visited & ~m.own.ravel())[nl]
         if p["repel"]:
@@ -188,9 +204,9 @@ class MemoryGreedy(IntentMixin, Strategy):
         m = self.map
         walls, sensed = flat_arrays(m)
         W, H = m.width, m.height
-        dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~self._taken(m.visited.ravel())))
+        dist = map_distances(m, np.flatnonzero(~self._taken(m.visited.ravel())))
         if dist[s] < 0:
-            dist = distances_to_sources(walls, sensed, W, H, np.flatnonzero(~sensed))
+            dist = map_distances(m, np.flatnonzero(~sensed))
         d = dist[self.model.nxt_all[s]]
         return np.where(self.model.legal[s] & (d >= 0), -d.astype(np.float64), -BIG)
 
@@ -228,7 +244,7 @@ class MemoryGreedy(IntentMixin, Strategy):
                 taken = self._taken(visited)
                 fresh = [a for a in fresh if not taken[nxt[a]]] or fresh
             # Anything left to find: a cell not known explored, or explored but not yet seen by this robot.
-            todo = bool(np.any(~visited | ~m.sensed.ravel()))
+            todo = not (visited.all() and m.sensed.all())
             if self._refused >= self.params["escape_after"]:
                 self._refused = 0
                 move = random_open_move(self, x, y)
