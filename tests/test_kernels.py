@@ -355,6 +355,22 @@ def test_without_a_compiler_the_kernels_are_off_and_say_why(tmp_path):
     assert not list(tmp_path.glob("kernels-*.so"))
 
 
+def test_a_cache_other_users_can_write_is_refused(tmp_path):
+    """A library loaded from a folder another user can write (a shared /tmp) would run their code."""
+    import subprocess
+    import sys
+
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    env = {**os.environ, "MAZESWARM_KERNEL_CACHE": str(shared), "MAZESWARM_KERNELS": "1"}
+    out = subprocess.run([sys.executable, "-c", _LOAD], env=env, stdout=subprocess.PIPE, text=True,
+                         timeout=120).stdout
+    assert out.startswith("False no compiled kernels (their cache"), out
+    assert "writable by other users" in out
+    assert not list(shared.glob("kernels-*.so"))
+
+
 def test_the_compiled_model_refresh_is_the_numpy_refresh(compiled):
     rng = np.random.default_rng(8)
     W, H = 9, 7

@@ -282,7 +282,17 @@ def _cache_dir() -> Path:
     if env:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or (Path.home() / ".cache" if Path.home().is_dir() else None)
-    return Path(base or tempfile.gettempdir()) / "mazeswarm"
+    if base:
+        return Path(base) / "mazeswarm"
+    return Path(tempfile.gettempdir()) / f"mazeswarm-{os.getuid()}"
+
+
+def _private(folder: Path) -> bool:
+    """Whether only this user can write the folder: a library loaded from it runs as this process, so a
+    folder another user can write (a shared /tmp) would let them plant code."""
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    st = folder.stat()
+    return st.st_uid == os.getuid() and not st.st_mode & 0o022
 
 
 def _build(target: Path) -> None:
@@ -313,8 +323,10 @@ def load() -> ctypes.CDLL | None:
     key = hashlib.sha256((_SOURCE + " ".join(_FLAGS) + sys.platform).encode()).hexdigest()[:16]
     target = _cache_dir() / f"kernels-{key}.so"
     try:
+        if not _private(target.parent):
+            reason = f"no compiled kernels (their cache {target.parent} is writable by other users)"
+            return None
         if not target.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
             with open(target.with_suffix(".lock"), "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)  # bounded: the holder's compiler has a timeout
                 if not target.exists():
