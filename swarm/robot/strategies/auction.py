@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.frontier_ball import FrontierBall
 from swarm.robot.strategies.frontier_walker import TargetAnnouncer
 from swarm.robot.strategy import Param
 
@@ -85,3 +86,42 @@ class Auction(TargetAnnouncer):
                 return current
         candidates = np.flatnonzero(open_) if open_.any() else np.arange(frontier.size)
         return int(frontier[candidates[int(np.argmin(mine[candidates]))]])
+
+    def choose_in(self, ball: FrontierBall, current: int | None) -> int | None:
+        """:meth:`choose`, searching only to the first layer that holds an open frontier cell: bids are path
+        costs, so the open cell of least cost lies in the first such layer (the lowest flat index of it); the
+        nearest frontier cell when none is open (every layer searched)."""
+        W = self.map.width
+        visited = self.map.visited
+        radius, lapse, me, speed = self.params["claim_radius"], self.params["bid_ticks"], self.robot_id, \
+            self.me.speed
+        standing = [(j, tx, ty, bid) for j, (tx, ty, bid, heard) in self.targets.items()
+                    if self.t - heard <= lapse and not visited[ty, tx]]
+        if standing:
+            ids, bx, by, bids = (np.array(v, dtype=np.int64) for v in zip(*standing))
+            lower = ids < me
+
+        def open_cells(cells: list[int], d: int) -> list[int]:
+            """The cells of ``cells`` (all at distance ``d``) that no standing bid below its own claims."""
+            if not standing:
+                return cells
+            mine = d * speed
+            outbid = (bids < mine) | ((bids == mine) & lower)
+            if not outbid.any():
+                return cells
+            c = np.asarray(cells, dtype=np.int64)
+            near = (np.abs((c % W)[:, None] - bx[outbid]) + np.abs((c // W)[:, None] - by[outbid])) <= radius
+            return c[~near.any(axis=1)].tolist()
+
+        if current is not None and open_cells([current], ball.dist[current]):
+            return current
+        nearest = None
+        for d, cells in ball.layers():
+            if not cells:
+                continue
+            if nearest is None:
+                nearest = min(cells)
+            free = open_cells(cells, d)
+            if free:
+                return min(free)
+        return nearest

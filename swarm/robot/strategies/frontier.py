@@ -63,8 +63,9 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot import intent, search
-from swarm.robot.search import FifoSearch, bfs, flat_arrays, random_open_move
+from swarm.robot import intent
+from swarm.robot.frontier_ball import FrontierBall
+from swarm.robot.search import bfs, flat_arrays, flat_map, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
@@ -117,6 +118,8 @@ class Frontier(Strategy):
         self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
         self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
         self.share_intent = bool(p["share_intent"])
+        self._visited: list[bool] = []  # this tick's explored flags, flat
+        self._flat: tuple[list[int], list[bool]] = ([], [])  # this tick's walls and sensed flags, flat
 
     def receive(self, src: int, msg: Any) -> None:
         if not self.share_intent:  # the marks only: no teammate's target is ever known
@@ -196,24 +199,48 @@ class Frontier(Strategy):
         score = utility - self._beta * d[frontier]
         return int(frontier[int(np.argmax(score))])  # argmax: first maximum, i.e. lowest flat index
 
-    def _search(self, walls: np.ndarray, sensed: np.ndarray, src: int, avoid: set[int]) -> tuple[
-            int | None, np.ndarray | list[int], np.ndarray | list[int]]:
-        """:meth:`_choose` on this tick's search from ``src`` around ``avoid``, with its distances and first
-        moves. While the current target is kept (:meth:`_choose`'s first rule) only its distance matters: the
-        search stops there (the same values as the full search, on the small maps the Python search runs)."""
+    def _choose_in(self, ball: FrontierBall) -> int | None:
+        """:meth:`_choose` on the search ``ball``, grown only as far as the answer needs: the kept target's
+        distance, then layer after layer while a deeper frontier cell could still score at least the best so
+        far (its utility is at most 1, so its score at most ``1 - beta * d``). The scores are computed by the
+        very array operations of :meth:`_choose`, row by row the same numbers."""
         m = self.map
-        W, H = m.width, m.height
-        if self.target is not None and not m.visited[self.target[1], self.target[0]] and \
-                np.count_nonzero(sensed) < search.PYTHON_BELOW:
+        W = m.width
+        if self.target is not None:
             cur = self.target[1] * W + self.target[0]
-            fifo = FifoSearch(walls.tolist(), sensed.tolist(), W, H, src, avoid)
-            d = fifo.reach(cur)
-            if d > 0 and not self._yields(cur, d):
-                return cur, fifo.dist, fifo.first
-            dist, first = (np.array(v, dtype=np.int64) for v in fifo.complete())
-        else:
-            dist, first = bfs(walls, sensed, W, H, src, avoid)
-        return self._choose(dist), dist, first
+            if not m.visited[self.target[1], self.target[0]]:
+                d = ball.reach(cur)
+                if d > 0 and not self._yields(cur, d):
+                    return cur
+        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= self._recent]
+        T = np.asarray(recent) if recent else None
+        beta = self._beta
+        best_score, best = 0.0, None
+        for d, cells in ball.layers():
+            if best is not None and 1.0 - beta * d < best_score:
+                break  # no cell at this distance or beyond can reach the best score
+            if not cells:
+                continue
+            frontier = np.asarray(cells, dtype=np.int64)
+            utility = np.ones(frontier.size)
+            if T is not None:
+                manhattan = np.abs((frontier % W)[:, None] - T[:, 0]) + \
+                    np.abs((frontier // W)[:, None] - T[:, 1])
+                utility -= np.maximum(0.0, 1.0 - manhattan / self._discount_radius).sum(axis=1)
+            score = (utility - beta * np.full(frontier.size, d, dtype=np.int64)).tolist()
+            for c, sc in zip(cells, score):
+                if best is None or sc > best_score or (sc == best_score and c < best):
+                    best_score, best = sc, c
+        return best
+
+    def _search(self, walls: np.ndarray, sensed: np.ndarray, src: int, avoid: set[int]) -> tuple[
+            int | None, list[int], list[int]]:
+        """:meth:`_choose` on this tick's search from ``src`` around ``avoid``, with its distances and first
+        moves (the full search's wherever the choice needed them, its cell included). ``walls`` and
+        ``sensed`` are the map's flat arrays; the search reads this tick's lists of them."""
+        m = self.map
+        ball = FrontierBall(*self._flat, self._visited, m.width, m.height, src, avoid)
+        return self._choose_in(ball), ball.dist, ball.first
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         m = self.map
@@ -221,6 +248,8 @@ class Frontier(Strategy):
         here = (x, y)
         self._settle(here)
         walls, sensed = flat_arrays(m)
+        self._flat = flat_map(m)
+        self._visited = m.visited.ravel().tolist()
         src = y * W + x
         # Cells to keep out of this tick: the one just refused and teammates heard this tick close by (their
         # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
@@ -234,8 +263,9 @@ class Frontier(Strategy):
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            dist, first = bfs(walls, sensed, W, H, src)
-            choice = self._choose(dist)
+            ball = FrontierBall(*self._flat, self._visited, W, H, src)
+            choice = self._choose_in(ball)
+            dist, first = ball.dist, ball.first
             if choice is not None:
                 nx, ny = move_target(x, y, int(first[choice]))
                 if ny * W + nx not in avoid:

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot.frontier_ball import FrontierBall
 from swarm.robot.intent import IntentMixin, share_intent_param, yields_to
 from swarm.robot.search import FifoSearch, bfs_flat, flat_map, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
@@ -74,6 +75,7 @@ class FrontierWalker(IntentMixin, Strategy):
         #: The flat walls and sensed lists of this tick's map (for subclasses that search from teammates).
         self.flat: tuple[list[int], list[bool]] = ([], [])
         self._dist_cache: dict[tuple[int, int], np.ndarray] = {}
+        self._visited: list[bool] = []  # this tick's explored flags, flat
 
     # -- what a subclass provides -----------------------------------------------------------------------------
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
@@ -139,23 +141,42 @@ class FrontierWalker(IntentMixin, Strategy):
                 current = c
         return self.choose(d, frontier, current)
 
+    def choose_in(self, ball: FrontierBall, current: int | None) -> int | None:
+        """:meth:`choose` on the search ``ball`` from the robot's cell, which it may grow only as far as the
+        answer needs (a subclass whose rule is fixed by the nearer layers overrides it; the tests hold each one
+        to :meth:`choose` on the full search). Default: the full search."""
+        dist, _ = ball.complete()
+        d = np.asarray(dist, dtype=np.int64)
+        frontier = np.flatnonzero((d > 0) & ~self.map.visited.ravel())
+        if frontier.size == 0:
+            return None
+        return self.choose(d, frontier, current)
+
+    def _pick_in(self, ball: FrontierBall) -> int | None:
+        """:meth:`_pick` on the search ``ball``: the current target if it is still an unexplored cell the
+        search reaches, then :meth:`choose_in`."""
+        current = None
+        if self.target is not None:
+            c = self.target[1] * self.map.width + self.target[0]
+            if not self.map.visited[self.target[1], self.target[0]] and ball.reach(c) > 0:
+                current = c
+        return self.choose_in(ball, current)
+
     def _search(self, walls: list[int], sensed: list[bool], src: int, avoid: set[int],
                 ) -> tuple[int | None, list[int], list[int]]:
         """The choice, the distances and the first moves of this tick's search from ``src`` around
-        ``avoid``. A strategy that keeps a reachable unexplored target (``keeps_current``) needs only that
-        target's distance and first move: the search stops there (the same values as the full search)."""
+        ``avoid`` (the lists are the full search's wherever the choice needed them, its cell included). A
+        strategy that keeps a reachable unexplored target (``keeps_current``) needs only that target's
+        distance and first move: the search stops there."""
         m = self.map
         W, H = m.width, m.height
+        ball = FrontierBall(walls, sensed, self._visited, W, H, src, avoid)
         if self.keeps_current and self.target is not None and not m.visited[self.target[1], self.target[0]]:
             c = self.target[1] * W + self.target[0]
-            search = FifoSearch(walls, sensed, W, H, src, avoid)
-            # A kept target a teammate now claims (share_intent) may be given up by choose(): full search.
-            if search.reach(c) > 0 and not yields_to(self, self.claims(), c):
-                return c, search.dist, search.first
-            dist, first = search.complete()
-        else:
-            dist, first = bfs_flat(walls, sensed, W, H, src, avoid)
-        return self._pick(dist), dist, first
+            # A kept target a teammate now claims (share_intent) may be given up by choose(): the rule runs.
+            if ball.reach(c) > 0 and not yields_to(self, self.claims(), c):
+                return c, ball.dist, ball.first
+        return self._pick_in(ball), ball.dist, ball.first
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         m = self.map
@@ -163,6 +184,7 @@ class FrontierWalker(IntentMixin, Strategy):
         here = (x, y)
         self._settle(here)
         walls, sensed = self.flat = flat_map(m)
+        self._visited = m.visited.ravel().tolist()
         src = y * W + x
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
                     if heard == t and abs(tx - x) + abs(ty - y) <= self._near}
@@ -173,8 +195,9 @@ class FrontierWalker(IntentMixin, Strategy):
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            dist, first = bfs_flat(walls, sensed, W, H, src)
-            choice = self._pick(dist)
+            ball = FrontierBall(walls, sensed, self._visited, W, H, src)
+            choice = self._pick_in(ball)
+            dist, first = ball.dist, ball.first
             if choice is not None:
                 nx, ny = move_target(x, y, first[choice])
                 if ny * W + nx not in avoid:

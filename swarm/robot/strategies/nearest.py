@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.frontier_ball import FrontierBall
 from swarm.robot.intent import prefer_unclaimed, yields_to
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
 
@@ -59,3 +60,26 @@ class Nearest(FrontierWalker):
         if nearest.size == 1:
             return int(nearest[0])
         return int(nearest[int(self.rng.integers(nearest.size))])
+
+    def choose_in(self, ball: FrontierBall, current: int | None) -> int | None:
+        """:meth:`choose`, searching only to the first layer that holds an unclaimed frontier cell (every
+        layer when all are claimed: then the first layer with any)."""
+        claims = self.claims()
+        if current is not None and not yields_to(self, claims, current):
+            return current
+        nearest = None
+        for _, cells in ball.layers():
+            if not cells:
+                continue
+            free = [c for c in cells if c not in claims] if claims else cells
+            if free:
+                nearest = free
+                break
+            if nearest is None:
+                nearest = cells  # all claimed so far: the fallback if every frontier cell is
+        if nearest is None:
+            return None
+        nearest = sorted(nearest)
+        if len(nearest) == 1:
+            return nearest[0]
+        return nearest[int(self.rng.integers(len(nearest)))]

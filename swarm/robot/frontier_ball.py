@@ -1,0 +1,142 @@
+"""A robot's breadth-first search that grows one distance layer at a time and lists the frontier it reaches
+(pure), for planners whose answer is fixed by the first few layers.
+
+A frontier walker (nearest, auction, frontier-v1, ...) picks among the unexplored cells its search reaches,
+by a rule in which the distance comes first or bounds the score: the nearest one, the nearest open one, the
+best utility minus cost. Such a rule is decided once the layers up to some distance are complete, usually a
+few cells away, while a full search costs the whole known map (4,096 cells on 64x64 mazes, every tick).
+
+:class:`FrontierBall` runs the FIFO of :func:`swarm.robot.search.bfs_flat_reference` (neighbours in the order
+N, E, S, W; edges leave only sensed cells; blocked cells never entered), so every cell it reaches has the
+distance and first move of the full search, however early it stops: a cell's values are fixed when the FIFO
+first reaches it, and the FIFO reaches cells in the order of their distance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Sequence
+
+from swarm.grid import E as _E
+from swarm.grid import EAST, NORTH, SOUTH, WEST
+from swarm.grid import N as _N
+from swarm.grid import S as _S
+from swarm.grid import W as _W
+
+
+class FrontierBall:
+    """The FIFO search from flat cell ``src``, expanded only as far as it is asked to go.
+
+    ``dist`` and ``first`` are the reference's lists for every cell reached so far (-1: not reached yet, -2: a
+    blocked cell, until :meth:`complete`); ``frontier`` lists the unvisited cells reached at a distance above
+    0, in the order reached, so by distance.
+    """
+
+    def __init__(self, walls: Sequence[int], sensed: Sequence[bool], visited: Sequence[bool], width: int,
+                 height: int, src: int, blocked: Iterable[int] = ()) -> None:
+        self.walls, self.sensed, self.visited, self.width, self.src = walls, sensed, visited, width, src
+        n = width * height
+        self.dist = [-1] * n
+        self.first = [0] * n
+        self.blocked = list(blocked)
+        for b in self.blocked:
+            self.dist[b] = -2  # never entered
+        self.dist[src] = 0
+        self.frontier: list[int] = []
+        self._queue = [src]
+        self._next = 0  # position in the queue of the next cell to expand
+        self.done = False
+
+    def reach(self, cell: int) -> int:
+        """The distance of ``cell`` (-1: not reached), searching only until it is reached."""
+        if self.dist[cell] == -1 and not self.done:
+            self._expand(cell, -1)
+        d = self.dist[cell]
+        return d if d >= 0 else -1
+
+    def grow(self, depth: int) -> None:
+        """Search until every cell at a distance of at most ``depth`` is reached."""
+        if not self.done:
+            self._expand(-1, depth)
+
+    def layers(self) -> Iterator[tuple[int, list[int]]]:
+        """``(d, the frontier cells at distance d, in the order reached)`` for d = 1, 2, ... while any cell
+        is left to reach (layers without frontier cells give empty lists); each layer is complete when it is
+        given."""
+        frontier, dist = self.frontier, self.dist
+        pos, d = 0, 0
+        while True:
+            d += 1
+            self.grow(d)
+            end = pos
+            while end < len(frontier) and dist[frontier[end]] == d:
+                end += 1
+            yield d, frontier[pos:end]
+            pos = end
+            if self.done and pos >= len(frontier):
+                return
+
+    def complete(self) -> tuple[list[int], list[int]]:
+        """Every distance and first move, as :func:`swarm.robot.search.bfs_flat_reference` returns them."""
+        if not self.done:
+            self._expand(-1, -1)
+        for b in self.blocked:
+            if self.dist[b] == -2:
+                self.dist[b] = -1
+        self.blocked = []
+        return self.dist, self.first
+
+    def _expand(self, stop: int, depth: int) -> None:
+        """Expand queued cells until ``stop`` is reached, or (``depth`` >= 0) the next cell to expand lies at
+        ``depth`` or beyond, or the queue is exhausted."""
+        walls, sensed, visited, width, src = self.walls, self.sensed, self.visited, self.width, self.src
+        dist, first, queue, frontier = self.dist, self.first, self._queue, self.frontier
+        last_row = len(dist) - width
+        i = self._next
+        while i < len(queue):
+            c = queue[i]
+            d = dist[c] + 1
+            if 0 <= depth < d:
+                break
+            i += 1
+            if not sensed[c]:
+                continue
+            w = walls[c]
+            f = first[c]
+            x = c % width
+            root = c == src
+            if not w & _N and c >= width:
+                nb = c - width
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = NORTH if root else f
+                    queue.append(nb)
+                    if not visited[nb]:
+                        frontier.append(nb)
+            if not w & _E and x < width - 1:
+                nb = c + 1
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = EAST if root else f
+                    queue.append(nb)
+                    if not visited[nb]:
+                        frontier.append(nb)
+            if not w & _S and c < last_row:
+                nb = c + width
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = SOUTH if root else f
+                    queue.append(nb)
+                    if not visited[nb]:
+                        frontier.append(nb)
+            if not w & _W and x > 0:
+                nb = c - 1
+                if dist[nb] == -1:
+                    dist[nb] = d
+                    first[nb] = WEST if root else f
+                    queue.append(nb)
+                    if not visited[nb]:
+                        frontier.append(nb)
+            if stop >= 0 and dist[stop] != -1:
+                break
+        self._next = i
+        self.done = i >= len(queue)
