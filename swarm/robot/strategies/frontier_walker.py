@@ -35,6 +35,7 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.frontier_ball import FrontierBall
+from swarm.robot import search
 from swarm.robot.intent import IntentMixin, share_intent_param, yields_to
 from swarm.robot.search import FifoSearch, bfs_flat, flat_map, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
@@ -109,9 +110,12 @@ class FrontierWalker(IntentMixin, Strategy):
         if key not in cache:
             if cache and next(iter(cache))[0] != self.t:
                 cache.clear()
-            walls, sensed = self.flat
-            cache[key] = np.asarray(bfs_flat(walls, sensed, self.map.width, self.map.height, cell)[0],
-                                    dtype=np.int64)
+            m = self.map
+            if np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
+                walls, sensed = self.flat
+                cache[key] = np.asarray(bfs_flat(walls, sensed, m.width, m.height, cell)[0], dtype=np.int64)
+            else:  # csgraph on the map's own arrays (bfs_flat would convert this tick's lists back)
+                cache[key] = search.bfs(*search.flat_arrays(m), m.width, m.height, cell)[0]
         return cache[key]
 
     # -- the shared walk --------------------------------------------------------------------------------------
