@@ -175,11 +175,19 @@ class FrontierWalker(IntentMixin, Strategy):
         m = self.map
         W, H = m.width, m.height
         ball = FrontierBall(walls, sensed, self._visited, W, H, src, avoid)
+        reached = False
         if self.keeps_current and self.target is not None and not m.visited[self.target[1], self.target[0]]:
             c = self.target[1] * W + self.target[0]
             # A kept target a teammate now claims (share_intent) may be given up by choose(): the rule runs.
             if ball.reach(c) > 0 and not yields_to(self, self.claims(), c):
                 return c, ball.dist, ball.first
+            reached = True
+        if type(self).choose_in is FrontierWalker.choose_in:  # the rule needs the full search
+            if reached and np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
+                dist, first = ball.complete()  # on small maps, finish what the stop began
+            else:
+                dist, first = bfs_flat(walls, sensed, W, H, src, avoid)  # csgraph on large maps
+            return self._pick(dist), dist, first
         return self._pick_in(ball), ball.dist, ball.first
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
@@ -199,9 +207,7 @@ class FrontierWalker(IntentMixin, Strategy):
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            ball = FrontierBall(walls, sensed, self._visited, W, H, src)
-            choice = self._pick_in(ball)
-            dist, first = ball.dist, ball.first
+            choice, dist, first = self._search(walls, sensed, src, set())
             if choice is not None:
                 nx, ny = move_target(x, y, first[choice])
                 if ny * W + nx not in avoid:

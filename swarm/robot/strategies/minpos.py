@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarm.robot.frontier_ball import FrontierBall
 from swarm.robot.intent import prefer_unclaimed
 from swarm.robot.search import closer_count
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
@@ -92,59 +91,4 @@ class MinPos(FrontierWalker):
                 best_rank, best = rank, f
                 if rank == 0:
                     break
-        return best
-
-    def choose_in(self, ball: FrontierBall, current: int | None) -> int | None:
-        """:meth:`choose`, with the robot's own search grown a layer at a time (it ends at the first frontier
-        of rank 0) and every rank count capped by a bound on the answer's rank.
-
-        A teammate is closer to a frontier only if its Manhattan distance is (a path is never shorter), so
-        ``bound(f)``, the teammates within Manhattan distance below the robot's own distance ``d`` (at ``d``
-        for lower ids), is at least ``f``'s rank, and the answer's rank is at most the least bound seen. A count
-        that reaches that least bound plus one is stopped (its frontier cannot win), and a frontier of bound 0
-        has rank 0 without a count."""
-        if self.share_intent and self.claims():  # unclaimed cells first: the rule on the full search
-            return super().choose_in(ball, current)
-        teammates = self.recent_teammates(self.params["recent_ticks"])
-        if not teammates:
-            for _, cells in ball.layers():
-                if cells:
-                    return min(cells)
-            return None
-        walls, sensed = self.flat
-        W, H = self.map.width, self.map.height
-        n = W * H
-        before = [0] * n  # teammates per cell: closer at a smaller distance
-        at = [0] * n  # teammates per cell with a lower id: closer at the same distance
-        me = self.robot_id
-        for j, cell in teammates.items():
-            before[cell] += 1
-            if j < me:
-                at[cell] += 1
-        cells_of = np.fromiter(teammates.values(), dtype=np.int64, count=len(teammates))
-        tx, ty = cells_of % W, cells_of // W
-        lower = np.fromiter(teammates, dtype=np.int64, count=len(teammates)) < me
-        seen = [0] * n
-        stamp = 0
-        best_rank, best = len(teammates) + 1, None
-        least = len(teammates)  # the least bound seen
-        for d, cells in ball.layers():
-            if not cells:
-                continue
-            cells = sorted(cells)
-            c = np.asarray(cells, dtype=np.int64)
-            manhattan = np.abs((c % W)[:, None] - tx) + np.abs((c // W)[:, None] - ty)
-            bounds = ((manhattan < d) | ((manhattan == d) & lower)).sum(axis=1).tolist()
-            least = min(least, min(bounds))
-            for f, bound in zip(cells, bounds):
-                limit = min(best_rank, least + 1)
-                if bound == 0:
-                    rank = 0
-                else:
-                    stamp += 1
-                    rank = closer_count(walls, sensed, W, H, f, d, before, at, limit, seen, stamp)
-                if rank < limit:
-                    best_rank, best = rank, f
-                    if rank == 0:
-                        return best
         return best
