@@ -32,7 +32,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-import msgpack
 import numpy as np
 
 from swarm.robot.search import bfs_flat, flat_map
@@ -123,21 +122,7 @@ def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> b
     has = (tx != -1) | (ty != -1)
     if (has & ((tx < 0) | (tx >= W) | (ty < 0) | (ty >= H) | (cost < 0))).any():
         return False
-    # The marks go through the merge that skips payloads merged before (most teammates stand in cells this
-    # robot already merged; only their targets and costs make the payloads new): each message's mark as the
-    # msgpack of [x, y(, walls)], which for one-byte numbers (fixints) are the message's own bytes 1..3.
-    head, end = (b"\x93", 4) if arr.shape[1] == 6 else (b"\x92", 3)
-    size = arr.shape[1] + 1
-    rows = None
-    mark_msgs = []
-    for k, (src, p) in enumerate(msgs):
-        if type(p) is bytes and len(p) == size:
-            mark_msgs.append((src, head + p[1:end]))
-        else:
-            if rows is None:
-                rows = marks.tolist()
-            mark_msgs.append((src, msgpack.packb(rows[k][:end - 1])))
-    if not s.receive_marks_packed(mark_msgs):
+    if not s.merge_cells([src for src, _ in msgs], marks):
         return False
     for (src, _), h, x, y, c in zip(msgs, has.tolist(), tx.tolist(), ty.tolist(), cost.tolist()):
         if h:
