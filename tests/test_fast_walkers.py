@@ -65,11 +65,13 @@ def _frontier_on_the_full_search(self, ball):
 
 
 def _full_rules(monkeypatch):
-    """Each strategy's own rule (``choose``, frontier-v1's ``_choose``) on the complete search, every tick."""
+    """Each strategy's own rule (``choose``, frontier-v1's ``_choose``; utility's loop over every free
+    teammate's costs) on the complete search, every tick."""
     for cls in (Nearest, Auction, Utility, MinPos):
         monkeypatch.setattr(cls, "choose_in", _walker_on_the_full_search)
         monkeypatch.setattr(cls, "keeps_current", False)
     monkeypatch.setattr(Frontier, "_choose_in", _frontier_on_the_full_search)
+    monkeypatch.setattr(Utility, "choose", Utility._choose_all)  # every free teammate's costs, every round
 
 
 #: (maze, robots, loss, seed, ticks, params): crowded 32x32 runs (many bids, claims and teammates' targets),

@@ -76,6 +76,64 @@ class Utility(TargetAnnouncer):
         utility -= np.maximum(0.0, 1.0 - manhattan / self.params["discount_radius"])
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        """Burgard's loop, with each free teammate's path costs (a search from its cell) computed only once it
+        could win a round: a path is never shorter than the Manhattan distance, so a teammate's best score is
+        at most ``max(U) - beta * m`` with ``m`` its Manhattan distance to the nearest frontier cell; while that
+        bound is below the best score of the robots whose costs are known, it cannot win (nor tie) the
+        round, and the round goes as in the loop over every robot (``_choose_all``, the tests' reference)."""
+        if current is not None:
+            return current
+        W = self.map.width
+        visited = self.map.visited
+        recent = self.params["recent_ticks"]
+        fx, fy = frontier % W, frontier // W
+        utility = np.ones(frontier.size)
+        pending: list[tuple[int, int]] = []  # (robot, its cell): free teammates whose costs are not known yet
+        for j, cell in self.recent_teammates(recent).items():
+            if j == self.robot_id:
+                continue
+            announced = self.targets.get(j)
+            if announced is not None and self.t - announced[3] <= recent and not visited[announced[1],
+                                                                                          announced[0]]:
+                self._discount(utility, fx, fy, announced[0], announced[1])
+                continue
+            pending.append((j, cell))
+        # Costs in moves for every robot (teammates' speed periods are unknown without a team file).
+        free: list[tuple[int, np.ndarray]] = [(self.robot_id, dist[frontier])]
+        beta = self.params["beta"]
+        if pending:
+            cells = np.array([c for _, c in pending], dtype=np.int64)
+            near = (np.abs((cells % W)[:, None] - fx) + np.abs((cells // W)[:, None] - fy)).min(axis=1)
+            reach = (beta * near).tolist()  # the least cost term each one's score can have
+        while True:
+            best = None
+            for k, (j, cost) in enumerate(free):
+                score = utility - beta * cost
+                i = int(np.argmax(score))  # first maximum: the lowest flat index
+                if best is None or score[i] > best[0] or (score[i] == best[0] and j < free[best[1]][0]):
+                    best = (score[i], k, i)
+            if pending:
+                top = float(utility.max())
+                could = [k for k in range(len(pending)) if top - reach[k] >= best[0]]
+                if could:  # these might win the round: their costs, then the round again
+                    for k in could:
+                        j, cell = pending[k]
+                        d = self.distances_from(cell)[frontier]
+                        if (d >= 0).any():
+                            free.append((j, np.where(d >= 0, d, np.iinfo(np.int64).max // 4)))
+                    done = set(could)
+                    keep = [k for k in range(len(pending)) if k not in done]
+                    pending = [pending[k] for k in keep]
+                    reach = [reach[k] for k in keep]
+                    continue
+            _, k, i = best
+            j, _ = free.pop(k)
+            if j == self.robot_id:
+                return int(frontier[i])
+            self._discount(utility, fx, fy, int(fx[i]), int(fy[i]))
+
+    def _choose_all(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
+        """Burgard's loop over every free robot's costs, as first written (the reference of :meth:`choose`)."""
         if current is not None:
             return current
         W = self.map.width
