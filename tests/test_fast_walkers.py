@@ -154,3 +154,17 @@ def test_intent_messages_merge_as_one_by_one(seed, share_walls):
             assert _one_by_one(fast, msgs) == rejected
         assert _state(fast) == _state(slow)
     assert taken > 100  # the packed path is the common one
+
+
+def test_the_discount_of_many_targets_at_once_is_the_discount_one_after_another():
+    rng = np.random.default_rng(8)
+    u = Utility(0, 8, 32, 32, np.random.default_rng(0), {})
+    for _ in range(300):
+        f = np.sort(rng.choice(1024, int(rng.integers(1, 200)), replace=False))
+        fx, fy = f % 32, f // 32
+        targets = rng.integers(0, 32, (int(rng.integers(1, 80)), 2))
+        one = np.ones(f.size) - rng.random(f.size) * 3
+        each = one.copy()
+        for tx, ty in targets.tolist():
+            u._discount(each, fx, fy, tx, ty)
+        assert u._discount_all(one, fx, fy, targets).tobytes() == each.tobytes()

@@ -75,6 +75,15 @@ class Utility(TargetAnnouncer):
         manhattan = np.abs(fx - tx) + np.abs(fy - ty)
         utility -= np.maximum(0.0, 1.0 - manhattan / self.params["discount_radius"])
 
+    def _discount_all(self, utility: np.ndarray, fx: np.ndarray, fy: np.ndarray, targets: np.ndarray
+                      ) -> np.ndarray:
+        """:meth:`_discount` for each of ``targets`` (``(k, 2)``: x, y) in turn, in one step: the same
+        elementwise numbers, subtracted in the same order (a reduction along the first axis of a
+        row-per-target table is a left fold, element by element)."""
+        manhattan = np.abs(fx[None, :] - targets[:, :1]) + np.abs(fy[None, :] - targets[:, 1:])
+        drops = np.maximum(0.0, 1.0 - manhattan / self.params["discount_radius"])
+        return np.subtract.reduce(np.concatenate([utility[None, :], drops]), axis=0)
+
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
         """Burgard's loop, with each free teammate's path costs (a search from its cell) computed only once it
         could win a round: a path is never shorter than the Manhattan distance, so a teammate's best score is
@@ -89,15 +98,18 @@ class Utility(TargetAnnouncer):
         fx, fy = frontier % W, frontier // W
         utility = np.ones(frontier.size)
         pending: list[tuple[int, int]] = []  # (robot, its cell): free teammates whose costs are not known yet
+        assigned: list[tuple[int, int]] = []  # the live announced targets, in the order of the teammates' ids
         for j, cell in self.recent_teammates(recent).items():
             if j == self.robot_id:
                 continue
             announced = self.targets.get(j)
             if announced is not None and self.t - announced[3] <= recent and not visited[announced[1],
                                                                                           announced[0]]:
-                self._discount(utility, fx, fy, announced[0], announced[1])
+                assigned.append((announced[0], announced[1]))
                 continue
             pending.append((j, cell))
+        if assigned:
+            utility = self._discount_all(utility, fx, fy, np.array(assigned, dtype=np.int64))
         # Costs in moves for every robot (teammates' speed periods are unknown without a team file).
         free: list[tuple[int, np.ndarray]] = [(self.robot_id, dist[frontier])]
         beta = self.params["beta"]
