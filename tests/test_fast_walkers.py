@@ -92,7 +92,8 @@ def _episode_id(e):
 
 @pytest.mark.parametrize("episode", EPISODES, ids=_episode_id)
 @pytest.mark.parametrize("sid", ["frontier-v1", "frontier-tuned-v1", "nearest-v1", "nearest-tuned-v1",
-                                 "auction-v1", "auction-tuned-v1", "utility-v1", "minpos-v1", "minpos-tuned-v1"])
+                                 "auction-v1", "auction-tuned-v1", "utility-v1", "minpos-v1",
+                                 "minpos-tuned-v1"])
 def test_an_episode_plays_as_with_the_rule_on_the_full_search(sid, episode, monkeypatch):
     maze, robots, loss, seed, ticks, params = episode
     settings = dict(maze=maze, strategy=sid, robots=robots, loss=loss, seed=seed)

@@ -147,8 +147,8 @@ class FrontierWalker(IntentMixin, Strategy):
 
     def choose_in(self, ball: FrontierBall, current: int | None) -> int | None:
         """:meth:`choose` on the search ``ball`` from the robot's cell, which it may grow only as far as the
-        answer needs (a subclass whose rule is fixed by the nearer layers overrides it; the tests hold each one
-        to :meth:`choose` on the full search). Default: the full search."""
+        answer needs (a subclass whose rule is fixed by the nearer layers overrides it; the tests hold each
+        one to :meth:`choose` on the full search). Default: the full search."""
         dist, _ = ball.complete()
         d = np.asarray(dist, dtype=np.int64)
         frontier = np.flatnonzero((d > 0) & ~self.map.visited.ravel())

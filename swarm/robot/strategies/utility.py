@@ -85,10 +85,10 @@ class Utility(TargetAnnouncer):
         return np.subtract.reduce(np.concatenate([utility[None, :], drops]), axis=0)
 
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
-        """Burgard's loop, with each free teammate's path costs (a search from its cell) computed only once it
-        could win a round: a path is never shorter than the Manhattan distance, so a teammate's best score is
-        at most ``max(U) - beta * m`` with ``m`` its Manhattan distance to the nearest frontier cell; while that
-        bound is below the best score of the robots whose costs are known, it cannot win (nor tie) the
+        """Burgard's loop, with each free teammate's path costs (a search from its cell) computed only once
+        it could win a round: a path is never shorter than the Manhattan distance, so a teammate's best score
+        is at most ``max(U) - beta * m`` with ``m`` its Manhattan distance to the nearest frontier cell; while
+        that bound is below the best score of the robots whose costs are known, it cannot win (nor tie) the
         round, and the round goes as in the loop over every robot (``_choose_all``, the tests' reference)."""
         if current is not None:
             return current
@@ -145,7 +145,8 @@ class Utility(TargetAnnouncer):
             self._discount(utility, fx, fy, int(fx[i]), int(fy[i]))
 
     def _choose_all(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
-        """Burgard's loop over every free robot's costs, as first written (the reference of :meth:`choose`)."""
+        """Burgard's loop over every free robot's costs, as first written (the reference of
+        :meth:`choose`)."""
         if current is not None:
             return current
         W = self.map.width
