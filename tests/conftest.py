@@ -80,6 +80,21 @@ def session_members(sid: int) -> list[int]:
     return [p for p, fields in proc_stats() if int(fields[3]) == sid and fields[0] != "Z"]
 
 
+@pytest.fixture
+def reap_sessions():
+    """Register the session of a process the test started in a new session (``start_new_session=True``):
+    whatever of it is still alive when the test ends, passed or failed, is killed. A failed interrupt test
+    must not leave a sweep's workers running into the rest of the suite."""
+    sids: list[int] = []
+    yield sids.append
+    for sid in sids:
+        for pid in session_members(sid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
 def cmdline(pid: int) -> list[str]:
     try:
         return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")

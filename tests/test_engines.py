@@ -288,7 +288,7 @@ def test_fixed_horizon_runs_every_episode_to_max_ticks(tmp_path):
 
 
 @pytest.mark.e2e
-def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path):
+def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path, reap_sessions):
     import os
     import signal
 
@@ -302,6 +302,7 @@ def test_ctrl_c_stops_a_simulated_sweep_cleanly_and_the_rerun_finishes(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
                             preexec_fn=sigint_default)
+    reap_sessions(proc.pid)
     try:
         assert wait_until(lambda: len(list(out.glob("episodes/*/episode.json"))) >= 6, 120)
         os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the sweep and its worker processes

@@ -226,13 +226,14 @@ def test_shards_partition_the_sweep_and_merge_gives_the_same_table(full, tmp_pat
 
 
 @pytest.mark.e2e
-def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
+def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path, reap_sessions):
     out = tmp_path / "sigint"
     args = ["--mazes", "2013japan", "--strategies", "dfs", "--losses", "0,0.05,0.1", "--seeds", "1-3",
             "--max-ticks", "300", "--jobs", "2", "--out", str(out)]  # 9 episodes
     proc = subprocess.Popen([sys.executable, "-m", "experiments.loss_sweep", *args], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
                             preexec_fn=sigint_default)
+    reap_sessions(proc.pid)
     try:
         # Ctrl-C in a terminal reaches the whole foreground process group: do the same once the persistent
         # swarms play episodes (one has finished, others are running).
