@@ -20,7 +20,7 @@ from swarm.robot.strategies.utility import Utility
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
 from tests import test_search_fast
-from tests.test_search_fast import _random_map
+from tests.test_search_fast import _random_map, _random_walk_case
 from world.maze import load_maze
 
 
@@ -39,12 +39,8 @@ def nearest_reference(walls, sensed, visited, width, height, src, blocked=(), ke
 def test_the_early_stopping_search_finds_what_the_full_search_finds(maze_like):
     rng = np.random.default_rng(5 + maze_like)
     for _ in range(300 if not maze_like else 60):
-        W, H, walls, sensed = _random_map(rng, maze_like)
+        W, H, walls, sensed, visited, src, blocked = _random_walk_case(rng, maze_like)
         n = W * H
-        walls, sensed = walls.tolist(), sensed.tolist()
-        visited = (rng.random(n) < rng.random()).tolist()
-        src = int(rng.integers(n))
-        blocked = rng.choice(n, int(rng.integers(0, 9)), replace=True).tolist()
         # a kept goal that is valid, visited, blocked, the source itself, or none
         keeps = [None, src, int(rng.integers(n))] + blocked[:1]
         unvisited = [c for c in range(n) if not visited[c]]

@@ -19,19 +19,15 @@ from swarm.robot.strategies.nearest import Nearest
 from swarm.robot.strategies.utility import Utility
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
-from tests.test_search_fast import _one_by_one, _random_map, _state
+from tests.test_search_fast import _one_by_one, _random_walk_case, _state
 
 
 @pytest.mark.parametrize("maze_like", [False, True])
 def test_the_ball_is_the_full_search_wherever_it_has_reached(maze_like):
     rng = np.random.default_rng(40 + maze_like)
     for _ in range(200 if not maze_like else 40):
-        W, H, walls, sensed = _random_map(rng, maze_like)
+        W, H, walls, sensed, visited, src, blocked = _random_walk_case(rng, maze_like)
         n = W * H
-        walls, sensed = walls.tolist(), sensed.tolist()
-        visited = (rng.random(n) < rng.random()).tolist()
-        src = int(rng.integers(n))
-        blocked = rng.choice(n, int(rng.integers(0, 9)), replace=True).tolist()
         dist, first = bfs_flat_reference(walls, sensed, W, H, src, blocked)
         frontier = sorted((c for c in range(n) if dist[c] > 0 and not visited[c]), key=lambda c: dist[c])
         ball = FrontierBall(walls, sensed, visited, W, H, src, blocked)

@@ -37,6 +37,18 @@ def path(request, monkeypatch):
     return request.param
 
 
+def _random_walk_case(rng, maze_like=False):
+    """A random search case for the walkers' planners, as lists: (W, H, walls, sensed, visited, src,
+    blocked). The draws are in a fixed order, so a seed gives the same case to every test that uses it."""
+    W, H, walls, sensed = _random_map(rng, maze_like)
+    n = W * H
+    walls, sensed = walls.tolist(), sensed.tolist()
+    visited = (rng.random(n) < rng.random()).tolist()
+    src = int(rng.integers(n))
+    blocked = rng.choice(n, int(rng.integers(0, 9)), replace=True).tolist()
+    return W, H, walls, sensed, visited, src, blocked
+
+
 def _random_map(rng, maze_like=False):
     if maze_like:
         walls2d = load_maze(str(rng.choice(["2013japan", "japan2016hef"]))).walls
