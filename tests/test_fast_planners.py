@@ -7,19 +7,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarm.robot.search import FifoSearch, bfs_flat_reference, closer_count, nearest_unvisited
 from swarm.robot import knowledge
 from swarm.robot.knowledge import KnownMap
-from swarm.robot.search import bfs
+from swarm.robot.search import FifoSearch, bfs, bfs_flat_reference, closer_count, nearest_unvisited
 from swarm.robot.strategies import dfs_v3, frontier_walker
 from swarm.robot.strategies.frontier import Frontier
 from swarm.robot.strategies.frontier_walker import FrontierWalker
 from swarm.robot.strategies.minpos import MinPos
 from swarm.robot.strategies.nearest import Nearest
 from swarm.robot.strategies.utility import Utility
+from tests import test_search_fast
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
-from tests import test_search_fast
 from tests.test_search_fast import _random_map, _random_walk_case
 from world.maze import load_maze
 
