@@ -119,3 +119,25 @@ def test_each_robot_is_told_its_strategy_so_it_imports_it_before_joining(tmp_pat
     robots = [c for c in started if c.name.startswith("robot ")]
     assert spec.config.strategy_spec == "frontier-v1"
     assert len(robots) == 2 and {_flag(c.proc.args, "--strategy") for c in robots} == {"frontier-v1"}
+
+
+def test_a_robot_that_waited_long_for_tick_0_is_not_stalled_when_it_comes():
+    """The robot's watch allows its idle timeout since the last progress once an episode has begun: the
+    beginning itself is progress, or a robot that joined long before the last of a large team would be
+    declared stalled the moment its tick 0 arrived (as happened with 256 robots on 2 cores)."""
+    import time
+    from types import SimpleNamespace
+
+    from swarm.robot.process import RobotLoop
+
+    with zenoh.open(peer_config(listen=[endpoint("127.0.0.1", free_port())])) as session:
+        loop = RobotLoop(session, P.Keys(uuid.uuid4().hex[:12]), 0)
+        try:
+            loop.last_progress -= 1000.0  # joined 1000 s ago, waiting for the team
+            loop._agent = lambda obs: object()
+            loop._begin(SimpleNamespace(episode=0))
+            assert loop.e == 0 and loop.agent is not None and loop.error is None
+            assert time.monotonic() - loop.last_progress < 60.0
+        finally:
+            for sub in loop.subs:
+                sub.undeclare()

@@ -97,6 +97,11 @@ class RobotLoop(EpisodeEnd):
 
     def _begin(self, obs: P.Observation) -> None:
         """Start the observation's episode with a new agent built from its setup."""
+        # Progress first: the watch (run's main loop) gives a robot inside an episode only its idle timeout
+        # since the last progress, and before the first episode the join timeout too. A robot that joined
+        # long before the last of a large team (256 robots on 2 cores) had waited past its idle timeout for
+        # tick 0, and was declared stalled the moment tick 0 arrived.
+        self.last_progress = time.monotonic()
         self.e, self.over, self.t, self.agent = obs.episode, False, 0, None
         try:
             self.agent = self._agent(obs)
