@@ -19,7 +19,7 @@ from swarm.robot.strategies.nearest import Nearest
 from swarm.robot.strategies.utility import Utility
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
-from tests.test_search_fast import _one_by_one, _random_walk_case, _state
+from tests.test_search_fast import _packed_equals_one_by_one, _random_walk_case
 
 
 @pytest.mark.parametrize("maze_like", [False, True])
@@ -143,13 +143,7 @@ def test_intent_messages_merge_as_one_by_one(seed, share_walls):
             if not share_walls:
                 del body[2]
             msgs.append((src, msgpack.packb(body)))
-        rejected = _one_by_one(slow, msgs)
-        if fast.receive_packed(msgs):
-            taken += 1
-            assert rejected == 0, "a batch with a bad message must go one by one"
-        else:
-            assert _one_by_one(fast, msgs) == rejected
-        assert _state(fast) == _state(slow)
+        taken += _packed_equals_one_by_one(fast, slow, msgs)
     assert taken > 100  # the packed path is the common one
 
 

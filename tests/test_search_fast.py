@@ -37,6 +37,20 @@ def path(request, monkeypatch):
     return request.param
 
 
+def _packed_equals_one_by_one(fast, slow, msgs) -> bool:
+    """Feed one batch to ``fast`` packed and to ``slow`` one message at a time; both must end in the same
+    state (a batch the packed path refuses goes one by one). Whether the packed path took it."""
+    rejected = _one_by_one(slow, msgs)
+    if fast.receive_packed(msgs):
+        assert rejected == 0, "a batch with a bad message must go one by one"
+        taken = True
+    else:
+        assert _one_by_one(fast, msgs) == rejected
+        taken = False
+    assert _state(fast) == _state(slow)
+    return taken
+
+
 def _random_walk_case(rng, maze_like=False):
     """A random search case for the walkers' planners, as lists: (W, H, walls, sensed, visited, src,
     blocked). The draws are in a fixed order, so a seed gives the same case to every test that uses it."""
@@ -160,13 +174,7 @@ def test_the_vectorised_merge_is_the_one_by_one_merge(kind):
     taken = 0
     for t, msgs in enumerate(_batches(rng, W, H, kind)):
         fast.t = slow.t = t
-        rejected = _one_by_one(slow, msgs)
-        if fast.receive_packed(msgs):
-            taken += 1
-            assert rejected == 0, "a batch with a bad message must go one by one"
-        else:
-            assert _one_by_one(fast, msgs) == rejected
-        assert _state(fast) == _state(slow)
+        taken += _packed_equals_one_by_one(fast, slow, msgs)
     assert taken > 20  # the vectorised path is the common one
 
 

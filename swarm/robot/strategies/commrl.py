@@ -534,19 +534,14 @@ class CommRL(Strategy):
             return False
         srcs = [src for src, _ in msgs]
         if self.share_intent:
-            tgt = np.ascontiguousarray(raw[:, 2 + MESSAGE.size:]).view("<u2").astype(np.int64)
-            has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
-            if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
+            has, tgt = self._announced(raw)
+            if has is None:
                 return False
         marks = np.stack([x, y, np.where(explored, walls, -1)], axis=1)
         if not self.merge_cells(srcs, marks):
             return False
         if self.share_intent:
-            for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
-                if h:
-                    self.targets[src] = (tx, ty, 0, self.t)
-                else:
-                    self.targets.pop(src, None)
+            self._keep_targets(srcs, has, tgt)
         if not share_q:
             return True
         if self._INTENT:
@@ -559,26 +554,37 @@ class CommRL(Strategy):
         self.Q[s] = np.where(take, np.where(self.mine[s][:, None], 0.5 * (cur + q), q), cur)
         return True
 
+    def _announced(self, raw: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """The targets the records announce (share_intent: after the record's bytes, x and y as uint16,
+        NO_CELL for none): which records carry one and the targets; ``None`` first if one lies off the map."""
+        tgt = np.ascontiguousarray(raw[:, 2 + MESSAGE.size:]).view("<u2").astype(np.int64)
+        has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
+        if (has & ((tgt[:, 0] >= self.map.width) | (tgt[:, 1] >= self.map.height))).any():
+            return None, tgt
+        return has, tgt
+
+    def _keep_targets(self, srcs: list[int], has: np.ndarray, tgt: np.ndarray) -> None:
+        """Each sender's announced target as its claim now, or none."""
+        for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
+            if h:
+                self.targets[src] = (tx, ty, 0, self.t)
+            else:
+                self.targets.pop(src, None)
+
     def _merge_decoded(self, msgs: list[tuple[int, bytes]], raw: np.ndarray, size: int, marks: np.ndarray,
                        q: np.ndarray, wall: np.ndarray, s: np.ndarray, ahead: np.ndarray, nx: np.ndarray,
                        ny: np.ndarray) -> bool:
         """The rest of :meth:`receive_packed` once the compiled kernel checked and decoded the records: the
         same steps as the numpy path below its checks."""
-        W, H = self.map.width, self.map.height
         srcs = [src for src, _ in msgs]
         if self.share_intent:
-            tgt = np.ascontiguousarray(raw[:, 2 + MESSAGE.size:]).view("<u2").astype(np.int64)
-            has = (tgt[:, 0] != NO_CELL) | (tgt[:, 1] != NO_CELL)
-            if (has & ((tgt[:, 0] >= W) | (tgt[:, 1] >= H))).any():
+            has, tgt = self._announced(raw)
+            if has is None:
                 return False
         if not self.merge_cells(srcs, marks.copy()):  # a copy: the kernel's buffers are reused
             return False
         if self.share_intent:
-            for src, h, (tx, ty) in zip(srcs, has.tolist(), tgt.tolist()):
-                if h:
-                    self.targets[src] = (tx, ty, 0, self.t)
-                else:
-                    self.targets.pop(src, None)
+            self._keep_targets(srcs, has, tgt)
         if not self.params["share_q"]:
             return True
         if self._INTENT:
