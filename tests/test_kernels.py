@@ -22,12 +22,19 @@ from tests.test_search_fast import _one_by_one, _state
 from world.maze import load_maze
 
 
+def _skip_without_kernels():
+    """Skip where this machine has no compiler; a compiler that rejects the source fails the test."""
+    if kernels.reason and kernels.reason.startswith(kernels.BUILD_FAILED):
+        pytest.fail(kernels.reason)
+    pytest.skip(f"no compiled kernels here: {kernels.reason}")
+
+
 @pytest.fixture
 def compiled():
     """The kernels on (skipped where this machine cannot build them); off again afterwards."""
     kernels.set_enabled(True)
     if kernels.load() is None:
-        pytest.skip(f"no compiled kernels here: {kernels.reason}")
+        _skip_without_kernels()
     yield
     kernels.set_enabled(True)
 
@@ -154,7 +161,7 @@ def either(request):
     """The kernels on (where they build), then off."""
     kernels.set_enabled(request.param == "compiled")
     if request.param == "compiled" and kernels.load() is None:
-        pytest.skip(f"no compiled kernels here: {kernels.reason}")
+        _skip_without_kernels()
     yield request.param
     kernels.set_enabled(True)
 
@@ -353,6 +360,21 @@ def test_without_a_compiler_the_kernels_are_off_and_say_why(tmp_path):
                          timeout=120).stdout
     assert out.startswith("False no compiled kernels (FileNotFoundError"), out
     assert not list(tmp_path.glob("kernels-*.so"))
+
+
+def test_a_compiler_that_rejects_the_source_is_said_on_stderr(tmp_path):
+    import subprocess
+    import sys
+
+    false = tmp_path / "bad-cc"
+    false.write_text("#!/bin/sh\necho 'kernels.c:1: error: something' >&2\nexit 1\n")
+    false.chmod(0o755)
+    env = {**os.environ, "MAZESWARM_KERNEL_CACHE": str(tmp_path / "cache"), "CC": str(false),
+           "MAZESWARM_KERNELS": "1"}
+    p = subprocess.run([sys.executable, "-c", _LOAD], env=env, capture_output=True, text=True, timeout=120)
+    assert p.stdout.startswith(f"False {kernels.BUILD_FAILED}"), p.stdout
+    assert "kernels.c:1: error: something" in p.stderr and "numpy fallback" in p.stderr, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
 
 
 def test_a_cache_other_users_can_write_is_refused(tmp_path):

@@ -275,6 +275,8 @@ _lib: ctypes.CDLL | None = None
 _tried = False
 #: Why the kernels are off (None while they are on or not tried yet).
 reason: str | None = None
+#: How ``reason`` starts when a compiler was found and rejected the source.
+BUILD_FAILED = "the compiled kernels failed to build"
 
 
 def _cache_dir() -> Path:
@@ -332,6 +334,13 @@ def load() -> ctypes.CDLL | None:
                 if not target.exists():
                     _build(target)
         lib = ctypes.CDLL(str(target))
+    except subprocess.CalledProcessError as e:
+        # A compiler that rejects the source is a bug here, not a machine without one: say so (stderr),
+        # the learners go on with their fallback (same bits), and the tests fail on it (tests/test_kernels).
+        first = (e.stderr or b"").decode(errors="replace").strip().splitlines()[:1]
+        reason = f"{BUILD_FAILED}: {' '.join(e.cmd[:1])} exited {e.returncode}: {first[0] if first else ''}"
+        print(f"mazeswarm: {reason}; commrl and memory-greedy run their numpy fallback", file=sys.stderr)
+        return None
     except (OSError, subprocess.SubprocessError) as e:
         reason = f"no compiled kernels ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"
         return None
