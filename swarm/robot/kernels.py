@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.robot import kernels_search_c, search
+from swarm.robot import kernels_ball_c, kernels_search_c, search
 from swarm.robot.knowledge import KnownMap
 
 _LEARNERS_SOURCE = r"""
@@ -267,7 +267,7 @@ void commrl_merge_q(double *Qa, int64_t n, const int64_t *cell, const double *q,
 """
 
 #: Every kernel's source, built into one library: the learners' and the searches'.
-_SOURCE = _LEARNERS_SOURCE + kernels_search_c.SOURCE
+_SOURCE = _LEARNERS_SOURCE + kernels_search_c.SOURCE + kernels_ball_c.SOURCE
 
 #: commrl's and memory-greedy's Q of a blocked action (the refresh kernel writes it).
 BIG = 1e9
@@ -365,6 +365,7 @@ def load() -> ctypes.CDLL | None:
     lib.commrl_refresh.argtypes = [p, p, p, p, p, p, p, p, i64, p, p, p]
     lib.commrl_refresh.restype = i64
     kernels_search_c.declare(lib)
+    kernels_ball_c.declare(lib)
     _lib = lib
     return lib
 
