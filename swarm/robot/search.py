@@ -1,16 +1,20 @@
 """Grid searches on a robot's own map, shared by the strategies.
 
-The searches run in compiled code: scipy.sparse.csgraph's breadth-first traversal over the map's known-open
-edges (a CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal order is the
-plain FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few numpy passes,
-as many as the bits of the longest distance). ``*_reference`` are the plain pure-Python searches they replace,
-kept as the specification the tests compare them with (exact equality, tie orders included);
-docs/performance.md gives the measurements behind the choice (a numpy wavefront costs one pass per distance,
-hundreds in a maze).
+The searches run in compiled code. With the C kernels (:mod:`swarm.robot.kernels`, source in
+:mod:`swarm.robot.kernels_search_c`) each search is its reference's FIFO in C, statement for statement; without
+them (``MAZESWARM_KERNELS=0``, no compiler, or an input a kernel declines) small maps take the pure-Python
+references and large ones scipy.sparse.csgraph's breadth-first traversal over the map's known-open edges (a
+CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal order is the plain
+FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few numpy passes, as
+many as the bits of the longest distance). ``*_reference`` are the plain pure-Python searches, kept as the
+specification the tests compare both paths with (exact equality, tie orders included); docs/performance.md
+gives the measurements behind the choices (a numpy wavefront costs one pass per distance, hundreds in a
+maze; csgraph's fixed cost is some 190 us; the C kernels cost what they reach plus a ctypes call).
 """
 
 from __future__ import annotations
 
+from array import array
 from bisect import bisect_left
 from heapq import heappop, heappush
 from collections.abc import Iterable, Sequence
@@ -27,6 +31,143 @@ from swarm.robot.knowledge import KnownMap
 
 if TYPE_CHECKING:
     from swarm.robot.strategy import Strategy
+
+
+# -- the compiled kernels' side ------------------------------------------------------------------------------
+# The kernels (swarm.robot.kernels, which imports this module: imported here on first use) take flat bytes or
+# arrays. A robot's tick passes the same lists to several searches (flat_map's walls and sensed, minpos's
+# counts); their bytes are kept with a copy of the list, and reused while the same list object still equals
+# its copy (a comparison costs ~1 us, a conversion ~12 us on 32x32), so a list changed in place is converted
+# again.
+
+_kmod = None
+_lists: dict[int, tuple[list, list, bytes]] = {}  # id -> (the list, a copy of it, its bytes)
+_scratches: dict[int, tuple] = {}  # per map size: the kernels' output buffers and scratch, and their addresses
+#: Bounds for counts passed to C (int64): beyond them the comparisons come out the same.
+_BIG = 1 << 62
+
+
+def _kernels():
+    """The compiled kernels' library, or None when they are off."""
+    global _kmod
+    k = _kmod
+    if k is None:
+        from swarm.robot import kernels as k
+        _kmod = k
+    return k._lib if k._tried else k.load()
+
+
+def needs_csgraph() -> bool:
+    """Whether large maps' searches will need scipy's csgraph here (the compiled kernels are off): a process
+    then imports it at set-up (:func:`load_csgraph`), else never (about 24 MB of RSS a robot process)."""
+    return _kernels() is None
+
+
+def _bytes_of(a, n: int):
+    """``a`` (bytes, a list of small ints or bools, or a uint8 / bool array) as something ctypes passes as a
+    pointer to ``n`` bytes, or None when it cannot be (the caller runs the reference)."""
+    t = type(a)
+    if t is bytes:
+        return a if len(a) == n else None
+    if t is list:
+        key = id(a)
+        got = _lists.get(key)
+        if got is not None and got[0] is a and got[1] == a:
+            return got[2]
+        if len(a) != n:
+            return None
+        try:
+            b = bytes(a)
+        except (TypeError, ValueError):  # not small non-negative ints: the reference's arithmetic
+            return None
+        if len(_lists) >= 64:
+            _lists.clear()
+        _lists[key] = (a, a.copy(), b)
+        return b
+    if t is np.ndarray and a.size == n and (a.dtype == np.uint8 or a.dtype == np.bool_):
+        return a.tobytes() if not a.flags.c_contiguous else a.__array_interface__["data"][0]
+    return None
+
+
+def _cells_of(cells) -> array | None:
+    """Cell indices (any re-iterable of ints) as an int64 array for C, or None (a one-shot iterator, which a
+    declined attempt would consume, or values that are not int64s)."""
+    if iter(cells) is cells:
+        return None
+    try:
+        return array("q", cells)
+    except (TypeError, OverflowError):
+        return None
+
+
+def _scratch(n: int) -> tuple:
+    """(dist, first, queue, queue address, zeroed marks' address, dist address, first address) for maps of
+    ``n`` cells: the kernels write into them, the caller copies out what it returns."""
+    got = _scratches.get(n)
+    if got is None:
+        dist, first, queue = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        marks = np.zeros(n, dtype=np.uint8)
+        addr = [x.__array_interface__["data"][0] for x in (queue, marks, dist, first)]
+        got = _scratches[n] = (dist, first, queue, addr[0], addr[1], addr[2], addr[3], marks)
+    return got
+
+
+def _bfs_c(lib, walls, sensed, width: int, height: int, src: int, blocked, out: str):
+    """The FIFO search in C: ``out`` "lists" (bfs_flat's), "arrays" (bfs's, fresh int64 arrays) or "tree"
+    (bfs_tree's distances and int32 parents); None when the kernel declines the input."""
+    n = width * height
+    w, s = _bytes_of(walls, n), _bytes_of(sensed, n)
+    if w is None or s is None or not 0 <= src < n:
+        return None
+    if blocked:
+        cells = _cells_of(blocked)
+        if cells is None:
+            return None
+        b_ptr, nb = cells.buffer_info()
+    else:
+        b_ptr, nb = None, 0
+    scratch = _scratch(n)
+    if out == "lists":
+        if lib.search_bfs(w, s, width, height, src, b_ptr, nb, scratch[5], scratch[6], None, scratch[3]):
+            return None
+        return scratch[0].tolist(), scratch[1].tolist()
+    dist = np.empty(n, dtype=np.int64)
+    if out == "arrays":
+        first = np.empty(n, dtype=np.int64)
+        if lib.search_bfs(w, s, width, height, src, b_ptr, nb, dist.ctypes.data, first.ctypes.data, None,
+                          scratch[3]):
+            return None
+        return dist, first
+    parent = np.empty(n, dtype=np.int32)
+    if lib.search_bfs(w, s, width, height, src, b_ptr, nb, dist.ctypes.data, scratch[6], parent.ctypes.data,
+                      scratch[3]):
+        return None
+    return dist, parent
+
+
+def _nearest_c(lib, walls, sensed, visited, width: int, height: int, src: int, blocked, keep: int | None):
+    """:func:`nearest_unvisited` in C, or None when the kernel declines the input."""
+    n = width * height
+    if type(visited) is bytes and 0 not in visited:
+        return None, -1, 0  # nothing to find: no search (the reference's shortcut)
+    w, s, v = _bytes_of(walls, n), _bytes_of(sensed, n), _bytes_of(visited, n)
+    if w is None or s is None or v is None or not 0 <= src < n or (keep is not None and not 0 <= keep < n):
+        return None
+    if blocked:
+        cells = _cells_of(blocked)
+        if cells is None:
+            return None
+        b_ptr, nb = cells.buffer_info()
+    else:
+        b_ptr, nb = None, 0
+    scratch = _scratch(n)
+    got = lib.search_nearest(w, s, v, width, height, src, b_ptr, nb, -1 if keep is None else keep, scratch[5],
+                             scratch[6], scratch[3])
+    if got < 0:
+        return (None, -1, 0) if got == -1 else None
+    rest, move = divmod(got, 8)
+    goal, d = divmod(rest, n + 1)
+    return goal, d, move
 
 
 def flat_map(m: KnownMap) -> tuple[list[int], list[bool]]:
@@ -140,6 +281,18 @@ def nearest_unvisited(walls: Sequence[int], sensed: Sequence[bool], visited: Seq
     ``(None, -1, 0)``. The search ends once ``keep`` is reached or, without ``keep``, once the layer of the
     nearest unvisited cell is complete: its cost is the ball it explores, not the map.
     """
+    lib = _kernels()
+    if lib is not None:
+        got = _nearest_c(lib, walls, sensed, visited, width, height, src, blocked, keep)
+        if got is not None:
+            return got
+    return nearest_unvisited_reference(walls, sensed, visited, width, height, src, blocked, keep)
+
+
+def nearest_unvisited_reference(walls: Sequence[int], sensed: Sequence[bool], visited: Sequence[bool],
+                                width: int, height: int, src: int, blocked: Iterable[int] = (),
+                                keep: int | None = None) -> tuple[int | None, int, int]:
+    """:func:`nearest_unvisited` in pure Python: the specification its kernel is held to."""
     if (0 not in visited) if type(visited) is bytes else all(visited):  # nothing to find: no search
         return None, -1, 0
     n = width * height
@@ -335,6 +488,15 @@ class GoalField:
         self.goal, self.width = goal, width
         self.walls, self.sensed = walls, sensed  # the map the distances are for
         n = width * height
+        lib = _kernels()
+        if lib is not None and type(walls) is bytes and type(sensed) is bytes and len(walls) == len(sensed) == n:
+            scratch = _scratch(n)
+            limit = lib.search_goal_field(walls, sensed, width, height, goal, src, scratch[5], scratch[3])
+            if limit >= 0:
+                self.dist = scratch[0].tolist()
+                #: The greatest distance stored: every cell at most this far from the goal has its distance.
+                self.limit = limit
+                return
         dist = self.dist = [-1] * n
         dist[goal] = 0
         layer = [goal]
@@ -531,8 +693,26 @@ def closer_count(walls: Sequence[int], sensed: Sequence[bool], width: int, heigh
 
     Stops as soon as the sum reaches ``limit`` (it then returns a value of at least ``limit``). ``seen`` is a
     scratch list of ``width * height`` ints that never holds ``stamp`` on entry (a caller counting many
-    targets passes a fresh stamp each time instead of a fresh list).
+    targets passes a fresh stamp each time instead of a fresh list); the kernel keeps marks of its own and
+    leaves it as it is.
     """
+    if depth <= 0:
+        return at[target] if depth == 0 else 0
+    lib = _kernels()
+    if lib is not None:
+        n = width * height
+        w, s, b, a = _bytes_of(walls, n), _bytes_of(sensed, n), _bytes_of(before, n), _bytes_of(at, n)
+        if w is not None and s is not None and b is not None and a is not None and 0 <= target < n:
+            scratch = _scratch(n)
+            return lib.search_closer(w, s, width, height, target, min(depth, _BIG), b, a,
+                                     max(-_BIG, min(limit, _BIG)), scratch[4], scratch[3])
+    return closer_count_reference(walls, sensed, width, height, target, depth, before, at, limit, seen, stamp)
+
+
+def closer_count_reference(walls: Sequence[int], sensed: Sequence[bool], width: int, height: int,
+                           target: int, depth: int, before: Sequence[int], at: Sequence[int], limit: int,
+                           seen: list[int], stamp: int) -> int:
+    """:func:`closer_count` in pure Python: the specification its kernel is held to."""
     if depth <= 0:
         return at[target] if depth == 0 else 0
     count = before[target]
@@ -592,6 +772,11 @@ def bfs_flat(walls: Sequence[int], sensed: Sequence[bool], width: int, height: i
     one a FIFO search expanding neighbours in the order N, E, S, W finds: the first move of the
     lexicographically least path. Lists, as :func:`bfs_flat_reference`; :func:`bfs` gives arrays.
     """
+    lib = _kernels()
+    if lib is not None:
+        got = _bfs_c(lib, walls, sensed, width, height, src, blocked, "lists")
+        if got is not None:
+            return got
     if sum(map(bool, sensed)) < PYTHON_BELOW:
         return bfs_flat_reference(walls, sensed, width, height, src, blocked)
     dist, first = bfs(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width, height, src,
@@ -607,6 +792,15 @@ def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, hei
     walks forwards, so ``dist[p]`` is the length of a path p can actually try. Unreached cells hold -1.
     A list, as :func:`bfs_to_sources_reference`; :func:`distances_to_sources` gives an array.
     """
+    lib = _kernels()
+    if lib is not None:
+        n = width * height
+        w, s, cells = _bytes_of(walls, n), _bytes_of(sensed, n), _cells_of(sources)
+        if w is not None and s is not None and cells is not None:
+            scratch = _scratch(n)
+            ptr, k = cells.buffer_info()
+            if not lib.to_sources(w, s, width, height, ptr, k, scratch[5], scratch[3]):
+                return scratch[0].tolist()
     if sum(map(bool, sensed)) < PYTHON_BELOW:
         return bfs_to_sources_reference(walls, sensed, width, height, sources)
     return distances_to_sources(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width,
@@ -753,6 +947,11 @@ def bfs_tree(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src
              blocked: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray]:
     """:func:`bfs`'s distances, and the search tree itself (each cell's parent, -1 for ``src`` and unreached
     cells) instead of every first move: :func:`first_move` then gives the one a strategy needs."""
+    lib = _kernels()
+    if lib is not None:
+        got = _bfs_c(lib, walls, sensed, width, height, src, blocked, "tree")
+        if got is not None:
+            return got
     n = width * height
     nb, ins = _grid(width, height)
     edge = ins & ((walls[:, None] & _BITS) == 0) & sensed[:, None]
@@ -769,6 +968,11 @@ def bfs_tree(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src
 def bfs(walls: np.ndarray, sensed: np.ndarray, width: int, height: int, src: int,
         blocked: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray]:
     """:func:`bfs_flat` on flat arrays (``walls`` uint8, ``sensed`` bool), returning int64 arrays."""
+    lib = _kernels()
+    if lib is not None:
+        got = _bfs_c(lib, walls, sensed, width, height, src, blocked, "arrays")
+        if got is not None:
+            return got
     if np.count_nonzero(sensed) < PYTHON_BELOW:
         dist, first = bfs_flat_reference(walls.tolist(), sensed.tolist(), width, height, src, blocked)
         return np.array(dist, dtype=np.int64), np.array(first, dtype=np.int64)
@@ -787,6 +991,20 @@ def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, heig
     """:func:`bfs_to_sources` on flat arrays (``walls`` uint8, ``sensed`` bool), returning an int64 array: a
     breadth-first search from a virtual cell whose edges lead to every source, over the reversed edges."""
     n = width * height
+    lib = _kernels()
+    if lib is not None:
+        w, s = _bytes_of(walls, n), _bytes_of(sensed, n)
+        if isinstance(sources, np.ndarray):
+            cells = sources if sources.dtype == np.int64 and sources.flags.c_contiguous else \
+                np.ascontiguousarray(sources, dtype=np.int64) if sources.dtype.kind in "iu" else None
+            ptr, k = (cells.ctypes.data, cells.size) if cells is not None and cells.ndim == 1 else (None, -1)
+        else:
+            cells = _cells_of(sources)
+            ptr, k = cells.buffer_info() if cells is not None else (None, -1)
+        if w is not None and s is not None and k >= 0:
+            dist = np.empty(n, dtype=np.int64)
+            if not lib.to_sources(w, s, width, height, ptr, k, dist.ctypes.data, _scratch(n)[3]):
+                return dist
     if np.count_nonzero(sensed) < PYTHON_BELOW:
         got = bfs_to_sources_reference(walls.tolist(), sensed.tolist(), width, height, np.asarray(
             list(sources) if not isinstance(sources, np.ndarray) else sources, dtype=np.int64).tolist())
