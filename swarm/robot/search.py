@@ -779,8 +779,7 @@ def bfs_flat(walls: Sequence[int], sensed: Sequence[bool], width: int, height: i
             return got
     if sum(map(bool, sensed)) < PYTHON_BELOW:
         return bfs_flat_reference(walls, sensed, width, height, src, blocked)
-    dist, first = bfs(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width, height, src,
-                      blocked)
+    dist, first = bfs(_array_of(walls, np.uint8), _array_of(sensed, bool), width, height, src, blocked)
     return dist.tolist(), first.tolist()
 
 
@@ -803,8 +802,13 @@ def bfs_to_sources(walls: Sequence[int], sensed: Sequence[bool], width: int, hei
                 return scratch[0].tolist()
     if sum(map(bool, sensed)) < PYTHON_BELOW:
         return bfs_to_sources_reference(walls, sensed, width, height, sources)
-    return distances_to_sources(np.asarray(walls, dtype=np.uint8), np.asarray(sensed, dtype=bool), width,
-                                height, sources).tolist()
+    return distances_to_sources(_array_of(walls, np.uint8), _array_of(sensed, bool), width, height,
+                                sources).tolist()
+
+
+def _array_of(a: Sequence[int], dtype) -> np.ndarray:
+    """A flat sequence (a list, or bytes as :func:`flat_bytes` gives) as an array for the csgraph path."""
+    return np.frombuffer(a, dtype=np.uint8).astype(dtype) if type(a) is bytes else np.asarray(a, dtype=dtype)
 
 
 _BITS = np.array([_N, _E, _S, _W], dtype=np.uint8)  # the wall that blocks N, E, S, W
