@@ -14,6 +14,7 @@ maze; csgraph's fixed cost is some 190 us; the C kernels cost what they reach pl
 
 from __future__ import annotations
 
+import ctypes
 from array import array
 from bisect import bisect_left
 from heapq import heappop, heappush
@@ -41,7 +42,8 @@ if TYPE_CHECKING:
 # again.
 
 _kmod = None
-_lists: dict[int, tuple[list, list, bytes]] = {}  # id -> (the list, a copy of it, its bytes)
+_lists: dict[int, tuple] = {}  # id -> (the list, a copy of it, its bytes' address, the buffer holding them)
+_old_lists: dict[int, tuple] = {}
 _scratches: dict[int, tuple] = {}  # per map size: the kernels' output buffers and scratch, and their addresses
 #: Bounds for counts passed to C (int64): beyond them the comparisons come out the same.
 _BIG = 1 << 62
@@ -66,6 +68,7 @@ def needs_csgraph() -> bool:
 def _bytes_of(a, n: int):
     """``a`` (bytes, a list of small ints or bools, or a uint8 / bool array) as something ctypes passes as a
     pointer to ``n`` bytes, or None when it cannot be (the caller runs the reference)."""
+    global _lists, _old_lists
     t = type(a)
     if t is bytes:
         return a if len(a) == n else None
@@ -77,13 +80,15 @@ def _bytes_of(a, n: int):
         if len(a) != n:
             return None
         try:
-            b = bytes(a)
+            b = bytearray(a)  # (a bytearray is made faster than bytes)
         except (TypeError, ValueError):  # not small non-negative ints: the reference's arithmetic
             return None
-        if len(_lists) >= 64:
-            _lists.clear()
-        _lists[key] = (a, a.copy(), b)
-        return b
+        if len(_lists) >= 64:  # a new generation; the last one's buffers live on while a call may use them
+            _old_lists, _lists = _lists, {}
+        view = (ctypes.c_char * n).from_buffer(b) if n else None  # keeps b's buffer in place
+        address = ctypes.addressof(view) if n else None
+        _lists[key] = (a, a.copy(), address, view)
+        return address
     if t is np.ndarray and a.size == n and (a.dtype == np.uint8 or a.dtype == np.bool_):
         return a.tobytes() if not a.flags.c_contiguous else a.__array_interface__["data"][0]
     return None
@@ -102,12 +107,13 @@ def _cells_of(cells) -> array | None:
 
 def _scratch(n: int) -> tuple:
     """(dist, first, queue, queue address, zeroed marks' address, dist address, first address) for maps of
-    ``n`` cells: the kernels write into them, the caller copies out what it returns."""
+    ``n`` cells: the kernels write into them, the caller copies out what it returns (int64 arrays of the
+    standard library: their ``tolist`` is faster than numpy's)."""
     got = _scratches.get(n)
     if got is None:
-        dist, first, queue = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-        marks = np.zeros(n, dtype=np.uint8)
-        addr = [x.__array_interface__["data"][0] for x in (queue, marks, dist, first)]
+        dist, first, queue = (array("q", bytes(8 * max(n, 1))) for _ in range(3))
+        marks = array("B", bytes(max(n, 1)))
+        addr = [x.buffer_info()[0] for x in (queue, marks, dist, first)]
         got = _scratches[n] = (dist, first, queue, addr[0], addr[1], addr[2], addr[3], marks)
     return got
 

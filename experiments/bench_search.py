@@ -1,0 +1,129 @@
+"""The grid searches' C kernels against their pure-Python references on the calls real episodes make.
+
+    python -m experiments.bench_search                       # dfs-v3, utility, minpos; 64 robots, japan2016hef
+    python -m experiments.bench_search --robots 16 --ticks 60
+
+One episode per strategy (5% loss, the coverage stop off) is played with the kernels on, and every call the
+strategies make to a search (``bfs_flat``, ``nearest_unvisited``, ``closer_count``, ``GoalField``'s build) is
+recorded with its arguments. The calls are then replayed in their order, through the public function with the
+kernels on (C, the ctypes call and the conversions included: a tick's lists are converted once and reused, as
+in the episode) and through the pure-Python reference, and the thread's CPU time per call is printed (median
+and mean) with the ratio of the totals. The two answers are compared call by call (they must be equal).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+from swarm.robot import kernels, search
+
+CASES = ["dfs-v3", "utility-v1", "minpos-v1"]
+
+
+def _record(sid: str, robots: int, ticks: int, maze: str) -> dict[str, list]:
+    """Every search call of one episode: name -> [(args, kwargs)]."""
+    from swarm.robot.strategies import dfs_v3, frontier_walker, minpos
+    from swarm.sim import simulate
+
+    calls: dict[str, list] = {"bfs_flat": [], "nearest_unvisited": [], "closer_count": [], "GoalField": []}
+    patches = []
+
+    def spy(module, name, key):
+        real = getattr(module, name)
+
+        def wrapped(*args, **kwargs):
+            calls[key].append((args, dict(kwargs)))
+            return real(*args, **kwargs)
+        patches.append((module, name, real))
+        setattr(module, name, wrapped)
+
+    spy(frontier_walker, "bfs_flat", "bfs_flat")
+    spy(dfs_v3, "bfs_flat", "bfs_flat")
+    spy(dfs_v3, "nearest_unvisited", "nearest_unvisited")
+    spy(minpos, "closer_count", "closer_count")
+    real_field = dfs_v3.GoalField
+
+    class Field(real_field):
+        def __init__(self, *args):
+            calls["GoalField"].append((args, {}))
+            super().__init__(*args)
+    patches.append((dfs_v3, "GoalField", real_field))
+    dfs_v3.GoalField = Field
+    try:
+        simulate(maze, sid, robots=robots, loss=0.05, seed=1, max_ticks=ticks, stop_on_coverage=False)
+    finally:
+        for module, name, real in patches:
+            setattr(module, name, real)
+    return calls
+
+
+def _field(*args):
+    f = search.GoalField(*args)
+    return f.dist, f.limit
+
+
+def _field_reference(*args):
+    kernels.set_enabled(False)
+    try:
+        return _field(*args)
+    finally:
+        kernels.set_enabled(True)
+
+
+FUNCS = {
+    "bfs_flat": (search.bfs_flat, search.bfs_flat_reference),
+    "nearest_unvisited": (search.nearest_unvisited, search.nearest_unvisited_reference),
+    "closer_count": (search.closer_count, search.closer_count_reference),
+    "GoalField": (_field, _field_reference),
+}
+
+
+def _time(fn, calls, name: str) -> tuple[list[float], list]:
+    clock = time.thread_time_ns
+    costs, answers = [], []
+    for i, (args, kwargs) in enumerate(calls):
+        if name == "closer_count":  # a stamp its scratch list has never held (the episode wrote its own)
+            args = (*args[:10], -1 - i)
+        t0 = clock()
+        got = fn(*args, **kwargs)
+        costs.append((clock() - t0) / 1000)
+        answers.append(got)
+    return costs, answers
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m experiments.bench_search", description=__doc__.splitlines()[0])
+    p.add_argument("--robots", type=int, default=64)
+    p.add_argument("--ticks", type=int, default=100)
+    p.add_argument("--maze", default="japan2016hef")
+    p.add_argument("--strategy", nargs="+", default=CASES)
+    args = p.parse_args(argv)
+    kernels.set_enabled(True)
+    if kernels.load() is None:
+        p.error(f"no compiled kernels: {kernels.reason}")
+    print(f"search calls of {args.robots} robots, {args.maze}, 5% loss, {args.ticks} ticks; "
+          f"load average {os.getloadavg()[0]:.2f}; CPU us per call, kernel (C) vs reference (Python)")
+    for sid in args.strategy:
+        calls = _record(sid, args.robots, args.ticks, args.maze)
+        for name, got in calls.items():
+            if not got:
+                continue
+            fast, slow = FUNCS[name]
+            if name == "GoalField":
+                ref_costs, ref = _time(slow, got, name)
+            else:
+                kernels.set_enabled(False)  # the references alone (the csgraph path is not taken by them)
+                ref_costs, ref = _time(slow, got, name)
+                kernels.set_enabled(True)
+            c_costs, c = _time(fast, got, name)
+            assert c == ref, f"{sid} {name}: the kernel's answers differ from the reference's"
+            print(f"  {sid:11s} {name:18s} {len(got):7d} calls  C median {statistics.median(c_costs):7.1f} "
+                  f"mean {statistics.fmean(c_costs):7.1f}   Python median {statistics.median(ref_costs):7.1f} "
+                  f"mean {statistics.fmean(ref_costs):7.1f}   {sum(ref_costs) / sum(c_costs):5.1f}x")
+
+
+if __name__ == "__main__":
+    main()
