@@ -1,6 +1,6 @@
 """The grid searches' C kernels against their pure-Python references on the calls real episodes make.
 
-    python -m experiments.bench_search                       # dfs-v3, utility, minpos; 64 robots, japan2016hef
+    python -m experiments.bench_search               # dfs-v3, utility, minpos; 64 robots, japan2016hef
     python -m experiments.bench_search --robots 16 --ticks 60
 
 One episode per strategy (5% loss, the coverage stop off) is played with the kernels on, and every call the
@@ -95,7 +95,8 @@ def _time(fn, calls, name: str) -> tuple[list[float], list]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m experiments.bench_search", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m experiments.bench_search",
+                                description=__doc__.splitlines()[0])
     p.add_argument("--robots", type=int, default=64)
     p.add_argument("--ticks", type=int, default=100)
     p.add_argument("--maze", default="japan2016hef")
@@ -121,7 +122,8 @@ def main(argv: list[str] | None = None) -> None:
             c_costs, c = _time(fast, got, name)
             assert c == ref, f"{sid} {name}: the kernel's answers differ from the reference's"
             print(f"  {sid:11s} {name:18s} {len(got):7d} calls  C median {statistics.median(c_costs):7.1f} "
-                  f"mean {statistics.fmean(c_costs):7.1f}   Python median {statistics.median(ref_costs):7.1f} "
+                  f"mean {statistics.fmean(c_costs):7.1f}   Python median "
+                  f"{statistics.median(ref_costs):7.1f} "
                   f"mean {statistics.fmean(ref_costs):7.1f}   {sum(ref_costs) / sum(c_costs):5.1f}x")
 
 

@@ -112,7 +112,7 @@ def test_single_source_searches_equal_the_reference(either):
 def test_the_compiled_tree_is_csgraphs_tree():
     kernels.set_enabled(False)
     try:
-        want = [bfs_tree(walls, sensed, W, H, src, blocked) for W, H, walls, sensed, _, src, blocked in _cases(2)]
+        want = [bfs_tree(walls, sensed, W, H, src, blk) for W, H, walls, sensed, _, src, blk in _cases(2)]
     finally:
         kernels.set_enabled(True)
     if kernels.load() is None:
@@ -155,9 +155,10 @@ def test_the_early_stopping_search_equals_the_reference(either):
         keeps = [None, src, n - 1, 0] + blocked[:1] + unvisited[:1] + unvisited[-1:]
         for keep in keeps:
             for blk in (blocked, ()):
-                ref = nearest_unvisited_reference(walls.tolist(), sensed.tolist(), visited.tolist(), W, H, src,
-                                                  blk, keep)
-                got = nearest_unvisited(walls.tolist(), sensed.tolist(), visited.tolist(), W, H, src, blk, keep)
+                lists = walls.tolist(), sensed.tolist(), visited.tolist()
+                ref = nearest_unvisited_reference(*lists, W, H, src, blk, keep)
+                got = nearest_unvisited(walls.tolist(), sensed.tolist(), visited.tolist(), W, H, src, blk,
+                                        keep)
                 assert got == ref
                 assert nearest_unvisited(walls.tobytes(), sensed.tobytes(), visited.tobytes(), W, H, src, blk,
                                          keep) == ref
@@ -190,8 +191,8 @@ def test_the_backward_count_equals_the_reference(either):
                     ref = closer_count_reference(walls.tolist(), sensed.tolist(), W, H, target, depth, before,
                                                  at, limit, [0] * n, 1)
                     seen = [0] * n
-                    got = closer_count(walls.tolist(), sensed.tolist(), W, H, target, depth, before, at, limit,
-                                       seen, 1)
+                    got = closer_count(walls.tolist(), sensed.tolist(), W, H, target, depth, before, at,
+                                       limit, seen, 1)
                     assert got == ref
 
 
@@ -219,7 +220,8 @@ def test_inputs_a_kernel_declines_get_the_references_answer(either):
     before = [0, 300, 0, 0, 0, 0, 0, 0, 0]
     assert closer_count(walls, sensed, W, H, 0, 2, before, [0] * n, 10**6, [0] * n, 1) == 300
     assert bfs_flat(walls, sensed, W, H, 0, [-1]) == bfs_flat_reference(walls, sensed, W, H, 0, [-1])
-    assert bfs_flat(walls, sensed, W, H, 0, iter([4])) == bfs_flat_reference(walls, sensed, W, H, 0, iter([4]))
+    want = bfs_flat_reference(walls, sensed, W, H, 0, iter([4]))
+    assert bfs_flat(walls, sensed, W, H, 0, iter([4])) == want
     assert nearest_unvisited(walls, sensed, [True] * (n - 1) + [False], W, H, 0, iter([5])) == \
         nearest_unvisited_reference(walls, sensed, [True] * (n - 1) + [False], W, H, 0, iter([5]))
     assert bfs_flat([np.int64(0)] * n, sensed, W, H, 4) == bfs_flat_reference(walls, sensed, W, H, 4)

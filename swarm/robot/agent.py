@@ -61,9 +61,10 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
-        if width * height >= search.PYTHON_BELOW:
-            # Maps this large reach csgraph's searches: scipy is imported here, at setup, not inside a later
-            # tick in which a whole team crosses the threshold at once (~0.3 s of CPU a robot).
+        if width * height >= search.PYTHON_BELOW and search.needs_csgraph():
+            # Maps this large reach csgraph's searches (without the compiled kernels): scipy is imported here,
+            # at setup, not inside a later tick in which a whole team crosses the threshold at once (~0.3 s of
+            # CPU a robot).
             search.load_csgraph()
         try:
             self.strategy = cls(robot_id, n_robots, width, height, rng, params)

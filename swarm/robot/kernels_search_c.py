@@ -150,10 +150,22 @@ int64_t search_goal_field(const uint8_t *walls, const uint8_t *sensed, int64_t w
         d++;
         for (int64_t i = lo; i < hi; i++) {
             int64_t c = queue[i], x = c % width, p;
-            if (c >= width) { p = c - width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 4)) { dist[p] = d; queue[tail++] = p; } }
-            if (x < width - 1) { p = c + 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 8)) { dist[p] = d; queue[tail++] = p; } }
-            if (c < last_row) { p = c + width; if (dist[p] < 0 && sensed[p] && !(walls[p] & 1)) { dist[p] = d; queue[tail++] = p; } }
-            if (x > 0) { p = c - 1; if (dist[p] < 0 && sensed[p] && !(walls[p] & 2)) { dist[p] = d; queue[tail++] = p; } }
+            if (c >= width) {
+                p = c - width;
+                if (dist[p] < 0 && sensed[p] && !(walls[p] & 4)) { dist[p] = d; queue[tail++] = p; }
+            }
+            if (x < width - 1) {
+                p = c + 1;
+                if (dist[p] < 0 && sensed[p] && !(walls[p] & 8)) { dist[p] = d; queue[tail++] = p; }
+            }
+            if (c < last_row) {
+                p = c + width;
+                if (dist[p] < 0 && sensed[p] && !(walls[p] & 1)) { dist[p] = d; queue[tail++] = p; }
+            }
+            if (x > 0) {
+                p = c - 1;
+                if (dist[p] < 0 && sensed[p] && !(walls[p] & 2)) { dist[p] = d; queue[tail++] = p; }
+            }
         }
         lo = hi;
         hi = tail;

@@ -1,8 +1,8 @@
 """Grid searches on a robot's own map, shared by the strategies.
 
 The searches run in compiled code. With the C kernels (:mod:`swarm.robot.kernels`, source in
-:mod:`swarm.robot.kernels_search_c`) each search is its reference's FIFO in C, statement for statement; without
-them (``MAZESWARM_KERNELS=0``, no compiler, or an input a kernel declines) small maps take the pure-Python
+:mod:`swarm.robot.kernels_search_c`) each search is its reference's FIFO in C, statement for statement;
+without them (``MAZESWARM_KERNELS=0``, no compiler, or an input a kernel declines) small maps take the pure-Python
 references and large ones scipy.sparse.csgraph's breadth-first traversal over the map's known-open edges (a
 CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal order is the plain
 FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few numpy passes, as
@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 _kmod = None
 _lists: dict[int, tuple] = {}  # id -> (the list, a copy of it, its bytes' address, the buffer holding them)
 _old_lists: dict[int, tuple] = {}
-_scratches: dict[int, tuple] = {}  # per map size: the kernels' output buffers and scratch, and their addresses
+_scratches: dict[int, tuple] = {}  # per map size: the kernels' outputs and scratch, and their addresses
 #: Bounds for counts passed to C (int64): beyond them the comparisons come out the same.
 _BIG = 1 << 62
 
@@ -495,7 +495,7 @@ class GoalField:
         self.walls, self.sensed = walls, sensed  # the map the distances are for
         n = width * height
         lib = _kernels()
-        if lib is not None and type(walls) is bytes and type(sensed) is bytes and len(walls) == len(sensed) == n:
+        if lib is not None and type(walls) is type(sensed) is bytes and len(walls) == len(sensed) == n:
             scratch = _scratch(n)
             limit = lib.search_goal_field(walls, sensed, width, height, goal, src, scratch[5], scratch[3])
             if limit >= 0:
