@@ -1,14 +1,15 @@
-"""The grid searches' C kernels against their pure-Python references on the calls real episodes make.
+"""The grid searches' C kernels against their fallback on the calls real episodes make.
 
-    python -m experiments.bench_search               # dfs-v3, utility, minpos; 64 robots, japan2016hef
+    python -m experiments.bench_search               # dfs-v3, utility, minpos, frontier; 64 robots, 32x32
     python -m experiments.bench_search --robots 16 --ticks 60
 
 One episode per strategy (5% loss, the coverage stop off) is played with the kernels on, and every call the
-strategies make to a search (``bfs_flat``, ``nearest_unvisited``, ``closer_count``, ``GoalField``'s build) is
-recorded with its arguments. The calls are then replayed in their order, through the public function with the
-kernels on (C, the ctypes call and the conversions included: a tick's lists are converted once and reused, as
-in the episode) and through the pure-Python reference, and the thread's CPU time per call is printed (median
-and mean) with the ratio of the totals. The two answers are compared call by call (they must be equal).
+strategies make to a search (``bfs_flat``, ``bfs``, ``nearest_unvisited``, ``closer_count``, ``GoalField``'s
+build) is recorded with its arguments. The calls are then replayed in their order through the public function,
+with the kernels off (the fallback: the pure-Python reference, or csgraph from 1,000 sensed cells) and on (C,
+the ctypes call and the conversions included: a tick's lists are converted once and reused, as in the
+episode), and the thread's CPU time per call is printed (median and mean) with the ratio of the totals. The
+two answers are compared call by call (they must be equal).
 """
 
 from __future__ import annotations
@@ -18,24 +19,28 @@ import os
 import statistics
 import time
 
+import numpy as np
+
 from swarm.robot import kernels, search
 
-CASES = ["dfs-v3", "utility-v1", "minpos-v1"]
+CASES = ["dfs-v3", "utility-v1", "minpos-v1", "frontier-v1"]
 
 
 def _record(sid: str, robots: int, ticks: int, maze: str) -> dict[str, list]:
     """Every search call of one episode: name -> [(args, kwargs)]."""
-    from swarm.robot.strategies import dfs_v3, frontier_walker, minpos
+    from swarm.robot.strategies import dfs_v3, frontier, frontier_walker, minpos
     from swarm.sim import simulate
 
-    calls: dict[str, list] = {"bfs_flat": [], "nearest_unvisited": [], "closer_count": [], "GoalField": []}
+    calls: dict[str, list] = {"bfs_flat": [], "bfs": [], "nearest_unvisited": [], "closer_count": [],
+                              "GoalField": []}
     patches = []
 
     def spy(module, name, key):
         real = getattr(module, name)
 
-        def wrapped(*args, **kwargs):
-            calls[key].append((args, dict(kwargs)))
+        def wrapped(*args, **kwargs):  # arrays copied: they are views of a map that goes on changing
+            kept = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+            calls[key].append((kept, dict(kwargs)))
             return real(*args, **kwargs)
         patches.append((module, name, real))
         setattr(module, name, wrapped)
@@ -44,6 +49,7 @@ def _record(sid: str, robots: int, ticks: int, maze: str) -> dict[str, list]:
     spy(dfs_v3, "bfs_flat", "bfs_flat")
     spy(dfs_v3, "nearest_unvisited", "nearest_unvisited")
     spy(minpos, "closer_count", "closer_count")
+    spy(frontier, "bfs", "bfs")
     real_field = dfs_v3.GoalField
 
     class Field(real_field):
@@ -65,20 +71,13 @@ def _field(*args):
     return f.dist, f.limit
 
 
-def _field_reference(*args):
-    kernels.set_enabled(False)
-    try:
-        return _field(*args)
-    finally:
-        kernels.set_enabled(True)
+def _bfs(*args):
+    dist, first = search.bfs(*args)
+    return dist.tolist(), first.tolist()
 
 
-FUNCS = {
-    "bfs_flat": (search.bfs_flat, search.bfs_flat_reference),
-    "nearest_unvisited": (search.nearest_unvisited, search.nearest_unvisited_reference),
-    "closer_count": (search.closer_count, search.closer_count_reference),
-    "GoalField": (_field, _field_reference),
-}
+FUNCS = {"bfs_flat": search.bfs_flat, "bfs": _bfs, "nearest_unvisited": search.nearest_unvisited,
+         "closer_count": search.closer_count, "GoalField": _field}
 
 
 def _time(fn, calls, name: str) -> tuple[list[float], list]:
@@ -106,23 +105,19 @@ def main(argv: list[str] | None = None) -> None:
     if kernels.load() is None:
         p.error(f"no compiled kernels: {kernels.reason}")
     print(f"search calls of {args.robots} robots, {args.maze}, 5% loss, {args.ticks} ticks; "
-          f"load average {os.getloadavg()[0]:.2f}; CPU us per call, kernel (C) vs reference (Python)")
+          f"load average {os.getloadavg()[0]:.2f}; CPU us per call, C kernel vs fallback")
     for sid in args.strategy:
         calls = _record(sid, args.robots, args.ticks, args.maze)
         for name, got in calls.items():
             if not got:
                 continue
-            fast, slow = FUNCS[name]
-            if name == "GoalField":
-                ref_costs, ref = _time(slow, got, name)
-            else:
-                kernels.set_enabled(False)  # the references alone (the csgraph path is not taken by them)
-                ref_costs, ref = _time(slow, got, name)
-                kernels.set_enabled(True)
-            c_costs, c = _time(fast, got, name)
+            kernels.set_enabled(False)  # the fallback: the Python reference, csgraph from 1000 sensed cells
+            ref_costs, ref = _time(FUNCS[name], got, name)
+            kernels.set_enabled(True)
+            c_costs, c = _time(FUNCS[name], got, name)
             assert c == ref, f"{sid} {name}: the kernel's answers differ from the reference's"
             print(f"  {sid:11s} {name:18s} {len(got):7d} calls  C median {statistics.median(c_costs):7.1f} "
-                  f"mean {statistics.fmean(c_costs):7.1f}   Python median "
+                  f"mean {statistics.fmean(c_costs):7.1f}   fallback median "
                   f"{statistics.median(ref_costs):7.1f} "
                   f"mean {statistics.fmean(ref_costs):7.1f}   {sum(ref_costs) / sum(c_costs):5.1f}x")
 

@@ -44,7 +44,9 @@ if TYPE_CHECKING:
 _kmod = None
 _lists: dict[int, tuple] = {}  # id -> (the list, a copy of it, its bytes' address, the buffer holding them)
 _old_lists: dict[int, tuple] = {}
-_scratches: dict[int, tuple] = {}  # per map size: the kernels' outputs and scratch, and their addresses
+# Per map size: the kernels' outputs and scratch, and their addresses. Per process, not per thread: a
+# robot's searches run on one thread (as the learners' kernels' buffers in swarm.robot.kernels).
+_scratches: dict[int, tuple] = {}
 #: Bounds for counts passed to C (int64): beyond them the comparisons come out the same.
 _BIG = 1 << 62
 
