@@ -14,13 +14,14 @@ two answers are compared call by call (they must be equal).
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
 
 import numpy as np
 
+from swarm.config import ConfigError
+from swarm.flag_types import Parser, add_list, int_range
 from swarm.robot import kernels, search
 
 CASES = ["dfs-v3", "utility-v1", "minpos-v1", "frontier-v1"]
@@ -94,12 +95,11 @@ def _time(fn, calls, name: str) -> tuple[list[float], list]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m experiments.bench_search",
-                                description=__doc__.splitlines()[0])
-    p.add_argument("--robots", type=int, default=64)
-    p.add_argument("--ticks", type=int, default=100)
-    p.add_argument("--maze", default="japan2016hef")
-    p.add_argument("--strategy", nargs="+", default=CASES)
+    p = Parser(prog="python -m experiments.bench_search", description=__doc__.splitlines()[0])
+    p.add_argument("--robots", type=int_range(1, 256), default=64, help="team size (default 64)")
+    p.add_argument("--ticks", type=int_range(1, 100_000), default=100, help="ticks of each episode (default 100)")
+    p.add_argument("--maze", default="japan2016hef", help="maze (default japan2016hef)")
+    add_list(p, "--strategy", default=CASES, help=f"strategies (default {', '.join(CASES)})")
     args = p.parse_args(argv)
     kernels.set_enabled(True)
     if kernels.load() is None:
@@ -107,7 +107,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"search calls of {args.robots} robots, {args.maze}, 5% loss, {args.ticks} ticks; "
           f"load average {os.getloadavg()[0]:.2f}; CPU us per call, C kernel vs fallback")
     for sid in args.strategy:
-        calls = _record(sid, args.robots, args.ticks, args.maze)
+        try:
+            calls = _record(sid, args.robots, args.ticks, args.maze)
+        except ConfigError as e:  # an unknown maze or strategy: said as the flags' errors are
+            p.error(str(e))
         for name, got in calls.items():
             if not got:
                 continue
