@@ -5,6 +5,11 @@ not a fallback, answer when they are on; and whole episodes digested both ways."
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -258,13 +263,27 @@ def test_an_episode_plays_the_same_with_the_kernels_on_and_off(sid, maze, robots
     assert on == off
 
 
-def test_with_the_kernels_on_large_maps_need_no_scipy():
+_LARGE_MAP_ROBOT = """
+import sys
+import numpy as np
+from swarm.robot.agent import Agent
+from swarm.robot import search
+agent = Agent(0, 4, 64, 64, "frontier", 1)
+walls, sensed = np.zeros(64 * 64, dtype=np.uint8), np.ones(64 * 64, dtype=bool)
+search.bfs(walls, sensed, 64, 64, 0)
+search.distances_to_sources(walls, sensed, 64, 64, np.array([5, 99]))
+search.bfs_flat(walls.tolist(), sensed.tolist(), 64, 64, 0)
+print("scipy" in sys.modules)
+"""
+
+
+@pytest.mark.parametrize("on", [True, False], ids=["kernels-on", "kernels-off"])
+def test_a_robot_on_a_large_map_imports_scipy_only_without_the_kernels(on):
+    # scipy costs each robot process about 24 MB of RSS; with the kernels no search needs it.
     kernels.set_enabled(True)
-    if kernels.load() is None:
+    if on and kernels.load() is None:
         _skip_without_kernels()
-    assert not search.needs_csgraph()
-    kernels.set_enabled(False)
-    try:
-        assert search.needs_csgraph()
-    finally:
-        kernels.set_enabled(True)
+    env = {**os.environ, "MAZESWARM_KERNELS": "1" if on else "0"}
+    out = subprocess.run([sys.executable, "-c", _LARGE_MAP_ROBOT], env=env, capture_output=True, text=True,
+                         timeout=120, cwd=Path(__file__).resolve().parents[1], check=True)
+    assert out.stdout.split() == [str(not on)]

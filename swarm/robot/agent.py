@@ -19,7 +19,7 @@ import msgpack
 from swarm import seeding
 from swarm.grid import BROADCAST, STAY, WEST
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, RobotSetup, pack
-from swarm.robot import search
+from swarm.robot import kernels, search
 from swarm.robot.comm import unwrap_payloads
 from swarm.robot.strategies import load
 from swarm.robot.strategy import Strategy, StrategyError
@@ -61,10 +61,10 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
-        if width * height >= search.PYTHON_BELOW and search.needs_csgraph():
-            # Maps this large reach csgraph's searches (without the compiled kernels): scipy is imported here,
-            # at setup, not inside a later tick in which a whole team crosses the threshold at once (~0.3 s of
-            # CPU a robot).
+        # The compiled kernels (the searches' and the learners'), loaded here at set-up. Without them maps this
+        # large reach csgraph's searches: scipy is imported here, at setup, not inside a later tick in which a
+        # whole team crosses the threshold at once (~0.3 s of CPU a robot); with them no search needs it.
+        if kernels.load() is None and width * height >= search.PYTHON_BELOW:
             search.load_csgraph()
         try:
             self.strategy = cls(robot_id, n_robots, width, height, rng, params)

@@ -580,3 +580,6 @@ def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, insid
     if k < 0:
         return False
     return out[0, :k], out[1, :k], out[2, :k]
+
+
+search.attach_kernels(sys.modules[__name__])  # the searches run in this library (search cannot import it)

@@ -35,7 +35,10 @@ if TYPE_CHECKING:
 
 
 # -- the compiled kernels' side ------------------------------------------------------------------------------
-# The kernels (swarm.robot.kernels, which imports this module: imported here on first use) take flat bytes or
+# The kernels' library is swarm.robot.kernels's. That module imports this one (its fallbacks are these
+# searches), so this one cannot import it: it hands itself over when it is imported (attach_kernels), and
+# until then every search takes its fallback (the same bits). Agent imports it, so every robot, in its own
+# process or in the simulator, searches in C when the kernels are on. The kernels take flat bytes or
 # arrays. A robot's tick passes the same lists to several searches (flat_map's walls and sensed, minpos's
 # counts); their bytes are kept with a copy of the list, and reused while the same list object still equals
 # its copy (a comparison costs ~1 us, a conversion ~12 us on 32x32), so a list changed in place is converted
@@ -51,20 +54,18 @@ _scratches: dict[int, tuple] = {}
 _BIG = 1 << 62
 
 
-def _kernels():
-    """The compiled kernels' library, or None when they are off."""
+def attach_kernels(module) -> None:
+    """Search with the library of ``module`` (swarm.robot.kernels, which calls this when it is imported)."""
     global _kmod
+    _kmod = module
+
+
+def _kernels():
+    """The compiled kernels' library, or None when they are off (or swarm.robot.kernels is not imported)."""
     k = _kmod
     if k is None:
-        from swarm.robot import kernels as k
-        _kmod = k
+        return None
     return k._lib if k._tried else k.load()
-
-
-def needs_csgraph() -> bool:
-    """Whether large maps' searches will need scipy's csgraph here (the compiled kernels are off): a process
-    then imports it at set-up (:func:`load_csgraph`), else never (about 24 MB of RSS a robot process)."""
-    return _kernels() is None
 
 
 def _bytes_of(a, n: int):
