@@ -50,6 +50,9 @@ _old_lists: dict[int, tuple] = {}
 # Per map size: the kernels' outputs and scratch, and their addresses. Per process, not per thread: a
 # robot's searches run on one thread (as the learners' kernels' buffers in swarm.robot.kernels).
 _scratches: dict[int, tuple] = {}
+#: Lists kept per generation: a tick's searches reuse a handful (minpos: 4); the two generations hold about
+#: 32 * 17 bytes per cell (0.5 MB on 32x32, 2.2 MB on 64x64).
+_GENERATION = 16
 #: Bounds for counts passed to C (int64): beyond them the comparisons come out the same.
 _BIG = 1 << 62
 
@@ -86,7 +89,7 @@ def _bytes_of(a, n: int):
             b = bytearray(a)  # (a bytearray is made faster than bytes)
         except (TypeError, ValueError):  # not small non-negative ints: the reference's arithmetic
             return None
-        if len(_lists) >= 64:  # a new generation; the last one's buffers live on while a call may use them
+        if len(_lists) >= _GENERATION:  # a new one; the last one's buffers live on while a call may use them
             _old_lists, _lists = _lists, {}
         view = (ctypes.c_char * n).from_buffer(b) if n else None  # keeps b's buffer in place
         address = ctypes.addressof(view) if n else None
