@@ -97,7 +97,8 @@ def _time(fn, calls, name: str) -> tuple[list[float], list]:
 def main(argv: list[str] | None = None) -> None:
     p = Parser(prog="python -m experiments.bench_search", description=__doc__.splitlines()[0])
     p.add_argument("--robots", type=int_range(1, 256), default=64, help="team size (default 64)")
-    p.add_argument("--ticks", type=int_range(1, 100_000), default=100, help="ticks of each episode (default 100)")
+    p.add_argument("--ticks", type=int_range(1, 100_000), default=100,
+                   help="ticks of each episode (default 100)")
     p.add_argument("--maze", default="japan2016hef", help="maze (default japan2016hef)")
     add_list(p, "--strategy", default=CASES, help=f"strategies (default {', '.join(CASES)})")
     args = p.parse_args(argv)

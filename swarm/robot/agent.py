@@ -61,9 +61,10 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
-        # The compiled kernels (the searches' and the learners'), loaded here at set-up. Without them maps this
-        # large reach csgraph's searches: scipy is imported here, at setup, not inside a later tick in which a
-        # whole team crosses the threshold at once (~0.3 s of CPU a robot); with them no search needs it.
+        # The compiled kernels (the searches' and the learners'), loaded here at set-up. Without them maps
+        # this large reach csgraph's searches: scipy is imported here, at setup, not inside a later tick in
+        # which a whole team crosses the threshold at once (~0.3 s of CPU a robot); with them no search
+        # needs it.
         if kernels.load() is None and width * height >= search.PYTHON_BELOW:
             search.load_csgraph()
         try:

@@ -2,14 +2,15 @@
 
 The searches run in compiled code. With the C kernels (:mod:`swarm.robot.kernels`, source in
 :mod:`swarm.robot.kernels_search_c`) each search is its reference's FIFO in C, statement for statement;
-without them (``MAZESWARM_KERNELS=0``, no compiler, or an input a kernel declines) small maps take the pure-Python
-references and large ones scipy.sparse.csgraph's breadth-first traversal over the map's known-open edges (a
-CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal order is the plain
-FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few numpy passes, as
-many as the bits of the longest distance). ``*_reference`` are the plain pure-Python searches, kept as the
-specification the tests compare both paths with (exact equality, tie orders included); docs/performance.md
-gives the measurements behind the choices (a numpy wavefront costs one pass per distance, hundreds in a
-maze; csgraph's fixed cost is some 190 us; the C kernels cost what they reach plus a ctypes call).
+without them (``MAZESWARM_KERNELS=0``, no compiler, or an input a kernel declines) small maps take the
+pure-Python references and large ones scipy.sparse.csgraph's breadth-first traversal over the map's
+known-open edges (a CSR graph built with numpy, each cell's edges in the order N, E, S, W, so its traversal
+order is the plain FIFO's), then distances and first moves from the traversal tree by pointer doubling (a few
+numpy passes, as many as the bits of the longest distance). ``*_reference`` are the plain pure-Python
+searches, kept as the specification the tests compare both paths with (exact equality, tie orders
+included); docs/performance.md gives the measurements behind the choices (a numpy wavefront costs one pass
+per distance, hundreds in a maze; csgraph's fixed cost is some 190 us; the C kernels cost what they reach
+plus a ctypes call).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ if TYPE_CHECKING:
 # process or in the simulator, searches in C when the kernels are on. The kernels take flat bytes or
 # arrays. A robot's tick passes the same lists to several searches (flat_map's walls and sensed, minpos's
 # counts); their bytes are kept with a copy of the list, and reused while the same list object still equals
-# its copy (a comparison costs ~1 us, a conversion ~12 us on 32x32), so a list changed in place is converted
+# its copy (a comparison costs ~1 us, a conversion ~4-10 us on 32x32), so a list changed in place is converted
 # again.
 
 _kmod = None
