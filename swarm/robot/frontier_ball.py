@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 
+import numpy as np
+
 from swarm.grid import E as _E
 from swarm.grid import EAST, NORTH, SOUTH, WEST
 from swarm.grid import N as _N
@@ -140,3 +142,98 @@ class FrontierBall:
                 break
         self._next = i
         self.done = i >= len(queue)
+
+
+class CompiledBall:
+    """:class:`FrontierBall` in C (swarm.robot.kernels_ball_c), on the known map's own arrays: the same FIFO,
+    so the same lists at every stop (the tests compare both at every layer and after stops within one).
+
+    ``dist`` and ``first`` are int64 arrays (views of one block: they stay valid after the search is gone);
+    ``frontier`` is the list of the frontier cells reached so far. Build it with :func:`ball`.
+    """
+
+    def __init__(self, lib, m, src: int, blocked: Iterable[int] = ()) -> None:
+        from swarm.robot.kernels import _addr  # the map's arrays keep their address: taken once
+
+        width, height = m.width, m.height
+        n = width * height
+        block = np.empty(4 * n, dtype=np.int64)
+        base = block.__array_interface__["data"][0]
+        self.dist = dist = block[:n]
+        self.first = first = block[n:2 * n]
+        self._frontier = block[3 * n:]
+        dist.fill(-1)
+        first.fill(0)
+        self.blocked = list(blocked)
+        if self.blocked:
+            dist[self.blocked] = -2  # never entered
+        dist[src] = 0
+        block[2 * n] = src  # the queue
+        self._ctx = ctx = np.array([_addr(m.walls), _addr(m.sensed), _addr(m.visited), width, n, src,
+                                    0, 1, 0, 0, base, base + 8 * n, base + 16 * n, base + 24 * n],
+                                   dtype=np.int64)
+        self._addr = ctx.__array_interface__["data"][0]
+        self._expand_c, self._layer_c = lib.ball_expand, lib.ball_layer
+
+    @property
+    def done(self) -> bool:
+        return bool(self._ctx[9])
+
+    @property
+    def frontier(self) -> list[int]:
+        return self._frontier[:int(self._ctx[8])].tolist()
+
+    def reach(self, cell: int) -> int:
+        """As :meth:`FrontierBall.reach`."""
+        dist = self.dist
+        if dist[cell] == -1 and not self._ctx[9]:
+            self._expand_c(self._addr, cell, -1)
+        d = int(dist[cell])
+        return d if d >= 0 else -1
+
+    def grow(self, depth: int) -> None:
+        """As :meth:`FrontierBall.grow`."""
+        if not self._ctx[9]:
+            self._expand_c(self._addr, -1, depth)
+
+    def layers(self) -> Iterator[tuple[int, list[int]]]:
+        """As :meth:`FrontierBall.layers`."""
+        ctx, frontier, layer, addr = self._ctx, self._frontier, self._layer_c, self._addr
+        pos, d = 0, 0
+        while True:
+            d += 1
+            end = layer(addr, d, pos)
+            yield d, frontier[pos:end].tolist()
+            pos = end
+            if ctx[9] and pos >= ctx[8]:
+                return
+
+    def complete(self) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`FrontierBall.complete`, as arrays."""
+        if not self._ctx[9]:
+            self._expand_c(self._addr, -1, -1)
+        if self.blocked:
+            dist = self.dist
+            for b in self.blocked:
+                if dist[b] == -2:
+                    dist[b] = -1
+            self.blocked = []
+        return self.dist, self.first
+
+
+def ball(m, src: int, blocked: Iterable[int] = (), flat: tuple[list[int], list[bool]] | None = None,
+         visited: list[bool] | None = None) -> FrontierBall | CompiledBall:
+    """The search from flat cell ``src`` of the known map ``m`` (explored flags: ``m.visited``) around
+    ``blocked``: in C when the kernels are on, else :class:`FrontierBall` on ``flat`` (``flat_map(m)``) and
+    ``visited`` (``m.visited`` flat), made here when not given."""
+    from swarm.robot import kernels  # lazily: kernels imports the searches
+
+    lib = kernels._lib if kernels._tried else kernels.load()
+    if lib is not None and m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous \
+            and m.visited.flags.c_contiguous and m.walls.dtype == np.uint8:
+        return CompiledBall(lib, m, src, blocked)
+    if flat is None:
+        flat = (m.walls.ravel().tolist(), m.sensed.ravel().tolist())
+    if visited is None:
+        visited = m.visited.ravel().tolist()
+    return FrontierBall(*flat, visited, m.width, m.height, src, blocked)

@@ -64,8 +64,8 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot import intent
-from swarm.robot.frontier_ball import FrontierBall
-from swarm.robot.search import bfs, flat_arrays, flat_map, random_open_move
+from swarm.robot.frontier_ball import FrontierBall, ball as search_ball
+from swarm.robot.search import bfs, flat_arrays, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
@@ -118,8 +118,6 @@ class Frontier(Strategy):
         self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
         self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
         self.share_intent = bool(p["share_intent"])
-        self._visited: list[bool] = []  # this tick's explored flags, flat
-        self._flat: tuple[list[int], list[bool]] = ([], [])  # this tick's walls and sensed flags, flat
 
     def receive(self, src: int, msg: Any) -> None:
         if not self.share_intent:  # the marks only: no teammate's target is ever known
@@ -164,11 +162,11 @@ class Frontier(Strategy):
         """
         W = self.map.width
         tx, ty = target % W, target // W
+        eta, me, radius, oldest = self._eta(cost), self.robot_id, self._conflict_radius, self.t - self._recent
         for j, (jx, jy, jcost, heard) in self.targets.items():
-            if self.t - heard > self._recent:
-                continue
-            mine = (self._eta(cost), self.robot_id)
-            if abs(jx - tx) + abs(jy - ty) < self._conflict_radius and (jcost, j) < mine:
+            # (jcost, j) < (eta, me), the priority order, written out
+            if heard >= oldest and abs(jx - tx) + abs(jy - ty) < radius and (jcost < eta or jcost == eta
+                                                                               and j < me):
                 return True
         return False
 
@@ -238,8 +236,7 @@ class Frontier(Strategy):
         """:meth:`_choose` on this tick's search from ``src`` around ``avoid``, with its distances and first
         moves (the full search's wherever the choice needed them, its cell included). ``walls`` and
         ``sensed`` are the map's flat arrays; the search reads this tick's lists of them."""
-        m = self.map
-        ball = FrontierBall(*self._flat, self._visited, m.width, m.height, src, avoid)
+        ball = search_ball(self.map, src, avoid)
         return self._choose_in(ball), ball.dist, ball.first
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
@@ -248,8 +245,6 @@ class Frontier(Strategy):
         here = (x, y)
         self._settle(here)
         walls, sensed = flat_arrays(m)
-        self._flat = flat_map(m)
-        self._visited = m.visited.ravel().tolist()
         src = y * W + x
         # Cells to keep out of this tick: the one just refused and teammates heard this tick close by (their
         # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
@@ -263,7 +258,7 @@ class Frontier(Strategy):
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            ball = FrontierBall(*self._flat, self._visited, W, H, src)
+            ball = search_ball(m, src)
             choice = self._choose_in(ball)
             dist, first = ball.dist, ball.first
             if choice is not None:

@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot.frontier_ball import FrontierBall
+from swarm.robot.frontier_ball import CompiledBall, FrontierBall
+from swarm.robot.frontier_ball import ball as search_ball
 from swarm.robot import search
 from swarm.robot.intent import IntentMixin, share_intent_param, yields_to
 from swarm.robot.search import FifoSearch, bfs_flat, flat_map, random_open_move
@@ -73,10 +74,9 @@ class FrontierWalker(IntentMixin, Strategy):
         self._stuck = 0  # consecutive ticks with a target but no successful move
         self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
         self._best: tuple[int | None, int, int] = (None, 0, 0)  # (target, lowest cost seen, tick seen)
-        #: The flat walls and sensed lists of this tick's map (for subclasses that search from teammates).
-        self.flat: tuple[list[int], list[bool]] = ([], [])
+        self._flat: tuple[list[int], list[bool]] | None = ([], [])  # None: not made yet this tick
         self._dist_cache: dict[tuple[int, int], np.ndarray] = {}
-        self._visited: list[bool] = []  # this tick's explored flags, flat
+        self._visited: list[bool] | None = []  # this tick's explored flags, flat (None: not made yet)
 
     # -- what a subclass provides -----------------------------------------------------------------------------
     def choose(self, dist: np.ndarray, frontier: np.ndarray, current: int | None) -> int | None:
@@ -95,6 +95,31 @@ class FrontierWalker(IntentMixin, Strategy):
         return self.announce(x, y, self.target, self.eta(cost) if cost >= 0 else -1)
 
     # -- helpers for subclasses ------------------------------------------------------------------------------
+    @property
+    def flat(self) -> tuple[list[int], list[bool]]:
+        """The flat walls and sensed lists of this tick's map (for subclasses that search from teammates),
+        made on first use in a tick (the compiled searches read the map's arrays instead)."""
+        if self._flat is None:
+            self._flat = flat_map(self.map)
+        return self._flat
+
+    @flat.setter
+    def flat(self, value: tuple[list[int], list[bool]]) -> None:
+        self._flat = value
+
+    def _ball(self, src: int, blocked=()) -> FrontierBall | CompiledBall:
+        """This tick's search from ``src`` around ``blocked`` (:func:`swarm.robot.frontier_ball.ball`)."""
+        if self._visited is None and not self._compiled():
+            self._visited = self.map.visited.ravel().tolist()
+        return search_ball(self.map, src, blocked, self._flat if self._flat is not None else None,
+                           self._visited)
+
+    @staticmethod
+    def _compiled() -> bool:
+        from swarm.robot import kernels  # lazily: kernels imports the searches
+
+        return (kernels._lib if kernels._tried else kernels.load()) is not None
+
     def recent_teammates(self, ticks: int) -> dict[int, int]:
         """Teammates heard within the last ``ticks`` ticks -> the flat index of the cell they were heard in."""
         W = self.map.width
@@ -111,7 +136,9 @@ class FrontierWalker(IntentMixin, Strategy):
             if cache and next(iter(cache))[0] != self.t:
                 cache.clear()
             m = self.map
-            if np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
+            if self._compiled():  # the FIFO in C (breadth-first distances are unique: any search's)
+                cache[key] = self._ball(cell).complete()[0]
+            elif np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
                 walls, sensed = self.flat
                 cache[key] = np.asarray(bfs_flat(walls, sensed, m.width, m.height, cell)[0], dtype=np.int64)
             else:  # csgraph on the map's own arrays (bfs_flat would convert this tick's lists back)
@@ -166,15 +193,14 @@ class FrontierWalker(IntentMixin, Strategy):
                 current = c
         return self.choose_in(ball, current)
 
-    def _search(self, walls: list[int], sensed: list[bool], src: int, avoid: set[int],
-                ) -> tuple[int | None, list[int], list[int]]:
+    def _search(self, src: int, avoid: set[int]) -> tuple[int | None, list[int], list[int]]:
         """The choice, the distances and the first moves of this tick's search from ``src`` around
         ``avoid`` (the lists are the full search's wherever the choice needed them, its cell included). A
         strategy that keeps a reachable unexplored target (``keeps_current``) needs only that target's
         distance and first move: the search stops there."""
         m = self.map
         W, H = m.width, m.height
-        ball = FrontierBall(walls, sensed, self._visited, W, H, src, avoid)
+        ball = self._ball(src, avoid)
         reached = False
         if self.keeps_current and self.target is not None and not m.visited[self.target[1], self.target[0]]:
             c = self.target[1] * W + self.target[0]
@@ -183,9 +209,10 @@ class FrontierWalker(IntentMixin, Strategy):
                 return c, ball.dist, ball.first
             reached = True
         if type(self).choose_in is FrontierWalker.choose_in:  # the rule needs the full search
-            if reached and np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
-                dist, first = ball.complete()  # on small maps, finish what the stop began
+            if isinstance(ball, CompiledBall) or reached and np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
+                dist, first = ball.complete()  # in C, or on small maps to finish what the stop began
             else:
+                walls, sensed = self.flat
                 dist, first = bfs_flat(walls, sensed, W, H, src, avoid)  # csgraph on large maps
             return self._pick(dist), dist, first
         return self._pick_in(ball), ball.dist, ball.first
@@ -195,28 +222,27 @@ class FrontierWalker(IntentMixin, Strategy):
         W, H = m.width, m.height
         here = (x, y)
         self._settle(here)
-        walls, sensed = self.flat = flat_map(m)
-        self._visited = m.visited.ravel().tolist()
+        self._flat = self._visited = None  # made on first use (the compiled searches need neither)
         src = y * W + x
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
                     if heard == t and abs(tx - x) + abs(ty - y) <= self._near}
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
-        choice, dist, first = self._search(walls, sensed, src, avoid)
+        choice, dist, first = self._search(src, avoid)
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            choice, dist, first = self._search(walls, sensed, src, set())
+            choice, dist, first = self._search(src, set())
             if choice is not None:
-                nx, ny = move_target(x, y, first[choice])
+                nx, ny = move_target(x, y, int(first[choice]))
                 if ny * W + nx not in avoid:
-                    move = first[choice]
+                    move = int(first[choice])
         elif choice is not None:
-            move = first[choice]
+            move = int(first[choice])
         if choice is not None:
             self.target = (choice % W, choice // W)
-            cost = dist[choice]
+            cost = int(dist[choice])
             self._stuck += 1  # reset by _settle next tick if the move happens
             target, best, since = self._best
             if target != choice or cost < best:
