@@ -237,3 +237,49 @@ def ball(m, src: int, blocked: Iterable[int] = (), flat: tuple[list[int], list[b
     if visited is None:
         visited = m.visited.ravel().tolist()
     return FrontierBall(*flat, visited, m.width, m.height, src, blocked)
+
+
+def nearest_sources(m, cells: list[int], ids: list[int]) -> tuple[np.ndarray, np.ndarray] | None:
+    """For every cell of the known map ``m``: the least distance to it from any of ``cells`` (the FIFO's
+    edges; -1: none reaches it) and the least of ``ids`` (``ids[j]`` belongs to ``cells[j]``) among the cells
+    at that distance; None when the kernels are off. What minpos-v1 needs to see which frontier cells no
+    teammate is closer to, in one search instead of one per frontier cell."""
+    from swarm.robot import kernels  # lazily: kernels imports the searches
+
+    lib = kernels._lib if kernels._tried else kernels.load()
+    if lib is None or not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous
+                           and m.walls.dtype == np.uint8):
+        return None
+    n = m.width * m.height
+    out = np.empty(3 * n, dtype=np.int64)
+    src = np.array([cells, ids], dtype=np.int64)
+    base, sp = out.__array_interface__["data"][0], src.__array_interface__["data"][0]
+    if lib.nearest_sources(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, sp,
+                           sp + 8 * len(cells), len(cells), base, base + 8 * n, base + 16 * n) != 0:
+        return None
+    return out[:n], out[n:2 * n]
+
+
+def minpos_pick(m, fs: np.ndarray, ds: np.ndarray, cells: list[int], ids: list[int], me: int, least: int
+                ) -> int | None:
+    """minpos-v1's loop over the frontier cells ``fs`` at the robot's distances ``ds`` (in the order
+    (distance, flat index)), ranked against the teammates ``ids[j]`` at ``cells[j]``, in C (the loop and
+    :func:`swarm.robot.search.closer_count` as in ``MinPos.choose``; ``least``: no rank is below it); None
+    when the kernels are off."""
+    from swarm.robot import kernels  # lazily: kernels imports the searches
+
+    lib = kernels._lib if kernels._tried else kernels.load()
+    if lib is None or not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous
+                           and m.walls.dtype == np.uint8):
+        return None
+    n = m.width * m.height
+    c, i = np.asarray(cells, dtype=np.int64), np.asarray(ids, dtype=np.int64)
+    counts = np.zeros((4, n), dtype=np.int64)  # before, at, seen, queue
+    counts[0] = np.bincount(c, minlength=n)  # teammates per cell: closer at a smaller distance
+    counts[1] = np.bincount(c[i < me], minlength=n)  # ... with a lower id: closer at the same distance
+    fs = np.ascontiguousarray(fs, dtype=np.int64)
+    ds = np.ascontiguousarray(ds, dtype=np.int64)
+    base = counts.__array_interface__["data"][0]
+    return lib.minpos_pick(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height,
+                           fs.__array_interface__["data"][0], ds.__array_interface__["data"][0], fs.size,
+                           base, base + 8 * n, len(cells) + 1, least, base + 16 * n, base + 24 * n)

@@ -59,6 +59,94 @@ int64_t ball_layer(int64_t *ctx, int64_t d, int64_t pos)
     while (end < flen && dist[frontier[end]] == d) end++;
     return end;
 }
+
+/* minpos-v1's rank-0 test: a breadth-first search forwards (the FIFO's edges: they leave sensed cells
+   through no known wall) from the k cells of the teammates (ids[j] the id of the one at cells[j]): dist[c]
+   = the least distance from any of them (-1: none reaches c), low[c] = the least id among those at that
+   distance (a cell's value is final before it is expanded: the FIFO expands layer after layer). queue: n
+   entries. Returns 1 (nothing useful written) on a cell out of range. */
+int nearest_sources(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height,
+                    const int64_t *cells, const int64_t *ids, int64_t k, int64_t *dist, int64_t *low,
+                    int64_t *queue)
+{
+    int64_t n = width * height, tail = 0, head = 0, last_row = n - width;
+    for (int64_t c = 0; c < n; c++) dist[c] = -1;
+    for (int64_t j = 0; j < k; j++) {
+        int64_t s = cells[j];
+        if (s < 0 || s >= n) return 1;
+        if (dist[s] < 0) { dist[s] = 0; low[s] = ids[j]; queue[tail++] = s; }
+        else if (ids[j] < low[s]) low[s] = ids[j];
+    }
+    while (head < tail) {
+        int64_t c = queue[head++];
+        if (!sensed[c]) continue;
+        int64_t d = dist[c] + 1, x = c % width, l = low[c];
+        int w = walls[c];
+#define SRC_STEP(cond, nbexpr, bit) \
+        if (!(w & (bit)) && (cond)) { int64_t nb = (nbexpr); \
+            if (dist[nb] < 0) { dist[nb] = d; low[nb] = l; queue[tail++] = nb; } \
+            else if (dist[nb] == d && l < low[nb]) low[nb] = l; }
+        SRC_STEP(c >= width, c - width, 1)
+        SRC_STEP(x < width - 1, c + 1, 2)
+        SRC_STEP(c < last_row, c + width, 4)
+        SRC_STEP(x > 0, c - 1, 8)
+#undef SRC_STEP
+    }
+    return 0;
+}
+
+/* search.closer_count (the same count; once it reaches `limit`, some value of at least `limit`), with
+   `queue` (n entries) holding its layers one after the other. */
+static int64_t closer_c(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t n, int64_t target,
+                        int64_t depth, const int64_t *before, const int64_t *at, int64_t limit, int64_t *seen,
+                        int64_t stamp, int64_t *queue)
+{
+    if (depth <= 0) return depth == 0 ? at[target] : 0;
+    int64_t count = before[target];
+    if (count >= limit) return count;
+    seen[target] = stamp;
+    queue[0] = target;
+    int64_t lo = 0, hi = 1, d = 0, last_row = n - width;
+    while (lo < hi && d < depth) {
+        d++;
+        const int64_t *add = d < depth ? before : at;
+        int64_t end = hi;
+        for (int64_t i = lo; i < end; i++) {
+            int64_t c = queue[i], x = c % width, p;
+#define CLOSER_STEP(cond, pexpr, facing) \
+            if (cond) { p = (pexpr); if (seen[p] != stamp && sensed[p] && !(walls[p] & (facing))) { \
+                seen[p] = stamp; queue[hi++] = p; count += add[p]; } }
+            CLOSER_STEP(c >= width, c - width, 4)    /* p north of c moves south into c */
+            CLOSER_STEP(x < width - 1, c + 1, 8)     /* p east of c moves west */
+            CLOSER_STEP(c < last_row, c + width, 1)  /* p south of c moves north */
+            CLOSER_STEP(x > 0, c - 1, 2)             /* p west of c moves east */
+#undef CLOSER_STEP
+        }
+        if (count >= limit) return count;
+        lo = end;
+    }
+    return count;
+}
+
+/* minpos-v1's loop (MinPos.choose): the frontier cells fs[k] at the robot's distances ds[k], in the order
+   (distance, flat index); each one's rank by closer_c, capped at the best rank so far (from `rank`); the
+   first of the least rank wins, and the loop ends at a rank of at most `least` (none can be lower).
+   seen: n zeros; queue: n entries. Returns the cell (-1: none beat `rank`). */
+int64_t minpos_pick(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height,
+                    const int64_t *fs, const int64_t *ds, int64_t nf, const int64_t *before, const int64_t *at,
+                    int64_t rank, int64_t least, int64_t *seen, int64_t *queue)
+{
+    int64_t n = width * height, best = -1;
+    for (int64_t k = 0; k < nf; k++) {
+        int64_t r = closer_c(walls, sensed, width, n, fs[k], ds[k], before, at, rank, seen, k + 1, queue);
+        if (r < rank) {
+            rank = r;
+            best = fs[k];
+            if (r <= least) break;
+        }
+    }
+    return best;
+}
 """
 
 
@@ -69,3 +157,7 @@ def declare(lib: ctypes.CDLL) -> None:
     lib.ball_expand.restype = None
     lib.ball_layer.argtypes = [p, i64, i64]
     lib.ball_layer.restype = i64
+    lib.nearest_sources.argtypes = [p, p, i64, i64, p, p, i64, p, p, p]
+    lib.nearest_sources.restype = ctypes.c_int
+    lib.minpos_pick.argtypes = [p, p, i64, i64, p, p, i64, p, p, i64, i64, p, p]
+    lib.minpos_pick.restype = i64

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swarm.robot.frontier_ball import minpos_pick, nearest_sources
 from swarm.robot.intent import prefer_unclaimed
 from swarm.robot.search import closer_count
 from swarm.robot.strategies.frontier_walker import TRAFFIC, FrontierWalker
@@ -73,12 +74,30 @@ class MinPos(FrontierWalker):
         order = np.lexsort((frontier, mine))
         if not teammates:
             return int(frontier[order[0]])
+        me = self.robot_id
+        least = 0  # no frontier's rank is below this
+        near = nearest_sources(self.map, list(teammates.values()), list(teammates))
+        if near is not None:
+            # Rank 0 means no teammate closer (nor as close with a lower id): one search from all teammates
+            # at once gives each cell its least teammate distance and the least id at that distance. The
+            # first rank-0 frontier in the order is the answer; when there is none, every rank is at least
+            # 1, and the first frontier of rank 1 is.
+            near_d, near_id = near[0][frontier[order]], near[1][frontier[order]]
+            mo = mine[order]
+            free = (near_d < 0) | (near_d > mo) | ((near_d == mo) & (near_id >= me))
+            k = int(np.argmax(free))
+            if free[k]:
+                return int(frontier[order[k]])
+            least = 1
+            best = minpos_pick(self.map, frontier[order], mo, list(teammates.values()), list(teammates), me,
+                               least)
+            if best is not None:
+                return best
         walls, sensed = self.flat
         W, H = self.map.width, self.map.height
         n = W * H
         before = [0] * n  # teammates per cell: closer at a smaller distance
         at = [0] * n  # teammates per cell with a lower id: closer at the same distance
-        me = self.robot_id
         for j, cell in teammates.items():
             before[cell] += 1
             if j < me:
@@ -89,6 +108,6 @@ class MinPos(FrontierWalker):
             rank = closer_count(walls, sensed, W, H, f, d, before, at, best_rank, seen, stamp)
             if rank < best_rank:
                 best_rank, best = rank, f
-                if rank == 0:
+                if rank <= least:
                     break
         return best
