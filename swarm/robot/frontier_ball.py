@@ -283,3 +283,25 @@ def minpos_pick(m, fs: np.ndarray, ds: np.ndarray, cells: list[int], ids: list[i
     return lib.minpos_pick(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height,
                            fs.__array_interface__["data"][0], ds.__array_interface__["data"][0], fs.size,
                            base, base + 8 * n, len(cells) + 1, least, base + 16 * n, base + 24 * n)
+
+
+_queues: dict[int, np.ndarray] = {}  # per map size: a FIFO's scratch
+
+
+def distances(m, src: int) -> np.ndarray | None:
+    """The distances of :func:`swarm.robot.search.bfs_flat_reference` from flat cell ``src`` of the known
+    map ``m`` (nothing blocked), as a new int64 array, in C; None when the kernels are off."""
+    from swarm.robot import kernels  # lazily: kernels imports the searches
+
+    lib = kernels._lib if kernels._tried else kernels.load()
+    if lib is None or not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous
+                           and m.walls.dtype == np.uint8):
+        return None
+    n = m.width * m.height
+    queue = _queues.get(n)
+    if queue is None:
+        queue = _queues[n] = np.empty(n, dtype=np.int64)
+    dist = np.empty(n, dtype=np.int64)
+    lib.ball_distances(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, src,
+                       dist.__array_interface__["data"][0], kernels._addr(queue))
+    return dist

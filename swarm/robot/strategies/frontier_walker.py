@@ -36,6 +36,7 @@ import numpy as np
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot.frontier_ball import CompiledBall, FrontierBall
 from swarm.robot.frontier_ball import ball as search_ball
+from swarm.robot.frontier_ball import distances
 from swarm.robot import search
 from swarm.robot.intent import IntentMixin, share_intent_param, yields_to
 from swarm.robot.search import FifoSearch, bfs_flat, flat_map, random_open_move
@@ -136,8 +137,9 @@ class FrontierWalker(IntentMixin, Strategy):
             if cache and next(iter(cache))[0] != self.t:
                 cache.clear()
             m = self.map
-            if self._compiled():  # the FIFO in C (breadth-first distances are unique: any search's)
-                cache[key] = self._ball(cell).complete()[0]
+            got = distances(m, cell)  # in C (breadth-first distances are unique: any search's)
+            if got is not None:
+                cache[key] = got
             elif np.count_nonzero(m.sensed) < search.PYTHON_BELOW:
                 walls, sensed = self.flat
                 cache[key] = np.asarray(bfs_flat(walls, sensed, m.width, m.height, cell)[0], dtype=np.int64)

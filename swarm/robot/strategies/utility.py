@@ -110,20 +110,28 @@ class Utility(TargetAnnouncer):
             pending.append((j, cell))
         if assigned:
             utility = self._discount_all(utility, fx, fy, np.array(assigned, dtype=np.int64))
-        # Costs in moves for every robot (teammates' speed periods are unknown without a team file).
-        free: list[tuple[int, np.ndarray]] = [(self.robot_id, dist[frontier])]
+        # Costs in moves for every robot (teammates' speed periods are unknown without a team file). Each
+        # free robot: [id, beta * its costs, its best score, where, the utility there]. A round lowers the
+        # utility only (never raises it); where a robot's best cell kept its utility, its score there is the
+        # same number and every other score is at most what it was, so that cell is still the first maximum
+        # and the robot's best is not computed again.
         beta = self.params["beta"]
+        free: list[list] = [[self.robot_id, beta * dist[frontier], None, 0, 0.0]]
         if pending:
             cells = np.array([c for _, c in pending], dtype=np.int64)
             near = (np.abs((cells % W)[:, None] - fx) + np.abs((cells // W)[:, None] - fy)).min(axis=1)
             reach = (beta * near).tolist()  # the least cost term each one's score can have
         while True:
             best = None
-            for k, (j, cost) in enumerate(free):
-                score = utility - beta * cost
-                i = int(np.argmax(score))  # first maximum: the lowest flat index
-                if best is None or score[i] > best[0] or (score[i] == best[0] and j < free[best[1]][0]):
-                    best = (score[i], k, i)
+            for k, entry in enumerate(free):
+                j, cost, top_k, i, u = entry
+                if top_k is None or utility[i] != u:
+                    score = utility - cost
+                    i = int(np.argmax(score))  # first maximum: the lowest flat index
+                    top_k = entry[2] = score[i]
+                    entry[3], entry[4] = i, utility[i]
+                if best is None or top_k > best[0] or (top_k == best[0] and j < free[best[1]][0]):
+                    best = (top_k, k, i)
             if pending:
                 top = float(utility.max())
                 could = [k for k in range(len(pending)) if top - reach[k] >= best[0]]
@@ -132,14 +140,15 @@ class Utility(TargetAnnouncer):
                         j, cell = pending[k]
                         d = self.distances_from(cell)[frontier]
                         if (d >= 0).any():
-                            free.append((j, np.where(d >= 0, d, np.iinfo(np.int64).max // 4)))
+                            free.append([j, beta * np.where(d >= 0, d, np.iinfo(np.int64).max // 4), None, 0,
+                                         0.0])
                     done = set(could)
                     keep = [k for k in range(len(pending)) if k not in done]
                     pending = [pending[k] for k in keep]
                     reach = [reach[k] for k in keep]
                     continue
             _, k, i = best
-            j, _ = free.pop(k)
+            j = free.pop(k)[0]
             if j == self.robot_id:
                 return int(frontier[i])
             self._discount(utility, fx, fy, int(fx[i]), int(fy[i]))
