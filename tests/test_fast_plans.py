@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from swarm.robot import kernels
-from swarm.robot.frontier_ball import CompiledBall, FrontierBall, ball, minpos_pick, nearest_sources
+from swarm.robot.frontier_ball import (CompiledBall, FrontierBall, ball, distances, minpos_pick,
+                                      nearest_sources, nearest_unexplored)
 from swarm.robot.knowledge import KnownMap
-from swarm.robot.search import bfs_flat_reference, closer_count
+from swarm.robot.search import bfs_flat_reference, closer_count, nearest_unvisited
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
 from tests.test_search_fast import _random_walk_case
@@ -65,6 +66,19 @@ def test_the_compiled_ball_is_the_python_ball_at_every_stop(compiled, maze_like)
         assert (dist.tolist(), first.tolist()) == bfs_flat_reference(walls, sensed, W, H, src, blocked)
 
 
+@pytest.mark.parametrize("maze_like", [False, True])
+def test_the_compiled_nearest_unexplored_cell_and_distances_are_the_searches(compiled, maze_like):
+    rng = np.random.default_rng(60 + maze_like)
+    for _ in range(300 if not maze_like else 60):
+        W, H, walls, sensed, visited, src, blocked = _random_walk_case(rng, maze_like)
+        m = _known_map(W, H, walls, sensed, visited)
+        assert distances(m, src).tolist() == bfs_flat_reference(walls, sensed, W, H, src)[0]
+        # no goal to keep, its own cell, random cells (explored or not, reachable or not), a blocked one
+        for keep in [None, src, *rng.integers(0, W * H, 3).tolist(), *blocked[:1]]:
+            want = nearest_unvisited(walls, sensed, visited, W, H, src, blocked, keep)
+            assert nearest_unexplored(m, src, blocked, keep) == want
+
+
 def test_with_the_kernels_off_the_ball_is_the_python_one():
     rng = np.random.default_rng(3)
     W, H, walls, sensed, visited, src, blocked = _random_walk_case(rng, True)
@@ -75,6 +89,7 @@ def test_with_the_kernels_off_the_ball_is_the_python_one():
         assert type(b) is FrontierBall
         assert nearest_sources(m, [src], [0]) is None
         assert minpos_pick(m, np.array([src]), np.array([1]), [src], [0], 1, 0) is None
+        assert distances(m, src) is None and nearest_unexplored(m, src) is None
         assert b.complete() == bfs_flat_reference(walls, sensed, W, H, src, blocked)
     finally:
         kernels.set_enabled(True)

@@ -14,6 +14,7 @@ first reaches it, and the FIFO reaches cells in the order of their distance.
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
@@ -23,6 +24,7 @@ from swarm.grid import EAST, NORTH, SOUTH, WEST
 from swarm.grid import N as _N
 from swarm.grid import S as _S
 from swarm.grid import W as _W
+from swarm.robot import kernels
 
 
 class FrontierBall:
@@ -148,31 +150,25 @@ class CompiledBall:
     """:class:`FrontierBall` in C (swarm.robot.kernels_ball_c), on the known map's own arrays: the same FIFO,
     so the same lists at every stop (the tests compare both at every layer and after stops within one).
 
-    ``dist`` and ``first`` are int64 arrays (views of one block: they stay valid after the search is gone);
-    ``frontier`` is the list of the frontier cells reached so far. Build it with :func:`ball`.
+    ``dist`` and ``first`` are int64 arrays (views of one block the search owns: they stay valid after it is
+    gone); ``frontier`` is the list of the frontier cells reached so far. Build it with :func:`ball`.
     """
 
     def __init__(self, lib, m, src: int, blocked: Iterable[int] = ()) -> None:
-        from swarm.robot.kernels import _addr  # the map's arrays keep their address: taken once
-
         width, height = m.width, m.height
         n = width * height
-        block = np.empty(4 * n, dtype=np.int64)
-        base = block.__array_interface__["data"][0]
-        self.dist = dist = block[:n]
-        self.first = first = block[n:2 * n]
-        self._frontier = block[3 * n:]
-        dist.fill(-1)
-        first.fill(0)
+        # One zeroed block (ctypes makes it and gives its address cheaply): the state, then dist, first, the
+        # FIFO and the frontier list (kernels_ball_c.CTX); the kernel fills in the rest.
+        self._addr, block = _block(_HEAD + 4 * n)
         self.blocked = list(blocked)
-        if self.blocked:
-            dist[self.blocked] = -2  # never entered
-        dist[src] = 0
-        block[2 * n] = src  # the queue
-        self._ctx = ctx = np.array([_addr(m.walls), _addr(m.sensed), _addr(m.visited), width, n, src,
-                                    0, 1, 0, 0, base, base + 8 * n, base + 16 * n, base + 24 * n],
-                                   dtype=np.int64)
-        self._addr = ctx.__array_interface__["data"][0]
+        k = len(self.blocked)
+        cells = (ctypes.c_int64 * k)(*self.blocked) if k else None
+        lib.ball_init(self._addr, kernels._addr(m.walls), kernels._addr(m.sensed),
+                      kernels._addr(m.visited), width, n, src, cells, k)
+        self._ctx = block[:_HEAD]
+        self.dist = block[_HEAD:_HEAD + n]
+        self.first = block[_HEAD + n:_HEAD + 2 * n]
+        self._frontier = block[_HEAD + 3 * n:]
         self._expand_c, self._layer_c = lib.ball_expand, lib.ball_layer
 
     @property
@@ -221,16 +217,35 @@ class CompiledBall:
         return self.dist, self.first
 
 
+#: int64 slots of a compiled search's state before its lists (kernels_ball_c.CTX, rounded up).
+_HEAD = 16
+
+
+def _kernels():
+    """The loaded kernels library, or None when they are off."""
+    return kernels._lib if kernels._tried else kernels.load()
+
+
+def _block(size: int) -> tuple[int, np.ndarray]:
+    """A new zeroed int64 block and its address (a ctypes array gives its address for a fraction of what a
+    numpy array's interface costs; the numpy view keeps it alive)."""
+    buf = (ctypes.c_int64 * size)()
+    return ctypes.addressof(buf), np.frombuffer(buf, dtype=np.int64)
+
+
+def _compiled_map(m) -> bool:
+    """Whether the kernels can read the map's arrays in place."""
+    return m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous and m.visited.flags.c_contiguous \
+        and m.walls.dtype == np.uint8
+
+
 def ball(m, src: int, blocked: Iterable[int] = (), flat: tuple[list[int], list[bool]] | None = None,
          visited: list[bool] | None = None) -> FrontierBall | CompiledBall:
     """The search from flat cell ``src`` of the known map ``m`` (explored flags: ``m.visited``) around
     ``blocked``: in C when the kernels are on, else :class:`FrontierBall` on ``flat`` (``flat_map(m)``) and
     ``visited`` (``m.visited`` flat), made here when not given."""
-    from swarm.robot import kernels  # lazily: kernels imports the searches
-
-    lib = kernels._lib if kernels._tried else kernels.load()
-    if lib is not None and m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous \
-            and m.visited.flags.c_contiguous and m.walls.dtype == np.uint8:
+    lib = _kernels()
+    if lib is not None and _compiled_map(m):
         return CompiledBall(lib, m, src, blocked)
     if flat is None:
         flat = (m.walls.ravel().tolist(), m.sensed.ravel().tolist())
@@ -244,18 +259,15 @@ def nearest_sources(m, cells: list[int], ids: list[int]) -> tuple[np.ndarray, np
     edges; -1: none reaches it) and the least of ``ids`` (``ids[j]`` belongs to ``cells[j]``) among the cells
     at that distance; None when the kernels are off. What minpos-v1 needs to see which frontier cells no
     teammate is closer to, in one search instead of one per frontier cell."""
-    from swarm.robot import kernels  # lazily: kernels imports the searches
-
-    lib = kernels._lib if kernels._tried else kernels.load()
-    if lib is None or not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous
-                           and m.walls.dtype == np.uint8):
+    lib = _kernels()
+    if lib is None or not _compiled_map(m):
         return None
-    n = m.width * m.height
-    out = np.empty(3 * n, dtype=np.int64)
-    src = np.array([cells, ids], dtype=np.int64)
-    base, sp = out.__array_interface__["data"][0], src.__array_interface__["data"][0]
-    if lib.nearest_sources(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, sp,
-                           sp + 8 * len(cells), len(cells), base, base + 8 * n, base + 16 * n) != 0:
+    n, k = m.width * m.height, len(cells)
+    base, out = _block(3 * n + 2 * k)  # dist, low, queue, the cells, the ids
+    out[3 * n:3 * n + k] = cells
+    out[3 * n + k:] = ids
+    if lib.nearest_sources(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height,
+                           base + 24 * n, base + 8 * (3 * n + k), k, base, base + 8 * n, base + 16 * n) != 0:
         return None
     return out[:n], out[n:2 * n]
 
@@ -266,23 +278,19 @@ def minpos_pick(m, fs: np.ndarray, ds: np.ndarray, cells: list[int], ids: list[i
     (distance, flat index)), ranked against the teammates ``ids[j]`` at ``cells[j]``, in C (the loop and
     :func:`swarm.robot.search.closer_count` as in ``MinPos.choose``; ``least``: no rank is below it); None
     when the kernels are off."""
-    from swarm.robot import kernels  # lazily: kernels imports the searches
-
-    lib = kernels._lib if kernels._tried else kernels.load()
-    if lib is None or not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous
-                           and m.walls.dtype == np.uint8):
+    lib = _kernels()
+    if lib is None or not _compiled_map(m):
         return None
-    n = m.width * m.height
+    n, nf = m.width * m.height, len(fs)
     c, i = np.asarray(cells, dtype=np.int64), np.asarray(ids, dtype=np.int64)
-    counts = np.zeros((4, n), dtype=np.int64)  # before, at, seen, queue
-    counts[0] = np.bincount(c, minlength=n)  # teammates per cell: closer at a smaller distance
-    counts[1] = np.bincount(c[i < me], minlength=n)  # ... with a lower id: closer at the same distance
-    fs = np.ascontiguousarray(fs, dtype=np.int64)
-    ds = np.ascontiguousarray(ds, dtype=np.int64)
-    base = counts.__array_interface__["data"][0]
+    base, block = _block(4 * n + 2 * nf)  # before, at, seen (zeros), the FIFO, the cells, their distances
+    block[:n] = np.bincount(c, minlength=n)  # teammates per cell: closer at a smaller distance
+    block[n:2 * n] = np.bincount(c[i < me], minlength=n)  # ... with a lower id: closer at the same distance
+    block[4 * n:4 * n + nf] = fs
+    block[4 * n + nf:] = ds
     return lib.minpos_pick(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height,
-                           fs.__array_interface__["data"][0], ds.__array_interface__["data"][0], fs.size,
-                           base, base + 8 * n, len(cells) + 1, least, base + 16 * n, base + 24 * n)
+                           base + 32 * n, base + 8 * (4 * n + nf), nf, base, base + 8 * n, len(cells) + 1,
+                           least, base + 16 * n, base + 24 * n)
 
 
 _queues: dict[int, np.ndarray] = {}  # per map size: a FIFO's scratch
@@ -291,17 +299,35 @@ _queues: dict[int, np.ndarray] = {}  # per map size: a FIFO's scratch
 def distances(m, src: int) -> np.ndarray | None:
     """The distances of :func:`swarm.robot.search.bfs_flat_reference` from flat cell ``src`` of the known
     map ``m`` (nothing blocked), as a new int64 array, in C; None when the kernels are off."""
-    from swarm.robot import kernels  # lazily: kernels imports the searches
-
-    lib = kernels._lib if kernels._tried else kernels.load()
-    if lib is None or not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous
-                           and m.walls.dtype == np.uint8):
+    lib = _kernels()
+    if lib is None or not _compiled_map(m):
         return None
     n = m.width * m.height
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
-    dist = np.empty(n, dtype=np.int64)
-    lib.ball_distances(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, src,
-                       dist.__array_interface__["data"][0], kernels._addr(queue))
+    base, dist = _block(n)
+    lib.ball_distances(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, src, base,
+                       kernels._addr(queue))
     return dist
+
+
+def nearest_unexplored(m, src: int, blocked: Iterable[int] = (), keep: int | None = None,
+                       ) -> tuple[int | None, int, int] | None:
+    """:func:`swarm.robot.search.nearest_unvisited` on the known map ``m`` (explored: ``m.visited``), by the
+    compiled search (the same FIFO: ``keep``'s distance and first move if it is unexplored and reached at a
+    distance above 0, else those of the lowest flat index in the first layer holding an unexplored cell);
+    None when the kernels are off."""
+    lib = _kernels()
+    if lib is None or not _compiled_map(m):
+        return None
+    b = CompiledBall(lib, m, src, blocked)
+    if keep is not None and not m.visited[keep // m.width, keep % m.width]:
+        d = b.reach(keep)  # -1 when blocked or not reached, 0 at src
+        if d > 0:
+            return keep, d, int(b.first[keep])
+    for d, cells in b.layers():
+        if cells:
+            goal = min(cells)
+            return goal, d, int(b.first[goal])
+    return None, -1, 0

@@ -49,6 +49,23 @@ void ball_expand(int64_t *ctx, int64_t stop, int64_t depth)
     ctx[6] = i; ctx[7] = qlen; ctx[8] = flen; ctx[9] = i >= qlen;
 }
 
+/* A new search's state in ctx (zeroed, kernels_ball_c.CTX; its lists follow it, n entries each): dist -1
+   but -2 for the k cells of blocked, 0 at src, first 0 (zeroed), the FIFO holding src. */
+void ball_init(int64_t *ctx, int64_t walls, int64_t sensed, int64_t visited, int64_t width, int64_t n,
+               int64_t src, const int64_t *blocked, int64_t k)
+{
+    int64_t *dist = ctx + 16, *queue = ctx + 16 + 2 * n;
+    for (int64_t c = 0; c < n; c++) dist[c] = -1;
+    for (int64_t j = 0; j < k; j++) dist[blocked[j]] = -2;  /* never entered */
+    dist[src] = 0;
+    queue[0] = src;
+    int64_t base = (int64_t)(intptr_t)ctx;
+    ctx[0] = walls; ctx[1] = sensed; ctx[2] = visited; ctx[3] = width; ctx[4] = n; ctx[5] = src;
+    ctx[6] = 0; ctx[7] = 1; ctx[8] = 0; ctx[9] = 0;
+    ctx[10] = base + 8 * 16; ctx[11] = base + 8 * (16 + n); ctx[12] = base + 8 * (16 + 2 * n);
+    ctx[13] = base + 8 * (16 + 3 * n);
+}
+
 /* Grow the search of ctx until every cell at a distance of at most d is reached, then the end of that
    layer's frontier cells from position pos of the frontier list (the cells from pos on at distance d). */
 int64_t ball_layer(int64_t *ctx, int64_t d, int64_t pos)
@@ -157,8 +174,8 @@ static int64_t closer_c(const uint8_t *walls, const uint8_t *sensed, int64_t wid
    first of the least rank wins, and the loop ends at a rank of at most `least` (none can be lower).
    seen: n zeros; queue: n entries. Returns the cell (-1: none beat `rank`). */
 int64_t minpos_pick(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height,
-                    const int64_t *fs, const int64_t *ds, int64_t nf, const int64_t *before, const int64_t *at,
-                    int64_t rank, int64_t least, int64_t *seen, int64_t *queue)
+                    const int64_t *fs, const int64_t *ds, int64_t nf, const int64_t *before,
+                    const int64_t *at, int64_t rank, int64_t least, int64_t *seen, int64_t *queue)
 {
     int64_t n = width * height, best = -1;
     for (int64_t k = 0; k < nf; k++) {
@@ -177,6 +194,8 @@ int64_t minpos_pick(const uint8_t *walls, const uint8_t *sensed, int64_t width, 
 def declare(lib: ctypes.CDLL) -> None:
     """Set the argument and result types of this source's functions on the loaded library."""
     p, i64 = ctypes.c_void_p, ctypes.c_int64
+    lib.ball_init.argtypes = [p, i64, i64, i64, i64, i64, i64, p, i64]
+    lib.ball_init.restype = None
     lib.ball_expand.argtypes = [p, i64, i64]
     lib.ball_expand.restype = None
     lib.ball_layer.argtypes = [p, i64, i64]

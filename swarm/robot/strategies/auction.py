@@ -92,11 +92,12 @@ class Auction(TargetAnnouncer):
         costs, so the open cell of least cost lies in the first such layer (the lowest flat index of it); the
         nearest frontier cell when none is open (every layer searched)."""
         W = self.map.width
-        visited = self.map.visited
+        visited = self.map.visited.tobytes()  # flat; a byte is read faster than an array element
         radius, lapse, me, speed = self.params["claim_radius"], self.params["bid_ticks"], self.robot_id, \
             self.me.speed
+        oldest = self.t - lapse
         standing = [(j, tx, ty, bid) for j, (tx, ty, bid, heard) in self.targets.items()
-                    if self.t - heard <= lapse and not visited[ty, tx]]
+                    if heard >= oldest and not visited[ty * W + tx]]
         if standing:
             ids, bx, by, bids = (np.array(v, dtype=np.int64) for v in zip(*standing))
             lower = ids < me

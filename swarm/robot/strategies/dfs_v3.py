@@ -40,6 +40,7 @@ unclaimed neighbour, and its backtracking goal is the nearest unexplored cell no
 from __future__ import annotations
 
 from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot.frontier_ball import nearest_unexplored
 from swarm.robot.intent import yields_to
 from swarm.robot.knowledge import ORDER_WNES
 from swarm.robot.search import GoalField, bfs_flat, flat_bytes, flat_map, nearest_unvisited, random_open_move
@@ -140,7 +141,7 @@ class DFSv3(DFS):
         else:
             # The goal kept if it is still unexplored and reachable, else the nearest unexplored cell: a search
             # that stops there (the same distances and first moves as the full bfs_flat of the rule above).
-            goal, to_goal, move = self._backtrack(walls, sensed, visited, src, avoid)
+            goal, to_goal, move = self._backtrack(walls, sensed, visited, src, avoid, own=True)
         if goal is not None:
             best, since = self._progress if self._goal == goal else (to_goal, t)
             if to_goal < best:
@@ -168,10 +169,11 @@ class DFSv3(DFS):
     #: every tick; the same answers either way (tests/test_fast_walk.py plays episodes both ways).
     goal_fields = True
 
-    def _backtrack(self, walls: bytes, sensed: bytes, visited: bytes, src: int, avoid: set[int]
-                   ) -> tuple[int | None, int, int]:
+    def _backtrack(self, walls: bytes, sensed: bytes, visited: bytes, src: int, avoid: set[int],
+                   own: bool = False) -> tuple[int | None, int, int]:
         """``nearest_unvisited(..., keep=self._goal)``: the kept goal's distance and first move from its
-        GoalField while it is unexplored and the field can vouch for them, else the search."""
+        GoalField while it is unexplored and the field can vouch for them, else the search (the compiled
+        one when ``visited`` is the map's own explored flags, ``own``, and the kernels are on)."""
         m, keep = self.map, self._goal
         if keep is None or keep == src or visited[keep] or keep in avoid or not self.goal_fields:
             self._field = None  # a goal to choose (or none to keep): the search does it
@@ -184,6 +186,10 @@ class DFSv3(DFS):
                 if got[0] > 0:
                     return keep, got[0], got[1]
                 keep = None  # not reached while avoiding `avoid`: the search's nearest unexplored cell
+        if own:
+            got = nearest_unexplored(m, src, avoid, keep)
+            if got is not None:
+                return got
         return nearest_unvisited(walls, sensed, visited, m.width, m.height, src, avoid, keep=keep)
 
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:

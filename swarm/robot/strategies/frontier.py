@@ -213,22 +213,53 @@ class Frontier(Strategy):
         recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= self._recent]
         T = np.asarray(recent) if recent else None
         beta = self._beta
-        best_score, best = 0.0, None
-        for d, cells in ball.layers():
-            if best is not None and 1.0 - beta * d < best_score:
-                break  # no cell at this distance or beyond can reach the best score
-            if not cells:
-                continue
-            frontier = np.asarray(cells, dtype=np.int64)
+
+        def scores(frontier: np.ndarray, d: np.ndarray) -> list[float]:
+            """Each cell's utility minus cost (``d``: its distance), as in :meth:`_choose`."""
             utility = np.ones(frontier.size)
             if T is not None:
                 manhattan = np.abs((frontier % W)[:, None] - T[:, 0]) + \
                     np.abs((frontier // W)[:, None] - T[:, 1])
                 utility -= np.maximum(0.0, 1.0 - manhattan / self._discount_radius).sum(axis=1)
-            score = (utility - beta * np.full(frontier.size, d, dtype=np.int64)).tolist()
-            for c, sc in zip(cells, score):
-                if best is None or sc > best_score or (sc == best_score and c < best):
-                    best_score, best = sc, c
+            return (utility - beta * d).tolist()
+
+        for d1, cells in ball.layers():  # the first layer that holds a frontier cell
+            if cells:
+                break
+        else:
+            return None
+        best_score, best = 0.0, None
+        for c, sc in zip(cells, scores(np.asarray(cells, dtype=np.int64), np.full(len(cells), d1,
+                                                                                 dtype=np.int64))):
+            if best is None or sc > best_score or (sc == best_score and c < best):
+                best_score, best = sc, c
+        # The deepest layer that could still hold a cell scoring at least this (the best score only grows,
+        # so the bound only shrinks): those layers at once, then the same walk as layer by layer, with its
+        # stop at the first layer that cannot reach the best score. 1 - beta * d falls as d grows.
+        n = len(ball.dist)
+        if beta > 0:
+            last = min(n, int((1.0 - best_score) / beta) + 2)
+            while last > d1 and 1.0 - beta * last < best_score:
+                last -= 1
+        else:
+            last = n  # every layer (no distance is ever below n)
+        if last <= d1:
+            return best
+        ball.grow(last)
+        rest = np.asarray(ball.frontier[len(cells):], dtype=np.int64)  # by distance, from layer d1 + 1
+        if rest.size == 0:
+            return best
+        dist = np.asarray(ball.dist, dtype=np.int64)[rest]
+        keep = dist <= last  # a stop inside a deeper layer (the kept target's) may have reached a few more
+        rest, dist = rest[keep], dist[keep]
+        layer = d1
+        for c, d, sc in zip(rest.tolist(), dist.tolist(), scores(rest, dist)):
+            if d != layer:
+                if 1.0 - beta * d < best_score:
+                    break  # no cell at this distance or beyond can reach the best score
+                layer = d
+            if sc > best_score or (sc == best_score and c < best):
+                best_score, best = sc, c
         return best
 
     def _search(self, walls: np.ndarray, sensed: np.ndarray, src: int, avoid: set[int]) -> tuple[
@@ -249,8 +280,10 @@ class Frontier(Strategy):
         # Cells to keep out of this tick: the one just refused and teammates heard this tick close by (their
         # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
         # robot into it head-on.
+        near = self._near
+        x0, x1, y0, y1 = x - near, x + near, y - near, y + near  # the box first: most teammates are far
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
-                    if heard == t and abs(tx - x) + abs(ty - y) <= self._near}
+                    if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) <= near}
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)

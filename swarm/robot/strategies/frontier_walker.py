@@ -226,8 +226,10 @@ class FrontierWalker(IntentMixin, Strategy):
         self._settle(here)
         self._flat = self._visited = None  # made on first use (the compiled searches need neither)
         src = y * W + x
+        near = self._near
+        x0, x1, y0, y1 = x - near, x + near, y - near, y + near  # the box first: most teammates are far
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
-                    if heard == t and abs(tx - x) + abs(ty - y) <= self._near}
+                    if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) <= near}
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)

@@ -93,18 +93,19 @@ class Utility(TargetAnnouncer):
         if current is not None:
             return current
         W = self.map.width
-        visited = self.map.visited
+        visited = self.map.visited.tobytes()  # flat; a byte is read faster than an array element
         recent = self.params["recent_ticks"]
         fx, fy = frontier % W, frontier // W
         utility = np.ones(frontier.size)
         pending: list[tuple[int, int]] = []  # (robot, its cell): free teammates whose costs are not known yet
         assigned: list[tuple[int, int]] = []  # the live announced targets, in the order of the teammates' ids
+        targets, me, oldest = self.targets, self.robot_id, self.t - recent
         for j, cell in self.recent_teammates(recent).items():
-            if j == self.robot_id:
+            if j == me:
                 continue
-            announced = self.targets.get(j)
-            if announced is not None and self.t - announced[3] <= recent and not visited[announced[1],
-                                                                                          announced[0]]:
+            announced = targets.get(j)
+            if announced is not None and announced[3] >= oldest and \
+                    not visited[announced[1] * W + announced[0]]:
                 assigned.append((announced[0], announced[1]))
                 continue
             pending.append((j, cell))
