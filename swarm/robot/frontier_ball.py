@@ -15,6 +15,7 @@ first reaches it, and the FIFO reaches cells in the order of their distance.
 from __future__ import annotations
 
 import ctypes
+import weakref
 from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
@@ -157,19 +158,22 @@ class CompiledBall:
     def __init__(self, lib, m, src: int, blocked: Iterable[int] = ()) -> None:
         width, height = m.width, m.height
         n = width * height
-        # One zeroed block (ctypes makes it and gives its address cheaply): the state, then dist, first, the
-        # FIFO and the frontier list (kernels_ball_c.CTX); the kernel fills in the rest.
+        # One block: the state, then dist, first, the FIFO and the frontier list (kernels_ball_c.CTX); the
+        # kernel sets it up.
         self._addr, block = _block(_HEAD + 4 * n)
+        block[:5] = _header(m)
         self.blocked = list(blocked)
         k = len(self.blocked)
-        cells = (ctypes.c_int64 * k)(*self.blocked) if k else None
-        lib.ball_init(self._addr, kernels._addr(m.walls), kernels._addr(m.sensed),
-                      kernels._addr(m.visited), width, n, src, cells, k)
+        lib.ball_init(self._addr, src, (ctypes.c_int64 * k)(*self.blocked) if k else None, k)
+        self._block, self._n = block, n
         self._ctx = block[:_HEAD]
         self.dist = block[_HEAD:_HEAD + n]
         self.first = block[_HEAD + n:_HEAD + 2 * n]
-        self._frontier = block[_HEAD + 3 * n:]
         self._expand_c, self._layer_c = lib.ball_expand, lib.ball_layer
+
+    @property
+    def _frontier(self) -> np.ndarray:
+        return self._block[_HEAD + 3 * self._n:]
 
     @property
     def done(self) -> bool:
@@ -226,11 +230,26 @@ def _kernels():
     return kernels._lib if kernels._tried else kernels.load()
 
 
+#: KnownMap -> (its walls, sensed and visited arrays, the first five slots of a search's state on it).
+_headers: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _header(m) -> np.ndarray:
+    """The map's part of a compiled search's state (kernels_ball_c.CTX): its arrays' addresses and sizes,
+    made once per map (a map keeps its arrays for its life; the check is for one that would not)."""
+    got = _headers.get(m)
+    if got is None or got[0] is not m.walls or got[1] is not m.sensed or got[2] is not m.visited:
+        head = np.array([kernels._addr(m.walls), kernels._addr(m.sensed), kernels._addr(m.visited), m.width,
+                         m.width * m.height], dtype=np.int64)
+        got = _headers[m] = (m.walls, m.sensed, m.visited, head)
+    return got[3]
+
+
 def _block(size: int) -> tuple[int, np.ndarray]:
-    """A new zeroed int64 block and its address (a ctypes array gives its address for a fraction of what a
-    numpy array's interface costs; the numpy view keeps it alive)."""
-    buf = (ctypes.c_int64 * size)()
-    return ctypes.addressof(buf), np.frombuffer(buf, dtype=np.int64)
+    """A new int64 block (not initialised: the kernels write what they read) and its address (through
+    ctypes: a numpy array's own interface to it costs a few times more)."""
+    block = np.empty(size, dtype=np.int64)
+    return ctypes.addressof(ctypes.c_char.from_buffer(block)), block
 
 
 def _compiled_map(m) -> bool:
@@ -283,7 +302,7 @@ def minpos_pick(m, fs: np.ndarray, ds: np.ndarray, cells: list[int], ids: list[i
         return None
     n, nf = m.width * m.height, len(fs)
     c, i = np.asarray(cells, dtype=np.int64), np.asarray(ids, dtype=np.int64)
-    base, block = _block(4 * n + 2 * nf)  # before, at, seen (zeros), the FIFO, the cells, their distances
+    base, block = _block(4 * n + 2 * nf)  # before, at, seen (the kernel zeroes it), the FIFO, the cells, ds
     block[:n] = np.bincount(c, minlength=n)  # teammates per cell: closer at a smaller distance
     block[n:2 * n] = np.bincount(c[i < me], minlength=n)  # ... with a lower id: closer at the same distance
     block[4 * n:4 * n + nf] = fs

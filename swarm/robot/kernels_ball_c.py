@@ -49,19 +49,17 @@ void ball_expand(int64_t *ctx, int64_t stop, int64_t depth)
     ctx[6] = i; ctx[7] = qlen; ctx[8] = flen; ctx[9] = i >= qlen;
 }
 
-/* A new search's state in ctx (zeroed, kernels_ball_c.CTX; its lists follow it, n entries each): dist -1
-   but -2 for the k cells of blocked, 0 at src, first 0 (zeroed), the FIFO holding src. */
-void ball_init(int64_t *ctx, int64_t walls, int64_t sensed, int64_t visited, int64_t width, int64_t n,
-               int64_t src, const int64_t *blocked, int64_t k)
+/* A new search's state in ctx (kernels_ball_c.CTX: the map's five slots set; its lists follow it, n
+   entries each): dist -1 but -2 for the k cells of blocked, 0 at src, first 0, the FIFO holding src. */
+void ball_init(int64_t *ctx, int64_t src, const int64_t *blocked, int64_t k)
 {
-    int64_t *dist = ctx + 16, *queue = ctx + 16 + 2 * n;
-    for (int64_t c = 0; c < n; c++) dist[c] = -1;
+    int64_t n = ctx[4], *dist = ctx + 16, *first = ctx + 16 + n, *queue = ctx + 16 + 2 * n;
+    for (int64_t c = 0; c < n; c++) { dist[c] = -1; first[c] = 0; }
     for (int64_t j = 0; j < k; j++) dist[blocked[j]] = -2;  /* never entered */
     dist[src] = 0;
     queue[0] = src;
     int64_t base = (int64_t)(intptr_t)ctx;
-    ctx[0] = walls; ctx[1] = sensed; ctx[2] = visited; ctx[3] = width; ctx[4] = n; ctx[5] = src;
-    ctx[6] = 0; ctx[7] = 1; ctx[8] = 0; ctx[9] = 0;
+    ctx[5] = src; ctx[6] = 0; ctx[7] = 1; ctx[8] = 0; ctx[9] = 0;
     ctx[10] = base + 8 * 16; ctx[11] = base + 8 * (16 + n); ctx[12] = base + 8 * (16 + 2 * n);
     ctx[13] = base + 8 * (16 + 3 * n);
 }
@@ -172,12 +170,13 @@ static int64_t closer_c(const uint8_t *walls, const uint8_t *sensed, int64_t wid
 /* minpos-v1's loop (MinPos.choose): the frontier cells fs[k] at the robot's distances ds[k], in the order
    (distance, flat index); each one's rank by closer_c, capped at the best rank so far (from `rank`); the
    first of the least rank wins, and the loop ends at a rank of at most `least` (none can be lower).
-   seen: n zeros; queue: n entries. Returns the cell (-1: none beat `rank`). */
+   seen, queue: n entries of scratch. Returns the cell (-1: none beat `rank`). */
 int64_t minpos_pick(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height,
                     const int64_t *fs, const int64_t *ds, int64_t nf, const int64_t *before,
                     const int64_t *at, int64_t rank, int64_t least, int64_t *seen, int64_t *queue)
 {
     int64_t n = width * height, best = -1;
+    for (int64_t c = 0; c < n; c++) seen[c] = 0;
     for (int64_t k = 0; k < nf; k++) {
         int64_t r = closer_c(walls, sensed, width, n, fs[k], ds[k], before, at, rank, seen, k + 1, queue);
         if (r < rank) {
@@ -194,7 +193,7 @@ int64_t minpos_pick(const uint8_t *walls, const uint8_t *sensed, int64_t width, 
 def declare(lib: ctypes.CDLL) -> None:
     """Set the argument and result types of this source's functions on the loaded library."""
     p, i64 = ctypes.c_void_p, ctypes.c_int64
-    lib.ball_init.argtypes = [p, i64, i64, i64, i64, i64, i64, p, i64]
+    lib.ball_init.argtypes = [p, i64, p, i64]
     lib.ball_init.restype = None
     lib.ball_expand.argtypes = [p, i64, i64]
     lib.ball_expand.restype = None
