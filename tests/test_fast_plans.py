@@ -58,12 +58,18 @@ def test_the_compiled_ball_is_the_python_ball_at_every_stop(compiled, maze_like)
         got.grow(depth)
         ref.grow(depth)
         same()
+        assert got.first_layer() == ref.first_layer()
+        same()
         for (d1, cells1), (d2, cells2) in zip(ref.layers(), got.layers(), strict=True):
             assert (d1, cells1) == (d2, cells2)
             same()
         dist, first = got.complete()
         assert (dist.tolist(), first.tolist()) == ref.complete()
         assert (dist.tolist(), first.tolist()) == bfs_flat_reference(walls, sensed, W, H, src, blocked)
+        fresh = FrontierBall(walls, sensed, visited, W, H, src, blocked)  # the first layer from the start
+        layer = next(((d, cells) for d, cells in fresh.layers() if cells), None)
+        assert ball(m, src, blocked).first_layer() == layer
+        assert FrontierBall(walls, sensed, visited, W, H, src, blocked).first_layer() == layer
 
 
 @pytest.mark.parametrize("maze_like", [False, True])

@@ -80,6 +80,13 @@ class FrontierBall:
             if self.done and pos >= len(frontier):
                 return
 
+    def first_layer(self) -> tuple[int, list[int]] | None:
+        """The first of :meth:`layers` that holds a frontier cell, ``(d, cells)``, or None when none does."""
+        for d, cells in self.layers():
+            if cells:
+                return d, cells
+        return None
+
     def complete(self) -> tuple[list[int], list[int]]:
         """Every distance and first move, as :func:`swarm.robot.search.bfs_flat_reference` returns them."""
         if not self.done:
@@ -169,7 +176,7 @@ class CompiledBall:
         self._ctx = block[:_HEAD]
         self.dist = block[_HEAD:_HEAD + n]
         self.first = block[_HEAD + n:_HEAD + 2 * n]
-        self._expand_c, self._layer_c = lib.ball_expand, lib.ball_layer
+        self._expand_c, self._layer_c, self._first_c = lib.ball_expand, lib.ball_layer, lib.ball_first_layer
 
     @property
     def _frontier(self) -> np.ndarray:
@@ -207,6 +214,13 @@ class CompiledBall:
             pos = end
             if ctx[9] and pos >= ctx[8]:
                 return
+
+    def first_layer(self) -> tuple[int, list[int]] | None:
+        """As :meth:`FrontierBall.first_layer` (in one call)."""
+        d = self._first_c(self._addr)
+        if d < 0:
+            return None
+        return d, self._frontier[:int(self._ctx[14])].tolist()
 
     def complete(self) -> tuple[np.ndarray, np.ndarray]:
         """As :meth:`FrontierBall.complete`, as arrays."""

@@ -75,6 +75,18 @@ int64_t ball_layer(int64_t *ctx, int64_t d, int64_t pos)
     return end;
 }
 
+/* The first layer of ctx's search that holds a frontier cell, complete: its distance (ctx[14]: how many
+   frontier cells it holds, the first ones of the list), or -1 when the search reaches none. What
+   swarm.robot.frontier_ball's layers() gives up to its first non-empty layer. */
+int64_t ball_first_layer(int64_t *ctx)
+{
+    for (int64_t d = 1;; d++) {
+        int64_t end = ball_layer(ctx, d, 0);
+        if (end > 0) { ctx[14] = end; return d; }
+        if (ctx[9] && ctx[8] <= 0) return -1;  /* done, and no frontier cell: the layers end here */
+    }
+}
+
 /* minpos-v1's rank-0 test: a breadth-first search forwards (the FIFO's edges: they leave sensed cells
    through no known wall) from the k cells of the teammates (ids[j] the id of the one at cells[j]): dist[c]
    = the least distance from any of them (-1: none reaches c), low[c] = the least id among those at that
@@ -199,6 +211,8 @@ def declare(lib: ctypes.CDLL) -> None:
     lib.ball_expand.restype = None
     lib.ball_layer.argtypes = [p, i64, i64]
     lib.ball_layer.restype = i64
+    lib.ball_first_layer.argtypes = [p]
+    lib.ball_first_layer.restype = i64
     lib.nearest_sources.argtypes = [p, p, i64, i64, p, p, i64, p, p, p]
     lib.nearest_sources.restype = ctypes.c_int
     lib.minpos_pick.argtypes = [p, p, i64, i64, p, p, i64, p, p, i64, i64, p, p]

@@ -210,24 +210,25 @@ class Frontier(Strategy):
                 d = ball.reach(cur)
                 if d > 0 and not self._yields(cur, d):
                     return cur
-        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= self._recent]
-        T = np.asarray(recent) if recent else None
+        first = ball.first_layer()  # the layers before it hold no frontier cell
+        if first is None:
+            return None
+        d1, cells = first
+        oldest = self.t - self._recent
+        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if heard >= oldest]
+        if recent:
+            T = np.asarray(recent)
+            Tx, Ty = T[:, 0], T[:, 1]
         beta = self._beta
 
         def scores(frontier: np.ndarray, d: np.ndarray) -> list[float]:
             """Each cell's utility minus cost (``d``: its distance), as in :meth:`_choose`."""
             utility = np.ones(frontier.size)
-            if T is not None:
-                manhattan = np.abs((frontier % W)[:, None] - T[:, 0]) + \
-                    np.abs((frontier // W)[:, None] - T[:, 1])
+            if recent:
+                manhattan = np.abs((frontier % W)[:, None] - Tx) + np.abs((frontier // W)[:, None] - Ty)
                 utility -= np.maximum(0.0, 1.0 - manhattan / self._discount_radius).sum(axis=1)
             return (utility - beta * d).tolist()
 
-        for d1, cells in ball.layers():  # the first layer that holds a frontier cell
-            if cells:
-                break
-        else:
-            return None
         best_score, best = 0.0, None
         for c, sc in zip(cells, scores(np.asarray(cells, dtype=np.int64), np.full(len(cells), d1,
                                                                                  dtype=np.int64))):

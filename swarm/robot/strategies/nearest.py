@@ -67,6 +67,14 @@ class Nearest(FrontierWalker):
         claims = self.claims()
         if current is not None and not yields_to(self, claims, current):
             return current
+        if not claims:  # the first layer with a frontier cell
+            first = ball.first_layer()
+            if first is None:
+                return None
+            nearest = sorted(first[1])
+            if len(nearest) == 1:
+                return nearest[0]
+            return nearest[int(self.rng.integers(len(nearest)))]
         nearest = None
         for _, cells in ball.layers():
             if not cells:
