@@ -55,7 +55,8 @@ void ball_init(int64_t *ctx, int64_t src, const int64_t *blocked, int64_t k)
 {
     int64_t n = ctx[4], *dist = ctx + 16, *first = ctx + 16 + n, *queue = ctx + 16 + 2 * n;
     for (int64_t c = 0; c < n; c++) { dist[c] = -1; first[c] = 0; }
-    for (int64_t j = 0; j < k; j++) dist[blocked[j]] = -2;  /* never entered */
+    for (int64_t j = 0; j < k; j++)  /* never entered (a cell off the map cannot be: none is written) */
+        if (blocked[j] >= 0 && blocked[j] < n) dist[blocked[j]] = -2;
     dist[src] = 0;
     queue[0] = src;
     int64_t base = (int64_t)(intptr_t)ctx;
