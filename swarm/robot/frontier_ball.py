@@ -266,6 +266,11 @@ def _block(size: int) -> tuple[int, np.ndarray]:
     return ctypes.addressof(ctypes.c_char.from_buffer(block)), block
 
 
+def compiled() -> bool:
+    """Whether the compiled searches are on in this process."""
+    return _kernels() is not None
+
+
 def _compiled_map(m) -> bool:
     """Whether the kernels can read the map's arrays in place."""
     return m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous and m.visited.flags.c_contiguous \

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
-from swarm.robot.frontier_ball import CompiledBall, FrontierBall
+from swarm.robot.frontier_ball import CompiledBall, FrontierBall, compiled
 from swarm.robot.frontier_ball import ball as search_ball
 from swarm.robot.frontier_ball import distances
 from swarm.robot import search
@@ -110,16 +110,11 @@ class FrontierWalker(IntentMixin, Strategy):
 
     def _ball(self, src: int, blocked=()) -> FrontierBall | CompiledBall:
         """This tick's search from ``src`` around ``blocked`` (:func:`swarm.robot.frontier_ball.ball`)."""
-        if self._visited is None and not self._compiled():
-            self._visited = self.map.visited.ravel().tolist()
-        return search_ball(self.map, src, blocked, self._flat if self._flat is not None else None,
-                           self._visited)
-
-    @staticmethod
-    def _compiled() -> bool:
-        from swarm.robot import kernels  # lazily: kernels imports the searches
-
-        return (kernels._lib if kernels._tried else kernels.load()) is not None
+        if not compiled():  # the Python search: this tick's lists, made once
+            if self._visited is None:
+                self._visited = self.map.visited.ravel().tolist()
+            return search_ball(self.map, src, blocked, self.flat, self._visited)
+        return search_ball(self.map, src, blocked)
 
     def recent_teammates(self, ticks: int) -> dict[int, int]:
         """Teammates heard within the last ``ticks`` ticks -> the flat index of the cell they were heard in."""
