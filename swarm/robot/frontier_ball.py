@@ -364,8 +364,9 @@ def nearest_unexplored(m, src: int, blocked: Iterable[int] = (), keep: int | Non
         d = b.reach(keep)  # -1 when blocked or not reached, 0 at src
         if d > 0:
             return keep, d, int(b.first[keep])
-    for d, cells in b.layers():
-        if cells:
-            goal = min(cells)
-            return goal, d, int(b.first[goal])
-    return None, -1, 0
+    got = b.first_layer()
+    if got is None:
+        return None, -1, 0
+    d, cells = got
+    goal = min(cells)
+    return goal, d, int(b.first[goal])
