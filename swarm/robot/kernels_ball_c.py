@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import ctypes
 
-#: Slots of a search's ``ctx`` array: map addresses, sizes, the FIFO's positions, the lists' addresses.
+#: Slots of a search's ``ctx`` array: map addresses, sizes, the FIFO's positions, the lists' addresses, the
+#: size of the first layer holding a frontier cell (``ball_first_layer``); 16 slots, then the lists.
 CTX = ("walls", "sensed", "visited", "width", "n", "src", "next", "queued", "found", "done", "dist", "first",
-       "queue", "frontier")
+       "queue", "frontier", "first_layer")
 
 #: C99, appended to the learners' source (so no ``#include`` it already has is needed again).
 SOURCE = r"""
