@@ -113,10 +113,10 @@ class DFSv3(DFS):
             return self._go(here, move, forward=True), out
         walls, sensed = flat_bytes(m)
         src = y * W + x
-        # Teammates heard this tick next to it: a value (x, y, tick heard) of one of the four neighbours.
-        heard = set(self.teammates.values())
-        near = {ny * W + nx for nx, ny in ((x, y - 1), (x + 1, y), (x, y + 1), (x - 1, y))
-                if (nx, ny, t) in heard}
+        # Teammates heard this tick next to it (on one of the four neighbours; the box first: most are far).
+        x0, x1, y0, y1 = x - 1, x + 1, y - 1, y + 1
+        near = {ty * W + tx for tx, ty, heard in self.teammates.values()
+                if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) == 1}
         if self._refused_until:
             self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = (near | set(self._refused_until)) - {src}
