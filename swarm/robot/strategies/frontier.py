@@ -64,8 +64,8 @@ import numpy as np
 
 from swarm.grid import BROADCAST, STAY, move_target
 from swarm.robot import intent
-from swarm.robot.frontier_ball import FrontierBall
-from swarm.robot.search import bfs, flat_arrays, flat_map, random_open_move
+from swarm.robot.frontier_ball import FrontierBall, ball as search_ball
+from swarm.robot.search import bfs, flat_arrays, random_open_move
 from swarm.robot.strategy import COMM, SHARE_WALLS, Outgoing, Param, Strategy
 
 #: Declared parameters (``--param NAME=VALUE``); the defaults are the values of frontier-v1.
@@ -118,8 +118,6 @@ class Frontier(Strategy):
         self._refused_until: dict[int, int] = {}  # flat cell -> last tick it is avoided after a refusal
         self._best = (None, 0, 0)  # (target, lowest cost seen, tick it was seen)
         self.share_intent = bool(p["share_intent"])
-        self._visited: list[bool] = []  # this tick's explored flags, flat
-        self._flat: tuple[list[int], list[bool]] = ([], [])  # this tick's walls and sensed flags, flat
 
     def receive(self, src: int, msg: Any) -> None:
         if not self.share_intent:  # the marks only: no teammate's target is ever known
@@ -164,11 +162,11 @@ class Frontier(Strategy):
         """
         W = self.map.width
         tx, ty = target % W, target // W
+        eta, me, radius, oldest = self._eta(cost), self.robot_id, self._conflict_radius, self.t - self._recent
         for j, (jx, jy, jcost, heard) in self.targets.items():
-            if self.t - heard > self._recent:
-                continue
-            mine = (self._eta(cost), self.robot_id)
-            if abs(jx - tx) + abs(jy - ty) < self._conflict_radius and (jcost, j) < mine:
+            # (jcost, j) < (eta, me), the priority order, written out
+            if heard >= oldest and abs(jx - tx) + abs(jy - ty) < radius and (jcost < eta or jcost == eta
+                                                                               and j < me):
                 return True
         return False
 
@@ -212,25 +210,57 @@ class Frontier(Strategy):
                 d = ball.reach(cur)
                 if d > 0 and not self._yields(cur, d):
                     return cur
-        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if self.t - heard <= self._recent]
-        T = np.asarray(recent) if recent else None
+        first = ball.first_layer()  # the layers before it hold no frontier cell
+        if first is None:
+            return None
+        d1, cells = first
+        oldest = self.t - self._recent
+        recent = [(tx, ty) for tx, ty, _, heard in self.targets.values() if heard >= oldest]
+        if recent:
+            T = np.asarray(recent)
+            Tx, Ty = T[:, 0], T[:, 1]
         beta = self._beta
-        best_score, best = 0.0, None
-        for d, cells in ball.layers():
-            if best is not None and 1.0 - beta * d < best_score:
-                break  # no cell at this distance or beyond can reach the best score
-            if not cells:
-                continue
-            frontier = np.asarray(cells, dtype=np.int64)
+
+        def scores(frontier: np.ndarray, d: np.ndarray) -> list[float]:
+            """Each cell's utility minus cost (``d``: its distance), as in :meth:`_choose`."""
             utility = np.ones(frontier.size)
-            if T is not None:
-                manhattan = np.abs((frontier % W)[:, None] - T[:, 0]) + \
-                    np.abs((frontier // W)[:, None] - T[:, 1])
+            if recent:
+                manhattan = np.abs((frontier % W)[:, None] - Tx) + np.abs((frontier // W)[:, None] - Ty)
                 utility -= np.maximum(0.0, 1.0 - manhattan / self._discount_radius).sum(axis=1)
-            score = (utility - beta * np.full(frontier.size, d, dtype=np.int64)).tolist()
-            for c, sc in zip(cells, score):
-                if best is None or sc > best_score or (sc == best_score and c < best):
-                    best_score, best = sc, c
+            return (utility - beta * d).tolist()
+
+        best_score, best = 0.0, None
+        for c, sc in zip(cells, scores(np.asarray(cells, dtype=np.int64), np.full(len(cells), d1,
+                                                                                 dtype=np.int64))):
+            if best is None or sc > best_score or (sc == best_score and c < best):
+                best_score, best = sc, c
+        # The deepest layer that could still hold a cell scoring at least this (the best score only grows,
+        # so the bound only shrinks): those layers at once, then the same walk as layer by layer, with its
+        # stop at the first layer that cannot reach the best score. 1 - beta * d falls as d grows.
+        n = len(ball.dist)
+        if beta > 0:
+            last = min(n, int((1.0 - best_score) / beta) + 2)
+            while last > d1 and 1.0 - beta * last < best_score:
+                last -= 1
+        else:
+            last = n  # every layer (no distance is ever below n)
+        if last <= d1:
+            return best
+        ball.grow(last)
+        rest = np.asarray(ball.frontier[len(cells):], dtype=np.int64)  # by distance, from layer d1 + 1
+        if rest.size == 0:
+            return best
+        dist = np.asarray(ball.dist, dtype=np.int64)[rest]
+        keep = dist <= last  # a stop inside a deeper layer (the kept target's) may have reached a few more
+        rest, dist = rest[keep], dist[keep]
+        layer = d1
+        for c, d, sc in zip(rest.tolist(), dist.tolist(), scores(rest, dist)):
+            if d != layer:
+                if 1.0 - beta * d < best_score:
+                    break  # no cell at this distance or beyond can reach the best score
+                layer = d
+            if sc > best_score or (sc == best_score and c < best):
+                best_score, best = sc, c
         return best
 
     def _search(self, walls: np.ndarray, sensed: np.ndarray, src: int, avoid: set[int]) -> tuple[
@@ -238,8 +268,7 @@ class Frontier(Strategy):
         """:meth:`_choose` on this tick's search from ``src`` around ``avoid``, with its distances and first
         moves (the full search's wherever the choice needed them, its cell included). ``walls`` and
         ``sensed`` are the map's flat arrays; the search reads this tick's lists of them."""
-        m = self.map
-        ball = FrontierBall(*self._flat, self._visited, m.width, m.height, src, avoid)
+        ball = search_ball(self.map, src, avoid)
         return self._choose_in(ball), ball.dist, ball.first
 
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
@@ -248,14 +277,14 @@ class Frontier(Strategy):
         here = (x, y)
         self._settle(here)
         walls, sensed = flat_arrays(m)
-        self._flat = flat_map(m)
-        self._visited = m.visited.ravel().tolist()
         src = y * W + x
         # Cells to keep out of this tick: the one just refused and teammates heard this tick close by (their
         # last cells). A false frontier behind a teammate (its explored mark lost) then stops pulling the
         # robot into it head-on.
+        near = self._near
+        x0, x1, y0, y1 = x - near, x + near, y - near, y + near  # the box first: most teammates are far
         occupied = {ty * W + tx for tx, ty, heard in self.teammates.values()
-                    if heard == t and abs(tx - x) + abs(ty - y) <= self._near}
+                    if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) <= near}
         self._refused_until = {c: u for c, u in self._refused_until.items() if u >= t}
         avoid = occupied | set(self._refused_until)
         avoid.discard(src)
@@ -263,7 +292,7 @@ class Frontier(Strategy):
         move = STAY
         if choice is None and avoid:
             # Everything left lies behind a teammate or the refused cell: aim there, but wait for the way.
-            ball = FrontierBall(*self._flat, self._visited, W, H, src)
+            ball = search_ball(m, src)
             choice = self._choose_in(ball)
             dist, first = ball.dist, ball.first
             if choice is not None:

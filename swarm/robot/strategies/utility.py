@@ -93,37 +93,46 @@ class Utility(TargetAnnouncer):
         if current is not None:
             return current
         W = self.map.width
-        visited = self.map.visited
+        visited = self.map.visited.tobytes()  # flat; a byte is read faster than an array element
         recent = self.params["recent_ticks"]
         fx, fy = frontier % W, frontier // W
         utility = np.ones(frontier.size)
         pending: list[tuple[int, int]] = []  # (robot, its cell): free teammates whose costs are not known yet
         assigned: list[tuple[int, int]] = []  # the live announced targets, in the order of the teammates' ids
+        targets, me, oldest = self.targets, self.robot_id, self.t - recent
         for j, cell in self.recent_teammates(recent).items():
-            if j == self.robot_id:
+            if j == me:
                 continue
-            announced = self.targets.get(j)
-            if announced is not None and self.t - announced[3] <= recent and not visited[announced[1],
-                                                                                          announced[0]]:
+            announced = targets.get(j)
+            if announced is not None and announced[3] >= oldest and \
+                    not visited[announced[1] * W + announced[0]]:
                 assigned.append((announced[0], announced[1]))
                 continue
             pending.append((j, cell))
         if assigned:
             utility = self._discount_all(utility, fx, fy, np.array(assigned, dtype=np.int64))
-        # Costs in moves for every robot (teammates' speed periods are unknown without a team file).
-        free: list[tuple[int, np.ndarray]] = [(self.robot_id, dist[frontier])]
+        # Costs in moves for every robot (teammates' speed periods are unknown without a team file). Each
+        # free robot: [id, beta * its costs, its best score, where, the utility there]. A round lowers the
+        # utility only (never raises it); where a robot's best cell kept its utility, its score there is the
+        # same number and every other score is at most what it was, so that cell is still the first maximum
+        # and the robot's best is not computed again.
         beta = self.params["beta"]
+        free: list[list] = [[self.robot_id, beta * dist[frontier], None, 0, 0.0]]
         if pending:
             cells = np.array([c for _, c in pending], dtype=np.int64)
             near = (np.abs((cells % W)[:, None] - fx) + np.abs((cells // W)[:, None] - fy)).min(axis=1)
             reach = (beta * near).tolist()  # the least cost term each one's score can have
         while True:
             best = None
-            for k, (j, cost) in enumerate(free):
-                score = utility - beta * cost
-                i = int(np.argmax(score))  # first maximum: the lowest flat index
-                if best is None or score[i] > best[0] or (score[i] == best[0] and j < free[best[1]][0]):
-                    best = (score[i], k, i)
+            for k, entry in enumerate(free):
+                j, cost, top_k, i, u = entry
+                if top_k is None or utility[i] != u:
+                    score = utility - cost
+                    i = int(np.argmax(score))  # first maximum: the lowest flat index
+                    top_k = entry[2] = score[i]
+                    entry[3], entry[4] = i, utility[i]
+                if best is None or top_k > best[0] or (top_k == best[0] and j < free[best[1]][0]):
+                    best = (top_k, k, i)
             if pending:
                 top = float(utility.max())
                 could = [k for k in range(len(pending)) if top - reach[k] >= best[0]]
@@ -132,14 +141,15 @@ class Utility(TargetAnnouncer):
                         j, cell = pending[k]
                         d = self.distances_from(cell)[frontier]
                         if (d >= 0).any():
-                            free.append((j, np.where(d >= 0, d, np.iinfo(np.int64).max // 4)))
+                            free.append([j, beta * np.where(d >= 0, d, np.iinfo(np.int64).max // 4), None, 0,
+                                         0.0])
                     done = set(could)
                     keep = [k for k in range(len(pending)) if k not in done]
                     pending = [pending[k] for k in keep]
                     reach = [reach[k] for k in keep]
                     continue
             _, k, i = best
-            j, _ = free.pop(k)
+            j = free.pop(k)[0]
             if j == self.robot_id:
                 return int(frontier[i])
             self._discount(utility, fx, fy, int(fx[i]), int(fy[i]))
