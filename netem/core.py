@@ -50,7 +50,8 @@ COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
 VECTOR_DUE_PAIRS = 512
 #: The per-link and total counts reported (COUNTERS plus the packets not yet delivered).
 REPORTED = (*COUNTERS, "in_flight")
-_SENT, _DELIVERED = COUNTERS.index("sent"), COUNTERS.index("delivered")
+_SENT, _DELIVERED, _RANGE, _LOSS = (COUNTERS.index(c)
+                                    for c in ("sent", "delivered", "dropped_range", "dropped_loss"))
 
 # Bounds on the radio's times, checked wherever a profile is made (flags, files, config.json, world's setup):
 # with delay + jitter <= 2 days and a tick >= 0.1 ms a packet is due at most ~1.7e9 ticks after it was sent,
@@ -277,41 +278,58 @@ class Radio:
         py[ks] = CANVAS_ORIGIN_PX[1] + CELL_PX[1] * cy
         cell_of = np.full(n, -1, dtype=np.int64)
         cell_of[ks] = cy * self._width + cx
-        ids = np.arange(n)
-        receivers = live[None, :] & ((dst == BROADCAST)[:, None] | (ids[None, :] == dst[:, None]))
-        receivers &= ids[None, :] != src[:, None]
+        # Messages come grouped by sender (src is non-decreasing). The usual tick has one message per sender,
+        # and with a whole team talking, senders == 0..n-1: rows of the link tables are then plain views.
+        first = np.flatnonzero(np.concatenate(([True], src[1:] != src[:-1])))
+        senders = src[first]
+        one_each = len(first) == m
+        everyone = one_each and m == n  # sorted, distinct and n of them: exactly 0..n-1
+        # Intended receivers: every other live robot for a broadcast, the addressee (if live) otherwise.
+        receivers = np.empty((m, n), dtype=bool)
+        receivers[:] = live
+        uni = np.flatnonzero(dst != BROADCAST)
+        if len(uni):
+            receivers[uni] &= np.arange(n)[None, :] == dst[uni, None]
+        receivers[np.arange(m), src] = False
         dx, dy = px[:, None] - px[None, :], py[:, None] - py[None, :]
-        d2 = (dx * dx + dy * dy)[src]  # pairwise once, then one row per message
+        d2 = dx * dx + dy * dy  # pairwise once, then one row per message
+        if not everyone:
+            d2 = d2[src]
         # Per-sender range, an extension of CORE (whose basic range WLAN links a pair iff d <= its one range,
         # the same both ways): with ranges, s -> d is a link iff d <= range of s, so links may be one-way.
         in_range = self.model.in_range(d2) if self._range2 is None else d2 <= self._range2[src][:, None]
-        lost = self.model.lost(draws, src, d2, cell_of, receivers & in_range)
         reached = receivers & in_range
-        delivered = reached & ~lost
-        # [message, counter, receiver], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
-        # Delivered stays zero here: a packet counts as delivered when deliveries() hands it over.
-        nothing = np.zeros_like(receivers)
-        counts = np.stack([receivers, nothing, receivers & ~in_range, reached & lost], axis=1)
-        # This tick's state of each directed link, for the recording: delivered beats lost beats out of range.
-        codes = (LINK_DELIVERED * delivered + LINK_LOST * (reached & lost)
-                 + LINK_OUT_OF_RANGE * (receivers & ~in_range)).astype(np.uint8)
-        np.maximum.at(self.last_links, src, codes)
-        counts = counts.astype(np.int64)
-        nbytes = counts * size[:, None, None]
-        # Messages come grouped by sender. One message per sender (the usual tick) adds its rows as they are;
-        # otherwise sum each sender's rows first (np.add.at would be several times slower).
-        first = np.flatnonzero(np.concatenate(([True], src[1:] != src[:-1])))
-        senders = src[first]
-        if len(first) == m:
-            self._counts[senders] += counts
-            self._bytes[senders] += nbytes
-        else:
-            self._counts[senders] += np.add.reduceat(counts, first, axis=0)
-            self._bytes[senders] += np.add.reduceat(nbytes, first, axis=0)
-        for c, msgs_c, bytes_c in zip(COUNTERS, counts.sum(axis=(0, 2)), nbytes.sum(axis=(0, 2))):
-            tick[f"msgs_{c}"], tick[f"bytes_{c}"] = int(msgs_c), int(bytes_c)
-        scheduled = delivered.sum(axis=1)
-        tick["msgs_in_flight"], tick["bytes_in_flight"] = int(scheduled.sum()), int((scheduled * size).sum())
+        lost = self.model.lost(draws, src, d2, cell_of, reached)
+        out_of_range = receivers > in_range  # receivers & ~in_range
+        lost &= reached  # the pairs dropped by loss (only reached pairs' outcomes count)
+        delivered = reached > lost  # reached & ~lost
+        # This tick's state of each directed link, for the recording: delivered beats lost beats out of range
+        # (the three sets are disjoint, so the sum is the code).
+        codes = delivered.view(np.uint8) * np.uint8(LINK_DELIVERED)
+        codes += lost.view(np.uint8) * np.uint8(LINK_LOST)
+        codes += out_of_range.view(np.uint8) * np.uint8(LINK_OUT_OF_RANGE)
+        # The link tables [src, counter, dst], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
+        # Delivered is not touched here: a packet counts as delivered when deliveries() hands it over.
+        per_counter = ((_SENT, receivers), (_RANGE, out_of_range), (_LOSS, lost))
+        if everyone:
+            self.last_links = codes
+            for c, mask in per_counter:
+                self._counts[:, c] += mask
+                self._bytes[:, c] += mask * size[:, None]
+        elif one_each:
+            self.last_links[senders] = codes
+            for c, mask in per_counter:
+                self._counts[senders, c] += mask
+                self._bytes[senders, c] += mask * size[:, None]
+        else:  # sum each sender's rows first (np.add.at would be several times slower)
+            self.last_links[senders] = np.maximum.reduceat(codes, first, axis=0)
+            for c, mask in per_counter:
+                self._counts[senders, c] += np.add.reduceat(mask, first, axis=0, dtype=np.int64)
+                self._bytes[senders, c] += np.add.reduceat(mask * size[:, None], first, axis=0)
+        for name, mask in (("sent", receivers), ("dropped_range", out_of_range), ("dropped_loss", lost),
+                           ("in_flight", delivered)):
+            per_message = np.count_nonzero(mask, axis=1)
+            tick[f"msgs_{name}"], tick[f"bytes_{name}"] = int(per_message.sum()), int(per_message @ size)
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
         due = self._due_ticks(t, src, first, size, jitter).tolist()
         rows, cols = np.nonzero(delivered)
@@ -329,10 +347,17 @@ class Radio:
         Each one handed over counts as delivered now (in :attr:`totals`, the link table and the open
         :attr:`tick_counts`); one whose receiver is not in ``live`` is not handed over and stays in flight.
         """
-        items, index = self.due(t, live)
+        items, index = self._due(t, live)
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
-        for k, got in index.items():
-            out[k] = list(map(items.__getitem__, got))
+        if index and isinstance(next(iter(index.values())), np.ndarray):
+            # A large team's tens of thousands of (message, receiver) pairs: one gather per receiver from an
+            # array of the messages themselves (the same tuple objects) instead of one lookup per pair.
+            table = np.fromiter(items, dtype=object, count=len(items))
+            for k, got in index.items():
+                out[k] = table[got].tolist()
+        else:
+            for k, got in index.items():
+                out[k] = list(map(items.__getitem__, got))
         return out
 
     def due(self, t: int, live: set[int] | None = None
@@ -345,6 +370,14 @@ class Radio:
             in that order: ``deliveries(t, live)[k] == [items[i] for i in index[k]]`` (a receiver that gets
             nothing has no entry).
         """
+        items, index = self._due(t, live)
+        for k, got in index.items():
+            if isinstance(got, np.ndarray):
+                index[k] = got.tolist()
+        return items, index
+
+    def _due(self, t: int, live: set[int] | None) -> tuple[list[tuple[int, bytes]], dict]:
+        """:meth:`due`, with each receiver's indices a list (a few pairs) or an int64 array (many)."""
         pending = self._pending.pop(t, [])
         pairs = sum(len(ks) for ks, _, _ in pending)
         if pairs >= VECTOR_DUE_PAIRS:
@@ -384,12 +417,12 @@ class Radio:
             self._count_delivered(pair_src, pair_dst, pair_size)
         return index, msgs, nbytes
 
-    def _hand_over_vectorised(self, pending, live: set[int] | None) -> tuple[dict[int, list[int]], int, int]:
-        """:meth:`_hand_over_loop`'s result, to the bit and with the receivers in the same (first-seen) order,
-        from a few array operations over all (message, receiver) pairs: a large team's thousands of pairs a
-        tick cost milliseconds one by one."""
+    def _hand_over_vectorised(self, pending, live: set[int] | None) -> tuple[dict[int, np.ndarray], int, int]:
+        """:meth:`_hand_over_loop`'s result (each receiver's indices as an int64 array), to the bit and with
+        the receivers in the same (first-seen) order, from a few array operations over all (message, receiver)
+        pairs: a large team's thousands of pairs a tick cost milliseconds one by one."""
         n = self.n
-        index: dict[int, list[int]] = defaultdict(list)
+        index: dict[int, np.ndarray] = defaultdict(list)
         if not pending:
             return index, 0, 0
         rcv = np.concatenate([ks for ks, _, _ in pending]).astype(np.int64, copy=False)
@@ -405,15 +438,16 @@ class Radio:
         self._count_delivered(np.array([src for _, src, _ in pending], dtype=np.int64)[msg], rcv, pair_size)
         # Group the pairs by receiver, each group in message order (a stable sort), and list the receivers in
         # the order the loop meets them: by where each first appears.
-        order = np.argsort(rcv, kind="stable")
+        # (Receiver ids as 16-bit keys: numpy's stable sort is then a radix sort, linear in the pairs.)
+        order = np.argsort(rcv.astype(np.uint16) if n <= 1 << 16 else rcv, kind="stable")
         by_receiver = rcv[order]
         starts = np.flatnonzero(np.concatenate(([True], by_receiver[1:] != by_receiver[:-1])))
         ends = np.append(starts[1:], len(order)).tolist()
-        msgs_sorted = msg[order].tolist()
+        msgs_sorted = msg[order]
         receivers = by_receiver[starts].tolist()
+        bounds = starts.tolist()
         for g in np.argsort(order[starts], kind="stable").tolist():
-            a = starts[g]
-            index[receivers[g]] = msgs_sorted[a:ends[g]]
+            index[receivers[g]] = msgs_sorted[bounds[g]:ends[g]]
         return index, len(rcv), int(pair_size.sum())
 
     def link_table(self) -> list[dict]:

@@ -30,7 +30,7 @@ from collections.abc import Mapping
 from typing import Protocol
 
 from swarm.config import RunConfig
-from swarm.protocol import Observation
+from swarm.protocol import Observation, _observation
 from world.core import TickResult, World
 from world.maze import Maze
 from world.metrics import metrics_row
@@ -100,12 +100,13 @@ class Lockstep:
     def observations(self) -> dict[int, Observation]:
         """Every live robot's observation of the current tick (what world publishes on ``obs/K``)."""
         w, H, W, n, t = self.world, self.height, self.width, self.cfg.robots, self.world.t
-        out = {}
-        for k in w.live_cells():
-            x, y, walls = w.observation(k)
-            out[k] = Observation(t=t, robot=k, x=x, y=y, walls=walls, width=W, height=H, n_robots=n,
-                                 sightings=self.sightings(k))
-        return out
+        depths = self.depths
+        # Equal to Observation(...) field for field (swarm.protocol._observation skips the frozen dataclass's
+        # per-field __init__): a large team's 256 observations a tick cost milliseconds the slow way.
+        return {k: _observation(t=t, robot=k, x=x, y=y, walls=walls, width=W, height=H, n_robots=n,
+                                setup=None, episode=0,
+                                sightings=self.sightings(k) if depths is not None else ())
+                for k, x, y, walls in w.live_views()}
 
     def arbitrate(self, intents: Mapping[int, int]) -> TickResult:
         """Step 3: apply the tick's intents (a live robot without one stays) and advance to t + 1."""

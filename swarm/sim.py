@@ -51,14 +51,14 @@ def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: flo
              radio: str | None = None, loss_model: str | None = None, loss_range: float | None = None,
              loss_factor: float | None = None, burst_len: float | None = None,
              wall_loss: float | None = None, stop_on_coverage: bool = True,
-             params: dict | None = None, team=None) -> SimResult:
+             params: dict | None = None, team=None, robots_type: type[Robots] | None = None) -> SimResult:
     """Run one episode in this process from the run's settings (swarm.config.resolve_run): its summary,
     metrics rows and trajectories.
 
     The radio is resolved as for a real run: ``profile`` (default ``paper``), then the ``radio`` file, then the
     explicit settings; a None setting is "not given". ``loss`` and ``range_px`` are explicit by default (0.0 and
     1500 px): pass None to take them from the file or profile. ``team``: a team file or swarm.team.Team
-    (resolve_run's).
+    (resolve_run's). ``robots_type``: a subclass of :class:`Robots` to play the robots (a benchmark's timer).
 
     Raises:
         swarm.config.ConfigError: Settings that do not make a run.
@@ -75,16 +75,17 @@ def simulate(maze: Maze | str, strategy: str = "dfs", robots: int = 4, loss: flo
     mz = maze if isinstance(maze, Maze) else None
     cfg = resolve_run(mz or maze, strategy, params=params, robots=robots, seed=seed, max_ticks=max_ticks,
                       stop_on_coverage=stop_on_coverage, starts=starts, team=team, **extra)
-    return run_config(cfg, mz)
+    return run_config(cfg, mz, robots_type=robots_type)
 
 
-def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
+def run_config(cfg: RunConfig, maze: Maze | None = None, *, robots_type: type[Robots] | None = None
+               ) -> SimResult:
     """Run one episode of a resolved configuration in this process, exactly as the processes would.
 
     ``maze``: the configuration's maze if already loaded (else read and checked against its hash). A team's
     speed periods, corridor sensing, transmit ranges and starts are applied as world, netem and the robots
     apply them (each robot's setup built by the same RunConfig.robot_setups and swarm.robot.agent code); the
-    tick is swarm.lockstep's, which world's process plays too.
+    tick is swarm.lockstep's, which world's process plays too. ``robots_type``: as :func:`simulate`'s.
 
     Raises:
         swarm.robot.agent.StrategyFailure: A robot's strategy failed (raised, or broke the contract).
@@ -94,7 +95,7 @@ def run_config(cfg: RunConfig, maze: Maze | None = None) -> SimResult:
     prof = cfg.radio
     net = Radio(cfg.robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
                 maze.walls if prof.loss_model == "walls" else None, cfg.ranges)
-    minds = Robots.of(cfg, maze)
+    minds = (robots_type or Robots).of(cfg, maze)
     end = play(lock, minds, net)
     summary = lock.world.summary() | {"comm": dict(net.totals)}
     return SimResult(summary=summary, rows=lock.rows, trajectories=lock.trajectories, radio=net,

@@ -84,32 +84,77 @@ def arbitrate(walls: np.ndarray, positions: np.ndarray, alive: np.ndarray, inten
             continue
         target[k] = (nx, ny)
     occupant = {pos[k]: k for k in live}
-    changed = True
-    while changed:  # each pass turns at least one mover into a stayer, so at most N passes
-        changed = False
-        claims: dict[tuple[int, int], list[int]] = {}
-        for k in live:
-            claims.setdefault(target[k], []).append(k)
-        losers: set[int] = set()
-        for cell, ks in claims.items():
-            if len(ks) > 1:
-                stayers = [k for k in ks if target[k] == pos[k]]
-                winner = stayers[0] if stayers else min(ks)
-                losers.update(k for k in ks if k != winner)
-        for k in live:
-            if target[k] != pos[k]:
-                j = occupant.get(target[k])
-                if j is not None and j != k and target[j] == pos[k]:
-                    losers.update((k, j))
-        for k in losers:
-            if target[k] != pos[k]:
-                target[k] = pos[k]
-                blocked_robot += 1
-                changed = True
+    if len(occupant) < len(live):  # live robots sharing a cell (never in a run): the passes as written
+        blocked_robot += _resolve_by_passes(pos, target, live, occupant)
+    else:
+        blocked_robot += _resolve(pos, target, live, occupant)
     new = np.array(target, dtype=np.int64).reshape(n, 2)
     moved = sum(1 for k in live if target[k] != pos[k])
     return new, TickResult(moved=moved, blocked_wall=blocked_wall, blocked_robot=blocked_robot,
                            blocked_speed=blocked_speed)
+
+
+def _losers(pos: list, target: list, live: list[int], occupant: dict) -> set[int]:
+    """One pass of rule 2 over the current targets: every robot that loses a claim or a swap."""
+    claims: dict[tuple[int, int], list[int]] = {}
+    for k in live:
+        claims.setdefault(target[k], []).append(k)
+    losers: set[int] = set()
+    for cell, ks in claims.items():
+        if len(ks) > 1:
+            stayers = [k for k in ks if target[k] == pos[k]]
+            winner = stayers[0] if stayers else min(ks)
+            losers.update(k for k in ks if k != winner)
+    for k in live:
+        if target[k] != pos[k]:
+            j = occupant.get(target[k])
+            if j is not None and j != k and target[j] == pos[k]:
+                losers.update((k, j))
+    return losers
+
+
+def _resolve_by_passes(pos: list, target: list, live: list[int], occupant: dict) -> int:
+    """Rule 2 as stated: passes until nothing changes, every pass's losers made stayers at once (at most N
+    passes, each turning at least one mover into a stayer). Changes ``target``; returns blocked_robot."""
+    blocked = 0
+    changed = True
+    while changed:
+        changed = False
+        for k in _losers(pos, target, live, occupant):
+            if target[k] != pos[k]:
+                target[k] = pos[k]
+                blocked += 1
+                changed = True
+    return blocked
+
+
+def _resolve(pos: list, target: list, live: list[int], occupant: dict) -> int:
+    """:func:`_resolve_by_passes`' result for live robots in distinct cells, in O(N): after the first pass
+    every cell has at most one mover claiming it, and no swap is left (movers' targets never change, so a
+    later pass cannot make a new swap). A pass can then only find the cells that the previous pass's losers
+    now stay in: the one mover still heading into such a cell loses to the stayer there, and stays in its
+    own cell, which the next pass looks at. So the passes after the first follow chains of movers, each
+    robot at most once. (A crowd of 256 robots made dozens of whole passes a tick.)"""
+    blocked = 0
+    frontier = []
+    for k in _losers(pos, target, live, occupant):
+        if target[k] != pos[k]:
+            target[k] = pos[k]
+            blocked += 1
+            frontier.append(k)
+    if not frontier:
+        return blocked
+    heading = {target[k]: k for k in live if target[k] != pos[k]}  # cell -> the one mover claiming it
+    while frontier:  # one pass per round; a mover joins at most one round, as it then stays
+        nxt = []
+        for r in frontier:
+            m = heading.pop(pos[r], None)
+            if m is not None:
+                target[m] = pos[m]
+                blocked += 1
+                nxt.append(m)
+        frontier = nxt
+    return blocked
 
 
 #: One cell a robot sees: (x, y, its four wall bits).
@@ -199,16 +244,20 @@ class World:
         return len(self.starts)
 
     def _mark_visits(self) -> None:
-        positions = self.positions.tolist()
-        for k in np.flatnonzero(self.alive).tolist():
-            x, y = positions[k]
-            if not self.visited[k, y, x]:
-                self.visited[k, y, x] = True
-                self._visitors[y, x] += 1
-                if self._visitors[y, x] == 1:
-                    self.covered += 1
-                elif self._visitors[y, x] == 2:
-                    self.overlapped += 1
+        # The whole team at once: a cell's first visitor covers it, its second overlaps it (robots sharing a
+        # cell, which only coinciding starts could make, count one after another as a loop over them would).
+        live = np.flatnonzero(self.alive)
+        xs, ys = self.positions[live].T
+        first = ~self.visited[live, ys, xs]
+        if first.any():
+            ks, xs, ys = live[first], xs[first], ys[first]
+            self.visited[ks, ys, xs] = True
+            cells, arrivals = np.unique(ys * self.maze.walls.shape[1] + xs, return_counts=True)
+            visitors = self._visitors.reshape(-1)  # a view
+            before = visitors[cells]
+            visitors[cells] = before + arrivals
+            self.covered += int(np.count_nonzero(before == 0))
+            self.overlapped += int(np.count_nonzero((before <= 1) & (before + arrivals >= 2)))
         self._record_levels()
 
     def _record_levels(self) -> None:
@@ -246,6 +295,13 @@ class World:
         if view is None:
             view = self._views[key] = corridor_view(self._rows, x, y, depth)
         return view
+
+    def live_views(self) -> list[tuple[int, int, int, int]]:
+        """(k, x, y, walls of the cell) of every live robot k, ascending: :meth:`observation` for the team,
+        read out with one array index instead of one per robot."""
+        live = np.flatnonzero(self.alive)
+        xs, ys = self.positions[live].T
+        return list(zip(live.tolist(), xs.tolist(), ys.tolist(), self.maze.walls[ys, xs].tolist()))
 
     def live_cells(self) -> dict[int, tuple[int, int]]:
         positions = self.positions.tolist()
