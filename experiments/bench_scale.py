@@ -206,27 +206,106 @@ def plot(results: dict[str, list[Point]], path: Path) -> None:
     plt.close(fig)
 
 
-def large(ticks: int) -> None:
-    """256 robots on a generated 64x64 maze in the simulator, every built-in but idle, marl and reference:
-    ticks/s against the targets."""
-    from swarm.robot.strategies import names
+class TimedRobots:
+    """Mixed into swarm.sim.Robots by :func:`timed_robots`: the robots' own time (every agent's sense and
+    act, and the simulator's loop over them), wall and this process's CPU, and when the episode's first
+    sensing began (the end of its set-up)."""
+
+    wall = cpu = 0.0
+    started: tuple[float, float] | None = None  # (wall, CPU) clocks at tick 0's sensing
+    instance: TimedRobots | None = None  # the one episode's robots (a class is made per episode)
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        type(self).instance = self
+
+    def sense(self, observations, inbox, final: bool) -> None:
+        w0, c0 = time.perf_counter(), time.process_time()
+        if self.started is None:
+            self.started = (w0, c0)
+        super().sense(observations, inbox, final)
+        self.wall += time.perf_counter() - w0
+        self.cpu += time.process_time() - c0
+
+    def decide(self, t, cells):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = super().decide(t, cells)
+        self.wall += time.perf_counter() - w0
+        self.cpu += time.process_time() - c0
+        return out
+
+
+def timed_robots() -> type:
+    """A new swarm.sim.Robots class with :class:`TimedRobots`' clocks, for one episode."""
+    from swarm.sim import Robots
+
+    return type("TimedSimRobots", (TimedRobots, Robots), {})
+
+
+@dataclass
+class LargeRow:
+    """One strategy's 256-robot episode: rates over the whole episode (set-up included, a lower bound) by the
+    wall clock and by this process's CPU time, and a tick's CPU split into the robots' steps and the rest."""
+
+    strategy: str
+    load: float  # 1-minute load average just before it
+    ticks: int
+    wall_s: float
+    cpu_s: float
+    setup_cpu_s: float  # before tick 0's sensing: config, world, radio, the 256 agents
+    robots_cpu_s: float  # the agents' sense and act (and the simulator's loop over them)
+
+    @property
+    def wall_rate(self) -> float:
+        return self.ticks / self.wall_s
+
+    @property
+    def cpu_rate(self) -> float:
+        return self.ticks / self.cpu_s
+
+    @property
+    def rest_cpu_s(self) -> float:
+        """The simulator's own work while it plays: radio, deliveries, arbitration, metrics, observations."""
+        return self.cpu_s - self.setup_cpu_s - self.robots_cpu_s
+
+
+def measure_large(maze, sid: str, ticks: int, robots: int = 256) -> LargeRow:
+    """One episode of ``sid`` (5% loss, no coverage stop), timed whole and split (:class:`LargeRow`)."""
     from swarm.sim import simulate
+
+    kind = timed_robots()
+    load = os.getloadavg()[0]
+    w0, c0 = time.perf_counter(), time.process_time()
+    simulate(maze, sid, robots=robots, loss=0.05, max_ticks=ticks, stop_on_coverage=False, robots_type=kind)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    timer = kind.instance
+    return LargeRow(sid, load, ticks, wall, cpu, timer.started[1] - c0, timer.cpu)
+
+
+def large(ticks: int, robots: int = 256, strategies: list[str] | None = None, size: int = 64) -> None:
+    """256 robots on a generated 64x64 maze in the simulator, every built-in but idle, marl and reference
+    (or ``strategies``): ticks/s against the targets, by the wall clock and by CPU time, and where a tick's
+    CPU goes. A loaded machine slows the wall clock; CPU time shows what one free core would do."""
+    from swarm.robot.strategies import names
     from world.generate import generate_maze
 
-    maze = generate_maze(64, seed=1, loops=0.1)
-    print(f"\nsimulator, 256 robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage stop; "
-          f"load average {os.getloadavg()[0]:.2f}")
-    for sid in names():
+    maze = generate_maze(size, seed=1, loops=0.1)
+    print(f"\nsimulator, {robots} robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage stop; "
+          f"wall and CPU (this process's time.process_time) ticks/s; CPU ms per tick: robots' steps (agents' "
+          f"sense + act) / the rest (radio, deliveries, arbitration, metrics, observations); set-up CPU s")
+    print(f"  {'strategy':<22} {'load':>5} {'wall/s':>7} {'CPU/s':>7} {'robots':>7} {'rest':>6} "
+          f"{'setup':>6}  target: wall, CPU")
+    for sid in strategies or names():
         # marl-v1 needs a policy file (and is for 16x16 mazes); reference-v1 replays a plan that
         # experiments.reference computes for a given maze and team (a proof device, not a planner)
-        if sid.startswith(("idle", "marl", "reference")):
+        if strategies is None and sid.startswith(("idle", "marl", "reference")):
             continue
         target = 20.0 if sid.startswith(("dfs", "nearest")) else 5.0
-        t0 = time.perf_counter()
-        simulate(maze, sid, robots=256, loss=0.05, max_ticks=ticks, stop_on_coverage=False)
-        rate = ticks / (time.perf_counter() - t0)  # setup included: a lower bound
-        verdict = "met" if rate >= target else "MISSED"
-        print(f"  {sid:<18} {rate:8.1f} ticks/s  target >= {target:g}: {verdict}", flush=True)
+        r = measure_large(maze, sid, ticks, robots)
+        verdict = ", ".join("met" if rate >= target else "MISSED" for rate in (r.wall_rate, r.cpu_rate))
+        per_tick = f"{r.robots_cpu_s / ticks * 1e3:>7.1f} {r.rest_cpu_s / ticks * 1e3:>6.1f}"
+        print(f"  {sid:<22} {r.load:>5.1f} {r.wall_rate:>7.1f} {r.cpu_rate:>7.1f} {per_tick} "
+              f"{r.setup_cpu_s:>6.2f}  >= {target:g}: {verdict}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:

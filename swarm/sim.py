@@ -13,9 +13,12 @@ and summary.json (no recording)::
 
 from __future__ import annotations
 
+import gc
 import sys
+import threading
 import time
 import uuid
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,10 +99,42 @@ def run_config(cfg: RunConfig, maze: Maze | None = None, *, robots_type: type[Ro
     net = Radio(cfg.robots, prof, seeding.stream(cfg.seed, seeding.NETEM),
                 maze.walls if prof.loss_model == "walls" else None, cfg.ranges)
     minds = (robots_type or Robots).of(cfg, maze)
-    end = play(lock, minds, net)
+    with collecting_less():
+        end = play(lock, minds, net)
     summary = lock.world.summary() | {"comm": dict(net.totals)}
     return SimResult(summary=summary, rows=lock.rows, trajectories=lock.trajectories, radio=net,
                      agents=minds.agents, end=end, world=lock.world)
+
+
+#: The cyclic collector's first threshold while an episode plays (CPython's default: 700 allocations). A
+#: tick of a large team allocates tens of thousands of containers that live for that tick only (every
+#: robot's inbox, observations, the strategies' per-tick lists) and die by reference counting; with the
+#: default the collector traced them again and again, a quarter of the CPU of a 256-robot tick of
+#: nearest-v1. Cyclic garbage is still collected, every GC_GEN0_WHILE_PLAYING allocations.
+GC_GEN0_WHILE_PLAYING = 100_000
+_gc_lock = threading.Lock()
+_gc_depth = [0, None]  # episodes playing in this process, and the threshold to restore after the last one
+
+
+@contextmanager
+def collecting_less():
+    """Raise the collector's first threshold (:data:`GC_GEN0_WHILE_PLAYING`) while the block runs, and put the
+    process's own back after it (after the last of several episodes playing in threads at once). A collector
+    that is off (threshold 0) stays off. Collection changes no result: only when garbage is freed."""
+    with _gc_lock:
+        if _gc_depth[0] == 0:
+            _gc_depth[1] = gc.get_threshold()
+            first, *rest = _gc_depth[1]
+            if first:
+                gc.set_threshold(max(first, GC_GEN0_WHILE_PLAYING), *rest)
+        _gc_depth[0] += 1
+    try:
+        yield
+    finally:
+        with _gc_lock:
+            _gc_depth[0] -= 1
+            if _gc_depth[0] == 0:
+                gc.set_threshold(*_gc_depth[1])
 
 
 class Robots:
