@@ -199,8 +199,9 @@ class Radio:
         self._range2 = None if ranges is None else _sender_range2(ranges, n_robots, profile)
         self._width = 0 if walls is None else int(np.shape(walls)[1])
         self._busy_until = np.zeros(n_robots)  # seconds: when each sender's FIFO drains
-        # due tick -> [(receivers, source, payload)], appended in (sent tick, source, seq) order
-        self._pending: dict[int, list[tuple[np.ndarray, int, bytes]]] = defaultdict(list)
+        # due tick -> [(receivers as a bool row over the team, source, payload, how many receivers)], appended
+        # in (sent tick, source, seq) order
+        self._pending: dict[int, list[tuple[np.ndarray, int, bytes, int]]] = defaultdict(list)
         # per-link counters [src, counter, dst], counters in COUNTERS order: one array, so that a tick updates
         # all four with one operation, laid out so that a sender's row is contiguous
         self._counts = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
@@ -326,17 +327,17 @@ class Radio:
             for c, mask in per_counter:
                 self._counts[senders, c] += np.add.reduceat(mask, first, axis=0, dtype=np.int64)
                 self._bytes[senders, c] += np.add.reduceat(mask * size[:, None], first, axis=0)
-        for name, mask in (("sent", receivers), ("dropped_range", out_of_range), ("dropped_loss", lost),
-                           ("in_flight", delivered)):
-            per_message = np.count_nonzero(mask, axis=1)
+        scheduled = np.count_nonzero(delivered, axis=1)
+        for name, per_message in (("sent", np.count_nonzero(receivers, axis=1)),
+                                  ("dropped_range", np.count_nonzero(out_of_range, axis=1)),
+                                  ("dropped_loss", np.count_nonzero(lost, axis=1)), ("in_flight", scheduled)):
             tick[f"msgs_{name}"], tick[f"bytes_{name}"] = int(per_message.sum()), int(per_message @ size)
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
         due = self._due_ticks(t, src, first, size, jitter).tolist()
-        rows, cols = np.nonzero(delivered)
-        bounds = np.searchsorted(rows, np.arange(m + 1)).tolist()  # message i's receivers: cols[a:b]
-        for i, (a, b) in enumerate(zip(bounds, bounds[1:])):
-            if b > a:
-                self._pending[due[i]].append((cols[a:b], msgs[i][0], msgs[i][2]))
+        pending = self._pending
+        for i, got in enumerate(scheduled.tolist()):
+            if got:
+                pending[due[i]].append((delivered[i], msgs[i][0], msgs[i][2], got))
         for key, v in tick.items():
             self.totals[key] += v
         return tick
@@ -350,8 +351,8 @@ class Radio:
         items, index = self._due(t, live)
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
         if index and isinstance(next(iter(index.values())), np.ndarray):
-            # A large team's tens of thousands of (message, receiver) pairs: one gather per receiver from an
-            # array of the messages themselves (the same tuple objects) instead of one lookup per pair.
+            # A large team's tens of thousands of (message, receiver) pairs: one masked gather per receiver
+            # from an array of the messages themselves (the same tuple objects), not one lookup per pair.
             table = np.fromiter(items, dtype=object, count=len(items))
             for k, got in index.items():
                 out[k] = table[got].tolist()
@@ -373,13 +374,14 @@ class Radio:
         items, index = self._due(t, live)
         for k, got in index.items():
             if isinstance(got, np.ndarray):
-                index[k] = got.tolist()
+                index[k] = np.flatnonzero(got).tolist()
         return items, index
 
     def _due(self, t: int, live: set[int] | None) -> tuple[list[tuple[int, bytes]], dict]:
-        """:meth:`due`, with each receiver's indices a list (a few pairs) or an int64 array (many)."""
+        """:meth:`due`, with each receiver's messages as a list of indices (a few pairs) or as a bool row over
+        the messages (many)."""
         pending = self._pending.pop(t, [])
-        pairs = sum(len(ks) for ks, _, _ in pending)
+        pairs = sum(got for _, _, _, got in pending)
         if pairs >= VECTOR_DUE_PAIRS:
             index, msgs, nbytes = self._hand_over_vectorised(pending, live)
         else:
@@ -389,7 +391,7 @@ class Radio:
             counts["bytes_delivered"] += nbytes
             counts["msgs_in_flight"] -= msgs
             counts["bytes_in_flight"] -= nbytes
-        return [(src, payload) for _, src, payload in pending], index
+        return [(src, payload) for _, src, payload, _ in pending], index
 
     def _count_delivered(self, pair_src, pair_dst, pair_size) -> None:
         """The link table's delivered counts, all pairs at once (a pair may repeat: bincount adds)."""
@@ -405,8 +407,9 @@ class Radio:
         pair_src: list[int] = []  # one entry per (message, receiver) handed over
         pair_dst: list[int] = []
         pair_size: list[int] = []
-        for i, (ks, src, payload) in enumerate(pending):
-            got = ks.tolist() if live is None else [k for k in ks.tolist() if k in live]
+        for i, (mask, src, payload, _) in enumerate(pending):
+            ks = np.flatnonzero(mask).tolist()
+            got = ks if live is None else [k for k in ks if k in live]
             for k in got:
                 index[k].append(i)
             pair_src += [src] * len(got)
@@ -418,37 +421,38 @@ class Radio:
         return index, msgs, nbytes
 
     def _hand_over_vectorised(self, pending, live: set[int] | None) -> tuple[dict[int, np.ndarray], int, int]:
-        """:meth:`_hand_over_loop`'s result (each receiver's indices as an int64 array), to the bit and with
-        the receivers in the same (first-seen) order, from a few array operations over all (message, receiver)
-        pairs: a large team's thousands of pairs a tick cost milliseconds one by one."""
+        """:meth:`_hand_over_loop`'s result (each receiver's messages as a bool row over them), to the bit and
+        with the receivers in the same (first-seen) order, from a few array operations over all (message,
+        receiver) pairs: a large team's thousands of pairs a tick cost milliseconds one by one."""
         n = self.n
         index: dict[int, np.ndarray] = defaultdict(list)
         if not pending:
             return index, 0, 0
-        rcv = np.concatenate([ks for ks, _, _ in pending]).astype(np.int64, copy=False)
-        msg = np.repeat(np.arange(len(pending)), [len(ks) for ks, _, _ in pending])
+        got = np.stack([mask for mask, _, _, _ in pending])  # [message, receiver]
         if live is not None:
             alive = np.zeros(n, dtype=bool)
             alive[[k for k in live if 0 <= k < n]] = True
-            keep = alive[rcv]
-            rcv, msg = rcv[keep], msg[keep]
-        if len(rcv) == 0:
+            got &= alive
+        per_message = np.count_nonzero(got, axis=1)
+        msgs = int(per_message.sum())
+        if msgs == 0:
             return index, 0, 0
-        pair_size = np.array([len(payload) for _, _, payload in pending], dtype=np.int64)[msg]
-        self._count_delivered(np.array([src for _, src, _ in pending], dtype=np.int64)[msg], rcv, pair_size)
-        # Group the pairs by receiver, each group in message order (a stable sort), and list the receivers in
-        # the order the loop meets them: by where each first appears.
-        # (Receiver ids as 16-bit keys: numpy's stable sort is then a radix sort, linear in the pairs.)
-        order = np.argsort(rcv.astype(np.uint16) if n <= 1 << 16 else rcv, kind="stable")
-        by_receiver = rcv[order]
-        starts = np.flatnonzero(np.concatenate(([True], by_receiver[1:] != by_receiver[:-1])))
-        ends = np.append(starts[1:], len(order)).tolist()
-        msgs_sorted = msg[order]
-        receivers = by_receiver[starts].tolist()
-        bounds = starts.tolist()
-        for g in np.argsort(order[starts], kind="stable").tolist():
-            index[receivers[g]] = msgs_sorted[bounds[g]:ends[g]]
-        return index, len(rcv), int(pair_size.sum())
+        src = np.array([s for _, s, _, _ in pending], dtype=np.int64)
+        size = np.array([len(payload) for _, _, payload, _ in pending], dtype=np.int64)
+        if len(np.unique(src)) == len(src):  # one message per sender due (the usual tick): plain rows
+            self._counts[src, _DELIVERED] += got
+            self._bytes[src, _DELIVERED] += got * size[:, None]
+        else:
+            np.add.at(self._counts[:, _DELIVERED], src, got.astype(np.int64))
+            np.add.at(self._bytes[:, _DELIVERED], src, got * size[:, None])
+        # Each receiver's messages in message order, and the receivers in the order the loop meets them: by
+        # the first message each gets, then by id (a message's receivers go in id order).
+        by_receiver = np.ascontiguousarray(got.T)
+        receivers = np.flatnonzero(by_receiver.any(axis=1))
+        firsts = by_receiver[receivers].argmax(axis=1)
+        for k in receivers[np.lexsort((receivers, firsts))].tolist():
+            index[k] = by_receiver[k]
+        return index, msgs, int(per_message @ size)
 
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything: the COUNTERS and

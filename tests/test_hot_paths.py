@@ -151,8 +151,8 @@ def _reference_deliveries(radio: Radio, t: int, live):
 
     out = defaultdict(list)
     msgs = nbytes = 0
-    for ks, src, payload in radio._pending.pop(t, []):
-        got = [k for k in ks.tolist() if live is None or k in live]
+    for receivers, src, payload, _ in radio._pending.pop(t, []):  # receivers: a bool row over the team
+        got = [k for k in np.flatnonzero(receivers).tolist() if live is None or k in live]
         for k in got:
             out[k].append((src, payload))
         if got:
