@@ -553,20 +553,27 @@ def reachable(maze: Maze, starts: Iterable[tuple[int, int]]) -> np.ndarray:
     Raises:
         ValueError: If a start is outside the grid.
     """
-    seen = np.zeros((maze.height, maze.width), dtype=bool)
+    # Maze.neighbours' rule (a wall bit or the grid's edge blocks a move) on plain lists: a 64x64 maze took
+    # tens of milliseconds through is_open, cell by cell, at the start of every episode.
+    H, W = maze.height, maze.width
+    rows = maze.walls.tolist()
+    seen = [[False] * W for _ in range(H)]
     queue: deque[tuple[int, int]] = deque()
     for x, y in starts:
         maze._check_cell(x, y)
-        if not seen[y, x]:
-            seen[y, x] = True
+        if not seen[y][x]:
+            seen[y][x] = True
             queue.append((x, y))
+    steps = tuple(DIRS.values())
     while queue:
         x, y = queue.popleft()
-        for nx, ny in maze.neighbours(x, y):
-            if not seen[ny, nx]:
-                seen[ny, nx] = True
+        walls = rows[y][x]
+        for dx, dy, bit in steps:
+            nx, ny = x + dx, y + dy
+            if not walls & bit and 0 <= nx < W and 0 <= ny < H and not seen[ny][nx]:
+                seen[ny][nx] = True
                 queue.append((nx, ny))
-    return seen
+    return np.array(seen, dtype=bool).reshape(H, W)
 
 
 def start_cells(maze: Maze, n: int) -> list[tuple[int, int]]:
