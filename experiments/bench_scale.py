@@ -290,9 +290,19 @@ def large(ticks: int, robots: int = 256, strategies: list[str] | None = None, si
     from world.generate import generate_maze
 
     maze = generate_maze(size, seed=1, loops=0.1)
-    print(f"\nsimulator, {robots} robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage stop; "
-          f"wall and CPU (this process's time.process_time) ticks/s; CPU ms per tick: robots' steps (agents' "
-          f"sense + act) / the rest (radio, deliveries, arbitration, metrics, observations); set-up CPU s")
+    # A process's first agent on a map this large imports scipy for its searches (swarm.robot.search): a
+    # one-time cost of the process, not of an episode, so it is taken here, timed, and left out of the rows.
+    from swarm.robot import search
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    search.load_csgraph()
+    print(f"\none-time import of scipy for the agents' searches (search.load_csgraph): "
+          f"{time.process_time() - c0:.2f} s CPU, {time.perf_counter() - w0:.2f} s wall (0 when this process "
+          f"had it already); not in the rows below")
+    print(f"simulator, {robots} robots, {maze.name}, 5% loss, {ticks} ticks (setup included), no coverage "
+          f"stop; wall and CPU (this process's time.process_time) ticks/s; CPU ms per tick: robots' steps "
+          f"(agents' sense + act) / the rest (radio, deliveries, arbitration, metrics, observations); set-up "
+          f"CPU s")
     print(f"  {'strategy':<22} {'load':>5} {'wall/s':>7} {'CPU/s':>7} {'robots':>7} {'rest':>6} "
           f"{'setup':>6}  target: wall, CPU")
     for sid in strategies or names():
