@@ -79,3 +79,29 @@ def test_a_collector_that_is_off_stays_off_and_threads_restore_after_the_last():
     release.set()
     th.join(10)
     assert gc.get_threshold() == before
+
+
+def test_the_phase_profile_accounts_for_every_step_and_puts_the_methods_back(capsys):
+    from experiments import profile_sim
+    from netem.core import Radio
+
+    submit = Radio.__dict__["submit"]
+    assert profile_sim.main(["--strategies", f"dfs-v1,{profile_sim.BEACON}", "--robots", "5", "--size", "8",
+                             "--ticks", "6"]) == 0
+    assert Radio.__dict__["submit"] is submit
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [r[0] for r in rows] == ["dfs-v1", profile_sim.BEACON]
+    for r in rows:
+        cpu_rate, setup, robots, own, *steps = map(float, r[2:])
+        assert cpu_rate > 0 and min(setup, robots) >= 0 and sum(steps) > 0
+        assert len(steps) == len(profile_sim.STEPS)
+        assert own == pytest.approx(sum(steps[1:6]), abs=0.03)  # (printed rounded)
+    assert float(rows[1][7]) > 0  # the beacon's broadcasts reach netem
+
+
+def test_a_beacon_broadcasts_its_cell_and_merges_nothing():
+    from experiments.profile_sim import BEACON
+
+    res = sim.simulate("2013japan", BEACON, robots=3, max_ticks=4)
+    assert res.summary["comm"]["msgs_tx"] == 3 * 4 and res.summary["comm"]["msgs_delivered"] > 0
+    assert res.summary["covered"] == 3  # it stays
