@@ -21,6 +21,7 @@ log seconds-per-tick on log N) is printed.
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -274,6 +275,7 @@ def measure_large(maze, sid: str, ticks: int, robots: int = 256) -> LargeRow:
     from swarm.sim import simulate
 
     kind = timed_robots()
+    gc.collect()  # the earlier episodes' cyclic garbage, which a collection inside this one would trace
     load = os.getloadavg()[0]
     w0, c0 = time.perf_counter(), time.process_time()
     simulate(maze, sid, robots=robots, loss=0.05, max_ticks=ticks, stop_on_coverage=False, robots_type=kind)
