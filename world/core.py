@@ -252,10 +252,11 @@ class World:
         if first.any():
             ks, xs, ys = live[first], xs[first], ys[first]
             self.visited[ks, ys, xs] = True
-            cells, arrivals = np.unique(ys * self.maze.walls.shape[1] + xs, return_counts=True)
-            visitors = self._visitors.reshape(-1)  # a view
-            before = visitors[cells]
-            visitors[cells] = before + arrivals
+            W = self.maze.walls.shape[1]
+            cells, arrivals = np.unique(ys * W + xs, return_counts=True)
+            cy, cx = np.divmod(cells, W)
+            before = self._visitors[cy, cx]
+            self._visitors[cy, cx] = before + arrivals
             self.covered += int(np.count_nonzero(before == 0))
             self.overlapped += int(np.count_nonzero((before <= 1) & (before + arrivals >= 2)))
         self._record_levels()
