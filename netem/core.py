@@ -50,7 +50,8 @@ COUNTERS = ("sent", "delivered", "dropped_range", "dropped_loss")
 VECTOR_DUE_PAIRS = 512
 #: The per-link and total counts reported (COUNTERS plus the packets not yet delivered).
 REPORTED = (*COUNTERS, "in_flight")
-_SENT, _DELIVERED = COUNTERS.index("sent"), COUNTERS.index("delivered")
+_SENT, _DELIVERED, _RANGE, _LOSS = (COUNTERS.index(c)
+                                    for c in ("sent", "delivered", "dropped_range", "dropped_loss"))
 
 # Bounds on the radio's times, checked wherever a profile is made (flags, files, config.json, world's setup):
 # with delay + jitter <= 2 days and a tick >= 0.1 ms a packet is due at most ~1.7e9 ticks after it was sent,
@@ -198,8 +199,9 @@ class Radio:
         self._range2 = None if ranges is None else _sender_range2(ranges, n_robots, profile)
         self._width = 0 if walls is None else int(np.shape(walls)[1])
         self._busy_until = np.zeros(n_robots)  # seconds: when each sender's FIFO drains
-        # due tick -> [(receivers, source, payload)], appended in (sent tick, source, seq) order
-        self._pending: dict[int, list[tuple[np.ndarray, int, bytes]]] = defaultdict(list)
+        # due tick -> [(receivers as a bool row over the team, source, payload, how many receivers)], appended
+        # in (sent tick, source, seq) order
+        self._pending: dict[int, list[tuple[np.ndarray, int, bytes, int]]] = defaultdict(list)
         # per-link counters [src, counter, dst], counters in COUNTERS order: one array, so that a tick updates
         # all four with one operation, laid out so that a sender's row is contiguous
         self._counts = np.zeros((n_robots, len(COUNTERS), n_robots), dtype=np.int64)
@@ -277,48 +279,65 @@ class Radio:
         py[ks] = CANVAS_ORIGIN_PX[1] + CELL_PX[1] * cy
         cell_of = np.full(n, -1, dtype=np.int64)
         cell_of[ks] = cy * self._width + cx
-        ids = np.arange(n)
-        receivers = live[None, :] & ((dst == BROADCAST)[:, None] | (ids[None, :] == dst[:, None]))
-        receivers &= ids[None, :] != src[:, None]
+        # Messages come grouped by sender (src is non-decreasing). The usual tick has one message per sender,
+        # and with a whole team talking, senders == 0..n-1: rows of the link tables are then plain views.
+        first = np.flatnonzero(np.concatenate(([True], src[1:] != src[:-1])))
+        senders = src[first]
+        one_each = len(first) == m
+        everyone = one_each and m == n  # sorted, distinct and n of them: exactly 0..n-1
+        # Intended receivers: every other live robot for a broadcast, the addressee (if live) otherwise.
+        receivers = np.empty((m, n), dtype=bool)
+        receivers[:] = live
+        uni = np.flatnonzero(dst != BROADCAST)
+        if len(uni):
+            receivers[uni] &= np.arange(n)[None, :] == dst[uni, None]
+        receivers[np.arange(m), src] = False
         dx, dy = px[:, None] - px[None, :], py[:, None] - py[None, :]
-        d2 = (dx * dx + dy * dy)[src]  # pairwise once, then one row per message
+        d2 = dx * dx + dy * dy  # pairwise once, then one row per message
+        if not everyone:
+            d2 = d2[src]
         # Per-sender range, an extension of CORE (whose basic range WLAN links a pair iff d <= its one range,
         # the same both ways): with ranges, s -> d is a link iff d <= range of s, so links may be one-way.
         in_range = self.model.in_range(d2) if self._range2 is None else d2 <= self._range2[src][:, None]
-        lost = self.model.lost(draws, src, d2, cell_of, receivers & in_range)
         reached = receivers & in_range
-        delivered = reached & ~lost
-        # [message, counter, receiver], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
-        # Delivered stays zero here: a packet counts as delivered when deliveries() hands it over.
-        nothing = np.zeros_like(receivers)
-        counts = np.stack([receivers, nothing, receivers & ~in_range, reached & lost], axis=1)
-        # This tick's state of each directed link, for the recording: delivered beats lost beats out of range.
-        codes = (LINK_DELIVERED * delivered + LINK_LOST * (reached & lost)
-                 + LINK_OUT_OF_RANGE * (receivers & ~in_range)).astype(np.uint8)
-        np.maximum.at(self.last_links, src, codes)
-        counts = counts.astype(np.int64)
-        nbytes = counts * size[:, None, None]
-        # Messages come grouped by sender. One message per sender (the usual tick) adds its rows as they are;
-        # otherwise sum each sender's rows first (np.add.at would be several times slower).
-        first = np.flatnonzero(np.concatenate(([True], src[1:] != src[:-1])))
-        senders = src[first]
-        if len(first) == m:
-            self._counts[senders] += counts
-            self._bytes[senders] += nbytes
-        else:
-            self._counts[senders] += np.add.reduceat(counts, first, axis=0)
-            self._bytes[senders] += np.add.reduceat(nbytes, first, axis=0)
-        for c, msgs_c, bytes_c in zip(COUNTERS, counts.sum(axis=(0, 2)), nbytes.sum(axis=(0, 2))):
-            tick[f"msgs_{c}"], tick[f"bytes_{c}"] = int(msgs_c), int(bytes_c)
-        scheduled = delivered.sum(axis=1)
-        tick["msgs_in_flight"], tick["bytes_in_flight"] = int(scheduled.sum()), int((scheduled * size).sum())
+        lost = self.model.lost(draws, src, d2, cell_of, reached)
+        out_of_range = receivers > in_range  # receivers & ~in_range
+        lost &= reached  # the pairs dropped by loss (only reached pairs' outcomes count)
+        delivered = reached > lost  # reached & ~lost
+        # This tick's state of each directed link, for the recording: delivered beats lost beats out of range
+        # (the three sets are disjoint, so the sum is the code).
+        codes = delivered.view(np.uint8) * np.uint8(LINK_DELIVERED)
+        codes += lost.view(np.uint8) * np.uint8(LINK_LOST)
+        codes += out_of_range.view(np.uint8) * np.uint8(LINK_OUT_OF_RANGE)
+        # The link tables [src, counter, dst], COUNTERS order: sent, delivered, dropped_range, dropped_loss.
+        # Delivered is not touched here: a packet counts as delivered when deliveries() hands it over.
+        per_counter = ((_SENT, receivers), (_RANGE, out_of_range), (_LOSS, lost))
+        if everyone:
+            self.last_links = codes
+            for c, mask in per_counter:
+                self._counts[:, c] += mask
+                self._bytes[:, c] += mask * size[:, None]
+        elif one_each:
+            self.last_links[senders] = codes
+            for c, mask in per_counter:
+                self._counts[senders, c] += mask
+                self._bytes[senders, c] += mask * size[:, None]
+        else:  # sum each sender's rows first (np.add.at would be several times slower)
+            self.last_links[senders] = np.maximum.reduceat(codes, first, axis=0)
+            for c, mask in per_counter:
+                self._counts[senders, c] += np.add.reduceat(mask, first, axis=0, dtype=np.int64)
+                self._bytes[senders, c] += np.add.reduceat(mask * size[:, None], first, axis=0)
+        scheduled = np.count_nonzero(delivered, axis=1)
+        for name, per_message in (("sent", np.count_nonzero(receivers, axis=1)),
+                                  ("dropped_range", np.count_nonzero(out_of_range, axis=1)),
+                                  ("dropped_loss", np.count_nonzero(lost, axis=1)), ("in_flight", scheduled)):
+            tick[f"msgs_{name}"], tick[f"bytes_{name}"] = int(per_message.sum()), int(per_message @ size)
         tick["msgs_tx"], tick["bytes_tx"] = m, int(size.sum())
         due = self._due_ticks(t, src, first, size, jitter).tolist()
-        rows, cols = np.nonzero(delivered)
-        bounds = np.searchsorted(rows, np.arange(m + 1)).tolist()  # message i's receivers: cols[a:b]
-        for i, (a, b) in enumerate(zip(bounds, bounds[1:])):
-            if b > a:
-                self._pending[due[i]].append((cols[a:b], msgs[i][0], msgs[i][2]))
+        pending = self._pending
+        for i, got in enumerate(scheduled.tolist()):
+            if got:
+                pending[due[i]].append((delivered[i], msgs[i][0], msgs[i][2], got))
         for key, v in tick.items():
             self.totals[key] += v
         return tick
@@ -329,10 +348,17 @@ class Radio:
         Each one handed over counts as delivered now (in :attr:`totals`, the link table and the open
         :attr:`tick_counts`); one whose receiver is not in ``live`` is not handed over and stays in flight.
         """
-        items, index = self.due(t, live)
+        items, index = self._due(t, live)
         out: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
-        for k, got in index.items():
-            out[k] = list(map(items.__getitem__, got))
+        if index and isinstance(next(iter(index.values())), np.ndarray):
+            # A large team's tens of thousands of (message, receiver) pairs: one masked gather per receiver
+            # from an array of the messages themselves (the same tuple objects), not one lookup per pair.
+            table = np.fromiter(items, dtype=object, count=len(items))
+            for k, got in index.items():
+                out[k] = table[got].tolist()
+        else:
+            for k, got in index.items():
+                out[k] = list(map(items.__getitem__, got))
         return out
 
     def due(self, t: int, live: set[int] | None = None
@@ -345,8 +371,17 @@ class Radio:
             in that order: ``deliveries(t, live)[k] == [items[i] for i in index[k]]`` (a receiver that gets
             nothing has no entry).
         """
+        items, index = self._due(t, live)
+        for k, got in index.items():
+            if isinstance(got, np.ndarray):
+                index[k] = np.flatnonzero(got).tolist()
+        return items, index
+
+    def _due(self, t: int, live: set[int] | None) -> tuple[list[tuple[int, bytes]], dict]:
+        """:meth:`due`, with each receiver's messages as a list of indices (a few pairs) or as a bool row over
+        the messages (many)."""
         pending = self._pending.pop(t, [])
-        pairs = sum(len(ks) for ks, _, _ in pending)
+        pairs = sum(got for _, _, _, got in pending)
         if pairs >= VECTOR_DUE_PAIRS:
             index, msgs, nbytes = self._hand_over_vectorised(pending, live)
         else:
@@ -356,7 +391,7 @@ class Radio:
             counts["bytes_delivered"] += nbytes
             counts["msgs_in_flight"] -= msgs
             counts["bytes_in_flight"] -= nbytes
-        return [(src, payload) for _, src, payload in pending], index
+        return [(src, payload) for _, src, payload, _ in pending], index
 
     def _count_delivered(self, pair_src, pair_dst, pair_size) -> None:
         """The link table's delivered counts, all pairs at once (a pair may repeat: bincount adds)."""
@@ -372,8 +407,9 @@ class Radio:
         pair_src: list[int] = []  # one entry per (message, receiver) handed over
         pair_dst: list[int] = []
         pair_size: list[int] = []
-        for i, (ks, src, payload) in enumerate(pending):
-            got = ks.tolist() if live is None else [k for k in ks.tolist() if k in live]
+        for i, (mask, src, payload, _) in enumerate(pending):
+            ks = np.flatnonzero(mask).tolist()
+            got = ks if live is None else [k for k in ks if k in live]
             for k in got:
                 index[k].append(i)
             pair_src += [src] * len(got)
@@ -384,37 +420,39 @@ class Radio:
             self._count_delivered(pair_src, pair_dst, pair_size)
         return index, msgs, nbytes
 
-    def _hand_over_vectorised(self, pending, live: set[int] | None) -> tuple[dict[int, list[int]], int, int]:
-        """:meth:`_hand_over_loop`'s result, to the bit and with the receivers in the same (first-seen) order,
-        from a few array operations over all (message, receiver) pairs: a large team's thousands of pairs a
-        tick cost milliseconds one by one."""
+    def _hand_over_vectorised(self, pending, live: set[int] | None) -> tuple[dict[int, np.ndarray], int, int]:
+        """:meth:`_hand_over_loop`'s result (each receiver's messages as a bool row over them), to the bit and
+        with the receivers in the same (first-seen) order, from a few array operations over all (message,
+        receiver) pairs: a large team's thousands of pairs a tick cost milliseconds one by one."""
         n = self.n
-        index: dict[int, list[int]] = defaultdict(list)
+        index: dict[int, np.ndarray] = defaultdict(list)
         if not pending:
             return index, 0, 0
-        rcv = np.concatenate([ks for ks, _, _ in pending]).astype(np.int64, copy=False)
-        msg = np.repeat(np.arange(len(pending)), [len(ks) for ks, _, _ in pending])
+        got = np.stack([mask for mask, _, _, _ in pending])  # [message, receiver]
         if live is not None:
             alive = np.zeros(n, dtype=bool)
             alive[[k for k in live if 0 <= k < n]] = True
-            keep = alive[rcv]
-            rcv, msg = rcv[keep], msg[keep]
-        if len(rcv) == 0:
+            got &= alive
+        per_message = np.count_nonzero(got, axis=1)
+        msgs = int(per_message.sum())
+        if msgs == 0:
             return index, 0, 0
-        pair_size = np.array([len(payload) for _, _, payload in pending], dtype=np.int64)[msg]
-        self._count_delivered(np.array([src for _, src, _ in pending], dtype=np.int64)[msg], rcv, pair_size)
-        # Group the pairs by receiver, each group in message order (a stable sort), and list the receivers in
-        # the order the loop meets them: by where each first appears.
-        order = np.argsort(rcv, kind="stable")
-        by_receiver = rcv[order]
-        starts = np.flatnonzero(np.concatenate(([True], by_receiver[1:] != by_receiver[:-1])))
-        ends = np.append(starts[1:], len(order)).tolist()
-        msgs_sorted = msg[order].tolist()
-        receivers = by_receiver[starts].tolist()
-        for g in np.argsort(order[starts], kind="stable").tolist():
-            a = starts[g]
-            index[receivers[g]] = msgs_sorted[a:ends[g]]
-        return index, len(rcv), int(pair_size.sum())
+        src = np.array([s for _, s, _, _ in pending], dtype=np.int64)
+        size = np.array([len(payload) for _, _, payload, _ in pending], dtype=np.int64)
+        if len(np.unique(src)) == len(src):  # one message per sender due (the usual tick): plain rows
+            self._counts[src, _DELIVERED] += got
+            self._bytes[src, _DELIVERED] += got * size[:, None]
+        else:
+            np.add.at(self._counts[:, _DELIVERED], src, got.astype(np.int64))
+            np.add.at(self._bytes[:, _DELIVERED], src, got * size[:, None])
+        # Each receiver's messages in message order, and the receivers in the order the loop meets them: by
+        # the first message each gets, then by id (a message's receivers go in id order).
+        by_receiver = np.ascontiguousarray(got.T)
+        receivers = np.flatnonzero(by_receiver.any(axis=1))
+        firsts = by_receiver[receivers].argmax(axis=1)
+        for k in receivers[np.lexsort((receivers, firsts))].tolist():
+            index[k] = by_receiver[k]
+        return index, msgs, int(per_message @ size)
 
     def link_table(self) -> list[dict]:
         """Per-link statistics, one dict per (src, dst) pair that carried anything: the COUNTERS and
