@@ -30,10 +30,12 @@ it sends and accepts exactly the marks it did before, so every id keeps its traj
 from __future__ import annotations
 
 from collections.abc import Mapping
+from itertools import repeat
 from typing import Any
 
 import numpy as np
 
+from swarm.robot import kernels
 from swarm.robot.search import bfs_flat, flat_map
 from swarm.robot.strategy import Outgoing, Param, Strategy, int_lists
 
@@ -108,6 +110,14 @@ def merge_marks_packed(s: Strategy, msgs: list[tuple[int, bytes]]) -> bool:
 def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> bool:
     """The tick's ``[x, y, (walls,) tx, ty, cost]`` messages in one vectorised step, exactly as :func:`receive`
     one by one would; or nothing and False (the agent then goes message by message)."""
+    got = kernels.merge_messages(s.map, [p for _, p in msgs], kernels.INTENTS)  # in C, one call
+    if got is not None:
+        xs, ys, txs, tys, costs, has = got
+        srcs = [src for src, _ in msgs]
+        t = s.t
+        s.teammates.update(zip(srcs, zip(xs, ys, repeat(t))))
+        _keep_targets(targets, srcs, has, txs, tys, costs, t)
+        return True
     arr = int_lists(msgs, (5, 6))
     if arr is None:
         return False
@@ -122,14 +132,21 @@ def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> b
     has = (tx != -1) | (ty != -1)
     if (has & ((tx < 0) | (tx >= W) | (ty < 0) | (ty >= H) | (cost < 0))).any():
         return False
-    if not s.merge_cells([src for src, _ in msgs], marks):
+    srcs = [src for src, _ in msgs]
+    if not s.merge_cells(srcs, marks):
         return False
-    for (src, _), h, x, y, c in zip(msgs, has.tolist(), tx.tolist(), ty.tolist(), cost.tolist()):
+    _keep_targets(targets, srcs, has.tolist(), tx.tolist(), ty.tolist(), cost.tolist(), s.t)
+    return True
+
+
+def _keep_targets(targets: dict, srcs: list[int], has: list, txs: list[int], tys: list[int], costs: list[int],
+                  t: int) -> None:
+    """Each sender's announced target, in the messages' order (as :func:`receive` one by one leaves them)."""
+    for src, h, x, y, c in zip(srcs, has, txs, tys, costs):
         if h:
-            targets[src] = (x, y, c, s.t)
+            targets[src] = (x, y, c, t)
         else:
             targets.pop(src, None)
-    return True
 
 
 def claimed(s: Strategy, targets: Mapping[int, tuple[int, int, int, int]]) -> dict[int, int]:

@@ -35,6 +35,7 @@ import subprocess
 import sys
 import tempfile
 import weakref
+from operator import is_
 from pathlib import Path
 
 import numpy as np
@@ -264,6 +265,197 @@ void commrl_merge_q(double *Qa, int64_t n, const int64_t *cell, const double *q,
         }
     }
 }
+
+/* ---- One merge a tick: a tick's explored marks checked and merged into the map's arrays in place. ---- */
+
+/* KnownMap.merge_marks in C: k marks, flat cells cell[i] (on the map) and walls w[i] (0..15, or -1: none).
+   The same checks, all before any change: a mark of a sensed cell gives its walls, two marks of one new
+   cell agree, every side of a new cell agrees with its sensed or newly marked neighbour's; then the facing
+   walls of the neighbours not known (an OR), the new cells' walls and sensed, and visited for every mark.
+   Returns 1 (nothing changed) if a check fails. isnew: n bytes of zeros (left zeroed); neww: n bytes;
+   list: k entries. */
+static int mm_merge(uint8_t *walls, uint8_t *sensed, uint8_t *visited, int64_t width, int64_t height,
+                    const int64_t *cell, const int64_t *w, int64_t k, uint8_t *isnew, uint8_t *neww,
+                    int64_t *list)
+{
+    static const uint8_t bit[4] = {1, 2, 4, 8}, back[4] = {4, 8, 1, 2};
+    int64_t nn = 0, n = width * height;
+    int bad = 0;
+    for (int64_t i = 0; i < k && !bad; i++) {
+        if (w[i] < 0) continue;
+        int64_t c = cell[i];
+        if (sensed[c]) bad = walls[c] != w[i];
+        else if (isnew[c]) bad = neww[c] != w[i];
+        else { isnew[c] = 1; neww[c] = (uint8_t)w[i]; list[nn++] = c; }
+    }
+    for (int64_t j = 0; j < nn && !bad; j++) {
+        int64_t c = list[j], x = c % width;
+        int64_t nb[4] = {c - width, c + 1, c + width, c - 1};
+        int ins[4] = {c >= width, x < width - 1, c < n - width, x > 0};
+        for (int a = 0; a < 4 && !bad; a++) {
+            if (!ins[a]) continue;
+            int64_t p = nb[a];
+            int side = (neww[c] & bit[a]) != 0;
+            if (isnew[p]) bad = ((neww[p] & back[a]) != 0) != side;
+            else if (sensed[p]) bad = ((walls[p] & back[a]) != 0) != side;
+        }
+    }
+    if (!bad) {
+        for (int64_t j = 0; j < nn; j++) {
+            int64_t c = list[j], x = c % width;
+            int64_t nb[4] = {c - width, c + 1, c + width, c - 1};
+            int ins[4] = {c >= width, x < width - 1, c < n - width, x > 0};
+            for (int a = 0; a < 4; a++)
+                if (ins[a] && (neww[c] & bit[a]) && !isnew[nb[a]] && !sensed[nb[a]]) walls[nb[a]] |= back[a];
+        }
+        for (int64_t j = 0; j < nn; j++) { walls[list[j]] = neww[list[j]]; sensed[list[j]] = 1; }
+        for (int64_t i = 0; i < k; i++) visited[cell[i]] = 1;
+    }
+    for (int64_t j = 0; j < nn; j++) isnew[list[j]] = 0;
+    (void)height;
+    return bad;
+}
+
+/* The map context a merge reads (an array of int64, kernels._map_ctx): the addresses of walls, sensed,
+   visited, then width, height, mm_merge's scratch isnew, neww, list, the outputs out (6 cap), cell (cap),
+   wl (cap), and cap. */
+#define MAP_ARGS(ctx) (uint8_t *)(ctx)[0], (uint8_t *)(ctx)[1], (uint8_t *)(ctx)[2], (ctx)[3], (ctx)[4]
+#define MERGE_SCRATCH(ctx) (uint8_t *)(ctx)[5], (uint8_t *)(ctx)[6], (int64_t *)(ctx)[7]
+
+/* Marks (k x 3: x, y, walls or -1) checked on the map (x, y inside, walls -1..15) into cell and wl, or 1. */
+static int mm_xyw(const int64_t *marks, int64_t k, int64_t width, int64_t height, int64_t *cell, int64_t *wl)
+{
+    for (int64_t i = 0; i < k; i++) {
+        int64_t x = marks[3 * i], y = marks[3 * i + 1], v = marks[3 * i + 2];
+        if (x < 0 || x >= width || y < 0 || y >= height || v < -1 || v > 15) return 1;
+        cell[i] = y * width + x;
+        wl[i] = v;
+    }
+    return 0;
+}
+
+/* Strategy._merge_map in C: marks (k x 3, k <= cap), checked (mm_xyw), then mm_merge. Returns 1 (nothing
+   changed) on a mark off the map or a failed check. */
+int merge_xyw(const int64_t *marks, int64_t k, const int64_t *ctx)
+{
+    int64_t *cell = (int64_t *)ctx[9], *wl = (int64_t *)ctx[10];
+    if (k > ctx[11] || mm_xyw(marks, k, ctx[3], ctx[4], cell, wl)) return 1;
+    return mm_merge(MAP_ARGS(ctx), cell, wl, k, MERGE_SCRATCH(ctx));
+}
+
+/* One msgpack int at p (end: the payload's end): its value in *v and its size, or 0 if it is not an int
+   this reader takes (fixints, uint 8/16/32, int 8/16/32; bools and 64-bit ints decline). */
+static int mm_int(const uint8_t *p, const uint8_t *end, int64_t *v)
+{
+    if (p >= end) return 0;
+    uint8_t b = p[0];
+    if (b < 0x80) { *v = b; return 1; }
+    if (b >= 0xE0) { *v = (int64_t)b - 256; return 1; }
+    int64_t left = end - p;
+    switch (b) {
+    case 0xCC: if (left < 2) return 0; *v = p[1]; return 2;
+    case 0xCD: if (left < 3) return 0; *v = (p[1] << 8) | p[2]; return 3;
+    case 0xCE: if (left < 5) return 0;
+        *v = ((int64_t)p[1] << 24) | ((int64_t)p[2] << 16) | ((int64_t)p[3] << 8) | p[4]; return 5;
+    case 0xD0: if (left < 2) return 0; *v = (int8_t)p[1]; return 2;
+    case 0xD1: if (left < 3) return 0; *v = (int16_t)((p[1] << 8) | p[2]); return 3;
+    case 0xD2: if (left < 5) return 0;
+        *v = (int32_t)(((uint32_t)p[1] << 24) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 8) | p[4]);
+        return 5;
+    default: return 0;
+    }
+}
+
+/* A tick's messages (k payloads joined in buf, lens[i] bytes each) read as msgpack lists of ints and merged
+   into the map: kind 0, [x, y] / [x, y, walls] marks (Strategy.receive); kind 1, intent messages
+   [x, y, (walls,) tx, ty, cost] (swarm.robot.intent). Every payload must be a fixarray of one length L for
+   all (2 or 3; 5 or 6), of ints only, exactly lens[i] bytes; cells on the map, walls 0..15, a target
+   (tx, ty) != (-1, -1) on the map with cost >= 0. Then mm_merge. The context's out (6 x k, column-major):
+   x, y, tx, ty, cost, and 1 where a target is announced. Returns 1 (nothing changed) when a payload is not
+   that, a check fails or k > cap; else 2 when every payload has one size and x, y as one byte each after
+   the header (the caller may read them from the bytes), 0 otherwise. */
+int merge_msgs(const uint8_t *buf, const uint8_t *lens, int64_t k, int64_t kind, const int64_t *ctx)
+{
+    int64_t width = ctx[3], height = ctx[4], *out = (int64_t *)ctx[8], *cell = (int64_t *)ctx[9];
+    int64_t *wl = (int64_t *)ctx[10];
+    int plain = 1;  /* every payload of one size, x and y one byte each right after the header */
+    if (k > ctx[11]) return 1;
+    const uint8_t *p = buf;
+    int64_t L = -1;
+    for (int64_t i = 0; i < k; i++) {
+        const uint8_t *end = p + lens[i];
+        if (lens[i] < 1 || (p[0] & 0xF0) != 0x90) return 1;
+        int64_t l = p[0] & 0x0F;
+        if (L < 0) {
+            if (kind == 0 ? (l != 2 && l != 3) : (l != 5 && l != 6)) return 1;
+            L = l;
+        } else if (l != L) return 1;
+        int64_t v[6];
+        p++;
+        for (int64_t j = 0; j < L; j++) {
+            int s = mm_int(p, end, &v[j]);
+            if (!s) return 1;
+            p += s;
+        }
+        if (p != end) return 1;
+        if (lens[i] != lens[0] || end[-lens[i] + 1] >= 0x80 || end[-lens[i] + 2] >= 0x80) plain = 0;
+        int64_t x = v[0], y = v[1], wv = (L == 3 || L == 6) ? v[2] : -1;
+        if (x < 0 || x >= width || y < 0 || y >= height) return 1;
+        if ((L == 3 || L == 6) && (wv < 0 || wv > 15)) return 1;
+        out[i] = x;
+        out[k + i] = y;
+        if (kind == 1) {
+            int64_t tx = v[L - 3], ty = v[L - 2], cost = v[L - 1];
+            int has = tx != -1 || ty != -1;
+            if (has && (tx < 0 || tx >= width || ty < 0 || ty >= height || cost < 0)) return 1;
+            out[2 * k + i] = tx;
+            out[3 * k + i] = ty;
+            out[4 * k + i] = cost;
+            out[5 * k + i] = has;
+        }
+        cell[i] = y * width + x;
+        wl[i] = wv;
+    }
+    if (mm_merge(MAP_ARGS(ctx), cell, wl, k, MERGE_SCRATCH(ctx))) return 1;
+    return plain ? 2 : 0;
+}
+
+/* commrl's whole receive of a tick's records in one call (CommRL.receive_packed without share_intent):
+   commrl_decode's checks and decoding, the map merge (mm_xyw, mm_merge), then (share_q) commrl_merge_q.
+   raw: k records of `size` bytes after their 2-byte bin header. ctx (kernels.commrl_context): the map's
+   walls, sensed, visited, width, height, isnew, neww, list, then inside, seen (n zero bytes), Qa, known,
+   legal, mine, out (5 x cap, column-major: x, y, ahead, nx, ny), scratch (13 cap int64), cap. Returns 1
+   (nothing changed) on a malformed record, two records of one cell (share_q), a failed map check, or
+   k > cap. */
+int commrl_receive(const uint8_t *raw, int64_t k, int64_t size, int64_t share_q, const int64_t *ctx)
+{
+    int64_t width = ctx[3], height = ctx[4];
+    const uint8_t *inside = (const uint8_t *)ctx[8];
+    uint8_t *seen = (uint8_t *)ctx[9];
+    double *Qa = (double *)ctx[10];
+    const uint8_t *known = (const uint8_t *)ctx[11], *legal = (const uint8_t *)ctx[12];
+    const uint8_t *mine = (const uint8_t *)ctx[13];
+    int64_t *out = (int64_t *)ctx[14], *scratch = (int64_t *)ctx[15];
+    if (k > ctx[16]) return 1;
+    int64_t *marks = scratch, *cell = scratch + 3 * k, *nx = scratch + 4 * k, *ny = scratch + 5 * k;
+    int64_t *mcell = scratch + 6 * k, *wl = scratch + 7 * k;
+    double *q = (double *)(scratch + 8 * k);
+    uint8_t *wall = (uint8_t *)(scratch + 12 * k), *ahead = wall + 4 * k;
+    if (commrl_decode(raw, k, size + 2, size, width, height, inside, share_q, seen, marks, q, wall, cell,
+                      ahead, nx, ny))
+        return 1;
+    if (mm_xyw(marks, k, width, height, mcell, wl)) return 1;
+    if (mm_merge(MAP_ARGS(ctx), mcell, wl, k, MERGE_SCRATCH(ctx))) return 1;
+    if (share_q) commrl_merge_q(Qa, width * height, cell, q, wall, known, legal, mine, k);
+    for (int64_t i = 0; i < k; i++) {
+        out[i] = marks[3 * i];
+        out[k + i] = marks[3 * i + 1];
+        out[2 * k + i] = ahead[i];
+        out[3 * k + i] = nx[i];
+        out[4 * k + i] = ny[i];
+    }
+    return 0;
+}
 """
 
 #: Every kernel's source, built into one library: the learners' and the searches'.
@@ -364,6 +556,12 @@ def load() -> ctypes.CDLL | None:
     lib.frontier_distances.restype = ctypes.c_int
     lib.commrl_refresh.argtypes = [p, p, p, p, p, p, p, p, i64, p, p, p]
     lib.commrl_refresh.restype = i64
+    lib.merge_xyw.argtypes = [p, i64, p]
+    lib.merge_xyw.restype = ctypes.c_int
+    lib.merge_msgs.argtypes = [ctypes.c_char_p, ctypes.c_char_p, i64, i64, p]
+    lib.merge_msgs.restype = ctypes.c_int
+    lib.commrl_receive.argtypes = [ctypes.c_char_p, i64, i64, i64, p]
+    lib.commrl_receive.restype = ctypes.c_int
     kernels_search_c.declare(lib)
     kernels_ball_c.declare(lib)
     _lib = lib
@@ -580,3 +778,141 @@ def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, insid
     if k < 0:
         return False
     return out[0, :k], out[1, :k], out[2, :k]
+
+
+# -- one merge a tick: a tick's messages merged into the map in one call -------------------------------------
+
+#: Whether the merge kernels below run (with the kernels on): experiments.bench_merge times both sides.
+merge_on = True
+_merge_scratch: dict[int, tuple[int, int, int]] = {}  # per map size: mm_merge's isnew, neww, list (addresses)
+_merge_arrays: list[np.ndarray] = []  # (keeps the scratch arrays above alive)
+#: A batch of up to this many messages fits a context's buffers as first made (more: they grow).
+_CAP = 64
+
+
+def _scratch_for(n: int) -> tuple[int, int, int]:
+    got = _merge_scratch.get(n)
+    if got is None:
+        arrays = (np.zeros(n, dtype=np.uint8), np.zeros(n, dtype=np.uint8), np.empty(n, dtype=np.int64))
+        _merge_arrays.extend(arrays)
+        got = _merge_scratch[n] = (_ptr(arrays[0]), _ptr(arrays[1]), _ptr(arrays[2]))
+    return got
+
+
+def _map_ctx(m: KnownMap, k: int) -> tuple | None:
+    """The map's context for the merge kernels (an int64 array of addresses and sizes, the C source's
+    MAP_ARGS), with room for ``k`` messages: ``(walls, sensed, visited, context address, cap, context,
+    buffer)``, made once per map and kept on it (a copy or a pickle of the map drops it,
+    KnownMap.__getstate__); None if the map's arrays are not as the kernels expect."""
+    got = m._kernel_ptrs
+    if got is not None and got[0] is m.walls and got[1] is m.sensed and got[2] is m.visited and k <= got[4]:
+        return got
+    shape = (m.height, m.width)
+    for a, t in ((m.walls, np.uint8), (m.sensed, np.bool_), (m.visited, np.bool_)):
+        if a.dtype != t or a.shape != shape or not a.flags.c_contiguous or not a.flags.writeable:
+            return None
+    cap = max(_CAP, k, 2 * got[4] if got is not None else 0)
+    buf = np.empty(8 * cap, dtype=np.int64)  # out (6 cap), cell (cap), wl (cap)
+    b = _ptr(buf)
+    ctx = np.array([_ptr(m.walls), _ptr(m.sensed), _ptr(m.visited), m.width, m.height,
+                    *_scratch_for(m.width * m.height), b, b + 8 * 6 * cap, b + 8 * 7 * cap, cap], dtype=np.int64)
+    got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, _ptr(ctx), cap, ctx, buf)
+    return got
+
+
+def merge_marks_xyw(m: KnownMap, marks: np.ndarray) -> bool | None:
+    """``Strategy._merge_map`` in C, in place on ``m``: every mark (``(k, 3)`` int64: x, y, walls or -1) on the
+    map and consistent, then merged (True); or nothing changed (False). None when the kernels are off or
+    ``marks`` is not as expected (the caller runs numpy)."""
+    lib = _lib if _tried else load()
+    if lib is None or not merge_on or marks.dtype != np.int64 or marks.ndim != 2 or marks.shape[1] != 3 \
+            or not marks.flags.c_contiguous:
+        return None
+    ctx = _map_ctx(m, marks.shape[0])
+    if ctx is None:
+        return None
+    return lib.merge_xyw(_ptr(marks), marks.shape[0], ctx[3]) == 0
+
+
+#: ``merge_messages``' kinds: ``[x, y(, walls)]`` marks, and intent messages ``[x, y, (walls,) tx, ty, cost]``.
+MARKS, INTENTS = 0, 1
+
+
+def merge_messages(m: KnownMap, payloads: list, kind: int):
+    """A tick's msgpack payloads read and merged into ``m`` in C, in one call: ``MARKS`` (what
+    Strategy.receive does with each, in order, for ``[x, y]`` / ``[x, y, walls]``) or ``INTENTS`` (the map's
+    part of swarm.robot.intent.receive). Returns the x and y of each message (``INTENTS``: then tx, ty,
+    cost and 1 where a target is announced), as sequences of ints; or None, with nothing changed, when the
+    kernels are off or the batch is not one the kernel vouches for (a payload that is not a list of one
+    length of ints, a mark off the map, marks that contradict each other or the map, ...): the caller's
+    general path then decides."""
+    lib = _lib if _tried else load()
+    if lib is None or not merge_on:
+        return None
+    k = len(payloads)
+    ctx = _map_ctx(m, k)
+    if ctx is None:
+        return None
+    if not k:
+        return [[] for _ in range(2 if kind == MARKS else 6)]
+    try:
+        lens = bytes(map(len, payloads))  # (a payload over 255 bytes is no mark: ValueError)
+        buf = b"".join(payloads)
+    except (TypeError, ValueError):
+        return None
+    done = lib.merge_msgs(buf, lens, k, kind, ctx[3])
+    if done == 1:
+        return None
+    if done == 2 and kind == MARKS:  # x and y are the bytes after each header: read them there
+        size = lens[0]
+        return buf[1::size], buf[2::size]
+    return ctx[6][:(2 if kind == MARKS else 6) * k].reshape(-1, k).tolist()
+
+
+#: id of a strategy -> (weak reference, its arrays, the context array, its address, cap, its buffers).
+_contexts: dict[int, tuple] = {}
+
+
+def commrl_context(owner: object, m: KnownMap, inside: np.ndarray, Qa: np.ndarray, known: np.ndarray,
+                   legal_a: np.ndarray, mine: np.ndarray, k: int) -> tuple | None:
+    """:func:`commrl_receive`'s context for ``owner`` (a CommRL), with room for ``k`` records: the addresses
+    of its map's and its model's arrays, taken once and kept while they are the same arrays (kept here, by
+    the owner's identity, so a copy of the strategy never reads another's addresses); None when the kernels
+    are off or an array is not as the kernel expects."""
+    lib = _lib if _tried else load()
+    if lib is None or not merge_on:
+        return None
+    arrays = (m.walls, m.sensed, m.visited, inside, Qa, known, legal_a, mine)
+    key = id(owner)
+    got = _contexts.get(key)
+    if got is not None and got[0]() is owner and k <= got[4] and all(map(is_, got[1], arrays)):
+        return got
+    n = m.width * m.height
+    hw = (m.height, m.width)
+    expected = ((np.uint8, hw), (np.bool_, hw), (np.bool_, hw), (np.bool_, (n, 4)), (np.float64, (4, n)),
+                (np.bool_, (n,)), (np.bool_, (4, n)), (np.bool_, (n,)))
+    for a, (t, shape) in zip(arrays, expected):
+        if a.dtype != t or a.shape != shape or not a.flags.c_contiguous or not a.flags.writeable:
+            return None
+    seen = _seen.get(n)
+    if seen is None:
+        seen = _seen[n] = np.zeros(n, dtype=np.uint8)
+    cap = max(_CAP, k, 2 * got[4] if got is not None and got[0]() is owner else 0)
+    buf = np.empty(18 * cap, dtype=np.int64)  # out (5 cap), scratch (13 cap)
+    ctx = np.array([_ptr(m.walls), _ptr(m.sensed), _ptr(m.visited), m.width, m.height, *_scratch_for(n),
+                    _ptr(inside), _ptr(seen), _ptr(Qa), _ptr(known), _ptr(legal_a), _ptr(mine), _ptr(buf),
+                    _ptr(buf) + 8 * 5 * cap, cap], dtype=np.int64)
+    got = (weakref.ref(owner, lambda _, key=key: _contexts.pop(key, None)), arrays, ctx, _ptr(ctx), cap, buf)
+    _contexts[key] = got
+    return got
+
+
+def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool) -> list[list[int]] | None:
+    """CommRL.receive_packed's records (``raw``: ``k`` msgpack bin 8 of ``size`` bytes, joined) checked,
+    decoded and merged in one call (``ctx``: :func:`commrl_context`'s): the map, and with ``share_q`` the
+    Q-vectors. Returns each record's x, y, whether its Q maximum is unique, and the cell that maximum leads
+    to (lists); None when a record is malformed, two give one cell (``share_q``) or a mark contradicts the
+    map: nothing changed."""
+    if _lib.commrl_receive(raw, k, size, int(share_q), ctx[3]) != 0:
+        return None
+    return ctx[5][:5 * k].reshape(5, k).tolist()

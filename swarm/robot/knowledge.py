@@ -33,6 +33,14 @@ class KnownMap:
         #: How many times :meth:`sense` changed the walls of a cell already sensed (only a false mark, or the
         #: robot's own sensing correcting one, does that): whoever remembers marks as merged starts again.
         self.resensed = 0
+        #: The compiled kernels' addresses of walls, sensed and visited (swarm.robot.kernels._map_ptrs).
+        self._kernel_ptrs: tuple | None = None
+
+    def __getstate__(self) -> dict:
+        # A copy or a pickle has arrays of its own: the addresses taken for the kernels are not its.
+        state = self.__dict__.copy()
+        state["_kernel_ptrs"] = None
+        return state
 
     def inside(self, x: int, y: int) -> bool:
         return 0 <= x < self.width and 0 <= y < self.height

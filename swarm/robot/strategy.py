@@ -36,7 +36,7 @@ import msgpack
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, start_cells
-from swarm.robot import comm
+from swarm.robot import comm, kernels
 from swarm.robot.knowledge import KnownMap
 from swarm.team import RobotSpec, TeamView
 
@@ -247,6 +247,15 @@ class Strategy(ABC):
             if None not in known:  # nothing fresh (every message at once, without a Python loop)
                 self.teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((self.t,)))))
                 return True
+            # In C, one call: every payload read, checked and merged (None: kernels off, or a batch it does
+            # not vouch for, which the steps below decide).
+            got = kernels.merge_messages(m, payloads, kernels.MARKS)
+            if got is not None:
+                cells = list(zip(got[0], got[1]))
+                if set(map(type, payloads)) == {bytes}:
+                    merged.update(zip(payloads, cells))
+                self.teammates.update(zip(map(_SRC, msgs), map(add, cells, repeat((self.t,)))))
+                return True
             idx = list(compress(range(len(known)), map(is_, known, repeat(None))))
             fresh = [msgs[i] for i in idx]
         xs: list[int] = []
@@ -293,6 +302,9 @@ class Strategy(ABC):
         """The map's part of :meth:`merge_cells`: every mark in bounds and consistent, then merged; or
         nothing and False."""
         m = self.map
+        fast = kernels.merge_marks_xyw(m, marks)  # the same checks and changes in C (None: kernels off)
+        if fast is not None:
+            return fast
         xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
         # Unsigned views: a negative coordinate is out of range too; walls -1 (none) .. 15.
         if not ((marks[:, :2].view(np.uint64) < m.shape_xy).all()

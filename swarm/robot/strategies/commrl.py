@@ -150,6 +150,7 @@ from __future__ import annotations
 
 import functools
 import struct
+from itertools import repeat
 from typing import Any, ClassVar
 
 import numpy as np
@@ -506,6 +507,18 @@ class CommRL(Strategy):
         size = MESSAGE.size + (TARGET.size if self.share_intent else 0)
         if set(map(len, payloads)) != {size + 2} or set(map(type, payloads)) != {bytes}:
             return False
+        ctx = None if self.share_intent else kernels.commrl_context(
+            self, self.map, self._inside, self._Qa, self._known, self._legal_a, self.mine, len(payloads))
+        if ctx is not None:  # in C, one call: the checks, the map and the Q-vectors
+            got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size, self.params["share_q"])
+            if got is None:
+                return False
+            xs, ys, heads, nxs, nys = got
+            srcs = [src for src, _ in msgs]
+            self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
+            if self.params["share_q"] and self._INTENT:
+                self._set_intents(srcs, heads, nxs, nys)
+            return True
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
         fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
                                      self.params["share_q"])
