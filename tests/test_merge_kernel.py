@@ -260,3 +260,56 @@ def test_an_agent_merges_the_same_with_and_without_the_merge_kernels(strategy, p
     finally:
         kernels.merge_on = True
     assert agents[True].received > 100
+
+
+def _replay_numpy(Qa, li, nl, taken, occ, blocked, t, fresh, revisit, refused, ml, visited, own, known, pen,
+                  alpha, gamma, sweeps):
+    """MemoryGreedy._learn's replay lines in numpy (the reference of kernels.mg_replay)."""
+    from swarm.robot.strategies.commrl import sweep_numpy
+
+    n = Qa.shape[1]
+    R = np.where(taken[nl], revisit, fresh)
+    if occ is not None:
+        R = np.where(occ[nl], refused, R)
+    if blocked is not None:
+        R = np.where(blocked[li] > t, refused, R)
+    if ml:
+        R = R - ml * (visited & ~own)[nl]
+    if pen is not None:
+        R = R - pen[nl]
+    cont = (visited & known)[nl]
+    sweep_numpy(Qa, li, np.where(cont, nl, n), R, alpha, gamma, sweeps)
+
+
+def test_memory_greedys_replay_kernel_is_the_numpy_replay():
+    rng = np.random.default_rng(3)
+    owner = type("Owner", (), {})()
+    done = 0
+    for case in range(300):
+        n = int(rng.integers(1, 60))
+        Qa = rng.normal(size=(4, n)).round(1)
+        Qa[rng.random((4, n)) < 0.2] = -1e9
+        k = int(rng.integers(0, 4 * n + 1))
+        li = np.sort(rng.choice(4 * n, k, replace=False)).astype(np.int64)
+        nl = rng.integers(0, n, k).astype(np.int64)
+        visited, own, known, taken = (rng.random(n) < 0.5 for _ in range(4))
+        occ = rng.random(n) < 0.2 if rng.random() < 0.5 else None
+        blocked = rng.integers(0, 10, 4 * n).astype(np.int64) if rng.random() < 0.5 else None
+        pen = rng.normal(size=n).round(1) if rng.random() < 0.5 else None
+        choices = [0.0, -0.0, 1.0, -0.5, 2.5]
+        fresh, revisit, refused, ml = (float(rng.choice(choices)) for _ in range(4))
+        if rng.random() < 0.05:
+            fresh = float("nan")
+        alpha, gamma, sweeps = float(rng.choice([0.1, 0.5, 1.0])), float(rng.choice([0.0, 0.9])), int(
+            rng.integers(1, 6))
+        a, b = Qa.copy(), Qa.copy()
+        args = (li, nl, taken, occ, blocked, 5, fresh, revisit, refused, ml, visited, own, known, pen, alpha,
+                gamma, sweeps)
+        if kernels.mg_replay(owner, a, *args):
+            done += 1
+        else:
+            assert (a.view(np.int64) == Qa.view(np.int64)).all()  # declined: nothing changed
+            _replay_numpy(a, *args)
+        _replay_numpy(b, *args)
+        assert a.tobytes() == b.tobytes(), case
+    assert done > 100

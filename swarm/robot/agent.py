@@ -106,7 +106,11 @@ class Agent:
         except _STRATEGY_ERRORS as e:
             raise self._failure(obs.t, f"while sensing: {_error(e)}") from e
         me, n = self.robot_id, self.n_robots
-        valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
+        srcs = [src for src, _ in inbox]
+        if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0 and max(srcs) < n)):
+            valid = inbox if type(inbox) is list else list(inbox)  # every source a teammate (the usual tick)
+        else:
+            valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
         self.rejected += len(inbox) - len(valid)
         repeats: dict[int, list[tuple[int, int, int]]] = {}
         if "comm" in s.params:  # only a strategy that declares the family (swarm.robot.comm) reads its wrapper:

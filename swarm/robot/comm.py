@@ -176,6 +176,7 @@ def maybe_wrapped(payload: bytes) -> bool:
 
 
 _payload = itemgetter(1)
+_first = itemgetter(slice(0, 1))  # a payload's first byte (none of an empty one)
 _WRAPPED_START = re.compile(rb"\x92[\x80-\xdf]")
 
 
@@ -185,8 +186,11 @@ def unwrap_payloads(msgs: list[tuple[int, bytes]], width: int
     payload replaced by its base's exact bytes, {index in that list: repeated marks}, how many wrapped
     payloads were malformed and left out). Payloads that are not the wrapped form pass through unchanged;
     ``width`` is the receiver's map's (packed marks)."""
-    try:  # a wrapped payload starts with 0x92 and a byte 0x80..0xDF: bytes without that pair hold none
-        none = _WRAPPED_START.search(b"".join(map(_payload, msgs))) is None
+    try:  # a wrapped payload starts with 0x92 and a byte 0x80..0xDF: bytes without that pair hold none, and
+        # so do payloads none of which starts with 0x92 (binary records may hold the pair inside)
+        payloads = list(map(_payload, msgs))
+        none = b"\x92" not in b"".join(map(_first, payloads)) \
+            or _WRAPPED_START.search(b"".join(payloads)) is None
     except TypeError:  # a payload that is not bytes-like: the look below skips it
         none = False
     if none or not any(maybe_wrapped(p) for _, p in msgs if type(p) is bytes):

@@ -456,6 +456,32 @@ int commrl_receive(const uint8_t *raw, int64_t k, int64_t size, int64_t share_q,
     }
     return 0;
 }
+
+/* memory-greedy's replay (MemoryGreedy._learn after Eq. 1): the rewards and terminal cells of the legal
+   pairs, then q_sweep. Per pair j entering e = nl[j]: R = taken[e] ? revisit : fresh; where occupied (occ,
+   or NULL) refused; where blocked_until[li[j]] > t (blocked, or NULL) refused; with use_ml, R - ml *
+   (visited[e] && !own[e]); with pen (or NULL), R - pen[e]: the numpy lines' operations in their order.
+   nxt = visited[e] && known[e] ? e : n (terminal). R, nxt: k entries of scratch. Returns 1 (nothing
+   changed) on an index off the table, or when q_sweep declines. */
+int mg_replay(double *Qa, int64_t n, const int64_t *li, const int64_t *nl, int64_t k, const uint8_t *taken,
+              const uint8_t *occ, const int64_t *blocked, int64_t t, double fresh, double revisit,
+              double refused, int64_t use_ml, double ml, const uint8_t *visited, const uint8_t *own,
+              const uint8_t *known, const double *pen, double alpha, double gamma, double stay,
+              int64_t sweeps, double *V, double *R, int64_t *nxt)
+{
+    for (int64_t j = 0; j < k; j++) {
+        int64_t e = nl[j];
+        if (e < 0 || e >= n || li[j] < 0 || li[j] >= 4 * n) return 1;
+        double r = taken[e] ? revisit : fresh;
+        if (occ && occ[e]) r = refused;
+        if (blocked && blocked[li[j]] > t) r = refused;
+        if (use_ml) r = r - ml * (double)(visited[e] && !own[e]);
+        if (pen) r = r - pen[e];
+        R[j] = r;
+        nxt[j] = visited[e] && known[e] ? e : n;
+    }
+    return q_sweep(Qa, n, li, nxt, R, k, alpha, gamma, stay, sweeps, V);
+}
 """
 
 #: Every kernel's source, built into one library: the learners' and the searches'.
@@ -562,6 +588,9 @@ def load() -> ctypes.CDLL | None:
     lib.merge_msgs.restype = ctypes.c_int
     lib.commrl_receive.argtypes = [ctypes.c_char_p, i64, i64, i64, p]
     lib.commrl_receive.restype = ctypes.c_int
+    lib.mg_replay.argtypes = [p, i64, p, p, i64, p, p, p, i64, dbl, dbl, dbl, i64, dbl, p, p, p, p, dbl, dbl,
+                              dbl, i64, p, p, p]
+    lib.mg_replay.restype = ctypes.c_int
     kernels_search_c.declare(lib)
     kernels_ball_c.declare(lib)
     _lib = lib
@@ -579,8 +608,16 @@ def set_enabled(on: bool) -> None:
 
 
 def _ptr(a: np.ndarray) -> int:
-    """The address of an array made for this call."""
-    return a.__array_interface__["data"][0]
+    """The address of an array made for this call (through the buffer protocol, a few times cheaper than
+    ``__array_interface__``, which builds a dict; that for arrays the protocol does not lend writable, or
+    empty ones)."""
+    try:
+        return _addressof(_char.from_buffer(a))
+    except (TypeError, ValueError, BufferError):
+        return a.__array_interface__["data"][0]
+
+
+_char, _addressof = ctypes.c_char, ctypes.addressof
 
 
 #: id -> (weak reference, address) of the arrays a strategy keeps for its life (its table, its map's arrays):
@@ -594,9 +631,30 @@ def _addr(a: np.ndarray) -> int:
     got = _held.get(key)
     if got is not None and got[0]() is a:
         return got[1]
-    address = a.__array_interface__["data"][0]
+    address = _ptr(a)
     _held[key] = (weakref.ref(a, lambda _, key=key: _held.pop(key, None)), address)
     return address
+
+
+#: (id of an owner, what for) -> (weak reference to the owner, its arrays, their addresses): a strategy's
+#: arrays that a kernel reads every tick, checked and their addresses taken once, while they are the same
+#: arrays (by the owner's identity, so a copy of the strategy never reads another's addresses).
+_owned: dict[tuple[int, str], tuple] = {}
+
+
+def _owned_ptrs(owner: object, what: str, arrays: tuple, expected: tuple) -> tuple[int, ...] | None:
+    """The addresses of ``arrays`` (``expected``: each one's dtype and shape), or None if one is not as
+    expected or not C-contiguous."""
+    key = (id(owner), what)
+    got = _owned.get(key)
+    if got is not None and got[0]() is owner and all(map(is_, got[1], arrays)):
+        return got[2]
+    for a, (t, shape) in zip(arrays, expected):
+        if a.dtype != t or (shape is not None and a.shape != shape) or not a.flags.c_contiguous:
+            return None
+    ptrs = tuple(_ptr(a) for a in arrays)
+    _owned[key] = (weakref.ref(owner, lambda _, key=key: _owned.pop(key, None)), arrays, ptrs)
+    return ptrs
 
 
 _queues: dict[int, np.ndarray] = {}  # per map size: the search's FIFO
@@ -624,8 +682,8 @@ def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha:
     n = Qa.shape[1]
     if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
         return False
-    return lib.q_sweep(_addr(Qa), n, _addr(li), _addr(nxt), _ptr(R), li.size, alpha, gamma,
-                       stay, sweeps, _addr(V)) == 0
+    return lib.q_sweep(_addr(Qa), n, _addr(li), _ptr(nxt), _ptr(R), li.size, alpha, gamma, stay,
+                       sweeps, _addr(V)) == 0
 
 
 def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
@@ -740,41 +798,63 @@ def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray,
     return out[:n]
 
 
-def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None) -> np.ndarray | None:
+def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None,
+                       owner: object | None = None) -> np.ndarray | None:
     """Distances to the unvisited cells among ``nl`` (and in ``mine``), as
-    ``map_distances(m, np.flatnonzero(goals))`` gives them; None when the kernels are off."""
+    ``map_distances(m, np.flatnonzero(goals))`` gives them; None when the kernels are off. ``owner``: the
+    strategy whose map and ``mine`` these are (their addresses kept, :func:`_owned_ptrs`)."""
     lib = _lib if _tried else load()
     n = m.width * m.height
-    if lib is None or nl.dtype != np.int64 or not nl.flags.c_contiguous or not m.walls.flags.c_contiguous \
-            or not m.sensed.flags.c_contiguous or not m.visited.flags.c_contiguous:
+    if lib is None or nl.dtype != np.int64 or not nl.flags.c_contiguous:
         return None
-    dist = np.empty(n, dtype=np.int64)
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
-    mp = 0 if mine is None else _addr(mine)
-    if lib.frontier_distances(_addr(m.walls), _addr(m.sensed), _addr(m.visited),
-                              mp, _addr(nl), nl.size, m.width, m.height, _ptr(dist),
-                              _addr(queue)) != 0:
+    if owner is not None:
+        hw = (m.height, m.width)
+        arrays = (m.walls, m.sensed, m.visited, queue) + (() if mine is None else (mine,))
+        ptrs = _owned_ptrs(owner, "frontier" if mine is None else "frontier mine", arrays,
+                           ((np.uint8, hw), (np.bool_, hw), (np.bool_, hw), (np.int64, (n,)), (np.bool_, (n,))))
+        if ptrs is None:
+            return None
+        ptrs = (ptrs[0], ptrs[1], ptrs[2], ptrs[4] if mine is not None else 0, ptrs[3])
+    else:
+        if not m.walls.flags.c_contiguous or not m.sensed.flags.c_contiguous or not m.visited.flags.c_contiguous:
+            return None
+        ptrs = (_addr(m.walls), _addr(m.sensed), _addr(m.visited), 0 if mine is None else _addr(mine),
+                _addr(queue))
+    dist = np.empty(n, dtype=np.int64)
+    if lib.frontier_distances(ptrs[0], ptrs[1], ptrs[2], ptrs[3], _addr(nl), nl.size, m.width, m.height,
+                              _ptr(dist), ptrs[4]) != 0:
         return None
     return dist
 
 
 def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, inside: np.ndarray,
-                   legal_a: np.ndarray, Qa: np.ndarray, nxt_a: np.ndarray):
+                   legal_a: np.ndarray, Qa: np.ndarray, nxt_a: np.ndarray, owner: object | None = None):
     """CommRL._refresh_model in C, in place: None when the kernels are off (nothing changed), False when no
-    cell was new, else the new ``(li, src, nxt)``."""
+    cell was new, else the new ``(li, src, nxt)``. ``owner``: the strategy whose arrays these are, which
+    keeps their addresses from tick to tick (:func:`_owned_ptrs`)."""
     lib = _lib if _tried else load()
-    n = m.width * m.height
-    arrays = ((m.sensed, np.bool_, (m.height, m.width)), (m.walls, np.uint8, (m.height, m.width)),
-              (known, np.bool_, (n,)), (seen_walls, np.uint8, (n,)), (inside, np.bool_, (n, 4)),
-              (legal_a, np.bool_, (4, n)), (Qa, np.float64, (4, n)), (nxt_a, np.int64, (4 * n,)))
-    if lib is None or not all(a.dtype == t and a.shape == shape and a.flags.c_contiguous
-                              for a, t, shape in arrays):
+    if lib is None:
         return None
+    n = m.width * m.height
+    arrays = (m.sensed, m.walls, known, seen_walls, inside, legal_a, Qa, nxt_a)
+    hw = (m.height, m.width)
+    expected = ((np.bool_, hw), (np.uint8, hw), (np.bool_, (n,)), (np.uint8, (n,)), (np.bool_, (n, 4)),
+                (np.bool_, (4, n)), (np.float64, (4, n)), (np.int64, (4 * n,)))
+    if owner is not None:
+        ptrs = _owned_ptrs(owner, "refresh", arrays, expected)
+        if ptrs is None:
+            return None
+    else:
+        if not all(a.dtype == t and a.shape == shape and a.flags.c_contiguous
+                   for a, (t, shape) in zip(arrays, expected)):
+            return None
+        ptrs = tuple(map(_addr, arrays))
     out = np.empty((3, 4 * n), dtype=np.int64)
-    k = lib.commrl_refresh(_addr(m.sensed), _addr(m.walls), _addr(known), _addr(seen_walls), _addr(inside),
-                           _addr(legal_a), _addr(Qa), _addr(nxt_a), n, _ptr(out), _ptr(out[1]), _ptr(out[2]))
+    base = _ptr(out)
+    k = lib.commrl_refresh(*ptrs, n, base, base + 8 * 4 * n, base + 16 * 4 * n)
     if k < 0:
         return False
     return out[0, :k], out[1, :k], out[2, :k]
@@ -916,3 +996,40 @@ def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool) -> 
     if _lib.commrl_receive(raw, k, size, int(share_q), ctx[3]) != 0:
         return None
     return ctx[5][:5 * k].reshape(5, k).tolist()
+
+
+_replay: dict[int, tuple[np.ndarray, int, int]] = {}  # per map size: mg_replay's R and nxt (4 n each)
+
+
+def mg_replay(owner: object, Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, taken: np.ndarray,
+              occ: np.ndarray | None, blocked: np.ndarray | None, t: int, fresh: float, revisit: float,
+              refused: float, ml: float, visited: np.ndarray, own: np.ndarray, known: np.ndarray,
+              pen: np.ndarray | None, alpha: float, gamma: float, sweeps: int) -> bool:
+    """memory-greedy's replay rewards and its sweeps in one call, in place on ``Qa`` (see MemoryGreedy._learn
+    for the numpy lines, the same operations; ``blocked``: the blocked-until ticks, action-major, or None
+    when no pair is blocked; ``ml``: ``mate_land``, applied when nonzero). False (nothing changed) when the
+    kernels are off, an array is not as expected, or the sweep kernel declines: the caller runs numpy."""
+    lib = _lib if _tried else load()
+    if lib is None:
+        return False
+    n = Qa.shape[-1]
+    k = li.size
+    ptrs = _owned_ptrs(owner, "replay", (Qa, visited, own, known),
+                       ((np.float64, (4, n)), (np.bool_, (n,)), (np.bool_, (n,)), (np.bool_, (n,))))
+    if ptrs is None or nl.size != k or k > 4 * n:
+        return False
+    for a, tp, size in ((li, np.int64, k), (nl, np.int64, k), (taken, np.bool_, n), (occ, np.bool_, n),
+                        (blocked, np.int64, 4 * n), (pen, np.float64, n)):
+        if a is not None and (a.dtype != tp or a.size != size or not a.flags.c_contiguous):
+            return False
+    V = _scratch.get(n)
+    if V is None:
+        V = _scratch[n] = np.empty(n + 1)
+    got = _replay.get(n)
+    if got is None:
+        buf = np.empty(8 * n)
+        got = _replay[n] = (buf, _ptr(buf), _ptr(buf) + 8 * 4 * n)
+    return lib.mg_replay(ptrs[0], n, _ptr(li), _ptr(nl), k, _ptr(taken), 0 if occ is None else _ptr(occ),
+                         0 if blocked is None else _ptr(blocked), t, fresh, revisit, refused, int(bool(ml)),
+                         ml, ptrs[1], ptrs[2], ptrs[3], 0 if pen is None else _ptr(pen), alpha, gamma,
+                         1.0 - alpha, sweeps, _addr(V), got[1], got[2]) == 0

@@ -150,7 +150,7 @@ from __future__ import annotations
 
 import functools
 import struct
-from itertools import repeat
+from itertools import compress, repeat
 from typing import Any, ClassVar
 
 import numpy as np
@@ -428,7 +428,7 @@ class CommRL(Strategy):
         through a known wall.
         """
         fast = kernels.commrl_refresh(self.map, self._known, self._walls_seen, self._inside, self._legal_a,
-                                      self._Qa, self._nxt_a) if BIG == kernels.BIG else None
+                                      self._Qa, self._nxt_a, self) if BIG == kernels.BIG else None
         if fast is not None:
             if fast is not False:
                 self._li, self._src_l, self._nxt_l = fast
@@ -611,10 +611,13 @@ class CommRL(Strategy):
         if len(set(srcs)) == len(srcs):
             # One message per sender: dropping the ones without an intent first, then setting the others in
             # order, leaves the dict (and its order) as the loop below does.
-            for src, h in zip(srcs, heads):
-                if not h:
-                    intents.pop(src, None)
-            intents.update((src, (x, y, t)) for src, h, x, y in zip(srcs, heads, nxs, nys) if h)
+            if not all(heads):
+                for src, h in zip(srcs, heads):
+                    if not h:
+                        intents.pop(src, None)
+                intents.update(compress(zip(srcs, zip(nxs, nys, repeat(t))), heads))
+            else:
+                intents.update(zip(srcs, zip(nxs, nys, repeat(t))))
         else:
             for src, h, x, y in zip(srcs, heads, nxs, nys):
                 if h:
@@ -631,11 +634,11 @@ class CommRL(Strategy):
         if not self.share_intent and self.mine.dtype == np.bool_ and self.mine.flags.c_contiguous:
             # In C: the frontier and the search in one call (the same distances); None: the kernels are off.
             nl = self._nxt_l
-            dist = kernels.frontier_distances(self.map, nl, self.mine) if self.phase == 1 else None
+            dist = kernels.frontier_distances(self.map, nl, self.mine, self) if self.phase == 1 else None
             if dist is not None and dist[src] >= 0:
                 return dist
             both = dist is not None or self.phase == 2
-            full = kernels.frontier_distances(self.map, nl, None) if both else None
+            full = kernels.frontier_distances(self.map, nl, None, self) if both else None
             if full is not None:
                 self.phase = 2
                 if full[src] < 0 and self._SEE_UNSEEN:

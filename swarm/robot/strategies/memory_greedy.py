@@ -139,7 +139,7 @@ class MemoryGreedy(IntentMixin, Strategy):
                 and BIG == kernels.BIG:
             # In C, the model's refresh and the Q rows of its new cells at once (the same writes); None: the
             # kernels are off, and the model refreshes itself.
-            fast = kernels.commrl_refresh(self.map, *parts[:4], self._Qa, parts[4])
+            fast = kernels.commrl_refresh(self.map, *parts[:4], self._Qa, parts[4], self)
             if fast is not None:
                 if fast is not False:
                     model.li, model.src_l, model.nxt_l = fast
@@ -173,16 +173,13 @@ class MemoryGreedy(IntentMixin, Strategy):
         li, nl = model.li, model.nxt_l
         visited = m.visited.ravel()
         W = m.width
-        R = np.where(self._taken(visited)[nl], p["revisit"], p["new"])
+        taken = self._taken(visited)
         occupied = [ty * W + tx for tx, ty, heard in self.teammates.values() if heard == t]
+        occ = None
         if occupied:
             occ = np.zeros(visited.size, dtype=bool)
             occ[occupied] = True
-            R = np.where(occ[nl], p["refused"], R)
-        if self._blocked_latest > t:  # else no pair is blocked and this would leave R as it is
-            R = np.where(self._blocked_until.ravel()[li] > t, p["refused"], R)
-        if p["mate_land"]:
-            R = R - p["mate_land"] * (visited & ~m.own.ravel())[nl]
+        pen = None
         if p["repel"]:
             near = [(tx, ty) for tx, ty, heard in self.teammates.values() if t - heard <= 2]
             if near:
@@ -192,7 +189,22 @@ class MemoryGreedy(IntentMixin, Strategy):
                 cx, cy = T[:, 0:1] + dx, T[:, 1:2] + dy
                 ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < m.height)
                 np.add.at(pen, (cy * W + cx)[ok], np.broadcast_to(val, ok.shape)[ok])
-                R = R - pen[nl]
+        blocked = self._blocked_until.ravel() if self._blocked_latest > t else None
+        own = m.own.ravel()
+        # In C, the rewards below and the sweeps in one call (the same operations); False: numpy.
+        if isinstance(model.known, np.ndarray) and kernels.mg_replay(
+                self, self._Qa, li, nl, taken, occ, blocked, t, p["new"], p["revisit"], p["refused"],
+                p["mate_land"], visited, own, model.known, pen, alpha, gamma, p["replay"]):
+            return
+        R = np.where(taken[nl], p["revisit"], p["new"])
+        if occ is not None:
+            R = np.where(occ[nl], p["refused"], R)
+        if blocked is not None:  # else no pair is blocked and this would leave R as it is
+            R = np.where(blocked[li] > t, p["refused"], R)
+        if p["mate_land"]:
+            R = R - p["mate_land"] * (visited & ~own)[nl]
+        if pen is not None:
+            R = R - pen[nl]
         # Terminal (value 0) where the robot knows nothing beyond the mark: unexplored or unsensed cells.
         cont = (visited & model.known)[nl]
         sweep(self._Qa, li, nl, R, alpha, gamma, p["replay"], cont)
