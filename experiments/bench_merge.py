@@ -4,13 +4,13 @@
     python -m experiments.bench_merge --strategy frontier --param comm=event --param repeat=4
 
 One episode per strategy is played as ``experiments.bench_steps`` plays it (64 robots, japan2016hef, 5% loss,
-the simulator's own functions step by step), twice: with the merge kernels (``swarm.robot.kernels``:
-``merge_messages``, ``merge_marks_xyw``) and without them (every other kernel on). Both runs give the same
-trajectories, so each robot merges the same batches on the same maps. Each robot-tick's
-``Strategy.receive_packed`` call (the whole vectorised merge: reading and checking every message, the map,
-the teammates, the targets, commrl's Q-vectors; not the comm wrappers, which the agent takes apart before)
-is timed alone, thread CPU time, and the median and 90th percentile per batch are printed with the median
-batch size. A third column runs with every kernel off (the pure paths).
+the simulator's own functions step by step), three times: with the merge kernels
+(``swarm.robot.batch_merge``: ``merge_messages``, ``merge_marks_xyw``; commrl's ``kernels.commrl_receive``),
+without them (every other kernel on), and with every kernel off. The runs give the same trajectories, so
+each robot merges the same batches on the same maps. Each robot-tick's ``Strategy.receive_packed`` call
+(the whole vectorised merge: reading and checking every message, the map, the teammates, the targets,
+commrl's Q-vectors; not the comm wrappers, which the agent takes apart before) is timed alone, thread CPU
+time, and the median and 90th percentile per batch are printed with the median batch size.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 
 from experiments import bench_steps
 from swarm.flag_types import Parser, add_list, int_range
-from swarm.robot import kernels
+from swarm.robot import batch_merge, kernels
 
 PROG = "python -m experiments.bench_merge"
 
@@ -76,19 +76,19 @@ def main(argv: list[str] | None = None) -> int:
         params[key.strip()] = value.strip()
     if kernels.load() is None:
         p.error(f"the compiled kernels are off ({kernels.reason}): nothing to compare")
-    print(f"receive_packed per batch (thread CPU, us), {args.robots} robots, {args.maze}, 5% loss, {args.ticks} "
-          f"ticks, params {params or 'none'}; load average {open('/proc/loadavg').read().split()[0]}")
+    print(f"receive_packed per batch (thread CPU, us), {args.robots} robots, {args.maze}, 5% loss, "
+          f"{args.ticks} ticks, params {params or 'none'}; load average {open('/proc/loadavg').read().split()[0]}")
     for name in args.strategy:
         row = []
         for label, merge, on in (("merge kernels", True, True), ("without them", False, True),
                                  ("all kernels off", True, False)):
             kernels.set_enabled(on)
-            kernels.merge_on = merge
+            batch_merge.merge_on = merge
             try:
                 took, sizes = _timed_episode(name, params, args.robots, args.ticks, args.maze)
             finally:
                 kernels.set_enabled(True)
-                kernels.merge_on = True
+                batch_merge.merge_on = True
             us = took * 1e6
             row.append(f"{label}: median {np.median(us):6.1f} p90 {np.percentile(us, 90):6.1f}")
             batch = int(np.median(sizes))

@@ -1,8 +1,8 @@
-"""The one-call merge of a tick's messages (swarm.robot.kernels: merge_messages, merge_marks_xyw,
-commrl_receive) against the reference, message by message: exact equality of the map, the teammates (their
-order included), the targets, commrl's intents and Q-table, on random batches that include malformed,
-contradictory, duplicated, truncated, bool-typed, oversized and non-canonically encoded messages, with the
-kernels on and off."""
+"""The one-call merge of a tick's messages (swarm.robot.batch_merge: merge_messages, merge_marks_xyw;
+swarm.robot.kernels: commrl_receive, and memory-greedy's mg_replay) against the reference, message by
+message: exact equality of the map, the teammates (their order included), the targets, commrl's intents
+and Q-table, on random batches that include malformed, contradictory, duplicated, truncated, bool-typed,
+oversized and non-canonically encoded messages, with the kernels on and off."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from swarm.protocol import Observation
-from swarm.robot import kernels
+from swarm.robot import batch_merge, kernels
 from swarm.robot.agent import Agent
 from swarm.robot.knowledge import KnownMap
 from swarm.robot.strategies.commrl import CommRL, encode
@@ -29,10 +29,10 @@ pytestmark = pytest.mark.skipif(kernels.load() is None, reason=f"no compiled ker
 @pytest.fixture(params=["merge kernels", "merge kernels off", "all kernels off"])
 def mode(request):
     kernels.set_enabled(request.param != "all kernels off")
-    kernels.merge_on = request.param == "merge kernels"
+    batch_merge.merge_on = request.param == "merge kernels"
     yield request.param
     kernels.set_enabled(True)
-    kernels.merge_on = True
+    batch_merge.merge_on = True
 
 
 def _one_by_one(strategy, msgs):
@@ -145,12 +145,12 @@ _MAKE = {"dfs": (DFS, {}), "frontier": (Frontier, {}), "commrl": (CommRL, {}),
 @pytest.mark.parametrize("size", [(6, 5), (20, 17)])
 def test_the_one_call_merge_is_the_one_by_one_merge(kind, size, mode, monkeypatch):
     used = []
-    for name in ("merge_messages", "commrl_receive"):
-        def counted(*args, inner=getattr(kernels, name)):
+    for module, name in ((batch_merge, "merge_messages"), (kernels, "commrl_receive")):
+        def counted(*args, inner=getattr(module, name)):
             out = inner(*args)
             used.append(out is not None)
             return out
-        monkeypatch.setattr(kernels, name, counted)
+        monkeypatch.setattr(module, name, counted)
     rng = np.random.default_rng(zlib.crc32(f"{kind} {size}".encode()))
     W, H = size
     make, params = _MAKE[kind]
@@ -171,7 +171,8 @@ def test_the_one_call_merge_is_the_one_by_one_merge(kind, size, mode, monkeypatc
 
 def _random_marks(rng, W, H, k):
     maze = _maze(rng, W, H)
-    xs, ys = rng.integers(-1, W + 1, k) if rng.random() < 0.1 else rng.integers(0, W, k), rng.integers(0, H, k)
+    xs = rng.integers(-1, W + 1, k) if rng.random() < 0.1 else rng.integers(0, W, k)
+    ys = rng.integers(0, H, k)
     ws = np.where(rng.random(k) < 0.98, maze[ys % H, xs % W], rng.integers(-2, 18, k))
     ws = np.where(rng.random(k) < 0.2, -1, ws)
     return np.stack([xs, ys, ws], axis=1).astype(np.int64)
@@ -191,7 +192,7 @@ def test_merge_marks_xyw_is_the_numpy_merge():
             for m in (a, b):
                 m.sense(x, y, int(truth[y, x]))
         marks = _random_marks(rng, W, H, int(rng.integers(0, 40)))
-        got = kernels.merge_marks_xyw(a, marks)
+        got = batch_merge.merge_marks_xyw(a, marks)
         xs, ys, ws = marks[:, 0], marks[:, 1], marks[:, 2]
         inside = ((xs >= 0) & (xs < W) & (ys >= 0) & (ys < H) & (ws >= -1) & (ws <= 15)).all()
         want = bool(inside) and b.merge_marks(ys * W + xs, ws)
@@ -204,10 +205,10 @@ def test_merge_marks_xyw_is_the_numpy_merge():
 
 def test_a_copied_or_unpickled_map_merges_into_its_own_arrays():
     m = KnownMap(5, 4)
-    assert kernels.merge_messages(m, [msgpack.packb([1, 1, 3])], kernels.MARKS) is not None
+    assert batch_merge.merge_messages(m, [msgpack.packb([1, 1, 3])], batch_merge.MARKS) is not None
     for other in (copy.deepcopy(m), pickle.loads(pickle.dumps(m))):
         before = m.visited.copy()
-        assert kernels.merge_messages(other, [msgpack.packb([2, 2, 0])], kernels.MARKS) is not None
+        assert batch_merge.merge_messages(other, [msgpack.packb([2, 2, 0])], batch_merge.MARKS) is not None
         assert other.visited[2, 2] and (m.visited == before).all()
 
 
@@ -251,14 +252,14 @@ def test_an_agent_merges_the_same_with_and_without_the_merge_kernels(strategy, p
                                     for c in rng.integers(0, W * H, int(rng.integers(1, 4))))
                     payload = b"\x92" + payload + msgpack.packb(reps, use_bin_type=True)
                 inbox.append((src, payload))
-            obs = Observation(t=t, robot=0, x=t % W, y=(t // W) % H, walls=int(maze[(t // W) % H, t % W]), width=W,
-                              height=H, n_robots=n)
+            x, y = t % W, (t // W) % H
+            obs = Observation(t=t, robot=0, x=x, y=y, walls=int(maze[y, x]), width=W, height=H, n_robots=n)
             for on, agent in agents.items():
-                kernels.merge_on = on
+                batch_merge.merge_on = on
                 agent.sense(obs, inbox)
             assert _agent_state(agents[True]) == _agent_state(agents[False])
     finally:
-        kernels.merge_on = True
+        batch_merge.merge_on = True
     assert agents[True].received > 100
 
 

@@ -19,7 +19,7 @@ import msgpack
 from swarm import seeding
 from swarm.grid import BROADCAST, STAY, WEST
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, RobotSetup, pack
-from swarm.robot import search
+from swarm.robot import kernels, search
 from swarm.robot.comm import unwrap_payloads
 from swarm.robot.strategies import load
 from swarm.robot.strategy import Strategy, StrategyError
@@ -61,6 +61,7 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
+        kernels.load()  # (once per process: the merge of swarm.robot.batch_merge runs in it from the first tick)
         if width * height >= search.PYTHON_BELOW:
             # Maps this large reach csgraph's searches: scipy is imported here, at setup, not inside a later
             # tick in which a whole team crosses the threshold at once (~0.3 s of CPU a robot).
@@ -107,7 +108,8 @@ class Agent:
             raise self._failure(obs.t, f"while sensing: {_error(e)}") from e
         me, n = self.robot_id, self.n_robots
         srcs = [src for src, _ in inbox]
-        if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0 and max(srcs) < n)):
+        if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0
+                                                            and max(srcs) < n)):
             valid = inbox if type(inbox) is list else list(inbox)  # every source a teammate (the usual tick)
         else:
             valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm.robot import kernels
+from swarm.robot import batch_merge
 from swarm.robot.search import bfs_flat, flat_map
 from swarm.robot.strategy import Outgoing, Param, Strategy, int_lists
 
@@ -110,7 +110,7 @@ def merge_marks_packed(s: Strategy, msgs: list[tuple[int, bytes]]) -> bool:
 def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> bool:
     """The tick's ``[x, y, (walls,) tx, ty, cost]`` messages in one vectorised step, exactly as :func:`receive`
     one by one would; or nothing and False (the agent then goes message by message)."""
-    got = kernels.merge_messages(s.map, [p for _, p in msgs], kernels.INTENTS)  # in C, one call
+    got = batch_merge.merge_messages(s.map, [p for _, p in msgs], batch_merge.INTENTS)  # in C, one call
     if got is not None:
         xs, ys, txs, tys, costs, has = got
         srcs = [src for src, _ in msgs]

@@ -40,7 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.robot import kernels_ball_c, kernels_search_c, search
+from swarm.robot import batch_merge, kernels_ball_c, kernels_search_c, search
+from swarm.robot.batch_merge import _CAP, _scratch_for
 from swarm.robot.knowledge import KnownMap
 
 _LEARNERS_SOURCE = r"""
@@ -593,13 +594,14 @@ def load() -> ctypes.CDLL | None:
     lib.mg_replay.restype = ctypes.c_int
     kernels_search_c.declare(lib)
     kernels_ball_c.declare(lib)
-    _lib = lib
+    _lib = batch_merge.lib = lib
     return lib
 
 
 def set_enabled(on: bool) -> None:
     """Switch the kernels on (loading them if needed) or off in this process (tests compare both paths)."""
     global _lib, _tried, reason
+    batch_merge.lib = None
     if on:
         _lib, _tried, reason = None, False, None
         load()
@@ -607,17 +609,8 @@ def set_enabled(on: bool) -> None:
         _lib, _tried, reason = None, True, "switched off"
 
 
-def _ptr(a: np.ndarray) -> int:
-    """The address of an array made for this call (through the buffer protocol, a few times cheaper than
-    ``__array_interface__``, which builds a dict; that for arrays the protocol does not lend writable, or
-    empty ones)."""
-    try:
-        return _addressof(_char.from_buffer(a))
-    except (TypeError, ValueError, BufferError):
-        return a.__array_interface__["data"][0]
-
-
-_char, _addressof = ctypes.c_char, ctypes.addressof
+#: The address of an array made for this call.
+_ptr = batch_merge.address
 
 
 #: id -> (weak reference, address) of the arrays a strategy keeps for its life (its table, its map's arrays):
@@ -814,12 +807,13 @@ def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None,
         hw = (m.height, m.width)
         arrays = (m.walls, m.sensed, m.visited, queue) + (() if mine is None else (mine,))
         ptrs = _owned_ptrs(owner, "frontier" if mine is None else "frontier mine", arrays,
-                           ((np.uint8, hw), (np.bool_, hw), (np.bool_, hw), (np.int64, (n,)), (np.bool_, (n,))))
+                           ((np.uint8, hw), (np.bool_, hw), (np.bool_, hw), (np.int64, (n,)),
+                            (np.bool_, (n,))))
         if ptrs is None:
             return None
         ptrs = (ptrs[0], ptrs[1], ptrs[2], ptrs[4] if mine is not None else 0, ptrs[3])
     else:
-        if not m.walls.flags.c_contiguous or not m.sensed.flags.c_contiguous or not m.visited.flags.c_contiguous:
+        if not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous and m.visited.flags.c_contiguous):
             return None
         ptrs = (_addr(m.walls), _addr(m.sensed), _addr(m.visited), 0 if mine is None else _addr(mine),
                 _addr(queue))
@@ -860,95 +854,6 @@ def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, insid
     return out[0, :k], out[1, :k], out[2, :k]
 
 
-# -- one merge a tick: a tick's messages merged into the map in one call -------------------------------------
-
-#: Whether the merge kernels below run (with the kernels on): experiments.bench_merge times both sides.
-merge_on = True
-_merge_scratch: dict[int, tuple[int, int, int]] = {}  # per map size: mm_merge's isnew, neww, list (addresses)
-_merge_arrays: list[np.ndarray] = []  # (keeps the scratch arrays above alive)
-#: A batch of up to this many messages fits a context's buffers as first made (more: they grow).
-_CAP = 64
-
-
-def _scratch_for(n: int) -> tuple[int, int, int]:
-    got = _merge_scratch.get(n)
-    if got is None:
-        arrays = (np.zeros(n, dtype=np.uint8), np.zeros(n, dtype=np.uint8), np.empty(n, dtype=np.int64))
-        _merge_arrays.extend(arrays)
-        got = _merge_scratch[n] = (_ptr(arrays[0]), _ptr(arrays[1]), _ptr(arrays[2]))
-    return got
-
-
-def _map_ctx(m: KnownMap, k: int) -> tuple | None:
-    """The map's context for the merge kernels (an int64 array of addresses and sizes, the C source's
-    MAP_ARGS), with room for ``k`` messages: ``(walls, sensed, visited, context address, cap, context,
-    buffer)``, made once per map and kept on it (a copy or a pickle of the map drops it,
-    KnownMap.__getstate__); None if the map's arrays are not as the kernels expect."""
-    got = m._kernel_ptrs
-    if got is not None and got[0] is m.walls and got[1] is m.sensed and got[2] is m.visited and k <= got[4]:
-        return got
-    shape = (m.height, m.width)
-    for a, t in ((m.walls, np.uint8), (m.sensed, np.bool_), (m.visited, np.bool_)):
-        if a.dtype != t or a.shape != shape or not a.flags.c_contiguous or not a.flags.writeable:
-            return None
-    cap = max(_CAP, k, 2 * got[4] if got is not None else 0)
-    buf = np.empty(8 * cap, dtype=np.int64)  # out (6 cap), cell (cap), wl (cap)
-    b = _ptr(buf)
-    ctx = np.array([_ptr(m.walls), _ptr(m.sensed), _ptr(m.visited), m.width, m.height,
-                    *_scratch_for(m.width * m.height), b, b + 8 * 6 * cap, b + 8 * 7 * cap, cap], dtype=np.int64)
-    got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, _ptr(ctx), cap, ctx, buf)
-    return got
-
-
-def merge_marks_xyw(m: KnownMap, marks: np.ndarray) -> bool | None:
-    """``Strategy._merge_map`` in C, in place on ``m``: every mark (``(k, 3)`` int64: x, y, walls or -1) on the
-    map and consistent, then merged (True); or nothing changed (False). None when the kernels are off or
-    ``marks`` is not as expected (the caller runs numpy)."""
-    lib = _lib if _tried else load()
-    if lib is None or not merge_on or marks.dtype != np.int64 or marks.ndim != 2 or marks.shape[1] != 3 \
-            or not marks.flags.c_contiguous:
-        return None
-    ctx = _map_ctx(m, marks.shape[0])
-    if ctx is None:
-        return None
-    return lib.merge_xyw(_ptr(marks), marks.shape[0], ctx[3]) == 0
-
-
-#: ``merge_messages``' kinds: ``[x, y(, walls)]`` marks, and intent messages ``[x, y, (walls,) tx, ty, cost]``.
-MARKS, INTENTS = 0, 1
-
-
-def merge_messages(m: KnownMap, payloads: list, kind: int):
-    """A tick's msgpack payloads read and merged into ``m`` in C, in one call: ``MARKS`` (what
-    Strategy.receive does with each, in order, for ``[x, y]`` / ``[x, y, walls]``) or ``INTENTS`` (the map's
-    part of swarm.robot.intent.receive). Returns the x and y of each message (``INTENTS``: then tx, ty,
-    cost and 1 where a target is announced), as sequences of ints; or None, with nothing changed, when the
-    kernels are off or the batch is not one the kernel vouches for (a payload that is not a list of one
-    length of ints, a mark off the map, marks that contradict each other or the map, ...): the caller's
-    general path then decides."""
-    lib = _lib if _tried else load()
-    if lib is None or not merge_on:
-        return None
-    k = len(payloads)
-    ctx = _map_ctx(m, k)
-    if ctx is None:
-        return None
-    if not k:
-        return [[] for _ in range(2 if kind == MARKS else 6)]
-    try:
-        lens = bytes(map(len, payloads))  # (a payload over 255 bytes is no mark: ValueError)
-        buf = b"".join(payloads)
-    except (TypeError, ValueError):
-        return None
-    done = lib.merge_msgs(buf, lens, k, kind, ctx[3])
-    if done == 1:
-        return None
-    if done == 2 and kind == MARKS:  # x and y are the bytes after each header: read them there
-        size = lens[0]
-        return buf[1::size], buf[2::size]
-    return ctx[6][:(2 if kind == MARKS else 6) * k].reshape(-1, k).tolist()
-
-
 #: id of a strategy -> (weak reference, its arrays, the context array, its address, cap, its buffers).
 _contexts: dict[int, tuple] = {}
 
@@ -960,7 +865,7 @@ def commrl_context(owner: object, m: KnownMap, inside: np.ndarray, Qa: np.ndarra
     the owner's identity, so a copy of the strategy never reads another's addresses); None when the kernels
     are off or an array is not as the kernel expects."""
     lib = _lib if _tried else load()
-    if lib is None or not merge_on:
+    if lib is None or not batch_merge.merge_on:
         return None
     arrays = (m.walls, m.sensed, m.visited, inside, Qa, known, legal_a, mine)
     key = id(owner)

@@ -33,7 +33,7 @@ class KnownMap:
         #: How many times :meth:`sense` changed the walls of a cell already sensed (only a false mark, or the
         #: robot's own sensing correcting one, does that): whoever remembers marks as merged starts again.
         self.resensed = 0
-        #: The compiled kernels' addresses of walls, sensed and visited (swarm.robot.kernels._map_ptrs).
+        #: The merge kernels' context of this map (swarm.robot.batch_merge._map_ctx).
         self._kernel_ptrs: tuple | None = None
 
     def __getstate__(self) -> dict:

@@ -36,7 +36,7 @@ import msgpack
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, start_cells
-from swarm.robot import comm, kernels
+from swarm.robot import batch_merge, comm
 from swarm.robot.knowledge import KnownMap
 from swarm.team import RobotSpec, TeamView
 
@@ -249,7 +249,7 @@ class Strategy(ABC):
                 return True
             # In C, one call: every payload read, checked and merged (None: kernels off, or a batch it does
             # not vouch for, which the steps below decide).
-            got = kernels.merge_messages(m, payloads, kernels.MARKS)
+            got = batch_merge.merge_messages(m, payloads, batch_merge.MARKS)
             if got is not None:
                 cells = list(zip(got[0], got[1]))
                 if set(map(type, payloads)) == {bytes}:
@@ -302,7 +302,7 @@ class Strategy(ABC):
         """The map's part of :meth:`merge_cells`: every mark in bounds and consistent, then merged; or
         nothing and False."""
         m = self.map
-        fast = kernels.merge_marks_xyw(m, marks)  # the same checks and changes in C (None: kernels off)
+        fast = batch_merge.merge_marks_xyw(m, marks)  # the same checks and changes in C (None: kernels off)
         if fast is not None:
             return fast
         xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
