@@ -8,9 +8,17 @@ import numpy as np
 import pytest
 
 from swarm.grid import E, W
+from swarm.robot import batch_merge
 from swarm.robot.strategies.dfs import DFS
 from swarm.robot.strategy import int_lists
 from tests.test_search_fast import _one_by_one
+
+
+@pytest.fixture(autouse=True)
+def _numpy_merge(monkeypatch):
+    """This file tests the numpy merge that remembers payloads (it runs when the compiled kernels are off
+    or decline a batch); the one-call C merge, which needs no memory, is tests/test_merge_kernel.py's."""
+    monkeypatch.setattr(batch_merge, "merge_on", False)
 
 
 def _state(s):

@@ -232,6 +232,12 @@ class Strategy(ABC):
         subclass's ``receive`` (a strategy whose own messages reduce to marks in some mode, e.g. without
         ``share_intent``, calls it directly)."""
         m = self.map
+        # In C, one call: every payload read, checked and merged (None: kernels off, or a batch it does not
+        # vouch for, which the steps below decide; they remember merged payloads, which the call needs not).
+        got = batch_merge.merge_messages(m, list(map(_PAYLOAD, msgs)), batch_merge.MARKS)
+        if got is not None:
+            self.teammates.update(zip(map(_SRC, msgs), zip(got[0], got[1], repeat(self.t))))
+            return True
         merged = self._merged_marks
         if self._merged_for != (m, m.resensed) or len(merged) > 4 * m.width * m.height:
             merged.clear()
@@ -246,15 +252,6 @@ class Strategy(ABC):
         else:
             if None not in known:  # nothing fresh (every message at once, without a Python loop)
                 self.teammates.update(zip(map(_SRC, msgs), map(add, known, repeat((self.t,)))))
-                return True
-            # In C, one call: every payload read, checked and merged (None: kernels off, or a batch it does
-            # not vouch for, which the steps below decide).
-            got = batch_merge.merge_messages(m, payloads, batch_merge.MARKS)
-            if got is not None:
-                cells = list(zip(got[0], got[1]))
-                if set(map(type, payloads)) == {bytes}:
-                    merged.update(zip(payloads, cells))
-                self.teammates.update(zip(map(_SRC, msgs), map(add, cells, repeat((self.t,)))))
                 return True
             idx = list(compress(range(len(known)), map(is_, known, repeat(None))))
             fresh = [msgs[i] for i in idx]
