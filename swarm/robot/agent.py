@@ -61,10 +61,10 @@ class Agent:
         cls = load(strategy) if isinstance(strategy, str) else strategy
         self.strategy_id = cls.id
         rng = seeding.stream(seed, seeding.ROBOT, robot_id)
-        # The compiled kernels (the searches' and the learners'), loaded here at set-up. Without them maps
-        # this large reach csgraph's searches: scipy is imported here, at setup, not inside a later tick in
-        # which a whole team crosses the threshold at once (~0.3 s of CPU a robot); with them no search
-        # needs it.
+        # The compiled kernels (the searches', the merge's and the learners'), loaded here at set-up, once per
+        # process (swarm.robot.batch_merge's merge runs in them from the first tick). Without them maps this
+        # large reach csgraph's searches: scipy is imported here, at setup, not inside a later tick in which a
+        # whole team crosses the threshold at once (~0.3 s of CPU a robot); with them no search needs it.
         if kernels.load() is None and width * height >= search.PYTHON_BELOW:
             search.load_csgraph()
         try:
@@ -108,7 +108,12 @@ class Agent:
         except _STRATEGY_ERRORS as e:
             raise self._failure(obs.t, f"while sensing: {_error(e)}") from e
         me, n = self.robot_id, self.n_robots
-        valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
+        srcs = [src for src, _ in inbox]
+        if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0
+                                                            and max(srcs) < n)):
+            valid = inbox if type(inbox) is list else list(inbox)  # every source a teammate (the usual tick)
+        else:
+            valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
         self.rejected += len(inbox) - len(valid)
         repeats: dict[int, list[tuple[int, int, int]]] = {}
         if "comm" in s.params:  # only a strategy that declares the family (swarm.robot.comm) reads its wrapper:

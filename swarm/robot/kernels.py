@@ -35,11 +35,13 @@ import subprocess
 import sys
 import tempfile
 import weakref
+from operator import is_
 from pathlib import Path
 
 import numpy as np
 
-from swarm.robot import kernels_ball_c, kernels_search_c, search
+from swarm.robot import batch_merge, kernels_ball_c, kernels_search_c, search
+from swarm.robot.batch_merge import _CAP, _scratch_for
 from swarm.robot.knowledge import KnownMap
 
 _LEARNERS_SOURCE = r"""
@@ -264,6 +266,223 @@ void commrl_merge_q(double *Qa, int64_t n, const int64_t *cell, const double *q,
         }
     }
 }
+
+/* ---- One merge a tick: a tick's explored marks checked and merged into the map's arrays in place. ---- */
+
+/* KnownMap.merge_marks in C: k marks, flat cells cell[i] (on the map) and walls w[i] (0..15, or -1: none).
+   The same checks, all before any change: a mark of a sensed cell gives its walls, two marks of one new
+   cell agree, every side of a new cell agrees with its sensed or newly marked neighbour's; then the facing
+   walls of the neighbours not known (an OR), the new cells' walls and sensed, and visited for every mark.
+   Returns 1 (nothing changed) if a check fails. isnew: n bytes of zeros (left zeroed); neww: n bytes;
+   list: k entries. */
+static int mm_merge(uint8_t *walls, uint8_t *sensed, uint8_t *visited, int64_t width, int64_t height,
+                    const int64_t *cell, const int64_t *w, int64_t k, uint8_t *isnew, uint8_t *neww,
+                    int64_t *list)
+{
+    static const uint8_t bit[4] = {1, 2, 4, 8}, back[4] = {4, 8, 1, 2};
+    int64_t nn = 0, n = width * height;
+    int bad = 0;
+    for (int64_t i = 0; i < k && !bad; i++) {
+        if (w[i] < 0) continue;
+        int64_t c = cell[i];
+        if (sensed[c]) bad = walls[c] != w[i];
+        else if (isnew[c]) bad = neww[c] != w[i];
+        else { isnew[c] = 1; neww[c] = (uint8_t)w[i]; list[nn++] = c; }
+    }
+    for (int64_t j = 0; j < nn && !bad; j++) {
+        int64_t c = list[j], x = c % width;
+        int64_t nb[4] = {c - width, c + 1, c + width, c - 1};
+        int ins[4] = {c >= width, x < width - 1, c < n - width, x > 0};
+        for (int a = 0; a < 4 && !bad; a++) {
+            if (!ins[a]) continue;
+            int64_t p = nb[a];
+            int side = (neww[c] & bit[a]) != 0;
+            if (isnew[p]) bad = ((neww[p] & back[a]) != 0) != side;
+            else if (sensed[p]) bad = ((walls[p] & back[a]) != 0) != side;
+        }
+    }
+    if (!bad) {
+        for (int64_t j = 0; j < nn; j++) {
+            int64_t c = list[j], x = c % width;
+            int64_t nb[4] = {c - width, c + 1, c + width, c - 1};
+            int ins[4] = {c >= width, x < width - 1, c < n - width, x > 0};
+            for (int a = 0; a < 4; a++)
+                if (ins[a] && (neww[c] & bit[a]) && !isnew[nb[a]] && !sensed[nb[a]]) walls[nb[a]] |= back[a];
+        }
+        for (int64_t j = 0; j < nn; j++) { walls[list[j]] = neww[list[j]]; sensed[list[j]] = 1; }
+        for (int64_t i = 0; i < k; i++) visited[cell[i]] = 1;
+    }
+    for (int64_t j = 0; j < nn; j++) isnew[list[j]] = 0;
+    (void)height;
+    return bad;
+}
+
+/* The map context a merge reads (an array of int64, kernels._map_ctx): the addresses of walls, sensed,
+   visited, then width, height, mm_merge's scratch isnew, neww, list, the outputs out (6 cap), cell (cap),
+   wl (cap), and cap. */
+#define MAP_ARGS(ctx) (uint8_t *)(ctx)[0], (uint8_t *)(ctx)[1], (uint8_t *)(ctx)[2], (ctx)[3], (ctx)[4]
+#define MERGE_SCRATCH(ctx) (uint8_t *)(ctx)[5], (uint8_t *)(ctx)[6], (int64_t *)(ctx)[7]
+
+/* Marks (k x 3: x, y, walls or -1) checked on the map (x, y inside, walls -1..15) into cell and wl, or 1. */
+static int mm_xyw(const int64_t *marks, int64_t k, int64_t width, int64_t height, int64_t *cell, int64_t *wl)
+{
+    for (int64_t i = 0; i < k; i++) {
+        int64_t x = marks[3 * i], y = marks[3 * i + 1], v = marks[3 * i + 2];
+        if (x < 0 || x >= width || y < 0 || y >= height || v < -1 || v > 15) return 1;
+        cell[i] = y * width + x;
+        wl[i] = v;
+    }
+    return 0;
+}
+
+/* Strategy._merge_map in C: marks (k x 3, k <= cap), checked (mm_xyw), then mm_merge. Returns 1 (nothing
+   changed) on a mark off the map or a failed check. */
+int merge_xyw(const int64_t *marks, int64_t k, const int64_t *ctx)
+{
+    int64_t *cell = (int64_t *)ctx[9], *wl = (int64_t *)ctx[10];
+    if (k > ctx[11] || mm_xyw(marks, k, ctx[3], ctx[4], cell, wl)) return 1;
+    return mm_merge(MAP_ARGS(ctx), cell, wl, k, MERGE_SCRATCH(ctx));
+}
+
+/* One msgpack int at p (end: the payload's end): its value in *v and its size, or 0 if it is not an int
+   this reader takes (fixints, uint 8/16/32, int 8/16/32; bools and 64-bit ints decline). */
+static int mm_int(const uint8_t *p, const uint8_t *end, int64_t *v)
+{
+    if (p >= end) return 0;
+    uint8_t b = p[0];
+    if (b < 0x80) { *v = b; return 1; }
+    if (b >= 0xE0) { *v = (int64_t)b - 256; return 1; }
+    int64_t left = end - p;
+    switch (b) {
+    case 0xCC: if (left < 2) return 0; *v = p[1]; return 2;
+    case 0xCD: if (left < 3) return 0; *v = (p[1] << 8) | p[2]; return 3;
+    case 0xCE: if (left < 5) return 0;
+        *v = ((int64_t)p[1] << 24) | ((int64_t)p[2] << 16) | ((int64_t)p[3] << 8) | p[4]; return 5;
+    case 0xD0: if (left < 2) return 0; *v = (int8_t)p[1]; return 2;
+    case 0xD1: if (left < 3) return 0; *v = (int16_t)((p[1] << 8) | p[2]); return 3;
+    case 0xD2: if (left < 5) return 0;
+        *v = (int32_t)(((uint32_t)p[1] << 24) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 8) | p[4]);
+        return 5;
+    default: return 0;
+    }
+}
+
+/* A tick's messages (k payloads joined in buf, lens[i] bytes each) read as msgpack lists of ints and merged
+   into the map: kind 0, [x, y] / [x, y, walls] marks (Strategy.receive); kind 1, intent messages
+   [x, y, (walls,) tx, ty, cost] (swarm.robot.intent). Every payload must be a fixarray of one length L for
+   all (2 or 3; 5 or 6), of ints only, exactly lens[i] bytes; cells on the map, walls 0..15, a target
+   (tx, ty) != (-1, -1) on the map with cost >= 0. Then mm_merge. The context's out (6 x k, column-major):
+   x, y, tx, ty, cost, and 1 where a target is announced. Returns 1 (nothing changed) when a payload is not
+   that, a check fails or k > cap; else 2 when every payload has one size and x, y as one byte each after
+   the header (the caller may read them from the bytes), 0 otherwise. */
+int merge_msgs(const uint8_t *buf, const uint8_t *lens, int64_t k, int64_t kind, const int64_t *ctx)
+{
+    int64_t width = ctx[3], height = ctx[4], *out = (int64_t *)ctx[8], *cell = (int64_t *)ctx[9];
+    int64_t *wl = (int64_t *)ctx[10];
+    int plain = 1;  /* every payload of one size, x and y one byte each right after the header */
+    if (k > ctx[11]) return 1;
+    const uint8_t *p = buf;
+    int64_t L = -1;
+    for (int64_t i = 0; i < k; i++) {
+        const uint8_t *end = p + lens[i];
+        if (lens[i] < 1 || (p[0] & 0xF0) != 0x90) return 1;
+        int64_t l = p[0] & 0x0F;
+        if (L < 0) {
+            if (kind == 0 ? (l != 2 && l != 3) : (l != 5 && l != 6)) return 1;
+            L = l;
+        } else if (l != L) return 1;
+        int64_t v[6];
+        p++;
+        for (int64_t j = 0; j < L; j++) {
+            int s = mm_int(p, end, &v[j]);
+            if (!s) return 1;
+            p += s;
+        }
+        if (p != end) return 1;
+        if (lens[i] != lens[0] || end[-lens[i] + 1] >= 0x80 || end[-lens[i] + 2] >= 0x80) plain = 0;
+        int64_t x = v[0], y = v[1], wv = (L == 3 || L == 6) ? v[2] : -1;
+        if (x < 0 || x >= width || y < 0 || y >= height) return 1;
+        if ((L == 3 || L == 6) && (wv < 0 || wv > 15)) return 1;
+        out[i] = x;
+        out[k + i] = y;
+        if (kind == 1) {
+            int64_t tx = v[L - 3], ty = v[L - 2], cost = v[L - 1];
+            int has = tx != -1 || ty != -1;
+            if (has && (tx < 0 || tx >= width || ty < 0 || ty >= height || cost < 0)) return 1;
+            out[2 * k + i] = tx;
+            out[3 * k + i] = ty;
+            out[4 * k + i] = cost;
+            out[5 * k + i] = has;
+        }
+        cell[i] = y * width + x;
+        wl[i] = wv;
+    }
+    if (mm_merge(MAP_ARGS(ctx), cell, wl, k, MERGE_SCRATCH(ctx))) return 1;
+    return plain ? 2 : 0;
+}
+
+/* commrl's whole receive of a tick's records in one call (CommRL.receive_packed without share_intent):
+   commrl_decode's checks and decoding, the map merge (mm_xyw, mm_merge), then (share_q) commrl_merge_q.
+   raw: k records of `size` bytes after their 2-byte bin header. ctx (kernels.commrl_context): the map's
+   walls, sensed, visited, width, height, isnew, neww, list, then inside, seen (n zero bytes), Qa, known,
+   legal, mine, out (5 x cap, column-major: x, y, ahead, nx, ny), scratch (13 cap int64), cap. Returns 1
+   (nothing changed) on a malformed record, two records of one cell (share_q), a failed map check, or
+   k > cap. */
+int commrl_receive(const uint8_t *raw, int64_t k, int64_t size, int64_t share_q, const int64_t *ctx)
+{
+    int64_t width = ctx[3], height = ctx[4];
+    const uint8_t *inside = (const uint8_t *)ctx[8];
+    uint8_t *seen = (uint8_t *)ctx[9];
+    double *Qa = (double *)ctx[10];
+    const uint8_t *known = (const uint8_t *)ctx[11], *legal = (const uint8_t *)ctx[12];
+    const uint8_t *mine = (const uint8_t *)ctx[13];
+    int64_t *out = (int64_t *)ctx[14], *scratch = (int64_t *)ctx[15];
+    if (k > ctx[16]) return 1;
+    int64_t *marks = scratch, *cell = scratch + 3 * k, *nx = scratch + 4 * k, *ny = scratch + 5 * k;
+    int64_t *mcell = scratch + 6 * k, *wl = scratch + 7 * k;
+    double *q = (double *)(scratch + 8 * k);
+    uint8_t *wall = (uint8_t *)(scratch + 12 * k), *ahead = wall + 4 * k;
+    if (commrl_decode(raw, k, size + 2, size, width, height, inside, share_q, seen, marks, q, wall, cell,
+                      ahead, nx, ny))
+        return 1;
+    if (mm_xyw(marks, k, width, height, mcell, wl)) return 1;
+    if (mm_merge(MAP_ARGS(ctx), mcell, wl, k, MERGE_SCRATCH(ctx))) return 1;
+    if (share_q) commrl_merge_q(Qa, width * height, cell, q, wall, known, legal, mine, k);
+    for (int64_t i = 0; i < k; i++) {
+        out[i] = marks[3 * i];
+        out[k + i] = marks[3 * i + 1];
+        out[2 * k + i] = ahead[i];
+        out[3 * k + i] = nx[i];
+        out[4 * k + i] = ny[i];
+    }
+    return 0;
+}
+
+/* memory-greedy's replay (MemoryGreedy._learn after Eq. 1): the rewards and terminal cells of the legal
+   pairs, then q_sweep. Per pair j entering e = nl[j]: R = taken[e] ? revisit : fresh; where occupied (occ,
+   or NULL) refused; where blocked_until[li[j]] > t (blocked, or NULL) refused; with use_ml, R - ml *
+   (visited[e] && !own[e]); with pen (or NULL), R - pen[e]: the numpy lines' operations in their order.
+   nxt = visited[e] && known[e] ? e : n (terminal). R, nxt: k entries of scratch. Returns 1 (nothing
+   changed) on an index off the table, or when q_sweep declines. */
+int mg_replay(double *Qa, int64_t n, const int64_t *li, const int64_t *nl, int64_t k, const uint8_t *taken,
+              const uint8_t *occ, const int64_t *blocked, int64_t t, double fresh, double revisit,
+              double refused, int64_t use_ml, double ml, const uint8_t *visited, const uint8_t *own,
+              const uint8_t *known, const double *pen, double alpha, double gamma, double stay,
+              int64_t sweeps, double *V, double *R, int64_t *nxt)
+{
+    for (int64_t j = 0; j < k; j++) {
+        int64_t e = nl[j];
+        if (e < 0 || e >= n || li[j] < 0 || li[j] >= 4 * n) return 1;
+        double r = taken[e] ? revisit : fresh;
+        if (occ && occ[e]) r = refused;
+        if (blocked && blocked[li[j]] > t) r = refused;
+        if (use_ml) r = r - ml * (double)(visited[e] && !own[e]);
+        if (pen) r = r - pen[e];
+        R[j] = r;
+        nxt[j] = visited[e] && known[e] ? e : n;
+    }
+    return q_sweep(Qa, n, li, nxt, R, k, alpha, gamma, stay, sweeps, V);
+}
 """
 
 #: Every kernel's source, built into one library: the learners' and the searches'.
@@ -364,15 +583,25 @@ def load() -> ctypes.CDLL | None:
     lib.frontier_distances.restype = ctypes.c_int
     lib.commrl_refresh.argtypes = [p, p, p, p, p, p, p, p, i64, p, p, p]
     lib.commrl_refresh.restype = i64
+    lib.merge_xyw.argtypes = [p, i64, p]
+    lib.merge_xyw.restype = ctypes.c_int
+    lib.merge_msgs.argtypes = [ctypes.c_char_p, ctypes.c_char_p, i64, i64, p]
+    lib.merge_msgs.restype = ctypes.c_int
+    lib.commrl_receive.argtypes = [ctypes.c_char_p, i64, i64, i64, p]
+    lib.commrl_receive.restype = ctypes.c_int
+    lib.mg_replay.argtypes = [p, i64, p, p, i64, p, p, p, i64, dbl, dbl, dbl, i64, dbl, p, p, p, p, dbl, dbl,
+                              dbl, i64, p, p, p]
+    lib.mg_replay.restype = ctypes.c_int
     kernels_search_c.declare(lib)
     kernels_ball_c.declare(lib)
-    _lib = lib
+    _lib = batch_merge.lib = lib
     return lib
 
 
 def set_enabled(on: bool) -> None:
     """Switch the kernels on (loading them if needed) or off in this process (tests compare both paths)."""
     global _lib, _tried, reason
+    batch_merge.lib = None
     if on:
         _lib, _tried, reason = None, False, None
         load()
@@ -380,9 +609,8 @@ def set_enabled(on: bool) -> None:
         _lib, _tried, reason = None, True, "switched off"
 
 
-def _ptr(a: np.ndarray) -> int:
-    """The address of an array made for this call."""
-    return a.__array_interface__["data"][0]
+#: The address of an array made for this call.
+_ptr = batch_merge.address
 
 
 #: id -> (weak reference, address) of the arrays a strategy keeps for its life (its table, its map's arrays):
@@ -396,9 +624,30 @@ def _addr(a: np.ndarray) -> int:
     got = _held.get(key)
     if got is not None and got[0]() is a:
         return got[1]
-    address = a.__array_interface__["data"][0]
+    address = _ptr(a)
     _held[key] = (weakref.ref(a, lambda _, key=key: _held.pop(key, None)), address)
     return address
+
+
+#: (id of an owner, what for) -> (weak reference to the owner, its arrays, their addresses): a strategy's
+#: arrays that a kernel reads every tick, checked and their addresses taken once, while they are the same
+#: arrays (by the owner's identity, so a copy of the strategy never reads another's addresses).
+_owned: dict[tuple[int, str], tuple] = {}
+
+
+def _owned_ptrs(owner: object, what: str, arrays: tuple, expected: tuple) -> tuple[int, ...] | None:
+    """The addresses of ``arrays`` (``expected``: each one's dtype and shape), or None if one is not as
+    expected or not C-contiguous."""
+    key = (id(owner), what)
+    got = _owned.get(key)
+    if got is not None and got[0]() is owner and all(map(is_, got[1], arrays)):
+        return got[2]
+    for a, (t, shape) in zip(arrays, expected):
+        if a.dtype != t or (shape is not None and a.shape != shape) or not a.flags.c_contiguous:
+            return None
+    ptrs = tuple(_ptr(a) for a in arrays)
+    _owned[key] = (weakref.ref(owner, lambda _, key=key: _owned.pop(key, None)), arrays, ptrs)
+    return ptrs
 
 
 _queues: dict[int, np.ndarray] = {}  # per map size: the search's FIFO
@@ -426,8 +675,8 @@ def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha:
     n = Qa.shape[1]
     if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
         return False
-    return lib.q_sweep(_addr(Qa), n, _addr(li), _addr(nxt), _ptr(R), li.size, alpha, gamma,
-                       stay, sweeps, _addr(V)) == 0
+    return lib.q_sweep(_addr(Qa), n, _addr(li), _ptr(nxt), _ptr(R), li.size, alpha, gamma, stay,
+                       sweeps, _addr(V)) == 0
 
 
 def distances_to_sources(walls: np.ndarray, sensed: np.ndarray, width: int, height: int,
@@ -542,44 +791,153 @@ def stamp(table: np.ndarray, centres: list[int], kn: int, val: np.ndarray,
     return out[:n]
 
 
-def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None) -> np.ndarray | None:
+def frontier_distances(m: KnownMap, nl: np.ndarray, mine: np.ndarray | None,
+                       owner: object | None = None) -> np.ndarray | None:
     """Distances to the unvisited cells among ``nl`` (and in ``mine``), as
-    ``map_distances(m, np.flatnonzero(goals))`` gives them; None when the kernels are off."""
+    ``map_distances(m, np.flatnonzero(goals))`` gives them; None when the kernels are off. ``owner``: the
+    strategy whose map and ``mine`` these are (their addresses kept, :func:`_owned_ptrs`)."""
     lib = _lib if _tried else load()
     n = m.width * m.height
-    if lib is None or nl.dtype != np.int64 or not nl.flags.c_contiguous or not m.walls.flags.c_contiguous \
-            or not m.sensed.flags.c_contiguous or not m.visited.flags.c_contiguous:
+    if lib is None or nl.dtype != np.int64 or not nl.flags.c_contiguous:
         return None
-    dist = np.empty(n, dtype=np.int64)
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
-    mp = 0 if mine is None else _addr(mine)
-    if lib.frontier_distances(_addr(m.walls), _addr(m.sensed), _addr(m.visited),
-                              mp, _addr(nl), nl.size, m.width, m.height, _ptr(dist),
-                              _addr(queue)) != 0:
+    if owner is not None:
+        hw = (m.height, m.width)
+        arrays = (m.walls, m.sensed, m.visited, queue) + (() if mine is None else (mine,))
+        ptrs = _owned_ptrs(owner, "frontier" if mine is None else "frontier mine", arrays,
+                           ((np.uint8, hw), (np.bool_, hw), (np.bool_, hw), (np.int64, (n,)),
+                            (np.bool_, (n,))))
+        if ptrs is None:
+            return None
+        ptrs = (ptrs[0], ptrs[1], ptrs[2], ptrs[4] if mine is not None else 0, ptrs[3])
+    else:
+        if not (m.walls.flags.c_contiguous and m.sensed.flags.c_contiguous and m.visited.flags.c_contiguous):
+            return None
+        ptrs = (_addr(m.walls), _addr(m.sensed), _addr(m.visited), 0 if mine is None else _addr(mine),
+                _addr(queue))
+    dist = np.empty(n, dtype=np.int64)
+    if lib.frontier_distances(ptrs[0], ptrs[1], ptrs[2], ptrs[3], _addr(nl), nl.size, m.width, m.height,
+                              _ptr(dist), ptrs[4]) != 0:
         return None
     return dist
 
 
 def commrl_refresh(m: KnownMap, known: np.ndarray, seen_walls: np.ndarray, inside: np.ndarray,
-                   legal_a: np.ndarray, Qa: np.ndarray, nxt_a: np.ndarray):
+                   legal_a: np.ndarray, Qa: np.ndarray, nxt_a: np.ndarray, owner: object | None = None):
     """CommRL._refresh_model in C, in place: None when the kernels are off (nothing changed), False when no
-    cell was new, else the new ``(li, src, nxt)``."""
+    cell was new, else the new ``(li, src, nxt)``. ``owner``: the strategy whose arrays these are, which
+    keeps their addresses from tick to tick (:func:`_owned_ptrs`)."""
     lib = _lib if _tried else load()
-    n = m.width * m.height
-    arrays = ((m.sensed, np.bool_, (m.height, m.width)), (m.walls, np.uint8, (m.height, m.width)),
-              (known, np.bool_, (n,)), (seen_walls, np.uint8, (n,)), (inside, np.bool_, (n, 4)),
-              (legal_a, np.bool_, (4, n)), (Qa, np.float64, (4, n)), (nxt_a, np.int64, (4 * n,)))
-    if lib is None or not all(a.dtype == t and a.shape == shape and a.flags.c_contiguous
-                              for a, t, shape in arrays):
+    if lib is None:
         return None
+    n = m.width * m.height
+    arrays = (m.sensed, m.walls, known, seen_walls, inside, legal_a, Qa, nxt_a)
+    hw = (m.height, m.width)
+    expected = ((np.bool_, hw), (np.uint8, hw), (np.bool_, (n,)), (np.uint8, (n,)), (np.bool_, (n, 4)),
+                (np.bool_, (4, n)), (np.float64, (4, n)), (np.int64, (4 * n,)))
+    if owner is not None:
+        ptrs = _owned_ptrs(owner, "refresh", arrays, expected)
+        if ptrs is None:
+            return None
+    else:
+        if not all(a.dtype == t and a.shape == shape and a.flags.c_contiguous
+                   for a, (t, shape) in zip(arrays, expected)):
+            return None
+        ptrs = tuple(map(_addr, arrays))
     out = np.empty((3, 4 * n), dtype=np.int64)
-    k = lib.commrl_refresh(_addr(m.sensed), _addr(m.walls), _addr(known), _addr(seen_walls), _addr(inside),
-                           _addr(legal_a), _addr(Qa), _addr(nxt_a), n, _ptr(out), _ptr(out[1]), _ptr(out[2]))
+    base = _ptr(out)
+    k = lib.commrl_refresh(*ptrs, n, base, base + 8 * 4 * n, base + 16 * 4 * n)
     if k < 0:
         return False
     return out[0, :k], out[1, :k], out[2, :k]
+
+
+#: id of a strategy -> (weak reference, its arrays, the context array, its address, cap, its buffers).
+_contexts: dict[int, tuple] = {}
+
+
+def commrl_context(owner: object, m: KnownMap, inside: np.ndarray, Qa: np.ndarray, known: np.ndarray,
+                   legal_a: np.ndarray, mine: np.ndarray, k: int) -> tuple | None:
+    """:func:`commrl_receive`'s context for ``owner`` (a CommRL), with room for ``k`` records: the addresses
+    of its map's and its model's arrays, taken once and kept while they are the same arrays (kept here, by
+    the owner's identity, so a copy of the strategy never reads another's addresses); None when the kernels
+    are off or an array is not as the kernel expects."""
+    lib = _lib if _tried else load()
+    if lib is None or not batch_merge.merge_on:
+        return None
+    arrays = (m.walls, m.sensed, m.visited, inside, Qa, known, legal_a, mine)
+    key = id(owner)
+    got = _contexts.get(key)
+    if got is not None and got[0]() is owner and k <= got[4] and all(map(is_, got[1], arrays)):
+        return got
+    n = m.width * m.height
+    hw = (m.height, m.width)
+    expected = ((np.uint8, hw), (np.bool_, hw), (np.bool_, hw), (np.bool_, (n, 4)), (np.float64, (4, n)),
+                (np.bool_, (n,)), (np.bool_, (4, n)), (np.bool_, (n,)))
+    for a, (t, shape) in zip(arrays, expected):
+        if a.dtype != t or a.shape != shape or not a.flags.c_contiguous or not a.flags.writeable:
+            return None
+    seen = _seen.get(n)
+    if seen is None:
+        seen = _seen[n] = np.zeros(n, dtype=np.uint8)
+    cap = max(_CAP, k, 2 * got[4] if got is not None and got[0]() is owner else 0)
+    buf = np.empty(18 * cap, dtype=np.int64)  # out (5 cap), scratch (13 cap)
+    ctx = np.array([_ptr(m.walls), _ptr(m.sensed), _ptr(m.visited), m.width, m.height, *_scratch_for(n),
+                    _ptr(inside), _ptr(seen), _ptr(Qa), _ptr(known), _ptr(legal_a), _ptr(mine), _ptr(buf),
+                    _ptr(buf) + 8 * 5 * cap, cap], dtype=np.int64)
+    got = (weakref.ref(owner, lambda _, key=key: _contexts.pop(key, None)), arrays, ctx, _ptr(ctx), cap, buf)
+    _contexts[key] = got
+    return got
+
+
+def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool) -> list[list[int]] | None:
+    """CommRL.receive_packed's records (``raw``: ``k`` msgpack bin 8 of ``size`` bytes, joined) checked,
+    decoded and merged in one call (``ctx``: :func:`commrl_context`'s): the map, and with ``share_q`` the
+    Q-vectors. Returns each record's x, y, whether its Q maximum is unique, and the cell that maximum leads
+    to (lists); None when a record is malformed, two give one cell (``share_q``) or a mark contradicts the
+    map: nothing changed."""
+    if _lib.commrl_receive(raw, k, size, int(share_q), ctx[3]) != 0:
+        return None
+    return ctx[5][:5 * k].reshape(5, k).tolist()
+
+
+_replay: dict[int, tuple[np.ndarray, int, int]] = {}  # per map size: mg_replay's R and nxt (4 n each)
+
+
+def mg_replay(owner: object, Qa: np.ndarray, li: np.ndarray, nl: np.ndarray, taken: np.ndarray,
+              occ: np.ndarray | None, blocked: np.ndarray | None, t: int, fresh: float, revisit: float,
+              refused: float, ml: float, visited: np.ndarray, own: np.ndarray, known: np.ndarray,
+              pen: np.ndarray | None, alpha: float, gamma: float, sweeps: int) -> bool:
+    """memory-greedy's replay rewards and its sweeps in one call, in place on ``Qa`` (see MemoryGreedy._learn
+    for the numpy lines, the same operations; ``blocked``: the blocked-until ticks, action-major, or None
+    when no pair is blocked; ``ml``: ``mate_land``, applied when nonzero). False (nothing changed) when the
+    kernels are off, an array is not as expected, or the sweep kernel declines: the caller runs numpy."""
+    lib = _lib if _tried else load()
+    if lib is None:
+        return False
+    n = Qa.shape[-1]
+    k = li.size
+    ptrs = _owned_ptrs(owner, "replay", (Qa, visited, own, known),
+                       ((np.float64, (4, n)), (np.bool_, (n,)), (np.bool_, (n,)), (np.bool_, (n,))))
+    if ptrs is None or nl.size != k or k > 4 * n:
+        return False
+    for a, tp, size in ((li, np.int64, k), (nl, np.int64, k), (taken, np.bool_, n), (occ, np.bool_, n),
+                        (blocked, np.int64, 4 * n), (pen, np.float64, n)):
+        if a is not None and (a.dtype != tp or a.size != size or not a.flags.c_contiguous):
+            return False
+    V = _scratch.get(n)
+    if V is None:
+        V = _scratch[n] = np.empty(n + 1)
+    got = _replay.get(n)
+    if got is None:
+        buf = np.empty(8 * n)
+        got = _replay[n] = (buf, _ptr(buf), _ptr(buf) + 8 * 4 * n)
+    return lib.mg_replay(ptrs[0], n, _ptr(li), _ptr(nl), k, _ptr(taken), 0 if occ is None else _ptr(occ),
+                         0 if blocked is None else _ptr(blocked), t, fresh, revisit, refused, int(bool(ml)),
+                         ml, ptrs[1], ptrs[2], ptrs[3], 0 if pen is None else _ptr(pen), alpha, gamma,
+                         1.0 - alpha, sweeps, _addr(V), got[1], got[2]) == 0
 
 
 search.attach_kernels(sys.modules[__name__])  # the searches run in this library (search cannot import it)

@@ -36,7 +36,7 @@ import msgpack
 import numpy as np
 
 from swarm.grid import BROADCAST, STAY, start_cells
-from swarm.robot import comm
+from swarm.robot import batch_merge, comm
 from swarm.robot.knowledge import KnownMap
 from swarm.team import RobotSpec, TeamView
 
@@ -232,6 +232,12 @@ class Strategy(ABC):
         subclass's ``receive`` (a strategy whose own messages reduce to marks in some mode, e.g. without
         ``share_intent``, calls it directly)."""
         m = self.map
+        # In C, one call: every payload read, checked and merged (None: kernels off, or a batch it does not
+        # vouch for, which the steps below decide; they remember merged payloads, which the call needs not).
+        got = batch_merge.merge_messages(m, list(map(_PAYLOAD, msgs)), batch_merge.MARKS)
+        if got is not None:
+            self.teammates.update(zip(map(_SRC, msgs), zip(got[0], got[1], repeat(self.t))))
+            return True
         merged = self._merged_marks
         if self._merged_for != (m, m.resensed) or len(merged) > 4 * m.width * m.height:
             merged.clear()
@@ -293,6 +299,9 @@ class Strategy(ABC):
         """The map's part of :meth:`merge_cells`: every mark in bounds and consistent, then merged; or
         nothing and False."""
         m = self.map
+        fast = batch_merge.merge_marks_xyw(m, marks)  # the same checks and changes in C (None: kernels off)
+        if fast is not None:
+            return fast
         xs, ys, walls = marks[:, 0], marks[:, 1], marks[:, 2]
         # Unsigned views: a negative coordinate is out of range too; walls -1 (none) .. 15.
         if not ((marks[:, :2].view(np.uint64) < m.shape_xy).all()
