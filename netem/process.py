@@ -29,6 +29,7 @@ from swarm.transport.runtime import (
     Presence,
     install_sigterm,
     log,
+    open_session,
     publisher,
     wait_matching,
 )
@@ -198,7 +199,11 @@ def run(args: argparse.Namespace, conf: zenoh.Config, given: dict, robot_conf: z
     ``robot_conf``: a second session that listens for robots under access control (netem.__main__)."""
     keys = P.Keys(args.run_id)
     stop = install_sigterm()
-    with zenoh.open(conf) as session, (zenoh.open(robot_conf) if robot_conf is not None else nullcontext()) as rs:
+    # A close that times out (hundreds of robot links on loaded cores) after netem's last episode ended normally
+    # passes: world has its statistics by then, or has gone (swarm.transport.runtime.open_session).
+    done = lambda: None  # noqa: E731
+    with open_session(conf, ROLE, done) as session, \
+            (open_session(robot_conf, ROLE, done) if robot_conf is not None else nullcontext()) as rs:
         loop = NetemLoop(session, keys, given, args.robots, robot_session=rs)
         world_gone = threading.Event()
 

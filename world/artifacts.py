@@ -116,3 +116,30 @@ class RunFiles:
     def close(self) -> None:
         self.metrics.close()
         self.trajectories.close()
+
+
+def incomplete(out: Path | str, record: bool) -> str | None:
+    """Why the episode's files in ``out`` are not complete, or None: ``config.json`` and ``summary.json``
+    whole, ``metrics.csv`` with the header and a row for each of the summary's ticks and tick 0, and with
+    ``record`` the recording under its final name. (What world checks before it lets a Zenoh session close
+    that timed out pass: the run's results are on disk by then, and nothing the session does changes them.)"""
+    out = Path(out)
+    try:
+        for name in ("config.json", "summary.json"):
+            if not isinstance(json.loads((out / name).read_text()), dict):
+                return f"{name} is not a JSON object"
+        summary = json.loads((out / "summary.json").read_text())
+        if summary.get("error"):
+            return "the episode failed"
+        ticks = summary.get("ticks")
+        with open(out / "metrics.csv", newline="") as f:
+            rows = sum(1 for _ in f) - 1
+        if type(ticks) is not int or rows != ticks + 1:
+            return f"metrics.csv has {rows} rows, the summary {ticks} ticks"
+        if not (out / "trajectories.csv").is_file():
+            return "trajectories.csv is missing"
+    except (OSError, ValueError) as e:
+        return f"{type(e).__name__}: {' '.join(str(e).split())}"
+    if record and not (out / RECORDING).is_file():
+        return f"{RECORDING} is missing"
+    return None

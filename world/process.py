@@ -34,8 +34,8 @@ from swarm.run_flags import merge_radio, radio_from_given
 from swarm.lockstep import Lockstep, run_summary
 from swarm.transport import probe
 from swarm.transport.access import open_secrets, robot_user
-from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, publisher, wait_matching
-from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles, write_failure
+from swarm.transport.runtime import Fatal, Presence, install_sigterm, log, open_session, publisher, wait_matching
+from world.artifacts import PARTIAL_RECORDING, RECORDING, RunFiles, incomplete, write_failure
 from world.maze import Maze
 from world.metrics import metric_columns
 
@@ -439,7 +439,14 @@ def run(args: argparse.Namespace, orders: Iterable[Order], robots: int, conf: ze
     persistent = report is not None
     if args.web_port is not None:
         serve_web_viewer(args)
-    with zenoh.open(conf) as session:
+    played: list[Order] = []  # the episodes whose files are complete: a close that times out may pass then
+
+    def unfinished() -> str | None:
+        if not played:
+            return "no episode was played"
+        return next((f"{o.out}: {why}" for o in played if (why := incomplete(o.out, o.record)) is not None), None)
+
+    with open_session(conf, ROLE, unfinished) as session:
         node = WorldNode(session, keys, robots, open_secrets(args.auth) if args.auth else None)
         token = session.liveliness().declare_token(keys.alive("world"))
         presence = Presence(session, keys, node.on_presence)
@@ -473,6 +480,7 @@ def run(args: argparse.Namespace, orders: Iterable[Order], robots: int, conf: ze
                     report({"episode": e, "ok": error is None, "error": error})
                 if error is not None:
                     raise Fatal(error)
+                played.append(order)
                 if persistent and summary.get("failed"):
                     raise Fatal("robots failed during the episode: " + ", ".join(summary["failed"]))
                 log(ROLE, f"episode {e} done at tick {summary['ticks']} ({summary['end']}), "

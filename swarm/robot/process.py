@@ -51,6 +51,7 @@ class RobotLoop(EpisodeEnd):
         self.over = False  # the current episode's 'done' arrived: wait for the next one
         self.t = 0
         self.dropped = {"bad": 0, "stale": 0}
+        self.first_stale: str | None = None  # why the first stale observation was, for the log
         self.finished = threading.Event()  # no more episodes (or an error): the process exits
         self.error: str | None = None
         self.last_progress = time.monotonic()
@@ -82,18 +83,28 @@ class RobotLoop(EpisodeEnd):
             return
         with self.lock:
             if obs.robot != self.id or self.finished.is_set():
-                self.dropped["stale"] += 1
+                self._stale(obs)
             elif obs.episode > self.e and obs.setup is not None:
                 self._begin(obs)
                 if self.agent is not None:
                     self._step(obs, inbox)
             # t > self.t happens only on the real-time clock, after this robot missed a deadline: catch up.
             elif obs.episode != self.e or self.over or self.agent is None or obs.t < self.t:
-                self.dropped["stale"] += 1
+                self._stale(obs)
             else:
                 self._step(obs, inbox)
         if timing:
             self.probe.phase("callback", time.thread_time() - c0)
+
+    def _stale(self, obs: P.Observation) -> None:
+        """Count an observation this robot cannot play, and keep the first one's circumstances for its log."""
+        self.dropped["stale"] += 1
+        if self.first_stale is None:
+            self.first_stale = (f"first stale observation: robot {obs.robot} episode {obs.episode} tick {obs.t} "
+                                f"(setup {'yes' if obs.setup is not None else 'no'}), while at episode {self.e} "
+                                f"tick {self.t}, over {self.over}, agent {'yes' if self.agent else 'no'}, "
+                                f"finished {self.finished.is_set()}")
+            log(f"robot {self.id}", self.first_stale)  # once: a healthy lockstep run has none
 
     def _begin(self, obs: P.Observation) -> None:
         """Start the observation's episode with a new agent built from its setup."""

@@ -8,7 +8,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 
 import zenoh
 
@@ -53,6 +54,39 @@ def wait_matching(pubs: Iterable[zenoh.Publisher], deadline: float, what: str,
         if time.monotonic() > deadline:
             raise Fatal(f"timed out waiting for subscribers of {', '.join(str(p.key_expr) for p in pending)} ({what})")
         time.sleep(0.002)
+
+
+@contextmanager
+def open_session(conf: zenoh.Config, role: str,
+                 close_may_time_out: Callable[[], str | None] | None = None) -> Iterator[zenoh.Session]:
+    """``with zenoh.open(conf) as session``, except for a close that times out after the work is done.
+
+    Closing a session undeclares everything and closes every link, with Zenoh's own bound (10 s): with
+    hundreds of links on loaded cores that bound can pass. When the body ended normally and
+    ``close_may_time_out()`` returns None (world: every episode's files are complete and checked), such a
+    timeout is logged and passes; otherwise it is the process's error (Fatal naming what was incomplete). An
+    exception of the body always wins over one of the close, which is only logged then. Any other error of
+    the close is raised as it is.
+    """
+    session = zenoh.open(conf)
+    try:
+        yield session
+    except BaseException:
+        try:
+            session.close()
+        except zenoh.ZError as e:
+            log(role, f"closing the Zenoh session after an error also failed: {e}")
+        raise
+    try:
+        session.close()
+    except zenoh.ZError as e:
+        if "timed out" not in str(e) or close_may_time_out is None:
+            raise
+        why = close_may_time_out()
+        if why is not None:
+            raise Fatal(f"closing the Zenoh session timed out ({e}) and the run is not complete: {why}") from None
+        log(role, f"closing the Zenoh session timed out ({e}); the run's files were complete and checked "
+                  f"before it: ignored")
 
 
 class Presence:
