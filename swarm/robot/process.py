@@ -56,6 +56,7 @@ class RobotLoop(EpisodeEnd):
         self.error: str | None = None
         self.last_progress = time.monotonic()
         self.busy_since: float | None = None  # when the tick being computed arrived (None: not computing)
+        self.building_since: float | None = None  # when the agent being built began (None: not building)
         self.pub_out = publisher(session, keys.out(robot_id))
         self.probe = probe.from_env(f"robot {robot_id}")  # benchmarks: CPU over a window of ticks
         self.subs = [session.declare_subscriber(keys.obs(robot_id), self._on_obs),
@@ -114,6 +115,7 @@ class RobotLoop(EpisodeEnd):
         # tick 0, and was declared stalled the moment tick 0 arrived.
         self.last_progress = time.monotonic()
         self.e, self.over, self.t, self.agent = obs.episode, False, 0, None
+        self.building_since = self.last_progress
         try:
             self.agent = self._agent(obs)
         except (StrategyError, StrategyFailure, ValueError, TypeError) as e:
@@ -123,6 +125,29 @@ class RobotLoop(EpisodeEnd):
             self.error = " ".join(f"strategy {obs.setup.strategy} failed while starting: "
                                   f"{type(e).__name__}: {e}".split())
             self.finished.set()
+        finally:
+            self.building_since = None
+            self.last_progress = time.monotonic()
+
+    def overdue(self, now: float, idle_timeout: float, step_timeout: float,
+                join_timeout: float) -> tuple[str, float, float] | None:
+        """What the watch (the main thread) must end this robot for, if anything: ``("stuck", since, bound)``
+        when the strategy has been computing one tick longer than ``step_timeout``, or building its agent longer
+        than ``step_timeout + join_timeout`` (world's wait for tick 0); ``("idle", since, bound)`` when no tick
+        has come for the idle bound. Building an agent is not idleness: under a large team's tick 0 on 2 cores
+        one build can take minutes of wall time. The wait for the first tick, and for the second, is longer
+        by the join timeout, as world's wait for tick 0 is: tick 0 is when the whole team builds its agents,
+        so a robot that finished tick 0 first waits for the last one's."""
+        busy, building = self.busy_since, self.building_since
+        if busy is not None and now - busy > step_timeout:
+            return "stuck", busy, step_timeout
+        if building is not None:
+            bound = step_timeout + join_timeout
+            return ("stuck", building, bound) if now - building > bound else None
+        idle = idle_timeout + (join_timeout if self.e < 0 or self.t <= 1 else 0.0)
+        if busy is None and self.waiting_for_ticks and now - self.last_progress > idle:
+            return "idle", self.last_progress, idle
+        return None
 
     def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
         self.probe.tick(obs.t)
@@ -206,18 +231,16 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
         while not loop.finished.wait(WATCH_S):
             if stop.is_set():
                 raise Fatal("interrupted")
-            busy = loop.busy_since
-            if busy is not None and time.monotonic() - busy > args.step_timeout:
-                stuck(args, loop, busy)
+            due = loop.overdue(time.monotonic(), args.idle_timeout, args.step_timeout, args.join_timeout)
+            if due is not None and due[0] == "stuck":
+                stuck(args, loop, due[1], due[2])
             # World's 'done' and its liveliness token travel apart: a token gone first is normal at the end.
             # (While the strategy computes, 'done' waits for the loop's lock: its step ends or times out first.)
             if world_gone.is_set() and loop.busy_since is None and not loop.finished.wait(3.0):
                 raise Fatal("lost world: its liveliness token vanished (world ended, or this process's own links "
                             "closed because it was stopped or hung longer than the link lease)")
-            # Before the first tick world waits up to its join timeout for everyone: wait that much longer.
-            idle = args.idle_timeout + (args.join_timeout if loop.e < 0 else 0.0)
-            if loop.waiting_for_ticks and time.monotonic() - loop.last_progress > idle:
-                raise Fatal(f"no tick {loop.t} from world and netem for {idle:g} s")
+            if due is not None:  # idle: no tick for the bound (RobotLoop.overdue)
+                raise Fatal(f"no tick {loop.t} from world and netem for {due[2]:g} s")
         if loop.error:
             raise Fatal(loop.error)
         token.undeclare()
@@ -227,14 +250,17 @@ def run(args: argparse.Namespace, conf: zenoh.Config, reconfigure=None) -> int:
     return 0
 
 
-def stuck(args: argparse.Namespace, loop: RobotLoop, since: float) -> None:
+def stuck(args: argparse.Namespace, loop: RobotLoop, since: float, bound: float) -> None:
     """The strategy has been computing one tick longer than world waits for a tick (``--step-timeout``, the
-    run's ``--tick-timeout``). Say so and end the process at once: the strategy's code holds a Zenoh callback
-    thread that nothing can interrupt, and closing the session would wait for it."""
+    run's ``--tick-timeout``), or building its agent longer than world waits for tick 0. Say so and end the
+    process at once: the strategy's code holds a Zenoh callback thread that nothing can interrupt, and
+    closing the session would wait for it."""
     strategy = loop.agent.strategy_id if loop.agent is not None else "?"
-    log(f"robot {args.id}", f"error: strategy {strategy} of robot {args.id} is stuck: still computing tick "
-                            f"{loop.t} after {time.monotonic() - since:.1f} s (--step-timeout "
-                            f"{args.step_timeout:g} s)")
+    doing = f"computing tick {loop.t}" if loop.agent is not None else "starting (building its agent)"
+    limit = (f"--step-timeout {args.step_timeout:g} s" if bound == args.step_timeout else
+             f"--step-timeout {args.step_timeout:g} s + --join-timeout {args.join_timeout:g} s")
+    log(f"robot {args.id}", f"error: strategy {strategy} of robot {args.id} is stuck: still {doing} after "
+                            f"{time.monotonic() - since:.1f} s ({limit})")
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(1)
