@@ -18,11 +18,15 @@ import json
 import os
 import socket
 
-# One worker thread per Zenoh runtime pool: with ~6-66 processes on 2 cores, Zenoh's default thread pools mostly
-# add context switches (measured: about 5% more lockstep ticks/s, and less CPU per tick). Read when the first
-# session opens; a user's own ZENOH_RUNTIME wins.
-os.environ.setdefault("ZENOH_RUNTIME", "(app: (worker_threads: 1), acc: (worker_threads: 1), "
-                      "tx: (worker_threads: 1), rx: (worker_threads: 1), net: (worker_threads: 1))")
+# One Zenoh worker thread per process: its five runtime pools (app, acc, tx, rx, net) are handed over to one
+# (zenoh-runtime's ``handover``), so receiving a sample and sending the reply are tasks of the same thread, not
+# wake-ups of two. With ~66 processes on 2 cores that is ~10% less CPU per tick for every process kind
+# (docs/performance.md, "The runtime at 64 and 256 robots"); one worker thread per pool (five threads) was
+# itself ~5% better than Zenoh's default pools. Read when the first session opens; a user's own
+# ZENOH_RUNTIME wins.
+RUNTIME = ("(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), "
+           "net: (handover: app))")
+os.environ.setdefault("ZENOH_RUNTIME", RUNTIME)
 
 import zenoh  # noqa: E402
 
