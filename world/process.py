@@ -328,11 +328,29 @@ class WorldLoop:
 
     def fail(self, message: str) -> None:
         with self.lock:
-            if not self.finished.is_set():
-                self.error = message
-                # After a failed episode nothing more is played here: everyone ends (a persistent swarm restarts).
-                self.node.pub_done.put(P.encode_done(self.world.t, "error", e=self.e, more=False))
-                self.finished.set()
+            self._fail(message)
+
+    def _fail(self, message: str) -> None:
+        """(Under the lock.)"""
+        if not self.finished.is_set():
+            self.error = message
+            # After a failed episode nothing more is played here: everyone ends (a persistent swarm restarts).
+            self.node.pub_done.put(P.encode_done(self.world.t, "error", e=self.e, more=False))
+            self.finished.set()
+
+    def fail_if_stalled(self, args: argparse.Namespace) -> bool:
+        """Fail the episode if its tick has waited longer than world waits for it (:func:`tick_limit`); the
+        main thread's watch. Read under the lock: the callback that arbitrates a tick advances the tick first
+        and stamps its progress only once it has published the next, so outside the lock a tick 0 that took
+        longer than a later tick may (a large team's, every agent built) looked like a stalled tick 1, and the
+        run failed just as tick 1 went out (the robots then took the 'done' before their tick-1 observation,
+        and dropped that as stale)."""
+        with self.lock:
+            limit = tick_limit(args, self.world.t)
+            if self.finished.is_set() or time.monotonic() - self.last_progress <= limit:
+                return False
+            self._fail(f"tick {self.world.t} stalled for {limit:g} s waiting for {self.missing()}")
+            return True
 
     def missing(self) -> str:
         return "netem's flush (it waits for every live robot's batch)"
@@ -516,8 +534,8 @@ def play(args: argparse.Namespace, node: WorldNode, e: int, cfg: RunConfig, maze
                 loop.clock_step()
             if stop.is_set():
                 loop.fail("interrupted")
-            elif time.monotonic() - loop.last_progress > (limit := tick_limit(args, loop.world.t)):
-                loop.fail(f"tick {loop.world.t} stalled for {limit:g} s waiting for {loop.missing()}")
+            else:
+                loop.fail_if_stalled(args)
         wall = time.monotonic() - loop.t_start
         with loop.lock:  # the callback that finished the run still holds it while it queues the last tick
             summary = build_summary(loop, cfg, args.run_id, wall)

@@ -125,9 +125,9 @@ class RobotLoop(EpisodeEnd):
             self.error = " ".join(f"strategy {obs.setup.strategy} failed while starting: "
                                   f"{type(e).__name__}: {e}".split())
             self.finished.set()
-        finally:
-            self.building_since = None
+        finally:  # progress first: the watch reads these without the lock (RobotLoop.overdue)
             self.last_progress = time.monotonic()
+            self.building_since = None
 
     def overdue(self, now: float, idle_timeout: float, step_timeout: float,
                 join_timeout: float) -> tuple[str, float, float] | None:
@@ -164,7 +164,8 @@ class RobotLoop(EpisodeEnd):
             self.error = " ".join(f"robot loop failed at tick {obs.t}: {type(e).__name__}: {e}".split())
             self.finished.set()
             return
-        finally:
+        finally:  # progress first: the watch reads these without the lock (RobotLoop.overdue)
+            self.last_progress = time.monotonic()
             self.busy_since = None
         if timing:
             c1 = time.thread_time()
