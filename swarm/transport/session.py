@@ -20,8 +20,8 @@ import socket
 
 # One Zenoh worker thread per process: its five runtime pools (app, acc, tx, rx, net) are handed over to one
 # (zenoh-runtime's ``handover``), so receiving a sample and sending the reply are tasks of the same thread, not
-# wake-ups of two. With ~66 processes on 2 cores that is ~10% less CPU per tick for every process kind
-# (docs/performance.md, "The runtime at 64 and 256 robots"); one worker thread per pool (five threads) was
+# wake-ups of two. With 66 processes on 2 cores: about 10% less CPU a tick for the robots and netem, 6% for
+# world, in most runs (docs/performance.md, "The runtime at 64 and 256 robots"); one worker thread per pool was
 # itself ~5% better than Zenoh's default pools. Read when the first session opens; a user's own
 # ZENOH_RUNTIME wins.
 RUNTIME = ("(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), "
