@@ -51,6 +51,10 @@ _LEARNERS_SOURCE = r"""
 /* numpy's maximum for doubles: NaN propagates; on a tie, the first operand. */
 static inline double npmax(double a, double b) { return (a >= b || a != a) ? a : b; }
 
+/* npmax where neither operand is NaN (the same result, ties included: the first): the form the compiler
+   turns into the processor's max instruction, with no branch to mispredict on the sweeps' data. */
+static inline double finite_max(double a, double b) { return b > a ? b : a; }
+
 /* `sweeps` synchronous sweeps of Eq. 1 over the legal pairs of the action-major table Qa (4 x n):
    Qa[li[k]] = stay * Qa[li[k]] + alpha * (R[k] + gamma * V[nxt[k]]), V = max over the four actions,
    V[n] = 0.
@@ -58,18 +62,30 @@ static inline double npmax(double a, double b) { return (a >= b || a != a) ? a :
 int q_sweep(double *Qa, int64_t n, const int64_t *li, const int64_t *nxt, const double *R, int64_t k,
             double alpha, double gamma, double stay, int64_t sweeps, double *V)
 {
+    double big = 0.0;  /* the largest magnitude of an R or a Q */
     for (int64_t j = 0; j < k; j++) {
         double r = R[j];
         if (!isfinite(r) || (r == 0.0 && signbit(r))) return 1;
         if (li[j] < 0 || li[j] >= 4 * n || nxt[j] < 0 || nxt[j] > n) return 1;
+        big = fabs(r) > big ? fabs(r) : big;
     }
-    for (int64_t c = 0; c < 4 * n; c++)
+    for (int64_t c = 0; c < 4 * n; c++) {
         if (!isfinite(Qa[c])) return 1;
+        big = fabs(Qa[c]) > big ? fabs(Qa[c]) : big;
+    }
+    /* No Q can become inf or NaN when |stay| + |alpha gamma| <= 1 (each sweep then adds at most |alpha| max|R|
+       to the largest magnitude): V may then take finite_max, numpy's maximum on numbers. */
+    int finite = fabs(stay) + fabs(alpha) * fabs(gamma) <= 1.0 && fabs(alpha) <= 1.0 && big < 1e290
+                 && sweeps < 1000000;
     const double *q0 = Qa, *q1 = Qa + n, *q2 = Qa + 2 * n, *q3 = Qa + 3 * n;
     V[n] = 0.0;
     for (int64_t s = 0; s < sweeps; s++) {
-        for (int64_t c = 0; c < n; c++)
-            V[c] = npmax(npmax(q0[c], q1[c]), npmax(q2[c], q3[c]));
+        if (finite)
+            for (int64_t c = 0; c < n; c++)
+                V[c] = finite_max(finite_max(q0[c], q1[c]), finite_max(q2[c], q3[c]));
+        else
+            for (int64_t c = 0; c < n; c++)
+                V[c] = npmax(npmax(q0[c], q1[c]), npmax(q2[c], q3[c]));
         for (int64_t j = 0; j < k; j++) {
             double add = alpha * (R[j] + gamma * V[nxt[j]]);
             Qa[li[j]] = stay * Qa[li[j]] + add;
