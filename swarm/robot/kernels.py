@@ -668,6 +668,7 @@ def _owned_ptrs(owner: object, what: str, arrays: tuple, expected: tuple) -> tup
 
 _queues: dict[int, np.ndarray] = {}  # per map size: the search's FIFO
 _scratch: dict[int, np.ndarray] = {}  # per map size: the sweeps' V
+_F8, _I8 = np.dtype(np.float64), np.dtype(np.int64)
 _seen: dict[int, np.ndarray] = {}  # per map size: zeros, the duplicate-cell check's marks
 _inv: dict[int, np.ndarray] = {}  # per map size: commrl_rewards' scratch
 _decoded: dict[int, tuple] = {}  # per batch size: commrl_decode's output buffers and their addresses
@@ -681,16 +682,19 @@ def sweep(Qa: np.ndarray, nxt: np.ndarray, li: np.ndarray, R: np.ndarray, alpha:
     lib = _lib if _tried else load()
     if lib is None:
         return False
-    n = Qa.shape[-1]
+    # The checks of every call, written out (a loop over the arrays cost a third of a small map's sweeps);
+    # V is this module's own float64 buffer of n + 1.
+    if not ((Qa.dtype is _F8 or Qa.dtype == _F8) and (R.dtype is _F8 or R.dtype == _F8)
+            and (nxt.dtype is _I8 or nxt.dtype == _I8) and (li.dtype is _I8 or li.dtype == _I8)
+            and Qa.flags.c_contiguous and R.flags.c_contiguous and nxt.flags.c_contiguous
+            and li.flags.c_contiguous):
+        return False
+    n = Qa.shape[1]
+    if Qa.shape[0] != 4 or nxt.size != li.size or R.size != li.size:
+        return False
     V = _scratch.get(n)
     if V is None:
         V = _scratch[n] = np.empty(n + 1)
-    for a, t in ((Qa, np.float64), (nxt, np.int64), (li, np.int64), (R, np.float64), (V, np.float64)):
-        if a.dtype != t or not a.flags.c_contiguous:
-            return False
-    n = Qa.shape[1]
-    if Qa.shape[0] != 4 or V.size != n + 1 or nxt.size != li.size or R.size != li.size:
-        return False
     return lib.q_sweep(_addr(Qa), n, _addr(li), _ptr(nxt), _ptr(R), li.size, alpha, gamma, stay,
                        sweeps, _addr(V)) == 0
 
