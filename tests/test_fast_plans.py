@@ -13,6 +13,7 @@ from swarm.robot.frontier_ball import (CompiledBall, FrontierBall, ball, distanc
                                       nearest_sources, nearest_unexplored)
 from swarm.robot.knowledge import KnownMap
 from swarm.robot.search import bfs_flat_reference, closer_count, nearest_unvisited
+from tests.test_fast_walkers import _episode_id
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
 from tests.test_search_fast import _random_walk_case
@@ -170,11 +171,6 @@ EPISODES = [
     ("japan2016hef", 12, 0.05, 3, 60, {"comm": "event", "share_walls": "false"}),
     ("2013japan", 4, 0.05, 4, 120, "team"),
 ]
-
-
-def _episode_id(e):
-    extra = e[5] if isinstance(e[5], str) else ",".join(f"{k}={v}" for k, v in e[5].items())
-    return "-".join(str(v) for v in e[:4]) + ("-" + extra if extra else "")
 
 
 @pytest.mark.parametrize("episode", EPISODES, ids=_episode_id)

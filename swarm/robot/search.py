@@ -112,6 +112,17 @@ def _cells_of(cells) -> array | None:
         return None
 
 
+def _blocked_for_c(blocked) -> tuple[array | None, int | None, int] | None:
+    """The blocked cells for a kernel: (their int64 array, which the caller must hold until the call returns,
+    its address, how many), (None, None, 0) for none, or None when :func:`_cells_of` declines them."""
+    if not blocked:
+        return None, None, 0
+    cells = _cells_of(blocked)
+    if cells is None:
+        return None
+    return (cells, *cells.buffer_info())
+
+
 def _scratch(n: int) -> tuple:
     """(dist, first, queue, queue address, zeroed marks' address, dist address, first address) for maps of
     ``n`` cells: the kernels write into them, the caller copies out what it returns (int64 arrays of the
@@ -132,13 +143,10 @@ def _bfs_c(lib, walls, sensed, width: int, height: int, src: int, blocked, out: 
     w, s = _bytes_of(walls, n), _bytes_of(sensed, n)
     if w is None or s is None or not 0 <= src < n:
         return None
-    if blocked:
-        cells = _cells_of(blocked)
-        if cells is None:
-            return None
-        b_ptr, nb = cells.buffer_info()
-    else:
-        b_ptr, nb = None, 0
+    got = _blocked_for_c(blocked)
+    if got is None:
+        return None
+    cells, b_ptr, nb = got  # (cells: held until the call returns, it owns the address)
     scratch = _scratch(n)
     if out == "lists":
         if lib.search_bfs(w, s, width, height, src, b_ptr, nb, scratch[5], scratch[6], None, scratch[3]):
@@ -166,13 +174,10 @@ def _nearest_c(lib, walls, sensed, visited, width: int, height: int, src: int, b
     w, s, v = _bytes_of(walls, n), _bytes_of(sensed, n), _bytes_of(visited, n)
     if w is None or s is None or v is None or not 0 <= src < n or (keep is not None and not 0 <= keep < n):
         return None
-    if blocked:
-        cells = _cells_of(blocked)
-        if cells is None:
-            return None
-        b_ptr, nb = cells.buffer_info()
-    else:
-        b_ptr, nb = None, 0
+    got = _blocked_for_c(blocked)
+    if got is None:
+        return None
+    cells, b_ptr, nb = got  # (cells: held until the call returns, it owns the address)
     scratch = _scratch(n)
     got = lib.search_nearest(w, s, v, width, height, src, b_ptr, nb, -1 if keep is None else keep, scratch[5],
                              scratch[6], scratch[3])
