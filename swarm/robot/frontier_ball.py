@@ -331,22 +331,26 @@ def minpos_pick(m, fs: np.ndarray, ds: np.ndarray, cells: list[int], ids: list[i
                            least, base + 16 * n, base + 24 * n)
 
 
-_queues: dict[int, np.ndarray] = {}  # per map size: a FIFO's scratch
+_queues: dict[int, np.ndarray] = {}  # per map size: a FIFO's scratch, then first moves nobody reads (2 n)
 
 
 def distances(m, src: int) -> np.ndarray | None:
     """The distances of :func:`swarm.robot.search.bfs_flat_reference` from flat cell ``src`` of the known
-    map ``m`` (nothing blocked), as a new int64 array, in C; None when the kernels are off."""
+    map ``m`` (nothing blocked), as a new int64 array, in C; None when the kernels are off (or
+    ``src`` is off the map)."""
     lib = _kernels()
     if lib is None or not _compiled_map(m):
         return None
     n = m.width * m.height
     queue = _queues.get(n)
     if queue is None:
-        queue = _queues[n] = np.empty(n, dtype=np.int64)
+        queue = _queues[n] = np.empty(2 * n, dtype=np.int64)
     base, dist = _block(n)
-    lib.ball_distances(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, src, base,
-                       kernels._addr(queue))
+    q = kernels._addr(queue)
+    # The searches' own FIFO kernel (swarm.robot.search's), nothing blocked; it declines a src off the map.
+    if lib.search_bfs(kernels._addr(m.walls), kernels._addr(m.sensed), m.width, m.height, src, None, 0, base,
+                      q + 8 * n, None, q):
+        return None
     return dist
 
 

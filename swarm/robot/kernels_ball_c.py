@@ -124,30 +124,6 @@ int nearest_sources(const uint8_t *walls, const uint8_t *sensed, int64_t width, 
     return 0;
 }
 
-/* The distances of search.bfs_flat_reference from src (nothing blocked): dist (n) and queue (n). */
-void ball_distances(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t height, int64_t src,
-                    int64_t *dist, int64_t *queue)
-{
-    int64_t n = width * height, tail = 1, head = 0, last_row = n - width;
-    for (int64_t c = 0; c < n; c++) dist[c] = -1;
-    dist[src] = 0;
-    queue[0] = src;
-    while (head < tail) {
-        int64_t c = queue[head++];
-        if (!sensed[c]) continue;
-        int64_t d = dist[c] + 1, x = c % width;
-        int w = walls[c];
-#define DIST_STEP(cond, nbexpr, bit) \
-        if (!(w & (bit)) && (cond)) { int64_t nb = (nbexpr); \
-            if (dist[nb] < 0) { dist[nb] = d; queue[tail++] = nb; } }
-        DIST_STEP(c >= width, c - width, 1)
-        DIST_STEP(x < width - 1, c + 1, 2)
-        DIST_STEP(c < last_row, c + width, 4)
-        DIST_STEP(x > 0, c - 1, 8)
-#undef DIST_STEP
-    }
-}
-
 /* search.closer_count (the same count; once it reaches `limit`, some value of at least `limit`), with
    `queue` (n entries) holding its layers one after the other. */
 static int64_t closer_c(const uint8_t *walls, const uint8_t *sensed, int64_t width, int64_t n, int64_t target,
@@ -219,5 +195,3 @@ def declare(lib: ctypes.CDLL) -> None:
     lib.nearest_sources.restype = ctypes.c_int
     lib.minpos_pick.argtypes = [p, p, i64, i64, p, p, i64, p, p, i64, i64, p, p]
     lib.minpos_pick.restype = i64
-    lib.ball_distances.argtypes = [p, p, i64, i64, i64, p, p]
-    lib.ball_distances.restype = None
