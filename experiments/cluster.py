@@ -94,6 +94,13 @@ def greet(address: str, timeout: float) -> None:
                                  f"{'closed the connection' if not first else 'answered in HTTP'})")
 
 
+def quiet_client_logs() -> None:
+    """The client logs its failed reconnects as errors on stderr, and its batched comm logs a lost scheduler with
+    a traceback (at INFO, through the "distributed" logger); the sweep says either in its own one line."""
+    for name in ("distributed", "distributed.client"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 class ClusterPool(Pool):
     """Episodes as tasks of a Dask cluster; twice as many submitted as the cluster has worker threads."""
 
@@ -102,8 +109,7 @@ class ClusterPool(Pool):
         Client = _client_class()
         self.spec, self.address, self.worker_timeout = spec, address, worker_timeout
         greet(address, connect_timeout)
-        # The client logs its failed reconnects as errors on stderr; the sweep says it in its own one line.
-        logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
+        quiet_client_logs()
         try:
             self.client = Client(address, timeout=connect_timeout, set_as_default=False)
         except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, a wrong protocol: all "cannot reach"

@@ -89,3 +89,28 @@ def test_a_scheduler_address_where_an_http_server_listens_fails_within_the_conne
     assert len(lines) == 1 and "not a Dask scheduler" in lines[0] and "Traceback" not in p.stderr, p.stderr
     assert f"within {CONNECT_TIMEOUT:g} s" in lines[0]
     assert took < CONNECT_TIMEOUT + 30  # the interpreter's start and imports on a loaded machine
+
+
+_LOG_A_LOST_SCHEDULER = """
+import sys, distributed, logging  # distributed installs its own stderr handler on import
+from experiments.cluster import quiet_client_logs
+if sys.argv[1] == "quiet":
+    quiet_client_logs()
+try:
+    raise distributed.comm.core.CommClosedError()
+except Exception:
+    # What distributed.batched logs when its scheduler dies mid-send (the CI failure of 2026-12-21).
+    logging.getLogger("distributed.batched").info("Batched Comm Closed", exc_info=True)
+    logging.getLogger("distributed.core").error("Exception while handling op", exc_info=True)
+"""
+
+
+@pytest.mark.parametrize("mode", ["quiet", "loud"])
+def test_the_sweeps_client_keeps_distributeds_lost_scheduler_tracebacks_off_stderr(mode):
+    p = subprocess.run([sys.executable, "-c", _LOG_A_LOST_SCHEDULER, mode], cwd=REPO, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    if mode == "quiet":
+        assert p.stderr == "", p.stderr
+    else:  # the control: without it, both tracebacks reach stderr
+        assert p.stderr.count("Traceback") == 2, p.stderr
