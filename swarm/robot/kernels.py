@@ -40,7 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm.robot import batch_merge, kernels_ball_c, kernels_search_c, search
+from swarm.robot import (batch_merge, kernels_ball_c, kernels_commrl_c, kernels_goal_c, kernels_search_c,
+                         kernels_wire_c, search)
 from swarm.robot.batch_merge import _CAP, _scratch_for
 from swarm.robot.knowledge import KnownMap
 
@@ -502,7 +503,8 @@ int mg_replay(double *Qa, int64_t n, const int64_t *li, const int64_t *nl, int64
 """
 
 #: Every kernel's source, built into one library: the learners' and the searches'.
-_SOURCE = _LEARNERS_SOURCE + kernels_search_c.SOURCE + kernels_ball_c.SOURCE
+_SOURCE = (_LEARNERS_SOURCE + kernels_search_c.SOURCE + kernels_ball_c.SOURCE + kernels_goal_c.SOURCE
+           + kernels_commrl_c.SOURCE + kernels_wire_c.SOURCE)
 
 #: commrl's and memory-greedy's Q of a blocked action (the refresh kernel writes it).
 BIG = 1e9
@@ -610,6 +612,9 @@ def load() -> ctypes.CDLL | None:
     lib.mg_replay.restype = ctypes.c_int
     kernels_search_c.declare(lib)
     kernels_ball_c.declare(lib)
+    kernels_goal_c.declare(lib)
+    kernels_commrl_c.declare(lib)
+    kernels_wire_c.declare(lib)
     _lib = batch_merge.lib = lib
     return lib
 
