@@ -39,7 +39,10 @@ unclaimed neighbour, and its backtracking goal is the nearest unexplored cell no
 
 from __future__ import annotations
 
+import numpy as np
+
 from swarm.grid import BROADCAST, STAY, move_target
+from swarm.robot import kernels, kernels_goal_c
 from swarm.robot.frontier_ball import nearest_unexplored
 from swarm.robot.intent import yields_to
 from swarm.robot.knowledge import ORDER_WNES
@@ -68,6 +71,9 @@ class DFSv3(DFS):
         self._goal: int | None = None  # the unexplored cell it backtracks to (flat index)
         self._progress = (0, 0)  # (least distance to the goal seen, tick it was seen)
         self._field: GoalField | None = None  # distances to the kept goal, kept while the map grows
+        #: The compiled decision's state (_Compiled; False: this strategy takes the Python path; None: not
+        #: chosen yet, on its first tick). While it is on, the attributes above are not kept: it holds them.
+        self._c: _Compiled | bool | None = None
 
     def _settle3(self, here: tuple[int, int]) -> None:
         if self._move is None:
@@ -93,7 +99,28 @@ class DFSv3(DFS):
             self._move = (here, move_target(here[0], here[1], move), forward)
         return move
 
+    def _compiled(self) -> _Compiled | bool:
+        """The compiled decision's state, made on the first tick if it can run here: the kernels on, its own
+        search (``goal_fields``), no claims (``share_intent`` off), and the methods it stands in for not
+        overridden; else False (the Python path, for good)."""
+        if self._c is None:
+            cls = type(self)
+            lib = kernels._lib if kernels._tried else kernels.load()
+            ok = (lib is not None and self.goal_fields and not self.share_intent
+                  and cls._backtrack is DFSv3._backtrack and cls._settle3 is DFSv3._settle3
+                  and cls._go is DFSv3._go and cls._decide is DFSv3._decide and cls.claims is DFS.claims)
+            self._c = _Compiled(lib, self) if ok else False
+            if self._c is not False and not self._c.ok:
+                self._c = False
+        return self._c
+
     def _decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        c = self._c if self._c is not None else self._compiled()
+        if c is not False:
+            got = c.decide(self, t, x, y)
+            if got is not None:
+                return got
+            self._c = False  # (a cell off the map: the Python path, which fails or wraps as before)
         here = (x, y)
         self._settle3(here)
         out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
@@ -194,8 +221,22 @@ class DFSv3(DFS):
 
     def hold(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         """A tick its speed period does not let it move: settle last tick's move, say where it is, stay."""
-        self._settle3((x, y))
+        c = self._c if self._c is not None else self._compiled()
+        if c is False or not c.settle(self, x, y):
+            self._c = False
+            self._settle3((x, y))
         return STAY, [(BROADCAST, self.announce(x, y, *self.heading))]
+
+    def __getstate__(self) -> dict:
+        # A copy or a pickle takes the Python path with the state the compiled one holds (its ctx holds the
+        # addresses of this strategy's arrays, not the copy's).
+        state = self.__dict__.copy()
+        c = state.get("_c")
+        if c is not None:
+            if c is not False:
+                state.update(c.export(self))
+            state["_c"] = None
+        return state
 
 
 def _nearest_unexplored(dist: list[int], visited: list[bool], claims: dict[int, int] | None = None) -> int | None:
@@ -208,3 +249,136 @@ def _nearest_unexplored(dist: list[int], visited: list[bool], claims: dict[int, 
     if where is None and claims:
         return _nearest_unexplored(dist, visited)
     return where
+
+
+class _Compiled:
+    """dfs-v3's decision in C (swarm.robot.kernels_goal_c): its state in one ctx array, taken from the
+    strategy's attributes when it is made and given back by :meth:`export`."""
+
+    def __init__(self, lib, s: DFSv3) -> None:
+        m = s.map
+        W, H = m.width, m.height
+        n = W * H
+        self.ok = (m.walls.dtype == np.uint8 and m.sensed.dtype == np.bool_ and m.visited.dtype == np.bool_
+                   and all(a.flags.c_contiguous and a.shape == (H, W) for a in (m.walls, m.sensed, m.visited)))
+        if not self.ok:
+            return
+        g = kernels_goal_c
+        ctx = self.ctx = np.zeros(g.HEAD + 4 * n + (n + 7) // 8, dtype=np.int64)
+        self.arrays = (m, m.walls, m.sensed, m.visited)
+        dist, first, queue = _scratch_of(n)
+        p = s.params
+        slot = g.SLOT
+        for name, value in (("walls", kernels._ptr(m.walls)), ("sensed", kernels._ptr(m.sensed)),
+                            ("visited", kernels._ptr(m.visited)), ("width", W), ("height", H), ("n", n),
+                            ("skip_after", p["skip_after"]), ("escape_after", p["escape_after"]),
+                            ("avoid_ticks", p["avoid_ticks"]), ("patience", p["patience"]),
+                            ("dist", kernels._ptr(dist)), ("first", kernels._ptr(first)),
+                            ("queue", kernels._ptr(queue))):
+            ctx[slot[name]] = value
+        self._scratch = (dist, first, queue)  # (held: the ctx has their addresses)
+        self.n, self.width, self.height = n, W, H
+        self._import(s)
+        self.addr = kernels._ptr(ctx)
+        self._decide, self._settle = lib.dfs3_decide, lib.dfs3_settle
+
+    def _lists(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(until, refused list, avoid list, avoid flags) of the ctx: views."""
+        n, base, ctx = self.n, kernels_goal_c.HEAD, self.ctx
+        flags = ctx[base + 4 * n:].view(np.uint8)[:n]
+        return ctx[base:base + n], ctx[base + n:base + 2 * n], ctx[base + 2 * n:base + 3 * n], flags
+
+    def _import(self, s: DFSv3) -> None:
+        """The strategy's attributes into the ctx."""
+        ctx, slot, W = self.ctx, kernels_goal_c.SLOT, self.width
+        until, ref, avoid, flags = self._lists()
+        until[:] = kernels_goal_c.NONE
+        if s._move is not None:
+            (sx, sy), (dx, dy), forward = s._move
+            ctx[slot["has_move"]], ctx[slot["move_src"]] = 1, sy * W + sx
+            ctx[slot["move_dst"]], ctx[slot["move_forward"]] = dy * W + dx, int(bool(forward))
+        ctx[slot["blocked"]], ctx[slot["refused"]] = s._blocked, s._refused
+        ctx[slot["goal"]] = -1 if s._goal is None else s._goal
+        ctx[slot["best"]], ctx[slot["since"]] = s._progress
+        cells = list(s._refused_until)
+        ref[:len(cells)] = cells
+        until[cells] = list(s._refused_until.values())
+        ctx[slot["n_refused"]] = len(cells)
+        marked = [y * W + x for x, y in s._avoid]
+        avoid[:len(marked)] = marked
+        flags[marked] = 1
+        ctx[slot["n_avoid"]] = len(marked)
+
+    def export(self, s: DFSv3) -> dict:
+        """The state the ctx holds, as the strategy's attributes."""
+        ctx, slot, W = self.ctx.tolist(), kernels_goal_c.SLOT, self.width
+        until, ref, avoid, _ = self._lists()
+        move = None
+        if ctx[slot["has_move"]]:
+            src, dst = ctx[slot["move_src"]], ctx[slot["move_dst"]]
+            move = ((src % W, src // W), (dst % W, dst // W), bool(ctx[slot["move_forward"]]))
+        cells = ref[:ctx[slot["n_refused"]]].tolist()
+        goal = ctx[slot["goal"]]
+        return {"_move": move, "_blocked": ctx[slot["blocked"]], "_refused": ctx[slot["refused"]],
+                "_goal": None if goal < 0 else goal, "_progress": (ctx[slot["best"]], ctx[slot["since"]]),
+                "_refused_until": dict(zip(cells, until[cells].tolist())),
+                "_avoid": {(c % W, c // W) for c in avoid[:ctx[slot["n_avoid"]]].tolist()}, "_field": None}
+
+    def _same_map(self, s: DFSv3) -> bool:
+        m, walls, sensed, visited = self.arrays
+        return s.map is m and m.walls is walls and m.sensed is sensed and m.visited is visited
+
+    def settle(self, s: DFSv3, x: int, y: int) -> bool:
+        """DFSv3._settle3 in C; False (nothing done, the state given back to the strategy) when it cannot."""
+        if not (0 <= x < self.width and 0 <= y < self.height and self._same_map(s)):
+            s.__dict__.update(self.export(s))
+            return False
+        self._settle(self.addr, y * self.width + x, s.t)
+        return True
+
+    def decide(self, s: DFSv3, t: int, x: int, y: int) -> tuple[int, Outgoing] | None:
+        """DFSv3._decide in C (a random step in Python, from the strategy's stream); None (nothing done, the
+        state given back to the strategy) when it cannot."""
+        if not self._same_map(s):
+            s.__dict__.update(self.export(s))
+            return None
+        W = self.width
+        out: Outgoing = [(BROADCAST, s.cell_message(x, y))]
+        # Teammates heard this tick next to it (on one of the four neighbours; the box first: most are far).
+        x0, x1, y0, y1 = x - 1, x + 1, y - 1, y + 1
+        near = {ty * W + tx for tx, ty, heard in s.teammates.values()
+                if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) == 1}
+        k = len(near)
+        if k:
+            self.ctx[_NEAR:_NEAR + k] = list(near)
+        code = self._decide(self.addr, t, s.t, x, y, k)
+        if code >= 0:
+            move = code & 7
+            if code & 24:
+                cell, d = divmod(code >> 5, self.n + 1)
+                s.heading = ((cell % W, cell // W), d * s.me.speed)
+            return move, out
+        if code == kernels_goal_c.RANDOM:
+            move = random_open_move(s, x, y)
+            if move != STAY:
+                tx, ty = move_target(x, y, move)
+                ctx = self.ctx
+                ctx[_HAS_MOVE], ctx[_MOVE_SRC], ctx[_MOVE_DST], ctx[_MOVE_FWD] = 1, y * W + x, ty * W + tx, 0
+            return move, out
+        s.__dict__.update(self.export(s))
+        return None
+
+
+_NEAR = kernels_goal_c.SLOT["near0"]
+_HAS_MOVE, _MOVE_SRC = kernels_goal_c.SLOT["has_move"], kernels_goal_c.SLOT["move_src"]
+_MOVE_DST, _MOVE_FWD = kernels_goal_c.SLOT["move_dst"], kernels_goal_c.SLOT["move_forward"]
+_SCRATCH: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _scratch_of(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The searches' dist, first and queue (n int64 each), shared by the process's robots of one map size
+    (a robot's searches run on one thread and finish within the call)."""
+    got = _SCRATCH.get(n)
+    if got is None:
+        got = _SCRATCH[n] = tuple(np.empty(max(n, 1), dtype=np.int64) for _ in range(3))
+    return got
