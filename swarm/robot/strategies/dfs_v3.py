@@ -264,7 +264,7 @@ class _Compiled:
         if not self.ok:
             return
         g = kernels_goal_c
-        ctx = self.ctx = np.zeros(g.HEAD + 4 * n + (n + 7) // 8, dtype=np.int64)
+        ctx = self.ctx = np.zeros(g.size(n), dtype=np.int64)
         self.arrays = (m, m.walls, m.sensed, m.visited)
         dist, first, queue = _scratch_of(n)
         p = s.params
@@ -285,7 +285,7 @@ class _Compiled:
     def _lists(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(until, refused list, avoid list, avoid flags) of the ctx: views."""
         n, base, ctx = self.n, kernels_goal_c.HEAD, self.ctx
-        flags = ctx[base + 4 * n:].view(np.uint8)[:n]
+        flags = ctx[base + 9 * n + 8:].view(np.uint8)[:n]
         return ctx[base:base + n], ctx[base + n:base + 2 * n], ctx[base + 2 * n:base + 3 * n], flags
 
     def _import(self, s: DFSv3) -> None:
@@ -293,12 +293,14 @@ class _Compiled:
         ctx, slot, W = self.ctx, kernels_goal_c.SLOT, self.width
         until, ref, avoid, flags = self._lists()
         until[:] = kernels_goal_c.NONE
+        ctx[kernels_goal_c.detour_g(self.n)] = -1
         if s._move is not None:
             (sx, sy), (dx, dy), forward = s._move
             ctx[slot["has_move"]], ctx[slot["move_src"]] = 1, sy * W + sx
             ctx[slot["move_dst"]], ctx[slot["move_forward"]] = dy * W + dx, int(bool(forward))
         ctx[slot["blocked"]], ctx[slot["refused"]] = s._blocked, s._refused
         ctx[slot["goal"]] = -1 if s._goal is None else s._goal
+        ctx[slot["field_goal"]] = -1  # (the field is made again when needed: the same answers)
         ctx[slot["best"]], ctx[slot["since"]] = s._progress
         cells = list(s._refused_until)
         ref[:len(cells)] = cells
