@@ -21,12 +21,13 @@ from __future__ import annotations
 import ctypes
 
 #: Slots of the ``ctx`` array: the map's addresses and size, the parameters, last tick's move, the counters,
-#: the kept goal and its progress, the lengths of the lists, up to 8 near cells, the searches' scratch, the
-#: goal field's goal (-1: none) and limit.
+#: the kept goal and its progress, the lengths of the lists, the near teammates' cells (up to 4; 8 slots),
+#: the searches' scratch, the goal field's goal (-1: none) and limit, the strategy's tick when it is not the
+#: decision's.
 CTX = ("walls", "sensed", "visited", "width", "height", "n", "skip_after", "escape_after", "avoid_ticks",
        "patience", "has_move", "move_src", "move_dst", "move_forward", "blocked", "refused", "goal", "best",
        "since", "n_avoid", "n_refused", "near0", "near1", "near2", "near3", "near4", "near5", "near6", "near7",
-       "dist", "first", "queue", "field_goal", "field_limit")
+       "dist", "first", "queue", "field_goal", "field_limit", "tnow")
 SLOT = {name: i for i, name in enumerate(CTX)}
 #: Slots before the lists (CTX, rounded up).
 HEAD = 40
@@ -63,7 +64,7 @@ SOURCE = r"""
 enum { DFS3_WALLS, DFS3_SENSED, DFS3_VISITED, DFS3_WIDTH, DFS3_HEIGHT, DFS3_N, DFS3_SKIP, DFS3_ESCAPE,
        DFS3_AVOID_TICKS, DFS3_PATIENCE, DFS3_HAS_MOVE, DFS3_MOVE_SRC, DFS3_MOVE_DST, DFS3_MOVE_FWD,
        DFS3_BLOCKED, DFS3_REFUSED, DFS3_GOAL, DFS3_BEST, DFS3_SINCE, DFS3_N_AVOID, DFS3_N_REF, DFS3_NEAR,
-       DFS3_DIST = DFS3_NEAR + 8, DFS3_FIRST, DFS3_QUEUE, DFS3_FIELD_GOAL, DFS3_FIELD_LIMIT };
+       DFS3_DIST = DFS3_NEAR + 8, DFS3_FIRST, DFS3_QUEUE, DFS3_FIELD_GOAL, DFS3_FIELD_LIMIT, DFS3_TNOW };
 
 static int64_t *dfs3_until(int64_t *ctx) { return ctx + DFS3_HEAD; }
 static int64_t *dfs3_ref_list(int64_t *ctx) { return ctx + DFS3_HEAD + ctx[DFS3_N]; }
@@ -348,18 +349,27 @@ static int64_t dfs3_backtrack(int64_t *ctx, int64_t src, const int64_t *blocked,
     return dfs3_nearest(ctx, src, blocked, nb, keep);
 }
 
-/* DFSv3._decide without share_intent's claims, at (x, y), tick t (tnow: the strategy's self.t), with k_near
-   teammates heard this tick next to it (their cells in the near slots). Returns the move (0..4) with what
-   it heads for, ((cell * (n + 1) + distance) * 4 + kind) * 8 + move (kind 1: a forward move into cell,
-   distance 1; kind 2: the backtracking goal; kind 0: nothing), -1 when a random open move is due (Python
-   takes it from the strategy's stream and remembers it), -2 (nothing changed) on a cell off the map. */
-int64_t dfs3_decide(int64_t *ctx, int64_t t, int64_t tnow, int64_t x, int64_t y, int64_t k_near)
+/* DFSv3._decide without share_intent's claims, at tick t: `packed` is ((here * 256 + near) * 2 + other),
+   here its flat cell, near the teammates heard this tick next to it (bit 1 + dx + 3 (1 + dy) for a teammate
+   at (x + dx, y + dy): 2 north, 8 west, 32 east, 128 south), other 1 when the strategy's self.t is not t
+   (it is then in the tnow slot: the tick a refusal is avoided from). Returns the move (0..4) with what
+   it heads for and the walls of its cell (its message's), (((cell * (n + 1) + distance) * 4 + kind) * 16
+   + walls) * 8 + move (kind 1: a forward move into cell, distance 1; kind 2: the backtracking goal; kind 0:
+   nothing), -1 when a random open move is due (Python takes it from the strategy's stream and remembers
+   it), -2 (nothing changed) on a cell off the map or a near teammate off it. */
+#define DFS3_CODE(cell, d, kind, move) (((((cell) * (n + 1) + (d)) * 4 + (kind)) * 16 + w) * 8 + (move))
+int64_t dfs3_decide(int64_t *ctx, int64_t t, int64_t packed)
 {
     int64_t width = ctx[DFS3_WIDTH], height = ctx[DFS3_HEIGHT], n = ctx[DFS3_N];
-    if (x < 0 || x >= width || y < 0 || y >= height || k_near < 0 || k_near > 8) return -2;
-    for (int64_t j = 0; j < k_near; j++)
-        if (ctx[DFS3_NEAR + j] < 0 || ctx[DFS3_NEAR + j] >= n) return -2;
-    int64_t here = y * width + x;
+    int64_t here = packed / 512, mask = (packed / 2) % 256, tnow = packed % 2 ? ctx[DFS3_TNOW] : t, k_near = 0;
+    if (packed < 0 || here >= n) return -2;
+    int64_t x = here % width, y = here / width;
+    if ((mask & ~(2 | 8 | 32 | 128)) || ((mask & 2) && y == 0) || ((mask & 8) && x == 0)
+        || ((mask & 32) && x == width - 1) || ((mask & 128) && y == height - 1)) return -2;
+    if (mask & 2) ctx[DFS3_NEAR + k_near++] = here - width;
+    if (mask & 8) ctx[DFS3_NEAR + k_near++] = here - 1;
+    if (mask & 32) ctx[DFS3_NEAR + k_near++] = here + 1;
+    if (mask & 128) ctx[DFS3_NEAR + k_near++] = here + width;
     dfs3_settle(ctx, here, tnow);
     if (ctx[DFS3_BLOCKED] > ctx[DFS3_ESCAPE]) {
         ctx[DFS3_BLOCKED] = 0;
@@ -378,7 +388,7 @@ int64_t dfs3_decide(int64_t *ctx, int64_t t, int64_t tnow, int64_t x, int64_t y,
         if (ok[i] && !visited[c] && !avoid[c]) {
             ctx[DFS3_GOAL] = -1;
             dfs3_go(ctx, here, c, 1);
-            return ((c * (n + 1) + 1) * 4 + 1) * 8 + moves[i];
+            return DFS3_CODE(c, 1, 1, moves[i]);
         }
     }
     /* Backtrack: the cells refused within avoid_ticks (the others leave _refused_until, in order), and the
@@ -411,17 +421,18 @@ int64_t dfs3_decide(int64_t *ctx, int64_t t, int64_t tnow, int64_t x, int64_t y,
             static const int64_t dx[5] = {0, 0, 1, 0, -1}, dy[5] = {0, -1, 0, 1, 0};
             dfs3_go(ctx, here, (y + dy[move]) * width + x + dx[move], 0);
         }
-        return ((goal * (n + 1) + d) * 4 + 2) * 8 + move;
+        return DFS3_CODE(goal, d, 2, move);
     }
     ctx[DFS3_GOAL] = -1;
     if (nb > 0 && dfs3_nearest(ctx, here, 0, 0, -1) >= 0) {  /* the way is behind them: wait, count it */
         ctx[DFS3_BLOCKED]++;
-        return 0;
+        return DFS3_CODE(0, 0, 0, 0);
     }
     ctx[DFS3_BLOCKED] = 0;
     dfs3_clear_avoid(ctx);
-    return k_near > 0 ? -1 : 0;  /* nothing left to explore: out of a teammate's way */
+    return k_near > 0 ? -1 : DFS3_CODE(0, 0, 0, 0);  /* nothing left to explore: out of a teammate's way */
 }
+#undef DFS3_CODE
 """
 
 
@@ -430,5 +441,5 @@ def declare(lib) -> None:
     p, i64 = ctypes.c_void_p, ctypes.c_int64
     lib.dfs3_settle.argtypes = [p, i64, i64]
     lib.dfs3_settle.restype = None
-    lib.dfs3_decide.argtypes = [p, i64, i64, i64, i64, i64]
+    lib.dfs3_decide.argtypes = [p, i64, i64]
     lib.dfs3_decide.restype = i64

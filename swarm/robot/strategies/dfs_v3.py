@@ -48,7 +48,7 @@ from swarm.robot.intent import yields_to
 from swarm.robot.knowledge import ORDER_WNES
 from swarm.robot.search import GoalField, bfs_flat, flat_bytes, flat_map, nearest_unvisited, random_open_move
 from swarm.robot.strategies.dfs import DFS
-from swarm.robot.strategy import Outgoing, Param
+from swarm.robot.strategy import Outgoing, Param, Strategy
 
 
 class DFSv3(DFS):
@@ -108,19 +108,23 @@ class DFSv3(DFS):
             lib = kernels._lib if kernels._tried else kernels.load()
             ok = (lib is not None and self.goal_fields and not self.share_intent
                   and cls._backtrack is DFSv3._backtrack and cls._settle3 is DFSv3._settle3
-                  and cls._go is DFSv3._go and cls._decide is DFSv3._decide and cls.claims is DFS.claims)
+                  and cls._go is DFSv3._go and cls._decide is DFSv3._decide and cls.decide is DFSv3.decide
+                  and cls.claims is DFS.claims)
             self._c = _Compiled(lib, self) if ok else False
             if self._c is not False and not self._c.ok:
                 self._c = False
         return self._c
 
-    def _decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+    def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         c = self._c if self._c is not None else self._compiled()
         if c is not False:
             got = c.decide(self, t, x, y)
             if got is not None:
                 return got
             self._c = False  # (a cell off the map: the Python path, which fails or wraps as before)
+        return DFS.decide(self, t, x, y)
+
+    def _decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
         here = (x, y)
         self._settle3(here)
         out: Outgoing = [(BROADCAST, self.cell_message(x, y))]
@@ -278,6 +282,8 @@ class _Compiled:
             ctx[slot[name]] = value
         self._scratch = (dist, first, queue)  # (held: the ctx has their addresses)
         self.n, self.width, self.height = n, W, H
+        self.plain_message = type(s).cell_message is Strategy.cell_message
+        self.share_walls = bool(s.params.get("share_walls", False))
         self._import(s)
         self.addr = kernels._ptr(ctx)
         self._decide, self._settle = lib.dfs3_decide, lib.dfs3_settle
@@ -326,40 +332,46 @@ class _Compiled:
                 "_refused_until": dict(zip(cells, until[cells].tolist())),
                 "_avoid": {(c % W, c // W) for c in avoid[:ctx[slot["n_avoid"]]].tolist()}, "_field": None}
 
-    def _same_map(self, s: DFSv3) -> bool:
-        m, walls, sensed, visited = self.arrays
-        return s.map is m and m.walls is walls and m.sensed is sensed and m.visited is visited
-
     def settle(self, s: DFSv3, x: int, y: int) -> bool:
         """DFSv3._settle3 in C; False (nothing done, the state given back to the strategy) when it cannot."""
-        if not (0 <= x < self.width and 0 <= y < self.height and self._same_map(s)):
+        m, walls, sensed, visited = self.arrays
+        if not (0 <= x < self.width and 0 <= y < self.height and s.map is m and m.walls is walls
+                and m.sensed is sensed and m.visited is visited):
             s.__dict__.update(self.export(s))
             return False
         self._settle(self.addr, y * self.width + x, s.t)
         return True
 
     def decide(self, s: DFSv3, t: int, x: int, y: int) -> tuple[int, Outgoing] | None:
-        """DFSv3._decide in C (a random step in Python, from the strategy's stream); None (nothing done, the
+        """DFSv3.decide in C (a random step in Python, from the strategy's stream); None (nothing done, the
         state given back to the strategy) when it cannot."""
-        if not self._same_map(s):
+        m, walls, sensed, visited = self.arrays
+        W = self.width
+        if not (s.map is m and m.walls is walls and m.sensed is sensed and m.visited is visited
+                and 0 <= x < W and 0 <= y < self.height):
             s.__dict__.update(self.export(s))
             return None
-        W = self.width
-        out: Outgoing = [(BROADCAST, s.cell_message(x, y))]
-        # Teammates heard this tick next to it (on one of the four neighbours; the box first: most are far).
+        # Teammates heard this tick next to it (on one of the four neighbours; the box first: most are far),
+        # as bits of their offsets (kernels_goal_c's dfs3_decide).
         x0, x1, y0, y1 = x - 1, x + 1, y - 1, y + 1
-        near = {ty * W + tx for tx, ty, heard in s.teammates.values()
-                if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) == 1}
-        k = len(near)
-        if k:
-            self.ctx[_NEAR:_NEAR + k] = list(near)
-        code = self._decide(self.addr, t, s.t, x, y, k)
+        near = sum({1 << (tx - x0 + 3 * (ty - y0)) for tx, ty, heard in s.teammates.values()
+                    if x0 <= tx <= x1 and y0 <= ty <= y1 and heard == t and abs(tx - x) + abs(ty - y) == 1})
+        if s.t == t:
+            code = self._decide(self.addr, t, ((y * W + x) * 256 + near) * 2)
+        else:
+            self.ctx[_TNOW] = s.t
+            code = self._decide(self.addr, t, ((y * W + x) * 256 + near) * 2 + 1)
         if code >= 0:
-            move = code & 7
-            if code & 24:
-                cell, d = divmod(code >> 5, self.n + 1)
+            if code & 384:
+                cell, d = divmod(code >> 9, self.n + 1)
                 s.heading = ((cell % W, cell // W), d * s.me.speed)
-            return move, out
+            else:
+                s.heading = (None, -1)
+            if self.plain_message:  # Strategy.cell_message, with the walls of its cell the call read
+                return code & 7, [(BROADCAST, [x, y, (code >> 3) & 15] if self.share_walls else [x, y])]
+            return code & 7, [(BROADCAST, s.cell_message(x, y))]
+        s.heading = (None, -1)
+        out: Outgoing = [(BROADCAST, s.cell_message(x, y))]
         if code == kernels_goal_c.RANDOM:
             move = random_open_move(s, x, y)
             if move != STAY:
@@ -371,7 +383,7 @@ class _Compiled:
         return None
 
 
-_NEAR = kernels_goal_c.SLOT["near0"]
+_TNOW = kernels_goal_c.SLOT["tnow"]
 _HAS_MOVE, _MOVE_SRC = kernels_goal_c.SLOT["has_move"], kernels_goal_c.SLOT["move_src"]
 _MOVE_DST, _MOVE_FWD = kernels_goal_c.SLOT["move_dst"], kernels_goal_c.SLOT["move_forward"]
 _SCRATCH: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
