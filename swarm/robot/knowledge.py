@@ -12,6 +12,8 @@ import numpy as np
 from swarm.grid import DIRS, EAST, NORTH, OPPOSITE_BIT, SOUTH, WEST
 
 _STEPS = tuple(DIRS.values())  # (dx, dy, wall bit) of each move
+#: Per walls value 0..15: (dx, dy, the neighbour's facing bit) of each side it has a wall on, in _STEPS' order.
+_WALL_SIDES = [tuple((dx, dy, OPPOSITE_BIT[bit]) for dx, dy, bit in _STEPS if w & bit) for w in range(16)]
 
 #: Neighbour orders strategies use; the reference DFS order is left, up, right, down.
 ORDER_WNES = (WEST, NORTH, EAST, SOUTH)
@@ -53,19 +55,20 @@ class KnownMap:
         known[y, x] = walls
         sensed[y, x] = True
         width, height = self.width, self.height
-        for dx, dy, bit in _STEPS:
-            if walls & bit:
-                nx, ny = x + dx, y + dy
-                if 0 <= nx < width and 0 <= ny < height:
-                    back = OPPOSITE_BIT[bit]
-                    facing = known.item(ny, nx)
-                    if not facing & back:  # (already there: nothing changes)
-                        if sensed.item(ny, nx):
-                            self.resensed += 1
-                        known[ny, nx] = facing | back
+        # The walls' sides, N, E, S, W, with the facing bit of each (a table per value: no test per side).
+        sides = _WALL_SIDES[walls] if 0 <= walls < 16 else [(dx, dy, OPPOSITE_BIT[bit]) for dx, dy, bit in _STEPS
+                                                          if walls & bit]
+        for dx, dy, back in sides:
+            nx, ny = x + dx, y + dy
+            if 0 <= nx < width and 0 <= ny < height:
+                facing = known.item(ny, nx)
+                if not facing & back:  # (already there: nothing changes)
+                    if sensed.item(ny, nx):
+                        self.resensed += 1
+                    known[ny, nx] = facing | back
 
     def mark(self, x: int, y: int, own: bool = False) -> None:
-        if self.inside(x, y):
+        if 0 <= x < self.width and 0 <= y < self.height:  # (inside, inlined: every tick marks)
             self.visited[y, x] = True
             if own:
                 self.own[y, x] = True
@@ -73,7 +76,8 @@ class KnownMap:
     def can_move(self, x: int, y: int, move: int) -> bool:
         """True unless a known wall (or the border) blocks ``move`` from (x, y)."""
         dx, dy, bit = DIRS[move]
-        return self.inside(x + dx, y + dy) and not self.walls[y, x] & bit
+        # (inside, inlined, and the wall read as an int: the agent checks every move)
+        return 0 <= x + dx < self.width and 0 <= y + dy < self.height and not self.walls.item(y, x) & bit
 
     def open_moves(self, x: int, y: int, order=ORDER_NESW) -> list[tuple[int, int, int]]:
         """(move, nx, ny) for every move not blocked by a known wall, in ``order`` (:meth:`can_move` of
