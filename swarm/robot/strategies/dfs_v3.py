@@ -35,6 +35,11 @@ Parameters (``PARAMS``): ``share_walls`` true, ``skip_after`` 2, ``escape_after`
 move enters or the backtracking goal (its path cost in ticks), 7 bytes; a receiver's forward move prefers an
 unclaimed neighbour, and its backtracking goal is the nearest unexplored cell no teammate of lower id claims
 (a held goal so claimed is given up).
+
+**Compiled** (the same bits): with the C kernels on and ``share_intent`` off, a tick is one call of
+swarm.robot.kernels_goal_c (settling, forward move, avoided cells, the kept goal's field and search,
+progress), its state in a ctx array instead of the attributes; the Python code below is the reference and
+the fallback (``MAZESWARM_KERNELS=0``; tests/test_goal_kernels.py compares both).
 """
 
 from __future__ import annotations
