@@ -53,7 +53,8 @@ def _state(s: DFSv3) -> dict:
     return {k: getattr(s, k) for k in STATE}
 
 
-def _random_strategy(rng: np.random.Generator, compiled: bool, seed: int, params: dict) -> tuple[DFSv3, int, int, int]:
+def _random_strategy(rng: np.random.Generator, compiled: bool, seed: int,
+                     params: dict) -> tuple[DFSv3, int, int, int]:
     """A dfs-v3 robot in the middle of a random episode: a random map it half knows, teammates around it,
     last tick's move and the counters, refusals, avoided cells and a kept goal at random."""
     W, H = (int(v) for v in rng.integers(2, 12, 2))

@@ -3,8 +3,8 @@
 :mod:`swarm.robot.kernels` appends this source to its one library and calls :func:`declare` on it. A robot's
 whole dfs-v3 tick without a random step is one call: the settling of last tick's move, the forward move, the
 cells it keeps out of, the backtracking search and the goal's progress. The state the Python code keeps in
-attributes (``_move``, ``_blocked``, ``_refused``, ``_avoid``, ``_refused_until``, ``_goal``, ``_progress``) lives
-in one int64 array, ``ctx`` (the layout is :data:`CTX`, then :data:`LISTS`), so a call converts a handful of
+attributes (``_move``, ``_blocked``, ``_refused``, ``_avoid``, ``_refused_until``, ``_goal``,
+``_progress``) lives in one int64 array, ``ctx`` (the layout is :data:`CTX`, then :data:`LISTS`), so a call converts a handful of
 integers. A random side step needs the strategy's numpy stream: the call then says so and Python takes it.
 
 The backtracking is ``DFSv3._backtrack``'s: the kept goal's distance and first move from its field
@@ -26,7 +26,8 @@ import ctypes
 #: decision's.
 CTX = ("walls", "sensed", "visited", "width", "height", "n", "skip_after", "escape_after", "avoid_ticks",
        "patience", "has_move", "move_src", "move_dst", "move_forward", "blocked", "refused", "goal", "best",
-       "since", "n_avoid", "n_refused", "near0", "near1", "near2", "near3", "near4", "near5", "near6", "near7",
+       "since", "n_avoid", "n_refused", "near0", "near1", "near2", "near3", "near4", "near5", "near6",
+       "near7",
        "dist", "first", "queue", "field_goal", "field_limit", "tnow")
 SLOT = {name: i for i, name in enumerate(CTX)}
 #: Slots before the lists (CTX, rounded up).
@@ -131,7 +132,8 @@ static int64_t dfs3_nearest(int64_t *ctx, int64_t src, const int64_t *blocked, i
     const uint8_t *visited = (const uint8_t *)(intptr_t)ctx[DFS3_VISITED];
     int64_t n = ctx[DFS3_N];
     if (!memchr(visited, 0, (size_t)n)) return -1;
-    return search_nearest((const uint8_t *)(intptr_t)ctx[DFS3_WALLS], (const uint8_t *)(intptr_t)ctx[DFS3_SENSED],
+    return search_nearest((const uint8_t *)(intptr_t)ctx[DFS3_WALLS],
+                          (const uint8_t *)(intptr_t)ctx[DFS3_SENSED],
                           visited, ctx[DFS3_WIDTH], ctx[DFS3_HEIGHT], src, blocked, nb, keep,
                           (int64_t *)(intptr_t)ctx[DFS3_DIST], (int64_t *)(intptr_t)ctx[DFS3_FIRST],
                           (int64_t *)(intptr_t)ctx[DFS3_QUEUE]);
@@ -187,7 +189,8 @@ static void dfs3_field_relax(int64_t *ctx, const int64_t *new, int64_t k)
 {
     const uint8_t *walls = (const uint8_t *)(intptr_t)ctx[DFS3_WALLS],
                   *sensed = (const uint8_t *)(intptr_t)ctx[DFS3_SENSED];
-    int64_t n = ctx[DFS3_N], width = ctx[DFS3_WIDTH], limit = ctx[DFS3_FIELD_LIMIT], goal = ctx[DFS3_FIELD_GOAL];
+    int64_t n = ctx[DFS3_N], width = ctx[DFS3_WIDTH], limit = ctx[DFS3_FIELD_LIMIT];
+    int64_t goal = ctx[DFS3_FIELD_GOAL];
     int64_t *dist = dfs3_fdist(ctx), *heap = dfs3_heap(ctx), len = 0, last_row = n - width;
     for (int64_t i = 0; i < k; i++) {
         int64_t u = new[i];
@@ -210,7 +213,8 @@ static void dfs3_field_relax(int64_t *ctx, const int64_t *new, int64_t k)
         d++;
         int64_t x = c % width, p;
 #define DFS3_RELAX(cond, pexpr, facing) \
-        if (cond) { p = (pexpr); if (sensed[p] && !(walls[p] & (facing)) && !(dist[p] >= 0 && dist[p] <= d)) { \
+        if (cond) { p = (pexpr); \
+            if (sensed[p] && !(walls[p] & (facing)) && !(dist[p] >= 0 && dist[p] <= d)) { \
             dist[p] = d; dfs3_push(heap, &len, d * (n + 1) + p); } }
         DFS3_RELAX(c >= width, c - width, 4)     /* p north of c moves south into c */
         DFS3_RELAX(x < width - 1, c + 1, 8)      /* p east of c moves west */
@@ -255,7 +259,8 @@ static int64_t dfs3_detour(int64_t *ctx, int64_t src, const int64_t *blocked, in
     const uint8_t *walls = (const uint8_t *)(intptr_t)ctx[DFS3_WALLS],
                   *sensed = (const uint8_t *)(intptr_t)ctx[DFS3_SENSED];
     const int64_t *dist = dfs3_fdist(ctx);
-    int64_t n = ctx[DFS3_N], width = ctx[DFS3_WIDTH], goal = ctx[DFS3_FIELD_GOAL], far = ctx[DFS3_FIELD_LIMIT] + 1;
+    int64_t n = ctx[DFS3_N], width = ctx[DFS3_WIDTH], goal = ctx[DFS3_FIELD_GOAL];
+    int64_t far = ctx[DFS3_FIELD_LIMIT] + 1;
     int64_t last_row = n - width, *g = dfs3_g(ctx), m = n + 1;
     uint8_t *bits = dfs3_bits(ctx), *closed = dfs3_closed(ctx);
     if (n > (1 << 20)) return -2;  /* (the heap's keys would not fit: the search answers) */
@@ -361,7 +366,8 @@ static int64_t dfs3_backtrack(int64_t *ctx, int64_t src, const int64_t *blocked,
 int64_t dfs3_decide(int64_t *ctx, int64_t t, int64_t packed)
 {
     int64_t width = ctx[DFS3_WIDTH], height = ctx[DFS3_HEIGHT], n = ctx[DFS3_N];
-    int64_t here = packed / 512, mask = (packed / 2) % 256, tnow = packed % 2 ? ctx[DFS3_TNOW] : t, k_near = 0;
+    int64_t here = packed / 512, mask = (packed / 2) % 256, k_near = 0;
+    int64_t tnow = packed % 2 ? ctx[DFS3_TNOW] : t;
     if (packed < 0 || here >= n) return -2;
     int64_t x = here % width, y = here / width;
     if ((mask & ~(2 | 8 | 32 | 128)) || ((mask & 2) && y == 0) || ((mask & 8) && x == 0)

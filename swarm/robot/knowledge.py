@@ -12,7 +12,7 @@ import numpy as np
 from swarm.grid import DIRS, EAST, NORTH, OPPOSITE_BIT, SOUTH, WEST
 
 _STEPS = tuple(DIRS.values())  # (dx, dy, wall bit) of each move
-#: Per walls value 0..15: (dx, dy, the neighbour's facing bit) of each side it has a wall on, in _STEPS' order.
+#: Per walls value 0..15: (dx, dy, the neighbour's facing bit) of each side it has a wall on (_STEPS' order).
 _WALL_SIDES = [tuple((dx, dy, OPPOSITE_BIT[bit]) for dx, dy, bit in _STEPS if w & bit) for w in range(16)]
 
 #: Neighbour orders strategies use; the reference DFS order is left, up, right, down.
@@ -56,8 +56,8 @@ class KnownMap:
         sensed[y, x] = True
         width, height = self.width, self.height
         # The walls' sides, N, E, S, W, with the facing bit of each (a table per value: no test per side).
-        sides = _WALL_SIDES[walls] if 0 <= walls < 16 else [(dx, dy, OPPOSITE_BIT[bit]) for dx, dy, bit in _STEPS
-                                                          if walls & bit]
+        sides = _WALL_SIDES[walls] if 0 <= walls < 16 else \
+            [(dx, dy, OPPOSITE_BIT[bit]) for dx, dy, bit in _STEPS if walls & bit]
         for dx, dy, back in sides:
             nx, ny = x + dx, y + dy
             if 0 <= nx < width and 0 <= ny < height:

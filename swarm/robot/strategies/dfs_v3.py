@@ -269,7 +269,8 @@ class _Compiled:
         W, H = m.width, m.height
         n = W * H
         self.ok = (m.walls.dtype == np.uint8 and m.sensed.dtype == np.bool_ and m.visited.dtype == np.bool_
-                   and all(a.flags.c_contiguous and a.shape == (H, W) for a in (m.walls, m.sensed, m.visited)))
+                   and all(a.flags.c_contiguous and a.shape == (H, W)
+                           for a in (m.walls, m.sensed, m.visited)))
         if not self.ok:
             return
         g = kernels_goal_c
