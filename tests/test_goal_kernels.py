@@ -82,6 +82,8 @@ def _random_strategy(rng: np.random.Generator, compiled: bool, seed: int,
     x, y = int(rng.integers(W)), int(rng.integers(H))
     t = int(rng.integers(1, 60))
     s.observe(t, x, y, int(truth[y * W + x]))
+    if rng.random() < 0.1:
+        s.t = t - 1  # decide called for another tick than it observed: refusals count from its own tick
     for j in range(1, n_robots):
         if rng.random() < 0.6:
             dx, dy = [(0, 1), (1, 0), (0, -1), (-1, 0), (0, 0), (2, 1)][int(rng.integers(6))]
