@@ -39,6 +39,7 @@ from swarm import protocol as P
 from swarm import seeding
 from swarm.config import load_config_maze, resolve_run
 from swarm.flag_types import Parser, add_list, add_record, int_range
+from swarm.robot import wire
 from swarm.robot.agent import agent_from_setup
 from swarm.robot.strategies import load
 from world.artifacts import RunFiles
@@ -112,7 +113,7 @@ def replay(robots: int, ticks: int, record: bool, maze: str = "2013japan", strat
             pos_b, obs_b = timed("world: encode pos + obs", publish)
             batches_b = {}
             for k in range(robots):
-                obs, inbox = timed("robots: decode_obs", P.decode_obs, obs_b[k])
+                obs, inbox = timed("robots: decode_obs", wire.decode_obs, obs_b[k])  # the robot's own
                 move, out = timed("robots: Agent.step (strategy)", step_of, agents[k], obs, inbox)
                 batches_b[k] = timed("robots: encode_batch", P.encode_batch, obs.t, k, out, move)
             cells = timed("netem: decode_pos", P.decode_pos, pos_b).cells

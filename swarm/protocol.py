@@ -460,6 +460,13 @@ def _observation(**fields: Any) -> Observation:
 
 def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     """-> (observation, [(source robot, payload)] delivered at the observation's tick)."""
+    obs, blob = decode_obs_blob(data)
+    return obs, decode_deliveries(blob)
+
+
+def decode_obs_blob(data: bytes) -> tuple[Observation, bytes]:
+    """:func:`decode_obs` with the deliveries left as netem's blob (checked by the caller: a robot reads them
+    where they lie, swarm.robot.wire): every check of the observation itself, in the same order."""
     m = unpack_map(data, "obs")
     W = _int(m, "W", "obs", 1, 4096)
     H = _int(m, "H", "obs", 1, 4096)
@@ -474,7 +481,7 @@ def decode_obs(data: bytes) -> tuple[Observation, list[tuple[int, bytes]]]:
     blob = m.get("d")
     if not isinstance(blob, bytes):
         raise ProtocolError("obs: bad deliveries")
-    return obs, decode_deliveries(blob)
+    return obs, blob
 
 
 def encode_batch(t: int, robot: int, msgs: list[tuple[int, bytes]], move: int, e: int = 0) -> bytes:

@@ -20,6 +20,7 @@ from swarm import seeding
 from swarm.grid import BROADCAST, STAY, WEST
 from swarm.protocol import MAX_RADIO_PAYLOAD, Observation, RobotSetup, pack
 from swarm.robot import kernels, search
+from swarm.robot.batch_merge import Inbox
 from swarm.robot.comm import unwrap_payloads
 from swarm.robot.strategies import load
 from swarm.robot.strategy import Strategy, StrategyError
@@ -81,12 +82,14 @@ class Agent:
         self.received = 0
         self.rejected = 0  # undecodable or malformed radio messages, dropped
 
-    def step(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> tuple[int, list[tuple[int, bytes]]]:
-        """One tick: returns (move, [(destination or BROADCAST, payload bytes)])."""
+    def step(self, obs: Observation, inbox: list[tuple[int, bytes]] | Inbox
+             ) -> tuple[int, list[tuple[int, bytes]]]:
+        """One tick: returns (move, [(destination or BROADCAST, payload bytes)]). ``inbox``: the tick's
+        delivered ``(src, payload)`` messages, or an Inbox holding them packed (swarm.robot.wire)."""
         self.sense(obs, inbox)
         return self.act(obs)
 
-    def sense(self, obs: Observation, inbox: list[tuple[int, bytes]]) -> None:
+    def sense(self, obs: Observation, inbox: list[tuple[int, bytes]] | Inbox) -> None:
         """The first half of a tick: sense the cell, merge the received messages (swarm.env looks at the
         robot's knowledge between the halves).
 
@@ -108,18 +111,34 @@ class Agent:
         except _STRATEGY_ERRORS as e:
             raise self._failure(obs.t, f"while sensing: {_error(e)}") from e
         me, n = self.robot_id, self.n_robots
-        srcs = [src for src, _ in inbox]
-        if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0
-                                                            and max(srcs) < n)):
-            valid = inbox if type(inbox) is list else list(inbox)  # every source a teammate (the usual tick)
-        else:
-            valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
-        self.rejected += len(inbox) - len(valid)
         repeats: dict[int, list[tuple[int, int, int]]] = {}
-        if "comm" in s.params:  # only a strategy that declares the family (swarm.robot.comm) reads its wrapper:
-            # a plug-in's own messages of the same shape stay its own
-            valid, repeats, bad = unwrap_payloads(valid, s.map.width)
-            self.rejected += bad
+        if (type(inbox) is Inbox and inbox.teammates_only(me, n)
+                and not (inbox.wrapped and "comm" in s.params)):
+            # Still packed (swarm.robot.wire), and its scan found what the checks below would: every source a
+            # teammate, no wrapped payload. The built-ins' merge reads the payloads where they lie.
+            try:
+                merged = s.receive_inbox(inbox)
+            except _STRATEGY_ERRORS as e:
+                raise StrategyFailure(self.strategy_id, self.robot_id, obs.t,
+                                      f"in receive_packed: {_error(e)}") from e
+            if merged:
+                self.received += inbox.k
+                return
+            valid = inbox.messages()  # (the list those checks would leave)
+        else:
+            if type(inbox) is Inbox:
+                inbox = inbox.messages()
+            srcs = [src for src, _ in inbox]
+            if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0
+                                                                and max(srcs) < n)):
+                valid = inbox if type(inbox) is list else list(inbox)  # every source a teammate (the usual tick)
+            else:
+                valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
+            self.rejected += len(inbox) - len(valid)
+            if "comm" in s.params:  # only a strategy that declares the family (swarm.robot.comm) reads its
+                # wrapper: a plug-in's own messages of the same shape stay its own
+                valid, repeats, bad = unwrap_payloads(valid, s.map.width)
+                self.rejected += bad
         try:
             merged = s.receive_packed(valid)  # one vectorised merge, the same as the loop below
         except _STRATEGY_ERRORS as e:

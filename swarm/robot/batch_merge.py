@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 from typing import TYPE_CHECKING
 
+import msgpack
 import numpy as np
 
 if TYPE_CHECKING:
@@ -64,10 +65,11 @@ def _map_ctx(m: KnownMap, k: int) -> tuple | None:
         if a.dtype != t or a.shape != shape or not a.flags.c_contiguous or not a.flags.writeable:
             return None
     cap = max(_CAP, k, 2 * got[4] if got is not None else 0)
-    buf = np.empty(8 * cap, dtype=np.int64)  # out (6 cap), cell (cap), wl (cap)
+    # out (7 cap: 6 rows of merge_msgs, and the sources of wire_merge), cell (cap), wl (cap)
+    buf = np.empty(9 * cap, dtype=np.int64)
     b = address(buf)
     ctx = np.array([address(m.walls), address(m.sensed), address(m.visited), m.width, m.height,
-                    *_scratch_for(m.width * m.height), b, b + 8 * 6 * cap, b + 8 * 7 * cap, cap],
+                    *_scratch_for(m.width * m.height), b, b + 8 * 7 * cap, b + 8 * 8 * cap, cap],
                    dtype=np.int64)
     got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, address(ctx), cap, ctx, buf)
     return got
@@ -119,3 +121,67 @@ def merge_messages(m: KnownMap, payloads: list, kind: int):
         size = lens[0]
         return buf[1::size], buf[2::size]
     return ctx[6][:(2 if kind == MARKS else 6) * k].reshape(-1, k).tolist()
+
+
+class Inbox:
+    """A tick's delivered messages still packed in netem's deliveries blob (swarm.protocol: an array of
+    ``[src, payload]`` entries), whose framing a compiled scan checked (swarm.robot.wire): ``k`` entries,
+    their lowest and highest source (``lo``, ``hi``), how many came from ``me`` (``mine``), and how many
+    payloads could be the wrapped form of swarm.robot.comm (``wrapped``).
+
+    The built-ins' merges read the payloads where they lie (:func:`merge_inbox`); anything else sees
+    :meth:`messages`, the list of ``(src, payload)`` tuples ``swarm.protocol.decode_deliveries`` gives for
+    the same blob (the inbox also iterates, compares and indexes as that list)."""
+
+    __slots__ = ("blob", "k", "lo", "hi", "mine", "wrapped", "me")
+
+    def __init__(self, blob: bytes, k: int, lo: int, hi: int, mine: int, wrapped: int, me: int) -> None:
+        self.blob, self.k, self.lo, self.hi = blob, k, lo, hi
+        self.mine, self.wrapped, self.me = mine, wrapped, me
+
+    def teammates_only(self, me: int, n: int) -> bool:
+        """Whether every source is a teammate of robot ``me`` in a team of ``n`` (the usual tick)."""
+        return not self.k or (self.me == me and not self.mine and self.lo >= 0 and self.hi < n)
+
+    def messages(self) -> list[tuple[int, bytes]]:
+        """The ``(src, payload)`` tuples, in order (a new list each call: the caller may change it)."""
+        # The scan vouched for the framing (a fixarray of two, an int, a bin per entry): what
+        # decode_deliveries checks holds, and msgpack gives the same tuples.
+        return list(msgpack.unpackb(self.blob, use_list=False))
+
+    def __len__(self) -> int:
+        return self.k
+
+    def __iter__(self):
+        return iter(self.messages())
+
+    def __getitem__(self, i):
+        return self.messages()[i]
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, Inbox):
+            other = other.messages()
+        return self.messages() == other
+
+    __hash__ = None  # (as a list's)
+
+    def __repr__(self) -> str:
+        return f"Inbox({self.messages()!r})"
+
+
+def merge_inbox(m: KnownMap, inbox: Inbox, kind: int) -> tuple[list[int], list[list[int]]] | None:
+    """:func:`merge_messages` of an inbox's payloads read where they lie in its blob (one C call: no list of
+    messages, no joined copy made in Python): ``(sources, [x, y(, tx, ty, cost, has)])``, or None with
+    nothing changed (kernels off, or a batch merge_messages would not vouch for)."""
+    if lib is None or not merge_on:
+        return None
+    k = inbox.k
+    ctx = _map_ctx(m, k)
+    if ctx is None:
+        return None
+    blob = inbox.blob
+    if lib.wire_merge(blob, len(blob), k, kind, ctx[3]) == 1:
+        return None
+    rows = 2 if kind == MARKS else 6
+    flat = ctx[6][:(rows + 1) * k].tolist()
+    return flat[rows * k:], [flat[r * k:(r + 1) * k] for r in range(rows)]

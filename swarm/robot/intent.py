@@ -139,6 +139,20 @@ def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> b
     return True
 
 
+def merge_inbox(s: Strategy, targets: dict, inbox: batch_merge.Inbox) -> bool:
+    """:func:`merge_packed` of a tick's messages still packed in their deliveries blob (Strategy.receive_inbox):
+    the compiled merge of the payloads where they lie, or nothing and False (the list then goes through
+    merge_packed's steps)."""
+    got = batch_merge.merge_inbox(s.map, inbox, batch_merge.INTENTS)
+    if got is None:
+        return False
+    srcs, (xs, ys, txs, tys, costs, has) = got
+    t = s.t
+    s.teammates.update(zip(srcs, zip(xs, ys, repeat(t))))
+    _keep_targets(targets, srcs, has, txs, tys, costs, t)
+    return True
+
+
 def _keep_targets(targets: dict, srcs: list[int], has: list, txs: list[int], tys: list[int], costs: list[int],
                   t: int) -> None:
     """Each sender's announced target, in the messages' order (as :func:`receive` one by one leaves them)."""
@@ -238,6 +252,13 @@ class IntentMixin:
             return False
         return merge_packed(self, self.targets, msgs) if self.share_intent else merge_marks_packed(self, msgs)
 
+    def receive_inbox(self, inbox: batch_merge.Inbox) -> bool:
+        mine = IntentMixin
+        if (type(self).receive is not mine.receive or type(self).receive_packed is not mine.receive_packed
+                or "receive_packed" in self.__dict__):
+            return False  # a subclass that reads its own messages (or a harness's wrapper): it gets the list
+        return merge_inbox(self, self.targets, inbox) if self.share_intent else self.receive_marks_inbox(inbox)
+
     def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
         """The announced target (``comm=event``: a new target is news), None without ``share_intent``."""
         return target_of(out) if self.share_intent else None
@@ -258,6 +279,6 @@ class IntentMixin:
         return options[0]
 
 
-__all__ = ["CLAIM_TICKS", "IntentMixin", "claimed", "merge_marks_packed", "merge_packed", "nearest_unexplored",
-           "prefer_unclaimed", "prefer_unclaimed_mask", "read", "receive", "share_intent_param",
+__all__ = ["CLAIM_TICKS", "IntentMixin", "claimed", "merge_inbox", "merge_marks_packed", "merge_packed",
+           "nearest_unexplored", "prefer_unclaimed", "prefer_unclaimed_mask", "read", "receive", "share_intent_param",
            "target_message", "target_of", "yields_to"]

@@ -20,6 +20,7 @@ import zenoh
 
 from swarm import protocol as P
 from swarm.flag_types import Parser, int_range, non_negative
+from swarm.robot import wire
 from swarm.robot.agent import Agent, StrategyFailure, agent_from_setup
 from swarm.robot.strategies import StrategyError, load, resolve
 from swarm.transport import access, probe
@@ -75,7 +76,7 @@ class RobotLoop(EpisodeEnd):
             if timing:
                 c1 = time.thread_time()
                 self.probe.phase("payload", c1 - c0)
-            obs, inbox = P.decode_obs(data)
+            obs, inbox = wire.decode_obs(data)  # the deliveries left packed (an Inbox) for the merge
             if timing:
                 self.probe.phase("decode", time.thread_time() - c1)
         except P.ProtocolError:
@@ -149,7 +150,7 @@ class RobotLoop(EpisodeEnd):
             return "idle", self.last_progress, idle
         return None
 
-    def _step(self, obs: P.Observation, inbox: list[tuple[int, bytes]]) -> None:
+    def _step(self, obs: P.Observation, inbox) -> None:
         self.probe.tick(obs.t)
         self.busy_since = time.monotonic()
         timing = self.probe.measuring

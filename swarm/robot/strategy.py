@@ -227,6 +227,30 @@ class Strategy(ABC):
             return False
         return self.receive_marks_packed(msgs)
 
+    def receive_inbox(self, inbox: batch_merge.Inbox) -> bool:
+        """:meth:`receive_packed` of a tick's messages still packed in their deliveries blob
+        (swarm.robot.wire), read where they lie in one compiled call, without a list of messages; or nothing
+        changed and False: the agent then hands :meth:`receive_packed` the list, as without it. A strategy
+        that overrides ``receive`` or ``receive_packed`` (a plug-in) gets False here, so it sees the list."""
+        cls = type(self)
+        if (cls.receive is not Strategy.receive or cls.receive_packed is not Strategy.receive_packed
+                or "receive_packed" in self.__dict__):  # (an instance's own, a harness's wrapper)
+            return False
+        return self.receive_marks_inbox(inbox)
+
+    def receive_marks_inbox(self, inbox: batch_merge.Inbox) -> bool:
+        """:meth:`receive_marks_packed` by :meth:`receive_inbox`: the compiled merge of the payloads where they
+        lie, or False when it does not vouch for them (then the list goes through receive_marks_packed's
+        steps, which decide)."""
+        if type(self).receive_marks_packed is not Strategy.receive_marks_packed:
+            return False  # a plug-in's own merge of marks: it gets the list
+        got = batch_merge.merge_inbox(self.map, inbox, batch_merge.MARKS)
+        if got is None:
+            return False
+        srcs, (xs, ys) = got
+        self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
+        return True
+
     def receive_marks_packed(self, msgs: list[tuple[int, bytes]]) -> bool:
         """:meth:`receive_packed` for messages that are ``[x, y]`` / ``[x, y, walls]`` marks, whatever the
         subclass's ``receive`` (a strategy whose own messages reduce to marks in some mode, e.g. without
