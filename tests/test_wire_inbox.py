@@ -6,6 +6,7 @@ sees the same list, with the kernels on and off."""
 
 from __future__ import annotations
 
+import dataclasses
 import random
 
 import msgpack
@@ -67,8 +68,13 @@ def test_the_decode_gives_the_observation_and_messages_decode_obs_gives(kind):
     obs, _, got = _same(data)
     if kind != "int forms":
         assert got == msgs
-    _, inbox = wire.decode_obs(data)
+    back, inbox = wire.decode_obs(data)
     assert type(inbox) is Inbox and len(inbox) == len(got) and inbox == got and list(inbox) == got
+    assert vars(back) == vars(obs) and list(vars(back)) == list(vars(obs)) and type(back) is P.Observation
+    if obs.setup is None:
+        assert hash(back) == hash(obs)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        back.t = 3
 
 
 def test_the_inbox_says_who_sent():
@@ -267,6 +273,15 @@ def _tick_messages(rng, t, n, W, H, kind, clean):
 ])
 def test_an_agent_handed_the_inbox_ends_every_tick_as_one_handed_the_list(strategy, params, kind, kernels_on,
                                                                            monkeypatch):
+    _play(strategy, params, kind, kernels_on, 8, monkeypatch)
+
+
+@pytest.mark.parametrize("strategy, kind", [("dfs", "marks"), ("utility", "intents")])
+def test_a_large_team_two_byte_sources_and_all(strategy, kind, monkeypatch):
+    _play(strategy, None, kind, True, 300, monkeypatch)
+
+
+def _play(strategy, params, kind, kernels_on, n, monkeypatch):
     kernels.set_enabled(kernels_on)
     merged_in_place = []
     inner = batch_merge.merge_inbox
@@ -279,7 +294,7 @@ def test_an_agent_handed_the_inbox_ends_every_tick_as_one_handed_the_list(strate
     monkeypatch.setattr(batch_merge, "merge_inbox", counted)
     try:
         rng = random.Random(11)
-        n, W, H = 8, 16, 16
+        W, H = 16, 16
         pair = _agents(strategy, params, robot=1, n=n, W=W, H=H)
         took_inbox = 0
         for t in range(1, 120):
@@ -320,17 +335,21 @@ def test_the_merge_reads_the_payloads_where_they_lie():
     from swarm.robot.knowledge import KnownMap
 
     marks = [(0, P.pack([1, 2, 3])), (2, P.pack([5, 6, 0])), (3, P.pack([0, 0, 9]))]
+    far = [(0, P.pack([1, 2, 3])), (200, P.pack([5, 6, 0])), (3, P.pack([0, 0, 9]))]  # a 2-byte source
+    mixed = [(0, P.pack([1, 2, 3])), (2, P.pack([5, 6])), (3, P.pack([0, 0, 9]))]  # two payload sizes
+    big = [(0, P.pack([1, 2, 3])), (2, P.pack([5, 6, 0])), (3, P.pack([0, 0, 9])), (1, P.pack([13, 200, 0]))]
     intents = [(0, P.pack([1, 2, 3, 4, 4, 5])), (3, P.pack([2, 2, 8, -1, -1, -1]))]
     M, I = batch_merge.MARKS, batch_merge.INTENTS
     for kind, msgs, declined in ((M, marks, False), (M, [(1, P.pack([300, 2]))], True), (I, intents, False),
-                                 (M, MARKS, True), (M, [], False)):
+                                 (M, MARKS, True), (M, [], False), (M, far, False), (M, mixed, True),
+                                 (M, big, False)):
         _, inbox = wire.decode_obs(_obs(_blob(msgs)))
-        a, b = KnownMap(16, 16), KnownMap(16, 16)
+        a, b = KnownMap(16, 256), KnownMap(16, 256)
         got = batch_merge.merge_inbox(a, inbox, kind)
         want = batch_merge.merge_messages(b, [p for _, p in msgs], kind)
         assert (got is None) == (want is None) == declined
         if got is not None:
-            assert got[0] == [s for s, _ in msgs] and [list(r) for r in got[1]] == [list(r) for r in want]
+            assert list(got[0]) == [s for s, _ in msgs] and [list(r) for r in got[1]] == [list(r) for r in want]
         assert a.walls.tobytes() == b.walls.tobytes() and a.visited.tobytes() == b.visited.tobytes()
     _, inbox = wire.decode_obs(_obs(_blob([(0, b"\x92" + b"\x01" * 300)])))
     assert batch_merge.merge_inbox(KnownMap(16, 16), inbox, batch_merge.MARKS) is None  # not a mark

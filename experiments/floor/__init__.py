@@ -9,7 +9,8 @@ experiments.bench_tick`` prints them beside the runtime.
   access control, netem's two sessions, link lease, thread settings); robots connect to world and to netem,
   netem to world. Per tick world publishes ``pos`` to netem and ``obs/K`` to each robot, each robot publishes
   ``out/K`` to netem, netem publishes one ``flush`` to world: 2N + 2 messages, encoded and decoded with
-  swarm.protocol, of the runtime's sizes (each robot broadcasts its cell as dfs does; each observation carries
+  swarm.protocol (a robot's observation as the runtime's robot decodes it, swarm.robot.wire), of the runtime's
+  sizes (each robot broadcasts its cell as dfs does; each observation carries
   the deliveries of (1 - loss) (N - 1) teammates, as a run at the default range does). No strategy, no radio
   decisions, no arbitration, no files, no recording.
 * **relay** (the floor of earlier versions): world hosts a Zenoh router; the N robots and a relay (standing in

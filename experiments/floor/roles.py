@@ -20,6 +20,7 @@ from swarm import protocol as P
 from swarm.config import ConfigError, load_config_maze, resolve_run
 from swarm.flag_types import Parser, int_range, non_negative, probability
 from swarm.grid import BROADCAST, STAY
+from swarm.robot import kernels, wire
 from swarm.transport import access, probe, session
 from swarm.transport.flags import add_run_identity, zenoh_config
 from swarm.transport.flags import netem_zenoh_configs as netem_configs
@@ -239,6 +240,7 @@ class FloorRobot(Lockstep):
     def __init__(self, s: zenoh.Session, keys: P.Keys, k: int) -> None:
         super().__init__(f"robot {k}")
         self.id = k
+        kernels.load()  # the compiled decode (swarm.robot.wire), as the runtime's robot loads it with its agent
         self.payload: bytes | None = None
         self.pub_out = publisher(s, keys.out(k))
         self.subs = [s.declare_subscriber(keys.obs(k), self._on_obs),
@@ -252,7 +254,9 @@ class FloorRobot(Lockstep):
             if timing:
                 c1 = time.thread_time()
                 self.probe.phase("payload", c1 - c0)
-            obs, _inbox = P.decode_obs(data)  # the inbox too: the runtime decodes it
+            # as the runtime's robot decodes it (swarm.robot.wire): the observation read in one C call, the
+            # deliveries' framing checked where they lie; the runtime's merge of them is its strategy's step
+            obs, _inbox = wire.decode_obs(data)
             if timing:
                 self.probe.phase("decode", time.thread_time() - c1)
         except P.ProtocolError:

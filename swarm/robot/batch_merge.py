@@ -55,7 +55,7 @@ def _scratch_for(n: int) -> tuple[int, int, int]:
 def _map_ctx(m: KnownMap, k: int) -> tuple | None:
     """The map's context for the merge kernels (an int64 array of addresses and sizes, the C source's
     MAP_ARGS), with room for ``k`` messages: ``(walls, sensed, visited, context address, cap, context,
-    buffer)``, made once per map and kept on it (a copy or a pickle of the map drops it,
+    buffer, context address as a c_void_p)``, made once per map and kept on it (a copy or a pickle of the map drops it,
     KnownMap.__getstate__); None if the map's arrays are not as the kernels expect."""
     got = m._kernel_ptrs
     if got is not None and got[0] is m.walls and got[1] is m.sensed and got[2] is m.visited and k <= got[4]:
@@ -71,7 +71,7 @@ def _map_ctx(m: KnownMap, k: int) -> tuple | None:
     ctx = np.array([address(m.walls), address(m.sensed), address(m.visited), m.width, m.height,
                     *_scratch_for(m.width * m.height), b, b + 8 * 7 * cap, b + 8 * 8 * cap, cap],
                    dtype=np.int64)
-    got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, address(ctx), cap, ctx, buf)
+    got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, address(ctx), cap, ctx, buf, ctypes.c_void_p(address(ctx)))
     return got
 
 
@@ -169,10 +169,10 @@ class Inbox:
         return f"Inbox({self.messages()!r})"
 
 
-def merge_inbox(m: KnownMap, inbox: Inbox, kind: int) -> tuple[list[int], list[list[int]]] | None:
+def merge_inbox(m: KnownMap, inbox: Inbox, kind: int) -> tuple:
     """:func:`merge_messages` of an inbox's payloads read where they lie in its blob (one C call: no list of
-    messages, no joined copy made in Python): ``(sources, [x, y(, tx, ty, cost, has)])``, or None with
-    nothing changed (kernels off, or a batch merge_messages would not vouch for)."""
+    messages, no joined copy made in Python): ``(sources, [x, y(, tx, ty, cost, has)])``, sequences of ints,
+    or None with nothing changed (kernels off, or a batch merge_messages would not vouch for)."""
     if lib is None or not merge_on:
         return None
     k = inbox.k
@@ -180,8 +180,12 @@ def merge_inbox(m: KnownMap, inbox: Inbox, kind: int) -> tuple[list[int], list[l
     if ctx is None:
         return None
     blob = inbox.blob
-    if lib.wire_merge(blob, len(blob), k, kind, ctx[3]) == 1:
+    done = lib.wire[2](blob, len(blob), k, kind, ctx[7])  # (kernels_wire_c.declare: no argument converted)
+    if done == 1:
         return None
+    if done & 2:  # marks of one layout: sources, x and y are bytes of the blob at a stride
+        stride, head = divmod(done >> 2, 8)
+        return blob[head + 1::stride], [blob[head + 5::stride], blob[head + 6::stride]]
     rows = 2 if kind == MARKS else 6
     flat = ctx[6][:(rows + 1) * k].tolist()
     return flat[rows * k:], [flat[r * k:(r + 1) * k] for r in range(rows)]

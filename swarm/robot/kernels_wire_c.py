@@ -73,8 +73,8 @@ static int wire_array(const uint8_t *p, const uint8_t *end, int64_t *n)
    lowest and highest source, how many are `me`, how many payloads could be the wrapped form of
    swarm.robot.comm (comm.maybe_wrapped). Returns the number of entries, or -1 for anything else (the
    msgpack decoder decides). */
-int64_t wire_scan(const uint8_t *blob, int64_t size, int64_t me, int64_t *info, int64_t *srcs, int64_t *offs,
-                  int64_t *lens)
+int wire_scan(const uint8_t *blob, int size, int me, int64_t *info, int64_t *srcs, int64_t *offs,
+              int64_t *lens)
 {
     const uint8_t *p = blob, *end = blob + size;
     int64_t k, lo = 0, hi = -1, mine = 0, wrapped = 0;
@@ -118,7 +118,7 @@ static const char WIRE_OBS_KEYS[] = "vetrxywWHnd";
    Checks
    what decode_obs checks (v, the ranges, t != 0: a tick-0 observation carries a setup); the deliveries are
    read by wire_scan with me = r. Returns 0, or -1 for anything else (the msgpack decoder decides). */
-int64_t wire_obs(const uint8_t *data, int64_t size, int64_t *out)
+int wire_obs(const uint8_t *data, int size, int64_t *out)
 {
     const uint8_t *p = data, *end = data + size;
     int64_t max_team = out[17], max_episodes = out[18];
@@ -143,7 +143,7 @@ int64_t wire_obs(const uint8_t *data, int64_t size, int64_t *out)
         return -1;
     out[10] = p + h - data;
     out[11] = n;
-    int64_t k = wire_scan(p + h, n, r, out + 12, NULL, NULL, NULL);
+    int64_t k = wire_scan(p + h, (int)n, (int)r, out + 12, NULL, NULL, NULL);
     if (k < 0) return -1;
     out[16] = k;
     return 0;
@@ -152,8 +152,11 @@ int64_t wire_obs(const uint8_t *data, int64_t size, int64_t *out)
 /* merge_msgs (kernels.py) of the payloads of a deliveries blob wire_scan read (k entries), read where they
    lie: gathered and checked as merge_messages (swarm.robot.batch_merge) hands them over (a payload over 255
    bytes is none of its messages: 1, nothing changed), and each entry's source written to the context's
-   outputs, row 2 (kind 0) or 6 (kind 1) of out (ctx[8], 7 x cap). Returns merge_msgs' code, or 1. */
-int wire_merge(const uint8_t *blob, int64_t size, int64_t k, int64_t kind, const int64_t *ctx)
+   outputs, row 2 (kind 0) or 6 (kind 1) of out (ctx[8], 7 x cap). Returns 1 (nothing changed), 0 (read the
+   outputs), or for marks whose entries all have one layout, a one-byte source (0..127) and merge_msgs' plain
+   payload (x and y one byte each right after its header), 2 + 4 * (8 * stride + head): entry i starts at
+   head + i * stride, its source 1 byte in, x 5 and y 6 (the caller reads them from the blob's bytes). */
+int wire_merge(const uint8_t *blob, int size, int k, int kind, const int64_t *ctx)
 {
     if (k > ctx[11] || k < 0) return 1;
     if (k == 0) return 0;
@@ -161,10 +164,14 @@ int wire_merge(const uint8_t *blob, int64_t size, int64_t k, int64_t kind, const
             *lens = (int64_t *)ctx[10], info[4];
     /* cell and wl (ctx[9], ctx[10]) serve as offsets and sizes until merge_msgs takes them over */
     if (wire_scan(blob, size, -1, info, src, offs, lens) != k) return 1;
-    int64_t total = 0;
+    int64_t total = 0, stride = 4 + lens[0], head = offs[0] - 4;
+    int uniform = kind == 0;  /* every entry 0x92, a fixint source, bin 8, one payload size */
     for (int64_t i = 0; i < k; i++) {
         if (lens[i] > 255) return 1;
         total += lens[i];
+        if (uniform && (src[i] < 0 || src[i] > 127 || lens[i] != lens[0] || offs[i] != head + i * stride + 4
+                        || blob[offs[i] - 3] >= 0x80 || blob[offs[i] - 2] != 0xC4))
+            uniform = 0;
     }
     uint8_t *joined = malloc(total + k + 1);
     if (!joined) return 1;
@@ -176,17 +183,26 @@ int wire_merge(const uint8_t *blob, int64_t size, int64_t k, int64_t kind, const
     }
     int got = merge_msgs(joined, l8, k, kind, ctx);
     free(joined);
-    return got;
+    if (got == 1) return 1;
+    if (got == 2 && uniform && head >= 0 && head < 8 && stride < (1 << 20))
+        return 2 + 4 * (int)(8 * stride + head);
+    return 0;
 }
 """
 
 
 def declare(lib) -> None:
-    """The ctypes signatures of this module's kernels on the loaded library."""
-    i64, p = ctypes.c_int64, ctypes.c_void_p
-    lib.wire_scan.argtypes = [ctypes.c_char_p, i64, i64, p, p, p, p]
-    lib.wire_scan.restype = i64
-    lib.wire_obs.argtypes = [ctypes.c_char_p, i64, p]
-    lib.wire_obs.restype = i64
-    lib.wire_merge.argtypes = [ctypes.c_char_p, i64, i64, i64, p]
-    lib.wire_merge.restype = ctypes.c_int
+    """The ctypes signatures of this module's kernels on the loaded library, and ``lib.wire``: the same
+    kernels called through ``ctypes.PyDLL`` without argument types, as swarm.robot.wire calls them (every
+    tick, in every robot, on caches others' processes just evicted: a call that converts no argument and
+    keeps the GIL costs a third less than one through ``argtypes``; each is a few microseconds of C). Their
+    int parameters are C ints (what ctypes passes a Python int as), pointers are bytes, None or ``c_void_p``."""
+    p, i32 = ctypes.c_void_p, ctypes.c_int
+    lib.wire_scan.argtypes = [ctypes.c_char_p, i32, i32, p, p, p, p]
+    lib.wire_scan.restype = i32
+    lib.wire_obs.argtypes = [ctypes.c_char_p, i32, p]
+    lib.wire_obs.restype = i32
+    lib.wire_merge.argtypes = [ctypes.c_char_p, i32, i32, i32, p]
+    lib.wire_merge.restype = i32
+    py = ctypes.PyDLL(lib._name)
+    lib.wire = (py.wire_obs, py.wire_scan, py.wire_merge)  # (restype: C int, ctypes' default)

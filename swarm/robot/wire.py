@@ -22,7 +22,7 @@ import struct
 import threading
 
 from swarm import protocol as P
-from swarm.protocol import _observation
+from swarm.protocol import Observation
 from swarm.robot import batch_merge
 from swarm.robot.batch_merge import Inbox
 
@@ -30,16 +30,17 @@ from swarm.robot.batch_merge import Inbox
 #: inputs, the bounds on robot ids and episodes.
 _OUT = 17
 _read = struct.Struct(f"{_OUT}q").unpack_from
+_new, _setattr = object.__new__, object.__setattr__
 _scratch = threading.local()  # one output array per thread (Zenoh may run callbacks in several)
 
 
-def _out() -> tuple[ctypes.Array, int]:
+def _out() -> tuple[ctypes.Array, ctypes.c_void_p]:
     try:
         return _scratch.out
     except AttributeError:
         arr = (ctypes.c_int64 * (_OUT + 2))()
         arr[_OUT], arr[_OUT + 1] = P.MAX_TEAM, P.MAX_EPISODES
-        _scratch.out = got = (arr, ctypes.addressof(arr))
+        _scratch.out = got = (arr, ctypes.c_void_p(ctypes.addressof(arr)))
         return got
 
 
@@ -52,14 +53,17 @@ def decode_obs(data: bytes) -> tuple[P.Observation, Inbox | list[tuple[int, byte
     lib = batch_merge.lib
     if lib is None or type(data) is not bytes or len(data) > P.MAX_MESSAGE_BYTES:
         return P.decode_obs(data)
+    wire_obs, wire_scan, _ = lib.wire  # (kernels_wire_c.declare: no argument converted)
     arr, addr = _out()
-    if lib.wire_obs(data, len(data), addr) == 0:
+    if wire_obs(data, len(data), addr) == 0:
         _, e, t, r, x, y, w, W, H, n, off, size, lo, hi, mine, wrapped, k = _read(arr)
-        obs = _observation(t=t, robot=r, x=x, y=y, walls=w, width=W, height=H, n_robots=n, setup=None,
-                           episode=e, sightings=())
+        # swarm.protocol._observation's object, its fields set as one dict (a call with keywords costs more)
+        obs = _new(Observation)
+        _setattr(obs, "__dict__", {"t": t, "robot": r, "x": x, "y": y, "walls": w, "width": W, "height": H,
+                                   "n_robots": n, "setup": None, "episode": e, "sightings": ()})
         return obs, Inbox(data[off:off + size], k, lo, hi, mine, wrapped, r)
     obs, blob = P.decode_obs_blob(data)  # tick 0, sightings, or a message the reader does not vouch for
-    k = lib.wire_scan(blob, len(blob), obs.robot, addr, None, None, None)
+    k = wire_scan(blob, len(blob), obs.robot, addr, None, None, None)
     if k < 0:
         return obs, P.decode_deliveries(blob)  # the list, or the refusal, as ever
     lo, hi, mine, wrapped = _read(arr)[:4]
