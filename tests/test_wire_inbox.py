@@ -353,3 +353,12 @@ def test_the_merge_reads_the_payloads_where_they_lie():
         assert a.walls.tobytes() == b.walls.tobytes() and a.visited.tobytes() == b.visited.tobytes()
     _, inbox = wire.decode_obs(_obs(_blob([(0, b"\x92" + b"\x01" * 300)])))
     assert batch_merge.merge_inbox(KnownMap(16, 16), inbox, batch_merge.MARKS) is None  # not a mark
+
+
+def test_the_benchmark_plays_both_ways_on_the_same_messages(capsys):
+    from experiments import bench_wire
+
+    assert bench_wire.main(["--robots", "5", "--ticks", "4", "--repeat", "1"]) == 0
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [r[:2] for r in rows] == [["list", "warm"], ["inbox", "warm"], ["list", "cold"], ["inbox", "cold"]]
+    assert {r[-1] for r in rows} == {"16"}  # every way merged the same 4 x 4 marks
