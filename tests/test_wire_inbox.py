@@ -362,3 +362,35 @@ def test_the_benchmark_plays_both_ways_on_the_same_messages(capsys):
     rows = [line.split() for line in capsys.readouterr().out.splitlines()[2:]]
     assert [r[:2] for r in rows] == [["list", "warm"], ["inbox", "warm"], ["list", "cold"], ["inbox", "cold"]]
     assert {r[-1] for r in rows} == {"16"}  # every way merged the same 4 x 4 marks
+
+
+def test_observe_in_c_is_knownmaps_sense_and_mark():
+    """Strategy.observe's map part (batch_merge.observe_cell) against KnownMap.sense and mark on random maps:
+    the same arrays, resensed count and visited-before; None (nothing changed) off the map, for walls out of
+    range and for what is not a Python int."""
+    import numpy as np
+
+    from swarm.robot.knowledge import KnownMap
+
+    rng = random.Random(3)
+    for _ in range(300):
+        W, H = rng.randint(1, 9), rng.randint(1, 9)
+        a, b = KnownMap(W, H), KnownMap(W, H)
+        for _ in range(40):
+            x, y, w = rng.randrange(-1, W + 1), rng.randrange(-1, H + 1), rng.randrange(-2, 18)
+            if rng.random() < 0.3:  # a teammate's mark
+                xx, yy = rng.randrange(W), rng.randrange(H)
+                a.visited[yy, xx] = b.visited[yy, xx] = True
+            got = batch_merge.observe_cell(a, x, y, w)
+            assert (got is None) == (not (0 <= x < W and 0 <= y < H and 0 <= w < 16))
+            if got is None:
+                continue
+            before = bool(b.visited.item(y, x))
+            b.sense(x, y, w)
+            b.mark(x, y, own=True)
+            a.resensed += got >> 1
+            assert bool(got & 1) == before and a.resensed == b.resensed
+            assert all(getattr(a, f).tobytes() == getattr(b, f).tobytes() for f in ("walls", "sensed", "visited", "own"))
+    m = KnownMap(4, 4)
+    assert [batch_merge.observe_cell(m, x, 1, 3) for x in (np.int64(1), 2 ** 40, True, 1.0)] == [None] * 4
+    assert not m.sensed.any()

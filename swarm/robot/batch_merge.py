@@ -55,13 +55,14 @@ def _scratch_for(n: int) -> tuple[int, int, int]:
 def _map_ctx(m: KnownMap, k: int) -> tuple | None:
     """The map's context for the merge kernels (an int64 array of addresses and sizes, the C source's
     MAP_ARGS), with room for ``k`` messages: ``(walls, sensed, visited, context address, cap, context,
-    buffer, context address as a c_void_p)``, made once per map and kept on it (a copy or a pickle of the map drops it,
+    buffer, context address as a c_void_p, own, its address as a c_void_p)``, made once per map and kept on it (a copy or a pickle of the map drops it,
     KnownMap.__getstate__); None if the map's arrays are not as the kernels expect."""
     got = m._kernel_ptrs
-    if got is not None and got[0] is m.walls and got[1] is m.sensed and got[2] is m.visited and k <= got[4]:
+    if (got is not None and got[0] is m.walls and got[1] is m.sensed and got[2] is m.visited and k <= got[4]
+            and got[8] is m.own):
         return got
     shape = (m.height, m.width)
-    for a, t in ((m.walls, np.uint8), (m.sensed, np.bool_), (m.visited, np.bool_)):
+    for a, t in ((m.walls, np.uint8), (m.sensed, np.bool_), (m.visited, np.bool_), (m.own, np.bool_)):
         if a.dtype != t or a.shape != shape or not a.flags.c_contiguous or not a.flags.writeable:
             return None
     cap = max(_CAP, k, 2 * got[4] if got is not None else 0)
@@ -71,8 +72,22 @@ def _map_ctx(m: KnownMap, k: int) -> tuple | None:
     ctx = np.array([address(m.walls), address(m.sensed), address(m.visited), m.width, m.height,
                     *_scratch_for(m.width * m.height), b, b + 8 * 7 * cap, b + 8 * 8 * cap, cap],
                    dtype=np.int64)
-    got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, address(ctx), cap, ctx, buf, ctypes.c_void_p(address(ctx)))
+    got = m._kernel_ptrs = (m.walls, m.sensed, m.visited, address(ctx), cap, ctx, buf,
+                            ctypes.c_void_p(address(ctx)), m.own, ctypes.c_void_p(address(m.own)))
     return got
+
+
+def observe_cell(m: KnownMap, x: int, y: int, walls: int) -> int | None:
+    """``Strategy.observe``'s map part in C, in place on ``m`` (KnownMap.sense, then mark(own=True)): whether
+    the cell was visited before, plus 2 x how much ``m.resensed`` must grow; None when the kernels are off,
+    the map is not as they expect, or the cell or walls are out of range (the caller's steps decide)."""
+    if (lib is None or type(x) is not int or type(y) is not int or type(walls) is not int
+            or not (0 <= x < m.width and 0 <= y < m.height and 0 <= walls < 16)):
+        return None  # (ctypes passes a Python int as a C int, unchecked: the range is checked here)
+    ctx = _map_ctx(m, 0)
+    if ctx is None:
+        return None
+    return lib.wire[3](x, y, walls, ctx[7], ctx[9])  # (kernels_wire_c.declare: no argument converted)
 
 
 def merge_marks_xyw(m: KnownMap, marks: np.ndarray) -> bool | None:

@@ -188,6 +188,37 @@ int wire_merge(const uint8_t *blob, int size, int k, int kind, const int64_t *ct
         return 2 + 4 * (int)(8 * stride + head);
     return 0;
 }
+
+/* Strategy.observe's map part (swarm.robot.strategy): whether (x, y) was visited before, then
+   KnownMap.sense (its walls, the neighbours' facing walls, the count of sensed cells whose walls changed)
+   and KnownMap.mark(own=True), on the map of ctx (batch_merge._map_ctx: walls, sensed, visited, width,
+   height) and its `own` array. Returns visited-before + 2 * (how much KnownMap.resensed grows), or -1 (nothing
+   changed) for a cell off the map or walls outside 0..15 (the Python steps decide). */
+int wire_observe(int x, int y, int walls, const int64_t *ctx, uint8_t *own)
+{
+    uint8_t *known = (uint8_t *)ctx[0], *sensed = (uint8_t *)ctx[1], *visited = (uint8_t *)ctx[2];
+    int64_t width = ctx[3], height = ctx[4];
+    if (x < 0 || x >= width || y < 0 || y >= height || walls < 0 || walls > 15) return -1;
+    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0}, bit[4] = {1, 2, 4, 8}, back[4] = {4, 8, 1, 2};
+    int64_t c = y * width + x;
+    int before = visited[c] != 0, resensed = 0;
+    if (sensed[c] && known[c] != walls) resensed++;
+    known[c] = (uint8_t)walls;
+    sensed[c] = 1;
+    for (int a = 0; a < 4; a++) {
+        if (!(walls & bit[a])) continue;
+        int64_t nx = x + dx[a], ny = y + dy[a];
+        if (nx < 0 || nx >= width || ny < 0 || ny >= height) continue;
+        int64_t p = ny * width + nx;
+        if (!(known[p] & back[a])) {
+            if (sensed[p]) resensed++;
+            known[p] = (uint8_t)(known[p] | back[a]);
+        }
+    }
+    visited[c] = 1;
+    own[c] = 1;
+    return before + 2 * resensed;
+}
 """
 
 
@@ -204,5 +235,7 @@ def declare(lib) -> None:
     lib.wire_obs.restype = i32
     lib.wire_merge.argtypes = [ctypes.c_char_p, i32, i32, i32, p]
     lib.wire_merge.restype = i32
+    lib.wire_observe.argtypes = [i32, i32, i32, p, p]
+    lib.wire_observe.restype = i32
     py = ctypes.PyDLL(lib._name)
-    lib.wire = (py.wire_obs, py.wire_scan, py.wire_merge)  # (restype: C int, ctypes' default)
+    lib.wire = (py.wire_obs, py.wire_scan, py.wire_merge, py.wire_observe)  # (restype: C int, the default)

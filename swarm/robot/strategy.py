@@ -395,6 +395,13 @@ class Strategy(ABC):
     def observe(self, t: int, x: int, y: int, walls: int) -> None:
         """Sense the current cell (called by the agent before decide)."""
         self.t = t
+        m = self.map
+        # In C, one call (None: kernels off, another kind of map, or a cell off the map: the steps below).
+        got = batch_merge.observe_cell(m, x, y, walls) if type(m) is KnownMap else None
+        if got is not None:
+            self.known_before = bool(got & 1)
+            m.resensed += got >> 1
+            return
         #: Whether the cell was already explored as far as it heard (a teammate announced it): then it is not
         #: news for ``comm=event`` (swarm.robot.comm).
         self.known_before = bool(self.map.visited.item(y, x))

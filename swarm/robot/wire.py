@@ -53,7 +53,7 @@ def decode_obs(data: bytes) -> tuple[P.Observation, Inbox | list[tuple[int, byte
     lib = batch_merge.lib
     if lib is None or type(data) is not bytes or len(data) > P.MAX_MESSAGE_BYTES:
         return P.decode_obs(data)
-    wire_obs, wire_scan, _ = lib.wire  # (kernels_wire_c.declare: no argument converted)
+    wire_obs, wire_scan = lib.wire[:2]  # (kernels_wire_c.declare: no argument converted)
     arr, addr = _out()
     if wire_obs(data, len(data), addr) == 0:
         _, e, t, r, x, y, w, W, H, n, off, size, lo, hi, mine, wrapped, k = _read(arr)
