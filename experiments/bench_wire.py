@@ -9,8 +9,8 @@ agree), as a dfs team's robot does. Each tick's ``obs/K`` message is world's (``
 blob inside); the robot decodes it and senses (``Agent.sense``: its cell, the merge of every message), both
 timed with the thread's CPU clock. Two ways, in turns, on the same messages:
 
-* **list**: ``swarm.protocol.decode_obs`` (the deliveries unpacked into ``(src, payload)`` tuples and checked),
-  then the agent's steps on the list (the sources' checks, the look for wrapped payloads, the merge's join);
+* **list**: ``swarm.protocol.decode_obs`` (the deliveries unpacked into ``(src, payload)`` tuples and
+  checked), then the agent's steps on the list (the sources' checks, the look for wrapped payloads, the merge's join);
 * **inbox**: ``swarm.robot.wire.decode_obs`` (one compiled read of the message, the deliveries' framing
   scanned where they lie), then the merge from the blob (``Strategy.receive_inbox``, one compiled call).
 
@@ -44,7 +44,8 @@ def messages(robots: int, size: int, ticks: int, seed: int = 1) -> list[bytes]:
     out = []
     for t in range(1, ticks + 1):
         cells = rng.integers(size, size=(robots, 2)).tolist()
-        packed = [P.pack_delivery(j, P.pack([x, y, _walls(x, y, size)])) for j, (x, y) in enumerate(cells) if j]
+        packed = [P.pack_delivery(j, P.pack([x, y, _walls(x, y, size)]))
+                  for j, (x, y) in enumerate(cells) if j]
         out.append(P.encode_obs_fields(t, 0, 0, 0, _walls(0, 0, size), size, size, robots, 0,
                                        P.join_deliveries(packed)))
     return out
@@ -70,8 +71,8 @@ def play(decode, msgs: list[bytes], robots: int, size: int, strategy: str, evict
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = Parser(prog=PROG, description="A robot's decode and merge, warm and on evicted caches: the deliveries "
-                                      "as a list or left packed (swarm.robot.wire).")
+    p = Parser(prog=PROG, description="A robot's decode and merge, warm and on evicted caches: the "
+                                      "deliveries as a list or left packed (swarm.robot.wire).")
     p.add_argument("--robots", type=int_range(2, P.MAX_TEAM), default=64, help="team size (default 64)")
     p.add_argument("--size", type=int_range(2, 128), default=32, help="map side (default 32)")
     p.add_argument("--ticks", type=int_range(1, 100000), default=300, help="ticks (default 300)")
@@ -84,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     evict = np.ones(48 << 20, dtype=np.uint8)
     with open("/proc/loadavg") as f:
         load = f.read().split()[0]
-    print(f"a robot's decode_obs and Agent.sense, thread CPU us (median of {args.ticks} ticks), {args.strategy}, "
-          f"{args.robots} robots, {args.size}x{args.size}; load average {load}")
+    print(f"a robot's decode_obs and Agent.sense, thread CPU us (median of {args.ticks} ticks), "
+          f"{args.strategy}, {args.robots} robots, {args.size}x{args.size}; load average {load}")
     print(f"{'way':6s} {'caches':6s} {'decode':>8s} {'sense':>8s} {'sum':>8s} {'received':>9s}")
     for _ in range(args.repeat):
         for cold in (False, True):

@@ -62,7 +62,8 @@ def test_the_decode_gives_the_observation_and_messages_decode_obs_gives(kind):
         msgs = [(0, b"x" * 300), (3, b"y" * 70000), (2, b"")]
     data = _obs(_blob(msgs), **extra)
     if kind == "int forms":  # a sender may write an int in a longer form: uint 8/16/32, int 8/16/32
-        entries = [b"\x92\xcc\x02\xc4\x01a", b"\x92\xcd\x00\x03\xc4\x01b", b"\x92\xce\x00\x00\x00\x00\xc4\x00",
+        entries = [b"\x92\xcc\x02\xc4\x01a", b"\x92\xcd\x00\x03\xc4\x01b",
+                   b"\x92\xce\x00\x00\x00\x00\xc4\x00",
                    b"\x92\xd0\x02\xc5\x00\x01c", b"\x92\xd1\x00\x03\xc6\x00\x00\x00\x01d"]
         data = _obs(b"\xdc\x00\x05" + b"".join(entries))
     obs, _, got = _same(data)
@@ -349,7 +350,8 @@ def test_the_merge_reads_the_payloads_where_they_lie():
         want = batch_merge.merge_messages(b, [p for _, p in msgs], kind)
         assert (got is None) == (want is None) == declined
         if got is not None:
-            assert list(got[0]) == [s for s, _ in msgs] and [list(r) for r in got[1]] == [list(r) for r in want]
+            assert list(got[0]) == [s for s, _ in msgs]
+            assert [list(r) for r in got[1]] == [list(r) for r in want]
         assert a.walls.tobytes() == b.walls.tobytes() and a.visited.tobytes() == b.visited.tobytes()
     _, inbox = wire.decode_obs(_obs(_blob([(0, b"\x92" + b"\x01" * 300)])))
     assert batch_merge.merge_inbox(KnownMap(16, 16), inbox, batch_merge.MARKS) is None  # not a mark
@@ -390,7 +392,8 @@ def test_observe_in_c_is_knownmaps_sense_and_mark():
             b.mark(x, y, own=True)
             a.resensed += got >> 1
             assert bool(got & 1) == before and a.resensed == b.resensed
-            assert all(getattr(a, f).tobytes() == getattr(b, f).tobytes() for f in ("walls", "sensed", "visited", "own"))
+            for f in ("walls", "sensed", "visited", "own"):
+                assert getattr(a, f).tobytes() == getattr(b, f).tobytes()
     m = KnownMap(4, 4)
     assert [batch_merge.observe_cell(m, x, 1, 3) for x in (np.int64(1), 2 ** 40, True, 1.0)] == [None] * 4
     assert not m.sensed.any()

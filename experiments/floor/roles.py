@@ -240,7 +240,7 @@ class FloorRobot(Lockstep):
     def __init__(self, s: zenoh.Session, keys: P.Keys, k: int) -> None:
         super().__init__(f"robot {k}")
         self.id = k
-        kernels.load()  # the compiled decode (swarm.robot.wire), as the runtime's robot loads it with its agent
+        kernels.load()  # the compiled decode (swarm.robot.wire): the runtime's robot loads it with its agent
         self.payload: bytes | None = None
         self.pub_out = publisher(s, keys.out(k))
         self.subs = [s.declare_subscriber(keys.obs(k), self._on_obs),

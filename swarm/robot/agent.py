@@ -131,7 +131,8 @@ class Agent:
             srcs = [src for src, _ in inbox]
             if set(map(type, srcs)) <= {int} and (not srcs or (me not in srcs and min(srcs) >= 0
                                                                 and max(srcs) < n)):
-                valid = inbox if type(inbox) is list else list(inbox)  # every source a teammate (the usual tick)
+                # every source a teammate (the usual tick)
+                valid = inbox if type(inbox) is list else list(inbox)
             else:
                 valid = [(src, payload) for src, payload in inbox if src != me and 0 <= src < n]
             self.rejected += len(inbox) - len(valid)

@@ -55,8 +55,9 @@ def _scratch_for(n: int) -> tuple[int, int, int]:
 def _map_ctx(m: KnownMap, k: int) -> tuple | None:
     """The map's context for the merge kernels (an int64 array of addresses and sizes, the C source's
     MAP_ARGS), with room for ``k`` messages: ``(walls, sensed, visited, context address, cap, context,
-    buffer, context address as a c_void_p, own, its address as a c_void_p)``, made once per map and kept on it (a copy or a pickle of the map drops it,
-    KnownMap.__getstate__); None if the map's arrays are not as the kernels expect."""
+    buffer, context address as a c_void_p, own, its address as a c_void_p)``, made once per map and kept on
+    it (a copy or a pickle of the map drops it, KnownMap.__getstate__); None if the map's arrays are not as
+    the kernels expect."""
     got = m._kernel_ptrs
     if (got is not None and got[0] is m.walls and got[1] is m.sensed and got[2] is m.visited and k <= got[4]
             and got[8] is m.own):

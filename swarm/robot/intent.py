@@ -140,8 +140,8 @@ def merge_packed(s: Strategy, targets: dict, msgs: list[tuple[int, bytes]]) -> b
 
 
 def merge_inbox(s: Strategy, targets: dict, inbox: batch_merge.Inbox) -> bool:
-    """:func:`merge_packed` of a tick's messages still packed in their deliveries blob (Strategy.receive_inbox):
-    the compiled merge of the payloads where they lie, or nothing and False (the list then goes through
+    """:func:`merge_packed` of a tick's messages still packed in their deliveries blob
+    (Strategy.receive_inbox): the compiled merge of the payloads where they lie, or nothing and False (the list then goes through
     merge_packed's steps)."""
     got = batch_merge.merge_inbox(s.map, inbox, batch_merge.INTENTS)
     if got is None:
@@ -257,7 +257,9 @@ class IntentMixin:
         if (type(self).receive is not mine.receive or type(self).receive_packed is not mine.receive_packed
                 or "receive_packed" in self.__dict__):
             return False  # a subclass that reads its own messages (or a harness's wrapper): it gets the list
-        return merge_inbox(self, self.targets, inbox) if self.share_intent else self.receive_marks_inbox(inbox)
+        if self.share_intent:
+            return merge_inbox(self, self.targets, inbox)
+        return self.receive_marks_inbox(inbox)
 
     def comm_intent(self, out: Outgoing) -> tuple[int, int] | None:
         """The announced target (``comm=event``: a new target is news), None without ``share_intent``."""
@@ -280,5 +282,5 @@ class IntentMixin:
 
 
 __all__ = ["CLAIM_TICKS", "IntentMixin", "claimed", "merge_inbox", "merge_marks_packed", "merge_packed",
-           "nearest_unexplored", "prefer_unclaimed", "prefer_unclaimed_mask", "read", "receive", "share_intent_param",
-           "target_message", "target_of", "yields_to"]
+           "nearest_unexplored", "prefer_unclaimed", "prefer_unclaimed_mask", "read", "receive",
+           "share_intent_param", "target_message", "target_of", "yields_to"]

@@ -192,14 +192,15 @@ int wire_merge(const uint8_t *blob, int size, int k, int kind, const int64_t *ct
 /* Strategy.observe's map part (swarm.robot.strategy): whether (x, y) was visited before, then
    KnownMap.sense (its walls, the neighbours' facing walls, the count of sensed cells whose walls changed)
    and KnownMap.mark(own=True), on the map of ctx (batch_merge._map_ctx: walls, sensed, visited, width,
-   height) and its `own` array. Returns visited-before + 2 * (how much KnownMap.resensed grows), or -1 (nothing
-   changed) for a cell off the map or walls outside 0..15 (the Python steps decide). */
+   height) and its `own` array. Returns visited-before + 2 * (how much KnownMap.resensed grows), or -1
+   (nothing changed) for a cell off the map or walls outside 0..15 (the Python steps decide). */
 int wire_observe(int x, int y, int walls, const int64_t *ctx, uint8_t *own)
 {
     uint8_t *known = (uint8_t *)ctx[0], *sensed = (uint8_t *)ctx[1], *visited = (uint8_t *)ctx[2];
     int64_t width = ctx[3], height = ctx[4];
     if (x < 0 || x >= width || y < 0 || y >= height || walls < 0 || walls > 15) return -1;
-    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0}, bit[4] = {1, 2, 4, 8}, back[4] = {4, 8, 1, 2};
+    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};  /* N E S W, as swarm.grid.DIRS */
+    static const int bit[4] = {1, 2, 4, 8}, back[4] = {4, 8, 1, 2};
     int64_t c = y * width + x;
     int before = visited[c] != 0, resensed = 0;
     if (sensed[c] && known[c] != walls) resensed++;
@@ -227,7 +228,8 @@ def declare(lib) -> None:
     kernels called through ``ctypes.PyDLL`` without argument types, as swarm.robot.wire calls them (every
     tick, in every robot, on caches others' processes just evicted: a call that converts no argument and
     keeps the GIL costs a third less than one through ``argtypes``; each is a few microseconds of C). Their
-    int parameters are C ints (what ctypes passes a Python int as), pointers are bytes, None or ``c_void_p``."""
+    int parameters are C ints (what ctypes passes a Python int as), pointers are bytes, None or
+    ``c_void_p``."""
     p, i32 = ctypes.c_void_p, ctypes.c_int
     lib.wire_scan.argtypes = [ctypes.c_char_p, i32, i32, p, p, p, p]
     lib.wire_scan.restype = i32

@@ -239,8 +239,8 @@ class Strategy(ABC):
         return self.receive_marks_inbox(inbox)
 
     def receive_marks_inbox(self, inbox: batch_merge.Inbox) -> bool:
-        """:meth:`receive_marks_packed` by :meth:`receive_inbox`: the compiled merge of the payloads where they
-        lie, or False when it does not vouch for them (then the list goes through receive_marks_packed's
+        """:meth:`receive_marks_packed` by :meth:`receive_inbox`: the compiled merge of the payloads where
+        they lie, or False when it does not vouch for them (then the list goes through receive_marks_packed's
         steps, which decide)."""
         if type(self).receive_marks_packed is not Strategy.receive_marks_packed:
             return False  # a plug-in's own merge of marks: it gets the list
