@@ -917,15 +917,89 @@ def commrl_context(owner: object, m: KnownMap, inside: np.ndarray, Qa: np.ndarra
     return got
 
 
-def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool) -> list[list[int]] | None:
+def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool, tick: tuple | None = None,
+                   srcs: bytes = b"", t: int = 0) -> list[list[int]] | None:
     """CommRL.receive_packed's records (``raw``: ``k`` msgpack bin 8 of ``size`` bytes, joined) checked,
     decoded and merged in one call (``ctx``: :func:`commrl_context`'s): the map, and with ``share_q`` the
-    Q-vectors. Returns each record's x, y, whether its Q maximum is unique, and the cell that maximum leads
-    to (lists); None when a record is malformed, two give one cell (``share_q``) or a mark contradicts the
-    map: nothing changed."""
-    if _lib.commrl_receive(raw, k, size, int(share_q), ctx[3]) != 0:
+    Q-vectors; with a ``tick`` context (:func:`commrl_tick`, made with this size and share_q) also its
+    mirrors of the teammates and intents (``srcs``: the senders, a byte each; ``t``: the tick). Returns each
+    record's x, y, whether its Q maximum is unique, and the cell that maximum leads to (lists); None when a
+    record is malformed, two give one cell (``share_q``) or a mark contradicts the map: nothing changed."""
+    if tick is not None:
+        if _lib.crt_receive(raw, srcs, k, t, ctx[3], tick[3]) != 0:
+            return None
+    elif _lib.commrl_receive(raw, k, size, int(share_q), ctx[3]) != 0:
         return None
     return ctx[5][:5 * k].reshape(5, k).tolist()
+
+
+#: id of a CommRL -> (weak reference, the objects it was made for, the context array (kernels_commrl_c.CTX),
+#: its address, its pair lists (li, src, nl: 4 n each), the rewards (4 n), the repelling field (n + 1), the
+#: rewards of the current cell's pairs (4), the arrays it points into).
+_ticks: dict[int, tuple] = {}
+#: Per map size: the tick kernels' scratch (dist, R, the repelling field), shared by the robots of a process
+#: (one robot's tick at a time, as the other kernels' scratch).
+_tick_scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
+    """``owner``'s (a CommRL's) tick context, or None when the kernels are off or ``make`` says the strategy
+    cannot use one. It is made once (``make()``: the context's slots, :data:`kernels_commrl_c.CTX` names to
+    arrays or ints, and ``pairs``, the strategy's legal pairs' lists li, src, nl; or None) and kept while
+    the objects in ``check`` are the ones it was made for; kept here, by the owner's identity, so a copy of
+    the strategy never reads another's addresses."""
+    lib = _lib if _tried else load()
+    if lib is None:
+        return None
+    key = id(owner)
+    got = _ticks.get(key)
+    if got is not None and got[0]() is owner and all(map(is_, got[1], check)):
+        return got
+    slots = make()
+    if slots is None:
+        return None
+    n = int(slots["width"]) * int(slots["height"])
+    scratch = _tick_scratch.get(n)
+    if scratch is None:
+        scratch = _tick_scratch[n] = (np.empty(n, dtype=np.int64), np.empty(4 * n), np.empty(n + 1))
+    dist, R, repel = scratch
+    queue = _queues.get(n)
+    if queue is None:
+        queue = _queues[n] = np.empty(n, dtype=np.int64)
+    inv = _inv.get(n)
+    if inv is None:
+        inv = _inv[n] = np.empty(n)
+    V = _scratch.get(n)
+    if V is None:
+        V = _scratch[n] = np.empty(n + 1)
+    pairs = np.empty((3, 4 * n), dtype=np.int64)
+    k = 0
+    for row, now in zip(pairs, slots.pop("pairs")):  # the lists the strategy has (a copy's, its original's)
+        k = now.size
+        row[:k] = now
+    rs = np.zeros(4)
+    centres = np.empty(2 * int(slots["nrob"]), dtype=np.int64)
+    slots = dict(slots, li=pairs[0], src=pairs[1], nl=pairs[2], k=k, dist=dist, queue=queue, inv=inv, R=R,
+                 V=V, repel=repel, rs=rs, centres=centres)
+    ctx = np.zeros(len(kernels_commrl_c.CTX), dtype=np.int64)
+    for name, v in slots.items():
+        ctx[kernels_commrl_c.SLOT[name]] = v if isinstance(v, int) else _ptr(v)
+    got = (weakref.ref(owner, lambda _, key=key: _ticks.pop(key, None)), check, ctx, _ptr(ctx),
+           (pairs[0], pairs[1], pairs[2]), R, repel, rs, slots)
+    _ticks[key] = got
+    return got
+
+
+def commrl_tick_refresh(tick: tuple) -> int:
+    """CommRL._refresh_model on the tick context: the number of legal pairs (their lists: ``tick[4]``), or -1
+    when no cell was new (the lists unchanged)."""
+    return _lib.crt_refresh(tick[3])
+
+
+def commrl_tick_plan(tick: tuple, s: int, t: int, phase: int, given: bool) -> int:
+    """CommRL.decide's distances (of ``phase``), repelling field (``given``: already in ``tick[6]``), rewards
+    and sweeps at cell ``s``, tick ``t`` (kernels_commrl_c's ``crt_plan``: its result bits)."""
+    return _lib.crt_plan(tick[3], s, t, phase, given)
 
 
 _replay: dict[int, tuple[np.ndarray, int, int]] = {}  # per map size: mg_replay's R and nxt (4 n each)

@@ -156,7 +156,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot import intent, kernels
+from swarm.robot import intent, kernels, kernels_commrl_c
 from swarm.robot.kernels import map_distances
 from swarm.robot.search import random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
@@ -365,6 +365,66 @@ def decode(payload: Any) -> tuple[int, int, int, list[float]]:
     return x, y, mark, q
 
 
+class _Watched(dict):
+    """A dict that notes when it is changed through its own methods (``stale``): the teammates' and intents'
+    dicts, whose C mirrors (kernels_commrl_c) the receive kernel keeps as it updates the dicts; any other
+    change (a message merged one by one, a test, a caller) makes the mirror stale, and it is rebuilt from the
+    dict before it is read. ``dict.update`` etc. called on it as a plain dict do not note."""
+
+    stale = True
+
+    def __setitem__(self, key, value):
+        self.stale = True
+        dict.__setitem__(self, key, value)
+
+    def __delitem__(self, key):
+        self.stale = True
+        dict.__delitem__(self, key)
+
+    def __ior__(self, other):
+        self.stale = True
+        return dict.__ior__(self, other)
+
+    def pop(self, *args):
+        self.stale = True
+        return dict.pop(self, *args)
+
+    def popitem(self):
+        self.stale = True
+        return dict.popitem(self)
+
+    def clear(self):
+        self.stale = True
+        dict.clear(self)
+
+    def update(self, *args, **kwargs):
+        self.stale = True
+        dict.update(self, *args, **kwargs)
+
+    def setdefault(self, key, default=None):
+        self.stale = True
+        return dict.setdefault(self, key, default)
+
+
+def _mirror(d: dict, mr: np.ndarray, W: int, H: int) -> bool:
+    """Rebuild ``mr`` (kernels_commrl_c's mirror layout) from ``d`` (robot -> (x, y, tick heard)): False when
+    an entry does not fit one (a robot id off the team, a cell off the map: the repelling field is then
+    computed from the dict)."""
+    nrob = (mr.size - 1) // 3
+    mr[2 * nrob:3 * nrob] = kernels_commrl_c.ABSENT
+    mr[3 * nrob] = 0
+    for j, (r, v) in enumerate(d.items()):
+        if type(r) is not int or not 0 <= r < nrob or len(v) != 3:
+            return False
+        x, y, heard = v
+        if not (type(x) is int and type(y) is int and type(heard) is int and 0 <= x < W and 0 <= y < H
+                and -(1 << 62) < heard < 1 << 62):
+            return False
+        mr[j], mr[nrob + r], mr[2 * nrob + r] = r, y * W + x, heard
+        mr[3 * nrob] = j + 1
+    return True
+
+
 class CommRL(Strategy):
     """Sub-maze Q-learning with Q_cop and 13-byte messages (the paper's proposed method)."""
 
@@ -376,6 +436,8 @@ class CommRL(Strategy):
     #: Whether, with nothing unexplored reachable, the cells teammates explored but whose walls it was not
     #: sent become the goals (item 4).
     _SEE_UNSEEN: ClassVar[bool] = True
+    #: Whether a tick may run in the compiled tick kernels (kernels_commrl_c; tests compare both ways).
+    _TICK_KERNELS: ClassVar[bool] = True
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -418,6 +480,17 @@ class CommRL(Strategy):
         self.share_intent = bool(p.get("share_intent", False))
         self.targets: dict[int, tuple[int, int, int, int]] = {}
         self.heading: tuple[int, int] | None = None
+        # The tick in three compiled calls (kernels_commrl_c) where the kernels are on and nothing it leaves
+        # to Python is asked for: share_intent's claims, planner bfs, the policy weights' extra reward terms.
+        self._fusable = (self._TICK_KERNELS and not self.share_intent
+                         and p.get("planner", "learned") == "learned" and not p.get("own_bonus")
+                         and not p.get("mate_land") and not p.get("gain")
+                         and self.n_robots <= 256 and self._stencil[2].size * n <= STENCIL_TABLE_MAX)
+        # The teammates' and intents' dicts, watched, and their mirrors (kernels_commrl_c).
+        self.teammates = _Watched(self.teammates)
+        self._intents = _Watched(self._intents)
+        self._mates_mr = np.empty(3 * self.n_robots + 1, dtype=np.int64)
+        self._intents_mr = np.empty(3 * self.n_robots + 1, dtype=np.int64)
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -510,14 +583,28 @@ class CommRL(Strategy):
         ctx = None if self.share_intent else kernels.commrl_context(
             self, self.map, self._inside, self._Qa, self._known, self._legal_a, self.mine, len(payloads))
         if ctx is not None:  # in C, one call: the checks, the map and the Q-vectors
-            got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size, self.params["share_q"])
+            srcs = [src for src, _ in msgs]
+            tick = self._tick() if self._fusable else None
+            if tick is not None:
+                try:
+                    senders = bytes(srcs)
+                except (TypeError, ValueError):  # (not robots of a team of at most 256)
+                    tick = None
+            if tick is not None:  # and the mirrors of the dicts it updates below
+                clean = self._mirrors_clean()
+                got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size,
+                                             self.params["share_q"], tick, senders, self.t)
+            else:
+                got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size,
+                                             self.params["share_q"])
             if got is None:
                 return False
             xs, ys, heads, nxs, nys = got
-            srcs = [src for src, _ in msgs]
             self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
             if self.params["share_q"] and self._INTENT:
                 self._set_intents(srcs, heads, nxs, nys)
+            if tick is not None and clean:  # the kernel made the same changes to the mirrors
+                self.teammates.stale = self._intents.stale = False
             return True
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
         fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
@@ -701,12 +788,7 @@ class CommRL(Strategy):
         val = self._stencil[2]
         if val.size * n > STENCIL_TABLE_MAX or -1 in near or -1 in ahead:
             return self._repel_reference()
-        if self._stencil_cells is None:
-            dx, dy, _ = self._stencil
-            ys, xs = np.divmod(np.arange(n), W)
-            cx, cy = xs[:, None] + dx, ys[:, None] + dy
-            ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
-            self._stencil_cells = np.where(ok, cy * W + cx, n)
+        self._stencil_table()
         wval = self._stencil_w.get(w)
         if wval is None:
             wval = self._stencil_w[w] = val if w == 1.0 else w * val
@@ -722,6 +804,17 @@ class CommRL(Strategy):
             values = self._stencil_values[key] = np.concatenate(
                 [np.tile(val, len(near)), np.tile(val if w == 1.0 else w * val, len(ahead))])
         return np.bincount(cells, weights=values, minlength=n + 1)[:n]
+
+    def _stencil_table(self) -> None:
+        """Per cell, the cells of its stencil (n: off the map), made once."""
+        if self._stencil_cells is None:
+            W, H = self.map.width, self.map.height
+            n = W * H
+            dx, dy, _ = self._stencil
+            ys, xs = np.divmod(np.arange(n), W)
+            cx, cy = xs[:, None] + dx, ys[:, None] + dy
+            ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
+            self._stencil_cells = np.where(ok, cy * W + cx, n)
 
     def _repel_reference(self) -> np.ndarray:
         """:meth:`_repel` by stamping the clipped stencils one teammate after the other."""
@@ -751,7 +844,116 @@ class CommRL(Strategy):
         v = val if weight == 1.0 else weight * val
         return (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok]
 
+    def _eq1(self, t: int, s: int, learned: bool) -> None:
+        """Eq. 1 on the real transition of last tick, now at cell s (the terminal value of an unexplored cell
+        is 0); without learning, only the refusals' bookkeeping."""
+        if self._last is None:
+            return
+        p, Q = self.params, self.Q
+        ps, pa, expected, r = self._last
+        if s != expected:
+            self._refused += 1
+            self._blocked_until[ps, pa] = t + p["block_ticks"]
+            self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
+            r, s2 = -p["collision"], ps
+        else:
+            self._refused = 0
+            s2 = s
+        if learned:
+            nxt = float(Q[s2].max()) if self._known[s2] else 0.0
+            Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
+        self._last = None
+
+    def _tick(self) -> tuple | None:
+        """The compiled tick's context (swarm.robot.kernels.commrl_tick), or None with the kernels off."""
+        return kernels.commrl_tick(self, (self.map, self.mine, self._Qa, self._blocked_until),
+                                   self._tick_slots)
+
+    def _tick_slots(self) -> dict[str, Any] | None:
+        """The arrays and numbers of the compiled tick's context (kernels_commrl_c.CTX), or None if one is not
+        as its kernels expect."""
+        m, p = self.map, self.params
+        W, H = m.width, m.height
+        n = W * H
+        self._stencil_table()
+        w = p.get("intent", 0.0)
+        val = self._stencil[2]
+        wval = self._stencil_w.get(w)
+        if wval is None:
+            wval = self._stencil_w[w] = val if w == 1.0 else w * val
+        blocked = self._blocked_until.T
+        arrays = dict(walls=(m.walls, np.uint8, (H, W)), sensed=(m.sensed, np.bool_, (H, W)),
+                      visited=(m.visited, np.bool_, (H, W)), known=(self._known, np.bool_, (n,)),
+                      seen_walls=(self._walls_seen, np.uint8, (n,)), inside=(self._inside, np.bool_, (n, 4)),
+                      legal=(self._legal_a, np.bool_, (4, n)), Qa=(self._Qa, np.float64, (4, n)),
+                      nxt_a=(self._nxt_a, np.int64, (4 * n,)), mine=(self.mine, np.bool_, (n,)),
+                      table=(self._stencil_cells, np.int64, (n, val.size)),
+                      val=(val, np.float64, (val.size,)),
+                      wval=(wval, np.float64, (val.size,)), blocked=(blocked, np.int64, (4, n)),
+                      mates=(self._mates_mr, np.int64, None), intents=(self._intents_mr, np.int64, None))
+        for a, dtype, shape in arrays.values():
+            if a.dtype != dtype or (shape is not None and a.shape != shape) or not a.flags.c_contiguous:
+                return None
+        params = np.array([p["alpha_r"], p["beta_r"], p["revisit"], p["collision"], self._alpha, self._gamma,
+                           1.0 - self._alpha])
+        flags = ((kernels_commrl_c.UNSEEN if self._SEE_UNSEEN else 0) | (kernels_commrl_c.AHEAD if w else 0)
+                 | (kernels_commrl_c.INTENTS if p["share_q"] and self._INTENT else 0))
+        return dict({name: a for name, (a, _, _) in arrays.items()}, width=W, height=H, m=int(val.size),
+                    nrob=self.n_robots, params=params, sweeps=int(self._sweeps),
+                    repel_ticks=int(p["repel_ticks"]), flags=flags,
+                    size=MESSAGE.size, share_q=int(bool(p["share_q"])),
+                    pairs=(self._li, self._src_l, self._nxt_l))
+
+    def _mirrors_clean(self) -> bool:
+        """Whether the mirrors of the teammates' and intents' dicts hold them (a stale one rebuilt first)."""
+        ok = True
+        W, H = self.map.width, self.map.height
+        for d, mr in ((self.teammates, self._mates_mr), (self._intents, self._intents_mr)):
+            if type(d) is not _Watched:
+                return False
+            if d.stale:
+                if _mirror(d, mr, W, H):
+                    d.stale = False
+                else:
+                    ok = False
+        return ok
+
+    def _decide_tick(self, t: int, x: int, y: int, tick: tuple) -> tuple[int, Outgoing]:
+        """:meth:`decide` in three compiled calls (kernels_commrl_c): the model's refresh; Eq. 1 here; the
+        goal distances, the repelling field, the rewards and the sweeps. The same steps in the same order."""
+        p = self.params
+        W = self.map.width
+        s = y * W + x
+        k = kernels.commrl_tick_refresh(tick)
+        if k >= 0:
+            li, src, nl = tick[4]
+            self._li, self._src_l, self._nxt_l = li[:k], src[:k], nl[:k]
+        self._eq1(t, s, True)
+        given = not self._mirrors_clean()
+        if given:  # a dict the mirrors cannot hold: its field from the dicts
+            tick[6][:-1] = self._repel()
+        got = kernels.commrl_tick_plan(tick, s, t, self.phase, given)
+        if got < 0:
+            raise RuntimeError("commrl's tick kernel was given a cell off the map")
+        self.phase = 2 if got & 4 else 1
+        if got & 2:  # the compiled sweep declined these values (kernels.py says why): numpy's
+            sweep_numpy(self._Qa, self._li, self._nxt_l, tick[5][:self._li.size], self._alpha, self._gamma,
+                        self._sweeps)
+        legal, Q = self._legal, self.Q
+        hide = None if p["share_walls"] else self._inside[s]
+        if self._holding:
+            return STAY, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
+        move = self._policy(t, x, y, legal[s], Q[s], bool(got & 1))
+        if move != STAY:
+            a = MOVES.index(move)
+            nx, ny = move_target(x, y, move)
+            self._last = (s, a, ny * W + nx, float(tick[7][a]))
+        return move, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
+
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        tick = self._tick() if self._fusable else None
+        if tick is not None:
+            return self._decide_tick(t, x, y, tick)
         p = self.params
         W = self.map.width
         s = y * W + x
@@ -759,22 +961,7 @@ class CommRL(Strategy):
         legal = self._legal
         Q = self.Q
         learned = p.get("planner", "learned") == "learned"
-
-        # 1. Eq. 1 on the real transition of last tick (the terminal value of an unexplored cell is 0).
-        if self._last is not None:
-            ps, pa, expected, r = self._last
-            if s != expected:
-                self._refused += 1
-                self._blocked_until[ps, pa] = t + p["block_ticks"]
-                self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
-                r, s2 = -p["collision"], ps
-            else:
-                self._refused = 0
-                s2 = s
-            if learned:
-                nxt = float(Q[s2].max()) if self._known[s2] else 0.0
-                Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
-            self._last = None
+        self._eq1(t, s, learned)
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
