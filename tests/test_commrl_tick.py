@@ -101,30 +101,47 @@ def test_a_dict_its_mirror_cannot_hold_gives_the_field_from_the_dicts(compiled):
 
 
 def test_the_mirrors_the_receive_kernel_keeps_are_the_dicts(compiled, monkeypatch):
-    """After every merge in an episode (5% loss, so senders come and go, and intents are set and dropped):
-    a mirror the kernel kept clean equals the mirror rebuilt from its dict."""
-    checked = []
-    inner = CommRL.receive_packed
+    """After every merge in an episode (20% loss, so senders come and go, and intents are set and dropped):
+    the teammates' mirror the kernel kept clean equals the mirror rebuilt from the dict; and at the end the
+    intents (kept in their mirror alone) and the teammates are the dicts of the step by step path."""
+    checked, made = [], []
+    inner, init = CommRL.receive_packed, CommRL.__init__
 
     def receive_packed(self, msgs):
         out = inner(self, msgs)
-        for d, mr in ((self.teammates, self._mates_mr), (self._intents, self._intents_mr)):
-            if not d.stale:
-                fresh = np.empty_like(mr)
-                assert commrl._mirror(d, fresh, self.map.width, self.map.height)
-                n = self.n_robots
-                length = int(mr[3 * n])
-                assert mr[:length].tolist() == fresh[:length].tolist() == list(d)
-                present = fresh[2 * n:3 * n] != ABSENT
-                assert ((mr[2 * n:3 * n] != ABSENT) == present).all()
-                for part in (slice(n, 2 * n), slice(2 * n, 3 * n)):
-                    assert (mr[part][present] == fresh[part][present]).all()
-                checked.append(len(d))
+        d, mr = self.teammates, self._mates_mr
+        assert self._intents_dict is None  # (nothing asked for the dict)
+        if not d.stale:
+            fresh = np.empty_like(mr)
+            assert commrl._mirror(d, fresh, self.map.width, self.map.height)
+            n = self.n_robots
+            length = int(mr[3 * n])
+            assert mr[:length].tolist() == fresh[:length].tolist() == list(d)
+            present = fresh[2 * n:3 * n] != ABSENT
+            assert ((mr[2 * n:3 * n] != ABSENT) == present).all()
+            for part in (slice(n, 2 * n), slice(2 * n, 3 * n)):
+                assert (mr[part][present] == fresh[part][present]).all()
+            checked.append(len(d))
         return out
 
-    monkeypatch.setattr(CommRL, "receive_packed", receive_packed)
-    play(dict(maze="japan2016hef", strategy="commrl-v2", robots=10, loss=0.2, seed=5), 60)
+    def keep(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    monkeypatch.setattr(CommRL, "__init__", keep)
+    settings = dict(maze="japan2016hef", strategy="commrl-v2", robots=10, loss=0.2, seed=5)
+    with monkeypatch.context() as m:
+        m.setattr(CommRL, "receive_packed", receive_packed)
+        play(settings, 60)
+    fused, made[:] = list(made), []
+    monkeypatch.setattr(CommRL, "_TICK_KERNELS", False)
+    play(settings, 60)
     assert len(checked) > 500 and max(checked) == 9
+    assert len(fused) == len(made) == 10
+    for a, b in zip(fused, made):
+        assert list(a.teammates.items()) == list(b.teammates.items())
+        assert list(a._intents.items()) == list(b._intents.items()) and a._intents
+        assert a._intents_dict is not None and not a._intents_dict.stale
 
 
 def test_a_copy_of_a_strategy_gets_its_own_tick_context(compiled):

@@ -473,7 +473,9 @@ class CommRL(Strategy):
         self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
-        self._intents: dict[int, tuple[int, int, int]] = {}  # robot -> (cell it heads for, tick heard)
+        # robot -> (cell it heads for, tick heard): the :attr:`_intents` dict, or None while its mirror
+        # (kernels_commrl_c) holds them
+        self._intents_dict: dict[int, tuple[int, int, int]] | None = None
         self._holding = False  # inside hold(): a tick its speed period does not let it move
         #: share_intent (swarm.robot.intent): teammates' announced targets, robot -> (tx, ty, 0, tick heard),
         #: and the target it announces itself.
@@ -488,9 +490,33 @@ class CommRL(Strategy):
                          and self.n_robots <= 256 and self._stencil[2].size * n <= STENCIL_TABLE_MAX)
         # The teammates' and intents' dicts, watched, and their mirrors (kernels_commrl_c).
         self.teammates = _Watched(self.teammates)
-        self._intents = _Watched(self._intents)
         self._mates_mr = np.empty(3 * self.n_robots + 1, dtype=np.int64)
         self._intents_mr = np.empty(3 * self.n_robots + 1, dtype=np.int64)
+        _mirror({}, self._intents_mr, W, H)
+
+    @property
+    def _intents(self) -> dict[int, tuple[int, int, int]]:
+        """Each teammate's next cell as its received Q-values say (item 6): robot -> (x, y, tick heard).
+
+        While only the receive kernel changes them they live in their mirror alone (kernels_commrl_c: the
+        dict cost a fifth of a tick's merge to keep); the first time anything asks for the dict it is made
+        from the mirror and from then on is the truth (watched, and mirrored as the teammates' dict is)."""
+        d = self._intents_dict
+        if d is None:
+            W = self.map.width
+            mr = self._intents_mr
+            nrob = (mr.size - 1) // 3
+            d = _Watched()
+            for r in mr[:int(mr[3 * nrob])].tolist():
+                cell, heard = int(mr[nrob + r]), int(mr[2 * nrob + r])
+                dict.__setitem__(d, r, (cell % W, cell // W, heard))
+            d.stale = False
+            self._intents_dict = d
+        return d
+
+    @_intents.setter
+    def _intents(self, value: dict[int, tuple[int, int, int]]) -> None:
+        self._intents_dict = value
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -591,7 +617,7 @@ class CommRL(Strategy):
                 except (TypeError, ValueError):  # (not robots of a team of at most 256)
                     tick = None
             if tick is not None:  # and the mirrors of the dicts it updates below
-                clean = self._mirrors_clean()
+                clean = self._mirror_state()
                 got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size,
                                              self.params["share_q"], tick, senders, self.t)
             else:
@@ -601,10 +627,13 @@ class CommRL(Strategy):
                 return False
             xs, ys, heads, nxs, nys = got
             self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
-            if self.params["share_q"] and self._INTENT:
-                self._set_intents(srcs, heads, nxs, nys)
-            if tick is not None and clean:  # the kernel made the same changes to the mirrors
-                self.teammates.stale = self._intents.stale = False
+            if self.params["share_q"] and self._INTENT and (tick is None or self._intents_dict is not None):
+                self._set_intents(srcs, heads, nxs, nys)  # (else the kernel set them in their mirror)
+            if tick is not None:  # the kernel made the same changes to the mirrors that held their dicts
+                if clean[0]:
+                    self.teammates.stale = False
+                if clean[1] and self._intents_dict is not None:
+                    self._intents_dict.stale = False
             return True
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
         fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
@@ -904,19 +933,26 @@ class CommRL(Strategy):
                     size=MESSAGE.size, share_q=int(bool(p["share_q"])),
                     pairs=(self._li, self._src_l, self._nxt_l))
 
-    def _mirrors_clean(self) -> bool:
-        """Whether the mirrors of the teammates' and intents' dicts hold them (a stale one rebuilt first)."""
-        ok = True
+    def _mirror_state(self) -> tuple[bool, bool]:
+        """Whether the mirrors hold the teammates' and the intents' dicts (a stale one rebuilt first; the
+        intents' mirror holds them while there is no dict)."""
         W, H = self.map.width, self.map.height
-        for d, mr in ((self.teammates, self._mates_mr), (self._intents, self._intents_mr)):
-            if type(d) is not _Watched:
-                return False
-            if d.stale:
-                if _mirror(d, mr, W, H):
-                    d.stale = False
-                else:
-                    ok = False
-        return ok
+        ok = []
+        for d, mr in ((self.teammates, self._mates_mr), (self._intents_dict, self._intents_mr)):
+            if d is None:
+                ok.append(True)
+            elif type(d) is not _Watched:
+                ok.append(False)
+            elif d.stale and _mirror(d, mr, W, H):
+                d.stale = False
+                ok.append(True)
+            else:
+                ok.append(not d.stale)
+        return ok[0], ok[1]
+
+    def _mirrors_clean(self) -> bool:
+        """Whether the mirrors hold the teammates' and the intents' dicts (the repelling field can be theirs)."""
+        return self._mirror_state() == (True, True)
 
     def _decide_tick(self, t: int, x: int, y: int, tick: tuple) -> tuple[int, Outgoing]:
         """:meth:`decide` in three compiled calls (kernels_commrl_c): the model's refresh; Eq. 1 here; the
