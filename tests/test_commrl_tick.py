@@ -160,3 +160,22 @@ def test_a_copy_of_a_strategy_gets_its_own_tick_context(compiled):
     for s in (a, b):
         s.observe(1, 3, 3, 0b0101)
     assert a.decide(1, 3, 3) == b.decide(1, 3, 3) and a.Q.tobytes() == b.Q.tobytes()
+
+
+@pytest.mark.parametrize("row", [(0.0, -0.0), (-0.0, 0.0), (-0.0, -0.0), (-0.25, -0.0), (0.5, -0.0)])
+def test_eq1_leaves_to_numpy_the_maxima_a_plain_max_could_give_otherwise(compiled, monkeypatch, row):
+    """A next cell whose open actions hold both zeros (received values): numpy's max makes Eq. 1's
+    update (the kernel's todo); the other rows the kernel's own max. The same Q either way."""
+    a, b = _pair()
+    calls = _count(monkeypatch, a, "_eq1")
+    for s in (a, b):
+        s.observe(0, 3, 3, 0b0101)  # open to the east and the west
+        s.decide(0, 3, 3)
+        ps, pa, expected, _ = s._last
+        s.Q[expected, 1], s.Q[expected, 3] = row  # the cell it enters, its two open sides (walls as (3, 3))
+        s.observe(1, expected % 7, expected // 7, 0b0101)
+    got = a.decide(1, a._last[2] % 7, a._last[2] // 7)
+    want = b.decide(1, b._last[2] % 7, b._last[2] // 7)
+    assert got == want and a.Q.tobytes() == b.Q.tobytes()
+    signs = {np.signbit(v) for v in row if v == 0.0 and max(row) == 0.0}
+    assert len(calls) == int(len(signs) == 2)

@@ -990,16 +990,18 @@ def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
     return got
 
 
-def commrl_tick_refresh(tick: tuple) -> int:
-    """CommRL._refresh_model on the tick context: the number of legal pairs (their lists: ``tick[4]``), or -1
-    when no cell was new (the lists unchanged)."""
-    return _lib.crt_refresh(tick[3])
+def commrl_tick_refresh(tick: tuple, ps: int, pa: int, r: float, s2: int) -> int:
+    """CommRL._refresh_model on the tick context, then (``pa`` >= 0) Eq. 1 on the pair (``ps``, ``pa``) with
+    reward ``r`` and next cell ``s2`` (kernels_commrl_c's ``crt_refresh``: ``2 (k + 1) + todo``, k the number
+    of legal pairs, their lists in ``tick[4]``, or -1 when no cell was new; todo: Eq. 1 is the caller's)."""
+    return _lib.crt_refresh(tick[3], ps, pa, r, s2)
 
 
-def commrl_tick_plan(tick: tuple, s: int, t: int, phase: int, given: bool) -> int:
+def commrl_tick_plan(tick: tuple, s: int, t: int, phase: int, given: bool, blocking: bool) -> int:
     """CommRL.decide's distances (of ``phase``), repelling field (``given``: already in ``tick[6]``), rewards
-    and sweeps at cell ``s``, tick ``t`` (kernels_commrl_c's ``crt_plan``: its result bits)."""
-    return _lib.crt_plan(tick[3], s, t, phase, given)
+    (``blocking``: a pair may be blocked at ``t``) and sweeps at cell ``s``, tick ``t`` (kernels_commrl_c's
+    ``crt_plan``: its result bits)."""
+    return _lib.crt_plan(tick[3], s, t, phase, given, blocking)
 
 
 _replay: dict[int, tuple[np.ndarray, int, int]] = {}  # per map size: mg_replay's R and nxt (4 n each)

@@ -81,18 +81,46 @@ static int64_t crt_recent(const int64_t *mr, int64_t nrob, int64_t recent, int64
     return c;
 }
 
-/* CommRL._refresh_model: commrl_refresh into the context's pair lists (their count in ctx). Returns the
-   number of pairs, or -1 if no cell was new (the lists unchanged). */
-int64_t crt_refresh(int64_t *ctx)
+/* CommRL._refresh_model: commrl_refresh into the context's pair lists (their count in ctx); then, for
+   pa >= 0, Eq. 1 on last tick's transition (CommRL._eq1: pair (ps, pa), reward r, next cell s2, whose
+   value is 0 unless known, else the max of its row as numpy's max gives it). The max is left to the caller
+   where numpy's could differ from a plain one: a NaN in the row, or a maximum of zero that both zeros
+   reach (numpy's choice of sign is its own). Returns 2 (k + 1) + todo: k the number of pairs, -1 if no
+   cell was new (the lists unchanged); todo 1 if the caller is to make Eq. 1's update (nothing done). */
+int64_t crt_refresh(int64_t *ctx, int64_t ps, int64_t pa, double r, int64_t s2)
 {
     int64_t n = ctx[CRT_WIDTH] * ctx[CRT_HEIGHT];
+    double *Qa = CRT_P(double, CRT_QA);
+    const uint8_t *known = CRT_P(uint8_t, CRT_KNOWN);
     int64_t k = commrl_refresh(CRT_P(uint8_t, CRT_SENSED), CRT_P(uint8_t, CRT_WALLS),
                                CRT_P(uint8_t, CRT_KNOWN), CRT_P(uint8_t, CRT_SEEN),
-                               CRT_P(uint8_t, CRT_INSIDE), CRT_P(uint8_t, CRT_LEGAL), CRT_P(double, CRT_QA),
+                               CRT_P(uint8_t, CRT_INSIDE), CRT_P(uint8_t, CRT_LEGAL), Qa,
                                CRT_P(int64_t, CRT_NXTA), n, CRT_P(int64_t, CRT_LI), CRT_P(int64_t, CRT_SRC),
                                CRT_P(int64_t, CRT_NL));
     if (k >= 0) ctx[CRT_K] = k;
-    return k;
+    int64_t out = 2 * (k + 1);
+    if (pa < 0) return out;
+    if (pa > 3 || ps < 0 || ps >= n || s2 < 0 || s2 >= n) return out + 1;
+    double next = 0.0;
+    if (known[s2]) {
+        double m = Qa[s2];
+        int pos = 0, neg = 0;
+        for (int a = 0; a < 4; a++) {
+            double v = Qa[a * n + s2];
+            if (v != v) return out + 1;
+            if (v > m) m = v;
+        }
+        for (int a = 0; a < 4; a++) {
+            double v = Qa[a * n + s2];
+            if (v == 0.0 && m == 0.0) { if (signbit(v)) neg = 1; else pos = 1; }
+        }
+        if (pos && neg) return out + 1;
+        next = m;
+    }
+    const double *prm = CRT_P(double, CRT_PARAMS);
+    double alpha = prm[4], gamma = prm[5], *q = Qa + pa * n + ps;
+    *q = (1.0 - alpha) * *q + alpha * (r + gamma * next);
+    return out;
 }
 
 /* The goal distances from the sources among the cells the pairs lead to (nl): kind 0, unvisited cells of
@@ -125,11 +153,14 @@ static int64_t crt_search(const int64_t *ctx, int kind, int64_t *dist)
 /* CommRL.decide after Eq. 1 on the last transition, at cell s and tick t: the goal distances of the phase
    (CommRL._goal_distances, from `phase`), the repelling field (CommRL._repel: the mirrors' centres
    stamped; `given`: the caller wrote it into the repel buffer), the rewards of every pair (commrl_rewards,
-   then the collision cost of the blocked pairs), and the sweeps (q_sweep). The rewards of s's pairs go to
+   then, if `blocking` (a pair may be blocked at t), the collision cost of the blocked pairs), and the
+   sweeps (q_sweep). The rewards of s's pairs go to
    rs (per action; others untouched). Returns bit 0: a goal is reachable from s; bit 1: q_sweep declined
-   (nothing swept: the caller runs numpy on the rewards); bit 2: the phase is now 2; -1 (nothing useful
-   written) on s or a pair's cell off the map. */
-int crt_plan(int64_t *ctx, int64_t s, int64_t t, int64_t phase, int64_t given)
+   (nothing swept: the caller runs numpy on the rewards); bit 2: the phase is now 2; bit 7: bits 3 to 6
+   hold the greedy actions of s after the sweeps (the legal actions whose Q is the largest, CommRL._policy;
+   not when the sweeps declined or a Q of s is not finite); -1 (nothing useful written) on s or a pair's
+   cell off the map. */
+int crt_plan(int64_t *ctx, int64_t s, int64_t t, int64_t phase, int64_t given, int64_t blocking)
 {
     int64_t width = ctx[CRT_WIDTH], n = width * ctx[CRT_HEIGHT], k = ctx[CRT_K], flags = ctx[CRT_FLAGS];
     int64_t *dist = CRT_P(int64_t, CRT_DIST);
@@ -169,13 +200,30 @@ int crt_plan(int64_t *ctx, int64_t s, int64_t t, int64_t phase, int64_t given)
         double in = inv[e], r = alpha_r * (in - inv[src[j]]) + beta_r * (1.0 - in);
         r = r - revisit * (double)(visited[e] != 0);
         r = r - repel[e];
-        if (blocked[li[j]] > t) r = r - collision * 1.0;
+        if (blocking && blocked[li[j]] > t) r = r - collision * 1.0;
         R[j] = r;
         if (src[j] == s) rs[li[j] / n] = r;
     }
     int declined = q_sweep(CRT_P(double, CRT_QA), n, li, nl, R, k, prm[4], prm[5], prm[6], ctx[CRT_SWEEPS],
                            CRT_P(double, CRT_V));
-    return (dist[s] >= 0) | (declined ? 2 : 0) | (phase == 2 ? 4 : 0);
+    int64_t got = (dist[s] >= 0) | (declined ? 2 : 0) | (phase == 2 ? 4 : 0);
+    if (!declined) {
+        const double *Qa = CRT_P(double, CRT_QA);
+        const uint8_t *legal = CRT_P(uint8_t, CRT_LEGAL);
+        double top = -INFINITY;
+        int any = 0, finite = 1, best = 0;
+        for (int a = 0; a < 4; a++)
+            if (legal[a * n + s]) {
+                double v = Qa[a * n + s];
+                if (!isfinite(v)) finite = 0;
+                if (!any || v > top) top = v;
+                any = 1;
+            }
+        for (int a = 0; a < 4; a++)
+            if (legal[a * n + s] && Qa[a * n + s] == top) best |= 1 << a;
+        if (finite) got |= 128 | (best << 3);
+    }
+    return (int)got;
 }
 
 /* CommRL.receive_packed's records (commrl_receive on its context rctx), then the mirrors: every sender
@@ -205,9 +253,9 @@ int crt_receive(const uint8_t *raw, const uint8_t *srcs, int64_t k, int64_t t, c
 def declare(lib) -> None:
     """The ctypes signatures of this module's kernels on the loaded library."""
     p, i64 = ctypes.c_void_p, ctypes.c_int64
-    lib.crt_refresh.argtypes = [p]
+    lib.crt_refresh.argtypes = [p, i64, i64, ctypes.c_double, i64]
     lib.crt_refresh.restype = i64
-    lib.crt_plan.argtypes = [p, i64, i64, i64, i64]
+    lib.crt_plan.argtypes = [p, i64, i64, i64, i64, i64]
     lib.crt_plan.restype = ctypes.c_int
     lib.crt_receive.argtypes = [ctypes.c_char_p, ctypes.c_char_p, i64, i64, p, p]
     lib.crt_receive.restype = ctypes.c_int

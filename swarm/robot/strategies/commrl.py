@@ -873,25 +873,27 @@ class CommRL(Strategy):
         v = val if weight == 1.0 else weight * val
         return (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok]
 
-    def _eq1(self, t: int, s: int, learned: bool) -> None:
-        """Eq. 1 on the real transition of last tick, now at cell s (the terminal value of an unexplored cell
-        is 0); without learning, only the refusals' bookkeeping."""
+    def _settle(self, t: int, s: int) -> tuple[int, int, float, int] | None:
+        """Last tick's move, now at cell s: its pair, reward and next cell for Eq. 1 (a refused move is a
+        transition s -> s with reward -COLLISION, and blocks the pair for BLOCK_TICKS); None if it stayed."""
         if self._last is None:
-            return
-        p, Q = self.params, self.Q
+            return None
+        p = self.params
         ps, pa, expected, r = self._last
+        self._last = None
         if s != expected:
             self._refused += 1
             self._blocked_until[ps, pa] = t + p["block_ticks"]
             self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
-            r, s2 = -p["collision"], ps
-        else:
-            self._refused = 0
-            s2 = s
-        if learned:
-            nxt = float(Q[s2].max()) if self._known[s2] else 0.0
-            Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
-        self._last = None
+            return ps, pa, -p["collision"], ps
+        self._refused = 0
+        return ps, pa, r, s
+
+    def _eq1(self, ps: int, pa: int, r: float, s2: int) -> None:
+        """Eq. 1 on the real transition of last tick (the terminal value of an unexplored cell is 0)."""
+        Q = self.Q
+        nxt = float(Q[s2].max()) if self._known[s2] else 0.0
+        Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
 
     def _tick(self) -> tuple | None:
         """The compiled tick's context (swarm.robot.kernels.commrl_tick), or None with the kernels off."""
@@ -960,15 +962,18 @@ class CommRL(Strategy):
         p = self.params
         W = self.map.width
         s = y * W + x
-        k = kernels.commrl_tick_refresh(tick)
+        last = self._settle(t, s)
+        got = kernels.commrl_tick_refresh(tick, *(last or (0, -1, 0.0, 0)))
+        k = (got >> 1) - 1
         if k >= 0:
             li, src, nl = tick[4]
             self._li, self._src_l, self._nxt_l = li[:k], src[:k], nl[:k]
-        self._eq1(t, s, True)
+        if got & 1:  # (numpy's max of the next cell's row)
+            self._eq1(*last)
         given = not self._mirrors_clean()
         if given:  # a dict the mirrors cannot hold: its field from the dicts
             tick[6][:-1] = self._repel()
-        got = kernels.commrl_tick_plan(tick, s, t, self.phase, given)
+        got = kernels.commrl_tick_plan(tick, s, t, self.phase, given, self._blocked_latest > t)
         if got < 0:
             raise RuntimeError("commrl's tick kernel was given a cell off the map")
         self.phase = 2 if got & 4 else 1
@@ -979,7 +984,12 @@ class CommRL(Strategy):
         hide = None if p["share_walls"] else self._inside[s]
         if self._holding:
             return STAY, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
-        move = self._policy(t, x, y, legal[s], Q[s], bool(got & 1))
+        if got & 129 == 129 and got & 120 and self._refused < p["escape_after"] and not p["epsilon"] > 0:
+            # _policy's greedy move, from the kernel's greedy actions: ties broken by the own stream
+            best = [a for a in range(4) if got >> 3 + a & 1]
+            move = MOVES[best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]]
+        else:
+            move = self._policy(t, x, y, legal[s], Q[s], bool(got & 1))
         if move != STAY:
             a = MOVES.index(move)
             nx, ny = move_target(x, y, move)
@@ -997,7 +1007,9 @@ class CommRL(Strategy):
         legal = self._legal
         Q = self.Q
         learned = p.get("planner", "learned") == "learned"
-        self._eq1(t, s, learned)
+        last = self._settle(t, s)
+        if learned and last is not None:
+            self._eq1(*last)
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
