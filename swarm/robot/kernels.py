@@ -918,16 +918,20 @@ def commrl_context(owner: object, m: KnownMap, inside: np.ndarray, Qa: np.ndarra
 
 
 def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool, tick: tuple | None = None,
-                   srcs: bytes = b"", t: int = 0) -> list[list[int]] | None:
+                   srcs: bytes = b"", t: int = 0, xy: bool = False) -> list[list[int]] | tuple | None:
     """CommRL.receive_packed's records (``raw``: ``k`` msgpack bin 8 of ``size`` bytes, joined) checked,
     decoded and merged in one call (``ctx``: :func:`commrl_context`'s): the map, and with ``share_q`` the
     Q-vectors; with a ``tick`` context (:func:`commrl_tick`, made with this size and share_q) also its
     mirrors of the teammates and intents (``srcs``: the senders, a byte each; ``t``: the tick). Returns each
-    record's x, y, whether its Q maximum is unique, and the cell that maximum leads to (lists); None when a
+    record's x, y, whether its Q maximum is unique, and the cell that maximum leads to (lists), or with
+    ``xy`` (a map at most 256 cells wide and high) only x and y, as the records' low bytes; None when a
     record is malformed, two give one cell (``share_q``) or a mark contradicts the map: nothing changed."""
     if tick is not None:
         if _lib.crt_receive(raw, srcs, k, t, ctx[3], tick[3]) != 0:
             return None
+        if xy:
+            stride = size + 2  # checked: each x, y is below 256, its high byte 0
+            return raw[2::stride], raw[4::stride]
     elif _lib.commrl_receive(raw, k, size, int(share_q), ctx[3]) != 0:
         return None
     return ctx[5][:5 * k].reshape(5, k).tolist()

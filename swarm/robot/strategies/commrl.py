@@ -616,24 +616,35 @@ class CommRL(Strategy):
                     senders = bytes(srcs)
                 except (TypeError, ValueError):  # (not robots of a team of at most 256)
                     tick = None
-            if tick is not None:  # and the mirrors of the dicts it updates below
-                clean = self._mirror_state()
-                got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size,
-                                             self.params["share_q"], tick, senders, self.t)
-            else:
-                got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size,
-                                             self.params["share_q"])
+            raw = b"".join(payloads)
+            if tick is None:
+                got = kernels.commrl_receive(ctx, raw, len(payloads), size, self.params["share_q"])
+                if got is None:
+                    return False
+                xs, ys, heads, nxs, nys = got
+                self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
+                if self.params["share_q"] and self._INTENT:
+                    self._set_intents(srcs, heads, nxs, nys)
+                return True
+            # and the mirrors of the dicts it updates below (the intents': while they have no dict, alone)
+            clean = self._mirror_state()
+            intents = self._intents_dict
+            small = max(self.map.width, self.map.height) <= 256
+            got = kernels.commrl_receive(ctx, raw, len(payloads), size, self.params["share_q"], tick, senders,
+                                         self.t, intents is None and small)
             if got is None:
                 return False
-            xs, ys, heads, nxs, nys = got
-            self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
-            if self.params["share_q"] and self._INTENT and (tick is None or self._intents_dict is not None):
-                self._set_intents(srcs, heads, nxs, nys)  # (else the kernel set them in their mirror)
-            if tick is not None:  # the kernel made the same changes to the mirrors that held their dicts
-                if clean[0]:
-                    self.teammates.stale = False
-                if clean[1] and self._intents_dict is not None:
-                    self._intents_dict.stale = False
+            if type(got) is tuple:  # x and y, one byte each (a map up to 256 wide), read from the records
+                xs, ys = got
+            else:
+                xs, ys, heads, nxs, nys = got
+            dict.update(self.teammates, zip(srcs, zip(xs, ys, repeat(self.t))))
+            if intents is not None and self.params["share_q"] and self._INTENT:
+                self._set_intents(srcs, heads, nxs, nys)
+                if clean[1]:
+                    intents.stale = False
+            if not clean[0] and type(self.teammates) is _Watched:  # (dict.update leaves the mark as it was)
+                self.teammates.stale = True
             return True
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
         fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
