@@ -179,3 +179,19 @@ def test_eq1_leaves_to_numpy_the_maxima_a_plain_max_could_give_otherwise(compile
     assert got == want and a.Q.tobytes() == b.Q.tobytes()
     signs = {np.signbit(v) for v in row if v == 0.0 and max(row) == 0.0}
     assert len(calls) == int(len(signs) == 2)
+
+
+def test_kernels_switched_off_for_a_while_leave_the_context_in_step(compiled):
+    """Ticks decided with the kernels off refresh the model in Python; back on, the kept context takes the
+    strategy's pair lists: the same decisions as a strategy that never used it."""
+    a, b = _pair()
+    path = [(3, 3, 0b0101), (2, 3, 0b1001), (2, 2, 0b0011), (1, 2, 0b1010), (1, 1, 0b1001), (2, 1, 0b0101),
+            (2, 1, 0b0101), (1, 1, 0b1001), (3, 1, 0b0001), (4, 1, 0b0100)]  # back on: no new cell at first
+    for t, (x, y, walls) in enumerate(path):
+        kernels.set_enabled(not 3 <= t < 6)
+        for s in (a, b):
+            s.teammates[2] = (min(x + 2, 6), y, t)
+            s.observe(t, x, y, walls)
+        assert a.decide(t, x, y) == b.decide(t, x, y)
+        assert a.Q.tobytes() == b.Q.tobytes() and a._li.tolist() == b._li.tolist()
+    assert a._tick() is not None

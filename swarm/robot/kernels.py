@@ -939,11 +939,9 @@ def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool, tic
 
 #: id of a CommRL -> (weak reference, the objects it was made for, the context array (kernels_commrl_c.CTX),
 #: its address, its pair lists (li, src, nl: 4 n each), the rewards (4 n), the repelling field (n + 1), the
-#: rewards of the current cell's pairs (4), the arrays it points into).
+#: rewards of the current cell's pairs (4), the arrays it points into, [the li array the strategy was last
+#: given: while it has that one, the context's lists are its lists]).
 _ticks: dict[int, tuple] = {}
-#: Per map size: the tick kernels' scratch (dist, R, the repelling field), shared by the robots of a process
-#: (one robot's tick at a time, as the other kernels' scratch).
-_tick_scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
@@ -963,10 +961,9 @@ def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
     if slots is None:
         return None
     n = int(slots["width"]) * int(slots["height"])
-    scratch = _tick_scratch.get(n)
-    if scratch is None:
-        scratch = _tick_scratch[n] = (np.empty(n, dtype=np.int64), np.empty(4 * n), np.empty(n + 1))
-    dist, R, repel = scratch
+    # Its own distances, rewards and field (as each call allocated them before); the search's FIFO, the
+    # inverse distances and the sweeps' V are shared per map size, as the other kernels share them.
+    dist, R, repel = np.empty(n, dtype=np.int64), np.empty(4 * n), np.empty(n + 1)
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)
@@ -977,21 +974,32 @@ def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
     if V is None:
         V = _scratch[n] = np.empty(n + 1)
     pairs = np.empty((3, 4 * n), dtype=np.int64)
-    k = 0
-    for row, now in zip(pairs, slots.pop("pairs")):  # the lists the strategy has (a copy's, its original's)
-        k = now.size
-        row[:k] = now
+    given = slots.pop("pairs")  # the lists the strategy has (a copy's: its original's)
+    _set_pairs(pairs, given)
     rs = np.zeros(4)
     centres = np.empty(2 * int(slots["nrob"]), dtype=np.int64)
-    slots = dict(slots, li=pairs[0], src=pairs[1], nl=pairs[2], k=k, dist=dist, queue=queue, inv=inv, R=R,
+    slots = dict(slots, li=pairs[0], src=pairs[1], nl=pairs[2], k=given[0].size, dist=dist, queue=queue, inv=inv, R=R,
                  V=V, repel=repel, rs=rs, centres=centres)
     ctx = np.zeros(len(kernels_commrl_c.CTX), dtype=np.int64)
     for name, v in slots.items():
         ctx[kernels_commrl_c.SLOT[name]] = v if isinstance(v, int) else _ptr(v)
     got = (weakref.ref(owner, lambda _, key=key: _ticks.pop(key, None)), check, ctx, _ptr(ctx),
-           (pairs[0], pairs[1], pairs[2]), R, repel, rs, slots)
+           (pairs[0], pairs[1], pairs[2]), R, repel, rs, slots, [given[0]])
     _ticks[key] = got
     return got
+
+
+def _set_pairs(pairs: np.ndarray, lists: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    for row, now in zip(pairs, lists):
+        row[:now.size] = now
+
+
+def commrl_tick_pairs(tick: tuple, li: np.ndarray, src: np.ndarray, nl: np.ndarray) -> None:
+    """The tick context's pair lists set to the strategy's (made by its Python refresh while the kernels
+    were off), and ``li`` noted as the array the strategy has."""
+    _set_pairs(tick[4], (li, src, nl))
+    tick[2][kernels_commrl_c.SLOT["k"]] = li.size
+    tick[9][0] = li
 
 
 def commrl_tick_refresh(tick: tuple, ps: int, pa: int, r: float, s2: int) -> int:

@@ -974,11 +974,14 @@ class CommRL(Strategy):
         W = self.map.width
         s = y * W + x
         last = self._settle(t, s)
+        if self._li is not tick[9][0]:  # its lists come from its Python refresh (the kernels were off)
+            kernels.commrl_tick_pairs(tick, self._li, self._src_l, self._nxt_l)
         got = kernels.commrl_tick_refresh(tick, *(last or (0, -1, 0.0, 0)))
         k = (got >> 1) - 1
         if k >= 0:
             li, src, nl = tick[4]
             self._li, self._src_l, self._nxt_l = li[:k], src[:k], nl[:k]
+            tick[9][0] = self._li
         if got & 1:  # (numpy's max of the next cell's row)
             self._eq1(*last)
         given = not self._mirrors_clean()
