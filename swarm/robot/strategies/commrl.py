@@ -965,6 +965,9 @@ class CommRL(Strategy):
 
     def _mirrors_clean(self) -> bool:
         """Whether the mirrors hold the teammates' and the intents' dicts (the repelling field can be theirs)."""
+        mates, intents = self.teammates, self._intents_dict
+        if type(mates) is _Watched and not mates.stale and intents is None:  # (the usual tick)
+            return True
         return self._mirror_state() == (True, True)
 
     def _decide_tick(self, t: int, x: int, y: int, tick: tuple) -> tuple[int, Outgoing]:
