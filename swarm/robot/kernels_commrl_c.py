@@ -4,16 +4,18 @@ A commrl robot's tick was a dozen calls of small kernels (the model's refresh, t
 repelling field, the rewards, the sweeps, the receive), each converting five to twelve arguments and looking
 up the addresses of the arrays it reads, plus the Python lists of the teammates' cells the repelling field
 stamps. Here the tick is three calls, each given one context array (:data:`CTX`): the addresses of every
-array the robot keeps for its life, its constant parameters, and its state between calls (the phase, the
-number of legal pairs). The kernels are the learners' kernels (``kernels._LEARNERS_SOURCE``: the same
-statements, so the same bits) called in the order CommRL.decide calls them.
+array the robot keeps for its life, its constant parameters, and its state between calls (the number of
+legal pairs; the phase is passed). The kernels are the learners' kernels (``kernels._LEARNERS_SOURCE``: the
+same statements, so the same bits) called in the order CommRL.decide calls them.
 
 The repelling field's centres come from two *mirrors* (int64 arrays the strategy keeps): the teammates' and
 the intents' dicts as C arrays, each robot's cell and tick heard and the dict's order (a dict keeps the
 order in which its keys were first inserted; a pop and a later insert move a key to the end). The receive
 kernel updates a mirror as the dict is updated (``dict.update`` of the tick's senders in order; an intent
-set or popped in order); ``CommRL._mirrors_clean`` rebuilds it from the dict whenever anything else changed
-the dict. Names start with ``crt_`` / ``CRT_`` (the source is one translation unit with the others').
+set or popped in order); ``CommRL._mirror_state`` rebuilds it from the dict whenever anything else changed
+the dict (``commrl._Watched``). The intents have no dict at all until something asks for one
+(``CommRL._intents``): until then their mirror is their only copy. Names start with ``crt_`` / ``CRT_``
+(the source is one translation unit with the others').
 """
 
 from __future__ import annotations

@@ -971,8 +971,10 @@ class CommRL(Strategy):
         return self._mirror_state() == (True, True)
 
     def _decide_tick(self, t: int, x: int, y: int, tick: tuple) -> tuple[int, Outgoing]:
-        """:meth:`decide` in three compiled calls (kernels_commrl_c): the model's refresh; Eq. 1 here; the
-        goal distances, the repelling field, the rewards and the sweeps. The same steps in the same order."""
+        """:meth:`decide` in two compiled calls (kernels_commrl_c; the third is the receive's): the model's
+        refresh and Eq. 1 on last tick's move; the goal distances, the repelling field, the rewards, the
+        sweeps and the greedy actions. The same steps in the same order; the policy's ties, the message and
+        the bookkeeping of refusals stay here."""
         p = self.params
         W = self.map.width
         s = y * W + x
@@ -1024,6 +1026,7 @@ class CommRL(Strategy):
         legal = self._legal
         Q = self.Q
         learned = p.get("planner", "learned") == "learned"
+        # 1. Eq. 1 on the real transition of last tick.
         last = self._settle(t, s)
         if learned and last is not None:
             self._eq1(*last)
