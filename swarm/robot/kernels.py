@@ -34,6 +34,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import weakref
 from operator import is_
 from pathlib import Path
@@ -942,6 +943,8 @@ def commrl_receive(ctx: tuple, raw: bytes, k: int, size: int, share_q: bool, tic
 #: rewards of the current cell's pairs (4), the arrays it points into, [the li array the strategy was last
 #: given: while it has that one, the context's lists are its lists]).
 _ticks: dict[int, tuple] = {}
+#: Per map size and thread: the tick kernels' distances, rewards and repelling field.
+_tick_scratch: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
 def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
@@ -961,9 +964,15 @@ def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
     if slots is None:
         return None
     n = int(slots["width"]) * int(slots["height"])
-    # Its own distances, rewards and field (as each call allocated them before); the search's FIFO, the
-    # inverse distances and the sweeps' V are shared per map size, as the other kernels share them.
-    dist, R, repel = np.empty(n, dtype=np.int64), np.empty(4 * n), np.empty(n + 1)
+    # The distances, rewards and field are scratch shared by the robots of a thread (a simulator's 64 robots
+    # then read the same few kilobytes, in cache, where each its own missed it; robots of other threads do
+    # not share them); the search's FIFO, the inverse distances and the sweeps' V are shared per map size,
+    # as the other kernels share them.
+    key_t = (n, threading.get_ident())
+    scratch = _tick_scratch.get(key_t)
+    if scratch is None:
+        scratch = _tick_scratch[key_t] = (np.empty(n, dtype=np.int64), np.empty(4 * n), np.empty(n + 1))
+    dist, R, repel = scratch
     queue = _queues.get(n)
     if queue is None:
         queue = _queues[n] = np.empty(n, dtype=np.int64)

@@ -221,6 +221,21 @@ def stencil(kappa: float, rho: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return dx, dy, kappa * (1.0 / m - 1.0 / rho)
 
 
+@functools.lru_cache(maxsize=16)
+def stencil_table(width: int, height: int, rho: int) -> np.ndarray:
+    """Per cell of a width x height map, the cells of its stencil of cut-off ``rho`` (:func:`stencil`'s
+    offsets; width * height where one is off the map): read-only, shared by every robot of a process with
+    the same map and cut-off (the rows of the teammates' cells are then in cache for all of them)."""
+    n = width * height
+    dx, dy, _ = stencil(1.0, rho)
+    ys, xs = np.divmod(np.arange(n), width)
+    cx, cy = xs[:, None] + dx, ys[:, None] + dy
+    ok = (cx >= 0) & (cx < width) & (cy >= 0) & (cy < height)
+    table = np.where(ok, cy * width + cx, n)
+    table.setflags(write=False)
+    return table
+
+
 def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: float = GAMMA) -> float:
     """Eq. 1 of the paper: ``(1 - alpha) q + alpha (r + gamma next_max)``."""
     return (1.0 - alpha) * q + alpha * (r + gamma * next_max)
@@ -846,15 +861,9 @@ class CommRL(Strategy):
         return np.bincount(cells, weights=values, minlength=n + 1)[:n]
 
     def _stencil_table(self) -> None:
-        """Per cell, the cells of its stencil (n: off the map), made once."""
+        """Per cell, the cells of its stencil (n: off the map), made once (:func:`stencil_table`)."""
         if self._stencil_cells is None:
-            W, H = self.map.width, self.map.height
-            n = W * H
-            dx, dy, _ = self._stencil
-            ys, xs = np.divmod(np.arange(n), W)
-            cx, cy = xs[:, None] + dx, ys[:, None] + dy
-            ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
-            self._stencil_cells = np.where(ok, cy * W + cx, n)
+            self._stencil_cells = stencil_table(self.map.width, self.map.height, self.params["rho"])
 
     def _repel_reference(self) -> np.ndarray:
         """:meth:`_repel` by stamping the clipped stencils one teammate after the other."""
