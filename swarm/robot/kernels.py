@@ -987,8 +987,8 @@ def commrl_tick(owner: object, check: tuple, make) -> tuple | None:
     _set_pairs(pairs, given)
     rs = np.zeros(4)
     centres = np.empty(2 * int(slots["nrob"]), dtype=np.int64)
-    slots = dict(slots, li=pairs[0], src=pairs[1], nl=pairs[2], k=given[0].size, dist=dist, queue=queue, inv=inv, R=R,
-                 V=V, repel=repel, rs=rs, centres=centres)
+    slots = dict(slots, li=pairs[0], src=pairs[1], nl=pairs[2], k=given[0].size, dist=dist, queue=queue,
+                 inv=inv, R=R, V=V, repel=repel, rs=rs, centres=centres)
     ctx = np.zeros(len(kernels_commrl_c.CTX), dtype=np.int64)
     for name, v in slots.items():
         ctx[kernels_commrl_c.SLOT[name]] = v if isinstance(v, int) else _ptr(v)

@@ -973,7 +973,8 @@ class CommRL(Strategy):
         return ok[0], ok[1]
 
     def _mirrors_clean(self) -> bool:
-        """Whether the mirrors hold the teammates' and the intents' dicts (the repelling field can be theirs)."""
+        """Whether the mirrors hold the teammates' and the intents' dicts (the repelling field can be
+        theirs)."""
         mates, intents = self.teammates, self._intents_dict
         if type(mates) is _Watched and not mates.stale and intents is None:  # (the usual tick)
             return True
