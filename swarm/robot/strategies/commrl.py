@@ -156,7 +156,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from swarm.grid import BROADCAST, DIRS, EAST, NORTH, SOUTH, STAY, WEST, move_target, start_cells
-from swarm.robot import intent, kernels
+from swarm.robot import intent, kernels, kernels_commrl_c
 from swarm.robot.kernels import map_distances
 from swarm.robot.search import random_open_move
 from swarm.robot.strategies.policy_file import policy_param, weights
@@ -219,6 +219,21 @@ def stencil(kappa: float, rho: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     dy = np.array([o[1] for o in offs])
     m = np.maximum(np.abs(dx) + np.abs(dy), 0.5)
     return dx, dy, kappa * (1.0 / m - 1.0 / rho)
+
+
+@functools.lru_cache(maxsize=16)
+def stencil_table(width: int, height: int, rho: int) -> np.ndarray:
+    """Per cell of a width x height map, the cells of its stencil of cut-off ``rho`` (:func:`stencil`'s
+    offsets; width * height where one is off the map): read-only, shared by every robot of a process with
+    the same map and cut-off (the rows of the teammates' cells are then in cache for all of them)."""
+    n = width * height
+    dx, dy, _ = stencil(1.0, rho)
+    ys, xs = np.divmod(np.arange(n), width)
+    cx, cy = xs[:, None] + dx, ys[:, None] + dy
+    ok = (cx >= 0) & (cx < width) & (cy >= 0) & (cy < height)
+    table = np.where(ok, cy * width + cx, n)
+    table.setflags(write=False)
+    return table
 
 
 def q_update(q: float, r: float, next_max: float, alpha: float = ALPHA, gamma: float = GAMMA) -> float:
@@ -365,6 +380,66 @@ def decode(payload: Any) -> tuple[int, int, int, list[float]]:
     return x, y, mark, q
 
 
+class _Watched(dict):
+    """A dict that notes when it is changed through its own methods (``stale``): the teammates' and intents'
+    dicts, whose C mirrors (kernels_commrl_c) the receive kernel keeps as it updates the dicts; any other
+    change (a message merged one by one, a test, a caller) makes the mirror stale, and it is rebuilt from the
+    dict before it is read. ``dict.update`` etc. called on it as a plain dict do not note."""
+
+    stale = True
+
+    def __setitem__(self, key, value):
+        self.stale = True
+        dict.__setitem__(self, key, value)
+
+    def __delitem__(self, key):
+        self.stale = True
+        dict.__delitem__(self, key)
+
+    def __ior__(self, other):
+        self.stale = True
+        return dict.__ior__(self, other)
+
+    def pop(self, *args):
+        self.stale = True
+        return dict.pop(self, *args)
+
+    def popitem(self):
+        self.stale = True
+        return dict.popitem(self)
+
+    def clear(self):
+        self.stale = True
+        dict.clear(self)
+
+    def update(self, *args, **kwargs):
+        self.stale = True
+        dict.update(self, *args, **kwargs)
+
+    def setdefault(self, key, default=None):
+        self.stale = True
+        return dict.setdefault(self, key, default)
+
+
+def _mirror(d: dict, mr: np.ndarray, W: int, H: int) -> bool:
+    """Rebuild ``mr`` (kernels_commrl_c's mirror layout) from ``d`` (robot -> (x, y, tick heard)): False when
+    an entry does not fit one (a robot id off the team, a cell off the map: the repelling field is then
+    computed from the dict)."""
+    nrob = (mr.size - 1) // 3
+    mr[2 * nrob:3 * nrob] = kernels_commrl_c.ABSENT
+    mr[3 * nrob] = 0
+    for j, (r, v) in enumerate(d.items()):
+        if type(r) is not int or not 0 <= r < nrob or len(v) != 3:
+            return False
+        x, y, heard = v
+        if not (type(x) is int and type(y) is int and type(heard) is int and 0 <= x < W and 0 <= y < H
+                and -(1 << 62) < heard < 1 << 62):
+            return False
+        mr[j], mr[nrob + r], mr[2 * nrob + r] = r, y * W + x, heard
+        mr[3 * nrob] = j + 1
+    return True
+
+
 class CommRL(Strategy):
     """Sub-maze Q-learning with Q_cop and 13-byte messages (the paper's proposed method)."""
 
@@ -376,6 +451,8 @@ class CommRL(Strategy):
     #: Whether, with nothing unexplored reachable, the cells teammates explored but whose walls it was not
     #: sent become the goals (item 4).
     _SEE_UNSEEN: ClassVar[bool] = True
+    #: Whether a tick may run in the compiled tick kernels (kernels_commrl_c; tests compare both ways).
+    _TICK_KERNELS: ClassVar[bool] = True
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -411,13 +488,50 @@ class CommRL(Strategy):
         self._src_l = np.zeros(0, dtype=np.int64)  # the cell each legal pair leaves
         self._last: tuple[int, int, int, float] | None = None  # (s, a, s' expected, reward)
         self._refused = 0
-        self._intents: dict[int, tuple[int, int, int]] = {}  # robot -> (cell it heads for, tick heard)
+        # robot -> (cell it heads for, tick heard): the :attr:`_intents` dict, or None while its mirror
+        # (kernels_commrl_c) holds them
+        self._intents_dict: dict[int, tuple[int, int, int]] | None = None
         self._holding = False  # inside hold(): a tick its speed period does not let it move
         #: share_intent (swarm.robot.intent): teammates' announced targets, robot -> (tx, ty, 0, tick heard),
         #: and the target it announces itself.
         self.share_intent = bool(p.get("share_intent", False))
         self.targets: dict[int, tuple[int, int, int, int]] = {}
         self.heading: tuple[int, int] | None = None
+        # The tick in three compiled calls (kernels_commrl_c) where the kernels are on and nothing it leaves
+        # to Python is asked for: share_intent's claims, planner bfs, the policy weights' extra reward terms.
+        self._fusable = (self._TICK_KERNELS and not self.share_intent
+                         and p.get("planner", "learned") == "learned" and not p.get("own_bonus")
+                         and not p.get("mate_land") and not p.get("gain")
+                         and self.n_robots <= 256 and self._stencil[2].size * n <= STENCIL_TABLE_MAX)
+        # The teammates' and intents' dicts, watched, and their mirrors (kernels_commrl_c).
+        self.teammates = _Watched(self.teammates)
+        self._mates_mr = np.empty(3 * self.n_robots + 1, dtype=np.int64)
+        self._intents_mr = np.empty(3 * self.n_robots + 1, dtype=np.int64)
+        _mirror({}, self._intents_mr, W, H)
+
+    @property
+    def _intents(self) -> dict[int, tuple[int, int, int]]:
+        """Each teammate's next cell as its received Q-values say (item 6): robot -> (x, y, tick heard).
+
+        While only the receive kernel changes them they live in their mirror alone (kernels_commrl_c: the
+        dict cost a fifth of a tick's merge to keep); the first time anything asks for the dict it is made
+        from the mirror and from then on is the truth (watched, and mirrored as the teammates' dict is)."""
+        d = self._intents_dict
+        if d is None:
+            W = self.map.width
+            mr = self._intents_mr
+            nrob = (mr.size - 1) // 3
+            d = _Watched()
+            for r in mr[:int(mr[3 * nrob])].tolist():
+                cell, heard = int(mr[nrob + r]), int(mr[2 * nrob + r])
+                dict.__setitem__(d, r, (cell % W, cell // W, heard))
+            d.stale = False
+            self._intents_dict = d
+        return d
+
+    @_intents.setter
+    def _intents(self, value: dict[int, tuple[int, int, int]]) -> None:
+        self._intents_dict = value
 
     # -- model of the known map ----------------------------------------------------------------------------
     def _refresh_model(self) -> None:
@@ -510,14 +624,42 @@ class CommRL(Strategy):
         ctx = None if self.share_intent else kernels.commrl_context(
             self, self.map, self._inside, self._Qa, self._known, self._legal_a, self.mine, len(payloads))
         if ctx is not None:  # in C, one call: the checks, the map and the Q-vectors
-            got = kernels.commrl_receive(ctx, b"".join(payloads), len(payloads), size, self.params["share_q"])
+            srcs = [src for src, _ in msgs]
+            tick = self._tick() if self._fusable else None
+            if tick is not None:
+                try:
+                    senders = bytes(srcs)
+                except (TypeError, ValueError):  # (not robots of a team of at most 256)
+                    tick = None
+            raw = b"".join(payloads)
+            if tick is None:
+                got = kernels.commrl_receive(ctx, raw, len(payloads), size, self.params["share_q"])
+                if got is None:
+                    return False
+                xs, ys, heads, nxs, nys = got
+                self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
+                if self.params["share_q"] and self._INTENT:
+                    self._set_intents(srcs, heads, nxs, nys)
+                return True
+            # and the mirrors of the dicts it updates below (the intents': while they have no dict, alone)
+            clean = self._mirror_state()
+            intents = self._intents_dict
+            small = max(self.map.width, self.map.height) <= 256
+            got = kernels.commrl_receive(ctx, raw, len(payloads), size, self.params["share_q"], tick, senders,
+                                         self.t, intents is None and small)
             if got is None:
                 return False
-            xs, ys, heads, nxs, nys = got
-            srcs = [src for src, _ in msgs]
-            self.teammates.update(zip(srcs, zip(xs, ys, repeat(self.t))))
-            if self.params["share_q"] and self._INTENT:
+            if type(got) is tuple:  # x and y, one byte each (a map up to 256 wide), read from the records
+                xs, ys = got
+            else:
+                xs, ys, heads, nxs, nys = got
+            dict.update(self.teammates, zip(srcs, zip(xs, ys, repeat(self.t))))
+            if intents is not None and self.params["share_q"] and self._INTENT:
                 self._set_intents(srcs, heads, nxs, nys)
+                if clean[1]:
+                    intents.stale = False
+            if not clean[0] and type(self.teammates) is _Watched:  # (dict.update leaves the mark as it was)
+                self.teammates.stale = True
             return True
         raw = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), size + 2)
         fast = kernels.commrl_decode(raw, size, self.map.width, self.map.height, self._inside,
@@ -701,12 +843,7 @@ class CommRL(Strategy):
         val = self._stencil[2]
         if val.size * n > STENCIL_TABLE_MAX or -1 in near or -1 in ahead:
             return self._repel_reference()
-        if self._stencil_cells is None:
-            dx, dy, _ = self._stencil
-            ys, xs = np.divmod(np.arange(n), W)
-            cx, cy = xs[:, None] + dx, ys[:, None] + dy
-            ok = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H)
-            self._stencil_cells = np.where(ok, cy * W + cx, n)
+        self._stencil_table()
         wval = self._stencil_w.get(w)
         if wval is None:
             wval = self._stencil_w[w] = val if w == 1.0 else w * val
@@ -722,6 +859,11 @@ class CommRL(Strategy):
             values = self._stencil_values[key] = np.concatenate(
                 [np.tile(val, len(near)), np.tile(val if w == 1.0 else w * val, len(ahead))])
         return np.bincount(cells, weights=values, minlength=n + 1)[:n]
+
+    def _stencil_table(self) -> None:
+        """Per cell, the cells of its stencil (n: off the map), made once (:func:`stencil_table`)."""
+        if self._stencil_cells is None:
+            self._stencil_cells = stencil_table(self.map.width, self.map.height, self.params["rho"])
 
     def _repel_reference(self) -> np.ndarray:
         """:meth:`_repel` by stamping the clipped stencils one teammate after the other."""
@@ -751,7 +893,142 @@ class CommRL(Strategy):
         v = val if weight == 1.0 else weight * val
         return (cy * W + cx)[ok], np.broadcast_to(v, ok.shape)[ok]
 
+    def _settle(self, t: int, s: int) -> tuple[int, int, float, int] | None:
+        """Last tick's move, now at cell s: its pair, reward and next cell for Eq. 1 (a refused move is a
+        transition s -> s with reward -COLLISION, and blocks the pair for BLOCK_TICKS); None if it stayed."""
+        if self._last is None:
+            return None
+        p = self.params
+        ps, pa, expected, r = self._last
+        self._last = None
+        if s != expected:
+            self._refused += 1
+            self._blocked_until[ps, pa] = t + p["block_ticks"]
+            self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
+            return ps, pa, -p["collision"], ps
+        self._refused = 0
+        return ps, pa, r, s
+
+    def _eq1(self, ps: int, pa: int, r: float, s2: int) -> None:
+        """Eq. 1 on the real transition of last tick (the terminal value of an unexplored cell is 0)."""
+        Q = self.Q
+        nxt = float(Q[s2].max()) if self._known[s2] else 0.0
+        Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
+
+    def _tick(self) -> tuple | None:
+        """The compiled tick's context (swarm.robot.kernels.commrl_tick), or None with the kernels off."""
+        return kernels.commrl_tick(self, (self.map, self.mine, self._Qa, self._blocked_until),
+                                   self._tick_slots)
+
+    def _tick_slots(self) -> dict[str, Any] | None:
+        """The arrays and numbers of the compiled tick's context (kernels_commrl_c.CTX), or None if one is not
+        as its kernels expect."""
+        m, p = self.map, self.params
+        W, H = m.width, m.height
+        n = W * H
+        self._stencil_table()
+        w = p.get("intent", 0.0)
+        val = self._stencil[2]
+        wval = self._stencil_w.get(w)
+        if wval is None:
+            wval = self._stencil_w[w] = val if w == 1.0 else w * val
+        blocked = self._blocked_until.T
+        arrays = dict(walls=(m.walls, np.uint8, (H, W)), sensed=(m.sensed, np.bool_, (H, W)),
+                      visited=(m.visited, np.bool_, (H, W)), known=(self._known, np.bool_, (n,)),
+                      seen_walls=(self._walls_seen, np.uint8, (n,)), inside=(self._inside, np.bool_, (n, 4)),
+                      legal=(self._legal_a, np.bool_, (4, n)), Qa=(self._Qa, np.float64, (4, n)),
+                      nxt_a=(self._nxt_a, np.int64, (4 * n,)), mine=(self.mine, np.bool_, (n,)),
+                      table=(self._stencil_cells, np.int64, (n, val.size)),
+                      val=(val, np.float64, (val.size,)),
+                      wval=(wval, np.float64, (val.size,)), blocked=(blocked, np.int64, (4, n)),
+                      mates=(self._mates_mr, np.int64, None), intents=(self._intents_mr, np.int64, None))
+        for a, dtype, shape in arrays.values():
+            if a.dtype != dtype or (shape is not None and a.shape != shape) or not a.flags.c_contiguous:
+                return None
+        params = np.array([p["alpha_r"], p["beta_r"], p["revisit"], p["collision"], self._alpha, self._gamma,
+                           1.0 - self._alpha])
+        flags = ((kernels_commrl_c.UNSEEN if self._SEE_UNSEEN else 0) | (kernels_commrl_c.AHEAD if w else 0)
+                 | (kernels_commrl_c.INTENTS if p["share_q"] and self._INTENT else 0))
+        return dict({name: a for name, (a, _, _) in arrays.items()}, width=W, height=H, m=int(val.size),
+                    nrob=self.n_robots, params=params, sweeps=int(self._sweeps),
+                    repel_ticks=int(p["repel_ticks"]), flags=flags,
+                    size=MESSAGE.size, share_q=int(bool(p["share_q"])),
+                    pairs=(self._li, self._src_l, self._nxt_l))
+
+    def _mirror_state(self) -> tuple[bool, bool]:
+        """Whether the mirrors hold the teammates' and the intents' dicts (a stale one rebuilt first; the
+        intents' mirror holds them while there is no dict)."""
+        W, H = self.map.width, self.map.height
+        ok = []
+        for d, mr in ((self.teammates, self._mates_mr), (self._intents_dict, self._intents_mr)):
+            if d is None:
+                ok.append(True)
+            elif type(d) is not _Watched:
+                ok.append(False)
+            elif d.stale and _mirror(d, mr, W, H):
+                d.stale = False
+                ok.append(True)
+            else:
+                ok.append(not d.stale)
+        return ok[0], ok[1]
+
+    def _mirrors_clean(self) -> bool:
+        """Whether the mirrors hold the teammates' and the intents' dicts (the repelling field can be
+        theirs)."""
+        mates, intents = self.teammates, self._intents_dict
+        if type(mates) is _Watched and not mates.stale and intents is None:  # (the usual tick)
+            return True
+        return self._mirror_state() == (True, True)
+
+    def _decide_tick(self, t: int, x: int, y: int, tick: tuple) -> tuple[int, Outgoing]:
+        """:meth:`decide` in two compiled calls (kernels_commrl_c; the third is the receive's): the model's
+        refresh and Eq. 1 on last tick's move; the goal distances, the repelling field, the rewards, the
+        sweeps and the greedy actions. The same steps in the same order; the policy's ties, the message and
+        the bookkeeping of refusals stay here."""
+        p = self.params
+        W = self.map.width
+        s = y * W + x
+        last = self._settle(t, s)
+        if self._li is not tick[9][0]:  # its lists come from its Python refresh (the kernels were off)
+            kernels.commrl_tick_pairs(tick, self._li, self._src_l, self._nxt_l)
+        got = kernels.commrl_tick_refresh(tick, *(last or (0, -1, 0.0, 0)))
+        k = (got >> 1) - 1
+        if k >= 0:
+            li, src, nl = tick[4]
+            self._li, self._src_l, self._nxt_l = li[:k], src[:k], nl[:k]
+            tick[9][0] = self._li
+        if got & 1:  # (numpy's max of the next cell's row)
+            self._eq1(*last)
+        given = not self._mirrors_clean()
+        if given:  # a dict the mirrors cannot hold: its field from the dicts
+            tick[6][:-1] = self._repel()
+        got = kernels.commrl_tick_plan(tick, s, t, self.phase, given, self._blocked_latest > t)
+        if got < 0:
+            raise RuntimeError("commrl's tick kernel was given a cell off the map")
+        self.phase = 2 if got & 4 else 1
+        if got & 2:  # the compiled sweep declined these values (kernels.py says why): numpy's
+            sweep_numpy(self._Qa, self._li, self._nxt_l, tick[5][:self._li.size], self._alpha, self._gamma,
+                        self._sweeps)
+        legal, Q = self._legal, self.Q
+        hide = None if p["share_walls"] else self._inside[s]
+        if self._holding:
+            return STAY, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
+        if got & 129 == 129 and got & 120 and self._refused < p["escape_after"] and not p["epsilon"] > 0:
+            # _policy's greedy move, from the kernel's greedy actions: ties broken by the own stream
+            best = [a for a in range(4) if got >> 3 + a & 1]
+            move = MOVES[best[0] if len(best) == 1 else best[int(self.rng.integers(len(best)))]]
+        else:
+            move = self._policy(t, x, y, legal[s], Q[s], bool(got & 1))
+        if move != STAY:
+            a = MOVES.index(move)
+            nx, ny = move_target(x, y, move)
+            self._last = (s, a, ny * W + nx, float(tick[7][a]))
+        return move, [(BROADCAST, self._encode(x, y, Q[s], legal[s], hide))]
+
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
+        tick = self._tick() if self._fusable else None
+        if tick is not None:
+            return self._decide_tick(t, x, y, tick)
         p = self.params
         W = self.map.width
         s = y * W + x
@@ -759,22 +1036,10 @@ class CommRL(Strategy):
         legal = self._legal
         Q = self.Q
         learned = p.get("planner", "learned") == "learned"
-
-        # 1. Eq. 1 on the real transition of last tick (the terminal value of an unexplored cell is 0).
-        if self._last is not None:
-            ps, pa, expected, r = self._last
-            if s != expected:
-                self._refused += 1
-                self._blocked_until[ps, pa] = t + p["block_ticks"]
-                self._blocked_latest = max(self._blocked_latest, t + p["block_ticks"])
-                r, s2 = -p["collision"], ps
-            else:
-                self._refused = 0
-                s2 = s
-            if learned:
-                nxt = float(Q[s2].max()) if self._known[s2] else 0.0
-                Q[ps, pa] = q_update(Q[ps, pa], r, nxt, self._alpha, self._gamma)
-            self._last = None
+        # 1. Eq. 1 on the real transition of last tick.
+        last = self._settle(t, s)
+        if learned and last is not None:
+            self._eq1(*last)
 
         # 2. Reward of every known transition on the current map, then the learning sweeps (Eq. 1 again).
         dist = np.asarray(self._goal_distances(s), dtype=np.float64)
