@@ -13,15 +13,7 @@ from swarm.robot.kernels_commrl_c import ABSENT
 from swarm.robot.strategies import commrl
 from swarm.robot.strategies.commrl import CommRL
 from tests.test_hot_paths import play
-
-
-@pytest.fixture
-def compiled():
-    kernels.set_enabled(True)
-    if kernels.load() is None:
-        pytest.skip(f"no compiled kernels here: {kernels.reason}")
-    yield
-    kernels.set_enabled(True)
+from tests.test_fast_plans import compiled  # noqa: F401 (the fixture: kernels on, skipped where none build)
 
 
 def _count(monkeypatch, obj, name):

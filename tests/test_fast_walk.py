@@ -35,6 +35,11 @@ def _truth(rng, maze_like: bool) -> tuple[int, int, np.ndarray]:
         H, W = w2.shape
         return W, H, w2.ravel().astype(np.uint8)
     W, H = (int(v) for v in rng.integers(2, 16, 2))
+    return W, H, random_walls(rng, W, H, 0.2)
+
+
+def random_walls(rng, W: int, H: int, p: float) -> np.ndarray:
+    """A W x H grid's flat walls, consistent from both sides: the border, and each inner side with chance p."""
     walls = np.zeros(W * H, dtype=np.uint8)
     for c in range(W * H):
         x, y = c % W, c // W
@@ -42,10 +47,10 @@ def _truth(rng, maze_like: bool) -> tuple[int, int, np.ndarray]:
             nx, ny = x + dx, y + dy
             if not (0 <= nx < W and 0 <= ny < H):
                 walls[c] |= bit
-            elif rng.random() < 0.2:
+            elif rng.random() < p:
                 walls[c] |= bit
                 walls[ny * W + nx] |= OPPOSITE_BIT[bit]
-    return W, H, walls
+    return walls
 
 
 @pytest.mark.parametrize("maze_like", [False, True])

@@ -11,10 +11,11 @@ import pickle
 import numpy as np
 import pytest
 
-from swarm.grid import DIRS, OPPOSITE_BIT
+from swarm.grid import DIRS
 from swarm.robot import kernels
 from swarm.robot.strategies import dfs_v3
 from swarm.robot.strategies.dfs_v3 import DFSv3
+from tests.test_fast_walk import random_walls
 from tests.test_golden_large import MIXED
 from tests.test_hot_paths import play
 
@@ -62,16 +63,7 @@ def _random_strategy(rng: np.random.Generator, compiled: bool, seed: int,
     s = DFSv3(0, n_robots, W, H, np.random.default_rng(seed), params)
     if not compiled:
         s._c = False
-    truth = np.zeros(W * H, dtype=np.uint8)
-    for c in range(W * H):
-        x, y = c % W, c // W
-        for dx, dy, bit in DIRS.values():
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < W and 0 <= ny < H):
-                truth[c] |= bit
-            elif rng.random() < 0.25:
-                truth[c] |= bit
-                truth[ny * W + nx] |= OPPOSITE_BIT[bit]
+    truth = random_walls(rng, W, H, 0.25)
     m = s.map
     p_sense, p_visit = rng.random(), rng.random()
     for c in range(W * H):
