@@ -81,6 +81,18 @@ def session_members(sid: int) -> list[int]:
 
 
 @pytest.fixture
+def compiled():
+    """The compiled kernels on (skipped where this machine cannot build them); on again afterwards."""
+    from swarm.robot import kernels
+
+    kernels.set_enabled(True)
+    if kernels.load() is None:
+        pytest.skip(f"no compiled kernels here: {kernels.reason}")
+    yield
+    kernels.set_enabled(True)
+
+
+@pytest.fixture
 def reap_sessions():
     """Register the session of a process the test started in a new session (``start_new_session=True``):
     whatever of it is still alive when the test ends, passed or failed, is killed. A failed interrupt test

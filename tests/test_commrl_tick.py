@@ -13,7 +13,6 @@ from swarm.robot.kernels_commrl_c import ABSENT
 from swarm.robot.strategies import commrl
 from swarm.robot.strategies.commrl import CommRL
 from tests.test_hot_paths import play
-from tests.test_fast_plans import compiled  # noqa: F401 (the fixture: kernels on, skipped where none build)
 
 
 def _count(monkeypatch, obj, name):

@@ -19,16 +19,6 @@ from tests.test_hot_paths import play
 from tests.test_search_fast import _random_walk_case
 
 
-@pytest.fixture
-def compiled():
-    """The kernels on (skipped where this machine cannot build them); on again afterwards."""
-    kernels.set_enabled(True)
-    if kernels.load() is None:
-        pytest.skip(f"no compiled kernels here: {kernels.reason}")
-    yield
-    kernels.set_enabled(True)
-
-
 def _known_map(W, H, walls, sensed, visited=None):
     m = KnownMap(W, H)
     m.walls[:] = np.asarray(walls, dtype=np.uint8).reshape(H, W)
