@@ -397,3 +397,20 @@ def test_observe_in_c_is_knownmaps_sense_and_mark():
     m = KnownMap(4, 4)
     assert [batch_merge.observe_cell(m, x, 1, 3) for x in (np.int64(1), 2 ** 40, True, 1.0)] == [None] * 4
     assert not m.sensed.any()
+
+
+def test_an_inbox_whose_count_is_not_its_blobs_is_declined_not_overrun():
+    """The merge's lists are sized by the inbox's count: a blob holding more entries than that count (an Inbox
+    built wrong) is declined, with the map unchanged, instead of written past them."""
+    from swarm.robot.knowledge import KnownMap
+
+    msgs = [(s % 60, P.pack([s % 16, s % 16, 0])) for s in range(200)]
+    _, whole = wire.decode_obs(_obs(_blob(msgs)))
+    assert whole.k == 200
+    for k in (1, 2, 199):
+        short = batch_merge.Inbox(whole.blob, k, whole.lo, whole.hi, whole.mine, whole.wrapped, whole.me)
+        m = KnownMap(16, 16)
+        before = (m.walls.tobytes(), m.visited.tobytes())
+        assert batch_merge.merge_inbox(m, short, batch_merge.MARKS) is None
+        assert (m.walls.tobytes(), m.visited.tobytes()) == before
+    assert batch_merge.merge_inbox(KnownMap(16, 16), whole, batch_merge.MARKS) is not None

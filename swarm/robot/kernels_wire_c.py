@@ -163,6 +163,10 @@ int wire_merge(const uint8_t *blob, int size, int k, int kind, const int64_t *ct
     int64_t *src = (int64_t *)ctx[8] + (kind == 0 ? 2 : 6) * k, *offs = (int64_t *)ctx[9],
             *lens = (int64_t *)ctx[10], info[4];
     /* cell and wl (ctx[9], ctx[10]) serve as offsets and sizes until merge_msgs takes them over */
+    /* The lists hold ctx[11] entries: the blob's own count must be k before wire_scan fills them (an Inbox
+       whose k was not this blob's would otherwise overrun them). */
+    int64_t hk;
+    if (!wire_array(blob, blob + size, &hk) || hk != k) return 1;
     if (wire_scan(blob, size, -1, info, src, offs, lens) != k) return 1;
     int64_t total = 0, stride = 4 + lens[0], head = offs[0] - 4;
     int uniform = kind == 0;  /* every entry 0x92, a fixint source, bin 8, one payload size */
