@@ -80,6 +80,15 @@ def session_members(sid: int) -> list[int]:
     return [p for p, fields in proc_stats() if int(fields[3]) == sid and fields[0] != "Z"]
 
 
+def skip_without_kernels():
+    """Skip where this machine has no compiler; a compiler that rejects the kernels' source fails the test."""
+    from swarm.robot import kernels
+
+    if kernels.reason and kernels.reason.startswith(kernels.BUILD_FAILED):
+        pytest.fail(kernels.reason)
+    pytest.skip(f"no compiled kernels here: {kernels.reason}")
+
+
 @pytest.fixture
 def compiled():
     """The compiled kernels on (skipped where this machine cannot build them); on again afterwards."""
@@ -87,8 +96,20 @@ def compiled():
 
     kernels.set_enabled(True)
     if kernels.load() is None:
-        pytest.skip(f"no compiled kernels here: {kernels.reason}")
+        skip_without_kernels()
     yield
+    kernels.set_enabled(True)
+
+
+@pytest.fixture(params=["compiled", "fallback"])
+def either(request):
+    """The compiled kernels on (skipped where this machine cannot build them), or off; on again afterwards."""
+    from swarm.robot import kernels
+
+    kernels.set_enabled(request.param == "compiled")
+    if request.param == "compiled" and kernels.load() is None:
+        skip_without_kernels()
+    yield request.param
     kernels.set_enabled(True)
 
 

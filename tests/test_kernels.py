@@ -22,23 +22,6 @@ from tests.test_search_fast import _one_by_one, _state
 from world.maze import load_maze
 
 
-def _skip_without_kernels():
-    """Skip where this machine has no compiler; a compiler that rejects the source fails the test."""
-    if kernels.reason and kernels.reason.startswith(kernels.BUILD_FAILED):
-        pytest.fail(kernels.reason)
-    pytest.skip(f"no compiled kernels here: {kernels.reason}")
-
-
-@pytest.fixture
-def compiled():
-    """The kernels on (skipped where this machine cannot build them); off again afterwards."""
-    kernels.set_enabled(True)
-    if kernels.load() is None:
-        _skip_without_kernels()
-    yield
-    kernels.set_enabled(True)
-
-
 def _table(rng, n, received=True):
     """An action-major Q table as the learners keep it: -1e9 for blocked actions, values elsewhere."""
     Qa = rng.normal(0, 3, (4, n))
@@ -154,16 +137,6 @@ def test_a_source_off_the_map_goes_to_the_reference(compiled):
 
 def _commrl(W=12, H=9, n_robots=8, **params):
     return CommRL(0, n_robots, W, H, np.random.default_rng(1), params)
-
-
-@pytest.fixture(params=["compiled", "numpy"])
-def either(request):
-    """The kernels on (where they build), then off."""
-    kernels.set_enabled(request.param == "compiled")
-    if request.param == "compiled" and kernels.load() is None:
-        _skip_without_kernels()
-    yield request.param
-    kernels.set_enabled(True)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -22,6 +22,7 @@ from swarm.robot.strategies.commrl import CommRL, encode
 from swarm.robot.strategies.dfs import DFS
 from swarm.robot.strategies.frontier import Frontier
 from swarm.robot.strategies.memory_greedy import MemoryGreedy
+from tests.test_search_fast import _one_by_one, _state
 
 pytestmark = pytest.mark.skipif(kernels.load() is None, reason=f"no compiled kernels ({kernels.reason})")
 
@@ -35,21 +36,6 @@ def mode(request):
     batch_merge.merge_on = True
 
 
-def _one_by_one(strategy, msgs):
-    rejected = 0
-    for src, payload in msgs:
-        try:
-            strategy.receive(src, msgpack.unpackb(payload, raw=False))
-        except (ValueError, TypeError, KeyError, IndexError, OverflowError):
-            rejected += 1
-    return rejected
-
-
-def _state(s):
-    m = s.map
-    return (m.walls.tobytes(), m.sensed.tobytes(), m.visited.tobytes(), list(s.teammates.items()),
-            list(getattr(s, "targets", {}).items()), list(getattr(s, "_intents", {}).items()),
-            s.Q.tobytes() if hasattr(s, "Q") else b"")
 
 
 def _packed_equals_one_by_one(fast, slow, msgs) -> bool:

@@ -29,24 +29,8 @@ from swarm.robot.search import (
     nearest_unvisited,
     nearest_unvisited_reference,
 )
+from tests.conftest import skip_without_kernels
 from tests.test_hot_paths import play
-
-
-def _skip_without_kernels():
-    """Skip where this machine has no compiler; a compiler that rejects the source fails the test."""
-    if kernels.reason and kernels.reason.startswith(kernels.BUILD_FAILED):
-        pytest.fail(kernels.reason)
-    pytest.skip(f"no compiled kernels here: {kernels.reason}")
-
-
-@pytest.fixture(params=["compiled", "fallback"])
-def either(request):
-    """The kernels on (skipped where this machine cannot build them), or off; on again afterwards."""
-    kernels.set_enabled(request.param == "compiled")
-    if request.param == "compiled" and kernels.load() is None:
-        _skip_without_kernels()
-    yield request.param
-    kernels.set_enabled(True)
 
 
 @pytest.fixture
@@ -54,7 +38,7 @@ def compiled(monkeypatch):
     """The kernels on, and every pure-Python reference and csgraph path made to fail: what answers is C."""
     kernels.set_enabled(True)
     if kernels.load() is None:
-        _skip_without_kernels()
+        skip_without_kernels()
 
     def refuse(*args, **kwargs):
         raise AssertionError("a reference ran where the kernel should have answered")
@@ -121,7 +105,7 @@ def test_the_compiled_tree_is_csgraphs_tree():
     finally:
         kernels.set_enabled(True)
     if kernels.load() is None:
-        _skip_without_kernels()
+        skip_without_kernels()
     got = [bfs_tree(walls, sensed, W, H, src, blocked) for W, H, walls, sensed, _, src, blocked in _cases(2)]
     for (d0, p0), (d1, p1) in zip(want, got):
         assert d0.tolist() == d1.tolist() and p0.dtype == p1.dtype and p0.tolist() == p1.tolist()
@@ -253,7 +237,7 @@ def test_an_episode_plays_the_same_with_the_kernels_on_and_off(sid, maze, robots
     settings = dict(maze=maze, strategy=sid, robots=robots, loss=0.05, seed=seed)
     kernels.set_enabled(True)
     if kernels.load() is None:
-        _skip_without_kernels()
+        skip_without_kernels()
     on = play(settings, ticks)
     kernels.set_enabled(False)
     try:
@@ -282,7 +266,7 @@ def test_a_robot_on_a_large_map_imports_scipy_only_without_the_kernels(on):
     # scipy costs each robot process about 24 MB of RSS; with the kernels no search needs it.
     kernels.set_enabled(True)
     if on and kernels.load() is None:
-        _skip_without_kernels()
+        skip_without_kernels()
     env = {**os.environ, "MAZESWARM_KERNELS": "1" if on else "0"}
     out = subprocess.run([sys.executable, "-c", _LARGE_MAP_ROBOT], env=env, capture_output=True, text=True,
                          timeout=120, cwd=Path(__file__).resolve().parents[1], check=True)
