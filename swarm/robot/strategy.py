@@ -396,17 +396,17 @@ class Strategy(ABC):
         """Sense the current cell (called by the agent before decide)."""
         self.t = t
         m = self.map
+        # known_before: whether the cell was already explored as far as it heard (a teammate announced it):
+        # then it is not news for ``comm=event`` (swarm.robot.comm).
         # In C, one call (None: kernels off, another kind of map, or a cell off the map: the steps below).
         got = batch_merge.observe_cell(m, x, y, walls) if type(m) is KnownMap else None
         if got is not None:
             self.known_before = bool(got & 1)
             m.resensed += got >> 1
             return
-        #: Whether the cell was already explored as far as it heard (a teammate announced it): then it is not
-        #: news for ``comm=event`` (swarm.robot.comm).
-        self.known_before = bool(self.map.visited.item(y, x))
-        self.map.sense(x, y, walls)
-        self.map.mark(x, y, own=True)
+        self.known_before = bool(m.visited.item(y, x))
+        m.sense(x, y, walls)
+        m.mark(x, y, own=True)
 
     @abstractmethod
     def decide(self, t: int, x: int, y: int) -> tuple[int, Outgoing]:
