@@ -11,7 +11,9 @@ move asks the strategy to ``hold`` instead of ``decide``. A robot of the default
 
 from __future__ import annotations
 
+import functools
 import numbers
+import threading
 from typing import Any
 
 import msgpack
@@ -45,6 +47,23 @@ class StrategyFailure(RuntimeError):
         at = "" if t is None else f" at tick {t}:"
         super().__init__(" ".join(f"strategy {strategy} of robot {robot} failed{at} {what}".split()))
         self.strategy, self.robot, self.t = strategy, robot, t
+
+
+#: One robot's half-tick at a time in a process. The compiled kernels keep process-wide scratch buffers (per map
+#: size) and run without the GIL, and several kernel calls and the Python reading their buffers make one
+#: half-tick: two threads stepping agents at once (a Dask worker with several threads running simulator
+#: episodes, a user's threads) would overwrite each other's searches and sweeps, and their episodes would
+#: silently differ from the same episodes played alone (tests/test_thread_safety.py). Taking turns per
+#: half-tick is what the simulator already does with its robots; the GIL left no parallelism to lose.
+_ONE_AT_A_TIME = threading.Lock()
+
+
+def _in_turn(method):
+    @functools.wraps(method)
+    def in_turn(*args, **kwargs):
+        with _ONE_AT_A_TIME:
+            return method(*args, **kwargs)
+    return in_turn
 
 
 def _error(e: BaseException) -> str:
@@ -89,6 +108,7 @@ class Agent:
         self.sense(obs, inbox)
         return self.act(obs)
 
+    @_in_turn
     def sense(self, obs: Observation, inbox: list[tuple[int, bytes]] | Inbox) -> None:
         """The first half of a tick: sense the cell, merge the received messages (swarm.env looks at the
         robot's knowledge between the halves).
@@ -176,6 +196,7 @@ class Agent:
         except _STRATEGY_ERRORS as e:
             raise StrategyFailure(self.strategy_id, self.robot_id, t, f"in merge_repeats: {_error(e)}") from e
 
+    @_in_turn
     def act(self, obs: Observation) -> tuple[int, list[tuple[int, bytes]]]:
         """The second half of a tick: decide (or hold, on a tick its speed period does not let it move), check
         the move and the messages, encode them.

@@ -554,12 +554,23 @@ def _build(target: Path) -> None:
             f.unlink(missing_ok=True)
 
 
+_LOAD_LOCK = threading.Lock()
+
+
 def load() -> ctypes.CDLL | None:
     """The compiled kernels (built on first use), or None when they are off (``reason`` says why)."""
-    global _lib, _tried, reason
+    global _tried
     if _tried:
         return _lib
-    _tried = True
+    with _LOAD_LOCK:  # (threads building agents at once: the second waits for the library, not for None)
+        if not _tried:
+            _load()
+            _tried = True  # (only now: a thread that reads it without the lock must find the library set)
+        return _lib
+
+
+def _load() -> ctypes.CDLL | None:
+    global _lib, reason
     if os.environ.get("MAZESWARM_KERNELS", "1") == "0":
         reason = "MAZESWARM_KERNELS=0"
         return None
