@@ -55,7 +55,7 @@ class StrategyFailure(RuntimeError):
 #: episodes, a user's threads) would overwrite each other's searches and sweeps, and their episodes would
 #: silently differ from the same episodes played alone (tests/test_thread_safety.py). Taking turns per
 #: half-tick is what the simulator already does with its robots; the GIL left no parallelism to lose.
-_ONE_AT_A_TIME = threading.Lock()
+_ONE_AT_A_TIME = threading.RLock()  # (re-entrant: a plug-in may step an agent of its own inside its tick)
 
 
 def _in_turn(method):
