@@ -8,7 +8,7 @@ import pytest
 
 from swarm.robot import kernels
 from swarm.robot.strategies.commrl import sweep, sweep_numpy
-from tests.test_kernels import _pairs, _table, compiled  # noqa: F401 (a fixture)
+from tests.test_kernels import _pairs, _table
 
 
 def _both(Qa, li, nxt, R, alpha, gamma, sweeps):
